@@ -1,0 +1,3 @@
+//! The `efs-codegen` command line.
+
+fn main() {}
