@@ -22,7 +22,9 @@ pub struct StepResult {
 #[non_exhaustive]
 pub enum EnvError {
     /// No environment has this id.
-    #[error("unknown environment `{0}` (known: cartpole, acrobot, mountaincar, industrial-benchmark)")]
+    #[error(
+        "unknown environment `{0}` (known: cartpole, acrobot, mountaincar, industrial-benchmark)"
+    )]
     UnknownEnv(String),
     /// An action index outside `0..n_actions`.
     #[error("action {action} is out of range: this environment has {n_actions} actions")]
