@@ -1,3 +1,202 @@
 //! The `efs-codegen` command line.
 
-fn main() {}
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context as _, Result};
+use clap::{Parser, Subcommand};
+use efs_core::policy::{ValidPolicy, load_policy};
+
+/// Turn a black-box RL agent into a small, readable controller.
+///
+/// efs-codegen derives interpretable policies from trained networks by Evolutionary Feature
+/// Synthesis and compiles them into standalone Rust, C and Python. A policy is a JSON file:
+/// a shared expression DAG over the observations and one linear score per action; the
+/// controller picks the action with the highest score (ties to the lowest index).
+#[derive(Debug, Parser)]
+#[command(name = "efs-codegen", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Print a policy: each action's score formula, its features' sizes and depths.
+    ///
+    /// Coefficients are rounded to 4 significant digits for display; the file keeps them
+    /// exactly.
+    Show {
+        /// The policy file (JSON).
+        #[arg(long, short)]
+        policy: PathBuf,
+    },
+    /// Evaluate a policy on observation rows and print the scores and chosen actions.
+    ///
+    /// The CSV either has a header naming the policy's observations (other columns are
+    /// ignored, `x0`, `x1`, ... also work) or no header and exactly one column per
+    /// observation. `nan`, `inf` and `-inf` are accepted. Output: a header line
+    /// `action,<action names>`, then one line per row.
+    Eval {
+        /// The policy file (JSON).
+        #[arg(long, short)]
+        policy: PathBuf,
+        /// Observation rows (CSV).
+        #[arg(long)]
+        obs: PathBuf,
+        /// Print scores as IEEE-754 bit patterns in hex (`0x3ff0000000000000`) instead of
+        /// shortest round-trip decimals: the reference every backend test compares against.
+        /// Every NaN prints as `0x7ff8000000000000` (NaN signs and payloads are not portable).
+        #[arg(long)]
+        exact: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Show { policy } => {
+            let policy = load_policy(&policy)?;
+            print!("{}", show(&policy));
+            Ok(())
+        }
+        Command::Eval { policy, obs, exact } => {
+            let policy = load_policy(&policy)?;
+            let rows = efs_core::data::read_observations(&obs, &policy.policy().observations)?;
+            let stdout = std::io::stdout();
+            let mut out = std::io::BufWriter::new(stdout.lock());
+            write_eval(&policy, &rows, exact, &mut out).context("writing the output")?;
+            out.flush().context("writing the output")?;
+            Ok(())
+        }
+    }
+}
+
+/// Formats a coefficient for display with 4 significant digits.
+fn round4(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let digits = 3 - x.abs().log10().floor() as i32;
+    if (0..=12).contains(&digits) {
+        format!("{x:.*}", digits as usize)
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+fn show(p: &ValidPolicy) -> String {
+    use std::fmt::Write as _;
+    let meta = p.policy();
+    let mut s = String::new();
+    let _ = writeln!(s, "environment:  {}", meta.env);
+    let _ = writeln!(s, "observations: {}", meta.observations.join(", "));
+    let _ = writeln!(s, "actions:      {}", meta.actions.join(", "));
+    let ops: Vec<&str> = meta.operators.iter().map(|o| o.name()).collect();
+    let _ = writeln!(
+        s,
+        "operators:    {}",
+        if ops.is_empty() {
+            "(none)".into()
+        } else {
+            ops.join(", ")
+        }
+    );
+    let prov = &meta.provenance;
+    let mut facts = Vec::new();
+    if let Some(seed) = prov.seed {
+        facts.push(format!("seed {seed}"));
+    }
+    if let Some(t) = &prov.teacher {
+        facts.push(format!("teacher {t}"));
+    }
+    if let Some(r) = prov.reward {
+        let eps = prov
+            .episodes
+            .map(|e| format!(" over {e} episodes"))
+            .unwrap_or_default();
+        facts.push(format!("mean reward {r}{eps}"));
+    }
+    if !prov.tool_version.is_empty() {
+        facts.push(format!("written by efs-codegen {}", prov.tool_version));
+    }
+    if let Some(note) = &prov.note {
+        facts.push(note.clone());
+    }
+    if !facts.is_empty() {
+        let _ = writeln!(s, "provenance:   {}", facts.join("; "));
+    }
+    let _ = writeln!(s, "digest:       {}", p.digest());
+    let mut total_size = 0;
+    for (a, head) in p.heads().iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "\nscore[{a}] {} = {}",
+            meta.actions[a],
+            round4(p.intercept(a))
+        );
+        for &(id, coef) in head {
+            let (sign, mag) = if coef.is_sign_negative() {
+                ('-', -coef)
+            } else {
+                ('+', coef)
+            };
+            let size = p.dag().size(id);
+            total_size += size;
+            let _ = writeln!(
+                s,
+                "    {sign} {} * {}    [size {size}, depth {}]",
+                round4(mag),
+                p.formula(id),
+                p.dag().depth(id)
+            );
+        }
+    }
+    let n_features: usize = p.heads().iter().map(Vec::len).sum();
+    let _ = writeln!(
+        s,
+        "\n{n_features} terms, total feature size {total_size}, {} DAG nodes in use of {}",
+        p.live_nodes().len(),
+        p.dag().len()
+    );
+    let _ = writeln!(s, "action = the first index with the highest score");
+    s
+}
+
+fn write_eval(
+    p: &ValidPolicy,
+    rows: &[Vec<f64>],
+    exact: bool,
+    out: &mut impl std::io::Write,
+) -> std::io::Result<()> {
+    writeln!(out, "action,{}", p.policy().actions.join(","))?;
+    let mut values = Vec::new();
+    let mut scores = vec![0.0; p.n_actions()];
+    let mut line = String::new();
+    for row in rows {
+        p.scores_into(row, &mut values, &mut scores);
+        line.clear();
+        line.push_str(&efs_core::ops::argmax(&scores).to_string());
+        for &s in &scores {
+            line.push(',');
+            if exact {
+                line.push_str(&efs_core::infix::hex_bits(s));
+            } else {
+                line.push_str(&efs_core::infix::literal(s));
+            }
+        }
+        writeln!(out, "{line}")?;
+    }
+    Ok(())
+}

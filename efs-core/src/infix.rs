@@ -31,6 +31,19 @@ pub fn literal(x: f64) -> String {
     format!("{x:?}")
 }
 
+/// The IEEE-754 bit pattern of `x` as `0x` and 16 hex digits, the exact form `eval --exact`
+/// and the generated Python print. Every NaN prints as `0x7ff8000000000000`: a NaN's sign and
+/// payload depend on the CPU and the language runtime, never on the policy, and no operator
+/// lets them influence a number or a chosen action.
+pub fn hex_bits(x: f64) -> String {
+    let bits = if x.is_nan() {
+        0x7ff8_0000_0000_0000
+    } else {
+        x.to_bits()
+    };
+    format!("0x{bits:016x}")
+}
+
 /// Names for the input variables of a printed expression.
 #[derive(Debug, Clone, Copy)]
 pub enum VarNames<'a> {

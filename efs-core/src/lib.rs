@@ -8,6 +8,7 @@
 #![warn(missing_docs)]
 
 pub mod dag;
+pub mod data;
 pub mod env;
 pub mod eval;
 pub mod infix;

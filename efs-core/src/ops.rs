@@ -208,7 +208,7 @@ impl Op {
             Op::SqrtAbs => a.abs().sqrt(),
             Op::Cube => a * a * a,
             Op::Square => a * a,
-            Op::Cbrt => a.cbrt(),
+            Op::Cbrt => cbrt(a),
             Op::Sin => a.sin(),
             Op::Cos => a.cos(),
             Op::Abs => a.abs(),
@@ -253,7 +253,7 @@ impl Op {
             Op::SqrtAbs => map!(|x: f64| x.abs().sqrt()),
             Op::Cube => map!(|x: f64| x * x * x),
             Op::Square => map!(|x: f64| x * x),
-            Op::Cbrt => map!(f64::cbrt),
+            Op::Cbrt => map!(cbrt),
             Op::Sin => map!(f64::sin),
             Op::Cos => map!(f64::cos),
             Op::Abs => map!(f64::abs),
@@ -353,6 +353,49 @@ pub fn protected_log2(a: f64) -> f64 {
 pub fn protected_log10(a: f64) -> f64 {
     let m = a.abs();
     if m < PROTECT_EPS { 0.0 } else { m.log10() }
+}
+
+/// The real cube root, by the FreeBSD/musl algorithm (error below 0.667 ulp).
+///
+/// Not `f64::cbrt`: Rust links its own correctly rounded `cbrt` from compiler-builtins, while
+/// C and Python call glibc's, and the two differ in the last bit for about half of all
+/// inputs. This version uses only bit manipulation and correctly rounded IEEE-754 operations
+/// (no fused multiply-add), so every backend computes the same bits.
+pub fn cbrt(x: f64) -> f64 {
+    const B1: u32 = 715_094_163; // (1023 - 1023/3 - 0.03306235651) * 2^20
+    const B2: u32 = 696_219_795; // (1023 - 1023/3 - 54/3 - 0.03306235651) * 2^20
+    const P0: f64 = f64::from_bits(0x3ffe03e60f61e692);
+    const P1: f64 = f64::from_bits(0xbffe28e092f02420);
+    const P2: f64 = f64::from_bits(0x3ff9f1604a49d6c2);
+    const P3: f64 = f64::from_bits(0xbfe844cbbee751d9);
+    const P4: f64 = f64::from_bits(0x3fc2b000d4e4edd7);
+    let mut bits = x.to_bits();
+    let mut hx = (bits >> 32) as u32 & 0x7fff_ffff;
+    if hx >= 0x7ff0_0000 {
+        return x + x; // NaN or infinity
+    }
+    if hx < 0x0010_0000 {
+        // Zero or subnormal: scale into the normal range first.
+        bits = (x * f64::from_bits(0x4350000000000000)).to_bits(); // x * 2^54
+        hx = (bits >> 32) as u32 & 0x7fff_ffff;
+        if hx == 0 {
+            return x;
+        }
+        hx = hx / 3 + B2;
+    } else {
+        hx = hx / 3 + B1;
+    }
+    // A 5-bit estimate with the sign of x, refined to 23 bits by a polynomial in r = t^3/x.
+    let mut t = f64::from_bits((bits & (1 << 63)) | (u64::from(hx) << 32));
+    let r = (t * t) * (t / x);
+    t *= (P0 + r * (P1 + r * P2)) + ((r * r) * r) * (P3 + r * P4);
+    // Round t to 21 bits so that t*t is exact, then one Newton step to full precision.
+    t = f64::from_bits((t.to_bits().wrapping_add(0x8000_0000)) & 0xffff_ffff_c000_0000);
+    let s = t * t;
+    let mut r = x / s;
+    let w = t + t;
+    r = (r - t) / (w + r);
+    t + t * r
 }
 
 /// `1 / (1 + exp(-a))`.
@@ -602,6 +645,25 @@ mod tests {
             Cbrt(-0.0) => -0.0;
             Cbrt(-INF) => -INF;
             Cbrt(NAN) => NAN;
+        }
+        // Perfect cubes come out exact, and the result stays within one ulp of the correctly
+        // rounded root (which Rust's own `f64::cbrt` computes).
+        for k in 1..=1000 {
+            let k = f64::from(k);
+            same(cbrt(k * k * k), k);
+            same(cbrt(-(k * k * k)), -k);
+        }
+        for x in [5e-324, 1e-320, 2.2250738585072014e-308, 1e-300, 0.3, 2.5] {
+            for x in [x, -x] {
+                let ulps = (cbrt(x).to_bits() as i64 - x.cbrt().to_bits() as i64).abs();
+                assert!(ulps <= 1, "cbrt({x:e}) is {ulps} ulps off");
+            }
+        }
+        let mut x = 1e-310;
+        while x < 1e300 {
+            let ulps = (cbrt(x).to_bits() as i64 - x.cbrt().to_bits() as i64).abs();
+            assert!(ulps <= 1, "cbrt({x:e}) is {ulps} ulps off");
+            x *= 1.37;
         }
     }
 

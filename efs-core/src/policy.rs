@@ -715,3 +715,84 @@ impl<'de> Deserialize<'de> for Node {
         }
     }
 }
+
+/// Builds a policy from infix formulas: handy for tests, examples and hand-written
+/// controllers.
+///
+/// ```
+/// use efs_core::policy::PolicyBuilder;
+/// let mut b = PolicyBuilder::new("cartpole", &["x", "x_dot", "theta", "theta_dot"], &["push_left", "push_right"]);
+/// b.head(0.0, &[]).unwrap();
+/// b.head(0.0, &[(3.0, "theta"), (1.0, "theta_dot")]).unwrap();
+/// let policy = b.build().unwrap();
+/// assert_eq!(policy.act(&[0.0, 0.0, 0.01, 0.0]), 1);
+/// ```
+#[derive(Debug, Clone)]
+pub struct PolicyBuilder {
+    env: String,
+    observations: Vec<String>,
+    actions: Vec<String>,
+    dag: Dag,
+    heads: Vec<Head>,
+    provenance: Provenance,
+}
+
+impl PolicyBuilder {
+    /// Starts a policy for `env` with the given observation and action names.
+    pub fn new(env: &str, observations: &[&str], actions: &[&str]) -> PolicyBuilder {
+        PolicyBuilder {
+            env: env.to_owned(),
+            observations: observations.iter().map(|s| (*s).to_owned()).collect(),
+            actions: actions.iter().map(|s| (*s).to_owned()).collect(),
+            dag: Dag::new(),
+            heads: Vec::new(),
+            provenance: Provenance {
+                tool_version: env!("CARGO_PKG_VERSION").to_owned(),
+                ..Provenance::default()
+            },
+        }
+    }
+
+    /// Adds the next action's head: `intercept + Σ coef · formula`.
+    pub fn head(
+        &mut self,
+        intercept: f64,
+        terms: &[(f64, &str)],
+    ) -> Result<&mut Self, infix::ParseError> {
+        let mut head = Head {
+            intercept,
+            features: Vec::new(),
+            coefficients: Vec::new(),
+        };
+        for &(coef, formula) in terms {
+            let id = infix::parse_into(&mut self.dag, formula, &self.observations)?;
+            head.features.push(id.index() as u32);
+            head.coefficients.push(coef);
+        }
+        self.heads.push(head);
+        Ok(self)
+    }
+
+    /// Sets the provenance block.
+    pub fn provenance(&mut self, provenance: Provenance) -> &mut Self {
+        self.provenance = provenance;
+        self
+    }
+
+    /// Validates the policy; its operator set is the operators it uses, in canonical order.
+    pub fn build(self) -> Result<ValidPolicy, PolicyError> {
+        let used: HashSet<Op> = self.dag.nodes().iter().filter_map(Node::op).collect();
+        let operators = Op::ALL.into_iter().filter(|op| used.contains(op)).collect();
+        Policy {
+            format_version: FORMAT_VERSION,
+            env: self.env,
+            observations: self.observations,
+            actions: self.actions,
+            operators,
+            nodes: self.dag.nodes().to_vec(),
+            heads: self.heads,
+            provenance: self.provenance,
+        }
+        .validate()
+    }
+}

@@ -1,0 +1,164 @@
+//! The command line, run as a user runs it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_efs-codegen"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8(o.stderr.clone()).unwrap()
+}
+
+/// `eval --exact` of `examples/policies/all_ops.json` on `all_ops_obs.csv`, as computed by the
+/// independent Python implementation `tests/reference/all_ops_reference.py`.
+const ALL_OPS_EXPECTED: &str = "\
+action,act_a,act_b,act_c\n\
+0,0x4012ecc91ace4a7d,0x3fe5b38b4160db50,0xbff9cba234767bb5\n\
+0,0x3ffff3678aa41cc6,0xc012f3c2a210c7bc,0xbffdc662ad21c366\n\
+1,0x3fc1280a7f87022a,0x41124f7f423bd17a,0xc005a3b9af73bf6b\n\
+0,0x3fc127fdea4d49a0,0xc1124f80bdc4393f,0xc005a3b9af73bf6b\n\
+0,0x3ff147fba0847690,0x3fc8c53220b2731b,0xc005a3b9af73bf6b\n\
+0,0x3ff147fba0847690,0x3fc8c531d615f9f0,0xc005a3b9af73bf6b\n\
+1,0x3fc1280a7f87023a,0x41124f7f423bd179,0xc005a3b9af73bf6b\n\
+0,0x3ffe000000000000,0xbfe0000000000000,0x0000000000000000\n\
+0,0x3ffe000000000000,0xbfe0000000000000,0x0000000000000000\n\
+0,0x40137fffe6bbc317,0xc0204d3df65b9239,0xbfe99993499e599c\n\
+2,0xbff1ffffff98fd50,0xc0214d3e195c6a15,0x3ed50372505481ac\n\
+0,0x7ff8000000000000,0x7ff8000000000000,0xfe47e43c8800759c\n\
+0,0x7ff8000000000000,0x7ff8000000000000,0xfff0000000000000\n\
+0,0x7ff8000000000000,0x7ff8000000000000,0x7ff8000000000000\n\
+0,0x7ff8000000000000,0x7ff8000000000000,0x7ff8000000000000\n\
+0,0x7ff8000000000000,0x7ff8000000000000,0x7ff0000000000000\n\
+0,0x7ff8000000000000,0x7ff8000000000000,0x7ff8000000000000\n\
+0,0x7ff8000000000000,0x7ff8000000000000,0x7ff8000000000000\n\
+0,0x7ff8000000000000,0x7ff8000000000000,0x3ffe9c0bc5f8d885\n\
+1,0xc0063c8ddd30e3ed,0x4008280dbd02d69a,0xc03bc314fee0869d\n\
+1,0x40043c8ddd30e3ed,0x400a9f9ccacd9757,0xc029acef88b9f581\n\
+1,0x4004dddd5ecea74a,0x40646d8259286668,0xc05ee06e368d9f03\n\
+0,0x3ffe000000000000,0xbfe0000000000000,0x12e999999999999a\n\
+0,0xbf95419aa417cec0,0xc098f1b18babb2da,0xc18869cddd99be78\n\
+";
+
+#[test]
+fn eval_exact_matches_the_independent_implementation() {
+    let o = run(&[
+        "eval",
+        "--policy",
+        "examples/policies/all_ops.json",
+        "--obs",
+        "examples/policies/all_ops_obs.csv",
+        "--exact",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stdout(&o), ALL_OPS_EXPECTED);
+}
+
+#[test]
+fn the_reference_script_still_agrees() {
+    // Re-derives the expected values, so the constant above cannot drift from the script.
+    let script = Command::new("python3")
+        .args([
+            "tests/reference/all_ops_reference.py",
+            "examples/policies/all_ops.json",
+            "examples/policies/all_ops_obs.csv",
+        ])
+        .current_dir(root())
+        .output()
+        .expect("python3 is required for this test");
+    assert!(script.status.success(), "{}", stderr(&script));
+    assert_eq!(stdout(&script), ALL_OPS_EXPECTED);
+}
+
+#[test]
+fn eval_decimal_output() {
+    let o = run(&[
+        "eval",
+        "-p",
+        "examples/policies/cartpole_linear.json",
+        "--obs",
+        "tests/in/cartpole_obs.csv",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // 0.1*x + 0.5*x_dot + 3*theta + theta_dot, summed left to right after the intercept.
+    assert_eq!(
+        stdout(&o),
+        "action,push_left,push_right\n1,0.0,0.5\n0,0.0,-0.30000000000000004\n0,0.0,0.0\n"
+    );
+}
+
+#[test]
+fn show_prints_formulas_and_metrics() {
+    let o = run(&["show", "--policy", "examples/policies/all_ops.json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = stdout(&o);
+    for needle in [
+        "observations: a, b, c",
+        "score[0] act_a = 0.2500",
+        "    + 1.500 * sqrt_abs(a) * b % c    [size 6, depth 4]",
+        "    - 0.7500 * logistic(a - b)    [size 4, depth 3]",
+        "    + 1.000 * -a + b    [size 4, depth 3]",
+        "12 terms, total feature size 49, 25 DAG nodes in use of 25",
+    ] {
+        assert!(s.contains(needle), "missing {needle:?} in\n{s}");
+    }
+}
+
+#[test]
+fn bad_inputs_fail_cleanly() {
+    let dir = std::env::temp_dir().join(format!("efs-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, "{\"format_version\": 1,\n \"env\": }").unwrap();
+    let o = run(&["show", "--policy", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(
+        stderr(&o),
+        format!(
+            "error: {}: line 2, column 9: malformed JSON: expected value\n",
+            bad.display()
+        )
+    );
+    let csv = dir.join("obs.csv");
+    std::fs::write(&csv, "x,x_dot,theta,theta_dot\n1,2,3\n").unwrap();
+    let o = run(&[
+        "eval",
+        "-p",
+        "examples/policies/cartpole_linear.json",
+        "--obs",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(
+        stderr(&o),
+        format!(
+            "error: {}:2: 3 cells, but the first line has 4\n",
+            csv.display()
+        )
+    );
+    assert!(stdout(&o).is_empty(), "nothing printed before the error");
+    let o = run(&["show", "--policy", "no/such/file.json"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).starts_with("error: no/such/file.json: cannot read:"),
+        "{}",
+        stderr(&o)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
