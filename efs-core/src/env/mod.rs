@@ -6,6 +6,8 @@
 
 use std::fmt;
 
+pub mod ib;
+
 /// What one call to [`Env::step`] returns besides the observation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepResult {
@@ -22,7 +24,9 @@ pub struct StepResult {
 #[non_exhaustive]
 pub enum EnvError {
     /// No environment has this id.
-    #[error("unknown environment `{0}` (known: cartpole, acrobot, mountaincar, industrial-benchmark)")]
+    #[error(
+        "unknown environment `{0}` (known: cartpole, acrobot, mountaincar, industrial-benchmark)"
+    )]
     UnknownEnv(String),
     /// An action index outside `0..n_actions`.
     #[error("action {action} is out of range: this environment has {n_actions} actions")]
