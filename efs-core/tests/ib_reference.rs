@@ -397,3 +397,34 @@ fn malformed_input_is_reported_with_file_line_and_column() {
     let params = resolve_params(&golden(name), &traj, &IbReplayOptions::default()).unwrap();
     assert!(replay_trajectory(&traj, &params).is_exact());
 }
+
+/// The 33 state columns are a complete Markov state: resuming from any recorded row
+/// (as `Env::set_state` does) and stepping with the next row's draws gives that row bit
+/// for bit.
+#[test]
+fn every_recorded_state_resumes_exactly() {
+    use efs_core::env::ib::{IbRecordedDraws, IbSim, IbState};
+    let mut steps = 0;
+    for name in GOLDEN {
+        let path = golden(name);
+        let traj = reference::read_trajectory(&path).unwrap();
+        let params = resolve_params(&path, &traj, &IbReplayOptions::default()).unwrap();
+        for pair in traj.rows.windows(2) {
+            let state = IbState::from_slice(&pair[0].state).unwrap();
+            let mut sim = IbSim::from_state(state, params.stationary).unwrap();
+            let mut draws = IbRecordedDraws::new(&pair[1].draws);
+            sim.step(pair[1].action, &mut draws).unwrap();
+            draws.finish().unwrap();
+            let got = sim.state().to_array();
+            for (i, (x, y)) in got.iter().zip(&pair[1].state).enumerate() {
+                assert!(
+                    x == y,
+                    "{name} step {}: column {i}: {x} vs {y}",
+                    pair[1].step
+                );
+            }
+            steps += 1;
+        }
+    }
+    assert_eq!(steps, 9 * 1000);
+}

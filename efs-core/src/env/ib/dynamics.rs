@@ -295,9 +295,8 @@ impl IbState {
         ]
     }
 
-    /// Builds a state from numbers in the order of [`STATE_NAMES`], checking that every
-    /// value is finite, that p, v, g, h lie in [0, 100], that δ and ψ are ±1, φ an integer
-    /// in [−6, 6], L an integer in 1..=99 and k an integer in 0..=L.
+    /// Builds a state from numbers in the order of [`STATE_NAMES`], checked as
+    /// [`IbState::validate`] does (integer components must be exact integers).
     pub fn from_slice(values: &[f64]) -> Result<Self, String> {
         if values.len() != STATE_DIM {
             return Err(format!(
@@ -306,42 +305,21 @@ impl IbState {
                 values.len()
             ));
         }
-        for (name, &x) in STATE_NAMES.iter().zip(values) {
-            if !x.is_finite() {
-                return Err(format!("`{name}` = {x} is not finite"));
-            }
-        }
-        for (i, name) in STATE_NAMES.iter().enumerate().take(4) {
-            if !(0.0..=100.0).contains(&values[i]) {
-                return Err(format!("`{name}` = {} is outside [0, 100]", values[i]));
-            }
-        }
-        let int_in = |i: usize, lo: i32, hi: i32| -> Result<i32, String> {
+        // The integer components, range-checked before the conversion.
+        let int_in = |i: usize, lo: f64, hi: f64| -> Result<f64, String> {
             let x = values[i];
-            if x.fract() != 0.0 || x < f64::from(lo) || x > f64::from(hi) {
-                return Err(format!(
+            if x.fract() == 0.0 && x >= lo && x <= hi {
+                Ok(x)
+            } else {
+                Err(format!(
                     "`{}` = {x} is not an integer in {lo}..={hi}",
                     STATE_NAMES[i]
-                ));
-            }
-            Ok(x as i32)
-        };
-        let unit = |i: usize| -> Result<i32, String> {
-            let x = values[i];
-            if x == 1.0 || x == -1.0 {
-                Ok(x as i32)
-            } else {
-                Err(format!("`{}` = {x} is not ±1", STATE_NAMES[i]))
+                ))
             }
         };
-        let gs_domain = unit(26)?;
-        let gs_sys_response = unit(27)?;
-        let gs_phi_idx = int_in(28, -GS_K, GS_K)?;
-        let sp_len = int_in(32, 1, 99)?;
-        let sp_step = int_in(31, 0, sp_len)?;
         let mut o = [0.0; 10];
         o.copy_from_slice(&values[16..26]);
-        Ok(IbState {
+        let state = IbState {
             p: values[0],
             v: values[1],
             g: values[2],
@@ -359,14 +337,56 @@ impl IbState {
             coc: values[14],
             oc: values[15],
             o,
-            gs_domain,
-            gs_sys_response,
-            gs_phi_idx,
+            gs_domain: int_in(26, -1.0, 1.0)? as i32,
+            gs_sys_response: int_in(27, -1.0, 1.0)? as i32,
+            gs_phi_idx: int_in(28, -6.0, 6.0)? as i32,
             mc: values[29],
             sp_rate: values[30],
-            sp_step: sp_step as u32,
-            sp_len: sp_len as u32,
-        })
+            sp_step: int_in(31, 0.0, 99.0)? as u32,
+            sp_len: int_in(32, 1.0, 99.0)? as u32,
+        };
+        state.validate()?;
+        Ok(state)
+    }
+
+    /// Checks that the state is one the simulator can continue from: every value finite,
+    /// p, v, g, h in [0, 100], δ and ψ equal to ±1, φ in [−6, 6], L in 1..=99 and k in
+    /// 0..=L.
+    pub fn validate(&self) -> Result<(), String> {
+        for (name, x) in STATE_NAMES.iter().zip(self.to_array()) {
+            if !x.is_finite() {
+                return Err(format!("`{name}` = {x} is not finite"));
+            }
+        }
+        for (name, x) in STATE_NAMES.iter().zip([self.p, self.v, self.g, self.h]) {
+            if !(0.0..=100.0).contains(&x) {
+                return Err(format!("`{name}` = {x} is outside [0, 100]"));
+            }
+        }
+        for (name, x) in [
+            ("gs_domain", self.gs_domain),
+            ("gs_sys_response", self.gs_sys_response),
+        ] {
+            if x != 1 && x != -1 {
+                return Err(format!("`{name}` = {x} is not ±1"));
+            }
+        }
+        if !(-GS_K..=GS_K).contains(&self.gs_phi_idx) {
+            return Err(format!(
+                "`gs_phi_idx` = {} is outside −6..=6",
+                self.gs_phi_idx
+            ));
+        }
+        if !(1..=99).contains(&self.sp_len) {
+            return Err(format!("`sp_len` = {} is outside 1..=99", self.sp_len));
+        }
+        if self.sp_step > self.sp_len {
+            return Err(format!(
+                "`sp_step` = {} exceeds `sp_len` = {}",
+                self.sp_step, self.sp_len
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -402,13 +422,14 @@ impl IbSim {
     }
 
     /// A simulator continuing from `state` (as after at least one step, so the cost
-    /// history is taken as filled).
-    pub fn from_state(state: IbState, stationary: bool) -> Self {
-        IbSim {
+    /// history is taken as filled), if the state passes [`IbState::validate`].
+    pub fn from_state(state: IbState, stationary: bool) -> Result<Self, String> {
+        state.validate()?;
+        Ok(IbSim {
             state,
             stationary,
             first_fill: false,
-        }
+        })
     }
 
     /// The current state.
@@ -465,7 +486,7 @@ impl IbSim {
             }
             let s = &mut self.state;
             s.p = clip(p_new, 0.0, 100.0);
-            s.sp_step += 1;
+            s.sp_step = s.sp_step.wrapping_add(1);
         }
 
         // 5.2 Action.
@@ -674,5 +695,12 @@ mod tests {
         bad[1] = f64::NAN;
         assert!(IbState::from_slice(&bad).is_err());
         assert!(IbState::from_slice(&s.to_array()[..5]).is_err());
+        let mut bad = s;
+        bad.sp_step = 8;
+        assert!(IbSim::from_state(bad, false).is_err());
+        bad.sp_step = 7;
+        bad.gs_sys_response = 0;
+        assert!(IbSim::from_state(bad, false).is_err());
+        assert!(IbSim::from_state(s, false).is_ok());
     }
 }

@@ -274,7 +274,7 @@ impl Env for IndustrialBenchmark {
     /// any step); in stationary mode the state's p stays the setpoint.
     fn set_state(&mut self, state: &[f64], obs: &mut [f64]) -> Result<(), EnvError> {
         let state = IbState::from_slice(state).map_err(EnvError::BadState)?;
-        self.sim = IbSim::from_state(state, self.config.stationary);
+        self.sim = IbSim::from_state(state, self.config.stationary).map_err(EnvError::BadState)?;
         self.steps = 0;
         obs[..6].copy_from_slice(&self.sim.observation());
         Ok(())

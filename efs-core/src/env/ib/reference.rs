@@ -476,10 +476,17 @@ fn manifest_entry(
     Ok((setpoint, stationary))
 }
 
+/// Row 0 of a trajectory.
+fn first_row(traj: &IbTrajectory) -> Result<&IbRow, IbRefError> {
+    traj.rows.first().ok_or_else(|| IbRefError::NoRows {
+        file: traj.file.clone(),
+    })
+}
+
 /// The stationary flag implied by the file: the constructor sets k = 0 and only the
 /// non-stationary step increments it, so row 0 has `sp_step` 0 (stationary) or 1.
 pub fn derive_stationary(traj: &IbTrajectory) -> Result<bool, IbRefError> {
-    let k = traj.rows[0].state[31];
+    let k = first_row(traj)?.state[31];
     if k == 0.0 {
         Ok(true)
     } else if k == 1.0 {
@@ -500,7 +507,7 @@ pub fn derive_stationary(traj: &IbTrajectory) -> Result<bool, IbRefError> {
 /// (trying the nearest integer to `p − sp_rate` first, then that difference and its
 /// neighbours); fails when the first step hit a bound, where p₀ is ambiguous.
 pub fn derive_setpoint(traj: &IbTrajectory, stationary: bool) -> Result<f64, IbRefError> {
-    let row0 = &traj.rows[0];
+    let row0 = first_row(traj)?;
     let p = row0.state[0];
     let fail = |message: String| IbRefError::Params {
         file: traj.file.clone(),
