@@ -6,6 +6,8 @@
 
 use std::fmt;
 
+pub mod ib;
+
 /// What one call to [`Env::step`] returns besides the observation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepResult {
