@@ -6,6 +6,19 @@
 
 use std::fmt;
 
+pub mod acrobot;
+pub mod cartpole;
+mod episode;
+pub mod mountaincar;
+pub mod npmath;
+pub mod reference;
+pub mod rollout;
+pub mod seeding;
+
+pub use acrobot::{Acrobot, Dynamics};
+pub use cartpole::{CartPole, Integrator};
+pub use mountaincar::MountainCar;
+
 /// What one call to [`Env::step`] returns besides the observation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepResult {
@@ -22,7 +35,9 @@ pub struct StepResult {
 #[non_exhaustive]
 pub enum EnvError {
     /// No environment has this id.
-    #[error("unknown environment `{0}` (known: cartpole, acrobot, mountaincar, industrial-benchmark)")]
+    #[error(
+        "unknown environment `{0}` (known: cartpole, acrobot, mountaincar, industrial-benchmark)"
+    )]
     UnknownEnv(String),
     /// An action index outside `0..n_actions`.
     #[error("action {action} is out of range: this environment has {n_actions} actions")]
@@ -38,6 +53,9 @@ pub enum EnvError {
     /// An option that does not make sense for this environment.
     #[error("invalid option: {0}")]
     BadOption(String),
+    /// `step` was called before the first reset, or after a step that terminated the episode.
+    #[error("reset needed: {0}")]
+    NeedsReset(String),
 }
 
 /// A discrete-action episodic environment.
@@ -79,5 +97,148 @@ pub trait Env: Send {
 impl fmt::Debug for dyn Env {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Env").field("id", &self.id()).finish()
+    }
+}
+
+/// The ids [`make`] accepts. The Industrial Benchmark module adds its own id when it
+/// registers itself.
+pub const ENV_IDS: &[&str] = &["cartpole", "acrobot", "mountaincar"];
+
+/// Construction options for [`make`]. Fields an environment does not use are ignored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvOptions {
+    /// The step limit; `None` keeps the environment's default (CartPole 500, Acrobot 500,
+    /// MountainCar 200). Must be at least 1, as in Gymnasium's `TimeLimit`.
+    pub max_steps: Option<usize>,
+    /// A dynamics variant: CartPole `default`/`euler` or `semi_implicit`; Acrobot
+    /// `default`/`book` or `nips`; MountainCar only `default`. `None` means `default`.
+    pub variant: Option<String>,
+    /// Industrial Benchmark: the setpoint `p` (default 50.0).
+    pub ib_setpoint: f64,
+    /// Industrial Benchmark: keep the setpoint fixed (default true).
+    pub ib_stationary: bool,
+}
+
+impl Default for EnvOptions {
+    fn default() -> Self {
+        Self {
+            max_steps: None,
+            variant: None,
+            ib_setpoint: 50.0,
+            ib_stationary: true,
+        }
+    }
+}
+
+/// Builds an environment from its registry id (see [`ENV_IDS`]).
+pub fn make(id: &str, opts: &EnvOptions) -> Result<Box<dyn Env>, EnvError> {
+    if opts.max_steps == Some(0) {
+        return Err(EnvError::BadOption(
+            "max_steps must be at least 1".to_string(),
+        ));
+    }
+    let variant = opts.variant.as_deref().unwrap_or("default");
+    let bad_variant =
+        || EnvError::BadOption(format!("environment `{id}` has no variant `{variant}`"));
+    match id {
+        "cartpole" => {
+            let integrator = match variant {
+                "default" | "euler" => Integrator::Euler,
+                "semi_implicit" => Integrator::SemiImplicit,
+                _ => return Err(bad_variant()),
+            };
+            let env = CartPole::new()
+                .with_integrator(integrator)
+                .with_max_steps(opts.max_steps.unwrap_or(CartPole::DEFAULT_MAX_STEPS));
+            Ok(Box::new(env))
+        }
+        "acrobot" => {
+            let dynamics = match variant {
+                "default" | "book" => Dynamics::Book,
+                "nips" => Dynamics::Nips,
+                _ => return Err(bad_variant()),
+            };
+            let env = Acrobot::new()
+                .with_dynamics(dynamics)
+                .with_max_steps(opts.max_steps.unwrap_or(Acrobot::DEFAULT_MAX_STEPS));
+            Ok(Box::new(env))
+        }
+        "mountaincar" => {
+            if variant != "default" {
+                return Err(bad_variant());
+            }
+            let env = MountainCar::new()
+                .with_max_steps(opts.max_steps.unwrap_or(MountainCar::DEFAULT_MAX_STEPS));
+            Ok(Box::new(env))
+        }
+        // The Industrial Benchmark module registers `industrial-benchmark` here.
+        _ => Err(EnvError::UnknownEnv(id.to_string())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn is_ident(s: &str) -> bool {
+        let mut chars = s.chars();
+        chars
+            .next()
+            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+            && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+    }
+
+    #[test]
+    fn registry() {
+        let dims = [
+            ("cartpole", 4, 2, 500),
+            ("acrobot", 6, 3, 500),
+            ("mountaincar", 2, 3, 200),
+        ];
+        assert_eq!(ENV_IDS.len(), dims.len());
+        for (id, obs_dim, n_actions, max_steps) in dims {
+            assert!(ENV_IDS.contains(&id));
+            let env = make(id, &EnvOptions::default()).unwrap();
+            assert_eq!(env.id(), id);
+            assert_eq!(env.obs_dim(), obs_dim);
+            assert_eq!(env.n_actions(), n_actions);
+            assert_eq!(env.max_steps(), max_steps);
+            for name in env
+                .obs_names()
+                .iter()
+                .chain(env.action_names())
+                .chain(env.state_names())
+            {
+                assert!(is_ident(name), "{id}: {name}");
+            }
+            let opts = EnvOptions {
+                max_steps: Some(17),
+                ..EnvOptions::default()
+            };
+            assert_eq!(make(id, &opts).unwrap().max_steps(), 17);
+            let zero = EnvOptions {
+                max_steps: Some(0),
+                ..EnvOptions::default()
+            };
+            assert!(matches!(make(id, &zero), Err(EnvError::BadOption(_))));
+            let odd = EnvOptions {
+                variant: Some("odd".into()),
+                ..EnvOptions::default()
+            };
+            assert!(matches!(make(id, &odd), Err(EnvError::BadOption(_))));
+        }
+        let v = |s: &str| EnvOptions {
+            variant: Some(s.into()),
+            ..EnvOptions::default()
+        };
+        assert!(make("cartpole", &v("semi_implicit")).is_ok());
+        assert!(make("acrobot", &v("nips")).is_ok());
+        assert!(make("mountaincar", &v("nips")).is_err());
+        assert_eq!(
+            make("industrial-benchmark", &EnvOptions::default()).unwrap_err(),
+            EnvError::UnknownEnv("industrial-benchmark".into())
+        );
+        assert_eq!(EnvOptions::default().ib_setpoint, 50.0);
+        assert!(EnvOptions::default().ib_stationary);
     }
 }
