@@ -2,11 +2,15 @@
 
 use efs_core::env::reference::{ReplayPass, ReplayReport, classic_reference_dir, replay_classic};
 
-fn replay(name: &str) -> ReplayReport {
-    let dir = classic_reference_dir().unwrap_or_else(|e| {
+/// The golden folder; the tests fail (never skip) without it.
+fn reference_dir() -> std::path::PathBuf {
+    classic_reference_dir().unwrap_or_else(|e| {
         panic!("the golden files are required for this test (set EFS_REFERENCE_DIR?): {e}")
-    });
-    let report = replay_classic(dir.join(name)).unwrap();
+    })
+}
+
+fn replay(name: &str) -> ReplayReport {
+    let report = replay_classic(reference_dir().join(name)).unwrap();
     println!("{report}");
     report
 }
@@ -63,12 +67,11 @@ fn mountaincar_replays_exactly() {
 
 /// A second, independent path: the registry and the plain `Env` trait (`reset(Some(seed))`
 /// and `reset(None)` instead of the replay module's generator injection), free-running every
-/// default-bounds episode with the recorded actions and comparing observations, rewards and
-/// both flags. Returns (episodes, continuing episodes, steps) checked.
-fn trait_replay(name: &str, id: &str) -> (usize, usize, usize) {
+/// episode with the recorded actions and comparing observations, rewards and
+/// both flags. Returns (episodes, continuing episodes, custom-bounds episodes, steps) checked.
+fn trait_replay(name: &str, id: &str) -> (usize, usize, usize, usize) {
     use efs_core::env::{Env, EnvOptions, make};
-    let dir = classic_reference_dir().unwrap();
-    let text = std::fs::read_to_string(dir.join(name)).unwrap();
+    let text = std::fs::read_to_string(reference_dir().join(name)).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
@@ -88,7 +91,7 @@ fn trait_replay(name: &str, id: &str) -> (usize, usize, usize) {
     // The last explicit seed and the number of resets made since (steps never draw).
     let mut last_seed: Option<u64> = None;
     let mut resets_since_seed = 0;
-    let (mut episodes, mut continuing, mut steps) = (0, 0, 0);
+    let (mut episodes, mut continuing, mut bounded, mut steps) = (0, 0, 0, 0);
     for line in lines {
         let f: Vec<&str> = line.split(',').collect();
         let want: Vec<f64> = obs_cols
@@ -118,16 +121,17 @@ fn trait_replay(name: &str, id: &str) -> (usize, usize, usize) {
                 }
             }
             resets_since_seed += 1;
-            if !f[c_lo].is_empty() || !f[c_hi].is_empty() {
-                // Custom bounds are not reachable through the trait; the replay module covers them.
-                env = None;
-                continue;
+            let bound = |c: usize| (!f[c].is_empty()).then(|| f[c].parse::<f64>().unwrap());
+            let (low, high) = (bound(c_lo), bound(c_hi));
+            if low.is_some() || high.is_some() {
+                bounded += 1;
             }
-            fresh.reset(seed, &mut obs);
+            fresh.reset_with_bounds(seed, low, high, &mut obs).unwrap();
             assert_eq!(obs, want, "{name} reset {line}");
             env = Some(fresh);
             episodes += 1;
-        } else if let Some(e) = env.as_mut() {
+        } else {
+            let e = env.as_mut().unwrap();
             let r = e.step(f[c_act].parse().unwrap(), &mut obs).unwrap();
             assert_eq!(obs, want, "{name} {line}");
             assert_eq!(
@@ -139,16 +143,16 @@ fn trait_replay(name: &str, id: &str) -> (usize, usize, usize) {
             steps += 1;
         }
     }
-    (episodes, continuing, steps)
+    (episodes, continuing, bounded, steps)
 }
 
 #[test]
 fn registry_and_trait_reproduce_the_goldens() {
-    // Episodes with custom bounds are skipped here (CartPole 25, Acrobot 24-25, MountainCar 26-27).
-    assert_eq!(trait_replay("cartpole.csv", "cartpole"), (29, 2, 9133 - 25));
-    assert_eq!(trait_replay("acrobot.csv", "acrobot"), (28, 2, 6806 - 101));
+    // (episodes, continuing-RNG episodes, custom-bounds episodes, steps)
+    assert_eq!(trait_replay("cartpole.csv", "cartpole"), (30, 2, 1, 9133));
+    assert_eq!(trait_replay("acrobot.csv", "acrobot"), (30, 2, 2, 6806));
     assert_eq!(
         trait_replay("mountaincar.csv", "mountaincar"),
-        (30, 2, 4863 - 500)
+        (32, 2, 2, 4863)
     );
 }

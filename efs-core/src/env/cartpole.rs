@@ -205,6 +205,16 @@ impl Env for CartPole {
         let _ = self.reset_with_bounds(seed, None, None, obs);
     }
 
+    fn reset_with_bounds(
+        &mut self,
+        seed: Option<u64>,
+        low: Option<f64>,
+        high: Option<f64>,
+        obs: &mut [f64],
+    ) -> Result<(), EnvError> {
+        CartPole::reset_with_bounds(self, seed, low, high, obs)
+    }
+
     fn set_state(&mut self, state: &[f64], obs: &mut [f64]) -> Result<(), EnvError> {
         check_state(state, Self::STATE_NAMES)?;
         self.state.copy_from_slice(state);

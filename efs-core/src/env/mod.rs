@@ -86,6 +86,26 @@ pub trait Env: Send {
     /// Gymnasium's `reset(seed=...)` does; `None` continues the current stream.
     /// Writes the first observation into `obs` (length [`Env::obs_dim`]).
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f64]);
+    /// `reset(seed, options={"low": low, "high": high})`: starts an episode with custom
+    /// bounds for the initial-state draws (`None` keeps a default bound). The default
+    /// implementation supports only `(None, None)`, which is [`Env::reset`]; environments with
+    /// Gymnasium-style reset bounds override it. Invalid bounds are [`EnvError::BadOption`].
+    fn reset_with_bounds(
+        &mut self,
+        seed: Option<u64>,
+        low: Option<f64>,
+        high: Option<f64>,
+        obs: &mut [f64],
+    ) -> Result<(), EnvError> {
+        if low.is_some() || high.is_some() {
+            return Err(EnvError::BadOption(format!(
+                "`{}` does not take reset bounds",
+                self.id()
+            )));
+        }
+        self.reset(seed, obs);
+        Ok(())
+    }
     /// Starts an episode from a given internal state (layout [`Env::state_names`]).
     fn set_state(&mut self, state: &[f64], obs: &mut [f64]) -> Result<(), EnvError>;
     /// The current internal state (layout [`Env::state_names`]).
@@ -186,6 +206,68 @@ mod tests {
             .next()
             .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
             && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+    }
+
+    /// An environment that relies on the trait's default `reset_with_bounds`.
+    struct Fixed(usize);
+
+    impl Env for Fixed {
+        fn id(&self) -> &'static str {
+            "fixed"
+        }
+        fn obs_names(&self) -> &'static [&'static str] {
+            &["k"]
+        }
+        fn action_names(&self) -> &'static [&'static str] {
+            &["go"]
+        }
+        fn max_steps(&self) -> usize {
+            1
+        }
+        fn state_names(&self) -> &'static [&'static str] {
+            &["k"]
+        }
+        fn reset(&mut self, _seed: Option<u64>, obs: &mut [f64]) {
+            self.0 += 1;
+            obs[0] = self.0 as f64;
+        }
+        fn set_state(&mut self, _state: &[f64], _obs: &mut [f64]) -> Result<(), EnvError> {
+            Ok(())
+        }
+        fn state(&self) -> Vec<f64> {
+            vec![self.0 as f64]
+        }
+        fn step(&mut self, _action: usize, _obs: &mut [f64]) -> Result<StepResult, EnvError> {
+            Ok(StepResult {
+                reward: 0.0,
+                terminated: true,
+                truncated: true,
+            })
+        }
+    }
+
+    #[test]
+    fn default_reset_with_bounds() {
+        let mut env = Fixed(0);
+        let mut obs = [0.0];
+        env.reset_with_bounds(Some(1), None, None, &mut obs)
+            .unwrap();
+        assert_eq!(obs, [1.0]);
+        assert!(matches!(
+            env.reset_with_bounds(None, Some(0.0), None, &mut obs),
+            Err(EnvError::BadOption(_))
+        ));
+        assert_eq!(obs, [1.0], "a rejected reset does not reset");
+        let mut cp = make("cartpole", &EnvOptions::default()).unwrap();
+        let mut obs = [0.0; 4];
+        cp.reset_with_bounds(Some(3), Some(1.0), Some(1.0), &mut obs)
+            .unwrap();
+        assert_eq!(cp.state(), vec![1.0; 4]);
+        assert!(
+            cp.reset_with_bounds(None, Some(2.0), Some(1.0), &mut obs)
+                .is_err()
+        );
+        assert_eq!(cp.state(), vec![1.0; 4]);
     }
 
     #[test]
