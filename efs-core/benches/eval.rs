@@ -20,7 +20,11 @@ fn dag(ops: &[Op]) -> Dag {
     for i in 0..NODES {
         let op = ops[i % ops.len()];
         let (a, b) = (prev[prev.len() - 1], prev[prev.len() - 2]);
-        let id = if op.arity() == 2 { dag.binary(op, a, b) } else { dag.unary(op, a) };
+        let id = if op.arity() == 2 {
+            dag.binary(op, a, b)
+        } else {
+            dag.unary(op, a)
+        };
         prev.push(id);
     }
     dag

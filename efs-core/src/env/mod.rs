@@ -6,7 +6,20 @@
 
 use std::fmt;
 
+pub mod acrobot;
+pub mod cartpole;
+mod episode;
 pub mod ib;
+pub mod mountaincar;
+pub mod npmath;
+pub mod reference;
+pub mod rollout;
+pub mod seeding;
+
+pub use acrobot::{Acrobot, Dynamics};
+pub use cartpole::{CartPole, Integrator};
+pub use ib::{IbConfig, IndustrialBenchmark};
+pub use mountaincar::MountainCar;
 
 /// What one call to [`Env::step`] returns besides the observation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,6 +55,9 @@ pub enum EnvError {
     /// An option that does not make sense for this environment.
     #[error("invalid option: {0}")]
     BadOption(String),
+    /// `step` was called before the first reset, or after a step that terminated the episode.
+    #[error("reset needed: {0}")]
+    NeedsReset(String),
 }
 
 /// A discrete-action episodic environment.
@@ -72,6 +88,26 @@ pub trait Env: Send {
     /// Gymnasium's `reset(seed=...)` does; `None` continues the current stream.
     /// Writes the first observation into `obs` (length [`Env::obs_dim`]).
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f64]);
+    /// `reset(seed, options={"low": low, "high": high})`: starts an episode with custom
+    /// bounds for the initial-state draws (`None` keeps a default bound). The default
+    /// implementation supports only `(None, None)`, which is [`Env::reset`]; environments with
+    /// Gymnasium-style reset bounds override it. Invalid bounds are [`EnvError::BadOption`].
+    fn reset_with_bounds(
+        &mut self,
+        seed: Option<u64>,
+        low: Option<f64>,
+        high: Option<f64>,
+        obs: &mut [f64],
+    ) -> Result<(), EnvError> {
+        if low.is_some() || high.is_some() {
+            return Err(EnvError::BadOption(format!(
+                "`{}` does not take reset bounds",
+                self.id()
+            )));
+        }
+        self.reset(seed, obs);
+        Ok(())
+    }
     /// Starts an episode from a given internal state (layout [`Env::state_names`]).
     fn set_state(&mut self, state: &[f64], obs: &mut [f64]) -> Result<(), EnvError>;
     /// The current internal state (layout [`Env::state_names`]).
@@ -83,5 +119,242 @@ pub trait Env: Send {
 impl fmt::Debug for dyn Env {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Env").field("id", &self.id()).finish()
+    }
+}
+
+/// The ids [`make`] accepts.
+pub const ENV_IDS: &[&str] = &["cartpole", "acrobot", "mountaincar", "industrial-benchmark"];
+
+/// Construction options for [`make`]. Fields an environment does not use are ignored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvOptions {
+    /// The step limit; `None` keeps the environment's default (CartPole 500, Acrobot 500,
+    /// MountainCar 200). Must be at least 1, as in Gymnasium's `TimeLimit`.
+    pub max_steps: Option<usize>,
+    /// A dynamics variant: CartPole `default`/`euler` or `semi_implicit`; Acrobot
+    /// `default`/`book` or `nips`; MountainCar only `default`. `None` means `default`.
+    pub variant: Option<String>,
+    /// Industrial Benchmark: the setpoint `p` (default 50.0).
+    pub ib_setpoint: f64,
+    /// Industrial Benchmark: keep the setpoint fixed (default true).
+    pub ib_stationary: bool,
+    /// Factor applied to the Industrial Benchmark's reward −cost (default 1.0). The EFS
+    /// protocol uses 0.01, so that an episode's return is Σ −cost/100, the scale of the
+    /// paper's tables. The classic-control tasks ignore it.
+    pub ib_reward_scale: f64,
+}
+
+impl Default for EnvOptions {
+    fn default() -> Self {
+        Self {
+            max_steps: None,
+            variant: None,
+            ib_setpoint: 50.0,
+            ib_stationary: true,
+            ib_reward_scale: 1.0,
+        }
+    }
+}
+
+/// Builds an environment from its registry id (see [`ENV_IDS`]).
+pub fn make(id: &str, opts: &EnvOptions) -> Result<Box<dyn Env>, EnvError> {
+    if opts.max_steps == Some(0) {
+        return Err(EnvError::BadOption(
+            "max_steps must be at least 1".to_string(),
+        ));
+    }
+    let variant = opts.variant.as_deref().unwrap_or("default");
+    let bad_variant =
+        || EnvError::BadOption(format!("environment `{id}` has no variant `{variant}`"));
+    match id {
+        "cartpole" => {
+            let integrator = match variant {
+                "default" | "euler" => Integrator::Euler,
+                "semi_implicit" => Integrator::SemiImplicit,
+                _ => return Err(bad_variant()),
+            };
+            let env = CartPole::new()
+                .with_integrator(integrator)
+                .with_max_steps(opts.max_steps.unwrap_or(CartPole::DEFAULT_MAX_STEPS));
+            Ok(Box::new(env))
+        }
+        "acrobot" => {
+            let dynamics = match variant {
+                "default" | "book" => Dynamics::Book,
+                "nips" => Dynamics::Nips,
+                _ => return Err(bad_variant()),
+            };
+            let env = Acrobot::new()
+                .with_dynamics(dynamics)
+                .with_max_steps(opts.max_steps.unwrap_or(Acrobot::DEFAULT_MAX_STEPS));
+            Ok(Box::new(env))
+        }
+        "mountaincar" => {
+            if variant != "default" {
+                return Err(bad_variant());
+            }
+            let env = MountainCar::new()
+                .with_max_steps(opts.max_steps.unwrap_or(MountainCar::DEFAULT_MAX_STEPS));
+            Ok(Box::new(env))
+        }
+        ib::ID => {
+            if variant != "default" {
+                return Err(bad_variant());
+            }
+            let config = IbConfig {
+                setpoint: opts.ib_setpoint,
+                stationary: opts.ib_stationary,
+                max_steps: opts.max_steps.unwrap_or(1000),
+                reward_scale: opts.ib_reward_scale,
+                ..IbConfig::default()
+            };
+            Ok(Box::new(IndustrialBenchmark::new(config)?))
+        }
+        _ => Err(EnvError::UnknownEnv(id.to_string())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn is_ident(s: &str) -> bool {
+        let mut chars = s.chars();
+        chars
+            .next()
+            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+            && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+    }
+
+    /// An environment that relies on the trait's default `reset_with_bounds`.
+    struct Fixed(usize);
+
+    impl Env for Fixed {
+        fn id(&self) -> &'static str {
+            "fixed"
+        }
+        fn obs_names(&self) -> &'static [&'static str] {
+            &["k"]
+        }
+        fn action_names(&self) -> &'static [&'static str] {
+            &["go"]
+        }
+        fn max_steps(&self) -> usize {
+            1
+        }
+        fn state_names(&self) -> &'static [&'static str] {
+            &["k"]
+        }
+        fn reset(&mut self, _seed: Option<u64>, obs: &mut [f64]) {
+            self.0 += 1;
+            obs[0] = self.0 as f64;
+        }
+        fn set_state(&mut self, _state: &[f64], _obs: &mut [f64]) -> Result<(), EnvError> {
+            Ok(())
+        }
+        fn state(&self) -> Vec<f64> {
+            vec![self.0 as f64]
+        }
+        fn step(&mut self, _action: usize, _obs: &mut [f64]) -> Result<StepResult, EnvError> {
+            Ok(StepResult {
+                reward: 0.0,
+                terminated: true,
+                truncated: true,
+            })
+        }
+    }
+
+    #[test]
+    fn default_reset_with_bounds() {
+        let mut env = Fixed(0);
+        let mut obs = [0.0];
+        env.reset_with_bounds(Some(1), None, None, &mut obs)
+            .unwrap();
+        assert_eq!(obs, [1.0]);
+        assert!(matches!(
+            env.reset_with_bounds(None, Some(0.0), None, &mut obs),
+            Err(EnvError::BadOption(_))
+        ));
+        assert_eq!(obs, [1.0], "a rejected reset does not reset");
+        let mut cp = make("cartpole", &EnvOptions::default()).unwrap();
+        let mut obs = [0.0; 4];
+        cp.reset_with_bounds(Some(3), Some(1.0), Some(1.0), &mut obs)
+            .unwrap();
+        assert_eq!(cp.state(), vec![1.0; 4]);
+        assert!(
+            cp.reset_with_bounds(None, Some(2.0), Some(1.0), &mut obs)
+                .is_err()
+        );
+        assert_eq!(cp.state(), vec![1.0; 4]);
+    }
+
+    #[test]
+    fn registry() {
+        let dims = [
+            ("cartpole", 4, 2, 500),
+            ("acrobot", 6, 3, 500),
+            ("mountaincar", 2, 3, 200),
+            ("industrial-benchmark", 6, 27, 1000),
+        ];
+        assert_eq!(ENV_IDS.len(), dims.len());
+        for (id, obs_dim, n_actions, max_steps) in dims {
+            assert!(ENV_IDS.contains(&id));
+            let env = make(id, &EnvOptions::default()).unwrap();
+            assert_eq!(env.id(), id);
+            assert_eq!(env.obs_dim(), obs_dim);
+            assert_eq!(env.n_actions(), n_actions);
+            assert_eq!(env.max_steps(), max_steps);
+            for name in env
+                .obs_names()
+                .iter()
+                .chain(env.action_names())
+                .chain(env.state_names())
+            {
+                assert!(is_ident(name), "{id}: {name}");
+            }
+            let opts = EnvOptions {
+                max_steps: Some(17),
+                ..EnvOptions::default()
+            };
+            assert_eq!(make(id, &opts).unwrap().max_steps(), 17);
+            let zero = EnvOptions {
+                max_steps: Some(0),
+                ..EnvOptions::default()
+            };
+            assert!(matches!(make(id, &zero), Err(EnvError::BadOption(_))));
+            let odd = EnvOptions {
+                variant: Some("odd".into()),
+                ..EnvOptions::default()
+            };
+            assert!(matches!(make(id, &odd), Err(EnvError::BadOption(_))));
+        }
+        let v = |s: &str| EnvOptions {
+            variant: Some(s.into()),
+            ..EnvOptions::default()
+        };
+        assert!(make("cartpole", &v("semi_implicit")).is_ok());
+        assert!(make("acrobot", &v("nips")).is_ok());
+        assert!(make("mountaincar", &v("nips")).is_err());
+        assert_eq!(
+            make("pendulum", &EnvOptions::default()).unwrap_err(),
+            EnvError::UnknownEnv("pendulum".into())
+        );
+        let scaled = EnvOptions {
+            ib_reward_scale: 0.01,
+            max_steps: Some(3),
+            ..EnvOptions::default()
+        };
+        let mut ib = make("industrial-benchmark", &scaled).unwrap();
+        assert_eq!((ib.obs_dim(), ib.n_actions(), ib.max_steps()), (6, 27, 3));
+        let mut obs = [0.0; 6];
+        ib.reset(Some(0), &mut obs);
+        let r = ib.step(13, &mut obs).unwrap();
+        assert_eq!(
+            r.reward.to_bits(),
+            (-(3.0 * obs[4] + obs[5]) * 0.01).to_bits(),
+            "reward = -cost/100"
+        );
+        assert_eq!(EnvOptions::default().ib_setpoint, 50.0);
+        assert!(EnvOptions::default().ib_stationary);
     }
 }
