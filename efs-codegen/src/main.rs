@@ -8,6 +8,8 @@ use anyhow::{Context as _, Result};
 use clap::{Parser, Subcommand};
 use efs_core::policy::{ValidPolicy, load_policy};
 
+mod cli_env;
+
 /// Turn a black-box RL agent into a small, readable controller.
 ///
 /// efs-codegen derives interpretable policies from trained networks by Evolutionary Feature
@@ -51,6 +53,9 @@ enum Command {
         #[arg(long)]
         exact: bool,
     },
+    /// Environments: replay reference trajectories, roll policies out.
+    #[command(subcommand)]
+    Env(cli_env::EnvCommand),
 }
 
 fn main() -> ExitCode {
@@ -80,6 +85,7 @@ fn run(cli: Cli) -> Result<()> {
             out.flush().context("writing the output")?;
             Ok(())
         }
+        Command::Env(cmd) => cli_env::run(cmd),
     }
 }
 

@@ -162,3 +162,153 @@ fn bad_inputs_fail_cleanly() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+fn reference(rel: &str) -> String {
+    root()
+        .join("../shared/reference")
+        .join(rel)
+        .to_string_lossy()
+        .into_owned()
+}
+
+#[test]
+fn env_check_replays_references_and_fails_on_deviation() {
+    for (env, file) in [
+        ("mountaincar", "classic_control/mountaincar.csv"),
+        (
+            "industrial-benchmark",
+            "industrial_benchmark/ib_p080_push_fatigue.csv",
+        ),
+    ] {
+        let o = run(&[
+            "env",
+            "check",
+            "--env",
+            env,
+            "--reference",
+            &reference(file),
+        ]);
+        assert!(o.status.success(), "{env}: {}", stderr(&o));
+        assert!(
+            stdout(&o).ends_with("OK: every value matches bit for bit\n"),
+            "{}",
+            stdout(&o)
+        );
+    }
+    // Tamper with one value: the check must fail and name the column.
+    let text = std::fs::read_to_string(reference("classic_control/mountaincar.csv")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let header: Vec<&str> = lines[0].split(',').collect();
+    let col = header.iter().position(|h| *h == "after_velocity").unwrap();
+    let mut cells: Vec<String> = lines[5].split(',').map(str::to_owned).collect();
+    let v: f64 = cells[col].parse().unwrap();
+    cells[col] = format!("{:?}", v + 1e-9);
+    lines[5] = cells.join(",");
+    let dir = std::env::temp_dir().join(format!("efs-envcheck-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("mc.csv");
+    std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
+    let o = run(&[
+        "env",
+        "check",
+        "--env",
+        "mountaincar",
+        "--reference",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("the replay deviates from the reference"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(stdout(&o).contains("after_velocity"), "{}", stdout(&o));
+    let o = run(&[
+        "env",
+        "check",
+        "--env",
+        "acrobot",
+        "--reference",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("this is a mountaincar trajectory, not acrobot"),
+        "{}",
+        stderr(&o)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn env_rollout_builtin_and_file_policies() {
+    let o = run(&[
+        "env",
+        "rollout",
+        "--env",
+        "mountaincar",
+        "--policy",
+        "heuristic",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    // Gymnasium's mc_velocity heuristic over seeds 0..99 scores exactly -120.02.
+    assert_eq!(v["mean"].as_f64().unwrap(), -120.02);
+    assert_eq!(v["returns"].as_array().unwrap().len(), 100);
+    let o = run(&[
+        "env",
+        "rollout",
+        "--env",
+        "cartpole",
+        "--policy",
+        "examples/policies/cartpole_linear.json",
+        "--max-steps",
+        "1001",
+        "--episodes",
+        "20",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("return: mean 1001.000, std 0.000"),
+        "{}",
+        stdout(&o)
+    );
+    let o = run(&[
+        "env",
+        "rollout",
+        "--env",
+        "industrial-benchmark",
+        "--policy",
+        "zero",
+        "--episodes",
+        "4",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("reward = −cost × 0.01"),
+        "{}",
+        stdout(&o)
+    );
+    let o = run(&[
+        "env",
+        "rollout",
+        "--env",
+        "acrobot",
+        "--policy",
+        "examples/policies/cartpole_linear.json",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("the policy reads 4 observations"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(&["env", "rollout", "--env", "pendulum", "--policy", "random"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("unknown environment `pendulum`"),
+        "{}",
+        stderr(&o)
+    );
+}
