@@ -109,6 +109,21 @@ impl Batch {
         self.cols.get(id.index()).and_then(|c| c.as_deref())
     }
 
+    /// Stores a column computed elsewhere (e.g. by [`Batch::eval_detached`]) for node `id`,
+    /// which must be the next node this batch has not seen, or one it has seen.
+    ///
+    /// # Panics
+    /// If `id` skips nodes or the column has the wrong length.
+    #[track_caller]
+    pub fn set(&mut self, id: NodeId, col: Vec<f64>) {
+        assert_eq!(col.len(), self.n_rows, "column length");
+        match id.index().cmp(&self.cols.len()) {
+            std::cmp::Ordering::Less => self.cols[id.index()] = Some(col),
+            std::cmp::Ordering::Equal => self.cols.push(Some(col)),
+            std::cmp::Ordering::Greater => panic!("node {id} skips unseen nodes"),
+        }
+    }
+
     /// Frees a node's buffer (its column can no longer feed new nodes).
     pub fn release(&mut self, id: NodeId) {
         if let Some(c) = self.cols.get_mut(id.index()) {

@@ -1,0 +1,728 @@
+//! Evolutionary Feature Synthesis (Arnaldo, O'Reilly and Veeramachaneni, GECCO 2015), as the
+//! policy-derivation paper uses it: one regressor per action on the indicator target
+//! "the teacher chose this action", ensembled by argmax.
+//!
+//! One regressor evolves a population of features over the observations:
+//! - the population starts as the observation variables, which are always kept;
+//! - every generation composes candidates: a random operator from the allowed set applied
+//!   to random members of the population (two for a binary operator); candidates larger
+//!   than the size limit, already present, constant, non-finite anywhere on the training
+//!   rows or without variance are discarded;
+//! - candidates and evolved members compete by the f-regression statistic
+//!   `F = r² (n − 2) / (1 − r²)`; the best `feature_number` stay beside the variables;
+//! - least squares (faer, QR with column pivoting) fits the linear model on the population.
+//!
+//! **Model choice**: the data is split by episode into training rows and held-out rows
+//! (`holdout_fraction` of the episodes, drawn with the seed). Features are scored and models
+//! fitted on the training rows only; after every generation the model's mean squared error on
+//! the held-out rows is measured, and the generation with the lowest held-out error wins
+//! (earliest on ties). Its feature set is then refitted on all rows: that is the final
+//! regressor, and the `k = K` level of [`simplify`].
+
+pub mod derive;
+pub mod opsearch;
+pub mod simplify;
+pub mod stats;
+
+use std::collections::HashMap;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::dag::{Dag, Node, NodeId};
+use crate::eval::Batch;
+use crate::ops::Op;
+use crate::policy::{FORMAT_VERSION, Head, Policy, PolicyError, Provenance, ValidPolicy};
+use stats::{Fit, f_statistic, lstsq, moments};
+
+/// Every EFS setting, with the paper's defaults (Table 1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EfsParams {
+    /// Generations of one evolution (paper: 50).
+    pub generations: usize,
+    /// Evolved features kept beside the observation variables (paper: 10).
+    pub feature_number: usize,
+    /// Largest feature, in tree nodes (paper: 8).
+    pub feature_size: u64,
+    /// Candidates composed per generation.
+    pub candidates: usize,
+    /// Fraction of the episodes held out to choose the best generation.
+    pub holdout_fraction: f64,
+    /// The operators features may use.
+    pub operators: Vec<Op>,
+}
+
+impl Default for EfsParams {
+    fn default() -> Self {
+        EfsParams {
+            generations: 50,
+            feature_number: 10,
+            feature_size: 8,
+            candidates: 20,
+            holdout_fraction: 0.2,
+            operators: Op::ALL.to_vec(),
+        }
+    }
+}
+
+/// Errors of EFS: bad parameters or unusable data.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum EfsError {
+    /// A parameter out of range.
+    #[error("invalid EFS parameter: {0}")]
+    Param(String),
+    /// The data cannot be learned from.
+    #[error("unusable behaviour data: {0}")]
+    Data(String),
+    /// The derived policy did not validate (a bug, reported rather than hidden).
+    #[error("the derived policy is invalid: {0}")]
+    Policy(#[from] PolicyError),
+}
+
+/// Parameters that passed [`EfsParams::check`]: the algorithm never re-validates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidEfsParams(EfsParams);
+
+impl std::ops::Deref for ValidEfsParams {
+    type Target = EfsParams;
+    fn deref(&self) -> &EfsParams {
+        &self.0
+    }
+}
+
+impl EfsParams {
+    /// Checks the parameters once.
+    pub fn check(&self) -> Result<ValidEfsParams, EfsError> {
+        let bad = |m: String| Err(EfsError::Param(m));
+        if self.feature_size < 2 {
+            return bad(format!(
+                "feature_size must be at least 2 (got {})",
+                self.feature_size
+            ));
+        }
+        if self.candidates == 0 && self.generations > 0 && self.feature_number > 0 {
+            return bad("candidates must be at least 1".into());
+        }
+        if !(0.0..1.0).contains(&self.holdout_fraction) {
+            return bad(format!(
+                "holdout_fraction must be in [0, 1) (got {})",
+                self.holdout_fraction
+            ));
+        }
+        if self.operators.is_empty() && self.feature_number > 0 && self.generations > 0 {
+            return bad("the operator set is empty".into());
+        }
+        let mut ops = self.operators.clone();
+        ops.sort();
+        ops.dedup();
+        Ok(ValidEfsParams(EfsParams {
+            operators: ops,
+            ..self.clone()
+        }))
+    }
+}
+
+/// Behaviour data for EFS: observation columns, the teacher's action and the episode of
+/// every row.
+#[derive(Debug, Clone, Copy)]
+pub struct Samples<'a> {
+    /// One column per observation variable.
+    pub columns: &'a [Vec<f64>],
+    /// The teacher's action per row, in `0..n_actions`.
+    pub actions: &'a [u32],
+    /// The episode each row comes from (rows of one episode stay on one side of the split).
+    pub episodes: &'a [u32],
+    /// Number of actions.
+    pub n_actions: usize,
+}
+
+impl Samples<'_> {
+    /// Number of rows.
+    pub fn n_rows(&self) -> usize {
+        self.actions.len()
+    }
+
+    fn check(&self) -> Result<(), EfsError> {
+        let n = self.n_rows();
+        if self.columns.is_empty() {
+            return Err(EfsError::Data("no observation columns".into()));
+        }
+        if n < 3 {
+            return Err(EfsError::Data(format!("{n} rows; at least 3 are needed")));
+        }
+        if self.columns.iter().any(|c| c.len() != n) || self.episodes.len() != n {
+            return Err(EfsError::Data(
+                "columns, actions and episodes differ in length".into(),
+            ));
+        }
+        if let Some(&a) = self.actions.iter().find(|&&a| a as usize >= self.n_actions) {
+            return Err(EfsError::Data(format!(
+                "action {a} out of range (n_actions = {})",
+                self.n_actions
+            )));
+        }
+        for (k, c) in self.columns.iter().enumerate() {
+            if let Some(i) = c.iter().position(|v| !v.is_finite()) {
+                return Err(EfsError::Data(format!(
+                    "observation {k} is not finite at row {i}"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The stream of random numbers for one independent job, derived from a seed and a label,
+/// so that parallel jobs draw the same numbers whatever the thread count.
+pub fn job_rng(seed: u64, label: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(splitmix(
+        seed ^ splitmix(label.wrapping_add(0x51_7cc1_b727_220a)),
+    ))
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Rows split by episode into training and held-out parts.
+#[derive(Debug, Clone)]
+pub struct Split {
+    /// Training columns.
+    pub train: Vec<Vec<f64>>,
+    /// Training actions.
+    pub train_actions: Vec<u32>,
+    /// Held-out columns (empty when there is a single episode).
+    pub hold: Vec<Vec<f64>>,
+    /// Held-out actions.
+    pub hold_actions: Vec<u32>,
+}
+
+impl Split {
+    /// Splits `data` by episode: a seeded draw of `fraction` of the episodes (at least one,
+    /// and never all) is held out.
+    pub fn new(data: &Samples<'_>, fraction: f64, seed: u64) -> Split {
+        let mut eps: Vec<u32> = data.episodes.to_vec();
+        eps.sort_unstable();
+        eps.dedup();
+        let n_hold = if eps.len() < 2 || fraction <= 0.0 {
+            0
+        } else {
+            ((eps.len() as f64 * fraction).round() as usize).clamp(1, eps.len() - 1)
+        };
+        let mut rng = job_rng(seed, 0x5bd1_e995);
+        for i in (1..eps.len()).rev() {
+            eps.swap(i, rng.random_range(0..=i));
+        }
+        let held: std::collections::HashSet<u32> = eps[..n_hold].iter().copied().collect();
+        let n_obs = data.columns.len();
+        let mut s = Split {
+            train: vec![Vec::new(); n_obs],
+            train_actions: Vec::new(),
+            hold: vec![Vec::new(); n_obs],
+            hold_actions: Vec::new(),
+        };
+        for i in 0..data.n_rows() {
+            let (cols, acts) = if held.contains(&data.episodes[i]) {
+                (&mut s.hold, &mut s.hold_actions)
+            } else {
+                (&mut s.train, &mut s.train_actions)
+            };
+            for (c, col) in cols.iter_mut().zip(data.columns) {
+                c.push(col[i]);
+            }
+            acts.push(data.actions[i]);
+        }
+        s
+    }
+}
+
+fn indicator(actions: &[u32], a: usize) -> Vec<f64> {
+    actions
+        .iter()
+        .map(|&x| f64::from(u8::from(x as usize == a)))
+        .collect()
+}
+
+fn mse(fit: &Fit, cols: &[&[f64]], y: &[f64]) -> f64 {
+    if y.is_empty() {
+        return 0.0;
+    }
+    let mut pred = vec![fit.intercept; y.len()];
+    for (c, &coef) in cols.iter().zip(&fit.coefficients) {
+        for (p, &x) in pred.iter_mut().zip(*c) {
+            *p += coef * x;
+        }
+    }
+    pred.iter()
+        .zip(y)
+        .map(|(p, t)| (p - t) * (p - t))
+        .sum::<f64>()
+        / y.len() as f64
+}
+
+/// One evolved regressor for one action.
+#[derive(Debug, Clone)]
+pub struct Regressor {
+    /// The regressor's own DAG (inputs are nodes `0..n_obs`).
+    pub dag: Dag,
+    /// The evolved features of the chosen generation, most important first.
+    pub features: Vec<NodeId>,
+    /// Their f-regression statistics on the training rows.
+    pub importance: Vec<f64>,
+    /// The chosen generation (0 = the linear model on the variables).
+    pub best_generation: usize,
+    /// Held-out mean squared error after each generation (index 0: before any evolution).
+    pub holdout_mse: Vec<f64>,
+    /// Training mean squared error after each generation.
+    pub train_mse: Vec<f64>,
+}
+
+/// Evolves the regressor of action `action`.
+pub fn evolve(
+    split: &Split,
+    action: usize,
+    params: &ValidEfsParams,
+    rng: &mut ChaCha8Rng,
+) -> Regressor {
+    let n_obs = split.train.len();
+    let y = indicator(&split.train_actions, action);
+    let y_hold = indicator(&split.hold_actions, action);
+    let n = y.len();
+    let y_mean = y.iter().sum::<f64>() / n as f64;
+    let syy: f64 = y.iter().map(|t| (t - y_mean) * (t - y_mean)).sum();
+    let train_in: Vec<&[f64]> = split.train.iter().map(Vec::as_slice).collect();
+    let hold_in: Vec<&[f64]> = split.hold.iter().map(Vec::as_slice).collect();
+    let has_hold = !y_hold.is_empty();
+
+    let mut dag = Dag::new();
+    let originals: Vec<NodeId> = (0..n_obs).map(|k| dag.input(k)).collect();
+    let mut train = Batch::new(n);
+    train.extend(&dag, &train_in, None).expect("fresh batch");
+    let mut hold = Batch::new(y_hold.len());
+    hold.extend(&dag, &hold_in, None).expect("fresh batch");
+
+    // (node, F) of the evolved members, most important first.
+    let mut population: Vec<(NodeId, f64)> = Vec::new();
+    let fit_of = |pop: &[(NodeId, f64)], train: &Batch, hold: &Batch| {
+        let ids: Vec<NodeId> = originals
+            .iter()
+            .copied()
+            .chain(pop.iter().map(|p| p.0))
+            .collect();
+        let cols: Vec<&[f64]> = ids
+            .iter()
+            .map(|&id| train.column(id).expect("member column"))
+            .collect();
+        let fit = lstsq(&cols, &y);
+        let train_err = mse(&fit, &cols, &y);
+        let hold_err = if has_hold {
+            let hcols: Vec<&[f64]> = ids
+                .iter()
+                .map(|&id| hold.column(id).expect("member column"))
+                .collect();
+            mse(&fit, &hcols, &y_hold)
+        } else {
+            train_err
+        };
+        (train_err, hold_err)
+    };
+    let (t0, h0) = fit_of(&population, &train, &hold);
+    let mut train_mse = vec![t0];
+    let mut holdout_mse = vec![h0];
+    let mut best = (h0, 0usize, population.clone());
+
+    let can_grow = params.feature_number > 0 && !params.operators.is_empty();
+    for generation in 1..=params.generations {
+        if !can_grow {
+            break;
+        }
+        let parents: Vec<NodeId> = originals
+            .iter()
+            .copied()
+            .chain(population.iter().map(|p| p.0))
+            .collect();
+        let mut cands: Vec<(Node, Vec<f64>, f64)> = Vec::new();
+        for _ in 0..params.candidates {
+            let op = params.operators[rng.random_range(0..params.operators.len())];
+            let a = parents[rng.random_range(0..parents.len())];
+            let node = if op.arity() == 1 {
+                Node::Unary(op, a)
+            } else {
+                Node::Binary(op, a, parents[rng.random_range(0..parents.len())])
+            };
+            let size = 1 + node.children().map(|c| dag.size(c)).sum::<u64>();
+            if size > params.feature_size {
+                continue;
+            }
+            if let Some(id) = dag.find(&node)
+                && parents.contains(&id)
+            {
+                continue;
+            }
+            if cands.iter().any(|c| c.0 == node) {
+                continue;
+            }
+            let Ok(col) = train.eval_detached(&node, &train_in) else {
+                continue;
+            };
+            let Some(m) = moments(&col, &y, y_mean) else {
+                continue;
+            };
+            let Some(f) = f_statistic(&m, syy, n) else {
+                continue;
+            };
+            cands.push((node, col, f));
+        }
+        // Members first, so that on equal importance an incumbent is kept (stable sort).
+        let mut pool: Vec<(Result<NodeId, usize>, f64)> =
+            population.iter().map(|&(id, f)| (Ok(id), f)).collect();
+        pool.extend(cands.iter().enumerate().map(|(i, c)| (Err(i), c.2)));
+        pool.sort_by(|a, b| b.1.total_cmp(&a.1));
+        pool.truncate(params.feature_number);
+        let mut next = Vec::with_capacity(pool.len());
+        let mut changed = pool.len() != population.len();
+        for (member, f) in pool {
+            let id = match member {
+                Ok(id) => id,
+                Err(i) => {
+                    changed = true;
+                    let node = cands[i].0;
+                    let id = dag.add(node);
+                    train.set(id, std::mem::take(&mut cands[i].1));
+                    let hcol = hold
+                        .eval_detached(&node, &hold_in)
+                        .expect("children are members");
+                    hold.set(id, hcol);
+                    id
+                }
+            };
+            next.push((id, f));
+        }
+        for &(id, _) in &population {
+            if !next.iter().any(|n| n.0 == id) {
+                train.release(id);
+                hold.release(id);
+            }
+        }
+        population = next;
+        let (t, h) = if changed {
+            fit_of(&population, &train, &hold)
+        } else {
+            (train_mse[generation - 1], holdout_mse[generation - 1])
+        };
+        train_mse.push(t);
+        holdout_mse.push(h);
+        if h < best.0 {
+            best = (h, generation, population.clone());
+        }
+    }
+    let (_, best_generation, members) = best;
+    Regressor {
+        features: members.iter().map(|m| m.0).collect(),
+        importance: members.iter().map(|m| m.1).collect(),
+        dag,
+        best_generation,
+        holdout_mse,
+        train_mse,
+    }
+}
+
+/// Copies the expression of `id` from `src` into `dst` (sharing equal subexpressions),
+/// memoising already copied nodes in `map`.
+pub fn copy_expr(
+    src: &Dag,
+    id: NodeId,
+    dst: &mut Dag,
+    map: &mut HashMap<NodeId, NodeId>,
+) -> NodeId {
+    if let Some(&d) = map.get(&id) {
+        return d;
+    }
+    let live = src.reachable([id]);
+    for (i, &is_live) in live.iter().enumerate().take(id.index() + 1) {
+        let sid = NodeId::from_index(i);
+        if !is_live || map.contains_key(&sid) {
+            continue;
+        }
+        let node = match *src.node(sid) {
+            n @ (Node::Input(_) | Node::Const(_)) => n,
+            Node::Unary(op, a) => Node::Unary(op, map[&a]),
+            Node::Binary(op, a, b) => Node::Binary(op, map[&a], map[&b]),
+        };
+        map.insert(sid, dst.add(node));
+    }
+    map[&id]
+}
+
+/// The per-action feature sets of an ensemble, before fitting: for each action, the evolved
+/// features (as expressions in `dag`) in order of importance.
+#[derive(Debug, Clone)]
+pub struct FeatureSets {
+    /// The shared DAG; nodes `0..n_obs` are the inputs.
+    pub dag: Dag,
+    /// Per action, the evolved features, most important first.
+    pub features: Vec<Vec<NodeId>>,
+    /// Per action, their importance (F on the training rows).
+    pub importance: Vec<Vec<f64>>,
+}
+
+/// Merges per-action regressors into one DAG, so that a feature shared by several actions is
+/// one node.
+pub fn merge(regressors: &[Regressor], n_obs: usize) -> FeatureSets {
+    let mut dag = Dag::new();
+    for k in 0..n_obs {
+        dag.input(k);
+    }
+    let mut features = Vec::new();
+    for r in regressors {
+        let mut map = HashMap::new();
+        features.push(
+            r.features
+                .iter()
+                .map(|&f| copy_expr(&r.dag, f, &mut dag, &mut map))
+                .collect(),
+        );
+    }
+    FeatureSets {
+        dag,
+        features,
+        importance: regressors.iter().map(|r| r.importance.clone()).collect(),
+    }
+}
+
+/// Metadata of the policy being derived.
+#[derive(Debug, Clone)]
+pub struct PolicyMeta {
+    /// Environment id (or `none`).
+    pub env: String,
+    /// Observation names.
+    pub observations: Vec<String>,
+    /// Action names.
+    pub actions: Vec<String>,
+    /// The operator set.
+    pub operators: Vec<Op>,
+    /// Provenance to record.
+    pub provenance: Provenance,
+}
+
+/// A fitted ensemble: the policy and its imitation error on the data it was fitted on.
+#[derive(Debug, Clone)]
+pub struct Fitted {
+    /// The validated policy.
+    pub policy: ValidPolicy,
+    /// Σ_a Σ_i (f_a(s_i) − I_a(s_i))² / (|S| |A|), the paper's imitation MSE.
+    pub mse: f64,
+    /// Sum of the tree sizes of every term of every head (variables count 1).
+    pub total_size: u64,
+    /// Number of evolved features used, over all actions.
+    pub n_evolved: usize,
+}
+
+/// Fits each action's head by least squares on all rows: the variables plus the first `k[a]`
+/// features of action `a` (all of them when `k` is `None`). Coefficients that come out exactly
+/// zero (dependent columns) are left out of the head.
+pub fn fit_policy(
+    sets: &FeatureSets,
+    data: &Samples<'_>,
+    meta: &PolicyMeta,
+    k: Option<usize>,
+) -> Result<Fitted, EfsError> {
+    let n_obs = data.columns.len();
+    let inputs: Vec<&[f64]> = data.columns.iter().map(Vec::as_slice).collect();
+    let mut want = vec![false; sets.dag.len()];
+    let chosen: Vec<&[NodeId]> = sets
+        .features
+        .iter()
+        .map(|f| &f[..k.map_or(f.len(), |k| k.min(f.len()))])
+        .collect();
+    let roots = chosen
+        .iter()
+        .flat_map(|f| f.iter().copied())
+        .chain((0..n_obs).map(NodeId::from_index));
+    for (i, l) in sets.dag.reachable(roots).into_iter().enumerate() {
+        want[i] = l;
+    }
+    let mut batch = Batch::new(data.n_rows());
+    batch
+        .extend(&sets.dag, &inputs, Some(&want))
+        .expect("nothing released");
+    // Keep only the nodes the heads use, renumbered in arena order.
+    let mut heads_src = Vec::new();
+    let mut sq_err = 0.0;
+    for (a, feats) in chosen.iter().enumerate() {
+        let y = indicator(data.actions, a);
+        let ids: Vec<NodeId> = (0..n_obs)
+            .map(NodeId::from_index)
+            .chain(feats.iter().copied())
+            .collect();
+        let cols: Vec<&[f64]> = ids
+            .iter()
+            .map(|&id| batch.column(id).expect("wanted"))
+            .collect();
+        let fit = lstsq(&cols, &y);
+        sq_err += mse(&fit, &cols, &y) * y.len() as f64;
+        let terms: Vec<(NodeId, f64)> = ids
+            .iter()
+            .zip(&fit.coefficients)
+            .filter(|(_, c)| **c != 0.0)
+            .map(|(&id, &c)| (id, c))
+            .collect();
+        heads_src.push((fit.intercept, terms));
+    }
+    let mut dag = Dag::new();
+    let mut map = HashMap::new();
+    for k in 0..n_obs {
+        map.insert(NodeId::from_index(k), dag.input(k));
+    }
+    let heads: Vec<Head> = heads_src
+        .iter()
+        .map(|(intercept, terms)| {
+            let mut features = Vec::new();
+            let mut coefficients = Vec::new();
+            for &(id, c) in terms {
+                features.push(copy_expr(&sets.dag, id, &mut dag, &mut map).index() as u32);
+                coefficients.push(c);
+            }
+            Head {
+                intercept: *intercept,
+                features,
+                coefficients,
+            }
+        })
+        .collect();
+    let n_evolved = chosen.iter().map(|f| f.len()).sum();
+    let policy = Policy {
+        format_version: FORMAT_VERSION,
+        env: meta.env.clone(),
+        observations: meta.observations.clone(),
+        actions: meta.actions.clone(),
+        operators: meta.operators.clone(),
+        nodes: dag.nodes().to_vec(),
+        heads,
+        provenance: meta.provenance.clone(),
+    }
+    .validate()?;
+    let total_size = policy
+        .heads()
+        .iter()
+        .flatten()
+        .map(|&(id, _)| policy.dag().size(id))
+        .sum();
+    let mse = sq_err / (data.n_rows() * data.n_actions) as f64;
+    Ok(Fitted {
+        policy,
+        mse,
+        total_size,
+        n_evolved,
+    })
+}
+
+/// The outcome of evolving every action's regressor.
+#[derive(Debug, Clone)]
+pub struct Evolution {
+    /// Per action.
+    pub regressors: Vec<Regressor>,
+    /// The merged feature sets.
+    pub sets: FeatureSets,
+}
+
+/// Evolves one regressor per action (in parallel; each action draws from its own stream, so
+/// the result does not depend on the thread count).
+pub fn evolve_all(
+    data: &Samples<'_>,
+    params: &ValidEfsParams,
+    seed: u64,
+) -> Result<Evolution, EfsError> {
+    data.check()?;
+    let split = Split::new(data, params.holdout_fraction, seed);
+    if split.train_actions.len() < 3 {
+        return Err(EfsError::Data(
+            "fewer than 3 training rows after the split".into(),
+        ));
+    }
+    let regressors: Vec<Regressor> = (0..data.n_actions)
+        .into_par_iter()
+        .map(|a| evolve(&split, a, params, &mut job_rng(seed, a as u64 + 1)))
+        .collect();
+    let sets = merge(&regressors, data.columns.len());
+    Ok(Evolution { regressors, sets })
+}
+
+/// Behaviour recorded from a policy: what [`Samples`] borrows.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Recording {
+    /// One column per observation variable.
+    pub columns: Vec<Vec<f64>>,
+    /// The action chosen at every row.
+    pub actions: Vec<u32>,
+    /// The episode index (0-based) of every row.
+    pub episodes: Vec<u32>,
+    /// Number of actions of the environment.
+    pub n_actions: usize,
+}
+
+impl Recording {
+    /// Runs `policy` for `episodes` episodes (episode i reset with seed `seed + i`) and
+    /// records every visited state with the action taken there.
+    pub fn record(
+        make_env: &(dyn Fn() -> Box<dyn crate::env::Env> + Sync),
+        policy: &(dyn Fn(&[f64]) -> usize + Sync),
+        episodes: usize,
+        seed: u64,
+    ) -> Result<Recording, crate::env::EnvError> {
+        type Episode = Result<(Vec<Vec<f64>>, Vec<u32>), crate::env::EnvError>;
+        let per_episode: Vec<Episode> = (0..episodes)
+            .into_par_iter()
+            .map(|e| {
+                let mut env = make_env();
+                let mut obs = vec![0.0; env.obs_dim()];
+                env.reset(Some(seed + e as u64), &mut obs);
+                let mut rows = Vec::new();
+                let mut acts = Vec::new();
+                loop {
+                    let a = policy(&obs);
+                    rows.push(obs.clone());
+                    acts.push(a as u32);
+                    let r = env.step(a, &mut obs)?;
+                    if r.terminated || r.truncated {
+                        break;
+                    }
+                }
+                Ok((rows, acts))
+            })
+            .collect();
+        let probe = make_env();
+        let mut rec = Recording {
+            columns: vec![Vec::new(); probe.obs_dim()],
+            n_actions: probe.n_actions(),
+            ..Recording::default()
+        };
+        for (e, ep) in per_episode.into_iter().enumerate() {
+            let (rows, acts) = ep?;
+            for row in rows {
+                for (c, v) in rec.columns.iter_mut().zip(row) {
+                    c.push(v);
+                }
+            }
+            rec.episodes
+                .extend(std::iter::repeat_n(e as u32, acts.len()));
+            rec.actions.extend(acts);
+        }
+        Ok(rec)
+    }
+
+    /// The recording as EFS input.
+    pub fn samples(&self) -> Samples<'_> {
+        Samples {
+            columns: &self.columns,
+            actions: &self.actions,
+            episodes: &self.episodes,
+            n_actions: self.n_actions,
+        }
+    }
+}

@@ -1,0 +1,219 @@
+//! EFS end to end on small behaviour datasets: determinism, learning a non-linear rule, and
+//! degenerate data.
+
+use efs_core::efs::{EfsError, EfsParams, PolicyMeta, Recording, Samples, evolve_all, fit_policy};
+use efs_core::env::{self, EnvOptions};
+use efs_core::ops::Op;
+
+fn meta(env: &str, obs: &[&str], actions: &[&str], ops: &[Op]) -> PolicyMeta {
+    PolicyMeta {
+        env: env.into(),
+        observations: obs.iter().map(|s| s.to_string()).collect(),
+        actions: actions.iter().map(|s| s.to_string()).collect(),
+        operators: ops.to_vec(),
+        provenance: Default::default(),
+    }
+}
+
+fn cartpole_recording(teacher: &(dyn Fn(&[f64]) -> usize + Sync), episodes: usize) -> Recording {
+    let make = || env::make("cartpole", &EnvOptions::default()).unwrap();
+    Recording::record(&make, teacher, episodes, 1000).unwrap()
+}
+
+/// A teacher with a curved decision boundary.
+fn curved(o: &[f64]) -> usize {
+    usize::from(o[3] + 0.5 * o[2] > 0.3 * o[1] * o[1] - 0.05)
+}
+
+fn accuracy(p: &efs_core::policy::ValidPolicy, rec: &Recording) -> f64 {
+    let mut hits = 0;
+    for i in 0..rec.actions.len() {
+        let obs: Vec<f64> = rec.columns.iter().map(|c| c[i]).collect();
+        hits += usize::from(p.act(&obs) as u32 == rec.actions[i]);
+    }
+    hits as f64 / rec.actions.len() as f64
+}
+
+#[test]
+fn same_seed_same_bytes_for_any_thread_count() {
+    let rec = cartpole_recording(&curved, 12);
+    let params = EfsParams {
+        generations: 12,
+        ..EfsParams::default()
+    }
+    .check()
+    .unwrap();
+    let m = meta(
+        "cartpole",
+        &["x", "x_dot", "theta", "theta_dot"],
+        &["push_left", "push_right"],
+        &params.operators,
+    );
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let evo = evolve_all(&rec.samples(), &params, 7).unwrap();
+            fit_policy(&evo.sets, &rec.samples(), &m, None)
+                .unwrap()
+                .policy
+                .to_json()
+        })
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+    let other_seed = {
+        let evo = evolve_all(&rec.samples(), &params, 8).unwrap();
+        fit_policy(&evo.sets, &rec.samples(), &m, None)
+            .unwrap()
+            .policy
+            .to_json()
+    };
+    assert_ne!(one, other_seed, "the seed matters");
+}
+
+#[test]
+fn evolved_features_beat_the_linear_model_on_a_curved_rule() {
+    let rec = cartpole_recording(&curved, 40);
+    let ops = [Op::Add, Op::Sub, Op::Mul, Op::Square, Op::Abs];
+    let params = EfsParams {
+        generations: 30,
+        operators: ops.to_vec(),
+        ..EfsParams::default()
+    }
+    .check()
+    .unwrap();
+    let m = meta(
+        "cartpole",
+        &["x", "x_dot", "theta", "theta_dot"],
+        &["push_left", "push_right"],
+        &ops,
+    );
+    let evo = evolve_all(&rec.samples(), &params, 3).unwrap();
+    let linear = fit_policy(&evo.sets, &rec.samples(), &m, Some(0)).unwrap();
+    let full = fit_policy(&evo.sets, &rec.samples(), &m, None).unwrap();
+    assert!(
+        full.mse < linear.mse,
+        "imitation error {} vs linear {}",
+        full.mse,
+        linear.mse
+    );
+    let (acc_lin, acc_full) = (accuracy(&linear.policy, &rec), accuracy(&full.policy, &rec));
+    assert!(
+        acc_full > acc_lin + 0.01,
+        "accuracy {acc_full} vs linear {acc_lin}"
+    );
+    // The held-out error of the chosen generation is the lowest seen.
+    for r in &evo.regressors {
+        let best = r.holdout_mse[r.best_generation];
+        assert!(r.holdout_mse.iter().all(|&h| h >= best));
+        assert!(r.features.len() <= 10);
+        for &f in &r.features {
+            assert!(r.dag.size(f) <= 8);
+        }
+    }
+}
+
+fn synthetic(n: usize) -> (Vec<Vec<f64>>, Vec<u32>, Vec<u32>) {
+    let x: Vec<f64> = (0..n)
+        .map(|i| ((i * 37) % 101) as f64 / 50.0 - 1.0)
+        .collect();
+    let actions = x.iter().map(|&v| u32::from(v * v > 0.25)).collect();
+    let episodes = (0..n).map(|i| (i / 20) as u32).collect();
+    (vec![x, vec![5.0; n]], actions, episodes)
+}
+
+#[test]
+fn constant_column_and_single_action() {
+    let (cols, actions, episodes) = synthetic(400);
+    let params = EfsParams {
+        generations: 10,
+        ..EfsParams::default()
+    }
+    .check()
+    .unwrap();
+    let m = meta("none", &["a", "b"], &["no", "yes"], &params.operators);
+    let data = Samples {
+        columns: &cols,
+        actions: &actions,
+        episodes: &episodes,
+        n_actions: 2,
+    };
+    let evo = evolve_all(&data, &params, 1).unwrap();
+    let fitted = fit_policy(&evo.sets, &data, &m, None).unwrap();
+    // The constant column is collinear with the intercept: it never gets a coefficient.
+    for head in fitted.policy.heads() {
+        assert!(
+            head.iter().all(|&(id, _)| id.index() != 1),
+            "constant input in a head"
+        );
+    }
+    assert!(
+        fitted.mse < 0.05,
+        "x² > 0.25 is easy with square: mse {}",
+        fitted.mse
+    );
+    // All rows show action 0: the model predicts it everywhere.
+    let zeros = vec![0u32; actions.len()];
+    let data = Samples {
+        actions: &zeros,
+        ..data
+    };
+    let evo = evolve_all(&data, &params, 1).unwrap();
+    let fitted = fit_policy(&evo.sets, &data, &m, None).unwrap();
+    assert_eq!(fitted.policy.act(&[0.3, 5.0]), 0);
+    let s = fitted.policy.scores(&[0.3, 5.0]);
+    assert!((s[0] - 1.0).abs() < 1e-12 && s[1].abs() < 1e-12, "{s:?}");
+}
+
+#[test]
+fn unusable_data_is_refused() {
+    let (mut cols, actions, episodes) = synthetic(100);
+    let params = EfsParams::default().check().unwrap();
+    cols[0][17] = f64::NAN;
+    let data = Samples {
+        columns: &cols,
+        actions: &actions,
+        episodes: &episodes,
+        n_actions: 2,
+    };
+    assert_eq!(
+        evolve_all(&data, &params, 1).unwrap_err(),
+        EfsError::Data("observation 0 is not finite at row 17".into())
+    );
+    cols[0][17] = 0.0;
+    let data = Samples {
+        columns: &cols,
+        actions: &actions,
+        episodes: &episodes,
+        n_actions: 1,
+    };
+    assert!(
+        evolve_all(&data, &params, 1)
+            .unwrap_err()
+            .to_string()
+            .contains("action 1 out of range")
+    );
+    let bad = EfsParams {
+        holdout_fraction: 1.0,
+        ..EfsParams::default()
+    };
+    assert!(
+        bad.check()
+            .unwrap_err()
+            .to_string()
+            .contains("holdout_fraction")
+    );
+    let bad = EfsParams {
+        operators: vec![],
+        ..EfsParams::default()
+    };
+    assert!(
+        bad.check()
+            .unwrap_err()
+            .to_string()
+            .contains("operator set is empty")
+    );
+}
