@@ -88,14 +88,12 @@ impl Batch {
 
     fn compute(&self, node: &Node, inputs: &[&[f64]]) -> Result<Vec<f64>, Released> {
         let col = |id: NodeId| self.cols[id.index()].as_deref().ok_or(Released(id.index()));
-        let mut out = vec![0.0; self.n_rows];
-        match *node {
-            Node::Input(k) => out.copy_from_slice(inputs[k as usize]),
-            Node::Const(c) => out.fill(c),
-            Node::Unary(op, a) => op.apply1_slice(col(a)?, &mut out),
-            Node::Binary(op, a, b) => op.apply2_slice(col(a)?, col(b)?, &mut out),
-        }
-        Ok(out)
+        Ok(match *node {
+            Node::Input(k) => inputs[k as usize].to_vec(),
+            Node::Const(c) => vec![c; self.n_rows],
+            Node::Unary(op, a) => op.apply1_vec(col(a)?),
+            Node::Binary(op, a, b) => op.apply2_vec(col(a)?, col(b)?),
+        })
     }
 
     /// Evaluates `node` over all rows without adding it to the DAG (for scoring a candidate

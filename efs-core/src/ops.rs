@@ -261,6 +261,59 @@ impl Op {
         }
     }
 
+    /// Applies a unary operator element-wise into a new vector (no zero-filling first).
+    pub fn apply1_vec(self, a: &[f64]) -> Vec<f64> {
+        let mut out = Vec::with_capacity(a.len());
+        // Extending from an exact-size iterator writes each element once (no zero-fill).
+        macro_rules! map {
+            ($f:expr) => {
+                out.extend(a.iter().map(|&x| $f(x)))
+            };
+        }
+        match self {
+            Op::Neg => map!(|x: f64| -x),
+            Op::Logistic => map!(logistic),
+            Op::Log2 => map!(protected_log2),
+            Op::Ln => map!(protected_ln),
+            Op::Log10 => map!(protected_log10),
+            Op::SqrtAbs => map!(|x: f64| x.abs().sqrt()),
+            Op::Cube => map!(|x: f64| x * x * x),
+            Op::Square => map!(|x: f64| x * x),
+            Op::Cbrt => map!(cbrt),
+            Op::Sin => map!(f64::sin),
+            Op::Cos => map!(f64::cos),
+            Op::Abs => map!(f64::abs),
+            _ => out.resize(a.len(), f64::NAN),
+        }
+        out
+    }
+
+    /// Applies a binary operator element-wise into a new vector.
+    ///
+    /// # Panics
+    /// If the inputs differ in length.
+    #[track_caller]
+    pub fn apply2_vec(self, a: &[f64], b: &[f64]) -> Vec<f64> {
+        assert_eq!(a.len(), b.len(), "apply2_vec: length mismatch");
+        let mut out = Vec::with_capacity(a.len());
+        macro_rules! zip {
+            ($f:expr) => {
+                out.extend(a.iter().zip(b).map(|(&x, &y)| $f(x, y)))
+            };
+        }
+        match self {
+            Op::Add => zip!(|x: f64, y: f64| x + y),
+            Op::Sub => zip!(|x: f64, y: f64| x - y),
+            Op::Mul => zip!(|x: f64, y: f64| x * y),
+            Op::Div => zip!(protected_div),
+            Op::Mod => zip!(protected_mod),
+            Op::Max => zip!(max),
+            Op::Min => zip!(min),
+            _ => out.resize(a.len(), f64::NAN),
+        }
+        out
+    }
+
     /// Applies a binary operator element-wise: `out[i] = op(a[i], b[i])`.
     #[track_caller]
     pub fn apply2_slice(self, a: &[f64], b: &[f64], out: &mut [f64]) {
@@ -465,6 +518,7 @@ mod tests {
         let mut out = [0.0];
         op.apply1_slice(&[a], &mut out);
         same(out[0], want);
+        same(op.apply1_vec(&[a])[0], want);
     }
 
     #[track_caller]
@@ -473,6 +527,7 @@ mod tests {
         let mut out = [0.0];
         op.apply2_slice(&[a], &[b], &mut out);
         same(out[0], want);
+        same(op.apply2_vec(&[a], &[b])[0], want);
     }
 
     /// `Op(args) => expected;` lines, compared bit for bit.

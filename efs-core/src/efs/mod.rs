@@ -45,7 +45,8 @@ pub struct EfsParams {
     pub feature_number: usize,
     /// Largest feature, in tree nodes (paper: 8).
     pub feature_size: u64,
-    /// Candidates composed per generation.
+    /// Candidates composed per generation. The paper composes `|P| − |X|` per generation, i.e.
+    /// as many as there are evolved features: the default is `feature_number`.
     pub candidates: usize,
     /// Fraction of the episodes held out to choose the best generation.
     pub holdout_fraction: f64,
@@ -59,7 +60,7 @@ impl Default for EfsParams {
             generations: 50,
             feature_number: 10,
             feature_size: 8,
-            candidates: 20,
+            candidates: 10,
             holdout_fraction: 0.2,
             operators: Op::ALL.to_vec(),
         }

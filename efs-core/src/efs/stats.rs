@@ -21,26 +21,49 @@ pub struct Moments {
     pub sxy: f64,
 }
 
+/// Sums `f(i)` over `0..n` with four interleaved accumulators (added pairwise at the end), so
+/// that the loop is not bound by the latency of one floating-point addition chain. The
+/// grouping is fixed, so the result is deterministic.
+#[inline]
+fn sum4(n: usize, f: impl Fn(usize) -> f64) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let chunks = n / 4;
+    for c in 0..chunks {
+        let i = 4 * c;
+        acc[0] += f(i);
+        acc[1] += f(i + 1);
+        acc[2] += f(i + 2);
+        acc[3] += f(i + 3);
+    }
+    for i in 4 * chunks..n {
+        acc[i - 4 * chunks] += f(i);
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
+}
+
 /// Two-pass centred moments of `x` against `y` (with `y_mean` precomputed). `None` if any
 /// value of `x` is not finite.
 pub fn moments(x: &[f64], y: &[f64], y_mean: f64) -> Option<Moments> {
-    let n = x.len() as f64;
-    let mut sum = 0.0;
-    for &v in x {
-        sum += v;
-    }
+    let n = x.len();
+    assert_eq!(y.len(), n, "moments: length mismatch");
+    let sum = sum4(n, |i| x[i]);
     if !sum.is_finite() {
         // Catches NaN and infinities (and overflow, which makes the statistic meaningless).
         return None;
     }
-    let mean = sum / n;
-    let (mut sxx, mut sxy) = (0.0, 0.0);
-    for (&v, &t) in x.iter().zip(y) {
-        let d = v - mean;
-        sxx += d * d;
-        sxy += d * (t - y_mean);
-    }
+    let mean = sum / n as f64;
+    let sxx = sum4(n, |i| (x[i] - mean) * (x[i] - mean));
+    let sxy = sum4(n, |i| (x[i] - mean) * (y[i] - y_mean));
     sxx.is_finite().then_some(Moments { mean, sxx, sxy })
+}
+
+/// Mean squared error of `pred` against `y`.
+pub fn mean_sq_err(pred: &[f64], y: &[f64]) -> f64 {
+    assert_eq!(pred.len(), y.len(), "mean_sq_err: length mismatch");
+    if y.is_empty() {
+        return 0.0;
+    }
+    sum4(y.len(), |i| (pred[i] - y[i]) * (pred[i] - y[i])) / y.len() as f64
 }
 
 /// The f-regression statistic of a feature for a target with centred sum of squares `syy`
@@ -120,7 +143,7 @@ pub fn lstsq(columns: &[&[f64]], y: &[f64]) -> Fit {
     let mut scale = vec![0.0; p];
     scale[0] = (n as f64).sqrt() / 2.0;
     for (j, c) in columns.iter().enumerate() {
-        scale[j + 1] = c.iter().map(|v| v * v).sum::<f64>().sqrt();
+        scale[j + 1] = sum4(n, |i| c[i] * c[i]).sqrt();
     }
     let mut a = Mat::<f64>::zeros(n, p);
     for j in 0..p {
