@@ -8,6 +8,7 @@ use anyhow::{Context as _, Result};
 use clap::{Parser, Subcommand};
 use efs_core::policy::{ValidPolicy, load_policy};
 
+mod cli_derive;
 mod cli_env;
 
 /// Turn a black-box RL agent into a small, readable controller.
@@ -53,6 +54,10 @@ enum Command {
         #[arg(long)]
         exact: bool,
     },
+    /// Derive a policy from a teacher's behaviour: operator search, EFS, simplification,
+    /// evaluation; writes `policy.json` and `REPORT.md` into `--out` (default
+    /// `generated/<env>`).
+    Derive(cli_derive::DeriveArgs),
     /// Environments: replay reference trajectories, roll policies out.
     #[command(subcommand)]
     Env(cli_env::EnvCommand),
@@ -86,6 +91,10 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Env(cmd) => cli_env::run(cmd),
+        Command::Derive(args) => {
+            let line: Vec<String> = std::env::args().skip(1).collect();
+            cli_derive::run(&args, &format!("efs-codegen {}", line.join(" ")))
+        }
     }
 }
 

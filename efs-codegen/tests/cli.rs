@@ -312,3 +312,81 @@ fn env_rollout_builtin_and_file_policies() {
         stderr(&o)
     );
 }
+
+#[test]
+fn derive_writes_a_deterministic_policy_and_report() {
+    let dir = std::env::temp_dir().join(format!("efs-derive-{}", std::process::id()));
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "derive",
+            "--env",
+            "mountaincar",
+            "--teacher",
+            "heuristic",
+            "--generations",
+            "6",
+            "--episodes",
+            "10",
+            "--data-episodes",
+            "10",
+            "--seed",
+            "3",
+            "--json",
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([out.display().to_string()])
+        .collect()
+    };
+    let run_with = |threads: &str, out: &Path| {
+        let o = Command::new(env!("CARGO_BIN_EXE_efs-codegen"))
+            .args(args(out))
+            .env("RAYON_NUM_THREADS", threads)
+            .current_dir(root())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_str::<serde_json::Value>(&stdout(&o)).unwrap()
+    };
+    let (a, b) = (dir.join("one"), dir.join("two"));
+    let summary = run_with("1", &a);
+    run_with("2", &b);
+    let pa = std::fs::read_to_string(a.join("policy.json")).unwrap();
+    assert_eq!(
+        pa,
+        std::fs::read_to_string(b.join("policy.json")).unwrap(),
+        "thread count changed the policy"
+    );
+    let policy = efs_core::policy::load_policy(&a.join("policy.json")).unwrap();
+    assert_eq!(policy.policy().provenance.seed, Some(3));
+    assert_eq!(policy.policy().provenance.episodes, Some(10));
+    let reward = summary["reward"].as_f64().unwrap();
+    assert_eq!(policy.policy().provenance.reward, Some(reward));
+    // The recorded reward is what the policy really earns on seeds 0..9.
+    let o = run(&[
+        "env",
+        "rollout",
+        "--env",
+        "mountaincar",
+        "--episodes",
+        "10",
+        "--json",
+        "--policy",
+        a.join("policy.json").to_str().unwrap(),
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["mean"].as_f64().unwrap(), reward);
+    let report = std::fs::read_to_string(a.join("REPORT.md")).unwrap();
+    for needle in [
+        "# EFS policy for `mountaincar`",
+        "## Simplification",
+        "| 0 |",
+        "**shipped**",
+        "## Operator search",
+        "## Time per stage",
+    ] {
+        assert!(report.contains(needle), "REPORT.md lacks {needle:?}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

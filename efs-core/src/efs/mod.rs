@@ -21,6 +21,7 @@
 
 pub mod derive;
 pub mod opsearch;
+pub mod report;
 pub mod simplify;
 pub mod stats;
 
@@ -573,7 +574,8 @@ pub fn fit_policy(
             .filter(|(_, c)| **c != 0.0)
             .map(|(&id, &c)| (id, c))
             .collect();
-        heads_src.push((fit.intercept, terms));
+        // `+ 0.0` turns an intercept of -0 into +0 (same scores, tidier files).
+        heads_src.push((fit.intercept + 0.0, terms));
     }
     let mut dag = Dag::new();
     let mut map = HashMap::new();

@@ -1,0 +1,301 @@
+//! `efs-codegen derive`: from a teacher's behaviour (or a user's data) to a shipped policy.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context as _, Result, bail};
+use clap::Args;
+use efs_core::efs::derive::{self, DeriveConfig, Event};
+use efs_core::efs::report::{ReportContext, render};
+use efs_core::efs::{PolicyMeta, Recording, Samples};
+use efs_core::env;
+use efs_core::policy::Provenance;
+
+/// Options of `derive`.
+#[derive(Debug, Args)]
+pub struct DeriveArgs {
+    /// The environment (`cartpole`, `acrobot`, `mountaincar`, `industrial-benchmark`), or
+    /// `none` with `--data` for imitation only.
+    #[arg(long)]
+    pub env: String,
+    /// The teacher to imitate: a teacher directory, card, safetensors or ONNX file, or
+    /// `heuristic` (a built-in rule, for smoke tests). Default: the shipped teacher
+    /// `generated/teachers/<env>/`, or `heuristic` if none is shipped.
+    #[arg(long, conflicts_with = "data")]
+    pub teacher: Option<String>,
+    /// Behaviour data to learn from instead of running a teacher (CSV as written by
+    /// `collect`: observation columns named as the environment names them, and an
+    /// `action` column).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Seed of the run (evolution, operator search, data split).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Skip the operator search and evolve with all 19 operators.
+    #[arg(long)]
+    pub no_opsearch: bool,
+    /// Evaluation episodes (seeds 0..N, disjoint from the data's).
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// Episodes of teacher behaviour to record (seeds 10 000 onwards).
+    #[arg(long, default_value_t = 100)]
+    pub data_episodes: usize,
+    /// EFS generations.
+    #[arg(long, default_value_t = 50)]
+    pub generations: usize,
+    /// Output directory (default `generated/<env>`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// First seed of the recorded behaviour episodes, apart from the evaluation seeds 0..N.
+pub const DATA_SEED: u64 = 10_000;
+
+struct Behaviour {
+    rec: Recording,
+    source: String,
+    teacher_label: Option<String>,
+    dataset_digest: String,
+    teacher: Option<Box<dyn Fn(&[f64]) -> usize + Sync>>,
+}
+
+fn heuristic(id: &str) -> Result<Box<dyn Fn(&[f64]) -> usize + Sync>> {
+    Ok(match id {
+        "cartpole" => Box::new(|o: &[f64]| usize::from(o[2] + 0.5 * o[3] > 0.0)),
+        "mountaincar" => Box::new(|o: &[f64]| if o[1] >= 0.0 { 2 } else { 0 }),
+        "acrobot" => Box::new(|o: &[f64]| if o[5] > 0.0 { 2 } else { 0 }),
+        "industrial-benchmark" => Box::new(|_: &[f64]| env::ib::NO_CHANGE_ACTION),
+        _ => bail!("no built-in heuristic for `{id}`"),
+    })
+}
+
+fn digest_recording(rec: &Recording) -> String {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    for c in &rec.columns {
+        for v in c {
+            h.update(v.to_le_bytes());
+        }
+    }
+    for (a, e) in rec.actions.iter().zip(&rec.episodes) {
+        h.update(a.to_le_bytes());
+        h.update(e.to_le_bytes());
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
+    if a.data.is_some() {
+        bail!("--data is not available yet in this build; use --teacher");
+    }
+    let spec = a.teacher.clone().unwrap_or_else(|| "heuristic".to_owned());
+    if spec != "heuristic" {
+        bail!(
+            "{spec}: loading teacher networks is not available yet in this build; use --teacher heuristic"
+        );
+    }
+    let teacher = heuristic(&a.env)?;
+    let make = || env::make(&a.env, opts).expect("options checked");
+    let rec = Recording::record(&make, &*teacher, a.data_episodes, DATA_SEED)?;
+    let digest = digest_recording(&rec);
+    Ok(Behaviour {
+        source: format!("built-in heuristic for {}", a.env),
+        teacher_label: Some("heuristic".into()),
+        dataset_digest: digest,
+        rec,
+        teacher: Some(teacher),
+    })
+}
+
+/// Runs `derive`.
+pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
+    let started = Instant::now();
+    let env_id = (a.env != "none").then(|| a.env.clone());
+    let mut cfg = DeriveConfig::paper(env_id.as_deref(), a.seed);
+    cfg.episodes = a.episodes;
+    cfg.efs.generations = a.generations;
+    if a.no_opsearch {
+        cfg.opsearch = None;
+    }
+    if env_id.is_none() && a.data.is_none() {
+        bail!("--env none needs --data");
+    }
+    let probe = match &env_id {
+        Some(id) => Some(env::make(id, &cfg.env_options)?),
+        None => None,
+    };
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("generated").join(&a.env));
+    let b = behaviour(a, &cfg.env_options)?;
+    let samples: Samples<'_> = b.rec.samples();
+    let (observations, actions) = match &probe {
+        Some(e) => (
+            e.obs_names().iter().map(|s| s.to_string()).collect(),
+            e.action_names().iter().map(|s| s.to_string()).collect(),
+        ),
+        None => bail!("--env none needs --data"),
+    };
+    let meta = PolicyMeta {
+        env: a.env.clone(),
+        observations,
+        actions,
+        operators: vec![],
+        provenance: Provenance {
+            seed: Some(a.seed),
+            teacher: b.teacher_label.clone(),
+            dataset_digest: Some(b.dataset_digest.clone()),
+            tool_version: env!("CARGO_PKG_VERSION").to_owned(),
+            ..Provenance::default()
+        },
+    };
+    let bars = Bars::new();
+    let derived = derive::derive(&cfg, &samples, &meta, &|e| bars.event(e))?;
+    bars.finish();
+    // The chosen level, with its reward recorded in the provenance.
+    let chosen = &derived.levels[derived.chosen];
+    let mut policy = chosen.fitted.policy.clone().into_policy();
+    policy.provenance.reward = chosen.reward;
+    policy.provenance.episodes = env_id.as_ref().map(|_| a.episodes as u64);
+    let policy = policy.validate().context("the derived policy")?;
+    let teacher_reward = match (&env_id, &b.teacher) {
+        (Some(id), Some(t)) => {
+            let make = || env::make(id, &cfg.env_options).expect("options checked");
+            Some(env::rollout::rollout(&make, &**t, a.episodes, cfg.eval_seed)?.mean_return())
+        }
+        _ => None,
+    };
+    let protocol = match env_id.as_deref() {
+        Some("industrial-benchmark") => {
+            "1000 steps at setpoint 50; return = Σ −cost/100 per step".to_owned()
+        }
+        Some(id) => format!(
+            "step limit {}",
+            env::make(id, &cfg.env_options)?.max_steps()
+        ),
+        None => String::new(),
+    };
+    let ctx = ReportContext {
+        command: command_line.to_owned(),
+        env: env_id.clone(),
+        protocol,
+        source: b.source.clone(),
+        data: format!(
+            "{} rows from {} episodes (seeds {} to {}), sha256 `{}`",
+            samples.n_rows(),
+            a.data_episodes,
+            DATA_SEED,
+            DATA_SEED + a.data_episodes as u64 - 1,
+            b.dataset_digest
+        ),
+        teacher_reward,
+        evaluation: format!(
+            "{} episodes, seeds {} to {}",
+            a.episodes,
+            cfg.eval_seed,
+            cfg.eval_seed + a.episodes as u64 - 1
+        ),
+    };
+    let mut final_derived = derived;
+    let chosen_index = final_derived.chosen;
+    final_derived.levels[chosen_index].fitted.policy = policy.clone();
+    let report = render(&final_derived, &ctx);
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    policy.save(&out.join("policy.json"))?;
+    efs_core::json::write_atomic(&out.join("REPORT.md"), report.as_bytes())
+        .with_context(|| format!("writing {}", out.join("REPORT.md").display()))?;
+    let elapsed = started.elapsed().as_secs_f64();
+    let chosen = &final_derived.levels[chosen_index];
+    if a.json {
+        let v = serde_json::json!({
+            "env": a.env,
+            "policy": out.join("policy.json").display().to_string(),
+            "report": out.join("REPORT.md").display().to_string(),
+            "operators": final_derived.operators.iter().map(|o| o.name()).collect::<Vec<_>>(),
+            "k": chosen.k,
+            "total_feature_size": chosen.fitted.total_size,
+            "imitation_mse": chosen.fitted.mse,
+            "reward": chosen.reward,
+            "teacher_reward": teacher_reward,
+            "seconds": elapsed,
+        });
+        print!("{}", efs_core::json::to_pretty_string(&v));
+    } else {
+        println!("derived a policy for {} in {elapsed:.1} s", a.env);
+        println!(
+            "  operators   {}",
+            final_derived
+                .operators
+                .iter()
+                .map(|o| o.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        println!(
+            "  features    k = {} per action, total feature size {}",
+            chosen.k, chosen.fitted.total_size
+        );
+        println!("  imitation   MSE {:.6}", chosen.fitted.mse);
+        if let Some(r) = chosen.reward {
+            let t = teacher_reward
+                .map(|t| format!(" (teacher {t:.3})"))
+                .unwrap_or_default();
+            println!("  return      {r:.3} over {} episodes{t}", a.episodes);
+        }
+        println!(
+            "  wrote       {} and {}",
+            out.join("policy.json").display(),
+            out.join("REPORT.md").display()
+        );
+    }
+    Ok(())
+}
+
+/// Progress bars for the pipeline's stages.
+struct Bars {
+    bar: std::sync::Mutex<Option<indicatif::ProgressBar>>,
+}
+
+impl Bars {
+    fn new() -> Bars {
+        Bars {
+            bar: std::sync::Mutex::new(None),
+        }
+    }
+
+    fn event(&self, e: Event) {
+        let mut guard = self.bar.lock().unwrap_or_else(|p| p.into_inner());
+        match e {
+            Event::Start(name, total) => {
+                let bar = indicatif::ProgressBar::new(total);
+                bar.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "{msg:>16} [{bar:40}] {pos}/{len} ({elapsed})",
+                    )
+                    .expect("valid template")
+                    .progress_chars("=> "),
+                );
+                bar.set_message(name);
+                *guard = Some(bar);
+            }
+            Event::Tick => {
+                if let Some(b) = guard.as_ref() {
+                    b.inc(1);
+                }
+            }
+            Event::Finish => {
+                if let Some(b) = guard.take() {
+                    b.finish_and_clear();
+                }
+            }
+        }
+    }
+
+    fn finish(&self) {
+        self.event(Event::Finish);
+    }
+}

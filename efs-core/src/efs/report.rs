@@ -1,0 +1,162 @@
+//! The `REPORT.md` of a derivation.
+
+use std::fmt::Write as _;
+
+use super::derive::Derived;
+use crate::infix::literal;
+
+/// What the report says besides the derivation itself.
+#[derive(Debug, Clone, Default)]
+pub struct ReportContext {
+    /// The command that reproduces the run.
+    pub command: String,
+    /// The environment id, or `None` for imitation only.
+    pub env: Option<String>,
+    /// How returns are measured (step limit, reward scale), one line.
+    pub protocol: String,
+    /// Where the behaviour came from (teacher file and digest, or data file).
+    pub source: String,
+    /// Rows and episodes of the behaviour data, and its digest.
+    pub data: String,
+    /// The teacher's mean return on the evaluation episodes, when known.
+    pub teacher_reward: Option<f64>,
+    /// Evaluation episodes and their seeds, one line.
+    pub evaluation: String,
+}
+
+fn fmt_reward(r: Option<f64>) -> String {
+    r.map_or("–".to_owned(), |r| format!("{r:.3}"))
+}
+
+/// Renders the report. Timings are the only part that changes between identical runs.
+pub fn render(d: &Derived, ctx: &ReportContext) -> String {
+    let mut s = String::new();
+    let policy = d.policy();
+    let meta = policy.policy();
+    let _ = writeln!(s, "# EFS policy for `{}`\n", meta.env);
+    let _ = writeln!(s, "Reproduce with:\n\n```sh\n{}\n```\n", ctx.command);
+    let chosen = &d.levels[d.chosen];
+    let _ = writeln!(s, "## Summary\n");
+    let _ = writeln!(s, "| | |\n|---|---|");
+    let _ = writeln!(s, "| behaviour | {} |", ctx.source);
+    let _ = writeln!(s, "| data | {} |", ctx.data);
+    if ctx.env.is_some() {
+        let _ = writeln!(s, "| evaluation | {} |", ctx.evaluation);
+        let _ = writeln!(s, "| protocol | {} |", ctx.protocol);
+        let _ = writeln!(s, "| policy mean return | {} |", fmt_reward(chosen.reward));
+        let _ = writeln!(
+            s,
+            "| teacher mean return | {} |",
+            fmt_reward(ctx.teacher_reward)
+        );
+        if let (Some(p), Some(t)) = (chosen.reward, ctx.teacher_reward) {
+            let verdict = if p > t {
+                "yes"
+            } else if p == t {
+                "tie"
+            } else {
+                "no"
+            };
+            let _ = writeln!(s, "| beats the teacher | {verdict} ({:+.3}) |", p - t);
+        }
+    } else {
+        let _ = writeln!(s, "| evaluation | none: imitation only (no environment) |");
+    }
+    let _ = writeln!(s, "| imitation MSE | {:.6} |", chosen.fitted.mse);
+    let _ = writeln!(
+        s,
+        "| size | k = {}: at most {} evolved features per action, total feature size {} |",
+        chosen.k, chosen.k, chosen.fitted.total_size
+    );
+    let ops: Vec<&str> = d.operators.iter().map(|o| o.name()).collect();
+    let _ = writeln!(s, "| operator set | {} |", ops.join(", "));
+    let _ = writeln!(s, "| policy digest | `{}` |\n", policy.digest());
+
+    let _ = writeln!(s, "## Policy\n");
+    let _ = writeln!(s, "The action is the first index with the highest score.\n");
+    let _ = writeln!(s, "```text");
+    for (a, head) in policy.heads().iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "score[{a}] {} = {}",
+            meta.actions[a],
+            literal(policy.intercept(a))
+        );
+        for &(id, c) in head {
+            let _ = writeln!(s, "    + ({}) * {}", literal(c), policy.formula(id));
+        }
+    }
+    let _ = writeln!(s, "```\n");
+
+    let _ = writeln!(s, "## Simplification\n");
+    let _ = writeln!(
+        s,
+        "Each action's evolved features ranked by the p-value of their F statistic; level k refits \
+         least squares on the observation variables plus the top k. The shipped level is marked.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| k | total feature size | imitation MSE | mean return | |\n|---|---|---|---|---|"
+    );
+    for l in &d.levels {
+        let mark = if l.k == d.chosen { "**shipped**" } else { "" };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.6} | {} | {mark} |",
+            l.k,
+            l.fitted.total_size,
+            l.fitted.mse,
+            fmt_reward(l.reward)
+        );
+    }
+    let _ = writeln!(s);
+
+    if let Some(search) = &d.opsearch {
+        let _ = writeln!(s, "## Operator search\n");
+        let _ = writeln!(
+            s,
+            "{} operator sets scored (each by a short EFS run: 2/5 of the generations, 1/5 of the \
+             episodes, on seeds apart from the evaluation's). Best per GA generation: {}.\n",
+            search.evaluated.len(),
+            search
+                .best_per_generation
+                .iter()
+                .map(|f| format!("{f:.3}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        let mut top = search.evaluated.clone();
+        top.sort_by(|a, b| {
+            b.fitness
+                .total_cmp(&a.fitness)
+                .then(a.chromosome.len().cmp(&b.chromosome.len()))
+        });
+        let _ = writeln!(s, "| fitness | operators |\n|---|---|");
+        for sc in top.iter().take(10) {
+            let names: Vec<&str> = sc.chromosome.ops().iter().map(|o| o.name()).collect();
+            let _ = writeln!(s, "| {:.3} | {} |", sc.fitness, names.join(", "));
+        }
+        let _ = writeln!(s);
+    }
+
+    let _ = writeln!(s, "## Evolution\n");
+    let _ = writeln!(
+        s,
+        "| action | chosen generation | held-out MSE at 0 | held-out MSE chosen |\n|---|---|---|---|"
+    );
+    for (a, r) in d.evolution.regressors.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.6} | {:.6} |",
+            meta.actions[a], r.best_generation, r.holdout_mse[0], r.holdout_mse[r.best_generation]
+        );
+    }
+    let _ = writeln!(s);
+
+    let _ = writeln!(s, "## Time per stage\n");
+    let _ = writeln!(s, "| stage | seconds |\n|---|---|");
+    for (stage, t) in &d.timings {
+        let _ = writeln!(s, "| {stage} | {:.2} |", t.as_secs_f64());
+    }
+    s
+}
