@@ -11,6 +11,8 @@ use efs_core::efs::{PolicyMeta, Recording, Samples};
 use efs_core::env;
 use efs_core::policy::Provenance;
 
+use crate::cli_env::{PolicyFn, builtin};
+
 /// Options of `derive`.
 #[derive(Debug, Args)]
 pub struct DeriveArgs {
@@ -59,17 +61,7 @@ struct Behaviour {
     source: String,
     teacher_label: Option<String>,
     dataset_digest: String,
-    teacher: Option<Box<dyn Fn(&[f64]) -> usize + Sync>>,
-}
-
-fn heuristic(id: &str) -> Result<Box<dyn Fn(&[f64]) -> usize + Sync>> {
-    Ok(match id {
-        "cartpole" => Box::new(|o: &[f64]| usize::from(o[2] + 0.5 * o[3] > 0.0)),
-        "mountaincar" => Box::new(|o: &[f64]| if o[1] >= 0.0 { 2 } else { 0 }),
-        "acrobot" => Box::new(|o: &[f64]| if o[5] > 0.0 { 2 } else { 0 }),
-        "industrial-benchmark" => Box::new(|_: &[f64]| env::ib::NO_CHANGE_ACTION),
-        _ => bail!("no built-in heuristic for `{id}`"),
-    })
+    teacher: Option<PolicyFn>,
 }
 
 fn digest_recording(rec: &Recording) -> String {
@@ -97,7 +89,9 @@ fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
             "{spec}: loading teacher networks is not available yet in this build; use --teacher heuristic"
         );
     }
-    let teacher = heuristic(&a.env)?;
+    let n_actions = env::make(&a.env, opts)?.n_actions();
+    let teacher = builtin(&a.env, "heuristic", a.seed, n_actions)?
+        .ok_or_else(|| anyhow::anyhow!("no built-in heuristic for `{}`", a.env))?;
     let make = || env::make(&a.env, opts).expect("options checked");
     let rec = Recording::record(&make, &*teacher, a.data_episodes, DATA_SEED)?;
     let digest = digest_recording(&rec);

@@ -141,9 +141,11 @@ fn hash_action(obs: &[f64], seed: u64, n: usize) -> usize {
     (h % n as u64) as usize
 }
 
-type PolicyFn = Box<dyn Fn(&[f64]) -> usize + Sync>;
+/// A policy as a function from observation to action.
+pub type PolicyFn = Box<dyn Fn(&[f64]) -> usize + Sync>;
 
-fn builtin(id: &str, name: &str, seed: u64, n_actions: usize) -> Result<Option<PolicyFn>> {
+/// A built-in policy by name (`random`, `zero`, `heuristic`), or `None` for another name.
+pub fn builtin(id: &str, name: &str, seed: u64, n_actions: usize) -> Result<Option<PolicyFn>> {
     let f: PolicyFn = match (name, id) {
         ("random", _) => Box::new(move |obs: &[f64]| hash_action(obs, seed, n_actions)),
         ("zero" | "heuristic", "industrial-benchmark") => {
