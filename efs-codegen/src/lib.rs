@@ -1,2 +1,171 @@
 //! Code generation from validated policies: lowering and the Rust, C and Python backends.
+//!
+//! ```text
+//! ValidPolicy --lower--> Program --back::rust--> policy.rs   (quote + syn + prettyplease)
+//!                                \--back::c-----> policy.h, policy.c   (askama templates)
+//!                                 \-back::python-> policy.py           (askama templates)
+//! ```
+//!
+//! Backends take a [`ValidPolicy`](efs_core::policy::ValidPolicy), the proof that the policy
+//! passed validation, so they never re-check it. [`lower::Program`] fixes *what* is computed
+//! and in which order (shared nodes once, dead nodes dropped, temporaries renumbered); each
+//! backend only decides the spelling, with a [`namer::Namer`] for safe identifiers and
+//! [`text`] for anything that goes into a comment. The output is deterministic: the same
+//! policy gives the same bytes on every machine.
+//!
+//! ```
+//! use efs_core::policy::PolicyBuilder;
+//! use efs_codegen::{Lang, generate};
+//!
+//! let mut b = PolicyBuilder::new("cartpole", &["x", "x_dot", "theta", "theta_dot"], &["left", "right"]);
+//! b.head(0.0, &[]).unwrap();
+//! b.head(0.0, &[(3.0, "theta"), (1.0, "theta_dot")]).unwrap();
+//! let policy = b.build().unwrap();
+//! let files = generate(&policy, Lang::C, "cartpole").unwrap();
+//! assert_eq!(files[0].file_name("policy"), "policy.h");
+//! assert!(files[0].contents.contains("int cartpole_act(const double obs[CARTPOLE_N_OBS]);"));
+//! assert!(files[1].contents.contains("scores[1] = 0.0 + 3.0 * theta + 1.0 * theta_dot;"));
+//! ```
 #![warn(missing_docs)]
+
+use std::fmt;
+use std::str::FromStr;
+
+use efs_core::policy::ValidPolicy;
+
+pub mod back;
+pub mod lower;
+pub mod namer;
+pub mod text;
+
+/// The target languages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Lang {
+    /// C99: a header and a source file.
+    C,
+    /// Rust: one module file.
+    Rust,
+    /// Python 3: one module that is also a command-line program.
+    Python,
+}
+
+impl Lang {
+    /// Every language, in the order `--lang all` writes them.
+    pub const ALL: [Lang; 3] = [Lang::Rust, Lang::C, Lang::Python];
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Lang::C => "c",
+            Lang::Rust => "rust",
+            Lang::Python => "python",
+        }
+    }
+}
+
+impl fmt::Display for Lang {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// An unknown language name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown language `{0}` (known: c, rust, python)")]
+pub struct UnknownLang(pub String);
+
+impl FromStr for Lang {
+    type Err = UnknownLang;
+    fn from_str(s: &str) -> Result<Lang, UnknownLang> {
+        match s {
+            "c" => Ok(Lang::C),
+            "rust" => Ok(Lang::Rust),
+            "python" => Ok(Lang::Python),
+            _ => Err(UnknownLang(s.to_owned())),
+        }
+    }
+}
+
+/// One generated file: its extension and contents.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GeneratedFile {
+    /// `rs`, `h`, `c` or `py`.
+    pub extension: &'static str,
+    /// The file's text (LF line endings, ending with a newline).
+    pub contents: String,
+}
+
+impl GeneratedFile {
+    /// `stem.extension`.
+    pub fn file_name(&self, stem: &str) -> String {
+        format!("{stem}.{}", self.extension)
+    }
+}
+
+/// Any backend's error.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// From the Rust backend.
+    #[error(transparent)]
+    Rust(#[from] back::rust::Error),
+    /// From the C backend.
+    #[error(transparent)]
+    C(#[from] back::c::Error),
+    /// From the Python backend.
+    #[error(transparent)]
+    Python(#[from] back::python::Error),
+}
+
+/// Generates the files of one language for a controller called `name` (C writes the header
+/// first; its source includes `<stem>.h` with the stem `policy` — use the backend's own
+/// `write_string` to choose another).
+pub fn generate(policy: &ValidPolicy, lang: Lang, name: &str) -> Result<Vec<GeneratedFile>, Error> {
+    generate_with_stem(policy, lang, name, "policy")
+}
+
+/// As [`generate`], with the file stem the C source uses to include its header.
+pub fn generate_with_stem(
+    policy: &ValidPolicy,
+    lang: Lang,
+    name: &str,
+    stem: &str,
+) -> Result<Vec<GeneratedFile>, Error> {
+    Ok(match lang {
+        Lang::Rust => {
+            let opts = back::rust::Options {
+                name: Some(name.to_owned()),
+            };
+            vec![GeneratedFile {
+                extension: "rs",
+                contents: back::rust::write_string(policy, &opts)?,
+            }]
+        }
+        Lang::C => {
+            let opts = back::c::Options {
+                name: Some(name.to_owned()),
+                header_file: Some(format!("{stem}.h")),
+            };
+            let files = back::c::write_string(policy, &opts)?;
+            vec![
+                GeneratedFile {
+                    extension: "h",
+                    contents: files.header,
+                },
+                GeneratedFile {
+                    extension: "c",
+                    contents: files.source,
+                },
+            ]
+        }
+        Lang::Python => {
+            let opts = back::python::Options {
+                name: Some(name.to_owned()),
+            };
+            vec![GeneratedFile {
+                extension: "py",
+                contents: back::python::write_string(policy, &opts)?,
+            }]
+        }
+    })
+}

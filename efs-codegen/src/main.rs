@@ -1,11 +1,12 @@
 //! The `efs-codegen` command line.
 
 use std::io::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context as _, Result};
-use clap::{Parser, Subcommand};
+use anyhow::{Context as _, Result, bail};
+use clap::{Parser, Subcommand, ValueEnum};
+use efs_codegen::Lang;
 use efs_core::policy::{ValidPolicy, load_policy};
 
 /// Turn a black-box RL agent into a small, readable controller.
@@ -51,6 +52,52 @@ enum Command {
         #[arg(long)]
         exact: bool,
     },
+    /// Compile a policy into a standalone controller in C, Rust or Python.
+    ///
+    /// C writes a header and a source (`STEM.h`, `STEM.c`); `--lang all` writes `STEM.rs`,
+    /// `STEM.h`, `STEM.c` and `STEM.py`. The output is deterministic: the same policy gives
+    /// the same bytes on every machine.
+    Emit {
+        /// The target language.
+        #[arg(long, value_enum)]
+        lang: LangArg,
+        /// The policy file (JSON).
+        #[arg(long, short)]
+        policy: PathBuf,
+        /// The controller name: C's function and macro prefix (`NAME_act`, `NAME_N_OBS`).
+        /// Default: the environment id with `-` made `_`.
+        #[arg(long)]
+        name: Option<String>,
+        /// Where to write: a directory (files `NAME.<ext>` in it), a file (for C and `all`,
+        /// its name without extension is the stem), or `-` for standard output (Rust and
+        /// Python only). Default: `NAME.<ext>` in the current directory.
+        #[arg(long, short)]
+        output: Option<PathBuf>,
+    },
+}
+
+/// `--lang`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum LangArg {
+    /// C99: `.h` and `.c`.
+    C,
+    /// Rust: `.rs`.
+    Rust,
+    /// Python 3: `.py`.
+    Python,
+    /// All three.
+    All,
+}
+
+impl LangArg {
+    fn langs(self) -> Vec<Lang> {
+        match self {
+            LangArg::C => vec![Lang::C],
+            LangArg::Rust => vec![Lang::Rust],
+            LangArg::Python => vec![Lang::Python],
+            LangArg::All => Lang::ALL.to_vec(),
+        }
+    }
 }
 
 fn main() -> ExitCode {
@@ -80,7 +127,75 @@ fn run(cli: Cli) -> Result<()> {
             out.flush().context("writing the output")?;
             Ok(())
         }
+        Command::Emit {
+            lang,
+            policy,
+            name,
+            output,
+        } => emit(&policy, lang, name, output),
     }
+}
+
+fn emit(path: &Path, lang: LangArg, name: Option<String>, output: Option<PathBuf>) -> Result<()> {
+    let policy = load_policy(path)?;
+    let name =
+        name.unwrap_or_else(|| efs_codegen::namer::default_controller_name(&policy.policy().env));
+    efs_codegen::namer::check_controller_name(&name)?;
+    let langs = lang.langs();
+    let single_file = matches!(lang, LangArg::Rust | LangArg::Python);
+    if output.as_deref() == Some(Path::new("-")) {
+        if !single_file {
+            bail!("`-o -` (standard output) works for one file: use --lang rust or python");
+        }
+        let files = efs_codegen::generate(&policy, langs[0], &name)?;
+        let stdout = std::io::stdout();
+        let mut out = stdout.lock();
+        out.write_all(files[0].contents.as_bytes())
+            .and_then(|()| out.flush())
+            .context("writing the output")?;
+        return Ok(());
+    }
+    // Where the files go: (directory, stem), or one exact path for a single-file language.
+    let (dir, stem, exact) = match &output {
+        None => (PathBuf::from("."), name.clone(), None),
+        Some(o) if o.is_dir() || o.as_os_str().to_string_lossy().ends_with('/') => {
+            (o.clone(), name.clone(), None)
+        }
+        Some(o) => {
+            let dir = o
+                .parent()
+                .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+            let known = ["rs", "c", "h", "py"];
+            let stem_path = match o.extension().and_then(|e| e.to_str()) {
+                Some(e) if known.contains(&e) => o.with_extension(""),
+                _ => o.clone(),
+            };
+            let stem = stem_path
+                .file_name()
+                .and_then(|s| s.to_str())
+                .with_context(|| format!("{}: not a usable file name", o.display()))?
+                .to_owned();
+            (dir, stem, single_file.then(|| o.clone()))
+        }
+    };
+    let dir = if dir.as_os_str().is_empty() {
+        PathBuf::from(".")
+    } else {
+        dir
+    };
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    for lang in langs {
+        let files = efs_codegen::generate_with_stem(&policy, lang, &name, &stem)?;
+        for f in files {
+            let target = exact
+                .clone()
+                .unwrap_or_else(|| dir.join(f.file_name(&stem)));
+            efs_core::json::write_atomic(&target, f.contents.as_bytes())
+                .with_context(|| format!("writing {}", target.display()))?;
+            eprintln!("wrote {}", target.display());
+        }
+    }
+    Ok(())
 }
 
 /// Formats a coefficient for display with 4 significant digits.

@@ -1,0 +1,245 @@
+//! The C backend: a C99 header and source, rendered from `templates/c/policy.{h,c}`.
+//!
+//! API (with `NAME` the controller name and `UPPER` its upper-case form):
+//! `#define UPPER_N_OBS`, `#define UPPER_N_ACTIONS`,
+//! `void NAME_scores(const double obs[UPPER_N_OBS], double scores[UPPER_N_ACTIONS])` and
+//! `int NAME_act(const double obs[UPPER_N_OBS])`. No heap, no globals, re-entrant; the only
+//! dependency is libm. Helpers are `static inline` functions prefixed `efs_`, emitted only
+//! when used.
+
+use askama::Template;
+use efs_core::infix::literal;
+use efs_core::ops::{Op, PROTECT_EPS};
+use efs_core::policy::ValidPolicy;
+
+use super::{Helper, Line, infix_expr, input_names, score_expr, temp_name};
+use crate::Lang;
+use crate::lower::Program;
+use crate::namer::{self, Namer};
+use crate::text::{self, Flavor};
+
+/// Options of the C backend.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// The controller name (`NAME_act`); default: the environment id made an identifier.
+    pub name: Option<String>,
+    /// The header's file name, as the source `#include`s it; default `<name>.h`.
+    pub header_file: Option<String>,
+}
+
+/// The two files of a C controller.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Files {
+    /// The header (`.h`): the API.
+    pub header: String,
+    /// The source (`.c`): the implementation.
+    pub source: String,
+}
+
+/// What can go wrong generating C.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// The controller name is not a plain identifier.
+    #[error(transparent)]
+    BadName(#[from] namer::BadName),
+    /// The header file name cannot be written in an `#include "..."` line.
+    #[error(
+        "header file name {0:?} is not a plain file name (ASCII letters, digits, `_`, `-` and \
+         `.`, ending in `.h`)"
+    )]
+    BadHeaderFile(String),
+    /// Rendering a template failed.
+    #[error("rendering the C template: {0}")]
+    Template(#[from] askama::Error),
+}
+
+#[derive(Template)]
+#[template(path = "c/policy.h")]
+struct HeaderTemplate<'a> {
+    header: &'a str,
+    guard: &'a str,
+    upper: &'a str,
+    name: &'a str,
+    n_obs: usize,
+    n_actions: usize,
+}
+
+#[derive(Template)]
+#[template(path = "c/policy.c")]
+struct SourceTemplate<'a> {
+    header: &'a str,
+    include: &'a str,
+    upper: &'a str,
+    name: &'a str,
+    eps: String,
+    two54: String,
+    cbrt_p: [String; 5],
+    has_div: bool,
+    has_mod: bool,
+    has_max: bool,
+    has_min: bool,
+    has_logistic: bool,
+    has_ln: bool,
+    has_log2: bool,
+    has_log10: bool,
+    has_cbrt: bool,
+    inputs: Vec<(String, usize)>,
+    temps: Vec<Line>,
+    scores: Vec<Line>,
+}
+
+/// The polynomial coefficients of the portable cube root (FreeBSD/musl `cbrt`), the same bits
+/// as `efs_core::ops::cbrt` uses.
+pub(crate) const CBRT_COEFFICIENTS: [f64; 5] = [
+    f64::from_bits(0x3ffe03e60f61e692),
+    f64::from_bits(0xbffe28e092f02420),
+    f64::from_bits(0x3ff9f1604a49d6c2),
+    f64::from_bits(0xbfe844cbbee751d9),
+    f64::from_bits(0x3fc2b000d4e4edd7),
+];
+
+/// [`CBRT_COEFFICIENTS`] as literals.
+pub(crate) fn cbrt_coefficients() -> [String; 5] {
+    CBRT_COEFFICIENTS.map(literal)
+}
+
+/// 2^54, the scale the cube root applies to subnormal arguments.
+pub(crate) fn two54() -> String {
+    literal(f64::from_bits(0x4350000000000000))
+}
+
+fn check_header_file(file: &str) -> Result<(), Error> {
+    let ok = file.len() <= 128
+        && file.ends_with(".h")
+        && file.starts_with(|c: char| c.is_ascii_alphanumeric() || c == '_')
+        && file
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b"_-.".contains(&b));
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::BadHeaderFile(file.to_owned()))
+    }
+}
+
+/// Generates the header and the source of a C controller.
+pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Error> {
+    let name = options
+        .name
+        .clone()
+        .unwrap_or_else(|| namer::default_controller_name(&policy.policy().env));
+    namer::check_controller_name(&name)?;
+    let include = options
+        .header_file
+        .clone()
+        .unwrap_or_else(|| format!("{name}.h"));
+    check_header_file(&include)?;
+    let upper = name.to_ascii_uppercase();
+    let guard = format!("EFS_GENERATED_{upper}_H");
+    let program = Program::lower(policy);
+    let header = text::render_comment(&text::header_lines(policy, &name, Flavor::C), "//", "");
+
+    let mut reserved: Vec<String> = vec![
+        "obs".into(),
+        "scores".into(),
+        "s".into(),
+        "best".into(),
+        "i".into(),
+        format!("{name}_scores"),
+        format!("{name}_act"),
+        format!("{upper}_N_OBS"),
+        format!("{upper}_N_ACTIONS"),
+        guard.clone(),
+    ];
+    reserved.extend(Helper::ALL.iter().map(|h| format!("efs_{}", h.base_name())));
+    let reserved: Vec<&str> = reserved.iter().map(String::as_str).collect();
+    let mut namer = Namer::new(Lang::C, &reserved);
+    let inputs = input_names(&program, &policy.policy().observations, &mut namer);
+
+    let call = |op: Op, args: &[String]| -> String {
+        match (op, args) {
+            (Op::Abs, [a]) => format!("fabs({a})"),
+            (Op::SqrtAbs, [a]) => format!("sqrt(fabs({a}))"),
+            (Op::Sin, [a]) => format!("sin({a})"),
+            (Op::Cos, [a]) => format!("cos({a})"),
+            _ => {
+                let helper =
+                    Helper::for_op(op, Lang::C).expect("every other operator has a helper");
+                format!("efs_{}({})", helper.base_name(), args.join(", "))
+            }
+        }
+    };
+    let temps = program
+        .temps
+        .iter()
+        .enumerate()
+        .map(|(i, t)| Line {
+            blank: i == 0 && !program.inputs.is_empty(),
+            comment: t.feature.as_deref().map(text::formula_comment),
+            code: format!("{} = {}", temp_name(i), infix_expr(&t.inst, &inputs, &call)),
+        })
+        .collect();
+    let scores = program
+        .scores
+        .iter()
+        .enumerate()
+        .map(|(a, s)| Line {
+            blank: a == 0 && !(program.inputs.is_empty() && program.temps.is_empty()),
+            comment: Some(format!("{a}: {}", text::comment_text(&s.action))),
+            code: format!("scores[{a}] = {}", score_expr(s, &inputs)),
+        })
+        .collect();
+    let helpers = Helper::used(&program, Lang::C);
+    let has = |h: Helper| helpers.contains(&h);
+    let source = SourceTemplate {
+        header: &header,
+        include: &include,
+        upper: &upper,
+        name: &name,
+        eps: literal(PROTECT_EPS),
+        two54: two54(),
+        cbrt_p: cbrt_coefficients(),
+        has_div: has(Helper::Div),
+        has_mod: has(Helper::Mod),
+        has_max: has(Helper::Max),
+        has_min: has(Helper::Min),
+        has_logistic: has(Helper::Logistic),
+        has_ln: has(Helper::Ln),
+        has_log2: has(Helper::Log2),
+        has_log10: has(Helper::Log10),
+        has_cbrt: has(Helper::Cbrt),
+        inputs: inputs
+            .iter()
+            .enumerate()
+            .filter_map(|(k, n)| n.clone().map(|n| (n, k)))
+            .collect(),
+        temps,
+        scores,
+    }
+    .render()?;
+    let header_file = HeaderTemplate {
+        header: &header,
+        guard: &guard,
+        upper: &upper,
+        name: &name,
+        n_obs: policy.n_obs(),
+        n_actions: policy.n_actions(),
+    }
+    .render()?;
+    Ok(Files {
+        header: ensure_newline(header_file),
+        source: ensure_newline(source),
+    })
+}
+
+/// Templates end where their last line ends; files end with exactly one newline.
+pub(crate) fn ensure_newline(mut s: String) -> String {
+    while s.ends_with("\n\n") {
+        s.pop();
+    }
+    if !s.ends_with('\n') {
+        s.push('\n');
+    }
+    s
+}

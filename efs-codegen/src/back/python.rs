@@ -1,0 +1,175 @@
+//! The Python backend: one Python 3 module (standard library only), rendered from
+//! `templates/python/policy.py`.
+//!
+//! API: `N_OBS`, `N_ACTIONS`, `scores(obs) -> list[float]`, `act(obs) -> int`. Run as a
+//! program it reads CSV observation rows from stdin and prints what `efs-codegen eval
+//! --exact` prints, so the file can be checked against the interpreter with no glue.
+//!
+//! Python's `math` raises where C returns NaN or infinity (`math.sin(inf)`, `math.exp(1000)`),
+//! so `sin`, `cos` and `logistic` go through small guards; `%` is already the floored
+//! remainder the policy format specifies. Observations are converted with `float()` so that
+//! integer inputs cannot switch the arithmetic to exact integers.
+
+use askama::Template;
+use efs_core::infix::literal;
+use efs_core::ops::{Op, PROTECT_EPS};
+use efs_core::policy::ValidPolicy;
+
+use super::c::{cbrt_coefficients, ensure_newline, two54};
+use super::{Helper, Line, infix_expr, input_names, score_expr, temp_name};
+use crate::Lang;
+use crate::lower::Program;
+use crate::namer::{self, Namer};
+use crate::text::{self, Flavor};
+
+/// Options of the Python backend.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// The controller name shown in the header; default: the environment id made an
+    /// identifier.
+    pub name: Option<String>,
+}
+
+/// What can go wrong generating Python.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// The controller name is not a plain identifier.
+    #[error(transparent)]
+    BadName(#[from] namer::BadName),
+    /// Rendering the template failed.
+    #[error("rendering the Python template: {0}")]
+    Template(#[from] askama::Error),
+}
+
+#[derive(Template)]
+#[template(path = "python/policy.py")]
+struct ModuleTemplate<'a> {
+    header: &'a str,
+    n_obs: usize,
+    n_actions: usize,
+    obs_names: String,
+    action_names: String,
+    eps: String,
+    two54: String,
+    cbrt_p: [String; 5],
+    has_div: bool,
+    has_mod: bool,
+    has_max: bool,
+    has_min: bool,
+    has_logistic: bool,
+    has_ln: bool,
+    has_log2: bool,
+    has_log10: bool,
+    has_sin: bool,
+    has_cos: bool,
+    has_cbrt: bool,
+    inputs: Vec<(String, usize)>,
+    temps: Vec<Line>,
+    scores: Vec<Line>,
+    score_list: String,
+}
+
+/// A tuple body of string literals. Policy names are ASCII identifiers, so they need no
+/// escaping; anything else is replaced all the same, never escaped into the literal.
+fn string_tuple(names: &[String]) -> String {
+    let items: Vec<String> = names
+        .iter()
+        .map(|n| {
+            let safe: String = n
+                .chars()
+                .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+                .collect();
+            format!("\"{safe}\"")
+        })
+        .collect();
+    match items.len() {
+        1 => format!("{},", items[0]),
+        _ => items.join(", "),
+    }
+}
+
+/// Generates a Python controller module.
+pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, Error> {
+    let meta = policy.policy();
+    let name = options
+        .name
+        .clone()
+        .unwrap_or_else(|| namer::default_controller_name(&meta.env));
+    namer::check_controller_name(&name)?;
+    let program = Program::lower(policy);
+    let header = text::render_comment(&text::header_lines(policy, &name, Flavor::Python), "#", "");
+    let mut namer = Namer::new(
+        Lang::Python,
+        &["obs", "scores", "act", "N_OBS", "N_ACTIONS"],
+    );
+    let inputs = input_names(&program, &meta.observations, &mut namer);
+    let call = |op: Op, args: &[String]| -> String {
+        match (op, args) {
+            (Op::Abs, [a]) => format!("abs({a})"),
+            (Op::SqrtAbs, [a]) => format!("math.sqrt(abs({a}))"),
+            _ => {
+                let helper =
+                    Helper::for_op(op, Lang::Python).expect("every other operator has a helper");
+                format!("_{}({})", helper.base_name(), args.join(", "))
+            }
+        }
+    };
+    let temps = program
+        .temps
+        .iter()
+        .enumerate()
+        .map(|(i, t)| Line {
+            blank: i == 0 && !program.inputs.is_empty(),
+            comment: t.feature.as_deref().map(text::formula_comment),
+            code: format!("{} = {}", temp_name(i), infix_expr(&t.inst, &inputs, &call)),
+        })
+        .collect();
+    let scores: Vec<Line> = program
+        .scores
+        .iter()
+        .enumerate()
+        .map(|(a, s)| Line {
+            blank: a == 0 && !(program.inputs.is_empty() && program.temps.is_empty()),
+            comment: Some(format!("{a}: {}", text::comment_text(&s.action))),
+            code: format!("s{a} = {}", score_expr(s, &inputs)),
+        })
+        .collect();
+    let score_list = (0..scores.len())
+        .map(|a| format!("s{a}"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let helpers = Helper::used(&program, Lang::Python);
+    let has = |h: Helper| helpers.contains(&h);
+    let module = ModuleTemplate {
+        header: &header,
+        n_obs: policy.n_obs(),
+        n_actions: policy.n_actions(),
+        obs_names: string_tuple(&meta.observations),
+        action_names: string_tuple(&meta.actions),
+        eps: literal(PROTECT_EPS),
+        two54: two54(),
+        cbrt_p: cbrt_coefficients(),
+        has_div: has(Helper::Div),
+        has_mod: has(Helper::Mod),
+        has_max: has(Helper::Max),
+        has_min: has(Helper::Min),
+        has_logistic: has(Helper::Logistic),
+        has_ln: has(Helper::Ln),
+        has_log2: has(Helper::Log2),
+        has_log10: has(Helper::Log10),
+        has_sin: has(Helper::Sin),
+        has_cos: has(Helper::Cos),
+        has_cbrt: has(Helper::Cbrt),
+        inputs: inputs
+            .iter()
+            .enumerate()
+            .filter_map(|(k, n)| n.clone().map(|n| (n, k)))
+            .collect(),
+        temps,
+        scores,
+        score_list,
+    }
+    .render()?;
+    Ok(ensure_newline(module))
+}

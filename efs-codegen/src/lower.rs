@@ -1,0 +1,292 @@
+//! Lowering: a validated policy becomes a straight-line [`Program`] that every backend prints.
+//!
+//! The program reads the observations it needs, computes each live operator node once, in
+//! topological (arena) order, into a numbered temporary, and sums each action's score as
+//! `intercept + c0 * v0 + c1 * v1 + ...`, left to right, exactly as the interpreter does.
+//! Unreachable nodes are dropped *before* temporaries are numbered, so adding or removing a
+//! node only renumbers the temporaries after it. Constants are not given temporaries: they
+//! are printed in place as shortest round-trip literals.
+//!
+//! Lowering knows nothing about any target language: it decides *what* is computed and in
+//! which order; the backends decide only how it is spelled.
+
+use efs_core::dag::{Node, NodeId};
+use efs_core::ops::Op;
+use efs_core::policy::ValidPolicy;
+
+/// An operand: an observation component, a constant, or an earlier temporary.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Value {
+    /// Observation component `k` (`obs[k]`), read once into a local.
+    Input(usize),
+    /// A finite constant, printed in place.
+    Const(f64),
+    /// Temporary `i` of [`Program::temps`] (always an earlier one).
+    Temp(usize),
+}
+
+/// One computation of the straight-line program.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Inst {
+    /// `op(arg)`.
+    Unary(Op, Value),
+    /// `op(lhs, rhs)`.
+    Binary(Op, Value, Value),
+}
+
+impl Inst {
+    /// The operator.
+    pub fn op(&self) -> Op {
+        match *self {
+            Inst::Unary(op, _) | Inst::Binary(op, _, _) => op,
+        }
+    }
+}
+
+/// A temporary: one live operator node of the DAG.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Temp {
+    /// What it computes.
+    pub inst: Inst,
+    /// The DAG node it comes from.
+    pub node: NodeId,
+    /// The infix formula (with observation names) if some head uses this node as a feature:
+    /// backends print it as a comment beside the line.
+    pub feature: Option<String>,
+}
+
+/// One term `coef * value` of a score.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Term {
+    /// The coefficient (finite).
+    pub coef: f64,
+    /// The feature's value.
+    pub value: Value,
+}
+
+/// One action's score: `intercept + Σ coef · value`, summed left to right.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Score {
+    /// The action's name.
+    pub action: String,
+    /// The constant term (finite).
+    pub intercept: f64,
+    /// The terms in summation order.
+    pub terms: Vec<Term>,
+}
+
+/// A policy lowered to a straight-line program.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Program {
+    /// Number of observation components (the API's `N_OBS`).
+    pub n_obs: usize,
+    /// The observation components the program reads, ascending.
+    pub inputs: Vec<usize>,
+    /// The temporaries in evaluation order; each refers only to earlier ones.
+    pub temps: Vec<Temp>,
+    /// One score per action, in action order.
+    pub scores: Vec<Score>,
+    /// Which operators occur, indexed by [`Op::index`]: backends emit only the helpers used.
+    pub uses: [bool; Op::ALL.len()],
+}
+
+impl Program {
+    /// Lowers a validated policy.
+    pub fn lower(policy: &ValidPolicy) -> Program {
+        let dag = policy.dag();
+        let n_nodes = dag.len();
+        // Which nodes are features, to attach their formula.
+        let mut is_feature = vec![false; n_nodes];
+        for &(id, _) in policy.heads().iter().flatten() {
+            is_feature[id.index()] = true;
+        }
+        let mut value_of: Vec<Option<Value>> = vec![None; n_nodes];
+        let mut inputs = Vec::new();
+        let mut temps = Vec::new();
+        let mut uses = [false; Op::ALL.len()];
+        // `live_nodes` is in arena order, which is topological: children are seen first.
+        for &id in policy.live_nodes() {
+            let get = |c: NodeId, value_of: &[Option<Value>]| {
+                value_of[c.index()].expect("children are lowered before their parents")
+            };
+            let value = match *dag.node(id) {
+                Node::Input(k) => {
+                    inputs.push(k as usize);
+                    Value::Input(k as usize)
+                }
+                Node::Const(c) => Value::Const(c),
+                Node::Unary(op, a) => {
+                    let inst = Inst::Unary(op, get(a, &value_of));
+                    uses[op.index()] = true;
+                    temps.push(Temp {
+                        inst,
+                        node: id,
+                        feature: is_feature[id.index()].then(|| policy.formula(id)),
+                    });
+                    Value::Temp(temps.len() - 1)
+                }
+                Node::Binary(op, a, b) => {
+                    let inst = Inst::Binary(op, get(a, &value_of), get(b, &value_of));
+                    uses[op.index()] = true;
+                    temps.push(Temp {
+                        inst,
+                        node: id,
+                        feature: is_feature[id.index()].then(|| policy.formula(id)),
+                    });
+                    Value::Temp(temps.len() - 1)
+                }
+            };
+            value_of[id.index()] = Some(value);
+        }
+        inputs.sort_unstable();
+        inputs.dedup();
+        let actions = &policy.policy().actions;
+        let scores = policy
+            .heads()
+            .iter()
+            .enumerate()
+            .map(|(a, head)| Score {
+                action: actions[a].clone(),
+                intercept: policy.intercept(a),
+                terms: head
+                    .iter()
+                    .map(|&(id, coef)| Term {
+                        coef,
+                        value: value_of[id.index()].expect("features are live"),
+                    })
+                    .collect(),
+            })
+            .collect();
+        Program {
+            n_obs: policy.n_obs(),
+            inputs,
+            temps,
+            scores,
+            uses,
+        }
+    }
+
+    /// True if the program applies `op` somewhere.
+    pub fn uses(&self, op: Op) -> bool {
+        self.uses[op.index()]
+    }
+
+    /// Evaluates the program directly (a check of the lowering against the interpreter).
+    pub fn eval(&self, obs: &[f64]) -> Vec<f64> {
+        let mut temps = Vec::with_capacity(self.temps.len());
+        let get = |v: Value, temps: &[f64]| match v {
+            Value::Input(k) => obs[k],
+            Value::Const(c) => c,
+            Value::Temp(i) => temps[i],
+        };
+        for t in &self.temps {
+            let x = match t.inst {
+                Inst::Unary(op, a) => op.apply1(get(a, &temps)),
+                Inst::Binary(op, a, b) => op.apply2(get(a, &temps), get(b, &temps)),
+            };
+            temps.push(x);
+        }
+        self.scores
+            .iter()
+            .map(|s| {
+                let mut acc = s.intercept;
+                for t in &s.terms {
+                    acc += t.coef * get(t.value, &temps);
+                }
+                acc
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use efs_core::policy::PolicyBuilder;
+
+    fn policy() -> ValidPolicy {
+        let mut b = PolicyBuilder::new("none", &["a", "b"], &["left", "right"]);
+        b.head(0.5, &[(2.0, "sin(a) * b"), (-1.0, "b")])
+            .and_then(|b| b.head(0.0, &[(1.5, "sin(a) * b + 3.0"), (0.25, "7.5")]))
+            .unwrap();
+        b.build().unwrap()
+    }
+
+    #[test]
+    fn shared_nodes_are_computed_once_in_order() {
+        let p = Program::lower(&policy());
+        assert_eq!(p.inputs, [0, 1]);
+        let insts: Vec<_> = p.temps.iter().map(|t| t.inst.clone()).collect();
+        assert_eq!(
+            insts,
+            [
+                Inst::Unary(Op::Sin, Value::Input(0)),
+                Inst::Binary(Op::Mul, Value::Temp(0), Value::Input(1)),
+                Inst::Binary(Op::Add, Value::Temp(1), Value::Const(3.0)),
+            ]
+        );
+        assert_eq!(p.temps[0].feature, None);
+        assert_eq!(p.temps[1].feature.as_deref(), Some("sin(a) * b"));
+        assert_eq!(p.temps[2].feature.as_deref(), Some("sin(a) * b + 3.0"));
+        assert_eq!(
+            p.scores[1].terms,
+            [
+                Term {
+                    coef: 1.5,
+                    value: Value::Temp(2)
+                },
+                Term {
+                    coef: 0.25,
+                    value: Value::Const(7.5)
+                }
+            ]
+        );
+        assert!(p.uses(Op::Sin) && p.uses(Op::Mul) && p.uses(Op::Add));
+        assert!(!p.uses(Op::Cos));
+    }
+
+    #[test]
+    fn dead_nodes_are_dropped_and_temporaries_renumbered() {
+        // The same policy with two dead nodes in front: every node index shifts by two.
+        let mut raw = policy().into_policy();
+        let shift = |id: NodeId| NodeId::from_index(id.index() + 2);
+        let mut nodes = vec![
+            Node::Const(42.0),
+            Node::Unary(Op::Cos, NodeId::from_index(0)),
+        ];
+        nodes.extend(raw.nodes.iter().map(|n| match *n {
+            Node::Unary(op, a) => Node::Unary(op, shift(a)),
+            Node::Binary(op, a, b) => Node::Binary(op, shift(a), shift(b)),
+            leaf => leaf,
+        }));
+        raw.nodes = nodes;
+        for h in &mut raw.heads {
+            h.features.iter_mut().for_each(|f| *f += 2);
+        }
+        raw.operators.push(Op::Cos);
+        let p = Program::lower(&raw.validate().unwrap());
+        let base = Program::lower(&policy());
+        let insts = |p: &Program| p.temps.iter().map(|t| t.inst.clone()).collect::<Vec<_>>();
+        assert_eq!(insts(&p), insts(&base), "the dead cosine leaves no trace");
+        assert_eq!(p.scores, base.scores);
+        assert!(!p.uses(Op::Cos));
+    }
+
+    #[test]
+    fn program_evaluates_like_the_interpreter() {
+        let policy = policy();
+        let p = Program::lower(&policy);
+        for obs in [
+            [0.3, -2.0],
+            [0.0, f64::NAN],
+            [f64::INFINITY, 1.0],
+            [-0.0, -0.0],
+        ] {
+            let want = policy.scores(&obs);
+            let got = p.eval(&obs);
+            for (g, w) in got.iter().zip(&want) {
+                assert!(g.to_bits() == w.to_bits() || (g.is_nan() && w.is_nan()));
+            }
+        }
+    }
+}

@@ -1,0 +1,249 @@
+#!/usr/bin/env python3
+{{ header }}
+from __future__ import annotations
+
+import math
+import struct
+import sys
+
+# The number of observation components.
+N_OBS = {{ n_obs }}
+# The number of actions.
+N_ACTIONS = {{ n_actions }}
+
+_OBSERVATIONS = ({{ obs_names }})
+_ACTIONS = ({{ action_names }})
+{%- if has_div %}
+
+
+def _protected_div(a: float, b: float) -> float:
+    # a if |b| < 1e-6 else a / b
+    return a if abs(b) < {{ eps }} else a / b
+{%- endif %}
+{%- if has_mod %}
+
+
+def _protected_mod(a: float, b: float) -> float:
+    # The floored remainder of a by (1 if |b| < 1e-6 else b): exactly Python's float %.
+    d = 1.0 if abs(b) < {{ eps }} else b
+    return a % d
+{%- endif %}
+{%- if has_max %}
+
+
+def _max(a: float, b: float) -> float:
+    # b if b > a else a (a NaN in b never wins)
+    return b if b > a else a
+{%- endif %}
+{%- if has_min %}
+
+
+def _min(a: float, b: float) -> float:
+    # b if b < a else a (a NaN in b never wins)
+    return b if b < a else a
+{%- endif %}
+{%- if has_logistic %}
+
+
+def _logistic(a: float) -> float:
+    # 1 / (1 + exp(-a)); math.exp raises where C's exp returns inf.
+    try:
+        e = math.exp(-a)
+    except OverflowError:
+        e = math.inf
+    return 1.0 / (1.0 + e)
+{%- endif %}
+{%- if has_ln %}
+
+
+def _protected_ln(a: float) -> float:
+    # 0 if |a| < 1e-6 else ln(|a|)
+    m = abs(a)
+    return 0.0 if m < {{ eps }} else math.log(m)
+{%- endif %}
+{%- if has_log2 %}
+
+
+def _protected_log2(a: float) -> float:
+    # 0 if |a| < 1e-6 else log2(|a|)
+    m = abs(a)
+    return 0.0 if m < {{ eps }} else math.log2(m)
+{%- endif %}
+{%- if has_log10 %}
+
+
+def _protected_log10(a: float) -> float:
+    # 0 if |a| < 1e-6 else log10(|a|)
+    m = abs(a)
+    return 0.0 if m < {{ eps }} else math.log10(m)
+{%- endif %}
+{%- if has_sin %}
+
+
+def _sin(a: float) -> float:
+    # math.sin raises at +-inf, where C's sin returns NaN.
+    return math.nan if math.isinf(a) else math.sin(a)
+{%- endif %}
+{%- if has_cos %}
+
+
+def _cos(a: float) -> float:
+    # math.cos raises at +-inf, where C's cos returns NaN.
+    return math.nan if math.isinf(a) else math.cos(a)
+{%- endif %}
+{%- if has_cbrt %}
+
+
+def _cbrt(x: float) -> float:
+    # The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754 arithmetic so that
+    # it gives the same bits everywhere (libm cbrt implementations differ in the last bit).
+    p0, p1, p2 = {{ cbrt_p[0] }}, {{ cbrt_p[1] }}, {{ cbrt_p[2] }}
+    p3, p4 = {{ cbrt_p[3] }}, {{ cbrt_p[4] }}
+    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
+    hx = (bits >> 32) & 0x7FFFFFFF
+    if hx >= 0x7FF00000:
+        return x + x
+    if hx < 0x00100000:
+        bits = struct.unpack("<Q", struct.pack("<d", x * {{ two54 }}))[0]
+        hx = (bits >> 32) & 0x7FFFFFFF
+        if hx == 0:
+            return x
+        hx = hx // 3 + 696219795
+    else:
+        hx = hx // 3 + 715094163
+    bits = (bits & (1 << 63)) | (hx << 32)
+    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
+    r = (t * t) * (t / x)
+    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4))
+    bits = struct.unpack("<Q", struct.pack("<d", t))[0]
+    bits = (bits + 0x80000000) & 0xFFFFFFFFC0000000
+    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
+    s = t * t
+    r = x / s
+    w = t + t
+    r = (r - t) / (w + r)
+    return t + t * r
+{%- endif %}
+
+
+def scores(obs) -> list[float]:
+    """Every action's score for one observation (a sequence of N_OBS numbers)."""
+    if len(obs) != N_OBS:
+        raise ValueError("expected %d observation components, got %d" % (N_OBS, len(obs)))
+{%- for (local, k) in inputs %}
+    {{ local }} = float(obs[{{ k }}])
+{%- endfor %}
+{%- for line in temps %}
+{%- if line.blank %}
+{# an empty line #}
+{%- endif %}
+{%- if let Some(comment) = line.comment %}
+    # {{ comment }}
+{%- endif %}
+    {{ line.code }}
+{%- endfor %}
+{%- for line in scores %}
+{%- if line.blank %}
+{# an empty line #}
+{%- endif %}
+{%- if let Some(comment) = line.comment %}
+    # {{ comment }}
+{%- endif %}
+    {{ line.code }}
+{%- endfor %}
+    return [{{ score_list }}]
+
+
+def _argmax(s: list[float]) -> int:
+    best = 0
+    for i in range(1, len(s)):
+        if s[i] > s[best]:
+            best = i
+    return best
+
+
+def act(obs) -> int:
+    """The chosen action for one observation: the first index with the greatest score."""
+    return _argmax(scores(obs))
+
+
+def _hex(x: float) -> str:
+    # Every NaN prints as one pattern: NaN signs and payloads are not portable.
+    if math.isnan(x):
+        return "0x7ff8000000000000"
+    return "0x%016x" % struct.unpack("<Q", struct.pack("<d", x))[0]
+
+
+def _cell(text: str):
+    t = text.strip()
+    low = t.lower()
+    if low in ("nan", "+nan", "-nan"):
+        return math.nan
+    if low in ("inf", "+inf", "infinity", "+infinity"):
+        return math.inf
+    if low in ("-inf", "-infinity"):
+        return -math.inf
+    if t and all(c in "0123456789+-.eE" for c in t):
+        try:
+            return float(t)
+        except ValueError:
+            return None
+    return None
+
+
+def _main() -> int:
+    # Reads CSV observation rows from stdin (with a header naming the observations, or
+    # without one and exactly N_OBS columns) and prints what `efs-codegen eval --exact`
+    # prints: `action,<action names>`, then per row the action and each score's bits.
+    import csv
+
+    rows = [row for row in csv.reader(sys.stdin) if row]
+    if not rows:
+        sys.stderr.write("error: <stdin>: the input is empty\n")
+        return 1
+    first = rows[0]
+    width = len(first)
+    if all(_cell(c) is not None for c in first):
+        if width != N_OBS:
+            sys.stderr.write(
+                "error: <stdin>:1: no header and %d columns, but the policy has %d observations\n"
+                % (width, N_OBS)
+            )
+            return 1
+        columns = list(range(N_OBS))
+        start = 1
+    else:
+        header = [c.strip() for c in first]
+        columns = []
+        for k, name in enumerate(_OBSERVATIONS):
+            if name in header:
+                columns.append(header.index(name))
+            elif "x%d" % k in header:
+                columns.append(header.index("x%d" % k))
+            else:
+                sys.stderr.write("error: <stdin>:1: the header lacks the column %s\n" % name)
+                return 1
+        rows = rows[1:]
+        start = 2
+    out = ["action," + ",".join(_ACTIONS)]
+    for line, row in enumerate(rows, start):
+        if len(row) != width:
+            sys.stderr.write(
+                "error: <stdin>:%d: %d cells, but the first line has %d\n" % (line, len(row), width)
+            )
+            return 1
+        obs = []
+        for c in columns:
+            v = _cell(row[c])
+            if v is None:
+                sys.stderr.write("error: <stdin>:%d: not a number: %r\n" % (line, row[c]))
+                return 1
+            obs.append(v)
+        s = scores(obs)
+        out.append(",".join([str(_argmax(s))] + [_hex(x) for x in s]))
+    sys.stdout.write("\n".join(out) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_main())
