@@ -1,0 +1,123 @@
+//! Snapshot tests of the code generators, as naga does them: every policy in
+//! `tests/in/codegen/` and `examples/policies/` is compiled to each language and compared with
+//! the checked-in output in `tests/out/codegen/<lang>/`. Re-bless with
+//! `EFS_BLESS=1 cargo test -p efs-tests --test codegen_snapshots`.
+//! `codegen_compiled.rs` compiles these outputs with the real toolchains.
+
+use efs_codegen::{Lang, generate_with_stem};
+use efs_tests::{check_snapshot, codegen_inputs, controller_name};
+
+#[test]
+fn outputs_match_the_checked_in_snapshots() {
+    let inputs = codegen_inputs();
+    assert!(inputs.len() >= 9, "inputs went missing: {}", inputs.len());
+    for (stem, policy) in &inputs {
+        for lang in Lang::ALL {
+            let files = generate_with_stem(policy, lang, &controller_name(stem), stem)
+                .unwrap_or_else(|e| panic!("{stem} ({lang}): {e}"));
+            for f in files {
+                check_snapshot(
+                    &format!("tests/out/codegen/{lang}/{}", f.file_name(stem)),
+                    &f.contents,
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn output_is_deterministic_printable_ascii() {
+    for (stem, policy) in codegen_inputs() {
+        for lang in Lang::ALL {
+            let a = generate_with_stem(&policy, lang, "ctl", "ctl").unwrap();
+            let b = generate_with_stem(&policy.clone(), lang, "ctl", "ctl").unwrap();
+            assert_eq!(a, b, "{stem} ({lang}) is not deterministic");
+            for f in &a {
+                for (n, line) in f.contents.lines().enumerate() {
+                    // The one non-ASCII character is the em dash of the fixed first line.
+                    let line = line.replace("efs-codegen \u{2014} do not edit", "");
+                    assert!(
+                        line.bytes().all(|b| (0x20..0x7f).contains(&b)),
+                        "{stem}.{}:{}: {line:?}",
+                        f.extension,
+                        n + 1
+                    );
+                }
+                assert!(!f.contents.contains('\r') && f.contents.ends_with('\n'));
+                assert!(!f.contents.ends_with("\n\n"));
+            }
+        }
+    }
+}
+
+/// The lines of a file that are not comments.
+fn code_lines(lang: Lang, text: &str) -> Vec<String> {
+    text.lines()
+        .filter(|l| {
+            let t = l.trim_start();
+            match lang {
+                Lang::C | Lang::Rust => !t.starts_with("//"),
+                Lang::Python => !(t == "#" || t.starts_with("# ") || t.starts_with("#!")),
+            }
+        })
+        .map(str::to_owned)
+        .collect()
+}
+
+#[test]
+fn hostile_provenance_only_reaches_comments() {
+    let (_, hostile) = codegen_inputs()
+        .into_iter()
+        .find(|(s, _)| s == "hostile")
+        .expect("tests/in/codegen/hostile.json");
+    let mut benign = hostile.clone().into_policy();
+    benign.provenance = Default::default();
+    let benign = benign.validate().unwrap();
+    for lang in Lang::ALL {
+        let h = generate_with_stem(&hostile, lang, "ctl", "ctl").unwrap();
+        let b = generate_with_stem(&benign, lang, "ctl", "ctl").unwrap();
+        for (h, b) in h.iter().zip(&b) {
+            assert_eq!(
+                code_lines(lang, &h.contents),
+                code_lines(lang, &b.contents),
+                "{lang}: the provenance changed code, not just comments"
+            );
+            // Every comment line carrying policy text ends with a quote or the cut marker:
+            // never with a backslash that could splice the next line in C.
+            for line in h.contents.lines() {
+                assert!(!line.ends_with('\\'), "{lang}: {line}");
+            }
+            // The first two lines, where Python reads a coding declaration, are fixed.
+            let head: Vec<&str> = h.contents.lines().take(2).collect();
+            let benign_head: Vec<&str> = b.contents.lines().take(2).collect();
+            assert_eq!(head, benign_head);
+        }
+    }
+}
+
+#[test]
+fn keywords_are_renamed_in_code() {
+    let (_, p) = codegen_inputs()
+        .into_iter()
+        .find(|(s, _)| s == "keywords")
+        .expect("tests/in/codegen/keywords.json");
+    let c = &generate_with_stem(&p, Lang::C, "kw", "kw").unwrap()[1].contents;
+    for decl in [
+        "const double int_ = obs[0];",
+        "const double class_ = obs[1];",
+    ] {
+        assert!(c.contains(decl), "{decl}");
+    }
+    let rs = &generate_with_stem(&p, Lang::Rust, "kw", "kw").unwrap()[0].contents;
+    for decl in [
+        "let fn_ = obs[2];",
+        "let none = obs[4];",
+        "let self_ = obs[12];",
+    ] {
+        assert!(rs.contains(decl), "{decl}");
+    }
+    let py = &generate_with_stem(&p, Lang::Python, "kw", "kw").unwrap()[0].contents;
+    for decl in ["    def_ = float(obs[3])", "    None_ = float(obs[4])"] {
+        assert!(py.contains(decl), "{decl}");
+    }
+}
