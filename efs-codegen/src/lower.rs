@@ -7,6 +7,14 @@
 //! node only renumbers the temporaries after it. Constants are not given temporaries: they
 //! are printed in place as shortest round-trip literals.
 //!
+//! **Constant subexpressions are evaluated here**, with the interpreter's own operator
+//! functions, and emitted as their value. Left in the code, `log10(6.5)` would be folded by
+//! the C compiler, and GCC folds libm calls with MPFR, correctly rounded, which differs in the
+//! last bit from the glibc `log10` the interpreter calls at run time (the differential test
+//! found this). After folding, every transcendental call in generated code has an argument
+//! that depends on the observation, so no compiler can evaluate it early. A folded value may
+//! be infinite or NaN (`cube(1e300)`); backends spell those with their language's constants.
+//!
 //! Lowering knows nothing about any target language: it decides *what* is computed and in
 //! which order; the backends decide only how it is spelled.
 
@@ -19,7 +27,8 @@ use efs_core::policy::ValidPolicy;
 pub enum Value {
     /// Observation component `k` (`obs[k]`), read once into a local.
     Input(usize),
-    /// A finite constant, printed in place.
+    /// A constant, printed in place: a policy constant (finite) or a folded constant
+    /// subexpression (possibly infinite or NaN).
     Const(f64),
     /// Temporary `i` of [`Program::temps`] (always an earlier one).
     Temp(usize),
@@ -32,13 +41,17 @@ pub enum Inst {
     Unary(Op, Value),
     /// `op(lhs, rhs)`.
     Binary(Op, Value, Value),
+    /// A feature whose expression has no input: its value, computed at generation time
+    /// (kept as a temporary so that its formula still stands beside it).
+    Folded(f64),
 }
 
 impl Inst {
-    /// The operator.
-    pub fn op(&self) -> Op {
+    /// The operator, if the instruction applies one.
+    pub fn op(&self) -> Option<Op> {
         match *self {
-            Inst::Unary(op, _) | Inst::Binary(op, _, _) => op,
+            Inst::Unary(op, _) | Inst::Binary(op, _, _) => Some(op),
+            Inst::Folded(_) => None,
         }
     }
 }
@@ -101,37 +114,64 @@ impl Program {
             is_feature[id.index()] = true;
         }
         let mut value_of: Vec<Option<Value>> = vec![None; n_nodes];
+        // The value of each node that does not depend on the observation.
+        let mut constant: Vec<Option<f64>> = vec![None; n_nodes];
         let mut inputs = Vec::new();
         let mut temps = Vec::new();
         let mut uses = [false; Op::ALL.len()];
         // `live_nodes` is in arena order, which is topological: children are seen first.
         for &id in policy.live_nodes() {
-            let get = |c: NodeId, value_of: &[Option<Value>]| {
-                value_of[c.index()].expect("children are lowered before their parents")
+            let get = |c: NodeId| value_of[c.index()].expect("children are lowered before parents");
+            let feature = || is_feature[id.index()].then(|| policy.formula(id));
+            let node = *dag.node(id);
+            let folded = match node {
+                Node::Unary(op, a) => constant[a.index()].map(|x| op.apply1(x)),
+                Node::Binary(op, a, b) => match (constant[a.index()], constant[b.index()]) {
+                    (Some(x), Some(y)) => Some(op.apply2(x, y)),
+                    _ => None,
+                },
+                Node::Input(_) | Node::Const(_) => None,
             };
-            let value = match *dag.node(id) {
-                Node::Input(k) => {
+            let value = match (node, folded) {
+                (Node::Input(k), _) => {
                     inputs.push(k as usize);
                     Value::Input(k as usize)
                 }
-                Node::Const(c) => Value::Const(c),
-                Node::Unary(op, a) => {
-                    let inst = Inst::Unary(op, get(a, &value_of));
+                (Node::Const(c), _) => {
+                    constant[id.index()] = Some(c);
+                    Value::Const(c)
+                }
+                (_, Some(v)) => {
+                    constant[id.index()] = Some(v);
+                    match feature() {
+                        Some(formula) => {
+                            temps.push(Temp {
+                                inst: Inst::Folded(v),
+                                node: id,
+                                feature: Some(formula),
+                            });
+                            Value::Temp(temps.len() - 1)
+                        }
+                        None => Value::Const(v),
+                    }
+                }
+                (Node::Unary(op, a), None) => {
                     uses[op.index()] = true;
+                    let inst = Inst::Unary(op, get(a));
                     temps.push(Temp {
                         inst,
                         node: id,
-                        feature: is_feature[id.index()].then(|| policy.formula(id)),
+                        feature: feature(),
                     });
                     Value::Temp(temps.len() - 1)
                 }
-                Node::Binary(op, a, b) => {
-                    let inst = Inst::Binary(op, get(a, &value_of), get(b, &value_of));
+                (Node::Binary(op, a, b), None) => {
                     uses[op.index()] = true;
+                    let inst = Inst::Binary(op, get(a), get(b));
                     temps.push(Temp {
                         inst,
                         node: id,
-                        feature: is_feature[id.index()].then(|| policy.formula(id)),
+                        feature: feature(),
                     });
                     Value::Temp(temps.len() - 1)
                 }
@@ -183,6 +223,7 @@ impl Program {
             let x = match t.inst {
                 Inst::Unary(op, a) => op.apply1(get(a, &temps)),
                 Inst::Binary(op, a, b) => op.apply2(get(a, &temps), get(b, &temps)),
+                Inst::Folded(v) => v,
             };
             temps.push(x);
         }
@@ -270,6 +311,33 @@ mod tests {
         assert_eq!(insts(&p), insts(&base), "the dead cosine leaves no trace");
         assert_eq!(p.scores, base.scores);
         assert!(!p.uses(Op::Cos));
+    }
+
+    #[test]
+    fn constant_subexpressions_are_folded() {
+        let mut b = PolicyBuilder::new("none", &["a"], &["only"]);
+        b.head(
+            0.0,
+            &[
+                (1.0, "log10(-6.5) * a"),
+                (2.0, "sin(2.0 * 3.0)"),
+                (3.0, "cube(1e300) - cube(1e300)"),
+            ],
+        )
+        .unwrap();
+        let policy = b.build().unwrap();
+        let p = Program::lower(&policy);
+        let folded = Op::Log10.apply1(-6.5);
+        assert_eq!(
+            p.temps[0].inst,
+            Inst::Binary(Op::Mul, Value::Const(folded), Value::Input(0))
+        );
+        assert_eq!(p.temps[1].inst, Inst::Folded(6.0f64.sin()));
+        assert_eq!(p.temps[1].feature.as_deref(), Some("sin(2.0 * 3.0)"));
+        assert!(matches!(p.temps[2].inst, Inst::Folded(x) if x.is_nan()));
+        assert_eq!(p.temps.len(), 3);
+        assert!(p.uses(Op::Mul) && !p.uses(Op::Log10) && !p.uses(Op::Sin));
+        assert!(!p.uses(Op::Cube) && !p.uses(Op::Sub));
     }
 
     #[test]

@@ -177,7 +177,11 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
         .map(|(i, t)| Line {
             blank: i == 0 && !program.inputs.is_empty(),
             comment: t.feature.as_deref().map(text::formula_comment),
-            code: format!("{} = {}", temp_name(i), infix_expr(&t.inst, &inputs, &call)),
+            code: format!(
+                "{} = {}",
+                temp_name(i),
+                infix_expr(&t.inst, &inputs, Lang::C, &call)
+            ),
         })
         .collect();
     let scores = program
@@ -187,7 +191,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
         .map(|(a, s)| Line {
             blank: a == 0 && !(program.inputs.is_empty() && program.temps.is_empty()),
             comment: Some(format!("{a}: {}", text::comment_text(&s.action))),
-            code: format!("scores[{a}] = {}", score_expr(s, &inputs)),
+            code: format!("scores[{a}] = {}", score_expr(s, &inputs, Lang::C)),
         })
         .collect();
     let helpers = Helper::used(&program, Lang::C);

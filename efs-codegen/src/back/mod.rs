@@ -113,18 +113,32 @@ pub(crate) fn input_names(
     names
 }
 
+/// A constant in C or Python: the shortest round-trip literal, or the language's name for
+/// infinity and NaN (which only folded constant subexpressions produce).
+pub(crate) fn constant(c: f64, lang: Lang) -> String {
+    match (lang, c) {
+        (_, c) if c.is_finite() => literal(c),
+        (Lang::Python, c) if c.is_nan() => "math.nan".into(),
+        (Lang::Python, c) if c > 0.0 => "math.inf".into(),
+        (Lang::Python, _) => "-math.inf".into(),
+        (_, c) if c.is_nan() => "NAN".into(),
+        (_, c) if c > 0.0 => "INFINITY".into(),
+        _ => "-INFINITY".into(),
+    }
+}
+
 /// The spelling of an operand in C-like syntax (C, Python; Rust builds tokens the same way).
-pub(crate) fn operand(v: Value, inputs: &[Option<String>]) -> String {
+pub(crate) fn operand(v: Value, inputs: &[Option<String>], lang: Lang) -> String {
     match v {
         Value::Input(k) => inputs[k].clone().expect("read inputs are named"),
-        Value::Const(c) => literal(c),
+        Value::Const(c) => constant(c, lang),
         Value::Temp(i) => temp_name(i),
     }
 }
 
-/// True for a constant whose literal starts with `-`.
+/// True for a constant whose spelling starts with `-`.
 pub(crate) fn is_negative_literal(v: Value) -> bool {
-    matches!(v, Value::Const(c) if c.is_sign_negative())
+    matches!(v, Value::Const(c) if c.is_sign_negative() && !c.is_nan())
 }
 
 /// An instruction in the infix syntax C and Python share: `+ - *`, prefix `-`, `x * x` for
@@ -132,11 +146,13 @@ pub(crate) fn is_negative_literal(v: Value) -> bool {
 pub(crate) fn infix_expr(
     inst: &Inst,
     inputs: &[Option<String>],
+    lang: Lang,
     call: &dyn Fn(Op, &[String]) -> String,
 ) -> String {
     match *inst {
+        Inst::Folded(c) => constant(c, lang),
         Inst::Binary(op, a, b) => {
-            let (a, b) = (operand(a, inputs), operand(b, inputs));
+            let (a, b) = (operand(a, inputs, lang), operand(b, inputs, lang));
             match op {
                 Op::Add => format!("{a} + {b}"),
                 Op::Sub => format!("{a} - {b}"),
@@ -145,7 +161,7 @@ pub(crate) fn infix_expr(
             }
         }
         Inst::Unary(op, v) => {
-            let a = operand(v, inputs);
+            let a = operand(v, inputs, lang);
             match op {
                 // `--x` would be a decrement in C: a negative literal keeps its parentheses.
                 Op::Neg if is_negative_literal(v) => format!("-({a})"),
@@ -162,7 +178,7 @@ pub(crate) fn infix_expr(
 /// A negative coefficient is written as subtraction of its magnitude, which IEEE-754 defines
 /// as the same operation (`s + (-c) * v` and `s - c * v` agree bit for bit, signed zeros
 /// included).
-pub(crate) fn score_expr(score: &Score, inputs: &[Option<String>]) -> String {
+pub(crate) fn score_expr(score: &Score, inputs: &[Option<String>], lang: Lang) -> String {
     let mut s = literal(score.intercept);
     for t in &score.terms {
         let (sign, mag) = if t.coef.is_sign_negative() {
@@ -173,7 +189,7 @@ pub(crate) fn score_expr(score: &Score, inputs: &[Option<String>]) -> String {
         s.push_str(&format!(
             " {sign} {} * {}",
             literal(mag),
-            operand(t.value, inputs)
+            operand(t.value, inputs, lang)
         ));
     }
     s

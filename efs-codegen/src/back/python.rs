@@ -122,7 +122,11 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         .map(|(i, t)| Line {
             blank: i == 0 && !program.inputs.is_empty(),
             comment: t.feature.as_deref().map(text::formula_comment),
-            code: format!("{} = {}", temp_name(i), infix_expr(&t.inst, &inputs, &call)),
+            code: format!(
+                "{} = {}",
+                temp_name(i),
+                infix_expr(&t.inst, &inputs, Lang::Python, &call)
+            ),
         })
         .collect();
     let scores: Vec<Line> = program
@@ -132,7 +136,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         .map(|(a, s)| Line {
             blank: a == 0 && !(program.inputs.is_empty() && program.temps.is_empty()),
             comment: Some(format!("{a}: {}", text::comment_text(&s.action))),
-            code: format!("s{a} = {}", score_expr(s, &inputs)),
+            code: format!("s{a} = {}", score_expr(s, &inputs, Lang::Python)),
         })
         .collect();
     let score_list = (0..scores.len())

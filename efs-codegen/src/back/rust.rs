@@ -55,8 +55,19 @@ pub enum Error {
 }
 
 /// A float literal token for `|x|`, with a separate `-` for negative values: the text is
-/// [`literal`]'s, the same as in C and Python.
+/// [`literal`]'s, the same as in C and Python. Infinities and NaN (from folded constant
+/// subexpressions) are `f64::INFINITY`, `f64::NEG_INFINITY` and `f64::NAN`.
 fn float(x: f64) -> Result<TokenStream, Error> {
+    if x.is_nan() {
+        return Ok(quote!(f64::NAN));
+    }
+    if x.is_infinite() {
+        return Ok(if x > 0.0 {
+            quote!(f64::INFINITY)
+        } else {
+            quote!(f64::NEG_INFINITY)
+        });
+    }
     let text = literal(x.abs());
     let lit = Literal::from_str(&text).map_err(|_| Error::Literal(text.clone()))?;
     Ok(if x.is_sign_negative() {
@@ -95,6 +106,7 @@ impl Emitter<'_> {
 
     fn inst(&self, inst: &Inst) -> Result<TokenStream, Error> {
         Ok(match *inst {
+            Inst::Folded(c) => float(c)?,
             Inst::Binary(op, a, b) => {
                 let (x, y) = (self.operand(a)?, self.operand(b)?);
                 match op {

@@ -27,8 +27,6 @@
 
 #include <float.h>
 #include <math.h>
-#include <stdint.h>
-#include <string.h>
 
 #if defined(__FAST_MATH__)
 #error "compile without -ffast-math: the controller relies on exact IEEE-754 arithmetic"
@@ -37,55 +35,11 @@
 #error "FLT_EVAL_METHOD must be 0 (no excess precision, e.g. SSE2 rather than x87)"
 #endif
 
-// The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754 arithmetic so that it
-// gives the same bits everywhere (libm cbrt implementations differ in the last bit).
-static inline double efs_cbrt(double x)
-{
-    const uint32_t b1 = 715094163u;
-    const uint32_t b2 = 696219795u;
-    const double p0 = 1.87595182427177;
-    const double p1 = -1.8849797954337717;
-    const double p2 = 1.6214297201053545;
-    const double p3 = -0.758397934778766;
-    const double p4 = 0.14599619288661245;
-    uint64_t bits;
-    uint32_t hx;
-    double t, r, s, w;
-    memcpy(&bits, &x, sizeof bits);
-    hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
-    if (hx >= 0x7ff00000u) {
-        return x + x;
-    }
-    if (hx < 0x00100000u) {
-        const double scaled = x * 1.8014398509481984e16;
-        memcpy(&bits, &scaled, sizeof bits);
-        hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
-        if (hx == 0u) {
-            return x;
-        }
-        hx = hx / 3u + b2;
-    } else {
-        hx = hx / 3u + b1;
-    }
-    bits = (bits & ((uint64_t)1 << 63)) | ((uint64_t)hx << 32);
-    memcpy(&t, &bits, sizeof t);
-    r = (t * t) * (t / x);
-    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4));
-    memcpy(&bits, &t, sizeof bits);
-    bits = (bits + (uint64_t)0x80000000u) & (uint64_t)0xffffffffc0000000u;
-    memcpy(&t, &bits, sizeof t);
-    s = t * t;
-    r = x / s;
-    w = t + t;
-    r = (r - t) / (w + r);
-    return t + t * r;
-}
-
 void constant_scores(const double obs[CONSTANT_N_OBS], double scores[CONSTANT_N_ACTIONS])
 {
     (void)obs;
     // cbrt(-27.0)
-    const double t0 = efs_cbrt(-27.0);
+    const double t0 = -3.0;
 
     // 0: only
     scores[0] = 0.5 + 2.0 * t0;

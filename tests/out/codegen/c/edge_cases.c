@@ -3,7 +3,7 @@
 //
 // controller:       edge_cases
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 3db2fb09e2dae0b42591aa41df0e518fb2187319398d31c77f25cd03609c1d84
+// policy digest:    sha256 ca0485ed2b85c80475b865e09259611498bf93952cfcfb357460b70bb79e513d
 // environment:      none
 // operator set:     add, sub, mul, div, mod, neg, log10, cube, square, sin, cos
 // evaluated reward: (not recorded)
@@ -43,28 +43,6 @@ static inline double efs_protected_div(double a, double b)
     return fabs(b) < 1e-6 ? a : a / b;
 }
 
-// The floored remainder of a by d (as Python's %), d = 1 if |b| < 1e-6 else b.
-static inline double efs_protected_mod(double a, double b)
-{
-    const double d = fabs(b) < 1e-6 ? 1.0 : b;
-    double r = fmod(a, d);
-    if (r != 0.0) {
-        if ((r < 0.0) != (d < 0.0)) {
-            r += d;
-        }
-    } else {
-        r = copysign(0.0, d);
-    }
-    return r;
-}
-
-// 0 if |a| < 1e-6 else log10(|a|)
-static inline double efs_protected_log10(double a)
-{
-    const double m = fabs(a);
-    return m < 1e-6 ? 0.0 : log10(m);
-}
-
 void edge_cases_scores(const double obs[EDGE_CASES_N_OBS], double scores[EDGE_CASES_N_ACTIONS])
 {
     const double a = obs[0];
@@ -81,32 +59,37 @@ void edge_cases_scores(const double obs[EDGE_CASES_N_OBS], double scores[EDGE_CA
     // a + -0.0
     const double t5 = a + -0.0;
     // -(-2.5)
-    const double t6 = -(-2.5);
+    const double t6 = 2.5;
     // 3.14159 * b
     const double t7 = 3.14159 * b;
     const double t8 = 1.7976931348623157e308 * b;
     // 5e-324 + 1.7976931348623157e308 * b
     const double t9 = 5e-324 + t8;
-    const double t10 = efs_protected_mod(-7.5, -1e-7);
     // 1e-300 - -7.5 % -1e-7
-    const double t11 = 1e-300 - t10;
+    const double t10 = -0.5;
     // square(-1e154)
-    const double t12 = -1e154 * -1e154;
-    const double t13 = -b;
+    const double t11 = 1e308;
+    const double t12 = -b;
     // cube(-b)
-    const double t14 = t13 * t13 * t13;
-    const double t15 = b - 1e-6;
+    const double t13 = t12 * t12 * t12;
+    const double t14 = b - 1e-6;
     // 2.718281828459045 / (b - 1e-6)
-    const double t16 = efs_protected_div(2.718281828459045, t15);
+    const double t15 = efs_protected_div(2.718281828459045, t14);
     // log10(-1e16)
-    const double t17 = efs_protected_log10(-1e16);
+    const double t16 = 16.0;
+    // cube(1e300)
+    const double t17 = INFINITY;
+    // cube(1e300) - cube(1e300)
+    const double t18 = NAN;
+    // b * cube(-1e300)
+    const double t19 = b * -INFINITY;
 
     // 0: first
-    scores[0] = 0.0 + 1.0 * t0 - 1.0 * t1 + 1.0 * t4 - 0.0 * t5 + 1.0 * t6;
+    scores[0] = 0.0 + 1.0 * t0 - 1.0 * t1 + 1.0 * t4 - 0.0 * t5 + 1.0 * t6 + 1e-300 * t17;
     // 1: second
-    scores[1] = 1e-7 + 0.5 * t7 - 0.5 * t9 + 2.0 * t11 + 1e-300 * t12;
+    scores[1] = 1e-7 + 0.5 * t7 - 0.5 * t9 + 2.0 * t10 + 1e-300 * t11;
     // 2: third
-    scores[2] = -1e300 + 1.0 * t14 + 1.0 * t16 + 1.0 * t17 + 3.0 * 0.1;
+    scores[2] = -1e300 + 1.0 * t13 + 1.0 * t15 + 1.0 * t16 + 3.0 * 0.1 + 1.0 * t19 + 1.0 * t18;
 }
 
 int edge_cases_act(const double obs[EDGE_CASES_N_OBS])

@@ -3,7 +3,7 @@
 //
 // controller:       edge_cases
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 3db2fb09e2dae0b42591aa41df0e518fb2187319398d31c77f25cd03609c1d84
+// policy digest:    sha256 ca0485ed2b85c80475b865e09259611498bf93952cfcfb357460b70bb79e513d
 // environment:      none
 // operator set:     add, sub, mul, div, mod, neg, log10, cube, square, sin, cos
 // evaluated reward: (not recorded)

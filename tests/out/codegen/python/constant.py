@@ -38,43 +38,12 @@ _OBSERVATIONS = ("unused_a", "unused_b")
 _ACTIONS = ("only",)
 
 
-def _cbrt(x: float) -> float:
-    # The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754 arithmetic so that
-    # it gives the same bits everywhere (libm cbrt implementations differ in the last bit).
-    p0, p1, p2 = 1.87595182427177, -1.8849797954337717, 1.6214297201053545
-    p3, p4 = -0.758397934778766, 0.14599619288661245
-    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
-    hx = (bits >> 32) & 0x7FFFFFFF
-    if hx >= 0x7FF00000:
-        return x + x
-    if hx < 0x00100000:
-        bits = struct.unpack("<Q", struct.pack("<d", x * 1.8014398509481984e16))[0]
-        hx = (bits >> 32) & 0x7FFFFFFF
-        if hx == 0:
-            return x
-        hx = hx // 3 + 696219795
-    else:
-        hx = hx // 3 + 715094163
-    bits = (bits & (1 << 63)) | (hx << 32)
-    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
-    r = (t * t) * (t / x)
-    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4))
-    bits = struct.unpack("<Q", struct.pack("<d", t))[0]
-    bits = (bits + 0x80000000) & 0xFFFFFFFFC0000000
-    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
-    s = t * t
-    r = x / s
-    w = t + t
-    r = (r - t) / (w + r)
-    return t + t * r
-
-
 def scores(obs) -> list[float]:
     """Every action's score for one observation (a sequence of N_OBS numbers)."""
     if len(obs) != N_OBS:
         raise ValueError("expected %d observation components, got %d" % (N_OBS, len(obs)))
     # cbrt(-27.0)
-    t0 = _cbrt(-27.0)
+    t0 = -3.0
 
     # 0: only
     s0 = 0.5 + 2.0 * t0

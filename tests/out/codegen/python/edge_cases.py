@@ -4,7 +4,7 @@
 #
 # controller:       edge_cases
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 3db2fb09e2dae0b42591aa41df0e518fb2187319398d31c77f25cd03609c1d84
+# policy digest:    sha256 ca0485ed2b85c80475b865e09259611498bf93952cfcfb357460b70bb79e513d
 # environment:      none
 # operator set:     add, sub, mul, div, mod, neg, log10, cube, square, sin, cos
 # evaluated reward: (not recorded)
@@ -45,18 +45,6 @@ def _protected_div(a: float, b: float) -> float:
     return a if abs(b) < 1e-6 else a / b
 
 
-def _protected_mod(a: float, b: float) -> float:
-    # The floored remainder of a by (1 if |b| < 1e-6 else b): exactly Python's float %.
-    d = 1.0 if abs(b) < 1e-6 else b
-    return a % d
-
-
-def _protected_log10(a: float) -> float:
-    # 0 if |a| < 1e-6 else log10(|a|)
-    m = abs(a)
-    return 0.0 if m < 1e-6 else math.log10(m)
-
-
 def scores(obs) -> list[float]:
     """Every action's score for one observation (a sequence of N_OBS numbers)."""
     if len(obs) != N_OBS:
@@ -75,32 +63,37 @@ def scores(obs) -> list[float]:
     # a + -0.0
     t5 = a + -0.0
     # -(-2.5)
-    t6 = -(-2.5)
+    t6 = 2.5
     # 3.14159 * b
     t7 = 3.14159 * b
     t8 = 1.7976931348623157e308 * b
     # 5e-324 + 1.7976931348623157e308 * b
     t9 = 5e-324 + t8
-    t10 = _protected_mod(-7.5, -1e-7)
     # 1e-300 - -7.5 % -1e-7
-    t11 = 1e-300 - t10
+    t10 = -0.5
     # square(-1e154)
-    t12 = -1e154 * -1e154
-    t13 = -b
+    t11 = 1e308
+    t12 = -b
     # cube(-b)
-    t14 = t13 * t13 * t13
-    t15 = b - 1e-6
+    t13 = t12 * t12 * t12
+    t14 = b - 1e-6
     # 2.718281828459045 / (b - 1e-6)
-    t16 = _protected_div(2.718281828459045, t15)
+    t15 = _protected_div(2.718281828459045, t14)
     # log10(-1e16)
-    t17 = _protected_log10(-1e16)
+    t16 = 16.0
+    # cube(1e300)
+    t17 = math.inf
+    # cube(1e300) - cube(1e300)
+    t18 = math.nan
+    # b * cube(-1e300)
+    t19 = b * -math.inf
 
     # 0: first
-    s0 = 0.0 + 1.0 * t0 - 1.0 * t1 + 1.0 * t4 - 0.0 * t5 + 1.0 * t6
+    s0 = 0.0 + 1.0 * t0 - 1.0 * t1 + 1.0 * t4 - 0.0 * t5 + 1.0 * t6 + 1e-300 * t17
     # 1: second
-    s1 = 1e-7 + 0.5 * t7 - 0.5 * t9 + 2.0 * t11 + 1e-300 * t12
+    s1 = 1e-7 + 0.5 * t7 - 0.5 * t9 + 2.0 * t10 + 1e-300 * t11
     # 2: third
-    s2 = -1e300 + 1.0 * t14 + 1.0 * t16 + 1.0 * t17 + 3.0 * 0.1
+    s2 = -1e300 + 1.0 * t13 + 1.0 * t15 + 1.0 * t16 + 3.0 * 0.1 + 1.0 * t19 + 1.0 * t18
     return [s0, s1, s2]
 
 

@@ -32,7 +32,7 @@ pub const N_ACTIONS: usize = 1;
 pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     let _ = obs;
     // cbrt(-27.0)
-    let t0 = cbrt(-27.0);
+    let t0 = -3.0;
 
     // 0: only
     let s0 = 0.5 + 2.0 * t0;
@@ -50,41 +50,4 @@ pub fn act(obs: &[f64; N_OBS]) -> usize {
         }
     }
     best
-}
-
-/// The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754
-/// arithmetic so that it gives the same bits everywhere (`f64::cbrt` and the C
-/// libraries' `cbrt` differ in the last bit).
-fn cbrt(x: f64) -> f64 {
-    const B1: u32 = 715_094_163;
-    const B2: u32 = 696_219_795;
-    const P0: f64 = 1.87595182427177;
-    const P1: f64 = -1.8849797954337717;
-    const P2: f64 = 1.6214297201053545;
-    const P3: f64 = -0.758397934778766;
-    const P4: f64 = 0.14599619288661245;
-    let mut bits = x.to_bits();
-    let mut hx = (bits >> 32) as u32 & 0x7fff_ffff;
-    if hx >= 0x7ff0_0000 {
-        return x + x;
-    }
-    if hx < 0x0010_0000 {
-        bits = (x * 1.8014398509481984e16).to_bits();
-        hx = (bits >> 32) as u32 & 0x7fff_ffff;
-        if hx == 0 {
-            return x;
-        }
-        hx = hx / 3 + B2;
-    } else {
-        hx = hx / 3 + B1;
-    }
-    let mut t = f64::from_bits((bits & (1 << 63)) | (u64::from(hx) << 32));
-    let r = (t * t) * (t / x);
-    t *= (P0 + r * (P1 + r * P2)) + ((r * r) * r) * (P3 + r * P4);
-    t = f64::from_bits(t.to_bits().wrapping_add(0x8000_0000) & 0xffff_ffff_c000_0000);
-    let s = t * t;
-    let r = x / s;
-    let w = t + t;
-    let r = (r - t) / (w + r);
-    t + t * r
 }

@@ -3,7 +3,7 @@
 //
 // controller:       edge_cases
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 3db2fb09e2dae0b42591aa41df0e518fb2187319398d31c77f25cd03609c1d84
+// policy digest:    sha256 ca0485ed2b85c80475b865e09259611498bf93952cfcfb357460b70bb79e513d
 // environment:      none
 // operator set:     add, sub, mul, div, mod, neg, log10, cube, square, sin, cos
 // evaluated reward: (not recorded)
@@ -46,32 +46,38 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     // a + -0.0
     let t5 = a + -0.0;
     // -(-2.5)
-    let t6 = -(-2.5);
+    let t6 = 2.5;
     // 3.14159 * b
     let t7 = 3.14159 * b;
     let t8 = 1.7976931348623157e308 * b;
     // 5e-324 + 1.7976931348623157e308 * b
     let t9 = 5e-324 + t8;
-    let t10 = protected_mod(-7.5, -1e-7);
     // 1e-300 - -7.5 % -1e-7
-    let t11 = 1e-300 - t10;
+    let t10 = -0.5;
     // square(-1e154)
-    let t12 = -1e154 * -1e154;
-    let t13 = -b;
+    let t11 = 1e308;
+    let t12 = -b;
     // cube(-b)
-    let t14 = t13 * t13 * t13;
-    let t15 = b - 1e-6;
+    let t13 = t12 * t12 * t12;
+    let t14 = b - 1e-6;
     // 2.718281828459045 / (b - 1e-6)
-    let t16 = protected_div(2.718281828459045, t15);
+    let t15 = protected_div(2.718281828459045, t14);
     // log10(-1e16)
-    let t17 = protected_log10(-1e16);
+    let t16 = 16.0;
+    // cube(1e300)
+    let t17 = f64::INFINITY;
+    // cube(1e300) - cube(1e300)
+    let t18 = f64::NAN;
+    // b * cube(-1e300)
+    let t19 = b * f64::NEG_INFINITY;
 
     // 0: first
-    let s0 = 0.0 + 1.0 * t0 - 1.0 * t1 + 1.0 * t4 - 0.0 * t5 + 1.0 * t6;
+    let s0 = 0.0 + 1.0 * t0 - 1.0 * t1 + 1.0 * t4 - 0.0 * t5 + 1.0 * t6 + 1e-300 * t17;
     // 1: second
-    let s1 = 1e-7 + 0.5 * t7 - 0.5 * t9 + 2.0 * t11 + 1e-300 * t12;
+    let s1 = 1e-7 + 0.5 * t7 - 0.5 * t9 + 2.0 * t10 + 1e-300 * t11;
     // 2: third
-    let s2 = -1e300 + 1.0 * t14 + 1.0 * t16 + 1.0 * t17 + 3.0 * 0.1;
+    let s2 = -1e300 + 1.0 * t13 + 1.0 * t15 + 1.0 * t16 + 3.0 * 0.1 + 1.0 * t19
+        + 1.0 * t18;
     [s0, s1, s2]
 }
 
@@ -91,22 +97,4 @@ pub fn act(obs: &[f64; N_OBS]) -> usize {
 /// `a` if `|b| < 1e-6`, else `a / b`.
 fn protected_div(a: f64, b: f64) -> f64 {
     if f64::abs(b) < 1e-6 { a } else { a / b }
-}
-
-/// The floored remainder of `a` by `d` (as Python's `%`), `d = 1` if `|b| < 1e-6`
-/// else `b`.
-fn protected_mod(a: f64, b: f64) -> f64 {
-    let d = if f64::abs(b) < 1e-6 { 1.0 } else { b };
-    let r = a % d;
-    if r != 0.0 {
-        if (r < 0.0) != (d < 0.0) { r + d } else { r }
-    } else {
-        f64::copysign(0.0, d)
-    }
-}
-
-/// `0` if `|a| < 1e-6`, else `log10 |a|`.
-fn protected_log10(a: f64) -> f64 {
-    let m = f64::abs(a);
-    if m < 1e-6 { 0.0 } else { f64::log10(m) }
 }
