@@ -169,3 +169,94 @@ pub fn generate_with_stem(
         }
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use efs_core::policy::PolicyBuilder;
+
+    fn policy(formulas: &[&str]) -> ValidPolicy {
+        let mut b = PolicyBuilder::new("demo-env", &["a", "b"], &["left", "right"]);
+        let terms: Vec<(f64, &str)> = formulas.iter().map(|f| (1.0, *f)).collect();
+        b.head(0.0, &terms).unwrap();
+        b.head(0.5, &[]).unwrap();
+        b.build().unwrap()
+    }
+
+    fn all(p: &ValidPolicy) -> String {
+        Lang::ALL
+            .iter()
+            .flat_map(|&l| generate(p, l, "demo").unwrap())
+            .map(|f| f.contents)
+            .collect()
+    }
+
+    #[test]
+    fn only_the_helpers_a_policy_uses_are_emitted() {
+        let plain = all(&policy(&["a * b + sin(a)"]));
+        for helper in [
+            "protected_div",
+            "protected_mod",
+            "logistic",
+            "cbrt",
+            "fn max",
+            "_max",
+        ] {
+            assert!(
+                !plain.contains(helper),
+                "{helper} emitted for a policy without it"
+            );
+        }
+        // Python needs its guard for sin; C and Rust call sin directly.
+        assert!(plain.contains("def _sin(a: float) -> float:"));
+        let c = &generate(&policy(&["a / b", "cbrt(a)"]), Lang::C, "demo").unwrap()[1].contents;
+        assert!(c.contains("static inline double efs_protected_div(double a, double b)"));
+        assert!(c.contains("static inline double efs_cbrt(double x)"));
+        assert!(c.contains("#include <stdint.h>"));
+        assert!(!c.contains("efs_protected_mod"));
+        let no_cbrt = &generate(&policy(&["a / b"]), Lang::C, "demo").unwrap()[1].contents;
+        assert!(!no_cbrt.contains("#include <stdint.h>"));
+    }
+
+    #[test]
+    fn names_and_header_files_are_checked() {
+        let p = policy(&["a"]);
+        for bad in ["", "1x", "a-b", "x\ny", "_x"] {
+            assert!(generate(&p, Lang::C, bad).is_err(), "{bad:?}");
+            assert!(generate(&p, Lang::Rust, bad).is_err(), "{bad:?}");
+            assert!(generate(&p, Lang::Python, bad).is_err(), "{bad:?}");
+        }
+        let opts = back::c::Options {
+            name: None,
+            header_file: Some("x\".h".into()),
+        };
+        assert!(matches!(
+            back::c::write_string(&p, &opts),
+            Err(back::c::Error::BadHeaderFile(_))
+        ));
+        // The default name is the environment id made an identifier.
+        let files = back::c::write_string(&p, &back::c::Options::default()).unwrap();
+        assert!(
+            files
+                .header
+                .contains("int demo_env_act(const double obs[DEMO_ENV_N_OBS]);")
+        );
+        assert!(files.source.contains("#include \"demo_env.h\""));
+    }
+
+    #[test]
+    fn identical_constants_in_every_language() {
+        let p = policy(&["a * 0.1 + 1e-7 * b - 1.5e300 * a"]);
+        for f in Lang::ALL
+            .iter()
+            .flat_map(|&l| generate(&p, l, "demo").unwrap())
+        {
+            if f.extension == "h" {
+                continue;
+            }
+            for lit in ["a * 0.1", "1e-7 * b", "1.5e300 * a"] {
+                assert!(f.contents.contains(lit), "{} lacks {lit}", f.extension);
+            }
+        }
+    }
+}

@@ -22,14 +22,23 @@ use efs_tests::episodes::record;
 use efs_tests::toolchain::{GCC_FLAGS, fresh_dir, run};
 use efs_tests::{codegen_inputs, controller_name};
 
-#[path = "../out/codegen/rust/acrobot.rs"]
-mod acrobot;
-#[path = "../out/codegen/rust/cartpole_linear.rs"]
-mod cartpole_linear;
-#[path = "../out/codegen/rust/industrial-benchmark.rs"]
-mod industrial_benchmark;
-#[path = "../out/codegen/rust/mountaincar.rs"]
-mod mountaincar;
+/// Declares the generated modules through a macro so that `cargo fmt` does not follow the
+/// paths and reformat generated files (prettyplease and rustfmt lay code out differently).
+macro_rules! generated {
+    ($($module:ident => $file:literal,)*) => {
+        $(
+            #[path = $file]
+            mod $module;
+        )*
+    };
+}
+
+generated! {
+    acrobot => "../out/codegen/rust/acrobot.rs",
+    cartpole_linear => "../out/codegen/rust/cartpole_linear.rs",
+    industrial_benchmark => "../out/codegen/rust/industrial-benchmark.rs",
+    mountaincar => "../out/codegen/rust/mountaincar.rs",
+}
 
 /// Calls per timing run.
 const CALLS: usize = 2_000_000;

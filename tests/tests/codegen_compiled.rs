@@ -18,6 +18,8 @@ use efs_tests::episodes::{record, replay};
 use efs_tests::toolchain::{Batch, GCC_FLAGS, assert_same, fresh_dir, run};
 use efs_tests::{boundary_values, codegen_inputs, root};
 
+/// Declares the generated modules through a macro: `cargo fmt` does not follow `#[path]` inside
+/// macros, so it leaves the generated files as prettyplease wrote them.
 macro_rules! compiled_in {
     ($($module:ident => $file:literal,)*) => {
         $(

@@ -121,3 +121,50 @@ fn keywords_are_renamed_in_code() {
         assert!(py.contains(decl), "{decl}");
     }
 }
+
+/// The command that regenerates one environment's checked-in controllers.
+fn regenerate_command(env: &str) -> String {
+    format!(
+        "efs-codegen emit --lang all --policy generated/{env}/policy.json -o generated/{env}/policy"
+    )
+}
+
+/// `generated/<env>/policy.{rs,h,c,py}` must be what `emit` makes of `policy.json` (with the
+/// default controller name and the stem `policy`). Passes trivially until `derive` checks the
+/// first policies in.
+#[test]
+fn generated_controllers_are_current() {
+    let dir = efs_tests::root().join("generated");
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return;
+    };
+    let mut envs: Vec<String> = entries
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().join("policy.json").exists())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    envs.sort();
+    let bless = std::env::var_os("EFS_BLESS").is_some_and(|v| v == "1");
+    for env in envs {
+        let policy = efs_core::policy::load_policy(&dir.join(format!("{env}/policy.json")))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let name = efs_codegen::namer::default_controller_name(&policy.policy().env);
+        for lang in Lang::ALL {
+            for f in generate_with_stem(&policy, lang, &name, "policy").unwrap() {
+                let path = dir.join(&env).join(f.file_name("policy"));
+                if bless {
+                    std::fs::write(&path, &f.contents).unwrap();
+                    continue;
+                }
+                let on_disk = std::fs::read_to_string(&path).unwrap_or_default();
+                assert!(
+                    on_disk == f.contents,
+                    "{} is stale or missing: regenerate it with `{}` \
+                     (or EFS_BLESS=1 cargo test -p efs-tests --test codegen_snapshots)",
+                    path.display(),
+                    regenerate_command(&env)
+                );
+            }
+        }
+    }
+}
