@@ -92,7 +92,7 @@ fn c_ns(dir: &Path, policy: &ValidPolicy, rows: &[Vec<f64>]) -> (f64, String) {
         std::fs::write(dir.join(f.file_name(name)), f.contents).unwrap();
     }
     let mut d = String::from(
-        "#include <stdint.h>\n#include <stdio.h>\n#include <string.h>\n#include <time.h>\n\
+        "#define _POSIX_C_SOURCE 199309L\n#include <stdint.h>\n#include <stdio.h>\n#include <string.h>\n#include <time.h>\n\
          #include \"ctl.h\"\n",
     );
     let _ = writeln!(
