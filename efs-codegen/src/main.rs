@@ -9,6 +9,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 use efs_codegen::Lang;
 use efs_core::policy::{ValidPolicy, load_policy};
 
+mod cli_env;
+
 /// Turn a black-box RL agent into a small, readable controller.
 ///
 /// efs-codegen derives interpretable policies from trained networks by Evolutionary Feature
@@ -74,6 +76,9 @@ enum Command {
         #[arg(long, short)]
         output: Option<PathBuf>,
     },
+    /// Environments: replay reference trajectories, roll policies out.
+    #[command(subcommand)]
+    Env(cli_env::EnvCommand),
 }
 
 /// `--lang`.
@@ -133,6 +138,7 @@ fn run(cli: Cli) -> Result<()> {
             name,
             output,
         } => emit(&policy, lang, name, output),
+        Command::Env(cmd) => cli_env::run(cmd),
     }
 }
 
