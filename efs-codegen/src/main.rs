@@ -8,6 +8,9 @@ use anyhow::{Context as _, Result};
 use clap::{Parser, Subcommand};
 use efs_core::policy::{ValidPolicy, load_policy};
 
+mod cli_env;
+mod cli_teach;
+
 /// Turn a black-box RL agent into a small, readable controller.
 ///
 /// efs-codegen derives interpretable policies from trained networks by Evolutionary Feature
@@ -51,6 +54,16 @@ enum Command {
         #[arg(long)]
         exact: bool,
     },
+    /// Train a teacher network (DQN or policy gradient with candle) and write it with its card.
+    Teach(cli_teach::TeachArgs),
+    /// Record a teacher's behaviour as a dataset (CSV).
+    Collect(cli_teach::CollectArgs),
+    /// Behaviour datasets and logs.
+    #[command(subcommand)]
+    Dataset(cli_teach::DatasetCommand),
+    /// Environment tools.
+    #[command(subcommand)]
+    Env(cli_env::EnvCommand),
 }
 
 fn main() -> ExitCode {
@@ -80,6 +93,10 @@ fn run(cli: Cli) -> Result<()> {
             out.flush().context("writing the output")?;
             Ok(())
         }
+        Command::Teach(a) => cli_teach::run_teach(a),
+        Command::Collect(a) => cli_teach::run_collect(a),
+        Command::Dataset(c) => cli_teach::run_dataset(c),
+        Command::Env(c) => cli_env::run_env(c),
     }
 }
 

@@ -9,6 +9,7 @@
 
 pub mod dag;
 pub mod data;
+pub mod dataset;
 pub mod env;
 pub mod eval;
 pub mod infix;

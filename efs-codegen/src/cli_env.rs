@@ -1,0 +1,237 @@
+//! `env ...`: running policies and teachers in the environments.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use anyhow::{Result, anyhow, bail};
+use clap::{Args, Subcommand};
+use efs_core::env::make;
+use efs_core::env::rollout::{Rollout, rollout};
+
+use crate::cli_teach::{bar, load_teacher, protocol_options};
+
+/// `efs-codegen env ...` (a group: more environment tools can join `rollout`).
+#[derive(Debug, Subcommand)]
+pub enum EnvCommand {
+    /// Run a policy or a teacher for some episodes and print the mean, std, min and max
+    /// return.
+    ///
+    /// Episode i is reset with seed S + i. The environment follows the evaluation protocol:
+    /// CartPole runs to 1001 steps and the Industrial Benchmark (p = 50) returns
+    /// Σ −cost/100; a teacher's card decides for the teacher; --max-steps overrides.
+    Rollout(RolloutArgs),
+}
+
+/// Arguments of `env rollout`.
+#[derive(Debug, Args)]
+pub struct RolloutArgs {
+    /// The environment (default: the teacher's, when it has a card).
+    #[arg(long)]
+    pub env: Option<String>,
+    /// A policy file, or a built-in policy: `random` (a uniform action drawn from a hash of
+    /// the seed and the observation), `zero` (the do-nothing action), `heuristic` (a
+    /// one-line hand-written controller) or `const:K` (always action K).
+    #[arg(long, conflicts_with = "teacher", required_unless_present = "teacher")]
+    pub policy: Option<String>,
+    /// A teacher: a directory with teacher.json, a card, a .safetensors file or an .onnx model.
+    #[arg(long)]
+    pub teacher: Option<PathBuf>,
+    /// Episodes.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// Seed of episode 0.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Step limit.
+    #[arg(long)]
+    pub max_steps: Option<usize>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs an `env` subcommand.
+pub fn run_env(c: EnvCommand) -> Result<()> {
+    match c {
+        EnvCommand::Rollout(a) => run_rollout(a),
+    }
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// A built-in policy for `env`, or `None` when `name` is not one.
+fn builtin(name: &str, env: &str, n_actions: usize, seed: u64) -> Result<Option<Policy>> {
+    let p: Policy = match name {
+        "random" => Box::new(move |o: &[f64]| {
+            let h = o
+                .iter()
+                .fold(splitmix(seed), |h, x| splitmix(h ^ x.to_bits()));
+            (h % n_actions as u64) as usize
+        }),
+        "zero" => {
+            let a = match env {
+                "acrobot" | "mountaincar" => 1,
+                "industrial-benchmark" => efs_core::env::ib::NO_CHANGE_ACTION,
+                _ => bail!("`{env}` has no do-nothing action"),
+            };
+            Box::new(move |_: &[f64]| a)
+        }
+        "heuristic" => match env {
+            "cartpole" => Box::new(|o: &[f64]| usize::from(o[2] + 0.5 * o[3] > 0.0)),
+            "mountaincar" => Box::new(|o: &[f64]| if o[1] >= 0.0 { 2 } else { 0 }),
+            "acrobot" => Box::new(|o: &[f64]| if o[5] > 0.0 { 2 } else { 0 }),
+            _ => bail!("no heuristic policy for `{env}`"),
+        },
+        _ => match name.strip_prefix("const:") {
+            Some(k) => {
+                let k: usize = k.parse().ok().filter(|&k| k < n_actions).ok_or_else(|| {
+                    anyhow!("`{name}`: K must be an action index below {n_actions}")
+                })?;
+                Box::new(move |_: &[f64]| k)
+            }
+            None => return Ok(None),
+        },
+    };
+    Ok(Some(p))
+}
+
+type Policy = Box<dyn Fn(&[f64]) -> usize + Sync>;
+
+/// Runs `episodes` episodes in chunks so that a progress bar can move; the result equals
+/// one [`rollout`] call (episode i always uses seed + i).
+fn chunked(
+    make_env: &(dyn Fn() -> Box<dyn efs_core::env::Env> + Sync),
+    policy: &(dyn Fn(&[f64]) -> usize + Sync),
+    episodes: usize,
+    seed: u64,
+    quiet: bool,
+) -> Result<Rollout> {
+    let pb = bar(episodes as u64, "episodes");
+    if quiet {
+        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let chunk = 10usize;
+    let mut all = Rollout {
+        seed,
+        returns: Vec::with_capacity(episodes),
+        lengths: Vec::with_capacity(episodes),
+    };
+    let mut done = 0;
+    while done < episodes {
+        let n = chunk.min(episodes - done);
+        let r = rollout(make_env, policy, n, seed.wrapping_add(done as u64))?;
+        all.returns.extend(r.returns);
+        all.lengths.extend(r.lengths);
+        done += n;
+        pb.set_position(done as u64);
+    }
+    pb.finish_and_clear();
+    Ok(all)
+}
+
+fn run_rollout(a: RolloutArgs) -> Result<()> {
+    let teacher = match &a.teacher {
+        Some(t) => Some(efs_teacher::Teacher::load(t)?),
+        None => None,
+    };
+    let env_id = match (&a.env, teacher.as_ref().and_then(|t| t.card())) {
+        (Some(e), _) => e.clone(),
+        (None, Some(card)) => card.env.id.clone(),
+        (None, None) => bail!("--env is required (the teacher or policy does not name one)"),
+    };
+    let mut opts = protocol_options(&env_id, a.max_steps)?;
+    if let Some(card) = teacher.as_ref().and_then(|t| t.card())
+        && card.env.id == env_id
+    {
+        opts = card.env.options();
+        if a.max_steps.is_some() {
+            opts.max_steps = a.max_steps;
+        }
+    }
+    let probe = make(&env_id, &opts)?;
+    let id = env_id.clone();
+    let o2 = opts.clone();
+    let make_env = move || make(&id, &o2).expect("options checked above");
+    let failure: Mutex<Option<String>> = Mutex::new(None);
+    let (label, result) = if let Some(path) = &a.teacher {
+        let t = load_teacher(path, probe.as_ref())?;
+        let policy = |o: &[f64]| match t.act(o) {
+            Ok(a) => a,
+            Err(e) => {
+                if let Ok(mut f) = failure.lock() {
+                    f.get_or_insert(e.to_string());
+                }
+                0
+            }
+        };
+        let r = chunked(&make_env, &policy, a.episodes, a.seed, a.json)?;
+        (t.label().to_string(), r)
+    } else {
+        let name = a.policy.as_deref().unwrap_or_default();
+        let builtin = if Path::new(name).exists() {
+            None
+        } else {
+            builtin(name, &env_id, probe.n_actions(), a.seed)?
+        };
+        match builtin {
+            Some(p) => (
+                name.to_string(),
+                chunked(&make_env, &p, a.episodes, a.seed, a.json)?,
+            ),
+            None => {
+                let p = efs_core::policy::load_policy(Path::new(name))?;
+                if p.policy().env != env_id {
+                    bail!(
+                        "{name} is a policy for `{}`, not `{env_id}`",
+                        p.policy().env
+                    );
+                }
+                let policy = |o: &[f64]| p.act(o);
+                (
+                    name.to_string(),
+                    chunked(&make_env, &policy, a.episodes, a.seed, a.json)?,
+                )
+            }
+        }
+    };
+    if let Some(e) = failure.into_inner().ok().flatten() {
+        bail!(e);
+    }
+    let r = result;
+    if a.json {
+        let v = serde_json::json!({
+            "env": env_id,
+            "policy": label,
+            "episodes": r.episodes(),
+            "seed": a.seed,
+            "max_steps": probe.max_steps(),
+            "mean": r.mean_return(),
+            "std": r.std_return(),
+            "min": r.min_return(),
+            "max": r.max_return(),
+            "mean_length": r.mean_length(),
+        });
+        println!("{v}");
+    } else {
+        println!(
+            "{env_id} ({} steps max), {label}, {} episodes from seed {}:",
+            probe.max_steps(),
+            r.episodes(),
+            a.seed
+        );
+        println!(
+            "  return mean {:.3}  std {:.3}  min {}  max {}  (mean length {:.1})",
+            r.mean_return(),
+            r.std_return(),
+            r.min_return(),
+            r.max_return(),
+            r.mean_length()
+        );
+    }
+    Ok(())
+}

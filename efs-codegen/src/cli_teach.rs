@@ -1,0 +1,300 @@
+//! `teach`, `collect` and `dataset check`: training teachers and recording their behaviour.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context as _, Result};
+use clap::{Args, Subcommand};
+use efs_core::dataset::{ActionMap, Dataset, read_dataset};
+use efs_core::env::{Env, EnvOptions, make};
+use efs_teacher::Teacher;
+use efs_teacher::train::{Algorithm, Progress, defaults, defaults_for, teach};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+
+/// Arguments of `teach`.
+#[derive(Debug, Args)]
+pub struct TeachArgs {
+    /// The environment: cartpole, acrobot, mountaincar or industrial-benchmark.
+    #[arg(long)]
+    pub env: String,
+    /// The seed every random choice flows from.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Environment steps to train for (default: the environment's setting, see the card).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// The algorithm: `dqn` or `reinforce` (default: the environment's; Acrobot has both).
+    #[arg(long)]
+    pub algorithm: Option<String>,
+    /// Hidden layer widths, e.g. `64,64` (default: the environment's setting).
+    #[arg(long, value_delimiter = ',')]
+    pub hidden: Option<Vec<usize>>,
+    /// Greedy evaluation episodes for the card (seeds 0..N, disjoint from training).
+    #[arg(long, default_value_t = 100)]
+    pub eval_episodes: usize,
+    /// Output directory (default: generated/teachers/<env>).
+    #[arg(long, short)]
+    pub output: Option<PathBuf>,
+}
+
+/// Builds a progress bar with the style every long command uses.
+pub fn bar(len: u64, unit: &str) -> ProgressBar {
+    let pb = ProgressBar::new(len);
+    let style = ProgressStyle::with_template(&format!(
+        "{{elapsed_precise}} [{{bar:30}}] {{pos}}/{{len}} {unit} {{msg}}"
+    ))
+    .unwrap_or_else(|_| ProgressStyle::default_bar())
+    .progress_chars("=> ");
+    pb.set_style(style);
+    pb.enable_steady_tick(Duration::from_millis(500));
+    pb
+}
+
+/// `efs-codegen teach`.
+pub fn run_teach(a: TeachArgs) -> Result<()> {
+    let mut spec = defaults_for(&a.env, a.algorithm.as_deref())?;
+    let mut command = format!("efs-codegen teach --env {} --seed {}", a.env, a.seed);
+    if let Some(alg) = &a.algorithm {
+        command.push_str(&format!(" --algorithm {alg}"));
+    }
+    if let Some(steps) = a.steps {
+        spec.algorithm.set_steps(steps);
+        command.push_str(&format!(" --steps {steps}"));
+    }
+    if let Some(h) = &a.hidden {
+        match &mut spec.algorithm {
+            Algorithm::DoubleDqn(c) => c.hidden = h.clone(),
+            Algorithm::Reinforce(c) => c.hidden = h.clone(),
+        }
+        let h: Vec<String> = h.iter().map(|x| x.to_string()).collect();
+        command.push_str(&format!(" --hidden {}", h.join(",")));
+    }
+    if a.eval_episodes != 100 {
+        command.push_str(&format!(" --eval-episodes {}", a.eval_episodes));
+    }
+    let out = a
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("generated/teachers").join(&a.env));
+    command.push_str(&format!(" -o {}", out.display()));
+    let threads = efs_teacher::train::thread_count();
+    if threads != 1 {
+        eprintln!(
+            "note: training with {threads} threads; the shipped teachers were trained with RAYON_NUM_THREADS=1"
+        );
+    }
+    let command = format!("RAYON_NUM_THREADS={threads} {command}");
+    let pb = bar(spec.algorithm.steps(), "steps");
+    // Without a terminal (nohup, CI) the bar is hidden: log a line every 5% instead.
+    let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let mut logged = 0;
+    let mut report = |p: &Progress| {
+        let msg = format!(
+            "episodes {}  recent return {:.1}  best validation {:.1}",
+            p.episodes, p.recent_mean, p.best_validation
+        );
+        if !tty && (p.step * 20 / p.total.max(1) > logged || p.step == p.total) {
+            logged = p.step * 20 / p.total.max(1);
+            eprintln!("step {}/{}  {msg}", p.step, p.total);
+        }
+        pb.set_length(p.total);
+        pb.set_position(p.step);
+        pb.set_message(msg);
+    };
+    let (mlp, mut card) = teach(&spec, a.seed, a.eval_episodes, &command, &mut report)?;
+    pb.finish_and_clear();
+    efs_teacher::teacher::save_teacher(&out, &mlp, &mut card)
+        .with_context(|| format!("saving the teacher into {}", out.display()))?;
+    if let (Some(e), Some(t)) = (&card.evaluation, &card.training) {
+        println!(
+            "{}: {} over {} steps in {:.1} s; greedy return over {} episodes: mean {:.3}, std {:.3}, min {}, max {}",
+            card.env.id,
+            t.algorithm,
+            t.steps,
+            t.wall_time_s,
+            e.episodes,
+            e.mean,
+            e.std,
+            e.min,
+            e.max
+        );
+    }
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+/// The environment options of the evaluation protocol (the shipped teachers' settings:
+/// CartPole to 1001 steps, the Industrial Benchmark at p = 50 with reward −cost/100),
+/// with an optional step limit.
+pub fn protocol_options(env: &str, max_steps: Option<usize>) -> Result<EnvOptions> {
+    let mut o = defaults(env)?.env.options();
+    if max_steps.is_some() {
+        o.max_steps = max_steps;
+    }
+    Ok(o)
+}
+
+/// Parses `--action-map` for an environment with `n_actions` actions.
+pub fn parse_action_map(text: Option<&str>, n_actions: usize) -> Result<Option<ActionMap>> {
+    text.map(|t| ActionMap::parse(t, n_actions).map_err(anyhow::Error::msg))
+        .transpose()
+        .context("--action-map")
+}
+
+/// Loads a teacher and checks it against the environment.
+pub fn load_teacher(path: &std::path::Path, env: &dyn Env) -> Result<Teacher> {
+    let t =
+        Teacher::load(path).with_context(|| format!("loading the teacher {}", path.display()))?;
+    t.check_env(env)?;
+    Ok(t)
+}
+
+/// Arguments of `collect`.
+#[derive(Debug, Args)]
+pub struct CollectArgs {
+    /// The environment.
+    #[arg(long)]
+    pub env: String,
+    /// The teacher: a directory with teacher.json, a card, a .safetensors file, or an .onnx model.
+    #[arg(long)]
+    pub teacher: PathBuf,
+    /// Episodes to record.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// Episode i is reset with seed S + i. The default keeps clear of the evaluation seeds
+    /// 0..99.
+    #[arg(long, default_value_t = 10_000)]
+    pub seed: u64,
+    /// Step limit (default: the evaluation protocol's, e.g. 1001 for CartPole).
+    #[arg(long)]
+    pub max_steps: Option<usize>,
+    /// The dataset to write (CSV, written atomically).
+    #[arg(long, short)]
+    pub output: PathBuf,
+}
+
+/// Runs the teacher greedily for `episodes` episodes and records every step.
+pub fn collect(
+    teacher: &Teacher,
+    env_id: &str,
+    opts: &EnvOptions,
+    episodes: usize,
+    seed: u64,
+    pb: &ProgressBar,
+) -> Result<Dataset> {
+    let probe = make(env_id, opts)?;
+    let parts: Vec<Result<Dataset>> = (0..episodes)
+        .into_par_iter()
+        .map(|i| {
+            let mut env = make(env_id, opts)?;
+            let mut ds = Dataset::new(env.obs_names(), env.action_names(), true);
+            let mut obs = vec![0.0; env.obs_dim()];
+            env.reset(Some(seed.wrapping_add(i as u64)), &mut obs);
+            let mut step: u32 = 0;
+            loop {
+                let scores = teacher.scores(&obs)?;
+                let wide: Vec<f64> = scores.iter().map(|&s| f64::from(s)).collect();
+                let action = efs_core::ops::argmax(&wide);
+                ds.push(i as u32, step, &obs, action as u32, Some(&scores));
+                let r = env.step(action, &mut obs)?;
+                step += 1;
+                if r.terminated || r.truncated {
+                    break;
+                }
+            }
+            pb.inc(1);
+            Ok(ds)
+        })
+        .collect();
+    let mut all = Dataset::new(probe.obs_names(), probe.action_names(), true);
+    for part in parts {
+        let part = part?;
+        all.episodes.extend(part.episodes);
+        all.steps.extend(part.steps);
+        all.obs.extend(part.obs);
+        all.actions.extend(part.actions);
+        if let (Some(a), Some(p)) = (&mut all.scores, part.scores) {
+            a.extend(p);
+        }
+    }
+    Ok(all)
+}
+
+/// `efs-codegen collect`.
+pub fn run_collect(a: CollectArgs) -> Result<()> {
+    let opts = protocol_options(&a.env, a.max_steps)?;
+    let env = make(&a.env, &opts)?;
+    let teacher = load_teacher(&a.teacher, env.as_ref())?;
+    let pb = bar(a.episodes as u64, "episodes");
+    let ds = collect(&teacher, &a.env, &opts, a.episodes, a.seed, &pb)?;
+    pb.finish_and_clear();
+    ds.write(&a.output)?;
+    println!(
+        "wrote {}: {} rows from {} episodes of {} (seeds {}..{}), sha256 {}",
+        a.output.display(),
+        ds.len(),
+        ds.n_episodes(),
+        a.env,
+        a.seed,
+        a.seed.wrapping_add(a.episodes as u64),
+        ds.digest()
+    );
+    Ok(())
+}
+
+/// `efs-codegen dataset ...`.
+#[derive(Debug, Subcommand)]
+pub enum DatasetCommand {
+    /// Read and check a behaviour dataset or a log of your own, and summarise it.
+    ///
+    /// The observation columns (named as the environment names them) and an `action` column
+    /// are required; `episode`, `step` and `score_<action>` columns are optional. Problems
+    /// are reported with the file line and column.
+    Check {
+        /// The environment the data is from.
+        #[arg(long)]
+        env: String,
+        /// The CSV file.
+        #[arg(long)]
+        data: PathBuf,
+        /// Translate the log's action labels: `2,0,1` (label i → action map[i]) or
+        /// `-1:0,0:1,1:2` (label:action pairs).
+        #[arg(long, allow_hyphen_values = true)]
+        action_map: Option<String>,
+    },
+}
+
+/// Runs a `dataset` subcommand.
+pub fn run_dataset(c: DatasetCommand) -> Result<()> {
+    match c {
+        DatasetCommand::Check {
+            env,
+            data,
+            action_map,
+        } => {
+            let e = make(&env, &EnvOptions::default())?;
+            let map = parse_action_map(action_map.as_deref(), e.n_actions())?;
+            let ds = read_dataset(&data, e.obs_names(), e.action_names(), map.as_ref())?;
+            let mut counts = vec![0usize; ds.n_actions()];
+            for &a in &ds.actions {
+                counts[a as usize] += 1;
+            }
+            println!(
+                "{}: {} rows, {} episodes",
+                data.display(),
+                ds.len(),
+                ds.n_episodes()
+            );
+            for (name, n) in ds.action_names.iter().zip(&counts) {
+                println!("  action {name}: {n}");
+            }
+            println!("scores: {}", if ds.scores.is_some() { "yes" } else { "no" });
+            if let Some(m) = &map {
+                println!("action map: {}", m.to_spec());
+            }
+            println!("sha256: {}", ds.digest());
+            Ok(())
+        }
+    }
+}

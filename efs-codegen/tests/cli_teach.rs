@@ -1,0 +1,383 @@
+//! `teach`, `collect`, `dataset check` and `env rollout`, run as a user runs them.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn run_with(args: &[&str], threads: &str) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_efs-codegen"))
+        .args(args)
+        .env("RAYON_NUM_THREADS", threads)
+        .current_dir(root())
+        .output()
+        .unwrap()
+}
+
+fn run(args: &[&str]) -> Output {
+    run_with(args, "1")
+}
+
+fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "failed: {}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn fails(o: &Output) -> String {
+    assert!(
+        !o.status.success(),
+        "should fail: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    String::from_utf8(o.stderr.clone()).unwrap()
+}
+
+fn temp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("efs-cli-teach-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn json(s: &str) -> serde_json::Value {
+    serde_json::from_str(s).unwrap()
+}
+
+#[test]
+fn tiny_teacher_end_to_end() {
+    let dir = temp("e2e");
+    let a = dir.join("a");
+    let b = dir.join("b");
+    let (a_s, b_s) = (a.to_str().unwrap(), b.to_str().unwrap());
+    // One REINFORCE update (8 episodes) of a 32-unit network: seconds, not a real teacher.
+    let args = |out: &str| -> Vec<String> {
+        [
+            "teach",
+            "--env",
+            "acrobot",
+            "--algorithm",
+            "reinforce",
+            "--seed",
+            "5",
+            "--steps",
+            "1000",
+            "--eval-episodes",
+            "3",
+            "-o",
+            out,
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let out = ok(&run(&args(a_s)
+        .iter()
+        .map(String::as_str)
+        .collect::<Vec<_>>()));
+    assert!(out.contains("acrobot: reinforce over 3967 steps"), "{out}");
+    ok(&run_with(
+        &args(b_s).iter().map(String::as_str).collect::<Vec<_>>(),
+        "2",
+    ));
+    let wa = std::fs::read(a.join("teacher.safetensors")).unwrap();
+    assert_eq!(
+        wa,
+        std::fs::read(b.join("teacher.safetensors")).unwrap(),
+        "1 and 2 threads give the same weights"
+    );
+    let card = json(&std::fs::read_to_string(a.join("teacher.json")).unwrap());
+    assert_eq!(card["env"]["id"], "acrobot");
+    assert_eq!(card["architecture"]["hidden"], serde_json::json!([32]));
+    assert_eq!(card["training"]["algorithm"], "reinforce");
+    assert_eq!(card["training"]["hyperparameters"]["gamma"], 1.0);
+    assert_eq!(card["scores"], "logits");
+    assert_eq!(
+        card["command"].as_str().unwrap(),
+        format!(
+            "RAYON_NUM_THREADS=1 efs-codegen teach --env acrobot --seed 5 --algorithm reinforce --steps 1000 --eval-episodes 3 -o {a_s}"
+        )
+    );
+    let eval_mean = card["evaluation"]["mean"].as_f64().unwrap();
+
+    // env rollout re-measures the card's evaluation exactly.
+    let r = json(&ok(&run(&[
+        "env",
+        "rollout",
+        "--teacher",
+        a_s,
+        "--episodes",
+        "3",
+        "--json",
+    ])));
+    assert_eq!(r["env"], "acrobot");
+    assert_eq!(r["mean"].as_f64().unwrap(), eval_mean);
+    assert_eq!(r["episodes"], 3);
+    let text = ok(&run(&[
+        "env",
+        "rollout",
+        "--teacher",
+        a_s,
+        "--episodes",
+        "3",
+    ]));
+    assert!(text.starts_with("acrobot (500 steps max), "), "{text}");
+
+    // collect: the teacher's actions and scores, read back and checked.
+    let data = dir.join("data.csv");
+    let out = ok(&run(&[
+        "collect",
+        "--env",
+        "acrobot",
+        "--teacher",
+        a_s,
+        "--episodes",
+        "3",
+        "--seed",
+        "0",
+        "-o",
+        data.to_str().unwrap(),
+    ]));
+    let text = std::fs::read_to_string(&data).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "episode,step,cos_theta1,sin_theta1,cos_theta2,sin_theta2,theta1_dot,theta2_dot,action,score_torque_neg,score_torque_zero,score_torque_pos"
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let total_length: f64 = -eval_mean * 3.0; // reward −1 per step, 0 on the last if it terminated
+    assert!(
+        (rows.len() as f64 - total_length).abs() <= 3.0,
+        "{} rows vs return {eval_mean}",
+        rows.len()
+    );
+    for r in &rows {
+        let scores: Vec<f32> = r[9..].iter().map(|s| s.parse().unwrap()).collect();
+        let best = (0..3).fold(0, |b, k| if scores[k] > scores[b] { k } else { b });
+        assert_eq!(
+            r[8],
+            best.to_string(),
+            "the action is the argmax of the scores"
+        );
+    }
+    assert_eq!(rows[0][..2], ["0", "0"]);
+    let digest = out.trim().rsplit(' ').next().unwrap().to_string();
+    let check = ok(&run(&[
+        "dataset",
+        "check",
+        "--env",
+        "acrobot",
+        "--data",
+        data.to_str().unwrap(),
+    ]));
+    assert!(
+        check.contains(&format!("{} rows, 3 episodes", rows.len())),
+        "{check}"
+    );
+    assert!(check.ends_with(&format!("sha256: {digest}\n")), "{check}");
+    // The teacher does not fit another environment.
+    let e = fails(&run(&[
+        "env",
+        "rollout",
+        "--env",
+        "cartpole",
+        "--teacher",
+        a_s,
+    ]));
+    assert!(
+        e.contains("was trained on `acrobot`, not `cartpole`"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn builtin_policies_score_what_gymnasium_measured() {
+    let r = json(&ok(&run(&[
+        "env",
+        "rollout",
+        "--env",
+        "mountaincar",
+        "--policy",
+        "heuristic",
+        "--json",
+    ])));
+    assert_eq!(r["mean"].as_f64().unwrap(), -120.02);
+    let r = json(&ok(&run(&[
+        "env",
+        "rollout",
+        "--env",
+        "acrobot",
+        "--policy",
+        "heuristic",
+        "--json",
+    ])));
+    assert_eq!(r["mean"].as_f64().unwrap(), -84.35);
+    let r = json(&ok(&run(&[
+        "env",
+        "rollout",
+        "--env",
+        "cartpole",
+        "--policy",
+        "const:0",
+        "--episodes",
+        "5",
+        "--max-steps",
+        "20",
+        "--json",
+    ])));
+    assert_eq!(r["max_steps"], 20);
+    assert!(r["mean"].as_f64().unwrap() < 20.0);
+    let e = fails(&run(&[
+        "env", "rollout", "--env", "cartpole", "--policy", "zero",
+    ]));
+    assert!(e.contains("`cartpole` has no do-nothing action"), "{e}");
+    let e = fails(&run(&[
+        "env", "rollout", "--env", "cartpole", "--policy", "const:2",
+    ]));
+    assert!(
+        e.contains("`const:2`: K must be an action index below 2"),
+        "{e}"
+    );
+    let e = fails(&run(&[
+        "env",
+        "rollout",
+        "--env",
+        "cartpole",
+        "--policy",
+        "examples/policies/missing.json",
+    ]));
+    assert!(e.contains("missing.json"), "{e}");
+    // A policy file acts through ValidPolicy::act.
+    let r = json(&ok(&run(&[
+        "env",
+        "rollout",
+        "--env",
+        "cartpole",
+        "--policy",
+        "examples/policies/cartpole_linear.json",
+        "--episodes",
+        "5",
+        "--json",
+    ])));
+    assert!(r["mean"].as_f64().unwrap() > 0.0);
+}
+
+#[cfg(feature = "onnx")]
+#[test]
+fn onnx_teachers_on_the_command_line() {
+    let r = json(&ok(&run(&[
+        "env",
+        "rollout",
+        "--env",
+        "cartpole",
+        "--teacher",
+        "tests/in/onnx/tiny_cartpole.onnx",
+        "--episodes",
+        "4",
+        "--json",
+    ])));
+    assert_eq!(r["episodes"], 4);
+    let e = fails(&run(&[
+        "env",
+        "rollout",
+        "--env",
+        "cartpole",
+        "--teacher",
+        "tests/in/onnx/bad_input.onnx",
+    ]));
+    assert!(
+        e.contains("maps 3 inputs to 2 scores, but `cartpole` has 4 observations (x, x_dot, theta, theta_dot) and 2 actions"),
+        "{e}"
+    );
+    let e = fails(&run(&[
+        "env",
+        "rollout",
+        "--teacher",
+        "tests/in/onnx/tiny_cartpole.onnx",
+    ]));
+    assert!(e.contains("--env is required"), "{e}");
+    let dir = temp("onnx");
+    let data = dir.join("d.csv");
+    ok(&run(&[
+        "collect",
+        "--env",
+        "cartpole",
+        "--teacher",
+        "tests/in/onnx/tiny_cartpole.onnx",
+        "--episodes",
+        "2",
+        "-o",
+        data.to_str().unwrap(),
+    ]));
+    assert!(
+        std::fs::read_to_string(&data)
+            .unwrap()
+            .starts_with("episode,step,x,x_dot,theta,theta_dot,action,")
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn dataset_check_with_an_action_map() {
+    let dir = temp("map");
+    let log = dir.join("log.csv");
+    std::fs::write(
+        &log,
+        "position,velocity,action,reward\n-0.5,0.0,-1,-1\n-0.5,0.001,1,-1\n-0.49,0.002,1,-1\n",
+    )
+    .unwrap();
+    let l = log.to_str().unwrap();
+    let out = ok(&run(&[
+        "dataset",
+        "check",
+        "--env",
+        "mountaincar",
+        "--data",
+        l,
+        "--action-map",
+        "-1:0,0:1,1:2",
+    ]));
+    assert!(out.contains("3 rows, 1 episodes"), "{out}");
+    assert!(
+        out.contains("action accel_left: 1\n  action no_accel: 0\n  action accel_right: 2\n"),
+        "{out}"
+    );
+    assert!(out.contains("action map: -1:0,0:1,1:2"), "{out}");
+    let e = fails(&run(&[
+        "dataset",
+        "check",
+        "--env",
+        "mountaincar",
+        "--data",
+        l,
+    ]));
+    assert!(
+        e.contains("log.csv:2: column action: action -1 is out of range"),
+        "{e}"
+    );
+    let e = fails(&run(&[
+        "dataset",
+        "check",
+        "--env",
+        "mountaincar",
+        "--data",
+        l,
+        "--action-map",
+        "0,5",
+    ]));
+    assert!(
+        e.contains("--action-map: action map item 2: action 5 is out of range"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

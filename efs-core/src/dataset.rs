@@ -1,0 +1,552 @@
+//! Behaviour datasets: what a teacher did, step by step, as CSV.
+//!
+//! # Format
+//! A header, then one line per step:
+//!
+//! ```text
+//! episode,step,<observation names>,action,score_<action name>...
+//! ```
+//!
+//! Observation columns are named as the environment names them, `action` is the
+//! environment's action index, and the optional `score_<action>` columns hold the teacher's
+//! per-action scores (f32). Floats are written in the shortest form that reads back to the
+//! same bits, so [`Dataset::to_csv`] → [`read_dataset`] is exact.
+//!
+//! # Users' own logs
+//! [`read_dataset`] also reads logs written elsewhere: the observation columns and `action`
+//! are enough (columns may come in any order; `episode` and `step` default to one episode
+//! counted from 0; `reward`, `done`, `terminated`, `truncated` and `return` are ignored).
+//! Every cell is checked and each problem is reported with its file line and column:
+//! ragged rows, non-numeric or non-finite cells, actions out of range, unknown or missing
+//! columns. Actions numbered differently from the environment are translated with an
+//! [`ActionMap`].
+
+use std::io::Write as _;
+use std::path::Path;
+
+use sha2::{Digest as _, Sha256};
+
+pub use crate::data::DataError;
+use crate::data::parse_cell;
+
+/// Translation of a log's action labels into environment actions.
+///
+/// Written `2,0,1` (label `i` → environment action `map[i]`, labels 0, 1, 2, ...) or as
+/// explicit pairs `-1:0,0:1,1:2` (label → action), for logs that number actions −1/0/+1.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ActionMap {
+    pairs: Vec<(i64, u32)>,
+}
+
+impl ActionMap {
+    /// Parses `2,0,1` or `-1:0,0:1,1:2` and checks every target is below `n_actions`
+    /// and no label appears twice.
+    pub fn parse(text: &str, n_actions: usize) -> Result<ActionMap, String> {
+        let mut pairs: Vec<(i64, u32)> = Vec::new();
+        for (i, item) in text.split(',').enumerate() {
+            let item = item.trim();
+            let (label, action) = match item.split_once(':') {
+                Some((l, a)) => (l.trim(), a.trim()),
+                None => ("", item),
+            };
+            let label: i64 = if label.is_empty() {
+                i as i64
+            } else {
+                label.parse().map_err(|_| {
+                    format!(
+                        "action map item {}: label {label:?} is not an integer",
+                        i + 1
+                    )
+                })?
+            };
+            let action: u32 = action.parse().map_err(|_| {
+                format!(
+                    "action map item {}: action {action:?} is not a non-negative integer",
+                    i + 1
+                )
+            })?;
+            if action as usize >= n_actions {
+                return Err(format!(
+                    "action map item {}: action {action} is out of range (the environment has {n_actions} actions)",
+                    i + 1
+                ));
+            }
+            if pairs.iter().any(|&(l, _)| l == label) {
+                return Err(format!("action map: label {label} appears twice"));
+            }
+            pairs.push((label, action));
+        }
+        Ok(ActionMap { pairs })
+    }
+
+    /// The environment action of a data label.
+    pub fn get(&self, label: i64) -> Option<u32> {
+        self.pairs
+            .iter()
+            .find(|&&(l, _)| l == label)
+            .map(|&(_, a)| a)
+    }
+
+    /// The canonical spelling `label:action,...`, for provenance.
+    pub fn to_spec(&self) -> String {
+        self.pairs
+            .iter()
+            .map(|(l, a)| format!("{l}:{a}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    }
+}
+
+/// One behaviour dataset, in row order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dataset {
+    /// Observation names (the environment's, in its order).
+    pub obs_names: Vec<String>,
+    /// Action names (the environment's, in its order); their count is the number of actions.
+    pub action_names: Vec<String>,
+    /// Episode number of each row.
+    pub episodes: Vec<u32>,
+    /// Step within the episode of each row.
+    pub steps: Vec<u32>,
+    /// Observations, row-major (`len() × obs_dim()`).
+    pub obs: Vec<f64>,
+    /// The action taken (environment numbering) of each row.
+    pub actions: Vec<u32>,
+    /// The teacher's scores, row-major (`len() × n_actions()`), when recorded.
+    pub scores: Option<Vec<f32>>,
+}
+
+/// Column names that [`read_dataset`] skips in users' logs.
+pub const IGNORED_COLUMNS: &[&str] = &["reward", "done", "terminated", "truncated", "return"];
+
+/// The score column of an action: `score_<name>`.
+pub fn score_column(action_name: &str) -> String {
+    format!("score_{action_name}")
+}
+
+impl Dataset {
+    /// An empty dataset for an environment's names.
+    pub fn new(obs_names: &[&str], action_names: &[&str], with_scores: bool) -> Dataset {
+        Dataset {
+            obs_names: obs_names.iter().map(|s| s.to_string()).collect(),
+            action_names: action_names.iter().map(|s| s.to_string()).collect(),
+            episodes: Vec::new(),
+            steps: Vec::new(),
+            obs: Vec::new(),
+            actions: Vec::new(),
+            scores: with_scores.then(Vec::new),
+        }
+    }
+
+    /// Appends a row. `scores` must be given exactly when the dataset records scores.
+    #[track_caller]
+    pub fn push(
+        &mut self,
+        episode: u32,
+        step: u32,
+        obs: &[f64],
+        action: u32,
+        scores: Option<&[f32]>,
+    ) {
+        assert_eq!(obs.len(), self.obs_dim(), "observation length");
+        assert!((action as usize) < self.n_actions(), "action out of range");
+        self.episodes.push(episode);
+        self.steps.push(step);
+        self.obs.extend_from_slice(obs);
+        self.actions.push(action);
+        match (&mut self.scores, scores) {
+            (Some(all), Some(s)) => {
+                assert_eq!(s.len(), self.action_names.len(), "score count");
+                all.extend_from_slice(s);
+            }
+            (None, None) => {}
+            _ => panic!("scores given for a dataset without scores or missing for one with"),
+        }
+    }
+
+    /// The number of rows.
+    pub fn len(&self) -> usize {
+        self.actions.len()
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.actions.is_empty()
+    }
+
+    /// The observation dimension.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_names.len()
+    }
+
+    /// The number of actions.
+    pub fn n_actions(&self) -> usize {
+        self.action_names.len()
+    }
+
+    /// The number of distinct episodes.
+    pub fn n_episodes(&self) -> usize {
+        let mut e = self.episodes.clone();
+        e.sort_unstable();
+        e.dedup();
+        e.len()
+    }
+
+    /// The observation of row `i`.
+    pub fn row(&self, i: usize) -> &[f64] {
+        let d = self.obs_dim();
+        &self.obs[i * d..(i + 1) * d]
+    }
+
+    /// The scores of row `i`, when recorded.
+    pub fn row_scores(&self, i: usize) -> Option<&[f32]> {
+        let a = self.n_actions();
+        self.scores.as_ref().map(|s| &s[i * a..(i + 1) * a])
+    }
+
+    /// Observation component `j` of every row.
+    pub fn column(&self, j: usize) -> Vec<f64> {
+        let d = self.obs_dim();
+        self.obs.iter().skip(j).step_by(d).copied().collect()
+    }
+
+    /// Every observation column (`obs_dim()` vectors of `len()` values): the layout the
+    /// batch evaluator takes.
+    pub fn columns(&self) -> Vec<Vec<f64>> {
+        let d = self.obs_dim();
+        let mut cols = vec![Vec::with_capacity(self.len()); d];
+        for row in self.obs.chunks_exact(d.max(1)) {
+            for (c, &x) in cols.iter_mut().zip(row) {
+                c.push(x);
+            }
+        }
+        cols
+    }
+
+    /// The header line's column names.
+    pub fn header(&self) -> Vec<String> {
+        let mut h = vec!["episode".to_string(), "step".to_string()];
+        h.extend(self.obs_names.iter().cloned());
+        h.push("action".into());
+        if self.scores.is_some() {
+            h.extend(self.action_names.iter().map(|a| score_column(a)));
+        }
+        h
+    }
+
+    /// The dataset as CSV text (the canonical form behind [`Dataset::digest`]).
+    pub fn to_csv(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s =
+            String::with_capacity(self.len() * (16 + 24 * (self.obs_dim() + self.n_actions())));
+        s.push_str(&self.header().join(","));
+        s.push('\n');
+        for i in 0..self.len() {
+            let _ = write!(s, "{},{}", self.episodes[i], self.steps[i]);
+            for x in self.row(i) {
+                let _ = write!(s, ",{x:?}");
+            }
+            let _ = write!(s, ",{}", self.actions[i]);
+            if let Some(sc) = self.row_scores(i) {
+                for x in sc {
+                    let _ = write!(s, ",{x:?}");
+                }
+            }
+            s.push('\n');
+        }
+        s
+    }
+
+    /// SHA-256 (lowercase hex) of [`Dataset::to_csv`]: the same rows give the same digest
+    /// whatever file they were read from.
+    pub fn digest(&self) -> String {
+        Sha256::digest(self.to_csv().as_bytes())
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect()
+    }
+
+    /// Writes the dataset to `path` atomically (see [`write_atomic`]).
+    pub fn write(&self, path: &Path) -> Result<(), DataError> {
+        write_atomic(path, self.to_csv().as_bytes()).map_err(|e| DataError {
+            path: path.display().to_string(),
+            line: None,
+            column: None,
+            message: format!("cannot write: {e}"),
+        })
+    }
+}
+
+/// Writes `bytes` to `path` so that readers see either the old file or the whole new one:
+/// a temporary file in the same directory, flushed to disk, then renamed over `path`.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file path"))?;
+    let tmp = dir.join(format!(
+        ".{}.tmp-{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Reads a behaviour dataset (or a user's log) for an environment with observations
+/// `obs_names` and actions `action_names`. `action_map` translates the `action` column's
+/// labels; without it, labels must be environment actions `0..n_actions`.
+pub fn read_dataset(
+    path: &Path,
+    obs_names: &[&str],
+    action_names: &[&str],
+    action_map: Option<&ActionMap>,
+) -> Result<Dataset, DataError> {
+    let text = std::fs::read(path).map_err(|e| DataError {
+        path: path.display().to_string(),
+        line: None,
+        column: None,
+        message: format!("cannot read: {e}"),
+    })?;
+    parse_dataset(
+        &text,
+        &path.display().to_string(),
+        obs_names,
+        action_names,
+        action_map,
+    )
+}
+
+/// [`read_dataset`] on bytes already in memory; `origin` names them in messages.
+pub fn parse_dataset(
+    text: &[u8],
+    origin: &str,
+    obs_names: &[&str],
+    action_names: &[&str],
+    action_map: Option<&ActionMap>,
+) -> Result<Dataset, DataError> {
+    let err = |line: Option<u64>, column: Option<&str>, message: String| DataError {
+        path: origin.to_string(),
+        line,
+        column: column.map(str::to_string),
+        message,
+    };
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(text);
+    let mut records = reader.records();
+    let header = match records.next() {
+        None => return Err(err(None, None, "the file is empty".into())),
+        Some(r) => r.map_err(|e| err(e.position().map(|p| p.line()), None, e.to_string()))?,
+    };
+    let header: Vec<String> = header.iter().map(str::to_string).collect();
+    if header.iter().all(|c| parse_cell(c).is_some()) {
+        return Err(err(
+            Some(1),
+            None,
+            format!(
+                "no header: the first line must name the columns (episode, step, {}, action)",
+                obs_names.join(", ")
+            ),
+        ));
+    }
+    let find = |name: &str| header.iter().position(|h| h == name);
+    for (c, h) in header.iter().enumerate() {
+        if header[..c].contains(h) {
+            return Err(err(Some(1), Some(h), "the column appears twice".into()));
+        }
+    }
+    let obs_cols: Vec<Option<usize>> = obs_names.iter().map(|n| find(n)).collect();
+    let score_names: Vec<String> = action_names.iter().map(|a| score_column(a)).collect();
+    let score_cols: Vec<Option<usize>> = score_names.iter().map(|n| find(n)).collect();
+    let action_col = find("action");
+    let known = |h: &str| {
+        h == "episode"
+            || h == "step"
+            || h == "action"
+            || obs_names.contains(&h)
+            || score_names.iter().any(|s| s == h)
+            || IGNORED_COLUMNS.contains(&h)
+    };
+    let unknown: Vec<&str> = header
+        .iter()
+        .map(String::as_str)
+        .filter(|h| !known(h))
+        .collect();
+    let missing: Vec<&str> = obs_names
+        .iter()
+        .zip(&obs_cols)
+        .filter(|(_, c)| c.is_none())
+        .map(|(n, _)| *n)
+        .chain(action_col.is_none().then_some("action"))
+        .collect();
+    if !unknown.is_empty() || !missing.is_empty() {
+        let mut parts = Vec::new();
+        if !missing.is_empty() {
+            parts.push(format!("missing column(s) {}", missing.join(", ")));
+        }
+        if !unknown.is_empty() {
+            parts.push(format!("unknown column(s) {}", unknown.join(", ")));
+        }
+        return Err(err(
+            Some(1),
+            None,
+            format!(
+                "{}; the environment's observations are {} and the action column is `action`",
+                parts.join("; "),
+                obs_names.join(", ")
+            ),
+        ));
+    }
+    let n_scores = score_cols.iter().filter(|c| c.is_some()).count();
+    if n_scores != 0 && n_scores != score_cols.len() {
+        let absent: Vec<&str> = score_names
+            .iter()
+            .zip(&score_cols)
+            .filter(|(_, c)| c.is_none())
+            .map(|(n, _)| n.as_str())
+            .collect();
+        return Err(err(
+            Some(1),
+            None,
+            format!("some score columns but not {}", absent.join(", ")),
+        ));
+    }
+    let obs_cols: Vec<usize> = obs_cols.into_iter().flatten().collect();
+    let score_cols: Vec<usize> = score_cols.into_iter().flatten().collect();
+    let action_col = action_col.unwrap_or_default();
+    let episode_col = find("episode");
+    let step_col = find("step");
+    let mut ds = Dataset::new(obs_names, action_names, n_scores > 0);
+    let width = header.len();
+    let n_actions = action_names.len();
+    let mut obs = Vec::with_capacity(obs_cols.len());
+    let mut scores = Vec::with_capacity(score_cols.len());
+    let mut auto_step: u32 = 0;
+    for record in records {
+        let record =
+            record.map_err(|e| err(e.position().map(|p| p.line()), None, e.to_string()))?;
+        let line = record.position().map_or(0, |p| p.line());
+        if record.len() == 1 && record[0].is_empty() {
+            continue; // a blank line
+        }
+        if record.len() != width {
+            return Err(err(
+                Some(line),
+                None,
+                format!("{} cells, but the header has {width}", record.len()),
+            ));
+        }
+        let number = |c: usize| -> Result<f64, DataError> {
+            let cell = &record[c];
+            let v = parse_cell(cell).ok_or_else(|| {
+                err(
+                    Some(line),
+                    Some(&header[c]),
+                    format!("not a number: {cell:?}"),
+                )
+            })?;
+            if !v.is_finite() {
+                return Err(err(
+                    Some(line),
+                    Some(&header[c]),
+                    format!("not a finite number: {cell:?}"),
+                ));
+            }
+            Ok(v)
+        };
+        let count = |c: usize| -> Result<u32, DataError> {
+            let cell = &record[c];
+            cell.parse::<u32>().map_err(|_| {
+                err(
+                    Some(line),
+                    Some(&header[c]),
+                    format!("not a non-negative integer: {cell:?}"),
+                )
+            })
+        };
+        obs.clear();
+        for &c in &obs_cols {
+            obs.push(number(c)?);
+        }
+        let cell = &record[action_col];
+        let label: i64 = cell.parse().map_err(|_| {
+            err(
+                Some(line),
+                Some("action"),
+                format!("not an integer action: {cell:?}"),
+            )
+        })?;
+        let action = match action_map {
+            Some(m) => m.get(label).ok_or_else(|| {
+                err(
+                    Some(line),
+                    Some("action"),
+                    format!("label {label} is not in the action map ({})", m.to_spec()),
+                )
+            })?,
+            None => {
+                if label < 0 || label as usize >= n_actions {
+                    return Err(err(
+                        Some(line),
+                        Some("action"),
+                        format!(
+                            "action {label} is out of range: the environment has {n_actions} actions (0..{}); use --action-map to translate other labels",
+                            n_actions - 1
+                        ),
+                    ));
+                }
+                label as u32
+            }
+        };
+        let episode = match episode_col {
+            Some(c) => count(c)?,
+            None => 0,
+        };
+        let step = match step_col {
+            Some(c) => count(c)?,
+            None => auto_step,
+        };
+        auto_step = auto_step.saturating_add(1);
+        scores.clear();
+        for &c in &score_cols {
+            let cell = &record[c];
+            let v = cell
+                .parse::<f32>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    err(
+                        Some(line),
+                        Some(&header[c]),
+                        format!("not a finite number: {cell:?}"),
+                    )
+                })?;
+            scores.push(v);
+        }
+        ds.push(
+            episode,
+            step,
+            &obs,
+            action,
+            (!score_cols.is_empty()).then_some(scores.as_slice()),
+        );
+    }
+    if ds.is_empty() {
+        return Err(err(None, None, "no data rows after the header".into()));
+    }
+    Ok(ds)
+}

@@ -1,0 +1,216 @@
+//! The teacher card: a JSON file beside the weights that says what the network is, how it
+//! was trained and how well it does.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{MlpSpec, ObsNorm, TeacherError};
+
+/// The `format` value of every card.
+pub const CARD_FORMAT: &str = "efs-teacher";
+/// The card version this build writes and reads.
+pub const CARD_VERSION: u32 = 1;
+
+/// What the scores mean.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScoreKind {
+    /// Action values (DQN).
+    QValues,
+    /// Unnormalised log-probabilities (policy gradient).
+    Logits,
+}
+
+/// The environment a teacher was trained and evaluated on (the options of
+/// [`efs_core::env::make`] that matter).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CardEnv {
+    /// The registry id.
+    pub id: String,
+    /// The step limit.
+    pub max_steps: usize,
+    /// The reward scale of the Industrial Benchmark (1 elsewhere).
+    #[serde(default = "one")]
+    pub reward_scale: f64,
+    /// The Industrial Benchmark's setpoint (absent elsewhere).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub setpoint: Option<f64>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+impl CardEnv {
+    /// The registry options for this environment.
+    pub fn options(&self) -> efs_core::env::EnvOptions {
+        let mut o = efs_core::env::EnvOptions {
+            max_steps: Some(self.max_steps),
+            ib_reward_scale: self.reward_scale,
+            ..Default::default()
+        };
+        if let Some(p) = self.setpoint {
+            o.ib_setpoint = p;
+        }
+        o
+    }
+}
+
+/// Evaluation figures over a number of episodes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Evaluation {
+    /// Number of episodes.
+    pub episodes: usize,
+    /// Episode `i` was reset with seed `seed + i`.
+    pub seed: u64,
+    /// Mean return.
+    pub mean: f64,
+    /// Population standard deviation of the returns.
+    pub std: f64,
+    /// Smallest return.
+    pub min: f64,
+    /// Largest return.
+    pub max: f64,
+    /// Mean episode length.
+    pub mean_length: f64,
+}
+
+impl Evaluation {
+    /// The figures of a rollout.
+    pub fn of(r: &efs_core::env::rollout::Rollout) -> Evaluation {
+        Evaluation {
+            episodes: r.episodes(),
+            seed: r.seed,
+            mean: r.mean_return(),
+            std: r.std_return(),
+            min: r.min_return(),
+            max: r.max_return(),
+            mean_length: r.mean_length(),
+        }
+    }
+}
+
+/// How a teacher was trained.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Training {
+    /// `double_dqn` or `reinforce`.
+    pub algorithm: String,
+    /// Every hyper-parameter, as the training configuration serialises it.
+    pub hyperparameters: serde_json::Value,
+    /// Where and why the settings depart from the paper's Table 2.
+    pub adaptations: Vec<String>,
+    /// The seed every random choice flowed from.
+    pub seed: u64,
+    /// Environment steps taken.
+    pub steps: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Gradient updates made.
+    pub updates: u64,
+    /// Wall-clock time of the training run in seconds (not reproducible, unlike the rest).
+    pub wall_time_s: f64,
+    /// The number of threads candle and rayon used (`RAYON_NUM_THREADS`).
+    pub threads: usize,
+    /// Which environment seeds training used and which evaluation uses.
+    pub seed_convention: String,
+    /// Mean return of the last training episodes (exploration on).
+    pub final_train_mean: f64,
+}
+
+/// A teacher's card (`teacher.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TeacherCard {
+    /// Always [`CARD_FORMAT`].
+    pub format: String,
+    /// Always [`CARD_VERSION`].
+    pub format_version: u32,
+    /// The environment.
+    pub env: CardEnv,
+    /// Observation names, as the environment names them.
+    pub observations: Vec<String>,
+    /// Action names, as the environment names them.
+    pub actions: Vec<String>,
+    /// The network: `input → hidden (ReLU) → output`, f32.
+    pub architecture: MlpSpec,
+    /// What the outputs are.
+    pub scores: ScoreKind,
+    /// The weights file, relative to the card.
+    pub weights: String,
+    /// SHA-256 of the weights file (lowercase hex).
+    pub weights_sha256: String,
+    /// The normalisation applied to observations before the network.
+    pub obs_norm: ObsNorm,
+    /// How it was trained (absent for imported networks).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training: Option<Training>,
+    /// Greedy evaluation with seeds disjoint from training.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub evaluation: Option<Evaluation>,
+    /// The command that reproduces this teacher.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub command: Option<String>,
+    /// The version of the tool that wrote the card.
+    pub tool_version: String,
+}
+
+impl TeacherCard {
+    /// Parses and checks a card; `origin` names the file in messages.
+    pub fn from_json(text: &str, origin: &str) -> Result<TeacherCard, TeacherError> {
+        let card: TeacherCard = serde_json::from_str(text).map_err(|e| {
+            TeacherError::Format(format!(
+                "{origin}: {}",
+                efs_core::policy::describe_json_error(&e)
+            ))
+        })?;
+        let bad = |m: String| Err(TeacherError::Format(format!("{origin}: {m}")));
+        if card.format != CARD_FORMAT {
+            return bad(format!(
+                "`format` is {:?}, expected {CARD_FORMAT:?}",
+                card.format
+            ));
+        }
+        if card.format_version != CARD_VERSION {
+            return bad(format!(
+                "unsupported format_version {} (this build reads {CARD_VERSION})",
+                card.format_version
+            ));
+        }
+        let env = efs_core::env::make(&card.env.id, &card.env.options())
+            .map_err(|e| TeacherError::Format(format!("{origin}: env: {e}")))?;
+        if card.architecture.input != env.obs_dim() || card.architecture.output != env.n_actions() {
+            return bad(format!(
+                "the architecture maps {} inputs to {} scores, but `{}` has {} observations and {} actions",
+                card.architecture.input,
+                card.architecture.output,
+                card.env.id,
+                env.obs_dim(),
+                env.n_actions()
+            ));
+        }
+        if card.observations != env.obs_names() || card.actions != env.action_names() {
+            return bad(format!(
+                "observation or action names do not match `{}` ({} / {})",
+                card.env.id,
+                env.obs_names().join(", "),
+                env.action_names().join(", ")
+            ));
+        }
+        card.architecture
+            .check()
+            .map_err(|e| TeacherError::Format(format!("{origin}: {e}")))?;
+        if let Err(m) = card.obs_norm.check(env.obs_dim()) {
+            return bad(m);
+        }
+        Ok(card)
+    }
+
+    /// The card as pretty JSON with a trailing newline.
+    pub fn to_json(&self) -> String {
+        let mut s = serde_json::to_string_pretty(self).unwrap_or_default();
+        s.push('\n');
+        s
+    }
+}

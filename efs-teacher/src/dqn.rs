@@ -1,0 +1,356 @@
+//! Double DQN: experience replay, a hard-updated target network, an ε-greedy schedule,
+//! Huber loss, gradient-norm clipping and frozen observation normalisation.
+
+use candle_core::{Device, Tensor};
+use candle_nn::{AdamW, Optimizer as _, ParamsAdamW};
+use rand::Rng as _;
+use serde::{Deserialize, Serialize};
+
+use crate::card::{CardEnv, ScoreKind};
+use crate::train::{Progress, Streams, TrainOutcome, recent_mean, stream, train_episode_seed};
+use crate::{Mlp, MlpSpec, ObsNorm, TeacherError};
+
+/// Double-DQN hyper-parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DqnConfig {
+    /// Hidden layer widths (ReLU).
+    pub hidden: Vec<usize>,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Discount factor.
+    pub gamma: f64,
+    /// Minibatch size.
+    pub batch: usize,
+    /// Replay capacity (transitions).
+    pub buffer: usize,
+    /// Random-action steps before learning; their observations fix the normalisation.
+    pub learning_starts: u64,
+    /// Train every this many environment steps...
+    pub train_freq: u64,
+    /// ... with this many gradient steps.
+    pub gradient_steps: u64,
+    /// Copy the online network into the target network every this many environment steps.
+    pub target_update_interval: u64,
+    /// Fraction of the run over which ε decays linearly.
+    pub exploration_fraction: f64,
+    /// Initial ε.
+    pub eps_start: f64,
+    /// Final ε.
+    pub eps_final: f64,
+    /// Gradients are rescaled to at most this global L2 norm.
+    pub max_grad_norm: f64,
+    /// Environment steps.
+    pub steps: u64,
+    /// Validate the greedy policy every this many steps (0: never; keep the last network).
+    pub validate_every: u64,
+    /// Validation episodes.
+    pub validate_episodes: usize,
+    /// Fixed observation bounds `(low, high)` for the normalisation (mean = midpoint, std =
+    /// half-width); `None` estimates it from the warm-up steps.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obs_bounds: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+impl DqnConfig {
+    fn check(&self) -> Result<(), TeacherError> {
+        let bad = |m: &str| Err(TeacherError::Config(m.into()));
+        if self.batch == 0 || self.buffer < self.batch {
+            return bad("batch must be ≥ 1 and buffer ≥ batch");
+        }
+        if self.train_freq == 0 || self.target_update_interval == 0 {
+            return bad("train_freq and target_update_interval must be ≥ 1");
+        }
+        if !(self.lr > 0.0 && (0.0..=1.0).contains(&self.gamma)) {
+            return bad("lr must be > 0 and gamma in [0, 1]");
+        }
+        if self.steps == 0 {
+            return bad("steps must be ≥ 1");
+        }
+        Ok(())
+    }
+
+    /// ε after `step` environment steps.
+    pub fn epsilon(&self, step: u64) -> f64 {
+        let span = self.exploration_fraction * self.steps as f64;
+        if span <= 0.0 {
+            return self.eps_final;
+        }
+        let t = (step as f64 / span).min(1.0);
+        self.eps_start + t * (self.eps_final - self.eps_start)
+    }
+}
+
+/// A warm-up transition before the normalisation is known: obs, action, reward, next, terminated.
+type RawStep = (Vec<f64>, usize, f64, Vec<f64>, bool);
+
+/// A ring buffer of transitions, f32.
+struct Replay {
+    dim: usize,
+    cap: usize,
+    len: usize,
+    next: usize,
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+    actions: Vec<u32>,
+    rewards: Vec<f32>,
+    dones: Vec<f32>,
+}
+
+impl Replay {
+    fn new(dim: usize, cap: usize) -> Replay {
+        Replay {
+            dim,
+            cap,
+            len: 0,
+            next: 0,
+            obs: vec![0.0; dim * cap],
+            next_obs: vec![0.0; dim * cap],
+            actions: vec![0; cap],
+            rewards: vec![0.0; cap],
+            dones: vec![0.0; cap],
+        }
+    }
+
+    fn push(&mut self, obs: &[f32], action: usize, reward: f64, next: &[f32], done: bool) {
+        let i = self.next;
+        let d = self.dim;
+        self.obs[i * d..(i + 1) * d].copy_from_slice(obs);
+        self.next_obs[i * d..(i + 1) * d].copy_from_slice(next);
+        self.actions[i] = action as u32;
+        self.rewards[i] = reward as f32;
+        self.dones[i] = if done { 1.0 } else { 0.0 };
+        self.next = (i + 1) % self.cap;
+        self.len = (self.len + 1).min(self.cap);
+    }
+}
+
+struct Batch {
+    obs: Tensor,
+    next_obs: Tensor,
+    actions: Tensor,
+    rewards: Tensor,
+    not_done: Tensor,
+}
+
+fn sample(
+    replay: &Replay,
+    n: usize,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> candle_core::Result<Batch> {
+    let d = replay.dim;
+    let mut obs = Vec::with_capacity(n * d);
+    let mut next_obs = Vec::with_capacity(n * d);
+    let mut actions = Vec::with_capacity(n);
+    let mut rewards = Vec::with_capacity(n);
+    let mut not_done = Vec::with_capacity(n);
+    for _ in 0..n {
+        let i = rng.random_range(0..replay.len);
+        obs.extend_from_slice(&replay.obs[i * d..(i + 1) * d]);
+        next_obs.extend_from_slice(&replay.next_obs[i * d..(i + 1) * d]);
+        actions.push(replay.actions[i]);
+        rewards.push(replay.rewards[i]);
+        not_done.push(1.0 - replay.dones[i]);
+    }
+    let dev = &Device::Cpu;
+    Ok(Batch {
+        obs: Tensor::from_vec(obs, (n, d), dev)?,
+        next_obs: Tensor::from_vec(next_obs, (n, d), dev)?,
+        actions: Tensor::from_vec(actions, (n, 1), dev)?,
+        rewards: Tensor::from_vec(rewards, n, dev)?,
+        not_done: Tensor::from_vec(not_done, n, dev)?,
+    })
+}
+
+/// Mean Huber loss (δ = 1) of `diff`: 0.5·min(|d|, 1)² + (|d| − min(|d|, 1)).
+pub(crate) fn huber(diff: &Tensor) -> candle_core::Result<Tensor> {
+    let a = diff.abs()?;
+    let m = a.clamp(0f32, 1f32)?;
+    ((m.sqr()? * 0.5)? + (a - m)?)?.mean_all()
+}
+
+/// Computes gradients of `loss`, clips their global norm to `max_norm` and applies `opt`.
+/// Returns the norm before clipping.
+pub(crate) fn clipped_step(
+    loss: &Tensor,
+    vars: &[candle_core::Var],
+    opt: &mut AdamW,
+    max_norm: f64,
+) -> candle_core::Result<f64> {
+    let mut grads = loss.backward()?;
+    let mut sq = 0f64;
+    for v in vars {
+        if let Some(g) = grads.get(v.as_tensor()) {
+            sq += f64::from(g.sqr()?.sum_all()?.to_scalar::<f32>()?);
+        }
+    }
+    let norm = sq.sqrt();
+    if max_norm > 0.0 && norm > max_norm {
+        let s = max_norm / (norm + 1e-6);
+        for v in vars {
+            if let Some(g) = grads.remove(v.as_tensor()) {
+                grads.insert(v.as_tensor(), (g * s)?);
+            }
+        }
+    }
+    opt.step(&grads)?;
+    Ok(norm)
+}
+
+/// Adam with PyTorch's defaults (β = (0.9, 0.999), ε = 1e-8, no weight decay).
+pub(crate) fn adam(vars: Vec<candle_core::Var>, lr: f64) -> candle_core::Result<AdamW> {
+    AdamW::new(
+        vars,
+        ParamsAdamW {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            weight_decay: 0.0,
+        },
+    )
+}
+
+/// Trains a double DQN on `env` with `cfg` and `seed`.
+pub fn train(
+    env: &CardEnv,
+    cfg: &DqnConfig,
+    seed: u64,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<TrainOutcome, TeacherError> {
+    cfg.check()?;
+    let mut e = efs_core::env::make(&env.id, &env.options())?;
+    let dim = e.obs_dim();
+    let n_actions = e.n_actions();
+    let spec = MlpSpec {
+        input: dim,
+        hidden: cfg.hidden.clone(),
+        output: n_actions,
+    };
+    let mut init_rng = stream(seed, Streams::Init);
+    let mut explore = stream(seed, Streams::Explore);
+    let mut replay_rng = stream(seed, Streams::Replay);
+    let online = Mlp::init(&spec, &mut init_rng)?;
+    let target = Mlp::from_weights(&spec, online.weights()?)?;
+    let vars = online.vars();
+    let mut opt = adam(vars.clone(), cfg.lr)?;
+
+    // Warm-up: random actions; their raw observations fix the normalisation.
+    let warm = cfg.learning_starts.min(cfg.steps);
+    let mut raw_rows: Vec<Vec<f64>> = Vec::with_capacity(warm as usize);
+    let mut raw: Vec<RawStep> = Vec::with_capacity(warm as usize);
+    let mut obs = vec![0.0; dim];
+    let mut next = vec![0.0; dim];
+    let mut episode: u64 = 0;
+    let mut ep_return = 0.0;
+    let mut returns: Vec<f64> = Vec::new();
+    e.reset(Some(train_episode_seed(seed, episode)), &mut obs);
+    let mut step: u64 = 0;
+    let mut norm = ObsNorm::identity(dim);
+    let mut replay = Replay::new(dim, cfg.buffer);
+    let (mut x, mut x2) = (Vec::new(), Vec::new());
+    let mut updates: u64 = 0;
+    let mut best = f64::NEG_INFINITY;
+    let mut best_weights = None;
+    let report_every = 250;
+    while step < cfg.steps {
+        let action = if step < warm || explore.random::<f64>() < cfg.epsilon(step) {
+            explore.random_range(0..n_actions)
+        } else {
+            norm.apply(&obs, &mut x);
+            let s = online.forward_one(&x)?;
+            let s: Vec<f64> = s.iter().map(|&v| f64::from(v)).collect();
+            efs_core::ops::argmax(&s)
+        };
+        let r = e.step(action, &mut next)?;
+        step += 1;
+        ep_return += r.reward;
+        if step <= warm {
+            raw_rows.push(obs.clone());
+            raw.push((obs.clone(), action, r.reward, next.clone(), r.terminated));
+        } else {
+            norm.apply(&obs, &mut x);
+            norm.apply(&next, &mut x2);
+            replay.push(&x, action, r.reward, &x2, r.terminated);
+        }
+        if step == warm {
+            norm = ObsNorm::estimate(
+                &raw_rows,
+                dim,
+                &format!("mean and std of the {warm} random warm-up observations"),
+            );
+            for (o, a, rew, n, d) in raw.drain(..) {
+                norm.apply(&o, &mut x);
+                norm.apply(&n, &mut x2);
+                replay.push(&x, a, rew, &x2, d);
+            }
+        }
+        if r.terminated || r.truncated {
+            returns.push(ep_return);
+            ep_return = 0.0;
+            episode += 1;
+            e.reset(Some(train_episode_seed(seed, episode)), &mut obs);
+        } else {
+            obs.copy_from_slice(&next);
+        }
+        if step > warm && step % cfg.train_freq == 0 && replay.len >= cfg.batch {
+            for _ in 0..cfg.gradient_steps {
+                let b = sample(&replay, cfg.batch, &mut replay_rng)?;
+                let q = online.forward(&b.obs)?.gather(&b.actions, 1)?.squeeze(1)?;
+                let next_online = online.forward(&b.next_obs)?.detach();
+                let a_star = next_online.argmax_keepdim(1)?;
+                let next_q = target
+                    .forward(&b.next_obs)?
+                    .detach()
+                    .gather(&a_star, 1)?
+                    .squeeze(1)?;
+                let y = (b.rewards + (next_q * b.not_done)?.affine(cfg.gamma, 0.0)?)?.detach();
+                let loss = huber(&(q - y)?)?;
+                clipped_step(&loss, &vars, &mut opt, cfg.max_grad_norm)?;
+                updates += 1;
+            }
+        }
+        if step % cfg.target_update_interval == 0 {
+            target.copy_from(&online)?;
+        }
+        if cfg.validate_every > 0
+            && step > warm
+            && (step % cfg.validate_every == 0 || step == cfg.steps)
+        {
+            let v = crate::train::validate(env, &online, &norm, cfg.validate_episodes)?;
+            if v >= best {
+                best = v;
+                best_weights = Some(online.weights()?);
+            }
+        }
+        if step % report_every == 0 || step == cfg.steps {
+            progress(&Progress {
+                step,
+                total: cfg.steps,
+                episodes: episode,
+                recent_mean: recent_mean(&returns, 20),
+                best_validation: if best.is_finite() { best } else { f64::NAN },
+            });
+        }
+    }
+    let mlp = match best_weights {
+        Some(w) => Mlp::from_weights(&spec, w)?,
+        None => online,
+    };
+    if step <= warm {
+        norm = ObsNorm::estimate(
+            &raw_rows,
+            dim,
+            &format!("mean and std of the {step} random warm-up observations"),
+        );
+    }
+    Ok(TrainOutcome {
+        mlp,
+        norm,
+        steps: step,
+        episodes: episode,
+        updates,
+        final_train_mean: recent_mean(&returns, 20),
+        scores: ScoreKind::QValues,
+    })
+}

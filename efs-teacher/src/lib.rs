@@ -1,0 +1,70 @@
+//! Teachers: the neural networks whose behaviour EFS imitates.
+//!
+//! A teacher maps an observation to one score per action (Q-values or logits) and acts with
+//! [`efs_core::ops::argmax`] (ties to the lowest index). Teachers come from two places:
+//!
+//! * trained here ([`train`]): double DQN or REINFORCE with candle on the CPU, saved as
+//!   `teacher.safetensors` plus a JSON [`card::TeacherCard`] describing how it was made;
+//! * brought by the user as an ONNX MLP ([`Teacher::load`] on a `.onnx` file, feature `onnx`).
+//!
+//! # Determinism
+//! Every random choice flows from the training seed through ChaCha8 streams (one per purpose,
+//! see [`train::Streams`]); candle's own generator is never used. Training episodes are reset
+//! with seeds ≥ [`train::TRAIN_SEED_BASE`] and evaluations use seeds `0..episodes`, so the two
+//! never share an episode.
+#![warn(missing_docs)]
+
+pub mod card;
+pub mod dqn;
+pub mod mlp;
+pub mod norm;
+#[cfg(feature = "onnx")]
+pub mod onnx;
+pub mod pg;
+pub mod teacher;
+pub mod train;
+
+pub use card::TeacherCard;
+pub use mlp::{Mlp, MlpSpec};
+pub use norm::ObsNorm;
+pub use teacher::Teacher;
+
+/// Everything that can go wrong with a teacher.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TeacherError {
+    /// Reading or writing a file.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A malformed card, weights file or network.
+    #[error("{0}")]
+    Format(String),
+    /// A network whose input or output does not fit the environment.
+    #[error("{0}")]
+    Shape(String),
+    /// An invalid training setting.
+    #[error("invalid setting: {0}")]
+    Config(String),
+    /// The environment failed.
+    #[error(transparent)]
+    Env(#[from] efs_core::env::EnvError),
+    /// candle failed.
+    #[error("candle: {0}")]
+    Candle(#[from] candle_core::Error),
+    /// ONNX loading or inference failed.
+    #[error("{0}")]
+    Onnx(String),
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename.
+pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<(), TeacherError> {
+    efs_core::dataset::write_atomic(path, bytes).map_err(|source| TeacherError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}

@@ -1,0 +1,442 @@
+//! Training settings per environment, seeds, and the entry point [`teach`].
+
+use std::time::Instant;
+
+use rand::SeedableRng as _;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::card::{
+    CARD_FORMAT, CARD_VERSION, CardEnv, Evaluation, ScoreKind, TeacherCard, Training,
+};
+use crate::dqn::DqnConfig;
+use crate::pg::PgConfig;
+use crate::{Mlp, TeacherError};
+
+/// Training episode `k` of a run with seed `s` is reset with
+/// `TRAIN_SEED_BASE + (s << 20) + k` (wrapping). Evaluation uses seeds `0..episodes`, and the
+/// best-checkpoint validation [`VALIDATION_SEED_BASE`]`..`, so none of them meet (for seeds
+/// below 2^43 and fewer than 2^20 training episodes).
+pub const TRAIN_SEED_BASE: u64 = 1_000_000;
+/// Validation episode `j` (used to keep the best checkpoint) is reset with
+/// `VALIDATION_SEED_BASE + j`.
+pub const VALIDATION_SEED_BASE: u64 = 500_000;
+/// The seed convention, as recorded in every card.
+pub const SEED_CONVENTION: &str = "training episode k of a run with seed s is reset with 1000000 + (s << 20) + k; \
+checkpoint validation episode j with 500000 + j; the card's evaluation (and `env rollout`) with 0..episodes";
+
+/// The reset seed of training episode `k` for run seed `seed`.
+pub fn train_episode_seed(seed: u64, k: u64) -> u64 {
+    TRAIN_SEED_BASE
+        .wrapping_add(seed.wrapping_shl(20))
+        .wrapping_add(k)
+}
+
+/// The purposes that get their own ChaCha8 stream of the run seed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u64)]
+pub enum Streams {
+    /// Weight initialisation.
+    Init = 1,
+    /// ε-greedy exploration (DQN) or action sampling (policy gradient).
+    Explore = 2,
+    /// Replay minibatch sampling.
+    Replay = 3,
+}
+
+/// The generator of stream `stream` of seed `seed`.
+pub fn stream(seed: u64, stream: Streams) -> ChaCha8Rng {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    r.set_stream(stream as u64);
+    r
+}
+
+/// The learning algorithm and its settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "algorithm", rename_all = "snake_case")]
+pub enum Algorithm {
+    /// Double DQN.
+    DoubleDqn(DqnConfig),
+    /// REINFORCE (Monte-Carlo policy gradient).
+    Reinforce(PgConfig),
+}
+
+impl Algorithm {
+    /// The name recorded in the card.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Algorithm::DoubleDqn(_) => "double_dqn",
+            Algorithm::Reinforce(_) => "reinforce",
+        }
+    }
+
+    /// The number of environment steps to train for.
+    pub fn steps(&self) -> u64 {
+        match self {
+            Algorithm::DoubleDqn(c) => c.steps,
+            Algorithm::Reinforce(c) => c.steps,
+        }
+    }
+
+    /// Sets the number of environment steps.
+    pub fn set_steps(&mut self, steps: u64) {
+        match self {
+            Algorithm::DoubleDqn(c) => c.steps = steps,
+            Algorithm::Reinforce(c) => c.steps = steps,
+        }
+    }
+
+    /// The hidden layer widths.
+    pub fn hidden(&self) -> &[usize] {
+        match self {
+            Algorithm::DoubleDqn(c) => &c.hidden,
+            Algorithm::Reinforce(c) => &c.hidden,
+        }
+    }
+}
+
+/// Everything a training run needs besides the seed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainSpec {
+    /// The environment (as trained and evaluated).
+    pub env: CardEnv,
+    /// Algorithm and hyper-parameters.
+    pub algorithm: Algorithm,
+    /// Departures from the paper's Table 2, for the card.
+    pub adaptations: Vec<String>,
+}
+
+/// The shipped settings for `env_id` (see the crate's README for the reasoning).
+pub fn defaults(env_id: &str) -> Result<TrainSpec, TeacherError> {
+    defaults_for(env_id, None)
+}
+
+/// The settings for `env_id` with a given algorithm (`dqn` or `reinforce`; `None`: the
+/// shipped one). Only Acrobot has settings for both.
+pub fn defaults_for(env_id: &str, algorithm: Option<&str>) -> Result<TrainSpec, TeacherError> {
+    let spec = defaults_table(env_id)?;
+    let want = match algorithm {
+        None => return Ok(spec),
+        Some("dqn" | "double_dqn") => "double_dqn",
+        Some("reinforce" | "pg") => "reinforce",
+        Some(other) => {
+            return Err(TeacherError::Config(format!(
+                "unknown algorithm `{other}` (known: dqn, reinforce)"
+            )));
+        }
+    };
+    if spec.algorithm.name() == want {
+        return Ok(spec);
+    }
+    if env_id == "acrobot" && want == "reinforce" {
+        let mut pg = defaults_table("acrobot-reinforce")?;
+        pg.env.id = "acrobot".into();
+        return Ok(pg);
+    }
+    Err(TeacherError::Config(format!(
+        "no {want} settings for `{env_id}` (it trains with {})",
+        spec.algorithm.name()
+    )))
+}
+
+fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
+    let s = |v: &[&str]| v.iter().map(|x| (*x).to_string()).collect::<Vec<_>>();
+    Ok(match env_id {
+        "cartpole" => TrainSpec {
+            env: CardEnv {
+                id: "cartpole".into(),
+                max_steps: 1001,
+                reward_scale: 1.0,
+                setpoint: None,
+            },
+            algorithm: Algorithm::DoubleDqn(DqnConfig {
+                hidden: vec![256, 256],
+                lr: 2.3e-3,
+                gamma: 0.99,
+                batch: 64,
+                buffer: 100_000,
+                learning_starts: 1000,
+                train_freq: 256,
+                gradient_steps: 128,
+                target_update_interval: 10,
+                exploration_fraction: 0.16,
+                eps_start: 1.0,
+                eps_final: 0.04,
+                max_grad_norm: 10.0,
+                steps: 50_000,
+                validate_every: 2_000,
+                validate_episodes: 10,
+                obs_bounds: None,
+            }),
+            adaptations: s(&[
+                "settings of rl-baselines3-zoo's DQN for CartPole-v1 (lr 2.3e-3, 5e4 steps, train every 256 steps with 128 gradient steps, target update every 10 steps, ε 1 → 0.04 over 16%) instead of Table 2's lr 1e-4 and 2000 iterations",
+                "double DQN with Huber loss, gradient-norm clipping at 10 and frozen observation normalisation from the random warm-up steps",
+                "episodes run to the 1001-step limit of the evaluation protocol; truncation bootstraps, only termination ends the return",
+                "the checkpoint with the best greedy validation return (10 validation episodes every 2000 steps) is kept",
+            ]),
+        },
+        "mountaincar" => TrainSpec {
+            env: CardEnv {
+                id: "mountaincar".into(),
+                max_steps: 200,
+                reward_scale: 1.0,
+                setpoint: None,
+            },
+            algorithm: Algorithm::DoubleDqn(DqnConfig {
+                hidden: vec![256, 256],
+                lr: 4e-3,
+                gamma: 0.98,
+                batch: 128,
+                buffer: 10_000,
+                learning_starts: 1000,
+                train_freq: 16,
+                gradient_steps: 8,
+                target_update_interval: 600,
+                exploration_fraction: 0.2,
+                eps_start: 1.0,
+                eps_final: 0.07,
+                max_grad_norm: 10.0,
+                steps: 120_000,
+                validate_every: 5_000,
+                validate_episodes: 10,
+                obs_bounds: Some((vec![-1.2, -0.07], vec![0.6, 0.07])),
+            }),
+            adaptations: s(&[
+                "observations normalised with the observation space's bounds (position −1.2..0.6, velocity ±0.07 onto ±1): statistics of random warm-up steps scale the velocity up about 9-fold and the first run with them never reached the goal greedily",
+                "settings of rl-baselines3-zoo's DQN for MountainCar-v0 (lr 4e-3, γ 0.98, batch 128, buffer 1e4, 1.2e5 steps, train every 16 steps with 8 gradient steps, target update every 600 steps, ε 1 → 0.07 over 20%) instead of Table 2's lr 1e-4, γ 0.99, batch 64",
+                "double DQN with Huber loss, gradient-norm clipping at 10 and frozen observation normalisation from the random warm-up steps",
+                "the checkpoint with the best greedy validation return (10 validation episodes every 5000 steps) is kept",
+            ]),
+        },
+        "acrobot" => TrainSpec {
+            env: CardEnv {
+                id: "acrobot".into(),
+                max_steps: 500,
+                reward_scale: 1.0,
+                setpoint: None,
+            },
+            algorithm: Algorithm::DoubleDqn(DqnConfig {
+                hidden: vec![64, 64],
+                lr: 6.3e-4,
+                gamma: 0.99,
+                batch: 128,
+                buffer: 50_000,
+                learning_starts: 1000,
+                train_freq: 4,
+                gradient_steps: 4,
+                target_update_interval: 250,
+                exploration_fraction: 0.12,
+                eps_start: 1.0,
+                eps_final: 0.1,
+                max_grad_norm: 10.0,
+                steps: 100_000,
+                validate_every: 5_000,
+                validate_episodes: 10,
+                obs_bounds: Some((
+                    vec![
+                        -1.0,
+                        -1.0,
+                        -1.0,
+                        -1.0,
+                        -4.0 * std::f64::consts::PI,
+                        -9.0 * std::f64::consts::PI,
+                    ],
+                    vec![
+                        1.0,
+                        1.0,
+                        1.0,
+                        1.0,
+                        4.0 * std::f64::consts::PI,
+                        9.0 * std::f64::consts::PI,
+                    ],
+                )),
+            }),
+            adaptations: s(&[
+                "double DQN instead of Table 2's policy gradient: REINFORCE (hidden 32, lr 1e-3, γ 1, `--algorithm reinforce`) stayed at the −500 plateau for 400000 steps, because almost no exploratory episode reaches the goal and truncated episodes carry no signal without bootstrapping",
+                "settings of rl-baselines3-zoo's DQN for Acrobot-v1 (lr 6.3e-4, batch 128, buffer 5e4, γ 0.99, target update every 250 steps, train every 4 steps with 4 gradient steps, ε 1 → 0.1 over 12%, 1e5 steps) with hidden (64, 64) instead of (256, 256) to fit the CPU budget",
+                "observations normalised with the observation space's bounds onto ±1; Huber loss, gradient-norm clipping at 10",
+                "the checkpoint with the best greedy validation return (10 validation episodes every 5000 steps) is kept",
+            ]),
+        },
+        "acrobot-reinforce" => TrainSpec {
+            env: CardEnv {
+                id: "acrobot".into(),
+                max_steps: 500,
+                reward_scale: 1.0,
+                setpoint: None,
+            },
+            algorithm: Algorithm::Reinforce(PgConfig {
+                hidden: vec![32],
+                lr: 1e-3,
+                gamma: 1.0,
+                episodes_per_update: 8,
+                entropy_coef: 0.0,
+                max_grad_norm: 10.0,
+                norm_steps: 5_000,
+                steps: 400_000,
+                validate_every_updates: 10,
+                validate_episodes: 10,
+            }),
+            adaptations: s(&[
+                "REINFORCE with returns-to-go normalised over each batch of 8 episodes as the baseline; gradient-norm clipping at 10",
+                "observation normalisation frozen from 5000 random warm-up steps",
+                "the checkpoint with the best greedy validation return (10 validation episodes every 10 updates) is kept",
+            ]),
+        },
+        "industrial-benchmark" => TrainSpec {
+            env: CardEnv {
+                id: "industrial-benchmark".into(),
+                max_steps: 1000,
+                reward_scale: 0.01,
+                setpoint: Some(50.0),
+            },
+            algorithm: Algorithm::DoubleDqn(DqnConfig {
+                hidden: vec![64, 64, 64, 64, 64, 32],
+                lr: 3e-4,
+                gamma: 0.99,
+                batch: 64,
+                buffer: 200_000,
+                learning_starts: 5_000,
+                train_freq: 4,
+                gradient_steps: 1,
+                target_update_interval: 2_000,
+                exploration_fraction: 0.3,
+                eps_start: 1.0,
+                eps_final: 0.05,
+                max_grad_norm: 10.0,
+                steps: 500_000,
+                validate_every: 10_000,
+                validate_episodes: 10,
+                obs_bounds: None,
+            }),
+            adaptations: s(&[
+                "double DQN (Table 2: Q-learning) with replay, a target network updated every 2000 steps, Huber loss, gradient-norm clipping at 10, batch 64",
+                "rewards are the environment's −cost/100 per step (the paper's scale); observations (p, v, g, h, f, c) normalised with statistics of the random warm-up steps",
+                "the checkpoint with the best greedy validation return (10 validation episodes every 10000 steps) is kept; 5e5 steps (Table 2: 50000 iterations)",
+            ]),
+        },
+        other => {
+            return Err(TeacherError::Config(format!(
+                "no training defaults for `{other}` (known: cartpole, acrobot, mountaincar, industrial-benchmark)"
+            )));
+        }
+    })
+}
+
+/// A progress report, sent every few hundred steps and at the end.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Progress {
+    /// Environment steps taken.
+    pub step: u64,
+    /// Environment steps planned.
+    pub total: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Mean return of the last (up to) 20 finished episodes (NaN before the first).
+    pub recent_mean: f64,
+    /// The best greedy validation return so far (NaN before the first validation).
+    pub best_validation: f64,
+}
+
+/// What a training loop hands back.
+#[derive(Debug)]
+pub struct TrainOutcome {
+    /// The kept network.
+    pub mlp: Mlp,
+    /// The normalisation it was trained with.
+    pub norm: crate::ObsNorm,
+    /// Steps, episodes, updates.
+    pub steps: u64,
+    /// Finished training episodes.
+    pub episodes: u64,
+    /// Gradient updates.
+    pub updates: u64,
+    /// Mean of the last 20 training episodes.
+    pub final_train_mean: f64,
+    /// What the outputs are.
+    pub scores: ScoreKind,
+}
+
+/// Mean of the last `n` values (NaN when empty).
+pub(crate) fn recent_mean(returns: &[f64], n: usize) -> f64 {
+    let tail = &returns[returns.len().saturating_sub(n)..];
+    tail.iter().sum::<f64>() / tail.len() as f64
+}
+
+/// The number of worker threads in use (`RAYON_NUM_THREADS`, else the core count), as candle
+/// counts them.
+pub fn thread_count() -> usize {
+    candle_core::utils::get_num_threads()
+}
+
+/// Trains a teacher with `spec` and `seed`, evaluates it greedily over `eval_episodes`
+/// episodes with seeds `0..eval_episodes`, and returns the network with its card (weights
+/// name and digest are filled in by [`crate::teacher::save_teacher`]).
+pub fn teach(
+    spec: &TrainSpec,
+    seed: u64,
+    eval_episodes: usize,
+    command: &str,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(Mlp, TeacherCard), TeacherError> {
+    let opts = spec.env.options();
+    let probe = efs_core::env::make(&spec.env.id, &opts)?;
+    let start = Instant::now();
+    let out = match &spec.algorithm {
+        Algorithm::DoubleDqn(c) => crate::dqn::train(&spec.env, c, seed, progress)?,
+        Algorithm::Reinforce(c) => crate::pg::train(&spec.env, c, seed, progress)?,
+    };
+    let wall = start.elapsed().as_secs_f64();
+    let teacher = crate::Teacher::from_mlp(out.mlp.clone(), out.norm.clone(), "trained")?;
+    let env_id = spec.env.id.clone();
+    let make = move || efs_core::env::make(&env_id, &opts).expect("options checked above");
+    let eval = teacher.evaluate(&make, eval_episodes, 0)?;
+    let hyper =
+        serde_json::to_value(&spec.algorithm).map_err(|e| TeacherError::Format(e.to_string()))?;
+    let card = TeacherCard {
+        format: CARD_FORMAT.into(),
+        format_version: CARD_VERSION,
+        env: spec.env.clone(),
+        observations: probe.obs_names().iter().map(|s| s.to_string()).collect(),
+        actions: probe.action_names().iter().map(|s| s.to_string()).collect(),
+        architecture: out.mlp.spec().clone(),
+        scores: out.scores,
+        weights: String::new(),
+        weights_sha256: String::new(),
+        obs_norm: out.norm.clone(),
+        training: Some(Training {
+            algorithm: spec.algorithm.name().into(),
+            hyperparameters: hyper,
+            adaptations: spec.adaptations.clone(),
+            seed,
+            steps: out.steps,
+            episodes: out.episodes,
+            updates: out.updates,
+            wall_time_s: (wall * 10.0).round() / 10.0,
+            threads: thread_count(),
+            seed_convention: SEED_CONVENTION.into(),
+            final_train_mean: out.final_train_mean,
+        }),
+        evaluation: Some(Evaluation::of(&eval)),
+        command: Some(command.into()),
+        tool_version: env!("CARGO_PKG_VERSION").into(),
+    };
+    Ok((out.mlp, card))
+}
+
+/// Greedy mean return of `mlp` over `episodes` validation episodes
+/// (seeds [`VALIDATION_SEED_BASE`]`..`), for keeping the best checkpoint.
+pub(crate) fn validate(
+    env: &CardEnv,
+    mlp: &Mlp,
+    norm: &crate::ObsNorm,
+    episodes: usize,
+) -> Result<f64, TeacherError> {
+    let teacher = crate::Teacher::from_mlp(mlp.clone(), norm.clone(), "checkpoint")?;
+    let opts = env.options();
+    let id = env.id.clone();
+    let make = move || efs_core::env::make(&id, &opts).expect("options checked before training");
+    Ok(teacher
+        .evaluate(&make, episodes, VALIDATION_SEED_BASE)?
+        .mean_return())
+}

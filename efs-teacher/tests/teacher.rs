@@ -1,0 +1,343 @@
+//! Teachers: deterministic tiny training runs, save/load round trips, card checks, and the
+//! ONNX parity with a safetensors teacher of the same weights.
+
+use std::path::{Path, PathBuf};
+
+use efs_core::env::{EnvOptions, make};
+use efs_teacher::card::ScoreKind;
+use efs_teacher::train::{Algorithm, defaults, teach};
+use efs_teacher::{Mlp, MlpSpec, ObsNorm, Teacher, TeacherError};
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("efs-teacher-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn onnx_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/in/onnx")
+}
+
+/// A tiny DQN run: a few hundred steps with a small network.
+fn tiny_dqn(seed: u64) -> (Mlp, efs_teacher::TeacherCard) {
+    let mut spec = defaults("cartpole").unwrap();
+    let Algorithm::DoubleDqn(c) = &mut spec.algorithm else {
+        panic!("cartpole trains with DQN")
+    };
+    c.hidden = vec![16, 16];
+    c.steps = 400;
+    c.learning_starts = 100;
+    c.train_freq = 16;
+    c.gradient_steps = 4;
+    c.validate_every = 200;
+    c.validate_episodes = 2;
+    teach(&spec, seed, 3, "test", &mut |_| {}).unwrap()
+}
+
+#[test]
+fn tiny_dqn_is_deterministic_and_round_trips() {
+    let (a, card) = tiny_dqn(7);
+    let (b, _) = tiny_dqn(7);
+    let (c, _) = tiny_dqn(8);
+    let bytes = a.to_safetensors().unwrap();
+    assert_eq!(
+        bytes,
+        b.to_safetensors().unwrap(),
+        "same seed, same weights bytes"
+    );
+    assert_ne!(
+        bytes,
+        c.to_safetensors().unwrap(),
+        "another seed, other weights"
+    );
+    let t = card.training.as_ref().unwrap();
+    assert_eq!((t.steps, t.algorithm.as_str()), (400, "double_dqn"));
+    // Training at the multiples of 16 in 101..=400 (112, 128, ..., 400), 4 gradient steps each.
+    assert_eq!(t.updates, 19 * 4);
+    assert!(t.episodes > 0);
+    assert_eq!(card.scores, ScoreKind::QValues);
+    assert_eq!(card.architecture.hidden, [16, 16]);
+    let eval = card.evaluation.as_ref().unwrap();
+    assert_eq!((eval.episodes, eval.seed), (3, 0));
+    assert!(eval.min <= eval.mean && eval.mean <= eval.max);
+
+    // Save, load, and get the same scores and evaluation.
+    let dir = temp_dir("roundtrip");
+    let mut card = card;
+    efs_teacher::teacher::save_teacher(&dir, &a, &mut card).unwrap();
+    assert_eq!(
+        std::fs::read(dir.join("teacher.safetensors")).unwrap(),
+        bytes
+    );
+    let loaded = Teacher::load(&dir).unwrap();
+    let direct = Teacher::from_mlp(a, card.obs_norm.clone(), "direct").unwrap();
+    let env = make("cartpole", &EnvOptions::default()).unwrap();
+    loaded.check_env(env.as_ref()).unwrap();
+    for obs in [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.1, -0.5, 0.05, 1.0],
+        [2.0, 1.0, -0.2, -3.0],
+    ] {
+        assert_eq!(loaded.scores(&obs).unwrap(), direct.scores(&obs).unwrap());
+    }
+    let opts = card.env.options();
+    let mk = move || make("cartpole", &opts).unwrap();
+    let r = loaded.evaluate(&mk, 3, 0).unwrap();
+    assert_eq!(r.mean_return(), card.evaluation.as_ref().unwrap().mean);
+    // Loading through the weights file and through the card works too.
+    Teacher::load(&dir.join("teacher.safetensors")).unwrap();
+    Teacher::load(&dir.join("teacher.json")).unwrap();
+
+    // A changed weights file is caught by the digest.
+    let mut tampered = bytes.clone();
+    let n = tampered.len();
+    tampered[n - 1] ^= 1;
+    std::fs::write(dir.join("teacher.safetensors"), &tampered).unwrap();
+    let e = Teacher::load(&dir).unwrap_err().to_string();
+    assert!(e.contains("differs from the card's weights_sha256"), "{e}");
+    // A teacher for another environment is refused.
+    std::fs::write(dir.join("teacher.safetensors"), &bytes).unwrap();
+    let mc = make("mountaincar", &EnvOptions::default()).unwrap();
+    let e = Teacher::load(&dir)
+        .unwrap()
+        .check_env(mc.as_ref())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("was trained on `cartpole`, not `mountaincar`"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn tiny_policy_gradient_is_deterministic() {
+    let run = || {
+        let mut spec = efs_teacher::train::defaults_for("acrobot", Some("reinforce")).unwrap();
+        let Algorithm::Reinforce(c) = &mut spec.algorithm else {
+            panic!("acrobot trains with REINFORCE")
+        };
+        c.steps = 600;
+        c.episodes_per_update = 2;
+        c.norm_steps = 200;
+        c.validate_every_updates = 1;
+        c.validate_episodes = 1;
+        spec.env.max_steps = 100;
+        teach(&spec, 3, 2, "test", &mut |_| {}).unwrap()
+    };
+    let (a, card) = run();
+    let (b, _) = run();
+    assert_eq!(a.to_safetensors().unwrap(), b.to_safetensors().unwrap());
+    assert_eq!(card.scores, ScoreKind::Logits);
+    let t = card.training.unwrap();
+    assert_eq!(
+        t.steps, 600,
+        "2 episodes of 100 steps per update, 3 updates"
+    );
+    assert_eq!(t.updates, 3);
+    assert_eq!(card.obs_norm.mean.len(), 6);
+}
+
+#[test]
+fn card_rejections() {
+    let (mlp, mut card) = tiny_dqn(1);
+    let dir = temp_dir("cards");
+    efs_teacher::teacher::save_teacher(&dir, &mlp, &mut card).unwrap();
+    let text = std::fs::read_to_string(dir.join("teacher.json")).unwrap();
+    let check = |edit: &dyn Fn(&str) -> String, expected: &str| {
+        let e = efs_teacher::TeacherCard::from_json(&edit(&text), "card.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(expected), "{e} should contain {expected}");
+    };
+    check(
+        &|t| t.replace("\"efs-teacher\"", "\"other\""),
+        "`format` is \"other\"",
+    );
+    check(
+        &|t| t.replace("\"format_version\": 1", "\"format_version\": 9"),
+        "unsupported format_version 9",
+    );
+    check(
+        &|t| t.replace("\"input\": 4", "\"input\": 5"),
+        "maps 5 inputs to 2 scores, but `cartpole` has 4 observations",
+    );
+    check(
+        &|t| t.replacen("\"x_dot\"", "\"xdot\"", 1),
+        "observation or action names do not match",
+    );
+    check(
+        &|t| t.replacen("\"id\": \"cartpole\"", "\"id\": \"pendulum\"", 1),
+        "unknown environment `pendulum`",
+    );
+    check(
+        &|t| t.replacen("\"format\"", "\"colour\": 1, \"format\"", 1),
+        "colour",
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn mlp_weights_are_checked() {
+    let spec = MlpSpec {
+        input: 2,
+        hidden: vec![3],
+        output: 2,
+    };
+    let e = Mlp::from_weights(&spec, vec![(vec![0.0; 6], vec![0.0; 3])]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "1 layers of weights for an architecture with 2 layers"
+    );
+    let e = Mlp::from_weights(
+        &spec,
+        vec![(vec![0.0; 5], vec![0.0; 3]), (vec![0.0; 6], vec![0.0; 2])],
+    )
+    .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "layer 0: expected a 3x2 weight and 3 biases, got 5 and 3 values"
+    );
+    let other = MlpSpec {
+        input: 2,
+        hidden: vec![4],
+        output: 2,
+    };
+    let mut rng = efs_teacher::train::stream(0, efs_teacher::train::Streams::Init);
+    let bytes = Mlp::init(&spec, &mut rng)
+        .unwrap()
+        .to_safetensors()
+        .unwrap();
+    let e = Mlp::from_safetensors(&other, &bytes, "w.safetensors")
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        e,
+        "w.safetensors: `l0.weight` has shape [3, 2], the card's architecture needs [4, 2]"
+    );
+    let e = Mlp::from_safetensors(&spec, b"garbage", "w.safetensors")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("w.safetensors: not a safetensors file"),
+        "{e}"
+    );
+    // The initialisation is PyTorch's bound: |w| ≤ 1/√fan_in.
+    let m = Mlp::init(
+        &spec,
+        &mut efs_teacher::train::stream(0, efs_teacher::train::Streams::Init),
+    )
+    .unwrap();
+    let w = m.weights().unwrap();
+    assert!(w[0].0.iter().all(|x| x.abs() <= 1.0 / 2f32.sqrt()));
+    assert!(w[1].0.iter().all(|x| x.abs() <= 1.0 / 3f32.sqrt()));
+    assert_eq!(spec.n_params(), 3 * 2 + 3 + 2 * 3 + 2);
+}
+
+fn expected_rows() -> Vec<(Vec<f64>, Vec<f64>)> {
+    let text = std::fs::read_to_string(onnx_dir().join("tiny_cartpole_expected.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
+            (v[..4].to_vec(), v[4..].to_vec())
+        })
+        .collect()
+}
+
+fn safetensors_teacher() -> Teacher {
+    let spec = MlpSpec {
+        input: 4,
+        hidden: vec![16, 16],
+        output: 2,
+    };
+    let bytes = std::fs::read(onnx_dir().join("tiny_cartpole.safetensors")).unwrap();
+    let mlp = Mlp::from_safetensors(&spec, &bytes, "tiny_cartpole.safetensors").unwrap();
+    Teacher::from_mlp(mlp, ObsNorm::identity(4), "tiny").unwrap()
+}
+
+#[cfg(feature = "onnx")]
+#[test]
+fn onnx_matches_safetensors_within_1e_5() {
+    let st = safetensors_teacher();
+    let rows = expected_rows();
+    assert_eq!(rows.len(), 32);
+    let env = make("cartpole", &EnvOptions::default()).unwrap();
+    for file in ["tiny_cartpole.onnx", "tiny_cartpole_matmul.onnx"] {
+        let onnx = Teacher::load(&onnx_dir().join(file)).unwrap();
+        onnx.check_env(env.as_ref()).unwrap();
+        assert_eq!((onnx.input(), onnx.output()), (4, 2));
+        let mut worst = 0f64;
+        for (obs, numpy) in &rows {
+            let a = onnx.scores(obs).unwrap();
+            let b = st.scores(obs).unwrap();
+            for k in 0..2 {
+                worst = worst.max((f64::from(a[k]) - f64::from(b[k])).abs());
+                worst = worst.max((f64::from(a[k]) - numpy[k]).abs());
+            }
+            assert_eq!(onnx.act(obs).unwrap(), st.act(obs).unwrap());
+        }
+        assert!(worst < 1e-5, "{file}: largest difference {worst}");
+        // The two disagree on nothing over a whole rollout either.
+        let mk = || make("cartpole", &EnvOptions::default()).unwrap();
+        let (r1, r2) = (
+            onnx.evaluate(&mk, 5, 0).unwrap(),
+            st.evaluate(&mk, 5, 0).unwrap(),
+        );
+        assert_eq!(r1, r2);
+    }
+}
+
+#[cfg(feature = "onnx")]
+#[test]
+fn onnx_shape_mismatches_are_clear() {
+    let cp = make("cartpole", &EnvOptions::default()).unwrap();
+    let load = |f: &str| Teacher::load(&onnx_dir().join(f));
+    let e = load("bad_input.onnx")
+        .unwrap()
+        .check_env(cp.as_ref())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("bad_input.onnx (sha256:")
+            && e.ends_with("maps 3 inputs to 2 scores, but `cartpole` has 4 observations (x, x_dot, theta, theta_dot) and 2 actions"),
+        "{e}"
+    );
+    let e = load("bad_output.onnx")
+        .unwrap()
+        .check_env(cp.as_ref())
+        .unwrap_err()
+        .to_string();
+    assert!(e.ends_with("maps 4 inputs to 3 scores, but `cartpole` has 4 observations (x, x_dot, theta, theta_dot) and 2 actions"), "{e}");
+    let mc = make("mountaincar", &EnvOptions::default()).unwrap();
+    assert!(
+        load("bad_output.onnx")
+            .unwrap()
+            .check_env(mc.as_ref())
+            .is_err()
+    );
+    let e = load("two_inputs.onnx").unwrap_err();
+    assert!(matches!(e, TeacherError::Shape(_)), "{e:?}");
+    assert!(e.to_string().ends_with("the graph has 2 inputs and 1 outputs; a teacher has one input (the observation) and one output (the scores)"), "{e}");
+    let dir = temp_dir("onnx");
+    std::fs::write(dir.join("junk.onnx"), b"not a model").unwrap();
+    let e = Teacher::load(&dir.join("junk.onnx"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("junk.onnx: not a readable ONNX model"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn safetensors_teacher_matches_numpy() {
+    let st = safetensors_teacher();
+    for (obs, numpy) in expected_rows() {
+        let s = st.scores(&obs).unwrap();
+        for k in 0..2 {
+            assert!((f64::from(s[k]) - numpy[k]).abs() < 1e-5);
+        }
+    }
+    let e = st.scores(&[1.0, 2.0]).unwrap_err().to_string();
+    assert_eq!(e, "tiny takes 4 observations, got 2");
+}
