@@ -341,3 +341,38 @@ fn safetensors_teacher_matches_numpy() {
     let e = st.scores(&[1.0, 2.0]).unwrap_err().to_string();
     assert_eq!(e, "tiny takes 4 observations, got 2");
 }
+
+/// Every shipped teacher loads, fits its environment and scores exactly what its card says
+/// over the card's evaluation episodes (the numbers `env rollout --teacher` prints).
+#[test]
+fn shipped_teachers_reproduce_their_cards() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/teachers");
+    let mut seen = 0;
+    for id in efs_core::env::ENV_IDS {
+        let dir = root.join(id);
+        if !dir.join("teacher.json").exists() {
+            continue;
+        }
+        seen += 1;
+        let t = Teacher::load(&dir).unwrap();
+        let card = t.card().unwrap().clone();
+        assert_eq!(card.env.id, *id);
+        let eval = card.evaluation.clone().unwrap();
+        let opts = card.env.options();
+        let mk = move || make(id, &opts).unwrap();
+        let r = t.evaluate(&mk, eval.episodes, eval.seed).unwrap();
+        assert_eq!(r.mean_return(), eval.mean, "{id}");
+        assert_eq!(
+            (r.min_return(), r.max_return()),
+            (eval.min, eval.max),
+            "{id}"
+        );
+        assert!(
+            card.command
+                .as_deref()
+                .unwrap()
+                .contains(&format!("--env {id}"))
+        );
+    }
+    assert!(seen >= 2, "the shipped teachers are missing");
+}
