@@ -11,7 +11,7 @@ use efs_core::efs::{PolicyMeta, Recording, Samples};
 use efs_core::env;
 use efs_core::policy::Provenance;
 
-use crate::cli_env::{PolicyFn, builtin};
+use crate::cli_env::{Policy as PolicyFn, builtin};
 
 /// Options of `derive`.
 #[derive(Debug, Args)]
@@ -22,7 +22,8 @@ pub struct DeriveArgs {
     pub env: String,
     /// The teacher to imitate: a teacher directory, card, safetensors or ONNX file, or
     /// `heuristic` (a built-in rule, for smoke tests). Default: the shipped teacher
-    /// `generated/teachers/<env>/`, or `heuristic` if none is shipped.
+    /// `generated/teachers/<env>/` (relative to the current directory), or `heuristic` if
+    /// none is there.
     #[arg(long, conflicts_with = "data")]
     pub teacher: Option<String>,
     /// Behaviour data to learn from instead of running a teacher (CSV as written by
@@ -79,28 +80,57 @@ fn digest_recording(rec: &Recording) -> String {
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
+fn from_dataset(ds: &efs_core::dataset::Dataset) -> Recording {
+    Recording {
+        columns: ds.columns(),
+        actions: ds.actions.clone(),
+        episodes: ds.episodes.clone(),
+        n_actions: ds.n_actions(),
+    }
+}
+
 fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
-    if a.data.is_some() {
-        bail!("--data is not available yet in this build; use --teacher");
+    let probe = env::make(&a.env, opts)?;
+    if let Some(path) = &a.data {
+        let ds = efs_core::dataset::read_dataset(path, probe.obs_names(), probe.action_names(), None)?;
+        return Ok(Behaviour {
+            source: format!("data file {}", path.display()),
+            teacher_label: None,
+            dataset_digest: ds.digest(),
+            rec: from_dataset(&ds),
+            teacher: None,
+        });
     }
-    let spec = a.teacher.clone().unwrap_or_else(|| "heuristic".to_owned());
-    if spec != "heuristic" {
-        bail!(
-            "{spec}: loading teacher networks is not available yet in this build; use --teacher heuristic"
-        );
+    let shipped = Path::new("generated/teachers").join(&a.env);
+    let spec = a.teacher.clone().unwrap_or_else(|| {
+        if shipped.join("teacher.json").exists() { shipped.display().to_string() } else { "heuristic".to_owned() }
+    });
+    if spec == "heuristic" {
+        let teacher = builtin("heuristic", &a.env, probe.n_actions(), a.seed)?
+            .ok_or_else(|| anyhow::anyhow!("no built-in heuristic for `{}`", a.env))?;
+        let make = || env::make(&a.env, opts).expect("options checked");
+        let rec = Recording::record(&make, &*teacher, a.data_episodes, DATA_SEED)?;
+        let digest = digest_recording(&rec);
+        return Ok(Behaviour {
+            source: format!("built-in heuristic for {}", a.env),
+            teacher_label: Some("heuristic".into()),
+            dataset_digest: digest,
+            rec,
+            teacher: Some(teacher),
+        });
     }
-    let n_actions = env::make(&a.env, opts)?.n_actions();
-    let teacher = builtin(&a.env, "heuristic", a.seed, n_actions)?
-        .ok_or_else(|| anyhow::anyhow!("no built-in heuristic for `{}`", a.env))?;
-    let make = || env::make(&a.env, opts).expect("options checked");
-    let rec = Recording::record(&make, &*teacher, a.data_episodes, DATA_SEED)?;
-    let digest = digest_recording(&rec);
+    let teacher = std::sync::Arc::new(crate::cli_teach::load_teacher(Path::new(&spec), probe.as_ref())?);
+    let pb = crate::cli_teach::bar(a.data_episodes as u64, "episodes of behaviour");
+    let ds = crate::cli_teach::collect(&teacher, &a.env, opts, a.data_episodes, DATA_SEED, &pb)?;
+    pb.finish_and_clear();
+    let label = teacher.label().to_owned();
+    let t = std::sync::Arc::clone(&teacher);
     Ok(Behaviour {
-        source: format!("built-in heuristic for {}", a.env),
-        teacher_label: Some("heuristic".into()),
-        dataset_digest: digest,
-        rec,
-        teacher: Some(teacher),
+        source: format!("teacher {label}"),
+        teacher_label: Some(label),
+        dataset_digest: ds.digest(),
+        rec: from_dataset(&ds),
+        teacher: Some(Box::new(move |o: &[f64]| t.act(o).unwrap_or(0))),
     })
 }
 

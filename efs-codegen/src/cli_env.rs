@@ -1,15 +1,25 @@
-//! `efs-codegen env ...`: replay reference trajectories and roll policies out.
+//! `env ...`: running policies and teachers in the environments.
 
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
-use anyhow::{Context as _, Result, bail};
+use anyhow::{Result, anyhow, bail};
 use clap::{Args, Subcommand};
-use efs_core::env::{self, Env, EnvOptions, rollout::Rollout};
-use efs_core::policy::load_policy;
+use efs_core::env::{self, make};
+use efs_core::env::rollout::{Rollout, rollout};
 
-/// The `env` subcommands.
+use crate::cli_teach::{bar, load_teacher, protocol_options};
+
+/// `efs-codegen env ...` (a group: more environment tools can join `rollout`).
 #[derive(Debug, Subcommand)]
 pub enum EnvCommand {
+    /// Run a policy or a teacher for some episodes and print the mean, std, min and max
+    /// return.
+    ///
+    /// Episode i is reset with seed S + i. The environment follows the evaluation protocol:
+    /// CartPole runs to 1001 steps and the Industrial Benchmark (p = 50) returns
+    /// Σ −cost/100; a teacher's card decides for the teacher; --max-steps overrides.
+    Rollout(RolloutArgs),
     /// Replay a reference trajectory file and report, per column, the largest deviation.
     ///
     /// Accepts the golden CSV formats of `shared/reference/*/README.md` (Gymnasium
@@ -24,54 +34,222 @@ pub enum EnvCommand {
         #[arg(long)]
         reference: PathBuf,
     },
-    /// Run a policy for a number of episodes and print the return statistics.
-    ///
-    /// Episode i starts from `reset(seed = S + i)`, so `--seed 0 --episodes 100` are exactly
-    /// Gymnasium's `reset(seed=0)` ... `reset(seed=99)`. The Industrial Benchmark's return is
-    /// reported as Σ −cost/100 per step (the scale of the paper's tables); pass
-    /// `--ib-reward-scale 1` for the simulator's own −cost.
-    Rollout(RolloutArgs),
 }
 
-/// Options of `env rollout`.
+/// Arguments of `env rollout`.
 #[derive(Debug, Args)]
 pub struct RolloutArgs {
-    /// The environment id.
+    /// The environment (default: the teacher's, when it has a card).
     #[arg(long)]
-    pub env: String,
-    /// A policy file, or a built-in policy: `random` (pseudo-random actions, a hash of the
-    /// observation and the seed), `zero` (Industrial Benchmark: change nothing, action 13),
-    /// `heuristic` (CartPole: push right iff θ + 0.5·θ̇ > 0; MountainCar: accelerate along
-    /// the velocity; Acrobot: torque along θ̇2; Industrial Benchmark: as `zero`).
+    pub env: Option<String>,
+    /// A policy file, or a built-in policy: `random` (a uniform action drawn from a hash of
+    /// the seed and the observation), `zero` (the do-nothing action), `heuristic` (a
+    /// one-line hand-written controller) or `const:K` (always action K).
+    #[arg(long, conflicts_with = "teacher", required_unless_present = "teacher")]
+    pub policy: Option<String>,
+    /// A teacher: a directory with teacher.json, a card, a .safetensors file or an .onnx model.
     #[arg(long)]
-    pub policy: String,
-    /// Number of episodes.
+    pub teacher: Option<PathBuf>,
+    /// Episodes.
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
-    /// Seed of the first episode.
+    /// Seed of episode 0.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Step limit (default: the environment's own; CartPole 500, Acrobot 500,
-    /// MountainCar 200, Industrial Benchmark 1000).
+    /// Step limit.
     #[arg(long)]
     pub max_steps: Option<usize>,
-    /// Industrial Benchmark reward factor applied to −cost.
-    #[arg(long, default_value_t = 0.01)]
-    pub ib_reward_scale: f64,
-    /// Industrial Benchmark setpoint p.
-    #[arg(long, default_value_t = 50.0)]
-    pub ib_setpoint: f64,
-    /// Print the statistics and per-episode returns as JSON.
+    /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
 }
 
 /// Runs an `env` subcommand.
-pub fn run(cmd: EnvCommand) -> Result<()> {
-    match cmd {
+pub fn run_env(c: EnvCommand) -> Result<()> {
+    match c {
+        EnvCommand::Rollout(a) => run_rollout(a),
         EnvCommand::Check { env, reference } => check(&env, &reference),
-        EnvCommand::Rollout(args) => rollout(&args),
     }
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// A built-in policy for `env`, or `None` when `name` is not one.
+pub fn builtin(name: &str, env: &str, n_actions: usize, seed: u64) -> Result<Option<Policy>> {
+    let p: Policy = match name {
+        "random" => Box::new(move |o: &[f64]| {
+            let h = o
+                .iter()
+                .fold(splitmix(seed), |h, x| splitmix(h ^ x.to_bits()));
+            (h % n_actions as u64) as usize
+        }),
+        "zero" => {
+            let a = match env {
+                "acrobot" | "mountaincar" => 1,
+                "industrial-benchmark" => efs_core::env::ib::NO_CHANGE_ACTION,
+                _ => bail!("`{env}` has no do-nothing action"),
+            };
+            Box::new(move |_: &[f64]| a)
+        }
+        "heuristic" => match env {
+            "cartpole" => Box::new(|o: &[f64]| usize::from(o[2] + 0.5 * o[3] > 0.0)),
+            "mountaincar" => Box::new(|o: &[f64]| if o[1] >= 0.0 { 2 } else { 0 }),
+            "acrobot" => Box::new(|o: &[f64]| if o[5] > 0.0 { 2 } else { 0 }),
+            _ => bail!("no heuristic policy for `{env}`"),
+        },
+        _ => match name.strip_prefix("const:") {
+            Some(k) => {
+                let k: usize = k.parse().ok().filter(|&k| k < n_actions).ok_or_else(|| {
+                    anyhow!("`{name}`: K must be an action index below {n_actions}")
+                })?;
+                Box::new(move |_: &[f64]| k)
+            }
+            None => return Ok(None),
+        },
+    };
+    Ok(Some(p))
+}
+
+/// A policy as a function from observation to action.
+pub type Policy = Box<dyn Fn(&[f64]) -> usize + Sync>;
+
+/// Runs `episodes` episodes in chunks so that a progress bar can move; the result equals
+/// one [`rollout`] call (episode i always uses seed + i).
+fn chunked(
+    make_env: &(dyn Fn() -> Box<dyn efs_core::env::Env> + Sync),
+    policy: &(dyn Fn(&[f64]) -> usize + Sync),
+    episodes: usize,
+    seed: u64,
+    quiet: bool,
+) -> Result<Rollout> {
+    let pb = bar(episodes as u64, "episodes");
+    if quiet {
+        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let chunk = 10usize;
+    let mut all = Rollout {
+        seed,
+        returns: Vec::with_capacity(episodes),
+        lengths: Vec::with_capacity(episodes),
+    };
+    let mut done = 0;
+    while done < episodes {
+        let n = chunk.min(episodes - done);
+        let r = rollout(make_env, policy, n, seed.wrapping_add(done as u64))?;
+        all.returns.extend(r.returns);
+        all.lengths.extend(r.lengths);
+        done += n;
+        pb.set_position(done as u64);
+    }
+    pb.finish_and_clear();
+    Ok(all)
+}
+
+fn run_rollout(a: RolloutArgs) -> Result<()> {
+    let teacher = match &a.teacher {
+        Some(t) => Some(efs_teacher::Teacher::load(t)?),
+        None => None,
+    };
+    let env_id = match (&a.env, teacher.as_ref().and_then(|t| t.card())) {
+        (Some(e), _) => e.clone(),
+        (None, Some(card)) => card.env.id.clone(),
+        (None, None) => bail!("--env is required (the teacher or policy does not name one)"),
+    };
+    let mut opts = protocol_options(&env_id, a.max_steps)?;
+    if let Some(card) = teacher.as_ref().and_then(|t| t.card())
+        && card.env.id == env_id
+    {
+        opts = card.env.options();
+        if a.max_steps.is_some() {
+            opts.max_steps = a.max_steps;
+        }
+    }
+    let probe = make(&env_id, &opts)?;
+    let id = env_id.clone();
+    let o2 = opts.clone();
+    let make_env = move || make(&id, &o2).expect("options checked above");
+    let failure: Mutex<Option<String>> = Mutex::new(None);
+    let (label, result) = if let Some(path) = &a.teacher {
+        let t = load_teacher(path, probe.as_ref())?;
+        let policy = |o: &[f64]| match t.act(o) {
+            Ok(a) => a,
+            Err(e) => {
+                if let Ok(mut f) = failure.lock() {
+                    f.get_or_insert(e.to_string());
+                }
+                0
+            }
+        };
+        let r = chunked(&make_env, &policy, a.episodes, a.seed, a.json)?;
+        (t.label().to_string(), r)
+    } else {
+        let name = a.policy.as_deref().unwrap_or_default();
+        let builtin = if Path::new(name).exists() {
+            None
+        } else {
+            builtin(name, &env_id, probe.n_actions(), a.seed)?
+        };
+        match builtin {
+            Some(p) => (
+                name.to_string(),
+                chunked(&make_env, &p, a.episodes, a.seed, a.json)?,
+            ),
+            None => {
+                let p = efs_core::policy::load_policy(Path::new(name))?;
+                if p.policy().env != env_id {
+                    bail!(
+                        "{name} is a policy for `{}`, not `{env_id}`",
+                        p.policy().env
+                    );
+                }
+                let policy = |o: &[f64]| p.act(o);
+                (
+                    name.to_string(),
+                    chunked(&make_env, &policy, a.episodes, a.seed, a.json)?,
+                )
+            }
+        }
+    };
+    if let Some(e) = failure.into_inner().ok().flatten() {
+        bail!(e);
+    }
+    let r = result;
+    if a.json {
+        let v = serde_json::json!({
+            "env": env_id,
+            "policy": label,
+            "episodes": r.episodes(),
+            "seed": a.seed,
+            "max_steps": probe.max_steps(),
+            "mean": r.mean_return(),
+            "std": r.std_return(),
+            "min": r.min_return(),
+            "max": r.max_return(),
+            "mean_length": r.mean_length(),
+        });
+        println!("{v}");
+    } else {
+        println!(
+            "{env_id} ({} steps max), {label}, {} episodes from seed {}:",
+            probe.max_steps(),
+            r.episodes(),
+            a.seed
+        );
+        println!(
+            "  return mean {:.3}  std {:.3}  min {}  max {}  (mean length {:.1})",
+            r.mean_return(),
+            r.std_return(),
+            r.min_return(),
+            r.max_return(),
+            r.mean_length()
+        );
+    }
+    Ok(())
 }
 
 fn check(id: &str, path: &Path) -> Result<()> {
@@ -131,173 +309,3 @@ fn print_header() {
     );
 }
 
-/// A deterministic stand-in for random actions: a hash of the observation's bits and the seed.
-fn hash_action(obs: &[f64], seed: u64, n: usize) -> usize {
-    let mut h = seed ^ 0x9e37_79b9_7f4a_7c15;
-    for x in obs {
-        h = (h ^ x.to_bits()).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        h ^= h >> 31;
-    }
-    (h % n as u64) as usize
-}
-
-/// A policy as a function from observation to action.
-pub type PolicyFn = Box<dyn Fn(&[f64]) -> usize + Sync>;
-
-/// A built-in policy by name (`random`, `zero`, `heuristic`), or `None` for another name.
-pub fn builtin(id: &str, name: &str, seed: u64, n_actions: usize) -> Result<Option<PolicyFn>> {
-    let f: PolicyFn = match (name, id) {
-        ("random", _) => Box::new(move |obs: &[f64]| hash_action(obs, seed, n_actions)),
-        ("zero" | "heuristic", "industrial-benchmark") => {
-            Box::new(|_: &[f64]| env::ib::NO_CHANGE_ACTION)
-        }
-        ("zero", _) => {
-            bail!("`zero` is the Industrial Benchmark's no-change policy; {id} has no such action")
-        }
-        ("heuristic", "cartpole") => Box::new(|o: &[f64]| usize::from(o[2] + 0.5 * o[3] > 0.0)),
-        ("heuristic", "mountaincar") => Box::new(|o: &[f64]| if o[1] >= 0.0 { 2 } else { 0 }),
-        ("heuristic", "acrobot") => Box::new(|o: &[f64]| if o[5] > 0.0 { 2 } else { 0 }),
-        _ => return Ok(None),
-    };
-    Ok(Some(f))
-}
-
-fn rollout(a: &RolloutArgs) -> Result<()> {
-    let opts = EnvOptions {
-        max_steps: a.max_steps,
-        ib_reward_scale: a.ib_reward_scale,
-        ib_setpoint: a.ib_setpoint,
-        ..EnvOptions::default()
-    };
-    let probe = env::make(&a.env, &opts)?;
-    let policy: PolicyFn = match builtin(&a.env, &a.policy, a.seed, probe.n_actions())? {
-        Some(f) => f,
-        None => {
-            let p = load_policy(Path::new(&a.policy))?;
-            check_policy_fits(&*probe, p.policy(), &a.policy)?;
-            Box::new(move |obs: &[f64]| p.act(obs))
-        }
-    };
-    let result = run_with_progress(&a.env, &opts, &*policy, a.episodes, a.seed)?;
-    print_rollout(a, &*probe, &result);
-    Ok(())
-}
-
-/// Refuses a policy whose observations or actions are not the environment's.
-pub fn check_policy_fits(env: &dyn Env, p: &efs_core::policy::Policy, origin: &str) -> Result<()> {
-    let obs: Vec<&str> = env.obs_names().to_vec();
-    if p.observations.len() != obs.len() {
-        bail!(
-            "{origin}: the policy reads {} observations ({}), but {} has {} ({})",
-            p.observations.len(),
-            p.observations.join(", "),
-            env.id(),
-            obs.len(),
-            obs.join(", ")
-        );
-    }
-    if p.actions.len() != env.n_actions() {
-        bail!(
-            "{origin}: the policy has {} actions, but {} has {}",
-            p.actions.len(),
-            env.id(),
-            env.n_actions()
-        );
-    }
-    Ok(())
-}
-
-/// Runs `episodes` episodes in chunks, so a progress bar can follow; the chunking does not
-/// change any episode (episode i always starts from seed + i).
-pub fn run_with_progress(
-    id: &str,
-    opts: &EnvOptions,
-    policy: &(dyn Fn(&[f64]) -> usize + Sync),
-    episodes: usize,
-    seed: u64,
-) -> Result<Rollout> {
-    let bar = indicatif::ProgressBar::new(episodes as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{msg:>10} [{bar:40}] {pos}/{len} episodes ({eta})",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
-    bar.set_message("rollout");
-    let make = || env::make(id, opts).expect("options were checked by the probe");
-    let chunk = (episodes / 50).max(1);
-    let mut all = Rollout {
-        seed,
-        returns: Vec::with_capacity(episodes),
-        lengths: Vec::with_capacity(episodes),
-    };
-    let mut done = 0;
-    while done < episodes {
-        let n = chunk.min(episodes - done);
-        let part =
-            env::rollout::rollout(&make, policy, n, seed + done as u64).with_context(|| {
-                format!(
-                    "episode seeds {}..{}",
-                    seed + done as u64,
-                    seed + (done + n) as u64
-                )
-            })?;
-        all.returns.extend(part.returns);
-        all.lengths.extend(part.lengths);
-        done += n;
-        bar.set_position(done as u64);
-    }
-    bar.finish_and_clear();
-    Ok(all)
-}
-
-fn print_rollout(a: &RolloutArgs, env: &dyn Env, r: &Rollout) {
-    let ib_note = if a.env == env::ib::ID {
-        format!(
-            "Industrial Benchmark return = Σ reward, reward = −cost × {} (setpoint {})",
-            a.ib_reward_scale, a.ib_setpoint
-        )
-    } else {
-        String::new()
-    };
-    if a.json {
-        let v = serde_json::json!({
-            "env": a.env,
-            "policy": a.policy,
-            "episodes": r.episodes(),
-            "seed": a.seed,
-            "max_steps": env.max_steps(),
-            "mean": r.mean_return(),
-            "std": r.std_return(),
-            "min": r.min_return(),
-            "max": r.max_return(),
-            "mean_length": r.mean_length(),
-            "returns": r.returns,
-            "lengths": r.lengths,
-            "note": ib_note,
-        });
-        print!("{}", efs_core::json::to_pretty_string(&v));
-        return;
-    }
-    println!(
-        "{} with {}: {} episodes (seeds {} to {}), step limit {}",
-        a.env,
-        a.policy,
-        r.episodes(),
-        a.seed,
-        (a.seed + r.episodes() as u64).saturating_sub(1),
-        env.max_steps()
-    );
-    println!(
-        "return: mean {:.3}, std {:.3}, min {:.3}, max {:.3}; mean length {:.1}",
-        r.mean_return(),
-        r.std_return(),
-        r.min_return(),
-        r.max_return(),
-        r.mean_length()
-    );
-    if !ib_note.is_empty() {
-        println!("{ib_note}");
-    }
-}

@@ -11,6 +11,7 @@ use efs_core::policy::{ValidPolicy, load_policy};
 
 mod cli_derive;
 mod cli_env;
+mod cli_teach;
 
 /// Turn a black-box RL agent into a small, readable controller.
 ///
@@ -81,7 +82,14 @@ enum Command {
         #[arg(long, short)]
         output: Option<PathBuf>,
     },
-    /// Environments: replay reference trajectories, roll policies out.
+    /// Train a teacher network (DQN or policy gradient with candle) and write it with its card.
+    Teach(cli_teach::TeachArgs),
+    /// Record a teacher's behaviour as a dataset (CSV).
+    Collect(cli_teach::CollectArgs),
+    /// Behaviour datasets and logs.
+    #[command(subcommand)]
+    Dataset(cli_teach::DatasetCommand),
+    /// Environments: replay reference trajectories, roll policies and teachers out.
     #[command(subcommand)]
     Env(cli_env::EnvCommand),
 }
@@ -143,7 +151,10 @@ fn run(cli: Cli) -> Result<()> {
             name,
             output,
         } => emit(&policy, lang, name, output),
-        Command::Env(cmd) => cli_env::run(cmd),
+        Command::Env(cmd) => cli_env::run_env(cmd),
+        Command::Teach(a) => cli_teach::run_teach(a),
+        Command::Collect(a) => cli_teach::run_collect(a),
+        Command::Dataset(c) => cli_teach::run_dataset(c),
         Command::Derive(args) => {
             let line: Vec<String> = std::env::args().skip(1).collect();
             cli_derive::run(&args, &format!("efs-codegen {}", line.join(" ")))

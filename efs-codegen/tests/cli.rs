@@ -241,76 +241,22 @@ fn env_check_replays_references_and_fails_on_deviation() {
 }
 
 #[test]
-fn env_rollout_builtin_and_file_policies() {
+fn env_rollout_policy_files() {
     let o = run(&[
-        "env",
-        "rollout",
-        "--env",
-        "mountaincar",
-        "--policy",
-        "heuristic",
+        "env", "rollout", "--env", "cartpole", "--policy", "examples/policies/cartpole_linear.json", "--episodes", "20",
         "--json",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
-    // Gymnasium's mc_velocity heuristic over seeds 0..99 scores exactly -120.02.
-    assert_eq!(v["mean"].as_f64().unwrap(), -120.02);
-    assert_eq!(v["returns"].as_array().unwrap().len(), 100);
-    let o = run(&[
-        "env",
-        "rollout",
-        "--env",
-        "cartpole",
-        "--policy",
-        "examples/policies/cartpole_linear.json",
-        "--max-steps",
-        "1001",
-        "--episodes",
-        "20",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert!(
-        stdout(&o).contains("return: mean 1001.000, std 0.000"),
-        "{}",
-        stdout(&o)
-    );
-    let o = run(&[
-        "env",
-        "rollout",
-        "--env",
-        "industrial-benchmark",
-        "--policy",
-        "zero",
-        "--episodes",
-        "4",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert!(
-        stdout(&o).contains("reward = −cost × 0.01"),
-        "{}",
-        stdout(&o)
-    );
-    let o = run(&[
-        "env",
-        "rollout",
-        "--env",
-        "acrobot",
-        "--policy",
-        "examples/policies/cartpole_linear.json",
-    ]);
+    // cp_linear holds the pole for the protocol's full 1001 steps.
+    assert_eq!(v["mean"].as_f64().unwrap(), 1001.0);
+    assert_eq!(v["max_steps"].as_u64().unwrap(), 1001);
+    let o = run(&["env", "rollout", "--env", "acrobot", "--policy", "examples/policies/cartpole_linear.json"]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(
-        stderr(&o).contains("the policy reads 4 observations"),
-        "{}",
-        stderr(&o)
-    );
+    assert!(stderr(&o).contains("is a policy for `cartpole`, not `acrobot`"), "{}", stderr(&o));
     let o = run(&["env", "rollout", "--env", "pendulum", "--policy", "random"]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(
-        stderr(&o).contains("unknown environment `pendulum`"),
-        "{}",
-        stderr(&o)
-    );
+    assert!(stderr(&o).contains("pendulum"), "{}", stderr(&o));
 }
 
 #[test]

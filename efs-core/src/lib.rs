@@ -10,6 +10,7 @@
 pub mod dag;
 pub mod data;
 pub mod efs;
+pub mod dataset;
 pub mod env;
 pub mod eval;
 pub mod infix;
