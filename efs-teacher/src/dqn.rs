@@ -1,4 +1,4 @@
-//! Double DQN: experience replay, a hard-updated target network, an ε-greedy schedule,
+//! (Double) DQN: experience replay, a hard-updated target network, an ε-greedy schedule,
 //! Huber loss, gradient-norm clipping and frozen observation normalisation.
 
 use candle_core::{Device, Tensor};
@@ -46,10 +46,18 @@ pub struct DqnConfig {
     pub validate_every: u64,
     /// Validation episodes.
     pub validate_episodes: usize,
+    /// Double DQN (the online network picks the next action, the target network values it);
+    /// `false`: the target network's maximum, as in the original DQN.
+    #[serde(default = "yes")]
+    pub double: bool,
     /// Fixed observation bounds `(low, high)` for the normalisation (mean = midpoint, std =
     /// half-width); `None` estimates it from the warm-up steps.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub obs_bounds: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl DqnConfig {
@@ -297,13 +305,13 @@ pub fn train(
             for _ in 0..cfg.gradient_steps {
                 let b = sample(&replay, cfg.batch, &mut replay_rng)?;
                 let q = online.forward(&b.obs)?.gather(&b.actions, 1)?.squeeze(1)?;
-                let next_online = online.forward(&b.next_obs)?.detach();
-                let a_star = next_online.argmax_keepdim(1)?;
-                let next_q = target
-                    .forward(&b.next_obs)?
-                    .detach()
-                    .gather(&a_star, 1)?
-                    .squeeze(1)?;
+                let next_target = target.forward(&b.next_obs)?.detach();
+                let next_q = if cfg.double {
+                    let a_star = online.forward(&b.next_obs)?.detach().argmax_keepdim(1)?;
+                    next_target.gather(&a_star, 1)?.squeeze(1)?
+                } else {
+                    next_target.max(1)?
+                };
                 let y = (b.rewards + (next_q * b.not_done)?.affine(cfg.gamma, 0.0)?)?.detach();
                 let loss = huber(&(q - y)?)?;
                 clipped_step(&loss, &vars, &mut opt, cfg.max_grad_norm)?;

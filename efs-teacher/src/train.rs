@@ -65,6 +65,7 @@ impl Algorithm {
     /// The name recorded in the card.
     pub fn name(&self) -> &'static str {
         match self {
+            Algorithm::DoubleDqn(c) if !c.double => "dqn",
             Algorithm::DoubleDqn(_) => "double_dqn",
             Algorithm::Reinforce(_) => "reinforce",
         }
@@ -125,7 +126,8 @@ pub fn defaults_for(env_id: &str, algorithm: Option<&str>) -> Result<TrainSpec, 
             )));
         }
     };
-    if spec.algorithm.name() == want {
+    let is_dqn = matches!(spec.algorithm, Algorithm::DoubleDqn(_));
+    if is_dqn == (want == "double_dqn") {
         return Ok(spec);
     }
     if env_id == "acrobot" && want == "reinforce" {
@@ -166,6 +168,7 @@ fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
                 steps: 50_000,
                 validate_every: 2_000,
                 validate_episodes: 10,
+                double: true,
                 obs_bounds: None,
             }),
             adaptations: s(&[
@@ -199,6 +202,7 @@ fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
                 steps: 120_000,
                 validate_every: 5_000,
                 validate_episodes: 10,
+                double: true,
                 obs_bounds: Some((vec![-1.2, -0.07], vec![0.6, 0.07])),
             }),
             adaptations: s(&[
@@ -232,6 +236,7 @@ fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
                 steps: 100_000,
                 validate_every: 5_000,
                 validate_episodes: 10,
+                double: true,
                 obs_bounds: Some((
                     vec![
                         -1.0,
@@ -307,6 +312,7 @@ fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
                 steps: 500_000,
                 validate_every: 10_000,
                 validate_episodes: 10,
+                double: true,
                 obs_bounds: None,
             }),
             adaptations: s(&[
