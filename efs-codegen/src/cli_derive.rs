@@ -92,7 +92,8 @@ fn from_dataset(ds: &efs_core::dataset::Dataset) -> Recording {
 fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
     let probe = env::make(&a.env, opts)?;
     if let Some(path) = &a.data {
-        let ds = efs_core::dataset::read_dataset(path, probe.obs_names(), probe.action_names(), None)?;
+        let ds =
+            efs_core::dataset::read_dataset(path, probe.obs_names(), probe.action_names(), None)?;
         return Ok(Behaviour {
             source: format!("data file {}", path.display()),
             teacher_label: None,
@@ -103,7 +104,11 @@ fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
     }
     let shipped = Path::new("generated/teachers").join(&a.env);
     let spec = a.teacher.clone().unwrap_or_else(|| {
-        if shipped.join("teacher.json").exists() { shipped.display().to_string() } else { "heuristic".to_owned() }
+        if shipped.join("teacher.json").exists() {
+            shipped.display().to_string()
+        } else {
+            "heuristic".to_owned()
+        }
     });
     if spec == "heuristic" {
         let teacher = builtin("heuristic", &a.env, probe.n_actions(), a.seed)?
@@ -119,7 +124,10 @@ fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
             teacher: Some(teacher),
         });
     }
-    let teacher = std::sync::Arc::new(crate::cli_teach::load_teacher(Path::new(&spec), probe.as_ref())?);
+    let teacher = std::sync::Arc::new(crate::cli_teach::load_teacher(
+        Path::new(&spec),
+        probe.as_ref(),
+    )?);
     let pb = crate::cli_teach::bar(a.data_episodes as u64, "episodes of behaviour");
     let ds = crate::cli_teach::collect(&teacher, &a.env, opts, a.data_episodes, DATA_SEED, &pb)?;
     pb.finish_and_clear();

@@ -5,8 +5,8 @@ use std::sync::Mutex;
 
 use anyhow::{Result, anyhow, bail};
 use clap::{Args, Subcommand};
-use efs_core::env::{self, make};
 use efs_core::env::rollout::{Rollout, rollout};
+use efs_core::env::{self, make};
 
 use crate::cli_teach::{bar, load_teacher, protocol_options};
 
@@ -308,4 +308,3 @@ fn print_header() {
         "column", "values", "differing", "max abs", "max rel"
     );
 }
-

@@ -243,7 +243,14 @@ fn env_check_replays_references_and_fails_on_deviation() {
 #[test]
 fn env_rollout_policy_files() {
     let o = run(&[
-        "env", "rollout", "--env", "cartpole", "--policy", "examples/policies/cartpole_linear.json", "--episodes", "20",
+        "env",
+        "rollout",
+        "--env",
+        "cartpole",
+        "--policy",
+        "examples/policies/cartpole_linear.json",
+        "--episodes",
+        "20",
         "--json",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -251,9 +258,20 @@ fn env_rollout_policy_files() {
     // cp_linear holds the pole for the protocol's full 1001 steps.
     assert_eq!(v["mean"].as_f64().unwrap(), 1001.0);
     assert_eq!(v["max_steps"].as_u64().unwrap(), 1001);
-    let o = run(&["env", "rollout", "--env", "acrobot", "--policy", "examples/policies/cartpole_linear.json"]);
+    let o = run(&[
+        "env",
+        "rollout",
+        "--env",
+        "acrobot",
+        "--policy",
+        "examples/policies/cartpole_linear.json",
+    ]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("is a policy for `cartpole`, not `acrobot`"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("is a policy for `cartpole`, not `acrobot`"),
+        "{}",
+        stderr(&o)
+    );
     let o = run(&["env", "rollout", "--env", "pendulum", "--policy", "random"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("pendulum"), "{}", stderr(&o));

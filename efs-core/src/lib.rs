@@ -9,8 +9,8 @@
 
 pub mod dag;
 pub mod data;
-pub mod efs;
 pub mod dataset;
+pub mod efs;
 pub mod env;
 pub mod eval;
 pub mod infix;
