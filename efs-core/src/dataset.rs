@@ -21,7 +21,6 @@
 //! columns. Actions numbered differently from the environment are translated with an
 //! [`ActionMap`].
 
-use std::io::Write as _;
 use std::path::Path;
 
 use sha2::{Digest as _, Sha256};
@@ -277,32 +276,8 @@ impl Dataset {
     }
 }
 
-/// Writes `bytes` to `path` so that readers see either the old file or the whole new one:
-/// a temporary file in the same directory, flushed to disk, then renamed over `path`.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file path"))?;
-    let tmp = dir.join(format!(
-        ".{}.tmp-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
-}
+/// Writes a file atomically (temporary file in the same directory, then rename).
+pub use crate::json::write_atomic;
 
 /// Reads a behaviour dataset (or a user's log) for an environment with observations
 /// `obs_names` and actions `action_names`. `action_map` translates the `action` column's
