@@ -46,6 +46,21 @@ pub struct DeriveArgs {
     /// EFS generations.
     #[arg(long, default_value_t = 50)]
     pub generations: usize,
+    /// Evolved features kept per action (the paper's feature number).
+    #[arg(long, default_value_t = 10)]
+    pub feature_number: usize,
+    /// Largest evolved feature, in nodes (the paper's feature size).
+    #[arg(long, default_value_t = 8)]
+    pub feature_size: u64,
+    /// Candidate features composed per generation (the paper: as many as the feature number).
+    #[arg(long, default_value_t = 10)]
+    pub candidates: usize,
+    /// Chromosomes per generation of the operator search.
+    #[arg(long, default_value_t = 8)]
+    pub ga_population: usize,
+    /// Generations of the operator search.
+    #[arg(long, default_value_t = 4)]
+    pub ga_generations: usize,
     /// Output directory (default `generated/<env>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -149,6 +164,14 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let mut cfg = DeriveConfig::paper(env_id.as_deref(), a.seed);
     cfg.episodes = a.episodes;
     cfg.efs.generations = a.generations;
+    cfg.efs.feature_number = a.feature_number;
+    cfg.efs.feature_size = a.feature_size;
+    cfg.efs.candidates = a.candidates;
+    if let Some(ga) = &mut cfg.opsearch {
+        ga.population = a.ga_population;
+        ga.generations = a.ga_generations;
+        ga.tournament = ga.tournament.min(a.ga_population.max(1));
+    }
     if a.no_opsearch {
         cfg.opsearch = None;
     }

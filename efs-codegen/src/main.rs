@@ -299,7 +299,7 @@ fn show(p: &ValidPolicy) -> String {
                 s,
                 "    {sign} {} * {}    [size {size}, depth {}]",
                 round4(mag),
-                p.formula(id),
+                p.factor(id),
                 p.dag().depth(id)
             );
         }

@@ -87,6 +87,18 @@ pub fn to_infix(dag: &Dag, id: NodeId, names: VarNames<'_>) -> String {
     out
 }
 
+/// Prints the expression rooted at `id` as the right operand of a multiplication (a
+/// coefficient times a feature): parenthesised unless it binds tighter than `*`, so that
+/// `c * (a - b)` and `c * (a % b)` never read as `c * a - b` or `(c * a) % b`.
+pub fn to_infix_factor(dag: &Dag, id: NodeId, names: VarNames<'_>) -> String {
+    let text = to_infix(dag, id, names);
+    if precedence(dag, id) <= Precedence::Multiplicative {
+        format!("({text})")
+    } else {
+        text
+    }
+}
+
 /// Appends the expression rooted at `id` to `out` in infix syntax.
 pub fn write_infix(dag: &Dag, id: NodeId, names: VarNames<'_>, out: &mut String) {
     let wrap = |child: NodeId, parens: bool, out: &mut String| {
@@ -452,6 +464,21 @@ mod tests {
         check("((x0))", "x0");
         check("x0 / x1 / x2", "x0 / x1 / x2");
         check("x0 / (x1 * x2)", "x0 / (x1 * x2)");
+    }
+
+    #[test]
+    fn factors_are_parenthesised_below_multiplication() {
+        for (src, want) in [
+            ("x0 - x1", "(x0 - x1)"),
+            ("x0 % x1", "(x0 % x1)"),
+            ("x0 * x1", "(x0 * x1)"),
+            ("-x0", "-x0"),
+            ("sin(x0 + x1)", "sin(x0 + x1)"),
+            ("x0", "x0"),
+        ] {
+            let (dag, id) = parse(src).unwrap();
+            assert_eq!(to_infix_factor(&dag, id, VarNames::Indexed), want, "{src}");
+        }
     }
 
     #[test]

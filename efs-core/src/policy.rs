@@ -515,6 +515,12 @@ impl ValidPolicy {
         infix::to_infix(&self.dag, id, VarNames::Named(&self.policy.observations))
     }
 
+    /// [`ValidPolicy::formula`] as the factor of a product (`coefficient * feature`),
+    /// parenthesised where needed.
+    pub fn factor(&self, id: NodeId) -> String {
+        infix::to_infix_factor(&self.dag, id, VarNames::Named(&self.policy.observations))
+    }
+
     /// Computes every action's score into `scores`, using `values` as scratch space (one slot
     /// per DAG node; reuse it across calls to avoid allocating).
     ///

@@ -1,12 +1,15 @@
 //! Nanoseconds per `act` call of the generated controllers, and the size of the C object.
 //!
 //! `cargo bench -p efs-tests --bench act` (a plain program, not a test). For each
-//! environment's controller it times, on the observations of 20 interpreter episodes cycled
-//! through: the generated Rust (compiled into this benchmark), the generated C (`gcc -O2`,
-//! timed by a C driver with `clock_gettime`), and the interpreter (`ValidPolicy::scores_into`
-//! with reused scratch space). It prints the `size` of the controller's `.o`: text, data and
-//! bss, against the policy's parameter bytes (8 per constant and coefficient). The teacher
-//! networks' forward pass and weight bytes are added once the teachers are in the tree.
+//! environment's shipped controller (`generated/<env>/`) it times, on the observations of 20
+//! interpreter episodes cycled through: the generated Rust (the checked-in `policy.rs`,
+//! compiled into this benchmark), the generated C (`gcc -O2`, timed by a C driver with
+//! `clock_gettime`), the interpreter (`ValidPolicy::scores_into` with reused scratch space),
+//! and the teacher the policy imitates (`generated/teachers/<env>/`), both through candle
+//! (`Teacher::act`, the tool's inference path) and as a plain f32 dense forward pass written
+//! out in Rust (what a hand port of the network to firmware would run). It prints the `size`
+//! of the controller's `.o` (text, data and bss) against the teacher's weight bytes (4 per
+//! f32 parameter), and the two ratios.
 
 use std::fmt::Write as _;
 use std::hint::black_box;
@@ -14,13 +17,15 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use efs_core::dag::Node;
-use efs_core::env::{EnvOptions, make};
+use efs_core::efs::derive::protocol_env_options;
+use efs_core::env::make;
 use efs_core::ops::argmax;
-use efs_core::policy::ValidPolicy;
+use efs_core::policy::{ValidPolicy, load_policy};
+use efs_teacher::Teacher;
+use efs_teacher::teacher::Backend;
+use efs_tests::controller_name;
 use efs_tests::episodes::record;
 use efs_tests::toolchain::{GCC_FLAGS, fresh_dir, run};
-use efs_tests::{codegen_inputs, controller_name};
 
 /// Declares the generated modules through a macro so that `cargo fmt` does not follow the
 /// paths and reformat generated files (prettyplease and rustfmt lay code out differently).
@@ -34,10 +39,10 @@ macro_rules! generated {
 }
 
 generated! {
-    acrobot => "../out/codegen/rust/acrobot.rs",
-    cartpole_linear => "../out/codegen/rust/cartpole_linear.rs",
-    industrial_benchmark => "../out/codegen/rust/industrial-benchmark.rs",
-    mountaincar => "../out/codegen/rust/mountaincar.rs",
+    acrobot => "../../generated/acrobot/policy.rs",
+    cartpole => "../../generated/cartpole/policy.rs",
+    industrial_benchmark => "../../generated/industrial-benchmark/policy.rs",
+    mountaincar => "../../generated/mountaincar/policy.rs",
 }
 
 /// Calls per timing run.
@@ -45,16 +50,21 @@ const CALLS: usize = 2_000_000;
 /// Timing runs; the fastest is reported.
 const RUNS: usize = 5;
 
-fn time_ns(mut f: impl FnMut(usize) -> usize) -> f64 {
+fn time_ns(f: impl FnMut(usize) -> usize) -> f64 {
+    time_n(CALLS, f)
+}
+
+/// The fastest of [`RUNS`] timings of `calls` calls, in ns per call.
+fn time_n(calls: usize, mut f: impl FnMut(usize) -> usize) -> f64 {
     let mut best = f64::INFINITY;
     for _ in 0..RUNS {
         let start = Instant::now();
         let mut acc = 0usize;
-        for i in 0..CALLS {
+        for i in 0..calls {
             acc = acc.wrapping_add(f(i));
         }
         black_box(acc);
-        best = best.min(start.elapsed().as_nanos() as f64 / CALLS as f64);
+        best = best.min(start.elapsed().as_nanos() as f64 / calls as f64);
     }
     best
 }
@@ -69,7 +79,7 @@ fn rust_ns(stem: &str, rows: &[Vec<f64>]) -> f64 {
     }
     match stem {
         "acrobot" => bench!(acrobot),
-        "cartpole_linear" => bench!(cartpole_linear),
+        "cartpole" => bench!(cartpole),
         "industrial-benchmark" => bench!(industrial_benchmark),
         "mountaincar" => bench!(mountaincar),
         _ => unreachable!("no compiled-in controller for {stem}"),
@@ -164,50 +174,131 @@ fn c_ns(dir: &Path, policy: &ValidPolicy, rows: &[Vec<f64>]) -> (f64, String) {
     (ns, size)
 }
 
-/// Bytes of the policy's numbers: 8 per constant node, coefficient and intercept.
-fn parameter_bytes(policy: &ValidPolicy) -> usize {
-    let constants = policy
-        .live_nodes()
-        .iter()
-        .filter(|&&id| matches!(policy.dag().node(id), Node::Const(_)))
-        .count();
-    let coefficients: usize = policy.heads().iter().map(|h| h.len() + 1).sum();
-    8 * (constants + coefficients)
+/// A plain dense forward pass of the teacher's MLP (normalisation, ReLU hidden layers, linear
+/// output), with buffers reused between calls.
+struct Dense {
+    mean: Vec<f64>,
+    std: Vec<f64>,
+    layers: Vec<(usize, usize, Vec<f32>, Vec<f32>)>,
+    a: Vec<f32>,
+    b: Vec<f32>,
+}
+
+impl Dense {
+    fn new(t: &Teacher) -> Dense {
+        let Backend::Candle(mlp) = t.backend() else {
+            panic!("the shipped teachers are candle networks");
+        };
+        let dims = mlp.spec().layer_dims();
+        let layers = dims
+            .into_iter()
+            .zip(mlp.weights().expect("weights"))
+            .map(|((i, o), (w, b))| (i, o, w, b))
+            .collect();
+        Dense {
+            mean: t.norm().mean.clone(),
+            std: t.norm().std.clone(),
+            layers,
+            a: Vec::new(),
+            b: Vec::new(),
+        }
+    }
+
+    fn act(&mut self, obs: &[f64]) -> usize {
+        self.a.clear();
+        self.a.extend(
+            obs.iter()
+                .zip(&self.mean)
+                .zip(&self.std)
+                .map(|((x, m), s)| ((x - m) / s) as f32),
+        );
+        let last = self.layers.len() - 1;
+        for (k, (n_in, n_out, w, bias)) in self.layers.iter().enumerate() {
+            self.b.clear();
+            for o in 0..*n_out {
+                let row = &w[o * n_in..(o + 1) * n_in];
+                let mut s = bias[o];
+                for (wi, xi) in row.iter().zip(&self.a) {
+                    s += wi * xi;
+                }
+                self.b.push(if k < last { s.max(0.0) } else { s });
+            }
+            std::mem::swap(&mut self.a, &mut self.b);
+        }
+        let scores: Vec<f64> = self.a.iter().map(|&v| f64::from(v)).collect();
+        argmax(&scores)
+    }
 }
 
 fn main() {
     let base = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let root = efs_tests::root();
     println!(
-        "{:<22} {:>6} {:>10} {:>10} {:>12}   {:<22} {:>7}",
-        "controller", "nodes", "Rust ns", "C ns", "interp. ns", "C .o text/data/bss", "params"
+        "{:<21} {:>5} {:>8} {:>8} {:>9} {:>11} {:>10}  {:<18} {:>9}  {:>9} {:>8}",
+        "controller",
+        "nodes",
+        "Rust ns",
+        "C ns",
+        "interp ns",
+        "candle ns",
+        "dense ns",
+        "C .o text/data/bss",
+        "net bytes",
+        "dense/C",
+        "net/.o"
     );
     for (env_id, stem) in [
-        ("cartpole", "cartpole_linear"),
+        ("cartpole", "cartpole"),
         ("acrobot", "acrobot"),
         ("mountaincar", "mountaincar"),
         ("industrial-benchmark", "industrial-benchmark"),
     ] {
-        let (_, policy) = codegen_inputs()
-            .into_iter()
-            .find(|(s, _)| s == stem)
-            .unwrap();
-        let mut env = make(env_id, &EnvOptions::default()).unwrap();
+        let policy = load_policy(&root.join("generated").join(env_id).join("policy.json"))
+            .expect("a shipped policy");
+        let teacher = Teacher::load(&root.join("generated/teachers").join(env_id))
+            .expect("a shipped teacher");
+        let mut env = make(env_id, &protocol_env_options(env_id)).unwrap();
         let mut rows = record(env.as_mut(), &policy, 20, 0).rows;
         rows.truncate(4096);
         let dir = fresh_dir(base, &format!("bench-{}", controller_name(stem)));
         let rust = rust_ns(stem, &rows);
         let (c, size) = c_ns(&dir, &policy, &rows);
         let interp = interpreter_ns(&policy, &rows);
+        let candle = time_n(20_000, |i| {
+            teacher.act(black_box(&rows[i % rows.len()])).unwrap()
+        });
+        let mut dense = Dense::new(&teacher);
+        let dense_ns = time_n(200_000, |i| dense.act(black_box(&rows[i % rows.len()])));
+        let net_bytes = 4 * teacher_params(&teacher);
+        let text_data: usize = size
+            .split(" / ")
+            .take(2)
+            .map(|v| v.trim().parse::<usize>().unwrap_or(0))
+            .sum();
         println!(
-            "{:<22} {:>6} {:>10.2} {:>10.2} {:>12.2}   {:<22} {:>7}",
+            "{:<21} {:>5} {:>8.2} {:>8.2} {:>9.2} {:>11.0} {:>10.1}  {:<18} {:>9}  {:>8.0}x {:>7.0}x",
             stem,
             policy.live_nodes().len(),
             rust,
             c,
             interp,
+            candle,
+            dense_ns,
             size,
-            parameter_bytes(&policy)
+            net_bytes,
+            dense_ns / c,
+            net_bytes as f64 / text_data as f64
         );
     }
-    println!("(the teacher networks' forward pass and weight bytes: pending the teachers merge)");
+    println!(
+        "(dense/C: the plain f32 forward pass of the teacher over the generated C's act; \
+         net/.o: the teacher's weight bytes over the controller's text + data bytes)"
+    );
+}
+
+fn teacher_params(t: &Teacher) -> usize {
+    match t.backend() {
+        Backend::Candle(m) => m.spec().n_params(),
+        _ => 0,
+    }
 }

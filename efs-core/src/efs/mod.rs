@@ -254,17 +254,26 @@ fn mse(fit: &Fit, cols: &[&[f64]], y: &[f64]) -> f64 {
     if y.is_empty() {
         return 0.0;
     }
-    let mut pred = vec![fit.intercept; y.len()];
-    for (c, &coef) in cols.iter().zip(&fit.coefficients) {
-        for (p, &x) in pred.iter_mut().zip(*c) {
-            *p += coef * x;
+    // Row blocks small enough to stay in L1, so each column is streamed once.
+    const BLOCK: usize = 512;
+    let mut pred = [0.0f64; BLOCK];
+    let mut total = 0.0;
+    for start in (0..y.len()).step_by(BLOCK) {
+        let end = (start + BLOCK).min(y.len());
+        let pred = &mut pred[..end - start];
+        pred.fill(fit.intercept);
+        for (c, &coef) in cols.iter().zip(&fit.coefficients) {
+            for (p, &x) in pred.iter_mut().zip(&c[start..end]) {
+                *p += coef * x;
+            }
         }
+        total += pred
+            .iter()
+            .zip(&y[start..end])
+            .map(|(p, t)| (p - t) * (p - t))
+            .sum::<f64>();
     }
-    pred.iter()
-        .zip(y)
-        .map(|(p, t)| (p - t) * (p - t))
-        .sum::<f64>()
-        / y.len() as f64
+    total / y.len() as f64
 }
 
 /// One evolved regressor for one action.
@@ -321,7 +330,7 @@ pub fn evolve(
             .map(|&id| train.column(id).expect("member column"))
             .collect();
         let fit = lstsq(&cols, &y);
-        let train_err = mse(&fit, &cols, &y);
+        let train_err = fit.rss / y.len() as f64;
         let hold_err = if has_hold {
             let hcols: Vec<&[f64]> = ids
                 .iter()

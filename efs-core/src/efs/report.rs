@@ -83,7 +83,7 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
             literal(policy.intercept(a))
         );
         for &(id, c) in head {
-            let _ = writeln!(s, "    + ({}) * {}", literal(c), policy.formula(id));
+            let _ = writeln!(s, "    + ({}) * {}", literal(c), policy.factor(id));
         }
     }
     let _ = writeln!(s, "```\n");

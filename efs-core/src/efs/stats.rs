@@ -7,8 +7,30 @@ use faer::linalg::householder::{
     apply_block_householder_sequence_transpose_on_the_left_in_place_with_conj,
 };
 use faer::linalg::qr::col_pivoting::factor::{qr_in_place, qr_in_place_scratch};
-use faer::linalg::qr::no_pivoting::factor::recommended_block_size;
+use faer::linalg::qr::no_pivoting::{self, factor::recommended_block_size};
 use faer::{Conj, Mat, Par};
+
+/// [`sum4`] of two sums at once, in one pass over the data (same grouping per sum).
+#[inline]
+fn sum4x2(n: usize, f: impl Fn(usize) -> (f64, f64)) -> (f64, f64) {
+    let mut a = [0.0f64; 4];
+    let mut b = [0.0f64; 4];
+    let chunks = n / 4;
+    for c in 0..chunks {
+        let i = 4 * c;
+        for k in 0..4 {
+            let (u, v) = f(i + k);
+            a[k] += u;
+            b[k] += v;
+        }
+    }
+    for i in 4 * chunks..n {
+        let (u, v) = f(i);
+        a[i - 4 * chunks] += u;
+        b[i - 4 * chunks] += v;
+    }
+    ((a[0] + a[1]) + (a[2] + a[3]), (b[0] + b[1]) + (b[2] + b[3]))
+}
 
 /// Mean and centred second moments of a feature against a target.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,8 +74,10 @@ pub fn moments(x: &[f64], y: &[f64], y_mean: f64) -> Option<Moments> {
         return None;
     }
     let mean = sum / n as f64;
-    let sxx = sum4(n, |i| (x[i] - mean) * (x[i] - mean));
-    let sxy = sum4(n, |i| (x[i] - mean) * (y[i] - y_mean));
+    let (sxx, sxy) = sum4x2(n, |i| {
+        let d = x[i] - mean;
+        (d * d, d * (y[i] - y_mean))
+    });
     sxx.is_finite().then_some(Moments { mean, sxx, sxy })
 }
 
@@ -112,15 +136,26 @@ pub struct Fit {
     pub coefficients: Vec<f64>,
     /// Numerical rank of `[1, x_1, ..., x_p]`.
     pub rank: usize,
+    /// Residual sum of squares `‖y − ŷ‖²`, read off the factorisation (equal to the sum over
+    /// the rows up to rounding).
+    pub rss: f64,
 }
 
 /// Relative size below which a diagonal entry of R marks a dependent column (columns are
 /// scaled to unit norm first, so the threshold is scale-free).
 const RANK_TOL: f64 = 1e-10;
 
-/// Least squares with an intercept, by Householder QR with column pivoting (faer), robust to
-/// collinear and constant columns: the numerical rank is read off R's diagonal and dependent
+/// Least squares with an intercept, robust to collinear and constant columns: a Householder
+/// QR with column pivoting (faer) reveals the numerical rank on R's diagonal, and dependent
 /// columns get coefficient 0. Sequential, so the result does not depend on the thread count.
+///
+/// A tall problem (many more rows than columns) is first reduced by a blocked QR without
+/// pivoting of `[A | y]`: `A = Q R` and `Qᵀy = c`, so `min ‖A z − y‖` has the same solutions as
+/// `min ‖R z − c‖`. The pivoted QR then runs on the small `R`, whose column norms (and so the
+/// pivot order) equal `A`'s, as an orthogonal transform preserves them. This is the usual
+/// QR preprocessing of rank-revealing QR: the first stage is backward stable, so the rank
+/// decision at `RANK_TOL` (far above rounding) is unchanged, and the cost on an 80 000 × 17
+/// problem drops several-fold because the first stage runs at matrix-multiply speed.
 ///
 /// # Panics
 /// If the columns differ in length from `y`.
@@ -136,36 +171,86 @@ pub fn lstsq(columns: &[&[f64]], y: &[f64]) -> Fit {
             intercept: 0.0,
             coefficients: vec![0.0; columns.len()],
             rank: 0,
+            rss: 0.0,
         };
     }
     // Column 0 is the intercept; every column is scaled to unit norm, the intercept to norm
     // 2 so that pivoting takes it first and a constant column is the one found dependent.
+    // Column p holds y.
     let mut scale = vec![0.0; p];
     scale[0] = (n as f64).sqrt() / 2.0;
     for (j, c) in columns.iter().enumerate() {
         scale[j + 1] = sum4(n, |i| c[i] * c[i]).sqrt();
     }
-    let mut a = Mat::<f64>::zeros(n, p);
-    for j in 0..p {
-        let s = if scale[j] > 0.0 && scale[j].is_finite() {
-            scale[j]
-        } else {
-            1.0
-        };
-        scale[j] = s;
+    for s in &mut scale {
+        if !(*s > 0.0 && s.is_finite()) {
+            *s = 1.0;
+        }
+    }
+    let mut a = Mat::<f64>::zeros(n, p + 1);
+    for j in 0..=p {
         let col = a
             .col_mut(j)
             .try_as_col_major_mut()
             .expect("a fresh Mat is column-major")
             .as_slice_mut();
         if j == 0 {
-            col.fill(1.0 / s);
-        } else {
+            col.fill(1.0 / scale[0]);
+        } else if j < p {
+            let s = scale[j];
             for (dst, &v) in col.iter_mut().zip(columns[j - 1]) {
                 *dst = v / s;
             }
+        } else {
+            col.copy_from_slice(y);
         }
     }
+    let (r, c, rho2) = if n > 2 * (p + 1) {
+        // Stage 1: A_aug = Q R_aug; the top (p+1) x (p+1) triangle holds [R | c].
+        let block = recommended_block_size::<f64>(n, p + 1);
+        let mut q_coeff = Mat::<f64>::zeros(block, p + 1);
+        let scratch = no_pivoting::factor::qr_in_place_scratch::<f64>(
+            n,
+            p + 1,
+            block,
+            Par::Seq,
+            Default::default(),
+        );
+        let mut mem = MemBuffer::new(scratch);
+        no_pivoting::factor::qr_in_place(
+            a.as_mut(),
+            q_coeff.as_mut(),
+            Par::Seq,
+            MemStack::new(&mut mem),
+            Default::default(),
+        );
+        let r = Mat::<f64>::from_fn(p, p, |i, j| if i <= j { a[(i, j)] } else { 0.0 });
+        let c: Vec<f64> = (0..p).map(|i| a[(i, p)]).collect();
+        (r, c, a[(p, p)] * a[(p, p)])
+    } else {
+        let c: Vec<f64> = (0..n).map(|i| a[(i, p)]).collect();
+        let r = Mat::<f64>::from_fn(n, p, |i, j| a[(i, j)]);
+        (r, c, 0.0)
+    };
+    let (z, perm, rank, tail) = pivoted_solve(r, &c);
+    // Undo the pivoting and the scaling.
+    let mut beta = vec![0.0; p];
+    for (i, &zi) in z.iter().enumerate().take(rank) {
+        beta[perm[i]] = zi / scale[perm[i]];
+    }
+    Fit {
+        intercept: beta[0],
+        coefficients: beta[1..].to_vec(),
+        rank,
+        rss: rho2 + tail,
+    }
+}
+
+/// Solves `min ‖a z − b‖` by Householder QR with column pivoting, dropping the columns past
+/// the numerical rank. Returns the solution in pivoted order, the pivot permutation, the rank
+/// and the residual sum of squares.
+fn pivoted_solve(mut a: Mat<f64>, b: &[f64]) -> (Vec<f64>, Vec<usize>, usize, f64) {
+    let (n, p) = (a.nrows(), a.ncols());
     let size = n.min(p);
     let block = recommended_block_size::<f64>(n, p);
     let mut q_coeff = Mat::<f64>::zeros(block, size);
@@ -184,10 +269,7 @@ pub fn lstsq(columns: &[&[f64]], y: &[f64]) -> Fit {
             Default::default(),
         );
     }
-    let mut b = Mat::<f64>::zeros(n, 1);
-    for (i, &v) in y.iter().enumerate() {
-        b[(i, 0)] = v;
-    }
+    let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
     {
         let scratch = apply_block_householder_sequence_transpose_on_the_left_in_place_scratch::<f64>(
             n, block, 1,
@@ -197,7 +279,7 @@ pub fn lstsq(columns: &[&[f64]], y: &[f64]) -> Fit {
             a.as_ref(),
             q_coeff.as_ref(),
             Conj::No,
-            b.as_mut(),
+            rhs.as_mut(),
             Par::Seq,
             MemStack::new(&mut mem),
         );
@@ -209,22 +291,14 @@ pub fn lstsq(columns: &[&[f64]], y: &[f64]) -> Fit {
         .count();
     let mut z = vec![0.0; p];
     for i in (0..rank).rev() {
-        let mut s = b[(i, 0)];
+        let mut s = rhs[(i, 0)];
         for k in i + 1..rank {
             s -= a[(i, k)] * z[k];
         }
         z[i] = s / a[(i, i)];
     }
-    // Undo the pivoting and the scaling.
-    let mut beta = vec![0.0; p];
-    for (i, &zi) in z.iter().enumerate() {
-        beta[perm[i]] = zi / scale[perm[i]];
-    }
-    Fit {
-        intercept: beta[0],
-        coefficients: beta[1..].to_vec(),
-        rank,
-    }
+    let tail = (rank..n).map(|i| rhs[(i, 0)] * rhs[(i, 0)]).sum();
+    (z, perm, rank, tail)
 }
 
 #[cfg(test)]
@@ -343,5 +417,29 @@ mod tests {
         }
         let empty = lstsq(&[], &[1.0, 2.0, 3.0]);
         assert!(close(empty.intercept, 2.0, 1e-14));
+    }
+
+    #[test]
+    fn rss_is_the_residual_sum_on_tall_and_short_problems() {
+        // Tall (two-stage path) with a dependent column, and short (direct path).
+        for n in [5usize, 3000] {
+            let x1: Vec<f64> = (0..n).map(|i| ((i * 37) % 101) as f64 / 13.0).collect();
+            let x2: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.37).sin()).collect();
+            let dup: Vec<f64> = x1.iter().zip(&x2).map(|(a, b)| a - 2.0 * b).collect();
+            let y: Vec<f64> = (0..n).map(|i| f64::from(u8::from(i % 3 == 0))).collect();
+            let fit = lstsq(&[&x1, &x2, &dup], &y);
+            assert_eq!(fit.rank, 3, "n = {n}: the dependent column is dropped");
+            let rss: f64 = (0..n)
+                .map(|i| {
+                    let pred = fit.intercept
+                        + fit.coefficients[0] * x1[i]
+                        + fit.coefficients[1] * x2[i]
+                        + fit.coefficients[2] * dup[i];
+                    (y[i] - pred) * (y[i] - pred)
+                })
+                .sum();
+            assert!(close(fit.rss, rss, 1e-9), "n = {n}: {} vs {rss}", fit.rss);
+            assert!(rss > 0.1, "not an exact fit");
+        }
     }
 }
