@@ -7,6 +7,7 @@
 //! and the code generators consume.
 #![warn(missing_docs)]
 
+pub mod baselines;
 pub mod dag;
 pub mod data;
 pub mod dataset;
@@ -17,3 +18,4 @@ pub mod infix;
 pub mod json;
 pub mod ops;
 pub mod policy;
+pub mod stats;
