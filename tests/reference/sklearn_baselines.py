@@ -7,6 +7,12 @@ CI does not need them: the values are written into the tests). Usage:
     python3 -m venv /tmp/venv && /tmp/venv/bin/pip install scikit-learn scipy
     /tmp/venv/bin/python tests/reference/sklearn_baselines.py > /tmp/reference.rs
 
+and, for the CartPole constants, first dump the test's dataset from Rust:
+
+    EFS_BASELINES_DUMP=/tmp/cartpole.csv cargo test --release -p efs-core --test baselines \
+        cartpole_trees_and_knn_match_sklearn
+    /tmp/venv/bin/python tests/reference/sklearn_baselines.py /tmp/cartpole.csv
+
 Prints Rust constants. The datasets are drawn here with fixed seeds and printed too, so the
 Rust tests hold exactly the data these numbers came from.
 
@@ -15,6 +21,8 @@ The exact-tree data is chosen so that scikit-learn's random feature order
 trees are identical, so the Rust tie rule (first feature in column order) must give the same
 tree.
 """
+import sys
+
 import numpy as np
 import sklearn
 import scipy
@@ -217,3 +225,21 @@ for x, y in tie_cases:
                            method="asymptotic").pvalue
     print(f"    (&{rs_vec(x)}, &{rs_vec(y)}, {rs_float(z)}, {rs_float(p)}),")
 print("];")
+
+# ---------------------------------------------------------------- CartPole (optional)
+# The behaviour dataset of the Rust test cartpole_trees_and_knn_match_sklearn (30 episodes of
+# a linear rule, 30 030 rows), dumped by it. On one feature at a time there are no ties
+# between features, so scikit-learn's tree is unique: its shape is recorded per feature. KNN:
+# the sum of the predictions of P(action 1) at every training row, and how many exceed 0.5.
+if len(sys.argv) > 1:
+    d = np.loadtxt(sys.argv[1], delimiter=",")
+    X, y = d[:, :4], (d[:, 4] == 1).astype(float)
+    shapes = []
+    for j in range(4):
+        m = fit_tree(X[:, [j]], y, 0)
+        shapes.append([int(m.tree_.node_count), int(m.get_depth()), int(m.get_n_leaves())])
+    print(f"// CartPole: {len(y)} rows")
+    print(f"const CARTPOLE_SINGLE_FEATURE_TREES: [[usize; 3]; 4] = {shapes};")
+    p = KNeighborsRegressor(n_neighbors=5).fit(X, y).predict(X)
+    print(f"const CARTPOLE_KNN_SUM: f64 = {rs_float(p.sum())};")
+    print(f"const CARTPOLE_KNN_ABOVE_HALF: usize = {int((p > 0.5).sum())};")
