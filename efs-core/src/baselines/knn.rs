@@ -16,9 +16,9 @@
 //! on the shape of the k-d tree.
 //!
 //! **The k-d tree** is written here rather than taken from a crate: the tie rule above must be
-//! part of the search (a crate such as `kiddo` returns some k of the equidistant points, which
-//! would make the scores depend on its tree layout), and the tree needed is small: median
-//! splits on the widest dimension of each node's bounding box, buckets of
+//! part of the search (a crate such as `kiddo` does not promise which of several equidistant
+//! points it returns, so the scores would depend on its tree layout), and the tree needed is
+//! small: median splits on the widest dimension of each node's bounding box, buckets of
 //! [`LEAF_SIZE`] rows, depth-first search nearest child first, a node skipped only when the
 //! distance to its bounding box is strictly greater than the current k-th distance. The box
 //! distance is summed over the dimensions in the same order as a point's distance, and

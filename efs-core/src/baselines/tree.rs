@@ -23,9 +23,9 @@
 //!   arithmetic) is constant and skipped. Between consecutive sorted rows p−1 and p, a split is
 //!   a candidate only when `v[p] > v[p−1] + 1e-7` in `float32` arithmetic (so values closer
 //!   than that, and adjacent `float32` values near 1, count as equal). Its threshold is
-//!   `v[p−1]/2 + v[p]/2` in `f64` (scikit-learn's "sum of halves"; 1.9 no longer has the
-//!   older `(x_i + x_{i+1})/2`-with-fallback rule, and the sum of halves of two `float32`
-//!   values in `f64` never equals the upper one). Rows with `x ≤ threshold` go left.
+//!   `v[p−1]/2 + v[p]/2` in `f64` (scikit-learn's "sum of halves"). Older versions fell back
+//!   to `v[p−1]` when that midpoint equalled `v[p]`; for two `float32` values halved and
+//!   added in `f64` it never does, so the rule is the same. Rows with `x ≤ threshold` go left.
 //! - **Best split.** The candidate with the largest proxy `S_L²/n_L + S_R²/n_R` (S = sum of
 //!   the targets on each side), compared with `>`, so the first of equal candidates wins.
 //!   scikit-learn visits the features in a random order (`random_state=None`), which only
