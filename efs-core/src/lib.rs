@@ -13,6 +13,7 @@ pub mod dataset;
 pub mod efs;
 pub mod env;
 pub mod eval;
+pub mod gp;
 pub mod infix;
 pub mod json;
 pub mod ops;
