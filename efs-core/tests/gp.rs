@@ -130,7 +130,10 @@ fn crossover_at_the_limit_returns_the_parents() {
         // depths, both swaps succeed).
         assert!(c1 != a || c2 != b);
     }
-    assert!(refused > 20 && shorter > 20, "{refused} refused, {shorter} shorter");
+    assert!(
+        refused > 20 && shorter > 20,
+        "{refused} refused, {shorter} shorter"
+    );
 }
 
 #[test]
@@ -166,7 +169,9 @@ fn point_mutation_changes_one_node_and_keeps_the_shape() {
         assert_eq!(dag.size(child), size);
         assert_eq!(forest.height(child), forest.height(parent));
         let (before, after) = (preorder(&forest, parent), preorder(&forest, child));
-        let diffs: Vec<usize> = (0..before.len()).filter(|&j| before[j] != after[j]).collect();
+        let diffs: Vec<usize> = (0..before.len())
+            .filter(|&j| before[j] != after[j])
+            .collect();
         assert!(diffs.len() <= 1, "{before:?} -> {after:?}");
         for &j in &diffs {
             let (x, y) = (&before[j], &after[j]);
@@ -179,7 +184,10 @@ fn point_mutation_changes_one_node_and_keeps_the_shape() {
         }
         changed += diffs.len();
     }
-    assert!(changed > 240, "{changed} of 300 point mutations changed a node");
+    assert!(
+        changed > 240,
+        "{changed} of 300 point mutations changed a node"
+    );
 }
 
 #[test]
@@ -202,7 +210,7 @@ fn params_are_checked() {
     assert!(bad(|p| p.constants = Some((1.0, -1.0))).contains("constants"));
     assert!(bad(|p| p.constant_jitter = f64::NAN).contains("constant_jitter"));
     assert!(bad(|p| p.holdout_fraction = 1.0).contains("holdout_fraction"));
-    assert!(bad(|p| p.elitism = 501).contains("elitism"));
+    assert!(bad(|p| p.elitism = 301).contains("elitism"));
     let ok = GpParams {
         operators: vec![Op::Mul, Op::Add, Op::Mul],
         ..GpParams::default()
@@ -317,7 +325,11 @@ fn linear_scaling_fits_the_heads() {
     let fitted = gp::fit_policy(&evo, &data, &meta(2, &p.operators)).unwrap();
     assert!(fitted.mse < 0.1, "imitation MSE {}", fitted.mse);
     let computed = interpreter_mse(&fitted.policy, &data);
-    assert!((fitted.mse - computed).abs() < 1e-12, "{} vs {computed}", fitted.mse);
+    assert!(
+        (fitted.mse - computed).abs() < 1e-12,
+        "{} vs {computed}",
+        fitted.mse
+    );
     assert!(
         (0..2).any(|a| fitted.policy.intercept(a) != 0.0),
         "scaled heads have intercepts"
@@ -326,7 +338,8 @@ fn linear_scaling_fits_the_heads() {
 
 #[test]
 fn same_seed_same_bytes_for_any_thread_count_and_cache_size() {
-    let (cols, actions, episodes) = synthetic(1500, |v| u32::from(v * v > 0.3) + u32::from(v > 0.5));
+    let (cols, actions, episodes) =
+        synthetic(1500, |v| u32::from(v * v > 0.3) + u32::from(v > 0.5));
     let data = Samples {
         columns: &cols,
         actions: &actions,
@@ -347,7 +360,10 @@ fn same_seed_same_bytes_for_any_thread_count_and_cache_size() {
         pool.install(|| {
             let evo = gp::evolve_all(&data, p, seed).unwrap();
             let curves: Vec<Vec<f64>> = evo.runs.iter().map(|r| r.holdout_mse.clone()).collect();
-            (gp::fit_policy(&evo, &data, &m).unwrap().policy.to_json(), curves)
+            (
+                gp::fit_policy(&evo, &data, &m).unwrap().policy.to_json(),
+                curves,
+            )
         })
     };
     let one = run(1, &p, 7);
@@ -378,10 +394,17 @@ fn constant_column_and_single_action() {
         episodes: &episodes,
         n_actions: 2,
     };
-    let fitted = gp::fit_policy(&gp::evolve_all(&data, &p, 1).unwrap(), &data, &meta(2, &ops))
-        .unwrap();
-    eprintln!("mse {} acc {}", fitted.mse, accuracy(&fitted.policy, &data));
-    assert!(fitted.mse < 0.1, "x² > 0.25 with square: mse {}", fitted.mse);
+    let fitted = gp::fit_policy(
+        &gp::evolve_all(&data, &p, 1).unwrap(),
+        &data,
+        &meta(2, &ops),
+    )
+    .unwrap();
+    assert!(
+        fitted.mse < 0.1,
+        "x² > 0.25 with square: mse {}",
+        fitted.mse
+    );
     // A single action: the policy always takes it, and the trees approach the constant 1.
     let zeros = vec![0u32; actions.len()];
     let data = Samples {
@@ -442,7 +465,11 @@ fn structure_metrics_on_hand_built_trees() {
         let id = parse_into(&mut dag, src, &names).unwrap();
         assert_eq!(gp::tree_depth(&dag, id), depth, "depth of {src}");
         assert_eq!(gp::leaves(&dag, id), leaves, "leaves of {src}");
-        assert_eq!(gp::weighted_leaves(&dag, id), weighted, "weighted leaves of {src}");
+        assert_eq!(
+            gp::weighted_leaves(&dag, id),
+            weighted,
+            "weighted leaves of {src}"
+        );
     };
     check("x0", 1, 1, 1);
     check("2.5", 1, 1, 1);
@@ -468,7 +495,8 @@ fn structure_metrics_on_hand_built_trees() {
 
     // Heads: the forest of their terms.
     let mut b = PolicyBuilder::new("none", &["x0", "x1"], &["a", "b"]);
-    b.head(0.5, &[(2.0, "x0"), (-1.0, "sin(x0) * 3.0")]).unwrap();
+    b.head(0.5, &[(2.0, "x0"), (-1.0, "sin(x0) * 3.0")])
+        .unwrap();
     b.head(0.0, &[]).unwrap();
     let policy = b.build().unwrap();
     let shapes = gp::head_shapes(&policy);

@@ -31,7 +31,9 @@ fn ib(o: &[f64]) -> usize {
 }
 
 fn var(name: &str) -> Option<usize> {
-    std::env::var(name).ok().map(|v| v.parse().expect("a number"))
+    std::env::var(name)
+        .ok()
+        .map(|v| v.parse().expect("a number"))
 }
 
 #[test]
@@ -53,7 +55,10 @@ fn gp_on_the_four_environments() {
         ("mountaincar", mountaincar as Teacher),
         ("industrial-benchmark", ib as Teacher),
     ] {
-        if only.as_ref().is_some_and(|o| !o.split(',').any(|e| e == id)) {
+        if only
+            .as_ref()
+            .is_some_and(|o| !o.split(',').any(|e| e == id))
+        {
             continue;
         }
         let opts = protocol_env_options(id);

@@ -202,12 +202,10 @@ impl<'a> Columns<'a> {
                 Value::Scalar(x) => Some(op.apply1(x)),
                 Value::Column(_) => None,
             },
-            Node::Binary(op, a, b) => {
-                match (self.value(dag, a), self.value(dag, b)) {
-                    (Some(Value::Scalar(x)), Some(Value::Scalar(y))) => Some(op.apply2(x, y)),
-                    _ => None,
-                }
-            }
+            Node::Binary(op, a, b) => match (self.value(dag, a), self.value(dag, b)) {
+                (Some(Value::Scalar(x)), Some(Value::Scalar(y))) => Some(op.apply2(x, y)),
+                _ => None,
+            },
             Node::Input(_) | Node::Const(_) => unreachable!("leaves always have a value"),
         };
         if let Some(v) = scalar {
@@ -377,7 +375,12 @@ mod tests {
         let inputs = vec![x0.as_slice(), x1.as_slice()];
         let mut batch = Batch::new(1000);
         batch.extend(&dag, &inputs, None).unwrap();
-        let expect: Vec<u64> = batch.column(f).unwrap().iter().map(|v| v.to_bits()).collect();
+        let expect: Vec<u64> = batch
+            .column(f)
+            .unwrap()
+            .iter()
+            .map(|v| v.to_bits())
+            .collect();
         let mut cols = Columns::new(inputs, 2);
         let got: Vec<u64> = match cols.eval(&dag, f) {
             Value::Column(c) => c.iter().map(|v| v.to_bits()).collect(),
@@ -399,5 +402,15 @@ mod tests {
         assert_eq!(again, expect);
         cols.gc(&dag, &[], 10);
         assert_eq!(cols.n_cached(), 0, "nothing is reachable");
+        // Transient evaluation keeps only the root's column.
+        let computed = cols.computed();
+        let transient: Vec<u64> = match cols.eval_transient(&dag, f) {
+            Value::Column(c) => c.iter().map(|v| v.to_bits()).collect(),
+            Value::Scalar(_) => unreachable!(),
+        };
+        assert_eq!(transient, expect);
+        assert_eq!((cols.n_cached(), cols.computed() - computed), (1, 6));
+        cols.clear();
+        assert_eq!(cols.n_cached(), 0);
     }
 }

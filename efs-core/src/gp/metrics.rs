@@ -76,7 +76,10 @@ pub fn shape(dag: &Dag, id: NodeId) -> Shape {
             Node::Input(_) | Node::Const(_) => (1, 1),
             _ => node.children().fold((0u64, 0u64), |(l, w), c| {
                 let (cl, cw) = memo[c.index()];
-                (l.saturating_add(cl), w.saturating_add(cw).saturating_add(cl))
+                (
+                    l.saturating_add(cl),
+                    w.saturating_add(cw).saturating_add(cl),
+                )
             }),
         };
     }

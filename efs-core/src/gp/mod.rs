@@ -55,8 +55,11 @@ pub use tree::{Forest, Point};
 /// other defaults follow Koza (1992), DEAP and gplearn, as documented per field.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GpParams {
-    /// Trees per generation. Default 500, Koza's standard population (gplearn uses 1000,
-    /// DEAP's symbolic-regression example 300).
+    /// Trees per generation. Default 300, DEAP's symbolic-regression example: the paper's
+    /// "maximum height" is DEAP's `staticLimit` on `height` (gplearn has no height limit), so
+    /// its GP was most likely DEAP's. Koza's standard is 500 and gplearn's 1000; the running
+    /// time is about proportional to the population (a 100k-row column of a transcendental
+    /// operator costs about a millisecond).
     pub population: usize,
     /// Generations after the initial one (paper: 50; Koza's G = 51 counts generation 0).
     pub generations: usize,
@@ -114,7 +117,7 @@ pub struct GpParams {
 impl Default for GpParams {
     fn default() -> Self {
         GpParams {
-            population: 500,
+            population: 300,
             generations: 50,
             tournament: 7,
             init_min_height: 2,
@@ -165,8 +168,7 @@ impl GpParams {
                 self.elitism, self.population
             ));
         }
-        if self.init_min_height > self.init_max_height || self.init_max_height > self.max_height
-        {
+        if self.init_min_height > self.init_max_height || self.init_max_height > self.max_height {
             return bad(format!(
                 "need init_min_height <= init_max_height <= max_height (got {}, {}, {})",
                 self.init_min_height, self.init_max_height, self.max_height
@@ -444,12 +446,7 @@ fn indicator(actions: &[u32], a: usize) -> Vec<f64> {
 }
 
 /// Evolves the tree of action `action` on the split data.
-pub fn evolve(
-    split: &Split,
-    action: usize,
-    params: &ValidGpParams,
-    rng: &mut ChaCha8Rng,
-) -> GpRun {
+pub fn evolve(split: &Split, action: usize, params: &ValidGpParams, rng: &mut ChaCha8Rng) -> GpRun {
     let n_obs = split.train.len();
     let train_in: Vec<&[f64]> = split.train.iter().map(Vec::as_slice).collect();
     let hold_in: Vec<&[f64]> = split.hold.iter().map(Vec::as_slice).collect();
@@ -514,7 +511,8 @@ pub fn evolve(
         best_fit.push(best.fit);
     };
     record(&pop, &order, forest.dag());
-    ev.cols.gc(forest.dag(), &gc_trees(&pop, &order, &[], k), budget);
+    ev.cols
+        .gc(forest.dag(), &gc_trees(&pop, &order, &[], k), budget);
 
     let (pc, ps, pp) = (
         params.p_crossover,
@@ -556,9 +554,9 @@ pub fn evolve(
         pop = next;
         order = ranking(&pop);
         record(&pop, &order, forest.dag());
-        ev.cols.gc(forest.dag(), &gc_trees(&pop, &order, &[], k), budget);
+        ev.cols
+            .gc(forest.dag(), &gc_trees(&pop, &order, &[], k), budget);
     }
-    drop(record);
 
     // The best-of-generation tree with the lowest held-out error, the earliest on ties.
     let chosen = (0..holdout_mse.len())
@@ -663,8 +661,9 @@ pub fn evolve_all(
 /// linear scaling a head is `0 + 1 · tree`, so the scores are the trees' outputs; with linear
 /// scaling, `a + b · tree` refitted by least squares on all rows of `data` (as EFS refits its
 /// chosen features). `mse` is the paper's imitation error on `data`,
-/// Σ_a Σ_i (f_a(s_i) − I_a(s_i))² / (|S| |A|); `total_size` sums the trees' sizes and
-/// `n_evolved` counts the trees (one per action).
+/// Σ_a Σ_i (f_a(s_i) − I_a(s_i))² / (|S| |A|) (+∞ if a tree, finite on the training rows,
+/// is not finite on some other row; the policy is still valid: `argmax` never picks a NaN);
+/// `total_size` sums the trees' sizes and `n_evolved` counts the trees (one per action).
 pub fn fit_policy(
     evo: &GpEvolution,
     data: &Samples<'_>,
@@ -697,11 +696,6 @@ pub fn fit_policy(
         let y = indicator(data.actions, a);
         let f = fitness(cols.eval_transient(&dag, root), &y, evo.linear_scaling);
         cols.clear();
-        if !f.mse.is_finite() {
-            return Err(EfsError::Data(format!(
-                "the tree of action {a} is not finite on every row of the data"
-            )));
-        }
         sq_err += f.mse * y.len() as f64;
         heads.push(Head {
             // `+ 0.0` turns an intercept of -0 into +0 (same scores, tidier files).
