@@ -89,14 +89,16 @@ pub struct GpParams {
     /// [`MAX_FEATURE_SIZE`], the largest expression a policy may hold (not a GP choice: it
     /// only guarantees the result is a valid policy).
     pub max_size: u64,
-    /// Largest height of the subtree grown by subtree mutation. Default 4 (small new
-    /// subtrees, as DEAP's `genFull(0, 2)` example and Koza's mutation).
+    /// Largest height of the subtree grown by subtree mutation. Default 4: small new
+    /// subtrees, in the spirit of DEAP's example (`genFull(0, 2)`); a grown subtree can also
+    /// be a single terminal.
     pub mutation_max_height: u32,
     /// Range `[lo, hi)` of the ephemeral random constants (`None`: no constants). Default
     /// `(-1, 1)`, gplearn's.
     pub constants: Option<(f64, f64)>,
     /// Standard deviation of the noise that point mutation adds to a constant (evolved
-    /// constants; 0: constants are only replaced). Default 0.1, a tenth of the constant range.
+    /// constants; 0: constants are only replaced). Default 0.1, a twentieth of the default
+    /// constant range's width.
     pub constant_jitter: f64,
     /// Best trees copied unchanged into the next generation. Default 0 (Koza, gplearn and
     /// DEAP's `eaSimple` have none; the best-of-generation trees are tracked anyway).
