@@ -129,6 +129,9 @@ impl<'a> Columns<'a> {
     }
 
     /// Computes `id` and every missing node below it, and returns its value.
+    ///
+    /// # Panics
+    /// If the expression reads an input this cache has no column for.
     pub fn eval(&mut self, dag: &Dag, id: NodeId) -> Value<'_> {
         if self.slots.len() < dag.len() {
             self.slots.resize_with(dag.len(), Slot::default);
