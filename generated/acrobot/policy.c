@@ -3,13 +3,13 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 fcf4e715a0c0a879b2c07dc543bc886d0b0f98f70f9eff5c19f77ee8b934ac77
+// policy digest:    sha256 1137d9915017939671c253e420ac1d2ead73bce84188401ba7488ab5de2a5210
 // environment:      acrobot
-// operator set:     add, sub, mul, div, mod, max, min, log2, sqrt_abs, square, sin, abs
-// evaluated reward: -86.8 (mean over 100 episodes)
+// operator set:     add, sub, mul, div, max, min, log2, ln, square, sin
+// evaluated reward: -84.55 (mean over 100 episodes)
 // seed:             1
-// teacher:          "heuristic"
-// dataset digest:   "1c4fd7a85afb1ecaae8982620636fe6f515324326a61c472710a6aa1e8dbfdde"
+// teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:cdeec49e07553ee7)"
+// dataset digest:   "357071c0eab5f8ce469113d2bf5d537331d2ea9c0b8a2978f60b6e97cf38fca0"
 // policy written by efs-codegen "0.1.0"
 //
 // Observations (obs[k]):
@@ -43,6 +43,38 @@
 #error "FLT_EVAL_METHOD must be 0 (no excess precision, e.g. SSE2 rather than x87)"
 #endif
 
+// a if |b| < 1e-6 else a / b
+static inline double efs_protected_div(double a, double b)
+{
+    return fabs(b) < 1e-6 ? a : a / b;
+}
+
+// b if b > a else a (a NaN in b never wins)
+static inline double efs_max(double a, double b)
+{
+    return b > a ? b : a;
+}
+
+// b if b < a else a (a NaN in b never wins)
+static inline double efs_min(double a, double b)
+{
+    return b < a ? b : a;
+}
+
+// 0 if |a| < 1e-6 else ln(|a|)
+static inline double efs_protected_ln(double a)
+{
+    const double m = fabs(a);
+    return m < 1e-6 ? 0.0 : log(m);
+}
+
+// 0 if |a| < 1e-6 else log2(|a|)
+static inline double efs_protected_log2(double a)
+{
+    const double m = fabs(a);
+    return m < 1e-6 ? 0.0 : log2(m);
+}
+
 void acrobot_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACTIONS])
 {
     const double cos_theta1 = obs[0];
@@ -52,12 +84,62 @@ void acrobot_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACT
     const double theta1_dot = obs[4];
     const double theta2_dot = obs[5];
 
+    // max(sin_theta1, theta2_dot)
+    const double t0 = efs_max(sin_theta1, theta2_dot);
+    const double t1 = efs_protected_ln(theta2_dot);
+    // theta1_dot + ln(theta2_dot)
+    const double t2 = theta1_dot + t1;
+    const double t3 = efs_min(cos_theta1, sin_theta2);
+    // max(min(cos_theta1, sin_theta2), theta2_dot)
+    const double t4 = efs_max(t3, theta2_dot);
+    // log2(max(min(cos_theta1, sin_theta2), theta2_dot))
+    const double t5 = efs_protected_log2(t4);
+    // sin(theta1_dot)
+    const double t6 = sin(theta1_dot);
+    const double t7 = sin(cos_theta2);
+    // sin(cos_theta2) + sin(theta1_dot)
+    const double t8 = t7 + t6;
+    const double t9 = efs_protected_div(sin_theta2, cos_theta1);
+    // sin(sin_theta2 / cos_theta1)
+    const double t10 = sin(t9);
+    const double t11 = cos_theta2 + t7;
+    const double t12 = theta1_dot * theta1_dot;
+    // (cos_theta2 + sin(cos_theta2)) * square(theta1_dot)
+    const double t13 = t11 * t12;
+    // min(sin(cos_theta2), cos_theta2)
+    const double t14 = efs_min(t7, cos_theta2);
+    // min(sin(cos_theta2), cos_theta2) + sin(cos_theta2)
+    const double t15 = t14 + t7;
+    const double t16 = efs_max(theta1_dot, t12);
+    // theta1_dot + max(theta1_dot, square(theta1_dot))
+    const double t17 = theta1_dot + t16;
+    // sin(min(sin(cos_theta2), cos_theta2))
+    const double t18 = sin(t14);
+    // sin(sin(min(sin(cos_theta2), cos_theta2)))
+    const double t19 = sin(t18);
+    // theta1_dot + theta1_dot
+    const double t20 = theta1_dot + theta1_dot;
+    // max(theta1_dot, cos_theta2)
+    const double t21 = efs_max(theta1_dot, cos_theta2);
+    const double t22 = efs_max(cos_theta2, sin_theta1);
+    // max(cos_theta2, sin_theta1) - max(theta1_dot, cos_theta2)
+    const double t23 = t22 - t21;
+    // theta2_dot * cos_theta1
+    const double t24 = theta2_dot * cos_theta1;
+    // sin(sin(theta1_dot))
+    const double t25 = sin(t6);
+    // square(max(theta1_dot, cos_theta2))
+    const double t26 = t21 * t21;
+    const double t27 = efs_min(sin_theta2, cos_theta1);
+    // min(square(max(theta1_dot, cos_theta2)), min(sin_theta2, cos_theta1))
+    const double t28 = efs_min(t26, t27);
+
     // 0: torque_neg
-    scores[0] = 0.507303650148528 + 0.005765331554758151 * cos_theta1 + 0.1279194084185473 * sin_theta1 - 0.016637392181031406 * cos_theta2 + 0.035836871361174694 * sin_theta2 + 0.047654939383142914 * theta1_dot - 0.05984154479217265 * theta2_dot;
+    scores[0] = 0.47616309204361595 + 0.041612510822295466 * cos_theta1 - 0.05153370940137494 * sin_theta1 + 0.180899153863843 * cos_theta2 + 0.05332117637813385 * sin_theta2 + 0.03610721510874809 * theta1_dot - 0.028416714078631534 * theta2_dot + 0.04033382098648751 * t0 + 0.02058805007838056 * t2 - 0.06792026853229081 * t4 - 0.03121177681134557 * t5 + 0.4088482261700516 * t6 - 0.1490140140810527 * t8 + 0.07492684749011495 * t10;
     // 1: torque_zero
-    scores[1] = 0.0;
+    scores[1] = 0.009841802235399415 - 0.02141977581788067 * cos_theta1 + 0.04943425388424344 * sin_theta1 + 1.805050279471926 * cos_theta2 + 0.01344118676938255 * sin_theta2 + 0.017135385002489196 * theta1_dot + 0.01905522214739099 * theta2_dot - 0.0025094911464750864 * t13 - 4.761379093474121 * t14 - 2.4830580269073756 * t15 + 0.004584000742492471 * t17 + 15.604788123905612 * t18 - 7.72087207357633 * t19;
     // 2: torque_pos
-    scores[2] = 0.492696349851466 - 0.005765331554758129 * cos_theta1 - 0.12791940841854732 * sin_theta1 + 0.016637392181031278 * cos_theta2 - 0.0358368713611747 * sin_theta2 - 0.047654939383142914 * theta1_dot + 0.059841544792172664 * theta2_dot;
+    scores[2] = 0.3797830931696145 + 0.04974824843436193 * cos_theta1 - 0.029882752754376615 * sin_theta1 + 0.013344362463348313 * cos_theta2 + 0.04888854440591653 * sin_theta2 + 0.03333900159517207 * theta2_dot - 0.04566359565402382 * t20 - 0.0027230044829744515 * t21 + 0.04016207685952298 * t23 + 0.002328617445481295 * t24 - 1.5961245172422371 * t25 + 1.1764850410455585 * t6 + 0.014342370974383805 * t26 - 0.16992594607659092 * t28;
 }
 
 int acrobot_act(const double obs[ACROBOT_N_OBS])

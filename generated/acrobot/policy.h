@@ -3,13 +3,13 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 fcf4e715a0c0a879b2c07dc543bc886d0b0f98f70f9eff5c19f77ee8b934ac77
+// policy digest:    sha256 1137d9915017939671c253e420ac1d2ead73bce84188401ba7488ab5de2a5210
 // environment:      acrobot
-// operator set:     add, sub, mul, div, mod, max, min, log2, sqrt_abs, square, sin, abs
-// evaluated reward: -86.8 (mean over 100 episodes)
+// operator set:     add, sub, mul, div, max, min, log2, ln, square, sin
+// evaluated reward: -84.55 (mean over 100 episodes)
 // seed:             1
-// teacher:          "heuristic"
-// dataset digest:   "1c4fd7a85afb1ecaae8982620636fe6f515324326a61c472710a6aa1e8dbfdde"
+// teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:cdeec49e07553ee7)"
+// dataset digest:   "357071c0eab5f8ce469113d2bf5d537331d2ea9c0b8a2978f60b6e97cf38fca0"
 // policy written by efs-codegen "0.1.0"
 //
 // Observations (obs[k]):

@@ -3,13 +3,13 @@
 //
 // controller:       cartpole
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 160b2a35911d2f9f7d6d69e99078e64e55d39723e6d18230091ad7ec76934756
+// policy digest:    sha256 52926d5081b36d2f86f2ead7802ff43a1894fc63d06cc6af4a9c46ce6134fb34
 // environment:      cartpole
-// operator set:     add, sub, mul, div, mod, min, square, abs
+// operator set:     add, sub, mul, div, min, neg, logistic, sqrt_abs, square, abs
 // evaluated reward: 1001.0 (mean over 100 episodes)
 // seed:             1
-// teacher:          "heuristic"
-// dataset digest:   "28fa2503396dce512a463d7c9ab6777df75a8dabb72d2b804a74421fe289fb1a"
+// teacher:          "generated/teachers/cartpole/teacher.safetensors (sha256:5fed6ce571acd488)"
+// dataset digest:   "b98b75f5614ddb25574011bb5e73d5c14611a609adf7297bc26133221220058c"
 // policy written by efs-codegen "0.1.0"
 //
 // Observations (obs[k]):
@@ -48,9 +48,9 @@ void cartpole_scores(const double obs[CARTPOLE_N_OBS], double scores[CARTPOLE_N_
     const double theta_dot = obs[3];
 
     // 0: push_left
-    scores[0] = 0.5004848619023177 - 0.019861761681544424 * x + 0.21025221938820088 * x_dot - 36.976651659180106 * theta - 1.969078523129984 * theta_dot;
+    scores[0] = 0.41224624471449567 - 0.14543750984974932 * x - 0.21588573926621407 * x_dot - 2.6737875432682094 * theta - 1.5107720570614211 * theta_dot;
     // 1: push_right
-    scores[1] = 0.49951513809766157 + 0.01986176168154426 * x - 0.21025221938819838 * x_dot + 36.976651659180064 * theta + 1.9690785231299852 * theta_dot;
+    scores[1] = 0.5877537552855008 + 0.14543750984974918 * x + 0.21588573926621452 * x_dot + 2.673787543268208 * theta + 1.5107720570614216 * theta_dot;
 }
 
 int cartpole_act(const double obs[CARTPOLE_N_OBS])

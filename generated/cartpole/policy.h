@@ -3,13 +3,13 @@
 //
 // controller:       cartpole
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 160b2a35911d2f9f7d6d69e99078e64e55d39723e6d18230091ad7ec76934756
+// policy digest:    sha256 52926d5081b36d2f86f2ead7802ff43a1894fc63d06cc6af4a9c46ce6134fb34
 // environment:      cartpole
-// operator set:     add, sub, mul, div, mod, min, square, abs
+// operator set:     add, sub, mul, div, min, neg, logistic, sqrt_abs, square, abs
 // evaluated reward: 1001.0 (mean over 100 episodes)
 // seed:             1
-// teacher:          "heuristic"
-// dataset digest:   "28fa2503396dce512a463d7c9ab6777df75a8dabb72d2b804a74421fe289fb1a"
+// teacher:          "generated/teachers/cartpole/teacher.safetensors (sha256:5fed6ce571acd488)"
+// dataset digest:   "b98b75f5614ddb25574011bb5e73d5c14611a609adf7297bc26133221220058c"
 // policy written by efs-codegen "0.1.0"
 //
 // Observations (obs[k]):

@@ -3,13 +3,14 @@
 //
 // controller:       industrial_benchmark
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 a11587e7ebfc8006b2a0a085b314f0503e3078ace59c59462f6838a8db7eed97
+// policy digest:    sha256 8b0128a6d7e1cce148000514bfd23f285b6516c554a41440f082a13178f8f93a
 // environment:      industrial-benchmark
-// operator set:     add, sub, mul, div, sqrt_abs, square, abs
-// evaluated reward: -1705.2546051465997 (mean over 100 episodes)
+// operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
+//                   square, sin
+// evaluated reward: -1670.8951671992793 (mean over 100 episodes)
 // seed:             1
-// teacher:          "heuristic"
-// dataset digest:   "b8c135d327be37969eb9c93bb331bec6a94fe40c825d3c8a2f2f597e865477f6"
+// teacher:          "generated/teachers/industrial-benchmark/teacher.safetensors (sha256:8b58a416b5c4ce57)"
+// dataset digest:   "e9bcd63c1aaae804df2acd363014e1eb19eb9d195da1af25a6d0a11c75db6b1a"
 // policy written by efs-codegen "0.1.0"
 //
 // Observations (obs[k]):
@@ -67,10 +68,57 @@
 #error "FLT_EVAL_METHOD must be 0 (no excess precision, e.g. SSE2 rather than x87)"
 #endif
 
+// a if |b| < 1e-6 else a / b
+static inline double efs_protected_div(double a, double b)
+{
+    return fabs(b) < 1e-6 ? a : a / b;
+}
+
+// b if b < a else a (a NaN in b never wins)
+static inline double efs_min(double a, double b)
+{
+    return b < a ? b : a;
+}
+
+// 0 if |a| < 1e-6 else log2(|a|)
+static inline double efs_protected_log2(double a)
+{
+    const double m = fabs(a);
+    return m < 1e-6 ? 0.0 : log2(m);
+}
+
+// 0 if |a| < 1e-6 else log10(|a|)
+static inline double efs_protected_log10(double a)
+{
+    const double m = fabs(a);
+    return m < 1e-6 ? 0.0 : log10(m);
+}
+
 void industrial_benchmark_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], double scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
 {
+    const double v = obs[1];
+    const double g = obs[2];
+    const double h = obs[3];
     const double f = obs[4];
     const double c = obs[5];
+
+    // square(g)
+    const double t0 = g * g;
+    // log2(v)
+    const double t1 = efs_protected_log2(v);
+    // g / log2(v)
+    const double t2 = efs_protected_div(g, t1);
+    const double t3 = efs_min(c, v);
+    // c / min(c, v)
+    const double t4 = efs_protected_div(c, t3);
+    // g - h
+    const double t5 = g - h;
+    // log2(c)
+    const double t6 = efs_protected_log2(c);
+    // min(f, v)
+    const double t7 = efs_min(f, v);
+    // log10(f)
+    const double t8 = efs_protected_log10(f);
 
     // 0: v_dec_g_dec_h_dec
     scores[0] = 0.0;
@@ -81,7 +129,7 @@ void industrial_benchmark_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], d
     // 3: v_dec_g_keep_h_dec
     scores[3] = 0.0;
     // 4: v_dec_g_keep_h_keep
-    scores[4] = 0.0;
+    scores[4] = -103.9362970091006 - 0.5550994595006842 * v - 0.15413822707828542 * g - 0.0005055659991867699 * f - 0.06217329415106992 * c - 0.0009822619179534922 * t0 + 1.577072279100103 * t2 + 1.7147973817385953 * t4 + 23.30459218351511 * t1;
     // 5: v_dec_g_keep_h_inc
     scores[5] = 0.0;
     // 6: v_dec_g_inc_h_dec
@@ -99,13 +147,13 @@ void industrial_benchmark_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], d
     // 12: v_keep_g_keep_h_dec
     scores[12] = 0.0;
     // 13: v_keep_g_keep_h_keep
-    scores[13] = 1.0000000000000326 - 3.7972937989131896e-17 * f + 1.3583686796483592e-16 * c;
+    scores[13] = 0.0;
     // 14: v_keep_g_keep_h_inc
     scores[14] = 0.0;
     // 15: v_keep_g_inc_h_dec
     scores[15] = 0.0;
     // 16: v_keep_g_inc_h_keep
-    scores[16] = 0.0;
+    scores[16] = 0.03668276886852269 - 0.02367153819008692 * v + 0.07838513881676286 * f + 0.0038986991920381547 * c + 0.0004641720602694134 * t0 - 0.060396215003360475 * t5 - 0.06860619479958753 * t6 - 0.07820242135292188 * t7 - 0.005721138850258333 * t8;
     // 17: v_keep_g_inc_h_inc
     scores[17] = 0.0;
     // 18: v_inc_g_dec_h_dec

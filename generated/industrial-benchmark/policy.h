@@ -3,13 +3,14 @@
 //
 // controller:       industrial_benchmark
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 a11587e7ebfc8006b2a0a085b314f0503e3078ace59c59462f6838a8db7eed97
+// policy digest:    sha256 8b0128a6d7e1cce148000514bfd23f285b6516c554a41440f082a13178f8f93a
 // environment:      industrial-benchmark
-// operator set:     add, sub, mul, div, sqrt_abs, square, abs
-// evaluated reward: -1705.2546051465997 (mean over 100 episodes)
+// operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
+//                   square, sin
+// evaluated reward: -1670.8951671992793 (mean over 100 episodes)
 // seed:             1
-// teacher:          "heuristic"
-// dataset digest:   "b8c135d327be37969eb9c93bb331bec6a94fe40c825d3c8a2f2f597e865477f6"
+// teacher:          "generated/teachers/industrial-benchmark/teacher.safetensors (sha256:8b58a416b5c4ce57)"
+// dataset digest:   "e9bcd63c1aaae804df2acd363014e1eb19eb9d195da1af25a6d0a11c75db6b1a"
 // policy written by efs-codegen "0.1.0"
 //
 // Observations (obs[k]):

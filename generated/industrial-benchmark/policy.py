@@ -4,13 +4,14 @@
 #
 # controller:       industrial_benchmark
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 a11587e7ebfc8006b2a0a085b314f0503e3078ace59c59462f6838a8db7eed97
+# policy digest:    sha256 8b0128a6d7e1cce148000514bfd23f285b6516c554a41440f082a13178f8f93a
 # environment:      industrial-benchmark
-# operator set:     add, sub, mul, div, sqrt_abs, square, abs
-# evaluated reward: -1705.2546051465997 (mean over 100 episodes)
+# operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
+#                   square, sin
+# evaluated reward: -1670.8951671992793 (mean over 100 episodes)
 # seed:             1
-# teacher:          "heuristic"
-# dataset digest:   "b8c135d327be37969eb9c93bb331bec6a94fe40c825d3c8a2f2f597e865477f6"
+# teacher:          "generated/teachers/industrial-benchmark/teacher.safetensors (sha256:8b58a416b5c4ce57)"
+# dataset digest:   "e9bcd63c1aaae804df2acd363014e1eb19eb9d195da1af25a6d0a11c75db6b1a"
 # policy written by efs-codegen "0.1.0"
 #
 # Observations (obs[k]):
@@ -70,12 +71,55 @@ _OBSERVATIONS = ("p", "v", "g", "h", "f", "c")
 _ACTIONS = ("v_dec_g_dec_h_dec", "v_dec_g_dec_h_keep", "v_dec_g_dec_h_inc", "v_dec_g_keep_h_dec", "v_dec_g_keep_h_keep", "v_dec_g_keep_h_inc", "v_dec_g_inc_h_dec", "v_dec_g_inc_h_keep", "v_dec_g_inc_h_inc", "v_keep_g_dec_h_dec", "v_keep_g_dec_h_keep", "v_keep_g_dec_h_inc", "v_keep_g_keep_h_dec", "v_keep_g_keep_h_keep", "v_keep_g_keep_h_inc", "v_keep_g_inc_h_dec", "v_keep_g_inc_h_keep", "v_keep_g_inc_h_inc", "v_inc_g_dec_h_dec", "v_inc_g_dec_h_keep", "v_inc_g_dec_h_inc", "v_inc_g_keep_h_dec", "v_inc_g_keep_h_keep", "v_inc_g_keep_h_inc", "v_inc_g_inc_h_dec", "v_inc_g_inc_h_keep", "v_inc_g_inc_h_inc")
 
 
+def _protected_div(a: float, b: float) -> float:
+    # a if |b| < 1e-6 else a / b
+    return a if abs(b) < 1e-6 else a / b
+
+
+def _min(a: float, b: float) -> float:
+    # b if b < a else a (a NaN in b never wins)
+    return b if b < a else a
+
+
+def _protected_log2(a: float) -> float:
+    # 0 if |a| < 1e-6 else log2(|a|)
+    m = abs(a)
+    return 0.0 if m < 1e-6 else math.log2(m)
+
+
+def _protected_log10(a: float) -> float:
+    # 0 if |a| < 1e-6 else log10(|a|)
+    m = abs(a)
+    return 0.0 if m < 1e-6 else math.log10(m)
+
+
 def scores(obs) -> list[float]:
     """Every action's score for one observation (a sequence of N_OBS numbers)."""
     if len(obs) != N_OBS:
         raise ValueError("expected %d observation components, got %d" % (N_OBS, len(obs)))
+    v = float(obs[1])
+    g = float(obs[2])
+    h = float(obs[3])
     f = float(obs[4])
     c = float(obs[5])
+
+    # square(g)
+    t0 = g * g
+    # log2(v)
+    t1 = _protected_log2(v)
+    # g / log2(v)
+    t2 = _protected_div(g, t1)
+    t3 = _min(c, v)
+    # c / min(c, v)
+    t4 = _protected_div(c, t3)
+    # g - h
+    t5 = g - h
+    # log2(c)
+    t6 = _protected_log2(c)
+    # min(f, v)
+    t7 = _min(f, v)
+    # log10(f)
+    t8 = _protected_log10(f)
 
     # 0: v_dec_g_dec_h_dec
     s0 = 0.0
@@ -86,7 +130,7 @@ def scores(obs) -> list[float]:
     # 3: v_dec_g_keep_h_dec
     s3 = 0.0
     # 4: v_dec_g_keep_h_keep
-    s4 = 0.0
+    s4 = -103.9362970091006 - 0.5550994595006842 * v - 0.15413822707828542 * g - 0.0005055659991867699 * f - 0.06217329415106992 * c - 0.0009822619179534922 * t0 + 1.577072279100103 * t2 + 1.7147973817385953 * t4 + 23.30459218351511 * t1
     # 5: v_dec_g_keep_h_inc
     s5 = 0.0
     # 6: v_dec_g_inc_h_dec
@@ -104,13 +148,13 @@ def scores(obs) -> list[float]:
     # 12: v_keep_g_keep_h_dec
     s12 = 0.0
     # 13: v_keep_g_keep_h_keep
-    s13 = 1.0000000000000326 - 3.7972937989131896e-17 * f + 1.3583686796483592e-16 * c
+    s13 = 0.0
     # 14: v_keep_g_keep_h_inc
     s14 = 0.0
     # 15: v_keep_g_inc_h_dec
     s15 = 0.0
     # 16: v_keep_g_inc_h_keep
-    s16 = 0.0
+    s16 = 0.03668276886852269 - 0.02367153819008692 * v + 0.07838513881676286 * f + 0.0038986991920381547 * c + 0.0004641720602694134 * t0 - 0.060396215003360475 * t5 - 0.06860619479958753 * t6 - 0.07820242135292188 * t7 - 0.005721138850258333 * t8
     # 17: v_keep_g_inc_h_inc
     s17 = 0.0
     # 18: v_inc_g_dec_h_dec

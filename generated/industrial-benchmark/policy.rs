@@ -3,13 +3,14 @@
 //
 // controller:       industrial_benchmark
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 a11587e7ebfc8006b2a0a085b314f0503e3078ace59c59462f6838a8db7eed97
+// policy digest:    sha256 8b0128a6d7e1cce148000514bfd23f285b6516c554a41440f082a13178f8f93a
 // environment:      industrial-benchmark
-// operator set:     add, sub, mul, div, sqrt_abs, square, abs
-// evaluated reward: -1705.2546051465997 (mean over 100 episodes)
+// operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
+//                   square, sin
+// evaluated reward: -1670.8951671992793 (mean over 100 episodes)
 // seed:             1
-// teacher:          "heuristic"
-// dataset digest:   "b8c135d327be37969eb9c93bb331bec6a94fe40c825d3c8a2f2f597e865477f6"
+// teacher:          "generated/teachers/industrial-benchmark/teacher.safetensors (sha256:8b58a416b5c4ce57)"
+// dataset digest:   "e9bcd63c1aaae804df2acd363014e1eb19eb9d195da1af25a6d0a11c75db6b1a"
 // policy written by efs-codegen "0.1.0"
 //
 // Observations (obs[k]):
@@ -62,8 +63,29 @@ pub const N_ACTIONS: usize = 27;
 /// Every action's score for the observation `obs`.
 #[allow(clippy::approx_constant, clippy::eq_op, clippy::neg_multiply)]
 pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
+    let v_ = obs[1];
+    let g = obs[2];
+    let h = obs[3];
     let f = obs[4];
     let c = obs[5];
+
+    // square(g)
+    let t0 = g * g;
+    // log2(v)
+    let t1 = protected_log2(v_);
+    // g / log2(v)
+    let t2 = protected_div(g, t1);
+    let t3 = min(c, v_);
+    // c / min(c, v)
+    let t4 = protected_div(c, t3);
+    // g - h
+    let t5 = g - h;
+    // log2(c)
+    let t6 = protected_log2(c);
+    // min(f, v)
+    let t7 = min(f, v_);
+    // log10(f)
+    let t8 = protected_log10(f);
 
     // 0: v_dec_g_dec_h_dec
     let s0 = 0.0;
@@ -74,7 +96,10 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     // 3: v_dec_g_keep_h_dec
     let s3 = 0.0;
     // 4: v_dec_g_keep_h_keep
-    let s4 = 0.0;
+    let s4 = -103.9362970091006 - 0.5550994595006842 * v_ - 0.15413822707828542 * g
+        - 0.0005055659991867699 * f - 0.06217329415106992 * c
+        - 0.0009822619179534922 * t0 + 1.577072279100103 * t2 + 1.7147973817385953 * t4
+        + 23.30459218351511 * t1;
     // 5: v_dec_g_keep_h_inc
     let s5 = 0.0;
     // 6: v_dec_g_inc_h_dec
@@ -92,14 +117,16 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     // 12: v_keep_g_keep_h_dec
     let s12 = 0.0;
     // 13: v_keep_g_keep_h_keep
-    let s13 = 1.0000000000000326 - 3.7972937989131896e-17 * f
-        + 1.3583686796483592e-16 * c;
+    let s13 = 0.0;
     // 14: v_keep_g_keep_h_inc
     let s14 = 0.0;
     // 15: v_keep_g_inc_h_dec
     let s15 = 0.0;
     // 16: v_keep_g_inc_h_keep
-    let s16 = 0.0;
+    let s16 = 0.03668276886852269 - 0.02367153819008692 * v_ + 0.07838513881676286 * f
+        + 0.0038986991920381547 * c + 0.0004641720602694134 * t0
+        - 0.060396215003360475 * t5 - 0.06860619479958753 * t6 - 0.07820242135292188 * t7
+        - 0.005721138850258333 * t8;
     // 17: v_keep_g_inc_h_inc
     let s17 = 0.0;
     // 18: v_inc_g_dec_h_dec
@@ -162,4 +189,26 @@ pub fn act(obs: &[f64; N_OBS]) -> usize {
         }
     }
     best
+}
+
+/// `a` if `|b| < 1e-6`, else `a / b`.
+fn protected_div(a: f64, b: f64) -> f64 {
+    if f64::abs(b) < 1e-6 { a } else { a / b }
+}
+
+/// `b` if `b < a`, else `a` (a NaN in `b` never wins).
+fn min(a: f64, b: f64) -> f64 {
+    if b < a { b } else { a }
+}
+
+/// `0` if `|a| < 1e-6`, else `log2 |a|`.
+fn protected_log2(a: f64) -> f64 {
+    let m = f64::abs(a);
+    if m < 1e-6 { 0.0 } else { f64::log2(m) }
+}
+
+/// `0` if `|a| < 1e-6`, else `log10 |a|`.
+fn protected_log10(a: f64) -> f64 {
+    let m = f64::abs(a);
+    if m < 1e-6 { 0.0 } else { f64::log10(m) }
 }
