@@ -3,13 +3,13 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 650892da191b15d65e0971d641d0be546784febb3f1dfd31eb381d3bc96f60c5
+// policy digest:    sha256 0aa2c44ef73225efcdacb508b8a216c0c77396ab7f051041f14b97e90453efe4
 // environment:      mountaincar
-// operator set:     add, sub, mul, div, neg, cube, cbrt, abs
-// evaluated reward: -120.02 (mean over 100 episodes)
+// operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
+// evaluated reward: -114.0 (mean over 100 episodes)
 // seed:             1
-// teacher:          "heuristic"
-// dataset digest:   "7bc162325e9b5031c4a7eca026fe9c02e8aa90a27170c3a1e8563636bedd49a3"
+// teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
+// dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
 // policy written by efs-codegen "0.1.0"
 //
 // Observations (obs[k]):
@@ -31,8 +31,6 @@
 
 #include <float.h>
 #include <math.h>
-#include <stdint.h>
-#include <string.h>
 
 #if defined(__FAST_MATH__)
 #error "compile without -ffast-math: the controller relies on exact IEEE-754 arithmetic"
@@ -41,48 +39,30 @@
 #error "FLT_EVAL_METHOD must be 0 (no excess precision, e.g. SSE2 rather than x87)"
 #endif
 
-// The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754 arithmetic so that it
-// gives the same bits everywhere (libm cbrt implementations differ in the last bit).
-static inline double efs_cbrt(double x)
+// b if b > a else a (a NaN in b never wins)
+static inline double efs_max(double a, double b)
 {
-    const uint32_t b1 = 715094163u;
-    const uint32_t b2 = 696219795u;
-    const double p0 = 1.87595182427177;
-    const double p1 = -1.8849797954337717;
-    const double p2 = 1.6214297201053545;
-    const double p3 = -0.758397934778766;
-    const double p4 = 0.14599619288661245;
-    uint64_t bits;
-    uint32_t hx;
-    double t, r, s, w;
-    memcpy(&bits, &x, sizeof bits);
-    hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
-    if (hx >= 0x7ff00000u) {
-        return x + x;
-    }
-    if (hx < 0x00100000u) {
-        const double scaled = x * 1.8014398509481984e16;
-        memcpy(&bits, &scaled, sizeof bits);
-        hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
-        if (hx == 0u) {
-            return x;
-        }
-        hx = hx / 3u + b2;
-    } else {
-        hx = hx / 3u + b1;
-    }
-    bits = (bits & ((uint64_t)1 << 63)) | ((uint64_t)hx << 32);
-    memcpy(&t, &bits, sizeof t);
-    r = (t * t) * (t / x);
-    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4));
-    memcpy(&bits, &t, sizeof bits);
-    bits = (bits + (uint64_t)0x80000000u) & (uint64_t)0xffffffffc0000000u;
-    memcpy(&t, &bits, sizeof t);
-    s = t * t;
-    r = x / s;
-    w = t + t;
-    r = (r - t) / (w + r);
-    return t + t * r;
+    return b > a ? b : a;
+}
+
+// 1 / (1 + exp(-a))
+static inline double efs_logistic(double a)
+{
+    return 1.0 / (1.0 + exp(-a));
+}
+
+// 0 if |a| < 1e-6 else log2(|a|)
+static inline double efs_protected_log2(double a)
+{
+    const double m = fabs(a);
+    return m < 1e-6 ? 0.0 : log2(m);
+}
+
+// 0 if |a| < 1e-6 else log10(|a|)
+static inline double efs_protected_log10(double a)
+{
+    const double m = fabs(a);
+    return m < 1e-6 ? 0.0 : log10(m);
 }
 
 void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNTAINCAR_N_ACTIONS])
@@ -90,21 +70,33 @@ void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNT
     const double position = obs[0];
     const double velocity = obs[1];
 
-    const double t0 = efs_cbrt(velocity);
-    const double t1 = efs_cbrt(t0);
-    // cbrt(cbrt(cbrt(velocity)))
-    const double t2 = efs_cbrt(t1);
-    const double t3 = -t0;
-    const double t4 = t1 + t3;
-    // cbrt(cbrt(cbrt(velocity)) + -cbrt(velocity))
-    const double t5 = efs_cbrt(t4);
+    const double t0 = efs_protected_log10(position);
+    // max(velocity, log10(position))
+    const double t1 = efs_max(velocity, t0);
+    const double t2 = efs_protected_log2(position);
+    const double t3 = efs_logistic(t2);
+    // velocity * logistic(log2(position))
+    const double t4 = velocity * t3;
+    // position * velocity
+    const double t5 = position * velocity;
+    // square(velocity)
+    const double t6 = velocity * velocity;
+    const double t7 = velocity * position;
+    const double t8 = efs_logistic(t7);
+    // logistic(velocity * position) * velocity
+    const double t9 = t8 * velocity;
+    const double t10 = efs_logistic(t9);
+    // logistic(logistic(logistic(velocity * position) * velocity))
+    const double t11 = efs_logistic(t10);
+    // abs(logistic(logistic(velocity * position) * velocity))
+    const double t12 = fabs(t10);
 
     // 0: accel_left
-    scores[0] = 0.4920489368044599 + 0.004349757587757751 * position + 1.1029663577026947 * velocity - 0.612097195628903 * t2;
+    scores[0] = 0.7961903104589073 + 0.6036031115247495 * position - 35.25082125817252 * t1 - 21.778929027419476 * t4 - 27.434266520674967 * t5 + 366.2780057736706 * t6;
     // 1: no_accel
-    scores[1] = 0.0;
+    scores[1] = 1.9213134785327424e-5 - 0.0005181037284023454 * position - 0.0030876775209188172 * velocity;
     // 2: accel_right
-    scores[2] = 0.5034554667049241 - 0.007009319726584275 * position + 0.29170482508224405 * velocity + 0.6863903334611068 * t5;
+    scores[2] = -1812234.6908036203 - 0.44614350965120786 * position - 827.0504471486266 * velocity - 377472.45617986616 * t11 + 4094392.424839302 * t12 - 999705.6545655042 * t9;
 }
 
 int mountaincar_act(const double obs[MOUNTAINCAR_N_OBS])

@@ -3,13 +3,13 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 650892da191b15d65e0971d641d0be546784febb3f1dfd31eb381d3bc96f60c5
+// policy digest:    sha256 0aa2c44ef73225efcdacb508b8a216c0c77396ab7f051041f14b97e90453efe4
 // environment:      mountaincar
-// operator set:     add, sub, mul, div, neg, cube, cbrt, abs
-// evaluated reward: -120.02 (mean over 100 episodes)
+// operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
+// evaluated reward: -114.0 (mean over 100 episodes)
 // seed:             1
-// teacher:          "heuristic"
-// dataset digest:   "7bc162325e9b5031c4a7eca026fe9c02e8aa90a27170c3a1e8563636bedd49a3"
+// teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
+// dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
 // policy written by efs-codegen "0.1.0"
 //
 // Observations (obs[k]):

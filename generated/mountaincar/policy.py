@@ -4,13 +4,13 @@
 #
 # controller:       mountaincar
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 650892da191b15d65e0971d641d0be546784febb3f1dfd31eb381d3bc96f60c5
+# policy digest:    sha256 0aa2c44ef73225efcdacb508b8a216c0c77396ab7f051041f14b97e90453efe4
 # environment:      mountaincar
-# operator set:     add, sub, mul, div, neg, cube, cbrt, abs
-# evaluated reward: -120.02 (mean over 100 episodes)
+# operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
+# evaluated reward: -114.0 (mean over 100 episodes)
 # seed:             1
-# teacher:          "heuristic"
-# dataset digest:   "7bc162325e9b5031c4a7eca026fe9c02e8aa90a27170c3a1e8563636bedd49a3"
+# teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
+# dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
 # policy written by efs-codegen "0.1.0"
 #
 # Observations (obs[k]):
@@ -42,35 +42,30 @@ _OBSERVATIONS = ("position", "velocity")
 _ACTIONS = ("accel_left", "no_accel", "accel_right")
 
 
-def _cbrt(x: float) -> float:
-    # The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754 arithmetic so that
-    # it gives the same bits everywhere (libm cbrt implementations differ in the last bit).
-    p0, p1, p2 = 1.87595182427177, -1.8849797954337717, 1.6214297201053545
-    p3, p4 = -0.758397934778766, 0.14599619288661245
-    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
-    hx = (bits >> 32) & 0x7FFFFFFF
-    if hx >= 0x7FF00000:
-        return x + x
-    if hx < 0x00100000:
-        bits = struct.unpack("<Q", struct.pack("<d", x * 1.8014398509481984e16))[0]
-        hx = (bits >> 32) & 0x7FFFFFFF
-        if hx == 0:
-            return x
-        hx = hx // 3 + 696219795
-    else:
-        hx = hx // 3 + 715094163
-    bits = (bits & (1 << 63)) | (hx << 32)
-    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
-    r = (t * t) * (t / x)
-    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4))
-    bits = struct.unpack("<Q", struct.pack("<d", t))[0]
-    bits = (bits + 0x80000000) & 0xFFFFFFFFC0000000
-    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
-    s = t * t
-    r = x / s
-    w = t + t
-    r = (r - t) / (w + r)
-    return t + t * r
+def _max(a: float, b: float) -> float:
+    # b if b > a else a (a NaN in b never wins)
+    return b if b > a else a
+
+
+def _logistic(a: float) -> float:
+    # 1 / (1 + exp(-a)); math.exp raises where C's exp returns inf.
+    try:
+        e = math.exp(-a)
+    except OverflowError:
+        e = math.inf
+    return 1.0 / (1.0 + e)
+
+
+def _protected_log2(a: float) -> float:
+    # 0 if |a| < 1e-6 else log2(|a|)
+    m = abs(a)
+    return 0.0 if m < 1e-6 else math.log2(m)
+
+
+def _protected_log10(a: float) -> float:
+    # 0 if |a| < 1e-6 else log10(|a|)
+    m = abs(a)
+    return 0.0 if m < 1e-6 else math.log10(m)
 
 
 def scores(obs) -> list[float]:
@@ -80,21 +75,33 @@ def scores(obs) -> list[float]:
     position = float(obs[0])
     velocity = float(obs[1])
 
-    t0 = _cbrt(velocity)
-    t1 = _cbrt(t0)
-    # cbrt(cbrt(cbrt(velocity)))
-    t2 = _cbrt(t1)
-    t3 = -t0
-    t4 = t1 + t3
-    # cbrt(cbrt(cbrt(velocity)) + -cbrt(velocity))
-    t5 = _cbrt(t4)
+    t0 = _protected_log10(position)
+    # max(velocity, log10(position))
+    t1 = _max(velocity, t0)
+    t2 = _protected_log2(position)
+    t3 = _logistic(t2)
+    # velocity * logistic(log2(position))
+    t4 = velocity * t3
+    # position * velocity
+    t5 = position * velocity
+    # square(velocity)
+    t6 = velocity * velocity
+    t7 = velocity * position
+    t8 = _logistic(t7)
+    # logistic(velocity * position) * velocity
+    t9 = t8 * velocity
+    t10 = _logistic(t9)
+    # logistic(logistic(logistic(velocity * position) * velocity))
+    t11 = _logistic(t10)
+    # abs(logistic(logistic(velocity * position) * velocity))
+    t12 = abs(t10)
 
     # 0: accel_left
-    s0 = 0.4920489368044599 + 0.004349757587757751 * position + 1.1029663577026947 * velocity - 0.612097195628903 * t2
+    s0 = 0.7961903104589073 + 0.6036031115247495 * position - 35.25082125817252 * t1 - 21.778929027419476 * t4 - 27.434266520674967 * t5 + 366.2780057736706 * t6
     # 1: no_accel
-    s1 = 0.0
+    s1 = 1.9213134785327424e-5 - 0.0005181037284023454 * position - 0.0030876775209188172 * velocity
     # 2: accel_right
-    s2 = 0.5034554667049241 - 0.007009319726584275 * position + 0.29170482508224405 * velocity + 0.6863903334611068 * t5
+    s2 = -1812234.6908036203 - 0.44614350965120786 * position - 827.0504471486266 * velocity - 377472.45617986616 * t11 + 4094392.424839302 * t12 - 999705.6545655042 * t9
     return [s0, s1, s2]
 
 

@@ -3,13 +3,13 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 650892da191b15d65e0971d641d0be546784febb3f1dfd31eb381d3bc96f60c5
+// policy digest:    sha256 0aa2c44ef73225efcdacb508b8a216c0c77396ab7f051041f14b97e90453efe4
 // environment:      mountaincar
-// operator set:     add, sub, mul, div, neg, cube, cbrt, abs
-// evaluated reward: -120.02 (mean over 100 episodes)
+// operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
+// evaluated reward: -114.0 (mean over 100 episodes)
 // seed:             1
-// teacher:          "heuristic"
-// dataset digest:   "7bc162325e9b5031c4a7eca026fe9c02e8aa90a27170c3a1e8563636bedd49a3"
+// teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
+// dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
 // policy written by efs-codegen "0.1.0"
 //
 // Observations (obs[k]):
@@ -37,23 +37,37 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     let position = obs[0];
     let velocity = obs[1];
 
-    let t0 = cbrt(velocity);
-    let t1 = cbrt(t0);
-    // cbrt(cbrt(cbrt(velocity)))
-    let t2 = cbrt(t1);
-    let t3 = -t0;
-    let t4 = t1 + t3;
-    // cbrt(cbrt(cbrt(velocity)) + -cbrt(velocity))
-    let t5 = cbrt(t4);
+    let t0 = protected_log10(position);
+    // max(velocity, log10(position))
+    let t1 = max(velocity, t0);
+    let t2 = protected_log2(position);
+    let t3 = logistic(t2);
+    // velocity * logistic(log2(position))
+    let t4 = velocity * t3;
+    // position * velocity
+    let t5 = position * velocity;
+    // square(velocity)
+    let t6 = velocity * velocity;
+    let t7 = velocity * position;
+    let t8 = logistic(t7);
+    // logistic(velocity * position) * velocity
+    let t9 = t8 * velocity;
+    let t10 = logistic(t9);
+    // logistic(logistic(logistic(velocity * position) * velocity))
+    let t11 = logistic(t10);
+    // abs(logistic(logistic(velocity * position) * velocity))
+    let t12 = f64::abs(t10);
 
     // 0: accel_left
-    let s0 = 0.4920489368044599 + 0.004349757587757751 * position
-        + 1.1029663577026947 * velocity - 0.612097195628903 * t2;
+    let s0 = 0.7961903104589073 + 0.6036031115247495 * position - 35.25082125817252 * t1
+        - 21.778929027419476 * t4 - 27.434266520674967 * t5 + 366.2780057736706 * t6;
     // 1: no_accel
-    let s1 = 0.0;
+    let s1 = 1.9213134785327424e-5 - 0.0005181037284023454 * position
+        - 0.0030876775209188172 * velocity;
     // 2: accel_right
-    let s2 = 0.5034554667049241 - 0.007009319726584275 * position
-        + 0.29170482508224405 * velocity + 0.6863903334611068 * t5;
+    let s2 = -1812234.6908036203 - 0.44614350965120786 * position
+        - 827.0504471486266 * velocity - 377472.45617986616 * t11
+        + 4094392.424839302 * t12 - 999705.6545655042 * t9;
     [s0, s1, s2]
 }
 
@@ -70,39 +84,24 @@ pub fn act(obs: &[f64; N_OBS]) -> usize {
     best
 }
 
-/// The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754
-/// arithmetic so that it gives the same bits everywhere (`f64::cbrt` and the C
-/// libraries' `cbrt` differ in the last bit).
-fn cbrt(x: f64) -> f64 {
-    const B1: u32 = 715_094_163;
-    const B2: u32 = 696_219_795;
-    const P0: f64 = 1.87595182427177;
-    const P1: f64 = -1.8849797954337717;
-    const P2: f64 = 1.6214297201053545;
-    const P3: f64 = -0.758397934778766;
-    const P4: f64 = 0.14599619288661245;
-    let mut bits = x.to_bits();
-    let mut hx = (bits >> 32) as u32 & 0x7fff_ffff;
-    if hx >= 0x7ff0_0000 {
-        return x + x;
-    }
-    if hx < 0x0010_0000 {
-        bits = (x * 1.8014398509481984e16).to_bits();
-        hx = (bits >> 32) as u32 & 0x7fff_ffff;
-        if hx == 0 {
-            return x;
-        }
-        hx = hx / 3 + B2;
-    } else {
-        hx = hx / 3 + B1;
-    }
-    let mut t = f64::from_bits((bits & (1 << 63)) | (u64::from(hx) << 32));
-    let r = (t * t) * (t / x);
-    t *= (P0 + r * (P1 + r * P2)) + ((r * r) * r) * (P3 + r * P4);
-    t = f64::from_bits(t.to_bits().wrapping_add(0x8000_0000) & 0xffff_ffff_c000_0000);
-    let s = t * t;
-    let r = x / s;
-    let w = t + t;
-    let r = (r - t) / (w + r);
-    t + t * r
+/// `b` if `b > a`, else `a` (a NaN in `b` never wins).
+fn max(a: f64, b: f64) -> f64 {
+    if b > a { b } else { a }
+}
+
+/// `1 / (1 + exp(-a))`.
+fn logistic(a: f64) -> f64 {
+    1.0 / (1.0 + f64::exp(-a))
+}
+
+/// `0` if `|a| < 1e-6`, else `log2 |a|`.
+fn protected_log2(a: f64) -> f64 {
+    let m = f64::abs(a);
+    if m < 1e-6 { 0.0 } else { f64::log2(m) }
+}
+
+/// `0` if `|a| < 1e-6`, else `log10 |a|`.
+fn protected_log10(a: f64) -> f64 {
+    let m = f64::abs(a);
+    if m < 1e-6 { 0.0 } else { f64::log10(m) }
 }
