@@ -34,6 +34,7 @@ use std::str::FromStr;
 use efs_core::policy::ValidPolicy;
 
 pub mod back;
+pub mod figures;
 pub mod lower;
 pub mod namer;
 pub mod text;
