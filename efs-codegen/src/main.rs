@@ -11,7 +11,9 @@ use efs_core::policy::{ValidPolicy, load_policy};
 
 mod cli_derive;
 mod cli_env;
+mod cli_reproduce;
 mod cli_teach;
+mod reproduce_report;
 
 /// Turn a black-box RL agent into a small, readable controller.
 ///
@@ -60,6 +62,10 @@ enum Command {
     /// evaluation; writes `policy.json` and `REPORT.md` into `--out` (default
     /// `generated/<env>`).
     Derive(cli_derive::DeriveArgs),
+    /// Reproduce the paper's comparison: EFS, GP, linear regression, decision tree, KNN and
+    /// the teacher over independent runs per environment; REPORT.md with Tables 3–8 beside
+    /// the paper's, and SVG figures.
+    Reproduce(cli_reproduce::ReproduceArgs),
     /// Compile a policy into a standalone controller in C, Rust or Python.
     ///
     /// C writes a header and a source (`STEM.h`, `STEM.c`); `--lang all` writes `STEM.rs`,
@@ -158,6 +164,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Derive(args) => {
             let line: Vec<String> = std::env::args().skip(1).collect();
             cli_derive::run(&args, &format!("efs-codegen {}", line.join(" ")))
+        }
+        Command::Reproduce(args) => {
+            let line: Vec<String> = std::env::args().skip(1).collect();
+            cli_reproduce::run(&args, &format!("efs-codegen {}", line.join(" ")))
         }
     }
 }

@@ -111,9 +111,9 @@ fn show_prints_formulas_and_metrics() {
     for needle in [
         "observations: a, b, c",
         "score[0] act_a = 0.2500",
-        "    + 1.500 * sqrt_abs(a) * b % c    [size 6, depth 4]",
+        "    + 1.500 * (sqrt_abs(a) * b % c)    [size 6, depth 4]",
         "    - 0.7500 * logistic(a - b)    [size 4, depth 3]",
-        "    + 1.000 * -a + b    [size 4, depth 3]",
+        "    + 1.000 * (-a + b)    [size 4, depth 3]",
         "12 terms, total feature size 49, 25 DAG nodes in use of 25",
     ] {
         assert!(s.contains(needle), "missing {needle:?} in\n{s}");

@@ -1,0 +1,188 @@
+//! `efs-codegen reproduce --quick` on CartPole: the report's structure, the statistics, the
+//! figures, and that a second invocation resumes from the saved runs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn run(args: &[&str], threads: &str) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_efs-codegen"))
+        .args(args)
+        .current_dir(root())
+        .env("RAYON_NUM_THREADS", threads)
+        .output()
+        .unwrap()
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// The rewards of every method in every run, from results.json (timings left out: they
+/// are the only thing allowed to differ between invocations).
+fn rewards(results: &serde_json::Value) -> Vec<(String, u64, String, f64)> {
+    let mut out = Vec::new();
+    for r in results.as_array().expect("an array of runs") {
+        let env = r["env"].as_str().unwrap().to_owned();
+        let run = r["run"].as_u64().unwrap();
+        for (k, m) in r["methods"].as_object().unwrap() {
+            out.push((env.clone(), run, k.clone(), m["reward"].as_f64().unwrap()));
+        }
+    }
+    out
+}
+
+#[test]
+fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
+    let base = Path::new(env!("CARGO_TARGET_TMPDIR")).join("reproduce-quick");
+    let _ = std::fs::remove_dir_all(&base);
+    let out = base.join("a");
+    let out_s = out.to_str().unwrap();
+    let o = run(
+        &["reproduce", "--quick", "--envs", "cartpole", "--out", out_s],
+        "2",
+    );
+    ok(&o);
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    for heading in [
+        "## Table 3: mean return per method",
+        "## Table 4: EFS with and without operator optimisation",
+        "## Table 5: the simplification series",
+        "## Tables 6 and 7: depth and weighted number of leaf nodes",
+        "## Table 8: training time (seconds)",
+        "## Figures",
+    ] {
+        assert!(report.contains(heading), "missing `{heading}` in\n{report}");
+    }
+    assert!(report.contains("quick configuration"));
+    // Table 3: every method has a row; every non-EFS row carries a mark and a p-value in
+    // [0, 1] (the rank-sum test ran), and the paper's CartPole figure sits beside ours.
+    let table3: Vec<&str> = report
+        .split("## Table 3")
+        .nth(1)
+        .unwrap()
+        .split("## Table 4")
+        .next()
+        .unwrap()
+        .lines()
+        .filter(|l| l.starts_with("| "))
+        .collect();
+    for name in [
+        "EFS",
+        "GP",
+        "Linear regression",
+        "Decision tree",
+        "KNN",
+        "Neural network",
+    ] {
+        let row = table3
+            .iter()
+            .find(|l| l.starts_with(&format!("| {name} |")))
+            .unwrap_or_else(|| panic!("no row for {name}"));
+        if name != "EFS" {
+            let p: f64 = row
+                .split("(p ")
+                .nth(1)
+                .and_then(|t| t.split(')').next())
+                .unwrap_or_else(|| panic!("no p-value in {row}"))
+                .parse()
+                .unwrap();
+            assert!((0.0..=1.0).contains(&p), "{row}");
+            assert!(
+                row.contains(" - (p") || row.contains(" + (p") || row.contains(" ~ (p"),
+                "{row}"
+            );
+        }
+    }
+    assert!(table3.iter().any(|l| l.contains("| 982.642 |")));
+    // Table 5 has the rows k = 0..=10 with the paper's numbers.
+    assert!(report.contains("| 10 |") && report.contains("| 981.665 |"));
+    // The figures exist and are SVG.
+    for f in [
+        "figures/fig7-rewards-cartpole.svg",
+        "figures/fig10-simplification-cartpole.svg",
+        "figures/fig6-imitation-cartpole.svg",
+    ] {
+        let svg = std::fs::read_to_string(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert!(svg.trim_start().starts_with("<svg"), "{f}");
+        assert!(report.contains(f), "the report links {f}");
+    }
+    // results.json: 3 runs × 7 method entries, finite rewards.
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let first = rewards(&results);
+    assert_eq!(first.len(), 3 * 7, "{first:?}");
+    assert!(first.iter().all(|r| r.3.is_finite()));
+    // CartPole rewards are episode lengths: between 1 and 1001.
+    assert!(
+        first.iter().all(|r| (1.0..=1001.0).contains(&r.3)),
+        "{first:?}"
+    );
+
+    // A second invocation reuses the saved runs: same results, byte for byte.
+    let before = std::fs::read(out.join("results.json")).unwrap();
+    let o = run(
+        &["reproduce", "--quick", "--envs", "cartpole", "--out", out_s],
+        "2",
+    );
+    ok(&o);
+    assert_eq!(before, std::fs::read(out.join("results.json")).unwrap());
+
+    // A fresh run on one thread gives the same rewards as on two.
+    let out1 = base.join("b");
+    let o = run(
+        &[
+            "reproduce",
+            "--quick",
+            "--envs",
+            "cartpole",
+            "--runs",
+            "1",
+            "--out",
+            out1.to_str().unwrap(),
+        ],
+        "1",
+    );
+    ok(&o);
+    let one: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out1.join("results.json")).unwrap()).unwrap();
+    let one = rewards(&one);
+    let run0: Vec<_> = first.iter().filter(|r| r.1 == 0).cloned().collect();
+    assert_eq!(one, run0);
+}
+
+#[test]
+fn reproduce_rejects_bad_arguments() {
+    let o = run(&["reproduce", "--envs", "pong", "--quick"], "1");
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("unknown environment `pong`"), "{err}");
+    let o = run(&["reproduce", "--runs", "0", "--quick"], "1");
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("at least 1"));
+    let o = run(
+        &[
+            "reproduce",
+            "--envs",
+            "cartpole",
+            "--quick",
+            "--teachers",
+            "/nonexistent",
+        ],
+        "1",
+    );
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no teacher for cartpole"));
+}
