@@ -1,5 +1,6 @@
 //! (Double) DQN: experience replay, a hard-updated target network, an ε-greedy schedule,
-//! Huber loss, gradient-norm clipping and frozen observation normalisation.
+//! Huber loss, gradient-norm clipping, optional n-step returns, and frozen observation
+//! normalisation (from the warm-up steps, from fixed bounds, or none).
 
 use candle_core::{Device, Tensor};
 use candle_nn::{AdamW, Optimizer as _, ParamsAdamW};
@@ -54,10 +55,32 @@ pub struct DqnConfig {
     /// half-width); `None` estimates it from the warm-up steps.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub obs_bounds: Option<(Vec<f64>, Vec<f64>)>,
+    /// `false`: the network sees raw observations (identity normalisation; `obs_bounds` must
+    /// then be `None`).
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub normalise: bool,
+    /// Multi-step returns: a transition's target is
+    /// `r_t + γ r_{t+1} + … + γ^{n−1} r_{t+n−1} + γ^n V(s_{t+n})` with the bootstrap value
+    /// `V` as above, shorter at an episode's end (no bootstrap after termination, a bootstrap
+    /// from the last observation after truncation). 1: the one-step target.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub n_step: usize,
 }
 
 fn yes() -> bool {
     true
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
+}
+
+fn one() -> usize {
+    1
+}
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
 }
 
 impl DqnConfig {
@@ -75,6 +98,12 @@ impl DqnConfig {
         if self.steps == 0 {
             return bad("steps must be ≥ 1");
         }
+        if self.n_step == 0 {
+            return bad("n_step must be ≥ 1");
+        }
+        if !self.normalise && self.obs_bounds.is_some() {
+            return bad("obs_bounds needs normalise = true");
+        }
         Ok(())
     }
 
@@ -89,8 +118,63 @@ impl DqnConfig {
     }
 }
 
-/// A warm-up transition before the normalisation is known: obs, action, reward, next, terminated.
-type RawStep = (Vec<f64>, usize, f64, Vec<f64>, bool);
+/// A transition in raw observations: obs, action, (discounted) return, next, the factor of
+/// the bootstrap value (`γ^k`, 0 after termination).
+type RawStep = (Vec<f64>, usize, f64, Vec<f64>, f64);
+
+/// Builds `n`-step transitions from the steps of one episode at a time.
+struct NStep {
+    n: usize,
+    gamma: f64,
+    /// The episode's last (up to) `n` steps not yet emitted: obs, action, reward.
+    pending: std::collections::VecDeque<(Vec<f64>, usize, f64)>,
+}
+
+impl NStep {
+    fn new(n: usize, gamma: f64) -> NStep {
+        NStep {
+            n,
+            gamma,
+            pending: std::collections::VecDeque::with_capacity(n),
+        }
+    }
+
+    /// The transition starting at the oldest pending step and ending with `next`.
+    fn emit(&self, next: &[f64], terminated: bool) -> RawStep {
+        let (obs, action, _) = &self.pending[0];
+        let mut ret = 0.0;
+        let mut g = 1.0;
+        for (_, _, r) in &self.pending {
+            ret += g * r;
+            g *= self.gamma;
+        }
+        let discount = if terminated { 0.0 } else { g };
+        (obs.clone(), *action, ret, next.to_vec(), discount)
+    }
+
+    /// Records the step `obs --action--> (reward, next)` and appends the transitions it
+    /// completes to `out`: one once `n` steps are pending, and all pending ones when the
+    /// episode ends (`terminated` or `truncated`).
+    fn push(
+        &mut self,
+        step: (&[f64], usize, f64, &[f64]),
+        terminated: bool,
+        truncated: bool,
+        out: &mut Vec<RawStep>,
+    ) {
+        let (obs, action, reward, next) = step;
+        self.pending.push_back((obs.to_vec(), action, reward));
+        if terminated || truncated {
+            while !self.pending.is_empty() {
+                out.push(self.emit(next, terminated));
+                self.pending.pop_front();
+            }
+        } else if self.pending.len() == self.n {
+            out.push(self.emit(next, false));
+            self.pending.pop_front();
+        }
+    }
+}
 
 /// A ring buffer of transitions, f32.
 struct Replay {
@@ -102,7 +186,9 @@ struct Replay {
     next_obs: Vec<f32>,
     actions: Vec<u32>,
     rewards: Vec<f32>,
-    dones: Vec<f32>,
+    /// `γ^k` of the bootstrap (0 after termination) for n-step transitions; `1 − done` for
+    /// one-step ones.
+    not_done: Vec<f32>,
 }
 
 impl Replay {
@@ -116,18 +202,20 @@ impl Replay {
             next_obs: vec![0.0; dim * cap],
             actions: vec![0; cap],
             rewards: vec![0.0; cap],
-            dones: vec![0.0; cap],
+            not_done: vec![0.0; cap],
         }
     }
 
-    fn push(&mut self, obs: &[f32], action: usize, reward: f64, next: &[f32], done: bool) {
+    /// Stores a transition; `not_done` is the factor of the bootstrap value as in
+    /// [`Replay::not_done`].
+    fn push(&mut self, obs: &[f32], action: usize, reward: f64, next: &[f32], not_done: f64) {
         let i = self.next;
         let d = self.dim;
         self.obs[i * d..(i + 1) * d].copy_from_slice(obs);
         self.next_obs[i * d..(i + 1) * d].copy_from_slice(next);
         self.actions[i] = action as u32;
         self.rewards[i] = reward as f32;
-        self.dones[i] = if done { 1.0 } else { 0.0 };
+        self.not_done[i] = not_done as f32;
         self.next = (i + 1) % self.cap;
         self.len = (self.len + 1).min(self.cap);
     }
@@ -158,7 +246,7 @@ fn sample(
         next_obs.extend_from_slice(&replay.next_obs[i * d..(i + 1) * d]);
         actions.push(replay.actions[i]);
         rewards.push(replay.rewards[i]);
-        not_done.push(1.0 - replay.dones[i]);
+        not_done.push(replay.not_done[i]);
     }
     let dev = &Device::Cpu;
     Ok(Batch {
@@ -243,8 +331,26 @@ pub fn train(
     let vars = online.vars();
     let mut opt = adam(vars.clone(), cfg.lr)?;
 
-    // Warm-up: random actions; their raw observations fix the normalisation.
+    // Warm-up: random actions; their raw observations fix the normalisation (unless it is
+    // fixed by the bounds or switched off).
     let warm = cfg.learning_starts.min(cfg.steps);
+    let fixed_norm = match (&cfg.obs_bounds, cfg.normalise) {
+        (Some((low, high)), _) => {
+            let n = ObsNorm::from_bounds(low, high)?;
+            if n.dim() != dim {
+                return Err(TeacherError::Config(format!(
+                    "obs_bounds have {} components for {dim} observations",
+                    n.dim()
+                )));
+            }
+            Some(n)
+        }
+        (None, false) => Some(ObsNorm {
+            source: "none: the network sees the raw observations".into(),
+            ..ObsNorm::identity(dim)
+        }),
+        (None, true) => None,
+    };
     let mut raw_rows: Vec<Vec<f64>> = Vec::with_capacity(warm as usize);
     let mut raw: Vec<RawStep> = Vec::with_capacity(warm as usize);
     let mut obs = vec![0.0; dim];
@@ -254,9 +360,11 @@ pub fn train(
     let mut returns: Vec<f64> = Vec::new();
     e.reset(Some(train_episode_seed(seed, episode)), &mut obs);
     let mut step: u64 = 0;
-    let mut norm = ObsNorm::identity(dim);
+    let mut norm = fixed_norm.clone().unwrap_or_else(|| ObsNorm::identity(dim));
     let mut replay = Replay::new(dim, cfg.buffer);
     let (mut x, mut x2) = (Vec::new(), Vec::new());
+    let mut nstep = NStep::new(cfg.n_step, cfg.gamma);
+    let mut done_steps: Vec<RawStep> = Vec::new();
     let mut updates: u64 = 0;
     let mut best = f64::NEG_INFINITY;
     let mut best_weights = None;
@@ -275,13 +383,30 @@ pub fn train(
         ep_return += r.reward;
         if step <= warm {
             raw_rows.push(obs.clone());
-            raw.push((obs.clone(), action, r.reward, next.clone(), r.terminated));
-        } else {
-            norm.apply(&obs, &mut x);
-            norm.apply(&next, &mut x2);
-            replay.push(&x, action, r.reward, &x2, r.terminated);
         }
-        if step == warm {
+        // The transitions this step completes, in raw observations; the one-step case keeps
+        // the bootstrap factor 1 − terminated (γ is applied in the target).
+        if cfg.n_step == 1 {
+            let not_done = if r.terminated { 0.0 } else { 1.0 };
+            done_steps.push((obs.clone(), action, r.reward, next.clone(), not_done));
+        } else {
+            nstep.push(
+                (&obs, action, r.reward, &next),
+                r.terminated,
+                r.truncated,
+                &mut done_steps,
+            );
+        }
+        if step <= warm && fixed_norm.is_none() {
+            raw.append(&mut done_steps);
+        } else {
+            for (o, a, rew, n, d) in done_steps.drain(..) {
+                norm.apply(&o, &mut x);
+                norm.apply(&n, &mut x2);
+                replay.push(&x, a, rew, &x2, d);
+            }
+        }
+        if step == warm && fixed_norm.is_none() {
             norm = ObsNorm::estimate(
                 &raw_rows,
                 dim,
@@ -312,7 +437,12 @@ pub fn train(
                 } else {
                     next_target.max(1)?
                 };
-                let y = (b.rewards + (next_q * b.not_done)?.affine(cfg.gamma, 0.0)?)?.detach();
+                let bootstrap = if cfg.n_step == 1 {
+                    (next_q * b.not_done)?.affine(cfg.gamma, 0.0)?
+                } else {
+                    (next_q * b.not_done)?
+                };
+                let y = (b.rewards + bootstrap)?.detach();
                 let loss = huber(&(q - y)?)?;
                 clipped_step(&loss, &vars, &mut opt, cfg.max_grad_norm)?;
                 updates += 1;
@@ -345,7 +475,7 @@ pub fn train(
         Some(w) => Mlp::from_weights(&spec, w)?,
         None => online,
     };
-    if step <= warm {
+    if step <= warm && fixed_norm.is_none() {
         norm = ObsNorm::estimate(
             &raw_rows,
             dim,
@@ -361,4 +491,87 @@ pub fn train(
         final_train_mean: recent_mean(&returns, 20),
         scores: ScoreKind::QValues,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(n: usize, steps: &[(f64, bool, bool)]) -> Vec<RawStep> {
+        let mut acc = NStep::new(n, 0.5);
+        let mut out = Vec::new();
+        for (t, &(r, term, trunc)) in steps.iter().enumerate() {
+            let obs = [t as f64];
+            let next = [t as f64 + 1.0];
+            acc.push((&obs, t, r, &next), term, trunc, &mut out);
+        }
+        out
+    }
+
+    #[test]
+    fn n_step_returns_and_episode_ends() {
+        // Mid-episode: each transition sums n rewards and bootstraps with γ^n from s_{t+n}.
+        let out = run(
+            3,
+            &[
+                (1.0, false, false),
+                (2.0, false, false),
+                (4.0, false, false),
+            ],
+        );
+        assert_eq!(
+            out,
+            vec![(vec![0.0], 0, 1.0 + 0.5 * 2.0 + 0.25 * 4.0, vec![3.0], 0.125)]
+        );
+        // Termination flushes every pending step without a bootstrap.
+        let out = run(
+            3,
+            &[(1.0, false, false), (2.0, false, false), (4.0, true, false)],
+        );
+        assert_eq!(
+            out,
+            vec![
+                (vec![0.0], 0, 3.0, vec![3.0], 0.0),
+                (vec![1.0], 1, 4.0, vec![3.0], 0.0),
+                (vec![2.0], 2, 4.0, vec![3.0], 0.0),
+            ]
+        );
+        // Truncation flushes them with shorter horizons, bootstrapping from the last
+        // observation.
+        let out = run(
+            3,
+            &[(1.0, false, false), (2.0, false, false), (4.0, false, true)],
+        );
+        assert_eq!(
+            out,
+            vec![
+                (vec![0.0], 0, 3.0, vec![3.0], 0.125),
+                (vec![1.0], 1, 4.0, vec![3.0], 0.25),
+                (vec![2.0], 2, 4.0, vec![3.0], 0.5),
+            ]
+        );
+        // A long episode emits one transition per step once n are pending.
+        let steps = vec![(1.0, false, false); 6];
+        let out = run(2, &steps);
+        assert_eq!(out.len(), 5);
+        assert!(out.iter().all(|t| t.2 == 1.5 && t.4 == 0.25));
+        assert_eq!(out[4].0, vec![4.0]);
+        assert_eq!(out[4].3, vec![6.0]);
+    }
+
+    #[test]
+    fn config_checks_the_new_fields() {
+        let mut c = match crate::train::defaults("mountaincar").unwrap().algorithm {
+            crate::train::Algorithm::DoubleDqn(c) => c,
+            other => panic!("{other:?}"),
+        };
+        c.n_step = 0;
+        assert!(c.check().is_err());
+        c.n_step = 3;
+        c.normalise = false;
+        c.obs_bounds = Some((vec![-1.2, -0.07], vec![0.6, 0.07]));
+        assert!(c.check().is_err());
+        c.normalise = true;
+        assert!(c.check().is_ok());
+    }
 }

@@ -35,6 +35,59 @@ fn tiny_dqn(seed: u64) -> (Mlp, efs_teacher::TeacherCard) {
     teach(&spec, seed, 3, "test", &mut |_| {}).unwrap()
 }
 
+/// A tiny MountainCar run with the given normalisation settings and n-step horizon.
+fn tiny_mountaincar(
+    normalise: bool,
+    bounds: Option<(Vec<f64>, Vec<f64>)>,
+    n_step: usize,
+) -> (Mlp, efs_teacher::TeacherCard) {
+    let mut spec = defaults("mountaincar").unwrap();
+    let Algorithm::DoubleDqn(c) = &mut spec.algorithm else {
+        panic!("mountaincar trains with DQN")
+    };
+    c.hidden = vec![16, 16];
+    c.steps = 450;
+    c.learning_starts = 100;
+    c.validate_every = 0;
+    c.normalise = normalise;
+    c.obs_bounds = bounds;
+    c.n_step = n_step;
+    teach(&spec, 3, 2, "test", &mut |_| {}).unwrap()
+}
+
+#[test]
+fn dqn_normalisation_options_and_n_step_targets() {
+    // Raw observations: the identity, recorded as such.
+    let (raw, card) = tiny_mountaincar(false, None, 3);
+    assert_eq!(card.obs_norm.mean, [0.0, 0.0]);
+    assert_eq!(card.obs_norm.std, [1.0, 1.0]);
+    assert!(
+        card.obs_norm.source.starts_with("none"),
+        "{}",
+        card.obs_norm.source
+    );
+    assert_eq!(card.training.as_ref().unwrap().algorithm, "dqn");
+    // Fixed bounds: midpoint and half-width, whatever the warm-up saw.
+    let (_, card) = tiny_mountaincar(true, Some((vec![-1.2, -0.07], vec![0.6, 0.07])), 3);
+    assert_eq!(card.obs_norm.mean, [-0.3, 0.0]);
+    assert_eq!(card.obs_norm.std, [0.5 * (0.6 + 1.2), 0.07]);
+    // Warm-up statistics otherwise.
+    let (_, card) = tiny_mountaincar(true, None, 3);
+    assert!(card.obs_norm.source.contains("100 random warm-up"));
+    assert!(card.obs_norm.std[1] < 0.02, "{:?}", card.obs_norm.std);
+    // The horizon changes the targets, hence the weights; the same settings repeat exactly.
+    let (one, _) = tiny_mountaincar(false, None, 1);
+    let (again, _) = tiny_mountaincar(false, None, 3);
+    let bytes = raw.to_safetensors().unwrap();
+    assert_eq!(bytes, again.to_safetensors().unwrap());
+    assert_ne!(bytes, one.to_safetensors().unwrap());
+    // n_step and normalise appear in the card only when they differ from the defaults.
+    let hyper = &card.training.as_ref().unwrap().hyperparameters;
+    assert_eq!(hyper["n_step"], 3);
+    let cart = serde_json::to_value(defaults("cartpole").unwrap().algorithm).unwrap();
+    assert!(cart.get("n_step").is_none() && cart.get("normalise").is_none());
+}
+
 #[test]
 fn tiny_dqn_is_deterministic_and_round_trips() {
     let (a, card) = tiny_dqn(7);
