@@ -31,6 +31,10 @@ pub struct DeriveArgs {
     /// `action` column).
     #[arg(long)]
     pub data: Option<PathBuf>,
+    /// With `--data`: translate the data's action labels: `2,0,1` (label i → action map[i])
+    /// or `-1:0,0:1,1:2` (label:action pairs). Recorded in the policy's provenance.
+    #[arg(long, allow_hyphen_values = true)]
+    pub action_map: Option<String>,
     /// Seed of the run (evolution, operator search, data split).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -62,6 +66,10 @@ struct Behaviour {
     source: String,
     teacher_label: Option<String>,
     dataset_digest: String,
+    /// The `--action-map` applied to the data, canonically spelled.
+    action_map: Option<String>,
+    /// Episodes in `--data` (`None`: recorded here, `--data-episodes` from [`DATA_SEED`]).
+    data_file_episodes: Option<usize>,
     teacher: Option<PolicyFn>,
 }
 
@@ -92,12 +100,27 @@ fn from_dataset(ds: &efs_core::dataset::Dataset) -> Recording {
 fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
     let probe = env::make(&a.env, opts)?;
     if let Some(path) = &a.data {
-        let ds =
-            efs_core::dataset::read_dataset(path, probe.obs_names(), probe.action_names(), None)?;
+        let map = crate::cli_teach::parse_action_map(a.action_map.as_deref(), probe.n_actions())?;
+        let ds = efs_core::dataset::read_dataset(
+            path,
+            probe.obs_names(),
+            probe.action_names(),
+            map.as_ref(),
+        )?;
+        let action_map = map.map(|m| m.to_spec());
+        let source = match &action_map {
+            Some(m) => format!(
+                "data file {} (action labels mapped label:action {m})",
+                path.display()
+            ),
+            None => format!("data file {}", path.display()),
+        };
         return Ok(Behaviour {
-            source: format!("data file {}", path.display()),
+            source,
             teacher_label: None,
             dataset_digest: ds.digest(),
+            action_map,
+            data_file_episodes: Some(ds.n_episodes()),
             rec: from_dataset(&ds),
             teacher: None,
         });
@@ -120,6 +143,8 @@ fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
             source: format!("built-in heuristic for {}", a.env),
             teacher_label: Some("heuristic".into()),
             dataset_digest: digest,
+            action_map: None,
+            data_file_episodes: None,
             rec,
             teacher: Some(teacher),
         });
@@ -137,6 +162,8 @@ fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
         source: format!("teacher {label}"),
         teacher_label: Some(label),
         dataset_digest: ds.digest(),
+        action_map: None,
+        data_file_episodes: None,
         rec: from_dataset(&ds),
         teacher: Some(Box::new(move |o: &[f64]| t.act(o).unwrap_or(0))),
     })
@@ -154,6 +181,11 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     }
     if env_id.is_none() && a.data.is_none() {
         bail!("--env none needs --data");
+    }
+    // Checked here rather than with clap's `requires`, which `--teacher` (in conflict with
+    // `--data`) would waive.
+    if a.action_map.is_some() && a.data.is_none() {
+        bail!("--action-map translates the action labels of --data: it needs --data");
     }
     let probe = match &env_id {
         Some(id) => Some(env::make(id, &cfg.env_options)?),
@@ -181,6 +213,7 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
             seed: Some(a.seed),
             teacher: b.teacher_label.clone(),
             dataset_digest: Some(b.dataset_digest.clone()),
+            action_map: b.action_map.clone(),
             tool_version: env!("CARGO_PKG_VERSION").to_owned(),
             ..Provenance::default()
         },
@@ -216,14 +249,21 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
         env: env_id.clone(),
         protocol,
         source: b.source.clone(),
-        data: format!(
-            "{} rows from {} episodes (seeds {} to {}), sha256 `{}`",
-            samples.n_rows(),
-            a.data_episodes,
-            DATA_SEED,
-            DATA_SEED + a.data_episodes as u64 - 1,
-            b.dataset_digest
-        ),
+        data: match b.data_file_episodes {
+            Some(n) => format!(
+                "{} rows from {n} episodes, sha256 `{}`",
+                samples.n_rows(),
+                b.dataset_digest
+            ),
+            None => format!(
+                "{} rows from {} episodes (seeds {} to {}), sha256 `{}`",
+                samples.n_rows(),
+                a.data_episodes,
+                DATA_SEED,
+                DATA_SEED + a.data_episodes as u64 - 1,
+                b.dataset_digest
+            ),
+        },
         teacher_reward,
         evaluation: format!(
             "{} episodes, seeds {} to {}",

@@ -135,6 +135,12 @@ pub fn header_lines(policy: &ValidPolicy, name: &str, flavor: Flavor) -> Vec<Str
     if let Some(d) = &prov.dataset_digest {
         lines.push(format!("dataset digest:   {}", quoted(d)));
     }
+    if let Some(m) = &prov.action_map {
+        lines.push(format!(
+            "action map:       {} (data label:action)",
+            quoted(m)
+        ));
+    }
     if let Some(n) = &prov.note {
         lines.push(format!("note:             {}", quoted(n)));
     }

@@ -78,6 +78,11 @@ pub struct Provenance {
     /// SHA-256 of the behaviour dataset.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dataset_digest: Option<String>,
+    /// The translation of the dataset's action labels into the policy's actions
+    /// (`label:action,...`, as [`crate::dataset::ActionMap::to_spec`] spells it), when the
+    /// data numbered its actions differently.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub action_map: Option<String>,
     /// Mean return over the evaluation episodes.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reward: Option<f64>,
@@ -218,6 +223,14 @@ pub enum PolicyError {
         value: u64,
         /// The limit.
         limit: u64,
+    },
+    /// The provenance's action map does not parse or names an action the policy lacks.
+    #[error("provenance action_map {text:?}: {message}")]
+    BadActionMap {
+        /// The recorded text.
+        text: String,
+        /// What is wrong with it.
+        message: String,
     },
 }
 
@@ -437,6 +450,14 @@ impl Policy {
         }
         if let Some(r) = self.provenance.reward {
             finite(r, || format!("provenance reward {r}"))?;
+        }
+        if let Some(text) = &self.provenance.action_map {
+            crate::dataset::ActionMap::parse(text, self.actions.len()).map_err(|message| {
+                PolicyError::BadActionMap {
+                    text: text.clone(),
+                    message,
+                }
+            })?;
         }
         let heads: Vec<Vec<(NodeId, f64)>> = self
             .heads

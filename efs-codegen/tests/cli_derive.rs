@@ -1,0 +1,211 @@
+//! `derive --data` with `--action-map`, run as a user runs it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_efs-codegen"))
+        .args(args)
+        .env("RAYON_NUM_THREADS", "1")
+        .current_dir(root())
+        .output()
+        .unwrap()
+}
+
+fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "failed: {}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn fails(o: &Output) -> String {
+    assert!(
+        !o.status.success(),
+        "should fail: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    String::from_utf8(o.stderr.clone()).unwrap()
+}
+
+fn temp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("efs-cli-derive-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The environment action of the rule the data follows: push in the direction of motion.
+fn rule(velocity: f64) -> usize {
+    if velocity >= 0.0 { 2 } else { 0 }
+}
+
+/// A log of the rule over a grid of MountainCar states in 8 episodes, whose labels number
+/// the actions differently: environment action `a` is written as label `LABEL[a]`.
+const LABEL: [u32; 3] = [1, 2, 0];
+
+fn write_log(path: &Path) {
+    let mut csv = String::from("episode,position,velocity,action\n");
+    for i in 0..400u32 {
+        let position = -1.2 + 1.8 * f64::from(i % 20) / 19.0;
+        // Velocities ±(0.0025 .. 0.07), never 0, so the rule is unambiguous.
+        let k = f64::from(i / 20);
+        let speed = 0.0025 + 0.0675 * (k / 2.0).floor() / 9.0;
+        let velocity = if (i / 20) % 2 == 0 { speed } else { -speed };
+        let label = LABEL[rule(velocity)];
+        csv.push_str(&format!("{},{position},{velocity},{label}\n", i % 8));
+    }
+    std::fs::write(path, csv).unwrap();
+}
+
+#[test]
+fn derive_from_permuted_labels_with_an_action_map() {
+    let dir = temp("map");
+    let log = dir.join("log.csv");
+    write_log(&log);
+    let out = dir.join("policy");
+    // label 0 → action 2, label 1 → action 0, label 2 → action 1 (the inverse of LABEL).
+    let map = "2,0,1";
+    ok(&run(&[
+        "derive",
+        "--env",
+        "mountaincar",
+        "--data",
+        log.to_str().unwrap(),
+        "--action-map",
+        map,
+        "--no-opsearch",
+        "--generations",
+        "4",
+        "--episodes",
+        "5",
+        "--seed",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let text = std::fs::read_to_string(out.join("policy.json")).unwrap();
+    assert!(
+        text.contains(r#""action_map": "0:2,1:0,2:1""#),
+        "the provenance lacks the map:\n{text}"
+    );
+    let policy = efs_core::policy::load_policy(&out.join("policy.json")).unwrap();
+    assert_eq!(
+        policy.policy().provenance.action_map.as_deref(),
+        Some("0:2,1:0,2:1")
+    );
+    // The policy acts in the environment's numbering: it pushes with the motion.
+    for position in [-1.1, -0.8, -0.5, -0.2, 0.1, 0.4] {
+        for velocity in [-0.05, -0.01, 0.01, 0.05] {
+            assert_eq!(
+                policy.act(&[position, velocity]),
+                rule(velocity),
+                "at position {position}, velocity {velocity}"
+            );
+        }
+    }
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    assert!(
+        report.contains("(action labels mapped label:action 0:2,1:0,2:1)"),
+        "{report}"
+    );
+    assert!(
+        report.contains("400 rows from 8 episodes, sha256"),
+        "{report}"
+    );
+    // The generated code's review header names the map.
+    let c = ok(&run(&[
+        "emit",
+        "--lang",
+        "python",
+        "--policy",
+        out.join("policy.json").to_str().unwrap(),
+        "-o",
+        "-",
+    ]));
+    assert!(
+        c.contains("# action map:       \"0:2,1:0,2:1\" (data label:action)"),
+        "{c}"
+    );
+    // A map that does not fit the environment is refused before any work.
+    let e = fails(&run(&[
+        "derive",
+        "--env",
+        "mountaincar",
+        "--data",
+        log.to_str().unwrap(),
+        "--action-map",
+        "0,1,3",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    assert!(
+        e.contains("--action-map: action map item 3: action 3 is out of range"),
+        "{e}"
+    );
+    // `--action-map` is about data: it needs `--data` (checked before anything is written).
+    for teacher in [&["--teacher", "heuristic"][..], &[]] {
+        let mut args = vec!["derive", "--env", "mountaincar", "--action-map", map];
+        args.extend(teacher);
+        args.extend(["--out", out.to_str().unwrap()]);
+        let e = fails(&run(&args));
+        assert!(
+            e.contains("--action-map translates the action labels of --data: it needs --data"),
+            "{e}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_policy_with_a_bad_action_map_is_refused() {
+    let dir = temp("bad");
+    let log = dir.join("log.csv");
+    write_log(&log);
+    let out = dir.join("policy");
+    // Derive without a map: the labels are taken as actions (so this policy acts wrongly,
+    // which is what the map is for).
+    ok(&run(&[
+        "derive",
+        "--env",
+        "mountaincar",
+        "--data",
+        log.to_str().unwrap(),
+        "--no-opsearch",
+        "--generations",
+        "2",
+        "--episodes",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let path = out.join("policy.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(!text.contains("action_map"), "{text}");
+    let policy = efs_core::policy::load_policy(&path).unwrap();
+    assert_eq!(policy.act(&[-0.5, 0.05]), LABEL[2] as usize);
+    let edited = text.replace(
+        r#""provenance": {"#,
+        r#""provenance": {
+    "action_map": "0:7","#,
+    );
+    std::fs::write(&path, edited).unwrap();
+    let e = efs_core::policy::load_policy(&path)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("provenance action_map \"0:7\": action map item 1: action 7 is out of range"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
