@@ -11,7 +11,7 @@ use crate::card::{CardEnv, ScoreKind};
 use crate::train::{Progress, Streams, TrainOutcome, recent_mean, stream, train_episode_seed};
 use crate::{Mlp, MlpSpec, ObsNorm, TeacherError};
 
-/// Double-DQN hyper-parameters.
+/// DQN hyper-parameters (double or plain, one-step or n-step).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DqnConfig {
@@ -307,7 +307,7 @@ pub(crate) fn adam(vars: Vec<candle_core::Var>, lr: f64) -> candle_core::Result<
     )
 }
 
-/// Trains a double DQN on `env` with `cfg` and `seed`.
+/// Trains a DQN (double if `cfg.double`) on `env` with `cfg` and `seed`.
 pub fn train(
     env: &CardEnv,
     cfg: &DqnConfig,
