@@ -58,6 +58,10 @@ pub struct ReproduceArgs {
     /// Output directory (REPORT.md, results.json, figures/, runs/).
     #[arg(long, default_value = "generated/report")]
     pub out: PathBuf,
+    /// Give GP its own operator search (GA with GP fitness) instead of the operator set EFS's
+    /// search chose. Costs dozens of GP runs per run (hours on the Industrial Benchmark).
+    #[arg(long)]
+    pub gp_opsearch: bool,
     /// Where the teachers are: `<dir>/<env>/teacher.json`.
     #[arg(long, default_value = "generated/teachers")]
     pub teachers: PathBuf,
@@ -84,6 +88,8 @@ pub struct Settings {
     pub gp_generations: usize,
     /// GP population.
     pub gp_population: usize,
+    /// Whether GP ran its own operator search (else it used EFS's chosen set).
+    pub gp_opsearch: bool,
     /// Whether this is the `--quick` configuration.
     pub quick: bool,
 }
@@ -113,6 +119,7 @@ impl Settings {
             } else {
                 GpParams::default().population
             },
+            gp_opsearch: a.gp_opsearch,
             quick: q,
         }
     }
@@ -487,7 +494,8 @@ fn one_run(job: &EnvJob, r: usize, s: &Settings) -> Result<RunResult> {
         },
     );
 
-    // GP, with its own operator search (same GA, GP fitness).
+    // GP: with the operator set EFS's search chose (the same operator set as EFS), or with
+    // its own search (same GA, GP fitness).
     let t = Instant::now();
     let gp_base = GpParams {
         generations: s.gp_generations,
@@ -519,8 +527,14 @@ fn one_run(job: &EnvJob, r: usize, s: &Settings) -> Result<RunResult> {
         })()
         .unwrap_or(f64::NEG_INFINITY)
     };
-    let search = opsearch::search(&ga, seed, &fitness, &mut |_, _| {})?;
-    let gp_ops = search.best.chromosome.ops();
+    let gp_ops = if s.gp_opsearch {
+        opsearch::search(&ga, seed, &fitness, &mut |_, _| {})?
+            .best
+            .chromosome
+            .ops()
+    } else {
+        d.operators.clone()
+    };
     let t_evo = Instant::now();
     let params = GpParams {
         operators: gp_ops.clone(),

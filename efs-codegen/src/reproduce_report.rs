@@ -316,8 +316,15 @@ pub fn render(
     let _ = writeln!(
         o,
         "- GP: Koza-style tree GP (`efs_core::gp`), population {}, {} generations, maximum \
-         height 25, with the same operator search (GP fitness).",
-        s.gp_population, s.gp_generations
+         height 25, {}.",
+        s.gp_population,
+        s.gp_generations,
+        if s.gp_opsearch {
+            "with its own operator search (the same GA with GP fitness)"
+        } else {
+            "with the operator set EFS's search chose in the same run (the same operator set \
+             as EFS; `--gp-opsearch` gives GP a search of its own)"
+        }
     );
     let _ = writeln!(
         o,
@@ -541,8 +548,8 @@ pub fn render(
         "Wall time per run, mean over runs; runs were spread over the machine's cores, so \
          these are not single-threaded figures (see `cargo bench -p efs-core --bench \
          efs_evolve` for those). EFS and GP: the final evolution, and in brackets the whole \
-         method with its operator search (and, for EFS, the simplification series with its \
-         evaluations). The network: its training time from its card.\n"
+         method with its operator search if it ran one (and, for EFS, the simplification \
+         series with its evaluations). The network: its training time from its card.\n"
     );
     let _ = writeln!(o, "{h6}\n{r6}");
     for (i, (key, name)) in [

@@ -122,6 +122,12 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
     // results.json: 3 runs × 7 method entries, finite rewards.
     let results: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    // Without --gp-opsearch, GP evolves with the operator set EFS's search chose.
+    for r in results.as_array().unwrap() {
+        let ops = &r["methods"]["efs"]["operators"];
+        assert!(ops.as_array().is_some_and(|a| !a.is_empty()), "{r}");
+        assert_eq!(ops, &r["methods"]["gp"]["operators"]);
+    }
     let first = rewards(&results);
     assert_eq!(first.len(), 3 * 7, "{first:?}");
     assert!(first.iter().all(|r| r.3.is_finite()));
