@@ -65,6 +65,10 @@ pub struct DeriveArgs {
     /// Generations of the operator search.
     #[arg(long, default_value_t = 4)]
     pub ga_generations: usize,
+    /// Independent final evolutions; the best level by reward over all of them ships
+    /// (1: the paper's protocol).
+    #[arg(long, default_value_t = 1)]
+    pub restarts: usize,
     /// Output directory (default `generated/<env>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -194,6 +198,7 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     cfg.efs.feature_number = a.feature_number;
     cfg.efs.feature_size = a.feature_size;
     cfg.efs.candidates = a.candidates;
+    cfg.restarts = a.restarts;
     if let Some(ga) = &mut cfg.opsearch {
         ga.population = a.ga_population;
         ga.generations = a.ga_generations;

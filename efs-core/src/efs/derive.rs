@@ -31,6 +31,9 @@ pub struct DeriveConfig {
     pub search_seed: u64,
     /// The run's seed: every random choice derives from it.
     pub seed: u64,
+    /// Independent final evolutions (restart i > 0 uses seed `seed + i·2⁴⁸`); the shipped
+    /// level is the best by mean reward over all of them. 1 is the paper's protocol.
+    pub restarts: usize,
 }
 
 impl DeriveConfig {
@@ -47,6 +50,7 @@ impl DeriveConfig {
             eval_seed: 0,
             search_seed: 500_000,
             seed,
+            restarts: 1,
         }
     }
 }
@@ -170,15 +174,59 @@ pub fn derive(
         }
         _ => base.operators.clone(),
     };
+    // 2. Evolution with the chosen set, then 3. simplification and evaluation; with
+    // restarts, the restart whose best level has the highest reward wins.
+    let mut best: Option<(Evolution, Vec<Vec<Ranked>>, Vec<Level>)> = None;
+    for restart in 0..cfg.restarts.max(1) {
+        let seed = cfg.seed.wrapping_add((restart as u64) << 48);
+        let (evolution, ranking, levels) =
+            evolve_and_simplify(cfg, data, meta, &operators, seed, progress, &mut timings)?;
+        let score = |l: &[Level]| simplify::choose(l).and_then(|c| c.reward);
+        let better = match &best {
+            None => true,
+            Some((_, _, b)) => match (score(&levels), score(b)) {
+                (Some(x), Some(y)) => x > y,
+                _ => false,
+            },
+        };
+        if better {
+            best = Some((evolution, ranking, levels));
+        }
+    }
+    let (evolution, ranking, levels) = best.expect("at least one restart");
+    let chosen = simplify::choose(&levels).map(|l| l.k).unwrap_or(0);
+    Ok(Derived {
+        opsearch: opsearch_result,
+        operators: operators.clone(),
+        evolution,
+        ranking,
+        levels,
+        chosen,
+        timings,
+    })
+}
+
+/// One final evolution with `operators` from `seed`, its p-value ranking and its evaluated
+/// simplification series.
+#[allow(clippy::type_complexity)]
+fn evolve_and_simplify(
+    cfg: &DeriveConfig,
+    data: &Samples<'_>,
+    meta: &PolicyMeta,
+    operators: &[Op],
+    seed: u64,
+    progress: &(dyn Fn(Event) + Sync),
+    timings: &mut Vec<(&'static str, Duration)>,
+) -> Result<(Evolution, Vec<Vec<Ranked>>, Vec<Level>), EfsError> {
     // 2. Evolution with the chosen set.
     let t = Instant::now();
     progress(Event::Start("evolution", 1));
     let params = EfsParams {
-        operators: operators.clone(),
+        operators: operators.to_vec(),
         ..cfg.efs.clone()
     }
     .check()?;
-    let mut evolution = evolve_all(data, &params, cfg.seed)?;
+    let mut evolution = evolve_all(data, &params, seed)?;
     progress(Event::Finish);
     timings.push(("evolution", t.elapsed()));
     // 3. Simplification and evaluation.
@@ -209,14 +257,5 @@ pub fn derive(
     }
     progress(Event::Finish);
     timings.push(("simplification and evaluation", t.elapsed()));
-    let chosen = simplify::choose(&levels).map(|l| l.k).unwrap_or(0);
-    Ok(Derived {
-        opsearch: opsearch_result,
-        operators: params.operators.clone(),
-        evolution,
-        ranking,
-        levels,
-        chosen,
-        timings,
-    })
+    Ok((evolution, ranking, levels))
 }
