@@ -151,30 +151,22 @@ pub fn figures(out: &Path, by_env: &BTreeMap<String, Vec<RunResult>>) -> Result<
         )?;
         // Fig. 10: mean reward per k over runs.
         let k_max = runs.iter().map(|r| r.levels.len()).max().unwrap_or(0);
-        let pts: Vec<(f64, f64)> = (0..k_max)
-            .filter_map(|k| {
-                let v: Vec<f64> = runs
-                    .iter()
-                    .filter_map(|r| r.levels.get(k).map(|l| l.reward))
-                    .filter(|x| x.is_finite())
-                    .collect();
-                (!v.is_empty()).then(|| (k as f64, mean(&v)))
-            })
-            .collect();
-        let band: Vec<(f64, f64, f64)> = (0..k_max)
-            .filter_map(|k| {
-                let v: Vec<f64> = runs
-                    .iter()
-                    .filter_map(|r| r.levels.get(k).map(|l| l.reward))
-                    .filter(|x| x.is_finite())
-                    .collect();
-                (!v.is_empty()).then(|| {
-                    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-                    let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                    (k as f64, lo, hi)
-                })
-            })
-            .collect();
+        let mut pts = Vec::new();
+        let mut band = Vec::new();
+        for k in 0..k_max {
+            let v: Vec<f64> = runs
+                .iter()
+                .filter_map(|r| r.levels.get(k).map(|l| l.reward))
+                .filter(|x| x.is_finite())
+                .collect();
+            if v.is_empty() {
+                continue;
+            }
+            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            pts.push((k as f64, mean(&v)));
+            band.push((k as f64, lo, hi));
+        }
         let paper: Vec<(f64, f64)> = PAPER_TABLE5
             .iter()
             .enumerate()

@@ -146,10 +146,14 @@ impl Samples<'_> {
         self.actions.len()
     }
 
-    fn check(&self) -> Result<(), EfsError> {
+    /// Checks the shape and values of the data (shared by EFS and GP).
+    pub(crate) fn check(&self) -> Result<(), EfsError> {
         let n = self.n_rows();
         if self.columns.is_empty() {
             return Err(EfsError::Data("no observation columns".into()));
+        }
+        if self.n_actions == 0 {
+            return Err(EfsError::Data("no actions".into()));
         }
         if n < 3 {
             return Err(EfsError::Data(format!("{n} rows; at least 3 are needed")));

@@ -598,38 +598,6 @@ pub struct GpEvolution {
     pub linear_scaling: bool,
 }
 
-fn check_samples(data: &Samples<'_>) -> Result<(), EfsError> {
-    let n = data.n_rows();
-    if data.columns.is_empty() {
-        return Err(EfsError::Data("no observation columns".into()));
-    }
-    if n < 3 {
-        return Err(EfsError::Data(format!("{n} rows; at least 3 are needed")));
-    }
-    if data.columns.iter().any(|c| c.len() != n) || data.episodes.len() != n {
-        return Err(EfsError::Data(
-            "columns, actions and episodes differ in length".into(),
-        ));
-    }
-    if data.n_actions == 0 {
-        return Err(EfsError::Data("no actions".into()));
-    }
-    if let Some(&a) = data.actions.iter().find(|&&a| a as usize >= data.n_actions) {
-        return Err(EfsError::Data(format!(
-            "action {a} out of range (n_actions = {})",
-            data.n_actions
-        )));
-    }
-    for (k, c) in data.columns.iter().enumerate() {
-        if let Some(i) = c.iter().position(|v| !v.is_finite()) {
-            return Err(EfsError::Data(format!(
-                "observation {k} is not finite at row {i}"
-            )));
-        }
-    }
-    Ok(())
-}
-
 /// Label space of the per-action streams ("gp" in ASCII), apart from EFS's.
 const STREAM: u64 = 0x6770 << 32;
 
@@ -641,7 +609,7 @@ pub fn evolve_all(
     params: &ValidGpParams,
     seed: u64,
 ) -> Result<GpEvolution, EfsError> {
-    check_samples(data)?;
+    data.check()?;
     let split = Split::new(data, params.holdout_fraction, seed);
     if split.train_actions.len() < 3 {
         return Err(EfsError::Data(
@@ -671,7 +639,7 @@ pub fn fit_policy(
     data: &Samples<'_>,
     meta: &PolicyMeta,
 ) -> Result<Fitted, EfsError> {
-    check_samples(data)?;
+    data.check()?;
     if evo.runs.len() != data.n_actions || evo.n_obs != data.columns.len() {
         return Err(EfsError::Data(format!(
             "the evolution has {} actions and {} observations, the data {} and {}",
