@@ -65,9 +65,11 @@ pub struct DeriveArgs {
     /// Generations of the operator search.
     #[arg(long, default_value_t = 4)]
     pub ga_generations: usize,
-    /// Independent final evolutions; the best level by reward over all of them ships
-    /// (1: the paper's protocol).
-    #[arg(long, default_value_t = 1)]
+    /// Independent final evolutions; the restart whose best level scores highest on
+    /// validation episodes (seeds from 1 000 000) ships, and its level is then chosen on the
+    /// evaluation episodes. 1 is the paper's protocol (`reproduce` uses it); the default
+    /// closes most of the gap to the teacher for a few seconds more (see ARCHITECTURE.md).
+    #[arg(long, default_value_t = 10)]
     pub restarts: usize,
     /// Output directory (default `generated/<env>`).
     #[arg(long)]
@@ -149,6 +151,13 @@ fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
         if shipped.join("teacher.json").exists() {
             shipped.display().to_string()
         } else {
+            // Not an error (the heuristic makes `derive` usable anywhere), but a policy
+            // imitating the heuristic is rarely what the user meant.
+            eprintln!(
+                "warning: no shipped teacher at {} (run from the project root or pass \
+                 --teacher); imitating the built-in heuristic instead",
+                shipped.join("teacher.json").display()
+            );
             "heuristic".to_owned()
         }
     });

@@ -6,7 +6,7 @@
 //!
 //! Run `r` of an environment records the teacher on its own episodes (seeds 10 000 +
 //! r·data_episodes onwards), derives with seed `seed + r`, and evaluates every method on the
-//! same episodes (seeds r·episodes onwards): run 0 is exactly `efs-codegen derive --env E`.
+//! same episodes (seeds r·episodes onwards): run 0 is exactly `efs-codegen derive --env E --restarts 1`.
 //! Every random choice flows from those seeds, so the results (not the timings) do not
 //! depend on the thread count. Each finished run is saved under `runs/<env>/run-<r>.json`
 //! and reused by a later invocation with the same settings, so a long run can be resumed.

@@ -294,7 +294,7 @@ pub fn render(
         "- {} independent runs per environment. Run r records the shipped teacher \
          (`generated/teachers/<env>/`) for {} episodes (seeds 10000 + r·{} onwards), derives \
          with seed {} + r, and evaluates every method's final model on the same {} episodes \
-         (seeds r·{} onwards); run 0 is exactly `efs-codegen derive --env <env>`.",
+         (seeds r·{} onwards); run 0 is exactly `efs-codegen derive --env <env> --restarts 1` (the paper's protocol: one final evolution).",
         s.runs, s.data_episodes, s.data_episodes, s.seed, s.episodes, s.episodes
     );
     let _ = writeln!(

@@ -348,6 +348,8 @@ fn derive_writes_a_deterministic_policy_and_report() {
         "| 0 |",
         "**shipped**",
         "## Operator search",
+        "## Restarts",
+        "10 independent final evolutions",
         "## Time per stage",
     ] {
         assert!(report.contains(needle), "REPORT.md lacks {needle:?}");

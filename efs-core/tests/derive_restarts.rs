@@ -1,7 +1,8 @@
-//! `DeriveConfig::restarts`: one restart is the plain pipeline, more restarts never ship a
-//! worse level, and the result does not depend on the thread count.
+//! `DeriveConfig::restarts`: one restart is the plain pipeline, more restarts are chosen on
+//! the validation episodes (not the evaluation's), and the result does not depend on the
+//! thread count.
 
-use efs_core::efs::derive::{DeriveConfig, derive, protocol_env_options};
+use efs_core::efs::derive::{DeriveConfig, Derived, derive, evaluate, protocol_env_options};
 use efs_core::efs::{PolicyMeta, Recording};
 use efs_core::env;
 use efs_core::policy::Provenance;
@@ -23,36 +24,83 @@ fn setup() -> (Recording, PolicyMeta) {
     (rec, meta)
 }
 
-fn run(restarts: usize, threads: usize) -> (f64, String) {
-    let (rec, meta) = setup();
+fn config(restarts: usize) -> DeriveConfig {
     let mut cfg = DeriveConfig::paper(Some("acrobot"), 3);
     cfg.opsearch = None;
     cfg.efs.generations = 6;
     cfg.episodes = 6;
     cfg.restarts = restarts;
+    cfg
+}
+
+fn run(restarts: usize, threads: usize) -> Derived {
+    let (rec, meta) = setup();
+    let cfg = config(restarts);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .expect("pool");
-    let d = pool
-        .install(|| derive(&cfg, &rec.samples(), &meta, &|_| {}))
-        .expect("derives");
-    let chosen = &d.levels[d.chosen];
-    (
-        chosen.reward.expect("evaluated"),
-        chosen.fitted.policy.to_json(),
-    )
+    pool.install(|| derive(&cfg, &rec.samples(), &meta, &|_| {}))
+        .expect("derives")
+}
+
+/// The best mean return of `d`'s levels re-evaluated on the validation episodes.
+fn best_on_validation(d: &Derived) -> f64 {
+    let cfg = config(1);
+    d.levels
+        .iter()
+        .map(|l| {
+            evaluate(
+                "acrobot",
+                &cfg.env_options,
+                &l.fitted.policy,
+                cfg.episodes,
+                cfg.validation_seed,
+            )
+            .expect("evaluates")
+        })
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 #[test]
-fn restarts_keep_the_best_level_and_are_deterministic() {
-    let (r1, p1) = run(1, 2);
-    let (r3, p3) = run(3, 2);
-    assert!(r3 >= r1, "3 restarts {r3} < 1 restart {r1}");
-    // Restart 0 is the plain pipeline: with one restart the policy is the same each time.
-    assert_eq!(p1, run(1, 1).1);
-    // Thread count does not change which restart wins.
-    let (r3_1, p3_1) = run(3, 1);
-    assert_eq!((r3, &p3), (r3_1, &p3_1));
+fn restarts_are_chosen_on_validation_episodes_and_are_deterministic() {
+    let one = run(1, 2);
+    assert!(one.restart_scores.is_empty());
+    assert_eq!(one.chosen_restart, 0);
+    let r1 = one.levels[one.chosen].reward.expect("evaluated");
     assert!(r1.is_finite() && (-500.0..=0.0).contains(&r1));
+    // Restart 0 is the plain pipeline: one restart gives the same policy each time.
+    let p1 = one.policy().to_json();
+    assert_eq!(p1, run(1, 1).policy().to_json());
+
+    let three = run(3, 2);
+    assert_eq!(three.restart_scores.len(), 3);
+    // The first restart with the highest validation score ships.
+    let best = three
+        .restart_scores
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(
+        three.restart_scores.iter().position(|&v| v == best),
+        Some(three.chosen_restart)
+    );
+    // The scores are validation rewards: restart 0's is the plain run's best level on the
+    // validation seeds, and the shipped restart's is its own.
+    assert_eq!(three.restart_scores[0], best_on_validation(&one));
+    assert_eq!(best, best_on_validation(&three));
+    // Its levels carry evaluation rewards, chosen as usual.
+    let eval_best = three
+        .levels
+        .iter()
+        .map(|l| l.reward.expect("evaluated"))
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(three.levels[three.chosen].reward, Some(eval_best));
+    if three.chosen_restart == 0 {
+        assert_eq!(three.policy().to_json(), p1);
+    }
+    // The thread count does not change which restart wins.
+    let three_1 = run(3, 1);
+    assert_eq!(three.restart_scores, three_1.restart_scores);
+    assert_eq!(three.policy().to_json(), three_1.policy().to_json());
 }

@@ -5,7 +5,10 @@ use std::time::{Duration, Instant};
 
 use super::opsearch::{self, GaParams, OpSearch};
 use super::simplify::{self, Level, Ranked};
-use super::{EfsError, EfsParams, Evolution, Fitted, PolicyMeta, Samples, evolve_all, fit_policy};
+use super::{
+    EfsError, EfsParams, Evolution, Fitted, PolicyMeta, Samples, ValidEfsParams, evolve_all,
+    fit_policy,
+};
 use crate::env::{self, EnvOptions};
 use crate::ops::Op;
 use crate::policy::ValidPolicy;
@@ -31,9 +34,15 @@ pub struct DeriveConfig {
     pub search_seed: u64,
     /// The run's seed: every random choice derives from it.
     pub seed: u64,
-    /// Independent final evolutions (restart i > 0 uses seed `seed + i·2⁴⁸`); the shipped
-    /// level is the best by mean reward over all of them. 1 is the paper's protocol.
+    /// Independent final evolutions (restart i > 0 uses seed `seed + i·2⁴⁸`). With more than
+    /// one, each restart's levels are scored on the validation episodes and the restart with
+    /// the best level ships; its level is then chosen on the evaluation episodes as usual.
+    /// 1 is the paper's protocol.
     pub restarts: usize,
+    /// Seed of the first episode used to choose among restarts (kept apart from the
+    /// evaluation's and the operator search's seeds, so that the choice cannot overfit the
+    /// episodes the shipped reward is measured on).
+    pub validation_seed: u64,
 }
 
 impl DeriveConfig {
@@ -51,6 +60,7 @@ impl DeriveConfig {
             search_seed: 500_000,
             seed,
             restarts: 1,
+            validation_seed: 1_000_000,
         }
     }
 }
@@ -91,6 +101,12 @@ pub struct Derived {
     pub levels: Vec<Level>,
     /// Index into `levels` of the shipped policy.
     pub chosen: usize,
+    /// With restarts, each restart's score on the validation episodes: the mean reward of
+    /// its best level (or that level's held-out imitation error without an environment).
+    /// Empty with a single restart.
+    pub restart_scores: Vec<f64>,
+    /// The restart that ships.
+    pub chosen_restart: usize,
     /// Wall time per stage.
     pub timings: Vec<(&'static str, Duration)>,
 }
@@ -174,26 +190,74 @@ pub fn derive(
         }
         _ => base.operators.clone(),
     };
-    // 2. Evolution with the chosen set, then 3. simplification and evaluation; with
-    // restarts, the restart whose best level has the highest reward wins.
-    let mut best: Option<(Evolution, Vec<Vec<Ranked>>, Vec<Level>)> = None;
-    for restart in 0..cfg.restarts.max(1) {
-        let seed = cfg.seed.wrapping_add((restart as u64) << 48);
-        let (evolution, ranking, levels) =
-            evolve_and_simplify(cfg, data, meta, &operators, seed, progress, &mut timings)?;
-        let score = |l: &[Level]| simplify::choose(l).and_then(|c| c.reward);
-        let better = match &best {
-            None => true,
-            Some((_, _, b)) => match (score(&levels), score(b)) {
-                (Some(x), Some(y)) => x > y,
-                _ => false,
-            },
-        };
-        if better {
-            best = Some((evolution, ranking, levels));
-        }
+    // 2. Evolution with the chosen set, then 3. simplification and evaluation. With
+    // restarts, the restart whose best level scores highest on the validation episodes wins.
+    let restarts = cfg.restarts.max(1);
+    let params = EfsParams {
+        operators: operators.clone(),
+        ..cfg.efs.clone()
     }
-    let (evolution, ranking, levels) = best.expect("at least one restart");
+    .check()?;
+    let meta = PolicyMeta {
+        operators: params.operators.clone(),
+        ..meta.clone()
+    };
+    let mut evolution_time = Duration::ZERO;
+    let mut best: Option<(Evolution, Vec<Vec<Ranked>>)> = None;
+    let mut restart_scores = Vec::new();
+    let mut chosen_restart = 0;
+    if restarts > 1 {
+        let t = Instant::now();
+        let mut best_level: Option<Level> = None;
+        for restart in 0..restarts {
+            let seed = cfg.seed.wrapping_add((restart as u64) << 48);
+            let te = Instant::now();
+            let (evolution, ranking) = evolve_ranked(data, &params, seed, progress)?;
+            evolution_time += te.elapsed();
+            let levels = evaluated_series(
+                cfg,
+                &evolution,
+                data,
+                &meta,
+                cfg.validation_seed,
+                "restart validation",
+                progress,
+            )?;
+            let level = simplify::choose(&levels)
+                .cloned()
+                .ok_or_else(|| EfsError::Data("no simplification level".into()))?;
+            restart_scores.push(level.reward.unwrap_or(-level.fitted.mse));
+            let better = best_level
+                .as_ref()
+                .is_none_or(|b| match (level.reward, b.reward) {
+                    (Some(x), Some(y)) => x > y,
+                    _ => level.fitted.mse < b.fitted.mse,
+                });
+            if better {
+                best_level = Some(level);
+                best = Some((evolution, ranking));
+                chosen_restart = restart;
+            }
+        }
+        timings.push(("evolution", evolution_time));
+        timings.push(("restart validation", t.elapsed() - evolution_time));
+    } else {
+        let t = Instant::now();
+        best = Some(evolve_ranked(data, &params, cfg.seed, progress)?);
+        timings.push(("evolution", t.elapsed()));
+    }
+    let (evolution, ranking) = best.expect("at least one restart");
+    let t = Instant::now();
+    let levels = evaluated_series(
+        cfg,
+        &evolution,
+        data,
+        &meta,
+        cfg.eval_seed,
+        "simplification",
+        progress,
+    )?;
+    timings.push(("simplification and evaluation", t.elapsed()));
     let chosen = simplify::choose(&levels).map(|l| l.k).unwrap_or(0);
     Ok(Derived {
         opsearch: opsearch_result,
@@ -202,40 +266,37 @@ pub fn derive(
         ranking,
         levels,
         chosen,
+        restart_scores,
+        chosen_restart,
         timings,
     })
 }
 
-/// One final evolution with `operators` from `seed`, its p-value ranking and its evaluated
-/// simplification series.
-#[allow(clippy::type_complexity)]
-fn evolve_and_simplify(
-    cfg: &DeriveConfig,
+/// One final evolution with `params` from `seed`, with its features ranked by p-value.
+fn evolve_ranked(
     data: &Samples<'_>,
-    meta: &PolicyMeta,
-    operators: &[Op],
+    params: &ValidEfsParams,
     seed: u64,
     progress: &(dyn Fn(Event) + Sync),
-    timings: &mut Vec<(&'static str, Duration)>,
-) -> Result<(Evolution, Vec<Vec<Ranked>>, Vec<Level>), EfsError> {
-    // 2. Evolution with the chosen set.
-    let t = Instant::now();
+) -> Result<(Evolution, Vec<Vec<Ranked>>), EfsError> {
     progress(Event::Start("evolution", 1));
-    let params = EfsParams {
-        operators: operators.to_vec(),
-        ..cfg.efs.clone()
-    }
-    .check()?;
-    let mut evolution = evolve_all(data, &params, seed)?;
+    let mut evolution = evolve_all(data, params, seed)?;
     progress(Event::Finish);
-    timings.push(("evolution", t.elapsed()));
-    // 3. Simplification and evaluation.
-    let t = Instant::now();
-    let meta = PolicyMeta {
-        operators: params.operators.clone(),
-        ..meta.clone()
-    };
     let ranking = simplify::rank(&mut evolution.sets, data);
+    Ok((evolution, ranking))
+}
+
+/// The simplification series of `evolution`, each level evaluated on `cfg.episodes`
+/// episodes from `seed` (not evaluated without an environment).
+fn evaluated_series(
+    cfg: &DeriveConfig,
+    evolution: &Evolution,
+    data: &Samples<'_>,
+    meta: &PolicyMeta,
+    seed: u64,
+    stage: &'static str,
+    progress: &(dyn Fn(Event) + Sync),
+) -> Result<Vec<Level>, EfsError> {
     let k_max = evolution
         .sets
         .features
@@ -243,19 +304,18 @@ fn evolve_and_simplify(
         .map(Vec::len)
         .max()
         .unwrap_or(0);
-    progress(Event::Start("simplification", k_max as u64 + 1));
+    progress(Event::Start(stage, k_max as u64 + 1));
     let mut eval_err = None;
     let mut evaluate_level = |_k: usize, f: &Fitted| -> Option<f64> {
         let id = cfg.env.as_ref()?;
-        let r = evaluate(id, &cfg.env_options, &f.policy, cfg.episodes, cfg.eval_seed);
+        let r = evaluate(id, &cfg.env_options, &f.policy, cfg.episodes, seed);
         progress(Event::Tick);
         r.map_err(|e| eval_err = Some(e)).ok()
     };
-    let levels = simplify::series(&evolution.sets, data, &meta, &mut evaluate_level)?;
+    let levels = simplify::series(&evolution.sets, data, meta, &mut evaluate_level)?;
     if let Some(e) = eval_err {
         return Err(e);
     }
     progress(Event::Finish);
-    timings.push(("simplification and evaluation", t.elapsed()));
-    Ok((evolution, ranking, levels))
+    Ok(levels)
 }

@@ -139,6 +139,29 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
         let _ = writeln!(s);
     }
 
+    if !d.restart_scores.is_empty() {
+        let _ = writeln!(s, "## Restarts\n");
+        let _ = writeln!(
+            s,
+            "{} independent final evolutions. Each restart's simplification series was scored on \
+             validation episodes (seeds apart from the evaluation's and the operator search's); \
+             the restart with the best level ships, and its level is then chosen on the \
+             evaluation episodes above. Score: the best level's mean return (without an \
+             environment, minus its held-out imitation MSE).\n",
+            d.restart_scores.len()
+        );
+        let _ = writeln!(s, "| restart | validation score | |\n|---|---|---|");
+        for (i, v) in d.restart_scores.iter().enumerate() {
+            let mark = if i == d.chosen_restart {
+                "**shipped**"
+            } else {
+                ""
+            };
+            let _ = writeln!(s, "| {i} | {v:.3} | {mark} |");
+        }
+        let _ = writeln!(s);
+    }
+
     let _ = writeln!(s, "## Evolution\n");
     let _ = writeln!(
         s,
