@@ -1,4 +1,5 @@
-//! `derive --data` with `--action-map`, run as a user runs it.
+//! `derive --data` with `--action-map`, and the fallback to the heuristic, run as a user
+//! runs them.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -206,6 +207,72 @@ fn a_policy_with_a_bad_action_map_is_refused() {
     assert!(
         e.contains("provenance action_map \"0:7\": action map item 1: action 7 is out of range"),
         "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn derive_outside_the_project_warns_that_it_imitates_the_heuristic() {
+    let dir = temp("noteacher");
+    let out = dir.join("policy");
+    // No `generated/teachers/` below the working directory: the shipped teacher is missing.
+    let o = Command::new(env!("CARGO_BIN_EXE_efs-codegen"))
+        .args([
+            "derive",
+            "--env",
+            "mountaincar",
+            "--no-opsearch",
+            "--generations",
+            "2",
+            "--episodes",
+            "2",
+            "--data-episodes",
+            "2",
+            "--restarts",
+            "1",
+            "--out",
+        ])
+        .arg(&out)
+        .env("RAYON_NUM_THREADS", "1")
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains(
+            "warning: no shipped teacher at generated/teachers/mountaincar/teacher.json (run \
+             from the project root or pass --teacher); imitating the built-in heuristic instead"
+        ),
+        "{err}"
+    );
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    assert!(
+        report.contains("| behaviour | built-in heuristic for mountaincar |"),
+        "{report}"
+    );
+    // With the shipped teacher found (the project root), there is no warning.
+    let o = run(&[
+        "derive",
+        "--env",
+        "mountaincar",
+        "--no-opsearch",
+        "--generations",
+        "2",
+        "--episodes",
+        "2",
+        "--data-episodes",
+        "2",
+        "--restarts",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    ok(&o);
+    assert!(
+        !String::from_utf8_lossy(&o.stderr).contains("warning"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
