@@ -69,7 +69,7 @@ pub struct DeriveArgs {
     /// validation episodes (seeds from 1 000 000) ships, and its level is then chosen on the
     /// evaluation episodes. 1 is the paper's protocol (`reproduce` uses it); the default
     /// closes most of the gap to the teacher for a few seconds more (see ARCHITECTURE.md).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = DEFAULT_RESTARTS)]
     pub restarts: usize,
     /// Output directory (default `generated/<env>`).
     #[arg(long)]
@@ -78,6 +78,9 @@ pub struct DeriveArgs {
     #[arg(long)]
     pub json: bool,
 }
+
+/// `derive`'s default number of final evolutions (`--restarts`).
+pub const DEFAULT_RESTARTS: usize = 10;
 
 /// First seed of the recorded behaviour episodes, apart from the evaluation seeds 0..N.
 pub const DATA_SEED: u64 = 10_000;

@@ -4,6 +4,10 @@
 //! evaluated in the environment; then REPORT.md with the paper's tables beside ours, and the
 //! figures.
 //!
+//! EFS runs twice: with the paper's protocol (one final evolution) and as `derive` ships it
+//! by default (`efs_restarts`: the same operator set, [`RESTARTS`] final evolutions chosen
+//! on validation episodes). A saved run without `efs_restarts` is topped up with it.
+//!
 //! Run `r` of an environment records the teacher on its own episodes (seeds 10 000 +
 //! r·data_episodes onwards), derives with seed `seed + r`, and evaluates every method on the
 //! same episodes (seeds r·episodes onwards): run 0 is exactly `efs-codegen derive --env E --restarts 1`.
@@ -31,7 +35,10 @@ use efs_core::ops::Op;
 use efs_core::policy::{Provenance, ValidPolicy};
 use efs_teacher::Teacher;
 
-use crate::cli_derive::DATA_SEED;
+use crate::cli_derive::{DATA_SEED, DEFAULT_RESTARTS};
+
+/// Final evolutions of the `efs_restarts` method: `derive`'s default.
+pub const RESTARTS: usize = DEFAULT_RESTARTS;
 
 /// Options of `reproduce`.
 #[derive(Debug, Args)]
@@ -200,9 +207,11 @@ pub struct RunResult {
     pub gp_curve: Vec<(f64, f64)>,
 }
 
-/// Method keys in table order, with the paper's names.
-pub const METHODS: [(&str, &str); 6] = [
+/// Method keys in table order, with the paper's names (`efs_restarts` is ours: EFS as
+/// `derive` ships it by default).
+pub const METHODS: [(&str, &str); 7] = [
     ("efs", "EFS"),
+    ("efs_restarts", "EFS, 10 restarts"),
     ("gp", "GP"),
     ("linear", "Linear regression"),
     ("tree", "Decision tree"),
@@ -288,7 +297,12 @@ pub fn run(a: &ReproduceArgs, command_line: &str) -> Result<()> {
                 .join("runs")
                 .join(&job.id)
                 .join(format!("run-{r}.json"));
-            if let Some(saved) = load_saved(&path, &settings, job.teacher.label()) {
+            if let Some(mut saved) = load_saved(&path, &settings, job.teacher.label()) {
+                if !saved.methods.contains_key("efs_restarts") {
+                    top_up(job, &mut saved)
+                        .with_context(|| format!("{} run {r}: adding efs_restarts", job.id))?;
+                    save_run(&path, &saved)?;
+                }
                 bars[j].inc(1);
                 return Ok(saved);
             }
@@ -394,15 +408,13 @@ fn curve(train: &[Vec<f64>], hold: &[Vec<f64>]) -> Vec<(f64, f64)> {
         .collect()
 }
 
-fn one_run(job: &EnvJob, r: usize, s: &Settings) -> Result<RunResult> {
-    let id = job.id.as_str();
+/// Run `r`'s behaviour data (recorded from the teacher) and the metadata of its policies.
+fn run_data(job: &EnvJob, r: usize, s: &Settings) -> Result<(Recording, PolicyMeta, String)> {
     let data_seed = DATA_SEED + (r * s.data_episodes) as u64;
-    let eval_seed = (r * s.episodes) as u64;
-    let seed = s.seed + r as u64;
     let hidden = indicatif::ProgressBar::hidden();
     let ds = crate::cli_teach::collect(
         &job.teacher,
-        id,
+        &job.id,
         &job.opts,
         s.data_episodes,
         data_seed,
@@ -414,31 +426,117 @@ fn one_run(job: &EnvJob, r: usize, s: &Settings) -> Result<RunResult> {
         episodes: ds.episodes.clone(),
         n_actions: ds.n_actions(),
     };
-    let data: Samples<'_> = rec.samples();
     let mut meta = job.meta.clone();
-    meta.provenance.seed = Some(seed);
+    meta.provenance.seed = Some(s.seed + r as u64);
     meta.provenance.dataset_digest = Some(ds.digest());
-    let mut methods = BTreeMap::new();
+    Ok((rec, meta, ds.digest()))
+}
 
-    // EFS with the operator search: exactly `derive`.
-    let mut cfg = DeriveConfig::paper(Some(id), seed);
+/// Run `r`'s EFS configuration: the paper's protocol with the run's seeds.
+fn efs_config(job: &EnvJob, r: usize, s: &Settings) -> DeriveConfig {
+    let mut cfg = DeriveConfig::paper(Some(&job.id), s.seed + r as u64);
     cfg.episodes = s.episodes;
-    cfg.eval_seed = eval_seed;
+    cfg.eval_seed = (r * s.episodes) as u64;
     cfg.efs.generations = s.efs_generations;
     if let Some(ga) = &mut cfg.opsearch {
         ga.population = s.ga_population;
         ga.generations = s.ga_generations;
         ga.tournament = ga.tournament.min(s.ga_population);
     }
+    cfg
+}
+
+/// EFS as `derive` ships it by default: `operators` (the set EFS's search chose in this
+/// run), then [`RESTARTS`] final evolutions, the restart chosen on validation episodes.
+/// Restart 0 is the plain EFS run's final evolution. `search_seconds` (EFS's time outside
+/// its final evolution: the operator search and the plain run's simplification) is charged
+/// to this method too.
+fn efs_restarts(
+    job: &EnvJob,
+    r: usize,
+    s: &Settings,
+    data: &Samples<'_>,
+    meta: &PolicyMeta,
+    operators: &[Op],
+    search_seconds: f64,
+) -> Result<MethodRun> {
+    let mut cfg = efs_config(job, r, s);
+    cfg.opsearch = None;
+    cfg.efs.operators = operators.to_vec();
+    cfg.restarts = RESTARTS;
+    let t = Instant::now();
+    let d = derive::derive(&cfg, data, meta, &|_| {})?;
+    let chosen = &d.levels[d.chosen];
+    let (depth, weighted_leaves) = shape_of(&chosen.fitted.policy);
+    Ok(MethodRun {
+        reward: chosen.reward.unwrap_or(f64::NAN),
+        imitation_mse: Some(chosen.fitted.mse),
+        seconds: search_seconds + t.elapsed().as_secs_f64(),
+        evolution_seconds: stage_seconds(&d, "evolution"),
+        depth,
+        weighted_leaves,
+        operators: op_names(&d.operators),
+    })
+}
+
+fn stage_seconds(d: &derive::Derived, stage: &str) -> Option<f64> {
+    d.timings
+        .iter()
+        .find(|(n, _)| *n == stage)
+        .map(|(_, t)| t.as_secs_f64())
+}
+
+/// EFS's time outside its final evolution.
+fn search_seconds(efs: &MethodRun) -> f64 {
+    efs.seconds - efs.evolution_seconds.unwrap_or(0.0)
+}
+
+/// Adds `efs_restarts` to a run saved before it existed (its data is recorded again, which
+/// the saved data digest checks).
+fn top_up(job: &EnvJob, saved: &mut RunResult) -> Result<()> {
+    let s = saved.settings.clone();
+    let (rec, meta, digest) = run_data(job, saved.run, &s)?;
+    if digest != saved.data_digest {
+        bail!("the behaviour data no longer matches the saved run's digest");
+    }
+    let efs = saved
+        .methods
+        .get("efs")
+        .context("the saved run has no EFS result")?;
+    let operators = efs
+        .operators
+        .iter()
+        .flatten()
+        .map(|n| Op::from_name(n).with_context(|| format!("unknown operator `{n}`")))
+        .collect::<Result<Vec<_>>>()?;
+    let m = efs_restarts(
+        job,
+        saved.run,
+        &s,
+        &rec.samples(),
+        &meta,
+        &operators,
+        search_seconds(efs),
+    )?;
+    saved.methods.insert("efs_restarts".to_owned(), m);
+    Ok(())
+}
+
+fn one_run(job: &EnvJob, r: usize, s: &Settings) -> Result<RunResult> {
+    let id = job.id.as_str();
+    let eval_seed = (r * s.episodes) as u64;
+    let seed = s.seed + r as u64;
+    let (rec, meta, data_digest) = run_data(job, r, s)?;
+    let data: Samples<'_> = rec.samples();
+    let mut methods = BTreeMap::new();
+
+    // EFS with the operator search: exactly `derive --restarts 1`.
+    let cfg = efs_config(job, r, s);
     let t = Instant::now();
     let d = derive::derive(&cfg, &data, &meta, &|_| {})?;
     let efs_secs = t.elapsed().as_secs_f64();
     let chosen = &d.levels[d.chosen];
-    let evolution_secs = d
-        .timings
-        .iter()
-        .find(|(n, _)| *n == "evolution")
-        .map(|(_, t)| t.as_secs_f64());
+    let evolution_secs = stage_seconds(&d, "evolution");
     let (depth, wl) = shape_of(&chosen.fitted.policy);
     methods.insert(
         "efs".to_owned(),
@@ -452,6 +550,16 @@ fn one_run(job: &EnvJob, r: usize, s: &Settings) -> Result<RunResult> {
             operators: op_names(&d.operators),
         },
     );
+    let restarted = efs_restarts(
+        job,
+        r,
+        s,
+        &data,
+        &meta,
+        &d.operators,
+        search_seconds(&methods["efs"]),
+    )?;
+    methods.insert("efs_restarts".to_owned(), restarted);
     let levels = d
         .levels
         .iter()
@@ -641,7 +749,7 @@ fn one_run(job: &EnvJob, r: usize, s: &Settings) -> Result<RunResult> {
         run: r,
         settings: s.clone(),
         teacher: job.teacher.label().to_owned(),
-        data_digest: ds.digest(),
+        data_digest,
         rows: data.n_rows(),
         methods,
         levels,

@@ -307,6 +307,14 @@ pub fn render(
     );
     let _ = writeln!(
         o,
+        "- EFS, 10 restarts: EFS as `efs-codegen derive` ships it by default. The same run's \
+         data and the operator set its search chose, then 10 final evolutions (restart 0 is \
+         the plain EFS run's); each restart's simplification series is scored on validation \
+         episodes (seeds 1 000 000 onwards), the best restart kept, and its level chosen on \
+         the evaluation episodes. Its time includes EFS's operator search."
+    );
+    let _ = writeln!(
+        o,
         "- GP: Koza-style tree GP (`efs_core::gp`), population {}, {} generations, maximum \
          height 25, {}.",
         s.gp_population,
@@ -374,22 +382,29 @@ pub fn render(
     }
     let _ = writeln!(o);
     // How often EFS beats its teacher.
-    let _ = writeln!(o, "EFS against its own teacher, run by run:\n");
+    let _ = writeln!(
+        o,
+        "EFS against its own teacher, run by run (EFS / EFS with 10 restarts):\n"
+    );
     for e in &envs {
         let runs = &by_env[*e];
-        let wins = runs
-            .iter()
-            .filter(|r| r.methods["efs"].reward > r.methods["network"].reward)
-            .count();
-        let ties = runs
-            .iter()
-            .filter(|r| r.methods["efs"].reward == r.methods["network"].reward)
-            .count();
+        let count = |key: &str, cmp: fn(f64, f64) -> bool| {
+            runs.iter()
+                .filter(|r| match (r.methods.get(key), r.methods.get("network")) {
+                    (Some(m), Some(n)) => cmp(m.reward, n.reward),
+                    _ => false,
+                })
+                .count()
+        };
         let _ = writeln!(
             o,
-            "- {}: better in {wins} of {} runs, equal in {ties}.",
+            "- {}: better in {} / {} of {} runs, equal in {} / {}.",
             title(e),
-            runs.len()
+            count("efs", |a, b| a > b),
+            count("efs_restarts", |a, b| a > b),
+            runs.len(),
+            count("efs", |a, b| a == b),
+            count("efs_restarts", |a, b| a == b),
         );
     }
     let _ = writeln!(o);
@@ -522,11 +537,16 @@ pub fn render(
             |m: &crate::cli_reproduce::MethodRun| m.weighted_leaves.map(|v| v as f64),
         ),
     ] {
-        for (i, (key, name)) in [("efs", "EFS"), ("gp", "GP")].into_iter().enumerate() {
+        for (key, name, paper) in [
+            ("efs", "EFS", Some(paper[0])),
+            ("efs_restarts", "EFS, 10 restarts", None),
+            ("gp", "GP", Some(paper[1])),
+        ] {
             let mut row = format!("| {table} | {name} |");
             for e in &envs {
                 let v = field(&by_env[*e], key, get);
-                let _ = write!(row, " {} | {} |", num(mean(&v)), num(paper[i][env_col(e)]));
+                let p = paper.map(|p| p[env_col(e)]).unwrap_or(f64::NAN);
+                let _ = write!(row, " {} | {} |", num(mean(&v)), num(p));
             }
             let _ = writeln!(o, "{row}");
         }
@@ -544,17 +564,15 @@ pub fn render(
          series with its evaluations). The network: its training time from its card.\n"
     );
     let _ = writeln!(o, "{h6}\n{r6}");
-    for (i, (key, name)) in [
+    for (key, name) in [
         ("efs", "EFS"),
+        ("efs_restarts", "EFS, 10 restarts"),
         ("gp", "GP"),
         ("linear", "Linear regression"),
         ("tree", "Decision tree"),
         ("knn", "KNN"),
         ("network", "Neural network"),
-    ]
-    .into_iter()
-    .enumerate()
-    {
+    ] {
         let mut row = format!("| 8 | {name} |");
         for e in &envs {
             let runs = &by_env[*e];
@@ -565,10 +583,11 @@ pub fn render(
             } else {
                 format!("{} ({})", num(mean(&evo)), num(mean(&total)))
             };
-            let paper = PAPER_TIME
-                .get(i)
-                .map(|p| num(p[env_col(e)]))
-                .unwrap_or_else(|| "–".to_owned());
+            let paper = match key {
+                "efs" => num(PAPER_TIME[0][env_col(e)]),
+                "gp" => num(PAPER_TIME[1][env_col(e)]),
+                _ => "–".to_owned(),
+            };
             let _ = write!(row, " {ours} | {paper} |");
         }
         let _ = writeln!(o, "{row}");
@@ -589,7 +608,7 @@ pub fn render(
         ri.push_str("---|");
     }
     let _ = writeln!(o, "{hi}\n{ri}");
-    for (key, name) in METHODS.iter().take(5) {
+    for (key, name) in METHODS.iter().filter(|(k, _)| *k != "network") {
         let mut row = format!("| {name} |");
         for e in &envs {
             let v = field(&by_env[*e], key, |m| m.imitation_mse);

@@ -81,6 +81,7 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
         .collect();
     for name in [
         "EFS",
+        "EFS, 10 restarts",
         "GP",
         "Linear regression",
         "Decision tree",
@@ -119,7 +120,7 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
         assert!(svg.trim_start().starts_with("<svg"), "{f}");
         assert!(report.contains(f), "the report links {f}");
     }
-    // results.json: 3 runs × 7 method entries, finite rewards.
+    // results.json: 3 runs × 8 method entries, finite rewards.
     let results: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     // Without --gp-opsearch, GP evolves with the operator set EFS's search chose.
@@ -127,9 +128,11 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
         let ops = &r["methods"]["efs"]["operators"];
         assert!(ops.as_array().is_some_and(|a| !a.is_empty()), "{r}");
         assert_eq!(ops, &r["methods"]["gp"]["operators"]);
+        // EFS with restarts starts from the same run's operator search.
+        assert_eq!(ops, &r["methods"]["efs_restarts"]["operators"]);
     }
     let first = rewards(&results);
-    assert_eq!(first.len(), 3 * 7, "{first:?}");
+    assert_eq!(first.len(), 3 * 8, "{first:?}");
     assert!(first.iter().all(|r| r.3.is_finite()));
     // CartPole rewards are episode lengths: between 1 and 1001.
     assert!(
@@ -145,6 +148,36 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
     );
     ok(&o);
     assert_eq!(before, std::fs::read(out.join("results.json")).unwrap());
+
+    // A run saved before `efs_restarts` existed is topped up with the same result.
+    let saved = out.join("runs/cartpole/run-1.json");
+    let mut r1: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&saved).unwrap()).unwrap();
+    let original = r1["methods"]["efs_restarts"].clone();
+    r1["methods"]
+        .as_object_mut()
+        .unwrap()
+        .remove("efs_restarts");
+    std::fs::write(&saved, serde_json::to_string_pretty(&r1).unwrap()).unwrap();
+    let o = run(
+        &["reproduce", "--quick", "--envs", "cartpole", "--out", out_s],
+        "1",
+    );
+    ok(&o);
+    let topped: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&saved).unwrap()).unwrap();
+    for field in [
+        "reward",
+        "imitation_mse",
+        "depth",
+        "weighted_leaves",
+        "operators",
+    ] {
+        assert_eq!(
+            topped["methods"]["efs_restarts"][field], original[field],
+            "{field}"
+        );
+    }
 
     // A fresh run on one thread gives the same rewards as on two.
     let out1 = base.join("b");
