@@ -71,6 +71,9 @@ pub struct DeriveArgs {
     /// closes most of the gap to the teacher for a few seconds more (see ARCHITECTURE.md).
     #[arg(long, default_value_t = DEFAULT_RESTARTS)]
     pub restarts: usize,
+    /// Episodes each restart is scored on (with more than one restart).
+    #[arg(long, default_value_t = 100)]
+    pub validation_episodes: usize,
     /// Output directory (default `generated/<env>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -211,6 +214,7 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     cfg.efs.feature_size = a.feature_size;
     cfg.efs.candidates = a.candidates;
     cfg.restarts = a.restarts;
+    cfg.validation_episodes = a.validation_episodes;
     if let Some(ga) = &mut cfg.opsearch {
         ga.population = a.ga_population;
         ga.generations = a.ga_generations;
@@ -221,6 +225,16 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     }
     if env_id.is_none() && a.data.is_none() {
         bail!("--env none needs --data");
+    }
+    for (flag, v) in [
+        ("--episodes", a.episodes),
+        ("--data-episodes", a.data_episodes),
+        ("--restarts", a.restarts),
+        ("--validation-episodes", a.validation_episodes),
+    ] {
+        if v == 0 {
+            bail!("{flag} must be at least 1");
+        }
     }
     // Checked here rather than with clap's `requires`, which `--teacher` (in conflict with
     // `--data`) would waive.

@@ -29,6 +29,7 @@ fn config(restarts: usize) -> DeriveConfig {
     cfg.opsearch = None;
     cfg.efs.generations = 6;
     cfg.episodes = 6;
+    cfg.validation_episodes = 8;
     cfg.restarts = restarts;
     cfg
 }
@@ -54,7 +55,7 @@ fn best_on_validation(d: &Derived) -> f64 {
                 "acrobot",
                 &cfg.env_options,
                 &l.fitted.policy,
-                cfg.episodes,
+                cfg.validation_episodes,
                 cfg.validation_seed,
             )
             .expect("evaluates")
@@ -103,4 +104,35 @@ fn restarts_are_chosen_on_validation_episodes_and_are_deterministic() {
     let three_1 = run(3, 1);
     assert_eq!(three.restart_scores, three_1.restart_scores);
     assert_eq!(three.policy().to_json(), three_1.policy().to_json());
+}
+
+#[test]
+fn meaningless_settings_are_refused_before_any_work() {
+    let (rec, meta) = setup();
+    for (edit, message) in [
+        (
+            (|c: &mut DeriveConfig| c.restarts = 0) as fn(&mut DeriveConfig),
+            "restarts must be at least 1",
+        ),
+        (
+            |c| c.episodes = 0,
+            "episodes must be at least 1 to evaluate in the environment",
+        ),
+        (
+            |c| {
+                c.restarts = 2;
+                c.validation_episodes = 0;
+            },
+            "validation_episodes must be at least 1 to choose among restarts",
+        ),
+    ] {
+        let mut cfg = config(1);
+        edit(&mut cfg);
+        let e = derive(&cfg, &rec.samples(), &meta, &|_| {}).expect_err("refused");
+        assert!(e.to_string().contains(message), "{e}");
+    }
+    // One restart needs no validation episodes.
+    let mut cfg = config(1);
+    cfg.validation_episodes = 0;
+    assert!(cfg.check().is_ok());
 }

@@ -43,6 +43,8 @@ pub struct DeriveConfig {
     /// evaluation's and the operator search's seeds, so that the choice cannot overfit the
     /// episodes the shipped reward is measured on).
     pub validation_seed: u64,
+    /// Episodes each restart's levels are scored on (only with more than one restart).
+    pub validation_episodes: usize,
 }
 
 impl DeriveConfig {
@@ -61,7 +63,29 @@ impl DeriveConfig {
             seed,
             restarts: 1,
             validation_seed: 1_000_000,
+            validation_episodes: 100,
         }
+    }
+}
+
+impl DeriveConfig {
+    /// Refuses settings that would make the pipeline meaningless (checked by [`derive`]
+    /// before any work).
+    pub fn check(&self) -> Result<(), EfsError> {
+        if self.restarts == 0 {
+            return Err(EfsError::Param("restarts must be at least 1".into()));
+        }
+        if self.env.is_some() && self.episodes == 0 {
+            return Err(EfsError::Param(
+                "episodes must be at least 1 to evaluate in the environment".into(),
+            ));
+        }
+        if self.env.is_some() && self.restarts > 1 && self.validation_episodes == 0 {
+            return Err(EfsError::Param(
+                "validation_episodes must be at least 1 to choose among restarts".into(),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -140,6 +164,7 @@ pub fn derive(
     meta: &PolicyMeta,
     progress: &(dyn Fn(Event) + Sync),
 ) -> Result<Derived, EfsError> {
+    cfg.check()?;
     let mut timings = Vec::new();
     if let Some(id) = &cfg.env {
         env::make(id, &cfg.env_options).map_err(|e| EfsError::Param(e.to_string()))?;
@@ -192,7 +217,7 @@ pub fn derive(
     };
     // 2. Evolution with the chosen set, then 3. simplification and evaluation. With
     // restarts, the restart whose best level scores highest on the validation episodes wins.
-    let restarts = cfg.restarts.max(1);
+    let restarts = cfg.restarts;
     let params = EfsParams {
         operators: operators.clone(),
         ..cfg.efs.clone()
@@ -219,7 +244,7 @@ pub fn derive(
                 &evolution,
                 data,
                 &meta,
-                cfg.validation_seed,
+                (cfg.validation_seed, cfg.validation_episodes),
                 "restart validation",
                 progress,
             )?;
@@ -253,7 +278,7 @@ pub fn derive(
         &evolution,
         data,
         &meta,
-        cfg.eval_seed,
+        (cfg.eval_seed, cfg.episodes),
         "simplification",
         progress,
     )?;
@@ -286,14 +311,14 @@ fn evolve_ranked(
     Ok((evolution, ranking))
 }
 
-/// The simplification series of `evolution`, each level evaluated on `cfg.episodes`
-/// episodes from `seed` (not evaluated without an environment).
+/// The simplification series of `evolution`, each level evaluated on `episodes` episodes
+/// from `seed` (not evaluated without an environment).
 fn evaluated_series(
     cfg: &DeriveConfig,
     evolution: &Evolution,
     data: &Samples<'_>,
     meta: &PolicyMeta,
-    seed: u64,
+    (seed, episodes): (u64, usize),
     stage: &'static str,
     progress: &(dyn Fn(Event) + Sync),
 ) -> Result<Vec<Level>, EfsError> {
@@ -308,7 +333,7 @@ fn evaluated_series(
     let mut eval_err = None;
     let mut evaluate_level = |_k: usize, f: &Fitted| -> Option<f64> {
         let id = cfg.env.as_ref()?;
-        let r = evaluate(id, &cfg.env_options, &f.policy, cfg.episodes, seed);
+        let r = evaluate(id, &cfg.env_options, &f.policy, episodes, seed);
         progress(Event::Tick);
         r.map_err(|e| eval_err = Some(e)).ok()
     };
