@@ -3,10 +3,10 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 1137d9915017939671c253e420ac1d2ead73bce84188401ba7488ab5de2a5210
+// policy digest:    sha256 c5cd9d02cfff74787ce7cb9baac9fbc6e917a32b8a070ae7b25de09b0724ae92
 // environment:      acrobot
 // operator set:     add, sub, mul, div, max, min, log2, ln, square, sin
-// evaluated reward: -84.55 (mean over 100 episodes)
+// evaluated reward: -78.43 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:cdeec49e07553ee7)"
 // dataset digest:   "357071c0eab5f8ce469113d2bf5d537331d2ea9c0b8a2978f60b6e97cf38fca0"

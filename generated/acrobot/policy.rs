@@ -3,10 +3,10 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 1137d9915017939671c253e420ac1d2ead73bce84188401ba7488ab5de2a5210
+// policy digest:    sha256 c5cd9d02cfff74787ce7cb9baac9fbc6e917a32b8a070ae7b25de09b0724ae92
 // environment:      acrobot
 // operator set:     add, sub, mul, div, max, min, log2, ln, square, sin
-// evaluated reward: -84.55 (mean over 100 episodes)
+// evaluated reward: -78.43 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:cdeec49e07553ee7)"
 // dataset digest:   "357071c0eab5f8ce469113d2bf5d537331d2ea9c0b8a2978f60b6e97cf38fca0"
@@ -45,78 +45,86 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     let theta1_dot = obs[4];
     let theta2_dot = obs[5];
 
-    // max(sin_theta1, theta2_dot)
-    let t0 = max(sin_theta1, theta2_dot);
-    let t1 = protected_ln(theta2_dot);
-    // theta1_dot + ln(theta2_dot)
-    let t2 = theta1_dot + t1;
-    let t3 = min(cos_theta1, sin_theta2);
-    // max(min(cos_theta1, sin_theta2), theta2_dot)
-    let t4 = max(t3, theta2_dot);
-    // log2(max(min(cos_theta1, sin_theta2), theta2_dot))
-    let t5 = protected_log2(t4);
-    // sin(theta1_dot)
-    let t6 = f64::sin(theta1_dot);
-    let t7 = f64::sin(cos_theta2);
-    // sin(cos_theta2) + sin(theta1_dot)
-    let t8 = t7 + t6;
-    let t9 = protected_div(sin_theta2, cos_theta1);
-    // sin(sin_theta2 / cos_theta1)
-    let t10 = f64::sin(t9);
-    let t11 = cos_theta2 + t7;
-    let t12 = theta1_dot * theta1_dot;
-    // (cos_theta2 + sin(cos_theta2)) * square(theta1_dot)
-    let t13 = t11 * t12;
-    // min(sin(cos_theta2), cos_theta2)
-    let t14 = min(t7, cos_theta2);
-    // min(sin(cos_theta2), cos_theta2) + sin(cos_theta2)
-    let t15 = t14 + t7;
-    let t16 = max(theta1_dot, t12);
-    // theta1_dot + max(theta1_dot, square(theta1_dot))
-    let t17 = theta1_dot + t16;
-    // sin(min(sin(cos_theta2), cos_theta2))
-    let t18 = f64::sin(t14);
-    // sin(sin(min(sin(cos_theta2), cos_theta2)))
-    let t19 = f64::sin(t18);
-    // theta1_dot + theta1_dot
-    let t20 = theta1_dot + theta1_dot;
-    // max(theta1_dot, cos_theta2)
-    let t21 = max(theta1_dot, cos_theta2);
-    let t22 = max(cos_theta2, sin_theta1);
-    // max(cos_theta2, sin_theta1) - max(theta1_dot, cos_theta2)
-    let t23 = t22 - t21;
-    // theta2_dot * cos_theta1
-    let t24 = theta2_dot * cos_theta1;
-    // sin(sin(theta1_dot))
-    let t25 = f64::sin(t6);
-    // square(max(theta1_dot, cos_theta2))
-    let t26 = t21 * t21;
-    let t27 = min(sin_theta2, cos_theta1);
-    // min(square(max(theta1_dot, cos_theta2)), min(sin_theta2, cos_theta1))
-    let t28 = min(t26, t27);
+    // theta2_dot + sin_theta1
+    let t0 = theta2_dot + sin_theta1;
+    let t1 = min(sin_theta2, theta2_dot);
+    let t2 = protected_ln(t1);
+    // ln(min(sin_theta2, theta2_dot)) - theta2_dot
+    let t3 = t2 - theta2_dot;
+    // max(theta1_dot, theta1_dot)
+    let t4 = max(theta1_dot, theta1_dot);
+    // min(cos_theta1, theta2_dot + sin_theta1)
+    let t5 = min(cos_theta1, t0);
+    // cos_theta2 + min(sin_theta2, theta2_dot)
+    let t6 = cos_theta2 + t1;
+    // sin(max(theta1_dot, theta1_dot))
+    let t7 = f64::sin(t4);
+    let t8 = protected_log2(t1);
+    let t9 = min(t8, theta2_dot);
+    // min(log2(min(sin_theta2, theta2_dot)), theta2_dot) * theta1_dot
+    let t10 = t9 * theta1_dot;
+    // max(theta1_dot, cos_theta1)
+    let t11 = max(theta1_dot, cos_theta1);
+    // sin(max(theta1_dot, cos_theta1))
+    let t12 = f64::sin(t11);
+    // sin(cos_theta2)
+    let t13 = f64::sin(cos_theta2);
+    // sin(cos_theta1)
+    let t14 = f64::sin(cos_theta1);
+    // max(max(theta1_dot, cos_theta1), sin(cos_theta1))
+    let t15 = max(t11, t14);
+    let t16 = protected_log2(theta2_dot);
+    let t17 = cos_theta2 + t16;
+    // max(cos_theta2 + log2(theta2_dot), max(theta1_dot, cos_theta1))
+    let t18 = max(t17, t11);
+    // ln(cos_theta2 + log2(theta2_dot))
+    let t19 = protected_ln(t17);
+    // max(cos_theta1, theta2_dot)
+    let t20 = max(cos_theta1, theta2_dot);
+    // square(max(cos_theta1, theta2_dot))
+    let t21 = t20 * t20;
+    let t22 = cos_theta1 - theta1_dot;
+    let t23 = t14 - theta2_dot;
+    // sin(cos_theta1) - theta2_dot - (cos_theta1 - theta1_dot)
+    let t24 = t23 - t22;
+    let t25 = f64::sin(sin_theta1);
+    let t26 = f64::sin(t25);
+    // sin(cos_theta1) - theta2_dot - sin(sin(sin_theta1))
+    let t27 = t23 - t26;
+    // log2(cos_theta1 - theta1_dot)
+    let t28 = protected_log2(t22);
+    // theta2_dot * log2(cos_theta1 - theta1_dot)
+    let t29 = theta2_dot * t28;
+    // cos_theta1 * sin_theta2
+    let t30 = cos_theta1 * sin_theta2;
+    let t31 = cos_theta1 + theta1_dot;
+    // log2(cos_theta1 + theta1_dot)
+    let t32 = protected_log2(t31);
 
     // 0: torque_neg
-    let s0 = 0.47616309204361595 + 0.041612510822295466 * cos_theta1
-        - 0.05153370940137494 * sin_theta1 + 0.180899153863843 * cos_theta2
-        + 0.05332117637813385 * sin_theta2 + 0.03610721510874809 * theta1_dot
-        - 0.028416714078631534 * theta2_dot + 0.04033382098648751 * t0
-        + 0.02058805007838056 * t2 - 0.06792026853229081 * t4 - 0.03121177681134557 * t5
-        + 0.4088482261700516 * t6 - 0.1490140140810527 * t8 + 0.07492684749011495 * t10;
+    let s0 = 0.49990378096217863 + 0.09552815272503346 * cos_theta1
+        + 0.05200884388061945 * sin_theta1 - 0.07087911162380738 * cos_theta2
+        - 0.018103088429661573 * sin_theta2 - 0.015872377242198466 * t0
+        + 0.033236546877532136 * t3 + 0.07398119758327029 * t4 - 0.13829509102047366 * t5
+        + 0.13831607949465044 * t6 + 0.24251681417822005 * t7
+        + 0.008649120080231784 * t10;
     // 1: torque_zero
-    let s1 = 0.009841802235399415 - 0.02141977581788067 * cos_theta1
-        + 0.04943425388424344 * sin_theta1 + 1.805050279471926 * cos_theta2
-        + 0.01344118676938255 * sin_theta2 + 0.017135385002489196 * theta1_dot
-        + 0.01905522214739099 * theta2_dot - 0.0025094911464750864 * t13
-        - 4.761379093474121 * t14 - 2.4830580269073756 * t15 + 0.004584000742492471 * t17
-        + 15.604788123905612 * t18 - 7.72087207357633 * t19;
+    let s1 = 0.021559647362856323 + 0.43079055357269586 * cos_theta1
+        + 0.042288652684090766 * sin_theta1 - 0.408270395247856 * cos_theta2
+        + 0.0026343346681851213 * sin_theta2 + 0.008588166993540952 * theta1_dot
+        + 0.030721824865355463 * theta2_dot - 0.04611815227969748 * t12
+        + 0.3942670043220579 * t13 + 1.2042140198312263 * t15 - 1.1938941603206512 * t11
+        + 0.0437108538634779 * t18 - 0.47233504894061246 * t14
+        - 0.013487540105111611 * t19 + 0.0005040337282162326 * t21
+        - 0.03432913236898815 * t20;
     // 2: torque_pos
-    let s2 = 0.3797830931696145 + 0.04974824843436193 * cos_theta1
-        - 0.029882752754376615 * sin_theta1 + 0.013344362463348313 * cos_theta2
-        + 0.04888854440591653 * sin_theta2 + 0.03333900159517207 * theta2_dot
-        - 0.04566359565402382 * t20 - 0.0027230044829744515 * t21
-        + 0.04016207685952298 * t23 + 0.002328617445481295 * t24
-        - 1.5961245172422371 * t25 + 1.1764850410455585 * t6 + 0.014342370974383805 * t26
-        - 0.16992594607659092 * t28;
+    let s2 = 0.4673417148481827 - 0.09971145825817809 * cos_theta1
+        + 0.17318199385796335 * sin_theta1 + 0.006978280719411965 * cos_theta2
+        + 0.06325031354961261 * sin_theta2 - 0.04113328326666544 * theta1_dot
+        + 0.1205358993675456 * theta2_dot - 0.06625706966502234 * t24
+        + 0.13372857520611153 * t27 - 0.022929516066191837 * t29
+        - 0.1602013817158701 * t30 + 0.06850088635297621 * t28
+        - 0.059764590948490154 * t32;
     [s0, s1, s2]
 }
 
@@ -131,11 +139,6 @@ pub fn act(obs: &[f64; N_OBS]) -> usize {
         }
     }
     best
-}
-
-/// `a` if `|b| < 1e-6`, else `a / b`.
-fn protected_div(a: f64, b: f64) -> f64 {
-    if f64::abs(b) < 1e-6 { a } else { a / b }
 }
 
 /// `b` if `b > a`, else `a` (a NaN in `b` never wins).

@@ -3,10 +3,10 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 0aa2c44ef73225efcdacb508b8a216c0c77396ab7f051041f14b97e90453efe4
+// policy digest:    sha256 88a41cdebca21dacf0549914659b519b18fd98934885804761926121b0f48059
 // environment:      mountaincar
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -114.0 (mean over 100 episodes)
+// evaluated reward: -102.65 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -39,6 +39,12 @@
 #error "FLT_EVAL_METHOD must be 0 (no excess precision, e.g. SSE2 rather than x87)"
 #endif
 
+// a if |b| < 1e-6 else a / b
+static inline double efs_protected_div(double a, double b)
+{
+    return fabs(b) < 1e-6 ? a : a / b;
+}
+
 // b if b > a else a (a NaN in b never wins)
 static inline double efs_max(double a, double b)
 {
@@ -58,45 +64,67 @@ static inline double efs_protected_log2(double a)
     return m < 1e-6 ? 0.0 : log2(m);
 }
 
-// 0 if |a| < 1e-6 else log10(|a|)
-static inline double efs_protected_log10(double a)
-{
-    const double m = fabs(a);
-    return m < 1e-6 ? 0.0 : log10(m);
-}
-
 void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNTAINCAR_N_ACTIONS])
 {
     const double position = obs[0];
     const double velocity = obs[1];
 
-    const double t0 = efs_protected_log10(position);
-    // max(velocity, log10(position))
-    const double t1 = efs_max(velocity, t0);
-    const double t2 = efs_protected_log2(position);
+    const double t0 = velocity * velocity;
+    const double t1 = efs_protected_log2(t0);
+    // log2(square(velocity)) * velocity
+    const double t2 = t1 * velocity;
+    // logistic(log2(square(velocity)) * velocity)
     const double t3 = efs_logistic(t2);
-    // velocity * logistic(log2(position))
-    const double t4 = velocity * t3;
-    // position * velocity
+    // square(velocity) - velocity
+    const double t4 = t0 - velocity;
     const double t5 = position * velocity;
-    // square(velocity)
-    const double t6 = velocity * velocity;
-    const double t7 = velocity * position;
-    const double t8 = efs_logistic(t7);
-    // logistic(velocity * position) * velocity
-    const double t9 = t8 * velocity;
-    const double t10 = efs_logistic(t9);
-    // logistic(logistic(logistic(velocity * position) * velocity))
-    const double t11 = efs_logistic(t10);
-    // abs(logistic(logistic(velocity * position) * velocity))
-    const double t12 = fabs(t10);
+    const double t6 = efs_logistic(t5);
+    // velocity * logistic(position * velocity)
+    const double t7 = velocity * t6;
+    // logistic(position * velocity) + velocity
+    const double t8 = t6 + velocity;
+    // max(velocity * logistic(position * velocity), velocity)
+    const double t9 = efs_max(t7, velocity);
+    const double t10 = position + position;
+    // position * velocity * (position + position)
+    const double t11 = t5 * t10;
+    const double t12 = t6 * t6;
+    // square(square(logistic(position * velocity)))
+    const double t13 = t12 * t12;
+    const double t14 = efs_protected_log2(t12);
+    const double t15 = efs_protected_log2(t14);
+    // log2(log2(log2(square(logistic(position * velocity)))))
+    const double t16 = efs_protected_log2(t15);
+    const double t17 = efs_logistic(velocity);
+    const double t18 = efs_protected_log2(position);
+    // max(log2(position), position)
+    const double t19 = efs_max(t18, position);
+    // max(logistic(velocity), max(log2(position), position))
+    const double t20 = efs_max(t17, t19);
+    // square(logistic(velocity))
+    const double t21 = t17 * t17;
+    const double t22 = fabs(velocity);
+    const double t23 = efs_logistic(t22);
+    const double t24 = efs_protected_log2(t23);
+    // log2(logistic(abs(velocity))) / square(logistic(velocity))
+    const double t25 = efs_protected_div(t24, t21);
+    const double t26 = efs_protected_div(t22, t17);
+    // logistic(velocity) + abs(velocity) / logistic(velocity)
+    const double t27 = t17 + t26;
+    const double t28 = velocity + position;
+    // max(log2(position), velocity + position)
+    const double t29 = efs_max(t18, t28);
+    // logistic(max(log2(position), velocity + position))
+    const double t30 = efs_logistic(t29);
+    // logistic(abs(velocity)) - max(log2(position), position)
+    const double t31 = t23 - t19;
 
     // 0: accel_left
-    scores[0] = 0.7961903104589073 + 0.6036031115247495 * position - 35.25082125817252 * t1 - 21.778929027419476 * t4 - 27.434266520674967 * t5 + 366.2780057736706 * t6;
+    scores[0] = 141193.55695803187 + 1.2159343907871663 * position + 130727.2334194253 * velocity + 1668.8956349718499 * t3 - 414.7820856016296 * t2 - 268.45537083043024 * t4 + 11725.692112045263 * t7 - 136980.19438101005 * t8 + 84.78377307747961 * t9 - 37.94166370722729 * t11 - 1176589.1201648442 * t13 - 120680.8098769782 * t16;
     // 1: no_accel
     scores[1] = 1.9213134785327424e-5 - 0.0005181037284023454 * position - 0.0030876775209188172 * velocity;
     // 2: accel_right
-    scores[2] = -1812234.6908036203 - 0.44614350965120786 * position - 827.0504471486266 * velocity - 377472.45617986616 * t11 + 4094392.424839302 * t12 - 999705.6545655042 * t9;
+    scores[2] = 2737738.9991892986 - 0.7206600439454666 * position + 1848349.4701401433 * velocity - 4071364.879881828 * t20 - 2720782.5155335013 * t21 - 45979.18557413602 * t25 + 134619.60990991528 * t27 + 217.67897477280934 * t30 - 50.70255741433286 * t29 - 546393.4746215957 * t19 - 546391.5460573607 * t31;
 }
 
 int mountaincar_act(const double obs[MOUNTAINCAR_N_OBS])

@@ -4,10 +4,10 @@
 #
 # controller:       mountaincar
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 0aa2c44ef73225efcdacb508b8a216c0c77396ab7f051041f14b97e90453efe4
+# policy digest:    sha256 88a41cdebca21dacf0549914659b519b18fd98934885804761926121b0f48059
 # environment:      mountaincar
 # operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-# evaluated reward: -114.0 (mean over 100 episodes)
+# evaluated reward: -102.65 (mean over 100 episodes)
 # seed:             1
 # teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 # dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -42,6 +42,11 @@ _OBSERVATIONS = ("position", "velocity")
 _ACTIONS = ("accel_left", "no_accel", "accel_right")
 
 
+def _protected_div(a: float, b: float) -> float:
+    # a if |b| < 1e-6 else a / b
+    return a if abs(b) < 1e-6 else a / b
+
+
 def _max(a: float, b: float) -> float:
     # b if b > a else a (a NaN in b never wins)
     return b if b > a else a
@@ -62,12 +67,6 @@ def _protected_log2(a: float) -> float:
     return 0.0 if m < 1e-6 else math.log2(m)
 
 
-def _protected_log10(a: float) -> float:
-    # 0 if |a| < 1e-6 else log10(|a|)
-    m = abs(a)
-    return 0.0 if m < 1e-6 else math.log10(m)
-
-
 def scores(obs) -> list[float]:
     """Every action's score for one observation (a sequence of N_OBS numbers)."""
     if len(obs) != N_OBS:
@@ -75,33 +74,62 @@ def scores(obs) -> list[float]:
     position = float(obs[0])
     velocity = float(obs[1])
 
-    t0 = _protected_log10(position)
-    # max(velocity, log10(position))
-    t1 = _max(velocity, t0)
-    t2 = _protected_log2(position)
+    t0 = velocity * velocity
+    t1 = _protected_log2(t0)
+    # log2(square(velocity)) * velocity
+    t2 = t1 * velocity
+    # logistic(log2(square(velocity)) * velocity)
     t3 = _logistic(t2)
-    # velocity * logistic(log2(position))
-    t4 = velocity * t3
-    # position * velocity
+    # square(velocity) - velocity
+    t4 = t0 - velocity
     t5 = position * velocity
-    # square(velocity)
-    t6 = velocity * velocity
-    t7 = velocity * position
-    t8 = _logistic(t7)
-    # logistic(velocity * position) * velocity
-    t9 = t8 * velocity
-    t10 = _logistic(t9)
-    # logistic(logistic(logistic(velocity * position) * velocity))
-    t11 = _logistic(t10)
-    # abs(logistic(logistic(velocity * position) * velocity))
-    t12 = abs(t10)
+    t6 = _logistic(t5)
+    # velocity * logistic(position * velocity)
+    t7 = velocity * t6
+    # logistic(position * velocity) + velocity
+    t8 = t6 + velocity
+    # max(velocity * logistic(position * velocity), velocity)
+    t9 = _max(t7, velocity)
+    t10 = position + position
+    # position * velocity * (position + position)
+    t11 = t5 * t10
+    t12 = t6 * t6
+    # square(square(logistic(position * velocity)))
+    t13 = t12 * t12
+    t14 = _protected_log2(t12)
+    t15 = _protected_log2(t14)
+    # log2(log2(log2(square(logistic(position * velocity)))))
+    t16 = _protected_log2(t15)
+    t17 = _logistic(velocity)
+    t18 = _protected_log2(position)
+    # max(log2(position), position)
+    t19 = _max(t18, position)
+    # max(logistic(velocity), max(log2(position), position))
+    t20 = _max(t17, t19)
+    # square(logistic(velocity))
+    t21 = t17 * t17
+    t22 = abs(velocity)
+    t23 = _logistic(t22)
+    t24 = _protected_log2(t23)
+    # log2(logistic(abs(velocity))) / square(logistic(velocity))
+    t25 = _protected_div(t24, t21)
+    t26 = _protected_div(t22, t17)
+    # logistic(velocity) + abs(velocity) / logistic(velocity)
+    t27 = t17 + t26
+    t28 = velocity + position
+    # max(log2(position), velocity + position)
+    t29 = _max(t18, t28)
+    # logistic(max(log2(position), velocity + position))
+    t30 = _logistic(t29)
+    # logistic(abs(velocity)) - max(log2(position), position)
+    t31 = t23 - t19
 
     # 0: accel_left
-    s0 = 0.7961903104589073 + 0.6036031115247495 * position - 35.25082125817252 * t1 - 21.778929027419476 * t4 - 27.434266520674967 * t5 + 366.2780057736706 * t6
+    s0 = 141193.55695803187 + 1.2159343907871663 * position + 130727.2334194253 * velocity + 1668.8956349718499 * t3 - 414.7820856016296 * t2 - 268.45537083043024 * t4 + 11725.692112045263 * t7 - 136980.19438101005 * t8 + 84.78377307747961 * t9 - 37.94166370722729 * t11 - 1176589.1201648442 * t13 - 120680.8098769782 * t16
     # 1: no_accel
     s1 = 1.9213134785327424e-5 - 0.0005181037284023454 * position - 0.0030876775209188172 * velocity
     # 2: accel_right
-    s2 = -1812234.6908036203 - 0.44614350965120786 * position - 827.0504471486266 * velocity - 377472.45617986616 * t11 + 4094392.424839302 * t12 - 999705.6545655042 * t9
+    s2 = 2737738.9991892986 - 0.7206600439454666 * position + 1848349.4701401433 * velocity - 4071364.879881828 * t20 - 2720782.5155335013 * t21 - 45979.18557413602 * t25 + 134619.60990991528 * t27 + 217.67897477280934 * t30 - 50.70255741433286 * t29 - 546393.4746215957 * t19 - 546391.5460573607 * t31
     return [s0, s1, s2]
 
 

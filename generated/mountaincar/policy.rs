@@ -3,10 +3,10 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 0aa2c44ef73225efcdacb508b8a216c0c77396ab7f051041f14b97e90453efe4
+// policy digest:    sha256 88a41cdebca21dacf0549914659b519b18fd98934885804761926121b0f48059
 // environment:      mountaincar
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -114.0 (mean over 100 episodes)
+// evaluated reward: -102.65 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -37,37 +37,71 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     let position = obs[0];
     let velocity = obs[1];
 
-    let t0 = protected_log10(position);
-    // max(velocity, log10(position))
-    let t1 = max(velocity, t0);
-    let t2 = protected_log2(position);
+    let t0 = velocity * velocity;
+    let t1 = protected_log2(t0);
+    // log2(square(velocity)) * velocity
+    let t2 = t1 * velocity;
+    // logistic(log2(square(velocity)) * velocity)
     let t3 = logistic(t2);
-    // velocity * logistic(log2(position))
-    let t4 = velocity * t3;
-    // position * velocity
+    // square(velocity) - velocity
+    let t4 = t0 - velocity;
     let t5 = position * velocity;
-    // square(velocity)
-    let t6 = velocity * velocity;
-    let t7 = velocity * position;
-    let t8 = logistic(t7);
-    // logistic(velocity * position) * velocity
-    let t9 = t8 * velocity;
-    let t10 = logistic(t9);
-    // logistic(logistic(logistic(velocity * position) * velocity))
-    let t11 = logistic(t10);
-    // abs(logistic(logistic(velocity * position) * velocity))
-    let t12 = f64::abs(t10);
+    let t6 = logistic(t5);
+    // velocity * logistic(position * velocity)
+    let t7 = velocity * t6;
+    // logistic(position * velocity) + velocity
+    let t8 = t6 + velocity;
+    // max(velocity * logistic(position * velocity), velocity)
+    let t9 = max(t7, velocity);
+    let t10 = position + position;
+    // position * velocity * (position + position)
+    let t11 = t5 * t10;
+    let t12 = t6 * t6;
+    // square(square(logistic(position * velocity)))
+    let t13 = t12 * t12;
+    let t14 = protected_log2(t12);
+    let t15 = protected_log2(t14);
+    // log2(log2(log2(square(logistic(position * velocity)))))
+    let t16 = protected_log2(t15);
+    let t17 = logistic(velocity);
+    let t18 = protected_log2(position);
+    // max(log2(position), position)
+    let t19 = max(t18, position);
+    // max(logistic(velocity), max(log2(position), position))
+    let t20 = max(t17, t19);
+    // square(logistic(velocity))
+    let t21 = t17 * t17;
+    let t22 = f64::abs(velocity);
+    let t23 = logistic(t22);
+    let t24 = protected_log2(t23);
+    // log2(logistic(abs(velocity))) / square(logistic(velocity))
+    let t25 = protected_div(t24, t21);
+    let t26 = protected_div(t22, t17);
+    // logistic(velocity) + abs(velocity) / logistic(velocity)
+    let t27 = t17 + t26;
+    let t28 = velocity + position;
+    // max(log2(position), velocity + position)
+    let t29 = max(t18, t28);
+    // logistic(max(log2(position), velocity + position))
+    let t30 = logistic(t29);
+    // logistic(abs(velocity)) - max(log2(position), position)
+    let t31 = t23 - t19;
 
     // 0: accel_left
-    let s0 = 0.7961903104589073 + 0.6036031115247495 * position - 35.25082125817252 * t1
-        - 21.778929027419476 * t4 - 27.434266520674967 * t5 + 366.2780057736706 * t6;
+    let s0 = 141193.55695803187 + 1.2159343907871663 * position
+        + 130727.2334194253 * velocity + 1668.8956349718499 * t3 - 414.7820856016296 * t2
+        - 268.45537083043024 * t4 + 11725.692112045263 * t7 - 136980.19438101005 * t8
+        + 84.78377307747961 * t9 - 37.94166370722729 * t11 - 1176589.1201648442 * t13
+        - 120680.8098769782 * t16;
     // 1: no_accel
     let s1 = 1.9213134785327424e-5 - 0.0005181037284023454 * position
         - 0.0030876775209188172 * velocity;
     // 2: accel_right
-    let s2 = -1812234.6908036203 - 0.44614350965120786 * position
-        - 827.0504471486266 * velocity - 377472.45617986616 * t11
-        + 4094392.424839302 * t12 - 999705.6545655042 * t9;
+    let s2 = 2737738.9991892986 - 0.7206600439454666 * position
+        + 1848349.4701401433 * velocity - 4071364.879881828 * t20
+        - 2720782.5155335013 * t21 - 45979.18557413602 * t25 + 134619.60990991528 * t27
+        + 217.67897477280934 * t30 - 50.70255741433286 * t29 - 546393.4746215957 * t19
+        - 546391.5460573607 * t31;
     [s0, s1, s2]
 }
 
@@ -84,6 +118,11 @@ pub fn act(obs: &[f64; N_OBS]) -> usize {
     best
 }
 
+/// `a` if `|b| < 1e-6`, else `a / b`.
+fn protected_div(a: f64, b: f64) -> f64 {
+    if f64::abs(b) < 1e-6 { a } else { a / b }
+}
+
 /// `b` if `b > a`, else `a` (a NaN in `b` never wins).
 fn max(a: f64, b: f64) -> f64 {
     if b > a { b } else { a }
@@ -98,10 +137,4 @@ fn logistic(a: f64) -> f64 {
 fn protected_log2(a: f64) -> f64 {
     let m = f64::abs(a);
     if m < 1e-6 { 0.0 } else { f64::log2(m) }
-}
-
-/// `0` if `|a| < 1e-6`, else `log10 |a|`.
-fn protected_log10(a: f64) -> f64 {
-    let m = f64::abs(a);
-    if m < 1e-6 { 0.0 } else { f64::log10(m) }
 }
