@@ -1,29 +1,15 @@
 //! The command line, run as a user runs it.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
+use common::{root, stderr, stdout};
 
+/// The thread count is left to rayon here, as a user leaves it.
 fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_efs-codegen"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .unwrap()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8(o.stdout.clone()).unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8(o.stderr.clone()).unwrap()
+    common::command(args).output().unwrap()
 }
 
 /// `eval --exact` of `examples/policies/all_ops.json` on `all_ops_obs.csv`, as computed by the
@@ -173,6 +159,8 @@ fn reference(rel: &str) -> String {
 
 #[test]
 fn env_check_replays_references_and_fails_on_deviation() {
+    let check =
+        |env: &str, reference: &str| run(&["env", "check", "--env", env, "--reference", reference]);
     for (env, file) in [
         ("mountaincar", "classic_control/mountaincar.csv"),
         (
@@ -180,14 +168,7 @@ fn env_check_replays_references_and_fails_on_deviation() {
             "industrial_benchmark/ib_p080_push_fatigue.csv",
         ),
     ] {
-        let o = run(&[
-            "env",
-            "check",
-            "--env",
-            env,
-            "--reference",
-            &reference(file),
-        ]);
+        let o = check(env, &reference(file));
         assert!(o.status.success(), "{env}: {}", stderr(&o));
         assert!(
             stdout(&o).ends_with("OK: every value matches bit for bit\n"),
@@ -208,14 +189,7 @@ fn env_check_replays_references_and_fails_on_deviation() {
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("mc.csv");
     std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
-    let o = run(&[
-        "env",
-        "check",
-        "--env",
-        "mountaincar",
-        "--reference",
-        bad.to_str().unwrap(),
-    ]);
+    let o = check("mountaincar", bad.to_str().unwrap());
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stderr(&o).contains("the replay deviates from the reference"),
@@ -223,14 +197,7 @@ fn env_check_replays_references_and_fails_on_deviation() {
         stderr(&o)
     );
     assert!(stdout(&o).contains("after_velocity"), "{}", stdout(&o));
-    let o = run(&[
-        "env",
-        "check",
-        "--env",
-        "acrobot",
-        "--reference",
-        bad.to_str().unwrap(),
-    ]);
+    let o = check("acrobot", bad.to_str().unwrap());
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stderr(&o).contains("this is a mountaincar trajectory, not acrobot"),
@@ -304,12 +271,7 @@ fn derive_writes_a_deterministic_policy_and_report() {
         .collect()
     };
     let run_with = |threads: &str, out: &Path| {
-        let o = Command::new(env!("CARGO_BIN_EXE_efs-codegen"))
-            .args(args(out))
-            .env("RAYON_NUM_THREADS", threads)
-            .current_dir(root())
-            .output()
-            .unwrap();
+        let o = common::run_with(&args(out), threads);
         assert!(o.status.success(), "{}", stderr(&o));
         serde_json::from_str::<serde_json::Value>(&stdout(&o)).unwrap()
     };
@@ -356,11 +318,10 @@ fn derive_writes_a_deterministic_policy_and_report() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A fresh directory for one `emit` test.
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("efs-cli-emit-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    common::temp("efs-cli-emit", name)
 }
 
 fn read(p: &Path) -> String {

@@ -1,49 +1,31 @@
 //! `derive --data` with `--action-map`, and the fallback to the heuristic, run as a user
 //! runs them.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
+use common::{fails, ok, run};
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_efs-codegen"))
-        .args(args)
-        .env("RAYON_NUM_THREADS", "1")
-        .current_dir(root())
-        .output()
-        .unwrap()
-}
-
-fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "failed: {}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout.clone()).unwrap()
-}
-
-fn fails(o: &Output) -> String {
-    assert!(
-        !o.status.success(),
-        "should fail: {}",
-        String::from_utf8_lossy(&o.stdout)
-    );
-    String::from_utf8(o.stderr.clone()).unwrap()
-}
-
+/// A fresh directory for one test.
 fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("efs-cli-derive-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::temp("efs-cli-derive", tag)
+}
+
+/// `derive --env mountaincar --data log <options> --out out`: learning from the log of
+/// [`write_log`].
+fn derive_from(log: &Path, options: &[&str], out: &Path) -> Output {
+    let mut args = vec![
+        "derive",
+        "--env",
+        "mountaincar",
+        "--data",
+        log.to_str().unwrap(),
+    ];
+    args.extend(options);
+    args.extend(["--out", out.to_str().unwrap()]);
+    run(&args)
 }
 
 /// The environment action of the rule the data follows: push in the direction of motion.
@@ -77,24 +59,21 @@ fn derive_from_permuted_labels_with_an_action_map() {
     let out = dir.join("policy");
     // label 0 → action 2, label 1 → action 0, label 2 → action 1 (the inverse of LABEL).
     let map = "2,0,1";
-    ok(&run(&[
-        "derive",
-        "--env",
-        "mountaincar",
-        "--data",
-        log.to_str().unwrap(),
-        "--action-map",
-        map,
-        "--no-opsearch",
-        "--generations",
-        "4",
-        "--episodes",
-        "5",
-        "--seed",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-    ]));
+    ok(&derive_from(
+        &log,
+        &[
+            "--action-map",
+            map,
+            "--no-opsearch",
+            "--generations",
+            "4",
+            "--episodes",
+            "5",
+            "--seed",
+            "2",
+        ],
+        &out,
+    ));
     let text = std::fs::read_to_string(out.join("policy.json")).unwrap();
     assert!(
         text.contains(r#""action_map": "0:2,1:0,2:1""#),
@@ -139,17 +118,7 @@ fn derive_from_permuted_labels_with_an_action_map() {
         "{c}"
     );
     // A map that does not fit the environment is refused before any work.
-    let e = fails(&run(&[
-        "derive",
-        "--env",
-        "mountaincar",
-        "--data",
-        log.to_str().unwrap(),
-        "--action-map",
-        "0,1,3",
-        "--out",
-        out.to_str().unwrap(),
-    ]));
+    let e = fails(&derive_from(&log, &["--action-map", "0,1,3"], &out));
     assert!(
         e.contains("--action-map: action map item 3: action 3 is out of range"),
         "{e}"
@@ -176,20 +145,11 @@ fn a_policy_with_a_bad_action_map_is_refused() {
     let out = dir.join("policy");
     // Derive without a map: the labels are taken as actions (so this policy acts wrongly,
     // which is what the map is for).
-    ok(&run(&[
-        "derive",
-        "--env",
-        "mountaincar",
-        "--data",
-        log.to_str().unwrap(),
-        "--no-opsearch",
-        "--generations",
-        "2",
-        "--episodes",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-    ]));
+    ok(&derive_from(
+        &log,
+        &["--no-opsearch", "--generations", "2", "--episodes", "2"],
+        &out,
+    ));
     let path = out.join("policy.json");
     let text = std::fs::read_to_string(&path).unwrap();
     assert!(!text.contains("action_map"), "{text}");
@@ -215,24 +175,24 @@ fn a_policy_with_a_bad_action_map_is_refused() {
 fn derive_outside_the_project_warns_that_it_imitates_the_heuristic() {
     let dir = temp("noteacher");
     let out = dir.join("policy");
+    let args = [
+        "derive",
+        "--env",
+        "mountaincar",
+        "--no-opsearch",
+        "--generations",
+        "2",
+        "--episodes",
+        "2",
+        "--data-episodes",
+        "2",
+        "--restarts",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ];
     // No `generated/teachers/` below the working directory: the shipped teacher is missing.
-    let o = Command::new(env!("CARGO_BIN_EXE_efs-codegen"))
-        .args([
-            "derive",
-            "--env",
-            "mountaincar",
-            "--no-opsearch",
-            "--generations",
-            "2",
-            "--episodes",
-            "2",
-            "--data-episodes",
-            "2",
-            "--restarts",
-            "1",
-            "--out",
-        ])
-        .arg(&out)
+    let o = common::command(&args)
         .env("RAYON_NUM_THREADS", "1")
         .current_dir(&dir)
         .output()
@@ -251,23 +211,8 @@ fn derive_outside_the_project_warns_that_it_imitates_the_heuristic() {
         report.contains("| behaviour | built-in heuristic for mountaincar |"),
         "{report}"
     );
-    // With the shipped teacher found (the project root), there is no warning.
-    let o = run(&[
-        "derive",
-        "--env",
-        "mountaincar",
-        "--no-opsearch",
-        "--generations",
-        "2",
-        "--episodes",
-        "2",
-        "--data-episodes",
-        "2",
-        "--restarts",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    // The same run with the shipped teacher found (the project root): no warning.
+    let o = run(&args);
     ok(&o);
     assert!(
         !String::from_utf8_lossy(&o.stderr).contains("warning"),

@@ -1,52 +1,22 @@
 //! `teach`, `collect`, `dataset check` and `env rollout`, run as a user runs them.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
+use std::path::PathBuf;
+use std::process::Output;
 
-fn run_with(args: &[&str], threads: &str) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_efs-codegen"))
-        .args(args)
-        .env("RAYON_NUM_THREADS", threads)
-        .current_dir(root())
-        .output()
-        .unwrap()
-}
+use common::{fails, ok, run, run_with};
 
-fn run(args: &[&str]) -> Output {
-    run_with(args, "1")
-}
-
-fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "failed: {}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout.clone()).unwrap()
-}
-
-fn fails(o: &Output) -> String {
-    assert!(
-        !o.status.success(),
-        "should fail: {}",
-        String::from_utf8_lossy(&o.stdout)
-    );
-    String::from_utf8(o.stderr.clone()).unwrap()
-}
-
+/// A fresh directory for one test.
 fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("efs-cli-teach-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::temp("efs-cli-teach", tag)
+}
+
+/// `env rollout --env env --policy policy <options>`.
+fn rollout(env: &str, policy: &str, options: &[&str]) -> Output {
+    let mut args = vec!["env", "rollout", "--env", env, "--policy", policy];
+    args.extend(options);
+    run(&args)
 }
 
 fn json(s: &str) -> serde_json::Value {
@@ -80,15 +50,9 @@ fn tiny_teacher_end_to_end() {
         .map(|s| s.to_string())
         .collect()
     };
-    let out = ok(&run(&args(a_s)
-        .iter()
-        .map(String::as_str)
-        .collect::<Vec<_>>()));
+    let out = ok(&run(&args(a_s)));
     assert!(out.contains("acrobot: reinforce over 3967 steps"), "{out}");
-    ok(&run_with(
-        &args(b_s).iter().map(String::as_str).collect::<Vec<_>>(),
-        "2",
-    ));
+    ok(&run_with(&args(b_s), "2"));
     let wa = std::fs::read(a.join("teacher.safetensors")).unwrap();
     assert_eq!(
         wa,
@@ -202,73 +166,32 @@ fn tiny_teacher_end_to_end() {
 
 #[test]
 fn builtin_policies_score_what_gymnasium_measured() {
-    let r = json(&ok(&run(&[
-        "env",
-        "rollout",
-        "--env",
-        "mountaincar",
-        "--policy",
-        "heuristic",
-        "--json",
-    ])));
+    let r = json(&ok(&rollout("mountaincar", "heuristic", &["--json"])));
     assert_eq!(r["mean"].as_f64().unwrap(), -120.02);
-    let r = json(&ok(&run(&[
-        "env",
-        "rollout",
-        "--env",
-        "acrobot",
-        "--policy",
-        "heuristic",
-        "--json",
-    ])));
+    let r = json(&ok(&rollout("acrobot", "heuristic", &["--json"])));
     assert_eq!(r["mean"].as_f64().unwrap(), -84.35);
-    let r = json(&ok(&run(&[
-        "env",
-        "rollout",
-        "--env",
+    let r = json(&ok(&rollout(
         "cartpole",
-        "--policy",
         "const:0",
-        "--episodes",
-        "5",
-        "--max-steps",
-        "20",
-        "--json",
-    ])));
+        &["--episodes", "5", "--max-steps", "20", "--json"],
+    )));
     assert_eq!(r["max_steps"], 20);
     assert!(r["mean"].as_f64().unwrap() < 20.0);
-    let e = fails(&run(&[
-        "env", "rollout", "--env", "cartpole", "--policy", "zero",
-    ]));
+    let e = fails(&rollout("cartpole", "zero", &[]));
     assert!(e.contains("`cartpole` has no do-nothing action"), "{e}");
-    let e = fails(&run(&[
-        "env", "rollout", "--env", "cartpole", "--policy", "const:2",
-    ]));
+    let e = fails(&rollout("cartpole", "const:2", &[]));
     assert!(
         e.contains("`const:2`: K must be an action index below 2"),
         "{e}"
     );
-    let e = fails(&run(&[
-        "env",
-        "rollout",
-        "--env",
-        "cartpole",
-        "--policy",
-        "examples/policies/missing.json",
-    ]));
+    let e = fails(&rollout("cartpole", "examples/policies/missing.json", &[]));
     assert!(e.contains("missing.json"), "{e}");
     // A policy file acts through ValidPolicy::act.
-    let r = json(&ok(&run(&[
-        "env",
-        "rollout",
-        "--env",
+    let r = json(&ok(&rollout(
         "cartpole",
-        "--policy",
         "examples/policies/cartpole_linear.json",
-        "--episodes",
-        "5",
-        "--json",
-    ])));
+        &["--episodes", "5", "--json"],
+    )));
     assert!(r["mean"].as_f64().unwrap() > 0.0);
 }
 
@@ -336,45 +259,25 @@ fn dataset_check_with_an_action_map() {
         "position,velocity,action,reward\n-0.5,0.0,-1,-1\n-0.5,0.001,1,-1\n-0.49,0.002,1,-1\n",
     )
     .unwrap();
-    let l = log.to_str().unwrap();
-    let out = ok(&run(&[
-        "dataset",
-        "check",
-        "--env",
-        "mountaincar",
-        "--data",
-        l,
-        "--action-map",
-        "-1:0,0:1,1:2",
-    ]));
+    let check = |options: &[&str]| {
+        let mut args = vec!["dataset", "check", "--env", "mountaincar", "--data"];
+        args.push(log.to_str().unwrap());
+        args.extend(options);
+        run(&args)
+    };
+    let out = ok(&check(&["--action-map", "-1:0,0:1,1:2"]));
     assert!(out.contains("3 rows, 1 episodes"), "{out}");
     assert!(
         out.contains("action accel_left: 1\n  action no_accel: 0\n  action accel_right: 2\n"),
         "{out}"
     );
     assert!(out.contains("action map: -1:0,0:1,1:2"), "{out}");
-    let e = fails(&run(&[
-        "dataset",
-        "check",
-        "--env",
-        "mountaincar",
-        "--data",
-        l,
-    ]));
+    let e = fails(&check(&[]));
     assert!(
         e.contains("log.csv:2: column action: action -1 is out of range"),
         "{e}"
     );
-    let e = fails(&run(&[
-        "dataset",
-        "check",
-        "--env",
-        "mountaincar",
-        "--data",
-        l,
-        "--action-map",
-        "0,5",
-    ]));
+    let e = fails(&check(&["--action-map", "0,5"]));
     assert!(
         e.contains("--action-map: action map item 2: action 5 is out of range"),
         "{e}"

@@ -1,6 +1,8 @@
 //! The SVG figures: statistics against hand-worked values, determinism, what the SVG contains,
 //! degenerate and bad inputs.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use efs_codegen::figures::{
@@ -10,10 +12,7 @@ use efs_codegen::figures::{
 
 /// A fresh directory for one test's files.
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("efs-figures-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    common::temp("efs-figures", name)
 }
 
 fn groups(list: &[(&str, &[f64])]) -> Vec<(String, Vec<f64>)> {

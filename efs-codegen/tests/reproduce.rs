@@ -1,34 +1,11 @@
 //! `efs-codegen reproduce --quick` on CartPole: the report's structure, the statistics, the
 //! figures, and that a second invocation resumes from the saved runs.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
+use std::path::Path;
 
-fn run(args: &[&str], threads: &str) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_efs-codegen"))
-        .args(args)
-        .current_dir(root())
-        .env("RAYON_NUM_THREADS", threads)
-        .output()
-        .unwrap()
-}
-
-fn ok(o: &Output) {
-    assert!(
-        o.status.success(),
-        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status,
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
+use common::{ok, run_with};
 
 /// The rewards of every method in every run, from results.json (timings left out: they
 /// are the only thing allowed to differ between invocations).
@@ -50,7 +27,7 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
     let _ = std::fs::remove_dir_all(&base);
     let out = base.join("a");
     let out_s = out.to_str().unwrap();
-    let o = run(
+    let o = run_with(
         &["reproduce", "--quick", "--envs", "cartpole", "--out", out_s],
         "2",
     );
@@ -142,7 +119,7 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
 
     // A second invocation reuses the saved runs: same results, byte for byte.
     let before = std::fs::read(out.join("results.json")).unwrap();
-    let o = run(
+    let o = run_with(
         &["reproduce", "--quick", "--envs", "cartpole", "--out", out_s],
         "2",
     );
@@ -159,7 +136,7 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
         .unwrap()
         .remove("efs_restarts");
     std::fs::write(&saved, serde_json::to_string_pretty(&r1).unwrap()).unwrap();
-    let o = run(
+    let o = run_with(
         &["reproduce", "--quick", "--envs", "cartpole", "--out", out_s],
         "1",
     );
@@ -181,7 +158,7 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
 
     // A fresh run on one thread gives the same rewards as on two.
     let out1 = base.join("b");
-    let o = run(
+    let o = run_with(
         &[
             "reproduce",
             "--quick",
@@ -204,14 +181,14 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
 
 #[test]
 fn reproduce_rejects_bad_arguments() {
-    let o = run(&["reproduce", "--envs", "pong", "--quick"], "1");
+    let o = run_with(&["reproduce", "--envs", "pong", "--quick"], "1");
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("unknown environment `pong`"), "{err}");
-    let o = run(&["reproduce", "--runs", "0", "--quick"], "1");
+    let o = run_with(&["reproduce", "--runs", "0", "--quick"], "1");
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("at least 1"));
-    let o = run(
+    let o = run_with(
         &[
             "reproduce",
             "--envs",

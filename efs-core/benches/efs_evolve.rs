@@ -3,51 +3,22 @@
 //! paper's Table 8 (Python: CartPole 179.5 s, Acrobot 50.5 s, MountainCar 20.9 s,
 //! Industrial Benchmark 1014.5 s).
 //!
-//! `cargo bench -p efs-core --bench efs_evolve`. The behaviour comes from simple heuristic
-//! teachers (the running time depends on the number of rows and actions, not on who acted).
+//! `cargo bench -p efs-core --bench efs_evolve`. The behaviour comes from the simple rule
+//! teachers of `common/teachers.rs` (the running time depends on the number of rows and
+//! actions, not on who acted).
+
+mod common;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use efs_core::efs::derive::protocol_env_options;
-use efs_core::efs::{EfsParams, Recording, evolve_all};
-use efs_core::env;
-
-type Teacher = fn(&[f64]) -> usize;
-
-fn cartpole(o: &[f64]) -> usize {
-    usize::from(0.1 * o[0] + 0.5 * o[1] + 3.0 * o[2] + o[3] > 0.0)
-}
-fn acrobot(o: &[f64]) -> usize {
-    if o[5] > 0.0 { 2 } else { 0 }
-}
-fn mountaincar(o: &[f64]) -> usize {
-    if o[1] >= 0.0 { 2 } else { 0 }
-}
-/// A varied Industrial Benchmark behaviour: the action depends on the observation.
-fn ib(o: &[f64]) -> usize {
-    ((o[1] * 7.0 + o[2] * 3.0 + o[3]) as i64).rem_euclid(27) as usize
-}
+use efs_core::efs::{EfsParams, evolve_all};
 
 fn bench(c: &mut Criterion) {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .expect("pool");
     let mut group = c.benchmark_group("efs_evolve_50_generations");
     group.sample_size(10);
     let params = EfsParams::default().check().expect("defaults are valid");
-    for (id, teacher) in [
-        ("cartpole", cartpole as Teacher),
-        ("acrobot", acrobot as Teacher),
-        ("mountaincar", mountaincar as Teacher),
-        ("industrial-benchmark", ib as Teacher),
-    ] {
-        let opts = protocol_env_options(id);
-        let make = || env::make(id, &opts).expect("registered");
-        let rec = Recording::record(&make, &teacher, 100, 10_000).expect("recording");
-        group.bench_function(format!("{id}_{}_rows", rec.actions.len()), |b| {
-            b.iter(|| pool.install(|| evolve_all(&rec.samples(), &params, 1).expect("evolves")))
-        });
-    }
+    common::on_each_teacher(&mut group, |rec| {
+        evolve_all(&rec.samples(), &params, 1).expect("evolves")
+    });
     group.finish();
 }
 

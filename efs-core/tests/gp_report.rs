@@ -7,28 +7,15 @@
 //! `EFS_GP_ENVS=cartpole,acrobot` restricts the environments, `EFS_GP_GENERATIONS=n` and
 //! `EFS_GP_POPULATION=n` change the run, `EFS_GP_CACHE_MB=n` the column cache.
 
+#[path = "../benches/common/teachers.rs"]
+mod teachers;
+
 use std::time::Instant;
 
 use efs_core::efs::derive::{evaluate, protocol_env_options};
 use efs_core::efs::{PolicyMeta, Recording};
 use efs_core::env;
 use efs_core::gp::{self, GpParams};
-
-type Teacher = fn(&[f64]) -> usize;
-
-// The teachers of `benches/efs_evolve.rs`.
-fn cartpole(o: &[f64]) -> usize {
-    usize::from(0.1 * o[0] + 0.5 * o[1] + 3.0 * o[2] + o[3] > 0.0)
-}
-fn acrobot(o: &[f64]) -> usize {
-    if o[5] > 0.0 { 2 } else { 0 }
-}
-fn mountaincar(o: &[f64]) -> usize {
-    if o[1] >= 0.0 { 2 } else { 0 }
-}
-fn ib(o: &[f64]) -> usize {
-    ((o[1] * 7.0 + o[2] * 3.0 + o[3]) as i64).rem_euclid(27) as usize
-}
 
 fn var(name: &str) -> Option<usize> {
     std::env::var(name)
@@ -49,12 +36,8 @@ fn gp_on_the_four_environments() {
     }
     .check()
     .unwrap();
-    for (id, teacher) in [
-        ("cartpole", cartpole as Teacher),
-        ("acrobot", acrobot as Teacher),
-        ("mountaincar", mountaincar as Teacher),
-        ("industrial-benchmark", ib as Teacher),
-    ] {
+    // The teachers of the benches `efs_evolve` and `gp`.
+    for (id, teacher) in teachers::TEACHERS {
         if only
             .as_ref()
             .is_some_and(|o| !o.split(',').any(|e| e == id))
