@@ -74,7 +74,8 @@ pub struct ReproduceArgs {
     pub teachers: PathBuf,
 }
 
-/// Everything that determines a run's results; a saved run is reused only if it matches.
+/// Everything that determines a run's results; a saved run is reused only if it matches
+/// (the number of runs aside).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Settings {
     /// Runs per environment.
@@ -360,10 +361,21 @@ pub fn run(a: &ReproduceArgs, command_line: &str) -> Result<()> {
     Ok(())
 }
 
+/// A saved run, if it was made with these settings and teacher. The number of runs does
+/// not matter (run r's seeds depend on r alone), so `--runs 10` reuses the first ten runs
+/// of a 30-run set and `--runs 30` extends a 10-run one.
 fn load_saved(path: &Path, settings: &Settings, teacher: &str) -> Option<RunResult> {
     let text = std::fs::read_to_string(path).ok()?;
-    let r: RunResult = serde_json::from_str(&text).ok()?;
-    (r.settings == *settings && r.teacher == teacher).then_some(r)
+    let mut r: RunResult = serde_json::from_str(&text).ok()?;
+    let same = Settings {
+        runs: r.settings.runs,
+        ..settings.clone()
+    };
+    if r.settings != same || r.teacher != teacher {
+        return None;
+    }
+    r.settings.runs = settings.runs;
+    Some(r)
 }
 
 fn save_run(path: &Path, r: &RunResult) -> Result<()> {

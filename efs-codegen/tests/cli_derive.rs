@@ -221,3 +221,28 @@ fn derive_outside_the_project_warns_that_it_imitates_the_heuristic() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn zero_episodes_or_restarts_are_refused_before_anything_is_written() {
+    let dir = temp("zero");
+    let out = dir.join("policy");
+    for flag in [
+        "--episodes",
+        "--data-episodes",
+        "--restarts",
+        "--validation-episodes",
+    ] {
+        let e = fails(&run(&[
+            "derive",
+            "--env",
+            "mountaincar",
+            flag,
+            "0",
+            "--out",
+            out.to_str().unwrap(),
+        ]));
+        assert!(e.contains(&format!("{flag} must be at least 1")), "{e}");
+        assert!(!out.exists(), "{flag} 0 wrote {}", out.display());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -156,6 +156,38 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
         );
     }
 
+    // Fewer runs reuse the first saved ones (the number of runs is not part of a run's
+    // settings): a marker written into run 0 shows up, run 2 is left out.
+    let saved0 = out.join("runs/cartpole/run-0.json");
+    let mut r0: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&saved0).unwrap()).unwrap();
+    r0["methods"]["linear"]["reward"] = serde_json::json!(123.25);
+    std::fs::write(&saved0, serde_json::to_string_pretty(&r0).unwrap()).unwrap();
+    let o = run_with(
+        &[
+            "reproduce",
+            "--quick",
+            "--envs",
+            "cartpole",
+            "--runs",
+            "2",
+            "--out",
+            out_s,
+        ],
+        "1",
+    );
+    ok(&o);
+    let two: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let two = two.as_array().unwrap();
+    assert_eq!(two.len(), 2);
+    assert_eq!(two[0]["methods"]["linear"]["reward"], 123.25);
+    assert_eq!(
+        two[1]["methods"]["efs"]["reward"],
+        r1["methods"]["efs"]["reward"]
+    );
+    assert_eq!(two[0]["settings"]["runs"], 2);
+
     // A fresh run on one thread gives the same rewards as on two.
     let out1 = base.join("b");
     let o = run_with(
