@@ -212,7 +212,7 @@ pub struct RunResult {
 /// `derive` ships it by default).
 pub const METHODS: [(&str, &str); 7] = [
     ("efs", "EFS"),
-    ("efs_restarts", "EFS, 10 restarts"),
+    ("efs_restarts", "EFS with 10 restarts"),
     ("gp", "GP"),
     ("linear", "Linear regression"),
     ("tree", "Decision tree"),

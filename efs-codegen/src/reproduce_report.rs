@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::{Context as _, Result};
-use efs_core::stats::{mark, ranksums};
+use efs_core::stats::{Mark, mark, ranksums};
 
 use crate::cli_reproduce::{ENVS, METHODS, RunResult, Settings};
 
@@ -307,7 +307,7 @@ pub fn render(
     );
     let _ = writeln!(
         o,
-        "- EFS, 10 restarts: EFS as `efs-codegen derive` ships it by default. The same run's \
+        "- EFS with 10 restarts: EFS as `efs-codegen derive` ships it by default. The same run's \
          data and the operator set its search chose, then 10 final evolutions (restart 0 is \
          the plain EFS run's); each restart's simplification series is scored on validation \
          episodes (seeds 1 000 000 onwards), the best restart kept, and its level chosen on \
@@ -408,6 +408,8 @@ pub fn render(
         );
     }
     let _ = writeln!(o);
+
+    findings(&mut o, &envs, by_env);
 
     // Table 4.
     let _ = writeln!(
@@ -539,7 +541,7 @@ pub fn render(
     ] {
         for (key, name, paper) in [
             ("efs", "EFS", Some(paper[0])),
-            ("efs_restarts", "EFS, 10 restarts", None),
+            ("efs_restarts", "EFS with 10 restarts", None),
             ("gp", "GP", Some(paper[1])),
         ] {
             let mut row = format!("| {table} | {name} |");
@@ -566,7 +568,7 @@ pub fn render(
     let _ = writeln!(o, "{h6}\n{r6}");
     for (key, name) in [
         ("efs", "EFS"),
-        ("efs_restarts", "EFS, 10 restarts"),
+        ("efs_restarts", "EFS with 10 restarts"),
         ("gp", "GP"),
         ("linear", "Linear regression"),
         ("tree", "Decision tree"),
@@ -627,4 +629,61 @@ pub fn render(
         let _ = writeln!(o, "Fig. 6, imitation error per generation:\n\n![]({f6})\n");
     }
     Ok(o)
+}
+
+/// Where EFS stands per environment, read off Table 3's tests: the methods it is
+/// significantly ahead of, level with and behind; a memory-based baseline ahead of it is
+/// said to be one (it keeps the behaviour data, where EFS keeps ten features per action).
+fn findings(o: &mut String, envs: &[&str], by_env: &BTreeMap<String, Vec<RunResult>>) {
+    let _ = writeln!(o, "### Where EFS stands\n");
+    let _ = writeln!(
+        o,
+        "Read off Table 3's tests (EFS with the paper's protocol against each other method):\n"
+    );
+    for e in envs {
+        let runs = &by_env[*e];
+        let efs = rewards(runs, "efs");
+        let mut groups: [(Mark, Vec<String>); 3] = [
+            (Mark::Worse, Vec::new()),
+            (Mark::Same, Vec::new()),
+            (Mark::Better, Vec::new()),
+        ];
+        for (key, name) in METHODS.iter().filter(|(k, _)| *k != "efs") {
+            let Ok(m) = mark(&efs, &rewards(runs, key)) else {
+                continue;
+            };
+            let rows = runs.iter().map(|r| r.rows as f64).sum::<f64>() / runs.len() as f64;
+            let label = match (m, *key) {
+                (Mark::Better, "tree") => format!(
+                    "{name} (unbounded: its leaves hold the ~{rows:.0} behaviour rows; \
+                     imitation error {:.5})",
+                    mean(&field(runs, key, |m| m.imitation_mse))
+                ),
+                (Mark::Better, "knn") => {
+                    format!("{name} (keeps all ~{rows:.0} behaviour rows)")
+                }
+                (Mark::Better, "network") => format!("{name} (the teacher itself)"),
+                _ => name.to_string(),
+            };
+            if let Some(g) = groups.iter_mut().find(|(k, _)| *k == m) {
+                g.1.push(label);
+            }
+        }
+        let list = |v: &[String]| {
+            if v.is_empty() {
+                "none".to_owned()
+            } else {
+                v.join(", ")
+            }
+        };
+        let _ = writeln!(
+            o,
+            "- {}. Ahead of: {}. Level with: {}. Behind: {}.",
+            title(e),
+            list(&groups[0].1),
+            list(&groups[1].1),
+            list(&groups[2].1)
+        );
+    }
+    let _ = writeln!(o);
 }

@@ -58,7 +58,7 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
         .collect();
     for name in [
         "EFS",
-        "EFS, 10 restarts",
+        "EFS with 10 restarts",
         "GP",
         "Linear regression",
         "Decision tree",
@@ -85,6 +85,21 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
         }
     }
     assert!(table3.iter().any(|l| l.contains("| 982.642 |")));
+    // The summary of the tests names every other method once, in one of three groups.
+    let standing = report
+        .lines()
+        .find(|l| l.starts_with("- CartPole. Ahead of: "))
+        .unwrap_or_else(|| panic!("no standing line in\n{report}"));
+    assert!(standing.contains(". Level with: ") && standing.contains(". Behind: "));
+    for name in [
+        "GP",
+        "Linear regression",
+        "Decision tree",
+        "KNN",
+        "Neural network",
+    ] {
+        assert_eq!(standing.matches(name).count(), 1, "{name} in {standing}");
+    }
     // Table 5 has the rows k = 0..=10 with the paper's numbers.
     assert!(report.contains("| 10 |") && report.contains("| 981.665 |"));
     // The figures exist and are SVG.
