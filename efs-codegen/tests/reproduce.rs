@@ -178,20 +178,20 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
         serde_json::from_str(&std::fs::read_to_string(&saved0).unwrap()).unwrap();
     r0["methods"]["linear"]["reward"] = serde_json::json!(123.25);
     std::fs::write(&saved0, serde_json::to_string_pretty(&r0).unwrap()).unwrap();
-    let o = run_with(
-        &[
+    let quick_runs = |runs: &str, out: &str| {
+        let args = [
             "reproduce",
             "--quick",
             "--envs",
             "cartpole",
             "--runs",
-            "2",
+            runs,
             "--out",
-            out_s,
-        ],
-        "1",
-    );
-    ok(&o);
+            out,
+        ];
+        ok(&run_with(&args, "1"));
+    };
+    quick_runs("2", out_s);
     let two: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     let two = two.as_array().unwrap();
@@ -205,20 +205,7 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
 
     // A fresh run on one thread gives the same rewards as on two.
     let out1 = base.join("b");
-    let o = run_with(
-        &[
-            "reproduce",
-            "--quick",
-            "--envs",
-            "cartpole",
-            "--runs",
-            "1",
-            "--out",
-            out1.to_str().unwrap(),
-        ],
-        "1",
-    );
-    ok(&o);
+    quick_runs("1", out1.to_str().unwrap());
     let one: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out1.join("results.json")).unwrap()).unwrap();
     let one = rewards(&one);

@@ -252,13 +252,10 @@ pub fn derive(
                 .cloned()
                 .ok_or_else(|| EfsError::Data("no simplification level".into()))?;
             restart_scores.push(level.reward.unwrap_or(-level.fitted.mse));
-            let better = best_level
+            if best_level
                 .as_ref()
-                .is_none_or(|b| match (level.reward, b.reward) {
-                    (Some(x), Some(y)) => x > y,
-                    _ => level.fitted.mse < b.fitted.mse,
-                });
-            if better {
+                .is_none_or(|b| simplify::better(&level, b))
+            {
                 best_level = Some(level);
                 best = Some((evolution, ranking));
                 chosen_restart = restart;

@@ -68,6 +68,15 @@ pub struct Level {
     pub reward: Option<f64>,
 }
 
+/// Whether level `a` beats `b`: a higher mean reward, or without rewards a lower
+/// imitation error (strictly, so that earlier levels, with fewer features, win ties).
+pub fn better(a: &Level, b: &Level) -> bool {
+    match (a.reward, b.reward) {
+        (Some(x), Some(y)) => x > y,
+        _ => a.fitted.mse < b.fitted.mse,
+    }
+}
+
 /// Refits the policy for `k = 0..=K` (K = the most evolved features of any action) and
 /// evaluates each with `evaluate` (which may return `None`, e.g. without an environment).
 pub fn series(
@@ -89,10 +98,6 @@ pub fn series(
 /// The level to ship: the highest mean reward, ties to fewer features; without rewards, the
 /// lowest imitation error, ties to fewer features.
 pub fn choose(levels: &[Level]) -> Option<&Level> {
-    let better = |a: &Level, b: &Level| match (a.reward, b.reward) {
-        (Some(x), Some(y)) => x > y,
-        _ => a.fitted.mse < b.fitted.mse,
-    };
     let mut best: Option<&Level> = None;
     for l in levels {
         if best.is_none_or(|b| better(l, b)) {
