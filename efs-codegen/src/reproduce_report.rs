@@ -208,34 +208,24 @@ pub fn figures(out: &Path, by_env: &BTreeMap<String, Vec<RunResult>>) -> Result<
                 })
                 .collect::<Vec<_>>()
         };
+        type Curve = fn(&RunResult) -> &Vec<(f64, f64)>;
+        let (efs, gp): (Curve, Curve) = (|r| &r.efs_curve, |r| &r.gp_curve);
         let f6 = format!("figures/fig6-imitation-{env}.svg");
         line_chart(
             &out.join(&f6),
             &format!("{t}: imitation error per generation (mean over actions and runs)"),
             "generation",
             "MSE to the indicator",
-            &[
-                Series {
-                    name: "EFS held-out".into(),
-                    points: avg_curve(&|r| &r.efs_curve, true),
-                    band: None,
-                },
-                Series {
-                    name: "EFS training".into(),
-                    points: avg_curve(&|r| &r.efs_curve, false),
-                    band: None,
-                },
-                Series {
-                    name: "GP held-out".into(),
-                    points: avg_curve(&|r| &r.gp_curve, true),
-                    band: None,
-                },
-                Series {
-                    name: "GP training".into(),
-                    points: avg_curve(&|r| &r.gp_curve, false),
-                    band: None,
-                },
-            ],
+            &[("EFS", efs), ("GP", gp)]
+                .into_iter()
+                .flat_map(|(method, c)| {
+                    [("held-out", true), ("training", false)].map(|(set, held_out)| Series {
+                        name: format!("{method} {set}"),
+                        points: avg_curve(&c, held_out),
+                        band: None,
+                    })
+                })
+                .collect::<Vec<_>>(),
             &LineChartOptions {
                 y_log: true,
                 ..LineChartOptions::default()

@@ -225,32 +225,29 @@ impl Forest {
     }
 
     /// The `i`-th position in preorder.
-    pub fn nth_position(&self, root: NodeId, mut i: u64) -> Point {
-        let (mut path, mut v) = (Vec::new(), root);
-        while i > 0 {
-            i -= 1;
-            let node = *self.dag.node(v);
-            for (ci, c) in node.children().enumerate() {
-                let k = self.dag.size(c);
-                if i < k {
-                    path.push((v, ci));
-                    v = c;
-                    break;
-                }
-                i -= k;
-            }
-        }
-        Point { path, node: v }
+    pub fn nth_position(&self, root: NodeId, i: u64) -> Point {
+        self.nth_preorder(root, i, |t, c| t.dag.size(c))
     }
 
     /// The `i`-th operator position in preorder.
-    fn nth_internal(&self, root: NodeId, mut i: u64) -> Point {
+    fn nth_internal(&self, root: NodeId, i: u64) -> Point {
+        self.nth_preorder(root, i, |t, c| t.internal(c))
+    }
+
+    /// The `i`-th position in preorder among those `count` counts (`count(c)`: how many
+    /// such positions the subtree at `c` holds, its root among them).
+    fn nth_preorder(
+        &self,
+        root: NodeId,
+        mut i: u64,
+        count: impl Fn(&Self, NodeId) -> u64,
+    ) -> Point {
         let (mut path, mut v) = (Vec::new(), root);
         while i > 0 {
             i -= 1;
             let node = *self.dag.node(v);
             for (ci, c) in node.children().enumerate() {
-                let k = self.internal(c);
+                let k = count(self, c);
                 if i < k {
                     path.push((v, ci));
                     v = c;
