@@ -74,6 +74,15 @@ pub struct DeriveArgs {
     /// Episodes each restart is scored on (with more than one restart).
     #[arg(long, default_value_t = 100)]
     pub validation_episodes: usize,
+    /// DAgger rounds after the first evolution: run the best policy so far, label the states
+    /// it visits with the teacher, add them to the data and evolve again; the round scoring
+    /// best on the validation episodes ships. Needs a teacher: the default is
+    /// [`DEFAULT_DAGGER`] with one and 0 with `--data`.
+    #[arg(long)]
+    pub dagger: Option<usize>,
+    /// Episodes the learner runs per DAgger round (seeds 2 000 000 onwards).
+    #[arg(long, default_value_t = 100)]
+    pub dagger_episodes: usize,
     /// Output directory (default `generated/<env>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -84,6 +93,9 @@ pub struct DeriveArgs {
 
 /// `derive`'s default number of final evolutions (`--restarts`).
 pub const DEFAULT_RESTARTS: usize = 10;
+
+/// `derive`'s default number of DAgger rounds (`--dagger`).
+pub const DEFAULT_DAGGER: usize = 0;
 
 /// First seed of the recorded behaviour episodes, apart from the evaluation seeds 0..N.
 pub const DATA_SEED: u64 = 10_000;
@@ -215,6 +227,15 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     cfg.efs.candidates = a.candidates;
     cfg.restarts = a.restarts;
     cfg.validation_episodes = a.validation_episodes;
+    cfg.dagger_rounds = match (a.dagger, &a.data) {
+        (Some(n), Some(_)) if n > 0 => bail!(
+            "--dagger needs a teacher to label the states the learner visits; --data has none"
+        ),
+        (Some(n), _) => n,
+        (None, Some(_)) => 0,
+        (None, None) => DEFAULT_DAGGER,
+    };
+    cfg.dagger_episodes = a.dagger_episodes;
     if let Some(ga) = &mut cfg.opsearch {
         ga.population = a.ga_population;
         ga.generations = a.ga_generations;
@@ -231,6 +252,7 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
         ("--data-episodes", a.data_episodes),
         ("--restarts", a.restarts),
         ("--validation-episodes", a.validation_episodes),
+        ("--dagger-episodes", a.dagger_episodes),
     ] {
         if v == 0 {
             bail!("{flag} must be at least 1");
@@ -273,7 +295,13 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
         },
     };
     let bars = Bars::new();
-    let derived = derive::derive(&cfg, &samples, &meta, &|e| bars.event(e))?;
+    let derived = derive::derive_with_teacher(
+        &cfg,
+        &samples,
+        b.teacher.as_deref().filter(|_| cfg.dagger_rounds > 0),
+        &meta,
+        &|e| bars.event(e),
+    )?;
     bars.finish();
     // The chosen level, with its reward recorded in the provenance.
     let chosen = &derived.levels[derived.chosen];

@@ -1,17 +1,24 @@
-//! `DeriveConfig::restarts`: one restart is the plain pipeline, more restarts are chosen on
-//! the validation episodes (not the evaluation's), and the result does not depend on the
-//! thread count.
+//! `DeriveConfig::restarts` and `dagger_rounds`: one restart is the plain pipeline, more
+//! restarts and DAgger rounds are chosen on the validation episodes (not the evaluation's),
+//! DAgger adds the learner's states labelled by the teacher, and the result does not depend
+//! on the thread count.
 
-use efs_core::efs::derive::{DeriveConfig, Derived, derive, evaluate, protocol_env_options};
+use efs_core::efs::derive::{
+    DeriveConfig, Derived, derive, derive_with_teacher, evaluate, protocol_env_options,
+};
+use efs_core::efs::simplify::{self, Level};
 use efs_core::efs::{PolicyMeta, Recording};
 use efs_core::env;
 use efs_core::policy::Provenance;
 
+/// A rule teacher: torque in the direction of the second joint's velocity.
+fn teacher(o: &[f64]) -> usize {
+    if o[5] > 0.0 { 2 } else { 0 }
+}
+
 fn setup() -> (Recording, PolicyMeta) {
     let opts = protocol_env_options("acrobot");
     let make = || env::make("acrobot", &opts).expect("registered");
-    // A rule teacher: torque in the direction of the second joint's velocity.
-    let teacher = |o: &[f64]| if o[5] > 0.0 { 2 } else { 0 };
     let rec = Recording::record(&make, &teacher, 8, 10_000).expect("recording");
     let probe = make();
     let meta = PolicyMeta {
@@ -34,40 +41,61 @@ fn config(restarts: usize) -> DeriveConfig {
     cfg
 }
 
+fn dagger_config(restarts: usize, rounds: usize) -> DeriveConfig {
+    let mut cfg = config(restarts);
+    cfg.dagger_rounds = rounds;
+    cfg.dagger_episodes = 10;
+    cfg
+}
+
 fn run(restarts: usize, threads: usize) -> Derived {
+    run_dagger(restarts, 0, threads)
+}
+
+fn run_dagger(restarts: usize, rounds: usize, threads: usize) -> Derived {
     let (rec, meta) = setup();
-    let cfg = config(restarts);
+    let cfg = dagger_config(restarts, rounds);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .expect("pool");
-    pool.install(|| derive(&cfg, &rec.samples(), &meta, &|_| {}))
+    pool.install(|| derive_with_teacher(&cfg, &rec.samples(), Some(&teacher), &meta, &|_| {}))
         .expect("derives")
 }
 
-/// The best mean return of `d`'s levels re-evaluated on the validation episodes.
-fn best_on_validation(d: &Derived) -> f64 {
+/// `d`'s levels re-evaluated on the validation episodes; the best of them (ties to fewer
+/// features, as the pipeline chooses).
+fn best_level_on_validation(d: &Derived) -> Level {
     let cfg = config(1);
-    d.levels
+    let levels: Vec<Level> = d
+        .levels
         .iter()
-        .map(|l| {
-            evaluate(
-                "acrobot",
-                &cfg.env_options,
-                &l.fitted.policy,
-                cfg.validation_episodes,
-                cfg.validation_seed,
-            )
-            .expect("evaluates")
+        .map(|l| Level {
+            reward: Some(
+                evaluate(
+                    "acrobot",
+                    &cfg.env_options,
+                    &l.fitted.policy,
+                    cfg.validation_episodes,
+                    cfg.validation_seed,
+                )
+                .expect("evaluates"),
+            ),
+            ..l.clone()
         })
-        .fold(f64::NEG_INFINITY, f64::max)
+        .collect();
+    simplify::choose(&levels).expect("levels").clone()
+}
+
+fn best_on_validation(d: &Derived) -> f64 {
+    best_level_on_validation(d).reward.expect("evaluated")
 }
 
 #[test]
 fn restarts_are_chosen_on_validation_episodes_and_are_deterministic() {
     let one = run(1, 2);
-    assert!(one.restart_scores.is_empty());
-    assert_eq!(one.chosen_restart, 0);
+    assert!(one.rounds.is_empty());
+    assert_eq!(one.chosen_round, 0);
     let r1 = one.levels[one.chosen].reward.expect("evaluated");
     assert!(r1.is_finite() && (-500.0..=0.0).contains(&r1));
     // Restart 0 is the plain pipeline: one restart gives the same policy each time.
@@ -75,20 +103,24 @@ fn restarts_are_chosen_on_validation_episodes_and_are_deterministic() {
     assert_eq!(p1, run(1, 1).policy().to_json());
 
     let three = run(3, 2);
-    assert_eq!(three.restart_scores.len(), 3);
+    assert_eq!(three.rounds.len(), 1);
+    let round = &three.rounds[0];
+    assert_eq!((round.rows, round.episodes), (setup().0.actions.len(), 8));
+    assert_eq!(round.restart_scores.len(), 3);
     // The first restart with the highest validation score ships.
-    let best = three
+    let best = round
         .restart_scores
         .iter()
         .copied()
         .fold(f64::NEG_INFINITY, f64::max);
     assert_eq!(
-        three.restart_scores.iter().position(|&v| v == best),
-        Some(three.chosen_restart)
+        round.restart_scores.iter().position(|&v| v == best),
+        Some(round.chosen_restart)
     );
+    assert_eq!(round.score(), best);
     // The scores are validation rewards: restart 0's is the plain run's best level on the
     // validation seeds, and the shipped restart's is its own.
-    assert_eq!(three.restart_scores[0], best_on_validation(&one));
+    assert_eq!(round.restart_scores[0], best_on_validation(&one));
     assert_eq!(best, best_on_validation(&three));
     // Its levels carry evaluation rewards, chosen as usual.
     let eval_best = three
@@ -97,12 +129,12 @@ fn restarts_are_chosen_on_validation_episodes_and_are_deterministic() {
         .map(|l| l.reward.expect("evaluated"))
         .fold(f64::NEG_INFINITY, f64::max);
     assert_eq!(three.levels[three.chosen].reward, Some(eval_best));
-    if three.chosen_restart == 0 {
+    if round.chosen_restart == 0 {
         assert_eq!(three.policy().to_json(), p1);
     }
     // The thread count does not change which restart wins.
     let three_1 = run(3, 1);
-    assert_eq!(three.restart_scores, three_1.restart_scores);
+    assert_eq!(three.rounds, three_1.rounds);
     assert_eq!(three.policy().to_json(), three_1.policy().to_json());
 }
 
@@ -125,6 +157,31 @@ fn meaningless_settings_are_refused_before_any_work() {
             },
             "validation_episodes must be at least 1 to choose among restarts",
         ),
+        (
+            |c| {
+                c.dagger_rounds = 1;
+                c.validation_episodes = 0;
+            },
+            "validation_episodes must be at least 1 to choose among restarts or DAgger",
+        ),
+        (
+            |c| {
+                c.dagger_rounds = 1;
+                c.dagger_episodes = 0;
+            },
+            "dagger_episodes must be at least 1",
+        ),
+        (
+            |c| {
+                c.dagger_rounds = 1;
+                c.env = None;
+            },
+            "DAgger rounds need an environment",
+        ),
+        (
+            |c| c.dagger_rounds = 1,
+            "DAgger rounds need a teacher",
+        ),
     ] {
         let mut cfg = config(1);
         edit(&mut cfg);
@@ -135,4 +192,54 @@ fn meaningless_settings_are_refused_before_any_work() {
     let mut cfg = config(1);
     cfg.validation_episodes = 0;
     assert!(cfg.check().is_ok());
+}
+
+#[test]
+fn dagger_rounds_add_the_learners_states_labelled_by_the_teacher() {
+    let opts = protocol_env_options("acrobot");
+    let make = || env::make("acrobot", &opts).expect("registered");
+    let cfg = dagger_config(2, 3);
+    let plain = run(2, 2);
+    let dagger = run_dagger(2, 3, 2);
+    assert_eq!(dagger.rounds.len(), 4);
+    // Round 0 is the restarts-only pipeline.
+    assert_eq!(dagger.rounds[0], plain.rounds[0]);
+    // Round 1's new rows are the states round 0's best policy visits in the first
+    // `dagger_episodes` DAgger episodes, one episode each.
+    let learner = best_level_on_validation(&plain);
+    let visited = env::rollout::rollout(
+        &make,
+        &|o: &[f64]| learner.fitted.policy.act(o),
+        cfg.dagger_episodes,
+        cfg.dagger_seed,
+    )
+    .expect("rolls out");
+    assert_eq!(
+        dagger.rounds[1].rows,
+        dagger.rounds[0].rows + visited.total_steps()
+    );
+    assert_eq!(
+        dagger.rounds[1].episodes,
+        dagger.rounds[0].episodes + cfg.dagger_episodes
+    );
+    assert!(dagger.rounds[2].rows > dagger.rounds[1].rows);
+    assert_eq!(
+        dagger.rounds[2].episodes,
+        dagger.rounds[0].episodes + 2 * cfg.dagger_episodes
+    );
+    // The first round with the best validation score ships.
+    let scores: Vec<f64> = dagger.rounds.iter().map(|r| r.score()).collect();
+    let best = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(
+        scores.iter().position(|&v| v == best),
+        Some(dagger.chosen_round)
+    );
+    // A middle round wins here, so its levels must be refitted on the data of that round,
+    // not on the whole aggregate: re-evaluated, they give the round's score again.
+    assert!(dagger.chosen_round > 0 && dagger.chosen_round < 3);
+    assert_eq!(best_on_validation(&dagger), best);
+    // Deterministic, whatever the thread count.
+    let dagger_1 = run_dagger(2, 3, 1);
+    assert_eq!(dagger.rounds, dagger_1.rounds);
+    assert_eq!(dagger.policy().to_json(), dagger_1.policy().to_json());
 }

@@ -217,3 +217,33 @@ fn unusable_data_is_refused() {
             .contains("operator set is empty")
     );
 }
+
+#[test]
+fn relabelled_recordings_follow_the_actor_and_carry_the_labellers_actions() {
+    let make = || env::make("cartpole", &EnvOptions::default()).unwrap();
+    let actor = |o: &[f64]| usize::from(o[2] > 0.0);
+    let labeller = |o: &[f64]| usize::from(o[3] > 0.0);
+    let driven = Recording::record(&make, &actor, 3, 77).unwrap();
+    let relabelled = Recording::record_labelled(&make, &actor, &labeller, 3, 77).unwrap();
+    // The same states, in the same episodes: the actor drove.
+    assert_eq!(relabelled.columns, driven.columns);
+    assert_eq!(relabelled.episodes, driven.episodes);
+    // Every action is the labeller's in that state.
+    for (i, &a) in relabelled.actions.iter().enumerate() {
+        let obs: Vec<f64> = relabelled.columns.iter().map(|c| c[i]).collect();
+        assert_eq!(a as usize, labeller(&obs));
+        assert_eq!(driven.actions[i] as usize, actor(&obs));
+    }
+    assert_ne!(relabelled.actions, driven.actions);
+    // Appended rows become new episodes after the last one; truncating undoes it.
+    let mut all = driven.clone();
+    all.append(&relabelled);
+    let n = driven.actions.len();
+    assert_eq!(all.actions.len(), 2 * n);
+    assert_eq!(&all.actions[n..], &relabelled.actions[..]);
+    let shifted: Vec<u32> = relabelled.episodes.iter().map(|e| e + 3).collect();
+    assert_eq!(&all.episodes[n..], &shifted[..]);
+    all.truncate(n);
+    assert_eq!(all, driven);
+    assert_eq!(Recording::from_samples(&driven.samples()), driven);
+}

@@ -6,8 +6,8 @@ use std::time::{Duration, Instant};
 use super::opsearch::{self, GaParams, OpSearch};
 use super::simplify::{self, Level, Ranked};
 use super::{
-    EfsError, EfsParams, Evolution, Fitted, PolicyMeta, Samples, ValidEfsParams, evolve_all,
-    fit_policy,
+    EfsError, EfsParams, Evolution, Fitted, PolicyMeta, Recording, Samples, ValidEfsParams,
+    evolve_all, fit_policy,
 };
 use crate::env::{self, EnvOptions};
 use crate::ops::Op;
@@ -43,8 +43,20 @@ pub struct DeriveConfig {
     /// evaluation's and the operator search's seeds, so that the choice cannot overfit the
     /// episodes the shipped reward is measured on).
     pub validation_seed: u64,
-    /// Episodes each restart's levels are scored on (only with more than one restart).
+    /// Episodes each restart's levels are scored on (with more than one restart or with
+    /// DAgger rounds).
     pub validation_episodes: usize,
+    /// DAgger rounds after the first evolution (0: none, the paper's protocol). Round j
+    /// runs round j − 1's best policy for `dagger_episodes` episodes, labels every state it
+    /// visits with the teacher, adds those rows to the data and evolves again (with the
+    /// same operator set and `restarts` restarts). The round and restart whose best level
+    /// scores highest on the validation episodes ships. Needs a teacher and an environment.
+    pub dagger_rounds: usize,
+    /// Episodes the learner runs per DAgger round.
+    pub dagger_episodes: usize,
+    /// Seed of the first DAgger episode (round j uses `dagger_seed + (j − 1)·dagger_episodes`
+    /// onwards, apart from the evaluation's, the search's and the validation's seeds).
+    pub dagger_seed: u64,
 }
 
 impl DeriveConfig {
@@ -64,6 +76,9 @@ impl DeriveConfig {
             restarts: 1,
             validation_seed: 1_000_000,
             validation_episodes: 100,
+            dagger_rounds: 0,
+            dagger_episodes: 100,
+            dagger_seed: 2_000_000,
         }
     }
 }
@@ -80,12 +95,32 @@ impl DeriveConfig {
                 "episodes must be at least 1 to evaluate in the environment".into(),
             ));
         }
-        if self.env.is_some() && self.restarts > 1 && self.validation_episodes == 0 {
+        if self.env.is_some() && self.validates() && self.validation_episodes == 0 {
             return Err(EfsError::Param(
-                "validation_episodes must be at least 1 to choose among restarts".into(),
+                "validation_episodes must be at least 1 to choose among restarts or DAgger \
+                 rounds"
+                    .into(),
             ));
         }
+        if self.dagger_rounds > 0 {
+            if self.env.is_none() {
+                return Err(EfsError::Param(
+                    "DAgger rounds need an environment to run the learner in".into(),
+                ));
+            }
+            if self.dagger_episodes == 0 {
+                return Err(EfsError::Param(
+                    "dagger_episodes must be at least 1 with DAgger rounds".into(),
+                ));
+            }
+        }
         Ok(())
+    }
+
+    /// Whether candidates are scored on validation episodes: with several restarts or
+    /// DAgger rounds (a single plain evolution needs no choice).
+    pub fn validates(&self) -> bool {
+        self.restarts > 1 || self.dagger_rounds > 0
     }
 }
 
@@ -125,14 +160,34 @@ pub struct Derived {
     pub levels: Vec<Level>,
     /// Index into `levels` of the shipped policy.
     pub chosen: usize,
-    /// With restarts, each restart's score on the validation episodes: the mean reward of
-    /// its best level (or that level's held-out imitation error without an environment).
-    /// Empty with a single restart.
-    pub restart_scores: Vec<f64>,
-    /// The restart that ships.
-    pub chosen_restart: usize,
+    /// The rounds of evolution on validation episodes: round 0 on the behaviour data, then
+    /// one per DAgger round. Empty with a single restart and no DAgger (nothing to choose).
+    pub rounds: Vec<Round>,
+    /// The round that ships (0 without DAgger).
+    pub chosen_round: usize,
     /// Wall time per stage.
     pub timings: Vec<(&'static str, Duration)>,
+}
+
+/// One round of final evolutions, scored on the validation episodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Round {
+    /// Rows of data the round evolved on.
+    pub rows: usize,
+    /// Episodes behind those rows.
+    pub episodes: usize,
+    /// Each restart's score: the mean validation reward of its best level (or minus that
+    /// level's imitation error without an environment).
+    pub restart_scores: Vec<f64>,
+    /// The round's best restart (the first of the highest score).
+    pub chosen_restart: usize,
+}
+
+impl Round {
+    /// The score of the round's best restart.
+    pub fn score(&self) -> f64 {
+        self.restart_scores[self.chosen_restart]
+    }
 }
 
 impl Derived {
@@ -157,14 +212,35 @@ pub fn evaluate(
     Ok(r.mean_return())
 }
 
-/// Runs the whole pipeline on behaviour data.
+/// The teacher, as DAgger asks it: the action it takes in a state.
+pub type Labeller<'a> = &'a (dyn Fn(&[f64]) -> usize + Sync);
+
+/// Runs the whole pipeline on behaviour data (no teacher, so no DAgger rounds).
 pub fn derive(
     cfg: &DeriveConfig,
     data: &Samples<'_>,
     meta: &PolicyMeta,
     progress: &(dyn Fn(Event) + Sync),
 ) -> Result<Derived, EfsError> {
+    derive_with_teacher(cfg, data, None, meta, progress)
+}
+
+/// Runs the whole pipeline on behaviour data, with the teacher at hand for DAgger rounds.
+pub fn derive_with_teacher(
+    cfg: &DeriveConfig,
+    data: &Samples<'_>,
+    teacher: Option<Labeller<'_>>,
+    meta: &PolicyMeta,
+    progress: &(dyn Fn(Event) + Sync),
+) -> Result<Derived, EfsError> {
     cfg.check()?;
+    if cfg.dagger_rounds > 0 && teacher.is_none() {
+        return Err(EfsError::Param(
+            "DAgger rounds need a teacher to label the learner's states (not available with \
+             recorded data)"
+                .into(),
+        ));
+    }
     let mut timings = Vec::new();
     if let Some(id) = &cfg.env {
         env::make(id, &cfg.env_options).map_err(|e| EfsError::Param(e.to_string()))?;
@@ -228,52 +304,121 @@ pub fn derive(
         ..meta.clone()
     };
     let mut evolution_time = Duration::ZERO;
+    let mut dagger_time = Duration::ZERO;
     let mut best: Option<(Evolution, Vec<Vec<Ranked>>)> = None;
-    let mut restart_scores = Vec::new();
-    let mut chosen_restart = 0;
-    if restarts > 1 {
+    let mut rounds = Vec::new();
+    let mut chosen_round = 0;
+    // The data of the round that ships: the aggregate only grows, so a row count names it.
+    let mut aggregate: Option<(Recording, usize)> = None;
+    if cfg.validates() {
         let t = Instant::now();
         let mut best_level: Option<Level> = None;
-        for restart in 0..restarts {
-            let seed = cfg.seed.wrapping_add((restart as u64) << 48);
-            let te = Instant::now();
-            let (evolution, ranking) = evolve_ranked(data, &params, seed, progress)?;
-            evolution_time += te.elapsed();
-            let levels = evaluated_series(
-                cfg,
-                &evolution,
-                data,
-                &meta,
-                (cfg.validation_seed, cfg.validation_episodes),
-                "restart validation",
-                progress,
-            )?;
-            let level = simplify::choose(&levels)
-                .cloned()
-                .ok_or_else(|| EfsError::Data("no simplification level".into()))?;
-            restart_scores.push(level.reward.unwrap_or(-level.fitted.mse));
+        for round in 0..=cfg.dagger_rounds {
+            let round_data = match &aggregate {
+                Some((rec, _)) => rec.samples(),
+                None => *data,
+            };
+            let mut round_best: Option<(Level, Evolution, Vec<Vec<Ranked>>)> = None;
+            let mut scores = Vec::with_capacity(restarts);
+            let mut chosen_restart = 0;
+            for restart in 0..restarts {
+                let seed = cfg
+                    .seed
+                    .wrapping_add((restart as u64) << 48)
+                    .wrapping_add((round as u64) << 40);
+                let te = Instant::now();
+                let (evolution, ranking) = evolve_ranked(&round_data, &params, seed, progress)?;
+                evolution_time += te.elapsed();
+                let levels = evaluated_series(
+                    cfg,
+                    &evolution,
+                    &round_data,
+                    &meta,
+                    (cfg.validation_seed, cfg.validation_episodes),
+                    "validation",
+                    progress,
+                )?;
+                let level = simplify::choose(&levels)
+                    .cloned()
+                    .ok_or_else(|| EfsError::Data("no simplification level".into()))?;
+                scores.push(level.reward.unwrap_or(-level.fitted.mse));
+                if round_best
+                    .as_ref()
+                    .is_none_or(|(b, _, _)| simplify::better(&level, b))
+                {
+                    round_best = Some((level, evolution, ranking));
+                    chosen_restart = restart;
+                }
+            }
+            let (level, evolution, ranking) = round_best.expect("at least one restart");
+            rounds.push(Round {
+                rows: round_data.n_rows(),
+                episodes: count_episodes(round_data.episodes),
+                restart_scores: scores,
+                chosen_restart,
+            });
+            let learner = level.fitted.policy.clone();
             if best_level
                 .as_ref()
                 .is_none_or(|b| simplify::better(&level, b))
             {
                 best_level = Some(level);
                 best = Some((evolution, ranking));
-                chosen_restart = restart;
+                chosen_round = round;
+                if let Some((rec, rows)) = &mut aggregate {
+                    *rows = rec.actions.len();
+                }
+            }
+            if round < cfg.dagger_rounds {
+                let (Some(id), Some(teacher)) = (&cfg.env, teacher) else {
+                    unreachable!("checked: DAgger has an environment and a teacher");
+                };
+                let te = Instant::now();
+                let make = || env::make(id, &cfg.env_options).expect("options checked");
+                let seed = cfg
+                    .dagger_seed
+                    .wrapping_add((round * cfg.dagger_episodes) as u64);
+                progress(Event::Start("dagger rollout", 1));
+                let visited = Recording::record_labelled(
+                    &make,
+                    &|o: &[f64]| learner.act(o),
+                    teacher,
+                    cfg.dagger_episodes,
+                    seed,
+                )
+                .map_err(|e| EfsError::Data(format!("DAgger rollout failed: {e}")))?;
+                progress(Event::Finish);
+                let (rec, _) = aggregate.get_or_insert_with(|| (Recording::from_samples(data), 0));
+                rec.append(&visited);
+                dagger_time += te.elapsed();
             }
         }
         timings.push(("evolution", evolution_time));
-        timings.push(("restart validation", t.elapsed() - evolution_time));
+        if cfg.dagger_rounds > 0 {
+            timings.push(("dagger rollouts", dagger_time));
+        }
+        timings.push((
+            "validation",
+            t.elapsed() - evolution_time - dagger_time,
+        ));
     } else {
         let t = Instant::now();
         best = Some(evolve_ranked(data, &params, cfg.seed, progress)?);
         timings.push(("evolution", t.elapsed()));
     }
     let (evolution, ranking) = best.expect("at least one restart");
+    let shipped_data = match &mut aggregate {
+        Some((rec, rows)) if chosen_round > 0 => {
+            rec.truncate(*rows);
+            rec.samples()
+        }
+        _ => *data,
+    };
     let t = Instant::now();
     let levels = evaluated_series(
         cfg,
         &evolution,
-        data,
+        &shipped_data,
         &meta,
         (cfg.eval_seed, cfg.episodes),
         "simplification",
@@ -288,8 +433,8 @@ pub fn derive(
         ranking,
         levels,
         chosen,
-        restart_scores,
-        chosen_restart,
+        rounds,
+        chosen_round,
         timings,
     })
 }
@@ -340,4 +485,12 @@ fn evaluated_series(
     }
     progress(Event::Finish);
     Ok(levels)
+}
+
+/// Distinct episodes among the rows (episode ids are ascending within a recording).
+fn count_episodes(episodes: &[u32]) -> usize {
+    let mut ids = episodes.to_vec();
+    ids.sort_unstable();
+    ids.dedup();
+    ids.len()
 }

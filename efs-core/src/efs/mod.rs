@@ -691,6 +691,19 @@ impl Recording {
         episodes: usize,
         seed: u64,
     ) -> Result<Recording, crate::env::EnvError> {
+        Recording::record_labelled(make_env, policy, policy, episodes, seed)
+    }
+
+    /// Runs `actor` for `episodes` episodes (episode i reset with seed `seed + i`) and
+    /// records every visited state with the action `labeller` would take there: DAgger's
+    /// relabelling, where the learner drives and the teacher labels.
+    pub fn record_labelled(
+        make_env: &(dyn Fn() -> Box<dyn crate::env::Env> + Sync),
+        actor: &(dyn Fn(&[f64]) -> usize + Sync),
+        labeller: &(dyn Fn(&[f64]) -> usize + Sync),
+        episodes: usize,
+        seed: u64,
+    ) -> Result<Recording, crate::env::EnvError> {
         type Episode = Result<(Vec<Vec<f64>>, Vec<u32>), crate::env::EnvError>;
         let per_episode: Vec<Episode> = (0..episodes)
             .into_par_iter()
@@ -701,9 +714,9 @@ impl Recording {
                 let mut rows = Vec::new();
                 let mut acts = Vec::new();
                 loop {
-                    let a = policy(&obs);
+                    let a = actor(&obs);
+                    acts.push(labeller(&obs) as u32);
                     rows.push(obs.clone());
-                    acts.push(a as u32);
                     let r = env.step(a, &mut obs)?;
                     if r.terminated || r.truncated {
                         break;
@@ -730,6 +743,36 @@ impl Recording {
             rec.actions.extend(acts);
         }
         Ok(rec)
+    }
+
+    /// Appends `other`'s rows as new episodes (numbered after this recording's last), so
+    /// that the episode split keeps them apart from the rows already here.
+    pub fn append(&mut self, other: &Recording) {
+        let offset = self.episodes.iter().max().map_or(0, |&e| e + 1);
+        for (c, o) in self.columns.iter_mut().zip(&other.columns) {
+            c.extend_from_slice(o);
+        }
+        self.actions.extend_from_slice(&other.actions);
+        self.episodes.extend(other.episodes.iter().map(|&e| e + offset));
+    }
+
+    /// Keeps the first `rows` rows.
+    pub fn truncate(&mut self, rows: usize) {
+        for c in &mut self.columns {
+            c.truncate(rows);
+        }
+        self.actions.truncate(rows);
+        self.episodes.truncate(rows);
+    }
+
+    /// A copy of borrowed data.
+    pub fn from_samples(data: &Samples<'_>) -> Recording {
+        Recording {
+            columns: data.columns.to_vec(),
+            actions: data.actions.to_vec(),
+            episodes: data.episodes.to_vec(),
+            n_actions: data.n_actions,
+        }
     }
 
     /// The recording as EFS input.

@@ -139,7 +139,7 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
         let _ = writeln!(s);
     }
 
-    if !d.restart_scores.is_empty() {
+    if let [round] = d.rounds.as_slice() {
         let _ = writeln!(s, "## Restarts\n");
         let _ = writeln!(
             s,
@@ -148,16 +148,52 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
              the restart with the best level ships, and its level is then chosen on the \
              evaluation episodes above. Score: the best level's mean return (without an \
              environment, minus its held-out imitation MSE).\n",
-            d.restart_scores.len()
+            round.restart_scores.len()
         );
         let _ = writeln!(s, "| restart | validation score | |\n|---|---|---|");
-        for (i, v) in d.restart_scores.iter().enumerate() {
-            let mark = if i == d.chosen_restart {
+        for (i, v) in round.restart_scores.iter().enumerate() {
+            let mark = if i == round.chosen_restart {
                 "**shipped**"
             } else {
                 ""
             };
             let _ = writeln!(s, "| {i} | {v:.3} | {mark} |");
+        }
+        let _ = writeln!(s);
+    } else if !d.rounds.is_empty() {
+        let _ = writeln!(s, "## DAgger rounds\n");
+        let _ = writeln!(
+            s,
+            "Round 0 evolves on the behaviour data; each later round runs the previous round's \
+             best policy, labels every state it visits with the teacher, adds those rows to \
+             the data and evolves again. Every round has {} independent evolutions, each \
+             restart's simplification series scored on validation episodes (seeds apart from \
+             the evaluation's, the operator search's and the rollouts'). The round and restart \
+             with the best level ship, and the level is then chosen on the evaluation episodes \
+             above. Score: the best level's mean return.\n",
+            d.rounds[0].restart_scores.len()
+        );
+        let _ = writeln!(
+            s,
+            "| round | rows | episodes | best restart | validation score | every restart | |\n\
+             |---|---|---|---|---|---|---|"
+        );
+        for (i, r) in d.rounds.iter().enumerate() {
+            let mark = if i == d.chosen_round {
+                "**shipped**"
+            } else {
+                ""
+            };
+            let all: Vec<String> = r.restart_scores.iter().map(|v| format!("{v:.2}")).collect();
+            let _ = writeln!(
+                s,
+                "| {i} | {} | {} | {} | {:.3} | {} | {mark} |",
+                r.rows,
+                r.episodes,
+                r.chosen_restart,
+                r.score(),
+                all.join(", ")
+            );
         }
         let _ = writeln!(s);
     }
