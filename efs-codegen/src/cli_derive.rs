@@ -95,7 +95,7 @@ pub struct DeriveArgs {
 pub const DEFAULT_RESTARTS: usize = 10;
 
 /// `derive`'s default number of DAgger rounds (`--dagger`).
-pub const DEFAULT_DAGGER: usize = 0;
+pub const DEFAULT_DAGGER: usize = 3;
 
 /// First seed of the recorded behaviour episodes, apart from the evaluation seeds 0..N.
 pub const DATA_SEED: u64 = 10_000;

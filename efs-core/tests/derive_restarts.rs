@@ -45,6 +45,8 @@ fn dagger_config(restarts: usize, rounds: usize) -> DeriveConfig {
     let mut cfg = config(restarts);
     cfg.dagger_rounds = rounds;
     cfg.dagger_episodes = 10;
+    // The rule teacher is easily matched: these tests want every round to run.
+    cfg.dagger_until_teacher = false;
     cfg
 }
 
@@ -178,10 +180,7 @@ fn meaningless_settings_are_refused_before_any_work() {
             },
             "DAgger rounds need an environment",
         ),
-        (
-            |c| c.dagger_rounds = 1,
-            "DAgger rounds need a teacher",
-        ),
+        (|c| c.dagger_rounds = 1, "DAgger rounds need a teacher"),
     ] {
         let mut cfg = config(1);
         edit(&mut cfg);
@@ -242,4 +241,39 @@ fn dagger_rounds_add_the_learners_states_labelled_by_the_teacher() {
     let dagger_1 = run_dagger(2, 3, 1);
     assert_eq!(dagger.rounds, dagger_1.rounds);
     assert_eq!(dagger.policy().to_json(), dagger_1.policy().to_json());
+}
+
+#[test]
+fn dagger_stops_once_the_learner_matches_the_teacher_on_validation() {
+    let (rec, meta) = setup();
+    let run_with = |data: &Recording, labeller: &(dyn Fn(&[f64]) -> usize + Sync)| {
+        let mut cfg = dagger_config(2, 2);
+        cfg.dagger_until_teacher = true;
+        derive_with_teacher(&cfg, &data.samples(), Some(labeller), &meta, &|_| {}).expect("derives")
+    };
+    // A teacher that never swings up (−500 on every validation episode): the policy learnt
+    // from the rule's data already beats it, so no DAgger round runs.
+    let idle = run_with(&rec, &|_: &[f64]| 1);
+    assert_eq!(idle.teacher_validation, Some(-500.0));
+    assert_eq!(idle.rounds.len(), 1);
+    assert!(idle.rounds[0].score() > -500.0);
+    // Data from a rule that never reaches the goal (torque along the first joint's
+    // velocity), relabelled by the rule teacher: round 0 plays below the teacher, so the
+    // rounds go on until one matches it or they run out.
+    let opts = protocol_env_options("acrobot");
+    let make = || env::make("acrobot", &opts).expect("registered");
+    let stuck = |o: &[f64]| if o[4] > 0.0 { 2 } else { 0 };
+    let bad = Recording::record(&make, &stuck, 8, 10_000).expect("recording");
+    let relabelled = run_with(&bad, &teacher);
+    let t = relabelled.teacher_validation.expect("measured");
+    assert!(
+        relabelled.rounds[0].score() < t,
+        "{} vs {t}",
+        relabelled.rounds[0].score()
+    );
+    let reached = relabelled.rounds.iter().position(|r| r.score() >= t);
+    assert_eq!(relabelled.rounds.len(), reached.map_or(3, |i| i + 1));
+    assert!(relabelled.rounds.len() > 1);
+    // Relabelling taught it: a later round scores above round 0.
+    assert!(relabelled.chosen_round > 0);
 }

@@ -240,7 +240,7 @@ fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
                 max_grad_norm: 10.0,
                 steps: 100_000,
                 validate_every: 5_000,
-                validate_episodes: 10,
+                validate_episodes: 50,
                 double: true,
                 // The shipped teacher was trained when `obs_bounds` was not yet applied
                 // (its card records the warm-up statistics): keep that, so the command in
@@ -253,7 +253,7 @@ fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
                 "double DQN instead of Table 2's policy gradient: REINFORCE (hidden 32, lr 1e-3, γ 1, `--algorithm reinforce`) stayed at the −500 plateau for 400000 steps, because almost no exploratory episode reaches the goal and truncated episodes carry no signal without bootstrapping",
                 "settings of rl-baselines3-zoo's DQN for Acrobot-v1 (lr 6.3e-4, batch 128, buffer 5e4, γ 0.99, target update every 250 steps, train every 4 steps with 4 gradient steps, ε 1 → 0.1 over 12%, 1e5 steps) with hidden (64, 64) instead of (256, 256) to fit the CPU budget",
                 "observations normalised with statistics of the random warm-up steps; Huber loss, gradient-norm clipping at 10",
-                "the checkpoint with the best greedy validation return (10 validation episodes every 5000 steps) is kept",
+                "the checkpoint with the best greedy validation return (50 validation episodes every 5000 steps) is kept",
             ]),
         },
         "acrobot-reinforce" => TrainSpec {

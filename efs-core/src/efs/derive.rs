@@ -50,8 +50,12 @@ pub struct DeriveConfig {
     /// runs round j − 1's best policy for `dagger_episodes` episodes, labels every state it
     /// visits with the teacher, adds those rows to the data and evolves again (with the
     /// same operator set and `restarts` restarts). The round and restart whose best level
-    /// scores highest on the validation episodes ships. Needs a teacher and an environment.
+    /// scores highest on the validation episodes ships (see `dagger_until_teacher` for the
+    /// early stop). Needs a teacher and an environment.
     pub dagger_rounds: usize,
+    /// Stop the DAgger rounds once the best policy so far scores at least the teacher's
+    /// mean return on the validation episodes: relabelling then has nothing left to teach.
+    pub dagger_until_teacher: bool,
     /// Episodes the learner runs per DAgger round.
     pub dagger_episodes: usize,
     /// Seed of the first DAgger episode (round j uses `dagger_seed + (j − 1)·dagger_episodes`
@@ -77,6 +81,7 @@ impl DeriveConfig {
             validation_seed: 1_000_000,
             validation_episodes: 100,
             dagger_rounds: 0,
+            dagger_until_teacher: true,
             dagger_episodes: 100,
             dagger_seed: 2_000_000,
         }
@@ -165,6 +170,9 @@ pub struct Derived {
     pub rounds: Vec<Round>,
     /// The round that ships (0 without DAgger).
     pub chosen_round: usize,
+    /// The teacher's mean return on the validation episodes, when DAgger measured it to
+    /// know when to stop.
+    pub teacher_validation: Option<f64>,
     /// Wall time per stage.
     pub timings: Vec<(&'static str, Duration)>,
 }
@@ -310,6 +318,20 @@ pub fn derive_with_teacher(
     let mut chosen_round = 0;
     // The data of the round that ships: the aggregate only grows, so a row count names it.
     let mut aggregate: Option<(Recording, usize)> = None;
+    let mut teacher_validation = None;
+    if let (Some(id), Some(teacher), true) = (&cfg.env, teacher, cfg.dagger_until_teacher) {
+        if cfg.dagger_rounds > 0 {
+            let t = Instant::now();
+            let make = || env::make(id, &cfg.env_options).expect("options checked");
+            progress(Event::Start("teacher validation", 1));
+            let r =
+                env::rollout::rollout(&make, teacher, cfg.validation_episodes, cfg.validation_seed)
+                    .map_err(|e| EfsError::Data(format!("teacher validation failed: {e}")))?;
+            progress(Event::Finish);
+            teacher_validation = Some(r.mean_return());
+            timings.push(("teacher validation", t.elapsed()));
+        }
+    }
     if cfg.validates() {
         let t = Instant::now();
         let mut best_level: Option<Level> = None;
@@ -369,7 +391,14 @@ pub fn derive_with_teacher(
                     *rows = rec.actions.len();
                 }
             }
-            if round < cfg.dagger_rounds {
+            let learned_enough = match (teacher_validation, &best_level) {
+                (Some(t), Some(b)) => b.reward.is_some_and(|r| r >= t),
+                _ => false,
+            };
+            if round == cfg.dagger_rounds || learned_enough {
+                break;
+            }
+            {
                 let (Some(id), Some(teacher)) = (&cfg.env, teacher) else {
                     unreachable!("checked: DAgger has an environment and a teacher");
                 };
@@ -394,13 +423,10 @@ pub fn derive_with_teacher(
             }
         }
         timings.push(("evolution", evolution_time));
-        if cfg.dagger_rounds > 0 {
+        if rounds.len() > 1 {
             timings.push(("dagger rollouts", dagger_time));
         }
-        timings.push((
-            "validation",
-            t.elapsed() - evolution_time - dagger_time,
-        ));
+        timings.push(("validation", t.elapsed() - evolution_time - dagger_time));
     } else {
         let t = Instant::now();
         best = Some(evolve_ranked(data, &params, cfg.seed, progress)?);
@@ -435,6 +461,7 @@ pub fn derive_with_teacher(
         chosen,
         rounds,
         chosen_round,
+        teacher_validation,
         timings,
     })
 }

@@ -753,7 +753,8 @@ impl Recording {
             c.extend_from_slice(o);
         }
         self.actions.extend_from_slice(&other.actions);
-        self.episodes.extend(other.episodes.iter().map(|&e| e + offset));
+        self.episodes
+            .extend(other.episodes.iter().map(|&e| e + offset));
     }
 
     /// Keeps the first `rows` rows.

@@ -139,7 +139,7 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
         let _ = writeln!(s);
     }
 
-    if let [round] = d.rounds.as_slice() {
+    if let ([round], None) = (d.rounds.as_slice(), d.teacher_validation) {
         let _ = writeln!(s, "## Restarts\n");
         let _ = writeln!(
             s,
@@ -173,6 +173,20 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
              above. Score: the best level's mean return.\n",
             d.rounds[0].restart_scores.len()
         );
+        if let Some(t) = d.teacher_validation {
+            let last = d.rounds.len() - 1;
+            let stop = match d.rounds.iter().position(|r| r.score() >= t) {
+                Some(0) => "round 0 already matched it, so no DAgger round ran".to_owned(),
+                Some(i) => format!("round {i} matched it, so the rounds stopped there"),
+                None => format!("no round matched it, so all {last} DAgger rounds ran"),
+            };
+            let _ = writeln!(
+                s,
+                "The teacher scores {t:.3} on the validation episodes; DAgger stops once the \
+                 best policy so far matches it (relabelling then has nothing left to teach): \
+                 {stop}.\n"
+            );
+        }
         let _ = writeln!(
             s,
             "| round | rows | episodes | best restart | validation score | every restart | |\n\
