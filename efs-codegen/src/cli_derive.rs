@@ -76,8 +76,9 @@ pub struct DeriveArgs {
     pub validation_episodes: usize,
     /// DAgger rounds after the first evolution: run the best policy so far, label the states
     /// it visits with the teacher, add them to the data and evolve again; the round scoring
-    /// best on the validation episodes ships. Needs a teacher: the default is
-    /// [`DEFAULT_DAGGER`] with one and 0 with `--data`.
+    /// best on the validation episodes ships; the rounds stop early once that policy scores
+    /// the teacher's validation return. Needs a teacher: the default is 3 with one and 0 with
+    /// `--data`. `--dagger 0 --restarts 1` is the paper's protocol.
     #[arg(long)]
     pub dagger: Option<usize>,
     /// Episodes the learner runs per DAgger round (seeds 2 000 000 onwards).
@@ -375,6 +376,8 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
             "imitation_mse": chosen.fitted.mse,
             "reward": chosen.reward,
             "teacher_reward": teacher_reward,
+            "dagger_rounds": final_derived.rounds.len().saturating_sub(1),
+            "chosen_round": final_derived.chosen_round,
             "seconds": elapsed,
         });
         print!("{}", efs_core::json::to_pretty_string(&v));
@@ -394,6 +397,14 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
             chosen.k, chosen.fitted.total_size
         );
         println!("  imitation   MSE {:.6}", chosen.fitted.mse);
+        if let Some(t) = final_derived.teacher_validation {
+            let ran = final_derived.rounds.len().saturating_sub(1);
+            println!(
+                "  dagger      {ran} of {} rounds ran, round {} shipped (teacher {t:.3} on \
+                 the validation episodes)",
+                cfg.dagger_rounds, final_derived.chosen_round
+            );
+        }
         if let Some(r) = chosen.reward {
             let t = teacher_reward
                 .map(|t| format!(" (teacher {t:.3})"))

@@ -231,6 +231,7 @@ fn zero_episodes_or_restarts_are_refused_before_anything_is_written() {
         "--data-episodes",
         "--restarts",
         "--validation-episodes",
+        "--dagger-episodes",
     ] {
         let e = fails(&run(&[
             "derive",
@@ -243,6 +244,92 @@ fn zero_episodes_or_restarts_are_refused_before_anything_is_written() {
         ]));
         assert!(e.contains(&format!("{flag} must be at least 1")), "{e}");
         assert!(!out.exists(), "{flag} 0 wrote {}", out.display());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn dagger_with_recorded_data_is_refused_and_off_by_default() {
+    let dir = temp("dagger");
+    let log = dir.join("log.csv");
+    write_log(&log);
+    let out = dir.join("policy");
+    let e = fails(&derive_from(&log, &["--dagger", "2"], &out));
+    assert!(
+        e.contains(
+            "--dagger needs a teacher to label the states the learner visits; --data has none"
+        ),
+        "{e}"
+    );
+    assert!(!out.exists());
+    // Without the flag, data means no DAgger: the run goes through and says so.
+    let o = derive_from(
+        &log,
+        &[
+            "--no-opsearch",
+            "--generations",
+            "2",
+            "--episodes",
+            "2",
+            "--restarts",
+            "2",
+            "--json",
+        ],
+        &out,
+    );
+    ok(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["dagger_rounds"], 0);
+    assert_eq!(v["chosen_round"], 0);
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    assert!(report.contains("## Restarts"), "{report}");
+    assert!(!report.contains("DAgger"), "{report}");
+    // With a teacher (here the built-in rule) the rounds run, or stop once the learner
+    // matches the teacher on the validation episodes; the report and the summary say which.
+    let o = run(&[
+        "derive",
+        "--env",
+        "mountaincar",
+        "--teacher",
+        "heuristic",
+        "--no-opsearch",
+        "--generations",
+        "2",
+        "--episodes",
+        "2",
+        "--data-episodes",
+        "3",
+        "--validation-episodes",
+        "4",
+        "--restarts",
+        "2",
+        "--dagger",
+        "2",
+        "--dagger-episodes",
+        "2",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    ok(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let ran = v["dagger_rounds"].as_u64().unwrap();
+    assert!(ran <= 2);
+    assert!(v["chosen_round"].as_u64().unwrap() <= ran);
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    assert!(report.contains("## DAgger rounds"), "{report}");
+    assert!(report.contains("The teacher scores "), "{report}");
+    // One table row per round that ran: round 0 from the 3 recorded episodes, then 2 more
+    // episodes per DAgger round.
+    for round in 0..=ran {
+        let episodes = 3 + 2 * round;
+        assert!(
+            report
+                .lines()
+                .any(|l| l.starts_with(&format!("| {round} | "))
+                    && l.contains(&format!(" | {episodes} | "))),
+            "round {round}: {report}"
+        );
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
