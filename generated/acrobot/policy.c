@@ -3,13 +3,14 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 c5cd9d02cfff74787ce7cb9baac9fbc6e917a32b8a070ae7b25de09b0724ae92
+// policy digest:    sha256 86b9701d61221e0963c59b3dd93dae2f51d76bc21ac53ddf19315c9093585cdd
 // environment:      acrobot
-// operator set:     add, sub, mul, div, max, min, log2, ln, square, sin
-// evaluated reward: -78.43 (mean over 100 episodes)
+// operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,
+//                   cos, abs
+// evaluated reward: -80.36 (mean over 100 episodes)
 // seed:             1
-// teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:cdeec49e07553ee7)"
-// dataset digest:   "357071c0eab5f8ce469113d2bf5d537331d2ea9c0b8a2978f60b6e97cf38fca0"
+// teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:d814f2a05e42f7ec)"
+// dataset digest:   "527114f7d3eaa466b7c8cab5fb6118a30cfad24e624a1a7ff3af2d5c9aef1adf"
 // policy written by efs-codegen "0.1.0"
 //
 // Observations (obs[k]):
@@ -35,6 +36,8 @@
 
 #include <float.h>
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
 
 #if defined(__FAST_MATH__)
 #error "compile without -ffast-math: the controller relies on exact IEEE-754 arithmetic"
@@ -43,10 +46,10 @@
 #error "FLT_EVAL_METHOD must be 0 (no excess precision, e.g. SSE2 rather than x87)"
 #endif
 
-// b if b > a else a (a NaN in b never wins)
-static inline double efs_max(double a, double b)
+// a if |b| < 1e-6 else a / b
+static inline double efs_protected_div(double a, double b)
 {
-    return b > a ? b : a;
+    return fabs(b) < 1e-6 ? a : a / b;
 }
 
 // b if b < a else a (a NaN in b never wins)
@@ -55,18 +58,48 @@ static inline double efs_min(double a, double b)
     return b < a ? b : a;
 }
 
-// 0 if |a| < 1e-6 else ln(|a|)
-static inline double efs_protected_ln(double a)
+// The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754 arithmetic so that it
+// gives the same bits everywhere (libm cbrt implementations differ in the last bit).
+static inline double efs_cbrt(double x)
 {
-    const double m = fabs(a);
-    return m < 1e-6 ? 0.0 : log(m);
-}
-
-// 0 if |a| < 1e-6 else log2(|a|)
-static inline double efs_protected_log2(double a)
-{
-    const double m = fabs(a);
-    return m < 1e-6 ? 0.0 : log2(m);
+    const uint32_t b1 = 715094163u;
+    const uint32_t b2 = 696219795u;
+    const double p0 = 1.87595182427177;
+    const double p1 = -1.8849797954337717;
+    const double p2 = 1.6214297201053545;
+    const double p3 = -0.758397934778766;
+    const double p4 = 0.14599619288661245;
+    uint64_t bits;
+    uint32_t hx;
+    double t, r, s, w;
+    memcpy(&bits, &x, sizeof bits);
+    hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
+    if (hx >= 0x7ff00000u) {
+        return x + x;
+    }
+    if (hx < 0x00100000u) {
+        const double scaled = x * 1.8014398509481984e16;
+        memcpy(&bits, &scaled, sizeof bits);
+        hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
+        if (hx == 0u) {
+            return x;
+        }
+        hx = hx / 3u + b2;
+    } else {
+        hx = hx / 3u + b1;
+    }
+    bits = (bits & ((uint64_t)1 << 63)) | ((uint64_t)hx << 32);
+    memcpy(&t, &bits, sizeof t);
+    r = (t * t) * (t / x);
+    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4));
+    memcpy(&bits, &t, sizeof bits);
+    bits = (bits + (uint64_t)0x80000000u) & (uint64_t)0xffffffffc0000000u;
+    memcpy(&t, &bits, sizeof t);
+    s = t * t;
+    r = x / s;
+    w = t + t;
+    r = (r - t) / (w + r);
+    return t + t * r;
 }
 
 void acrobot_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACTIONS])
@@ -78,68 +111,61 @@ void acrobot_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACT
     const double theta1_dot = obs[4];
     const double theta2_dot = obs[5];
 
-    // theta2_dot + sin_theta1
-    const double t0 = theta2_dot + sin_theta1;
-    const double t1 = efs_min(sin_theta2, theta2_dot);
-    const double t2 = efs_protected_ln(t1);
-    // ln(min(sin_theta2, theta2_dot)) - theta2_dot
-    const double t3 = t2 - theta2_dot;
-    // max(theta1_dot, theta1_dot)
-    const double t4 = efs_max(theta1_dot, theta1_dot);
-    // min(cos_theta1, theta2_dot + sin_theta1)
-    const double t5 = efs_min(cos_theta1, t0);
-    // cos_theta2 + min(sin_theta2, theta2_dot)
-    const double t6 = cos_theta2 + t1;
-    // sin(max(theta1_dot, theta1_dot))
-    const double t7 = sin(t4);
-    const double t8 = efs_protected_log2(t1);
-    const double t9 = efs_min(t8, theta2_dot);
-    // min(log2(min(sin_theta2, theta2_dot)), theta2_dot) * theta1_dot
-    const double t10 = t9 * theta1_dot;
-    // max(theta1_dot, cos_theta1)
-    const double t11 = efs_max(theta1_dot, cos_theta1);
-    // sin(max(theta1_dot, cos_theta1))
-    const double t12 = sin(t11);
-    // sin(cos_theta2)
-    const double t13 = sin(cos_theta2);
-    // sin(cos_theta1)
-    const double t14 = sin(cos_theta1);
-    // max(max(theta1_dot, cos_theta1), sin(cos_theta1))
-    const double t15 = efs_max(t11, t14);
-    const double t16 = efs_protected_log2(theta2_dot);
-    const double t17 = cos_theta2 + t16;
-    // max(cos_theta2 + log2(theta2_dot), max(theta1_dot, cos_theta1))
-    const double t18 = efs_max(t17, t11);
-    // ln(cos_theta2 + log2(theta2_dot))
-    const double t19 = efs_protected_ln(t17);
-    // max(cos_theta1, theta2_dot)
-    const double t20 = efs_max(cos_theta1, theta2_dot);
-    // square(max(cos_theta1, theta2_dot))
-    const double t21 = t20 * t20;
-    const double t22 = cos_theta1 - theta1_dot;
-    const double t23 = t14 - theta2_dot;
-    // sin(cos_theta1) - theta2_dot - (cos_theta1 - theta1_dot)
-    const double t24 = t23 - t22;
-    const double t25 = sin(sin_theta1);
-    const double t26 = sin(t25);
-    // sin(cos_theta1) - theta2_dot - sin(sin(sin_theta1))
-    const double t27 = t23 - t26;
-    // log2(cos_theta1 - theta1_dot)
-    const double t28 = efs_protected_log2(t22);
-    // theta2_dot * log2(cos_theta1 - theta1_dot)
-    const double t29 = theta2_dot * t28;
-    // cos_theta1 * sin_theta2
-    const double t30 = cos_theta1 * sin_theta2;
-    const double t31 = cos_theta1 + theta1_dot;
-    // log2(cos_theta1 + theta1_dot)
-    const double t32 = efs_protected_log2(t31);
+    const double t0 = theta1_dot + sin_theta2;
+    const double t1 = efs_cbrt(t0);
+    // cbrt(cbrt(theta1_dot + sin_theta2))
+    const double t2 = efs_cbrt(t1);
+    // cube(cbrt(cbrt(theta1_dot + sin_theta2)))
+    const double t3 = t2 * t2 * t2;
+    const double t4 = efs_min(theta1_dot, theta1_dot);
+    const double t5 = t4 - sin_theta1;
+    // cbrt(min(theta1_dot, theta1_dot) - sin_theta1)
+    const double t6 = efs_cbrt(t5);
+    // cbrt(cbrt(min(theta1_dot, theta1_dot) - sin_theta1))
+    const double t7 = efs_cbrt(t6);
+    const double t8 = cos_theta1 + theta1_dot;
+    const double t9 = efs_cbrt(t8);
+    const double t10 = t9 - theta2_dot;
+    // cbrt(cbrt(cos_theta1 + theta1_dot) - theta2_dot)
+    const double t11 = efs_cbrt(t10);
+    const double t12 = sin_theta2 - sin_theta1;
+    // min(sin_theta2 - sin_theta1, theta2_dot)
+    const double t13 = efs_min(t12, theta2_dot);
+    const double t14 = cos(sin_theta2);
+    const double t15 = efs_protected_div(theta2_dot, t14);
+    // min(theta2_dot / cos(sin_theta2), theta1_dot)
+    const double t16 = efs_min(t15, theta1_dot);
+    // abs(min(theta2_dot / cos(sin_theta2), theta1_dot))
+    const double t17 = fabs(t16);
+    // min(sin_theta2, min(theta2_dot / cos(sin_theta2), theta1_dot))
+    const double t18 = efs_min(sin_theta2, t16);
+    // theta2_dot / cos(sin_theta2) + sin_theta1
+    const double t19 = t15 + sin_theta1;
+    const double t20 = theta2_dot + sin_theta1;
+    const double t21 = t20 - sin_theta2;
+    // cbrt(theta2_dot + sin_theta1 - sin_theta2)
+    const double t22 = efs_cbrt(t21);
+    // cbrt(theta1_dot)
+    const double t23 = efs_cbrt(theta1_dot);
+    // cbrt(theta2_dot + sin_theta1)
+    const double t24 = efs_cbrt(t20);
+    const double t25 = t23 - theta2_dot;
+    // cbrt(cbrt(theta1_dot) - theta2_dot)
+    const double t26 = efs_cbrt(t25);
+    const double t27 = efs_min(sin_theta1, theta1_dot);
+    const double t28 = sqrt(fabs(t27));
+    const double t29 = theta1_dot - t28;
+    // cbrt(theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
+    const double t30 = efs_cbrt(t29);
+    // min(sin_theta2, theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
+    const double t31 = efs_min(sin_theta2, t29);
 
     // 0: torque_neg
-    scores[0] = 0.49990378096217863 + 0.09552815272503346 * cos_theta1 + 0.05200884388061945 * sin_theta1 - 0.07087911162380738 * cos_theta2 - 0.018103088429661573 * sin_theta2 - 0.015872377242198466 * t0 + 0.033236546877532136 * t3 + 0.07398119758327029 * t4 - 0.13829509102047366 * t5 + 0.13831607949465044 * t6 + 0.24251681417822005 * t7 + 0.008649120080231784 * t10;
+    scores[0] = 0.546362925827196 - 0.06310095110611158 * cos_theta1 - 0.066409491049268 * sin_theta1 + 0.01355358239460773 * cos_theta2 - 0.051752110993009075 * sin_theta2 - 0.05477727940439229 * theta1_dot + 0.014001579003267137 * theta2_dot + 0.23263633437745534 * t3 + 0.026835627293150408 * t2 - 0.1076208190326339 * t6 + 0.1457737248582133 * t7 + 0.20216745525069132 * t11;
     // 1: torque_zero
-    scores[1] = 0.021559647362856323 + 0.43079055357269586 * cos_theta1 + 0.042288652684090766 * sin_theta1 - 0.408270395247856 * cos_theta2 + 0.0026343346681851213 * sin_theta2 + 0.008588166993540952 * theta1_dot + 0.030721824865355463 * theta2_dot - 0.04611815227969748 * t12 + 0.3942670043220579 * t13 + 1.2042140198312263 * t15 - 1.1938941603206512 * t11 + 0.0437108538634779 * t18 - 0.47233504894061246 * t14 - 0.013487540105111611 * t19 + 0.0005040337282162326 * t21 - 0.03432913236898815 * t20;
+    scores[1] = 0.002408251122172741 + 0.002017362204391293 * cos_theta1 - 0.006379653153185998 * sin_theta1 + 0.006162206256335787 * cos_theta2 - 0.0040214066913054295 * sin_theta2 - 0.013790142518469033 * theta1_dot - 0.005971245804941099 * theta2_dot - 0.0017529907206666562 * t13 + 0.005479319185310178 * t17 - 0.08661166722832875 * t18 + 0.09076985837986226 * t16 - 0.003325835740934532 * t19;
     // 2: torque_pos
-    scores[2] = 0.4673417148481827 - 0.09971145825817809 * cos_theta1 + 0.17318199385796335 * sin_theta1 + 0.006978280719411965 * cos_theta2 + 0.06325031354961261 * sin_theta2 - 0.04113328326666544 * theta1_dot + 0.1205358993675456 * theta2_dot - 0.06625706966502234 * t24 + 0.13372857520611153 * t27 - 0.022929516066191837 * t29 - 0.1602013817158701 * t30 + 0.06850088635297621 * t28 - 0.059764590948490154 * t32;
+    scores[2] = 0.3771044855878739 + 0.022943488932124702 * cos_theta1 + 0.022715067487586515 * sin_theta1 - 0.021864572233907743 * cos_theta2 + 0.11397843712329427 * sin_theta2 + 0.04155950105783911 * theta1_dot - 0.03655012728572162 * theta2_dot + 0.39481243605631133 * t22 - 0.23909812072002112 * t23 - 0.05881203279053793 * t24 + 0.04394073507886047 * t26 + 0.08377890615686262 * t30 - 0.052396729426837936 * t31;
 }
 
 int acrobot_act(const double obs[ACROBOT_N_OBS])

@@ -3,13 +3,14 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 c5cd9d02cfff74787ce7cb9baac9fbc6e917a32b8a070ae7b25de09b0724ae92
+// policy digest:    sha256 86b9701d61221e0963c59b3dd93dae2f51d76bc21ac53ddf19315c9093585cdd
 // environment:      acrobot
-// operator set:     add, sub, mul, div, max, min, log2, ln, square, sin
-// evaluated reward: -78.43 (mean over 100 episodes)
+// operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,
+//                   cos, abs
+// evaluated reward: -80.36 (mean over 100 episodes)
 // seed:             1
-// teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:cdeec49e07553ee7)"
-// dataset digest:   "357071c0eab5f8ce469113d2bf5d537331d2ea9c0b8a2978f60b6e97cf38fca0"
+// teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:d814f2a05e42f7ec)"
+// dataset digest:   "527114f7d3eaa466b7c8cab5fb6118a30cfad24e624a1a7ff3af2d5c9aef1adf"
 // policy written by efs-codegen "0.1.0"
 //
 // Observations (obs[k]):

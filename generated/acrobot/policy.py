@@ -4,13 +4,14 @@
 #
 # controller:       acrobot
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 c5cd9d02cfff74787ce7cb9baac9fbc6e917a32b8a070ae7b25de09b0724ae92
+# policy digest:    sha256 86b9701d61221e0963c59b3dd93dae2f51d76bc21ac53ddf19315c9093585cdd
 # environment:      acrobot
-# operator set:     add, sub, mul, div, max, min, log2, ln, square, sin
-# evaluated reward: -78.43 (mean over 100 episodes)
+# operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,
+#                   cos, abs
+# evaluated reward: -80.36 (mean over 100 episodes)
 # seed:             1
-# teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:cdeec49e07553ee7)"
-# dataset digest:   "357071c0eab5f8ce469113d2bf5d537331d2ea9c0b8a2978f60b6e97cf38fca0"
+# teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:d814f2a05e42f7ec)"
+# dataset digest:   "527114f7d3eaa466b7c8cab5fb6118a30cfad24e624a1a7ff3af2d5c9aef1adf"
 # policy written by efs-codegen "0.1.0"
 #
 # Observations (obs[k]):
@@ -46,9 +47,9 @@ _OBSERVATIONS = ("cos_theta1", "sin_theta1", "cos_theta2", "sin_theta2", "theta1
 _ACTIONS = ("torque_neg", "torque_zero", "torque_pos")
 
 
-def _max(a: float, b: float) -> float:
-    # b if b > a else a (a NaN in b never wins)
-    return b if b > a else a
+def _protected_div(a: float, b: float) -> float:
+    # a if |b| < 1e-6 else a / b
+    return a if abs(b) < 1e-6 else a / b
 
 
 def _min(a: float, b: float) -> float:
@@ -56,21 +57,40 @@ def _min(a: float, b: float) -> float:
     return b if b < a else a
 
 
-def _protected_ln(a: float) -> float:
-    # 0 if |a| < 1e-6 else ln(|a|)
-    m = abs(a)
-    return 0.0 if m < 1e-6 else math.log(m)
+def _cos(a: float) -> float:
+    # math.cos raises at +-inf, where C's cos returns NaN.
+    return math.nan if math.isinf(a) else math.cos(a)
 
 
-def _protected_log2(a: float) -> float:
-    # 0 if |a| < 1e-6 else log2(|a|)
-    m = abs(a)
-    return 0.0 if m < 1e-6 else math.log2(m)
-
-
-def _sin(a: float) -> float:
-    # math.sin raises at +-inf, where C's sin returns NaN.
-    return math.nan if math.isinf(a) else math.sin(a)
+def _cbrt(x: float) -> float:
+    # The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754 arithmetic so that
+    # it gives the same bits everywhere (libm cbrt implementations differ in the last bit).
+    p0, p1, p2 = 1.87595182427177, -1.8849797954337717, 1.6214297201053545
+    p3, p4 = -0.758397934778766, 0.14599619288661245
+    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
+    hx = (bits >> 32) & 0x7FFFFFFF
+    if hx >= 0x7FF00000:
+        return x + x
+    if hx < 0x00100000:
+        bits = struct.unpack("<Q", struct.pack("<d", x * 1.8014398509481984e16))[0]
+        hx = (bits >> 32) & 0x7FFFFFFF
+        if hx == 0:
+            return x
+        hx = hx // 3 + 696219795
+    else:
+        hx = hx // 3 + 715094163
+    bits = (bits & (1 << 63)) | (hx << 32)
+    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
+    r = (t * t) * (t / x)
+    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4))
+    bits = struct.unpack("<Q", struct.pack("<d", t))[0]
+    bits = (bits + 0x80000000) & 0xFFFFFFFFC0000000
+    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
+    s = t * t
+    r = x / s
+    w = t + t
+    r = (r - t) / (w + r)
+    return t + t * r
 
 
 def scores(obs) -> list[float]:
@@ -84,68 +104,61 @@ def scores(obs) -> list[float]:
     theta1_dot = float(obs[4])
     theta2_dot = float(obs[5])
 
-    # theta2_dot + sin_theta1
-    t0 = theta2_dot + sin_theta1
-    t1 = _min(sin_theta2, theta2_dot)
-    t2 = _protected_ln(t1)
-    # ln(min(sin_theta2, theta2_dot)) - theta2_dot
-    t3 = t2 - theta2_dot
-    # max(theta1_dot, theta1_dot)
-    t4 = _max(theta1_dot, theta1_dot)
-    # min(cos_theta1, theta2_dot + sin_theta1)
-    t5 = _min(cos_theta1, t0)
-    # cos_theta2 + min(sin_theta2, theta2_dot)
-    t6 = cos_theta2 + t1
-    # sin(max(theta1_dot, theta1_dot))
-    t7 = _sin(t4)
-    t8 = _protected_log2(t1)
-    t9 = _min(t8, theta2_dot)
-    # min(log2(min(sin_theta2, theta2_dot)), theta2_dot) * theta1_dot
-    t10 = t9 * theta1_dot
-    # max(theta1_dot, cos_theta1)
-    t11 = _max(theta1_dot, cos_theta1)
-    # sin(max(theta1_dot, cos_theta1))
-    t12 = _sin(t11)
-    # sin(cos_theta2)
-    t13 = _sin(cos_theta2)
-    # sin(cos_theta1)
-    t14 = _sin(cos_theta1)
-    # max(max(theta1_dot, cos_theta1), sin(cos_theta1))
-    t15 = _max(t11, t14)
-    t16 = _protected_log2(theta2_dot)
-    t17 = cos_theta2 + t16
-    # max(cos_theta2 + log2(theta2_dot), max(theta1_dot, cos_theta1))
-    t18 = _max(t17, t11)
-    # ln(cos_theta2 + log2(theta2_dot))
-    t19 = _protected_ln(t17)
-    # max(cos_theta1, theta2_dot)
-    t20 = _max(cos_theta1, theta2_dot)
-    # square(max(cos_theta1, theta2_dot))
-    t21 = t20 * t20
-    t22 = cos_theta1 - theta1_dot
-    t23 = t14 - theta2_dot
-    # sin(cos_theta1) - theta2_dot - (cos_theta1 - theta1_dot)
-    t24 = t23 - t22
-    t25 = _sin(sin_theta1)
-    t26 = _sin(t25)
-    # sin(cos_theta1) - theta2_dot - sin(sin(sin_theta1))
-    t27 = t23 - t26
-    # log2(cos_theta1 - theta1_dot)
-    t28 = _protected_log2(t22)
-    # theta2_dot * log2(cos_theta1 - theta1_dot)
-    t29 = theta2_dot * t28
-    # cos_theta1 * sin_theta2
-    t30 = cos_theta1 * sin_theta2
-    t31 = cos_theta1 + theta1_dot
-    # log2(cos_theta1 + theta1_dot)
-    t32 = _protected_log2(t31)
+    t0 = theta1_dot + sin_theta2
+    t1 = _cbrt(t0)
+    # cbrt(cbrt(theta1_dot + sin_theta2))
+    t2 = _cbrt(t1)
+    # cube(cbrt(cbrt(theta1_dot + sin_theta2)))
+    t3 = t2 * t2 * t2
+    t4 = _min(theta1_dot, theta1_dot)
+    t5 = t4 - sin_theta1
+    # cbrt(min(theta1_dot, theta1_dot) - sin_theta1)
+    t6 = _cbrt(t5)
+    # cbrt(cbrt(min(theta1_dot, theta1_dot) - sin_theta1))
+    t7 = _cbrt(t6)
+    t8 = cos_theta1 + theta1_dot
+    t9 = _cbrt(t8)
+    t10 = t9 - theta2_dot
+    # cbrt(cbrt(cos_theta1 + theta1_dot) - theta2_dot)
+    t11 = _cbrt(t10)
+    t12 = sin_theta2 - sin_theta1
+    # min(sin_theta2 - sin_theta1, theta2_dot)
+    t13 = _min(t12, theta2_dot)
+    t14 = _cos(sin_theta2)
+    t15 = _protected_div(theta2_dot, t14)
+    # min(theta2_dot / cos(sin_theta2), theta1_dot)
+    t16 = _min(t15, theta1_dot)
+    # abs(min(theta2_dot / cos(sin_theta2), theta1_dot))
+    t17 = abs(t16)
+    # min(sin_theta2, min(theta2_dot / cos(sin_theta2), theta1_dot))
+    t18 = _min(sin_theta2, t16)
+    # theta2_dot / cos(sin_theta2) + sin_theta1
+    t19 = t15 + sin_theta1
+    t20 = theta2_dot + sin_theta1
+    t21 = t20 - sin_theta2
+    # cbrt(theta2_dot + sin_theta1 - sin_theta2)
+    t22 = _cbrt(t21)
+    # cbrt(theta1_dot)
+    t23 = _cbrt(theta1_dot)
+    # cbrt(theta2_dot + sin_theta1)
+    t24 = _cbrt(t20)
+    t25 = t23 - theta2_dot
+    # cbrt(cbrt(theta1_dot) - theta2_dot)
+    t26 = _cbrt(t25)
+    t27 = _min(sin_theta1, theta1_dot)
+    t28 = math.sqrt(abs(t27))
+    t29 = theta1_dot - t28
+    # cbrt(theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
+    t30 = _cbrt(t29)
+    # min(sin_theta2, theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
+    t31 = _min(sin_theta2, t29)
 
     # 0: torque_neg
-    s0 = 0.49990378096217863 + 0.09552815272503346 * cos_theta1 + 0.05200884388061945 * sin_theta1 - 0.07087911162380738 * cos_theta2 - 0.018103088429661573 * sin_theta2 - 0.015872377242198466 * t0 + 0.033236546877532136 * t3 + 0.07398119758327029 * t4 - 0.13829509102047366 * t5 + 0.13831607949465044 * t6 + 0.24251681417822005 * t7 + 0.008649120080231784 * t10
+    s0 = 0.546362925827196 - 0.06310095110611158 * cos_theta1 - 0.066409491049268 * sin_theta1 + 0.01355358239460773 * cos_theta2 - 0.051752110993009075 * sin_theta2 - 0.05477727940439229 * theta1_dot + 0.014001579003267137 * theta2_dot + 0.23263633437745534 * t3 + 0.026835627293150408 * t2 - 0.1076208190326339 * t6 + 0.1457737248582133 * t7 + 0.20216745525069132 * t11
     # 1: torque_zero
-    s1 = 0.021559647362856323 + 0.43079055357269586 * cos_theta1 + 0.042288652684090766 * sin_theta1 - 0.408270395247856 * cos_theta2 + 0.0026343346681851213 * sin_theta2 + 0.008588166993540952 * theta1_dot + 0.030721824865355463 * theta2_dot - 0.04611815227969748 * t12 + 0.3942670043220579 * t13 + 1.2042140198312263 * t15 - 1.1938941603206512 * t11 + 0.0437108538634779 * t18 - 0.47233504894061246 * t14 - 0.013487540105111611 * t19 + 0.0005040337282162326 * t21 - 0.03432913236898815 * t20
+    s1 = 0.002408251122172741 + 0.002017362204391293 * cos_theta1 - 0.006379653153185998 * sin_theta1 + 0.006162206256335787 * cos_theta2 - 0.0040214066913054295 * sin_theta2 - 0.013790142518469033 * theta1_dot - 0.005971245804941099 * theta2_dot - 0.0017529907206666562 * t13 + 0.005479319185310178 * t17 - 0.08661166722832875 * t18 + 0.09076985837986226 * t16 - 0.003325835740934532 * t19
     # 2: torque_pos
-    s2 = 0.4673417148481827 - 0.09971145825817809 * cos_theta1 + 0.17318199385796335 * sin_theta1 + 0.006978280719411965 * cos_theta2 + 0.06325031354961261 * sin_theta2 - 0.04113328326666544 * theta1_dot + 0.1205358993675456 * theta2_dot - 0.06625706966502234 * t24 + 0.13372857520611153 * t27 - 0.022929516066191837 * t29 - 0.1602013817158701 * t30 + 0.06850088635297621 * t28 - 0.059764590948490154 * t32
+    s2 = 0.3771044855878739 + 0.022943488932124702 * cos_theta1 + 0.022715067487586515 * sin_theta1 - 0.021864572233907743 * cos_theta2 + 0.11397843712329427 * sin_theta2 + 0.04155950105783911 * theta1_dot - 0.03655012728572162 * theta2_dot + 0.39481243605631133 * t22 - 0.23909812072002112 * t23 - 0.05881203279053793 * t24 + 0.04394073507886047 * t26 + 0.08377890615686262 * t30 - 0.052396729426837936 * t31
     return [s0, s1, s2]
 
 

@@ -3,10 +3,10 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 88a41cdebca21dacf0549914659b519b18fd98934885804761926121b0f48059
+// policy digest:    sha256 dd4824e33d8dccfcb4a4475a8820ad22fa592d817398056b3dd8af54f539f46c
 // environment:      mountaincar
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -102.65 (mean over 100 episodes)
+// evaluated reward: -98.13 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -39,12 +39,6 @@
 #error "FLT_EVAL_METHOD must be 0 (no excess precision, e.g. SSE2 rather than x87)"
 #endif
 
-// a if |b| < 1e-6 else a / b
-static inline double efs_protected_div(double a, double b)
-{
-    return fabs(b) < 1e-6 ? a : a / b;
-}
-
 // b if b > a else a (a NaN in b never wins)
 static inline double efs_max(double a, double b)
 {
@@ -69,62 +63,65 @@ void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNT
     const double position = obs[0];
     const double velocity = obs[1];
 
-    const double t0 = velocity * velocity;
-    const double t1 = efs_protected_log2(t0);
-    // log2(square(velocity)) * velocity
-    const double t2 = t1 * velocity;
-    // logistic(log2(square(velocity)) * velocity)
-    const double t3 = efs_logistic(t2);
-    // square(velocity) - velocity
-    const double t4 = t0 - velocity;
-    const double t5 = position * velocity;
-    const double t6 = efs_logistic(t5);
-    // velocity * logistic(position * velocity)
-    const double t7 = velocity * t6;
-    // logistic(position * velocity) + velocity
-    const double t8 = t6 + velocity;
-    // max(velocity * logistic(position * velocity), velocity)
-    const double t9 = efs_max(t7, velocity);
-    const double t10 = position + position;
-    // position * velocity * (position + position)
-    const double t11 = t5 * t10;
-    const double t12 = t6 * t6;
-    // square(square(logistic(position * velocity)))
-    const double t13 = t12 * t12;
-    const double t14 = efs_protected_log2(t12);
-    const double t15 = efs_protected_log2(t14);
-    // log2(log2(log2(square(logistic(position * velocity)))))
-    const double t16 = efs_protected_log2(t15);
-    const double t17 = efs_logistic(velocity);
-    const double t18 = efs_protected_log2(position);
-    // max(log2(position), position)
-    const double t19 = efs_max(t18, position);
-    // max(logistic(velocity), max(log2(position), position))
-    const double t20 = efs_max(t17, t19);
-    // square(logistic(velocity))
-    const double t21 = t17 * t17;
-    const double t22 = fabs(velocity);
-    const double t23 = efs_logistic(t22);
-    const double t24 = efs_protected_log2(t23);
-    // log2(logistic(abs(velocity))) / square(logistic(velocity))
-    const double t25 = efs_protected_div(t24, t21);
-    const double t26 = efs_protected_div(t22, t17);
-    // logistic(velocity) + abs(velocity) / logistic(velocity)
-    const double t27 = t17 + t26;
-    const double t28 = velocity + position;
-    // max(log2(position), velocity + position)
-    const double t29 = efs_max(t18, t28);
-    // logistic(max(log2(position), velocity + position))
-    const double t30 = efs_logistic(t29);
-    // logistic(abs(velocity)) - max(log2(position), position)
-    const double t31 = t23 - t19;
+    // velocity * position
+    const double t0 = velocity * position;
+    // logistic(velocity * position)
+    const double t1 = efs_logistic(t0);
+    // abs(velocity)
+    const double t2 = fabs(velocity);
+    // square(abs(velocity))
+    const double t3 = t2 * t2;
+    const double t4 = position + position;
+    // logistic(position + position)
+    const double t5 = efs_logistic(t4);
+    const double t6 = efs_logistic(position);
+    // logistic(position) * logistic(position + position)
+    const double t7 = t6 * t5;
+    const double t8 = fabs(position);
+    const double t9 = t4 + t8;
+    // position + position + abs(position) + velocity
+    const double t10 = t9 + velocity;
+    // logistic(logistic(position + position))
+    const double t11 = efs_logistic(t5);
+    const double t12 = efs_protected_log2(position);
+    const double t13 = efs_max(t12, velocity);
+    // square(max(log2(position), velocity))
+    const double t14 = t13 * t13;
+    const double t15 = t14 * t14;
+    // velocity * square(square(max(log2(position), velocity)))
+    const double t16 = velocity * t15;
+    const double t17 = fabs(t14);
+    // abs(square(max(log2(position), velocity))) * velocity
+    const double t18 = t17 * velocity;
+    const double t19 = fabs(t13);
+    const double t20 = t19 * t19;
+    // square(square(abs(max(log2(position), velocity))))
+    const double t21 = t20 * t20;
+    // square(square(square(max(log2(position), velocity))))
+    const double t22 = t15 * t15;
+    const double t23 = efs_max(position, velocity);
+    // logistic(max(position, velocity))
+    const double t24 = efs_logistic(t23);
+    // square(velocity)
+    const double t25 = velocity * velocity;
+    // max(position, velocity) - square(velocity)
+    const double t26 = t23 - t25;
+    // square(velocity) * max(position, velocity)
+    const double t27 = t25 * t23;
+    // max(max(position, velocity), square(velocity))
+    const double t28 = efs_max(t23, t25);
+    const double t29 = velocity + velocity;
+    // square(square(velocity))
+    const double t30 = t25 * t25;
+    // square(square(velocity)) * (velocity + velocity)
+    const double t31 = t30 * t29;
 
     // 0: accel_left
-    scores[0] = 141193.55695803187 + 1.2159343907871663 * position + 130727.2334194253 * velocity + 1668.8956349718499 * t3 - 414.7820856016296 * t2 - 268.45537083043024 * t4 + 11725.692112045263 * t7 - 136980.19438101005 * t8 + 84.78377307747961 * t9 - 37.94166370722729 * t11 - 1176589.1201648442 * t13 - 120680.8098769782 * t16;
+    scores[0] = -495313.81836685055 + 20.408004755096083 * position - 14.296198494434302 * velocity + 976365.4797133124 * t1 - 244069.08991760452 * t0 - 171.55356005645612 * t3 + 10.018267380474978 * t2 + 694.1755569221974 * t7 + 5.190675704444762 * t10 - 3960.2881215705306 * t5 + 14358.679328794047 * t11;
     // 1: no_accel
-    scores[1] = 1.9213134785327424e-5 - 0.0005181037284023454 * position - 0.0030876775209188172 * velocity;
+    scores[1] = 0.0021093941701150407 + 0.0011956342305262876 * position - 0.3917733618921211 * velocity - 10732.864339950744 * t16 + 267.8130536163753 * t18 + 126.84634738254127 * t21 - 11292.958701377884 * t22 - 3.3244560000735643 * t14;
     // 2: accel_right
-    scores[2] = 2737738.9991892986 - 0.7206600439454666 * position + 1848349.4701401433 * velocity - 4071364.879881828 * t20 - 2720782.5155335013 * t21 - 45979.18557413602 * t25 + 134619.60990991528 * t27 + 217.67897477280934 * t30 - 50.70255741433286 * t29 - 546393.4746215957 * t19 - 546391.5460573607 * t31;
+    scores[2] = -277.3849797972667 - 0.5721584084872215 * position - 12.385230134786054 * velocity + 555.3008366664437 * t24 - 83.59107468263993 * t26 - 706.4815028989569 * t27 + 582.8114867352768 * t25 - 50.780471041881974 * t28 - 746280.5482691923 * t31 - 12350.451730129103 * t30;
 }
 
 int mountaincar_act(const double obs[MOUNTAINCAR_N_OBS])

@@ -3,10 +3,10 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 88a41cdebca21dacf0549914659b519b18fd98934885804761926121b0f48059
+// policy digest:    sha256 dd4824e33d8dccfcb4a4475a8820ad22fa592d817398056b3dd8af54f539f46c
 // environment:      mountaincar
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -102.65 (mean over 100 episodes)
+// evaluated reward: -98.13 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"

@@ -4,10 +4,10 @@
 #
 # controller:       mountaincar
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 88a41cdebca21dacf0549914659b519b18fd98934885804761926121b0f48059
+# policy digest:    sha256 dd4824e33d8dccfcb4a4475a8820ad22fa592d817398056b3dd8af54f539f46c
 # environment:      mountaincar
 # operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-# evaluated reward: -102.65 (mean over 100 episodes)
+# evaluated reward: -98.13 (mean over 100 episodes)
 # seed:             1
 # teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 # dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -42,11 +42,6 @@ _OBSERVATIONS = ("position", "velocity")
 _ACTIONS = ("accel_left", "no_accel", "accel_right")
 
 
-def _protected_div(a: float, b: float) -> float:
-    # a if |b| < 1e-6 else a / b
-    return a if abs(b) < 1e-6 else a / b
-
-
 def _max(a: float, b: float) -> float:
     # b if b > a else a (a NaN in b never wins)
     return b if b > a else a
@@ -74,62 +69,65 @@ def scores(obs) -> list[float]:
     position = float(obs[0])
     velocity = float(obs[1])
 
-    t0 = velocity * velocity
-    t1 = _protected_log2(t0)
-    # log2(square(velocity)) * velocity
-    t2 = t1 * velocity
-    # logistic(log2(square(velocity)) * velocity)
-    t3 = _logistic(t2)
-    # square(velocity) - velocity
-    t4 = t0 - velocity
-    t5 = position * velocity
-    t6 = _logistic(t5)
-    # velocity * logistic(position * velocity)
-    t7 = velocity * t6
-    # logistic(position * velocity) + velocity
-    t8 = t6 + velocity
-    # max(velocity * logistic(position * velocity), velocity)
-    t9 = _max(t7, velocity)
-    t10 = position + position
-    # position * velocity * (position + position)
-    t11 = t5 * t10
-    t12 = t6 * t6
-    # square(square(logistic(position * velocity)))
-    t13 = t12 * t12
-    t14 = _protected_log2(t12)
-    t15 = _protected_log2(t14)
-    # log2(log2(log2(square(logistic(position * velocity)))))
-    t16 = _protected_log2(t15)
-    t17 = _logistic(velocity)
-    t18 = _protected_log2(position)
-    # max(log2(position), position)
-    t19 = _max(t18, position)
-    # max(logistic(velocity), max(log2(position), position))
-    t20 = _max(t17, t19)
-    # square(logistic(velocity))
-    t21 = t17 * t17
-    t22 = abs(velocity)
-    t23 = _logistic(t22)
-    t24 = _protected_log2(t23)
-    # log2(logistic(abs(velocity))) / square(logistic(velocity))
-    t25 = _protected_div(t24, t21)
-    t26 = _protected_div(t22, t17)
-    # logistic(velocity) + abs(velocity) / logistic(velocity)
-    t27 = t17 + t26
-    t28 = velocity + position
-    # max(log2(position), velocity + position)
-    t29 = _max(t18, t28)
-    # logistic(max(log2(position), velocity + position))
-    t30 = _logistic(t29)
-    # logistic(abs(velocity)) - max(log2(position), position)
-    t31 = t23 - t19
+    # velocity * position
+    t0 = velocity * position
+    # logistic(velocity * position)
+    t1 = _logistic(t0)
+    # abs(velocity)
+    t2 = abs(velocity)
+    # square(abs(velocity))
+    t3 = t2 * t2
+    t4 = position + position
+    # logistic(position + position)
+    t5 = _logistic(t4)
+    t6 = _logistic(position)
+    # logistic(position) * logistic(position + position)
+    t7 = t6 * t5
+    t8 = abs(position)
+    t9 = t4 + t8
+    # position + position + abs(position) + velocity
+    t10 = t9 + velocity
+    # logistic(logistic(position + position))
+    t11 = _logistic(t5)
+    t12 = _protected_log2(position)
+    t13 = _max(t12, velocity)
+    # square(max(log2(position), velocity))
+    t14 = t13 * t13
+    t15 = t14 * t14
+    # velocity * square(square(max(log2(position), velocity)))
+    t16 = velocity * t15
+    t17 = abs(t14)
+    # abs(square(max(log2(position), velocity))) * velocity
+    t18 = t17 * velocity
+    t19 = abs(t13)
+    t20 = t19 * t19
+    # square(square(abs(max(log2(position), velocity))))
+    t21 = t20 * t20
+    # square(square(square(max(log2(position), velocity))))
+    t22 = t15 * t15
+    t23 = _max(position, velocity)
+    # logistic(max(position, velocity))
+    t24 = _logistic(t23)
+    # square(velocity)
+    t25 = velocity * velocity
+    # max(position, velocity) - square(velocity)
+    t26 = t23 - t25
+    # square(velocity) * max(position, velocity)
+    t27 = t25 * t23
+    # max(max(position, velocity), square(velocity))
+    t28 = _max(t23, t25)
+    t29 = velocity + velocity
+    # square(square(velocity))
+    t30 = t25 * t25
+    # square(square(velocity)) * (velocity + velocity)
+    t31 = t30 * t29
 
     # 0: accel_left
-    s0 = 141193.55695803187 + 1.2159343907871663 * position + 130727.2334194253 * velocity + 1668.8956349718499 * t3 - 414.7820856016296 * t2 - 268.45537083043024 * t4 + 11725.692112045263 * t7 - 136980.19438101005 * t8 + 84.78377307747961 * t9 - 37.94166370722729 * t11 - 1176589.1201648442 * t13 - 120680.8098769782 * t16
+    s0 = -495313.81836685055 + 20.408004755096083 * position - 14.296198494434302 * velocity + 976365.4797133124 * t1 - 244069.08991760452 * t0 - 171.55356005645612 * t3 + 10.018267380474978 * t2 + 694.1755569221974 * t7 + 5.190675704444762 * t10 - 3960.2881215705306 * t5 + 14358.679328794047 * t11
     # 1: no_accel
-    s1 = 1.9213134785327424e-5 - 0.0005181037284023454 * position - 0.0030876775209188172 * velocity
+    s1 = 0.0021093941701150407 + 0.0011956342305262876 * position - 0.3917733618921211 * velocity - 10732.864339950744 * t16 + 267.8130536163753 * t18 + 126.84634738254127 * t21 - 11292.958701377884 * t22 - 3.3244560000735643 * t14
     # 2: accel_right
-    s2 = 2737738.9991892986 - 0.7206600439454666 * position + 1848349.4701401433 * velocity - 4071364.879881828 * t20 - 2720782.5155335013 * t21 - 45979.18557413602 * t25 + 134619.60990991528 * t27 + 217.67897477280934 * t30 - 50.70255741433286 * t29 - 546393.4746215957 * t19 - 546391.5460573607 * t31
+    s2 = -277.3849797972667 - 0.5721584084872215 * position - 12.385230134786054 * velocity + 555.3008366664437 * t24 - 83.59107468263993 * t26 - 706.4815028989569 * t27 + 582.8114867352768 * t25 - 50.780471041881974 * t28 - 746280.5482691923 * t31 - 12350.451730129103 * t30
     return [s0, s1, s2]
 
 
