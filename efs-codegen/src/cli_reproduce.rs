@@ -4,13 +4,16 @@
 //! evaluated in the environment; then REPORT.md with the paper's tables beside ours, and the
 //! figures.
 //!
-//! EFS runs twice: with the paper's protocol (one final evolution) and as `derive` ships it
-//! by default (`efs_restarts`: the same operator set, [`RESTARTS`] final evolutions chosen
-//! on validation episodes). A saved run without `efs_restarts` is topped up with it.
+//! EFS runs three times: with the paper's protocol (one final evolution), with `derive`'s
+//! restarts alone (`efs_restarts`: the same operator set, [`RESTARTS`] final evolutions
+//! chosen on validation episodes) and as `derive` ships it by default (`efs_dagger`: the
+//! same, then up to [`DAGGER`] DAgger rounds labelled by the run's teacher). A saved run
+//! without `efs_restarts` or `efs_dagger` is topped up with the missing ones.
 //!
 //! Run `r` of an environment records the teacher on its own episodes (seeds 10 000 +
 //! r·data_episodes onwards), derives with seed `seed + r`, and evaluates every method on the
-//! same episodes (seeds r·episodes onwards): run 0 is exactly `efs-codegen derive --env E --restarts 1`.
+//! same episodes (seeds r·episodes onwards): run 0's EFS is exactly
+//! `efs-codegen derive --env E --restarts 1 --dagger 0`.
 //! Every random choice flows from those seeds, so the results (not the timings) do not
 //! depend on the thread count. Each finished run is saved under `runs/<env>/run-<r>.json`
 //! and reused by a later invocation with the same settings, so a long run can be resumed.
@@ -35,10 +38,23 @@ use efs_core::ops::Op;
 use efs_core::policy::{Provenance, ValidPolicy};
 use efs_teacher::Teacher;
 
-use crate::cli_derive::{DATA_SEED, DEFAULT_RESTARTS};
+use crate::cli_derive::{DATA_SEED, DEFAULT_DAGGER, DEFAULT_RESTARTS};
 
-/// Final evolutions of the `efs_restarts` method: `derive`'s default.
+/// Final evolutions of the `efs_restarts` and `efs_dagger` methods: `derive`'s default.
 pub const RESTARTS: usize = DEFAULT_RESTARTS;
+
+/// DAgger rounds of the `efs_dagger` method: `derive`'s default.
+pub const DAGGER: usize = DEFAULT_DAGGER;
+
+// The labels in [`METHODS`] spell the number of restarts out.
+const _: () = assert!(
+    RESTARTS == 10,
+    "update the labels of efs_restarts and efs_dagger in METHODS"
+);
+
+/// EFS as `derive` ships it, with its restarts: (method key, DAgger rounds). `efs_restarts`
+/// isolates the restarts; `efs_dagger` is `derive`'s default.
+pub const RESTARTED_EFS: [(&str, usize); 2] = [("efs_restarts", 0), ("efs_dagger", DAGGER)];
 
 /// Options of `reproduce`.
 #[derive(Debug, Args)]
@@ -208,17 +224,26 @@ pub struct RunResult {
     pub gp_curve: Vec<(f64, f64)>,
 }
 
-/// Method keys in table order, with the paper's names (`efs_restarts` is ours: EFS as
-/// `derive` ships it by default).
-pub const METHODS: [(&str, &str); 7] = [
+/// Method keys in table order, with the paper's names (`efs_restarts` and `efs_dagger` are
+/// ours: EFS with `derive`'s restarts alone, and as `derive` ships it by default).
+pub const METHODS: [(&str, &str); 8] = [
     ("efs", "EFS"),
     ("efs_restarts", "EFS with 10 restarts"),
+    ("efs_dagger", "EFS with 10 restarts and DAgger"),
     ("gp", "GP"),
     ("linear", "Linear regression"),
     ("tree", "Decision tree"),
     ("knn", "KNN"),
     ("network", "Neural network"),
 ];
+
+/// The name of method `key` in the tables (the key itself if it is not in [`METHODS`]).
+pub fn method_name(key: &str) -> &str {
+    METHODS
+        .iter()
+        .find(|(k, _)| *k == key)
+        .map_or(key, |(_, name)| name)
+}
 
 /// The environments, in the paper's column order.
 pub const ENVS: [&str; 4] = ["cartpole", "acrobot", "mountaincar", "industrial-benchmark"];
@@ -299,9 +324,15 @@ pub fn run(a: &ReproduceArgs, command_line: &str) -> Result<()> {
                 .join(&job.id)
                 .join(format!("run-{r}.json"));
             if let Some(mut saved) = load_saved(&path, &settings, job.teacher.label()) {
-                if !saved.methods.contains_key("efs_restarts") {
-                    top_up(job, &mut saved)
-                        .with_context(|| format!("{} run {r}: adding efs_restarts", job.id))?;
+                let missing: Vec<(&str, usize)> = RESTARTED_EFS
+                    .into_iter()
+                    .filter(|(key, _)| !saved.methods.contains_key(*key))
+                    .collect();
+                if !missing.is_empty() {
+                    top_up(job, &mut saved, &missing).with_context(|| {
+                        let keys: Vec<&str> = missing.iter().map(|(k, _)| *k).collect();
+                        format!("{} run {r}: adding {}", job.id, keys.join(" and "))
+                    })?;
                     save_run(&path, &saved)?;
                 }
                 bars[j].inc(1);
@@ -458,32 +489,49 @@ fn efs_config(job: &EnvJob, r: usize, s: &Settings) -> DeriveConfig {
     cfg
 }
 
-/// EFS as `derive` ships it by default: `operators` (the set EFS's search chose in this
-/// run), then [`RESTARTS`] final evolutions, the restart chosen on validation episodes.
-/// Restart 0 is the plain EFS run's final evolution. `search_seconds` (EFS's time outside
-/// its final evolution: the operator search and the plain run's simplification) is charged
-/// to this method too.
-fn efs_restarts(
+/// EFS with `derive`'s restarts, from the run's plain EFS result `efs`: the operator set
+/// its search chose, then [`RESTARTS`] final evolutions, the restart chosen on validation
+/// episodes, and with `dagger_rounds` > 0 up to that many DAgger rounds labelled by the
+/// run's teacher (the round and restart best on the validation episodes ship). Restart 0 of
+/// round 0 is the plain EFS run's final evolution, and round 0 is the run without DAgger.
+/// EFS's time outside its final evolution (the operator search and the plain run's
+/// simplification) is charged to this method too.
+fn efs_restarted(
     job: &EnvJob,
     r: usize,
     s: &Settings,
     data: &Samples<'_>,
     meta: &PolicyMeta,
-    operators: &[Op],
-    search_seconds: f64,
+    efs: &MethodRun,
+    dagger_rounds: usize,
 ) -> Result<MethodRun> {
     let mut cfg = efs_config(job, r, s);
     cfg.opsearch = None;
-    cfg.efs.operators = operators.to_vec();
+    cfg.efs.operators = efs
+        .operators
+        .iter()
+        .flatten()
+        .map(|n| Op::from_name(n).with_context(|| format!("unknown operator `{n}`")))
+        .collect::<Result<Vec<_>>>()?;
     cfg.restarts = RESTARTS;
+    cfg.dagger_rounds = dagger_rounds;
+    let label = |o: &[f64]| job.teacher.act(o).unwrap_or(0);
+    let teacher: Option<derive::Labeller<'_>> = (dagger_rounds > 0).then_some(&label);
     let t = Instant::now();
-    let d = derive::derive(&cfg, data, meta, &|_| {})?;
+    let d = derive::derive_with_teacher(&cfg, data, teacher, meta, &|_| {})?;
     let chosen = &d.levels[d.chosen];
     let (depth, weighted_leaves) = shape_of(&chosen.fitted.policy);
+    // After a DAgger round the policy was fitted on the aggregated data: its imitation
+    // error is measured on the run's behaviour data, like every other method's.
+    let imitation_mse = if d.chosen_round == 0 {
+        chosen.fitted.mse
+    } else {
+        baselines::imitation_mse(&chosen.fitted.policy, data)?
+    };
     Ok(MethodRun {
         reward: chosen.reward.unwrap_or(f64::NAN),
-        imitation_mse: Some(chosen.fitted.mse),
-        seconds: search_seconds + t.elapsed().as_secs_f64(),
+        imitation_mse: Some(imitation_mse),
+        seconds: search_seconds(efs) + t.elapsed().as_secs_f64(),
         evolution_seconds: stage_seconds(&d, "evolution"),
         depth,
         weighted_leaves,
@@ -503,9 +551,9 @@ fn search_seconds(efs: &MethodRun) -> f64 {
     efs.seconds - efs.evolution_seconds.unwrap_or(0.0)
 }
 
-/// Adds `efs_restarts` to a run saved before it existed (its data is recorded again, which
-/// the saved data digest checks).
-fn top_up(job: &EnvJob, saved: &mut RunResult) -> Result<()> {
+/// Adds the `missing` methods of [`RESTARTED_EFS`] to a run saved before they existed (its
+/// data is recorded again, which the saved data digest checks).
+fn top_up(job: &EnvJob, saved: &mut RunResult, missing: &[(&str, usize)]) -> Result<()> {
     let s = saved.settings.clone();
     let (rec, meta, digest) = run_data(job, saved.run, &s)?;
     if digest != saved.data_digest {
@@ -514,23 +562,20 @@ fn top_up(job: &EnvJob, saved: &mut RunResult) -> Result<()> {
     let efs = saved
         .methods
         .get("efs")
-        .context("the saved run has no EFS result")?;
-    let operators = efs
-        .operators
-        .iter()
-        .flatten()
-        .map(|n| Op::from_name(n).with_context(|| format!("unknown operator `{n}`")))
-        .collect::<Result<Vec<_>>>()?;
-    let m = efs_restarts(
-        job,
-        saved.run,
-        &s,
-        &rec.samples(),
-        &meta,
-        &operators,
-        search_seconds(efs),
-    )?;
-    saved.methods.insert("efs_restarts".to_owned(), m);
+        .context("the saved run has no EFS result")?
+        .clone();
+    for &(key, dagger_rounds) in missing {
+        let m = efs_restarted(
+            job,
+            saved.run,
+            &s,
+            &rec.samples(),
+            &meta,
+            &efs,
+            dagger_rounds,
+        )?;
+        saved.methods.insert(key.to_owned(), m);
+    }
     Ok(())
 }
 
@@ -542,7 +587,7 @@ fn one_run(job: &EnvJob, r: usize, s: &Settings) -> Result<RunResult> {
     let data: Samples<'_> = rec.samples();
     let mut methods = BTreeMap::new();
 
-    // EFS with the operator search: exactly `derive --restarts 1`.
+    // EFS with the operator search: exactly `derive --restarts 1 --dagger 0`.
     let cfg = efs_config(job, r, s);
     let t = Instant::now();
     let d = derive::derive(&cfg, &data, &meta, &|_| {})?;
@@ -562,16 +607,10 @@ fn one_run(job: &EnvJob, r: usize, s: &Settings) -> Result<RunResult> {
             operators: op_names(&d.operators),
         },
     );
-    let restarted = efs_restarts(
-        job,
-        r,
-        s,
-        &data,
-        &meta,
-        &d.operators,
-        search_seconds(&methods["efs"]),
-    )?;
-    methods.insert("efs_restarts".to_owned(), restarted);
+    for (key, dagger_rounds) in RESTARTED_EFS {
+        let m = efs_restarted(job, r, s, &data, &meta, &methods["efs"], dagger_rounds)?;
+        methods.insert(key.to_owned(), m);
+    }
     let levels = d
         .levels
         .iter()

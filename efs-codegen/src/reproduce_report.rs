@@ -6,9 +6,12 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::{Context as _, Result};
+use efs_core::efs::derive::DeriveConfig;
 use efs_core::stats::{Mark, mark, ranksums};
 
-use crate::cli_reproduce::{ENVS, METHODS, RunResult, Settings};
+use crate::cli_reproduce::{
+    DAGGER, ENVS, METHODS, RESTARTED_EFS, RESTARTS, RunResult, Settings, method_name,
+};
 
 /// What the report says about the invocation.
 #[derive(Debug, Clone)]
@@ -105,6 +108,19 @@ fn field(
     runs.iter()
         .filter_map(|r| r.methods.get(key).and_then(&f))
         .collect()
+}
+
+/// A seed with its digits grouped by three (1 000 000).
+fn grouped(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(' ');
+        }
+        out.push(c);
+    }
+    out
 }
 
 /// Three significant decimals, as the paper prints.
@@ -284,7 +300,8 @@ pub fn render(
         "- {} independent runs per environment. Run r records the shipped teacher \
          (`generated/teachers/<env>/`) for {} episodes (seeds 10000 + r·{} onwards), derives \
          with seed {} + r, and evaluates every method's final model on the same {} episodes \
-         (seeds r·{} onwards); run 0 is exactly `efs-codegen derive --env <env> --restarts 1` (the paper's protocol: one final evolution).",
+         (seeds r·{} onwards); run 0's EFS is exactly `efs-codegen derive --env <env> \
+         --restarts 1 --dagger 0` (the paper's protocol: one final evolution).",
         s.runs, s.data_episodes, s.data_episodes, s.seed, s.episodes, s.episodes
     );
     let _ = writeln!(
@@ -295,13 +312,36 @@ pub fn render(
          level is the one with the highest mean return (as `derive` does).",
         s.efs_generations, s.ga_population, s.ga_generations
     );
+    // The validation and DAgger episodes are `derive`'s (DeriveConfig::paper's).
+    let p = DeriveConfig::paper(None, 0);
     let _ = writeln!(
         o,
-        "- EFS with 10 restarts: EFS as `efs-codegen derive` ships it by default. The same run's \
-         data and the operator set its search chose, then 10 final evolutions (restart 0 is \
-         the plain EFS run's); each restart's simplification series is scored on validation \
-         episodes (seeds 1 000 000 onwards), the best restart kept, and its level chosen on \
-         the evaluation episodes. Its time includes EFS's operator search."
+        "- {}: `derive`'s restarts alone (as `efs-codegen derive --dagger 0` ships it). The \
+         same run's data and the operator set its search chose, then {RESTARTS} final \
+         evolutions (restart 0 is the plain EFS run's); each restart's simplification series \
+         is scored on {} validation episodes (seeds {} onwards), the best restart kept, and \
+         its level chosen on the evaluation episodes. Its time includes EFS's operator search.",
+        method_name("efs_restarts"),
+        p.validation_episodes,
+        grouped(p.validation_seed),
+    );
+    let _ = writeln!(
+        o,
+        "- {}: EFS as `efs-codegen derive` ships it by default. Its round 0 is the run of \
+         {} ({RESTARTS} restarts chosen on the validation episodes), then up to {DAGGER} DAgger \
+         rounds: the previous round's best policy runs {} episodes (seeds {} onwards, \
+         fresh ones each round), the teacher labels every state it visits, those rows join \
+         the data and EFS evolves again with {RESTARTS} restarts. The round and restart with \
+         the best validation score ship, and their level is chosen on the evaluation \
+         episodes. The rounds stop early once the best policy so far scores at least the \
+         teacher's mean return on the validation episodes. Its time includes EFS's operator \
+         search, the teacher's validation episodes and the DAgger rollouts; its imitation \
+         error is measured on the run's behaviour data (not on the aggregate a DAgger round \
+         fitted on).",
+        method_name("efs_dagger"),
+        method_name("efs_restarts"),
+        p.dagger_episodes,
+        grouped(p.dagger_seed),
     );
     let _ = writeln!(
         o,
@@ -372,29 +412,42 @@ pub fn render(
     }
     let _ = writeln!(o);
     // How often EFS beats its teacher.
+    let efs_keys: Vec<&str> = std::iter::once("efs")
+        .chain(RESTARTED_EFS.iter().map(|(k, _)| *k))
+        .collect();
     let _ = writeln!(
         o,
-        "EFS against its own teacher, run by run (EFS / EFS with 10 restarts):\n"
+        "EFS against its own teacher, run by run ({}):\n",
+        efs_keys
+            .iter()
+            .map(|k| method_name(k))
+            .collect::<Vec<_>>()
+            .join(" / ")
     );
     for e in &envs {
         let runs = &by_env[*e];
-        let count = |key: &str, cmp: fn(f64, f64) -> bool| {
-            runs.iter()
-                .filter(|r| match (r.methods.get(key), r.methods.get("network")) {
-                    (Some(m), Some(n)) => cmp(m.reward, n.reward),
-                    _ => false,
+        let counts = |cmp: fn(f64, f64) -> bool| {
+            efs_keys
+                .iter()
+                .map(|key| {
+                    runs.iter()
+                        .filter(|r| match (r.methods.get(*key), r.methods.get("network")) {
+                            (Some(m), Some(n)) => cmp(m.reward, n.reward),
+                            _ => false,
+                        })
+                        .count()
+                        .to_string()
                 })
-                .count()
+                .collect::<Vec<_>>()
+                .join(" / ")
         };
         let _ = writeln!(
             o,
-            "- {}: better in {} / {} of {} runs, equal in {} / {}.",
+            "- {}: better in {} of {} runs, equal in {}.",
             title(e),
-            count("efs", |a, b| a > b),
-            count("efs_restarts", |a, b| a > b),
+            counts(|a, b| a > b),
             runs.len(),
-            count("efs", |a, b| a == b),
-            count("efs_restarts", |a, b| a == b),
+            counts(|a, b| a == b),
         );
     }
     let _ = writeln!(o);
@@ -529,12 +582,11 @@ pub fn render(
             |m: &crate::cli_reproduce::MethodRun| m.weighted_leaves.map(|v| v as f64),
         ),
     ] {
-        for (key, name, paper) in [
-            ("efs", "EFS", Some(paper[0])),
-            ("efs_restarts", "EFS with 10 restarts", None),
-            ("gp", "GP", Some(paper[1])),
-        ] {
-            let mut row = format!("| {table} | {name} |");
+        let rows = std::iter::once(("efs", Some(paper[0])))
+            .chain(RESTARTED_EFS.iter().map(|(k, _)| (*k, None)))
+            .chain(std::iter::once(("gp", Some(paper[1]))));
+        for (key, paper) in rows {
+            let mut row = format!("| {table} | {} |", method_name(key));
             for e in &envs {
                 let v = field(&by_env[*e], key, get);
                 let p = paper.map(|p| p[env_col(e)]).unwrap_or(f64::NAN);
@@ -551,20 +603,14 @@ pub fn render(
         o,
         "Wall time per run, mean over runs; runs were spread over the machine's cores, so \
          these are not single-threaded figures (see `cargo bench -p efs-core --bench \
-         efs_evolve` for those). EFS and GP: the final evolution, and in brackets the whole \
-         method with its operator search if it ran one (and, for EFS, the simplification \
-         series with its evaluations). The network: its training time from its card.\n"
+         efs_evolve` for those). EFS and GP: the final evolution (for the rows with restarts, \
+         all their final evolutions summed, over every DAgger round), and in brackets the \
+         whole method with its operator search if it ran one (and, for EFS, the \
+         simplification series with its evaluations). The network: its training time from \
+         its card.\n"
     );
     let _ = writeln!(o, "{h6}\n{r6}");
-    for (key, name) in [
-        ("efs", "EFS"),
-        ("efs_restarts", "EFS with 10 restarts"),
-        ("gp", "GP"),
-        ("linear", "Linear regression"),
-        ("tree", "Decision tree"),
-        ("knn", "KNN"),
-        ("network", "Neural network"),
-    ] {
+    for (key, name) in METHODS {
         let mut row = format!("| 8 | {name} |");
         for e in &envs {
             let runs = &by_env[*e];

@@ -21,6 +21,24 @@ fn rewards(results: &serde_json::Value) -> Vec<(String, u64, String, f64)> {
     out
 }
 
+fn read(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// Two results of a method agree in everything but their timings.
+fn assert_same_result(a: &serde_json::Value, b: &serde_json::Value, key: &str) {
+    for field in [
+        "reward",
+        "imitation_mse",
+        "depth",
+        "weighted_leaves",
+        "operators",
+    ] {
+        assert!(!a[field].is_null(), "{key} {field}: {a}");
+        assert_eq!(a[field], b[field], "{key} {field}");
+    }
+}
+
 #[test]
 fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
     let base = Path::new(env!("CARGO_TARGET_TMPDIR")).join("reproduce-quick");
@@ -59,6 +77,7 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
     for name in [
         "EFS",
         "EFS with 10 restarts",
+        "EFS with 10 restarts and DAgger",
         "GP",
         "Linear regression",
         "Decision tree",
@@ -97,9 +116,29 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
         "Decision tree",
         "KNN",
         "Neural network",
+        "EFS with 10 restarts and DAgger",
     ] {
         assert_eq!(standing.matches(name).count(), 1, "{name} in {standing}");
     }
+    // EFS with restarts, with and without DAgger, has a row in Tables 6–8 and the
+    // comparison with the teacher names it.
+    for name in ["EFS with 10 restarts", "EFS with 10 restarts and DAgger"] {
+        for table in ["6 (depth)", "7 (weighted leaves)", "8"] {
+            let row = format!("| {table} | {name} |");
+            assert!(report.contains(&row), "no `{row}` in\n{report}");
+        }
+    }
+    assert!(report.contains(
+        "EFS against its own teacher, run by run (EFS / EFS with 10 restarts / EFS with 10 \
+         restarts and DAgger):"
+    ));
+    assert!(
+        report
+            .lines()
+            .any(|l| l.starts_with("- EFS with 10 restarts and DAgger: ")
+                && l.contains("up to 3 DAgger rounds")),
+        "no protocol line for efs_dagger in\n{report}"
+    );
     // Table 5 has the rows k = 0..=10 with the paper's numbers.
     assert!(report.contains("| 10 |") && report.contains("| 981.665 |"));
     // The figures exist and are SVG.
@@ -120,11 +159,12 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
         let ops = &r["methods"]["efs"]["operators"];
         assert!(ops.as_array().is_some_and(|a| !a.is_empty()), "{r}");
         assert_eq!(ops, &r["methods"]["gp"]["operators"]);
-        // EFS with restarts starts from the same run's operator search.
+        // EFS with restarts (and DAgger) starts from the same run's operator search.
         assert_eq!(ops, &r["methods"]["efs_restarts"]["operators"]);
+        assert_eq!(ops, &r["methods"]["efs_dagger"]["operators"]);
     }
     let first = rewards(&results);
-    assert_eq!(first.len(), 3 * 8, "{first:?}");
+    assert_eq!(first.len(), 3 * 9, "{first:?}");
     assert!(first.iter().all(|r| r.3.is_finite()));
     // CartPole rewards are episode lengths: between 1 and 1001.
     assert!(
@@ -141,34 +181,23 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
     ok(&o);
     assert_eq!(before, std::fs::read(out.join("results.json")).unwrap());
 
-    // A run saved before `efs_restarts` existed is topped up with the same result.
+    // A run saved before `efs_restarts` and `efs_dagger` existed is topped up with the same
+    // results as a fresh run's (see also `a_run_saved_without_efs_dagger_is_topped_up`).
     let saved = out.join("runs/cartpole/run-1.json");
-    let mut r1: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&saved).unwrap()).unwrap();
-    let original = r1["methods"]["efs_restarts"].clone();
-    r1["methods"]
-        .as_object_mut()
-        .unwrap()
-        .remove("efs_restarts");
+    let mut r1 = read(&saved);
+    let original = r1["methods"].clone();
+    for key in ["efs_restarts", "efs_dagger"] {
+        r1["methods"].as_object_mut().unwrap().remove(key);
+    }
     std::fs::write(&saved, serde_json::to_string_pretty(&r1).unwrap()).unwrap();
     let o = run_with(
         &["reproduce", "--quick", "--envs", "cartpole", "--out", out_s],
         "1",
     );
     ok(&o);
-    let topped: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&saved).unwrap()).unwrap();
-    for field in [
-        "reward",
-        "imitation_mse",
-        "depth",
-        "weighted_leaves",
-        "operators",
-    ] {
-        assert_eq!(
-            topped["methods"]["efs_restarts"][field], original[field],
-            "{field}"
-        );
+    let topped = read(&saved);
+    for key in ["efs_restarts", "efs_dagger"] {
+        assert_same_result(&topped["methods"][key], &original[key], key);
     }
 
     // Fewer runs reuse the first saved ones (the number of runs is not part of a run's
@@ -211,6 +240,47 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
     let one = rewards(&one);
     let run0: Vec<_> = first.iter().filter(|r| r.1 == 0).cloned().collect();
     assert_eq!(one, run0);
+}
+
+/// On MountainCar the quick run's EFS stays below the teacher, so `efs_dagger` runs DAgger
+/// rounds (on CartPole it stops before the first). A run saved with `efs_restarts` but
+/// without `efs_dagger` gets only `efs_dagger` added, equal to a fresh run's (on another
+/// thread count).
+#[test]
+fn a_run_saved_without_efs_dagger_is_topped_up() {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("reproduce-dagger");
+    let _ = std::fs::remove_dir_all(&out);
+    let args = [
+        "reproduce",
+        "--quick",
+        "--envs",
+        "mountaincar",
+        "--runs",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    ok(&run_with(&args, "2"));
+    let saved = out.join("runs/mountaincar/run-0.json");
+    let mut r0 = read(&saved);
+    let original = r0["methods"].clone();
+    let (restarts, dagger) = (&original["efs_restarts"], &original["efs_dagger"]);
+    // DAgger ran and shipped a round of its own: not the restarts' policy.
+    assert!(
+        ["reward", "imitation_mse", "depth", "weighted_leaves"]
+            .iter()
+            .any(|f| restarts[f] != dagger[f]),
+        "efs_dagger shipped efs_restarts' policy: no DAgger round won on MountainCar\n\
+         {restarts}\n{dagger}"
+    );
+    assert_eq!(dagger["operators"], original["efs"]["operators"]);
+    r0["methods"].as_object_mut().unwrap().remove("efs_dagger");
+    std::fs::write(&saved, serde_json::to_string_pretty(&r0).unwrap()).unwrap();
+    ok(&run_with(&args, "1"));
+    let topped = read(&saved);
+    assert_same_result(&topped["methods"]["efs_dagger"], dagger, "efs_dagger");
+    // The method already there is not recomputed (its timings are the saved ones).
+    assert_eq!(&topped["methods"]["efs_restarts"], restarts);
 }
 
 #[test]
