@@ -67,11 +67,12 @@ pub struct DeriveArgs {
     pub ga_generations: usize,
     /// Independent final evolutions; the restart whose best level scores highest on
     /// validation episodes (seeds from 1 000 000) ships, and its level is then chosen on the
-    /// evaluation episodes. 1 is the paper's protocol (`reproduce` uses it); the default
-    /// closes most of the gap to the teacher for a few seconds more (see ARCHITECTURE.md).
+    /// evaluation episodes. 1 (with `--dagger 0`) is the paper's protocol, `reproduce`'s EFS
+    /// row; the default closes most of the gap to the teacher for a few seconds more (see
+    /// ARCHITECTURE.md).
     #[arg(long, default_value_t = DEFAULT_RESTARTS)]
     pub restarts: usize,
-    /// Episodes each restart is scored on (with more than one restart).
+    /// Episodes each restart and DAgger round is scored on (seeds from 1 000 000).
     #[arg(long, default_value_t = 100)]
     pub validation_episodes: usize,
     /// DAgger rounds after the first evolution: run the best policy so far, label the states
