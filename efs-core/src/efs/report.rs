@@ -210,6 +210,15 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
             );
         }
         let _ = writeln!(s);
+        if d.chosen_round > 0 {
+            let r = &d.rounds[d.chosen_round];
+            let _ = writeln!(
+                s,
+                "The shipped round evolved on {} rows from {} episodes: the simplification \
+                 levels above are refitted, and their imitation MSE measured, on those rows.\n",
+                r.rows, r.episodes
+            );
+        }
     }
 
     let _ = writeln!(s, "## Evolution\n");
