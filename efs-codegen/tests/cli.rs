@@ -310,8 +310,9 @@ fn derive_writes_a_deterministic_policy_and_report() {
         "| 0 |",
         "**shipped**",
         "## Operator search",
-        "## Restarts",
-        "10 independent final evolutions",
+        "## DAgger rounds",
+        "Every round has 10 independent evolutions",
+        "The teacher scores ",
         "## Time per stage",
     ] {
         assert!(report.contains(needle), "REPORT.md lacks {needle:?}");
