@@ -547,7 +547,7 @@ fn stage_seconds(d: &derive::Derived, stage: &str) -> Option<f64> {
 }
 
 /// EFS's time outside its final evolution.
-fn search_seconds(efs: &MethodRun) -> f64 {
+pub(crate) fn search_seconds(efs: &MethodRun) -> f64 {
     efs.seconds - efs.evolution_seconds.unwrap_or(0.0)
 }
 
