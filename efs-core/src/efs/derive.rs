@@ -300,8 +300,8 @@ pub fn derive_with_teacher(
         _ => base.operators.clone(),
     };
     // 2. Evolution with the chosen set, then 3. simplification and evaluation. With
-    // restarts, the restart whose best level scores highest on the validation episodes wins.
-    let restarts = cfg.restarts;
+    // restarts or DAgger rounds, the candidate whose best level scores highest on the
+    // validation episodes wins.
     let params = EfsParams {
         operators: operators.clone(),
         ..cfg.efs.clone()
@@ -311,128 +311,95 @@ pub fn derive_with_teacher(
         operators: params.operators.clone(),
         ..meta.clone()
     };
-    let mut evolution_time = Duration::ZERO;
-    let mut dagger_time = Duration::ZERO;
-    let mut best: Option<(Evolution, Vec<Vec<Ranked>>)> = None;
+    // The environment and teacher DAgger runs with (checked above: both are there when
+    // rounds are asked for).
+    let dagger = match (&cfg.env, teacher) {
+        (Some(id), Some(t)) if cfg.dagger_rounds > 0 => Some((id.as_str(), t)),
+        _ => None,
+    };
+    let mut teacher_validation = None;
+    if let (Some((id, teacher)), true) = (dagger, cfg.dagger_until_teacher) {
+        let t = Instant::now();
+        let make = || env::make(id, &cfg.env_options).expect("options checked");
+        progress(Event::Start("teacher validation", 1));
+        let r = env::rollout::rollout(&make, teacher, cfg.validation_episodes, cfg.validation_seed)
+            .map_err(|e| EfsError::Data(format!("teacher validation failed: {e}")))?;
+        progress(Event::Finish);
+        teacher_validation = Some(r.mean_return());
+        timings.push(("teacher validation", t.elapsed()));
+    }
     let mut rounds = Vec::new();
     let mut chosen_round = 0;
     // The data of the round that ships: the aggregate only grows, so a row count names it.
     let mut aggregate: Option<(Recording, usize)> = None;
-    let mut teacher_validation = None;
-    if let (Some(id), Some(teacher), true) = (&cfg.env, teacher, cfg.dagger_until_teacher) {
-        if cfg.dagger_rounds > 0 {
-            let t = Instant::now();
-            let make = || env::make(id, &cfg.env_options).expect("options checked");
-            progress(Event::Start("teacher validation", 1));
-            let r =
-                env::rollout::rollout(&make, teacher, cfg.validation_episodes, cfg.validation_seed)
-                    .map_err(|e| EfsError::Data(format!("teacher validation failed: {e}")))?;
-            progress(Event::Finish);
-            teacher_validation = Some(r.mean_return());
-            timings.push(("teacher validation", t.elapsed()));
-        }
-    }
-    if cfg.validates() {
+    let (evolution, ranking) = if cfg.validates() {
         let t = Instant::now();
-        let mut best_level: Option<Level> = None;
+        let mut evolution_time = Duration::ZERO;
+        let mut dagger_time = Duration::ZERO;
+        let mut best: Option<Candidate> = None;
         for round in 0..=cfg.dagger_rounds {
-            let round_data = match &aggregate {
-                Some((rec, _)) => rec.samples(),
-                None => *data,
-            };
-            let mut round_best: Option<(Level, Evolution, Vec<Vec<Ranked>>)> = None;
-            let mut scores = Vec::with_capacity(restarts);
-            let mut chosen_restart = 0;
-            for restart in 0..restarts {
-                let seed = cfg
-                    .seed
-                    .wrapping_add((restart as u64) << 48)
-                    .wrapping_add((round as u64) << 40);
-                let te = Instant::now();
-                let (evolution, ranking) = evolve_ranked(&round_data, &params, seed, progress)?;
-                evolution_time += te.elapsed();
-                let levels = evaluated_series(
-                    cfg,
-                    &evolution,
-                    &round_data,
-                    &meta,
-                    (cfg.validation_seed, cfg.validation_episodes),
-                    "validation",
-                    progress,
-                )?;
-                let level = simplify::choose(&levels)
-                    .cloned()
-                    .ok_or_else(|| EfsError::Data("no simplification level".into()))?;
-                scores.push(level.reward.unwrap_or(-level.fitted.mse));
-                if round_best
-                    .as_ref()
-                    .is_none_or(|(b, _, _)| simplify::better(&level, b))
-                {
-                    round_best = Some((level, evolution, ranking));
-                    chosen_restart = restart;
-                }
-            }
-            let (level, evolution, ranking) = round_best.expect("at least one restart");
-            rounds.push(Round {
-                rows: round_data.n_rows(),
-                episodes: count_episodes(round_data.episodes),
-                restart_scores: scores,
-                chosen_restart,
-            });
-            let learner = level.fitted.policy.clone();
-            if best_level
+            let round_data = aggregate.as_ref().map_or(*data, |(rec, _)| rec.samples());
+            let (summary, candidate) = best_restart(
+                cfg,
+                &round_data,
+                &params,
+                &meta,
+                round,
+                &mut evolution_time,
+                progress,
+            )?;
+            rounds.push(summary);
+            let learner = candidate.level.fitted.policy.clone();
+            if best
                 .as_ref()
-                .is_none_or(|b| simplify::better(&level, b))
+                .is_none_or(|b| simplify::better(&candidate.level, &b.level))
             {
-                best_level = Some(level);
-                best = Some((evolution, ranking));
+                best = Some(candidate);
                 chosen_round = round;
                 if let Some((rec, rows)) = &mut aggregate {
                     *rows = rec.actions.len();
                 }
             }
-            let learned_enough = match (teacher_validation, &best_level) {
-                (Some(t), Some(b)) => b.reward.is_some_and(|r| r >= t),
-                _ => false,
-            };
-            if round == cfg.dagger_rounds || learned_enough {
+            let learned_enough = teacher_validation
+                .zip(best.as_ref().and_then(|b| b.level.reward))
+                .is_some_and(|(t, r)| r >= t);
+            let Some((id, teacher)) =
+                dagger.filter(|_| round < cfg.dagger_rounds && !learned_enough)
+            else {
                 break;
-            }
-            {
-                let (Some(id), Some(teacher)) = (&cfg.env, teacher) else {
-                    unreachable!("checked: DAgger has an environment and a teacher");
-                };
-                let te = Instant::now();
-                let make = || env::make(id, &cfg.env_options).expect("options checked");
-                let seed = cfg
-                    .dagger_seed
-                    .wrapping_add((round * cfg.dagger_episodes) as u64);
-                progress(Event::Start("dagger rollout", 1));
-                let visited = Recording::record_labelled(
-                    &make,
-                    &|o: &[f64]| learner.act(o),
-                    teacher,
-                    cfg.dagger_episodes,
-                    seed,
-                )
-                .map_err(|e| EfsError::Data(format!("DAgger rollout failed: {e}")))?;
-                progress(Event::Finish);
-                let (rec, _) = aggregate.get_or_insert_with(|| (Recording::from_samples(data), 0));
-                rec.append(&visited);
-                dagger_time += te.elapsed();
-            }
+            };
+            let te = Instant::now();
+            let make = || env::make(id, &cfg.env_options).expect("options checked");
+            let seed = cfg
+                .dagger_seed
+                .wrapping_add((round * cfg.dagger_episodes) as u64);
+            progress(Event::Start("dagger rollout", 1));
+            let visited = Recording::record_labelled(
+                &make,
+                &|o: &[f64]| learner.act(o),
+                teacher,
+                cfg.dagger_episodes,
+                seed,
+            )
+            .map_err(|e| EfsError::Data(format!("DAgger rollout failed: {e}")))?;
+            progress(Event::Finish);
+            let (rec, _) = aggregate.get_or_insert_with(|| (Recording::from_samples(data), 0));
+            rec.append(&visited);
+            dagger_time += te.elapsed();
         }
         timings.push(("evolution", evolution_time));
         if rounds.len() > 1 {
             timings.push(("dagger rollouts", dagger_time));
         }
         timings.push(("validation", t.elapsed() - evolution_time - dagger_time));
+        let best = best.expect("at least one round");
+        (best.evolution, best.ranking)
     } else {
         let t = Instant::now();
-        best = Some(evolve_ranked(data, &params, cfg.seed, progress)?);
+        let evolved = evolve_ranked(data, &params, cfg.seed, progress)?;
         timings.push(("evolution", t.elapsed()));
-    }
-    let (evolution, ranking) = best.expect("at least one restart");
+        evolved
+    };
     let shipped_data = match &mut aggregate {
         Some((rec, rows)) if chosen_round > 0 => {
             rec.truncate(*rows);
@@ -464,6 +431,71 @@ pub fn derive_with_teacher(
         teacher_validation,
         timings,
     })
+}
+
+/// A final evolution scored on the validation episodes: its best level, the evolution and
+/// its features ranked by p-value.
+struct Candidate {
+    level: Level,
+    evolution: Evolution,
+    ranking: Vec<Vec<Ranked>>,
+}
+
+/// Round `round`'s `cfg.restarts` final evolutions on `data` (restart i from seed
+/// `seed + i·2⁴⁸ + round·2⁴⁰`), each restart's levels scored on the validation episodes:
+/// the round's summary and its best restart (the first of the highest score).
+fn best_restart(
+    cfg: &DeriveConfig,
+    data: &Samples<'_>,
+    params: &ValidEfsParams,
+    meta: &PolicyMeta,
+    round: usize,
+    evolution_time: &mut Duration,
+    progress: &(dyn Fn(Event) + Sync),
+) -> Result<(Round, Candidate), EfsError> {
+    let mut best: Option<Candidate> = None;
+    let mut restart_scores = Vec::with_capacity(cfg.restarts);
+    let mut chosen_restart = 0;
+    for restart in 0..cfg.restarts {
+        let seed = cfg
+            .seed
+            .wrapping_add((restart as u64) << 48)
+            .wrapping_add((round as u64) << 40);
+        let t = Instant::now();
+        let (evolution, ranking) = evolve_ranked(data, params, seed, progress)?;
+        *evolution_time += t.elapsed();
+        let levels = evaluated_series(
+            cfg,
+            &evolution,
+            data,
+            meta,
+            (cfg.validation_seed, cfg.validation_episodes),
+            "validation",
+            progress,
+        )?;
+        let level = simplify::choose(&levels)
+            .cloned()
+            .ok_or_else(|| EfsError::Data("no simplification level".into()))?;
+        restart_scores.push(level.reward.unwrap_or(-level.fitted.mse));
+        if best
+            .as_ref()
+            .is_none_or(|b| simplify::better(&level, &b.level))
+        {
+            best = Some(Candidate {
+                level,
+                evolution,
+                ranking,
+            });
+            chosen_restart = restart;
+        }
+    }
+    let round = Round {
+        rows: data.n_rows(),
+        episodes: data.episode_ids().len(),
+        restart_scores,
+        chosen_restart,
+    };
+    Ok((round, best.expect("checked: at least one restart")))
 }
 
 /// One final evolution with `params` from `seed`, with its features ranked by p-value.
@@ -512,12 +544,4 @@ fn evaluated_series(
     }
     progress(Event::Finish);
     Ok(levels)
-}
-
-/// Distinct episodes among the rows (episode ids are ascending within a recording).
-fn count_episodes(episodes: &[u32]) -> usize {
-    let mut ids = episodes.to_vec();
-    ids.sort_unstable();
-    ids.dedup();
-    ids.len()
 }

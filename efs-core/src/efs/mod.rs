@@ -146,6 +146,14 @@ impl Samples<'_> {
         self.actions.len()
     }
 
+    /// The distinct episode ids, ascending.
+    pub fn episode_ids(&self) -> Vec<u32> {
+        let mut ids = self.episodes.to_vec();
+        ids.sort_unstable();
+        ids.dedup();
+        ids
+    }
+
     /// Checks the shape and values of the data (shared by EFS and GP).
     pub(crate) fn check(&self) -> Result<(), EfsError> {
         let n = self.n_rows();
@@ -212,9 +220,7 @@ impl Split {
     /// Splits `data` by episode: a seeded draw of `fraction` of the episodes (at least one,
     /// and never all) is held out.
     pub fn new(data: &Samples<'_>, fraction: f64, seed: u64) -> Split {
-        let mut eps: Vec<u32> = data.episodes.to_vec();
-        eps.sort_unstable();
-        eps.dedup();
+        let mut eps = data.episode_ids();
         let n_hold = if eps.len() < 2 || fraction <= 0.0 {
             0
         } else {
