@@ -75,10 +75,10 @@ pub struct DeriveArgs {
     /// Episodes each restart and DAgger round is scored on (seeds from 1 000 000).
     #[arg(long, default_value_t = 100)]
     pub validation_episodes: usize,
-    /// DAgger rounds after the first evolution: run the best policy so far, label the states
-    /// it visits with the teacher, add them to the data and evolve again; the round scoring
-    /// best on the validation episodes ships; the rounds stop early once that policy scores
-    /// the teacher's validation return. Needs a teacher: the default is 3 with one and 0 with
+    /// DAgger rounds after the first evolution: run the previous round's best policy, label
+    /// the states it visits with the teacher, add them to the data and evolve again; the round
+    /// scoring best on the validation episodes ships; the rounds stop early once the best
+    /// policy so far scores the teacher's validation return. Needs a teacher: the default is 3 with one and 0 with
     /// `--data`. `--dagger 0 --restarts 1` is the paper's protocol.
     #[arg(long)]
     pub dagger: Option<usize>,
@@ -297,13 +297,9 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
         },
     };
     let bars = Bars::new();
-    let derived = derive::derive_with_teacher(
-        &cfg,
-        &samples,
-        b.teacher.as_deref().filter(|_| cfg.dagger_rounds > 0),
-        &meta,
-        &|e| bars.event(e),
-    )?;
+    let derived = derive::derive_with_teacher(&cfg, &samples, b.teacher.as_deref(), &meta, &|e| {
+        bars.event(e)
+    })?;
     bars.finish();
     // The chosen level, with its reward recorded in the provenance.
     let chosen = &derived.levels[derived.chosen];

@@ -515,10 +515,10 @@ fn efs_restarted(
         .collect::<Result<Vec<_>>>()?;
     cfg.restarts = RESTARTS;
     cfg.dagger_rounds = dagger_rounds;
+    // Asked only with DAgger rounds.
     let label = |o: &[f64]| job.teacher.act(o).unwrap_or(0);
-    let teacher: Option<derive::Labeller<'_>> = (dagger_rounds > 0).then_some(&label);
     let t = Instant::now();
-    let d = derive::derive_with_teacher(&cfg, data, teacher, meta, &|_| {})?;
+    let d = derive::derive_with_teacher(&cfg, data, Some(&label), meta, &|_| {})?;
     let chosen = &d.levels[d.chosen];
     let (depth, weighted_leaves) = shape_of(&chosen.fitted.policy);
     // After a DAgger round the policy was fitted on the aggregated data: its imitation

@@ -284,8 +284,8 @@ fn dagger_with_recorded_data_is_refused_and_off_by_default() {
     let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
     assert!(report.contains("## Restarts"), "{report}");
     assert!(!report.contains("DAgger"), "{report}");
-    // With a teacher (here the built-in rule) the rounds run, or stop once the learner
-    // matches the teacher on the validation episodes; the report and the summary say which.
+    // With a teacher (here the built-in rule) the rounds run; the report and the summary
+    // say how many and which shipped.
     let o = run(&[
         "derive",
         "--env",
@@ -298,9 +298,9 @@ fn dagger_with_recorded_data_is_refused_and_off_by_default() {
         "--episodes",
         "2",
         "--data-episodes",
-        "3",
+        "2",
         "--validation-episodes",
-        "4",
+        "16",
         "--restarts",
         "2",
         "--dagger",
@@ -313,16 +313,21 @@ fn dagger_with_recorded_data_is_refused_and_off_by_default() {
     ]);
     ok(&o);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let ran = v["dagger_rounds"].as_u64().unwrap();
-    assert!(ran <= 2);
-    assert!(v["chosen_round"].as_u64().unwrap() <= ran);
+    // Learnt from 2 episodes, no round matches the rule on the 16 validation episodes
+    // here: both rounds run, and the last one ships.
+    assert_eq!(v["dagger_rounds"], 2);
+    assert_eq!(v["chosen_round"], 2);
     let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
     assert!(report.contains("## DAgger rounds"), "{report}");
     assert!(report.contains("The teacher scores "), "{report}");
-    // One table row per round that ran: round 0 from the 3 recorded episodes, then 2 more
-    // episodes per DAgger round.
-    for round in 0..=ran {
-        let episodes = 3 + 2 * round;
+    assert!(
+        report.contains("no round matched it, so all 2 DAgger rounds ran"),
+        "{report}"
+    );
+    // One table row per round: round 0 from the 2 recorded episodes, then 2 more episodes
+    // per DAgger round.
+    for round in 0..=2 {
+        let episodes = 2 + 2 * round;
         assert!(
             report
                 .lines()
