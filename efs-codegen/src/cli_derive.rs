@@ -9,6 +9,7 @@ use efs_core::efs::derive::{self, DeriveConfig, Event};
 use efs_core::efs::report::{ReportContext, render};
 use efs_core::efs::{PolicyMeta, Recording, Samples};
 use efs_core::env;
+use efs_core::ops::{Op, all_names};
 use efs_core::policy::Provenance;
 
 use crate::cli_env::{Policy as PolicyFn, builtin};
@@ -38,9 +39,15 @@ pub struct DeriveArgs {
     /// Seed of the run (evolution, operator search, data split).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Skip the operator search and evolve with all 19 operators.
+    /// Skip the operator search and evolve with all 19 operators (with `--operators`,
+    /// exactly those).
     #[arg(long)]
     pub no_opsearch: bool,
+    /// The only operators the policy may use, comma-separated (`add,sub,mul,max,min,neg,abs`
+    /// for firmware without transcendental functions): the operator search chooses among
+    /// them, and `--no-opsearch` uses exactly them. Default: all 19.
+    #[arg(long, value_name = "LIST")]
+    pub operators: Option<String>,
     /// Evaluation episodes (seeds 0..N, disjoint from the data's).
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
@@ -217,6 +224,30 @@ fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
     })
 }
 
+/// Parses `--operators`: comma-separated operator names, each known and listed once.
+pub fn parse_operators(list: &str) -> Result<Vec<Op>> {
+    if list.trim().is_empty() {
+        bail!(
+            "--operators needs at least one operator (known: {})",
+            all_names()
+        );
+    }
+    let mut ops: Vec<Op> = Vec::new();
+    for name in list.split(',').map(str::trim) {
+        if name.is_empty() {
+            bail!("--operators `{list}`: an empty name between commas");
+        }
+        let op: Op = name
+            .parse()
+            .map_err(|e| anyhow::anyhow!("--operators: {e}"))?;
+        if ops.contains(&op) {
+            bail!("--operators: `{name}` is listed twice");
+        }
+        ops.push(op);
+    }
+    Ok(ops)
+}
+
 /// Runs `derive`.
 pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let started = Instant::now();
@@ -238,6 +269,9 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
         (None, None) => DEFAULT_DAGGER,
     };
     cfg.dagger_episodes = a.dagger_episodes;
+    // Checked before any work, like the other flags.
+    cfg.allowed_operators = a.operators.as_deref().map(parse_operators).transpose()?;
+    cfg.binary32 = true;
     if let Some(ga) = &mut cfg.opsearch {
         ga.population = a.ga_population;
         ga.generations = a.ga_generations;
@@ -292,6 +326,15 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
             teacher: b.teacher_label.clone(),
             dataset_digest: Some(b.dataset_digest.clone()),
             action_map: b.action_map.clone(),
+            note: cfg.allowed_operators.as_ref().map(|allowed| {
+                let mut ops = allowed.clone();
+                ops.sort();
+                let names: Vec<&str> = ops.iter().map(|o| o.name()).collect();
+                format!(
+                    "operators restricted to {} (derive --operators)",
+                    names.join(",")
+                )
+            }),
             tool_version: env!("CARGO_PKG_VERSION").to_owned(),
             ..Provenance::default()
         },
@@ -362,8 +405,16 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
         .with_context(|| format!("writing {}", out.join("REPORT.md").display()))?;
     let elapsed = started.elapsed().as_secs_f64();
     let chosen = &final_derived.levels[chosen_index];
+    let binary32 = final_derived.binary32.map(|b| {
+        serde_json::json!({
+            "reward": b.mean_return,
+            "steps_compared": b.steps,
+            "differing_steps": b.differing,
+            "disagreement": b.disagreement(),
+        })
+    });
     if a.json {
-        let v = serde_json::json!({
+        let mut v = serde_json::json!({
             "env": a.env,
             "policy": out.join("policy.json").display().to_string(),
             "report": out.join("REPORT.md").display().to_string(),
@@ -375,8 +426,12 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
             "teacher_reward": teacher_reward,
             "dagger_rounds": final_derived.rounds.len().saturating_sub(1),
             "chosen_round": final_derived.chosen_round,
+            "binary32": binary32,
             "seconds": elapsed,
         });
+        if let Some(allowed) = &final_derived.allowed_operators {
+            v["allowed_operators"] = allowed.iter().map(|o| o.name()).collect();
+        }
         print!("{}", efs_core::json::to_pretty_string(&v));
     } else {
         println!("derived a policy for {} in {elapsed:.1} s", a.env);
@@ -407,6 +462,15 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
                 .map(|t| format!(" (teacher {t:.3})"))
                 .unwrap_or_default();
             println!("  return      {r:.3} over {} episodes{t}", a.episodes);
+        }
+        if let Some(b) = &final_derived.binary32 {
+            println!(
+                "  binary32    return {:.3}; another action at {} of {} steps ({:.4} %)",
+                b.mean_return,
+                b.differing,
+                b.steps,
+                100.0 * b.disagreement()
+            );
         }
         println!(
             "  wrote       {} and {}",

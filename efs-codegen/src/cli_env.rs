@@ -7,6 +7,7 @@ use anyhow::{Result, anyhow, bail};
 use clap::{Args, Subcommand};
 use efs_core::env::rollout::{Rollout, rollout};
 use efs_core::env::{self, make};
+use efs_core::ops::Precision;
 
 use crate::cli_teach::{bar, load_teacher, protocol_options};
 
@@ -59,6 +60,11 @@ pub struct RolloutArgs {
     /// Step limit.
     #[arg(long)]
     pub max_steps: Option<usize>,
+    /// The arithmetic of a policy file: `f64` (the interpreter), or `f32` (the binary32
+    /// controller firmware runs: the observation rounded to f32, every operation in
+    /// binary32). Teachers and built-in policies have only `f64`.
+    #[arg(long, default_value = "f64")]
+    pub precision: String,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
@@ -151,6 +157,16 @@ fn chunked(
 }
 
 fn run_rollout(a: RolloutArgs) -> Result<()> {
+    let precision: Precision = a
+        .precision
+        .parse()
+        .map_err(|e| anyhow!("--precision: {e}"))?;
+    if precision != Precision::F64 && a.teacher.is_some() {
+        bail!(
+            "--precision {precision} is for policy files (their binary32 controller); a teacher \
+             runs in f64 only"
+        );
+    }
     let teacher = match &a.teacher {
         Some(t) => Some(efs_teacher::Teacher::load(t)?),
         None => None,
@@ -195,6 +211,10 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
             builtin(name, &env_id, probe.n_actions(), a.seed)?
         };
         match builtin {
+            Some(_) if precision != Precision::F64 => bail!(
+                "--precision {precision} is for policy files (their binary32 controller); the \
+                 built-in policy `{name}` runs in f64 only"
+            ),
             Some(p) => (
                 name.to_string(),
                 chunked(&make_env, &p, a.episodes, a.seed, a.json)?,
@@ -207,7 +227,10 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
                         p.policy().env
                     );
                 }
-                let policy = |o: &[f64]| p.act(o);
+                let policy = |o: &[f64]| match precision {
+                    Precision::F64 => p.act(o),
+                    Precision::F32 => p.act_f32(o),
+                };
                 (
                     name.to_string(),
                     chunked(&make_env, &policy, a.episodes, a.seed, a.json)?,
@@ -225,6 +248,7 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
             "policy": label,
             "episodes": r.episodes(),
             "seed": a.seed,
+            "precision": precision.name(),
             "max_steps": probe.max_steps(),
             "mean": r.mean_return(),
             "std": r.std_return(),
@@ -234,6 +258,11 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
         });
         println!("{v}");
     } else {
+        // The default precision leaves the line as it always was.
+        let label = match precision {
+            Precision::F64 => label,
+            p => format!("{label} in {p}"),
+        };
         println!(
             "{env_id} ({} steps max), {label}, {} episodes from seed {}:",
             probe.max_steps(),

@@ -31,6 +31,7 @@
 use std::fmt;
 use std::str::FromStr;
 
+use efs_core::ops::Precision;
 use efs_core::policy::ValidPolicy;
 
 pub mod back;
@@ -132,10 +133,24 @@ pub fn generate_with_stem(
     name: &str,
     stem: &str,
 ) -> Result<Vec<GeneratedFile>, Error> {
+    generate_with(policy, lang, name, stem, Precision::F64)
+}
+
+/// As [`generate_with_stem`], in the given precision: [`Precision::F32`] gives a controller
+/// that takes and returns binary32 and computes every operation in binary32, bit-identical
+/// to [`ValidPolicy::scores_into_f32`].
+pub fn generate_with(
+    policy: &ValidPolicy,
+    lang: Lang,
+    name: &str,
+    stem: &str,
+    precision: Precision,
+) -> Result<Vec<GeneratedFile>, Error> {
     Ok(match lang {
         Lang::Rust => {
             let opts = back::rust::Options {
                 name: Some(name.to_owned()),
+                precision,
             };
             vec![GeneratedFile {
                 extension: "rs",
@@ -146,6 +161,7 @@ pub fn generate_with_stem(
             let opts = back::c::Options {
                 name: Some(name.to_owned()),
                 header_file: Some(format!("{stem}.h")),
+                precision,
             };
             let files = back::c::write_string(policy, &opts)?;
             vec![
@@ -162,6 +178,7 @@ pub fn generate_with_stem(
         Lang::Python => {
             let opts = back::python::Options {
                 name: Some(name.to_owned()),
+                precision,
             };
             vec![GeneratedFile {
                 extension: "py",
@@ -208,8 +225,19 @@ mod tests {
                 "{helper} emitted for a policy without it"
             );
         }
-        // Python needs its guard for sin; C and Rust call sin directly.
-        assert!(plain.contains("def _sin(a: float) -> float:"));
+        // sin is the portable algorithm, carried by every language (no libm sin).
+        assert!(plain.contains("def _sin(x: float) -> float:"));
+        assert!(plain.contains("static double efs_sin(double x)"));
+        assert!(plain.contains("fn sin(x: f64) -> f64"));
+        assert!(!plain.contains("math.sin(") && !plain.contains("f64::sin("));
+        for absent in [
+            "efs_exp", "efs_ln", "fn exp(", "def _ln(", "efs_cos", "fn cos(",
+        ] {
+            assert!(
+                !plain.contains(absent),
+                "{absent} emitted for a policy without it"
+            );
+        }
         let c = &generate(&policy(&["a / b", "cbrt(a)"]), Lang::C, "demo").unwrap()[1].contents;
         assert!(c.contains("static inline double efs_protected_div(double a, double b)"));
         assert!(c.contains("static inline double efs_cbrt(double x)"));
@@ -217,6 +245,45 @@ mod tests {
         assert!(!c.contains("efs_protected_mod"));
         let no_cbrt = &generate(&policy(&["a / b"]), Lang::C, "demo").unwrap()[1].contents;
         assert!(!no_cbrt.contains("#include <stdint.h>"));
+    }
+
+    #[test]
+    fn binary32_controllers_use_float_throughout() {
+        let p = policy(&["a * 0.1 + sin(b) / a", "logistic(a) + ln(b) % a", "cbrt(a)"]);
+        let c = generate_with(&p, Lang::C, "demo", "policy", Precision::F32).unwrap();
+        assert!(
+            c[0].contents
+                .contains("int demo_act(const float obs[DEMO_N_OBS]);")
+        );
+        assert!(c[0].contents.contains("#define DEMO_PRECISION \"f32\""));
+        let src = &c[1].contents;
+        let code: String = src
+            .lines()
+            .map(|l| l.split("//").next().unwrap_or(""))
+            .collect();
+        assert!(!code.contains("double"), "a double in the f32 C:\n{src}");
+        assert!(src.contains("a * 0.1f"), "f32 literals carry the f suffix");
+        assert!(src.contains("efs_sinf(b)") && src.contains("efs_cbrtf(a)"));
+        assert!(src.contains("fmodf(") && src.contains("fabsf("));
+        let rust = &generate_with(&p, Lang::Rust, "demo", "policy", Precision::F32).unwrap()[0];
+        assert!(
+            rust.contents
+                .contains("pub fn scores(obs: &[f32; N_OBS]) -> [f32; N_ACTIONS]")
+        );
+        let code: String = rust
+            .contents
+            .lines()
+            .map(|l| l.split("//").next().unwrap_or(""))
+            .collect();
+        assert!(
+            !code.contains("f64"),
+            "f64 in the f32 Rust:\n{}",
+            rust.contents
+        );
+        let py = &generate_with(&p, Lang::Python, "demo", "policy", Precision::F32).unwrap()[0];
+        // The f32 value of 0.1, exactly, and every rounded operation through _f32.
+        assert!(py.contents.contains("_f32(a * 0.10000000149011612)"));
+        assert!(py.contents.contains("return \"0x7fc00000\""));
     }
 
     #[test]
@@ -230,6 +297,7 @@ mod tests {
         let opts = back::c::Options {
             name: None,
             header_file: Some("x\".h".into()),
+            ..Default::default()
         };
         assert!(matches!(
             back::c::write_string(&p, &opts),

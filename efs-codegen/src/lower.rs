@@ -19,7 +19,7 @@
 //! which order; the backends decide only how it is spelled.
 
 use efs_core::dag::{Node, NodeId};
-use efs_core::ops::Op;
+use efs_core::ops::{Op, Precision};
 use efs_core::policy::ValidPolicy;
 
 /// An operand: an observation component, a constant, or an earlier temporary.
@@ -101,11 +101,43 @@ pub struct Program {
     pub scores: Vec<Score>,
     /// Which operators occur, indexed by [`Op::index`]: backends emit only the helpers used.
     pub uses: [bool; Op::ALL.len()],
+    /// The arithmetic of the program. In binary32 every constant, coefficient, intercept and
+    /// folded value is already rounded to `f32` (held exactly in an `f64`).
+    pub precision: Precision,
+}
+
+/// Rounds `x` to the precision (to the nearest `f32` for binary32), kept as an `f64`.
+fn round_to(x: f64, precision: Precision) -> f64 {
+    match precision {
+        Precision::F64 => x,
+        Precision::F32 => f64::from(x as f32),
+    }
+}
+
+fn apply1(op: Op, x: f64, precision: Precision) -> f64 {
+    match precision {
+        Precision::F64 => op.apply1(x),
+        Precision::F32 => f64::from(op.apply1_f32(x as f32)),
+    }
+}
+
+fn apply2(op: Op, x: f64, y: f64, precision: Precision) -> f64 {
+    match precision {
+        Precision::F64 => op.apply2(x, y),
+        Precision::F32 => f64::from(op.apply2_f32(x as f32, y as f32)),
+    }
 }
 
 impl Program {
-    /// Lowers a validated policy.
+    /// Lowers a validated policy in binary64.
     pub fn lower(policy: &ValidPolicy) -> Program {
+        Program::lower_with(policy, Precision::F64)
+    }
+
+    /// Lowers a validated policy in the given precision: in binary32, constants and
+    /// coefficients are rounded to `f32` and constant subexpressions are folded in binary32,
+    /// exactly as [`ValidPolicy::scores_into_f32`] computes them.
+    pub fn lower_with(policy: &ValidPolicy, precision: Precision) -> Program {
         let dag = policy.dag();
         let n_nodes = dag.len();
         // Which nodes are features, to attach their formula.
@@ -125,9 +157,9 @@ impl Program {
             let feature = || is_feature[id.index()].then(|| policy.formula(id));
             let node = *dag.node(id);
             let folded = match node {
-                Node::Unary(op, a) => constant[a.index()].map(|x| op.apply1(x)),
+                Node::Unary(op, a) => constant[a.index()].map(|x| apply1(op, x, precision)),
                 Node::Binary(op, a, b) => match (constant[a.index()], constant[b.index()]) {
-                    (Some(x), Some(y)) => Some(op.apply2(x, y)),
+                    (Some(x), Some(y)) => Some(apply2(op, x, y, precision)),
                     _ => None,
                 },
                 Node::Input(_) | Node::Const(_) => None,
@@ -138,6 +170,7 @@ impl Program {
                     Value::Input(k as usize)
                 }
                 (Node::Const(c), _) => {
+                    let c = round_to(c, precision);
                     constant[id.index()] = Some(c);
                     Value::Const(c)
                 }
@@ -187,11 +220,11 @@ impl Program {
             .enumerate()
             .map(|(a, head)| Score {
                 action: actions[a].clone(),
-                intercept: policy.intercept(a),
+                intercept: round_to(policy.intercept(a), precision),
                 terms: head
                     .iter()
                     .map(|&(id, coef)| Term {
-                        coef,
+                        coef: round_to(coef, precision),
                         value: value_of[id.index()].expect("features are live"),
                     })
                     .collect(),
@@ -203,6 +236,7 @@ impl Program {
             temps,
             scores,
             uses,
+            precision,
         }
     }
 
@@ -211,8 +245,12 @@ impl Program {
         self.uses[op.index()]
     }
 
-    /// Evaluates the program directly (a check of the lowering against the interpreter).
+    /// Evaluates the program directly (a check of the lowering against the interpreter); in
+    /// binary32 the observation is rounded to `f32` first and the scores are `f32` values.
     pub fn eval(&self, obs: &[f64]) -> Vec<f64> {
+        if self.precision == Precision::F32 {
+            return self.eval_f32(obs);
+        }
         let mut temps = Vec::with_capacity(self.temps.len());
         let get = |v: Value, temps: &[f64]| match v {
             Value::Input(k) => obs[k],
@@ -235,6 +273,33 @@ impl Program {
                     acc += t.coef * get(t.value, &temps);
                 }
                 acc
+            })
+            .collect()
+    }
+
+    fn eval_f32(&self, obs: &[f64]) -> Vec<f64> {
+        let mut temps: Vec<f32> = Vec::with_capacity(self.temps.len());
+        let get = |v: Value, temps: &[f32]| match v {
+            Value::Input(k) => obs[k] as f32,
+            Value::Const(c) => c as f32,
+            Value::Temp(i) => temps[i],
+        };
+        for t in &self.temps {
+            let x = match t.inst {
+                Inst::Unary(op, a) => op.apply1_f32(get(a, &temps)),
+                Inst::Binary(op, a, b) => op.apply2_f32(get(a, &temps), get(b, &temps)),
+                Inst::Folded(v) => v as f32,
+            };
+            temps.push(x);
+        }
+        self.scores
+            .iter()
+            .map(|s| {
+                let mut acc = s.intercept as f32;
+                for t in &s.terms {
+                    acc += t.coef as f32 * get(t.value, &temps);
+                }
+                f64::from(acc)
             })
             .collect()
     }

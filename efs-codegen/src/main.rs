@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use anyhow::{Context as _, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use efs_codegen::Lang;
+use efs_core::ops::Precision;
 use efs_core::policy::{ValidPolicy, load_policy};
 
 mod cli_derive;
@@ -38,6 +39,10 @@ enum Command {
         /// The policy file (JSON).
         #[arg(long, short)]
         policy: PathBuf,
+        /// Show the coefficients as a binary32 controller uses them (rounded to f32), and
+        /// how much rounding changed the constants.
+        #[arg(long, value_enum, default_value = "f64")]
+        precision: PrecisionArg,
     },
     /// Evaluate a policy on observation rows and print the scores and chosen actions.
     ///
@@ -54,9 +59,14 @@ enum Command {
         obs: PathBuf,
         /// Print scores as IEEE-754 bit patterns in hex (`0x3ff0000000000000`) instead of
         /// shortest round-trip decimals: the reference every backend test compares against.
-        /// Every NaN prints as `0x7ff8000000000000` (NaN signs and payloads are not portable).
+        /// Every NaN prints as `0x7ff8000000000000` (NaN signs and payloads are not portable);
+        /// with `--precision f32`, 8-digit binary32 patterns and NaN as `0x7fc00000`.
         #[arg(long)]
         exact: bool,
+        /// The arithmetic: `f64` (the policy file's) or `f32`, as an `emit --precision f32`
+        /// controller computes (observations rounded to f32, every operation in binary32).
+        #[arg(long, value_enum, default_value = "f64")]
+        precision: PrecisionArg,
     },
     /// Derive a policy from a teacher's behaviour: operator search, EFS, simplification,
     /// evaluation; writes `policy.json` and `REPORT.md` into `--out` (default
@@ -87,6 +97,11 @@ enum Command {
         /// Python only). Default: `NAME.<ext>` in the current directory.
         #[arg(long, short)]
         output: Option<PathBuf>,
+        /// The controller's arithmetic: `f64` (double) or `f32` (float throughout, for
+        /// single-precision FPUs: no double-precision operation). The policy file stays f64;
+        /// `f32` rounds its constants and coefficients to the nearest f32 once.
+        #[arg(long, value_enum, default_value = "f64")]
+        precision: PrecisionArg,
     },
     /// Train a teacher network (DQN or policy gradient with candle) and write it with its card.
     Teach(cli_teach::TeachArgs),
@@ -113,6 +128,24 @@ enum LangArg {
     All,
 }
 
+/// `--precision`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum PrecisionArg {
+    /// IEEE-754 binary64 (double).
+    F64,
+    /// IEEE-754 binary32 (float).
+    F32,
+}
+
+impl PrecisionArg {
+    pub(crate) fn precision(self) -> Precision {
+        match self {
+            PrecisionArg::F64 => Precision::F64,
+            PrecisionArg::F32 => Precision::F32,
+        }
+    }
+}
+
 impl LangArg {
     fn langs(self) -> Vec<Lang> {
         match self {
@@ -137,17 +170,23 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Show { policy } => {
+        Command::Show { policy, precision } => {
             let policy = load_policy(&policy)?;
-            print!("{}", show(&policy));
+            print!("{}", show(&policy, precision.precision()));
             Ok(())
         }
-        Command::Eval { policy, obs, exact } => {
+        Command::Eval {
+            policy,
+            obs,
+            exact,
+            precision,
+        } => {
             let policy = load_policy(&policy)?;
             let rows = efs_core::data::read_observations(&obs, &policy.policy().observations)?;
             let stdout = std::io::stdout();
             let mut out = std::io::BufWriter::new(stdout.lock());
-            write_eval(&policy, &rows, exact, &mut out).context("writing the output")?;
+            write_eval(&policy, &rows, exact, precision.precision(), &mut out)
+                .context("writing the output")?;
             out.flush().context("writing the output")?;
             Ok(())
         }
@@ -156,7 +195,8 @@ fn run(cli: Cli) -> Result<()> {
             policy,
             name,
             output,
-        } => emit(&policy, lang, name, output),
+            precision,
+        } => emit(&policy, lang, name, output, precision.precision()),
         Command::Env(cmd) => cli_env::run_env(cmd),
         Command::Teach(a) => cli_teach::run_teach(a),
         Command::Collect(a) => cli_teach::run_collect(a),
@@ -172,7 +212,13 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn emit(path: &Path, lang: LangArg, name: Option<String>, output: Option<PathBuf>) -> Result<()> {
+fn emit(
+    path: &Path,
+    lang: LangArg,
+    name: Option<String>,
+    output: Option<PathBuf>,
+    precision: Precision,
+) -> Result<()> {
     let policy = load_policy(path)?;
     let name =
         name.unwrap_or_else(|| efs_codegen::namer::default_controller_name(&policy.policy().env));
@@ -183,7 +229,7 @@ fn emit(path: &Path, lang: LangArg, name: Option<String>, output: Option<PathBuf
         if !single_file {
             bail!("`-o -` (standard output) works for one file: use --lang rust or python");
         }
-        let files = efs_codegen::generate(&policy, langs[0], &name)?;
+        let files = efs_codegen::generate_with(&policy, langs[0], &name, "policy", precision)?;
         let stdout = std::io::stdout();
         let mut out = stdout.lock();
         out.write_all(files[0].contents.as_bytes())
@@ -221,7 +267,7 @@ fn emit(path: &Path, lang: LangArg, name: Option<String>, output: Option<PathBuf
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     for lang in langs {
-        let files = efs_codegen::generate_with_stem(&policy, lang, &name, &stem)?;
+        let files = efs_codegen::generate_with(&policy, lang, &name, &stem, precision)?;
         for f in files {
             let target = exact
                 .clone()
@@ -247,9 +293,14 @@ fn round4(x: f64) -> String {
     }
 }
 
-fn show(p: &ValidPolicy) -> String {
+fn show(p: &ValidPolicy, precision: Precision) -> String {
     use std::fmt::Write as _;
     let meta = p.policy();
+    // In binary32 every coefficient and constant is used rounded to the nearest f32.
+    let round = |x: f64| match precision {
+        Precision::F64 => x,
+        Precision::F32 => f64::from(x as f32),
+    };
     let mut s = String::new();
     let _ = writeln!(s, "environment:  {}", meta.env);
     let _ = writeln!(s, "observations: {}", meta.observations.join(", "));
@@ -295,9 +346,10 @@ fn show(p: &ValidPolicy) -> String {
             s,
             "\nscore[{a}] {} = {}",
             meta.actions[a],
-            round4(p.intercept(a))
+            round4(round(p.intercept(a)))
         );
         for &(id, coef) in head {
+            let coef = round(coef);
             let (sign, mag) = if coef.is_sign_negative() {
                 ('-', -coef)
             } else {
@@ -322,6 +374,36 @@ fn show(p: &ValidPolicy) -> String {
         p.dag().len()
     );
     let _ = writeln!(s, "action = the first index with the highest score");
+    if precision == Precision::F32 {
+        let mut numbers: Vec<f64> = Vec::new();
+        for (a, head) in p.heads().iter().enumerate() {
+            numbers.push(p.intercept(a));
+            numbers.extend(head.iter().map(|&(_, c)| c));
+        }
+        for &id in p.live_nodes() {
+            if let efs_core::dag::Node::Const(c) = *p.dag().node(id) {
+                numbers.push(c);
+            }
+        }
+        let inexact = numbers.iter().filter(|&&x| round(x) != x).count();
+        let overflow = numbers.iter().filter(|&&x| !round(x).is_finite()).count();
+        let worst = numbers
+            .iter()
+            .filter(|&&x| x != 0.0 && round(x).is_finite())
+            .map(|&x| ((round(x) - x) / x).abs())
+            .fold(0.0f64, f64::max);
+        let _ = writeln!(
+            s,
+            "precision:    f32 (binary32 throughout): {inexact} of {} constants and coefficients \
+             rounded, largest relative change {worst:.2e}{}",
+            numbers.len(),
+            if overflow > 0 {
+                format!(", {overflow} beyond the f32 range (infinite)")
+            } else {
+                String::new()
+            }
+        );
+    }
     s
 }
 
@@ -329,9 +411,33 @@ fn write_eval(
     p: &ValidPolicy,
     rows: &[Vec<f64>],
     exact: bool,
+    precision: Precision,
     out: &mut impl std::io::Write,
 ) -> std::io::Result<()> {
     writeln!(out, "action,{}", p.policy().actions.join(","))?;
+    if precision == Precision::F32 {
+        let mut values = Vec::new();
+        let mut scores = vec![0.0f32; p.n_actions()];
+        let mut obs = Vec::new();
+        let mut line = String::new();
+        for row in rows {
+            obs.clear();
+            obs.extend(row.iter().map(|&x| x as f32));
+            p.scores_into_f32(&obs, &mut values, &mut scores);
+            line.clear();
+            line.push_str(&efs_core::ops::argmax_f32(&scores).to_string());
+            for &s in &scores {
+                line.push(',');
+                if exact {
+                    line.push_str(&efs_core::infix::hex_bits_f32(s));
+                } else {
+                    line.push_str(&efs_core::infix::literal_f32(s));
+                }
+            }
+            writeln!(out, "{line}")?;
+        }
+        return Ok(());
+    }
     let mut values = Vec::new();
     let mut scores = vec![0.0; p.n_actions()];
     let mut line = String::new();

@@ -313,6 +313,7 @@ fn derive_writes_a_deterministic_policy_and_report() {
         "## DAgger rounds",
         "Every round has 10 independent evolutions",
         "The teacher scores ",
+        "## Binary32 controller",
         "## Time per stage",
     ] {
         assert!(report.contains(needle), "REPORT.md lacks {needle:?}");
@@ -446,4 +447,107 @@ fn emit_refuses_bad_names_and_policies() {
     let o = run(&["emit", "--lang", "rust", "-p", "no/such.json"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).starts_with("error: no/such.json: cannot read:"));
+}
+
+#[test]
+fn binary32_eval_show_and_emit() {
+    let all_ops = ["--policy", "examples/policies/all_ops.json"];
+    let obs = ["--obs", "examples/policies/all_ops_obs.csv"];
+    let o = run(&[
+        &["eval"][..],
+        &all_ops,
+        &obs,
+        &["--exact", "--precision", "f32"],
+    ]
+    .concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("action,act_a,act_b,act_c"));
+    let mut nans = 0;
+    let mut rows = 0;
+    for line in lines {
+        rows += 1;
+        let cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells.len(), 4, "{line}");
+        for hex in &cells[1..] {
+            assert_eq!(hex.len(), 10, "8 hex digits: {line}");
+            let bits = u32::from_str_radix(&hex[2..], 16).expect("hex");
+            if f32::from_bits(bits).is_nan() {
+                assert_eq!(*hex, "0x7fc00000", "NaN is canonical");
+                nans += 1;
+            }
+        }
+    }
+    assert_eq!(rows, ALL_OPS_EXPECTED.lines().count() - 1);
+    assert!(nans > 0, "the rows include NaN scores");
+    // The emitted f32 Python prints exactly the same, run as a program.
+    let dir = scratch("f32-python");
+    let py = dir.join("all_ops.py");
+    let e = run(&[
+        &["emit", "--lang", "python", "--precision", "f32", "-o"][..],
+        &[py.to_str().unwrap()],
+        &all_ops,
+    ]
+    .concat());
+    assert!(e.status.success(), "{}", stderr(&e));
+    let csv = std::fs::read_to_string(root().join("examples/policies/all_ops_obs.csv")).unwrap();
+    let mut child = Command::new("python3")
+        .arg(&py)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("python3");
+    use std::io::Write as _;
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(csv.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(String::from_utf8(out.stdout).unwrap(), text);
+    // The f64 and f32 answers differ (the f32 one is not the f64 one rounded).
+    let f64_text = stdout(&run(&[&["eval"][..], &all_ops, &obs, &["--exact"]].concat()));
+    assert_ne!(f64_text, text);
+    // show: the coefficients a binary32 controller uses, and what rounding changed.
+    let s = stdout(&run(
+        &[&["show"][..], &all_ops, &["--precision", "f32"]].concat()
+    ));
+    assert!(
+        s.contains("precision:    f32 (binary32 throughout): "),
+        "{s}"
+    );
+    assert!(s.contains("constants and coefficients rounded, largest relative change"));
+    // emit: the float API.
+    let c = dir.join("ctl.c");
+    let e = run(&[
+        &[
+            "emit",
+            "--lang",
+            "c",
+            "--precision",
+            "f32",
+            "--name",
+            "ctl",
+            "-o",
+        ][..],
+        &[c.to_str().unwrap()],
+        &all_ops,
+    ]
+    .concat());
+    assert!(e.status.success(), "{}", stderr(&e));
+    let h = read(&dir.join("ctl.h"));
+    assert!(
+        h.contains("void ctl_scores(const float obs[CTL_N_OBS], float scores[CTL_N_ACTIONS]);")
+    );
+    assert!(h.contains("int ctl_act(const float obs[CTL_N_OBS]);"));
+    assert!(h.contains("binary32"));
+    let bad = run(&[&["eval"][..], &all_ops, &obs, &["--precision", "f16"]].concat());
+    assert_eq!(
+        bad.status.code(),
+        Some(2),
+        "clap refuses an unknown precision"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

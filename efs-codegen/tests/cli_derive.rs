@@ -338,3 +338,151 @@ fn dagger_with_recorded_data_is_refused_and_off_by_default() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `derive --env mountaincar --teacher heuristic` with the quickest settings and `options`.
+fn quick_derive(options: &[&str], out: &Path) -> Output {
+    let mut args = vec![
+        "derive",
+        "--env",
+        "mountaincar",
+        "--teacher",
+        "heuristic",
+        "--generations",
+        "3",
+        "--episodes",
+        "4",
+        "--data-episodes",
+        "4",
+        "--restarts",
+        "1",
+        "--dagger",
+        "0",
+        "--ga-population",
+        "3",
+        "--ga-generations",
+        "1",
+        "--json",
+    ];
+    args.extend(options);
+    args.extend(["--out", out.to_str().unwrap()]);
+    run(&args)
+}
+
+const FIRMWARE: &str = "add,sub,mul,max,min,neg,abs";
+
+/// The declared operator set of a policy file and every operator its nodes use.
+fn operators_of(path: &Path) -> (Vec<String>, Vec<String>) {
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let names = |a: &serde_json::Value| -> Vec<String> {
+        a.as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|x| x.as_str().map(str::to_owned))
+            .collect()
+    };
+    let nodes = v["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|n| n["op"].as_str().map(str::to_owned))
+        .collect();
+    (names(&v["operators"]), nodes)
+}
+
+#[test]
+fn derive_within_an_operator_set_and_the_binary32_controller() {
+    let dir = temp("operators");
+    let allowed: Vec<&str> = FIRMWARE.split(',').collect();
+    // With the search: it chooses among the listed operators only.
+    let out = dir.join("search");
+    let o = quick_derive(&["--operators", FIRMWARE], &out);
+    let v: serde_json::Value = serde_json::from_str(&ok(&o)).unwrap();
+    let (declared, used) = operators_of(&out.join("policy.json"));
+    for name in declared.iter().chain(&used) {
+        assert!(allowed.contains(&name.as_str()), "{name} is not allowed");
+    }
+    assert_eq!(v["allowed_operators"], serde_json::json!(allowed));
+    let policy = efs_core::policy::load_policy(&out.join("policy.json")).unwrap();
+    assert_eq!(
+        policy.policy().provenance.note.as_deref(),
+        Some("operators restricted to add,sub,mul,max,min,neg,abs (derive --operators)")
+    );
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    for needle in [
+        "| allowed operators | add, sub, mul, max, min, neg, abs (the run could use no other) |",
+        "## Operator search",
+        "every set within the allowed operators",
+        "## Binary32 controller",
+        "| binary32 mean return | ",
+        "| steps compared | ",
+        "| steps with another action | ",
+        "| binary32 check | ",
+    ] {
+        assert!(
+            report.contains(needle),
+            "REPORT.md lacks {needle:?}:\n{report}"
+        );
+    }
+    // The binary32 numbers: a fraction, over the steps of the evaluation episodes, and the
+    // return of an independent binary32 rollout on the same episodes.
+    let b = &v["binary32"];
+    let d = b["disagreement"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&d), "{b}");
+    let steps = b["steps_compared"].as_u64().unwrap();
+    assert!(steps >= 4, "{b}");
+    assert!(b["differing_steps"].as_u64().unwrap() <= steps);
+    let opts = efs_core::efs::derive::protocol_env_options("mountaincar");
+    let make = || efs_core::env::make("mountaincar", &opts).unwrap();
+    let f32_run =
+        efs_core::env::rollout::rollout(&make, &|o: &[f64]| policy.act_f32(o), 4, 0).unwrap();
+    assert_eq!(b["reward"].as_f64().unwrap(), f32_run.mean_return());
+    let f64_run = efs_core::env::rollout::rollout(&make, &|o: &[f64]| policy.act(o), 4, 0).unwrap();
+    assert_eq!(steps, f64_run.total_steps() as u64);
+
+    // Without the search: exactly the listed set.
+    let out = dir.join("exact");
+    ok(&quick_derive(
+        &["--operators", FIRMWARE, "--no-opsearch"],
+        &out,
+    ));
+    let (declared, used) = operators_of(&out.join("policy.json"));
+    assert_eq!(declared, allowed);
+    assert!(
+        used.iter().all(|n| allowed.contains(&n.as_str())),
+        "{used:?}"
+    );
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    assert!(!report.contains("## Operator search"), "{report}");
+    assert!(report.contains("## Binary32 controller"), "{report}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_operator_lists_are_refused_before_anything_is_written() {
+    let dir = temp("badops");
+    let out = dir.join("policy");
+    for (list, message) in [
+        (
+            "add,sinh,mul",
+            "--operators: unknown operator `sinh` (known: add, sub, mul, div, mod, max, min, \
+             neg, logistic, log2, ln, log10, sqrt_abs, cube, square, cbrt, sin, cos, abs)",
+        ),
+        ("add,mul,add", "--operators: `add` is listed twice"),
+        (
+            "",
+            "--operators needs at least one operator (known: add, sub, ",
+        ),
+        (
+            "add,,mul",
+            "--operators `add,,mul`: an empty name between commas",
+        ),
+    ] {
+        let o = quick_derive(&["--operators", list], &out);
+        assert_eq!(o.status.code(), Some(1), "{list:?}");
+        let e = fails(&o);
+        assert!(e.contains(message), "{list:?}: {e}");
+        assert!(!out.exists(), "{list:?} wrote {}", out.display());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -18,6 +18,18 @@ pub fn eval_node(node: &Node, obs: &[f64], values: &[f64]) -> f64 {
     }
 }
 
+/// [`eval_node`] in binary32: a constant is rounded to the nearest `f32`, every operator is
+/// [`Op::apply1_f32`](crate::ops::Op::apply1_f32) / `apply2_f32`.
+#[inline]
+pub fn eval_node_f32(node: &Node, obs: &[f32], values: &[f32]) -> f32 {
+    match *node {
+        Node::Input(k) => obs[k as usize],
+        Node::Const(c) => c as f32,
+        Node::Unary(op, a) => op.apply1_f32(values[a.index()]),
+        Node::Binary(op, a, b) => op.apply2_f32(values[a.index()], values[b.index()]),
+    }
+}
+
 /// Evaluates every node of `dag` on one observation; `values` receives one value per node.
 ///
 /// # Panics

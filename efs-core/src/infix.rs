@@ -44,6 +44,19 @@ pub fn hex_bits(x: f64) -> String {
     format!("0x{bits:016x}")
 }
 
+/// [`literal`] for binary32: the shortest decimal that reads back to the same `f32` (as
+/// Rust's `f32` and C's `float` parse it), always with a `.` or an exponent.
+pub fn literal_f32(x: f32) -> String {
+    format!("{x:?}")
+}
+
+/// The binary32 bit pattern of `x` as `0x` and 8 hex digits, the exact form of
+/// `eval --exact --precision f32`. Every NaN prints as `0x7fc00000`.
+pub fn hex_bits_f32(x: f32) -> String {
+    let bits = if x.is_nan() { 0x7fc0_0000 } else { x.to_bits() };
+    format!("0x{bits:08x}")
+}
+
 /// Names for the input variables of a printed expression.
 #[derive(Debug, Clone, Copy)]
 pub enum VarNames<'a> {

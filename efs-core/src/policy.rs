@@ -15,10 +15,10 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::dag::{Dag, DagError, Node, NodeId};
-use crate::eval::{Batch, eval_node};
+use crate::eval::{Batch, eval_node, eval_node_f32};
 use crate::infix::{self, VarNames};
 use crate::json;
-use crate::ops::{Op, argmax};
+use crate::ops::{Op, argmax, argmax_f32};
 
 /// The policy file format this build reads and writes.
 pub const FORMAT_VERSION: u32 = 1;
@@ -563,6 +563,45 @@ impl ValidPolicy {
             }
             scores[a] = s;
         }
+    }
+
+    /// [`ValidPolicy::scores_into`] in binary32, as an `f32` controller computes it: every
+    /// constant, coefficient and intercept rounded to the nearest `f32` once, every operation
+    /// in binary32 (the same score order).
+    ///
+    /// # Panics
+    /// If `obs` or `scores` has the wrong length.
+    #[track_caller]
+    pub fn scores_into_f32(&self, obs: &[f32], values: &mut Vec<f32>, scores: &mut [f32]) {
+        assert_eq!(obs.len(), self.n_obs(), "observation length");
+        assert_eq!(scores.len(), self.n_actions(), "scores length");
+        values.clear();
+        values.resize(self.dag.len(), 0.0);
+        for &id in &self.program {
+            values[id.index()] = eval_node_f32(self.dag.node(id), obs, values);
+        }
+        for (a, head) in self.heads.iter().enumerate() {
+            let mut s = self.policy.heads[a].intercept as f32;
+            for &(id, coef) in head {
+                s += coef as f32 * values[id.index()];
+            }
+            scores[a] = s;
+        }
+    }
+
+    /// Every action's score in binary32 (see [`ValidPolicy::scores_into_f32`]).
+    pub fn scores_f32(&self, obs: &[f32]) -> Vec<f32> {
+        let mut scores = vec![0.0; self.n_actions()];
+        self.scores_into_f32(obs, &mut Vec::new(), &mut scores);
+        scores
+    }
+
+    /// The action an `f32` controller chooses for an observation given in binary64: each
+    /// component is rounded to the nearest `f32`, then [`ValidPolicy::scores_into_f32`] and
+    /// the same argmax rule.
+    pub fn act_f32(&self, obs: &[f64]) -> usize {
+        let obs: Vec<f32> = obs.iter().map(|&x| x as f32).collect();
+        argmax_f32(&self.scores_f32(&obs))
     }
 
     /// Every action's score for one observation.

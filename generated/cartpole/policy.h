@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 52926d5081b36d2f86f2ead7802ff43a1894fc63d06cc6af4a9c46ce6134fb34
 // environment:      cartpole
+// precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, min, neg, logistic, sqrt_abs, square, abs
 // evaluated reward: 1001.0 (mean over 100 episodes)
 // seed:             1
@@ -23,10 +24,12 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter when compiled as ISO C99 or later with IEEE-754
-// doubles and FLT_EVAL_METHOD == 0, without -ffast-math and without fused
-// multiply-add contraction (gcc: -std=c99 implies -ffp-contract=off; pass it in GNU
-// modes). Link with libm (-lm). No heap, no globals, re-entrant.
+// Bit-identical to `efs-codegen eval --exact` on any IEEE-754 target with any C library,
+// compiled as C99 or later with FLT_EVAL_METHOD == 0 and without -ffast-math; the
+// source switches fused multiply-add contraction off itself for GCC and Clang (other
+// compilers: turn it off). sin, cos, exp and the logarithms are computed here in
+// plain IEEE-754 arithmetic; the only library calls are the exactly specified sqrt,
+// fabs, fmod and memcpy (link with -lm). No heap, no globals, re-entrant.
 
 #ifndef EFS_GENERATED_CARTPOLE_H
 #define EFS_GENERATED_CARTPOLE_H
@@ -34,6 +37,9 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+// The arithmetic: IEEE-754 binary64 (double).
+#define CARTPOLE_PRECISION "f64"
 
 // The number of observation components.
 #define CARTPOLE_N_OBS 4

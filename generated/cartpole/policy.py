@@ -6,6 +6,7 @@
 # generator:        efs-codegen 0.1.0
 # policy digest:    sha256 52926d5081b36d2f86f2ead7802ff43a1894fc63d06cc6af4a9c46ce6134fb34
 # environment:      cartpole
+# precision:        binary64 (double / f64)
 # operator set:     add, sub, mul, div, min, neg, logistic, sqrt_abs, square, abs
 # evaluated reward: 1001.0 (mean over 100 episodes)
 # seed:             1
@@ -24,8 +25,9 @@
 #
 # score[a] = intercept + coefficient * feature + ..., summed left to right;
 # act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-# Python 3.7+, standard library only; bit-identical to the interpreter. Run it to
-# evaluate CSV rows from stdin: `python3 FILE < obs.csv` prints what
+# Python 3.7+, standard library only; bit-identical to the interpreter on any
+# platform (sin, cos, exp and the logarithms are computed here, not by math). Run it
+# to evaluate CSV rows from stdin: `python3 FILE < obs.csv` prints what
 # `efs-codegen eval --exact` prints.
 
 from __future__ import annotations

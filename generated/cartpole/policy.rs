@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 52926d5081b36d2f86f2ead7802ff43a1894fc63d06cc6af4a9c46ce6134fb34
 // environment:      cartpole
+// precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, min, neg, logistic, sqrt_abs, square, abs
 // evaluated reward: 1001.0 (mean over 100 episodes)
 // seed:             1
@@ -23,8 +24,9 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter: plain IEEE-754 arithmetic, and sin, cos, exp,
-// ln, log2, log10 and sqrt from std (the platform libm). No allocation, no state.
+// Bit-identical to `efs-codegen eval --exact`: plain IEEE-754 arithmetic, with sin, cos,
+// exp, the logarithms and sqrt computed here (no std, no libm): works in #![no_std].
+// No allocation, no state.
 
 /// The number of observation components.
 pub const N_OBS: usize = 4;

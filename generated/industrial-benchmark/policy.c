@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 8b0128a6d7e1cce148000514bfd23f285b6516c554a41440f082a13178f8f93a
 // environment:      industrial-benchmark
+// precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
 //                   square, sin
 // evaluated reward: -1670.8951671992793 (mean over 100 episodes)
@@ -51,15 +52,19 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter when compiled as ISO C99 or later with IEEE-754
-// doubles and FLT_EVAL_METHOD == 0, without -ffast-math and without fused
-// multiply-add contraction (gcc: -std=c99 implies -ffp-contract=off; pass it in GNU
-// modes). Link with libm (-lm). No heap, no globals, re-entrant.
+// Bit-identical to `efs-codegen eval --exact` on any IEEE-754 target with any C library,
+// compiled as C99 or later with FLT_EVAL_METHOD == 0 and without -ffast-math; the
+// source switches fused multiply-add contraction off itself for GCC and Clang (other
+// compilers: turn it off). sin, cos, exp and the logarithms are computed here in
+// plain IEEE-754 arithmetic; the only library calls are the exactly specified sqrt,
+// fabs, fmod and memcpy (link with -lm). No heap, no globals, re-entrant.
 
 #include "policy.h"
 
 #include <float.h>
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
 
 #if defined(__FAST_MATH__)
 #error "compile without -ffast-math: the controller relies on exact IEEE-754 arithmetic"
@@ -67,6 +72,138 @@
 #if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD != 0
 #error "FLT_EVAL_METHOD must be 0 (no excess precision, e.g. SSE2 rather than x87)"
 #endif
+// No fused multiply-add: GCC contracts a * b + c in its GNU modes (-std=gnu99, its default)
+// and Clang within expressions, which changes the last bit on FMA targets (aarch64, Cortex-M4F).
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
+
+// Portable binary64 logarithms: a transcription of portable64.rs, after FreeBSD msun e_log.c,
+// e_log2.c, e_log10.c and k_log.h. Copyright (C) 1993 by Sun Microsystems, Inc. All rights
+// reserved. Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy,
+// modify, and distribute this software is freely granted, provided that this notice is
+// preserved.
+
+// log(1 + f) - f + f*f/2 for f in [sqrt(2)/2 - 1, sqrt(2) - 1] (FreeBSD k_log.h k_log1p).
+static double efs_k_log1p(double f)
+{
+    const double lg1 = 0x1.5555555555593p-1;
+    const double lg2 = 0x1.999999997fa04p-2;
+    const double lg3 = 0x1.2492494229359p-2;
+    const double lg4 = 0x1.c71c51d8e78afp-3;
+    const double lg5 = 0x1.7466496cb03dep-3;
+    const double lg6 = 0x1.39a09d078c69fp-3;
+    const double lg7 = 0x1.2f112df3e5244p-3;
+    const double s = f / (2.0 + f);
+    const double z = s * s;
+    const double w = z * z;
+    const double t1 = w * (lg2 + w * (lg4 + w * lg6));
+    const double t2 = z * (lg1 + w * (lg3 + w * (lg5 + w * lg7)));
+    const double r = t2 + t1;
+    const double hfsq = 0.5 * f * f;
+    return s * (hfsq + r);
+}
+
+// Splits x (positive, finite, not zero) as 2^k * (1 + f), 1 + f in [sqrt(2)/2, sqrt(2)),
+// exactly; returns f and stores k.
+static double efs_log_reduce(double x, int *kp)
+{
+    const double two54 = 0x1p54;
+    uint64_t bits;
+    uint32_t hx, i;
+    int k = 0;
+    double m;
+    memcpy(&bits, &x, sizeof bits);
+    if (bits < 0x0010000000000000u) {
+        // subnormal: scale up
+        const double scaled = x * two54;
+        k = -54;
+        memcpy(&bits, &scaled, sizeof bits);
+    }
+    hx = (uint32_t)(bits >> 32);
+    k += (int)(hx >> 20) - 1023;
+    hx &= 0x000fffffu;
+    i = (hx + 0x00095f64u) & 0x00100000u;
+    // normalize x or x/2
+    bits = ((uint64_t)(hx | (i ^ 0x3ff00000u)) << 32) | (bits & 0xffffffffu);
+    memcpy(&m, &bits, sizeof m);
+    k += (int)(i >> 20);
+    *kp = k;
+    return m - 1.0;
+}
+
+// The base-2 logarithm (FreeBSD e_log2.c), within 1 ulp.
+static double efs_log2(double x)
+{
+    const double ivln2hi = 0x1.71547652p+0;
+    const double ivln2lo = 0x1.705fc2eefa2p-33;
+    uint64_t bits;
+    int k;
+    double f, hfsq, r, hi, lo, val_hi, val_lo, y, w;
+    memcpy(&bits, &x, sizeof bits);
+    if (bits << 1 == 0) {
+        return -HUGE_VAL; // log2(+-0)
+    }
+    if (bits >> 63 != 0 || bits >= 0x7ff0000000000000u) {
+        return x == HUGE_VAL ? x : NAN; // +inf, or negative or NaN
+    }
+    if (bits == 0x3ff0000000000000u) {
+        return 0.0;
+    }
+    f = efs_log_reduce(x, &k);
+    hfsq = 0.5 * f * f;
+    r = efs_k_log1p(f);
+    hi = f - hfsq;
+    memcpy(&bits, &hi, sizeof bits);
+    bits &= 0xffffffff00000000u;
+    memcpy(&hi, &bits, sizeof hi);
+    lo = ((f - hi) - hfsq) + r;
+    val_hi = hi * ivln2hi;
+    val_lo = (lo + hi) * ivln2lo + lo * ivln2hi;
+    y = (double)k;
+    w = y + val_hi;
+    val_lo += (y - w) + val_hi;
+    return val_lo + w;
+}
+
+// The base-10 logarithm (FreeBSD e_log10.c), within 1 ulp.
+static double efs_log10(double x)
+{
+    const double ivln10hi = 0x1.bcb7b152p-2;
+    const double ivln10lo = 0x1.b9438ca9aadd5p-36;
+    const double log10_2hi = 0x1.34413509f6p-2;
+    const double log10_2lo = 0x1.9fef311f12b36p-42;
+    uint64_t bits;
+    int k;
+    double f, hfsq, r, hi, lo, val_hi, val_lo, y, y2, w;
+    memcpy(&bits, &x, sizeof bits);
+    if (bits << 1 == 0) {
+        return -HUGE_VAL; // log10(+-0)
+    }
+    if (bits >> 63 != 0 || bits >= 0x7ff0000000000000u) {
+        return x == HUGE_VAL ? x : NAN; // +inf, or negative or NaN
+    }
+    if (bits == 0x3ff0000000000000u) {
+        return 0.0;
+    }
+    f = efs_log_reduce(x, &k);
+    hfsq = 0.5 * f * f;
+    r = efs_k_log1p(f);
+    hi = f - hfsq;
+    memcpy(&bits, &hi, sizeof bits);
+    bits &= 0xffffffff00000000u;
+    memcpy(&hi, &bits, sizeof hi);
+    lo = ((f - hi) - hfsq) + r;
+    val_hi = hi * ivln10hi;
+    y = (double)k;
+    y2 = y * log10_2hi;
+    val_lo = (y * log10_2lo + (lo + hi) * ivln10lo) + lo * ivln10hi;
+    w = y2 + val_hi;
+    val_lo += (y2 - w) + val_hi;
+    return val_lo + w;
+}
 
 // a if |b| < 1e-6 else a / b
 static inline double efs_protected_div(double a, double b)
@@ -84,14 +221,14 @@ static inline double efs_min(double a, double b)
 static inline double efs_protected_log2(double a)
 {
     const double m = fabs(a);
-    return m < 1e-6 ? 0.0 : log2(m);
+    return m < 1e-6 ? 0.0 : efs_log2(m);
 }
 
 // 0 if |a| < 1e-6 else log10(|a|)
 static inline double efs_protected_log10(double a)
 {
     const double m = fabs(a);
-    return m < 1e-6 ? 0.0 : log10(m);
+    return m < 1e-6 ? 0.0 : efs_log10(m);
 }
 
 void industrial_benchmark_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], double scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])

@@ -6,6 +6,7 @@
 # generator:        efs-codegen 0.1.0
 # policy digest:    sha256 8b0128a6d7e1cce148000514bfd23f285b6516c554a41440f082a13178f8f93a
 # environment:      industrial-benchmark
+# precision:        binary64 (double / f64)
 # operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
 #                   square, sin
 # evaluated reward: -1670.8951671992793 (mean over 100 episodes)
@@ -52,8 +53,9 @@
 #
 # score[a] = intercept + coefficient * feature + ..., summed left to right;
 # act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-# Python 3.7+, standard library only; bit-identical to the interpreter. Run it to
-# evaluate CSV rows from stdin: `python3 FILE < obs.csv` prints what
+# Python 3.7+, standard library only; bit-identical to the interpreter on any
+# platform (sin, cos, exp and the logarithms are computed here, not by math). Run it
+# to evaluate CSV rows from stdin: `python3 FILE < obs.csv` prints what
 # `efs-codegen eval --exact` prints.
 
 from __future__ import annotations
@@ -84,13 +86,105 @@ def _min(a: float, b: float) -> float:
 def _protected_log2(a: float) -> float:
     # 0 if |a| < 1e-6 else log2(|a|)
     m = abs(a)
-    return 0.0 if m < 1e-6 else math.log2(m)
+    return 0.0 if m < 1e-6 else _log2(m)
 
 
 def _protected_log10(a: float) -> float:
     # 0 if |a| < 1e-6 else log10(|a|)
     m = abs(a)
-    return 0.0 if m < 1e-6 else math.log10(m)
+    return 0.0 if m < 1e-6 else _log10(m)
+
+
+# Portable binary64 logarithms: a transcription of portable64.rs, after FreeBSD msun e_log.c,
+# e_log2.c, e_log10.c and k_log.h. Copyright (C) 1993 by Sun Microsystems, Inc. All rights
+# reserved. Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy,
+# modify, and distribute this software is freely granted, provided that this notice is
+# preserved.
+def _k_log1p(f: float) -> float:
+    # log(1 + f) - f + f*f/2 for f in [sqrt(2)/2 - 1, sqrt(2) - 1] (FreeBSD k_log.h k_log1p).
+    s = f / (2.0 + f)
+    z = s * s
+    w = z * z
+    lg1 = 0.6666666666666735
+    lg2 = 0.3999999999940942
+    lg3 = 0.2857142874366239
+    lg4 = 0.22222198432149784
+    lg5 = 0.1818357216161805
+    lg6 = 0.15313837699209373
+    lg7 = 0.14798198605116586
+    t1 = w * (lg2 + w * (lg4 + w * lg6))
+    t2 = z * (lg1 + w * (lg3 + w * (lg5 + w * lg7)))
+    r = t2 + t1
+    hfsq = 0.5 * f * f
+    return s * (hfsq + r)
+
+
+def _log_reduce(x: float) -> tuple[int, float]:
+    # Splits x (positive, finite, not zero) as 2^k * (1 + f), 1 + f in [sqrt(2)/2, sqrt(2)),
+    # exactly; returns (k, f).
+    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
+    k = 0
+    if bits < 0x0010000000000000:
+        # subnormal: scale up
+        k = -54
+        bits = struct.unpack("<Q", struct.pack("<d", x * 1.8014398509481984e+16))[0]
+    hx = bits >> 32
+    k += (hx >> 20) - 1023
+    hx &= 0x000FFFFF
+    i = (hx + 0x00095F64) & 0x00100000
+    # normalize x or x/2
+    mbits = ((hx | (i ^ 0x3FF00000)) << 32) | (bits & 0xFFFFFFFF)
+    m = struct.unpack("<d", struct.pack("<Q", mbits))[0]
+    k += i >> 20
+    return k, m - 1.0
+
+
+def _log2(x: float) -> float:
+    # The base-2 logarithm (FreeBSD e_log2.c), within 1 ulp.
+    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
+    if bits & 0x7FFFFFFFFFFFFFFF == 0:
+        return -math.inf  # log2(+-0)
+    if bits >> 63 or bits >= 0x7FF0000000000000:
+        return x if x == math.inf else math.nan  # +inf, or negative or NaN
+    if bits == 0x3FF0000000000000:
+        return 0.0
+    k, f = _log_reduce(x)
+    hfsq = 0.5 * f * f
+    r = _k_log1p(f)
+    hbits = struct.unpack("<Q", struct.pack("<d", f - hfsq))[0] & 0xFFFFFFFF00000000
+    hi = struct.unpack("<d", struct.pack("<Q", hbits))[0]
+    lo = ((f - hi) - hfsq) + r
+    val_hi = hi * 1.4426950407214463
+    val_lo = (lo + hi) * 1.6751713164886512e-10 + lo * 1.4426950407214463
+    y = float(k)
+    w = y + val_hi
+    val_lo += (y - w) + val_hi
+    return val_lo + w
+
+
+def _log10(x: float) -> float:
+    # The base-10 logarithm (FreeBSD e_log10.c), within 1 ulp.
+    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
+    if bits & 0x7FFFFFFFFFFFFFFF == 0:
+        return -math.inf  # log10(+-0)
+    if bits >> 63 or bits >= 0x7FF0000000000000:
+        return x if x == math.inf else math.nan  # +inf, or negative or NaN
+    if bits == 0x3FF0000000000000:
+        return 0.0
+    k, f = _log_reduce(x)
+    hfsq = 0.5 * f * f
+    r = _k_log1p(f)
+    hbits = struct.unpack("<Q", struct.pack("<d", f - hfsq))[0] & 0xFFFFFFFF00000000
+    hi = struct.unpack("<d", struct.pack("<Q", hbits))[0]
+    lo = ((f - hi) - hfsq) + r
+    ivln10hi = 0.4342944818781689
+    val_hi = hi * ivln10hi
+    y = float(k)
+    y2 = y * 0.30102999566361177
+    val_lo = (y * 3.694239077158931e-13 + (lo + hi) * 2.5082946711645275e-11) + lo * ivln10hi
+    w = y2 + val_hi
+    val_lo += (y2 - w) + val_hi
+    return val_lo + w
 
 
 def scores(obs) -> list[float]:

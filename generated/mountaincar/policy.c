@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 dd4824e33d8dccfcb4a4475a8820ad22fa592d817398056b3dd8af54f539f46c
 // environment:      mountaincar
+// precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
 // evaluated reward: -98.13 (mean over 100 episodes)
 // seed:             1
@@ -22,15 +23,19 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter when compiled as ISO C99 or later with IEEE-754
-// doubles and FLT_EVAL_METHOD == 0, without -ffast-math and without fused
-// multiply-add contraction (gcc: -std=c99 implies -ffp-contract=off; pass it in GNU
-// modes). Link with libm (-lm). No heap, no globals, re-entrant.
+// Bit-identical to `efs-codegen eval --exact` on any IEEE-754 target with any C library,
+// compiled as C99 or later with FLT_EVAL_METHOD == 0 and without -ffast-math; the
+// source switches fused multiply-add contraction off itself for GCC and Clang (other
+// compilers: turn it off). sin, cos, exp and the logarithms are computed here in
+// plain IEEE-754 arithmetic; the only library calls are the exactly specified sqrt,
+// fabs, fmod and memcpy (link with -lm). No heap, no globals, re-entrant.
 
 #include "policy.h"
 
 #include <float.h>
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
 
 #if defined(__FAST_MATH__)
 #error "compile without -ffast-math: the controller relies on exact IEEE-754 arithmetic"
@@ -38,6 +43,191 @@
 #if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD != 0
 #error "FLT_EVAL_METHOD must be 0 (no excess precision, e.g. SSE2 rather than x87)"
 #endif
+// No fused multiply-add: GCC contracts a * b + c in its GNU modes (-std=gnu99, its default)
+// and Clang within expressions, which changes the last bit on FMA targets (aarch64, Cortex-M4F).
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
+
+// Portable binary64 exponential, within 1 ulp: a transcription of portable64.rs, after
+// FreeBSD msun e_exp.c. Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
+// Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy, modify,
+// and distribute this software is freely granted, provided that this notice is preserved.
+static double efs_exp(double x)
+{
+    const double o_threshold = 0x1.62e42fefa39efp+9;
+    const double u_threshold = -0x1.74910d52d3051p+9;
+    const double ln2_hi = 0x1.62e42feep-1;
+    const double ln2_lo = 0x1.a39ef35793c76p-33;
+    const double inv_ln2 = 0x1.71547652b82fep+0;
+    const double p1 = 0x1.555555555553ep-3;
+    const double p2 = -0x1.6c16c16bebd93p-9;
+    const double p3 = 0x1.1566aaf25de2cp-14;
+    const double p4 = -0x1.bbd41c5d26bf1p-20;
+    const double p5 = 0x1.6376972bea4d0p-25;
+    const double x1p1023 = 0x1p1023;
+    const double twom1000 = 0x1p-1000;
+    uint64_t bits;
+    uint32_t hx;
+    int neg, k;
+    double hi, lo, r, t, c, y, twopk;
+    memcpy(&bits, &x, sizeof bits);
+    neg = (int)(bits >> 63);
+    hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
+    if (hx >= 0x40862e42u) {
+        // |x| >= 709.78...
+        if (hx >= 0x7ff00000u) {
+            if (x != x) {
+                return x + x; // NaN
+            }
+            return neg ? 0.0 : x; // exp(-inf) = 0, exp(+inf) = inf
+        }
+        if (x > o_threshold) {
+            return x1p1023 * x1p1023; // overflow: +inf
+        }
+        if (x < u_threshold) {
+            return twom1000 * twom1000; // underflow: +0
+        }
+    }
+    // argument reduction: x = k*ln2 + (hi - lo)
+    if (hx > 0x3fd62e42u) {
+        // |x| > 0.5 ln2
+        if (hx < 0x3ff0a2b2u) {
+            // |x| < 1.5 ln2
+            if (neg) {
+                k = -1;
+                hi = x + ln2_hi;
+                lo = -ln2_lo;
+            } else {
+                k = 1;
+                hi = x - ln2_hi;
+                lo = ln2_lo;
+            }
+        } else {
+            double tk;
+            k = (int)(inv_ln2 * x + (neg ? -0.5 : 0.5));
+            tk = (double)k;
+            hi = x - tk * ln2_hi; // tk*ln2_hi is exact here
+            lo = tk * ln2_lo;
+        }
+    } else if (hx < 0x3e300000u) {
+        return 1.0 + x; // |x| < 2^-28
+    } else {
+        k = 0;
+        hi = x;
+        lo = 0.0;
+    }
+    r = hi - lo;
+    // r is now in the primary range
+    t = r * r;
+    c = r - t * (p1 + t * (p2 + t * (p3 + t * (p4 + t * p5))));
+    if (k == 0) {
+        return 1.0 - ((r * c) / (c - 2.0) - r);
+    }
+    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi);
+    if (k >= -1021) {
+        if (k == 1024) {
+            return (y * 2.0) * x1p1023;
+        }
+        bits = (uint64_t)(0x3ff + k) << 52;
+        memcpy(&twopk, &bits, sizeof twopk);
+        return y * twopk;
+    }
+    // the result is subnormal or tiny: scale by 2^(k+1000) exactly, then round once
+    bits = (uint64_t)(0x3ff + 1000 + k) << 52;
+    memcpy(&twopk, &bits, sizeof twopk);
+    return (y * twopk) * twom1000;
+}
+
+// Portable binary64 logarithms: a transcription of portable64.rs, after FreeBSD msun e_log.c,
+// e_log2.c, e_log10.c and k_log.h. Copyright (C) 1993 by Sun Microsystems, Inc. All rights
+// reserved. Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy,
+// modify, and distribute this software is freely granted, provided that this notice is
+// preserved.
+
+// log(1 + f) - f + f*f/2 for f in [sqrt(2)/2 - 1, sqrt(2) - 1] (FreeBSD k_log.h k_log1p).
+static double efs_k_log1p(double f)
+{
+    const double lg1 = 0x1.5555555555593p-1;
+    const double lg2 = 0x1.999999997fa04p-2;
+    const double lg3 = 0x1.2492494229359p-2;
+    const double lg4 = 0x1.c71c51d8e78afp-3;
+    const double lg5 = 0x1.7466496cb03dep-3;
+    const double lg6 = 0x1.39a09d078c69fp-3;
+    const double lg7 = 0x1.2f112df3e5244p-3;
+    const double s = f / (2.0 + f);
+    const double z = s * s;
+    const double w = z * z;
+    const double t1 = w * (lg2 + w * (lg4 + w * lg6));
+    const double t2 = z * (lg1 + w * (lg3 + w * (lg5 + w * lg7)));
+    const double r = t2 + t1;
+    const double hfsq = 0.5 * f * f;
+    return s * (hfsq + r);
+}
+
+// Splits x (positive, finite, not zero) as 2^k * (1 + f), 1 + f in [sqrt(2)/2, sqrt(2)),
+// exactly; returns f and stores k.
+static double efs_log_reduce(double x, int *kp)
+{
+    const double two54 = 0x1p54;
+    uint64_t bits;
+    uint32_t hx, i;
+    int k = 0;
+    double m;
+    memcpy(&bits, &x, sizeof bits);
+    if (bits < 0x0010000000000000u) {
+        // subnormal: scale up
+        const double scaled = x * two54;
+        k = -54;
+        memcpy(&bits, &scaled, sizeof bits);
+    }
+    hx = (uint32_t)(bits >> 32);
+    k += (int)(hx >> 20) - 1023;
+    hx &= 0x000fffffu;
+    i = (hx + 0x00095f64u) & 0x00100000u;
+    // normalize x or x/2
+    bits = ((uint64_t)(hx | (i ^ 0x3ff00000u)) << 32) | (bits & 0xffffffffu);
+    memcpy(&m, &bits, sizeof m);
+    k += (int)(i >> 20);
+    *kp = k;
+    return m - 1.0;
+}
+
+// The base-2 logarithm (FreeBSD e_log2.c), within 1 ulp.
+static double efs_log2(double x)
+{
+    const double ivln2hi = 0x1.71547652p+0;
+    const double ivln2lo = 0x1.705fc2eefa2p-33;
+    uint64_t bits;
+    int k;
+    double f, hfsq, r, hi, lo, val_hi, val_lo, y, w;
+    memcpy(&bits, &x, sizeof bits);
+    if (bits << 1 == 0) {
+        return -HUGE_VAL; // log2(+-0)
+    }
+    if (bits >> 63 != 0 || bits >= 0x7ff0000000000000u) {
+        return x == HUGE_VAL ? x : NAN; // +inf, or negative or NaN
+    }
+    if (bits == 0x3ff0000000000000u) {
+        return 0.0;
+    }
+    f = efs_log_reduce(x, &k);
+    hfsq = 0.5 * f * f;
+    r = efs_k_log1p(f);
+    hi = f - hfsq;
+    memcpy(&bits, &hi, sizeof bits);
+    bits &= 0xffffffff00000000u;
+    memcpy(&hi, &bits, sizeof hi);
+    lo = ((f - hi) - hfsq) + r;
+    val_hi = hi * ivln2hi;
+    val_lo = (lo + hi) * ivln2lo + lo * ivln2hi;
+    y = (double)k;
+    w = y + val_hi;
+    val_lo += (y - w) + val_hi;
+    return val_lo + w;
+}
 
 // b if b > a else a (a NaN in b never wins)
 static inline double efs_max(double a, double b)
@@ -48,14 +238,14 @@ static inline double efs_max(double a, double b)
 // 1 / (1 + exp(-a))
 static inline double efs_logistic(double a)
 {
-    return 1.0 / (1.0 + exp(-a));
+    return 1.0 / (1.0 + efs_exp(-a));
 }
 
 // 0 if |a| < 1e-6 else log2(|a|)
 static inline double efs_protected_log2(double a)
 {
     const double m = fabs(a);
-    return m < 1e-6 ? 0.0 : log2(m);
+    return m < 1e-6 ? 0.0 : efs_log2(m);
 }
 
 void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNTAINCAR_N_ACTIONS])

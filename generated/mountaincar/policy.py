@@ -6,6 +6,7 @@
 # generator:        efs-codegen 0.1.0
 # policy digest:    sha256 dd4824e33d8dccfcb4a4475a8820ad22fa592d817398056b3dd8af54f539f46c
 # environment:      mountaincar
+# precision:        binary64 (double / f64)
 # operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
 # evaluated reward: -98.13 (mean over 100 episodes)
 # seed:             1
@@ -23,8 +24,9 @@
 #
 # score[a] = intercept + coefficient * feature + ..., summed left to right;
 # act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-# Python 3.7+, standard library only; bit-identical to the interpreter. Run it to
-# evaluate CSV rows from stdin: `python3 FILE < obs.csv` prints what
+# Python 3.7+, standard library only; bit-identical to the interpreter on any
+# platform (sin, cos, exp and the logarithms are computed here, not by math). Run it
+# to evaluate CSV rows from stdin: `python3 FILE < obs.csv` prints what
 # `efs-codegen eval --exact` prints.
 
 from __future__ import annotations
@@ -48,18 +50,140 @@ def _max(a: float, b: float) -> float:
 
 
 def _logistic(a: float) -> float:
-    # 1 / (1 + exp(-a)); math.exp raises where C's exp returns inf.
-    try:
-        e = math.exp(-a)
-    except OverflowError:
-        e = math.inf
-    return 1.0 / (1.0 + e)
+    # 1 / (1 + exp(-a))
+    return 1.0 / (1.0 + _exp(-a))
 
 
 def _protected_log2(a: float) -> float:
     # 0 if |a| < 1e-6 else log2(|a|)
     m = abs(a)
-    return 0.0 if m < 1e-6 else math.log2(m)
+    return 0.0 if m < 1e-6 else _log2(m)
+
+
+def _exp(x: float) -> float:
+    # Portable binary64 exponential, within 1 ulp: a transcription of portable64.rs, after
+    # FreeBSD msun e_exp.c. Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
+    # Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy, modify,
+    # and distribute this software is freely granted, provided that this notice is preserved.
+    ln2_hi = 0.6931471803691238
+    ln2_lo = 1.9082149292705877e-10
+    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
+    neg = bits >> 63
+    hx = (bits >> 32) & 0x7FFFFFFF
+    if hx >= 0x40862E42:
+        # |x| >= 709.78...
+        if hx >= 0x7FF00000:
+            if x != x:
+                return x  # NaN
+            return 0.0 if neg else x  # exp(-inf) = 0, exp(+inf) = inf
+        if x > 709.782712893384:
+            return math.inf  # overflow
+        if x < -745.1332191019411:
+            return 0.0  # underflow
+    # argument reduction: x = k*ln2 + (hi - lo)
+    if hx > 0x3FD62E42:
+        # |x| > 0.5 ln2
+        if hx < 0x3FF0A2B2:
+            # |x| < 1.5 ln2
+            if neg:
+                k, hi, lo = -1, x + ln2_hi, -ln2_lo
+            else:
+                k, hi, lo = 1, x - ln2_hi, ln2_lo
+        else:
+            k = int(1.4426950408889634 * x + (-0.5 if neg else 0.5))
+            tk = float(k)
+            hi = x - tk * ln2_hi  # tk*ln2_hi is exact here
+            lo = tk * ln2_lo
+    elif hx < 0x3E300000:
+        return 1.0 + x  # |x| < 2^-28
+    else:
+        k, hi, lo = 0, x, 0.0
+    r = hi - lo
+    # r is now in the primary range
+    t = r * r
+    p1 = 0.16666666666666602
+    p2 = -0.0027777777777015593
+    p3 = 6.613756321437934e-05
+    p4 = -1.6533902205465252e-06
+    p5 = 4.1381367970572385e-08
+    c = r - t * (p1 + t * (p2 + t * (p3 + t * (p4 + t * p5))))
+    if k == 0:
+        return 1.0 - ((r * c) / (c - 2.0) - r)
+    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
+    if k >= -1021:
+        if k == 1024:
+            return (y * 2.0) * 8.98846567431158e+307
+        return y * struct.unpack("<d", struct.pack("<Q", (0x3FF + k) << 52))[0]
+    # the result is subnormal or tiny: scale by 2^(k+1000) exactly, then round once
+    twopk = struct.unpack("<d", struct.pack("<Q", (0x3FF + 1000 + k) << 52))[0]
+    return (y * twopk) * 9.332636185032189e-302
+
+
+# Portable binary64 logarithms: a transcription of portable64.rs, after FreeBSD msun e_log.c,
+# e_log2.c, e_log10.c and k_log.h. Copyright (C) 1993 by Sun Microsystems, Inc. All rights
+# reserved. Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy,
+# modify, and distribute this software is freely granted, provided that this notice is
+# preserved.
+def _k_log1p(f: float) -> float:
+    # log(1 + f) - f + f*f/2 for f in [sqrt(2)/2 - 1, sqrt(2) - 1] (FreeBSD k_log.h k_log1p).
+    s = f / (2.0 + f)
+    z = s * s
+    w = z * z
+    lg1 = 0.6666666666666735
+    lg2 = 0.3999999999940942
+    lg3 = 0.2857142874366239
+    lg4 = 0.22222198432149784
+    lg5 = 0.1818357216161805
+    lg6 = 0.15313837699209373
+    lg7 = 0.14798198605116586
+    t1 = w * (lg2 + w * (lg4 + w * lg6))
+    t2 = z * (lg1 + w * (lg3 + w * (lg5 + w * lg7)))
+    r = t2 + t1
+    hfsq = 0.5 * f * f
+    return s * (hfsq + r)
+
+
+def _log_reduce(x: float) -> tuple[int, float]:
+    # Splits x (positive, finite, not zero) as 2^k * (1 + f), 1 + f in [sqrt(2)/2, sqrt(2)),
+    # exactly; returns (k, f).
+    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
+    k = 0
+    if bits < 0x0010000000000000:
+        # subnormal: scale up
+        k = -54
+        bits = struct.unpack("<Q", struct.pack("<d", x * 1.8014398509481984e+16))[0]
+    hx = bits >> 32
+    k += (hx >> 20) - 1023
+    hx &= 0x000FFFFF
+    i = (hx + 0x00095F64) & 0x00100000
+    # normalize x or x/2
+    mbits = ((hx | (i ^ 0x3FF00000)) << 32) | (bits & 0xFFFFFFFF)
+    m = struct.unpack("<d", struct.pack("<Q", mbits))[0]
+    k += i >> 20
+    return k, m - 1.0
+
+
+def _log2(x: float) -> float:
+    # The base-2 logarithm (FreeBSD e_log2.c), within 1 ulp.
+    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
+    if bits & 0x7FFFFFFFFFFFFFFF == 0:
+        return -math.inf  # log2(+-0)
+    if bits >> 63 or bits >= 0x7FF0000000000000:
+        return x if x == math.inf else math.nan  # +inf, or negative or NaN
+    if bits == 0x3FF0000000000000:
+        return 0.0
+    k, f = _log_reduce(x)
+    hfsq = 0.5 * f * f
+    r = _k_log1p(f)
+    hbits = struct.unpack("<Q", struct.pack("<d", f - hfsq))[0] & 0xFFFFFFFF00000000
+    hi = struct.unpack("<d", struct.pack("<Q", hbits))[0]
+    lo = ((f - hi) - hfsq) + r
+    val_hi = hi * 1.4426950407214463
+    val_lo = (lo + hi) * 1.6751713164886512e-10 + lo * 1.4426950407214463
+    y = float(k)
+    w = y + val_hi
+    val_lo += (y - w) + val_hi
+    return val_lo + w
 
 
 def scores(obs) -> list[float]:

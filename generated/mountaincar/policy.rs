@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 dd4824e33d8dccfcb4a4475a8820ad22fa592d817398056b3dd8af54f539f46c
 // environment:      mountaincar
+// precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
 // evaluated reward: -98.13 (mean over 100 episodes)
 // seed:             1
@@ -22,8 +23,9 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter: plain IEEE-754 arithmetic, and sin, cos, exp,
-// ln, log2, log10 and sqrt from std (the platform libm). No allocation, no state.
+// Bit-identical to `efs-codegen eval --exact`: plain IEEE-754 arithmetic, with sin, cos,
+// exp, the logarithms and sqrt computed here (no std, no libm): works in #![no_std].
+// No allocation, no state.
 
 /// The number of observation components.
 pub const N_OBS: usize = 2;
@@ -129,11 +131,157 @@ fn max(a: f64, b: f64) -> f64 {
 
 /// `1 / (1 + exp(-a))`.
 fn logistic(a: f64) -> f64 {
-    1.0 / (1.0 + f64::exp(-a))
+    1.0 / (1.0 + exp(-a))
 }
 
 /// `0` if `|a| < 1e-6`, else `log2 |a|`.
 fn protected_log2(a: f64) -> f64 {
     let m = f64::abs(a);
-    if m < 1e-6 { 0.0 } else { f64::log2(m) }
+    if m < 1e-6 { 0.0 } else { log2(m) }
+}
+
+/// `e` raised to the power `x`, within 1 ulp; `+inf` above 709.78..., `0` below -745.13...,
+/// subnormal results correctly scaled.
+///
+/// fdlibm's `e_exp.c` (FreeBSD version): `x = k*ln2 + r` with `|r| <= ln2/2`, a degree-5
+/// Remez rational form for `exp(r)`, then an exact scaling by `2^k` built from bits. From Sun
+/// fdlibm / FreeBSD msun, Copyright (C) 1993 by Sun Microsystems, Inc.; permission to use,
+/// copy, modify, and distribute this software is freely granted, provided that this notice is
+/// preserved.
+fn exp(x: f64) -> f64 {
+    const O_THRESHOLD: f64 = f64::from_bits(0x4086_2e42_fefa_39ef);
+    const U_THRESHOLD: f64 = f64::from_bits(0xc087_4910_d52d_3051);
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    const INV_LN2: f64 = f64::from_bits(0x3ff7_1547_652b_82fe);
+    const P1: f64 = f64::from_bits(0x3fc5_5555_5555_553e);
+    const P2: f64 = f64::from_bits(0xbf66_c16c_16be_bd93);
+    const P3: f64 = f64::from_bits(0x3f11_566a_af25_de2c);
+    const P4: f64 = f64::from_bits(0xbebb_bd41_c5d2_6bf1);
+    const P5: f64 = f64::from_bits(0x3e66_3769_72be_a4d0);
+    const X1P1023: f64 = f64::from_bits(0x7fe0_0000_0000_0000);
+    const TWOM1000: f64 = f64::from_bits(0x0170_0000_0000_0000);
+    let bits = x.to_bits();
+    let neg = bits >> 63 != 0;
+    let hx = (bits >> 32) as u32 & 0x7fff_ffff;
+    if hx >= 0x4086_2e42 {
+        if hx >= 0x7ff0_0000 {
+            if x.is_nan() {
+                return x + x;
+            }
+            return if neg { 0.0 } else { x };
+        }
+        if x > O_THRESHOLD {
+            return X1P1023 * X1P1023;
+        }
+        if x < U_THRESHOLD {
+            return TWOM1000 * TWOM1000;
+        }
+    }
+    let (k, hi, lo) = if hx > 0x3fd6_2e42 {
+        if hx < 0x3ff0_a2b2 {
+            if neg { (-1, x + LN2_HI, -LN2_LO) } else { (1, x - LN2_HI, LN2_LO) }
+        } else {
+            let k = (INV_LN2 * x + if neg { -0.5 } else { 0.5 }) as i32;
+            let t = f64::from(k);
+            (k, x - t * LN2_HI, t * LN2_LO)
+        }
+    } else if hx < 0x3e30_0000 {
+        return 1.0 + x;
+    } else {
+        (0, x, 0.0)
+    };
+    let r = hi - lo;
+    let t = r * r;
+    let c = r - t * (P1 + t * (P2 + t * (P3 + t * (P4 + t * P5))));
+    if k == 0 {
+        return 1.0 - ((r * c) / (c - 2.0) - r);
+    }
+    let y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi);
+    if k >= -1021 {
+        if k == 1024 {
+            return (y * 2.0) * X1P1023;
+        }
+        y * f64::from_bits(((0x3ff + k) as u64) << 52)
+    } else {
+        (y * f64::from_bits(((0x3ff + 1000 + k) as u64) << 52)) * TWOM1000
+    }
+}
+
+/// `log(1 + f) - f + f*f/2` for `f` in `[sqrt(2)/2 - 1, sqrt(2) - 1]` (FreeBSD `k_log.h`
+/// `k_log1p`), by fdlibm's degree-14 polynomial in `s = f/(2+f)`. Sun fdlibm, Copyright (C)
+/// 1993 by Sun Microsystems, Inc.; freely distributable provided this notice is preserved.
+fn k_log1p(f: f64) -> f64 {
+    const LG1: f64 = f64::from_bits(0x3fe5_5555_5555_5593);
+    const LG2: f64 = f64::from_bits(0x3fd9_9999_9997_fa04);
+    const LG3: f64 = f64::from_bits(0x3fd2_4924_9422_9359);
+    const LG4: f64 = f64::from_bits(0x3fcc_71c5_1d8e_78af);
+    const LG5: f64 = f64::from_bits(0x3fc7_4664_96cb_03de);
+    const LG6: f64 = f64::from_bits(0x3fc3_9a09_d078_c69f);
+    const LG7: f64 = f64::from_bits(0x3fc2_f112_df3e_5244);
+    let s = f / (2.0 + f);
+    let z = s * s;
+    let w = z * z;
+    let t1 = w * (LG2 + w * (LG4 + w * LG6));
+    let t2 = z * (LG1 + w * (LG3 + w * (LG5 + w * LG7)));
+    let r = t2 + t1;
+    let hfsq = 0.5 * f * f;
+    s * (hfsq + r)
+}
+
+/// Splits `x` (positive, finite, not zero) as `2^k * (1 + f)` with `1 + f` in
+/// `[sqrt(2)/2, sqrt(2))` and returns `(k, f)` exactly (the reduction of fdlibm's `e_log.c`,
+/// `e_log2.c` and `e_log10.c`; subnormals are scaled by 2^54 first). Sun fdlibm, Copyright
+/// (C) 1993 by Sun Microsystems, Inc.; freely distributable provided this notice is preserved.
+fn log_reduce(x: f64) -> (i32, f64) {
+    const TWO54: f64 = f64::from_bits(0x4350_0000_0000_0000);
+    let mut bits = x.to_bits();
+    let mut k = 0;
+    if bits < 0x0010_0000_0000_0000 {
+        k = -54;
+        bits = (x * TWO54).to_bits();
+    }
+    let mut hx = (bits >> 32) as u32;
+    k += (hx >> 20) as i32 - 1023;
+    hx &= 0x000f_ffff;
+    let i = (hx + 0x0009_5f64) & 0x0010_0000;
+    let m = f64::from_bits(
+        (u64::from(hx | (i ^ 0x3ff0_0000)) << 32) | (bits & 0xffff_ffff),
+    );
+    k += (i >> 20) as i32;
+    (k, m - 1.0)
+}
+
+/// The base-2 logarithm of `x`, within 1 ulp (exact at powers of two): `-inf` at `±0`, NaN
+/// below 0 and for NaN, `+inf` at `+inf`.
+///
+/// FreeBSD `e_log2.c`: the `e_log.c` reduction and `k_log1p` kernel, with `log(1+f)` split
+/// into `hi + lo` (`hi` with 33 significant bits) and multiplied by a two-part `1/ln2` in
+/// extra precision. From Sun fdlibm / FreeBSD msun, Copyright (C) 1993 by Sun Microsystems,
+/// Inc.; permission to use, copy, modify, and distribute this software is freely granted,
+/// provided that this notice is preserved.
+fn log2(x: f64) -> f64 {
+    const IVLN2HI: f64 = f64::from_bits(0x3ff7_1547_6520_0000);
+    const IVLN2LO: f64 = f64::from_bits(0x3de7_05fc_2eef_a200);
+    let bits = x.to_bits();
+    if bits << 1 == 0 {
+        return f64::NEG_INFINITY;
+    }
+    if bits >> 63 != 0 || bits >= 0x7ff0_0000_0000_0000 {
+        return if x == f64::INFINITY { x } else { f64::NAN };
+    }
+    if bits == 0x3ff0_0000_0000_0000 {
+        return 0.0;
+    }
+    let (k, f) = log_reduce(x);
+    let hfsq = 0.5 * f * f;
+    let r = k_log1p(f);
+    let hi = f64::from_bits((f - hfsq).to_bits() & 0xffff_ffff_0000_0000);
+    let lo = ((f - hi) - hfsq) + r;
+    let val_hi = hi * IVLN2HI;
+    let mut val_lo = (lo + hi) * IVLN2LO + lo * IVLN2HI;
+    let y = f64::from(k);
+    let w = y + val_hi;
+    val_lo += (y - w) + val_hi;
+    val_lo + w
 }

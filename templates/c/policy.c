@@ -3,7 +3,7 @@
 
 #include <float.h>
 #include <math.h>
-{%- if has_cbrt %}
+{%- if has_bits %}
 #include <stdint.h>
 #include <string.h>
 {%- endif %}
@@ -14,27 +14,42 @@
 #if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD != 0
 #error "FLT_EVAL_METHOD must be 0 (no excess precision, e.g. SSE2 rather than x87)"
 #endif
+// No fused multiply-add: GCC contracts a * b + c in its GNU modes (-std=gnu99, its default)
+// and Clang within expressions, which changes the last bit on FMA targets (aarch64, Cortex-M4F).
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
+{%- if has_portable %}
+{%- if f32 %}
+{%- include "c/portable_f32.c" %}
+{%- else %}
+{%- include "c/portable_f64.c" %}
+{%- endif %}
+{%- endif %}
 {%- if has_div %}
 
 // a if |b| < 1e-6 else a / b
-static inline double efs_protected_div(double a, double b)
+static inline {{ real }} efs_protected_div({{ real }} a, {{ real }} b)
 {
-    return fabs(b) < {{ eps }} ? a : a / b;
+    return fabs{{ sfx }}(b) < {{ eps }} ? a : a / b;
 }
 {%- endif %}
 {%- if has_mod %}
 
 // The floored remainder of a by d (as Python's %), d = 1 if |b| < 1e-6 else b.
-static inline double efs_protected_mod(double a, double b)
+static inline {{ real }} efs_protected_mod({{ real }} a, {{ real }} b)
 {
-    const double d = fabs(b) < {{ eps }} ? 1.0 : b;
-    double r = fmod(a, d);
-    if (r != 0.0) {
-        if ((r < 0.0) != (d < 0.0)) {
+    const {{ real }} d = fabs{{ sfx }}(b) < {{ eps }} ? 1.0{{ sfx }} : b;
+    {{ real }} r = fmod{{ sfx }}(a, d);
+    if (r != 0.0{{ sfx }}) {
+        if ((r < 0.0{{ sfx }}) != (d < 0.0{{ sfx }})) {
             r += d;
         }
     } else {
-        r = copysign(0.0, d);
+        // A zero with the divisor's sign (d is not NaN here: fmod would be NaN).
+        r = d < 0.0{{ sfx }} ? -0.0{{ sfx }} : 0.0{{ sfx }};
     }
     return r;
 }
@@ -42,7 +57,7 @@ static inline double efs_protected_mod(double a, double b)
 {%- if has_max %}
 
 // b if b > a else a (a NaN in b never wins)
-static inline double efs_max(double a, double b)
+static inline {{ real }} efs_max({{ real }} a, {{ real }} b)
 {
     return b > a ? b : a;
 }
@@ -50,7 +65,7 @@ static inline double efs_max(double a, double b)
 {%- if has_min %}
 
 // b if b < a else a (a NaN in b never wins)
-static inline double efs_min(double a, double b)
+static inline {{ real }} efs_min({{ real }} a, {{ real }} b)
 {
     return b < a ? b : a;
 }
@@ -58,39 +73,39 @@ static inline double efs_min(double a, double b)
 {%- if has_logistic %}
 
 // 1 / (1 + exp(-a))
-static inline double efs_logistic(double a)
+static inline {{ real }} efs_logistic({{ real }} a)
 {
-    return 1.0 / (1.0 + exp(-a));
+    return 1.0{{ sfx }} / (1.0{{ sfx }} + efs_exp{{ sfx }}(-a));
 }
 {%- endif %}
 {%- if has_ln %}
 
 // 0 if |a| < 1e-6 else ln(|a|)
-static inline double efs_protected_ln(double a)
+static inline {{ real }} efs_protected_ln({{ real }} a)
 {
-    const double m = fabs(a);
-    return m < {{ eps }} ? 0.0 : log(m);
+    const {{ real }} m = fabs{{ sfx }}(a);
+    return m < {{ eps }} ? 0.0{{ sfx }} : efs_ln{{ sfx }}(m);
 }
 {%- endif %}
 {%- if has_log2 %}
 
 // 0 if |a| < 1e-6 else log2(|a|)
-static inline double efs_protected_log2(double a)
+static inline {{ real }} efs_protected_log2({{ real }} a)
 {
-    const double m = fabs(a);
-    return m < {{ eps }} ? 0.0 : log2(m);
+    const {{ real }} m = fabs{{ sfx }}(a);
+    return m < {{ eps }} ? 0.0{{ sfx }} : efs_log2{{ sfx }}(m);
 }
 {%- endif %}
 {%- if has_log10 %}
 
 // 0 if |a| < 1e-6 else log10(|a|)
-static inline double efs_protected_log10(double a)
+static inline {{ real }} efs_protected_log10({{ real }} a)
 {
-    const double m = fabs(a);
-    return m < {{ eps }} ? 0.0 : log10(m);
+    const {{ real }} m = fabs{{ sfx }}(a);
+    return m < {{ eps }} ? 0.0{{ sfx }} : efs_log10{{ sfx }}(m);
 }
 {%- endif %}
-{%- if has_cbrt %}
+{%- if has_cbrt && !f32 %}
 
 // The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754 arithmetic so that it
 // gives the same bits everywhere (libm cbrt implementations differ in the last bit).
@@ -137,13 +152,13 @@ static inline double efs_cbrt(double x)
 }
 {%- endif %}
 
-void {{ name }}_scores(const double obs[{{ upper }}_N_OBS], double scores[{{ upper }}_N_ACTIONS])
+void {{ name }}_scores(const {{ real }} obs[{{ upper }}_N_OBS], {{ real }} scores[{{ upper }}_N_ACTIONS])
 {
 {%- if inputs.is_empty() %}
     (void)obs;
 {%- endif %}
 {%- for (local, k) in inputs %}
-    const double {{ local }} = obs[{{ k }}];
+    const {{ real }} {{ local }} = obs[{{ k }}];
 {%- endfor %}
 {%- for line in temps %}
 {%- if line.blank %}
@@ -152,7 +167,7 @@ void {{ name }}_scores(const double obs[{{ upper }}_N_OBS], double scores[{{ upp
 {%- if let Some(comment) = line.comment %}
     // {{ comment }}
 {%- endif %}
-    const double {{ line.code }};
+    const {{ real }} {{ line.code }};
 {%- endfor %}
 {%- for line in scores %}
 {%- if line.blank %}
@@ -165,9 +180,9 @@ void {{ name }}_scores(const double obs[{{ upper }}_N_OBS], double scores[{{ upp
 {%- endfor %}
 }
 
-int {{ name }}_act(const double obs[{{ upper }}_N_OBS])
+int {{ name }}_act(const {{ real }} obs[{{ upper }}_N_OBS])
 {
-    double s[{{ upper }}_N_ACTIONS];
+    {{ real }} s[{{ upper }}_N_ACTIONS];
     int best = 0;
     int i;
     {{ name }}_scores(obs, s);

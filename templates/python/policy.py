@@ -13,12 +13,29 @@ N_ACTIONS = {{ n_actions }}
 
 _OBSERVATIONS = ({{ obs_names }})
 _ACTIONS = ({{ action_names }})
+{%- if f32 %}
+
+
+def _f32(x: float) -> float:
+    # Rounds a binary64 value to the nearest binary32 (ties to even), kept as a float. The
+    # binary64 result of + - * / or sqrt of binary32 operands rounded this way equals the
+    # binary32 operation: 53 >= 2 * 24 + 2, so double rounding is innocuous.
+    try:
+        return struct.unpack("<f", struct.pack("<f", x))[0]
+    except OverflowError:
+        # struct refuses what rounds to infinity.
+        return math.copysign(math.inf, x)
+{%- endif %}
 {%- if has_div %}
 
 
 def _protected_div(a: float, b: float) -> float:
     # a if |b| < 1e-6 else a / b
+{%- if f32 %}
+    return a if abs(b) < {{ eps }} else _f32(a / b)
+{%- else %}
     return a if abs(b) < {{ eps }} else a / b
+{%- endif %}
 {%- endif %}
 {%- if has_mod %}
 
@@ -26,7 +43,11 @@ def _protected_div(a: float, b: float) -> float:
 def _protected_mod(a: float, b: float) -> float:
     # The floored remainder of a by (1 if |b| < 1e-6 else b): exactly Python's float %.
     d = 1.0 if abs(b) < {{ eps }} else b
+{%- if f32 %}
+    return _f32(a % d)
+{%- else %}
     return a % d
+{%- endif %}
 {%- endif %}
 {%- if has_max %}
 
@@ -46,12 +67,12 @@ def _min(a: float, b: float) -> float:
 
 
 def _logistic(a: float) -> float:
-    # 1 / (1 + exp(-a)); math.exp raises where C's exp returns inf.
-    try:
-        e = math.exp(-a)
-    except OverflowError:
-        e = math.inf
-    return 1.0 / (1.0 + e)
+    # 1 / (1 + exp(-a))
+{%- if f32 %}
+    return _f32(1.0 / _f32(1.0 + _expf(-a)))
+{%- else %}
+    return 1.0 / (1.0 + _exp(-a))
+{%- endif %}
 {%- endif %}
 {%- if has_ln %}
 
@@ -59,7 +80,7 @@ def _logistic(a: float) -> float:
 def _protected_ln(a: float) -> float:
     # 0 if |a| < 1e-6 else ln(|a|)
     m = abs(a)
-    return 0.0 if m < {{ eps }} else math.log(m)
+    return 0.0 if m < {{ eps }} else _ln{{ sfx }}(m)
 {%- endif %}
 {%- if has_log2 %}
 
@@ -67,7 +88,7 @@ def _protected_ln(a: float) -> float:
 def _protected_log2(a: float) -> float:
     # 0 if |a| < 1e-6 else log2(|a|)
     m = abs(a)
-    return 0.0 if m < {{ eps }} else math.log2(m)
+    return 0.0 if m < {{ eps }} else _log2{{ sfx }}(m)
 {%- endif %}
 {%- if has_log10 %}
 
@@ -75,23 +96,9 @@ def _protected_log2(a: float) -> float:
 def _protected_log10(a: float) -> float:
     # 0 if |a| < 1e-6 else log10(|a|)
     m = abs(a)
-    return 0.0 if m < {{ eps }} else math.log10(m)
+    return 0.0 if m < {{ eps }} else _log10{{ sfx }}(m)
 {%- endif %}
-{%- if has_sin %}
-
-
-def _sin(a: float) -> float:
-    # math.sin raises at +-inf, where C's sin returns NaN.
-    return math.nan if math.isinf(a) else math.sin(a)
-{%- endif %}
-{%- if has_cos %}
-
-
-def _cos(a: float) -> float:
-    # math.cos raises at +-inf, where C's cos returns NaN.
-    return math.nan if math.isinf(a) else math.cos(a)
-{%- endif %}
-{%- if has_cbrt %}
+{%- if has_cbrt && !f32 %}
 
 
 def _cbrt(x: float) -> float:
@@ -124,6 +131,13 @@ def _cbrt(x: float) -> float:
     r = (r - t) / (w + r)
     return t + t * r
 {%- endif %}
+{%- if has_portable %}
+{%- if f32 %}
+{%- include "python/portable_f32.py" %}
+{%- else %}
+{%- include "python/portable_f64.py" %}
+{%- endif %}
+{%- endif %}
 
 
 def scores(obs) -> list[float]:
@@ -131,7 +145,11 @@ def scores(obs) -> list[float]:
     if len(obs) != N_OBS:
         raise ValueError("expected %d observation components, got %d" % (N_OBS, len(obs)))
 {%- for (local, k) in inputs %}
+{%- if f32 %}
+    {{ local }} = _f32(float(obs[{{ k }}]))
+{%- else %}
     {{ local }} = float(obs[{{ k }}])
+{%- endif %}
 {%- endfor %}
 {%- for line in temps %}
 {%- if line.blank %}
@@ -169,9 +187,15 @@ def act(obs) -> int:
 
 def _hex(x: float) -> str:
     # Every NaN prints as one pattern: NaN signs and payloads are not portable.
+{%- if f32 %}
+    if math.isnan(x):
+        return "0x7fc00000"
+    return "0x%08x" % struct.unpack("<I", struct.pack("<f", x))[0]
+{%- else %}
     if math.isnan(x):
         return "0x7ff8000000000000"
     return "0x%016x" % struct.unpack("<Q", struct.pack("<d", x))[0]
+{%- endif %}
 
 
 def _cell(text: str):

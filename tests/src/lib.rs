@@ -5,6 +5,8 @@ use std::path::{Path, PathBuf};
 
 use efs_core::policy::{PolicyBuilder, Provenance, ValidPolicy};
 
+pub mod firmware;
+
 /// The workspace root.
 pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -1,18 +1,21 @@
 //! The C backend: a C99 header and source, rendered from `templates/c/policy.{h,c}`.
 //!
 //! API (with `NAME` the controller name and `UPPER` its upper-case form):
-//! `#define UPPER_N_OBS`, `#define UPPER_N_ACTIONS`,
-//! `void NAME_scores(const double obs[UPPER_N_OBS], double scores[UPPER_N_ACTIONS])` and
-//! `int NAME_act(const double obs[UPPER_N_OBS])`. No heap, no globals, re-entrant; the only
-//! dependency is libm. Helpers are `static inline` functions prefixed `efs_`, emitted only
-//! when used.
+//! `#define UPPER_N_OBS`, `#define UPPER_N_ACTIONS`, `#define UPPER_PRECISION` (`"f64"` or
+//! `"f32"`), `void NAME_scores(const double obs[UPPER_N_OBS], double scores[UPPER_N_ACTIONS])`
+//! and `int NAME_act(const double obs[UPPER_N_OBS])` (`float` throughout in binary32). No heap,
+//! no globals, re-entrant. Helpers are `static` functions prefixed `efs_`, emitted only when
+//! used; the transcendental ones are transcriptions of `efs_core::ops::portable64` /
+//! `portable32` (templates `c/portable_f64.c`, `c/portable_f32.c`), so the only library calls
+//! are `sqrt`, `fabs`, `fmod` (or their `f` forms) and `memcpy`. A binary32 controller has no
+//! double-precision operation at all.
 
 use askama::Template;
-use efs_core::infix::literal;
-use efs_core::ops::{Op, PROTECT_EPS};
+use efs_core::infix::{literal, literal_f32};
+use efs_core::ops::{Op, PROTECT_EPS, PROTECT_EPS_F32, Precision};
 use efs_core::policy::ValidPolicy;
 
-use super::{Helper, Line, infix_expr, input_names, score_expr, temp_name};
+use super::{Helper, Line, Portable, infix_expr, input_names, score_expr, temp_name};
 use crate::Lang;
 use crate::lower::Program;
 use crate::namer::{self, Namer};
@@ -25,6 +28,8 @@ pub struct Options {
     pub name: Option<String>,
     /// The header's file name, as the source `#include`s it; default `<name>.h`.
     pub header_file: Option<String>,
+    /// The arithmetic: `double` (default) or `float` throughout.
+    pub precision: Precision,
 }
 
 /// The two files of a C controller.
@@ -58,6 +63,9 @@ pub enum Error {
 #[template(path = "c/policy.h")]
 struct HeaderTemplate<'a> {
     header: &'a str,
+    real: &'a str,
+    precision: &'a str,
+    precision_doc: &'a str,
     guard: &'a str,
     upper: &'a str,
     name: &'a str,
@@ -72,6 +80,16 @@ struct SourceTemplate<'a> {
     include: &'a str,
     upper: &'a str,
     name: &'a str,
+    /// `double` or `float`.
+    real: &'a str,
+    /// The suffix of literals and library functions: `` or `f`.
+    sfx: &'a str,
+    f32: bool,
+    has_bits: bool,
+    has_portable: bool,
+    has_sin: bool,
+    has_cos: bool,
+    has_exp: bool,
     eps: String,
     two54: String,
     cbrt_p: [String; 5],
@@ -137,8 +155,15 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
     check_header_file(&include)?;
     let upper = name.to_ascii_uppercase();
     let guard = format!("EFS_GENERATED_{upper}_H");
-    let program = Program::lower(policy);
-    let header = text::render_comment(&text::header_lines(policy, &name, Flavor::C), "//", "");
+    let precision = options.precision;
+    let f32 = precision == Precision::F32;
+    let sfx = if f32 { "f" } else { "" };
+    let program = Program::lower_with(policy, precision);
+    let header = text::render_comment(
+        &text::header_lines(policy, &name, Flavor::C, precision),
+        "//",
+        "",
+    );
 
     let mut reserved: Vec<String> = vec![
         "obs".into(),
@@ -150,6 +175,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
         format!("{name}_act"),
         format!("{upper}_N_OBS"),
         format!("{upper}_N_ACTIONS"),
+        format!("{upper}_PRECISION"),
         guard.clone(),
     ];
     reserved.extend(Helper::ALL.iter().map(|h| format!("efs_{}", h.base_name())));
@@ -159,10 +185,11 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
 
     let call = |op: Op, args: &[String]| -> String {
         match (op, args) {
-            (Op::Abs, [a]) => format!("fabs({a})"),
-            (Op::SqrtAbs, [a]) => format!("sqrt(fabs({a}))"),
-            (Op::Sin, [a]) => format!("sin({a})"),
-            (Op::Cos, [a]) => format!("cos({a})"),
+            (Op::Abs, [a]) => format!("fabs{sfx}({a})"),
+            (Op::SqrtAbs, [a]) => format!("sqrt{sfx}(fabs{sfx}({a}))"),
+            (Op::Sin, [a]) => format!("efs_sin{sfx}({a})"),
+            (Op::Cos, [a]) => format!("efs_cos{sfx}({a})"),
+            (Op::Cbrt, [a]) => format!("efs_cbrt{sfx}({a})"),
             _ => {
                 let helper =
                     Helper::for_op(op, Lang::C).expect("every other operator has a helper");
@@ -180,7 +207,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
             code: format!(
                 "{} = {}",
                 temp_name(i),
-                infix_expr(&t.inst, &inputs, Lang::C, &call)
+                infix_expr(&t.inst, &inputs, Lang::C, precision, &call)
             ),
         })
         .collect();
@@ -191,17 +218,40 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
         .map(|(a, s)| Line {
             blank: a == 0 && !(program.inputs.is_empty() && program.temps.is_empty()),
             comment: Some(format!("{a}: {}", text::comment_text(&s.action))),
-            code: format!("scores[{a}] = {}", score_expr(s, &inputs, Lang::C)),
+            code: format!(
+                "scores[{a}] = {}",
+                score_expr(s, &inputs, Lang::C, precision)
+            ),
         })
         .collect();
     let helpers = Helper::used(&program, Lang::C);
     let has = |h: Helper| helpers.contains(&h);
+    let portable = Portable::of(&program);
     let source = SourceTemplate {
         header: &header,
         include: &include,
         upper: &upper,
         name: &name,
-        eps: literal(PROTECT_EPS),
+        real: if f32 { "float" } else { "double" },
+        sfx,
+        f32,
+        has_bits: portable.any(),
+        // The f64 cube root is in policy.c itself; everything else is in the fragment.
+        has_portable: portable.sin
+            || portable.cos
+            || portable.exp
+            || portable.ln
+            || portable.log2
+            || portable.log10
+            || (f32 && portable.cbrt),
+        has_sin: portable.sin,
+        has_cos: portable.cos,
+        has_exp: portable.exp,
+        eps: if f32 {
+            format!("{}f", literal_f32(PROTECT_EPS_F32))
+        } else {
+            literal(PROTECT_EPS)
+        },
         two54: two54(),
         cbrt_p: cbrt_coefficients(),
         has_div: has(Helper::Div),
@@ -224,6 +274,13 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
     .render()?;
     let header_file = HeaderTemplate {
         header: &header,
+        real: if f32 { "float" } else { "double" },
+        precision: precision.name(),
+        precision_doc: if f32 {
+            "IEEE-754 binary32 (float) throughout"
+        } else {
+            "IEEE-754 binary64 (double)"
+        },
         guard: &guard,
         upper: &upper,
         name: &name,

@@ -6,8 +6,8 @@ pub mod c;
 pub mod python;
 pub mod rust;
 
-use efs_core::infix::literal;
-use efs_core::ops::Op;
+use efs_core::infix::{literal, literal_f32};
+use efs_core::ops::{Op, Precision};
 
 use crate::Lang;
 use crate::lower::{Inst, Program, Score, Value};
@@ -25,14 +25,10 @@ pub(crate) enum Helper {
     Log2,
     Log10,
     Cbrt,
-    /// Python only: `math.sin` raises where C returns NaN.
-    Sin,
-    /// Python only.
-    Cos,
 }
 
 impl Helper {
-    pub(crate) const ALL: [Helper; 11] = [
+    pub(crate) const ALL: [Helper; 9] = [
         Helper::Div,
         Helper::Mod,
         Helper::Max,
@@ -42,8 +38,6 @@ impl Helper {
         Helper::Log2,
         Helper::Log10,
         Helper::Cbrt,
-        Helper::Sin,
-        Helper::Cos,
     ];
 
     /// The name before the language's prefix (`efs_` in C, `_` in Python).
@@ -58,13 +52,13 @@ impl Helper {
             Helper::Log2 => "protected_log2",
             Helper::Log10 => "protected_log10",
             Helper::Cbrt => "cbrt",
-            Helper::Sin => "sin",
-            Helper::Cos => "cos",
         }
     }
 
-    /// The helper implementing `op` in `lang`, if it is not written inline.
+    /// The helper implementing `op` in `lang`, if it is not written inline or a portable
+    /// function (`sin`, `cos`).
     pub(crate) fn for_op(op: Op, lang: Lang) -> Option<Helper> {
+        let _ = lang;
         Some(match op {
             Op::Div => Helper::Div,
             Op::Mod => Helper::Mod,
@@ -75,8 +69,6 @@ impl Helper {
             Op::Log2 => Helper::Log2,
             Op::Log10 => Helper::Log10,
             Op::Cbrt => Helper::Cbrt,
-            Op::Sin if lang == Lang::Python => Helper::Sin,
-            Op::Cos if lang == Lang::Python => Helper::Cos,
             _ => return None,
         })
     }
@@ -91,6 +83,39 @@ impl Helper {
         used.sort_by_key(|h| Helper::ALL.iter().position(|x| x == h));
         used.dedup();
         used
+    }
+}
+
+/// Which portable functions (`efs_core::ops::portable64` / `portable32`, transcribed in each
+/// language) a program needs: the template gates `has_sin`, ... of the portable fragments.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Portable {
+    pub sin: bool,
+    pub cos: bool,
+    /// For `logistic`.
+    pub exp: bool,
+    pub ln: bool,
+    pub log2: bool,
+    pub log10: bool,
+    pub cbrt: bool,
+}
+
+impl Portable {
+    pub(crate) fn of(program: &Program) -> Portable {
+        Portable {
+            sin: program.uses(Op::Sin),
+            cos: program.uses(Op::Cos),
+            exp: program.uses(Op::Logistic),
+            ln: program.uses(Op::Ln),
+            log2: program.uses(Op::Log2),
+            log10: program.uses(Op::Log10),
+            cbrt: program.uses(Op::Cbrt),
+        }
+    }
+
+    /// Whether any transcendental function is needed (the cube root included).
+    pub(crate) fn any(&self) -> bool {
+        self.sin || self.cos || self.exp || self.ln || self.log2 || self.log10 || self.cbrt
     }
 }
 
@@ -114,9 +139,14 @@ pub(crate) fn input_names(
 }
 
 /// A constant in C or Python: the shortest round-trip literal, or the language's name for
-/// infinity and NaN (which only folded constant subexpressions produce).
-pub(crate) fn constant(c: f64, lang: Lang) -> String {
+/// infinity and NaN (which only folded constant subexpressions produce, or, in binary32, a
+/// coefficient beyond the `f32` range). In binary32, C gets the shortest `f32` literal with an
+/// `f` suffix; Python the shortest binary64 literal of the `f32` value, which is exact.
+pub(crate) fn constant(c: f64, lang: Lang, precision: Precision) -> String {
     match (lang, c) {
+        (Lang::C, c) if c.is_finite() && precision == Precision::F32 => {
+            format!("{}f", literal_f32(c as f32))
+        }
         (_, c) if c.is_finite() => literal(c),
         (Lang::Python, c) if c.is_nan() => "math.nan".into(),
         (Lang::Python, c) if c > 0.0 => "math.inf".into(),
@@ -128,10 +158,15 @@ pub(crate) fn constant(c: f64, lang: Lang) -> String {
 }
 
 /// The spelling of an operand in C-like syntax (C, Python; Rust builds tokens the same way).
-pub(crate) fn operand(v: Value, inputs: &[Option<String>], lang: Lang) -> String {
+pub(crate) fn operand(
+    v: Value,
+    inputs: &[Option<String>],
+    lang: Lang,
+    precision: Precision,
+) -> String {
     match v {
         Value::Input(k) => inputs[k].clone().expect("read inputs are named"),
-        Value::Const(c) => constant(c, lang),
+        Value::Const(c) => constant(c, lang, precision),
         Value::Temp(i) => temp_name(i),
     }
 }
@@ -141,33 +176,49 @@ pub(crate) fn is_negative_literal(v: Value) -> bool {
     matches!(v, Value::Const(c) if c.is_sign_negative() && !c.is_nan())
 }
 
+/// Rounds the text of an arithmetic result to binary32 where the language needs it spelled:
+/// Python's binary32 emulation wraps every rounded operation in `_f32(...)`; C and Rust
+/// compute in `float`/`f32` already.
+pub(crate) fn rounded(expr: String, lang: Lang, precision: Precision) -> String {
+    if lang == Lang::Python && precision == Precision::F32 {
+        format!("_f32({expr})")
+    } else {
+        expr
+    }
+}
+
 /// An instruction in the infix syntax C and Python share: `+ - *`, prefix `-`, `x * x` for
 /// squares and cubes (the interpreter's own order), everything else through `call`.
 pub(crate) fn infix_expr(
     inst: &Inst,
     inputs: &[Option<String>],
     lang: Lang,
+    precision: Precision,
     call: &dyn Fn(Op, &[String]) -> String,
 ) -> String {
+    let r = |e: String| rounded(e, lang, precision);
     match *inst {
-        Inst::Folded(c) => constant(c, lang),
+        Inst::Folded(c) => constant(c, lang, precision),
         Inst::Binary(op, a, b) => {
-            let (a, b) = (operand(a, inputs, lang), operand(b, inputs, lang));
+            let (a, b) = (
+                operand(a, inputs, lang, precision),
+                operand(b, inputs, lang, precision),
+            );
             match op {
-                Op::Add => format!("{a} + {b}"),
-                Op::Sub => format!("{a} - {b}"),
-                Op::Mul => format!("{a} * {b}"),
+                Op::Add => r(format!("{a} + {b}")),
+                Op::Sub => r(format!("{a} - {b}")),
+                Op::Mul => r(format!("{a} * {b}")),
                 _ => call(op, &[a, b]),
             }
         }
         Inst::Unary(op, v) => {
-            let a = operand(v, inputs, lang);
+            let a = operand(v, inputs, lang, precision);
             match op {
                 // `--x` would be a decrement in C: a negative literal keeps its parentheses.
                 Op::Neg if is_negative_literal(v) => format!("-({a})"),
                 Op::Neg => format!("-{a}"),
-                Op::Square => format!("{a} * {a}"),
-                Op::Cube => format!("{a} * {a} * {a}"),
+                Op::Square => r(format!("{a} * {a}")),
+                Op::Cube => r(format!("{} * {a}", r(format!("{a} * {a}")))),
                 _ => call(op, &[a]),
             }
         }
@@ -178,19 +229,29 @@ pub(crate) fn infix_expr(
 /// A negative coefficient is written as subtraction of its magnitude, which IEEE-754 defines
 /// as the same operation (`s + (-c) * v` and `s - c * v` agree bit for bit, signed zeros
 /// included).
-pub(crate) fn score_expr(score: &Score, inputs: &[Option<String>], lang: Lang) -> String {
-    let mut s = literal(score.intercept);
+pub(crate) fn score_expr(
+    score: &Score,
+    inputs: &[Option<String>],
+    lang: Lang,
+    precision: Precision,
+) -> String {
+    let mut s = constant(score.intercept, lang, precision);
     for t in &score.terms {
         let (sign, mag) = if t.coef.is_sign_negative() {
             ('-', -t.coef)
         } else {
             ('+', t.coef)
         };
-        s.push_str(&format!(
-            " {sign} {} * {}",
-            literal(mag),
-            operand(t.value, inputs, lang)
-        ));
+        let term = rounded(
+            format!(
+                "{} * {}",
+                constant(mag, lang, precision),
+                operand(t.value, inputs, lang, precision)
+            ),
+            lang,
+            precision,
+        );
+        s = rounded(format!("{s} {sign} {term}"), lang, precision);
     }
     s
 }

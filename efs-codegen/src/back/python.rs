@@ -5,18 +5,25 @@
 //! program it reads CSV observation rows from stdin and prints what `efs-codegen eval
 //! --exact` prints, so the file can be checked against the interpreter with no glue.
 //!
-//! Python's `math` raises where C returns NaN or infinity (`math.sin(inf)`, `math.exp(1000)`),
-//! so `sin`, `cos` and `logistic` go through small guards; `%` is already the floored
-//! remainder the policy format specifies. Observations are converted with `float()` so that
-//! integer inputs cannot switch the arithmetic to exact integers.
+//! The transcendental operators are transcriptions of `efs_core::ops::portable64` /
+//! `portable32` in pure floats (templates `python/portable_f64.py`, `portable_f32.py`), not
+//! `math`'s, so the module gives the interpreter's bits on any platform; `%` is already the
+//! floored remainder the policy format specifies. Observations are converted with `float()`
+//! so that integer inputs cannot switch the arithmetic to exact integers.
+//!
+//! In binary32 the module emulates `f32` exactly: values are Python floats holding binary32
+//! values, and every rounded operation is wrapped in `_f32(...)`, which rounds the binary64
+//! result to binary32. For `+ - * /` and `sqrt` of binary32 operands this equals the binary32
+//! operation: binary64 has 53 ≥ 2·24 + 2 significand bits, so rounding first to binary64 and
+//! then to binary32 never differs from rounding once (double rounding is innocuous).
 
 use askama::Template;
 use efs_core::infix::literal;
-use efs_core::ops::{Op, PROTECT_EPS};
+use efs_core::ops::{Op, PROTECT_EPS, PROTECT_EPS_F32, Precision};
 use efs_core::policy::ValidPolicy;
 
 use super::c::{cbrt_coefficients, ensure_newline, two54};
-use super::{Helper, Line, infix_expr, input_names, score_expr, temp_name};
+use super::{Helper, Line, Portable, infix_expr, input_names, rounded, score_expr, temp_name};
 use crate::Lang;
 use crate::lower::Program;
 use crate::namer::{self, Namer};
@@ -28,6 +35,8 @@ pub struct Options {
     /// The controller name shown in the header; default: the environment id made an
     /// identifier.
     pub name: Option<String>,
+    /// The arithmetic: binary64 (default) or emulated binary32.
+    pub precision: Precision,
 }
 
 /// What can go wrong generating Python.
@@ -53,6 +62,10 @@ struct ModuleTemplate<'a> {
     eps: String,
     two54: String,
     cbrt_p: [String; 5],
+    f32: bool,
+    sfx: &'a str,
+    has_portable: bool,
+    has_exp: bool,
     has_div: bool,
     has_mod: bool,
     has_max: bool,
@@ -97,8 +110,15 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         .clone()
         .unwrap_or_else(|| namer::default_controller_name(&meta.env));
     namer::check_controller_name(&name)?;
-    let program = Program::lower(policy);
-    let header = text::render_comment(&text::header_lines(policy, &name, Flavor::Python), "#", "");
+    let precision = options.precision;
+    let f32 = precision == Precision::F32;
+    let sfx = if f32 { "f" } else { "" };
+    let program = Program::lower_with(policy, precision);
+    let header = text::render_comment(
+        &text::header_lines(policy, &name, Flavor::Python, precision),
+        "#",
+        "",
+    );
     let mut namer = Namer::new(
         Lang::Python,
         &["obs", "scores", "act", "N_OBS", "N_ACTIONS"],
@@ -107,7 +127,10 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
     let call = |op: Op, args: &[String]| -> String {
         match (op, args) {
             (Op::Abs, [a]) => format!("abs({a})"),
-            (Op::SqrtAbs, [a]) => format!("math.sqrt(abs({a}))"),
+            (Op::SqrtAbs, [a]) => rounded(format!("math.sqrt(abs({a}))"), Lang::Python, precision),
+            (Op::Sin, [a]) => format!("_sin{sfx}({a})"),
+            (Op::Cos, [a]) => format!("_cos{sfx}({a})"),
+            (Op::Cbrt, [a]) => format!("_cbrt{sfx}({a})"),
             _ => {
                 let helper =
                     Helper::for_op(op, Lang::Python).expect("every other operator has a helper");
@@ -125,7 +148,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
             code: format!(
                 "{} = {}",
                 temp_name(i),
-                infix_expr(&t.inst, &inputs, Lang::Python, &call)
+                infix_expr(&t.inst, &inputs, Lang::Python, precision, &call)
             ),
         })
         .collect();
@@ -136,7 +159,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         .map(|(a, s)| Line {
             blank: a == 0 && !(program.inputs.is_empty() && program.temps.is_empty()),
             comment: Some(format!("{a}: {}", text::comment_text(&s.action))),
-            code: format!("s{a} = {}", score_expr(s, &inputs, Lang::Python)),
+            code: format!("s{a} = {}", score_expr(s, &inputs, Lang::Python, precision)),
         })
         .collect();
     let score_list = (0..scores.len())
@@ -145,15 +168,25 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         .join(", ");
     let helpers = Helper::used(&program, Lang::Python);
     let has = |h: Helper| helpers.contains(&h);
+    let portable = Portable::of(&program);
     let module = ModuleTemplate {
         header: &header,
         n_obs: policy.n_obs(),
         n_actions: policy.n_actions(),
         obs_names: string_tuple(&meta.observations),
         action_names: string_tuple(&meta.actions),
-        eps: literal(PROTECT_EPS),
+        // In binary32 the threshold is the f32 nearest 1e-6, spelled exactly as a binary64.
+        eps: if f32 {
+            literal(f64::from(PROTECT_EPS_F32))
+        } else {
+            literal(PROTECT_EPS)
+        },
         two54: two54(),
         cbrt_p: cbrt_coefficients(),
+        f32,
+        sfx,
+        has_portable: portable.any(),
+        has_exp: portable.exp,
         has_div: has(Helper::Div),
         has_mod: has(Helper::Mod),
         has_max: has(Helper::Max),
@@ -162,8 +195,8 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         has_ln: has(Helper::Ln),
         has_log2: has(Helper::Log2),
         has_log10: has(Helper::Log10),
-        has_sin: has(Helper::Sin),
-        has_cos: has(Helper::Cos),
+        has_sin: portable.sin,
+        has_cos: portable.cos,
         has_cbrt: has(Helper::Cbrt),
         inputs: inputs
             .iter()

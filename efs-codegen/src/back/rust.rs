@@ -3,21 +3,24 @@
 //!
 //! API: `pub const N_OBS: usize`, `pub const N_ACTIONS: usize`,
 //! `pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS]` and
-//! `pub fn act(obs: &[f64; N_OBS]) -> usize`; helpers are private functions, emitted only when
-//! used. The file has no inner attributes, so it works both as `mod policy;` and through
-//! `include!`, and it compiles cleanly under `#![deny(warnings)]` and clippy's defaults.
+//! `pub fn act(obs: &[f64; N_OBS]) -> usize` (`f32` throughout in binary32); helpers are
+//! private functions, emitted only when used. The file has no inner attributes, so it works
+//! both as `mod policy;` and through `include!`, and it compiles cleanly under
+//! `#![deny(warnings)]` and clippy's defaults.
+//!
+//! The transcendental functions and `sqrt` are pasted from the interpreter's own source,
+//! `efs_core::ops::portable64` / `portable32` (parsed with `syn`, with every function they
+//! call), so the controller runs the interpreter's code and needs only `core`: it compiles
+//! in a `#![no_std]` crate.
 //!
 //! Token streams cannot carry ordinary comments, so the header and the formula comments are
 //! added to the formatted text afterwards, anchored on the `let` lines they describe.
-//!
-//! There is no `no_std` variant: the `libm` crate's `sin`, `cos`, `exp` and logarithms are
-//! ports of musl's, which differ in the last bit from the glibc functions the interpreter,
-//! C and Python use, so the controller would no longer be bit-identical.
 
+use std::collections::BTreeSet;
 use std::str::FromStr;
 
-use efs_core::infix::literal;
-use efs_core::ops::{Op, PROTECT_EPS};
+use efs_core::infix::{literal, literal_f32};
+use efs_core::ops::{Op, PORTABLE32_SOURCE, PORTABLE64_SOURCE, PROTECT_EPS, Precision};
 use efs_core::policy::ValidPolicy;
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
@@ -34,6 +37,8 @@ pub struct Options {
     /// The controller name shown in the header; default: the environment id made an
     /// identifier.
     pub name: Option<String>,
+    /// The arithmetic: `f64` (default) or `f32` throughout.
+    pub precision: Precision,
 }
 
 /// What can go wrong generating Rust.
@@ -57,18 +62,25 @@ pub enum Error {
 /// A float literal token for `|x|`, with a separate `-` for negative values: the text is
 /// [`literal`]'s, the same as in C and Python. Infinities and NaN (from folded constant
 /// subexpressions) are `f64::INFINITY`, `f64::NEG_INFINITY` and `f64::NAN`.
-fn float(x: f64) -> Result<TokenStream, Error> {
+///
+/// In binary32 it is the shortest `f32` literal (the value is already an `f32`), its type
+/// inferred from the `f32` arithmetic around it.
+fn float_in(x: f64, precision: Precision) -> Result<TokenStream, Error> {
+    let real = real_type(precision);
     if x.is_nan() {
-        return Ok(quote!(f64::NAN));
+        return Ok(quote!(#real::NAN));
     }
     if x.is_infinite() {
         return Ok(if x > 0.0 {
-            quote!(f64::INFINITY)
+            quote!(#real::INFINITY)
         } else {
-            quote!(f64::NEG_INFINITY)
+            quote!(#real::NEG_INFINITY)
         });
     }
-    let text = literal(x.abs());
+    let text = match precision {
+        Precision::F64 => literal(x.abs()),
+        Precision::F32 => literal_f32(x.abs() as f32),
+    };
     let lit = Literal::from_str(&text).map_err(|_| Error::Literal(text.clone()))?;
     Ok(if x.is_sign_negative() {
         quote!(-#lit)
@@ -81,12 +93,83 @@ fn ident(name: &str) -> Ident {
     Ident::new(name, Span::call_site())
 }
 
+fn real_type(precision: Precision) -> Ident {
+    ident(precision.name())
+}
+
+/// The portable function for `base` (`sin`, `exp`, `sqrt`, ...) in a precision: binary32's
+/// carry an `f` suffix (`sinf`).
+fn portable_ident(base: &str, precision: Precision) -> Ident {
+    match precision {
+        Precision::F64 => ident(base),
+        Precision::F32 => format_ident!("{}f", base),
+    }
+}
+
+/// The top-level functions of a portable library's source, by name.
+fn portable_items(precision: Precision) -> Result<Vec<(String, syn::ItemFn)>, Error> {
+    let source = match precision {
+        Precision::F64 => PORTABLE64_SOURCE,
+        Precision::F32 => PORTABLE32_SOURCE,
+    };
+    let file = syn::parse_file(source)?;
+    Ok(file
+        .items
+        .into_iter()
+        .filter_map(|item| match item {
+            syn::Item::Fn(mut f) => {
+                // Private in the controller: its API is `scores` and `act` only.
+                f.vis = syn::Visibility::Inherited;
+                Some((f.sig.ident.to_string(), f))
+            }
+            _ => None,
+        })
+        .collect())
+}
+
+/// Every identifier in a token stream, recursively.
+fn idents(tokens: TokenStream, out: &mut BTreeSet<String>) {
+    for tt in tokens {
+        match tt {
+            proc_macro2::TokenTree::Ident(i) => {
+                out.insert(i.to_string());
+            }
+            proc_macro2::TokenTree::Group(g) => idents(g.stream(), out),
+            _ => {}
+        }
+    }
+}
+
+/// The portable functions `roots` need, with every function they call, in source order.
+fn portable_closure(items: Vec<(String, syn::ItemFn)>, roots: &[String]) -> Vec<syn::ItemFn> {
+    let mut need: BTreeSet<String> = roots.iter().cloned().collect();
+    let mut todo: Vec<String> = roots.to_vec();
+    while let Some(name) = todo.pop() {
+        let Some((_, f)) = items.iter().find(|(n, _)| *n == name) else {
+            continue;
+        };
+        let mut called = BTreeSet::new();
+        idents(quote!(#f), &mut called);
+        for c in called {
+            if c != name && items.iter().any(|(n, _)| *n == c) && need.insert(c.clone()) {
+                todo.push(c);
+            }
+        }
+    }
+    items
+        .into_iter()
+        .filter(|(n, _)| need.contains(n))
+        .map(|(_, f)| f)
+        .collect()
+}
+
 fn helper_ident(h: Helper) -> Ident {
     ident(h.base_name())
 }
 
 struct Emitter<'a> {
     inputs: &'a [Option<String>],
+    precision: Precision,
 }
 
 impl Emitter<'_> {
@@ -96,7 +179,7 @@ impl Emitter<'_> {
                 let name = ident(self.inputs[k].as_deref().expect("read inputs are named"));
                 quote!(#name)
             }
-            Value::Const(c) => float(c)?,
+            Value::Const(c) => float_in(c, self.precision)?,
             Value::Temp(i) => {
                 let t = format_ident!("t{}", i);
                 quote!(#t)
@@ -105,8 +188,10 @@ impl Emitter<'_> {
     }
 
     fn inst(&self, inst: &Inst) -> Result<TokenStream, Error> {
+        let real = real_type(self.precision);
+        let p = |base: &str| portable_ident(base, self.precision);
         Ok(match *inst {
-            Inst::Folded(c) => float(c)?,
+            Inst::Folded(c) => float_in(c, self.precision)?,
             Inst::Binary(op, a, b) => {
                 let (x, y) = (self.operand(a)?, self.operand(b)?);
                 match op {
@@ -126,10 +211,15 @@ impl Emitter<'_> {
                     Op::Neg => quote!(-#x),
                     Op::Square => quote!(#x * #x),
                     Op::Cube => quote!(#x * #x * #x),
-                    Op::Abs => quote!(f64::abs(#x)),
-                    Op::SqrtAbs => quote!(f64::sqrt(f64::abs(#x))),
-                    Op::Sin => quote!(f64::sin(#x)),
-                    Op::Cos => quote!(f64::cos(#x)),
+                    Op::Abs => quote!(#real::abs(#x)),
+                    Op::SqrtAbs => {
+                        let f = p("sqrt");
+                        quote!(#f(#real::abs(#x)))
+                    }
+                    Op::Sin | Op::Cos | Op::Cbrt => {
+                        let f = p(op.name());
+                        quote!(#f(#x))
+                    }
                     _ => {
                         let f = helper_ident(Helper::for_op(op, Lang::Rust).expect("helper"));
                         quote!(#f(#x))
@@ -140,112 +230,81 @@ impl Emitter<'_> {
     }
 }
 
-fn helper_tokens(h: Helper) -> Result<TokenStream, Error> {
-    let eps = float(PROTECT_EPS)?;
+fn helper_tokens(h: Helper, precision: Precision) -> Result<TokenStream, Error> {
+    // In binary32 the literal `1e-6` is read as the f32 nearest 1e-6, `PROTECT_EPS_F32`.
+    let eps = float_in(
+        match precision {
+            Precision::F64 => PROTECT_EPS,
+            Precision::F32 => f64::from(efs_core::ops::PROTECT_EPS_F32),
+        },
+        precision,
+    )?;
+    let f64 = real_type(precision);
+    let exp = portable_ident("exp", precision);
+    let ln = portable_ident("ln", precision);
+    let log2 = portable_ident("log2", precision);
+    let log10 = portable_ident("log10", precision);
     Ok(match h {
         Helper::Div => quote! {
             /// `a` if `|b| < 1e-6`, else `a / b`.
-            fn protected_div(a: f64, b: f64) -> f64 {
-                if f64::abs(b) < #eps { a } else { a / b }
+            fn protected_div(a: #f64, b: #f64) -> #f64 {
+                if #f64::abs(b) < #eps { a } else { a / b }
             }
         },
         Helper::Mod => quote! {
             /// The floored remainder of `a` by `d` (as Python's `%`), `d = 1` if `|b| < 1e-6`
             /// else `b`.
-            fn protected_mod(a: f64, b: f64) -> f64 {
-                let d = if f64::abs(b) < #eps { 1.0 } else { b };
+            fn protected_mod(a: #f64, b: #f64) -> #f64 {
+                let d = if #f64::abs(b) < #eps { 1.0 } else { b };
                 let r = a % d;
                 if r != 0.0 {
                     if (r < 0.0) != (d < 0.0) { r + d } else { r }
                 } else {
-                    f64::copysign(0.0, d)
+                    #f64::copysign(0.0, d)
                 }
             }
         },
         Helper::Max => quote! {
             /// `b` if `b > a`, else `a` (a NaN in `b` never wins).
-            fn max(a: f64, b: f64) -> f64 {
+            fn max(a: #f64, b: #f64) -> #f64 {
                 if b > a { b } else { a }
             }
         },
         Helper::Min => quote! {
             /// `b` if `b < a`, else `a` (a NaN in `b` never wins).
-            fn min(a: f64, b: f64) -> f64 {
+            fn min(a: #f64, b: #f64) -> #f64 {
                 if b < a { b } else { a }
             }
         },
         Helper::Logistic => quote! {
             /// `1 / (1 + exp(-a))`.
-            fn logistic(a: f64) -> f64 {
-                1.0 / (1.0 + f64::exp(-a))
+            fn logistic(a: #f64) -> #f64 {
+                1.0 / (1.0 + #exp(-a))
             }
         },
         Helper::Ln => quote! {
             /// `0` if `|a| < 1e-6`, else `ln |a|`.
-            fn protected_ln(a: f64) -> f64 {
-                let m = f64::abs(a);
-                if m < #eps { 0.0 } else { f64::ln(m) }
+            fn protected_ln(a: #f64) -> #f64 {
+                let m = #f64::abs(a);
+                if m < #eps { 0.0 } else { #ln(m) }
             }
         },
         Helper::Log2 => quote! {
             /// `0` if `|a| < 1e-6`, else `log2 |a|`.
-            fn protected_log2(a: f64) -> f64 {
-                let m = f64::abs(a);
-                if m < #eps { 0.0 } else { f64::log2(m) }
+            fn protected_log2(a: #f64) -> #f64 {
+                let m = #f64::abs(a);
+                if m < #eps { 0.0 } else { #log2(m) }
             }
         },
         Helper::Log10 => quote! {
             /// `0` if `|a| < 1e-6`, else `log10 |a|`.
-            fn protected_log10(a: f64) -> f64 {
-                let m = f64::abs(a);
-                if m < #eps { 0.0 } else { f64::log10(m) }
+            fn protected_log10(a: #f64) -> #f64 {
+                let m = #f64::abs(a);
+                if m < #eps { 0.0 } else { #log10(m) }
             }
         },
-        Helper::Cbrt => {
-            let [p0, p1, p2, p3, p4] = super::c::CBRT_COEFFICIENTS;
-            let (p0, p1, p2) = (float(p0)?, float(p1)?, float(p2)?);
-            let (p3, p4) = (float(p3)?, float(p4)?);
-            let two54 = float(f64::from_bits(0x4350000000000000))?;
-            quote! {
-                /// The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754
-                /// arithmetic so that it gives the same bits everywhere (`f64::cbrt` and the C
-                /// libraries' `cbrt` differ in the last bit).
-                fn cbrt(x: f64) -> f64 {
-                    const B1: u32 = 715_094_163;
-                    const B2: u32 = 696_219_795;
-                    const P0: f64 = #p0;
-                    const P1: f64 = #p1;
-                    const P2: f64 = #p2;
-                    const P3: f64 = #p3;
-                    const P4: f64 = #p4;
-                    let mut bits = x.to_bits();
-                    let mut hx = (bits >> 32) as u32 & 0x7fff_ffff;
-                    if hx >= 0x7ff0_0000 {
-                        return x + x;
-                    }
-                    if hx < 0x0010_0000 {
-                        bits = (x * #two54).to_bits();
-                        hx = (bits >> 32) as u32 & 0x7fff_ffff;
-                        if hx == 0 {
-                            return x;
-                        }
-                        hx = hx / 3 + B2;
-                    } else {
-                        hx = hx / 3 + B1;
-                    }
-                    let mut t = f64::from_bits((bits & (1 << 63)) | (u64::from(hx) << 32));
-                    let r = (t * t) * (t / x);
-                    t *= (P0 + r * (P1 + r * P2)) + ((r * r) * r) * (P3 + r * P4);
-                    t = f64::from_bits(t.to_bits().wrapping_add(0x8000_0000) & 0xffff_ffff_c000_0000);
-                    let s = t * t;
-                    let r = x / s;
-                    let w = t + t;
-                    let r = (r - t) / (w + r);
-                    t + t * r
-                }
-            }
-        }
-        Helper::Sin | Helper::Cos => TokenStream::new(),
+        // The portable `cbrt`/`cbrtf` is pasted with the other portable functions.
+        Helper::Cbrt => TokenStream::new(),
     })
 }
 
@@ -257,7 +316,17 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         .clone()
         .unwrap_or_else(|| namer::default_controller_name(&meta.env));
     namer::check_controller_name(&name)?;
-    let program = Program::lower(policy);
+    let precision = options.precision;
+    let real = real_type(precision);
+    let program = Program::lower_with(policy, precision);
+    let items = portable_items(precision)?;
+    // Every portable function's name is taken, whether or not this controller needs it,
+    // so that observation names never depend on which operators a policy uses.
+    let item_names: Vec<String> = portable_items(Precision::F64)?
+        .into_iter()
+        .chain(portable_items(Precision::F32)?)
+        .map(|(n, _)| n)
+        .collect();
     let mut reserved = vec![
         "obs",
         "scores",
@@ -269,9 +338,13 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         "n_actions",
     ];
     reserved.extend(Helper::ALL.iter().map(|h| h.base_name()));
+    reserved.extend(item_names.iter().map(String::as_str));
     let mut namer = Namer::new(Lang::Rust, &reserved);
     let inputs = input_names(&program, &meta.observations, &mut namer);
-    let em = Emitter { inputs: &inputs };
+    let em = Emitter {
+        inputs: &inputs,
+        precision,
+    };
 
     let mut body = TokenStream::new();
     if program.inputs.is_empty() {
@@ -290,9 +363,9 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
     let mut score_names = Vec::new();
     for (a, s) in program.scores.iter().enumerate() {
         let name = format_ident!("s{}", a);
-        let mut sum = float(s.intercept)?;
+        let mut sum = float_in(s.intercept, precision)?;
         for term in &s.terms {
-            let c = float(term.coef.abs())?;
+            let c = float_in(term.coef.abs(), precision)?;
             let v = em.operand(term.value)?;
             sum.extend(if term.coef.is_sign_negative() {
                 quote!(- #c * #v)
@@ -305,8 +378,25 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
     }
     let helpers = Helper::used(&program, Lang::Rust)
         .into_iter()
-        .map(helper_tokens)
+        .map(|h| helper_tokens(h, precision))
         .collect::<Result<Vec<_>, _>>()?;
+    let portable = super::Portable::of(&program);
+    let mut roots = Vec::new();
+    for (used, base) in [
+        (portable.sin, "sin"),
+        (portable.cos, "cos"),
+        (portable.exp, "exp"),
+        (portable.ln, "ln"),
+        (portable.log2, "log2"),
+        (portable.log10, "log10"),
+        (portable.cbrt, "cbrt"),
+        (program.uses(Op::SqrtAbs), "sqrt"),
+    ] {
+        if used {
+            roots.push(portable_ident(base, precision).to_string());
+        }
+    }
+    let pasted = portable_closure(items, &roots);
     let n_obs = Literal::usize_unsuffixed(policy.n_obs());
     let n_actions = Literal::usize_unsuffixed(policy.n_actions());
     let tokens = quote! {
@@ -317,14 +407,14 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
 
         /// Every action's score for the observation `obs`.
         #[allow(clippy::approx_constant, clippy::eq_op, clippy::neg_multiply)]
-        pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
+        pub fn scores(obs: &[#real; N_OBS]) -> [#real; N_ACTIONS] {
             #body
             [#(#score_names),*]
         }
 
         /// The chosen action for the observation `obs`: the first index with the greatest
         /// score (ties go to the lowest index, NaN never wins).
-        pub fn act(obs: &[f64; N_OBS]) -> usize {
+        pub fn act(obs: &[#real; N_OBS]) -> usize {
             let s = scores(obs);
             let mut best = 0;
             for (i, &v) in s.iter().enumerate().skip(1) {
@@ -336,6 +426,8 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         }
 
         #(#helpers)*
+
+        #(#pasted)*
     };
     let file: syn::File = syn::parse2(tokens)?;
     let code = prettyplease::unparse(&file);
@@ -360,7 +452,11 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         });
     }
     let code = separate_items(&attach_comments(&code, &comments)?);
-    let header = text::render_comment(&text::header_lines(policy, &name, Flavor::Rust), "//", "");
+    let header = text::render_comment(
+        &text::header_lines(policy, &name, Flavor::Rust, precision),
+        "//",
+        "",
+    );
     Ok(format!("{header}\n{code}"))
 }
 

@@ -1,7 +1,10 @@
 //! The derivation pipeline: operator search, evolution, simplification, evaluation and the
 //! choice of the policy to ship.
 
+use std::cell::Cell;
 use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
 
 use super::opsearch::{self, GaParams, OpSearch};
 use super::simplify::{self, Level, Ranked};
@@ -20,11 +23,20 @@ pub struct DeriveConfig {
     pub env: Option<String>,
     /// How to build it.
     pub env_options: EnvOptions,
-    /// EFS settings; `operators` is the set used when the operator search is off, and the
-    /// universe the search draws from otherwise.
+    /// EFS settings; `operators` is the set used when the operator search is off (the
+    /// search draws from [`GaParams::universe`] instead).
     pub efs: EfsParams,
     /// The operator search (`None`: use `efs.operators` as is).
     pub opsearch: Option<GaParams>,
+    /// The operators the run may use at all (`None`: all 19). The operator search only
+    /// switches on operators in it (its universe is restricted to it), and without the
+    /// search `efs.operators` is restricted to it, so the shipped policy's operator set is
+    /// within it. For firmware that bans some operators (transcendental functions, say).
+    pub allowed_operators: Option<Vec<Op>>,
+    /// Measure the shipped policy's binary32 controller on the evaluation episodes
+    /// ([`Derived::binary32`]): one more rollout and one pass along the binary64 policy's
+    /// trajectories. Off in [`DeriveConfig::paper`].
+    pub binary32: bool,
     /// Evaluation episodes (paper: 100).
     pub episodes: usize,
     /// Seed of the first evaluation episode.
@@ -73,6 +85,8 @@ impl DeriveConfig {
             env_options: protocol_env_options(env.unwrap_or("none")),
             efs: EfsParams::default(),
             opsearch: Some(GaParams::default()),
+            allowed_operators: None,
+            binary32: false,
             episodes: 100,
             eval_seed: 0,
             search_seed: 500_000,
@@ -94,6 +108,20 @@ impl DeriveConfig {
     pub fn check(&self) -> Result<(), EfsError> {
         if self.restarts == 0 {
             return Err(EfsError::Param("restarts must be at least 1".into()));
+        }
+        if let Some(allowed) = &self.allowed_operators {
+            if allowed.is_empty() {
+                return Err(EfsError::Param(
+                    "allowed_operators must name at least one operator".into(),
+                ));
+            }
+            for (i, op) in allowed.iter().enumerate() {
+                if allowed[..i].contains(op) {
+                    return Err(EfsError::Param(format!(
+                        "allowed_operators names `{op}` twice"
+                    )));
+                }
+            }
         }
         if self.env.is_some() && self.episodes == 0 {
             return Err(EfsError::Param(
@@ -127,6 +155,13 @@ impl DeriveConfig {
     pub fn validates(&self) -> bool {
         self.restarts > 1 || self.dagger_rounds > 0
     }
+
+    /// Whether `allowed_operators` lets the run use `op`.
+    pub fn allows(&self, op: Op) -> bool {
+        self.allowed_operators
+            .as_ref()
+            .is_none_or(|allowed| allowed.contains(&op))
+    }
 }
 
 /// The environment options of the paper's protocol: CartPole runs to 1001 steps, the
@@ -157,6 +192,11 @@ pub struct Derived {
     pub opsearch: Option<OpSearch>,
     /// The operator set used.
     pub operators: Vec<Op>,
+    /// [`DeriveConfig::allowed_operators`] in canonical order (`None`: no restriction).
+    pub allowed_operators: Option<Vec<Op>>,
+    /// The shipped policy's binary32 controller, when [`DeriveConfig::binary32`] asked and
+    /// there is an environment.
+    pub binary32: Option<Binary32>,
     /// The evolution with that set.
     pub evolution: Evolution,
     /// Per action, the evolved features ranked by p-value.
@@ -175,6 +215,77 @@ pub struct Derived {
     pub teacher_validation: Option<f64>,
     /// Wall time per stage.
     pub timings: Vec<(&'static str, Duration)>,
+}
+
+/// How the shipped policy behaves as a binary32 (`f32`) controller
+/// ([`ValidPolicy::act_f32`]), on the evaluation episodes of its binary64 mean return.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Binary32 {
+    /// The binary32 controller's mean return on the evaluation episodes.
+    pub mean_return: f64,
+    /// Steps compared: every step of the binary64 policy's own trajectories on those
+    /// episodes.
+    pub steps: usize,
+    /// Of those, the steps at which the binary32 controller chooses another action.
+    pub differing: usize,
+}
+
+impl Binary32 {
+    /// The fraction of the compared steps at which the actions differ (0 without steps).
+    pub fn disagreement(&self) -> f64 {
+        if self.steps == 0 {
+            0.0
+        } else {
+            self.differing as f64 / self.steps as f64
+        }
+    }
+}
+
+/// Measures `policy`'s binary32 controller on `episodes` episodes from `seed`: its mean
+/// return (one rollout of [`ValidPolicy::act_f32`]), and, along the binary64 policy's own
+/// trajectories on the same episodes, the steps at which the two choose different actions.
+/// Episodes run in parallel and are collected in order, so the result does not depend on
+/// the thread count.
+pub fn binary32_check(
+    id: &str,
+    opts: &EnvOptions,
+    policy: &ValidPolicy,
+    episodes: usize,
+    seed: u64,
+) -> Result<Binary32, EfsError> {
+    env::make(id, opts).map_err(|e| EfsError::Param(e.to_string()))?;
+    let make = || env::make(id, opts).expect("environment options were checked");
+    let r = env::rollout::rollout(&make, &|o: &[f64]| policy.act_f32(o), episodes, seed)
+        .map_err(|e| EfsError::Data(format!("binary32 rollout failed: {e}")))?;
+    let compared: Vec<Result<(usize, usize), env::EnvError>> = (0..episodes)
+        .into_par_iter()
+        .map(|i| {
+            let mut e = make();
+            // Per episode, so a plain cell suffices; the binary64 action drives the episode.
+            let differing = Cell::new(0usize);
+            let act = |o: &[f64]| {
+                let a = policy.act(o);
+                if policy.act_f32(o) != a {
+                    differing.set(differing.get() + 1);
+                }
+                a
+            };
+            let (_, len) =
+                env::rollout::run_episode(e.as_mut(), &act, Some(seed.wrapping_add(i as u64)))?;
+            Ok((len, differing.get()))
+        })
+        .collect();
+    let (mut steps, mut differing) = (0, 0);
+    for c in compared {
+        let (len, d) = c.map_err(|e| EfsError::Data(format!("binary32 comparison failed: {e}")))?;
+        steps += len;
+        differing += d;
+    }
+    Ok(Binary32 {
+        mean_return: r.mean_return(),
+        steps,
+        differing,
+    })
 }
 
 /// One round of final evolutions, scored on the validation episodes.
@@ -254,6 +365,18 @@ pub fn derive_with_teacher(
         env::make(id, &cfg.env_options).map_err(|e| EfsError::Param(e.to_string()))?;
     }
     let base = cfg.efs.check()?;
+    // Without the search, the EFS set restricted to the allowed operators.
+    let base_operators: Vec<Op> = base
+        .operators
+        .iter()
+        .copied()
+        .filter(|&op| cfg.allows(op))
+        .collect();
+    if base_operators.is_empty() && !base.operators.is_empty() {
+        return Err(EfsError::Param(
+            "no operator of the EFS operator set is among the allowed operators".into(),
+        ));
+    }
     // 1. Operator search.
     let mut opsearch_result = None;
     let operators = match (&cfg.opsearch, &cfg.env) {
@@ -290,14 +413,23 @@ pub fn derive_with_teacher(
                 progress(Event::Tick);
                 score.unwrap_or(f64::NEG_INFINITY)
             };
-            let result = opsearch::search(ga, cfg.seed, &fitness, &mut |_, _| {})?;
+            let ga = GaParams {
+                universe: ga
+                    .universe
+                    .iter()
+                    .copied()
+                    .filter(|&op| cfg.allows(op))
+                    .collect(),
+                ..ga.clone()
+            };
+            let result = opsearch::search(&ga, cfg.seed, &fitness, &mut |_, _| {})?;
             progress(Event::Finish);
             let ops = result.best.chromosome.ops();
             opsearch_result = Some(result);
             timings.push(("operator search", t.elapsed()));
             ops
         }
-        _ => base.operators.clone(),
+        _ => base_operators,
     };
     // 2. Evolution with the chosen set, then 3. simplification and evaluation. With
     // restarts or DAgger rounds, the candidate whose best level scores highest on the
@@ -419,9 +551,34 @@ pub fn derive_with_teacher(
     )?;
     timings.push(("simplification and evaluation", t.elapsed()));
     let chosen = simplify::choose(&levels).map(|l| l.k).unwrap_or(0);
+    // The shipped policy as an f32 controller, on the episodes of its reported return.
+    let binary32 = match (&cfg.env, levels.get(chosen)) {
+        (Some(id), Some(level)) if cfg.binary32 => {
+            let t = Instant::now();
+            progress(Event::Start("binary32 check", 1));
+            let b = binary32_check(
+                id,
+                &cfg.env_options,
+                &level.fitted.policy,
+                cfg.episodes,
+                cfg.eval_seed,
+            )?;
+            progress(Event::Finish);
+            timings.push(("binary32 check", t.elapsed()));
+            Some(b)
+        }
+        _ => None,
+    };
+    let allowed_operators = cfg.allowed_operators.as_ref().map(|allowed| {
+        let mut ops = allowed.clone();
+        ops.sort();
+        ops
+    });
     Ok(Derived {
         opsearch: opsearch_result,
         operators: operators.clone(),
+        allowed_operators,
+        binary32,
         evolution,
         ranking,
         levels,

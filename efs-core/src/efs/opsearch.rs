@@ -3,6 +3,8 @@
 //! the caller (the mean reward of a short EFS run). Uniform random two-point crossover,
 //! one-point mutation, tournament selection, and (μ + λ) survival; chromosomes already scored
 //! are not scored again, and a chromosome with no operator is repaired by switching one on.
+//! [`GaParams::universe`] confines the search to a subset of the operators (firmware that
+//! bans transcendental functions): no chromosome ever switches on an operator outside it.
 //!
 //! Every fitness evaluation gets a seed derived from the search seed and the chromosome
 //! itself, and evaluations run in parallel, so the search does not depend on the thread
@@ -68,8 +70,13 @@ pub struct GaParams {
     pub crossover_rate: f64,
     /// Probability that a child gets its one-point mutation.
     pub mutation_rate: f64,
-    /// Operators every chromosome keeps (the paper's authors always kept + − × ÷).
+    /// Operators every chromosome keeps (the paper's authors always kept + − × ÷); those
+    /// outside `universe` stay off.
     pub always: Vec<Op>,
+    /// The operators a chromosome may switch on (default: all 19). The initial draw and the
+    /// repair mask the others off, and mutation flips only bits inside it. With all 19 the
+    /// random draws are those of the unrestricted search.
+    pub universe: Vec<Op>,
 }
 
 impl Default for GaParams {
@@ -81,6 +88,7 @@ impl Default for GaParams {
             crossover_rate: 0.9,
             mutation_rate: 1.0,
             always: vec![Op::Add, Op::Sub, Op::Mul, Op::Div],
+            universe: Op::ALL.to_vec(),
         }
     }
 }
@@ -93,6 +101,11 @@ impl GaParams {
                 "the GA needs a population of at least 2 and a tournament size in 1..=population (got {} and {})",
                 self.population, self.tournament
             )));
+        }
+        if self.universe.is_empty() {
+            return Err(EfsError::Param(
+                "the operator search needs at least one operator to choose from".into(),
+            ));
         }
         for r in [self.crossover_rate, self.mutation_rate] {
             if !(0.0..=1.0).contains(&r) {
@@ -141,15 +154,43 @@ pub fn crossover(a: Chromosome, b: Chromosome, rng: &mut impl Rng) -> (Chromosom
 
 /// One-point mutation: one random bit flips.
 pub fn mutate(c: Chromosome, rng: &mut impl Rng) -> Chromosome {
-    Chromosome(c.0 ^ (1 << rng.random_range(0..N_OPS)))
+    mutate_within(c, Chromosome(FULL), rng)
+}
+
+/// One-point mutation inside `universe`: one random bit of it flips.
+pub fn mutate_within(c: Chromosome, universe: Chromosome, rng: &mut impl Rng) -> Chromosome {
+    Chromosome(c.0 ^ random_bit(universe, rng))
+}
+
+/// The mask of a random operator of `universe` (not empty). Draws `0..len` and takes that
+/// set bit, so that with all 19 operators the draw and its outcome are those of a plain
+/// `1 << random_range(0..19)`.
+fn random_bit(universe: Chromosome, rng: &mut impl Rng) -> u32 {
+    let n = rng.random_range(0..universe.len());
+    let mut rest = universe.0;
+    for _ in 0..n {
+        rest &= rest - 1;
+    }
+    rest & rest.wrapping_neg()
 }
 
 /// Forces the always-on operators on, and switches a random operator on in an empty
 /// chromosome.
 pub fn repair(c: Chromosome, always: Chromosome, rng: &mut impl Rng) -> Chromosome {
-    let c = Chromosome((c.0 | always.0) & FULL);
+    repair_within(c, always, Chromosome(FULL), rng)
+}
+
+/// [`repair`] inside `universe` (not empty): operators outside it are switched off, the
+/// always-on ones inside it on, and an empty chromosome gets a random operator of it.
+pub fn repair_within(
+    c: Chromosome,
+    always: Chromosome,
+    universe: Chromosome,
+    rng: &mut impl Rng,
+) -> Chromosome {
+    let c = Chromosome((c.0 | always.0) & universe.0 & FULL);
     if c.is_empty() {
-        Chromosome(1 << rng.random_range(0..N_OPS))
+        Chromosome(random_bit(universe, rng))
     } else {
         c
     }
@@ -184,6 +225,7 @@ pub fn search(
 ) -> Result<OpSearch, EfsError> {
     params.check()?;
     let always = Chromosome::from_ops(&params.always);
+    let universe = Chromosome::from_ops(&params.universe);
     let mut rng = job_rng(seed, 0x6a09_e667);
     let mut memo: BTreeMap<Chromosome, f64> = BTreeMap::new();
     let mut evaluated = Vec::new();
@@ -220,7 +262,10 @@ pub fn search(
             .collect()
     };
     let initial: Vec<Chromosome> = (0..params.population)
-        .map(|_| repair(Chromosome(rng.random::<u32>() & FULL), always, &mut rng))
+        .map(|_| {
+            let drawn = Chromosome(rng.random::<u32>() & FULL);
+            repair_within(drawn, always, universe, &mut rng)
+        })
         .collect();
     let mut pop = score_all(&initial, &mut memo);
     let best_of = |pop: &[Scored]| {
@@ -243,9 +288,9 @@ pub fn search(
             };
             for c in [&mut c1, &mut c2] {
                 if rng.random_bool(params.mutation_rate) {
-                    *c = mutate(*c, &mut rng);
+                    *c = mutate_within(*c, universe, &mut rng);
                 }
-                *c = repair(*c, always, &mut rng);
+                *c = repair_within(*c, always, universe, &mut rng);
             }
             children.push(c1);
             if children.len() < params.population {
@@ -371,6 +416,83 @@ mod tests {
             a.best_per_generation.windows(2).all(|w| w[1] >= w[0]),
             "elitist"
         );
+    }
+
+    #[test]
+    fn a_universe_confines_every_chromosome() {
+        let universe = [
+            Op::Add,
+            Op::Sub,
+            Op::Mul,
+            Op::Max,
+            Op::Min,
+            Op::Neg,
+            Op::Abs,
+        ];
+        let inside = Chromosome::from_ops(&universe);
+        let params = GaParams {
+            population: 6,
+            generations: 8,
+            universe: universe.to_vec(),
+            ..GaParams::default()
+        };
+        // Fitness rewards the banned operators: the search must still never switch one on.
+        let r = search(
+            &params,
+            9,
+            &|ops: &[Op], _| {
+                assert!(!ops.is_empty());
+                assert!(ops.iter().all(|op| universe.contains(op)), "{ops:?}");
+                ops.iter().filter(|op| !universe.contains(op)).count() as f64 - ops.len() as f64
+            },
+            &mut |_, _| {},
+        )
+        .unwrap();
+        for s in &r.evaluated {
+            assert_eq!(s.chromosome.0 & !inside.0, 0, "{}", s.chromosome.bits());
+            // `div` is always on by default, but outside the universe it stays off; add, sub
+            // and mul are always on.
+            assert_eq!(
+                s.chromosome.0 & Chromosome::from_ops(&[Op::Add, Op::Sub, Op::Mul]).0,
+                Chromosome::from_ops(&[Op::Add, Op::Sub, Op::Mul]).0
+            );
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let one = Chromosome::from_ops(&[Op::Cos]);
+        for _ in 0..50 {
+            assert_eq!(
+                repair_within(Chromosome(0), Chromosome(0), one, &mut rng),
+                one
+            );
+            let m = mutate_within(Chromosome(0), inside, &mut rng);
+            assert_eq!(m.len(), 1);
+            assert_eq!(m.0 & !inside.0, 0);
+        }
+        let empty = GaParams {
+            universe: vec![],
+            ..GaParams::default()
+        };
+        assert!(empty.check().is_err());
+    }
+
+    #[test]
+    fn the_full_universe_draws_as_the_unrestricted_search() {
+        // With all 19 operators, mutation and repair consume the same draws and give the
+        // same bits as a plain `1 << random_range(0..19)`: outputs stay as they were.
+        for seed in 0..200 {
+            let mut a = ChaCha8Rng::seed_from_u64(seed);
+            let mut b = a.clone();
+            let c = Chromosome((seed as u32).wrapping_mul(2_654_435_761) & FULL);
+            assert_eq!(
+                mutate_within(c, Chromosome(FULL), &mut a),
+                Chromosome(c.0 ^ (1 << b.random_range(0..N_OPS)))
+            );
+            assert_eq!(
+                repair_within(Chromosome(0), Chromosome(0), Chromosome(FULL), &mut a),
+                Chromosome(1 << b.random_range(0..N_OPS))
+            );
+            assert_eq!(a.random::<u64>(), b.random::<u64>());
+        }
     }
 
     #[test]

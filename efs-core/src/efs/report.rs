@@ -2,7 +2,7 @@
 
 use std::fmt::Write as _;
 
-use super::derive::Derived;
+use super::derive::{Binary32, Derived};
 use crate::infix::literal;
 
 /// What the report says besides the derivation itself.
@@ -26,6 +26,46 @@ pub struct ReportContext {
 
 fn fmt_reward(r: Option<f64>) -> String {
     r.map_or("–".to_owned(), |r| format!("{r:.3}"))
+}
+
+/// The "Binary32 controller" section: the policy computed in `f32` on the evaluation
+/// episodes, beside its binary64 return `reward`.
+fn render_binary32(s: &mut String, b: &Binary32, reward: Option<f64>) {
+    let _ = writeln!(s, "## Binary32 controller\n");
+    let _ = writeln!(
+        s,
+        "The same policy as an `f32` controller computes it: the observation rounded to \
+         binary32, every constant, coefficient and intercept rounded once, every operation in \
+         binary32. Measured on the evaluation episodes above.\n"
+    );
+    let _ = writeln!(s, "| | |\n|---|---|");
+    let _ = writeln!(
+        s,
+        "| binary32 mean return | {:.3} (binary64: {}) |",
+        b.mean_return,
+        fmt_reward(reward)
+    );
+    let _ = writeln!(
+        s,
+        "| steps compared | {} (every step of the binary64 policy's own trajectories) |",
+        b.steps
+    );
+    let _ = writeln!(
+        s,
+        "| steps with another action | {} ({:.4} %) |\n",
+        b.differing,
+        100.0 * b.disagreement()
+    );
+    let meaning = if b.differing == 0 {
+        "The binary32 controller chose the binary64 policy's action at every compared step, so \
+         on these episodes it follows the same trajectories; elsewhere, close to a decision \
+         boundary, rounding can still tip a choice."
+    } else {
+        "At those steps two actions' scores were closer than binary32 rounding can tell apart, \
+         so the controller chose differently; the binary32 mean return shows what that costs \
+         in closed loop (trajectories diverge from the first differing step)."
+    };
+    let _ = writeln!(s, "{meaning}\n");
 }
 
 /// Renders the report. Timings are the only part that changes between identical runs.
@@ -70,6 +110,14 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
     );
     let ops: Vec<&str> = d.operators.iter().map(|o| o.name()).collect();
     let _ = writeln!(s, "| operator set | {} |", ops.join(", "));
+    if let Some(allowed) = &d.allowed_operators {
+        let names: Vec<&str> = allowed.iter().map(|o| o.name()).collect();
+        let _ = writeln!(
+            s,
+            "| allowed operators | {} (the run could use no other) |",
+            names.join(", ")
+        );
+    }
     let _ = writeln!(s, "| policy digest | `{}` |\n", policy.digest());
 
     let _ = writeln!(s, "## Policy\n");
@@ -87,6 +135,10 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
         }
     }
     let _ = writeln!(s, "```\n");
+
+    if let Some(b) = &d.binary32 {
+        render_binary32(&mut s, b, chosen.reward);
+    }
 
     let _ = writeln!(s, "## Simplification\n");
     let _ = writeln!(
@@ -116,8 +168,13 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
         let _ = writeln!(
             s,
             "{} operator sets scored (each by a short EFS run: 2/5 of the generations, 1/5 of the \
-             episodes, on seeds apart from the evaluation's). Best per GA generation: {}.\n",
+             episodes, on seeds apart from the evaluation's){}. Best per GA generation: {}.\n",
             search.evaluated.len(),
+            if d.allowed_operators.is_some() {
+                ", every set within the allowed operators"
+            } else {
+                ""
+            },
             search
                 .best_per_generation
                 .iter()

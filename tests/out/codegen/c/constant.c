@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 2eb1c5da94118720f294c37d583439521a67f72335ebd63a7bd7e0b9f52264f3
 // environment:      constant
+// precision:        binary64 (double / f64)
 // operator set:     cbrt
 // evaluated reward: (not recorded)
 // note:             "hand-written codegen test input"
@@ -18,10 +19,12 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter when compiled as ISO C99 or later with IEEE-754
-// doubles and FLT_EVAL_METHOD == 0, without -ffast-math and without fused
-// multiply-add contraction (gcc: -std=c99 implies -ffp-contract=off; pass it in GNU
-// modes). Link with libm (-lm). No heap, no globals, re-entrant.
+// Bit-identical to `efs-codegen eval --exact` on any IEEE-754 target with any C library,
+// compiled as C99 or later with FLT_EVAL_METHOD == 0 and without -ffast-math; the
+// source switches fused multiply-add contraction off itself for GCC and Clang (other
+// compilers: turn it off). sin, cos, exp and the logarithms are computed here in
+// plain IEEE-754 arithmetic; the only library calls are the exactly specified sqrt,
+// fabs, fmod and memcpy (link with -lm). No heap, no globals, re-entrant.
 
 #include "constant.h"
 
@@ -33,6 +36,13 @@
 #endif
 #if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD != 0
 #error "FLT_EVAL_METHOD must be 0 (no excess precision, e.g. SSE2 rather than x87)"
+#endif
+// No fused multiply-add: GCC contracts a * b + c in its GNU modes (-std=gnu99, its default)
+// and Clang within expressions, which changes the last bit on FMA targets (aarch64, Cortex-M4F).
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
 #endif
 
 void constant_scores(const double obs[CONSTANT_N_OBS], double scores[CONSTANT_N_ACTIONS])

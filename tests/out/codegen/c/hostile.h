@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 e8ababf52b03b46535e2fd108e191574c4cd2865cda46a1c379b6cbe8071210f
 // environment:      evil-env
+// precision:        binary64 (double / f64)
 // operator set:     (none)
 // evaluated reward: -1e300 (mean over 7 episodes)
 // seed:             18446744073709551615
@@ -21,10 +22,12 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter when compiled as ISO C99 or later with IEEE-754
-// doubles and FLT_EVAL_METHOD == 0, without -ffast-math and without fused
-// multiply-add contraction (gcc: -std=c99 implies -ffp-contract=off; pass it in GNU
-// modes). Link with libm (-lm). No heap, no globals, re-entrant.
+// Bit-identical to `efs-codegen eval --exact` on any IEEE-754 target with any C library,
+// compiled as C99 or later with FLT_EVAL_METHOD == 0 and without -ffast-math; the
+// source switches fused multiply-add contraction off itself for GCC and Clang (other
+// compilers: turn it off). sin, cos, exp and the logarithms are computed here in
+// plain IEEE-754 arithmetic; the only library calls are the exactly specified sqrt,
+// fabs, fmod and memcpy (link with -lm). No heap, no globals, re-entrant.
 
 #ifndef EFS_GENERATED_HOSTILE_H
 #define EFS_GENERATED_HOSTILE_H
@@ -32,6 +35,9 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+// The arithmetic: IEEE-754 binary64 (double).
+#define HOSTILE_PRECISION "f64"
 
 // The number of observation components.
 #define HOSTILE_N_OBS 1

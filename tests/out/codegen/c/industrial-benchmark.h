@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 57b4b0d1ecb38561206628a3bab7211cd0bc3b8fe539db1b2fcaf844e89ac929
 // environment:      industrial-benchmark
+// precision:        binary64 (double / f64)
 // operator set:     add, sub, log10
 // evaluated reward: (not recorded)
 // note:             "hand-written codegen test input"
@@ -48,10 +49,12 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter when compiled as ISO C99 or later with IEEE-754
-// doubles and FLT_EVAL_METHOD == 0, without -ffast-math and without fused
-// multiply-add contraction (gcc: -std=c99 implies -ffp-contract=off; pass it in GNU
-// modes). Link with libm (-lm). No heap, no globals, re-entrant.
+// Bit-identical to `efs-codegen eval --exact` on any IEEE-754 target with any C library,
+// compiled as C99 or later with FLT_EVAL_METHOD == 0 and without -ffast-math; the
+// source switches fused multiply-add contraction off itself for GCC and Clang (other
+// compilers: turn it off). sin, cos, exp and the logarithms are computed here in
+// plain IEEE-754 arithmetic; the only library calls are the exactly specified sqrt,
+// fabs, fmod and memcpy (link with -lm). No heap, no globals, re-entrant.
 
 #ifndef EFS_GENERATED_INDUSTRIAL_BENCHMARK_H
 #define EFS_GENERATED_INDUSTRIAL_BENCHMARK_H
@@ -59,6 +62,9 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+// The arithmetic: IEEE-754 binary64 (double).
+#define INDUSTRIAL_BENCHMARK_PRECISION "f64"
 
 // The number of observation components.
 #define INDUSTRIAL_BENCHMARK_N_OBS 6

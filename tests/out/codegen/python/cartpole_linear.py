@@ -6,6 +6,7 @@
 # generator:        efs-codegen 0.1.0
 # policy digest:    sha256 3e46adfff21ee82bddf2a2e0d45c17f242b6f845e314c3ac2ff8b90bd3148a6d
 # environment:      cartpole
+# precision:        binary64 (double / f64)
 # operator set:     (none)
 # evaluated reward: (not recorded)
 # note:             "hand-written: the cp_linear reference heuristic"
@@ -22,8 +23,9 @@
 #
 # score[a] = intercept + coefficient * feature + ..., summed left to right;
 # act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-# Python 3.7+, standard library only; bit-identical to the interpreter. Run it to
-# evaluate CSV rows from stdin: `python3 FILE < obs.csv` prints what
+# Python 3.7+, standard library only; bit-identical to the interpreter on any
+# platform (sin, cos, exp and the logarithms are computed here, not by math). Run it
+# to evaluate CSV rows from stdin: `python3 FILE < obs.csv` prints what
 # `efs-codegen eval --exact` prints.
 
 from __future__ import annotations

@@ -6,6 +6,7 @@
 # generator:        efs-codegen 0.1.0
 # policy digest:    sha256 e8ababf52b03b46535e2fd108e191574c4cd2865cda46a1c379b6cbe8071210f
 # environment:      evil-env
+# precision:        binary64 (double / f64)
 # operator set:     (none)
 # evaluated reward: -1e300 (mean over 7 episodes)
 # seed:             18446744073709551615
@@ -22,8 +23,9 @@
 #
 # score[a] = intercept + coefficient * feature + ..., summed left to right;
 # act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-# Python 3.7+, standard library only; bit-identical to the interpreter. Run it to
-# evaluate CSV rows from stdin: `python3 FILE < obs.csv` prints what
+# Python 3.7+, standard library only; bit-identical to the interpreter on any
+# platform (sin, cos, exp and the logarithms are computed here, not by math). Run it
+# to evaluate CSV rows from stdin: `python3 FILE < obs.csv` prints what
 # `efs-codegen eval --exact` prints.
 
 from __future__ import annotations

@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 3e46adfff21ee82bddf2a2e0d45c17f242b6f845e314c3ac2ff8b90bd3148a6d
 // environment:      cartpole
+// precision:        binary64 (double / f64)
 // operator set:     (none)
 // evaluated reward: (not recorded)
 // note:             "hand-written: the cp_linear reference heuristic"
@@ -21,8 +22,9 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter: plain IEEE-754 arithmetic, and sin, cos, exp,
-// ln, log2, log10 and sqrt from std (the platform libm). No allocation, no state.
+// Bit-identical to `efs-codegen eval --exact`: plain IEEE-754 arithmetic, with sin, cos,
+// exp, the logarithms and sqrt computed here (no std, no libm): works in #![no_std].
+// No allocation, no state.
 
 /// The number of observation components.
 pub const N_OBS: usize = 4;

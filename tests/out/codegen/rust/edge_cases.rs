@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 ca0485ed2b85c80475b865e09259611498bf93952cfcfb357460b70bb79e513d
 // environment:      none
+// precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, mod, neg, log10, cube, square, sin, cos
 // evaluated reward: (not recorded)
 // note:             "hand-written codegen test input"
@@ -20,8 +21,9 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter: plain IEEE-754 arithmetic, and sin, cos, exp,
-// ln, log2, log10 and sqrt from std (the platform libm). No allocation, no state.
+// Bit-identical to `efs-codegen eval --exact`: plain IEEE-754 arithmetic, with sin, cos,
+// exp, the logarithms and sqrt computed here (no std, no libm): works in #![no_std].
+// No allocation, no state.
 
 /// The number of observation components.
 pub const N_OBS: usize = 2;

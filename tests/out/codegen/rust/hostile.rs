@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 e8ababf52b03b46535e2fd108e191574c4cd2865cda46a1c379b6cbe8071210f
 // environment:      evil-env
+// precision:        binary64 (double / f64)
 // operator set:     (none)
 // evaluated reward: -1e300 (mean over 7 episodes)
 // seed:             18446744073709551615
@@ -21,8 +22,9 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter: plain IEEE-754 arithmetic, and sin, cos, exp,
-// ln, log2, log10 and sqrt from std (the platform libm). No allocation, no state.
+// Bit-identical to `efs-codegen eval --exact`: plain IEEE-754 arithmetic, with sin, cos,
+// exp, the logarithms and sqrt computed here (no std, no libm): works in #![no_std].
+// No allocation, no state.
 
 /// The number of observation components.
 pub const N_OBS: usize = 1;

@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 57b4b0d1ecb38561206628a3bab7211cd0bc3b8fe539db1b2fcaf844e89ac929
 // environment:      industrial-benchmark
+// precision:        binary64 (double / f64)
 // operator set:     add, sub, log10
 // evaluated reward: (not recorded)
 // note:             "hand-written codegen test input"
@@ -48,8 +49,9 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter: plain IEEE-754 arithmetic, and sin, cos, exp,
-// ln, log2, log10 and sqrt from std (the platform libm). No allocation, no state.
+// Bit-identical to `efs-codegen eval --exact`: plain IEEE-754 arithmetic, with sin, cos,
+// exp, the logarithms and sqrt computed here (no std, no libm): works in #![no_std].
+// No allocation, no state.
 
 /// The number of observation components.
 pub const N_OBS: usize = 6;
@@ -177,5 +179,86 @@ pub fn act(obs: &[f64; N_OBS]) -> usize {
 /// `0` if `|a| < 1e-6`, else `log10 |a|`.
 fn protected_log10(a: f64) -> f64 {
     let m = f64::abs(a);
-    if m < 1e-6 { 0.0 } else { f64::log10(m) }
+    if m < 1e-6 { 0.0 } else { log10(m) }
+}
+
+/// `log(1 + f) - f + f*f/2` for `f` in `[sqrt(2)/2 - 1, sqrt(2) - 1]` (FreeBSD `k_log.h`
+/// `k_log1p`), by fdlibm's degree-14 polynomial in `s = f/(2+f)`. Sun fdlibm, Copyright (C)
+/// 1993 by Sun Microsystems, Inc.; freely distributable provided this notice is preserved.
+fn k_log1p(f: f64) -> f64 {
+    const LG1: f64 = f64::from_bits(0x3fe5_5555_5555_5593);
+    const LG2: f64 = f64::from_bits(0x3fd9_9999_9997_fa04);
+    const LG3: f64 = f64::from_bits(0x3fd2_4924_9422_9359);
+    const LG4: f64 = f64::from_bits(0x3fcc_71c5_1d8e_78af);
+    const LG5: f64 = f64::from_bits(0x3fc7_4664_96cb_03de);
+    const LG6: f64 = f64::from_bits(0x3fc3_9a09_d078_c69f);
+    const LG7: f64 = f64::from_bits(0x3fc2_f112_df3e_5244);
+    let s = f / (2.0 + f);
+    let z = s * s;
+    let w = z * z;
+    let t1 = w * (LG2 + w * (LG4 + w * LG6));
+    let t2 = z * (LG1 + w * (LG3 + w * (LG5 + w * LG7)));
+    let r = t2 + t1;
+    let hfsq = 0.5 * f * f;
+    s * (hfsq + r)
+}
+
+/// Splits `x` (positive, finite, not zero) as `2^k * (1 + f)` with `1 + f` in
+/// `[sqrt(2)/2, sqrt(2))` and returns `(k, f)` exactly (the reduction of fdlibm's `e_log.c`,
+/// `e_log2.c` and `e_log10.c`; subnormals are scaled by 2^54 first). Sun fdlibm, Copyright
+/// (C) 1993 by Sun Microsystems, Inc.; freely distributable provided this notice is preserved.
+fn log_reduce(x: f64) -> (i32, f64) {
+    const TWO54: f64 = f64::from_bits(0x4350_0000_0000_0000);
+    let mut bits = x.to_bits();
+    let mut k = 0;
+    if bits < 0x0010_0000_0000_0000 {
+        k = -54;
+        bits = (x * TWO54).to_bits();
+    }
+    let mut hx = (bits >> 32) as u32;
+    k += (hx >> 20) as i32 - 1023;
+    hx &= 0x000f_ffff;
+    let i = (hx + 0x0009_5f64) & 0x0010_0000;
+    let m = f64::from_bits(
+        (u64::from(hx | (i ^ 0x3ff0_0000)) << 32) | (bits & 0xffff_ffff),
+    );
+    k += (i >> 20) as i32;
+    (k, m - 1.0)
+}
+
+/// The base-10 logarithm of `x`, within 1 ulp: `-inf` at `±0`, NaN below 0 and for NaN,
+/// `+inf` at `+inf`.
+///
+/// FreeBSD `e_log10.c`: the `e_log.c` reduction and `k_log1p` kernel, with `log(1+f)` split
+/// into `hi + lo` and multiplied by two-part `1/ln10` and `log10(2)` in extra precision. From
+/// Sun fdlibm / FreeBSD msun, Copyright (C) 1993 by Sun Microsystems, Inc.; permission to
+/// use, copy, modify, and distribute this software is freely granted, provided that this
+/// notice is preserved.
+fn log10(x: f64) -> f64 {
+    const IVLN10HI: f64 = f64::from_bits(0x3fdb_cb7b_1520_0000);
+    const IVLN10LO: f64 = f64::from_bits(0x3dbb_9438_ca9a_add5);
+    const LOG10_2HI: f64 = f64::from_bits(0x3fd3_4413_509f_6000);
+    const LOG10_2LO: f64 = f64::from_bits(0x3d59_fef3_11f1_2b36);
+    let bits = x.to_bits();
+    if bits << 1 == 0 {
+        return f64::NEG_INFINITY;
+    }
+    if bits >> 63 != 0 || bits >= 0x7ff0_0000_0000_0000 {
+        return if x == f64::INFINITY { x } else { f64::NAN };
+    }
+    if bits == 0x3ff0_0000_0000_0000 {
+        return 0.0;
+    }
+    let (k, f) = log_reduce(x);
+    let hfsq = 0.5 * f * f;
+    let r = k_log1p(f);
+    let hi = f64::from_bits((f - hfsq).to_bits() & 0xffff_ffff_0000_0000);
+    let lo = ((f - hi) - hfsq) + r;
+    let val_hi = hi * IVLN10HI;
+    let y = f64::from(k);
+    let y2 = y * LOG10_2HI;
+    let mut val_lo = (y * LOG10_2LO + (lo + hi) * IVLN10LO) + lo * IVLN10HI;
+    let w = y2 + val_hi;
+    val_lo += (y2 - w) + val_hi;
+    val_lo + w
 }

@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 d2c069157f5b411dbeea9bcebfb8c2086a8ea4c7842a67094d7fcc4324ec0b79
 // environment:      keywords
+// precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, max, min, sqrt_abs
 // evaluated reward: (not recorded)
 // note:             "hand-written codegen test input"
@@ -38,8 +39,9 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter: plain IEEE-754 arithmetic, and sin, cos, exp,
-// ln, log2, log10 and sqrt from std (the platform libm). No allocation, no state.
+// Bit-identical to `efs-codegen eval --exact`: plain IEEE-754 arithmetic, with sin, cos,
+// exp, the logarithms and sqrt computed here (no std, no libm): works in #![no_std].
+// No allocation, no state.
 
 /// The number of observation components.
 pub const N_OBS: usize = 19;
@@ -60,7 +62,7 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     let s1_ = obs[7];
     let v_x = obs[8];
     let nan = obs[9];
-    let sqrt = obs[10];
+    let sqrt_ = obs[10];
     let scores_ = obs[11];
     let self_ = obs[12];
     let errno = obs[13];
@@ -72,7 +74,7 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
 
     // int + class
     let t0 = int + class;
-    let t1 = f64::sqrt(f64::abs(def));
+    let t1 = sqrt(f64::abs(def));
     // fn * sqrt_abs(def)
     let t2 = fn_ * t1;
     // max(None, obs)
@@ -81,7 +83,7 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     let t4 = t0_ - s1_;
     // _x / NAN
     let t5 = protected_div(v_x, nan);
-    let t6 = sqrt * scores_;
+    let t6 = sqrt_ * scores_;
     // sqrt * scores + self
     let t7 = t6 + self_;
     let t8 = float + math;
@@ -128,4 +130,53 @@ fn max(a: f64, b: f64) -> f64 {
 /// `b` if `b < a`, else `a` (a NaN in `b` never wins).
 fn min(a: f64, b: f64) -> f64 {
     if b < a { b } else { a }
+}
+
+/// The correctly rounded square root of `x` in integer arithmetic (equal to IEEE-754 `sqrt`
+/// bit for bit, for generated `no_std` Rust where `f64::sqrt` is unavailable): `±0` for `±0`,
+/// `+inf` for `+inf`, NaN below 0 and for NaN.
+///
+/// The significand (times 2^52, with the exponent made even) is square-rooted exactly by the
+/// digit-by-digit method; the remainder decides round-to-nearest (a tie cannot occur). Our own
+/// code, under the project's licence.
+fn sqrt(x: f64) -> f64 {
+    let bits = x.to_bits();
+    if bits << 1 == 0 || x == f64::INFINITY {
+        return x;
+    }
+    if bits >> 63 != 0 || x.is_nan() {
+        return f64::NAN;
+    }
+    let mut e = (bits >> 52) as i32;
+    let mut m = bits & 0x000f_ffff_ffff_ffff;
+    if e == 0 {
+        let sh = m.leading_zeros() - 11;
+        m <<= sh;
+        e = 1 - sh as i32;
+    } else {
+        m |= 0x0010_0000_0000_0000;
+    }
+    let mut ex = e - 1075;
+    if ex & 1 != 0 {
+        m <<= 1;
+        ex -= 1;
+    }
+    let big = u128::from(m) << 52;
+    let mut rem = big;
+    let mut res: u128 = 0;
+    let mut bit: u128 = 1 << 106;
+    while bit != 0 {
+        if rem >= res + bit {
+            rem -= res + bit;
+            res = (res >> 1) + bit;
+        } else {
+            res >>= 1;
+        }
+        bit >>= 2;
+    }
+    if rem > res {
+        res += 1;
+    }
+    let biased = (ex - 52) / 2 + 52 + 1023;
+    f64::from_bits(((biased as u64) << 52) + (res as u64 - 0x0010_0000_0000_0000))
 }

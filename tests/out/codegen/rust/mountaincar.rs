@@ -5,6 +5,7 @@
 // generator:        efs-codegen 0.1.0
 // policy digest:    sha256 807fc6013c635f9368aff824c796ec9112cc7f4daf8c65d5e6687ea19a6702c7
 // environment:      mountaincar
+// precision:        binary64 (double / f64)
 // operator set:     add, mul, cos, abs
 // evaluated reward: (not recorded)
 // note:             "hand-written codegen test input"
@@ -20,8 +21,9 @@
 //
 // score[a] = intercept + coefficient * feature + ..., summed left to right;
 // act = the first index with the greatest score (ties go to the lowest index, NaN never wins).
-// Bit-identical to the interpreter: plain IEEE-754 arithmetic, and sin, cos, exp,
-// ln, log2, log10 and sqrt from std (the platform libm). No allocation, no state.
+// Bit-identical to `efs-codegen eval --exact`: plain IEEE-754 arithmetic, with sin, cos,
+// exp, the logarithms and sqrt computed here (no std, no libm): works in #![no_std].
+// No allocation, no state.
 
 /// The number of observation components.
 pub const N_OBS: usize = 2;
@@ -36,7 +38,7 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     let velocity = obs[1];
 
     let t0 = 3.0 * position;
-    let t1 = f64::cos(t0);
+    let t1 = cos(t0);
     let t2 = 0.0001 * t1;
     // velocity + 0.0001 * cos(3.0 * position)
     let t3 = velocity + t2;
@@ -63,4 +65,362 @@ pub fn act(obs: &[f64; N_OBS]) -> usize {
         }
     }
     best
+}
+
+/// The cosine of `x` (radians), within 1 ulp; NaN for infinities and NaN.
+///
+/// fdlibm's `s_cos.c`: reduction to `[-pi/4, pi/4]` by `rem_pio2` (exact for every finite
+/// double), then the `k_sin` / `k_cos` polynomials. From Sun fdlibm / FreeBSD msun,
+/// Copyright (C) 1993 by Sun Microsystems, Inc.; permission to use, copy, modify, and
+/// distribute this software is freely granted, provided that this notice is preserved.
+fn cos(x: f64) -> f64 {
+    let ix = (x.to_bits() >> 32) as u32 & 0x7fff_ffff;
+    if ix <= 0x3fe9_21fb {
+        if ix < 0x3e46_a09e {
+            return 1.0;
+        }
+        return k_cos(x, 0.0);
+    }
+    if ix >= 0x7ff0_0000 {
+        return f64::NAN;
+    }
+    let (n, y0, y1) = rem_pio2(x);
+    match n & 3 {
+        0 => k_cos(y0, y1),
+        1 => -k_sin(y0, y1, 1),
+        2 => -k_cos(y0, y1),
+        _ => k_sin(y0, y1, 1),
+    }
+}
+
+/// The sine kernel on `[-pi/4, pi/4]` (fdlibm `k_sin.c`): `sin(x + y)` where `y` is the tail
+/// of `x` (used only when `iy != 0`), by a degree-13 odd polynomial. Sun fdlibm, Copyright
+/// (C) 1993 by Sun Microsystems, Inc.; freely distributable provided this notice is preserved.
+fn k_sin(x: f64, y: f64, iy: i32) -> f64 {
+    const S1: f64 = f64::from_bits(0xbfc5_5555_5555_5549);
+    const S2: f64 = f64::from_bits(0x3f81_1111_1110_f8a6);
+    const S3: f64 = f64::from_bits(0xbf2a_01a0_19c1_61d5);
+    const S4: f64 = f64::from_bits(0x3ec7_1de3_57b1_fe7d);
+    const S5: f64 = f64::from_bits(0xbe5a_e5e6_8a2b_9ceb);
+    const S6: f64 = f64::from_bits(0x3de5_d93a_5acf_d57c);
+    let z = x * x;
+    let w = z * z;
+    let r = (S2 + z * (S3 + z * S4)) + (z * w) * (S5 + z * S6);
+    let v = z * x;
+    if iy == 0 {
+        x + v * (S1 + z * r)
+    } else {
+        x - (((z * (0.5 * y - v * r)) - y) - v * S1)
+    }
+}
+
+/// The cosine kernel on `[-pi/4, pi/4]` (FreeBSD `k_cos.c`): `cos(x + y)` where `y` is the
+/// tail of `x`, by a degree-14 even polynomial with an exactly rounded `1 - x*x/2`. Sun
+/// fdlibm, Copyright (C) 1993 by Sun Microsystems, Inc.; freely distributable provided this
+/// notice is preserved.
+fn k_cos(x: f64, y: f64) -> f64 {
+    const C1: f64 = f64::from_bits(0x3fa5_5555_5555_554c);
+    const C2: f64 = f64::from_bits(0xbf56_c16c_16c1_5177);
+    const C3: f64 = f64::from_bits(0x3efa_01a0_19cb_1590);
+    const C4: f64 = f64::from_bits(0xbe92_7e4f_809c_52ad);
+    const C5: f64 = f64::from_bits(0x3e21_ee9e_bdb4_b1c4);
+    const C6: f64 = f64::from_bits(0xbda8_fae9_be88_38d4);
+    let z = x * x;
+    let w = z * z;
+    let r = z * (C1 + z * (C2 + z * C3)) + (w * w) * (C4 + z * (C5 + z * C6));
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    w + (((1.0 - w) - hz) + (z * r - x * y))
+}
+
+/// Reduces `x` (finite, `|x| > pi/4`) modulo `pi/2` (fdlibm `e_rem_pio2.c`): returns
+/// `(n, y0, y1)` with `x = n*pi/2 + y0 + y1`, `|y0 + y1| <= pi/4` and `y0 + y1` accurate to
+/// far more than 53 bits; only `n mod 4` matters. Medium arguments use Cody–Waite with three
+/// 33-bit parts of pi/2, huge ones `rem_pio2_large`. Sun fdlibm, Copyright (C) 1993 by Sun
+/// Microsystems, Inc.; freely distributable provided this notice is preserved.
+fn rem_pio2(x: f64) -> (i32, f64, f64) {
+    const TO_INT: f64 = f64::from_bits(0x4338_0000_0000_0000);
+    const INV_PIO2: f64 = f64::from_bits(0x3fe4_5f30_6dc9_c883);
+    const PIO2_1: f64 = f64::from_bits(0x3ff9_21fb_5440_0000);
+    const PIO2_1T: f64 = f64::from_bits(0x3dd0_b461_1a62_6331);
+    const PIO2_2: f64 = f64::from_bits(0x3dd0_b461_1a60_0000);
+    const PIO2_2T: f64 = f64::from_bits(0x3ba3_198a_2e03_7073);
+    const PIO2_3: f64 = f64::from_bits(0x3ba3_198a_2e00_0000);
+    const PIO2_3T: f64 = f64::from_bits(0x397b_839a_2520_49c1);
+    const TWO24: f64 = f64::from_bits(0x4170_0000_0000_0000);
+    let bits = x.to_bits();
+    let ix = (bits >> 32) as u32 & 0x7fff_ffff;
+    if ix < 0x4139_21fb {
+        let f_n = (x * INV_PIO2 + TO_INT) - TO_INT;
+        let n = f_n as i32;
+        let mut r = x - f_n * PIO2_1;
+        let mut w = f_n * PIO2_1T;
+        let mut y0 = r - w;
+        let ex = (ix >> 20) as i32;
+        let ey = ((y0.to_bits() >> 52) & 0x7ff) as i32;
+        if ex - ey > 16 {
+            let t = r;
+            w = f_n * PIO2_2;
+            r = t - w;
+            w = f_n * PIO2_2T - ((t - r) - w);
+            y0 = r - w;
+            let ey = ((y0.to_bits() >> 52) & 0x7ff) as i32;
+            if ex - ey > 49 {
+                let t = r;
+                w = f_n * PIO2_3;
+                r = t - w;
+                w = f_n * PIO2_3T - ((t - r) - w);
+                y0 = r - w;
+            }
+        }
+        let y1 = (r - y0) - w;
+        return (n, y0, y1);
+    }
+    let e0 = (ix >> 20) as i32 - (0x3ff + 23);
+    let mut z = f64::from_bits(
+        (bits & 0x000f_ffff_ffff_ffff) | ((0x3ff_u64 + 23) << 52),
+    );
+    let mut tx = [0.0; 3];
+    tx[0] = f64::from(z as i32);
+    z = (z - tx[0]) * TWO24;
+    tx[1] = f64::from(z as i32);
+    z = (z - tx[1]) * TWO24;
+    tx[2] = z;
+    let mut nx = 3;
+    while nx > 1 && tx[nx - 1] == 0.0 {
+        nx -= 1;
+    }
+    let (n, y0, y1) = rem_pio2_large(&tx, nx, e0);
+    if bits >> 63 != 0 {
+        return (-n, -y0, -y1);
+    }
+    (n, y0, y1)
+}
+
+/// Payne–Hanek reduction of a huge argument (fdlibm `k_rem_pio2.c` for double precision,
+/// `prec = 1`): `x` is `sum(x[i] * 2^(e0 - 24*i))` over `i < nx` with 24-bit integers
+/// `x[i]`; returns `(n mod 8, y0, y1)` with `x - n*pi/2 = y0 + y1`, using 2/pi to 1584 bits.
+/// Sun fdlibm, Copyright (C) 1993 by Sun Microsystems, Inc.; freely distributable provided
+/// this notice is preserved.
+fn rem_pio2_large(x: &[f64; 3], nx: usize, e0: i32) -> (i32, f64, f64) {
+    const IPIO2: [i32; 66] = [
+        0xa2f983, 0x6e4e44, 0x1529fc, 0x2757d1, 0xf534dd, 0xc0db62, 0x95993c, 0x439041,
+        0xfe5163, 0xabdebb, 0xc561b7, 0x246e3a, 0x424dd2, 0xe00649, 0x2eea09, 0xd1921c,
+        0xfe1deb, 0x1cb129, 0xa73ee8, 0x8235f5, 0x2ebb44, 0x84e99c, 0x7026b4, 0x5f7e41,
+        0x3991d6, 0x398353, 0x39f49c, 0x845f8b, 0xbdf928, 0x3b1ff8, 0x97ffde, 0x05980f,
+        0xef2f11, 0x8b5a0a, 0x6d1f6d, 0x367ecf, 0x27cb09, 0xb74f46, 0x3f669e, 0x5fea2d,
+        0x7527ba, 0xc7ebe5, 0xf17b3d, 0x0739f7, 0x8a5292, 0xea6bfb, 0x5fb11f, 0x8d5d08,
+        0x560330, 0x46fc7b, 0x6babf0, 0xcfbc20, 0x9af436, 0x1da9e3, 0x91615e, 0xe61b08,
+        0x659985, 0x5f14a0, 0x68408d, 0xffd880, 0x4d7327, 0x310606, 0x1556ca, 0x73a8c9,
+        0x60e27b, 0xc08c6b,
+    ];
+    const PIO2: [f64; 5] = [
+        f64::from_bits(0x3ff9_21fb_4000_0000),
+        f64::from_bits(0x3e74_442d_0000_0000),
+        f64::from_bits(0x3cf8_4698_8000_0000),
+        f64::from_bits(0x3b78_cc51_6000_0000),
+        f64::from_bits(0x39f0_1b83_8000_0000),
+    ];
+    const TWO24: f64 = f64::from_bits(0x4170_0000_0000_0000);
+    const TWON24: f64 = f64::from_bits(0x3e70_0000_0000_0000);
+    const JK: usize = 4;
+    const JP: usize = 4;
+    let jx = nx - 1;
+    let mut jv = (e0 - 3) / 24;
+    if jv < 0 {
+        jv = 0;
+    }
+    let mut q0 = e0 - 24 * (jv + 1);
+    let jv = jv as usize;
+    let mut f = [0.0; 20];
+    let mut q = [0.0; 20];
+    let mut fq = [0.0; 20];
+    let mut iq = [0_i32; 20];
+    let mut i = 0;
+    while i <= jx + JK {
+        f[i] = if jv + i < jx { 0.0 } else { f64::from(IPIO2[jv + i - jx]) };
+        i += 1;
+    }
+    i = 0;
+    while i <= JK {
+        let mut fw = 0.0;
+        let mut j = 0;
+        while j <= jx {
+            fw += x[j] * f[jx + i - j];
+            j += 1;
+        }
+        q[i] = fw;
+        i += 1;
+    }
+    let mut jz = JK;
+    let mut z;
+    let mut n;
+    let mut ih;
+    loop {
+        let mut i = 0;
+        let mut j = jz;
+        z = q[jz];
+        while j > 0 {
+            let fw = f64::from((TWON24 * z) as i32);
+            iq[i] = (z - TWO24 * fw) as i32;
+            z = q[j - 1] + fw;
+            i += 1;
+            j -= 1;
+        }
+        z = scalbn(z, q0);
+        z -= 8.0 * ((z * 0.125) as i64) as f64;
+        n = z as i32;
+        z -= f64::from(n);
+        ih = 0;
+        if q0 > 0 {
+            let t = iq[jz - 1] >> (24 - q0);
+            n += t;
+            iq[jz - 1] -= t << (24 - q0);
+            ih = iq[jz - 1] >> (23 - q0);
+        } else if q0 == 0 {
+            ih = iq[jz - 1] >> 23;
+        } else if z >= 0.5 {
+            ih = 2;
+        }
+        if ih > 0 {
+            n += 1;
+            let mut carry = 0;
+            let mut i = 0;
+            while i < jz {
+                let j = iq[i];
+                if carry == 0 {
+                    if j != 0 {
+                        carry = 1;
+                        iq[i] = 0x0100_0000 - j;
+                    }
+                } else {
+                    iq[i] = 0x00ff_ffff - j;
+                }
+                i += 1;
+            }
+            if q0 == 1 {
+                iq[jz - 1] &= 0x007f_ffff;
+            } else if q0 == 2 {
+                iq[jz - 1] &= 0x003f_ffff;
+            }
+            if ih == 2 {
+                z = 1.0 - z;
+                if carry != 0 {
+                    z -= scalbn(1.0, q0);
+                }
+            }
+        }
+        if z == 0.0 {
+            let mut j = 0;
+            let mut i = jz;
+            while i > JK {
+                i -= 1;
+                j |= iq[i];
+            }
+            if j == 0 {
+                let mut k = 1;
+                while iq[JK - k] == 0 {
+                    k += 1;
+                }
+                let mut i = jz + 1;
+                while i <= jz + k {
+                    f[jx + i] = f64::from(IPIO2[jv + i]);
+                    let mut fw = 0.0;
+                    let mut j = 0;
+                    while j <= jx {
+                        fw += x[j] * f[jx + i - j];
+                        j += 1;
+                    }
+                    q[i] = fw;
+                    i += 1;
+                }
+                jz += k;
+                continue;
+            }
+        }
+        break;
+    }
+    if z == 0.0 {
+        jz -= 1;
+        q0 -= 24;
+        while iq[jz] == 0 {
+            jz -= 1;
+            q0 -= 24;
+        }
+    } else {
+        z = scalbn(z, -q0);
+        if z >= TWO24 {
+            let fw = f64::from((TWON24 * z) as i32);
+            iq[jz] = (z - TWO24 * fw) as i32;
+            jz += 1;
+            q0 += 24;
+            iq[jz] = fw as i32;
+        } else {
+            iq[jz] = z as i32;
+        }
+    }
+    let mut fw = scalbn(1.0, q0);
+    let mut i = jz + 1;
+    while i > 0 {
+        i -= 1;
+        q[i] = fw * f64::from(iq[i]);
+        fw *= TWON24;
+    }
+    let mut i = jz + 1;
+    while i > 0 {
+        i -= 1;
+        let mut fw = 0.0;
+        let mut k = 0;
+        while k <= JP && k <= jz - i {
+            fw += PIO2[k] * q[i + k];
+            k += 1;
+        }
+        fq[jz - i] = fw;
+    }
+    let mut fw = 0.0;
+    let mut i = jz + 1;
+    while i > 0 {
+        i -= 1;
+        fw += fq[i];
+    }
+    let y0 = if ih == 0 { fw } else { -fw };
+    fw = fq[0] - fw;
+    let mut i = 1;
+    while i <= jz {
+        fw += fq[i];
+        i += 1;
+    }
+    let y1 = if ih == 0 { fw } else { -fw };
+    (n & 7, y0, y1)
+}
+
+/// `x * 2^n`, exactly (one rounding when the result is subnormal), by multiplications with
+/// powers of two built from bits (musl `scalbn.c`, after FreeBSD `s_scalbn.c`).
+fn scalbn(x: f64, n: i32) -> f64 {
+    const X1P1023: f64 = f64::from_bits(0x7fe0_0000_0000_0000);
+    const X1P_969: f64 = f64::from_bits(0x0360_0000_0000_0000);
+    let mut y = x;
+    let mut n = n;
+    if n > 1023 {
+        y *= X1P1023;
+        n -= 1023;
+        if n > 1023 {
+            y *= X1P1023;
+            n -= 1023;
+            if n > 1023 {
+                n = 1023;
+            }
+        }
+    } else if n < -1022 {
+        y *= X1P_969;
+        n += 969;
+        if n < -1022 {
+            y *= X1P_969;
+            n += 969;
+            if n < -1022 {
+                n = -1022;
+            }
+        }
+    }
+    y * f64::from_bits(((0x3ff + n) as u64) << 52)
 }

@@ -2,16 +2,82 @@
 //! and semantics.
 //!
 //! The evaluator calls [`Op::apply1`] / [`Op::apply2`] (or the slice versions), and every code
-//! generator reads [`Op::info`] to emit the same computation. The semantics are written with
-//! plain comparisons and basic IEEE-754 operations so that generated Rust, C and Python can
-//! reproduce them bit for bit (they all call the same libm for `sin`, `cos`, `exp`, `log*`,
-//! `cbrt` and `fmod`).
+//! generator reads [`Op::info`] to emit the same computation. The semantics are algorithms in
+//! plain IEEE-754 arithmetic (+, -, *, /, `sqrt`, comparisons, bit manipulation, and the exact
+//! `fmod`), so generated Rust, C and Python reproduce them bit for bit on any IEEE-754 target
+//! with any C library: the transcendental operators (`sin`, `cos`, `exp` in `logistic`, the
+//! logarithms, `cbrt`) are [`portable64`]'s (binary64) and [`portable32`]'s (binary32)
+//! transcriptions of fdlibm / FreeBSD msun, never the platform libm, whose results differ in
+//! the last bit between glibc, musl, newlib, picolibc, MSVC and Apple.
+//!
+//! Every operator exists in two precisions: binary64 ([`Op::apply1`], the policy file's
+//! precision) and binary32 ([`Op::apply1_f32`], for controllers on single-precision FPUs),
+//! where every operation, constant and coefficient is binary32.
 
 use std::fmt;
 use std::str::FromStr;
 
+pub mod portable32;
+pub mod portable64;
+
+pub use portable64::cbrt;
+
+/// The source text of [`portable64`]: the Rust backend pastes the functions a controller
+/// needs from it, so generated Rust runs exactly the interpreter's code.
+pub const PORTABLE64_SOURCE: &str = include_str!("portable64.rs");
+
+/// The source text of [`portable32`] (see [`PORTABLE64_SOURCE`]).
+pub const PORTABLE32_SOURCE: &str = include_str!("portable32.rs");
+
+/// The arithmetic a policy is evaluated in. Policy files are always binary64; binary32 rounds
+/// every constant and coefficient to the nearest `f32` once and computes every operation in
+/// binary32.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Precision {
+    /// IEEE-754 binary64 (`double`, `f64`).
+    #[default]
+    F64,
+    /// IEEE-754 binary32 (`float`, `f32`).
+    F32,
+}
+
+impl Precision {
+    /// `f64` or `f32`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F64 => "f64",
+            Precision::F32 => "f32",
+        }
+    }
+}
+
+impl fmt::Display for Precision {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The error of parsing a precision name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown precision `{0}` (known: f64, f32)")]
+pub struct UnknownPrecision(pub String);
+
+impl FromStr for Precision {
+    type Err = UnknownPrecision;
+    fn from_str(s: &str) -> Result<Precision, UnknownPrecision> {
+        match s {
+            "f64" => Ok(Precision::F64),
+            "f32" => Ok(Precision::F32),
+            _ => Err(UnknownPrecision(s.to_owned())),
+        }
+    }
+}
+
 /// Below this magnitude a divisor or a logarithm's argument is treated as zero.
 pub const PROTECT_EPS: f64 = 1e-6;
+
+/// [`PROTECT_EPS`] rounded to binary32 (`1e-6f32`, 0x358637bd), the threshold in binary32.
+pub const PROTECT_EPS_F32: f32 = 1e-6;
 
 /// How an operator is written in infix notation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -209,10 +275,46 @@ impl Op {
             Op::Cube => a * a * a,
             Op::Square => a * a,
             Op::Cbrt => cbrt(a),
-            Op::Sin => a.sin(),
-            Op::Cos => a.cos(),
+            Op::Sin => portable64::sin(a),
+            Op::Cos => portable64::cos(a),
             Op::Abs => a.abs(),
             Op::Add | Op::Sub | Op::Mul | Op::Div | Op::Mod | Op::Max | Op::Min => f64::NAN,
+        }
+    }
+
+    /// [`Op::apply1`] in binary32: every operation rounds to `f32`, the transcendental
+    /// operators are [`portable32`]'s.
+    #[inline]
+    pub fn apply1_f32(self, a: f32) -> f32 {
+        match self {
+            Op::Neg => -a,
+            Op::Logistic => logistic_f32(a),
+            Op::Log2 => protected_log2_f32(a),
+            Op::Ln => protected_ln_f32(a),
+            Op::Log10 => protected_log10_f32(a),
+            Op::SqrtAbs => a.abs().sqrt(),
+            Op::Cube => a * a * a,
+            Op::Square => a * a,
+            Op::Cbrt => portable32::cbrtf(a),
+            Op::Sin => portable32::sinf(a),
+            Op::Cos => portable32::cosf(a),
+            Op::Abs => a.abs(),
+            Op::Add | Op::Sub | Op::Mul | Op::Div | Op::Mod | Op::Max | Op::Min => f32::NAN,
+        }
+    }
+
+    /// [`Op::apply2`] in binary32.
+    #[inline]
+    pub fn apply2_f32(self, a: f32, b: f32) -> f32 {
+        match self {
+            Op::Add => a + b,
+            Op::Sub => a - b,
+            Op::Mul => a * b,
+            Op::Div => protected_div_f32(a, b),
+            Op::Mod => protected_mod_f32(a, b),
+            Op::Max => max_f32(a, b),
+            Op::Min => min_f32(a, b),
+            _ => f32::NAN,
         }
     }
 
@@ -254,8 +356,8 @@ impl Op {
             Op::Cube => map!(|x: f64| x * x * x),
             Op::Square => map!(|x: f64| x * x),
             Op::Cbrt => map!(cbrt),
-            Op::Sin => map!(f64::sin),
-            Op::Cos => map!(f64::cos),
+            Op::Sin => map!(portable64::sin),
+            Op::Cos => map!(portable64::cos),
             Op::Abs => map!(f64::abs),
             _ => out.fill(f64::NAN),
         }
@@ -280,8 +382,8 @@ impl Op {
             Op::Cube => map!(|x: f64| x * x * x),
             Op::Square => map!(|x: f64| x * x),
             Op::Cbrt => map!(cbrt),
-            Op::Sin => map!(f64::sin),
-            Op::Cos => map!(f64::cos),
+            Op::Sin => map!(portable64::sin),
+            Op::Cos => map!(portable64::cos),
             Op::Abs => map!(f64::abs),
             _ => out.resize(a.len(), f64::NAN),
         }
@@ -391,70 +493,39 @@ pub fn protected_mod(a: f64, b: f64) -> f64 {
 #[inline]
 pub fn protected_ln(a: f64) -> f64 {
     let m = a.abs();
-    if m < PROTECT_EPS { 0.0 } else { m.ln() }
+    if m < PROTECT_EPS {
+        0.0
+    } else {
+        portable64::ln(m)
+    }
 }
 
 /// `0` if `|a| < 1e-6`, else `log2 |a|`.
 #[inline]
 pub fn protected_log2(a: f64) -> f64 {
     let m = a.abs();
-    if m < PROTECT_EPS { 0.0 } else { m.log2() }
+    if m < PROTECT_EPS {
+        0.0
+    } else {
+        portable64::log2(m)
+    }
 }
 
 /// `0` if `|a| < 1e-6`, else `log10 |a|`.
 #[inline]
 pub fn protected_log10(a: f64) -> f64 {
     let m = a.abs();
-    if m < PROTECT_EPS { 0.0 } else { m.log10() }
-}
-
-/// The real cube root, by the FreeBSD/musl algorithm (error below 0.667 ulp).
-///
-/// Not `f64::cbrt`: Rust links its own correctly rounded `cbrt` from compiler-builtins, while
-/// C and Python call glibc's, and the two differ in the last bit for about half of all
-/// inputs. This version uses only bit manipulation and correctly rounded IEEE-754 operations
-/// (no fused multiply-add), so every backend computes the same bits.
-pub fn cbrt(x: f64) -> f64 {
-    const B1: u32 = 715_094_163; // (1023 - 1023/3 - 0.03306235651) * 2^20
-    const B2: u32 = 696_219_795; // (1023 - 1023/3 - 54/3 - 0.03306235651) * 2^20
-    const P0: f64 = f64::from_bits(0x3ffe03e60f61e692);
-    const P1: f64 = f64::from_bits(0xbffe28e092f02420);
-    const P2: f64 = f64::from_bits(0x3ff9f1604a49d6c2);
-    const P3: f64 = f64::from_bits(0xbfe844cbbee751d9);
-    const P4: f64 = f64::from_bits(0x3fc2b000d4e4edd7);
-    let mut bits = x.to_bits();
-    let mut hx = (bits >> 32) as u32 & 0x7fff_ffff;
-    if hx >= 0x7ff0_0000 {
-        return x + x; // NaN or infinity
-    }
-    if hx < 0x0010_0000 {
-        // Zero or subnormal: scale into the normal range first.
-        bits = (x * f64::from_bits(0x4350000000000000)).to_bits(); // x * 2^54
-        hx = (bits >> 32) as u32 & 0x7fff_ffff;
-        if hx == 0 {
-            return x;
-        }
-        hx = hx / 3 + B2;
+    if m < PROTECT_EPS {
+        0.0
     } else {
-        hx = hx / 3 + B1;
+        portable64::log10(m)
     }
-    // A 5-bit estimate with the sign of x, refined to 23 bits by a polynomial in r = t^3/x.
-    let mut t = f64::from_bits((bits & (1 << 63)) | (u64::from(hx) << 32));
-    let r = (t * t) * (t / x);
-    t *= (P0 + r * (P1 + r * P2)) + ((r * r) * r) * (P3 + r * P4);
-    // Round t to 21 bits so that t*t is exact, then one Newton step to full precision.
-    t = f64::from_bits((t.to_bits().wrapping_add(0x8000_0000)) & 0xffff_ffff_c000_0000);
-    let s = t * t;
-    let mut r = x / s;
-    let w = t + t;
-    r = (r - t) / (w + r);
-    t + t * r
 }
 
 /// `1 / (1 + exp(-a))`.
 #[inline]
 pub fn logistic(a: f64) -> f64 {
-    1.0 / (1.0 + (-a).exp())
+    1.0 / (1.0 + portable64::exp(-a))
 }
 
 /// `b` if `b > a`, else `a` (NaN in `b` never wins; NaN in `a` is kept).
@@ -467,6 +538,90 @@ pub fn max(a: f64, b: f64) -> f64 {
 #[inline]
 pub fn min(a: f64, b: f64) -> f64 {
     if b < a { b } else { a }
+}
+
+/// [`protected_div`] in binary32 (threshold [`PROTECT_EPS_F32`]).
+#[inline]
+pub fn protected_div_f32(a: f32, b: f32) -> f32 {
+    if b.abs() < PROTECT_EPS_F32 { a } else { a / b }
+}
+
+/// [`protected_mod`] in binary32: `fmodf` is exact, the correction `r + d` rounds to `f32`.
+#[inline]
+pub fn protected_mod_f32(a: f32, b: f32) -> f32 {
+    let d = if b.abs() < PROTECT_EPS_F32 { 1.0 } else { b };
+    let mut r = a % d;
+    if r != 0.0 {
+        if (r < 0.0) != (d < 0.0) {
+            r += d;
+        }
+    } else {
+        r = 0.0f32.copysign(d);
+    }
+    r
+}
+
+/// [`protected_ln`] in binary32.
+#[inline]
+pub fn protected_ln_f32(a: f32) -> f32 {
+    let m = a.abs();
+    if m < PROTECT_EPS_F32 {
+        0.0
+    } else {
+        portable32::lnf(m)
+    }
+}
+
+/// [`protected_log2`] in binary32.
+#[inline]
+pub fn protected_log2_f32(a: f32) -> f32 {
+    let m = a.abs();
+    if m < PROTECT_EPS_F32 {
+        0.0
+    } else {
+        portable32::log2f(m)
+    }
+}
+
+/// [`protected_log10`] in binary32.
+#[inline]
+pub fn protected_log10_f32(a: f32) -> f32 {
+    let m = a.abs();
+    if m < PROTECT_EPS_F32 {
+        0.0
+    } else {
+        portable32::log10f(m)
+    }
+}
+
+/// [`logistic`] in binary32: `1 / (1 + expf(-a))`.
+#[inline]
+pub fn logistic_f32(a: f32) -> f32 {
+    1.0 / (1.0 + portable32::expf(-a))
+}
+
+/// [`max`] in binary32.
+#[inline]
+pub fn max_f32(a: f32, b: f32) -> f32 {
+    if b > a { b } else { a }
+}
+
+/// [`min`] in binary32.
+#[inline]
+pub fn min_f32(a: f32, b: f32) -> f32 {
+    if b < a { b } else { a }
+}
+
+/// [`argmax`] over binary32 scores (the same rule).
+#[inline]
+pub fn argmax_f32(scores: &[f32]) -> usize {
+    let mut best = 0;
+    for i in 1..scores.len() {
+        if scores[i] > scores[best] {
+            best = i;
+        }
+    }
+    best
 }
 
 /// The action choice from per-action scores: the first index with the greatest score,
@@ -662,9 +817,9 @@ mod tests {
             Ln(-0.0) => 0.0;
             Ln(below_eps()) => 0.0;
             Ln(-below_eps()) => 0.0;
-            Ln(PROTECT_EPS) => PROTECT_EPS.ln();
-            Ln(-PROTECT_EPS) => PROTECT_EPS.ln();
-            Ln(above_eps()) => above_eps().ln();
+            Ln(PROTECT_EPS) => portable64::ln(PROTECT_EPS);
+            Ln(-PROTECT_EPS) => portable64::ln(PROTECT_EPS);
+            Ln(above_eps()) => portable64::ln(above_eps());
             Ln(-std::f64::consts::E) => 1.0;
             Ln(1.0) => 0.0;
             Ln(INF) => INF;
@@ -674,7 +829,7 @@ mod tests {
             Log2(-8.0) => 3.0;
             Log2(0.5) => -1.0;
             Log2(below_eps()) => 0.0;
-            Log2(PROTECT_EPS) => PROTECT_EPS.log2();
+            Log2(PROTECT_EPS) => portable64::log2(PROTECT_EPS);
             Log2(-INF) => INF;
             Log2(NAN) => NAN;
             Log10(1000.0) => 3.0;
@@ -730,7 +885,7 @@ mod tests {
             Logistic(INF) => 1.0;
             Logistic(-INF) => 0.0;
             Logistic(-1000.0) => 0.0;
-            Logistic(40.0) => 1.0 / (1.0 + (-40.0f64).exp());
+            Logistic(40.0) => 1.0 / (1.0 + portable64::exp(-40.0));
             Logistic(NAN) => NAN;
             Sin(0.0) => 0.0;
             Sin(-0.0) => -0.0;
@@ -741,8 +896,8 @@ mod tests {
             Cos(-INF) => NAN;
             Cos(NAN) => NAN;
         }
-        same(Op::Sin.apply1(-1.0), -(1.0f64.sin()));
-        same(Op::Cos.apply1(-1.0), 1.0f64.cos());
+        same(Op::Sin.apply1(-1.0), -portable64::sin(1.0));
+        same(Op::Cos.apply1(-1.0), portable64::cos(1.0));
     }
 
     #[test]

@@ -1,0 +1,236 @@
+//! The shipped controllers' footprint on a Cortex-M4F, against their teachers'.
+//!
+//! ```text
+//! cargo run --release -p efs-tests --bin footprint -- --out generated/FIRMWARE.md
+//! ```
+//!
+//! For each shipped controller (`generated/<env>/policy.json`) in binary64 and binary32: the
+//! `-Os` text/data/bss of the controller object (`arm-none-eabi-size`), the worst-case stack
+//! of `act` (call graph and frames from `-fcallgraph-info=su`), and the executed instructions
+//! per `act` call under QEMU (deterministic: one instruction per translation block, every
+//! executed block logged), beside the teacher's weight bytes (4 per f32 parameter) and a dense
+//! forward pass's multiply-adds. The file is written atomically and has no timestamps.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::process::{Command, ExitCode};
+
+use efs_core::efs::derive::protocol_env_options;
+use efs_core::env::make;
+use efs_core::policy::load_policy;
+use efs_teacher::Teacher;
+use efs_teacher::teacher::Backend;
+use efs_tests::firmware::{
+    PRECISIONS, Precision, Target, c_files, m4_instructions_per_act, m4_object, on_path,
+    one_insn_per_tb, record,
+};
+use efs_tests::toolchain::fresh_dir;
+
+const ENVS: [&str; 4] = ["cartpole", "acrobot", "mountaincar", "industrial-benchmark"];
+
+/// Rows (interpreter observations) the instruction count averages over.
+const ROWS: usize = 256;
+
+fn first_line(cmd: &mut Command) -> String {
+    cmd.output()
+        .ok()
+        .map(|o| {
+            String::from_utf8_lossy(&o.stdout)
+                .lines()
+                .next()
+                .unwrap_or("")
+                .trim()
+                .to_owned()
+        })
+        .unwrap_or_default()
+}
+
+fn picolibc_version() -> String {
+    let out = Command::new("sh")
+        .arg("-c")
+        .arg(
+            "echo '#include <picolibc.h>' | arm-none-eabi-gcc --specs=picolibc.specs \
+             -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -dM -E - \
+             | grep '__PICOLIBC_VERSION__'",
+        )
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
+        .unwrap_or_default();
+    out.split_whitespace()
+        .nth(2)
+        .unwrap_or("unknown")
+        .trim_matches('"')
+        .to_owned()
+}
+
+struct Row {
+    env: &'static str,
+    precision: Precision,
+    nodes: usize,
+    text: u64,
+    data_bss: u64,
+    stack: String,
+    insns: f64,
+    teacher_bytes: usize,
+    macs: usize,
+    teacher_shape: String,
+}
+
+fn main() -> ExitCode {
+    let mut args = std::env::args().skip(1);
+    let mut out = efs_tests::root().join("generated/FIRMWARE.md");
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--out" => match args.next() {
+                Some(p) => out = PathBuf::from(p),
+                None => {
+                    eprintln!("error: --out needs a path");
+                    return ExitCode::FAILURE;
+                }
+            },
+            "-h" | "--help" => {
+                println!("usage: footprint [--out FILE]   (default generated/FIRMWARE.md)");
+                return ExitCode::SUCCESS;
+            }
+            other => {
+                eprintln!("error: unknown argument `{other}` (usage: footprint [--out FILE])");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
+    for tool in Target::CortexM4.tools() {
+        if !on_path(tool) {
+            eprintln!("error: {tool} not found (see efs_tests::firmware for the packages)");
+            return ExitCode::FAILURE;
+        }
+    }
+    let root = efs_tests::root();
+    let base = root.join("target/tmp");
+    let mut rows = Vec::new();
+    for env_id in ENVS {
+        let policy = load_policy(&root.join(format!("generated/{env_id}/policy.json")))
+            .unwrap_or_else(|e| panic!("generated/{env_id}/policy.json: {e}"));
+        let teacher = Teacher::load(&root.join("generated/teachers").join(env_id))
+            .unwrap_or_else(|e| panic!("generated/teachers/{env_id}: {e}"));
+        let Backend::Candle(mlp) = teacher.backend() else {
+            panic!("the shipped teachers are candle networks");
+        };
+        let dims = mlp.spec().layer_dims();
+        let macs: usize = dims.iter().map(|(i, o)| i * o).sum();
+        let teacher_bytes = 4 * mlp.spec().n_params();
+        let mut widths = vec![mlp.spec().input];
+        widths.extend(&mlp.spec().hidden);
+        widths.push(mlp.spec().output);
+        let teacher_shape = widths
+            .iter()
+            .map(ToString::to_string)
+            .collect::<Vec<_>>()
+            .join("-");
+        for precision in PRECISIONS {
+            let dir = fresh_dir(
+                &base,
+                &format!("footprint-{}-{precision}", env_id.replace('-', "_")),
+            );
+            let name = "ctl";
+            for f in c_files(&policy, name, precision) {
+                std::fs::write(dir.join(f.file_name(name)), f.contents).expect("write");
+            }
+            let obj = m4_object(&dir, name, precision);
+            let mut env = make(env_id, &protocol_env_options(env_id)).expect("environment");
+            let mut obs = record(env.as_mut(), &policy, precision, 2, 0).rows;
+            obs.truncate(ROWS);
+            let insns = m4_instructions_per_act(&dir, name, precision, &obs);
+            let stack = format!(
+                "{}{} ({})",
+                obj.stack,
+                if obj.stack_bounded { "" } else { "+" },
+                obj.stack_path.join(" → ")
+            );
+            rows.push(Row {
+                env: env_id,
+                precision,
+                nodes: policy.live_nodes().len(),
+                text: obj.text,
+                data_bss: obj.data + obj.bss,
+                stack,
+                insns,
+                teacher_bytes,
+                macs,
+                teacher_shape: teacher_shape.clone(),
+            });
+            eprintln!("{env_id} {precision}: done");
+        }
+    }
+    let text = render(&rows);
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        let _ = std::fs::create_dir_all(parent);
+    }
+    if let Err(e) = efs_core::json::write_atomic(&out, text.as_bytes()) {
+        eprintln!("error: {}: {e}", out.display());
+        return ExitCode::FAILURE;
+    }
+    print!("{text}");
+    ExitCode::SUCCESS
+}
+
+fn render(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "# Firmware footprint of the shipped controllers\n\n\
+         Generated by `cargo run --release -p efs-tests --bin footprint -- --out generated/FIRMWARE.md`\n\
+         (do not edit). Target: Cortex-M4F (`-mcpu=cortex-m4 -mthumb -mfloat-abi=hard \
+         -mfpu=fpv4-sp-d16`), controller compiled alone at `-Os` with the strict flags the tests use.\n\n",
+    );
+    for env in ENVS {
+        let _ = writeln!(s, "## {env}\n");
+        s.push_str(
+            "| precision | live nodes | text (B) | data+bss (B) | worst stack of act (B, path) | instructions / act | teacher | teacher weights (B) | dense multiply-adds / forward | weights / text |\n\
+             |---|---:|---:|---:|---|---:|---|---:|---:|---:|\n",
+        );
+        for r in rows.iter().filter(|r| r.env == env) {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {:.1} | MLP {} | {} | {} | {:.0}× |",
+                r.precision,
+                r.nodes,
+                r.text,
+                r.data_bss,
+                r.stack,
+                r.insns,
+                r.teacher_shape,
+                r.teacher_bytes,
+                r.macs,
+                r.teacher_bytes as f64 / r.text.max(1) as f64
+            );
+        }
+        s.push('\n');
+    }
+    let gcc = first_line(Command::new("arm-none-eabi-gcc").arg("--version"));
+    let qemu = first_line(Command::new("qemu-system-arm").arg("--version"));
+    let _ = write!(
+        s,
+        "## Method\n\n\
+         - **text, data+bss**: `arm-none-eabi-size` of the controller's object alone (no libc, \
+         no driver). binary64 on this FPU-less-for-double core calls the EABI soft-float helpers \
+         (`__aeabi_dadd`, ...), which are linked from libgcc and not counted here; binary32 runs \
+         on the FPU and references no double helper (the tests check this).\n\
+         - **worst stack**: the deepest path from `act` through the object's call graph \
+         (`-fcallgraph-info=su`), each function's frame from `-fstack-usage` (all static, i.e. \
+         bounded; a `+` would mark a dynamic frame). Library routines outside the object \
+         (soft-float helpers, `sqrt`/`fmod`) are not included.\n\
+         - **instructions / act**: executed guest instructions under QEMU (`{}`, `-d exec,nochain`: \
+         one logged translation block per executed instruction, so the count is deterministic). \
+         Two programs that differ only in a `volatile` repeat count call `act` once and twice on \
+         each of up to {ROWS} observations of the interpreter's own episodes (seed 0, the paper's \
+         environment options); the difference divided by the rows is the mean per call, \
+         including the call and one loop iteration (about 6 instructions) and the library \
+         routines `act` calls. QEMU counts instructions, not cycles.\n\
+         - **teacher weights**: 4 bytes per f32 parameter of the teacher's MLP \
+         (`generated/teachers/<env>/`, layer widths in the teacher column); **dense \
+         multiply-adds**: Σ in·out over its linear layers, i.e. one forward pass without \
+         normalisation and activations.\n\n\
+         Toolchain: {gcc}; picolibc {}; {qemu}.\n",
+        one_insn_per_tb().join(" "),
+        picolibc_version()
+    );
+    s
+}
