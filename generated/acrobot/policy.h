@@ -3,7 +3,7 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 86b9701d61221e0963c59b3dd93dae2f51d76bc21ac53ddf19315c9093585cdd
+// policy digest:    sha256 4d35732ab83f4adbd8b93d4c26e3d72622c85606ff152a32cc9f847a25a635f6
 // environment:      acrobot
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,

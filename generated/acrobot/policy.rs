@@ -3,7 +3,7 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 86b9701d61221e0963c59b3dd93dae2f51d76bc21ac53ddf19315c9093585cdd
+// policy digest:    sha256 4d35732ab83f4adbd8b93d4c26e3d72622c85606ff152a32cc9f847a25a635f6
 // environment:      acrobot
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,
@@ -105,12 +105,12 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
         + 0.026835627293150408 * t2 - 0.1076208190326339 * t6 + 0.1457737248582133 * t7
         + 0.20216745525069132 * t11;
     // 1: torque_zero
-    let s1 = 0.002408251122172741 + 0.002017362204391293 * cos_theta1
-        - 0.006379653153185998 * sin_theta1 + 0.006162206256335787 * cos_theta2
-        - 0.0040214066913054295 * sin_theta2 - 0.013790142518469033 * theta1_dot
-        - 0.005971245804941099 * theta2_dot - 0.0017529907206666562 * t13
-        + 0.005479319185310178 * t17 - 0.08661166722832875 * t18
-        + 0.09076985837986226 * t16 - 0.003325835740934532 * t19;
+    let s1 = 0.002408251122172685 + 0.0020173622043913185 * cos_theta1
+        - 0.0063796531531860184 * sin_theta1 + 0.0061622062563357755 * cos_theta2
+        - 0.004021406691305439 * sin_theta2 - 0.013790142518469018 * theta1_dot
+        - 0.005971245804941093 * theta2_dot - 0.0017529907206666339 * t13
+        + 0.005479319185310169 * t17 - 0.08661166722832872 * t18
+        + 0.09076985837986222 * t16 - 0.003325835740934537 * t19;
     // 2: torque_pos
     let s2 = 0.3771044855878739 + 0.022943488932124702 * cos_theta1
         + 0.022715067487586515 * sin_theta1 - 0.021864572233907743 * cos_theta2
@@ -213,7 +213,7 @@ fn k_cos(x: f64, y: f64) -> f64 {
 
 /// Reduces `x` (finite, `|x| > pi/4`) modulo `pi/2` (fdlibm `e_rem_pio2.c`): returns
 /// `(n, y0, y1)` with `x = n*pi/2 + y0 + y1`, `|y0 + y1| <= pi/4` and `y0 + y1` accurate to
-/// far more than 53 bits; only `n mod 4` matters. Medium arguments use Cody–Waite with three
+/// far more than 53 bits; only `n mod 4` matters. Medium arguments use Cody-Waite with three
 /// 33-bit parts of pi/2, huge ones `rem_pio2_large`. Sun fdlibm, Copyright (C) 1993 by Sun
 /// Microsystems, Inc.; freely distributable provided this notice is preserved.
 fn rem_pio2(x: f64) -> (i32, f64, f64) {
@@ -275,7 +275,7 @@ fn rem_pio2(x: f64) -> (i32, f64, f64) {
     (n, y0, y1)
 }
 
-/// Payne–Hanek reduction of a huge argument (fdlibm `k_rem_pio2.c` for double precision,
+/// Payne-Hanek reduction of a huge argument (fdlibm `k_rem_pio2.c` for double precision,
 /// `prec = 1`): `x` is `sum(x[i] * 2^(e0 - 24*i))` over `i < nx` with 24-bit integers
 /// `x[i]`; returns `(n mod 8, y0, y1)` with `x - n*pi/2 = y0 + y1`, using 2/pi to 1584 bits.
 /// Sun fdlibm, Copyright (C) 1993 by Sun Microsystems, Inc.; freely distributable provided
@@ -546,7 +546,7 @@ fn cbrt(x: f64) -> f64 {
 }
 
 /// The correctly rounded square root of `x` in integer arithmetic (equal to IEEE-754 `sqrt`
-/// bit for bit, for generated `no_std` Rust where `f64::sqrt` is unavailable): `±0` for `±0`,
+/// bit for bit, for generated `no_std` Rust where `f64::sqrt` is unavailable): `+-0` for `+-0`,
 /// `+inf` for `+inf`, NaN below 0 and for NaN.
 ///
 /// The significand (times 2^52, with the exponent made even) is square-rooted exactly by the

@@ -3,7 +3,7 @@
 //
 // controller:       industrial_benchmark
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 8b0128a6d7e1cce148000514bfd23f285b6516c554a41440f082a13178f8f93a
+// policy digest:    sha256 273e82797fe837bd507b0ab55c6970f87f2578cc0b1b1626ffac096ddc4715c5
 // environment:      industrial-benchmark
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
@@ -290,7 +290,7 @@ void industrial_benchmark_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], d
     // 15: v_keep_g_inc_h_dec
     scores[15] = 0.0;
     // 16: v_keep_g_inc_h_keep
-    scores[16] = 0.03668276886852269 - 0.02367153819008692 * v + 0.07838513881676286 * f + 0.0038986991920381547 * c + 0.0004641720602694134 * t0 - 0.060396215003360475 * t5 - 0.06860619479958753 * t6 - 0.07820242135292188 * t7 - 0.005721138850258333 * t8;
+    scores[16] = 0.03668276886851766 - 0.02367153819008692 * v + 0.07838513881676289 * f + 0.0038986991920381456 * c + 0.00046417206026941327 * t0 - 0.06039621500336046 * t5 - 0.0686061947995867 * t6 - 0.0782024213529219 * t7 - 0.005721138850257975 * t8;
     // 17: v_keep_g_inc_h_inc
     scores[17] = 0.0;
     // 18: v_inc_g_dec_h_dec

@@ -3,7 +3,7 @@
 //
 // controller:       industrial_benchmark
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 8b0128a6d7e1cce148000514bfd23f285b6516c554a41440f082a13178f8f93a
+// policy digest:    sha256 273e82797fe837bd507b0ab55c6970f87f2578cc0b1b1626ffac096ddc4715c5
 // environment:      industrial-benchmark
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,

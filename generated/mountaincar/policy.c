@@ -3,11 +3,11 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 dd4824e33d8dccfcb4a4475a8820ad22fa592d817398056b3dd8af54f539f46c
+// policy digest:    sha256 885bc988956c49e37739bea7c6ff35b059a594d91129e322689d9a3a342ab006
 // environment:      mountaincar
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -98.13 (mean over 100 episodes)
+// evaluated reward: -100.65 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -195,6 +195,31 @@ static double efs_log_reduce(double x, int *kp)
     return m - 1.0;
 }
 
+// The natural logarithm (fdlibm e_log.c reduction, k_log1p kernel), within 1 ulp.
+static double efs_ln(double x)
+{
+    const double ln2_hi = 0x1.62e42feep-1;
+    const double ln2_lo = 0x1.a39ef35793c76p-33;
+    uint64_t bits;
+    int k;
+    double f, hfsq, r, dk;
+    memcpy(&bits, &x, sizeof bits);
+    if (bits << 1 == 0) {
+        return -HUGE_VAL; // ln(+-0)
+    }
+    if (bits >> 63 != 0 || bits >= 0x7ff0000000000000u) {
+        return x == HUGE_VAL ? x : NAN; // +inf, or negative or NaN
+    }
+    if (bits == 0x3ff0000000000000u) {
+        return 0.0;
+    }
+    f = efs_log_reduce(x, &k);
+    hfsq = 0.5 * f * f;
+    r = efs_k_log1p(f);
+    dk = (double)k;
+    return (((r + dk * ln2_lo) - hfsq) + f) + dk * ln2_hi;
+}
+
 // The base-2 logarithm (FreeBSD e_log2.c), within 1 ulp.
 static double efs_log2(double x)
 {
@@ -241,6 +266,13 @@ static inline double efs_logistic(double a)
     return 1.0 / (1.0 + efs_exp(-a));
 }
 
+// 0 if |a| < 1e-6 else ln(|a|)
+static inline double efs_protected_ln(double a)
+{
+    const double m = fabs(a);
+    return m < 1e-6 ? 0.0 : efs_ln(m);
+}
+
 // 0 if |a| < 1e-6 else log2(|a|)
 static inline double efs_protected_log2(double a)
 {
@@ -253,65 +285,81 @@ void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNT
     const double position = obs[0];
     const double velocity = obs[1];
 
+    // logistic(velocity)
+    const double t0 = efs_logistic(velocity);
+    // velocity * logistic(velocity)
+    const double t1 = velocity * t0;
     // velocity * position
-    const double t0 = velocity * position;
-    // logistic(velocity * position)
-    const double t1 = efs_logistic(t0);
-    // abs(velocity)
-    const double t2 = fabs(velocity);
-    // square(abs(velocity))
-    const double t3 = t2 * t2;
-    const double t4 = position + position;
-    // logistic(position + position)
-    const double t5 = efs_logistic(t4);
-    const double t6 = efs_logistic(position);
-    // logistic(position) * logistic(position + position)
-    const double t7 = t6 * t5;
-    const double t8 = fabs(position);
-    const double t9 = t4 + t8;
-    // position + position + abs(position) + velocity
-    const double t10 = t9 + velocity;
-    // logistic(logistic(position + position))
-    const double t11 = efs_logistic(t5);
-    const double t12 = efs_protected_log2(position);
-    const double t13 = efs_max(t12, velocity);
-    // square(max(log2(position), velocity))
-    const double t14 = t13 * t13;
-    const double t15 = t14 * t14;
-    // velocity * square(square(max(log2(position), velocity)))
-    const double t16 = velocity * t15;
-    const double t17 = fabs(t14);
-    // abs(square(max(log2(position), velocity))) * velocity
-    const double t18 = t17 * velocity;
-    const double t19 = fabs(t13);
-    const double t20 = t19 * t19;
-    // square(square(abs(max(log2(position), velocity))))
-    const double t21 = t20 * t20;
-    // square(square(square(max(log2(position), velocity))))
-    const double t22 = t15 * t15;
-    const double t23 = efs_max(position, velocity);
-    // logistic(max(position, velocity))
-    const double t24 = efs_logistic(t23);
+    const double t2 = velocity * position;
+    // max(velocity, position)
+    const double t3 = efs_max(velocity, position);
+    // logistic(max(velocity, position))
+    const double t4 = efs_logistic(t3);
+    // max(velocity, position) * logistic(max(velocity, position))
+    const double t5 = t3 * t4;
     // square(velocity)
-    const double t25 = velocity * velocity;
-    // max(position, velocity) - square(velocity)
-    const double t26 = t23 - t25;
-    // square(velocity) * max(position, velocity)
-    const double t27 = t25 * t23;
-    // max(max(position, velocity), square(velocity))
-    const double t28 = efs_max(t23, t25);
-    const double t29 = velocity + velocity;
-    // square(square(velocity))
-    const double t30 = t25 * t25;
-    // square(square(velocity)) * (velocity + velocity)
-    const double t31 = t30 * t29;
+    const double t6 = velocity * velocity;
+    const double t7 = efs_max(position, position);
+    // max(position, position) + max(velocity, position)
+    const double t8 = t7 + t3;
+    // square(max(velocity, position))
+    const double t9 = t3 * t3;
+    const double t10 = position * position;
+    const double t11 = t10 * t10;
+    // square(square(position * position))
+    const double t12 = t11 * t11;
+    const double t13 = t12 * t12;
+    // square(square(square(square(position * position))))
+    const double t14 = t13 * t13;
+    // square(square(square(square(square(position * position)))))
+    const double t15 = t14 * t14;
+    const double t16 = efs_max(position, t10);
+    const double t17 = t16 * t16;
+    // square(square(max(position, position * position)))
+    const double t18 = t17 * t17;
+    // square(square(square(max(position, position * position))))
+    const double t19 = t18 * t18;
+    const double t20 = fabs(t12);
+    // square(abs(square(square(position * position))))
+    const double t21 = t20 * t20;
+    const double t22 = position * position;
+    const double t23 = position + position;
+    const double t24 = t23 * t22;
+    const double t25 = t24 * t24;
+    // square(square((position + position) * square(position)))
+    const double t26 = t25 * t25;
+    const double t27 = efs_logistic(t12);
+    const double t28 = t27 * t27;
+    // square(square(logistic(square(square(position * position)))))
+    const double t29 = t28 * t28;
+    const double t30 = efs_protected_ln(velocity);
+    // ln(velocity) * velocity
+    const double t31 = t30 * velocity;
+    const double t32 = velocity * velocity;
+    // ln(velocity) * velocity - velocity * velocity
+    const double t33 = t31 - t32;
+    // max(velocity * velocity, ln(velocity) * velocity)
+    const double t34 = efs_max(t32, t31);
+    const double t35 = fabs(velocity);
+    // ln(velocity) * velocity * abs(velocity)
+    const double t36 = t31 * t35;
+    const double t37 = efs_protected_log2(velocity);
+    const double t38 = t3 * t37;
+    // logistic(max(velocity, position) * log2(velocity))
+    const double t39 = efs_logistic(t38);
+    // square(logistic(max(velocity, position) * log2(velocity)))
+    const double t40 = t39 * t39;
+    // max(max(velocity, position) * log2(velocity), velocity)
+    const double t41 = efs_max(t38, velocity);
+    // velocity + max(velocity, position)
+    const double t42 = velocity + t3;
 
     // 0: accel_left
-    scores[0] = -495313.81836685055 + 20.408004755096083 * position - 14.296198494434302 * velocity + 976365.4797133124 * t1 - 244069.08991760452 * t0 - 171.55356005645612 * t3 + 10.018267380474978 * t2 + 694.1755569221974 * t7 + 5.190675704444762 * t10 - 3960.2881215705306 * t5 + 14358.679328794047 * t11;
+    scores[0] = 187257.7987400217 - 1967542.418490536 * velocity - 395794.14188940264 * t0 + 4132964.936250283 * t1 - 8.62322953068076 * t2 + 21280.510221691144 * t4 + 4719.579269741626 * t3 - 20122.80223647614 * t5 - 1033325.0542368573 * t6 + 0.6963138999541322 * t8 + 5184.751371853482 * t9;
     // 1: no_accel
-    scores[1] = 0.0021093941701150407 + 0.0011956342305262876 * position - 0.3917733618921211 * velocity - 10732.864339950744 * t16 + 267.8130536163753 * t18 + 126.84634738254127 * t21 - 11292.958701377884 * t22 - 3.3244560000735643 * t14;
+    scores[1] = -0.21519384016526355 + 0.010261838195695481 * position - 0.11606610517921913 * velocity + 0.019950999334934518 * t14 - 2.1657387382154626e-5 * t15 + 4.711781172789737 * t19 - 4.862712813876152 * t21 - 0.023504095241533667 * t26 - 0.3853814524847174 * t18 + 0.11708027535534622 * t12 + 3.5102048835401263 * t29;
     // 2: accel_right
-    scores[2] = -277.3849797972667 - 0.5721584084872215 * position - 12.385230134786054 * velocity + 555.3008366664437 * t24 - 83.59107468263993 * t26 - 706.4815028989569 * t27 + 582.8114867352768 * t25 - 50.780471041881974 * t28 - 746280.5482691923 * t31 - 12350.451730129103 * t30;
+    scores[2] = 4.328328636933315 - 0.67159019512763 * position - 291.8646467870403 * velocity - 707.6673709092149 * t31 + 731.4272467259598 * t33 - 656.6815199374726 * t34 - 410.2004873424257 * t36 + 2.714866668144065 * t40 + 386.6972834246865 * t41 - 5.90004532286227 * t42 + 8.87082547308364 * t2 - 9.224506303130706 * t39;
 }
 
 int mountaincar_act(const double obs[MOUNTAINCAR_N_OBS])

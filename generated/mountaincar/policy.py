@@ -4,11 +4,11 @@
 #
 # controller:       mountaincar
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 dd4824e33d8dccfcb4a4475a8820ad22fa592d817398056b3dd8af54f539f46c
+# policy digest:    sha256 885bc988956c49e37739bea7c6ff35b059a594d91129e322689d9a3a342ab006
 # environment:      mountaincar
 # precision:        binary64 (double / f64)
 # operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-# evaluated reward: -98.13 (mean over 100 episodes)
+# evaluated reward: -100.65 (mean over 100 episodes)
 # seed:             1
 # teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 # dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -52,6 +52,12 @@ def _max(a: float, b: float) -> float:
 def _logistic(a: float) -> float:
     # 1 / (1 + exp(-a))
     return 1.0 / (1.0 + _exp(-a))
+
+
+def _protected_ln(a: float) -> float:
+    # 0 if |a| < 1e-6 else ln(|a|)
+    m = abs(a)
+    return 0.0 if m < 1e-6 else _ln(m)
 
 
 def _protected_log2(a: float) -> float:
@@ -163,6 +169,22 @@ def _log_reduce(x: float) -> tuple[int, float]:
     return k, m - 1.0
 
 
+def _ln(x: float) -> float:
+    # The natural logarithm (fdlibm e_log.c reduction, k_log1p kernel), within 1 ulp.
+    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
+    if bits & 0x7FFFFFFFFFFFFFFF == 0:
+        return -math.inf  # ln(+-0)
+    if bits >> 63 or bits >= 0x7FF0000000000000:
+        return x if x == math.inf else math.nan  # +inf, or negative or NaN
+    if bits == 0x3FF0000000000000:
+        return 0.0
+    k, f = _log_reduce(x)
+    hfsq = 0.5 * f * f
+    r = _k_log1p(f)
+    dk = float(k)
+    return (((r + dk * 1.9082149292705877e-10) - hfsq) + f) + dk * 0.6931471803691238
+
+
 def _log2(x: float) -> float:
     # The base-2 logarithm (FreeBSD e_log2.c), within 1 ulp.
     bits = struct.unpack("<Q", struct.pack("<d", x))[0]
@@ -193,65 +215,81 @@ def scores(obs) -> list[float]:
     position = float(obs[0])
     velocity = float(obs[1])
 
+    # logistic(velocity)
+    t0 = _logistic(velocity)
+    # velocity * logistic(velocity)
+    t1 = velocity * t0
     # velocity * position
-    t0 = velocity * position
-    # logistic(velocity * position)
-    t1 = _logistic(t0)
-    # abs(velocity)
-    t2 = abs(velocity)
-    # square(abs(velocity))
-    t3 = t2 * t2
-    t4 = position + position
-    # logistic(position + position)
-    t5 = _logistic(t4)
-    t6 = _logistic(position)
-    # logistic(position) * logistic(position + position)
-    t7 = t6 * t5
-    t8 = abs(position)
-    t9 = t4 + t8
-    # position + position + abs(position) + velocity
-    t10 = t9 + velocity
-    # logistic(logistic(position + position))
-    t11 = _logistic(t5)
-    t12 = _protected_log2(position)
-    t13 = _max(t12, velocity)
-    # square(max(log2(position), velocity))
-    t14 = t13 * t13
-    t15 = t14 * t14
-    # velocity * square(square(max(log2(position), velocity)))
-    t16 = velocity * t15
-    t17 = abs(t14)
-    # abs(square(max(log2(position), velocity))) * velocity
-    t18 = t17 * velocity
-    t19 = abs(t13)
-    t20 = t19 * t19
-    # square(square(abs(max(log2(position), velocity))))
-    t21 = t20 * t20
-    # square(square(square(max(log2(position), velocity))))
-    t22 = t15 * t15
-    t23 = _max(position, velocity)
-    # logistic(max(position, velocity))
-    t24 = _logistic(t23)
+    t2 = velocity * position
+    # max(velocity, position)
+    t3 = _max(velocity, position)
+    # logistic(max(velocity, position))
+    t4 = _logistic(t3)
+    # max(velocity, position) * logistic(max(velocity, position))
+    t5 = t3 * t4
     # square(velocity)
-    t25 = velocity * velocity
-    # max(position, velocity) - square(velocity)
-    t26 = t23 - t25
-    # square(velocity) * max(position, velocity)
-    t27 = t25 * t23
-    # max(max(position, velocity), square(velocity))
-    t28 = _max(t23, t25)
-    t29 = velocity + velocity
-    # square(square(velocity))
-    t30 = t25 * t25
-    # square(square(velocity)) * (velocity + velocity)
-    t31 = t30 * t29
+    t6 = velocity * velocity
+    t7 = _max(position, position)
+    # max(position, position) + max(velocity, position)
+    t8 = t7 + t3
+    # square(max(velocity, position))
+    t9 = t3 * t3
+    t10 = position * position
+    t11 = t10 * t10
+    # square(square(position * position))
+    t12 = t11 * t11
+    t13 = t12 * t12
+    # square(square(square(square(position * position))))
+    t14 = t13 * t13
+    # square(square(square(square(square(position * position)))))
+    t15 = t14 * t14
+    t16 = _max(position, t10)
+    t17 = t16 * t16
+    # square(square(max(position, position * position)))
+    t18 = t17 * t17
+    # square(square(square(max(position, position * position))))
+    t19 = t18 * t18
+    t20 = abs(t12)
+    # square(abs(square(square(position * position))))
+    t21 = t20 * t20
+    t22 = position * position
+    t23 = position + position
+    t24 = t23 * t22
+    t25 = t24 * t24
+    # square(square((position + position) * square(position)))
+    t26 = t25 * t25
+    t27 = _logistic(t12)
+    t28 = t27 * t27
+    # square(square(logistic(square(square(position * position)))))
+    t29 = t28 * t28
+    t30 = _protected_ln(velocity)
+    # ln(velocity) * velocity
+    t31 = t30 * velocity
+    t32 = velocity * velocity
+    # ln(velocity) * velocity - velocity * velocity
+    t33 = t31 - t32
+    # max(velocity * velocity, ln(velocity) * velocity)
+    t34 = _max(t32, t31)
+    t35 = abs(velocity)
+    # ln(velocity) * velocity * abs(velocity)
+    t36 = t31 * t35
+    t37 = _protected_log2(velocity)
+    t38 = t3 * t37
+    # logistic(max(velocity, position) * log2(velocity))
+    t39 = _logistic(t38)
+    # square(logistic(max(velocity, position) * log2(velocity)))
+    t40 = t39 * t39
+    # max(max(velocity, position) * log2(velocity), velocity)
+    t41 = _max(t38, velocity)
+    # velocity + max(velocity, position)
+    t42 = velocity + t3
 
     # 0: accel_left
-    s0 = -495313.81836685055 + 20.408004755096083 * position - 14.296198494434302 * velocity + 976365.4797133124 * t1 - 244069.08991760452 * t0 - 171.55356005645612 * t3 + 10.018267380474978 * t2 + 694.1755569221974 * t7 + 5.190675704444762 * t10 - 3960.2881215705306 * t5 + 14358.679328794047 * t11
+    s0 = 187257.7987400217 - 1967542.418490536 * velocity - 395794.14188940264 * t0 + 4132964.936250283 * t1 - 8.62322953068076 * t2 + 21280.510221691144 * t4 + 4719.579269741626 * t3 - 20122.80223647614 * t5 - 1033325.0542368573 * t6 + 0.6963138999541322 * t8 + 5184.751371853482 * t9
     # 1: no_accel
-    s1 = 0.0021093941701150407 + 0.0011956342305262876 * position - 0.3917733618921211 * velocity - 10732.864339950744 * t16 + 267.8130536163753 * t18 + 126.84634738254127 * t21 - 11292.958701377884 * t22 - 3.3244560000735643 * t14
+    s1 = -0.21519384016526355 + 0.010261838195695481 * position - 0.11606610517921913 * velocity + 0.019950999334934518 * t14 - 2.1657387382154626e-5 * t15 + 4.711781172789737 * t19 - 4.862712813876152 * t21 - 0.023504095241533667 * t26 - 0.3853814524847174 * t18 + 0.11708027535534622 * t12 + 3.5102048835401263 * t29
     # 2: accel_right
-    s2 = -277.3849797972667 - 0.5721584084872215 * position - 12.385230134786054 * velocity + 555.3008366664437 * t24 - 83.59107468263993 * t26 - 706.4815028989569 * t27 + 582.8114867352768 * t25 - 50.780471041881974 * t28 - 746280.5482691923 * t31 - 12350.451730129103 * t30
+    s2 = 4.328328636933315 - 0.67159019512763 * position - 291.8646467870403 * velocity - 707.6673709092149 * t31 + 731.4272467259598 * t33 - 656.6815199374726 * t34 - 410.2004873424257 * t36 + 2.714866668144065 * t40 + 386.6972834246865 * t41 - 5.90004532286227 * t42 + 8.87082547308364 * t2 - 9.224506303130706 * t39
     return [s0, s1, s2]
 
 

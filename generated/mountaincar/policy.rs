@@ -3,11 +3,11 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 dd4824e33d8dccfcb4a4475a8820ad22fa592d817398056b3dd8af54f539f46c
+// policy digest:    sha256 885bc988956c49e37739bea7c6ff35b059a594d91129e322689d9a3a342ab006
 // environment:      mountaincar
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -98.13 (mean over 100 episodes)
+// evaluated reward: -100.65 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -39,75 +39,92 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     let position = obs[0];
     let velocity = obs[1];
 
+    // logistic(velocity)
+    let t0 = logistic(velocity);
+    // velocity * logistic(velocity)
+    let t1 = velocity * t0;
     // velocity * position
-    let t0 = velocity * position;
-    // logistic(velocity * position)
-    let t1 = logistic(t0);
-    // abs(velocity)
-    let t2 = f64::abs(velocity);
-    // square(abs(velocity))
-    let t3 = t2 * t2;
-    let t4 = position + position;
-    // logistic(position + position)
-    let t5 = logistic(t4);
-    let t6 = logistic(position);
-    // logistic(position) * logistic(position + position)
-    let t7 = t6 * t5;
-    let t8 = f64::abs(position);
-    let t9 = t4 + t8;
-    // position + position + abs(position) + velocity
-    let t10 = t9 + velocity;
-    // logistic(logistic(position + position))
-    let t11 = logistic(t5);
-    let t12 = protected_log2(position);
-    let t13 = max(t12, velocity);
-    // square(max(log2(position), velocity))
-    let t14 = t13 * t13;
-    let t15 = t14 * t14;
-    // velocity * square(square(max(log2(position), velocity)))
-    let t16 = velocity * t15;
-    let t17 = f64::abs(t14);
-    // abs(square(max(log2(position), velocity))) * velocity
-    let t18 = t17 * velocity;
-    let t19 = f64::abs(t13);
-    let t20 = t19 * t19;
-    // square(square(abs(max(log2(position), velocity))))
-    let t21 = t20 * t20;
-    // square(square(square(max(log2(position), velocity))))
-    let t22 = t15 * t15;
-    let t23 = max(position, velocity);
-    // logistic(max(position, velocity))
-    let t24 = logistic(t23);
+    let t2 = velocity * position;
+    // max(velocity, position)
+    let t3 = max(velocity, position);
+    // logistic(max(velocity, position))
+    let t4 = logistic(t3);
+    // max(velocity, position) * logistic(max(velocity, position))
+    let t5 = t3 * t4;
     // square(velocity)
-    let t25 = velocity * velocity;
-    // max(position, velocity) - square(velocity)
-    let t26 = t23 - t25;
-    // square(velocity) * max(position, velocity)
-    let t27 = t25 * t23;
-    // max(max(position, velocity), square(velocity))
-    let t28 = max(t23, t25);
-    let t29 = velocity + velocity;
-    // square(square(velocity))
-    let t30 = t25 * t25;
-    // square(square(velocity)) * (velocity + velocity)
-    let t31 = t30 * t29;
+    let t6 = velocity * velocity;
+    let t7 = max(position, position);
+    // max(position, position) + max(velocity, position)
+    let t8 = t7 + t3;
+    // square(max(velocity, position))
+    let t9 = t3 * t3;
+    let t10 = position * position;
+    let t11 = t10 * t10;
+    // square(square(position * position))
+    let t12 = t11 * t11;
+    let t13 = t12 * t12;
+    // square(square(square(square(position * position))))
+    let t14 = t13 * t13;
+    // square(square(square(square(square(position * position)))))
+    let t15 = t14 * t14;
+    let t16 = max(position, t10);
+    let t17 = t16 * t16;
+    // square(square(max(position, position * position)))
+    let t18 = t17 * t17;
+    // square(square(square(max(position, position * position))))
+    let t19 = t18 * t18;
+    let t20 = f64::abs(t12);
+    // square(abs(square(square(position * position))))
+    let t21 = t20 * t20;
+    let t22 = position * position;
+    let t23 = position + position;
+    let t24 = t23 * t22;
+    let t25 = t24 * t24;
+    // square(square((position + position) * square(position)))
+    let t26 = t25 * t25;
+    let t27 = logistic(t12);
+    let t28 = t27 * t27;
+    // square(square(logistic(square(square(position * position)))))
+    let t29 = t28 * t28;
+    let t30 = protected_ln(velocity);
+    // ln(velocity) * velocity
+    let t31 = t30 * velocity;
+    let t32 = velocity * velocity;
+    // ln(velocity) * velocity - velocity * velocity
+    let t33 = t31 - t32;
+    // max(velocity * velocity, ln(velocity) * velocity)
+    let t34 = max(t32, t31);
+    let t35 = f64::abs(velocity);
+    // ln(velocity) * velocity * abs(velocity)
+    let t36 = t31 * t35;
+    let t37 = protected_log2(velocity);
+    let t38 = t3 * t37;
+    // logistic(max(velocity, position) * log2(velocity))
+    let t39 = logistic(t38);
+    // square(logistic(max(velocity, position) * log2(velocity)))
+    let t40 = t39 * t39;
+    // max(max(velocity, position) * log2(velocity), velocity)
+    let t41 = max(t38, velocity);
+    // velocity + max(velocity, position)
+    let t42 = velocity + t3;
 
     // 0: accel_left
-    let s0 = -495313.81836685055 + 20.408004755096083 * position
-        - 14.296198494434302 * velocity + 976365.4797133124 * t1
-        - 244069.08991760452 * t0 - 171.55356005645612 * t3 + 10.018267380474978 * t2
-        + 694.1755569221974 * t7 + 5.190675704444762 * t10 - 3960.2881215705306 * t5
-        + 14358.679328794047 * t11;
+    let s0 = 187257.7987400217 - 1967542.418490536 * velocity - 395794.14188940264 * t0
+        + 4132964.936250283 * t1 - 8.62322953068076 * t2 + 21280.510221691144 * t4
+        + 4719.579269741626 * t3 - 20122.80223647614 * t5 - 1033325.0542368573 * t6
+        + 0.6963138999541322 * t8 + 5184.751371853482 * t9;
     // 1: no_accel
-    let s1 = 0.0021093941701150407 + 0.0011956342305262876 * position
-        - 0.3917733618921211 * velocity - 10732.864339950744 * t16
-        + 267.8130536163753 * t18 + 126.84634738254127 * t21 - 11292.958701377884 * t22
-        - 3.3244560000735643 * t14;
+    let s1 = -0.21519384016526355 + 0.010261838195695481 * position
+        - 0.11606610517921913 * velocity + 0.019950999334934518 * t14
+        - 2.1657387382154626e-5 * t15 + 4.711781172789737 * t19 - 4.862712813876152 * t21
+        - 0.023504095241533667 * t26 - 0.3853814524847174 * t18
+        + 0.11708027535534622 * t12 + 3.5102048835401263 * t29;
     // 2: accel_right
-    let s2 = -277.3849797972667 - 0.5721584084872215 * position
-        - 12.385230134786054 * velocity + 555.3008366664437 * t24
-        - 83.59107468263993 * t26 - 706.4815028989569 * t27 + 582.8114867352768 * t25
-        - 50.780471041881974 * t28 - 746280.5482691923 * t31 - 12350.451730129103 * t30;
+    let s2 = 4.328328636933315 - 0.67159019512763 * position
+        - 291.8646467870403 * velocity - 707.6673709092149 * t31
+        + 731.4272467259598 * t33 - 656.6815199374726 * t34 - 410.2004873424257 * t36
+        + 2.714866668144065 * t40 + 386.6972834246865 * t41 - 5.90004532286227 * t42
+        + 8.87082547308364 * t2 - 9.224506303130706 * t39;
     [s0, s1, s2]
 }
 
@@ -132,6 +149,12 @@ fn max(a: f64, b: f64) -> f64 {
 /// `1 / (1 + exp(-a))`.
 fn logistic(a: f64) -> f64 {
     1.0 / (1.0 + exp(-a))
+}
+
+/// `0` if `|a| < 1e-6`, else `ln |a|`.
+fn protected_ln(a: f64) -> f64 {
+    let m = f64::abs(a);
+    if m < 1e-6 { 0.0 } else { ln(m) }
 }
 
 /// `0` if `|a| < 1e-6`, else `log2 |a|`.
@@ -252,7 +275,34 @@ fn log_reduce(x: f64) -> (i32, f64) {
     (k, m - 1.0)
 }
 
-/// The base-2 logarithm of `x`, within 1 ulp (exact at powers of two): `-inf` at `±0`, NaN
+/// The natural logarithm of `x`, within 1 ulp: `-inf` at `+-0`, NaN below 0 and for NaN,
+/// `+inf` at `+inf`.
+///
+/// fdlibm's `e_log.c` reduction `x = 2^k (1+f)` and `k_log1p` kernel, combined as
+/// `k*ln2_hi + (f - (f*f/2 - (s*(f*f/2 + R) + k*ln2_lo)))`. From Sun fdlibm / FreeBSD msun,
+/// Copyright (C) 1993 by Sun Microsystems, Inc.; permission to use, copy, modify, and
+/// distribute this software is freely granted, provided that this notice is preserved.
+fn ln(x: f64) -> f64 {
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    let bits = x.to_bits();
+    if bits << 1 == 0 {
+        return f64::NEG_INFINITY;
+    }
+    if bits >> 63 != 0 || bits >= 0x7ff0_0000_0000_0000 {
+        return if x == f64::INFINITY { x } else { f64::NAN };
+    }
+    if bits == 0x3ff0_0000_0000_0000 {
+        return 0.0;
+    }
+    let (k, f) = log_reduce(x);
+    let hfsq = 0.5 * f * f;
+    let r = k_log1p(f);
+    let dk = f64::from(k);
+    (((r + dk * LN2_LO) - hfsq) + f) + dk * LN2_HI
+}
+
+/// The base-2 logarithm of `x`, within 1 ulp (exact at powers of two): `-inf` at `+-0`, NaN
 /// below 0 and for NaN, `+inf` at `+inf`.
 ///
 /// FreeBSD `e_log2.c`: the `e_log.c` reduction and `k_log1p` kernel, with `log(1+f)` split

@@ -1,10 +1,12 @@
 //! Snapshot tests of the code generators, as naga does them: every policy in
 //! `tests/in/codegen/` and `examples/policies/` is compiled to each language and compared with
-//! the checked-in output in `tests/out/codegen/<lang>/`. Re-bless with
+//! the checked-in output in `tests/out/codegen/<lang>/` (binary32: `tests/out/codegen/f32/<lang>/`).
+//! Re-bless with
 //! `EFS_BLESS=1 cargo test -p efs-tests --test codegen_snapshots`.
 //! `codegen_compiled.rs` compiles these outputs with the real toolchains.
 
-use efs_codegen::{Lang, generate_with_stem};
+use efs_codegen::{Lang, generate_with, generate_with_stem};
+use efs_core::ops::Precision;
 use efs_tests::{check_snapshot, codegen_inputs, controller_name};
 
 #[test]
@@ -18,6 +20,14 @@ fn outputs_match_the_checked_in_snapshots() {
             for f in files {
                 check_snapshot(
                     &format!("tests/out/codegen/{lang}/{}", f.file_name(stem)),
+                    &f.contents,
+                );
+            }
+            let files = generate_with(policy, lang, &controller_name(stem), stem, Precision::F32)
+                .unwrap_or_else(|e| panic!("{stem} ({lang}, f32): {e}"));
+            for f in files {
+                check_snapshot(
+                    &format!("tests/out/codegen/f32/{lang}/{}", f.file_name(stem)),
                     &f.contents,
                 );
             }
@@ -123,15 +133,21 @@ fn keywords_are_renamed_in_code() {
 }
 
 /// The command that regenerates one environment's checked-in controllers.
-fn regenerate_command(env: &str) -> String {
-    format!(
-        "efs-codegen emit --lang all --policy generated/{env}/policy.json -o generated/{env}/policy"
-    )
+fn regenerate_command(env: &str, precision: Precision) -> String {
+    match precision {
+        Precision::F64 => format!(
+            "efs-codegen emit --lang all --policy generated/{env}/policy.json -o generated/{env}/policy"
+        ),
+        Precision::F32 => format!(
+            "efs-codegen emit --lang all --precision f32 --policy generated/{env}/policy.json \
+             -o generated/{env}/policy_f32"
+        ),
+    }
 }
 
-/// `generated/<env>/policy.{rs,h,c,py}` must be what `emit` makes of `policy.json` (with the
-/// default controller name and the stem `policy`). Passes trivially until `derive` checks the
-/// first policies in.
+/// `generated/<env>/policy.{rs,h,c,py}` and `policy_f32.{rs,h,c,py}` must be what `emit` makes
+/// of `policy.json` (with the default controller name and the stems `policy` and `policy_f32`).
+/// Passes trivially until `derive` checks the first policies in.
 #[test]
 fn generated_controllers_are_current() {
     let dir = efs_tests::root().join("generated");
@@ -149,9 +165,16 @@ fn generated_controllers_are_current() {
         let policy = efs_core::policy::load_policy(&dir.join(format!("{env}/policy.json")))
             .unwrap_or_else(|e| panic!("{e}"));
         let name = efs_codegen::namer::default_controller_name(&policy.policy().env);
-        for lang in Lang::ALL {
-            for f in generate_with_stem(&policy, lang, &name, "policy").unwrap() {
-                let path = dir.join(&env).join(f.file_name("policy"));
+        for (lang, precision) in Lang::ALL
+            .into_iter()
+            .flat_map(|l| [(l, Precision::F64), (l, Precision::F32)])
+        {
+            let stem = match precision {
+                Precision::F64 => "policy",
+                Precision::F32 => "policy_f32",
+            };
+            for f in generate_with(&policy, lang, &name, stem, precision).unwrap() {
+                let path = dir.join(&env).join(f.file_name(stem));
                 if bless {
                     std::fs::write(&path, &f.contents).unwrap();
                     continue;
@@ -162,7 +185,7 @@ fn generated_controllers_are_current() {
                     "{} is stale or missing: regenerate it with `{}` \
                      (or EFS_BLESS=1 cargo test -p efs-tests --test codegen_snapshots)",
                     path.display(),
-                    regenerate_command(&env)
+                    regenerate_command(&env, precision)
                 );
             }
         }

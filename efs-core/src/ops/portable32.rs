@@ -11,8 +11,8 @@
 //! by Ian Lance Taylor, Cygnus Support); `log2f`, `log10f` from FreeBSD msun `e_log2f.c`,
 //! `e_log10f.c`, `k_logf.h` (Bruce D. Evans); `k_sinf`, `k_cosf`, `cbrtf`, `sqrtf` from
 //! newlib `kf_sin.c`, `kf_cos.c`, `sf_cbrt.c`, `ef_sqrt.c` (Cygnus float conversion of
-//! fdlibm). The sin/cos argument reduction (`rem_pio2f`) is our own integer Payne–Hanek
-//! reduction (24-bit mantissa times a 96-bit window of the bits of 2/π, in u32/u64
+//! fdlibm). The sin/cos argument reduction (`rem_pio2f`) is our own integer Payne-Hanek
+//! reduction (24-bit mantissa times a 96-bit window of the bits of 2/pi, in u32/u64
 //! arithmetic) replacing fdlibm's `__ieee754_rem_pio2f`/`__kernel_rem_pio2f`.
 //!
 //! Licence of the fdlibm-derived parts:
@@ -27,11 +27,11 @@
 //! Every function is a self-contained top-level `fn` (constants inside the bodies) so that the
 //! code generator can paste the ones a policy needs into a `#![no_std]` module.
 
-/// Integer Payne–Hanek reduction of a finite `x` with |x| > π/4: returns `(n, y0, y1)` with
-/// x ≈ n·π/2 + y0 + y1 (n taken mod 4, |y0 + y1| ≤ π/4, y1 below half an ulp of y0, about
+/// Integer Payne-Hanek reduction of a finite `x` with |x| > pi/4: returns `(n, y0, y1)` with
+/// x ~ n*pi/2 + y0 + y1 (n taken mod 4, |y0 + y1| <= pi/4, y1 below half an ulp of y0, about
 /// 48 correct bits). Own algorithm; see the module doc for the fdlibm notice.
 fn rem_pio2f(x: f32) -> (u32, f32, f32) {
-    /// 32 zero bits followed by the first 288 bits of 2/π.
+    /// 32 zero bits followed by the first 288 bits of 2/pi.
     const TWO_OVER_PI: [u32; 10] = [
         0x0000_0000,
         0xA2F9_836E,
@@ -44,14 +44,14 @@ fn rem_pio2f(x: f32) -> (u32, f32, f32) {
         0xDEBB_C561,
         0xB724_6E3A,
     ];
-    /// π/4 · 2^64, rounded to nearest.
+    /// pi/4 * 2^64, rounded to nearest.
     const PIO4: u64 = 0xC90F_DAA2_2168_C235;
     /// Mask of the low 32 bits.
     const M32: u64 = 0xFFFF_FFFF;
     let ux = x.to_bits();
     let ix = ux & 0x7fff_ffff;
     let m = u64::from((ix & 0x007f_ffff) | 0x0080_0000);
-    // x = m · 2^(e-23) with e = (ix >> 23) - 127 ≥ -1; the window of 2/π starts at its bit
+    // x = m * 2^(e-23) with e = (ix >> 23) - 127 >= -1; the window of 2/pi starts at its bit
     // number e - 25 (bit 1 is the first after the point), i.e. at bit e + 6 of the table.
     let q = (ix >> 23) - 121;
     let k = (q >> 5) as usize;
@@ -62,12 +62,12 @@ fn rem_pio2f(x: f32) -> (u32, f32, f32) {
         & M32;
     let w2 = (((u64::from(TWO_OVER_PI[k + 2]) << 32) | u64::from(TWO_OVER_PI[k + 3])) >> (32 - sh))
         & M32;
-    // m · (w0:w1:w2) = x·2/π · 2^93 modulo 2^95.
+    // m * (w0:w1:w2) = x*2/pi * 2^93 modulo 2^95.
     let p2 = m * w2;
     let p1 = m * w1 + (p2 >> 32);
     let p0 = m * w0 + (p1 >> 32);
     let mut n = ((p0 >> 29) & 3) as u32;
-    // The first 64 bits of the fraction of x·2/π.
+    // The first 64 bits of the fraction of x*2/pi.
     let frac = (p0 << 35) | ((p1 & M32) << 3) | ((p2 & M32) >> 29);
     // Round to the nearest quadrant: the fraction becomes signed, in [-1/2, 1/2).
     let neg = (frac >> 63) != 0;
@@ -81,12 +81,12 @@ fn rem_pio2f(x: f32) -> (u32, f32, f32) {
     }
     let lz = a.leading_zeros() as i32;
     a <<= lz;
-    // hi = (a · π/4·2^64) >> 64, a ≥ 2^63.
+    // hi = (a * pi/4*2^64) >> 64, a >= 2^63.
     let (a1, a0) = (a >> 32, a & M32);
     let (c1, c0) = (PIO4 >> 32, PIO4 & M32);
     let mid = ((a0 * c0) >> 32) + ((a1 * c0) & M32) + ((a0 * c1) & M32);
     let mut hi = a1 * c1 + ((a1 * c0) >> 32) + ((a0 * c1) >> 32) + (mid >> 32);
-    // |reduced| = hi · 2^(e2 - 64).
+    // |reduced| = hi * 2^(e2 - 64).
     let mut e2 = 1 - lz;
     if (hi >> 63) == 0 {
         hi <<= 1;
@@ -110,7 +110,7 @@ fn rem_pio2f(x: f32) -> (u32, f32, f32) {
     (n & 3, y0, y1)
 }
 
-/// sin(x + y) for |x| ≤ π/4, y a tail below half an ulp of x (`iy == 0`: y is zero). From
+/// sin(x + y) for |x| <= pi/4, y a tail below half an ulp of x (`iy == 0`: y is zero). From
 /// fdlibm `__kernel_sinf` (Sun Microsystems, Cygnus float version; see the module doc).
 fn k_sinf(x: f32, y: f32, iy: i32) -> f32 {
     /// sin polynomial coefficient (fdlibm `S1`, -1/6).
@@ -138,9 +138,9 @@ fn k_sinf(x: f32, y: f32, iy: i32) -> f32 {
     }
 }
 
-/// cos(x + y) for |x| ≤ π/4, y a tail below half an ulp of x. Polynomial from fdlibm
+/// cos(x + y) for |x| <= pi/4, y a tail below half an ulp of x. Polynomial from fdlibm
 /// `__kernel_cosf` (Sun Microsystems, Cygnus float version; see the module doc); evaluated as
-/// w + (((1 - w) - z/2) + (z·r - x·y)) with w = 1 - z/2 and the rounding error of z = x·x
+/// w + (((1 - w) - z/2) + (z*r - x*y)) with w = 1 - z/2 and the rounding error of z = x*x
 /// recovered exactly (Dekker product), instead of fdlibm's x/4 split which is not exact in
 /// binary32.
 fn k_cosf(x: f32, y: f32) -> f32 {
@@ -167,7 +167,7 @@ fn k_cosf(x: f32, y: f32) -> f32 {
                 + z * (f32::from_bits(C3)
                     + z * (f32::from_bits(C4)
                         + z * (f32::from_bits(C5) + z * f32::from_bits(C6))))));
-    // x·x = z + zl exactly.
+    // x*x = z + zl exactly.
     let xh = f32::from_bits(x.to_bits() & 0xffff_f000);
     let xl = x - xh;
     let zl = ((xh * xh - z) + (xh * xl + xh * xl)) + xl * xl;
@@ -179,7 +179,7 @@ fn k_cosf(x: f32, y: f32) -> f32 {
 /// The sine of `x` (radians), within 1 ulp for all binary32 inputs. Kernel from fdlibm
 /// (Copyright (C) 1993 by Sun Microsystems, Inc.; permission to use, copy, modify, and
 /// distribute this software is freely granted, provided that this notice is preserved),
-/// integer Payne–Hanek argument reduction.
+/// integer Payne-Hanek argument reduction.
 pub fn sinf(x: f32) -> f32 {
     let ix = x.to_bits() & 0x7fff_ffff;
     if ix <= 0x3f49_0fd8 {
@@ -203,7 +203,7 @@ pub fn sinf(x: f32) -> f32 {
 /// The cosine of `x` (radians), within 1 ulp for all binary32 inputs. Kernel from fdlibm
 /// (Copyright (C) 1993 by Sun Microsystems, Inc.; permission to use, copy, modify, and
 /// distribute this software is freely granted, provided that this notice is preserved),
-/// integer Payne–Hanek argument reduction.
+/// integer Payne-Hanek argument reduction.
 pub fn cosf(x: f32) -> f32 {
     let ix = x.to_bits() & 0x7fff_ffff;
     if ix <= 0x3f49_0fd8 {
@@ -387,8 +387,8 @@ pub fn lnf(x: f32) -> f32 {
 }
 
 /// Splits a finite positive `x` (normal or subnormal, already checked) for the log2/log10
-/// algorithms: returns `(k, hi, lo)` with x = 2^k · (1 + f), f in [√2/2 - 1, √2 - 1), and
-/// ln(1 + f) ≈ hi + lo, hi having 12 significant bits. From FreeBSD msun `e_log2f.c`, `k_logf.h` (fdlibm, Copyright (C)
+/// algorithms: returns `(k, hi, lo)` with x = 2^k * (1 + f), f in [sqrt2/2 - 1, sqrt2 - 1), and
+/// ln(1 + f) ~ hi + lo, hi having 12 significant bits. From FreeBSD msun `e_log2f.c`, `k_logf.h` (fdlibm, Copyright (C)
 /// 1993 by Sun Microsystems, Inc.; see the module doc).
 fn log_splitf(x: f32) -> (f32, f32, f32) {
     /// log polynomial coefficient (`Lg1`).
@@ -415,7 +415,7 @@ fn log_splitf(x: f32) -> (f32, f32, f32) {
     let y = k as f32;
     let f = xs - 1.0;
     let hfsq = 0.5 * f * f;
-    // k_log1pf: s·(hfsq + R) with log(1 + f) = f - hfsq + s·(hfsq + R).
+    // k_log1pf: s*(hfsq + R) with log(1 + f) = f - hfsq + s*(hfsq + R).
     let s = f / (2.0 + f);
     let z = s * s;
     let w = z * z;

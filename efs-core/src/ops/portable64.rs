@@ -8,7 +8,7 @@
 //!
 //! Origin: the algorithms and their constants are those of FreeBSD msun / Sun fdlibm:
 //! `s_sin.c`, `s_cos.c`, `e_rem_pio2.c`, `k_rem_pio2.c`, `k_sin.c`, `k_cos.c` (sine and cosine
-//! with Payne–Hanek reduction), `e_exp.c`, `e_log.c`, `e_log2.c`, `e_log10.c` with `k_log.h`
+//! with Payne-Hanek reduction), `e_exp.c`, `e_log.c`, `e_log2.c`, `e_log10.c` with `k_log.h`
 //! (the natural logarithm is combined as in musl's `log.c`, itself derived from `e_log.c`),
 //! and `s_cbrt.c` as in musl. Their notice:
 //!
@@ -129,7 +129,7 @@ fn k_cos(x: f64, y: f64) -> f64 {
 
 /// Reduces `x` (finite, `|x| > pi/4`) modulo `pi/2` (fdlibm `e_rem_pio2.c`): returns
 /// `(n, y0, y1)` with `x = n*pi/2 + y0 + y1`, `|y0 + y1| <= pi/4` and `y0 + y1` accurate to
-/// far more than 53 bits; only `n mod 4` matters. Medium arguments use Cody–Waite with three
+/// far more than 53 bits; only `n mod 4` matters. Medium arguments use Cody-Waite with three
 /// 33-bit parts of pi/2, huge ones `rem_pio2_large`. Sun fdlibm, Copyright (C) 1993 by Sun
 /// Microsystems, Inc.; freely distributable provided this notice is preserved.
 fn rem_pio2(x: f64) -> (i32, f64, f64) {
@@ -194,7 +194,7 @@ fn rem_pio2(x: f64) -> (i32, f64, f64) {
     (n, y0, y1)
 }
 
-/// Payne–Hanek reduction of a huge argument (fdlibm `k_rem_pio2.c` for double precision,
+/// Payne-Hanek reduction of a huge argument (fdlibm `k_rem_pio2.c` for double precision,
 /// `prec = 1`): `x` is `sum(x[i] * 2^(e0 - 24*i))` over `i < nx` with 24-bit integers
 /// `x[i]`; returns `(n mod 8, y0, y1)` with `x - n*pi/2 = y0 + y1`, using 2/pi to 1584 bits.
 /// Sun fdlibm, Copyright (C) 1993 by Sun Microsystems, Inc.; freely distributable provided
@@ -565,7 +565,7 @@ fn log_reduce(x: f64) -> (i32, f64) {
     (k, m - 1.0)
 }
 
-/// The natural logarithm of `x`, within 1 ulp: `-inf` at `±0`, NaN below 0 and for NaN,
+/// The natural logarithm of `x`, within 1 ulp: `-inf` at `+-0`, NaN below 0 and for NaN,
 /// `+inf` at `+inf`.
 ///
 /// fdlibm's `e_log.c` reduction `x = 2^k (1+f)` and `k_log1p` kernel, combined as
@@ -577,7 +577,7 @@ pub fn ln(x: f64) -> f64 {
     const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76); // 1.90821492927058770002e-10
     let bits = x.to_bits();
     if bits << 1 == 0 {
-        return f64::NEG_INFINITY; // ln(±0)
+        return f64::NEG_INFINITY; // ln(+-0)
     }
     if bits >> 63 != 0 || bits >= 0x7ff0_0000_0000_0000 {
         // negative, NaN or +inf
@@ -593,7 +593,7 @@ pub fn ln(x: f64) -> f64 {
     (((r + dk * LN2_LO) - hfsq) + f) + dk * LN2_HI
 }
 
-/// The base-2 logarithm of `x`, within 1 ulp (exact at powers of two): `-inf` at `±0`, NaN
+/// The base-2 logarithm of `x`, within 1 ulp (exact at powers of two): `-inf` at `+-0`, NaN
 /// below 0 and for NaN, `+inf` at `+inf`.
 ///
 /// FreeBSD `e_log2.c`: the `e_log.c` reduction and `k_log1p` kernel, with `log(1+f)` split
@@ -606,7 +606,7 @@ pub fn log2(x: f64) -> f64 {
     const IVLN2LO: f64 = f64::from_bits(0x3de7_05fc_2eef_a200); // 1.67517131648865118353e-10
     let bits = x.to_bits();
     if bits << 1 == 0 {
-        return f64::NEG_INFINITY; // log2(±0)
+        return f64::NEG_INFINITY; // log2(+-0)
     }
     if bits >> 63 != 0 || bits >= 0x7ff0_0000_0000_0000 {
         // negative, NaN or +inf
@@ -628,7 +628,7 @@ pub fn log2(x: f64) -> f64 {
     val_lo + w
 }
 
-/// The base-10 logarithm of `x`, within 1 ulp: `-inf` at `±0`, NaN below 0 and for NaN,
+/// The base-10 logarithm of `x`, within 1 ulp: `-inf` at `+-0`, NaN below 0 and for NaN,
 /// `+inf` at `+inf`.
 ///
 /// FreeBSD `e_log10.c`: the `e_log.c` reduction and `k_log1p` kernel, with `log(1+f)` split
@@ -643,7 +643,7 @@ pub fn log10(x: f64) -> f64 {
     const LOG10_2LO: f64 = f64::from_bits(0x3d59_fef3_11f1_2b36); // 3.69423907715893078616e-13
     let bits = x.to_bits();
     if bits << 1 == 0 {
-        return f64::NEG_INFINITY; // log10(±0)
+        return f64::NEG_INFINITY; // log10(+-0)
     }
     if bits >> 63 != 0 || bits >= 0x7ff0_0000_0000_0000 {
         // negative, NaN or +inf
@@ -712,7 +712,7 @@ pub fn cbrt(x: f64) -> f64 {
 }
 
 /// The correctly rounded square root of `x` in integer arithmetic (equal to IEEE-754 `sqrt`
-/// bit for bit, for generated `no_std` Rust where `f64::sqrt` is unavailable): `±0` for `±0`,
+/// bit for bit, for generated `no_std` Rust where `f64::sqrt` is unavailable): `+-0` for `+-0`,
 /// `+inf` for `+inf`, NaN below 0 and for NaN.
 ///
 /// The significand (times 2^52, with the exponent made even) is square-rooted exactly by the
@@ -721,7 +721,7 @@ pub fn cbrt(x: f64) -> f64 {
 pub fn sqrt(x: f64) -> f64 {
     let bits = x.to_bits();
     if bits << 1 == 0 || x == f64::INFINITY {
-        return x; // ±0, +inf
+        return x; // +-0, +inf
     }
     if bits >> 63 != 0 || x.is_nan() {
         return f64::NAN; // negative or NaN

@@ -240,7 +240,7 @@ fn k_cos(x: f64, y: f64) -> f64 {
 
 /// Reduces `x` (finite, `|x| > pi/4`) modulo `pi/2` (fdlibm `e_rem_pio2.c`): returns
 /// `(n, y0, y1)` with `x = n*pi/2 + y0 + y1`, `|y0 + y1| <= pi/4` and `y0 + y1` accurate to
-/// far more than 53 bits; only `n mod 4` matters. Medium arguments use Cody–Waite with three
+/// far more than 53 bits; only `n mod 4` matters. Medium arguments use Cody-Waite with three
 /// 33-bit parts of pi/2, huge ones `rem_pio2_large`. Sun fdlibm, Copyright (C) 1993 by Sun
 /// Microsystems, Inc.; freely distributable provided this notice is preserved.
 fn rem_pio2(x: f64) -> (i32, f64, f64) {
@@ -302,7 +302,7 @@ fn rem_pio2(x: f64) -> (i32, f64, f64) {
     (n, y0, y1)
 }
 
-/// Payne–Hanek reduction of a huge argument (fdlibm `k_rem_pio2.c` for double precision,
+/// Payne-Hanek reduction of a huge argument (fdlibm `k_rem_pio2.c` for double precision,
 /// `prec = 1`): `x` is `sum(x[i] * 2^(e0 - 24*i))` over `i < nx` with 24-bit integers
 /// `x[i]`; returns `(n mod 8, y0, y1)` with `x - n*pi/2 = y0 + y1`, using 2/pi to 1584 bits.
 /// Sun fdlibm, Copyright (C) 1993 by Sun Microsystems, Inc.; freely distributable provided
@@ -642,7 +642,7 @@ fn log_reduce(x: f64) -> (i32, f64) {
     (k, m - 1.0)
 }
 
-/// The natural logarithm of `x`, within 1 ulp: `-inf` at `±0`, NaN below 0 and for NaN,
+/// The natural logarithm of `x`, within 1 ulp: `-inf` at `+-0`, NaN below 0 and for NaN,
 /// `+inf` at `+inf`.
 ///
 /// fdlibm's `e_log.c` reduction `x = 2^k (1+f)` and `k_log1p` kernel, combined as
@@ -669,7 +669,7 @@ fn ln(x: f64) -> f64 {
     (((r + dk * LN2_LO) - hfsq) + f) + dk * LN2_HI
 }
 
-/// The base-2 logarithm of `x`, within 1 ulp (exact at powers of two): `-inf` at `±0`, NaN
+/// The base-2 logarithm of `x`, within 1 ulp (exact at powers of two): `-inf` at `+-0`, NaN
 /// below 0 and for NaN, `+inf` at `+inf`.
 ///
 /// FreeBSD `e_log2.c`: the `e_log.c` reduction and `k_log1p` kernel, with `log(1+f)` split
@@ -703,7 +703,7 @@ fn log2(x: f64) -> f64 {
     val_lo + w
 }
 
-/// The base-10 logarithm of `x`, within 1 ulp: `-inf` at `±0`, NaN below 0 and for NaN,
+/// The base-10 logarithm of `x`, within 1 ulp: `-inf` at `+-0`, NaN below 0 and for NaN,
 /// `+inf` at `+inf`.
 ///
 /// FreeBSD `e_log10.c`: the `e_log.c` reduction and `k_log1p` kernel, with `log(1+f)` split
@@ -783,7 +783,7 @@ fn cbrt(x: f64) -> f64 {
 }
 
 /// The correctly rounded square root of `x` in integer arithmetic (equal to IEEE-754 `sqrt`
-/// bit for bit, for generated `no_std` Rust where `f64::sqrt` is unavailable): `±0` for `±0`,
+/// bit for bit, for generated `no_std` Rust where `f64::sqrt` is unavailable): `+-0` for `+-0`,
 /// `+inf` for `+inf`, NaN below 0 and for NaN.
 ///
 /// The significand (times 2^52, with the exponent made even) is square-rooted exactly by the

@@ -226,7 +226,7 @@ fn log_reduce(x: f64) -> (i32, f64) {
     (k, m - 1.0)
 }
 
-/// The base-10 logarithm of `x`, within 1 ulp: `-inf` at `±0`, NaN below 0 and for NaN,
+/// The base-10 logarithm of `x`, within 1 ulp: `-inf` at `+-0`, NaN below 0 and for NaN,
 /// `+inf` at `+inf`.
 ///
 /// FreeBSD `e_log10.c`: the `e_log.c` reduction and `k_log1p` kernel, with `log(1+f)` split

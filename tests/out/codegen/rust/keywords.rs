@@ -133,7 +133,7 @@ fn min(a: f64, b: f64) -> f64 {
 }
 
 /// The correctly rounded square root of `x` in integer arithmetic (equal to IEEE-754 `sqrt`
-/// bit for bit, for generated `no_std` Rust where `f64::sqrt` is unavailable): `±0` for `±0`,
+/// bit for bit, for generated `no_std` Rust where `f64::sqrt` is unavailable): `+-0` for `+-0`,
 /// `+inf` for `+inf`, NaN below 0 and for NaN.
 ///
 /// The significand (times 2^52, with the exponent made even) is square-rooted exactly by the

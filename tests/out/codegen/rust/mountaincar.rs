@@ -135,7 +135,7 @@ fn k_cos(x: f64, y: f64) -> f64 {
 
 /// Reduces `x` (finite, `|x| > pi/4`) modulo `pi/2` (fdlibm `e_rem_pio2.c`): returns
 /// `(n, y0, y1)` with `x = n*pi/2 + y0 + y1`, `|y0 + y1| <= pi/4` and `y0 + y1` accurate to
-/// far more than 53 bits; only `n mod 4` matters. Medium arguments use Cody–Waite with three
+/// far more than 53 bits; only `n mod 4` matters. Medium arguments use Cody-Waite with three
 /// 33-bit parts of pi/2, huge ones `rem_pio2_large`. Sun fdlibm, Copyright (C) 1993 by Sun
 /// Microsystems, Inc.; freely distributable provided this notice is preserved.
 fn rem_pio2(x: f64) -> (i32, f64, f64) {
@@ -197,7 +197,7 @@ fn rem_pio2(x: f64) -> (i32, f64, f64) {
     (n, y0, y1)
 }
 
-/// Payne–Hanek reduction of a huge argument (fdlibm `k_rem_pio2.c` for double precision,
+/// Payne-Hanek reduction of a huge argument (fdlibm `k_rem_pio2.c` for double precision,
 /// `prec = 1`): `x` is `sum(x[i] * 2^(e0 - 24*i))` over `i < nx` with 24-bit integers
 /// `x[i]`; returns `(n mod 8, y0, y1)` with `x - n*pi/2 = y0 + y1`, using 2/pi to 1584 bits.
 /// Sun fdlibm, Copyright (C) 1993 by Sun Microsystems, Inc.; freely distributable provided
