@@ -51,10 +51,6 @@ use crate::toolchain::{GCC_FLAGS, run};
 /// Both precisions, binary64 first.
 pub const PRECISIONS: [Precision; 2] = [Precision::F64, Precision::F32];
 
-/// Whether `efs_codegen` can generate binary32 controllers (`generate_with`); a switch kept
-/// for toolchains of the code generator without it.
-pub const F32_AVAILABLE: bool = true;
-
 /// The generated C files (`.h`, `.c`) of one controller named `name` in `precision`.
 ///
 /// # Panics
@@ -68,15 +64,9 @@ pub fn c_files(
         .unwrap_or_else(|e| panic!("generating {precision} C for {name}: {e}"))
 }
 
-/// The precisions the proofs can run now (binary32 once [`F32_AVAILABLE`]); prints a loud
-/// note to stderr when binary32 is left out.
+/// The precisions every proof runs in.
 pub fn available_precisions() -> Vec<Precision> {
-    if F32_AVAILABLE {
-        PRECISIONS.to_vec()
-    } else {
-        eprintln!("\n*** skipped: f32 (efs_codegen::generate_with not available yet) ***\n");
-        vec![Precision::F64]
-    }
+    PRECISIONS.to_vec()
 }
 
 /// A machine a controller runs on.

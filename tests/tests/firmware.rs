@@ -217,3 +217,74 @@ fn cortex_m4_closed_loop_episodes() {
         }
     }
 }
+
+/// The C switches fused multiply-add contraction off itself: compiled in GCC's GNU mode
+/// (`-std=gnu11`, where GCC contracts `a * b + c` by default) for the two FMA targets, the
+/// shipped controllers and the all-operators example, in both precisions, contain no fused
+/// multiply-add instruction. (Contraction would change the last bit, and the proofs above
+/// compile with `-std=c99`, which implies `-ffp-contract=off`.)
+#[test]
+fn gnu_mode_builds_never_fuse_multiply_adds() {
+    let mut policies = shipped();
+    policies.push(("all_ops", efs_tests::all_ops_policy()));
+    for (target, objdump, fused) in [
+        (
+            Target::Aarch64,
+            "aarch64-linux-gnu-objdump",
+            &["fmadd", "fmsub", "fnmadd", "fnmsub"][..],
+        ),
+        (
+            Target::CortexM4,
+            "arm-none-eabi-objdump",
+            &["vfma", "vfms", "vfnma", "vfnms"][..],
+        ),
+    ] {
+        if !tools_present(target, "the contraction check") {
+            continue;
+        }
+        let dir = scratch(&format!("contraction-{}", target.name()));
+        for precision in available_precisions() {
+            for (name, p) in &policies {
+                let stem = format!("{name}_{precision}").replace('-', "_");
+                for f in
+                    efs_codegen::generate_with(p, efs_codegen::Lang::C, "ctl", &stem, precision)
+                        .expect("generate")
+                {
+                    std::fs::write(dir.join(f.file_name(&stem)), f.contents).expect("write");
+                }
+                let mut cc = std::process::Command::new(target.cc());
+                cc.current_dir(&dir)
+                    .args(["-std=gnu11", "-O2", "-Wall", "-Wextra", "-Werror", "-c"])
+                    .arg(format!("{stem}.c"));
+                if target == Target::CortexM4 {
+                    cc.args(efs_tests::firmware::M4_CPU);
+                }
+                efs_tests::toolchain::run(&mut cc, "");
+                let asm = efs_tests::toolchain::run(
+                    std::process::Command::new(objdump)
+                        .current_dir(&dir)
+                        .args(["-d", &format!("{stem}.o")]),
+                    "",
+                );
+                // The program is not vacuous: it multiplies (fused or not).
+                assert!(
+                    ["fmul", "vmul", "__aeabi_dmul"]
+                        .iter()
+                        .chain(fused)
+                        .any(|m| asm.contains(m)),
+                    "{stem} on {}: no multiply at all?",
+                    target.name()
+                );
+                for line in asm.lines() {
+                    let mnemonic = line.split('\t').nth(2).unwrap_or("").trim();
+                    assert!(
+                        !fused.iter().any(|f| mnemonic.starts_with(f)),
+                        "{stem} on {} ({precision}, -std=gnu11): fused multiply-add `{}`",
+                        target.name(),
+                        line.trim()
+                    );
+                }
+            }
+        }
+    }
+}

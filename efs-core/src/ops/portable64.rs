@@ -711,13 +711,15 @@ pub fn cbrt(x: f64) -> f64 {
     t + t * r
 }
 
-/// The correctly rounded square root of `x` in integer arithmetic (equal to IEEE-754 `sqrt`
-/// bit for bit, for generated `no_std` Rust where `f64::sqrt` is unavailable): `+-0` for `+-0`,
-/// `+inf` for `+inf`, NaN below 0 and for NaN.
+/// The correctly rounded square root of `x` (equal to IEEE-754 `sqrt` bit for bit, for
+/// generated `no_std` Rust where `f64::sqrt` is unavailable): `+-0` for `+-0`, `+inf` for
+/// `+inf`, NaN below 0 and for NaN.
 ///
-/// The significand (times 2^52, with the exponent made even) is square-rooted exactly by the
-/// digit-by-digit method; the remainder decides round-to-nearest (a tie cannot occur). Our own
-/// code, under the project's licence.
+/// The significand (times 2^52, with the exponent made even) is square-rooted in integers:
+/// a reciprocal-square-root estimate refined by Newton steps in binary64 gives a root within
+/// a few units, which exact `u128` squaring then corrects to the integer root; the remainder
+/// decides round-to-nearest (a tie cannot occur). The estimate only saves steps: the result
+/// is exact whatever its rounding. Our own code, under the project's licence.
 pub fn sqrt(x: f64) -> f64 {
     let bits = x.to_bits();
     if bits << 1 == 0 || x == f64::INFINITY {
@@ -744,18 +746,24 @@ pub fn sqrt(x: f64) -> f64 {
     }
     // sqrt(x) = sqrt(m * 2^52) * 2^((ex - 52)/2), sqrt(m * 2^52) in [2^52, 2^53)
     let big = u128::from(m) << 52;
-    let mut rem = big;
-    let mut res: u128 = 0;
-    let mut bit: u128 = 1 << 106;
-    while bit != 0 {
-        if rem >= res + bit {
-            rem -= res + bit;
-            res = (res >> 1) + bit;
-        } else {
-            res >>= 1;
-        }
-        bit >>= 2;
+    // An estimate of sqrt(big) from 1/sqrt by the classic bit trick and four Newton steps
+    // (relative error about 1e-16, so a few units off at most).
+    let v = m as f64 * f64::from_bits(0x4330_0000_0000_0000); // m * 2^52, rounded
+    let mut y = f64::from_bits(0x5fe6_eb50_c7b5_37a9 - (v.to_bits() >> 1));
+    let half = 0.5 * v;
+    y *= 1.5 - half * y * y;
+    y *= 1.5 - half * y * y;
+    y *= 1.5 - half * y * y;
+    y *= 1.5 - half * y * y;
+    let mut res = u128::from((v * y) as u64);
+    // The exact integer root: res^2 <= big < (res + 1)^2 (res < 2^54, so no overflow).
+    while res * res > big {
+        res -= 1;
     }
+    while (res + 1) * (res + 1) <= big {
+        res += 1;
+    }
+    let rem = big - res * res;
     // round to nearest: up when big > res^2 + res, that is rem > res
     if rem > res {
         res += 1;

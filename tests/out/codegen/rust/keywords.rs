@@ -132,13 +132,15 @@ fn min(a: f64, b: f64) -> f64 {
     if b < a { b } else { a }
 }
 
-/// The correctly rounded square root of `x` in integer arithmetic (equal to IEEE-754 `sqrt`
-/// bit for bit, for generated `no_std` Rust where `f64::sqrt` is unavailable): `+-0` for `+-0`,
-/// `+inf` for `+inf`, NaN below 0 and for NaN.
+/// The correctly rounded square root of `x` (equal to IEEE-754 `sqrt` bit for bit, for
+/// generated `no_std` Rust where `f64::sqrt` is unavailable): `+-0` for `+-0`, `+inf` for
+/// `+inf`, NaN below 0 and for NaN.
 ///
-/// The significand (times 2^52, with the exponent made even) is square-rooted exactly by the
-/// digit-by-digit method; the remainder decides round-to-nearest (a tie cannot occur). Our own
-/// code, under the project's licence.
+/// The significand (times 2^52, with the exponent made even) is square-rooted in integers:
+/// a reciprocal-square-root estimate refined by Newton steps in binary64 gives a root within
+/// a few units, which exact `u128` squaring then corrects to the integer root; the remainder
+/// decides round-to-nearest (a tie cannot occur). The estimate only saves steps: the result
+/// is exact whatever its rounding. Our own code, under the project's licence.
 fn sqrt(x: f64) -> f64 {
     let bits = x.to_bits();
     if bits << 1 == 0 || x == f64::INFINITY {
@@ -162,18 +164,21 @@ fn sqrt(x: f64) -> f64 {
         ex -= 1;
     }
     let big = u128::from(m) << 52;
-    let mut rem = big;
-    let mut res: u128 = 0;
-    let mut bit: u128 = 1 << 106;
-    while bit != 0 {
-        if rem >= res + bit {
-            rem -= res + bit;
-            res = (res >> 1) + bit;
-        } else {
-            res >>= 1;
-        }
-        bit >>= 2;
+    let v = m as f64 * f64::from_bits(0x4330_0000_0000_0000);
+    let mut y = f64::from_bits(0x5fe6_eb50_c7b5_37a9 - (v.to_bits() >> 1));
+    let half = 0.5 * v;
+    y *= 1.5 - half * y * y;
+    y *= 1.5 - half * y * y;
+    y *= 1.5 - half * y * y;
+    y *= 1.5 - half * y * y;
+    let mut res = u128::from((v * y) as u64);
+    while res * res > big {
+        res -= 1;
     }
+    while (res + 1) * (res + 1) <= big {
+        res += 1;
+    }
+    let rem = big - res * res;
     if rem > res {
         res += 1;
     }
