@@ -23,7 +23,7 @@ pub enum EnvCommand {
     Rollout(RolloutArgs),
     /// Replay a reference trajectory file and report, per column, the largest deviation.
     ///
-    /// Accepts the golden CSV formats of `shared/reference/*/README.md` (Gymnasium
+    /// Accepts the golden CSV formats of `tests/reference/golden/*/README.md` (Gymnasium
     /// classic control, and the Industrial Benchmark with every random draw recorded).
     /// Every column is expected to match bit for bit on x86-64 Linux with glibc, as both
     /// specifications state; the command exits with status 1 if any value differs.

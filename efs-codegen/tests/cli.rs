@@ -151,7 +151,7 @@ fn bad_inputs_fail_cleanly() {
 
 fn reference(rel: &str) -> String {
     root()
-        .join("../shared/reference")
+        .join("tests/reference/golden")
         .join(rel)
         .to_string_lossy()
         .into_owned()

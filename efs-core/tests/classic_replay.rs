@@ -1,11 +1,11 @@
-//! Replays Gymnasium's golden trajectories (shared/reference/classic_control) bit for bit.
+//! Replays Gymnasium's golden trajectories (tests/reference/golden/classic_control) bit for bit.
 
 use efs_core::env::reference::{ReplayPass, ReplayReport, classic_reference_dir, replay_classic};
 
 /// The golden folder; the tests fail (never skip) without it.
 fn reference_dir() -> std::path::PathBuf {
     classic_reference_dir().unwrap_or_else(|e| {
-        panic!("the golden files are required for this test (set EFS_REFERENCE_DIR?): {e}")
+        panic!("the golden files (tests/reference/golden) are required for this test: {e}")
     })
 }
 

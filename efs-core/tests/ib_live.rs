@@ -20,7 +20,7 @@ const EPISODES: u64 = 20;
 const STEPS: usize = 1000;
 const REFERENCE_DIR: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/reference/industrial_benchmark"
+    "/../tests/reference/golden/industrial_benchmark"
 );
 
 /// An action choice: a discrete index or three continuous deltas.

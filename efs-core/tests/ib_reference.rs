@@ -1,5 +1,5 @@
 //! Bit-exact replay of the golden Industrial Benchmark trajectories
-//! (`shared/reference/industrial_benchmark/`, beside the workspace root).
+//! (`tests/reference/golden/industrial_benchmark/`, vendored in the repository).
 
 use std::path::{Path, PathBuf};
 
@@ -11,7 +11,7 @@ use efs_core::env::ib::{IbDraw, IbDrawError, STATE_DIM};
 
 const REFERENCE_DIR: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/reference/industrial_benchmark"
+    "/../tests/reference/golden/industrial_benchmark"
 );
 
 const GOLDEN: [&str; 9] = [
@@ -30,8 +30,8 @@ fn golden(name: &str) -> PathBuf {
     let path = Path::new(REFERENCE_DIR).join(name);
     assert!(
         path.is_file(),
-        "golden IB file {} is missing: the tests need shared/reference/industrial_benchmark \
-         beside the workspace root",
+        "golden IB file {} is missing: the tests need the vendored \
+         tests/reference/golden/industrial_benchmark",
         path.display()
     );
     path

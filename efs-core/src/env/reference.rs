@@ -1,6 +1,6 @@
 //! Replays Gymnasium golden trajectories against the native ports.
 //!
-//! The golden files (`shared/reference/classic_control/*.csv`) have one header line and one
+//! The golden files (`tests/reference/golden/classic_control/*.csv`) have one header line and one
 //! row per reset and per step; columns are found by name (see the folder's README):
 //! `episode, step, reset_seed, reset_low, reset_high, max_episode_steps, variant, action,
 //! reward, terminated, truncated, before_<state>…, after_<state>…, obs0…obsK` (`policy` and
@@ -58,8 +58,9 @@ pub enum ReplayError {
 }
 
 /// The folder of the classic-control goldens: `$EFS_REFERENCE_DIR/classic_control` if the
-/// variable is set, else `<workspace>/../shared/reference/classic_control` (the `shared`
-/// folder beside the workspace, located from this crate's manifest at build time).
+/// variable is set and that folder exists, else the copy vendored in the repository,
+/// `<workspace>/tests/reference/golden/classic_control` (located from this crate's manifest
+/// at build time).
 pub fn classic_reference_dir() -> Result<PathBuf, ReplayError> {
     let mut tried = Vec::new();
     if let Some(dir) = std::env::var_os("EFS_REFERENCE_DIR") {
@@ -67,7 +68,7 @@ pub fn classic_reference_dir() -> Result<PathBuf, ReplayError> {
     }
     let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
     if let Some(workspace) = manifest.parent() {
-        tried.push(workspace.join("../shared/reference/classic_control"));
+        tried.push(workspace.join("tests/reference/golden/classic_control"));
     }
     match tried.iter().find(|p| p.is_dir()) {
         Some(p) => Ok(p.clone()),

@@ -1,6 +1,6 @@
 //! The Industrial Benchmark (IB): a bit-exact port of the original Python simulator
 //! (`siemens/industrialbenchmark`, class `IDS`), following
-//! `shared/reference/industrial_benchmark/SPEC.md`.
+//! `tests/reference/golden/industrial_benchmark/SPEC.md`.
 //!
 //! * [`IbSim`] is the simulator itself, driven by any [`IbDraws`] source of random
 //!   numbers; [`IbState`] is its full state.

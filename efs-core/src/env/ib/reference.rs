@@ -1,5 +1,5 @@
 //! Replay of golden Industrial Benchmark trajectories (the CSV format of
-//! `shared/reference/industrial_benchmark/`, see its README).
+//! `tests/reference/golden/industrial_benchmark/`, see its README).
 //!
 //! A trajectory file has a header line naming its columns (matched by name; their order
 //! and any extra columns do not matter) and one row per step: row `step = 0` is the state
