@@ -240,7 +240,7 @@ mod tests {
         }
         let c = &generate(&policy(&["a / b", "cbrt(a)"]), Lang::C, "demo").unwrap()[1].contents;
         assert!(c.contains("static inline double efs_protected_div(double a, double b)"));
-        assert!(c.contains("static inline double efs_cbrt(double x)"));
+        assert!(c.contains("static double efs_cbrt(double x)"));
         assert!(c.contains("#include <stdint.h>"));
         assert!(!c.contains("efs_protected_mod"));
         let no_cbrt = &generate(&policy(&["a / b"]), Lang::C, "demo").unwrap()[1].contents;

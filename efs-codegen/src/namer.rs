@@ -15,7 +15,9 @@
 //! - Rust names are lower-cased (the `non_snake_case` lint is an error under
 //!   `#![deny(warnings)]`);
 //! - C names without a lower-case letter are treated as macro names (`NAN`, `EDOM`,
-//!   `INT32_MAX`) and renamed.
+//!   `INT32_MAX`) and renamed;
+//! - C names starting with `efs_` get a `v` in front too: the prefix is the generated code's
+//!   own (its helpers and portable functions, `efs_sin`, `efs_rem_pio2`, ...).
 
 use std::collections::HashSet;
 
@@ -432,6 +434,7 @@ pub fn is_reserved(lang: Lang, word: &str) -> bool {
                 || word.strip_suffix('f').is_some_and(bare)
                 || word.strip_suffix('l').is_some_and(bare)
                 || is_c_macro_like(word)
+                || word.starts_with("efs_")
         }
     }
 }
@@ -491,7 +494,9 @@ impl Namer {
         if self.lang == Lang::Rust {
             base.make_ascii_lowercase();
         }
-        if !base.starts_with(|c: char| c.is_ascii_alphabetic()) {
+        if !base.starts_with(|c: char| c.is_ascii_alphabetic())
+            || (self.lang == Lang::C && base.starts_with("efs_"))
+        {
             base.insert(0, 'v');
         }
         let mut name = base.clone();
@@ -570,6 +575,12 @@ mod tests {
             Lang::Python,
             &wanted,
             &["int_", "class_", "fn", "def_", "None_", "x"],
+        );
+        // The generated C's own prefix, for every helper and portable function.
+        check(
+            Lang::C,
+            &["efs_sin", "efs_k_sin", "efs"],
+            &["vefs_sin", "vefs_k_sin", "efs"],
         );
     }
 

@@ -3,7 +3,7 @@
 
 #include <float.h>
 #include <math.h>
-{%- if has_bits %}
+{%- if has_portable %}
 #include <stdint.h>
 #include <string.h>
 {%- endif %}
@@ -103,52 +103,6 @@ static inline {{ real }} efs_protected_log10({{ real }} a)
 {
     const {{ real }} m = fabs{{ sfx }}(a);
     return m < {{ eps }} ? 0.0{{ sfx }} : efs_log10{{ sfx }}(m);
-}
-{%- endif %}
-{%- if has_cbrt && !f32 %}
-
-// The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754 arithmetic so that it
-// gives the same bits everywhere (libm cbrt implementations differ in the last bit).
-static inline double efs_cbrt(double x)
-{
-    const uint32_t b1 = 715094163u;
-    const uint32_t b2 = 696219795u;
-    const double p0 = {{ cbrt_p[0] }};
-    const double p1 = {{ cbrt_p[1] }};
-    const double p2 = {{ cbrt_p[2] }};
-    const double p3 = {{ cbrt_p[3] }};
-    const double p4 = {{ cbrt_p[4] }};
-    uint64_t bits;
-    uint32_t hx;
-    double t, r, s, w;
-    memcpy(&bits, &x, sizeof bits);
-    hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
-    if (hx >= 0x7ff00000u) {
-        return x + x;
-    }
-    if (hx < 0x00100000u) {
-        const double scaled = x * {{ two54 }};
-        memcpy(&bits, &scaled, sizeof bits);
-        hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
-        if (hx == 0u) {
-            return x;
-        }
-        hx = hx / 3u + b2;
-    } else {
-        hx = hx / 3u + b1;
-    }
-    bits = (bits & ((uint64_t)1 << 63)) | ((uint64_t)hx << 32);
-    memcpy(&t, &bits, sizeof t);
-    r = (t * t) * (t / x);
-    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4));
-    memcpy(&bits, &t, sizeof bits);
-    bits = (bits + (uint64_t)0x80000000u) & (uint64_t)0xffffffffc0000000u;
-    memcpy(&t, &bits, sizeof t);
-    s = t * t;
-    r = x / s;
-    w = t + t;
-    r = (r - t) / (w + r);
-    return t + t * r;
 }
 {%- endif %}
 

@@ -98,39 +98,7 @@ def _protected_log10(a: float) -> float:
     m = abs(a)
     return 0.0 if m < {{ eps }} else _log10{{ sfx }}(m)
 {%- endif %}
-{%- if has_cbrt && !f32 %}
 
-
-def _cbrt(x: float) -> float:
-    # The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754 arithmetic so that
-    # it gives the same bits everywhere (libm cbrt implementations differ in the last bit).
-    p0, p1, p2 = {{ cbrt_p[0] }}, {{ cbrt_p[1] }}, {{ cbrt_p[2] }}
-    p3, p4 = {{ cbrt_p[3] }}, {{ cbrt_p[4] }}
-    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
-    hx = (bits >> 32) & 0x7FFFFFFF
-    if hx >= 0x7FF00000:
-        return x + x
-    if hx < 0x00100000:
-        bits = struct.unpack("<Q", struct.pack("<d", x * {{ two54 }}))[0]
-        hx = (bits >> 32) & 0x7FFFFFFF
-        if hx == 0:
-            return x
-        hx = hx // 3 + 696219795
-    else:
-        hx = hx // 3 + 715094163
-    bits = (bits & (1 << 63)) | (hx << 32)
-    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
-    r = (t * t) * (t / x)
-    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4))
-    bits = struct.unpack("<Q", struct.pack("<d", t))[0]
-    bits = (bits + 0x80000000) & 0xFFFFFFFFC0000000
-    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
-    s = t * t
-    r = x / s
-    w = t + t
-    r = (r - t) / (w + r)
-    return t + t * r
-{%- endif %}
 {%- if has_portable %}
 {%- if f32 %}
 {%- include "python/portable_f32.py" %}

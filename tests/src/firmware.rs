@@ -36,15 +36,18 @@
 //! `driver.c` of a failing batch is there to rerun by hand).
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use efs_core::dag::{Dag, NodeId};
 use efs_core::env::Env;
-use efs_core::infix::{hex_bits, hex_bits_f32};
+use efs_core::infix::hex_bits_f32;
 pub use efs_core::ops::Precision;
 use efs_core::ops::{Op, argmax, argmax_f32};
 use efs_core::policy::{FORMAT_VERSION, Head, Policy, ValidPolicy};
+
+use rand::{Rng as _, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use crate::toolchain::{GCC_FLAGS, run};
 
@@ -722,32 +725,30 @@ pub fn assert_lines(what: &str, got: &str, want: &str, batch: &Firmware<'_>) {
 // ---------------------------------------------------------------------------------------
 // Observation rows and the random corpus.
 
-/// A small deterministic generator (xorshift64*).
+/// The corpus's seeded generator: the project's seeded stream (`rand_chacha`), with the few
+/// draws the corpus needs.
 #[derive(Debug, Clone)]
-pub struct Rng(u64);
+pub struct Rng(ChaCha8Rng);
 
 impl Rng {
-    /// Seeded (any seed; zero is mapped to a fixed non-zero state).
+    /// Seeded.
     pub fn new(seed: u64) -> Rng {
-        Rng((seed ^ 0x9e37_79b9_7f4a_7c15) | 1)
+        Rng(ChaCha8Rng::seed_from_u64(seed))
     }
 
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+        self.0.random()
     }
 
     /// Uniform in `0..n`.
     pub fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
+        self.0.random_range(0..n)
     }
 
     /// Uniform in `[0, 1)`.
     pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.random()
     }
 
     /// A standard normal deviate (Box–Muller).
@@ -1199,17 +1200,4 @@ pub fn qemu_version() -> (u32, u32) {
         .unwrap_or("0.0");
     let mut nums = v.split('.').map(|n| n.parse().unwrap_or(0));
     (nums.next().unwrap_or(0), nums.next().unwrap_or(0))
-}
-
-/// A scratch directory for firmware runs under the cargo target directory.
-pub fn scratch(base: &Path, name: &str) -> PathBuf {
-    crate::toolchain::fresh_dir(base, name)
-}
-
-/// Hex of an exact value in `precision` (NaN canonical), for messages.
-pub fn hex(x: f64, precision: Precision) -> String {
-    match precision {
-        Precision::F64 => hex_bits(x),
-        Precision::F32 => hex_bits_f32(x as f32),
-    }
 }

@@ -7,8 +7,9 @@
 //! no globals, re-entrant. Helpers are `static` functions prefixed `efs_`, emitted only when
 //! used; the transcendental ones are transcriptions of `efs_core::ops::portable64` /
 //! `portable32` (templates `c/portable_f64.c`, `c/portable_f32.c`), so the only library calls
-//! are `sqrt`, `fabs`, `fmod` (or their `f` forms) and `memcpy`. A binary32 controller has no
-//! double-precision operation at all.
+//! are `sqrt`, `fabs`, `fmod` (or their `f` forms) and `memcpy` (and `memset`, which some
+//! compilers emit to zero scratch arrays). A binary32 controller has no double-precision
+//! operation at all.
 
 use askama::Template;
 use efs_core::infix::{literal, literal_f32};
@@ -85,14 +86,11 @@ struct SourceTemplate<'a> {
     /// The suffix of literals and library functions: `` or `f`.
     sfx: &'a str,
     f32: bool,
-    has_bits: bool,
     has_portable: bool,
     has_sin: bool,
     has_cos: bool,
     has_exp: bool,
     eps: String,
-    two54: String,
-    cbrt_p: [String; 5],
     has_div: bool,
     has_mod: bool,
     has_max: bool,
@@ -105,26 +103,6 @@ struct SourceTemplate<'a> {
     inputs: Vec<(String, usize)>,
     temps: Vec<Line>,
     scores: Vec<Line>,
-}
-
-/// The polynomial coefficients of the portable cube root (FreeBSD/musl `cbrt`), the same bits
-/// as `efs_core::ops::cbrt` uses.
-pub(crate) const CBRT_COEFFICIENTS: [f64; 5] = [
-    f64::from_bits(0x3ffe03e60f61e692),
-    f64::from_bits(0xbffe28e092f02420),
-    f64::from_bits(0x3ff9f1604a49d6c2),
-    f64::from_bits(0xbfe844cbbee751d9),
-    f64::from_bits(0x3fc2b000d4e4edd7),
-];
-
-/// [`CBRT_COEFFICIENTS`] as literals.
-pub(crate) fn cbrt_coefficients() -> [String; 5] {
-    CBRT_COEFFICIENTS.map(literal)
-}
-
-/// 2^54, the scale the cube root applies to subnormal arguments.
-pub(crate) fn two54() -> String {
-    literal(f64::from_bits(0x4350000000000000))
 }
 
 fn check_header_file(file: &str) -> Result<(), Error> {
@@ -165,7 +143,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
         "",
     );
 
-    let mut reserved: Vec<String> = vec![
+    let reserved: Vec<String> = vec![
         "obs".into(),
         "scores".into(),
         "s".into(),
@@ -178,7 +156,6 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
         format!("{upper}_PRECISION"),
         guard.clone(),
     ];
-    reserved.extend(Helper::ALL.iter().map(|h| format!("efs_{}", h.base_name())));
     let reserved: Vec<&str> = reserved.iter().map(String::as_str).collect();
     let mut namer = Namer::new(Lang::C, &reserved);
     let inputs = input_names(&program, &policy.policy().observations, &mut namer);
@@ -191,8 +168,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
             (Op::Cos, [a]) => format!("efs_cos{sfx}({a})"),
             (Op::Cbrt, [a]) => format!("efs_cbrt{sfx}({a})"),
             _ => {
-                let helper =
-                    Helper::for_op(op, Lang::C).expect("every other operator has a helper");
+                let helper = Helper::for_op(op).expect("every other operator has a helper");
                 format!("efs_{}({})", helper.base_name(), args.join(", "))
             }
         }
@@ -224,7 +200,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
             ),
         })
         .collect();
-    let helpers = Helper::used(&program, Lang::C);
+    let helpers = Helper::used(&program);
     let has = |h: Helper| helpers.contains(&h);
     let portable = Portable::of(&program);
     let source = SourceTemplate {
@@ -235,15 +211,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
         real: if f32 { "float" } else { "double" },
         sfx,
         f32,
-        has_bits: portable.any(),
-        // The f64 cube root is in policy.c itself; everything else is in the fragment.
-        has_portable: portable.sin
-            || portable.cos
-            || portable.exp
-            || portable.ln
-            || portable.log2
-            || portable.log10
-            || (f32 && portable.cbrt),
+        has_portable: portable.any(),
         has_sin: portable.sin,
         has_cos: portable.cos,
         has_exp: portable.exp,
@@ -252,8 +220,6 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
         } else {
             literal(PROTECT_EPS)
         },
-        two54: two54(),
-        cbrt_p: cbrt_coefficients(),
         has_div: has(Helper::Div),
         has_mod: has(Helper::Mod),
         has_max: has(Helper::Max),
@@ -262,7 +228,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
         has_ln: has(Helper::Ln),
         has_log2: has(Helper::Log2),
         has_log10: has(Helper::Log10),
-        has_cbrt: has(Helper::Cbrt),
+        has_cbrt: portable.cbrt,
         inputs: inputs
             .iter()
             .enumerate()

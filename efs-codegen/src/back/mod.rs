@@ -24,11 +24,10 @@ pub(crate) enum Helper {
     Ln,
     Log2,
     Log10,
-    Cbrt,
 }
 
 impl Helper {
-    pub(crate) const ALL: [Helper; 9] = [
+    pub(crate) const ALL: [Helper; 8] = [
         Helper::Div,
         Helper::Mod,
         Helper::Max,
@@ -37,7 +36,6 @@ impl Helper {
         Helper::Ln,
         Helper::Log2,
         Helper::Log10,
-        Helper::Cbrt,
     ];
 
     /// The name before the language's prefix (`efs_` in C, `_` in Python).
@@ -51,14 +49,12 @@ impl Helper {
             Helper::Ln => "protected_ln",
             Helper::Log2 => "protected_log2",
             Helper::Log10 => "protected_log10",
-            Helper::Cbrt => "cbrt",
         }
     }
 
-    /// The helper implementing `op` in `lang`, if it is not written inline or a portable
-    /// function (`sin`, `cos`).
-    pub(crate) fn for_op(op: Op, lang: Lang) -> Option<Helper> {
-        let _ = lang;
+    /// The protected helper implementing `op`, if it is not written inline or a portable
+    /// function (`sin`, `cos`, `cbrt`).
+    pub(crate) fn for_op(op: Op) -> Option<Helper> {
         Some(match op {
             Op::Div => Helper::Div,
             Op::Mod => Helper::Mod,
@@ -68,17 +64,16 @@ impl Helper {
             Op::Ln => Helper::Ln,
             Op::Log2 => Helper::Log2,
             Op::Log10 => Helper::Log10,
-            Op::Cbrt => Helper::Cbrt,
             _ => return None,
         })
     }
 
-    /// The helpers a program needs in `lang`, in a fixed order.
-    pub(crate) fn used(program: &Program, lang: Lang) -> Vec<Helper> {
+    /// The helpers a program needs, in a fixed order (the same in every language).
+    pub(crate) fn used(program: &Program) -> Vec<Helper> {
         let mut used: Vec<Helper> = Op::ALL
             .into_iter()
             .filter(|&op| program.uses(op))
-            .filter_map(|op| Helper::for_op(op, lang))
+            .filter_map(Helper::for_op)
             .collect();
         used.sort_by_key(|h| Helper::ALL.iter().position(|x| x == h));
         used.dedup();
@@ -113,7 +108,8 @@ impl Portable {
         }
     }
 
-    /// Whether any transcendental function is needed (the cube root included).
+    /// Whether any portable function is needed: the fragment is included, with the
+    /// `<stdint.h>`/`<string.h>` its bit manipulation uses.
     pub(crate) fn any(&self) -> bool {
         self.sin || self.cos || self.exp || self.ln || self.log2 || self.log10 || self.cbrt
     }

@@ -22,7 +22,7 @@ use efs_core::infix::literal;
 use efs_core::ops::{Op, PROTECT_EPS, PROTECT_EPS_F32, Precision};
 use efs_core::policy::ValidPolicy;
 
-use super::c::{cbrt_coefficients, ensure_newline, two54};
+use super::c::ensure_newline;
 use super::{Helper, Line, Portable, infix_expr, input_names, rounded, score_expr, temp_name};
 use crate::Lang;
 use crate::lower::Program;
@@ -60,8 +60,6 @@ struct ModuleTemplate<'a> {
     obs_names: String,
     action_names: String,
     eps: String,
-    two54: String,
-    cbrt_p: [String; 5],
     f32: bool,
     sfx: &'a str,
     has_portable: bool,
@@ -132,8 +130,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
             (Op::Cos, [a]) => format!("_cos{sfx}({a})"),
             (Op::Cbrt, [a]) => format!("_cbrt{sfx}({a})"),
             _ => {
-                let helper =
-                    Helper::for_op(op, Lang::Python).expect("every other operator has a helper");
+                let helper = Helper::for_op(op).expect("every other operator has a helper");
                 format!("_{}({})", helper.base_name(), args.join(", "))
             }
         }
@@ -166,7 +163,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         .map(|a| format!("s{a}"))
         .collect::<Vec<_>>()
         .join(", ");
-    let helpers = Helper::used(&program, Lang::Python);
+    let helpers = Helper::used(&program);
     let has = |h: Helper| helpers.contains(&h);
     let portable = Portable::of(&program);
     let module = ModuleTemplate {
@@ -181,8 +178,6 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         } else {
             literal(PROTECT_EPS)
         },
-        two54: two54(),
-        cbrt_p: cbrt_coefficients(),
         f32,
         sfx,
         has_portable: portable.any(),
@@ -197,7 +192,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         has_log10: has(Helper::Log10),
         has_sin: portable.sin,
         has_cos: portable.cos,
-        has_cbrt: has(Helper::Cbrt),
+        has_cbrt: portable.cbrt,
         inputs: inputs
             .iter()
             .enumerate()

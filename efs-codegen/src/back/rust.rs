@@ -127,6 +127,21 @@ fn portable_items(precision: Precision) -> Result<Vec<(String, syn::ItemFn)>, Er
         .collect())
 }
 
+/// The names of every portable function of both precisions, parsed once. They are all
+/// reserved, whether or not a controller needs them, so that observation names never depend
+/// on which operators a policy uses. (Only names are cached: syn's trees are not `Sync`.)
+fn portable_names() -> Result<&'static [String], Error> {
+    static NAMES: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
+    if let Some(names) = NAMES.get() {
+        return Ok(names);
+    }
+    let mut names = Vec::new();
+    for precision in [Precision::F64, Precision::F32] {
+        names.extend(portable_items(precision)?.into_iter().map(|(n, _)| n));
+    }
+    Ok(NAMES.get_or_init(|| names))
+}
+
 /// Every identifier in a token stream, recursively.
 fn idents(tokens: TokenStream, out: &mut BTreeSet<String>) {
     for tt in tokens {
@@ -199,7 +214,7 @@ impl Emitter<'_> {
                     Op::Sub => quote!(#x - #y),
                     Op::Mul => quote!(#x * #y),
                     _ => {
-                        let f = helper_ident(Helper::for_op(op, Lang::Rust).expect("helper"));
+                        let f = helper_ident(Helper::for_op(op).expect("helper"));
                         quote!(#f(#x, #y))
                     }
                 }
@@ -221,7 +236,7 @@ impl Emitter<'_> {
                         quote!(#f(#x))
                     }
                     _ => {
-                        let f = helper_ident(Helper::for_op(op, Lang::Rust).expect("helper"));
+                        let f = helper_ident(Helper::for_op(op).expect("helper"));
                         quote!(#f(#x))
                     }
                 }
@@ -239,7 +254,7 @@ fn helper_tokens(h: Helper, precision: Precision) -> Result<TokenStream, Error> 
         },
         precision,
     )?;
-    let f64 = real_type(precision);
+    let real = real_type(precision);
     let exp = portable_ident("exp", precision);
     let ln = portable_ident("ln", precision);
     let log2 = portable_ident("log2", precision);
@@ -247,64 +262,62 @@ fn helper_tokens(h: Helper, precision: Precision) -> Result<TokenStream, Error> 
     Ok(match h {
         Helper::Div => quote! {
             /// `a` if `|b| < 1e-6`, else `a / b`.
-            fn protected_div(a: #f64, b: #f64) -> #f64 {
-                if #f64::abs(b) < #eps { a } else { a / b }
+            fn protected_div(a: #real, b: #real) -> #real {
+                if #real::abs(b) < #eps { a } else { a / b }
             }
         },
         Helper::Mod => quote! {
             /// The floored remainder of `a` by `d` (as Python's `%`), `d = 1` if `|b| < 1e-6`
             /// else `b`.
-            fn protected_mod(a: #f64, b: #f64) -> #f64 {
-                let d = if #f64::abs(b) < #eps { 1.0 } else { b };
+            fn protected_mod(a: #real, b: #real) -> #real {
+                let d = if #real::abs(b) < #eps { 1.0 } else { b };
                 let r = a % d;
                 if r != 0.0 {
                     if (r < 0.0) != (d < 0.0) { r + d } else { r }
                 } else {
-                    #f64::copysign(0.0, d)
+                    #real::copysign(0.0, d)
                 }
             }
         },
         Helper::Max => quote! {
             /// `b` if `b > a`, else `a` (a NaN in `b` never wins).
-            fn max(a: #f64, b: #f64) -> #f64 {
+            fn max(a: #real, b: #real) -> #real {
                 if b > a { b } else { a }
             }
         },
         Helper::Min => quote! {
             /// `b` if `b < a`, else `a` (a NaN in `b` never wins).
-            fn min(a: #f64, b: #f64) -> #f64 {
+            fn min(a: #real, b: #real) -> #real {
                 if b < a { b } else { a }
             }
         },
         Helper::Logistic => quote! {
             /// `1 / (1 + exp(-a))`.
-            fn logistic(a: #f64) -> #f64 {
+            fn logistic(a: #real) -> #real {
                 1.0 / (1.0 + #exp(-a))
             }
         },
         Helper::Ln => quote! {
             /// `0` if `|a| < 1e-6`, else `ln |a|`.
-            fn protected_ln(a: #f64) -> #f64 {
-                let m = #f64::abs(a);
+            fn protected_ln(a: #real) -> #real {
+                let m = #real::abs(a);
                 if m < #eps { 0.0 } else { #ln(m) }
             }
         },
         Helper::Log2 => quote! {
             /// `0` if `|a| < 1e-6`, else `log2 |a|`.
-            fn protected_log2(a: #f64) -> #f64 {
-                let m = #f64::abs(a);
+            fn protected_log2(a: #real) -> #real {
+                let m = #real::abs(a);
                 if m < #eps { 0.0 } else { #log2(m) }
             }
         },
         Helper::Log10 => quote! {
             /// `0` if `|a| < 1e-6`, else `log10 |a|`.
-            fn protected_log10(a: #f64) -> #f64 {
-                let m = #f64::abs(a);
+            fn protected_log10(a: #real) -> #real {
+                let m = #real::abs(a);
                 if m < #eps { 0.0 } else { #log10(m) }
             }
         },
-        // The portable `cbrt`/`cbrtf` is pasted with the other portable functions.
-        Helper::Cbrt => TokenStream::new(),
     })
 }
 
@@ -320,13 +333,6 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
     let real = real_type(precision);
     let program = Program::lower_with(policy, precision);
     let items = portable_items(precision)?;
-    // Every portable function's name is taken, whether or not this controller needs it,
-    // so that observation names never depend on which operators a policy uses.
-    let item_names: Vec<String> = portable_items(Precision::F64)?
-        .into_iter()
-        .chain(portable_items(Precision::F32)?)
-        .map(|(n, _)| n)
-        .collect();
     let mut reserved = vec![
         "obs",
         "scores",
@@ -338,7 +344,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         "n_actions",
     ];
     reserved.extend(Helper::ALL.iter().map(|h| h.base_name()));
-    reserved.extend(item_names.iter().map(String::as_str));
+    reserved.extend(portable_names()?.iter().map(String::as_str));
     let mut namer = Namer::new(Lang::Rust, &reserved);
     let inputs = input_names(&program, &meta.observations, &mut namer);
     let em = Emitter {
@@ -376,7 +382,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         body.extend(quote!(let #name = #sum;));
         score_names.push(name);
     }
-    let helpers = Helper::used(&program, Lang::Rust)
+    let helpers = Helper::used(&program)
         .into_iter()
         .map(|h| helper_tokens(h, precision))
         .collect::<Result<Vec<_>, _>>()?;

@@ -687,6 +687,52 @@ static double efs_log10(double x)
     return val_lo + w;
 }
 
+// Portable binary64 real cube root: a transcription of efs-core/src/ops/portable64.rs (the
+// source of truth), the FreeBSD/musl algorithm (s_cbrt.c, Copyright (C) 1993 by Sun
+// Microsystems, Inc.; permission to use, copy, modify, and distribute this software is freely
+// granted, provided that this notice is preserved), in plain IEEE-754 arithmetic.
+static double efs_cbrt(double x)
+{
+    const uint32_t b1 = 715094163u;
+    const uint32_t b2 = 696219795u;
+    const double p0 = 0x1.e03e60f61e692p+0;
+    const double p1 = -0x1.e28e092f02420p+0;
+    const double p2 = 0x1.9f1604a49d6c2p+0;
+    const double p3 = -0x1.844cbbee751d9p-1;
+    const double p4 = 0x1.2b000d4e4edd7p-3;
+    uint64_t bits;
+    uint32_t hx;
+    double t, r, s, w;
+    memcpy(&bits, &x, sizeof bits);
+    hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
+    if (hx >= 0x7ff00000u) {
+        return x + x;
+    }
+    if (hx < 0x00100000u) {
+        const double scaled = x * 0x1p54;
+        memcpy(&bits, &scaled, sizeof bits);
+        hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
+        if (hx == 0u) {
+            return x;
+        }
+        hx = hx / 3u + b2;
+    } else {
+        hx = hx / 3u + b1;
+    }
+    bits = (bits & ((uint64_t)1 << 63)) | ((uint64_t)hx << 32);
+    memcpy(&t, &bits, sizeof t);
+    r = (t * t) * (t / x);
+    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4));
+    memcpy(&bits, &t, sizeof bits);
+    bits = (bits + (uint64_t)0x80000000u) & (uint64_t)0xffffffffc0000000u;
+    memcpy(&t, &bits, sizeof t);
+    s = t * t;
+    r = x / s;
+    w = t + t;
+    r = (r - t) / (w + r);
+    return t + t * r;
+}
+
 // a if |b| < 1e-6 else a / b
 static inline double efs_protected_div(double a, double b)
 {
@@ -746,50 +792,6 @@ static inline double efs_protected_log10(double a)
 {
     const double m = fabs(a);
     return m < 1e-6 ? 0.0 : efs_log10(m);
-}
-
-// The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754 arithmetic so that it
-// gives the same bits everywhere (libm cbrt implementations differ in the last bit).
-static inline double efs_cbrt(double x)
-{
-    const uint32_t b1 = 715094163u;
-    const uint32_t b2 = 696219795u;
-    const double p0 = 1.87595182427177;
-    const double p1 = -1.8849797954337717;
-    const double p2 = 1.6214297201053545;
-    const double p3 = -0.758397934778766;
-    const double p4 = 0.14599619288661245;
-    uint64_t bits;
-    uint32_t hx;
-    double t, r, s, w;
-    memcpy(&bits, &x, sizeof bits);
-    hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
-    if (hx >= 0x7ff00000u) {
-        return x + x;
-    }
-    if (hx < 0x00100000u) {
-        const double scaled = x * 1.8014398509481984e16;
-        memcpy(&bits, &scaled, sizeof bits);
-        hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
-        if (hx == 0u) {
-            return x;
-        }
-        hx = hx / 3u + b2;
-    } else {
-        hx = hx / 3u + b1;
-    }
-    bits = (bits & ((uint64_t)1 << 63)) | ((uint64_t)hx << 32);
-    memcpy(&t, &bits, sizeof t);
-    r = (t * t) * (t / x);
-    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4));
-    memcpy(&bits, &t, sizeof bits);
-    bits = (bits + (uint64_t)0x80000000u) & (uint64_t)0xffffffffc0000000u;
-    memcpy(&t, &bits, sizeof t);
-    s = t * t;
-    r = x / s;
-    w = t + t;
-    r = (r - t) / (w + r);
-    return t + t * r;
 }
 
 void all_ops_scores(const double obs[ALL_OPS_N_OBS], double scores[ALL_OPS_N_ACTIONS])

@@ -102,7 +102,7 @@ void keywords_scores(const double obs[KEYWORDS_N_OBS], double scores[KEYWORDS_N_
     const double float_ = obs[14];
     const double math = obs[15];
     const double act = obs[16];
-    const double efs_max_ = obs[17];
+    const double vefs_max = obs[17];
     const double Self = obs[18];
 
     // int + class
@@ -122,7 +122,7 @@ void keywords_scores(const double obs[KEYWORDS_N_OBS], double scores[KEYWORDS_N_
     const double t8 = float_ + math;
     // min(errno, float + math)
     const double t9 = efs_min(errno_, t8);
-    const double t10 = efs_max_ * Self;
+    const double t10 = vefs_max * Self;
     // act - efs_max * Self
     const double t11 = act - t10;
 

@@ -88,37 +88,6 @@ def _protected_log10(a: float) -> float:
     return 0.0 if m < 1e-6 else _log10(m)
 
 
-def _cbrt(x: float) -> float:
-    # The real cube root by the FreeBSD/musl algorithm, in plain IEEE-754 arithmetic so that
-    # it gives the same bits everywhere (libm cbrt implementations differ in the last bit).
-    p0, p1, p2 = 1.87595182427177, -1.8849797954337717, 1.6214297201053545
-    p3, p4 = -0.758397934778766, 0.14599619288661245
-    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
-    hx = (bits >> 32) & 0x7FFFFFFF
-    if hx >= 0x7FF00000:
-        return x + x
-    if hx < 0x00100000:
-        bits = struct.unpack("<Q", struct.pack("<d", x * 1.8014398509481984e16))[0]
-        hx = (bits >> 32) & 0x7FFFFFFF
-        if hx == 0:
-            return x
-        hx = hx // 3 + 696219795
-    else:
-        hx = hx // 3 + 715094163
-    bits = (bits & (1 << 63)) | (hx << 32)
-    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
-    r = (t * t) * (t / x)
-    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4))
-    bits = struct.unpack("<Q", struct.pack("<d", t))[0]
-    bits = (bits + 0x80000000) & 0xFFFFFFFFC0000000
-    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
-    s = t * t
-    r = x / s
-    w = t + t
-    r = (r - t) / (w + r)
-    return t + t * r
-
-
 # Portable binary64 sine and cosine: a transcription of efs-core/src/ops/portable64.rs (the
 # source of truth), which follows Sun fdlibm / FreeBSD msun (s_sin.c, s_cos.c, e_rem_pio2.c,
 # k_rem_pio2.c, k_sin.c, k_cos.c). Copyright (C) 1993 by Sun Microsystems, Inc. All rights
@@ -587,6 +556,38 @@ def _log10(x: float) -> float:
     w = y2 + val_hi
     val_lo += (y2 - w) + val_hi
     return val_lo + w
+
+
+def _cbrt(x: float) -> float:
+    # Portable binary64 real cube root: a transcription of efs-core/src/ops/portable64.rs,
+    # the FreeBSD/musl algorithm (s_cbrt.c, Copyright (C) 1993 by Sun Microsystems, Inc.;
+    # freely distributable provided this notice is preserved), in plain IEEE-754 arithmetic.
+    p0, p1, p2 = 1.87595182427177, -1.8849797954337717, 1.6214297201053545
+    p3, p4 = -0.758397934778766, 0.14599619288661245
+    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
+    hx = (bits >> 32) & 0x7FFFFFFF
+    if hx >= 0x7FF00000:
+        return x + x
+    if hx < 0x00100000:
+        bits = struct.unpack("<Q", struct.pack("<d", x * 1.8014398509481984e+16))[0]
+        hx = (bits >> 32) & 0x7FFFFFFF
+        if hx == 0:
+            return x
+        hx = hx // 3 + 696219795
+    else:
+        hx = hx // 3 + 715094163
+    bits = (bits & (1 << 63)) | (hx << 32)
+    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
+    r = (t * t) * (t / x)
+    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4))
+    bits = struct.unpack("<Q", struct.pack("<d", t))[0]
+    bits = (bits + 0x80000000) & 0xFFFFFFFFC0000000
+    t = struct.unpack("<d", struct.pack("<Q", bits))[0]
+    s = t * t
+    r = x / s
+    w = t + t
+    r = (r - t) / (w + r)
+    return t + t * r
 
 
 def scores(obs) -> list[float]:

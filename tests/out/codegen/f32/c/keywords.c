@@ -103,7 +103,7 @@ void keywords_scores(const float obs[KEYWORDS_N_OBS], float scores[KEYWORDS_N_AC
     const float float_ = obs[14];
     const float math = obs[15];
     const float act = obs[16];
-    const float efs_max_ = obs[17];
+    const float vefs_max = obs[17];
     const float Self = obs[18];
 
     // int + class
@@ -123,7 +123,7 @@ void keywords_scores(const float obs[KEYWORDS_N_OBS], float scores[KEYWORDS_N_AC
     const float t8 = float_ + math;
     // min(errno, float + math)
     const float t9 = efs_min(errno_, t8);
-    const float t10 = efs_max_ * Self;
+    const float t10 = vefs_max * Self;
     // act - efs_max * Self
     const float t11 = act - t10;
 
