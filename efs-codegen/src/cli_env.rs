@@ -220,7 +220,7 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
                 chunked(&make_env, &p, a.episodes, a.seed, a.json)?,
             ),
             None => {
-                let p = efs_core::policy::load_policy(Path::new(name))?;
+                let p = efs_core::dataset::load_policy(Path::new(name))?;
                 if p.policy().env != env_id {
                     bail!(
                         "{name} is a policy for `{}`, not `{env_id}`",

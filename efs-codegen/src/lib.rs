@@ -6,7 +6,7 @@
 //!                                 \-back::python-> policy.py           (askama templates)
 //! ```
 //!
-//! Backends take a [`ValidPolicy`](efs_core::policy::ValidPolicy), the proof that the policy
+//! Backends take a [`ValidPolicy`](efs_ir::policy::ValidPolicy), the proof that the policy
 //! passed validation, so they never re-check it. [`lower::Program`] fixes *what* is computed
 //! and in which order (shared nodes once, dead nodes dropped, temporaries renumbered); each
 //! backend only decides the spelling, with a [`namer::Namer`] for safe identifiers and
@@ -14,7 +14,7 @@
 //! policy gives the same bytes on every machine.
 //!
 //! ```
-//! use efs_core::policy::PolicyBuilder;
+//! use efs_ir::policy::PolicyBuilder;
 //! use efs_codegen::{Lang, generate};
 //!
 //! let mut b = PolicyBuilder::new("cartpole", &["x", "x_dot", "theta", "theta_dot"], &["left", "right"]);
@@ -31,10 +31,11 @@
 use std::fmt;
 use std::str::FromStr;
 
-use efs_core::ops::Precision;
-use efs_core::policy::ValidPolicy;
+use efs_ir::ops::Precision;
+use efs_ir::policy::ValidPolicy;
 
 pub mod back;
+#[cfg(feature = "cli")]
 pub mod figures;
 pub mod lower;
 pub mod namer;
@@ -191,7 +192,7 @@ pub fn generate_with(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use efs_core::policy::PolicyBuilder;
+    use efs_ir::policy::PolicyBuilder;
 
     fn policy(formulas: &[&str]) -> ValidPolicy {
         let mut b = PolicyBuilder::new("demo-env", &["a", "b"], &["left", "right"]);

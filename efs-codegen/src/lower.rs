@@ -18,9 +18,9 @@
 //! Lowering knows nothing about any target language: it decides *what* is computed and in
 //! which order; the backends decide only how it is spelled.
 
-use efs_core::dag::{Node, NodeId};
-use efs_core::ops::{Op, Precision};
-use efs_core::policy::ValidPolicy;
+use efs_ir::dag::{Node, NodeId};
+use efs_ir::ops::{Op, Precision};
+use efs_ir::policy::ValidPolicy;
 
 /// An operand: an observation component, a constant, or an earlier temporary.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -308,7 +308,7 @@ impl Program {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use efs_core::policy::PolicyBuilder;
+    use efs_ir::policy::PolicyBuilder;
 
     fn policy() -> ValidPolicy {
         let mut b = PolicyBuilder::new("none", &["a", "b"], &["left", "right"]);

@@ -7,8 +7,9 @@ use std::process::ExitCode;
 use anyhow::{Context as _, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use efs_codegen::Lang;
+use efs_core::dataset::load_policy;
 use efs_core::ops::Precision;
-use efs_core::policy::{ValidPolicy, load_policy};
+use efs_core::policy::ValidPolicy;
 
 mod cli_derive;
 mod cli_env;

@@ -2,7 +2,7 @@
 //!
 //! A policy file is untrusted input. Only three kinds of text from it reach generated code:
 //! names (validated ASCII identifiers, passed through the [`Namer`](crate::namer::Namer) where
-//! they become code), numbers (printed by [`efs_core::infix::literal`]) and free-form
+//! they become code), numbers (printed by [`efs_ir::infix::literal`]) and free-form
 //! provenance strings (note, teacher, dataset digest, tool version), which appear **only** in
 //! line comments (`//` in C and Rust, `#` in Python) and only through [`quoted`]:
 //!
@@ -20,9 +20,9 @@
 
 use std::fmt::Write as _;
 
-use efs_core::infix::literal;
-use efs_core::ops::Precision;
-use efs_core::policy::ValidPolicy;
+use efs_ir::infix::literal;
+use efs_ir::ops::Precision;
+use efs_ir::policy::ValidPolicy;
 
 /// Longest free-form provenance string shown (in characters of the escaped form).
 pub const MAX_QUOTED: usize = 200;

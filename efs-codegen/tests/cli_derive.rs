@@ -79,7 +79,7 @@ fn derive_from_permuted_labels_with_an_action_map() {
         text.contains(r#""action_map": "0:2,1:0,2:1""#),
         "the provenance lacks the map:\n{text}"
     );
-    let policy = efs_core::policy::load_policy(&out.join("policy.json")).unwrap();
+    let policy = efs_core::dataset::load_policy(&out.join("policy.json")).unwrap();
     assert_eq!(
         policy.policy().provenance.action_map.as_deref(),
         Some("0:2,1:0,2:1")
@@ -153,7 +153,7 @@ fn a_policy_with_a_bad_action_map_is_refused() {
     let path = out.join("policy.json");
     let text = std::fs::read_to_string(&path).unwrap();
     assert!(!text.contains("action_map"), "{text}");
-    let policy = efs_core::policy::load_policy(&path).unwrap();
+    let policy = efs_core::dataset::load_policy(&path).unwrap();
     assert_eq!(policy.act(&[-0.5, 0.05]), LABEL[2] as usize);
     let edited = text.replace(
         r#""provenance": {"#,
@@ -161,7 +161,7 @@ fn a_policy_with_a_bad_action_map_is_refused() {
     "action_map": "0:7","#,
     );
     std::fs::write(&path, edited).unwrap();
-    let e = efs_core::policy::load_policy(&path)
+    let e = efs_core::dataset::load_policy(&path)
         .unwrap_err()
         .to_string();
     assert!(
@@ -403,7 +403,7 @@ fn derive_within_an_operator_set_and_the_binary32_controller() {
         assert!(allowed.contains(&name.as_str()), "{name} is not allowed");
     }
     assert_eq!(v["allowed_operators"], serde_json::json!(allowed));
-    let policy = efs_core::policy::load_policy(&out.join("policy.json")).unwrap();
+    let policy = efs_core::dataset::load_policy(&out.join("policy.json")).unwrap();
     assert_eq!(
         policy.policy().provenance.note.as_deref(),
         Some("operators restricted to add,sub,mul,max,min,neg,abs (derive --operators)")

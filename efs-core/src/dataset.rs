@@ -23,6 +23,7 @@
 
 use std::path::Path;
 
+use efs_ir::policy::{PolicyFileError, ValidPolicy};
 use sha2::{Digest as _, Sha256};
 
 pub use crate::data::DataError;
@@ -35,6 +36,26 @@ use crate::data::parse_cell;
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ActionMap {
     pairs: Vec<(i64, u32)>,
+}
+
+/// Reads and validates a policy file, like [`efs_ir::policy::load_policy`], and also checks
+/// the data handling recorded in its provenance: the action map must parse and name only
+/// the policy's actions. The tools that read policies use this; the code generator alone
+/// (which never reads provenance) does not need it.
+pub fn load_policy(path: &Path) -> Result<ValidPolicy, PolicyFileError> {
+    let policy = efs_ir::policy::load_policy(path)?;
+    check_provenance(&policy).map_err(|message| PolicyFileError::new(path, message))?;
+    Ok(policy)
+}
+
+/// Checks a policy's provenance action map (see [`load_policy`]).
+pub fn check_provenance(policy: &ValidPolicy) -> Result<(), String> {
+    if let Some(text) = &policy.policy().provenance.action_map {
+        ActionMap::parse(text, policy.policy().actions.len()).map_err(|message| {
+            format!("invalid policy: provenance action_map {text:?}: {message}")
+        })?;
+    }
+    Ok(())
 }
 
 impl ActionMap {

@@ -5,16 +5,16 @@
 //! `"f32"`), `void NAME_scores(const double obs[UPPER_N_OBS], double scores[UPPER_N_ACTIONS])`
 //! and `int NAME_act(const double obs[UPPER_N_OBS])` (`float` throughout in binary32). No heap,
 //! no globals, re-entrant. Helpers are `static` functions prefixed `efs_`, emitted only when
-//! used; the transcendental ones are transcriptions of `efs_core::ops::portable64` /
+//! used; the transcendental ones are transcriptions of `efs_ir::ops::portable64` /
 //! `portable32` (templates `c/portable_f64.c`, `c/portable_f32.c`), so the only library calls
 //! are `sqrt`, `fabs`, `fmod` (or their `f` forms) and `memcpy` (and `memset`, which some
 //! compilers emit to zero scratch arrays). A binary32 controller has no double-precision
 //! operation at all.
 
 use askama::Template;
-use efs_core::infix::{literal, literal_f32};
-use efs_core::ops::{Op, PROTECT_EPS, PROTECT_EPS_F32, Precision};
-use efs_core::policy::ValidPolicy;
+use efs_ir::infix::{literal, literal_f32};
+use efs_ir::ops::{Op, PROTECT_EPS, PROTECT_EPS_F32, Precision};
+use efs_ir::policy::ValidPolicy;
 
 use super::{Helper, Line, Portable, infix_expr, input_names, score_expr, temp_name};
 use crate::Lang;

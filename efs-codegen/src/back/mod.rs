@@ -6,8 +6,8 @@ pub mod c;
 pub mod python;
 pub mod rust;
 
-use efs_core::infix::{literal, literal_f32};
-use efs_core::ops::{Op, Precision};
+use efs_ir::infix::{literal, literal_f32};
+use efs_ir::ops::{Op, Precision};
 
 use crate::Lang;
 use crate::lower::{Inst, Program, Score, Value};
@@ -81,7 +81,7 @@ impl Helper {
     }
 }
 
-/// Which portable functions (`efs_core::ops::portable64` / `portable32`, transcribed in each
+/// Which portable functions (`efs_ir::ops::portable64` / `portable32`, transcribed in each
 /// language) a program needs: the template gates `has_sin`, ... of the portable fragments.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Portable {

@@ -5,7 +5,7 @@
 //! program it reads CSV observation rows from stdin and prints what `efs-codegen eval
 //! --exact` prints, so the file can be checked against the interpreter with no glue.
 //!
-//! The transcendental operators are transcriptions of `efs_core::ops::portable64` /
+//! The transcendental operators are transcriptions of `efs_ir::ops::portable64` /
 //! `portable32` in pure floats (templates `python/portable_f64.py`, `portable_f32.py`), not
 //! `math`'s, so the module gives the interpreter's bits on any platform; `%` is already the
 //! floored remainder the policy format specifies. Observations are converted with `float()`
@@ -18,9 +18,9 @@
 //! then to binary32 never differs from rounding once (double rounding is innocuous).
 
 use askama::Template;
-use efs_core::infix::literal;
-use efs_core::ops::{Op, PROTECT_EPS, PROTECT_EPS_F32, Precision};
-use efs_core::policy::ValidPolicy;
+use efs_ir::infix::literal;
+use efs_ir::ops::{Op, PROTECT_EPS, PROTECT_EPS_F32, Precision};
+use efs_ir::policy::ValidPolicy;
 
 use super::c::ensure_newline;
 use super::{Helper, Line, Portable, infix_expr, input_names, rounded, score_expr, temp_name};

@@ -9,7 +9,7 @@
 //! `#![deny(warnings)]` and clippy's defaults.
 //!
 //! The transcendental functions and `sqrt` are pasted from the interpreter's own source,
-//! `efs_core::ops::portable64` / `portable32` (parsed with `syn`, with every function they
+//! `efs_ir::ops::portable64` / `portable32` (parsed with `syn`, with every function they
 //! call), so the controller runs the interpreter's code and needs only `core`: it compiles
 //! in a `#![no_std]` crate.
 //!
@@ -19,9 +19,9 @@
 use std::collections::BTreeSet;
 use std::str::FromStr;
 
-use efs_core::infix::{literal, literal_f32};
-use efs_core::ops::{Op, PORTABLE32_SOURCE, PORTABLE64_SOURCE, PROTECT_EPS, Precision};
-use efs_core::policy::ValidPolicy;
+use efs_ir::infix::{literal, literal_f32};
+use efs_ir::ops::{Op, PORTABLE32_SOURCE, PORTABLE64_SOURCE, PROTECT_EPS, Precision};
+use efs_ir::policy::ValidPolicy;
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
@@ -250,7 +250,7 @@ fn helper_tokens(h: Helper, precision: Precision) -> Result<TokenStream, Error> 
     let eps = float_in(
         match precision {
             Precision::F64 => PROTECT_EPS,
-            Precision::F32 => f64::from(efs_core::ops::PROTECT_EPS_F32),
+            Precision::F32 => f64::from(efs_ir::ops::PROTECT_EPS_F32),
         },
         precision,
     )?;

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use efs_core::policy::parse_policy;
+use efs_ir::policy::parse_policy;
 use proptest::prelude::*;
 use serde_json::Value;
 

@@ -79,8 +79,9 @@ pub struct Provenance {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dataset_digest: Option<String>,
     /// The translation of the dataset's action labels into the policy's actions
-    /// (`label:action,...`, as [`crate::dataset::ActionMap::to_spec`] spells it), when the
-    /// data numbered its actions differently.
+    /// (`label:action,...`, as efs-core's `dataset::ActionMap::to_spec` spells it), when the
+    /// data numbered its actions differently. The IR does not read it (it is data handling):
+    /// `efs_core::dataset::load_policy` checks it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub action_map: Option<String>,
     /// Mean return over the evaluation episodes.
@@ -224,14 +225,6 @@ pub enum PolicyError {
         /// The limit.
         limit: u64,
     },
-    /// The provenance's action map does not parse or names an action the policy lacks.
-    #[error("provenance action_map {text:?}: {message}")]
-    BadActionMap {
-        /// The recorded text.
-        text: String,
-        /// What is wrong with it.
-        message: String,
-    },
 }
 
 /// An error reading or writing a policy file: always names the file.
@@ -245,7 +238,8 @@ pub struct PolicyFileError {
 }
 
 impl PolicyFileError {
-    fn new(path: &Path, message: impl Into<String>) -> PolicyFileError {
+    /// An error about the file at `path`.
+    pub fn new(path: &Path, message: impl Into<String>) -> PolicyFileError {
         PolicyFileError {
             path: path.display().to_string(),
             message: message.into(),
@@ -450,14 +444,6 @@ impl Policy {
         }
         if let Some(r) = self.provenance.reward {
             finite(r, || format!("provenance reward {r}"))?;
-        }
-        if let Some(text) = &self.provenance.action_map {
-            crate::dataset::ActionMap::parse(text, self.actions.len()).map_err(|message| {
-                PolicyError::BadActionMap {
-                    text: text.clone(),
-                    message,
-                }
-            })?;
         }
         let heads: Vec<Vec<(NodeId, f64)>> = self
             .heads

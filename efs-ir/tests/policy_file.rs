@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use efs_core::policy::{Policy, parse_policy};
+use efs_ir::policy::{Policy, parse_policy};
 use serde_json::{Value, json};
 
 const BASE: &str = r#"{
@@ -265,7 +265,7 @@ fn non_finite_numbers() {
     );
     // ...and policies built in code are checked by validation.
     let mut p: Policy = serde_json::from_str(BASE).unwrap();
-    p.nodes[3] = efs_core::dag::Node::Const(f64::INFINITY);
+    p.nodes[3] = efs_ir::dag::Node::Const(f64::INFINITY);
     assert_eq!(
         p.clone().validate().unwrap_err().to_string(),
         "node 3: constant inf is not a finite number"
@@ -387,7 +387,7 @@ fn too_deep_or_too_large() {
 
 #[test]
 fn missing_file_and_bad_utf8() {
-    let e = efs_core::policy::load_policy(Path::new("/nonexistent/p.json"))
+    let e = efs_ir::policy::load_policy(Path::new("/nonexistent/p.json"))
         .unwrap_err()
         .to_string();
     assert!(e.starts_with("/nonexistent/p.json: cannot read:"), "{e}");
@@ -395,7 +395,7 @@ fn missing_file_and_bad_utf8() {
     std::fs::create_dir_all(&dir).unwrap();
     let p = dir.join("p.json");
     std::fs::write(&p, b"{\"env\": \"\xff\"}").unwrap();
-    let e = efs_core::policy::load_policy(&p).unwrap_err().to_string();
+    let e = efs_ir::policy::load_policy(&p).unwrap_err().to_string();
     assert!(e.ends_with("p.json: not UTF-8 text (byte 9)"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,13 +1,13 @@
 //! Batch evaluation throughput: node evaluations per second on 100 000 rows.
 //!
-//! `cargo bench -p efs-core --bench eval` — each benchmark evaluates a DAG of 64 operator
+//! `cargo bench -p efs-ir --bench eval` — each benchmark evaluates a DAG of 64 operator
 //! nodes over 100 000 rows; criterion reports the time per DAG evaluation, and the throughput
 //! line gives node evaluations per second (64 × 100 000 per iteration).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use efs_core::dag::{Dag, NodeId};
-use efs_core::eval::Batch;
-use efs_core::ops::Op;
+use efs_ir::dag::{Dag, NodeId};
+use efs_ir::eval::Batch;
+use efs_ir::ops::Op;
 
 const ROWS: usize = 100_000;
 const NODES: usize = 64;
@@ -74,7 +74,7 @@ fn bench(c: &mut Criterion) {
         let mut i = 0;
         b.iter(|| {
             i = (i + 1) % ROWS;
-            efs_core::eval::eval_row(&d, &[cols[0][i], cols[1][i]], &mut values);
+            efs_ir::eval::eval_row(&d, &[cols[0][i], cols[1][i]], &mut values);
             values[NODES + 1]
         })
     });
