@@ -13,9 +13,8 @@ use efs_core::policy::ValidPolicy;
 
 mod cli_derive;
 mod cli_env;
-mod cli_reproduce;
 mod cli_teach;
-mod reproduce_report;
+mod reproduce;
 
 /// Turn a black-box RL agent into a small, readable controller.
 ///
@@ -76,7 +75,7 @@ enum Command {
     /// Reproduce the paper's comparison: EFS, GP, linear regression, decision tree, KNN and
     /// the teacher over independent runs per environment; REPORT.md with Tables 3–8 beside
     /// the paper's, and SVG figures.
-    Reproduce(cli_reproduce::ReproduceArgs),
+    Reproduce(reproduce::ReproduceArgs),
     /// Compile a policy into a standalone controller in C, Rust or Python.
     ///
     /// C writes a header and a source (`STEM.h`, `STEM.c`); `--lang all` writes `STEM.rs`,
@@ -208,7 +207,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Reproduce(args) => {
             let line: Vec<String> = std::env::args().skip(1).collect();
-            cli_reproduce::run(&args, &format!("efs-codegen {}", line.join(" ")))
+            reproduce::run(&args, &format!("efs-codegen {}", line.join(" ")))
         }
     }
 }

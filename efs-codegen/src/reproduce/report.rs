@@ -9,10 +9,7 @@ use anyhow::{Context as _, Result};
 use efs_core::efs::derive::DeriveConfig;
 use efs_core::stats::{Mark, mark, ranksums};
 
-use crate::cli_reproduce::{
-    DAGGER, ENVS, METHODS, RESTARTED_EFS, RESTARTS, RunResult, Settings, method_name,
-    search_seconds,
-};
+use super::model::{DAGGER, ENVS, Method, MethodRun, RESTARTED_EFS, RESTARTS, RunResult, Settings};
 
 /// What the report says about the invocation.
 #[derive(Debug, Clone)]
@@ -25,15 +22,18 @@ pub struct Context {
     pub seconds: f64,
 }
 
-/// The paper's Table 3, per method key, in the column order of [`ENVS`].
-fn paper_table3(key: &str) -> Option<[f64; 4]> {
-    Some(match key {
-        "efs" => [982.642, -81.572, -105.054, -1994.72],
-        "gp" => [376.405, -525.27, -143.467, -2175.653],
-        "linear" => [844.786, -784.058, -188.665, -2097.91],
-        "tree" => [238.14, -87.955, -106.909, -2107.087],
-        "knn" => [286.465, -89.584, -107.191, -2107.951],
-        "network" => [303.455, -88.81, -106.606, -2103.837],
+/// The runs per environment id.
+type ByEnv = BTreeMap<String, Vec<RunResult>>;
+
+/// The paper's Table 3, per method, in the column order of [`ENVS`].
+fn paper_table3(m: Method) -> Option<[f64; 4]> {
+    Some(match m {
+        Method::Efs => [982.642, -81.572, -105.054, -1994.72],
+        Method::Gp => [376.405, -525.27, -143.467, -2175.653],
+        Method::Linear => [844.786, -784.058, -188.665, -2097.91],
+        Method::Tree => [238.14, -87.955, -106.909, -2107.087],
+        Method::Knn => [286.465, -89.584, -107.191, -2107.951],
+        Method::Network => [303.455, -88.81, -106.606, -2103.837],
         _ => return None,
     })
 }
@@ -95,19 +95,15 @@ fn std(v: &[f64]) -> f64 {
     (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
 }
 
-fn rewards(runs: &[RunResult], key: &str) -> Vec<f64> {
+fn rewards(runs: &[RunResult], m: Method) -> Vec<f64> {
     runs.iter()
-        .filter_map(|r| r.methods.get(key).map(|m| m.reward))
+        .filter_map(|r| r.method(m).map(|m| m.reward))
         .collect()
 }
 
-fn field(
-    runs: &[RunResult],
-    key: &str,
-    f: impl Fn(&crate::cli_reproduce::MethodRun) -> Option<f64>,
-) -> Vec<f64> {
+fn field(runs: &[RunResult], m: Method, f: impl Fn(&MethodRun) -> Option<f64>) -> Vec<f64> {
     runs.iter()
-        .filter_map(|r| r.methods.get(key).and_then(&f))
+        .filter_map(|r| r.method(m).and_then(&f))
         .collect()
 }
 
@@ -133,6 +129,23 @@ fn num(x: f64) -> String {
     }
 }
 
+/// A table's header and rule: the leading columns `first`, then one column per
+/// environment, followed by the paper's if `paper`.
+fn table_head(first: &[&str], envs: &[&str], paper: bool) -> String {
+    let mut header = format!("| {} |", first.join(" | "));
+    let mut rule = "|".to_owned() + &"---|".repeat(first.len());
+    for e in envs {
+        if paper {
+            let _ = write!(header, " {} | paper |", title(e));
+            rule.push_str("---|---|");
+        } else {
+            let _ = write!(header, " {} |", title(e));
+            rule.push_str("---|");
+        }
+    }
+    format!("{header}\n{rule}")
+}
+
 /// The files the figures were written to, relative to the output directory, per env.
 #[derive(Debug, Default)]
 pub struct Figures {
@@ -141,8 +154,7 @@ pub struct Figures {
 }
 
 /// Draws the figures into `<out>/figures/`.
-pub fn figures(out: &Path, by_env: &BTreeMap<String, Vec<RunResult>>) -> Result<Figures> {
-    use efs_codegen::figures::{LineChartOptions, Series, box_plot, line_chart};
+pub fn figures(out: &Path, by_env: &ByEnv) -> Result<Figures> {
     let dir = out.join("figures");
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut figs = Figures::default();
@@ -150,122 +162,157 @@ pub fn figures(out: &Path, by_env: &BTreeMap<String, Vec<RunResult>>) -> Result<
         let Some(runs) = by_env.get(env) else {
             continue;
         };
-        let t = title(env);
-        let groups: Vec<(String, Vec<f64>)> = METHODS
-            .iter()
-            .map(|(k, name)| (name.to_string(), rewards(runs, k)))
-            .chain(std::iter::once((
-                "EFS (all operators)".to_owned(),
-                rewards(runs, "efs_all_ops"),
-            )))
-            .collect();
-        let f7 = format!("figures/fig7-rewards-{env}.svg");
-        box_plot(
-            &out.join(&f7),
-            &format!("{t}: mean return per run ({} runs)", runs.len()),
-            "mean return over the evaluation episodes",
-            &groups,
-        )?;
-        // Fig. 10: mean reward per k over runs.
-        let k_max = runs.iter().map(|r| r.levels.len()).max().unwrap_or(0);
-        let mut pts = Vec::new();
-        let mut band = Vec::new();
-        for k in 0..k_max {
-            let v: Vec<f64> = runs
-                .iter()
-                .filter_map(|r| r.levels.get(k).map(|l| l.reward))
-                .filter(|x| x.is_finite())
-                .collect();
-            if v.is_empty() {
-                continue;
-            }
-            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            pts.push((k as f64, mean(&v)));
-            band.push((k as f64, lo, hi));
-        }
-        let paper: Vec<(f64, f64)> = PAPER_TABLE5
-            .iter()
-            .enumerate()
-            .map(|(k, row)| (k as f64, row[env_col(env)]))
-            .collect();
-        let f10 = format!("figures/fig10-simplification-{env}.svg");
-        line_chart(
-            &out.join(&f10),
-            &format!("{t}: simplification (mean over runs, band: min to max)"),
-            "k (evolved features kept per action)",
-            "mean return",
-            &[
-                Series {
-                    name: "ours".into(),
-                    points: pts,
-                    band: Some(band),
-                },
-                Series {
-                    name: "paper (Table 5)".into(),
-                    points: paper,
-                    band: None,
-                },
-            ],
-            &LineChartOptions::default(),
-        )?;
-        // Fig. 6: imitation error per generation, mean over runs and actions.
-        let avg_curve = |get: &dyn Fn(&RunResult) -> &Vec<(f64, f64)>, hold: bool| {
-            let g = runs.iter().map(|r| get(r).len()).min().unwrap_or(0);
-            (0..g)
-                .map(|i| {
-                    let v: Vec<f64> = runs
-                        .iter()
-                        .map(|r| {
-                            let p = get(r)[i];
-                            if hold { p.1 } else { p.0 }
-                        })
-                        .collect();
-                    (i as f64, mean(&v))
-                })
-                .collect::<Vec<_>>()
-        };
-        type Curve = fn(&RunResult) -> &Vec<(f64, f64)>;
-        let (efs, gp): (Curve, Curve) = (|r| &r.efs_curve, |r| &r.gp_curve);
-        let f6 = format!("figures/fig6-imitation-{env}.svg");
-        line_chart(
-            &out.join(&f6),
-            &format!("{t}: imitation error per generation (mean over actions and runs)"),
-            "generation",
-            "MSE to the indicator",
-            &[("EFS", efs), ("GP", gp)]
-                .into_iter()
-                .flat_map(|(method, c)| {
-                    [("held-out", true), ("training", false)].map(|(set, held_out)| Series {
-                        name: format!("{method} {set}"),
-                        points: avg_curve(&c, held_out),
-                        band: None,
-                    })
-                })
-                .collect::<Vec<_>>(),
-            &LineChartOptions {
-                y_log: true,
-                ..LineChartOptions::default()
-            },
-        )?;
+        let f7 = fig7_rewards(out, env, runs)?;
+        let f10 = fig10_simplification(out, env, runs)?;
+        let f6 = fig6_imitation(out, env, runs)?;
         figs.per_env.push((env.to_owned(), f7, f10, f6));
     }
     Ok(figs)
 }
 
+/// Fig. 7: the mean return per run, a box per method.
+fn fig7_rewards(out: &Path, env: &str, runs: &[RunResult]) -> Result<String> {
+    let groups: Vec<(String, Vec<f64>)> = Method::ALL
+        .iter()
+        .map(|m| (m.name().to_string(), rewards(runs, *m)))
+        // Shorter than Table 4's name, for the axis.
+        .chain(std::iter::once((
+            "EFS (all operators)".to_owned(),
+            rewards(runs, Method::EfsAllOps),
+        )))
+        .collect();
+    let f7 = format!("figures/fig7-rewards-{env}.svg");
+    efs_codegen::figures::box_plot(
+        &out.join(&f7),
+        &format!("{}: mean return per run ({} runs)", title(env), runs.len()),
+        "mean return over the evaluation episodes",
+        &groups,
+    )?;
+    Ok(f7)
+}
+
+/// Fig. 10: mean reward per k over runs, with the paper's Table 5.
+fn fig10_simplification(out: &Path, env: &str, runs: &[RunResult]) -> Result<String> {
+    use efs_codegen::figures::{LineChartOptions, Series, line_chart};
+    let k_max = runs.iter().map(|r| r.levels.len()).max().unwrap_or(0);
+    let mut pts = Vec::new();
+    let mut band = Vec::new();
+    for k in 0..k_max {
+        let v: Vec<f64> = runs
+            .iter()
+            .filter_map(|r| r.levels.get(k).map(|l| l.reward))
+            .filter(|x| x.is_finite())
+            .collect();
+        if v.is_empty() {
+            continue;
+        }
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        pts.push((k as f64, mean(&v)));
+        band.push((k as f64, lo, hi));
+    }
+    let paper: Vec<(f64, f64)> = PAPER_TABLE5
+        .iter()
+        .enumerate()
+        .map(|(k, row)| (k as f64, row[env_col(env)]))
+        .collect();
+    let f10 = format!("figures/fig10-simplification-{env}.svg");
+    line_chart(
+        &out.join(&f10),
+        &format!(
+            "{}: simplification (mean over runs, band: min to max)",
+            title(env)
+        ),
+        "k (evolved features kept per action)",
+        "mean return",
+        &[
+            Series {
+                name: "ours".into(),
+                points: pts,
+                band: Some(band),
+            },
+            Series {
+                name: "paper (Table 5)".into(),
+                points: paper,
+                band: None,
+            },
+        ],
+        &LineChartOptions::default(),
+    )?;
+    Ok(f10)
+}
+
+/// Fig. 6: imitation error per generation, mean over runs and actions.
+fn fig6_imitation(out: &Path, env: &str, runs: &[RunResult]) -> Result<String> {
+    use efs_codegen::figures::{LineChartOptions, Series, line_chart};
+    let avg_curve = |get: &dyn Fn(&RunResult) -> &Vec<(f64, f64)>, hold: bool| {
+        let g = runs.iter().map(|r| get(r).len()).min().unwrap_or(0);
+        (0..g)
+            .map(|i| {
+                let v: Vec<f64> = runs
+                    .iter()
+                    .map(|r| {
+                        let p = get(r)[i];
+                        if hold { p.1 } else { p.0 }
+                    })
+                    .collect();
+                (i as f64, mean(&v))
+            })
+            .collect::<Vec<_>>()
+    };
+    type Curve = fn(&RunResult) -> &Vec<(f64, f64)>;
+    let (efs, gp): (Curve, Curve) = (|r| &r.efs_curve, |r| &r.gp_curve);
+    let f6 = format!("figures/fig6-imitation-{env}.svg");
+    line_chart(
+        &out.join(&f6),
+        &format!(
+            "{}: imitation error per generation (mean over actions and runs)",
+            title(env)
+        ),
+        "generation",
+        "MSE to the indicator",
+        &[("EFS", efs), ("GP", gp)]
+            .into_iter()
+            .flat_map(|(method, c)| {
+                [("held-out", true), ("training", false)].map(|(set, held_out)| Series {
+                    name: format!("{method} {set}"),
+                    points: avg_curve(&c, held_out),
+                    band: None,
+                })
+            })
+            .collect::<Vec<_>>(),
+        &LineChartOptions {
+            y_log: true,
+            ..LineChartOptions::default()
+        },
+    )?;
+    Ok(f6)
+}
+
 /// Renders REPORT.md.
-pub fn render(
-    ctx: &Context,
-    by_env: &BTreeMap<String, Vec<RunResult>>,
-    figs: &Figures,
-) -> Result<String> {
-    let s = &ctx.settings;
+pub fn render(ctx: &Context, by_env: &ByEnv, figs: &Figures) -> Result<String> {
     let envs: Vec<&str> = ENVS
         .iter()
         .copied()
         .filter(|e| by_env.contains_key(*e))
         .collect();
     let mut o = String::new();
+    header(&mut o, ctx, by_env);
+    protocol(&mut o, &ctx.settings);
+    table3(&mut o, &envs, by_env);
+    against_teacher(&mut o, &envs, by_env);
+    findings(&mut o, &envs, by_env);
+    table4(&mut o, &envs, by_env);
+    table5(&mut o, &envs, by_env);
+    tables6_7(&mut o, &envs, by_env);
+    table8(&mut o, &envs, by_env);
+    imitation(&mut o, &envs, by_env);
+    figures_section(&mut o, figs);
+    Ok(o)
+}
+
+/// The title, the command line and the time it took.
+fn header(o: &mut String, ctx: &Context, by_env: &ByEnv) {
     let _ = writeln!(
         o,
         "# Reproducing the paper: EFS against GP and the baselines\n"
@@ -278,13 +325,13 @@ pub fn render(
             let own: f64 = r
                 .methods
                 .iter()
-                .filter(|(k, _)| k.as_str() != "network")
+                .filter(|(k, _)| k.as_str() != Method::Network.key())
                 .map(|(_, m)| m.seconds)
                 .sum();
-            let shared = r.methods.get("efs").map_or(0.0, search_seconds);
+            let shared = r.method(Method::Efs).map_or(0.0, MethodRun::search_seconds);
             let restarted = RESTARTED_EFS
                 .iter()
-                .filter(|(k, _)| r.methods.contains_key(*k))
+                .filter(|(m, _)| r.method(*m).is_some())
                 .count();
             own - shared * restarted as f64
         })
@@ -299,12 +346,16 @@ pub fn render(
         ctx.seconds,
         ctx.seconds / 60.0,
         compute,
-        if s.quick {
+        if ctx.settings.quick {
             " — **quick configuration: checks the machinery, the numbers are not the paper's protocol**"
         } else {
             ""
         }
     );
+}
+
+/// The protocol, one bullet per method family.
+fn protocol(o: &mut String, s: &Settings) {
     let _ = writeln!(o, "## Protocol\n");
     let _ = writeln!(
         o,
@@ -323,37 +374,7 @@ pub fn render(
          level is the one with the highest mean return (as `derive` does).",
         s.efs_generations, s.ga_population, s.ga_generations
     );
-    // The validation and DAgger episodes are `derive`'s (DeriveConfig::paper's).
-    let p = DeriveConfig::paper(None, 0);
-    let _ = writeln!(
-        o,
-        "- {}: `derive`'s restarts alone (as `efs-codegen derive --dagger 0` ships it). The \
-         same run's data and the operator set its search chose, then {RESTARTS} final \
-         evolutions (restart 0 is the plain EFS run's); each restart's simplification series \
-         is scored on {} validation episodes (seeds {} onwards), the best restart kept, and \
-         its level chosen on the evaluation episodes. Its time includes EFS's operator search.",
-        method_name("efs_restarts"),
-        p.validation_episodes,
-        grouped(p.validation_seed),
-    );
-    let _ = writeln!(
-        o,
-        "- {}: EFS as `efs-codegen derive` ships it by default. Its round 0 is the run of \
-         {} ({RESTARTS} restarts chosen on the validation episodes), then up to {DAGGER} DAgger \
-         rounds: the previous round's best policy runs {} episodes (seeds {} onwards, \
-         fresh ones each round), the teacher labels every state it visits, those rows join \
-         the data and EFS evolves again with {RESTARTS} restarts. The round and restart with \
-         the best validation score ship, and their level is chosen on the evaluation \
-         episodes. The rounds stop early once the best policy so far scores at least the \
-         teacher's mean return on the validation episodes. Its time includes EFS's operator \
-         search, the teacher's validation episodes and the DAgger rollouts; its imitation \
-         error is measured on the run's behaviour data (not on the aggregate a DAgger round \
-         fitted on).",
-        method_name("efs_dagger"),
-        method_name("efs_restarts"),
-        p.dagger_episodes,
-        grouped(p.dagger_seed),
-    );
+    protocol_restarted(o);
     let _ = writeln!(
         o,
         "- GP: Koza-style tree GP (`efs_core::gp`), population {}, {} generations, maximum \
@@ -378,8 +399,45 @@ pub fn render(
         "- CartPole runs to 1001 steps; the Industrial Benchmark at setpoint 50 for 1000 \
          steps with returns Σ −cost/100.\n"
     );
+}
 
-    // Table 3.
+/// The protocol of the restarted EFS methods ([`RESTARTED_EFS`]).
+fn protocol_restarted(o: &mut String) {
+    // The validation and DAgger episodes are `derive`'s (DeriveConfig::paper's).
+    let p = DeriveConfig::paper(None, 0);
+    let _ = writeln!(
+        o,
+        "- {}: `derive`'s restarts alone (as `efs-codegen derive --dagger 0` ships it). The \
+         same run's data and the operator set its search chose, then {RESTARTS} final \
+         evolutions (restart 0 is the plain EFS run's); each restart's simplification series \
+         is scored on {} validation episodes (seeds {} onwards), the best restart kept, and \
+         its level chosen on the evaluation episodes. Its time includes EFS's operator search.",
+        Method::EfsRestarts.name(),
+        p.validation_episodes,
+        grouped(p.validation_seed),
+    );
+    let _ = writeln!(
+        o,
+        "- {}: EFS as `efs-codegen derive` ships it by default. Its round 0 is the run of \
+         {} ({RESTARTS} restarts chosen on the validation episodes), then up to {DAGGER} DAgger \
+         rounds: the previous round's best policy runs {} episodes (seeds {} onwards, \
+         fresh ones each round), the teacher labels every state it visits, those rows join \
+         the data and EFS evolves again with {RESTARTS} restarts. The round and restart with \
+         the best validation score ship, and their level is chosen on the evaluation \
+         episodes. The rounds stop early once the best policy so far scores at least the \
+         teacher's mean return on the validation episodes. Its time includes EFS's operator \
+         search, the teacher's validation episodes and the DAgger rollouts; its imitation \
+         error is measured on the run's behaviour data (not on the aggregate a DAgger round \
+         fitted on).",
+        Method::EfsDagger.name(),
+        Method::EfsRestarts.name(),
+        p.dagger_episodes,
+        grouped(p.dagger_seed),
+    );
+}
+
+/// Table 3: mean return per method, each tested against EFS.
+fn table3(o: &mut String, envs: &[&str], by_env: &ByEnv) {
     let _ = writeln!(o, "## Table 3: mean return per method\n");
     let _ = writeln!(
         o,
@@ -389,31 +447,25 @@ pub fn render(
          than EFS, `+` significantly better, `~` no significant difference (p in brackets). \
          The paper's number follows each of ours.\n"
     );
-    let mut header = "| method |".to_owned();
-    let mut rule = "|---|".to_owned();
-    for e in &envs {
-        let _ = write!(header, " {} | paper |", title(e));
-        rule.push_str("---|---|");
-    }
-    let _ = writeln!(o, "{header}\n{rule}");
-    for (key, name) in METHODS {
-        let mut row = format!("| {name} |");
-        for e in &envs {
+    let _ = writeln!(o, "{}", table_head(&["method"], envs, true));
+    for m in Method::ALL {
+        let mut row = format!("| {} |", m.name());
+        for e in envs {
             let runs = &by_env[*e];
-            let v = rewards(runs, key);
-            let m = if key == "efs" {
+            let v = rewards(runs, m);
+            let mk = if m == Method::Efs {
                 String::new()
             } else {
-                let efs = rewards(runs, "efs");
+                let efs = rewards(runs, Method::Efs);
                 match (mark(&efs, &v), ranksums(&v, &efs)) {
                     (Ok(mk), Ok(rs)) => format!(" {} (p {:.3})", mk.symbol(), rs.p_value),
                     _ => " (no test)".to_owned(),
                 }
             };
-            let paper = paper_table3(key).map(|p| p[env_col(e)]).unwrap_or(f64::NAN);
+            let paper = paper_table3(m).map(|p| p[env_col(e)]).unwrap_or(f64::NAN);
             let _ = write!(
                 row,
-                " {} ± {}{m} | {} |",
+                " {} ± {}{mk} | {} |",
                 num(mean(&v)),
                 num(std(&v)),
                 num(paper)
@@ -422,27 +474,30 @@ pub fn render(
         let _ = writeln!(o, "{row}");
     }
     let _ = writeln!(o);
-    // How often EFS beats its teacher.
-    let efs_keys: Vec<&str> = std::iter::once("efs")
-        .chain(RESTARTED_EFS.iter().map(|(k, _)| *k))
+}
+
+/// How often each EFS variant beats its teacher, run by run.
+fn against_teacher(o: &mut String, envs: &[&str], by_env: &ByEnv) {
+    let efs_methods: Vec<Method> = std::iter::once(Method::Efs)
+        .chain(RESTARTED_EFS.iter().map(|(m, _)| *m))
         .collect();
     let _ = writeln!(
         o,
         "EFS against its own teacher, run by run ({}):\n",
-        efs_keys
+        efs_methods
             .iter()
-            .map(|k| method_name(k))
+            .map(|m| m.name())
             .collect::<Vec<_>>()
             .join(" / ")
     );
-    for e in &envs {
+    for e in envs {
         let runs = &by_env[*e];
         let counts = |cmp: fn(f64, f64) -> bool| {
-            efs_keys
+            efs_methods
                 .iter()
-                .map(|key| {
+                .map(|m| {
                     runs.iter()
-                        .filter(|r| match (r.methods.get(*key), r.methods.get("network")) {
+                        .filter(|r| match (r.method(*m), r.method(Method::Network)) {
                             (Some(m), Some(n)) => cmp(m.reward, n.reward),
                             _ => false,
                         })
@@ -462,226 +517,12 @@ pub fn render(
         );
     }
     let _ = writeln!(o);
-
-    findings(&mut o, &envs, by_env);
-
-    // Table 4.
-    let _ = writeln!(
-        o,
-        "## Table 4: EFS with and without operator optimisation\n"
-    );
-    let _ = writeln!(
-        o,
-        "Without the search, EFS evolves with all 19 operators. Mark: the all-operator \
-         variant against EFS with the search.\n"
-    );
-    let _ = writeln!(o, "{header}\n{rule}");
-    for (key, name) in [
-        ("efs", "EFS (operator search)"),
-        ("efs_all_ops", "EFS (all 19 operators)"),
-    ] {
-        let mut row = format!("| {name} |");
-        for e in &envs {
-            let runs = &by_env[*e];
-            let v = rewards(runs, key);
-            let m = if key == "efs" {
-                String::new()
-            } else {
-                match mark(&rewards(runs, "efs"), &v) {
-                    Ok(mk) => format!(" {}", mk.symbol()),
-                    Err(_) => String::new(),
-                }
-            };
-            let paper = if key == "efs" {
-                paper_table3("efs")
-                    .map(|p| p[env_col(e)])
-                    .unwrap_or(f64::NAN)
-            } else {
-                PAPER_NO_OPSEARCH[env_col(e)]
-            };
-            let _ = write!(row, " {}{m} | {} |", num(mean(&v)), num(paper));
-        }
-        let _ = writeln!(o, "{row}");
-    }
-    let _ = writeln!(o);
-    let _ = writeln!(o, "Operator sets the search chose (run 0):\n");
-    for e in &envs {
-        if let Some(ops) = by_env[*e]
-            .first()
-            .and_then(|r| r.methods["efs"].operators.clone())
-        {
-            let _ = writeln!(o, "- {}: {}", title(e), ops.join(", "));
-        }
-    }
-    let _ = writeln!(o);
-
-    // Table 5.
-    let _ = writeln!(o, "## Table 5: the simplification series\n");
-    let _ = writeln!(
-        o,
-        "Mean return over runs of the policy refitted on the observations plus the top k \
-         evolved features of each action (by p-value). k = 0 is the linear model on the raw \
-         variables.\n"
-    );
-    let mut h5 = "| k |".to_owned();
-    let mut r5 = "|---|".to_owned();
-    for e in &envs {
-        let _ = write!(h5, " {} | paper |", title(e));
-        r5.push_str("---|---|");
-    }
-    let _ = writeln!(o, "{h5}\n{r5}");
-    let k_max = envs
-        .iter()
-        .flat_map(|e| by_env[*e].iter().map(|r| r.levels.len()))
-        .max()
-        .unwrap_or(0)
-        .max(11);
-    for k in 0..k_max {
-        let mut row = format!("| {k} |");
-        for e in &envs {
-            let v: Vec<f64> = by_env[*e]
-                .iter()
-                .filter_map(|r| r.levels.get(k).map(|l| l.reward))
-                .collect();
-            let paper = PAPER_TABLE5
-                .get(k)
-                .map(|p| p[env_col(e)])
-                .unwrap_or(f64::NAN);
-            let ours = if v.is_empty() {
-                "–".to_owned()
-            } else {
-                format!("{} ({} runs)", num(mean(&v)), v.len())
-            };
-            let _ = write!(row, " {ours} | {} |", num(paper));
-        }
-        let _ = writeln!(o, "{row}");
-    }
-    let _ = writeln!(o);
-
-    // Tables 6 and 7.
-    let _ = writeln!(
-        o,
-        "## Tables 6 and 7: depth and weighted number of leaf nodes\n"
-    );
-    let _ = writeln!(
-        o,
-        "Measured on the shipped policy of each run, summed over the per-action regressors, \
-         mean over runs. A regressor is the forest of its terms (for GP one tree; for EFS \
-         the evolved features and raw variables with a non-zero coefficient — the linear \
-         combination adds no level). **Depth** of a regressor: the longest root-to-leaf \
-         path of its deepest term, in nodes (a variable alone has depth 1). **Weighted \
-         number of leaf nodes**: the sum over every leaf occurrence (the expression expanded \
-         as a tree) of its depth, the root at depth 1.\n"
-    );
-    let mut h6 = "| table | method |".to_owned();
-    let mut r6 = "|---|---|".to_owned();
-    for e in &envs {
-        let _ = write!(h6, " {} | paper |", title(e));
-        r6.push_str("---|---|");
-    }
-    let _ = writeln!(o, "{h6}\n{r6}");
-    for (table, paper, get) in [
-        (
-            "6 (depth)",
-            PAPER_DEPTH,
-            (|m: &crate::cli_reproduce::MethodRun| m.depth.map(f64::from))
-                as fn(&crate::cli_reproduce::MethodRun) -> Option<f64>,
-        ),
-        (
-            "7 (weighted leaves)",
-            PAPER_LEAVES,
-            |m: &crate::cli_reproduce::MethodRun| m.weighted_leaves.map(|v| v as f64),
-        ),
-    ] {
-        let rows = std::iter::once(("efs", Some(paper[0])))
-            .chain(RESTARTED_EFS.iter().map(|(k, _)| (*k, None)))
-            .chain(std::iter::once(("gp", Some(paper[1]))));
-        for (key, paper) in rows {
-            let mut row = format!("| {table} | {} |", method_name(key));
-            for e in &envs {
-                let v = field(&by_env[*e], key, get);
-                let p = paper.map(|p| p[env_col(e)]).unwrap_or(f64::NAN);
-                let _ = write!(row, " {} | {} |", num(mean(&v)), num(p));
-            }
-            let _ = writeln!(o, "{row}");
-        }
-    }
-    let _ = writeln!(o);
-
-    // Table 8.
-    let _ = writeln!(o, "## Table 8: training time (seconds)\n");
-    let _ = writeln!(
-        o,
-        "Wall time per run, mean over runs; runs were spread over the machine's cores, so \
-         these are not single-threaded figures (see `cargo bench -p efs-core --bench \
-         efs_evolve` for those). EFS and GP: the final evolution (for the rows with restarts, \
-         all their final evolutions summed, over every DAgger round), and in brackets the \
-         whole method with its operator search if it ran one (and, for EFS, the \
-         simplification series with its evaluations). The network: its training time from \
-         its card.\n"
-    );
-    let _ = writeln!(o, "{h6}\n{r6}");
-    for (key, name) in METHODS {
-        let mut row = format!("| 8 | {name} |");
-        for e in &envs {
-            let runs = &by_env[*e];
-            let total = field(runs, key, |m| Some(m.seconds));
-            let evo = field(runs, key, |m| m.evolution_seconds);
-            let ours = if evo.is_empty() {
-                num(mean(&total))
-            } else {
-                format!("{} ({})", num(mean(&evo)), num(mean(&total)))
-            };
-            let paper = match key {
-                "efs" => num(PAPER_TIME[0][env_col(e)]),
-                "gp" => num(PAPER_TIME[1][env_col(e)]),
-                _ => "–".to_owned(),
-            };
-            let _ = write!(row, " {ours} | {paper} |");
-        }
-        let _ = writeln!(o, "{row}");
-    }
-    let _ = writeln!(o);
-
-    // Imitation error.
-    let _ = writeln!(o, "## Imitation error\n");
-    let _ = writeln!(
-        o,
-        "MSE of each method's per-action scores to the indicator target on its run's \
-         behaviour data, mean over runs.\n"
-    );
-    let mut hi = "| method |".to_owned();
-    let mut ri = "|---|".to_owned();
-    for e in &envs {
-        let _ = write!(hi, " {} |", title(e));
-        ri.push_str("---|");
-    }
-    let _ = writeln!(o, "{hi}\n{ri}");
-    for (key, name) in METHODS.iter().filter(|(k, _)| *k != "network") {
-        let mut row = format!("| {name} |");
-        for e in &envs {
-            let v = field(&by_env[*e], key, |m| m.imitation_mse);
-            let _ = write!(row, " {:.5} |", mean(&v));
-        }
-        let _ = writeln!(o, "{row}");
-    }
-    let _ = writeln!(o);
-
-    // Figures.
-    let _ = writeln!(o, "## Figures\n");
-    for (env, f7, f10, f6) in &figs.per_env {
-        let _ = writeln!(o, "### {}\n", title(env));
-        let _ = writeln!(o, "Fig. 7, mean return per run and method:\n\n![]({f7})\n");
-        let _ = writeln!(o, "Fig. 10, the simplification curve:\n\n![]({f10})\n");
-        let _ = writeln!(o, "Fig. 6, imitation error per generation:\n\n![]({f6})\n");
-    }
-    Ok(o)
 }
 
 /// Where EFS stands per environment, read off Table 3's tests: the methods it is
 /// significantly ahead of, level with and behind; a memory-based baseline ahead of it is
 /// said to be one (it keeps the behaviour data, where EFS keeps ten features per action).
-fn findings(o: &mut String, envs: &[&str], by_env: &BTreeMap<String, Vec<RunResult>>) {
+fn findings(o: &mut String, envs: &[&str], by_env: &ByEnv) {
     let _ = writeln!(o, "### Where EFS stands\n");
     let _ = writeln!(
         o,
@@ -689,27 +530,28 @@ fn findings(o: &mut String, envs: &[&str], by_env: &BTreeMap<String, Vec<RunResu
     );
     for e in envs {
         let runs = &by_env[*e];
-        let efs = rewards(runs, "efs");
+        let efs = rewards(runs, Method::Efs);
         let mut groups: [(Mark, Vec<String>); 3] = [
             (Mark::Worse, Vec::new()),
             (Mark::Same, Vec::new()),
             (Mark::Better, Vec::new()),
         ];
-        for (key, name) in METHODS.iter().filter(|(k, _)| *k != "efs") {
-            let Ok(m) = mark(&efs, &rewards(runs, key)) else {
+        for method in Method::ALL.into_iter().filter(|m| *m != Method::Efs) {
+            let Ok(m) = mark(&efs, &rewards(runs, method)) else {
                 continue;
             };
+            let name = method.name();
             let rows = runs.iter().map(|r| r.rows as f64).sum::<f64>() / runs.len() as f64;
-            let label = match (m, *key) {
-                (Mark::Better, "tree") => format!(
+            let label = match (m, method) {
+                (Mark::Better, Method::Tree) => format!(
                     "{name} (unbounded: its leaves hold the ~{rows:.0} behaviour rows; \
                      imitation error {:.5})",
-                    mean(&field(runs, key, |m| m.imitation_mse))
+                    mean(&field(runs, method, |m| m.imitation_mse))
                 ),
-                (Mark::Better, "knn") => {
+                (Mark::Better, Method::Knn) => {
                     format!("{name} (keeps all ~{rows:.0} behaviour rows)")
                 }
-                (Mark::Better, "network") => format!("{name} (the teacher itself)"),
+                (Mark::Better, Method::Network) => format!("{name} (the teacher itself)"),
                 _ => name.to_string(),
             };
             if let Some(g) = groups.iter_mut().find(|(k, _)| *k == m) {
@@ -733,4 +575,202 @@ fn findings(o: &mut String, envs: &[&str], by_env: &BTreeMap<String, Vec<RunResu
         );
     }
     let _ = writeln!(o);
+}
+
+/// Table 4: EFS with and without the operator search, and the sets the search chose.
+fn table4(o: &mut String, envs: &[&str], by_env: &ByEnv) {
+    let _ = writeln!(
+        o,
+        "## Table 4: EFS with and without operator optimisation\n"
+    );
+    let _ = writeln!(
+        o,
+        "Without the search, EFS evolves with all 19 operators. Mark: the all-operator \
+         variant against EFS with the search.\n"
+    );
+    let _ = writeln!(o, "{}", table_head(&["method"], envs, true));
+    for m in [Method::Efs, Method::EfsAllOps] {
+        let name = match m {
+            Method::Efs => "EFS (operator search)",
+            _ => m.name(),
+        };
+        let mut row = format!("| {name} |");
+        for e in envs {
+            let runs = &by_env[*e];
+            let v = rewards(runs, m);
+            let (mk, paper) = if m == Method::Efs {
+                let paper = paper_table3(Method::Efs)
+                    .map(|p| p[env_col(e)])
+                    .unwrap_or(f64::NAN);
+                (String::new(), paper)
+            } else {
+                let mk = match mark(&rewards(runs, Method::Efs), &v) {
+                    Ok(mk) => format!(" {}", mk.symbol()),
+                    Err(_) => String::new(),
+                };
+                (mk, PAPER_NO_OPSEARCH[env_col(e)])
+            };
+            let _ = write!(row, " {}{mk} | {} |", num(mean(&v)), num(paper));
+        }
+        let _ = writeln!(o, "{row}");
+    }
+    let _ = writeln!(o);
+    let _ = writeln!(o, "Operator sets the search chose (run 0):\n");
+    for e in envs {
+        if let Some(ops) = by_env[*e]
+            .first()
+            .and_then(|r| r.methods[Method::Efs.key()].operators.clone())
+        {
+            let _ = writeln!(o, "- {}: {}", title(e), ops.join(", "));
+        }
+    }
+    let _ = writeln!(o);
+}
+
+/// Table 5: the simplification series.
+fn table5(o: &mut String, envs: &[&str], by_env: &ByEnv) {
+    let _ = writeln!(o, "## Table 5: the simplification series\n");
+    let _ = writeln!(
+        o,
+        "Mean return over runs of the policy refitted on the observations plus the top k \
+         evolved features of each action (by p-value). k = 0 is the linear model on the raw \
+         variables.\n"
+    );
+    let _ = writeln!(o, "{}", table_head(&["k"], envs, true));
+    let k_max = envs
+        .iter()
+        .flat_map(|e| by_env[*e].iter().map(|r| r.levels.len()))
+        .max()
+        .unwrap_or(0)
+        .max(11);
+    for k in 0..k_max {
+        let mut row = format!("| {k} |");
+        for e in envs {
+            let v: Vec<f64> = by_env[*e]
+                .iter()
+                .filter_map(|r| r.levels.get(k).map(|l| l.reward))
+                .collect();
+            let paper = PAPER_TABLE5
+                .get(k)
+                .map(|p| p[env_col(e)])
+                .unwrap_or(f64::NAN);
+            let ours = if v.is_empty() {
+                "–".to_owned()
+            } else {
+                format!("{} ({} runs)", num(mean(&v)), v.len())
+            };
+            let _ = write!(row, " {ours} | {} |", num(paper));
+        }
+        let _ = writeln!(o, "{row}");
+    }
+    let _ = writeln!(o);
+}
+
+/// Tables 6 and 7: depth and weighted leaves of EFS's variants and GP.
+fn tables6_7(o: &mut String, envs: &[&str], by_env: &ByEnv) {
+    let _ = writeln!(
+        o,
+        "## Tables 6 and 7: depth and weighted number of leaf nodes\n"
+    );
+    let _ = writeln!(
+        o,
+        "Measured on the shipped policy of each run, summed over the per-action regressors, \
+         mean over runs. A regressor is the forest of its terms (for GP one tree; for EFS \
+         the evolved features and raw variables with a non-zero coefficient — the linear \
+         combination adds no level). **Depth** of a regressor: the longest root-to-leaf \
+         path of its deepest term, in nodes (a variable alone has depth 1). **Weighted \
+         number of leaf nodes**: the sum over every leaf occurrence (the expression expanded \
+         as a tree) of its depth, the root at depth 1.\n"
+    );
+    let _ = writeln!(o, "{}", table_head(&["table", "method"], envs, true));
+    type Get = fn(&MethodRun) -> Option<f64>;
+    let tables: [(&str, [[f64; 4]; 2], Get); 2] = [
+        ("6 (depth)", PAPER_DEPTH, |m| m.depth.map(f64::from)),
+        ("7 (weighted leaves)", PAPER_LEAVES, |m| {
+            m.weighted_leaves.map(|v| v as f64)
+        }),
+    ];
+    for (table, paper, get) in tables {
+        let rows = std::iter::once((Method::Efs, Some(paper[0])))
+            .chain(RESTARTED_EFS.iter().map(|(m, _)| (*m, None)))
+            .chain(std::iter::once((Method::Gp, Some(paper[1]))));
+        for (m, paper) in rows {
+            let mut row = format!("| {table} | {} |", m.name());
+            for e in envs {
+                let v = field(&by_env[*e], m, get);
+                let p = paper.map(|p| p[env_col(e)]).unwrap_or(f64::NAN);
+                let _ = write!(row, " {} | {} |", num(mean(&v)), num(p));
+            }
+            let _ = writeln!(o, "{row}");
+        }
+    }
+    let _ = writeln!(o);
+}
+
+/// Table 8: training time.
+fn table8(o: &mut String, envs: &[&str], by_env: &ByEnv) {
+    let _ = writeln!(o, "## Table 8: training time (seconds)\n");
+    let _ = writeln!(
+        o,
+        "Wall time per run, mean over runs; runs were spread over the machine's cores, so \
+         these are not single-threaded figures (see `cargo bench -p efs-core --bench \
+         efs_evolve` for those). EFS and GP: the final evolution (for the rows with restarts, \
+         all their final evolutions summed, over every DAgger round), and in brackets the \
+         whole method with its operator search if it ran one (and, for EFS, the \
+         simplification series with its evaluations). The network: its training time from \
+         its card.\n"
+    );
+    let _ = writeln!(o, "{}", table_head(&["table", "method"], envs, true));
+    for m in Method::ALL {
+        let mut row = format!("| 8 | {} |", m.name());
+        for e in envs {
+            let runs = &by_env[*e];
+            let total = field(runs, m, |m| Some(m.seconds));
+            let evo = field(runs, m, |m| m.evolution_seconds);
+            let ours = if evo.is_empty() {
+                num(mean(&total))
+            } else {
+                format!("{} ({})", num(mean(&evo)), num(mean(&total)))
+            };
+            let paper = match m {
+                Method::Efs => num(PAPER_TIME[0][env_col(e)]),
+                Method::Gp => num(PAPER_TIME[1][env_col(e)]),
+                _ => "–".to_owned(),
+            };
+            let _ = write!(row, " {ours} | {paper} |");
+        }
+        let _ = writeln!(o, "{row}");
+    }
+    let _ = writeln!(o);
+}
+
+/// The imitation error of every method but the teacher.
+fn imitation(o: &mut String, envs: &[&str], by_env: &ByEnv) {
+    let _ = writeln!(o, "## Imitation error\n");
+    let _ = writeln!(
+        o,
+        "MSE of each method's per-action scores to the indicator target on its run's \
+         behaviour data, mean over runs.\n"
+    );
+    let _ = writeln!(o, "{}", table_head(&["method"], envs, false));
+    for m in Method::ALL.into_iter().filter(|m| *m != Method::Network) {
+        let mut row = format!("| {} |", m.name());
+        for e in envs {
+            let v = field(&by_env[*e], m, |m| m.imitation_mse);
+            let _ = write!(row, " {:.5} |", mean(&v));
+        }
+        let _ = writeln!(o, "{row}");
+    }
+    let _ = writeln!(o);
+}
+
+/// The figures, per environment.
+fn figures_section(o: &mut String, figs: &Figures) {
+    let _ = writeln!(o, "## Figures\n");
+    for (env, f7, f10, f6) in &figs.per_env {
+        let _ = writeln!(o, "### {}\n", title(env));
+        let _ = writeln!(o, "Fig. 7, mean return per run and method:\n\n![]({f7})\n");
+        let _ = writeln!(o, "Fig. 10, the simplification curve:\n\n![]({f10})\n");
+        let _ = writeln!(o, "Fig. 6, imitation error per generation:\n\n![]({f6})\n");
+    }
 }
