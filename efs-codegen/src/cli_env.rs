@@ -78,20 +78,13 @@ pub fn run_env(c: EnvCommand) -> Result<()> {
     }
 }
 
-fn splitmix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
 /// A built-in policy for `env`, or `None` when `name` is not one.
 pub fn builtin(name: &str, env: &str, n_actions: usize, seed: u64) -> Result<Option<Policy>> {
     let p: Policy = match name {
         "random" => Box::new(move |o: &[f64]| {
-            let h = o
-                .iter()
-                .fold(splitmix(seed), |h, x| splitmix(h ^ x.to_bits()));
+            let h = o.iter().fold(efs_core::seeds::splitmix(seed), |h, x| {
+                efs_core::seeds::splitmix(h ^ x.to_bits())
+            });
             (h % n_actions as u64) as usize
         }),
         "zero" => {

@@ -630,6 +630,99 @@ pub fn box_plot_with(
     write_svg(path, render_box_plot(title, y_label, groups, opts))
 }
 
+/// Category labels wrapped to a box's slot, and the font size they fit at: the tick size,
+/// shrunk (down to 9 px) while a word is wider than the slot.
+fn category_labels(groups: &[(String, Vec<f64>)], slot: f64) -> (Vec<Vec<String>>, u32) {
+    let mut label_size = TICK_SIZE;
+    loop {
+        let names: Vec<Vec<String>> = groups
+            .iter()
+            .map(|(name, _)| wrap(name, label_size, slot))
+            .collect();
+        let fits = names
+            .iter()
+            .flatten()
+            .all(|l| text_width(l, label_size) <= slot);
+        if fits || label_size <= 9 {
+            return (names, label_size);
+        }
+        label_size -= 1;
+    }
+}
+
+/// The chart a box plot draws in: categories on x, the values on y.
+type BoxChart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<Axis, Axis>>;
+
+/// Box `i`: whiskers with caps, the interquartile box, the median, outliers and the mean.
+fn draw_box(chart: &mut BoxChart<'_, '_>, i: usize, s: &BoxStats) -> Result<(), FigureErrorKind> {
+    let c = PALETTE[i % PALETTE.len()];
+    let x = i as f64;
+    let (l, r) = (x - 0.25, x + 0.25);
+    let line = |pts: Vec<(f64, f64)>, style: ShapeStyle| PathElement::new(pts, style);
+    let thin = c.stroke_width(2);
+    chart
+        .draw_series([
+            line(vec![(x, s.whisker_low), (x, s.q1)], thin),
+            line(vec![(x, s.q3), (x, s.whisker_high)], thin),
+            line(
+                vec![(x - 0.12, s.whisker_low), (x + 0.12, s.whisker_low)],
+                thin,
+            ),
+            line(
+                vec![(x - 0.12, s.whisker_high), (x + 0.12, s.whisker_high)],
+                thin,
+            ),
+        ])
+        .map_err(draw_err)?;
+    chart
+        .draw_series([Rectangle::new([(l, s.q1), (r, s.q3)], c.mix(0.25).filled())])
+        .map_err(draw_err)?;
+    chart
+        .draw_series([
+            line(
+                vec![(l, s.q1), (r, s.q1), (r, s.q3), (l, s.q3), (l, s.q1)],
+                thin,
+            ),
+            line(vec![(l, s.median), (r, s.median)], BLACK.stroke_width(3)),
+        ])
+        .map_err(draw_err)?;
+    chart
+        .draw_series(
+            s.outliers
+                .iter()
+                .map(|&v| Circle::new((x, v), 4, c.stroke_width(2))),
+        )
+        .map_err(draw_err)?;
+    chart
+        .draw_series([Cross::new((x, s.mean), 5, BLACK.stroke_width(2))])
+        .map_err(draw_err)?;
+    Ok(())
+}
+
+/// One category's label lines and its count line, centred at `(x, y)` downwards.
+fn draw_category_label(
+    root: &DrawingArea<SVGBackend<'_>, Shift>,
+    (x, mut y): (i32, i32),
+    lines: &[String],
+    label_size: u32,
+    count: &str,
+) -> Result<(), FigureErrorKind> {
+    let label_style = TextStyle::from((FONT, label_size).into_font())
+        .color(&BLACK)
+        .pos(Pos::new(HPos::Center, VPos::Top));
+    let count_style = TextStyle::from((FONT, NOTE_SIZE).into_font())
+        .color(&NOTE)
+        .pos(Pos::new(HPos::Center, VPos::Top));
+    for l in lines {
+        root.draw(&Text::new(l.as_str(), (x, y), label_style.clone()))
+            .map_err(draw_err)?;
+        y += line_height(label_size);
+    }
+    root.draw(&Text::new(count, (x, y), count_style))
+        .map_err(draw_err)?;
+    Ok(())
+}
+
 /// The SVG text of a box plot: one Tukey box per group, left to right in the given order, in
 /// the group's colour (see [`BoxStats`]; whiskers at the furthest values within 1.5 IQR of
 /// the quartiles, values beyond as hollow circles, `×` at the mean). Each group is labelled
@@ -675,22 +768,7 @@ pub fn render_box_plot(
     let n = groups.len();
     let plot_width = f64::from(opts.width) - f64::from(y_area) - f64::from(3 * MARGIN);
     let slot = (plot_width / n as f64 * 0.92).max(10.0);
-    let mut label_size = TICK_SIZE;
-    let mut names: Vec<Vec<String>>;
-    loop {
-        names = groups
-            .iter()
-            .map(|(name, _)| wrap(name, label_size, slot))
-            .collect();
-        let fits = names
-            .iter()
-            .flatten()
-            .all(|l| text_width(l, label_size) <= slot);
-        if fits || label_size <= 9 {
-            break;
-        }
-        label_size -= 1;
-    }
+    let (names, label_size) = category_labels(groups, slot);
     let counts: Vec<String> = stats
         .iter()
         .map(|s| match s.skipped {
@@ -741,66 +819,13 @@ pub fn render_box_plot(
             .map_err(draw_err)?;
 
         for (i, s) in stats.iter().enumerate() {
-            let c = PALETTE[i % PALETTE.len()];
-            let x = i as f64;
-            let (l, r) = (x - 0.25, x + 0.25);
-            let line = |pts: Vec<(f64, f64)>, style: ShapeStyle| PathElement::new(pts, style);
-            let thin = c.stroke_width(2);
-            chart
-                .draw_series([
-                    line(vec![(x, s.whisker_low), (x, s.q1)], thin),
-                    line(vec![(x, s.q3), (x, s.whisker_high)], thin),
-                    line(
-                        vec![(x - 0.12, s.whisker_low), (x + 0.12, s.whisker_low)],
-                        thin,
-                    ),
-                    line(
-                        vec![(x - 0.12, s.whisker_high), (x + 0.12, s.whisker_high)],
-                        thin,
-                    ),
-                ])
-                .map_err(draw_err)?;
-            chart
-                .draw_series([Rectangle::new([(l, s.q1), (r, s.q3)], c.mix(0.25).filled())])
-                .map_err(draw_err)?;
-            chart
-                .draw_series([
-                    line(
-                        vec![(l, s.q1), (r, s.q1), (r, s.q3), (l, s.q3), (l, s.q1)],
-                        thin,
-                    ),
-                    line(vec![(l, s.median), (r, s.median)], BLACK.stroke_width(3)),
-                ])
-                .map_err(draw_err)?;
-            chart
-                .draw_series(
-                    s.outliers
-                        .iter()
-                        .map(|&v| Circle::new((x, v), 4, c.stroke_width(2))),
-                )
-                .map_err(draw_err)?;
-            chart
-                .draw_series([Cross::new((x, s.mean), 5, BLACK.stroke_width(2))])
-                .map_err(draw_err)?;
+            draw_box(&mut chart, i, s)?;
         }
 
         // Category labels and counts under the axis, the note at the bottom.
-        let label_style = TextStyle::from((FONT, label_size).into_font())
-            .color(&BLACK)
-            .pos(Pos::new(HPos::Center, VPos::Top));
-        let count_style = TextStyle::from((FONT, NOTE_SIZE).into_font())
-            .color(&NOTE)
-            .pos(Pos::new(HPos::Center, VPos::Top));
         for (i, lines) in names.iter().enumerate() {
             let (px, py) = chart.backend_coord(&(i as f64, y_axis.lo));
-            let mut y = py + 10;
-            for l in lines {
-                root.draw(&Text::new(l.as_str(), (px, y), label_style.clone()))
-                    .map_err(draw_err)?;
-                y += line_height(label_size);
-            }
-            root.draw(&Text::new(counts[i].as_str(), (px, y), count_style.clone()))
-                .map_err(draw_err)?;
+            draw_category_label(root, (px, py + 10), lines, label_size, &counts[i])?;
         }
         let note_style = TextStyle::from((FONT, NOTE_SIZE).into_font())
             .color(&NOTE)

@@ -19,4 +19,5 @@ pub mod dataset;
 pub mod efs;
 pub mod env;
 pub mod gp;
+pub mod seeds;
 pub mod stats;

@@ -78,11 +78,9 @@ fn mean_std(xs: &[f64]) -> (f64, f64) {
 }
 
 fn splitmix(s: &mut u64) -> u64 {
-    *s = s.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    let mut z = *s;
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
+    let z = efs_core::seeds::splitmix(*s);
+    *s = s.wrapping_add(efs_core::seeds::SPLITMIX_GAMMA);
+    z
 }
 
 fn unit(s: &mut u64) -> f64 {

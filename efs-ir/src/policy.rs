@@ -772,7 +772,7 @@ impl<'de> Deserialize<'de> for Node {
 /// controllers.
 ///
 /// ```
-/// use efs_core::policy::PolicyBuilder;
+/// use efs_ir::policy::PolicyBuilder;
 /// let mut b = PolicyBuilder::new("cartpole", &["x", "x_dot", "theta", "theta_dot"], &["push_left", "push_right"]);
 /// b.head(0.0, &[]).unwrap();
 /// b.head(0.0, &[(3.0, "theta"), (1.0, "theta_dot")]).unwrap();

@@ -3,12 +3,12 @@
 //! normalisation (from the warm-up steps, from fixed bounds, or none).
 
 use candle_core::{Device, Tensor};
-use candle_nn::{AdamW, Optimizer as _, ParamsAdamW};
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
 use crate::card::{CardEnv, ScoreKind};
-use crate::train::{Progress, Streams, TrainOutcome, recent_mean, stream, train_episode_seed};
+use crate::optim::{adam, clipped_step, huber};
+use crate::session::{Progress, Streams, TrainOutcome, recent_mean, stream, train_episode_seed};
 use crate::{Mlp, MlpSpec, ObsNorm, TeacherError};
 
 /// DQN hyper-parameters (double or plain, one-step or n-step).
@@ -84,7 +84,8 @@ fn is_one(n: &usize) -> bool {
 }
 
 impl DqnConfig {
-    fn check(&self) -> Result<(), TeacherError> {
+    /// Checks the settings are usable (sizes, schedules, normalisation).
+    pub(crate) fn check(&self) -> Result<(), TeacherError> {
         let bad = |m: &str| Err(TeacherError::Config(m.into()));
         if self.batch == 0 || self.buffer < self.batch {
             return bad("batch must be ≥ 1 and buffer ≥ batch");
@@ -258,55 +259,6 @@ fn sample(
     })
 }
 
-/// Mean Huber loss (δ = 1) of `diff`: 0.5·min(|d|, 1)² + (|d| − min(|d|, 1)).
-pub(crate) fn huber(diff: &Tensor) -> candle_core::Result<Tensor> {
-    let a = diff.abs()?;
-    let m = a.clamp(0f32, 1f32)?;
-    ((m.sqr()? * 0.5)? + (a - m)?)?.mean_all()
-}
-
-/// Computes gradients of `loss`, clips their global norm to `max_norm` and applies `opt`.
-/// Returns the norm before clipping.
-pub(crate) fn clipped_step(
-    loss: &Tensor,
-    vars: &[candle_core::Var],
-    opt: &mut AdamW,
-    max_norm: f64,
-) -> candle_core::Result<f64> {
-    let mut grads = loss.backward()?;
-    let mut sq = 0f64;
-    for v in vars {
-        if let Some(g) = grads.get(v.as_tensor()) {
-            sq += f64::from(g.sqr()?.sum_all()?.to_scalar::<f32>()?);
-        }
-    }
-    let norm = sq.sqrt();
-    if max_norm > 0.0 && norm > max_norm {
-        let s = max_norm / (norm + 1e-6);
-        for v in vars {
-            if let Some(g) = grads.remove(v.as_tensor()) {
-                grads.insert(v.as_tensor(), (g * s)?);
-            }
-        }
-    }
-    opt.step(&grads)?;
-    Ok(norm)
-}
-
-/// Adam with PyTorch's defaults (β = (0.9, 0.999), ε = 1e-8, no weight decay).
-pub(crate) fn adam(vars: Vec<candle_core::Var>, lr: f64) -> candle_core::Result<AdamW> {
-    AdamW::new(
-        vars,
-        ParamsAdamW {
-            lr,
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-8,
-            weight_decay: 0.0,
-        },
-    )
-}
-
 /// Trains a DQN (double if `cfg.double`) on `env` with `cfg` and `seed`.
 pub fn train(
     env: &CardEnv,
@@ -455,7 +407,7 @@ pub fn train(
             && step > warm
             && (step % cfg.validate_every == 0 || step == cfg.steps)
         {
-            let v = crate::train::validate(env, &online, &norm, cfg.validate_episodes)?;
+            let v = crate::session::validate(env, &online, &norm, cfg.validate_episodes)?;
             if v >= best {
                 best = v;
                 best_weights = Some(online.weights()?);
@@ -557,21 +509,5 @@ mod tests {
         assert!(out.iter().all(|t| t.2 == 1.5 && t.4 == 0.25));
         assert_eq!(out[4].0, vec![4.0]);
         assert_eq!(out[4].3, vec![6.0]);
-    }
-
-    #[test]
-    fn config_checks_the_new_fields() {
-        let mut c = match crate::train::defaults("mountaincar").unwrap().algorithm {
-            crate::train::Algorithm::DoubleDqn(c) => c,
-            other => panic!("{other:?}"),
-        };
-        c.n_step = 0;
-        assert!(c.check().is_err());
-        c.n_step = 3;
-        c.normalise = false;
-        c.obs_bounds = Some((vec![-1.2, -0.07], vec![0.6, 0.07]));
-        assert!(c.check().is_err());
-        c.normalise = true;
-        assert!(c.check().is_ok());
     }
 }

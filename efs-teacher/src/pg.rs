@@ -6,8 +6,8 @@ use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
 use crate::card::{CardEnv, ScoreKind};
-use crate::dqn::{adam, clipped_step};
-use crate::train::{Progress, Streams, TrainOutcome, recent_mean, stream, train_episode_seed};
+use crate::optim::{adam, clipped_step};
+use crate::session::{Progress, Streams, TrainOutcome, recent_mean, stream, train_episode_seed};
 use crate::{Mlp, MlpSpec, ObsNorm, TeacherError};
 
 /// Policy-gradient hyper-parameters.
@@ -160,7 +160,7 @@ pub fn train(
         updates += 1;
         let done = step >= cfg.steps;
         if cfg.validate_every_updates > 0 && (updates % cfg.validate_every_updates == 0 || done) {
-            let v = crate::train::validate(env, &net, &norm, cfg.validate_episodes)?;
+            let v = crate::session::validate(env, &net, &norm, cfg.validate_episodes)?;
             if v >= best {
                 best = v;
                 best_weights = Some(net.weights()?);

@@ -1,55 +1,20 @@
-//! Training settings per environment, seeds, and the entry point [`teach`].
+//! Training settings per environment and the entry point [`teach`], which runs
+//! [`crate::dqn`] or [`crate::pg`]. The seed convention and streams they share are
+//! [`crate::session`]'s, re-exported here.
 
 use std::time::Instant;
 
-use rand::SeedableRng as _;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::card::{
-    CARD_FORMAT, CARD_VERSION, CardEnv, Evaluation, ScoreKind, TeacherCard, Training,
-};
+use crate::card::{CARD_FORMAT, CARD_VERSION, CardEnv, Evaluation, TeacherCard, Training};
 use crate::dqn::DqnConfig;
 use crate::pg::PgConfig;
 use crate::{Mlp, TeacherError};
 
-/// Training episode `k` of a run with seed `s` is reset with
-/// `TRAIN_SEED_BASE + (s << 20) + k` (wrapping). Evaluation uses seeds `0..episodes`, and the
-/// best-checkpoint validation [`VALIDATION_SEED_BASE`]`..`, so none of them meet (for seeds
-/// below 2^43 and fewer than 2^20 training episodes).
-pub const TRAIN_SEED_BASE: u64 = 1_000_000;
-/// Validation episode `j` (used to keep the best checkpoint) is reset with
-/// `VALIDATION_SEED_BASE + j`.
-pub const VALIDATION_SEED_BASE: u64 = 500_000;
-/// The seed convention, as recorded in every card.
-pub const SEED_CONVENTION: &str = "training episode k of a run with seed s is reset with 1000000 + (s << 20) + k; \
-checkpoint validation episode j with 500000 + j; the card's evaluation (and `env rollout`) with 0..episodes";
-
-/// The reset seed of training episode `k` for run seed `seed`.
-pub fn train_episode_seed(seed: u64, k: u64) -> u64 {
-    TRAIN_SEED_BASE
-        .wrapping_add(seed.wrapping_shl(20))
-        .wrapping_add(k)
-}
-
-/// The purposes that get their own ChaCha8 stream of the run seed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u64)]
-pub enum Streams {
-    /// Weight initialisation.
-    Init = 1,
-    /// ε-greedy exploration (DQN) or action sampling (policy gradient).
-    Explore = 2,
-    /// Replay minibatch sampling.
-    Replay = 3,
-}
-
-/// The generator of stream `stream` of seed `seed`.
-pub fn stream(seed: u64, stream: Streams) -> ChaCha8Rng {
-    let mut r = ChaCha8Rng::seed_from_u64(seed);
-    r.set_stream(stream as u64);
-    r
-}
+pub use crate::session::{
+    Progress, SEED_CONVENTION, Streams, TRAIN_SEED_BASE, TrainOutcome, VALIDATION_SEED_BASE,
+    stream, thread_count, train_episode_seed,
+};
 
 /// The learning algorithm and its settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -324,52 +289,6 @@ fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
     })
 }
 
-/// A progress report, sent every few hundred steps and at the end.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Progress {
-    /// Environment steps taken.
-    pub step: u64,
-    /// Environment steps planned.
-    pub total: u64,
-    /// Episodes finished.
-    pub episodes: u64,
-    /// Mean return of the last (up to) 20 finished episodes (NaN before the first).
-    pub recent_mean: f64,
-    /// The best greedy validation return so far (NaN before the first validation).
-    pub best_validation: f64,
-}
-
-/// What a training loop hands back.
-#[derive(Debug)]
-pub struct TrainOutcome {
-    /// The kept network.
-    pub mlp: Mlp,
-    /// The normalisation it was trained with.
-    pub norm: crate::ObsNorm,
-    /// Steps, episodes, updates.
-    pub steps: u64,
-    /// Finished training episodes.
-    pub episodes: u64,
-    /// Gradient updates.
-    pub updates: u64,
-    /// Mean of the last 20 training episodes.
-    pub final_train_mean: f64,
-    /// What the outputs are.
-    pub scores: ScoreKind,
-}
-
-/// Mean of the last `n` values (NaN when empty).
-pub(crate) fn recent_mean(returns: &[f64], n: usize) -> f64 {
-    let tail = &returns[returns.len().saturating_sub(n)..];
-    tail.iter().sum::<f64>() / tail.len() as f64
-}
-
-/// The number of worker threads in use (`RAYON_NUM_THREADS`, else the core count), as candle
-/// counts them.
-pub fn thread_count() -> usize {
-    candle_core::utils::get_num_threads()
-}
-
 /// Trains a teacher with `spec` and `seed`, evaluates it greedily over `eval_episodes`
 /// episodes with seeds `0..eval_episodes`, and returns the network with its card (weights
 /// name and digest are filled in by [`crate::teacher::save_teacher`]).
@@ -425,19 +344,23 @@ pub fn teach(
     Ok((out.mlp, card))
 }
 
-/// Greedy mean return of `mlp` over `episodes` validation episodes
-/// (seeds [`VALIDATION_SEED_BASE`]`..`), for keeping the best checkpoint.
-pub(crate) fn validate(
-    env: &CardEnv,
-    mlp: &Mlp,
-    norm: &crate::ObsNorm,
-    episodes: usize,
-) -> Result<f64, TeacherError> {
-    let teacher = crate::Teacher::from_mlp(mlp.clone(), norm.clone(), "checkpoint")?;
-    let opts = env.options();
-    let id = env.id.clone();
-    let make = move || efs_core::env::make(&id, &opts).expect("options checked before training");
-    Ok(teacher
-        .evaluate(&make, episodes, VALIDATION_SEED_BASE)?
-        .mean_return())
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_checks_the_new_fields() {
+        let mut c = match defaults("mountaincar").unwrap().algorithm {
+            Algorithm::DoubleDqn(c) => c,
+            other => panic!("{other:?}"),
+        };
+        c.n_step = 0;
+        assert!(c.check().is_err());
+        c.n_step = 3;
+        c.normalise = false;
+        c.obs_bounds = Some((vec![-1.2, -0.07], vec![0.6, 0.07]));
+        assert!(c.check().is_err());
+        c.normalise = true;
+        assert!(c.check().is_ok());
+    }
 }

@@ -20,7 +20,7 @@ use super::{Helper, Line, Portable, infix_expr, input_names, score_expr, temp_na
 use crate::Lang;
 use crate::lower::Program;
 use crate::namer::{self, Namer};
-use crate::text::{self, Flavor};
+use crate::text;
 
 /// Options of the C backend.
 #[derive(Debug, Clone, Default)]
@@ -138,7 +138,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
     let sfx = if f32 { "f" } else { "" };
     let program = Program::lower_with(policy, precision);
     let header = text::render_comment(
-        &text::header_lines(policy, &name, Flavor::C, precision),
+        &text::header_lines(policy, &name, Lang::C, precision),
         "//",
         "",
     );

@@ -27,7 +27,7 @@ use super::{Helper, Line, Portable, infix_expr, input_names, rounded, score_expr
 use crate::Lang;
 use crate::lower::Program;
 use crate::namer::{self, Namer};
-use crate::text::{self, Flavor};
+use crate::text;
 
 /// Options of the Python backend.
 #[derive(Debug, Clone, Default)]
@@ -113,7 +113,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
     let sfx = if f32 { "f" } else { "" };
     let program = Program::lower_with(policy, precision);
     let header = text::render_comment(
-        &text::header_lines(policy, &name, Flavor::Python, precision),
+        &text::header_lines(policy, &name, Lang::Python, precision),
         "#",
         "",
     );

@@ -29,7 +29,7 @@ use super::{Helper, input_names, is_negative_literal, temp_name};
 use crate::Lang;
 use crate::lower::{Inst, Program, Value};
 use crate::namer::{self, Namer};
-use crate::text::{self, Flavor};
+use crate::text;
 
 /// Options of the Rust backend.
 #[derive(Debug, Clone, Default)]
@@ -459,7 +459,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
     }
     let code = separate_items(&attach_comments(&code, &comments)?);
     let header = text::render_comment(
-        &text::header_lines(policy, &name, Flavor::Rust, precision),
+        &text::header_lines(policy, &name, Lang::Rust, precision),
         "//",
         "",
     );

@@ -191,16 +191,9 @@ impl Samples<'_> {
 /// The stream of random numbers for one independent job, derived from a seed and a label,
 /// so that parallel jobs draw the same numbers whatever the thread count.
 pub fn job_rng(seed: u64, label: u64) -> ChaCha8Rng {
-    ChaCha8Rng::seed_from_u64(splitmix(
-        seed ^ splitmix(label.wrapping_add(0x51_7cc1_b727_220a)),
+    ChaCha8Rng::seed_from_u64(crate::seeds::splitmix(
+        seed ^ crate::seeds::splitmix(label.wrapping_add(0x51_7cc1_b727_220a)),
     ))
-}
-
-fn splitmix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
 }
 
 /// Rows split by episode into training and held-out parts.

@@ -15,8 +15,9 @@ use std::collections::BTreeMap;
 use rand::Rng;
 use rayon::prelude::*;
 
-use super::{EfsError, job_rng, splitmix};
+use super::{EfsError, job_rng};
 use crate::ops::Op;
+use crate::seeds::splitmix;
 
 /// A set of operators as a bit mask over [`Op::ALL`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]

@@ -11,10 +11,10 @@ pub mod cartpole;
 mod episode;
 pub mod ib;
 pub mod mountaincar;
-pub mod npmath;
+pub(crate) mod npmath;
 pub mod reference;
 pub mod rollout;
-pub mod seeding;
+pub(crate) mod seeding;
 
 pub use acrobot::{Acrobot, Dynamics};
 pub use cartpole::{CartPole, Integrator};

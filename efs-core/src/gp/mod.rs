@@ -33,7 +33,7 @@
 //! [`job_rng`]`(seed, label)`, so results do not depend on the thread count. A GP run is a
 //! plain function of its inputs and may run inside another rayon job (the operator search).
 
-pub mod columns;
+pub(crate) mod columns;
 pub mod metrics;
 pub mod tree;
 

@@ -2,7 +2,7 @@
 """Generates tests/data/accuracy_f32.csv: correctly rounded binary32 values of sin, cos, exp,
 ln, log2, log10 and cbrt at selected binary32 inputs, for tests/accuracy_f32.rs.
 
-Rerun from efs-core/ (takes a minute or two; needs mpmath, tested with 1.3.0):
+Rerun from efs-ir/ (takes a minute or two; needs mpmath, tested with 1.3.0):
 
     python3 tests/reference/accuracy_f32.py > tests/data/accuracy_f32.csv
 
@@ -16,7 +16,7 @@ The inputs: seeded random bit patterns (all of the range, including NaN, infinit
 arguments of the logs), subnormals, the floats nearest k*pi/2 (small and huge k) and the
 hardest argument reductions for sin/cos, values near f32::MAX, for the logs 1 +- k ulp,
 powers of two and ten and values near 1e-6, for exp the overflow/underflow thresholds, and
-the inputs where the exhaustive comparison of efs_core::ops::portable32 against a reference
+the inputs where the exhaustive comparison of efs_ir::ops::portable32 against a reference
 found the largest errors (WORST below).
 """
 import random

@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
 """Generates tests/data/accuracy_f64.csv: inputs for the portable binary64 functions of
-efs_core::ops::portable64 (sin, cos, exp, ln, log2, log10) with their correctly rounded
+efs_ir::ops::portable64 (sin, cos, exp, ln, log2, log10) with their correctly rounded
 results, computed with mpmath at 256 bits and rounded to the nearest double (ties to even,
 subnormals included) by exact integer arithmetic.
 
-Rerun (from efs-core/, with mpmath 1.3.0; the inputs are seeded, so the output is the same):
+Rerun (from efs-ir/, with mpmath 1.3.0; the inputs are seeded, so the output is the same):
 
     python3 tests/reference/accuracy_f64.py > tests/data/accuracy_f64.csv
 
