@@ -332,12 +332,7 @@ pub fn parse_dataset(
     action_names: &[&str],
     action_map: Option<&ActionMap>,
 ) -> Result<Dataset, DataError> {
-    let err = |line: Option<u64>, column: Option<&str>, message: String| DataError {
-        path: origin.to_string(),
-        line,
-        column: column.map(str::to_string),
-        message,
-    };
+    let origin = Origin(origin);
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
@@ -345,30 +340,138 @@ pub fn parse_dataset(
         .from_reader(text);
     let mut records = reader.records();
     let header = match records.next() {
-        None => return Err(err(None, None, "the file is empty".into())),
-        Some(r) => r.map_err(|e| err(e.position().map(|p| p.line()), None, e.to_string()))?,
+        None => return Err(origin.err(None, None, "the file is empty".into())),
+        Some(r) => r.map_err(|e| origin.csv_err(&e))?,
     };
     let header: Vec<String> = header.iter().map(str::to_string).collect();
-    if header.iter().all(|c| parse_cell(c).is_some()) {
-        return Err(err(
-            Some(1),
-            None,
-            format!(
-                "no header: the first line must name the columns (episode, step, {}, action)",
-                obs_names.join(", ")
-            ),
-        ));
+    let layout = Layout::resolve(header, obs_names, action_names, origin)?;
+    let mut rows = RowReader {
+        layout: &layout,
+        origin,
+        action_map,
+        n_actions: action_names.len(),
+        obs: Vec::with_capacity(layout.obs.len()),
+        scores: Vec::with_capacity(layout.scores.len()),
+        auto_step: 0,
+    };
+    let mut ds = Dataset::new(obs_names, action_names, !layout.scores.is_empty());
+    for record in records {
+        let record = record.map_err(|e| origin.csv_err(&e))?;
+        if record.len() == 1 && record[0].is_empty() {
+            continue; // a blank line
+        }
+        let (episode, step, action) = rows.parse(&record)?;
+        ds.push(
+            episode,
+            step,
+            &rows.obs,
+            action,
+            (!layout.scores.is_empty()).then_some(rows.scores.as_slice()),
+        );
     }
-    let find = |name: &str| header.iter().position(|h| h == name);
-    for (c, h) in header.iter().enumerate() {
-        if header[..c].contains(h) {
-            return Err(err(Some(1), Some(h), "the column appears twice".into()));
+    if ds.is_empty() {
+        return Err(origin.err(None, None, "no data rows after the header".into()));
+    }
+    Ok(ds)
+}
+
+/// The name of the parsed input, for [`DataError`]s.
+#[derive(Clone, Copy)]
+struct Origin<'a>(&'a str);
+
+impl Origin<'_> {
+    fn err(self, line: Option<u64>, column: Option<&str>, message: String) -> DataError {
+        DataError {
+            path: self.0.to_string(),
+            line,
+            column: column.map(str::to_string),
+            message,
         }
     }
-    let obs_cols: Vec<Option<usize>> = obs_names.iter().map(|n| find(n)).collect();
-    let score_names: Vec<String> = action_names.iter().map(|a| score_column(a)).collect();
-    let score_cols: Vec<Option<usize>> = score_names.iter().map(|n| find(n)).collect();
-    let action_col = find("action");
+
+    /// A CSV syntax or I/O error, at its line when the reader knows it.
+    fn csv_err(self, e: &csv::Error) -> DataError {
+        self.err(e.position().map(|p| p.line()), None, e.to_string())
+    }
+}
+
+/// Where the columns the reader needs sit in the header (indices into it).
+struct Layout {
+    header: Vec<String>,
+    /// One per environment observation, in the environment's order.
+    obs: Vec<usize>,
+    /// One per action, in the environment's order, or empty without score columns.
+    scores: Vec<usize>,
+    action: usize,
+    episode: Option<usize>,
+    step: Option<usize>,
+}
+
+impl Layout {
+    /// Checks the header (present, no column twice, every column known, none missing,
+    /// score columns all or none) and locates the columns.
+    fn resolve(
+        header: Vec<String>,
+        obs_names: &[&str],
+        action_names: &[&str],
+        origin: Origin<'_>,
+    ) -> Result<Layout, DataError> {
+        if header.iter().all(|c| parse_cell(c).is_some()) {
+            return Err(origin.err(
+                Some(1),
+                None,
+                format!(
+                    "no header: the first line must name the columns (episode, step, {}, action)",
+                    obs_names.join(", ")
+                ),
+            ));
+        }
+        for (c, h) in header.iter().enumerate() {
+            if header[..c].contains(h) {
+                return Err(origin.err(Some(1), Some(h), "the column appears twice".into()));
+            }
+        }
+        let find = |name: &str| header.iter().position(|h| h == name);
+        let obs: Vec<Option<usize>> = obs_names.iter().map(|n| find(n)).collect();
+        let score_names: Vec<String> = action_names.iter().map(|a| score_column(a)).collect();
+        let scores: Vec<Option<usize>> = score_names.iter().map(|n| find(n)).collect();
+        let action = find("action");
+        check_columns(&header, obs_names, &obs, &score_names, action, origin)?;
+        let n_scores = scores.iter().filter(|c| c.is_some()).count();
+        if n_scores != 0 && n_scores != scores.len() {
+            let absent: Vec<&str> = score_names
+                .iter()
+                .zip(&scores)
+                .filter(|(_, c)| c.is_none())
+                .map(|(n, _)| n.as_str())
+                .collect();
+            return Err(origin.err(
+                Some(1),
+                None,
+                format!("some score columns but not {}", absent.join(", ")),
+            ));
+        }
+        Ok(Layout {
+            obs: obs.into_iter().flatten().collect(),
+            scores: scores.into_iter().flatten().collect(),
+            action: action.unwrap_or_default(),
+            episode: find("episode"),
+            step: find("step"),
+            header,
+        })
+    }
+}
+
+/// Refuses a header with unknown columns or without an observation or the action (one
+/// message naming all of them).
+fn check_columns(
+    header: &[String],
+    obs_names: &[&str],
+    obs_cols: &[Option<usize>],
+    score_names: &[String],
+    action_col: Option<usize>,
+    origin: Origin<'_>,
+) -> Result<(), DataError> {
     let known = |h: &str| {
         h == "episode"
             || h == "step"
@@ -384,165 +487,135 @@ pub fn parse_dataset(
         .collect();
     let missing: Vec<&str> = obs_names
         .iter()
-        .zip(&obs_cols)
+        .zip(obs_cols)
         .filter(|(_, c)| c.is_none())
         .map(|(n, _)| *n)
         .chain(action_col.is_none().then_some("action"))
         .collect();
-    if !unknown.is_empty() || !missing.is_empty() {
-        let mut parts = Vec::new();
-        if !missing.is_empty() {
-            parts.push(format!("missing column(s) {}", missing.join(", ")));
-        }
-        if !unknown.is_empty() {
-            parts.push(format!("unknown column(s) {}", unknown.join(", ")));
-        }
-        return Err(err(
-            Some(1),
-            None,
-            format!(
-                "{}; the environment's observations are {} and the action column is `action`",
-                parts.join("; "),
-                obs_names.join(", ")
-            ),
-        ));
+    if unknown.is_empty() && missing.is_empty() {
+        return Ok(());
     }
-    let n_scores = score_cols.iter().filter(|c| c.is_some()).count();
-    if n_scores != 0 && n_scores != score_cols.len() {
-        let absent: Vec<&str> = score_names
-            .iter()
-            .zip(&score_cols)
-            .filter(|(_, c)| c.is_none())
-            .map(|(n, _)| n.as_str())
-            .collect();
-        return Err(err(
-            Some(1),
-            None,
-            format!("some score columns but not {}", absent.join(", ")),
-        ));
+    let mut parts = Vec::new();
+    if !missing.is_empty() {
+        parts.push(format!("missing column(s) {}", missing.join(", ")));
     }
-    let obs_cols: Vec<usize> = obs_cols.into_iter().flatten().collect();
-    let score_cols: Vec<usize> = score_cols.into_iter().flatten().collect();
-    let action_col = action_col.unwrap_or_default();
-    let episode_col = find("episode");
-    let step_col = find("step");
-    let mut ds = Dataset::new(obs_names, action_names, n_scores > 0);
-    let width = header.len();
-    let n_actions = action_names.len();
-    let mut obs = Vec::with_capacity(obs_cols.len());
-    let mut scores = Vec::with_capacity(score_cols.len());
-    let mut auto_step: u32 = 0;
-    for record in records {
-        let record =
-            record.map_err(|e| err(e.position().map(|p| p.line()), None, e.to_string()))?;
+    if !unknown.is_empty() {
+        parts.push(format!("unknown column(s) {}", unknown.join(", ")));
+    }
+    Err(origin.err(
+        Some(1),
+        None,
+        format!(
+            "{}; the environment's observations are {} and the action column is `action`",
+            parts.join("; "),
+            obs_names.join(", ")
+        ),
+    ))
+}
+
+/// Parses data rows against a [`Layout`], into buffers reused from row to row.
+struct RowReader<'a> {
+    layout: &'a Layout,
+    origin: Origin<'a>,
+    action_map: Option<&'a ActionMap>,
+    n_actions: usize,
+    /// The last row's observation.
+    obs: Vec<f64>,
+    /// The last row's scores (empty without score columns).
+    scores: Vec<f32>,
+    /// The step of the next row when there is no `step` column.
+    auto_step: u32,
+}
+
+impl RowReader<'_> {
+    /// Parses one non-blank row into `obs` and `scores`; returns its episode, step and
+    /// (environment) action. Cells are checked in the order observations, action,
+    /// episode, step, scores, so the first bad one is reported.
+    fn parse(&mut self, record: &csv::StringRecord) -> Result<(u32, u32, u32), DataError> {
         let line = record.position().map_or(0, |p| p.line());
-        if record.len() == 1 && record[0].is_empty() {
-            continue; // a blank line
-        }
+        let width = self.layout.header.len();
         if record.len() != width {
-            return Err(err(
+            return Err(self.origin.err(
                 Some(line),
                 None,
                 format!("{} cells, but the header has {width}", record.len()),
             ));
         }
-        let number = |c: usize| -> Result<f64, DataError> {
-            let cell = &record[c];
-            let v = parse_cell(cell).ok_or_else(|| {
-                err(
-                    Some(line),
-                    Some(&header[c]),
-                    format!("not a number: {cell:?}"),
-                )
-            })?;
-            if !v.is_finite() {
-                return Err(err(
-                    Some(line),
-                    Some(&header[c]),
-                    format!("not a finite number: {cell:?}"),
-                ));
-            }
-            Ok(v)
-        };
-        let count = |c: usize| -> Result<u32, DataError> {
-            let cell = &record[c];
-            cell.parse::<u32>().map_err(|_| {
-                err(
-                    Some(line),
-                    Some(&header[c]),
-                    format!("not a non-negative integer: {cell:?}"),
-                )
-            })
-        };
-        obs.clear();
-        for &c in &obs_cols {
-            obs.push(number(c)?);
+        self.obs.clear();
+        for &c in &self.layout.obs {
+            self.obs.push(self.number(record, line, c)?);
         }
-        let cell = &record[action_col];
-        let label: i64 = cell.parse().map_err(|_| {
-            err(
-                Some(line),
-                Some("action"),
-                format!("not an integer action: {cell:?}"),
-            )
-        })?;
-        let action = match action_map {
-            Some(m) => m.get(label).ok_or_else(|| {
-                err(
-                    Some(line),
-                    Some("action"),
-                    format!("label {label} is not in the action map ({})", m.to_spec()),
-                )
-            })?,
-            None => {
-                if label < 0 || label as usize >= n_actions {
-                    return Err(err(
-                        Some(line),
-                        Some("action"),
-                        format!(
-                            "action {label} is out of range: the environment has {n_actions} actions (0..{}); use --action-map to translate other labels",
-                            n_actions - 1
-                        ),
-                    ));
-                }
-                label as u32
-            }
-        };
-        let episode = match episode_col {
-            Some(c) => count(c)?,
+        let action = self.action(&record[self.layout.action], line)?;
+        let episode = match self.layout.episode {
+            Some(c) => self.count(record, line, c)?,
             None => 0,
         };
-        let step = match step_col {
-            Some(c) => count(c)?,
-            None => auto_step,
+        let step = match self.layout.step {
+            Some(c) => self.count(record, line, c)?,
+            None => self.auto_step,
         };
-        auto_step = auto_step.saturating_add(1);
-        scores.clear();
-        for &c in &score_cols {
+        self.auto_step = self.auto_step.saturating_add(1);
+        self.scores.clear();
+        for &c in &self.layout.scores {
             let cell = &record[c];
             let v = cell
                 .parse::<f32>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    err(
-                        Some(line),
-                        Some(&header[c]),
-                        format!("not a finite number: {cell:?}"),
-                    )
-                })?;
-            scores.push(v);
+                .ok_or_else(|| self.cell_err(line, c, format!("not a finite number: {cell:?}")))?;
+            self.scores.push(v);
         }
-        ds.push(
-            episode,
-            step,
-            &obs,
-            action,
-            (!score_cols.is_empty()).then_some(scores.as_slice()),
-        );
+        Ok((episode, step, action))
     }
-    if ds.is_empty() {
-        return Err(err(None, None, "no data rows after the header".into()));
+
+    /// An error in cell `c` of the row at `line`.
+    fn cell_err(&self, line: u64, c: usize, message: String) -> DataError {
+        self.origin
+            .err(Some(line), Some(&self.layout.header[c]), message)
     }
-    Ok(ds)
+
+    /// Cell `c` as a finite number.
+    fn number(&self, record: &csv::StringRecord, line: u64, c: usize) -> Result<f64, DataError> {
+        let cell = &record[c];
+        let v = parse_cell(cell)
+            .ok_or_else(|| self.cell_err(line, c, format!("not a number: {cell:?}")))?;
+        if !v.is_finite() {
+            return Err(self.cell_err(line, c, format!("not a finite number: {cell:?}")));
+        }
+        Ok(v)
+    }
+
+    /// Cell `c` as an episode or step number.
+    fn count(&self, record: &csv::StringRecord, line: u64, c: usize) -> Result<u32, DataError> {
+        let cell = &record[c];
+        cell.parse::<u32>()
+            .map_err(|_| self.cell_err(line, c, format!("not a non-negative integer: {cell:?}")))
+    }
+
+    /// The environment action of an `action` cell: its label through the action map, or
+    /// the label itself when it is in range.
+    fn action(&self, cell: &str, line: u64) -> Result<u32, DataError> {
+        let err = |message: String| self.origin.err(Some(line), Some("action"), message);
+        let label: i64 = cell
+            .parse()
+            .map_err(|_| err(format!("not an integer action: {cell:?}")))?;
+        match self.action_map {
+            Some(m) => m.get(label).ok_or_else(|| {
+                err(format!(
+                    "label {label} is not in the action map ({})",
+                    m.to_spec()
+                ))
+            }),
+            None => {
+                let n_actions = self.n_actions;
+                if label < 0 || label as usize >= n_actions {
+                    return Err(err(format!(
+                        "action {label} is out of range: the environment has {n_actions} actions (0..{}); use --action-map to translate other labels",
+                        n_actions - 1
+                    )));
+                }
+                Ok(label as u32)
+            }
+        }
+    }
 }
