@@ -2,7 +2,7 @@
 
 use std::fmt::Write as _;
 
-use super::derive::{Binary32, Derived};
+use super::derive::{Binary32, Derived, Round};
 use crate::infix::literal;
 
 /// What the report says besides the derivation itself.
@@ -71,10 +71,30 @@ fn render_binary32(s: &mut String, b: &Binary32, reward: Option<f64>) {
 /// Renders the report. Timings are the only part that changes between identical runs.
 pub fn render(d: &Derived, ctx: &ReportContext) -> String {
     let mut s = String::new();
-    let policy = d.policy();
-    let meta = policy.policy();
+    let meta = d.policy().policy();
     let _ = writeln!(s, "# EFS policy for `{}`\n", meta.env);
     let _ = writeln!(s, "Reproduce with:\n\n```sh\n{}\n```\n", ctx.command);
+    render_summary(&mut s, d, ctx);
+    render_policy(&mut s, d);
+    if let Some(b) = &d.binary32 {
+        render_binary32(&mut s, b, d.levels[d.chosen].reward);
+    }
+    render_simplification(&mut s, d);
+    render_opsearch(&mut s, d);
+    // A single round without DAgger is a plain choice among restarts.
+    if let ([round], None) = (d.rounds.as_slice(), d.teacher_validation) {
+        render_restarts(&mut s, round);
+    } else if !d.rounds.is_empty() {
+        render_dagger(&mut s, d);
+    }
+    render_evolution(&mut s, d);
+    render_timings(&mut s, d);
+    s
+}
+
+/// The "Summary" section: where the behaviour came from, the shipped level's return
+/// beside the teacher's, its size and operators.
+fn render_summary(s: &mut String, d: &Derived, ctx: &ReportContext) {
     let chosen = &d.levels[d.chosen];
     let _ = writeln!(s, "## Summary\n");
     let _ = writeln!(s, "| | |\n|---|---|");
@@ -118,8 +138,13 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
             names.join(", ")
         );
     }
-    let _ = writeln!(s, "| policy digest | `{}` |\n", policy.digest());
+    let _ = writeln!(s, "| policy digest | `{}` |\n", d.policy().digest());
+}
 
+/// The "Policy" section: every action's score as intercept plus weighted features.
+fn render_policy(s: &mut String, d: &Derived) {
+    let policy = d.policy();
+    let meta = policy.policy();
     let _ = writeln!(s, "## Policy\n");
     let _ = writeln!(s, "The action is the first index with the highest score.\n");
     let _ = writeln!(s, "```text");
@@ -135,11 +160,10 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
         }
     }
     let _ = writeln!(s, "```\n");
+}
 
-    if let Some(b) = &d.binary32 {
-        render_binary32(&mut s, b, chosen.reward);
-    }
-
+/// The "Simplification" section: the series of levels, the shipped one marked.
+fn render_simplification(s: &mut String, d: &Derived) {
     let _ = writeln!(s, "## Simplification\n");
     let _ = writeln!(
         s,
@@ -162,122 +186,136 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
         );
     }
     let _ = writeln!(s);
+}
 
-    if let Some(search) = &d.opsearch {
-        let _ = writeln!(s, "## Operator search\n");
-        let _ = writeln!(
-            s,
-            "{} operator sets scored (each by a short EFS run: 2/5 of the generations, 1/5 of the \
-             episodes, on seeds apart from the evaluation's){}. Best per GA generation: {}.\n",
-            search.evaluated.len(),
-            if d.allowed_operators.is_some() {
-                ", every set within the allowed operators"
-            } else {
-                ""
-            },
-            search
-                .best_per_generation
-                .iter()
-                .map(|f| format!("{f:.3}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-        let mut top = search.evaluated.clone();
-        top.sort_by(|a, b| {
-            b.fitness
-                .total_cmp(&a.fitness)
-                .then(a.chromosome.len().cmp(&b.chromosome.len()))
-        });
-        let _ = writeln!(s, "| fitness | operators |\n|---|---|");
-        for sc in top.iter().take(10) {
-            let names: Vec<&str> = sc.chromosome.ops().iter().map(|o| o.name()).collect();
-            let _ = writeln!(s, "| {:.3} | {} |", sc.fitness, names.join(", "));
-        }
-        let _ = writeln!(s);
+/// The "Operator search" section, when the search ran: its progress and the ten best
+/// operator sets.
+fn render_opsearch(s: &mut String, d: &Derived) {
+    let Some(search) = &d.opsearch else {
+        return;
+    };
+    let _ = writeln!(s, "## Operator search\n");
+    let _ = writeln!(
+        s,
+        "{} operator sets scored (each by a short EFS run: 2/5 of the generations, 1/5 of the \
+         episodes, on seeds apart from the evaluation's){}. Best per GA generation: {}.\n",
+        search.evaluated.len(),
+        if d.allowed_operators.is_some() {
+            ", every set within the allowed operators"
+        } else {
+            ""
+        },
+        search
+            .best_per_generation
+            .iter()
+            .map(|f| format!("{f:.3}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let mut top = search.evaluated.clone();
+    top.sort_by(|a, b| {
+        b.fitness
+            .total_cmp(&a.fitness)
+            .then(a.chromosome.len().cmp(&b.chromosome.len()))
+    });
+    let _ = writeln!(s, "| fitness | operators |\n|---|---|");
+    for sc in top.iter().take(10) {
+        let names: Vec<&str> = sc.chromosome.ops().iter().map(|o| o.name()).collect();
+        let _ = writeln!(s, "| {:.3} | {} |", sc.fitness, names.join(", "));
     }
+    let _ = writeln!(s);
+}
 
-    if let ([round], None) = (d.rounds.as_slice(), d.teacher_validation) {
-        let _ = writeln!(s, "## Restarts\n");
-        let _ = writeln!(
-            s,
-            "{} independent final evolutions. Each restart's simplification series was scored on \
-             validation episodes (seeds apart from the evaluation's and the operator search's); \
-             the restart with the best level ships, and its level is then chosen on the \
-             evaluation episodes above. Score: the best level's mean return (without an \
-             environment, minus its held-out imitation MSE).\n",
-            round.restart_scores.len()
-        );
-        let _ = writeln!(s, "| restart | validation score | |\n|---|---|---|");
-        for (i, v) in round.restart_scores.iter().enumerate() {
-            let mark = if i == round.chosen_restart {
-                "**shipped**"
-            } else {
-                ""
-            };
-            let _ = writeln!(s, "| {i} | {v:.3} | {mark} |");
-        }
-        let _ = writeln!(s);
-    } else if !d.rounds.is_empty() {
-        let _ = writeln!(s, "## DAgger rounds\n");
-        let _ = writeln!(
-            s,
-            "Round 0 evolves on the behaviour data; each later round runs the previous round's \
-             best policy, labels every state it visits with the teacher, adds those rows to \
-             the data and evolves again. Every round has {} independent evolutions, each \
-             restart's simplification series scored on validation episodes (seeds apart from \
-             the evaluation's, the operator search's and the rollouts'). The round and restart \
-             with the best level ship, and the level is then chosen on the evaluation episodes \
-             above. Score: the best level's mean return.\n",
-            d.rounds[0].restart_scores.len()
-        );
-        if let Some(t) = d.teacher_validation {
-            let last = d.rounds.len() - 1;
-            let stop = match d.rounds.iter().position(|r| r.score() >= t) {
-                Some(0) => "round 0 already matched it, so no DAgger round ran".to_owned(),
-                Some(i) => format!("round {i} matched it, so the rounds stopped there"),
-                None => format!("no round matched it, so all {last} DAgger rounds ran"),
-            };
-            let _ = writeln!(
-                s,
-                "The teacher scores {t:.3} on the validation episodes; DAgger stops once the \
-                 best policy so far matches it (relabelling then has nothing left to teach): \
-                 {stop}.\n"
-            );
-        }
-        let _ = writeln!(
-            s,
-            "| round | rows | episodes | best restart | validation score | every restart | |\n\
-             |---|---|---|---|---|---|---|"
-        );
-        for (i, r) in d.rounds.iter().enumerate() {
-            let mark = if i == d.chosen_round {
-                "**shipped**"
-            } else {
-                ""
-            };
-            let all: Vec<String> = r.restart_scores.iter().map(|v| format!("{v:.2}")).collect();
-            let _ = writeln!(
-                s,
-                "| {i} | {} | {} | {} | {:.3} | {} | {mark} |",
-                r.rows,
-                r.episodes,
-                r.chosen_restart,
-                r.score(),
-                all.join(", ")
-            );
-        }
-        let _ = writeln!(s);
-        if d.chosen_round > 0 {
-            let r = &d.rounds[d.chosen_round];
-            let _ = writeln!(
-                s,
-                "The shipped round evolved on {} rows from {} episodes: the simplification \
-                 levels above are refitted, and their imitation MSE measured, on those rows.\n",
-                r.rows, r.episodes
-            );
-        }
+/// The "Restarts" section of a run with restarts and no DAgger: each restart's
+/// validation score.
+fn render_restarts(s: &mut String, round: &Round) {
+    let _ = writeln!(s, "## Restarts\n");
+    let _ = writeln!(
+        s,
+        "{} independent final evolutions. Each restart's simplification series was scored on \
+         validation episodes (seeds apart from the evaluation's and the operator search's); \
+         the restart with the best level ships, and its level is then chosen on the \
+         evaluation episodes above. Score: the best level's mean return (without an \
+         environment, minus its held-out imitation MSE).\n",
+        round.restart_scores.len()
+    );
+    let _ = writeln!(s, "| restart | validation score | |\n|---|---|---|");
+    for (i, v) in round.restart_scores.iter().enumerate() {
+        let mark = if i == round.chosen_restart {
+            "**shipped**"
+        } else {
+            ""
+        };
+        let _ = writeln!(s, "| {i} | {v:.3} | {mark} |");
     }
+    let _ = writeln!(s);
+}
 
+/// The "DAgger rounds" section: why the rounds stopped, and each round's data and scores.
+fn render_dagger(s: &mut String, d: &Derived) {
+    let _ = writeln!(s, "## DAgger rounds\n");
+    let _ = writeln!(
+        s,
+        "Round 0 evolves on the behaviour data; each later round runs the previous round's \
+         best policy, labels every state it visits with the teacher, adds those rows to \
+         the data and evolves again. Every round has {} independent evolutions, each \
+         restart's simplification series scored on validation episodes (seeds apart from \
+         the evaluation's, the operator search's and the rollouts'). The round and restart \
+         with the best level ship, and the level is then chosen on the evaluation episodes \
+         above. Score: the best level's mean return.\n",
+        d.rounds[0].restart_scores.len()
+    );
+    if let Some(t) = d.teacher_validation {
+        let last = d.rounds.len() - 1;
+        let stop = match d.rounds.iter().position(|r| r.score() >= t) {
+            Some(0) => "round 0 already matched it, so no DAgger round ran".to_owned(),
+            Some(i) => format!("round {i} matched it, so the rounds stopped there"),
+            None => format!("no round matched it, so all {last} DAgger rounds ran"),
+        };
+        let _ = writeln!(
+            s,
+            "The teacher scores {t:.3} on the validation episodes; DAgger stops once the \
+             best policy so far matches it (relabelling then has nothing left to teach): \
+             {stop}.\n"
+        );
+    }
+    let _ = writeln!(
+        s,
+        "| round | rows | episodes | best restart | validation score | every restart | |\n\
+         |---|---|---|---|---|---|---|"
+    );
+    for (i, r) in d.rounds.iter().enumerate() {
+        let mark = if i == d.chosen_round {
+            "**shipped**"
+        } else {
+            ""
+        };
+        let all: Vec<String> = r.restart_scores.iter().map(|v| format!("{v:.2}")).collect();
+        let _ = writeln!(
+            s,
+            "| {i} | {} | {} | {} | {:.3} | {} | {mark} |",
+            r.rows,
+            r.episodes,
+            r.chosen_restart,
+            r.score(),
+            all.join(", ")
+        );
+    }
+    let _ = writeln!(s);
+    if d.chosen_round > 0 {
+        let r = &d.rounds[d.chosen_round];
+        let _ = writeln!(
+            s,
+            "The shipped round evolved on {} rows from {} episodes: the simplification \
+             levels above are refitted, and their imitation MSE measured, on those rows.\n",
+            r.rows, r.episodes
+        );
+    }
+}
+
+/// The "Evolution" section: per action, the generation chosen by held-out error.
+fn render_evolution(s: &mut String, d: &Derived) {
+    let meta = d.policy().policy();
     let _ = writeln!(s, "## Evolution\n");
     let _ = writeln!(
         s,
@@ -291,11 +329,13 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
         );
     }
     let _ = writeln!(s);
+}
 
+/// The "Time per stage" section (the only part of the report that varies between runs).
+fn render_timings(s: &mut String, d: &Derived) {
     let _ = writeln!(s, "## Time per stage\n");
     let _ = writeln!(s, "| stage | seconds |\n|---|---|");
     for (stage, t) in &d.timings {
         let _ = writeln!(s, "| {stage} | {:.2} |", t.as_secs_f64());
     }
-    s
 }
