@@ -364,72 +364,14 @@ pub fn derive_with_teacher(
     if let Some(id) = &cfg.env {
         env::make(id, &cfg.env_options).map_err(|e| EfsError::Param(e.to_string()))?;
     }
-    let base = cfg.efs.check()?;
-    // Without the search, the EFS set restricted to the allowed operators.
-    let base_operators: Vec<Op> = base
-        .operators
-        .iter()
-        .copied()
-        .filter(|&op| cfg.allows(op))
-        .collect();
-    if base_operators.is_empty() && !base.operators.is_empty() {
-        return Err(EfsError::Param(
-            "no operator of the EFS operator set is among the allowed operators".into(),
-        ));
-    }
+    let base_operators = allowed_efs_operators(cfg)?;
     // 1. Operator search.
-    let mut opsearch_result = None;
-    let operators = match (&cfg.opsearch, &cfg.env) {
+    let (operators, opsearch_result) = match (&cfg.opsearch, &cfg.env) {
         (Some(ga), Some(id)) => {
-            let t = Instant::now();
-            let short = EfsParams {
-                generations: (cfg.efs.generations * 2).div_ceil(5),
-                ..cfg.efs.clone()
-            };
-            let episodes = cfg.episodes.div_ceil(5);
-            let evaluations = (ga.population * (ga.generations + 1)) as u64;
-            progress(Event::Start("operator search", evaluations));
-            let fitness = |ops: &[Op], seed: u64| -> f64 {
-                let score = (|| {
-                    let p = EfsParams {
-                        operators: ops.to_vec(),
-                        ..short.clone()
-                    }
-                    .check()?;
-                    let evo = evolve_all(data, &p, seed)?;
-                    let m = PolicyMeta {
-                        operators: p.operators.clone(),
-                        ..meta.clone()
-                    };
-                    let fitted = fit_policy(&evo.sets, data, &m, None)?;
-                    evaluate(
-                        id,
-                        &cfg.env_options,
-                        &fitted.policy,
-                        episodes,
-                        cfg.search_seed,
-                    )
-                })();
-                progress(Event::Tick);
-                score.unwrap_or(f64::NEG_INFINITY)
-            };
-            let ga = GaParams {
-                universe: ga
-                    .universe
-                    .iter()
-                    .copied()
-                    .filter(|&op| cfg.allows(op))
-                    .collect(),
-                ..ga.clone()
-            };
-            let result = opsearch::search(&ga, cfg.seed, &fitness, &mut |_, _| {})?;
-            progress(Event::Finish);
-            let ops = result.best.chromosome.ops();
-            opsearch_result = Some(result);
-            timings.push(("operator search", t.elapsed()));
-            ops
+            let result = search_operators(cfg, ga, id, data, meta, progress, &mut timings)?;
+            (result.best.chromosome.ops(), Some(result))
         }
-        _ => base_operators,
+        _ => (base_operators, None),
     };
     // 2. Evolution with the chosen set, then 3. simplification and evaluation. With
     // restarts or DAgger rounds, the candidate whose best level scores highest on the
@@ -446,91 +388,35 @@ pub fn derive_with_teacher(
     // The environment and teacher DAgger runs with (checked above: both are there when
     // rounds are asked for).
     let dagger = match (&cfg.env, teacher) {
-        (Some(id), Some(t)) if cfg.dagger_rounds > 0 => Some((id.as_str(), t)),
+        (Some(id), Some(teacher)) if cfg.dagger_rounds > 0 => {
+            let until = if cfg.dagger_until_teacher {
+                Some(validate_teacher(cfg, id, teacher, progress, &mut timings)?)
+            } else {
+                None
+            };
+            Some(Dagger { id, teacher, until })
+        }
         _ => None,
     };
-    let mut teacher_validation = None;
-    if let (Some((id, teacher)), true) = (dagger, cfg.dagger_until_teacher) {
-        let t = Instant::now();
-        let make = || env::make(id, &cfg.env_options).expect("options checked");
-        progress(Event::Start("teacher validation", 1));
-        let r = env::rollout::rollout(&make, teacher, cfg.validation_episodes, cfg.validation_seed)
-            .map_err(|e| EfsError::Data(format!("teacher validation failed: {e}")))?;
-        progress(Event::Finish);
-        teacher_validation = Some(r.mean_return());
-        timings.push(("teacher validation", t.elapsed()));
-    }
-    let mut rounds = Vec::new();
-    let mut chosen_round = 0;
-    // The data of the round that ships: the aggregate only grows, so a row count names it.
-    let mut aggregate: Option<(Recording, usize)> = None;
-    let (evolution, ranking) = if cfg.validates() {
-        let t = Instant::now();
-        let mut evolution_time = Duration::ZERO;
-        let mut dagger_time = Duration::ZERO;
-        let mut best: Option<Candidate> = None;
-        for round in 0..=cfg.dagger_rounds {
-            let round_data = aggregate.as_ref().map_or(*data, |(rec, _)| rec.samples());
-            let (summary, candidate) = best_restart(
-                cfg,
-                &round_data,
-                &params,
-                &meta,
-                round,
-                &mut evolution_time,
-                progress,
-            )?;
-            rounds.push(summary);
-            let learner = candidate.level.fitted.policy.clone();
-            if best
-                .as_ref()
-                .is_none_or(|b| simplify::better(&candidate.level, &b.level))
-            {
-                best = Some(candidate);
-                chosen_round = round;
-                if let Some((rec, rows)) = &mut aggregate {
-                    *rows = rec.actions.len();
-                }
-            }
-            let learned_enough = teacher_validation
-                .zip(best.as_ref().and_then(|b| b.level.reward))
-                .is_some_and(|(t, r)| r >= t);
-            let Some((id, teacher)) =
-                dagger.filter(|_| round < cfg.dagger_rounds && !learned_enough)
-            else {
-                break;
-            };
-            let te = Instant::now();
-            let make = || env::make(id, &cfg.env_options).expect("options checked");
-            let seed = cfg
-                .dagger_seed
-                .wrapping_add((round * cfg.dagger_episodes) as u64);
-            progress(Event::Start("dagger rollout", 1));
-            let visited = Recording::record_labelled(
-                &make,
-                &|o: &[f64]| learner.act(o),
-                teacher,
-                cfg.dagger_episodes,
-                seed,
-            )
-            .map_err(|e| EfsError::Data(format!("DAgger rollout failed: {e}")))?;
-            progress(Event::Finish);
-            let (rec, _) = aggregate.get_or_insert_with(|| (Recording::from_samples(data), 0));
-            rec.append(&visited);
-            dagger_time += te.elapsed();
-        }
-        timings.push(("evolution", evolution_time));
-        if rounds.len() > 1 {
-            timings.push(("dagger rollouts", dagger_time));
-        }
-        timings.push(("validation", t.elapsed() - evolution_time - dagger_time));
-        let best = best.expect("at least one round");
-        (best.evolution, best.ranking)
+    let Evolved {
+        evolution,
+        ranking,
+        rounds,
+        chosen_round,
+        mut aggregate,
+    } = if cfg.validates() {
+        evolve_validated(cfg, data, &params, &meta, dagger, progress, &mut timings)?
     } else {
         let t = Instant::now();
-        let evolved = evolve_ranked(data, &params, cfg.seed, progress)?;
+        let (evolution, ranking) = evolve_ranked(data, &params, cfg.seed, progress)?;
         timings.push(("evolution", t.elapsed()));
-        evolved
+        Evolved {
+            evolution,
+            ranking,
+            rounds: Vec::new(),
+            chosen_round: 0,
+            aggregate: None,
+        }
     };
     let shipped_data = match &mut aggregate {
         Some((rec, rows)) if chosen_round > 0 => {
@@ -551,24 +437,7 @@ pub fn derive_with_teacher(
     )?;
     timings.push(("simplification and evaluation", t.elapsed()));
     let chosen = simplify::choose(&levels).map(|l| l.k).unwrap_or(0);
-    // The shipped policy as an f32 controller, on the episodes of its reported return.
-    let binary32 = match (&cfg.env, levels.get(chosen)) {
-        (Some(id), Some(level)) if cfg.binary32 => {
-            let t = Instant::now();
-            progress(Event::Start("binary32 check", 1));
-            let b = binary32_check(
-                id,
-                &cfg.env_options,
-                &level.fitted.policy,
-                cfg.episodes,
-                cfg.eval_seed,
-            )?;
-            progress(Event::Finish);
-            timings.push(("binary32 check", t.elapsed()));
-            Some(b)
-        }
-        _ => None,
-    };
+    let binary32 = shipped_binary32(cfg, levels.get(chosen), progress, &mut timings)?;
     let allowed_operators = cfg.allowed_operators.as_ref().map(|allowed| {
         let mut ops = allowed.clone();
         ops.sort();
@@ -576,7 +445,7 @@ pub fn derive_with_teacher(
     });
     Ok(Derived {
         opsearch: opsearch_result,
-        operators: operators.clone(),
+        operators,
         allowed_operators,
         binary32,
         evolution,
@@ -585,9 +454,254 @@ pub fn derive_with_teacher(
         chosen,
         rounds,
         chosen_round,
-        teacher_validation,
+        teacher_validation: dagger.and_then(|d| d.until),
         timings,
     })
+}
+
+/// Wall time per stage, in the order the stages ran ([`Derived::timings`]).
+type Timings = Vec<(&'static str, Duration)>;
+
+/// The EFS operator set restricted to the allowed operators: the set used without the
+/// operator search. Refused when the restriction leaves nothing of a non-empty set.
+fn allowed_efs_operators(cfg: &DeriveConfig) -> Result<Vec<Op>, EfsError> {
+    let base = cfg.efs.check()?;
+    let operators: Vec<Op> = base
+        .operators
+        .iter()
+        .copied()
+        .filter(|&op| cfg.allows(op))
+        .collect();
+    if operators.is_empty() && !base.operators.is_empty() {
+        return Err(EfsError::Param(
+            "no operator of the EFS operator set is among the allowed operators".into(),
+        ));
+    }
+    Ok(operators)
+}
+
+/// The operator search in environment `id`: a GA over operator sets within the allowed
+/// operators, each set scored by a short EFS run (2/5 of the generations) evaluated on 1/5
+/// of the episodes from `cfg.search_seed`. A set whose run fails scores −∞.
+fn search_operators(
+    cfg: &DeriveConfig,
+    ga: &GaParams,
+    id: &str,
+    data: &Samples<'_>,
+    meta: &PolicyMeta,
+    progress: &(dyn Fn(Event) + Sync),
+    timings: &mut Timings,
+) -> Result<OpSearch, EfsError> {
+    let t = Instant::now();
+    let short = EfsParams {
+        generations: (cfg.efs.generations * 2).div_ceil(5),
+        ..cfg.efs.clone()
+    };
+    let episodes = cfg.episodes.div_ceil(5);
+    let evaluations = (ga.population * (ga.generations + 1)) as u64;
+    progress(Event::Start("operator search", evaluations));
+    let fitness = |ops: &[Op], seed: u64| -> f64 {
+        let score = (|| {
+            let p = EfsParams {
+                operators: ops.to_vec(),
+                ..short.clone()
+            }
+            .check()?;
+            let evo = evolve_all(data, &p, seed)?;
+            let m = PolicyMeta {
+                operators: p.operators.clone(),
+                ..meta.clone()
+            };
+            let fitted = fit_policy(&evo.sets, data, &m, None)?;
+            evaluate(
+                id,
+                &cfg.env_options,
+                &fitted.policy,
+                episodes,
+                cfg.search_seed,
+            )
+        })();
+        progress(Event::Tick);
+        score.unwrap_or(f64::NEG_INFINITY)
+    };
+    let ga = GaParams {
+        universe: ga
+            .universe
+            .iter()
+            .copied()
+            .filter(|&op| cfg.allows(op))
+            .collect(),
+        ..ga.clone()
+    };
+    let result = opsearch::search(&ga, cfg.seed, &fitness, &mut |_, _| {})?;
+    progress(Event::Finish);
+    timings.push(("operator search", t.elapsed()));
+    Ok(result)
+}
+
+/// The teacher's mean return on the validation episodes: the score at which DAgger stops.
+fn validate_teacher(
+    cfg: &DeriveConfig,
+    id: &str,
+    teacher: Labeller<'_>,
+    progress: &(dyn Fn(Event) + Sync),
+    timings: &mut Timings,
+) -> Result<f64, EfsError> {
+    let t = Instant::now();
+    let make = || env::make(id, &cfg.env_options).expect("options checked");
+    progress(Event::Start("teacher validation", 1));
+    let r = env::rollout::rollout(&make, teacher, cfg.validation_episodes, cfg.validation_seed)
+        .map_err(|e| EfsError::Data(format!("teacher validation failed: {e}")))?;
+    progress(Event::Finish);
+    timings.push(("teacher validation", t.elapsed()));
+    Ok(r.mean_return())
+}
+
+/// What DAgger rounds run with.
+#[derive(Clone, Copy)]
+struct Dagger<'a> {
+    /// The environment the learner runs in.
+    id: &'a str,
+    /// Labels the states the learner visits.
+    teacher: Labeller<'a>,
+    /// The teacher's validation return, at which the rounds stop (with
+    /// [`DeriveConfig::dagger_until_teacher`]).
+    until: Option<f64>,
+}
+
+/// The final evolution that ships, and the rounds that chose it.
+struct Evolved {
+    evolution: Evolution,
+    ranking: Vec<Vec<Ranked>>,
+    /// Empty without validation.
+    rounds: Vec<Round>,
+    chosen_round: usize,
+    /// The data DAgger aggregated, and how many of its rows the shipped round evolved on
+    /// (`None` when no DAgger rollout ran).
+    aggregate: Option<(Recording, usize)>,
+}
+
+/// The final evolutions of a run that validates ([`DeriveConfig::validates`]): round 0 on
+/// `data`, then each DAgger round on the data aggregated so far, until the rounds run out
+/// or the best level so far scores the teacher's validation return. The best round's best
+/// restart ships.
+fn evolve_validated(
+    cfg: &DeriveConfig,
+    data: &Samples<'_>,
+    params: &ValidEfsParams,
+    meta: &PolicyMeta,
+    dagger: Option<Dagger<'_>>,
+    progress: &(dyn Fn(Event) + Sync),
+    timings: &mut Timings,
+) -> Result<Evolved, EfsError> {
+    let t = Instant::now();
+    let mut evolution_time = Duration::ZERO;
+    let mut dagger_time = Duration::ZERO;
+    let mut rounds = Vec::new();
+    let mut chosen_round = 0;
+    // The data of the round that ships: the aggregate only grows, so a row count names it.
+    let mut aggregate: Option<(Recording, usize)> = None;
+    let mut best: Option<Candidate> = None;
+    for round in 0..=cfg.dagger_rounds {
+        let round_data = aggregate.as_ref().map_or(*data, |(rec, _)| rec.samples());
+        let (summary, candidate) = best_restart(
+            cfg,
+            &round_data,
+            params,
+            meta,
+            round,
+            &mut evolution_time,
+            progress,
+        )?;
+        rounds.push(summary);
+        let learner = candidate.level.fitted.policy.clone();
+        if best
+            .as_ref()
+            .is_none_or(|b| simplify::better(&candidate.level, &b.level))
+        {
+            best = Some(candidate);
+            chosen_round = round;
+            if let Some((rec, rows)) = &mut aggregate {
+                *rows = rec.actions.len();
+            }
+        }
+        let learned_enough = dagger
+            .and_then(|d| d.until)
+            .zip(best.as_ref().and_then(|b| b.level.reward))
+            .is_some_and(|(t, r)| r >= t);
+        let Some(dagger) = dagger.filter(|_| round < cfg.dagger_rounds && !learned_enough) else {
+            break;
+        };
+        let te = Instant::now();
+        let visited = dagger_rollout(cfg, dagger, &learner, round, progress)?;
+        let (rec, _) = aggregate.get_or_insert_with(|| (Recording::from_samples(data), 0));
+        rec.append(&visited);
+        dagger_time += te.elapsed();
+    }
+    timings.push(("evolution", evolution_time));
+    if rounds.len() > 1 {
+        timings.push(("dagger rollouts", dagger_time));
+    }
+    timings.push(("validation", t.elapsed() - evolution_time - dagger_time));
+    let best = best.expect("at least one round");
+    Ok(Evolved {
+        evolution: best.evolution,
+        ranking: best.ranking,
+        rounds,
+        chosen_round,
+        aggregate,
+    })
+}
+
+/// The rows for DAgger round `round + 1`: `learner` runs `cfg.dagger_episodes` episodes
+/// (seeds after the previous rounds') and the teacher labels every state it visits.
+fn dagger_rollout(
+    cfg: &DeriveConfig,
+    dagger: Dagger<'_>,
+    learner: &ValidPolicy,
+    round: usize,
+    progress: &(dyn Fn(Event) + Sync),
+) -> Result<Recording, EfsError> {
+    let make = || env::make(dagger.id, &cfg.env_options).expect("options checked");
+    let seed = cfg
+        .dagger_seed
+        .wrapping_add((round * cfg.dagger_episodes) as u64);
+    progress(Event::Start("dagger rollout", 1));
+    let visited = Recording::record_labelled(
+        &make,
+        &|o: &[f64]| learner.act(o),
+        dagger.teacher,
+        cfg.dagger_episodes,
+        seed,
+    )
+    .map_err(|e| EfsError::Data(format!("DAgger rollout failed: {e}")))?;
+    progress(Event::Finish);
+    Ok(visited)
+}
+
+/// The shipped policy as an f32 controller, on the episodes of its reported return (when
+/// [`DeriveConfig::binary32`] asks and there is an environment and a level).
+fn shipped_binary32(
+    cfg: &DeriveConfig,
+    shipped: Option<&Level>,
+    progress: &(dyn Fn(Event) + Sync),
+    timings: &mut Timings,
+) -> Result<Option<Binary32>, EfsError> {
+    let (Some(id), Some(level), true) = (&cfg.env, shipped, cfg.binary32) else {
+        return Ok(None);
+    };
+    let t = Instant::now();
+    progress(Event::Start("binary32 check", 1));
+    let b = binary32_check(
+        id,
+        &cfg.env_options,
+        &level.fitted.policy,
+        cfg.episodes,
+        cfg.eval_seed,
+    )?;
+    progress(Event::Finish);
+    timings.push(("binary32 check", t.elapsed()));
+    Ok(Some(b))
 }
 
 /// A final evolution scored on the validation episodes: its best level, the evolution and
