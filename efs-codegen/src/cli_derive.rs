@@ -5,12 +5,12 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
 use clap::Args;
-use efs_core::efs::derive::{self, DeriveConfig, Event};
+use efs_core::efs::derive::{self, DeriveConfig, Derived, Event};
 use efs_core::efs::report::{ReportContext, render};
 use efs_core::efs::{PolicyMeta, Recording, Samples};
-use efs_core::env;
+use efs_core::env::{self, Env};
 use efs_core::ops::{Op, all_names};
-use efs_core::policy::Provenance;
+use efs_core::policy::{Provenance, ValidPolicy};
 
 use crate::cli_env::{Policy as PolicyFn, builtin};
 
@@ -252,7 +252,59 @@ pub fn parse_operators(list: &str) -> Result<Vec<Op>> {
 pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let started = Instant::now();
     let env_id = (a.env != "none").then(|| a.env.clone());
-    let mut cfg = DeriveConfig::paper(env_id.as_deref(), a.seed);
+    let cfg = config(a, env_id.as_deref())?;
+    check_args(a, env_id.is_some())?;
+    let probe = match &env_id {
+        Some(id) => Some(env::make(id, &cfg.env_options)?),
+        None => None,
+    };
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("generated").join(&a.env));
+    let b = behaviour(a, &cfg.env_options)?;
+    let samples: Samples<'_> = b.rec.samples();
+    let Some(probe) = &probe else {
+        bail!("--env none needs --data");
+    };
+    let meta = policy_meta(a, &cfg, &b, probe.as_ref());
+    let bars = Bars::new();
+    let mut derived =
+        derive::derive_with_teacher(&cfg, &samples, b.teacher.as_deref(), &meta, &|e| {
+            bars.event(e)
+        })?;
+    bars.finish();
+    let policy = shipped_policy(a, &derived, env_id.is_some())?;
+    let teacher_reward = match (&env_id, &b.teacher) {
+        (Some(id), Some(t)) => {
+            let make = || env::make(id, &cfg.env_options).expect("options checked");
+            Some(env::rollout::rollout(&make, &**t, a.episodes, cfg.eval_seed)?.mean_return())
+        }
+        _ => None,
+    };
+    let ctx = report_context(a, command_line, &cfg, &b, samples.n_rows(), teacher_reward)?;
+    // The report shows the policy as shipped, its reward in the provenance.
+    let chosen = derived.chosen;
+    derived.levels[chosen].fitted.policy = policy.clone();
+    let report = render(&derived, &ctx);
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    policy.save(&out.join("policy.json"))?;
+    efs_core::json::write_atomic(&out.join("REPORT.md"), report.as_bytes())
+        .with_context(|| format!("writing {}", out.join("REPORT.md").display()))?;
+    let elapsed = started.elapsed().as_secs_f64();
+    if a.json {
+        let v = summary_json(a, &derived, &out, teacher_reward, elapsed);
+        print!("{}", efs_core::json::to_pretty_string(&v));
+    } else {
+        print_summary(a, &cfg, &derived, &out, teacher_reward, elapsed);
+    }
+    Ok(())
+}
+
+/// The pipeline's settings from the flags: the paper's protocol with the flags' sizes,
+/// restarts, DAgger rounds and operators.
+fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
+    let mut cfg = DeriveConfig::paper(env_id, a.seed);
     cfg.episodes = a.episodes;
     cfg.efs.generations = a.generations;
     cfg.efs.feature_number = a.feature_number;
@@ -280,7 +332,12 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     if a.no_opsearch {
         cfg.opsearch = None;
     }
-    if env_id.is_none() && a.data.is_none() {
+    Ok(cfg)
+}
+
+/// Refuses flag combinations `derive` cannot run with, before any work.
+fn check_args(a: &DeriveArgs, has_env: bool) -> Result<()> {
+    if !has_env && a.data.is_none() {
         bail!("--env none needs --data");
     }
     for (flag, v) in [
@@ -299,27 +356,15 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     if a.action_map.is_some() && a.data.is_none() {
         bail!("--action-map translates the action labels of --data: it needs --data");
     }
-    let probe = match &env_id {
-        Some(id) => Some(env::make(id, &cfg.env_options)?),
-        None => None,
-    };
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| Path::new("generated").join(&a.env));
-    let b = behaviour(a, &cfg.env_options)?;
-    let samples: Samples<'_> = b.rec.samples();
-    let (observations, actions) = match &probe {
-        Some(e) => (
-            e.obs_names().iter().map(|s| s.to_string()).collect(),
-            e.action_names().iter().map(|s| s.to_string()).collect(),
-        ),
-        None => bail!("--env none needs --data"),
-    };
-    let meta = PolicyMeta {
+    Ok(())
+}
+
+/// The shipped policy's names and provenance (its operators are filled in by the pipeline).
+fn policy_meta(a: &DeriveArgs, cfg: &DeriveConfig, b: &Behaviour, probe: &dyn Env) -> PolicyMeta {
+    PolicyMeta {
         env: a.env.clone(),
-        observations,
-        actions,
+        observations: probe.obs_names().iter().map(|s| s.to_string()).collect(),
+        actions: probe.action_names().iter().map(|s| s.to_string()).collect(),
         operators: vec![],
         provenance: Provenance {
             seed: Some(a.seed),
@@ -338,26 +383,30 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
             tool_version: env!("CARGO_PKG_VERSION").to_owned(),
             ..Provenance::default()
         },
-    };
-    let bars = Bars::new();
-    let derived = derive::derive_with_teacher(&cfg, &samples, b.teacher.as_deref(), &meta, &|e| {
-        bars.event(e)
-    })?;
-    bars.finish();
-    // The chosen level, with its reward recorded in the provenance.
+    }
+}
+
+/// The chosen level's policy, with its reward (and the episodes it was measured on)
+/// recorded in the provenance.
+fn shipped_policy(a: &DeriveArgs, derived: &Derived, has_env: bool) -> Result<ValidPolicy> {
     let chosen = &derived.levels[derived.chosen];
     let mut policy = chosen.fitted.policy.clone().into_policy();
     policy.provenance.reward = chosen.reward;
-    policy.provenance.episodes = env_id.as_ref().map(|_| a.episodes as u64);
-    let policy = policy.validate().context("the derived policy")?;
-    let teacher_reward = match (&env_id, &b.teacher) {
-        (Some(id), Some(t)) => {
-            let make = || env::make(id, &cfg.env_options).expect("options checked");
-            Some(env::rollout::rollout(&make, &**t, a.episodes, cfg.eval_seed)?.mean_return())
-        }
-        _ => None,
-    };
-    let protocol = match env_id.as_deref() {
+    policy.provenance.episodes = has_env.then_some(a.episodes as u64);
+    policy.validate().context("the derived policy")
+}
+
+/// What REPORT.md says besides the derivation: the command, protocol, behaviour source,
+/// data and evaluation episodes.
+fn report_context(
+    a: &DeriveArgs,
+    command_line: &str,
+    cfg: &DeriveConfig,
+    b: &Behaviour,
+    rows: usize,
+    teacher_reward: Option<f64>,
+) -> Result<ReportContext> {
+    let protocol = match cfg.env.as_deref() {
         Some("industrial-benchmark") => {
             "1000 steps at setpoint 50; return = Σ −cost/100 per step".to_owned()
         }
@@ -367,20 +416,18 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
         ),
         None => String::new(),
     };
-    let ctx = ReportContext {
+    Ok(ReportContext {
         command: command_line.to_owned(),
-        env: env_id.clone(),
+        env: cfg.env.clone(),
         protocol,
         source: b.source.clone(),
         data: match b.data_file_episodes {
             Some(n) => format!(
-                "{} rows from {n} episodes, sha256 `{}`",
-                samples.n_rows(),
+                "{rows} rows from {n} episodes, sha256 `{}`",
                 b.dataset_digest
             ),
             None => format!(
-                "{} rows from {} episodes (seeds {} to {}), sha256 `{}`",
-                samples.n_rows(),
+                "{rows} rows from {} episodes (seeds {} to {}), sha256 `{}`",
                 a.data_episodes,
                 DATA_SEED,
                 DATA_SEED + a.data_episodes as u64 - 1,
@@ -394,18 +441,19 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
             cfg.eval_seed,
             cfg.eval_seed + a.episodes as u64 - 1
         ),
-    };
-    let mut final_derived = derived;
-    let chosen_index = final_derived.chosen;
-    final_derived.levels[chosen_index].fitted.policy = policy.clone();
-    let report = render(&final_derived, &ctx);
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    policy.save(&out.join("policy.json"))?;
-    efs_core::json::write_atomic(&out.join("REPORT.md"), report.as_bytes())
-        .with_context(|| format!("writing {}", out.join("REPORT.md").display()))?;
-    let elapsed = started.elapsed().as_secs_f64();
-    let chosen = &final_derived.levels[chosen_index];
-    let binary32 = final_derived.binary32.map(|b| {
+    })
+}
+
+/// The `--json` summary of the run.
+fn summary_json(
+    a: &DeriveArgs,
+    derived: &Derived,
+    out: &Path,
+    teacher_reward: Option<f64>,
+    elapsed: f64,
+) -> serde_json::Value {
+    let chosen = &derived.levels[derived.chosen];
+    let binary32 = derived.binary32.map(|b| {
         serde_json::json!({
             "reward": b.mean_return,
             "steps_compared": b.steps,
@@ -413,72 +461,80 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
             "disagreement": b.disagreement(),
         })
     });
-    if a.json {
-        let mut v = serde_json::json!({
-            "env": a.env,
-            "policy": out.join("policy.json").display().to_string(),
-            "report": out.join("REPORT.md").display().to_string(),
-            "operators": final_derived.operators.iter().map(|o| o.name()).collect::<Vec<_>>(),
-            "k": chosen.k,
-            "total_feature_size": chosen.fitted.total_size,
-            "imitation_mse": chosen.fitted.mse,
-            "reward": chosen.reward,
-            "teacher_reward": teacher_reward,
-            "dagger_rounds": final_derived.rounds.len().saturating_sub(1),
-            "chosen_round": final_derived.chosen_round,
-            "binary32": binary32,
-            "seconds": elapsed,
-        });
-        if let Some(allowed) = &final_derived.allowed_operators {
-            v["allowed_operators"] = allowed.iter().map(|o| o.name()).collect();
-        }
-        print!("{}", efs_core::json::to_pretty_string(&v));
-    } else {
-        println!("derived a policy for {} in {elapsed:.1} s", a.env);
+    let mut v = serde_json::json!({
+        "env": a.env,
+        "policy": out.join("policy.json").display().to_string(),
+        "report": out.join("REPORT.md").display().to_string(),
+        "operators": derived.operators.iter().map(|o| o.name()).collect::<Vec<_>>(),
+        "k": chosen.k,
+        "total_feature_size": chosen.fitted.total_size,
+        "imitation_mse": chosen.fitted.mse,
+        "reward": chosen.reward,
+        "teacher_reward": teacher_reward,
+        "dagger_rounds": derived.rounds.len().saturating_sub(1),
+        "chosen_round": derived.chosen_round,
+        "binary32": binary32,
+        "seconds": elapsed,
+    });
+    if let Some(allowed) = &derived.allowed_operators {
+        v["allowed_operators"] = allowed.iter().map(|o| o.name()).collect();
+    }
+    v
+}
+
+/// The human-readable summary of the run.
+fn print_summary(
+    a: &DeriveArgs,
+    cfg: &DeriveConfig,
+    derived: &Derived,
+    out: &Path,
+    teacher_reward: Option<f64>,
+    elapsed: f64,
+) {
+    let chosen = &derived.levels[derived.chosen];
+    println!("derived a policy for {} in {elapsed:.1} s", a.env);
+    println!(
+        "  operators   {}",
+        derived
+            .operators
+            .iter()
+            .map(|o| o.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    println!(
+        "  features    k = {} per action, total feature size {}",
+        chosen.k, chosen.fitted.total_size
+    );
+    println!("  imitation   MSE {:.6}", chosen.fitted.mse);
+    if let Some(t) = derived.teacher_validation {
+        let ran = derived.rounds.len().saturating_sub(1);
         println!(
-            "  operators   {}",
-            final_derived
-                .operators
-                .iter()
-                .map(|o| o.name())
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-        println!(
-            "  features    k = {} per action, total feature size {}",
-            chosen.k, chosen.fitted.total_size
-        );
-        println!("  imitation   MSE {:.6}", chosen.fitted.mse);
-        if let Some(t) = final_derived.teacher_validation {
-            let ran = final_derived.rounds.len().saturating_sub(1);
-            println!(
-                "  dagger      {ran} of {} rounds ran, round {} shipped (teacher {t:.3} on \
-                 the validation episodes)",
-                cfg.dagger_rounds, final_derived.chosen_round
-            );
-        }
-        if let Some(r) = chosen.reward {
-            let t = teacher_reward
-                .map(|t| format!(" (teacher {t:.3})"))
-                .unwrap_or_default();
-            println!("  return      {r:.3} over {} episodes{t}", a.episodes);
-        }
-        if let Some(b) = &final_derived.binary32 {
-            println!(
-                "  binary32    return {:.3}; another action at {} of {} steps ({:.4} %)",
-                b.mean_return,
-                b.differing,
-                b.steps,
-                100.0 * b.disagreement()
-            );
-        }
-        println!(
-            "  wrote       {} and {}",
-            out.join("policy.json").display(),
-            out.join("REPORT.md").display()
+            "  dagger      {ran} of {} rounds ran, round {} shipped (teacher {t:.3} on \
+             the validation episodes)",
+            cfg.dagger_rounds, derived.chosen_round
         );
     }
-    Ok(())
+    if let Some(r) = chosen.reward {
+        let t = teacher_reward
+            .map(|t| format!(" (teacher {t:.3})"))
+            .unwrap_or_default();
+        println!("  return      {r:.3} over {} episodes{t}", a.episodes);
+    }
+    if let Some(b) = &derived.binary32 {
+        println!(
+            "  binary32    return {:.3}; another action at {} of {} steps ({:.4} %)",
+            b.mean_return,
+            b.differing,
+            b.steps,
+            100.0 * b.disagreement()
+        );
+    }
+    println!(
+        "  wrote       {} and {}",
+        out.join("policy.json").display(),
+        out.join("REPORT.md").display()
+    );
 }
 
 /// Progress bars for the pipeline's stages.
