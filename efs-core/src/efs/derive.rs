@@ -407,16 +407,7 @@ pub fn derive_with_teacher(
     } = if cfg.validates() {
         evolve_validated(cfg, data, &params, &meta, dagger, progress, &mut timings)?
     } else {
-        let t = Instant::now();
-        let (evolution, ranking) = evolve_ranked(data, &params, cfg.seed, progress)?;
-        timings.push(("evolution", t.elapsed()));
-        Evolved {
-            evolution,
-            ranking,
-            rounds: Vec::new(),
-            chosen_round: 0,
-            aggregate: None,
-        }
+        evolve_once(cfg, data, &params, progress, &mut timings)?
     };
     let shipped_data = match &mut aggregate {
         Some((rec, rows)) if chosen_round > 0 => {
@@ -425,18 +416,14 @@ pub fn derive_with_teacher(
         }
         _ => *data,
     };
-    let t = Instant::now();
-    let levels = evaluated_series(
+    let (levels, chosen) = simplify_and_evaluate(
         cfg,
         &evolution,
         &shipped_data,
         &meta,
-        (cfg.eval_seed, cfg.episodes),
-        "simplification",
         progress,
+        &mut timings,
     )?;
-    timings.push(("simplification and evaluation", t.elapsed()));
-    let chosen = simplify::choose(&levels).map(|l| l.k).unwrap_or(0);
     let binary32 = shipped_binary32(cfg, levels.get(chosen), progress, &mut timings)?;
     let allowed_operators = cfg.allowed_operators.as_ref().map(|allowed| {
         let mut ops = allowed.clone();
@@ -581,6 +568,26 @@ struct Evolved {
     aggregate: Option<(Recording, usize)>,
 }
 
+/// The single final evolution of a run that does not validate (one restart, no DAgger).
+fn evolve_once(
+    cfg: &DeriveConfig,
+    data: &Samples<'_>,
+    params: &ValidEfsParams,
+    progress: &(dyn Fn(Event) + Sync),
+    timings: &mut Timings,
+) -> Result<Evolved, EfsError> {
+    let t = Instant::now();
+    let (evolution, ranking) = evolve_ranked(data, params, cfg.seed, progress)?;
+    timings.push(("evolution", t.elapsed()));
+    Ok(Evolved {
+        evolution,
+        ranking,
+        rounds: Vec::new(),
+        chosen_round: 0,
+        aggregate: None,
+    })
+}
+
 /// The final evolutions of a run that validates ([`DeriveConfig::validates`]): round 0 on
 /// `data`, then each DAgger round on the data aggregated so far, until the rounds run out
 /// or the best level so far scores the teacher's validation return. The best round's best
@@ -677,6 +684,31 @@ fn dagger_rollout(
     .map_err(|e| EfsError::Data(format!("DAgger rollout failed: {e}")))?;
     progress(Event::Finish);
     Ok(visited)
+}
+
+/// The simplification series of the shipped evolution on the data it evolved on, each
+/// level evaluated on the evaluation episodes, and the index of the level that ships.
+fn simplify_and_evaluate(
+    cfg: &DeriveConfig,
+    evolution: &Evolution,
+    data: &Samples<'_>,
+    meta: &PolicyMeta,
+    progress: &(dyn Fn(Event) + Sync),
+    timings: &mut Timings,
+) -> Result<(Vec<Level>, usize), EfsError> {
+    let t = Instant::now();
+    let levels = evaluated_series(
+        cfg,
+        evolution,
+        data,
+        meta,
+        (cfg.eval_seed, cfg.episodes),
+        "simplification",
+        progress,
+    )?;
+    timings.push(("simplification and evaluation", t.elapsed()));
+    let chosen = simplify::choose(&levels).map(|l| l.k).unwrap_or(0);
+    Ok((levels, chosen))
 }
 
 /// The shipped policy as an f32 controller, on the episodes of its reported return (when
