@@ -6,9 +6,12 @@ use std::time::Instant;
 use anyhow::{Context as _, Result, bail};
 use clap::Args;
 use efs_core::efs::derive::{self, DeriveConfig, Derived, Event};
+use efs_core::efs::evaluator::{
+    DAGGER_SEED, DATA_SEED, Episodes, Evaluator, SeedPlan, VALIDATION_SEED,
+};
 use efs_core::efs::report::{ReportContext, render};
 use efs_core::efs::{PolicyMeta, Recording, Samples};
-use efs_core::env::{self, Env};
+use efs_core::env::Env;
 use efs_core::ops::{Op, all_names};
 use efs_core::policy::{Provenance, ValidPolicy};
 
@@ -106,9 +109,6 @@ pub const DEFAULT_RESTARTS: usize = 10;
 /// `derive`'s default number of DAgger rounds (`--dagger`).
 pub const DEFAULT_DAGGER: usize = 3;
 
-/// First seed of the recorded behaviour episodes, apart from the evaluation seeds 0..N.
-pub const DATA_SEED: u64 = 10_000;
-
 struct Behaviour {
     rec: Recording,
     source: String,
@@ -116,7 +116,7 @@ struct Behaviour {
     dataset_digest: String,
     /// The `--action-map` applied to the data, canonically spelled.
     action_map: Option<String>,
-    /// Episodes in `--data` (`None`: recorded here, `--data-episodes` from [`DATA_SEED`]).
+    /// Episodes in `--data` (`None`: recorded here, on the seed plan's data episodes).
     data_file_episodes: Option<usize>,
     teacher: Option<PolicyFn>,
 }
@@ -145,8 +145,9 @@ fn from_dataset(ds: &efs_core::dataset::Dataset) -> Recording {
     }
 }
 
-fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
-    let probe = env::make(&a.env, opts)?;
+fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
+    let probe = ev.make();
+    let data = ev.seeds().data;
     if let Some(path) = &a.data {
         let map = crate::cli_teach::parse_action_map(a.action_map.as_deref(), probe.n_actions())?;
         let ds = efs_core::dataset::read_dataset(
@@ -191,8 +192,7 @@ fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
     if spec == "heuristic" {
         let teacher = builtin("heuristic", &a.env, probe.n_actions(), a.seed)?
             .ok_or_else(|| anyhow::anyhow!("no built-in heuristic for `{}`", a.env))?;
-        let make = || env::make(&a.env, opts).expect("options checked");
-        let rec = Recording::record(&make, &*teacher, a.data_episodes, DATA_SEED)?;
+        let rec = Recording::record(&|| ev.make(), &*teacher, data.count, data.first)?;
         let digest = digest_recording(&rec);
         return Ok(Behaviour {
             source: format!("built-in heuristic for {}", a.env),
@@ -208,8 +208,9 @@ fn behaviour(a: &DeriveArgs, opts: &env::EnvOptions) -> Result<Behaviour> {
         Path::new(&spec),
         probe.as_ref(),
     )?);
-    let pb = crate::cli_teach::bar(a.data_episodes as u64, "episodes of behaviour");
-    let ds = crate::cli_teach::collect(&teacher, &a.env, opts, a.data_episodes, DATA_SEED, &pb)?;
+    let pb = crate::cli_teach::bar(data.count as u64, "episodes of behaviour");
+    let ds =
+        crate::cli_teach::collect(&teacher, ev.id(), ev.options(), data.count, data.first, &pb)?;
     pb.finish_and_clear();
     let label = teacher.label().to_owned();
     let t = std::sync::Arc::clone(&teacher);
@@ -254,20 +255,21 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let env_id = (a.env != "none").then(|| a.env.clone());
     let cfg = config(a, env_id.as_deref())?;
     check_args(a, env_id.is_some())?;
-    let probe = match &env_id {
-        Some(id) => Some(env::make(id, &cfg.env_options)?),
-        None => None,
+    // The one environment and seed plan of the run: behaviour, every pipeline stage, the
+    // teacher's return and the report use it.
+    let Some(ev) = cfg.evaluator()? else {
+        bail!(
+            "--env none (imitation only) is not available from the command line yet: the \
+             observation and action names come from the environment"
+        );
     };
     let out = a
         .out
         .clone()
         .unwrap_or_else(|| Path::new("generated").join(&a.env));
-    let b = behaviour(a, &cfg.env_options)?;
+    let b = behaviour(a, &ev)?;
     let samples: Samples<'_> = b.rec.samples();
-    let Some(probe) = &probe else {
-        bail!("--env none needs --data");
-    };
-    let meta = policy_meta(a, &cfg, &b, probe.as_ref());
+    let meta = policy_meta(a, &cfg, &b, ev.make().as_ref());
     let bars = Bars::new();
     let mut derived =
         derive::derive_with_teacher(&cfg, &samples, b.teacher.as_deref(), &meta, &|e| {
@@ -275,14 +277,11 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
         })?;
     bars.finish();
     let policy = shipped_policy(a, &derived, env_id.is_some())?;
-    let teacher_reward = match (&env_id, &b.teacher) {
-        (Some(id), Some(t)) => {
-            let make = || env::make(id, &cfg.env_options).expect("options checked");
-            Some(env::rollout::rollout(&make, &**t, a.episodes, cfg.eval_seed)?.mean_return())
-        }
-        _ => None,
+    let teacher_reward = match &b.teacher {
+        Some(t) => Some(ev.rollout(&**t, ev.seeds().evaluation)?.mean_return()),
+        None => None,
     };
-    let ctx = report_context(a, command_line, &cfg, &b, samples.n_rows(), teacher_reward)?;
+    let ctx = report_context(command_line, &ev, &b, samples.n_rows(), teacher_reward);
     // The report shows the policy as shipped, its reward in the provenance.
     let chosen = derived.chosen;
     derived.levels[chosen].fitted.policy = policy.clone();
@@ -305,13 +304,20 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
 /// restarts, DAgger rounds and operators.
 fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
     let mut cfg = DeriveConfig::paper(env_id, a.seed);
-    cfg.episodes = a.episodes;
+    cfg.seeds = SeedPlan {
+        data: Episodes::new(
+            DATA_SEED,
+            if a.data.is_some() { 0 } else { a.data_episodes },
+        ),
+        validation: Episodes::new(VALIDATION_SEED, a.validation_episodes),
+        dagger: Episodes::new(DAGGER_SEED, a.dagger_episodes),
+        ..SeedPlan::protocol(a.episodes)
+    };
     cfg.efs.generations = a.generations;
     cfg.efs.feature_number = a.feature_number;
     cfg.efs.feature_size = a.feature_size;
     cfg.efs.candidates = a.candidates;
     cfg.restarts = a.restarts;
-    cfg.validation_episodes = a.validation_episodes;
     cfg.dagger_rounds = match (a.dagger, &a.data) {
         (Some(n), Some(_)) if n > 0 => bail!(
             "--dagger needs a teacher to label the states the learner visits; --data has none"
@@ -320,7 +326,6 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         (None, Some(_)) => 0,
         (None, None) => DEFAULT_DAGGER,
     };
-    cfg.dagger_episodes = a.dagger_episodes;
     // Checked before any work, like the other flags.
     cfg.allowed_operators = a.operators.as_deref().map(parse_operators).transpose()?;
     cfg.binary32 = true;
@@ -399,26 +404,22 @@ fn shipped_policy(a: &DeriveArgs, derived: &Derived, has_env: bool) -> Result<Va
 /// What REPORT.md says besides the derivation: the command, protocol, behaviour source,
 /// data and evaluation episodes.
 fn report_context(
-    a: &DeriveArgs,
     command_line: &str,
-    cfg: &DeriveConfig,
+    ev: &Evaluator,
     b: &Behaviour,
     rows: usize,
     teacher_reward: Option<f64>,
-) -> Result<ReportContext> {
-    let protocol = match cfg.env.as_deref() {
-        Some("industrial-benchmark") => {
+) -> ReportContext {
+    let protocol = match ev.id() {
+        "industrial-benchmark" => {
             "1000 steps at setpoint 50; return = Σ −cost/100 per step".to_owned()
         }
-        Some(id) => format!(
-            "step limit {}",
-            env::make(id, &cfg.env_options)?.max_steps()
-        ),
-        None => String::new(),
+        _ => format!("step limit {}", ev.max_steps()),
     };
-    Ok(ReportContext {
+    let (data, evaluation) = (ev.seeds().data, ev.seeds().evaluation);
+    ReportContext {
         command: command_line.to_owned(),
-        env: cfg.env.clone(),
+        env: Some(ev.id().to_owned()),
         protocol,
         source: b.source.clone(),
         data: match b.data_file_episodes {
@@ -428,20 +429,20 @@ fn report_context(
             ),
             None => format!(
                 "{rows} rows from {} episodes (seeds {} to {}), sha256 `{}`",
-                a.data_episodes,
-                DATA_SEED,
-                DATA_SEED + a.data_episodes as u64 - 1,
+                data.count,
+                data.first,
+                data.first + data.count as u64 - 1,
                 b.dataset_digest
             ),
         },
         teacher_reward,
         evaluation: format!(
             "{} episodes, seeds {} to {}",
-            a.episodes,
-            cfg.eval_seed,
-            cfg.eval_seed + a.episodes as u64 - 1
+            evaluation.count,
+            evaluation.first,
+            evaluation.first + evaluation.count as u64 - 1
         ),
-    })
+    }
 }
 
 /// The `--json` summary of the run.

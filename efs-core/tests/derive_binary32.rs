@@ -3,9 +3,8 @@
 
 use std::path::Path;
 
-use efs_core::efs::derive::{
-    Binary32, DeriveConfig, binary32_check, derive, evaluate, protocol_env_options,
-};
+use efs_core::efs::derive::{Binary32, DeriveConfig, binary32_check, derive, protocol_env_options};
+use efs_core::efs::evaluator::{Episodes, Evaluator, SeedPlan};
 use efs_core::efs::opsearch::GaParams;
 use efs_core::efs::{PolicyMeta, Recording};
 use efs_core::env;
@@ -62,11 +61,17 @@ const CP_TIE: &str = r#"{
 }
 "#;
 
+/// The protocol's evaluator for `id`.
+fn evaluator(id: &str) -> Evaluator {
+    Evaluator::new(id, &protocol_env_options(id), SeedPlan::protocol(100)).unwrap()
+}
+
 #[test]
 fn an_exact_policy_never_disagrees() {
     let p = policy(MC_SIGN);
     let opts = protocol_env_options("mountaincar");
-    let b = binary32_check("mountaincar", &opts, &p, 20, 0).unwrap();
+    let ev = evaluator("mountaincar");
+    let b = binary32_check(&ev, &p, Episodes::new(0, 20)).unwrap();
     let make = || env::make("mountaincar", &opts).unwrap();
     let f64_run = env::rollout::rollout(&make, &|o: &[f64]| p.act(o), 20, 0).unwrap();
     assert_eq!(b.steps, f64_run.total_steps());
@@ -76,7 +81,7 @@ fn an_exact_policy_never_disagrees() {
     assert_eq!(b.mean_return, f64_run.mean_return());
     assert_eq!(
         b.mean_return,
-        evaluate("mountaincar", &opts, &p, 20, 0).unwrap()
+        ev.mean_return(&p, Episodes::new(0, 20)).unwrap()
     );
 }
 
@@ -86,7 +91,7 @@ fn a_tie_in_binary32_disagrees_at_every_step() {
     assert_eq!(p.act(&[0.0; 4]), 1);
     assert_eq!(p.act_f32(&[0.0; 4]), 0);
     let opts = protocol_env_options("cartpole");
-    let b = binary32_check("cartpole", &opts, &p, 10, 5).unwrap();
+    let b = binary32_check(&evaluator("cartpole"), &p, Episodes::new(5, 10)).unwrap();
     assert!(b.steps > 0);
     assert_eq!(b.differing, b.steps);
     assert_eq!(b.disagreement(), 1.0);
@@ -105,9 +110,9 @@ fn shipped_policies_are_measured_consistently_on_any_thread_count() {
             .join(id)
             .join("policy.json");
         let p = efs_core::policy::load_policy(&path).unwrap();
-        let opts = protocol_env_options(id);
+        let ev = evaluator(id);
         let run = |threads: usize| -> Binary32 {
-            pool(threads).install(|| binary32_check(id, &opts, &p, 12, 3).unwrap())
+            pool(threads).install(|| binary32_check(&ev, &p, Episodes::new(3, 12)).unwrap())
         };
         let b = run(1);
         assert_eq!(b, run(3), "{id}: thread count changed the measurement");
@@ -115,7 +120,7 @@ fn shipped_policies_are_measured_consistently_on_any_thread_count() {
         assert!(b.differing <= b.steps);
         // The return is that of an independent binary32 rollout, and the steps those of the
         // binary64 one.
-        let make = || env::make(id, &opts).unwrap();
+        let make = || ev.make();
         let f32_run = env::rollout::rollout(&make, &|o: &[f64]| p.act_f32(o), 12, 3).unwrap();
         let f64_run = env::rollout::rollout(&make, &|o: &[f64]| p.act(o), 12, 3).unwrap();
         assert_eq!(b.mean_return, f32_run.mean_return(), "{id}");
@@ -157,7 +162,7 @@ const FIRMWARE: [Op; 7] = [
 fn config() -> DeriveConfig {
     let mut cfg = DeriveConfig::paper(Some("acrobot"), 4);
     cfg.efs.generations = 5;
-    cfg.episodes = 4;
+    cfg.seeds = SeedPlan::protocol(4);
     cfg.opsearch = Some(GaParams {
         population: 4,
         generations: 2,
@@ -209,11 +214,9 @@ fn allowed_operators_confine_the_search_and_the_policy() {
     assert_eq!(
         b,
         binary32_check(
-            "acrobot",
-            &cfg.env_options,
+            &cfg.evaluator().unwrap().unwrap(),
             d.policy(),
-            cfg.episodes,
-            cfg.eval_seed
+            cfg.seeds.evaluation
         )
         .unwrap()
     );

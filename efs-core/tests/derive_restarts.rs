@@ -4,8 +4,9 @@
 //! on the thread count.
 
 use efs_core::efs::derive::{
-    DeriveConfig, Derived, derive, derive_with_teacher, evaluate, protocol_env_options,
+    DeriveConfig, Derived, derive, derive_with_teacher, protocol_env_options,
 };
+use efs_core::efs::evaluator::{Episodes, SeedPlan};
 use efs_core::efs::simplify::{self, Level};
 use efs_core::efs::{PolicyMeta, Recording};
 use efs_core::env;
@@ -35,8 +36,10 @@ fn config(restarts: usize) -> DeriveConfig {
     let mut cfg = DeriveConfig::paper(Some("acrobot"), 3);
     cfg.opsearch = None;
     cfg.efs.generations = 6;
-    cfg.episodes = 6;
-    cfg.validation_episodes = 8;
+    cfg.seeds = SeedPlan {
+        validation: Episodes::new(1_000_000, 8),
+        ..SeedPlan::protocol(6)
+    };
     cfg.restarts = restarts;
     cfg
 }
@@ -44,7 +47,7 @@ fn config(restarts: usize) -> DeriveConfig {
 fn dagger_config(restarts: usize, rounds: usize) -> DeriveConfig {
     let mut cfg = config(restarts);
     cfg.dagger_rounds = rounds;
-    cfg.dagger_episodes = 10;
+    cfg.seeds.dagger.count = 10;
     // The rule teacher is easily matched: these tests want every round to run.
     cfg.dagger_until_teacher = false;
     cfg
@@ -74,14 +77,11 @@ fn best_level_on_validation(d: &Derived) -> Level {
         .iter()
         .map(|l| Level {
             reward: Some(
-                evaluate(
-                    "acrobot",
-                    &cfg.env_options,
-                    &l.fitted.policy,
-                    cfg.validation_episodes,
-                    cfg.validation_seed,
-                )
-                .expect("evaluates"),
+                cfg.evaluator()
+                    .expect("checked")
+                    .expect("an environment")
+                    .mean_return(&l.fitted.policy, cfg.seeds.validation)
+                    .expect("evaluates"),
             ),
             ..l.clone()
         })
@@ -149,27 +149,27 @@ fn meaningless_settings_are_refused_before_any_work() {
             "restarts must be at least 1",
         ),
         (
-            |c| c.episodes = 0,
+            |c| c.seeds.evaluation.count = 0,
             "episodes must be at least 1 to evaluate in the environment",
         ),
         (
             |c| {
                 c.restarts = 2;
-                c.validation_episodes = 0;
+                c.seeds.validation.count = 0;
             },
             "validation_episodes must be at least 1 to choose among restarts",
         ),
         (
             |c| {
                 c.dagger_rounds = 1;
-                c.validation_episodes = 0;
+                c.seeds.validation.count = 0;
             },
             "validation_episodes must be at least 1 to choose among restarts or DAgger",
         ),
         (
             |c| {
                 c.dagger_rounds = 1;
-                c.dagger_episodes = 0;
+                c.seeds.dagger.count = 0;
             },
             "dagger_episodes must be at least 1",
         ),
@@ -189,8 +189,17 @@ fn meaningless_settings_are_refused_before_any_work() {
     }
     // One restart needs no validation episodes.
     let mut cfg = config(1);
-    cfg.validation_episodes = 0;
+    cfg.seeds.validation.count = 0;
     assert!(cfg.check().is_ok());
+    // Seed ranges that overlap are refused before any work.
+    let mut cfg = config(1);
+    cfg.seeds.validation.first = 3;
+    let e = derive(&cfg, &rec.samples(), &meta, &|_| {}).expect_err("refused");
+    assert!(
+        e.to_string()
+            .contains("validation episodes (seeds 3..=10) overlap the evaluation episodes"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -209,8 +218,8 @@ fn dagger_rounds_add_the_learners_states_labelled_by_the_teacher() {
     let visited = env::rollout::rollout(
         &make,
         &|o: &[f64]| learner.fitted.policy.act(o),
-        cfg.dagger_episodes,
-        cfg.dagger_seed,
+        cfg.seeds.dagger.count,
+        cfg.seeds.dagger.first,
     )
     .expect("rolls out");
     assert_eq!(
@@ -219,12 +228,12 @@ fn dagger_rounds_add_the_learners_states_labelled_by_the_teacher() {
     );
     assert_eq!(
         dagger.rounds[1].episodes,
-        dagger.rounds[0].episodes + cfg.dagger_episodes
+        dagger.rounds[0].episodes + cfg.seeds.dagger.count
     );
     assert!(dagger.rounds[2].rows > dagger.rounds[1].rows);
     assert_eq!(
         dagger.rounds[2].episodes,
-        dagger.rounds[0].episodes + 2 * cfg.dagger_episodes
+        dagger.rounds[0].episodes + 2 * cfg.seeds.dagger.count
     );
     // The first round with the best validation score ships.
     let scores: Vec<f64> = dagger.rounds.iter().map(|r| r.score()).collect();

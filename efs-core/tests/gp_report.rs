@@ -12,7 +12,8 @@ mod teachers;
 
 use std::time::Instant;
 
-use efs_core::efs::derive::{evaluate, protocol_env_options};
+use efs_core::efs::derive::protocol_env_options;
+use efs_core::efs::evaluator::{Episodes, Evaluator, SeedPlan};
 use efs_core::efs::{PolicyMeta, Recording};
 use efs_core::env;
 use efs_core::gp::{self, GpParams};
@@ -63,7 +64,10 @@ fn gp_on_the_four_environments() {
             let r = env::rollout::rollout(&make, &teacher, 100, 0).unwrap();
             r.mean_return()
         };
-        let ret = evaluate(id, &opts, &fitted.policy, 100, 0).unwrap();
+        let ev = Evaluator::new(id, &opts, SeedPlan::protocol(100)).unwrap();
+        let ret = ev
+            .mean_return(&fitted.policy, Episodes::new(0, 100))
+            .unwrap();
         let totals = gp::policy_totals(&fitted.policy);
         let columns: u64 = evo.runs.iter().map(|r| r.columns_computed).sum();
         let evaluations: u64 = evo.runs.iter().map(|r| r.evaluations).sum();

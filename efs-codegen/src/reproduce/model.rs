@@ -10,7 +10,8 @@ use serde::{Deserialize, Serialize};
 
 use efs_core::efs::derive;
 
-use crate::cli_derive::{DATA_SEED, DEFAULT_DAGGER, DEFAULT_RESTARTS};
+use crate::cli_derive::{DEFAULT_DAGGER, DEFAULT_RESTARTS};
+use efs_core::efs::evaluator::{DATA_SEED, Episodes, SeedPlan};
 
 /// Final evolutions of the `efs_restarts` and `efs_dagger` methods: `derive`'s default.
 pub const RESTARTS: usize = DEFAULT_RESTARTS;
@@ -214,6 +215,25 @@ pub struct Settings {
 }
 
 impl Settings {
+    /// Run `r`'s seed ranges: evaluation on seeds `r·episodes` onwards, behaviour on
+    /// `10 000 + r·data_episodes` onwards, the rest as `derive`'s ([`SeedPlan::protocol`]).
+    /// [`Settings::check`] keeps different runs' ranges apart too.
+    pub fn seeds(&self, r: usize) -> SeedPlan {
+        SeedPlan {
+            data: Episodes::new(
+                DATA_SEED + (r * self.data_episodes) as u64,
+                self.data_episodes,
+            ),
+            ..SeedPlan::protocol(self.episodes)
+        }
+        .evaluated_on(Episodes::new((r * self.episodes) as u64, self.episodes))
+    }
+
+    /// Run `r`'s derive seed (EFS, GP and their operator searches).
+    pub fn run_seed(&self, r: usize) -> u64 {
+        self.seed + r as u64
+    }
+
     /// Fails if the settings are empty or their seed ranges would overlap.
     pub fn check(&self) -> Result<()> {
         if self.runs == 0 || self.episodes == 0 || self.data_episodes == 0 {

@@ -413,8 +413,8 @@ fn protocol_restarted(o: &mut String) {
          is scored on {} validation episodes (seeds {} onwards), the best restart kept, and \
          its level chosen on the evaluation episodes. Its time includes EFS's operator search.",
         Method::EfsRestarts.name(),
-        p.validation_episodes,
-        grouped(p.validation_seed),
+        p.seeds.validation.count,
+        grouped(p.seeds.validation.first),
     );
     let _ = writeln!(
         o,
@@ -431,8 +431,8 @@ fn protocol_restarted(o: &mut String) {
          fitted on).",
         Method::EfsDagger.name(),
         Method::EfsRestarts.name(),
-        p.dagger_episodes,
-        grouped(p.dagger_seed),
+        p.seeds.dagger.count,
+        grouped(p.seeds.dagger.first),
     );
 }
 

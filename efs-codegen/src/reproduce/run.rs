@@ -12,6 +12,7 @@ use rayon::prelude::*;
 
 use efs_core::baselines::{self, Imitator};
 use efs_core::efs::derive::{self, DeriveConfig, protocol_env_options};
+use efs_core::efs::evaluator::Evaluator;
 use efs_core::efs::opsearch::{self, GaParams};
 use efs_core::efs::{PolicyMeta, Recording, Samples};
 use efs_core::env::{self, EnvOptions};
@@ -24,7 +25,6 @@ use super::model::{
     ENVS, LevelRun, Method, MethodRun, RESTARTED_EFS, RESTARTS, RunResult, Settings, Stage,
 };
 use super::report;
-use crate::cli_derive::DATA_SEED;
 
 /// Options of `reproduce`.
 #[derive(Debug, Args)]
@@ -283,17 +283,6 @@ fn save_run(path: &Path, r: &RunResult) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))
 }
 
-fn mean_returns(
-    id: &str,
-    opts: &EnvOptions,
-    act: &(dyn Fn(&[f64]) -> usize + Sync),
-    episodes: usize,
-    seed: u64,
-) -> Result<f64> {
-    let make = || env::make(id, opts).expect("options were checked");
-    Ok(env::rollout::rollout(&make, act, episodes, seed)?.mean_return())
-}
-
 fn shape_of(p: &ValidPolicy) -> (Option<u32>, Option<u64>) {
     let s = gp::policy_totals(p);
     (Some(s.depth), Some(s.weighted_leaves))
@@ -318,14 +307,14 @@ fn curve(train: &[Vec<f64>], hold: &[Vec<f64>]) -> Vec<(f64, f64)> {
 
 /// Run `r`'s behaviour data (recorded from the teacher) and the metadata of its policies.
 fn run_data(job: &EnvJob, r: usize, s: &Settings) -> Result<(Recording, PolicyMeta, String)> {
-    let data_seed = DATA_SEED + (r * s.data_episodes) as u64;
+    let data = s.seeds(r).data;
     let hidden = indicatif::ProgressBar::hidden();
     let ds = crate::cli_teach::collect(
         &job.teacher,
         &job.id,
         &job.opts,
-        s.data_episodes,
-        data_seed,
+        data.count,
+        data.first,
         &hidden,
     )?;
     let rec = Recording {
@@ -335,7 +324,7 @@ fn run_data(job: &EnvJob, r: usize, s: &Settings) -> Result<(Recording, PolicyMe
         n_actions: ds.n_actions(),
     };
     let mut meta = job.meta.clone();
-    meta.provenance.seed = Some(s.seed + r as u64);
+    meta.provenance.seed = Some(s.run_seed(r));
     meta.provenance.dataset_digest = Some(ds.digest());
     Ok((rec, meta, ds.digest()))
 }
@@ -344,6 +333,8 @@ fn run_data(job: &EnvJob, r: usize, s: &Settings) -> Result<(Recording, PolicyMe
 /// behaviour data.
 struct RunCtx<'a> {
     job: &'a EnvJob,
+    /// The run's environment and seed ranges ([`Settings::seeds`]).
+    ev: Evaluator,
     r: usize,
     s: &'a Settings,
     data: Samples<'a>,
@@ -353,27 +344,22 @@ struct RunCtx<'a> {
 impl RunCtx<'_> {
     /// The run's derive seed.
     fn seed(&self) -> u64 {
-        self.s.seed + self.r as u64
+        self.s.run_seed(self.r)
     }
 
     /// Mean return of `act` on the run's evaluation episodes, the same for every method.
     fn evaluate(&self, act: &(dyn Fn(&[f64]) -> usize + Sync)) -> Result<f64> {
-        let eval_seed = (self.r * self.s.episodes) as u64;
-        mean_returns(
-            &self.job.id,
-            &self.job.opts,
-            act,
-            self.s.episodes,
-            eval_seed,
-        )
+        Ok(self
+            .ev
+            .rollout(act, self.ev.seeds().evaluation)?
+            .mean_return())
     }
 }
 
 /// Run `r`'s EFS configuration: the paper's protocol with the run's seeds.
 fn efs_config(job: &EnvJob, r: usize, s: &Settings) -> DeriveConfig {
-    let mut cfg = DeriveConfig::paper(Some(&job.id), s.seed + r as u64);
-    cfg.episodes = s.episodes;
-    cfg.eval_seed = (r * s.episodes) as u64;
+    let mut cfg = DeriveConfig::paper(Some(&job.id), s.run_seed(r));
+    cfg.seeds = s.seeds(r);
     cfg.efs.generations = s.efs_generations;
     if let Some(ga) = &mut cfg.opsearch {
         ga.population = s.ga_population;
@@ -504,7 +490,6 @@ fn gp_operators(
         return Ok(efs_ops.to_vec());
     }
     let ga = cfg.opsearch.clone().unwrap_or_default();
-    let search_episodes = cx.s.episodes.div_ceil(5);
     let fitness = |ops: &[Op], fseed: u64| -> f64 {
         (|| -> Result<f64> {
             let p = GpParams {
@@ -514,13 +499,8 @@ fn gp_operators(
             .check()?;
             let evo = gp::evolve_all(&cx.data, &p, fseed)?;
             let fitted = gp::fit_policy(&evo, &cx.data, cx.meta)?;
-            mean_returns(
-                &cx.job.id,
-                &cx.job.opts,
-                &|o: &[f64]| fitted.policy.act(o),
-                search_episodes,
-                cfg.search_seed,
-            )
+            let act = |o: &[f64]| fitted.policy.act(o);
+            Ok(cx.ev.rollout(&act, cfg.seeds.search)?.mean_return())
         })()
         .unwrap_or(f64::NEG_INFINITY)
     };
@@ -633,6 +613,7 @@ fn top_up(job: &EnvJob, saved: &mut RunResult, missing: &[(Method, usize)]) -> R
         .clone();
     let cx = RunCtx {
         job,
+        ev: Evaluator::new(&job.id, &job.opts, s.seeds(saved.run))?,
         r: saved.run,
         s: &s,
         data: rec.samples(),
@@ -649,6 +630,7 @@ fn one_run(job: &EnvJob, r: usize, s: &Settings) -> Result<RunResult> {
     let (rec, meta, data_digest) = run_data(job, r, s)?;
     let cx = RunCtx {
         job,
+        ev: Evaluator::new(&job.id, &job.opts, s.seeds(r))?,
         r,
         s,
         data: rec.samples(),

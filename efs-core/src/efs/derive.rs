@@ -6,6 +6,7 @@ use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
+use super::evaluator::{Episodes, Evaluator, SeedPlan};
 use super::opsearch::{self, GaParams, OpSearch};
 use super::simplify::{self, Level, Ranked};
 use super::{
@@ -37,13 +38,10 @@ pub struct DeriveConfig {
     /// ([`Derived::binary32`]): one more rollout and one pass along the binary64 policy's
     /// trajectories. Off in [`DeriveConfig::paper`].
     pub binary32: bool,
-    /// Evaluation episodes (paper: 100).
-    pub episodes: usize,
-    /// Seed of the first evaluation episode.
-    pub eval_seed: u64,
-    /// Seed of the first episode used to score operator sets (kept apart from the final
-    /// evaluation's seeds, so that the search cannot overfit them).
-    pub search_seed: u64,
+    /// The episodes every stage runs on: evaluation (paper: 100 from seed 0), operator
+    /// search, validation, DAgger (and the behaviour data and held-out episodes, so that
+    /// [`DeriveConfig::check`] keeps them all disjoint).
+    pub seeds: SeedPlan,
     /// The run's seed: every random choice derives from it.
     pub seed: u64,
     /// Independent final evolutions (restart i > 0 uses seed `seed + i·2⁴⁸`). With more than
@@ -51,15 +49,8 @@ pub struct DeriveConfig {
     /// the best level ships; its level is then chosen on the evaluation episodes as usual.
     /// 1 is the paper's protocol.
     pub restarts: usize,
-    /// Seed of the first episode used to choose among restarts (kept apart from the
-    /// evaluation's and the operator search's seeds, so that the choice cannot overfit the
-    /// episodes the shipped reward is measured on).
-    pub validation_seed: u64,
-    /// Episodes each restart's levels are scored on (with more than one restart or with
-    /// DAgger rounds).
-    pub validation_episodes: usize,
     /// DAgger rounds after the first evolution (0: none, the paper's protocol). Round j
-    /// runs round j − 1's best policy for `dagger_episodes` episodes, labels every state it
+    /// runs round j − 1's best policy on `seeds.dagger`'s block j − 1, labels every state it
     /// visits with the teacher, adds those rows to the data and evolves again (with the
     /// same operator set and `restarts` restarts). The round and restart whose best level
     /// scores highest on the validation episodes ships (see `dagger_until_teacher` for the
@@ -68,11 +59,6 @@ pub struct DeriveConfig {
     /// Stop the DAgger rounds once the best policy so far scores at least the teacher's
     /// mean return on the validation episodes: relabelling then has nothing left to teach.
     pub dagger_until_teacher: bool,
-    /// Episodes the learner runs per DAgger round.
-    pub dagger_episodes: usize,
-    /// Seed of the first DAgger episode (round j uses `dagger_seed + (j − 1)·dagger_episodes`
-    /// onwards, apart from the evaluation's, the search's and the validation's seeds).
-    pub dagger_seed: u64,
 }
 
 impl DeriveConfig {
@@ -87,17 +73,11 @@ impl DeriveConfig {
             opsearch: Some(GaParams::default()),
             allowed_operators: None,
             binary32: false,
-            episodes: 100,
-            eval_seed: 0,
-            search_seed: 500_000,
+            seeds: SeedPlan::protocol(100),
             seed,
             restarts: 1,
-            validation_seed: 1_000_000,
-            validation_episodes: 100,
             dagger_rounds: 0,
             dagger_until_teacher: true,
-            dagger_episodes: 100,
-            dagger_seed: 2_000_000,
         }
     }
 }
@@ -123,12 +103,12 @@ impl DeriveConfig {
                 }
             }
         }
-        if self.env.is_some() && self.episodes == 0 {
+        if self.env.is_some() && self.seeds.evaluation.count == 0 {
             return Err(EfsError::Param(
                 "episodes must be at least 1 to evaluate in the environment".into(),
             ));
         }
-        if self.env.is_some() && self.validates() && self.validation_episodes == 0 {
+        if self.env.is_some() && self.validates() && self.seeds.validation.count == 0 {
             return Err(EfsError::Param(
                 "validation_episodes must be at least 1 to choose among restarts or DAgger \
                  rounds"
@@ -141,13 +121,21 @@ impl DeriveConfig {
                     "DAgger rounds need an environment to run the learner in".into(),
                 ));
             }
-            if self.dagger_episodes == 0 {
+            if self.seeds.dagger.count == 0 {
                 return Err(EfsError::Param(
                     "dagger_episodes must be at least 1 with DAgger rounds".into(),
                 ));
             }
         }
-        Ok(())
+        self.seeds.check(self.dagger_rounds)
+    }
+
+    /// The evaluator of the run's environment (`None`: imitation only), built once.
+    pub fn evaluator(&self) -> Result<Option<Evaluator>, EfsError> {
+        self.env
+            .as_deref()
+            .map(|id| Evaluator::new(id, &self.env_options, self.seeds))
+            .transpose()
     }
 
     /// Whether candidates are scored on validation episodes: with several restarts or
@@ -241,26 +229,23 @@ impl Binary32 {
     }
 }
 
-/// Measures `policy`'s binary32 controller on `episodes` episodes from `seed`: its mean
-/// return (one rollout of [`ValidPolicy::act_f32`]), and, along the binary64 policy's own
-/// trajectories on the same episodes, the steps at which the two choose different actions.
-/// Episodes run in parallel and are collected in order, so the result does not depend on
-/// the thread count.
+/// Measures `policy`'s binary32 controller on `episodes`: its mean return (one rollout of
+/// [`ValidPolicy::act_f32`]), and, along the binary64 policy's own trajectories on the same
+/// episodes, the steps at which the two choose different actions. Episodes run in parallel
+/// and are collected in order, so the result does not depend on the thread count.
 pub fn binary32_check(
-    id: &str,
-    opts: &EnvOptions,
+    ev: &Evaluator,
     policy: &ValidPolicy,
-    episodes: usize,
-    seed: u64,
+    episodes: Episodes,
 ) -> Result<Binary32, EfsError> {
-    env::make(id, opts).map_err(|e| EfsError::Param(e.to_string()))?;
-    let make = || env::make(id, opts).expect("environment options were checked");
-    let r = env::rollout::rollout(&make, &|o: &[f64]| policy.act_f32(o), episodes, seed)
+    let r = ev
+        .rollout(&|o: &[f64]| policy.act_f32(o), episodes)
         .map_err(|e| EfsError::Data(format!("binary32 rollout failed: {e}")))?;
-    let compared: Vec<Result<(usize, usize), env::EnvError>> = (0..episodes)
+    let seed = episodes.first;
+    let compared: Vec<Result<(usize, usize), env::EnvError>> = (0..episodes.count)
         .into_par_iter()
         .map(|i| {
-            let mut e = make();
+            let mut e = ev.make();
             // Per episode, so a plain cell suffices; the binary64 action drives the episode.
             let differing = Cell::new(0usize);
             let act = |o: &[f64]| {
@@ -316,21 +301,6 @@ impl Derived {
     }
 }
 
-/// Mean return of `policy` over `episodes` episodes from `seed`.
-pub fn evaluate(
-    id: &str,
-    opts: &EnvOptions,
-    policy: &ValidPolicy,
-    episodes: usize,
-    seed: u64,
-) -> Result<f64, EfsError> {
-    let make = || env::make(id, opts).expect("environment options were checked");
-    env::make(id, opts).map_err(|e| EfsError::Param(e.to_string()))?;
-    let r = env::rollout::rollout(&make, &|o: &[f64]| policy.act(o), episodes, seed)
-        .map_err(|e| EfsError::Data(format!("evaluation failed: {e}")))?;
-    Ok(r.mean_return())
-}
-
 /// The teacher, as DAgger asks it: the action it takes in a state.
 pub type Labeller<'a> = &'a (dyn Fn(&[f64]) -> usize + Sync);
 
@@ -361,14 +331,13 @@ pub fn derive_with_teacher(
         ));
     }
     let mut timings = Vec::new();
-    if let Some(id) = &cfg.env {
-        env::make(id, &cfg.env_options).map_err(|e| EfsError::Param(e.to_string()))?;
-    }
+    // The one environment every stage evaluates in.
+    let ev = cfg.evaluator()?;
     let base_operators = allowed_efs_operators(cfg)?;
     // 1. Operator search.
-    let (operators, opsearch_result) = match (&cfg.opsearch, &cfg.env) {
-        (Some(ga), Some(id)) => {
-            let result = search_operators(cfg, ga, id, data, meta, progress, &mut timings)?;
+    let (operators, opsearch_result) = match (&cfg.opsearch, &ev) {
+        (Some(ga), Some(ev)) => {
+            let result = search_operators(cfg, ga, ev, data, meta, progress, &mut timings)?;
             (result.best.chromosome.ops(), Some(result))
         }
         _ => (base_operators, None),
@@ -387,14 +356,14 @@ pub fn derive_with_teacher(
     };
     // The environment and teacher DAgger runs with (checked above: both are there when
     // rounds are asked for).
-    let dagger = match (&cfg.env, teacher) {
-        (Some(id), Some(teacher)) if cfg.dagger_rounds > 0 => {
+    let dagger = match (&ev, teacher) {
+        (Some(ev), Some(teacher)) if cfg.dagger_rounds > 0 => {
             let until = if cfg.dagger_until_teacher {
-                Some(validate_teacher(cfg, id, teacher, progress, &mut timings)?)
+                Some(validate_teacher(ev, teacher, progress, &mut timings)?)
             } else {
                 None
             };
-            Some(Dagger { id, teacher, until })
+            Some(Dagger { ev, teacher, until })
         }
         _ => None,
     };
@@ -405,7 +374,12 @@ pub fn derive_with_teacher(
         chosen_round,
         mut aggregate,
     } = if cfg.validates() {
-        evolve_validated(cfg, data, &params, &meta, dagger, progress, &mut timings)?
+        let run = Run {
+            cfg,
+            ev: ev.as_ref(),
+            progress,
+        };
+        evolve_validated(run, data, &params, &meta, dagger, &mut timings)?
     } else {
         evolve_once(cfg, data, &params, progress, &mut timings)?
     };
@@ -417,14 +391,17 @@ pub fn derive_with_teacher(
         _ => *data,
     };
     let (levels, chosen) = simplify_and_evaluate(
-        cfg,
+        ev.as_ref(),
         &evolution,
         &shipped_data,
         &meta,
         progress,
         &mut timings,
     )?;
-    let binary32 = shipped_binary32(cfg, levels.get(chosen), progress, &mut timings)?;
+    let binary32 = match (&ev, cfg.binary32) {
+        (Some(ev), true) => shipped_binary32(ev, levels.get(chosen), progress, &mut timings)?,
+        _ => None,
+    };
     let allowed_operators = cfg.allowed_operators.as_ref().map(|allowed| {
         let mut ops = allowed.clone();
         ops.sort();
@@ -468,12 +445,12 @@ fn allowed_efs_operators(cfg: &DeriveConfig) -> Result<Vec<Op>, EfsError> {
 }
 
 /// The operator search in environment `id`: a GA over operator sets within the allowed
-/// operators, each set scored by a short EFS run (2/5 of the generations) evaluated on 1/5
-/// of the episodes from `cfg.search_seed`. A set whose run fails scores −∞.
+/// operators, each set scored by a short EFS run (2/5 of the generations) evaluated on the
+/// operator search's episodes. A set whose run fails scores −∞.
 fn search_operators(
     cfg: &DeriveConfig,
     ga: &GaParams,
-    id: &str,
+    ev: &Evaluator,
     data: &Samples<'_>,
     meta: &PolicyMeta,
     progress: &(dyn Fn(Event) + Sync),
@@ -484,7 +461,6 @@ fn search_operators(
         generations: (cfg.efs.generations * 2).div_ceil(5),
         ..cfg.efs.clone()
     };
-    let episodes = cfg.episodes.div_ceil(5);
     let evaluations = (ga.population * (ga.generations + 1)) as u64;
     progress(Event::Start("operator search", evaluations));
     let fitness = |ops: &[Op], seed: u64| -> f64 {
@@ -500,13 +476,7 @@ fn search_operators(
                 ..meta.clone()
             };
             let fitted = fit_policy(&evo.sets, data, &m, None)?;
-            evaluate(
-                id,
-                &cfg.env_options,
-                &fitted.policy,
-                episodes,
-                cfg.search_seed,
-            )
+            ev.mean_return(&fitted.policy, ev.seeds().search)
         })();
         progress(Event::Tick);
         score.unwrap_or(f64::NEG_INFINITY)
@@ -528,27 +498,35 @@ fn search_operators(
 
 /// The teacher's mean return on the validation episodes: the score at which DAgger stops.
 fn validate_teacher(
-    cfg: &DeriveConfig,
-    id: &str,
+    ev: &Evaluator,
     teacher: Labeller<'_>,
     progress: &(dyn Fn(Event) + Sync),
     timings: &mut Timings,
 ) -> Result<f64, EfsError> {
     let t = Instant::now();
-    let make = || env::make(id, &cfg.env_options).expect("options checked");
     progress(Event::Start("teacher validation", 1));
-    let r = env::rollout::rollout(&make, teacher, cfg.validation_episodes, cfg.validation_seed)
+    let r = ev
+        .rollout(teacher, ev.seeds().validation)
         .map_err(|e| EfsError::Data(format!("teacher validation failed: {e}")))?;
     progress(Event::Finish);
     timings.push(("teacher validation", t.elapsed()));
     Ok(r.mean_return())
 }
 
+/// What every validated evolution of a run shares: the settings, the evaluator (`None`:
+/// imitation only) and the progress sink.
+#[derive(Clone, Copy)]
+struct Run<'a> {
+    cfg: &'a DeriveConfig,
+    ev: Option<&'a Evaluator>,
+    progress: &'a (dyn Fn(Event) + Sync),
+}
+
 /// What DAgger rounds run with.
 #[derive(Clone, Copy)]
 struct Dagger<'a> {
     /// The environment the learner runs in.
-    id: &'a str,
+    ev: &'a Evaluator,
     /// Labels the states the learner visits.
     teacher: Labeller<'a>,
     /// The teacher's validation return, at which the rounds stop (with
@@ -593,14 +571,14 @@ fn evolve_once(
 /// or the best level so far scores the teacher's validation return. The best round's best
 /// restart ships.
 fn evolve_validated(
-    cfg: &DeriveConfig,
+    run: Run<'_>,
     data: &Samples<'_>,
     params: &ValidEfsParams,
     meta: &PolicyMeta,
     dagger: Option<Dagger<'_>>,
-    progress: &(dyn Fn(Event) + Sync),
     timings: &mut Timings,
 ) -> Result<Evolved, EfsError> {
+    let Run { cfg, progress, .. } = run;
     let t = Instant::now();
     let mut evolution_time = Duration::ZERO;
     let mut dagger_time = Duration::ZERO;
@@ -611,15 +589,8 @@ fn evolve_validated(
     let mut best: Option<Candidate> = None;
     for round in 0..=cfg.dagger_rounds {
         let round_data = aggregate.as_ref().map_or(*data, |(rec, _)| rec.samples());
-        let (summary, candidate) = best_restart(
-            cfg,
-            &round_data,
-            params,
-            meta,
-            round,
-            &mut evolution_time,
-            progress,
-        )?;
+        let (summary, candidate) =
+            best_restart(run, &round_data, params, meta, round, &mut evolution_time)?;
         rounds.push(summary);
         let learner = candidate.level.fitted.policy.clone();
         if best
@@ -640,7 +611,7 @@ fn evolve_validated(
             break;
         };
         let te = Instant::now();
-        let visited = dagger_rollout(cfg, dagger, &learner, round, progress)?;
+        let visited = dagger_rollout(dagger, &learner, round, progress)?;
         let (rec, _) = aggregate.get_or_insert_with(|| (Recording::from_samples(data), 0));
         rec.append(&visited);
         dagger_time += te.elapsed();
@@ -660,26 +631,22 @@ fn evolve_validated(
     })
 }
 
-/// The rows for DAgger round `round + 1`: `learner` runs `cfg.dagger_episodes` episodes
-/// (seeds after the previous rounds') and the teacher labels every state it visits.
+/// The rows for DAgger round `round + 1`: `learner` runs the DAgger episodes' block
+/// `round` (seeds after the previous rounds') and the teacher labels every state it visits.
 fn dagger_rollout(
-    cfg: &DeriveConfig,
     dagger: Dagger<'_>,
     learner: &ValidPolicy,
     round: usize,
     progress: &(dyn Fn(Event) + Sync),
 ) -> Result<Recording, EfsError> {
-    let make = || env::make(dagger.id, &cfg.env_options).expect("options checked");
-    let seed = cfg
-        .dagger_seed
-        .wrapping_add((round * cfg.dagger_episodes) as u64);
+    let episodes = dagger.ev.seeds().dagger.block(round);
     progress(Event::Start("dagger rollout", 1));
     let visited = Recording::record_labelled(
-        &make,
+        &|| dagger.ev.make(),
         &|o: &[f64]| learner.act(o),
         dagger.teacher,
-        cfg.dagger_episodes,
-        seed,
+        episodes.count,
+        episodes.first,
     )
     .map_err(|e| EfsError::Data(format!("DAgger rollout failed: {e}")))?;
     progress(Event::Finish);
@@ -689,7 +656,7 @@ fn dagger_rollout(
 /// The simplification series of the shipped evolution on the data it evolved on, each
 /// level evaluated on the evaluation episodes, and the index of the level that ships.
 fn simplify_and_evaluate(
-    cfg: &DeriveConfig,
+    ev: Option<&Evaluator>,
     evolution: &Evolution,
     data: &Samples<'_>,
     meta: &PolicyMeta,
@@ -698,11 +665,10 @@ fn simplify_and_evaluate(
 ) -> Result<(Vec<Level>, usize), EfsError> {
     let t = Instant::now();
     let levels = evaluated_series(
-        cfg,
+        ev.map(|ev| (ev, ev.seeds().evaluation)),
         evolution,
         data,
         meta,
-        (cfg.eval_seed, cfg.episodes),
         "simplification",
         progress,
     )?;
@@ -714,23 +680,17 @@ fn simplify_and_evaluate(
 /// The shipped policy as an f32 controller, on the episodes of its reported return (when
 /// [`DeriveConfig::binary32`] asks and there is an environment and a level).
 fn shipped_binary32(
-    cfg: &DeriveConfig,
+    ev: &Evaluator,
     shipped: Option<&Level>,
     progress: &(dyn Fn(Event) + Sync),
     timings: &mut Timings,
 ) -> Result<Option<Binary32>, EfsError> {
-    let (Some(id), Some(level), true) = (&cfg.env, shipped, cfg.binary32) else {
+    let Some(level) = shipped else {
         return Ok(None);
     };
     let t = Instant::now();
     progress(Event::Start("binary32 check", 1));
-    let b = binary32_check(
-        id,
-        &cfg.env_options,
-        &level.fitted.policy,
-        cfg.episodes,
-        cfg.eval_seed,
-    )?;
+    let b = binary32_check(ev, &level.fitted.policy, ev.seeds().evaluation)?;
     progress(Event::Finish);
     timings.push(("binary32 check", t.elapsed()));
     Ok(Some(b))
@@ -748,13 +708,12 @@ struct Candidate {
 /// `seed + i·2⁴⁸ + round·2⁴⁰`), each restart's levels scored on the validation episodes:
 /// the round's summary and its best restart (the first of the highest score).
 fn best_restart(
-    cfg: &DeriveConfig,
+    Run { cfg, ev, progress }: Run<'_>,
     data: &Samples<'_>,
     params: &ValidEfsParams,
     meta: &PolicyMeta,
     round: usize,
     evolution_time: &mut Duration,
-    progress: &(dyn Fn(Event) + Sync),
 ) -> Result<(Round, Candidate), EfsError> {
     let mut best: Option<Candidate> = None;
     let mut restart_scores = Vec::with_capacity(cfg.restarts);
@@ -768,11 +727,10 @@ fn best_restart(
         let (evolution, ranking) = evolve_ranked(data, params, seed, progress)?;
         *evolution_time += t.elapsed();
         let levels = evaluated_series(
-            cfg,
+            ev.map(|ev| (ev, ev.seeds().validation)),
             &evolution,
             data,
             meta,
-            (cfg.validation_seed, cfg.validation_episodes),
             "validation",
             progress,
         )?;
@@ -815,14 +773,13 @@ fn evolve_ranked(
     Ok((evolution, ranking))
 }
 
-/// The simplification series of `evolution`, each level evaluated on `episodes` episodes
-/// from `seed` (not evaluated without an environment).
+/// The simplification series of `evolution`, each level evaluated on the given episodes
+/// (not evaluated without an environment).
 fn evaluated_series(
-    cfg: &DeriveConfig,
+    on: Option<(&Evaluator, Episodes)>,
     evolution: &Evolution,
     data: &Samples<'_>,
     meta: &PolicyMeta,
-    (seed, episodes): (u64, usize),
     stage: &'static str,
     progress: &(dyn Fn(Event) + Sync),
 ) -> Result<Vec<Level>, EfsError> {
@@ -836,8 +793,8 @@ fn evaluated_series(
     progress(Event::Start(stage, k_max as u64 + 1));
     let mut eval_err = None;
     let mut evaluate_level = |_k: usize, f: &Fitted| -> Option<f64> {
-        let id = cfg.env.as_ref()?;
-        let r = evaluate(id, &cfg.env_options, &f.policy, episodes, seed);
+        let (ev, episodes) = on?;
+        let r = ev.mean_return(&f.policy, episodes);
         progress(Event::Tick);
         r.map_err(|e| eval_err = Some(e)).ok()
     };

@@ -20,6 +20,7 @@
 //! regressor, and the `k = K` level of [`simplify`].
 
 pub mod derive;
+pub mod evaluator;
 pub mod opsearch;
 pub mod report;
 pub mod simplify;
