@@ -1,7 +1,7 @@
 {%- if has_sin || has_cos || has_exp || has_ln || has_log2 || has_log10 || has_cbrt %}
 
 # Portable binary32 elementary functions: the same algorithms, and the same bits, as the Rust
-# efs_core::ops::portable32 (and the C portable_f32.c), within 1 ulp of the correctly rounded
+# efs_ir::ops::portable32 (and the C portable_f32.c), within 1 ulp of the correctly rounded
 # value for every binary32 input.
 #
 # Origins: exp/log from FreeBSD msun e_expf.c, e_logf.c, e_log2f.c, e_log10f.c, k_logf.h;

@@ -1,7 +1,7 @@
 {%- if has_sin || has_cos %}
 
 
-# Portable binary64 sine and cosine: a transcription of efs-core/src/ops/portable64.rs (the
+# Portable binary64 sine and cosine: a transcription of efs-ir/src/ops/portable64.rs (the
 # source of truth), which follows Sun fdlibm / FreeBSD msun (s_sin.c, s_cos.c, e_rem_pio2.c,
 # k_rem_pio2.c, k_sin.c, k_cos.c). Copyright (C) 1993 by Sun Microsystems, Inc. All rights
 # reserved. Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy,
@@ -488,7 +488,7 @@ def _log10(x: float) -> float:
 
 
 def _cbrt(x: float) -> float:
-    # Portable binary64 real cube root: a transcription of efs-core/src/ops/portable64.rs,
+    # Portable binary64 real cube root: a transcription of efs-ir/src/ops/portable64.rs,
     # the FreeBSD/musl algorithm (s_cbrt.c, Copyright (C) 1993 by Sun Microsystems, Inc.;
     # freely distributable provided this notice is preserved), in plain IEEE-754 arithmetic.
     p0, p1, p2 = 1.87595182427177, -1.8849797954337717, 1.6214297201053545

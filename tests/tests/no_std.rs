@@ -1,14 +1,14 @@
 //! The generated Rust compiles in a `#![no_std]` crate under `#![deny(warnings)]`, in both
 //! precisions: every snapshot input (all 19 operators among them) and the four shipped
 //! policies, as one library crate built by `rustc` for the host. The controllers need only
-//! `core`: the transcendental functions and `sqrt` are pasted from `efs_core::ops::portable64`
+//! `core`: the transcendental functions and `sqrt` are pasted from `efs_ir::ops::portable64`
 //! / `portable32`.
 
 use std::fmt::Write as _;
 use std::path::Path;
 use std::process::Command;
 
-use efs_core::ops::Precision;
+use efs_ir::ops::Precision;
 use efs_core::policy::load_policy;
 use efs_tests::toolchain::{fresh_dir, run};
 use efs_tests::{codegen_inputs, root};

@@ -53,7 +53,7 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
-// Portable binary64 sine and cosine: a transcription of efs-core/src/ops/portable64.rs (the
+// Portable binary64 sine and cosine: a transcription of efs-ir/src/ops/portable64.rs (the
 // source of truth), which follows Sun fdlibm / FreeBSD msun (s_sin.c, s_cos.c, e_rem_pio2.c,
 // k_rem_pio2.c, k_sin.c, k_cos.c). Copyright (C) 1993 by Sun Microsystems, Inc. All rights
 // reserved. Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy,

@@ -51,7 +51,7 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
-// Portable binary64 sine and cosine: a transcription of efs-core/src/ops/portable64.rs (the
+// Portable binary64 sine and cosine: a transcription of efs-ir/src/ops/portable64.rs (the
 // source of truth), which follows Sun fdlibm / FreeBSD msun (s_sin.c, s_cos.c, e_rem_pio2.c,
 // k_rem_pio2.c, k_sin.c, k_cos.c). Copyright (C) 1993 by Sun Microsystems, Inc. All rights
 // reserved. Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy,
@@ -687,7 +687,7 @@ static double efs_log10(double x)
     return val_lo + w;
 }
 
-// Portable binary64 real cube root: a transcription of efs-core/src/ops/portable64.rs (the
+// Portable binary64 real cube root: a transcription of efs-ir/src/ops/portable64.rs (the
 // source of truth), the FreeBSD/musl algorithm (s_cbrt.c, Copyright (C) 1993 by Sun
 // Microsystems, Inc.; permission to use, copy, modify, and distribute this software is freely
 // granted, provided that this notice is preserved), in plain IEEE-754 arithmetic.

@@ -56,7 +56,7 @@
 
 /*
  * Portable binary32 elementary functions, the same algorithms (and bits) as the Rust
- * efs_core::ops::portable32: plain IEEE-754 binary32 arithmetic and integer bit manipulation,
+ * efs_ir::ops::portable32: plain IEEE-754 binary32 arithmetic and integer bit manipulation,
  * no binary64 arithmetic, no fused multiply-add, no library calls. Every result is within 1 ulp of the
  * correctly rounded value (checked exhaustively over all 2^32 inputs).
  *
