@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::process::Command;
 
-use efs_ir::ops::Precision;
+use efs_core::ops::Precision;
 use efs_core::policy::load_policy;
 use efs_tests::toolchain::{fresh_dir, run};
 use efs_tests::{codegen_inputs, root};

@@ -50,35 +50,73 @@ Platform
 --------
 
 The vendored files were made on x86-64 with AVX2 and no AVX-512, where numpy 1.23.5's
-float64 ``exp``/``sin``/``cos``/``pow`` are glibc's. On a CPU *with* AVX-512, numpy 1.23
-dispatches float64 ``exp`` (and others) to its own AVX-512 kernels, which differ from
-glibc in the last bit now and then. The script therefore sets
-``NPY_DISABLE_CPU_FEATURES`` to the AVX-512 features before numpy is imported (an
-already exported value is respected). It has no effect on a CPU without AVX-512.
+float64 ``exp``/``sin``/``cos``/``pow`` are glibc's and its bundled OpenBLAS uses the
+Haswell (or Zen) ``ddot`` kernel for the cost convolution. On a CPU *with* AVX-512 both
+would take other code paths and many files would differ in the last digit of ``h``,
+``he``, ``hv``, ``hg``, ``coc``, ``oc``, ``mc``, ``c``, ``cost``... So when
+``/proc/cpuinfo`` shows ``avx512f``, the script exports, before importing numpy (values
+already set win)::
+
+    NPY_DISABLE_CPU_FEATURES="AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL"
+    OPENBLAS_CORETYPE=Haswell
+
+Each of the two is needed on such a CPU: without the first, all nine files differ
+(``ib_p050_zero.csv`` too); without the second, all but ``ib_p050_zero.csv`` differ
+(only ``oc``/``c``/``cost``/``reward``). ``OPENBLAS_CORETYPE=Zen`` or ``Sandybridge``
+give the same bytes as ``Haswell``; ``SkylakeX`` does not.
 
 Verified
 --------
 
-On CPython 3.11.7, numpy 1.23.5, SciPy 1.10.1, glibc 2.36, x86-64 (a CPU with
-AVX-512, the features disabled as above): all nine ``ib_*.csv`` files and
-``manifest.json`` are byte-identical to the vendored ones.
+On CPython 3.11.7, numpy 1.23.5, SciPy 1.10.1 (pip wheels), glibc 2.36, x86-64 on a
+CPU with AVX-512 (so with the two overrides above): all nine ``ib_*.csv`` files and
+``manifest.json`` are byte-identical to the vendored ones (``cmp``, and the SHA-256
+sums in ``manifest.json``); ``--selftest`` gives a maximum difference of 2.27e-13 to
+the original's ``test_data/``, the 2.3e-13 that README.md quotes. Not run on a CPU
+without AVX-512, where no override is set and the same bytes are expected, as that is
+how the vendored files were made.
+
+How the layout was inferred
+---------------------------
+
+From the vendored files themselves: the action sequences are PCG64
+``default_rng(action_seed)`` outputs (``integers(0, 27)`` per discrete step,
+``uniform(lo, hi, 3)`` per continuous step); ``push_fatigue`` uses action 7 for steps
+1..300 without touching that generator, then draws as ``discrete``; ``zero`` is
+discrete action 13 every step (its ``action_seed`` 0 is never used); the setpoint is
+passed as a float; every float is ``repr(float(x))``.
 """
 
 import argparse
 import hashlib
 import json
-import math
 import os
 import sys
 
-# Must happen before numpy is imported (numpy reads it once, at import). Without it, a
-# CPU with AVX-512 gets numpy's own float64 exp instead of glibc's and some values move
-# by one ulp. Names that this CPU or numpy build lacks are ignored by numpy 1.23 only if
-# they are known features; all of these are.
-os.environ.setdefault(
-    "NPY_DISABLE_CPU_FEATURES",
-    "AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL",
-)
+
+def _cpu_has_avx512f():
+    try:
+        with open("/proc/cpuinfo") as f:
+            return any(line.startswith("flags") and " avx512f" in line for line in f)
+    except OSError:
+        return False
+
+
+# The vendored files were made on a CPU without AVX-512. On a CPU with it, two libraries
+# would pick other code paths and move some values by one ulp:
+# * numpy 1.23 dispatches float64 sin/exp/... to its own AVX-512 kernels instead of
+#   glibc's (seen: the shift step H via np.sin, the latents via np.exp);
+# * numpy's bundled OpenBLAS picks its SkylakeX ddot kernel for np.dot, whose 10-term
+#   sum (the cost convolution oc) rounds differently from the Haswell/Zen kernels.
+# Both read their variables once, when numpy is imported, so set them before that, and
+# only on such a CPU: elsewhere numpy would warn about disabling absent features. A value
+# already exported wins.
+if _cpu_has_avx512f():
+    os.environ.setdefault(
+        "NPY_DISABLE_CPU_FEATURES",
+        "AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL",
+    )
+    os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
 
 import numpy as np  # noqa: E402
 
@@ -86,9 +124,9 @@ PINNED = {"python": "3.11.7", "numpy": "1.23.5", "scipy": "1.10.1"}
 COMMIT = "afeed6933ed1aff760a350f6300ae963bfc7bc04"
 STEPS = 1000
 
-# (file, setpoint, stationary, policy, env seed, action seed). The seeds follow a
-# scheme: env seed = 1000·(policy family) + setpoint, action seed = env seed + 4000
-# (+4000/5000 for the later families); the zero policy draws no action, hence 0.
+# (file, setpoint, stationary, policy, env seed, action seed), as in manifest.json.
+# The env seed goes to IDS's constructor (global MT19937); the action seed to a separate
+# PCG64 generator that only the policy uses.
 RUNS = [
     ("ib_p000_discrete.csv", 0, True, "discrete", 1000, 5000),
     ("ib_p010_discrete.csv", 10, True, "discrete", 1010, 5010),
@@ -181,6 +219,9 @@ def take_step(env, draws, nonstationary, newseq_possible):
         if newseq_possible and LOG and LOG[0][0] == "randint":
             draws["d_sp_newseq"] = 1
             draws["d_sp_len"], draws["d_sp_u_rate"], draws["d_sp_u_zero"] = take_sequence()
+            # The step counter restarts at 0 and is then incremented once.
+            if env._p_step != 1 or env._p_steps != draws["d_sp_len"]:
+                raise AssertionError("new setpoint sequence drawn at the wrong time")
         if LOG and LOG[0][0] == "rand" and LOG[1][0] == "exponential":
             draws["d_sp_flip_drawn"] = 1
             draws["d_sp_flip_u"] = take("rand", ())
@@ -399,7 +440,14 @@ def main():
         text = json.dumps(manifest(entries), indent=1)
         with open(os.path.join(args.out, "manifest.json"), "w", newline="\n") as f:
             f.write(text)
-        print("%s  manifest.json" % hashlib.sha256(text.encode()).hexdigest())
+        try:
+            with open(os.path.join(args.reference, "manifest.json"), "rb") as f:
+                same = f.read() == text.encode()
+            verdict = "identical to the vendored one" if same else "DIFFERS from the vendored one"
+            ok &= same
+        except OSError:
+            verdict = "no reference"
+        print("%s  manifest.json  %s" % (hashlib.sha256(text.encode()).hexdigest(), verdict))
 
     if args.selftest:
         worst = selftest(IDS, os.path.join(args.ib_repo, "industrial_benchmark_python"))
