@@ -6,7 +6,7 @@
 //!                                 \-back::python-> policy.py           (askama templates)
 //! ```
 //!
-//! Backends take a [`ValidPolicy`](efs_ir::policy::ValidPolicy), the proof that the policy
+//! Backends take a [`ValidPolicy`], the proof that the policy
 //! passed validation, so they never re-check it. [`lower::Program`] fixes *what* is computed
 //! and in which order (shared nodes once, dead nodes dropped, temporaries renumbered); each
 //! backend only decides the spelling, with a [`namer::Namer`] for safe identifiers and

@@ -4,6 +4,9 @@
 //! tight loop over the rows ([`Op::apply1_slice`] / [`Op::apply2_slice`]), which the compiler
 //! can vectorise for the arithmetic operators. The arena is append-only, so a [`Batch`] can be
 //! extended as new nodes are added (as EFS does every generation).
+//!
+//! [`Op::apply1_slice`]: crate::ops::Op::apply1_slice
+//! [`Op::apply2_slice`]: crate::ops::Op::apply2_slice
 
 use crate::dag::{Dag, Node, NodeId};
 

@@ -9,8 +9,8 @@
 //!
 //! # Determinism
 //! Every random choice flows from the training seed through ChaCha8 streams (one per purpose,
-//! see [`session::Streams`]); candle's own generator is never used. Training episodes are reset
-//! with seeds ≥ [`session::TRAIN_SEED_BASE`] and evaluations use seeds `0..episodes`, so the two
+//! see [`train::Streams`]); candle's own generator is never used. Training episodes are reset
+//! with seeds ≥ [`train::TRAIN_SEED_BASE`] and evaluations use seeds `0..episodes`, so the two
 //! never share an episode.
 #![warn(missing_docs)]
 
@@ -20,9 +20,9 @@ pub mod mlp;
 pub mod norm;
 #[cfg(feature = "onnx")]
 pub mod onnx;
-pub mod optim;
+pub(crate) mod optim;
 pub mod pg;
-pub mod session;
+pub(crate) mod session;
 pub mod teacher;
 pub mod train;
 

@@ -1,6 +1,6 @@
 //! Training settings per environment and the entry point [`teach`], which runs
 //! [`crate::dqn`] or [`crate::pg`]. The seed convention and streams they share are
-//! [`crate::session`]'s, re-exported here.
+//! `session`'s (crate-private), re-exported here.
 
 use std::time::Instant;
 

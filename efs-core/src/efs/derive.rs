@@ -83,7 +83,7 @@ impl DeriveConfig {
 }
 
 impl DeriveConfig {
-    /// Refuses settings that would make the pipeline meaningless (checked by [`derive`]
+    /// Refuses settings that would make the pipeline meaningless (checked by [`derive()`]
     /// before any work).
     pub fn check(&self) -> Result<(), EfsError> {
         if self.restarts == 0 {
@@ -173,7 +173,7 @@ pub enum Event {
     Finish,
 }
 
-/// The outcome of [`derive`].
+/// The outcome of [`derive()`].
 #[derive(Debug, Clone)]
 pub struct Derived {
     /// The operator search, when it ran.

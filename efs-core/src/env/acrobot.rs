@@ -32,7 +32,7 @@ pub enum Dynamics {
 /// the terminating step.
 ///
 /// After a reset the state holds float32 values and the observation uses numpy's float32
-/// trigonometry ([`np_cos_f32`]); [`Env::set_state`] takes a binary64 state and uses binary64
+/// trigonometry (`np_cos_f32`); [`Env::set_state`] takes a binary64 state and uses binary64
 /// trigonometry (use [`Acrobot::set_reset_state`] for the float32 reset behaviour).
 ///
 /// Stepping before the first reset or after a terminating step returns
