@@ -160,9 +160,9 @@ NAN = float("nan")
 def fmt(value, kind):
     if kind == "i":
         return str(int(value))
-    # float() first: numpy scalars and 0-d arrays (the Goldstone reward comes out of
-    # np.vectorize) would otherwise print differently; repr(float) is the shortest
-    # round-trip form, prints nan as "nan" and keeps the sign of -0.0.
+    # float() first: the Goldstone reward (mc) comes out of np.vectorize as a 0-d array,
+    # whose repr is "array(...)". repr(float) is the shortest round-trip form, prints nan
+    # as "nan" and keeps the sign of -0.0, as the files have it.
     return repr(float(value))
 
 
