@@ -7,8 +7,9 @@ use anyhow::{Context as _, Result, bail};
 use clap::Args;
 use efs_core::efs::derive::{self, DeriveConfig, Derived, Event};
 use efs_core::efs::evaluator::{
-    DAGGER_SEED, DATA_SEED, Episodes, Evaluator, SeedPlan, VALIDATION_SEED,
+    DAGGER_SEED, DATA_SEED, Episodes, Evaluator, REFINE_SEED, SeedPlan, VALIDATION_SEED,
 };
+use efs_core::efs::refine::RefineParams;
 use efs_core::efs::report::{ReportContext, render};
 use efs_core::efs::{PolicyMeta, Recording, Samples};
 use efs_core::env::Env;
@@ -95,6 +96,29 @@ pub struct DeriveArgs {
     /// Episodes the learner runs per DAgger round (seeds 2 000 000 onwards).
     #[arg(long, default_value_t = 100)]
     pub dagger_episodes: usize,
+    /// Reward refinement after imitation: `cmaes` searches the shipped level's intercepts
+    /// and coefficients with CMA-ES on mean return over the refinement episodes (seeds
+    /// 4 000 000 onwards), keeping the features, and ships the result only if it beats the
+    /// imitated heads on the validation episodes; `none` ships the imitated heads.
+    #[arg(long, default_value = "cmaes", value_parser = ["cmaes", "none"])]
+    pub refine: String,
+    /// The most candidate policies the refinement evaluates.
+    #[arg(long, default_value_t = 3000)]
+    pub refine_evaluations: usize,
+    /// The most environment steps the refinement takes in all (its budget: the candidates
+    /// are capped at this over the imitated policy's steps on the refinement episodes).
+    #[arg(long, default_value_t = 100_000_000)]
+    pub refine_steps: u64,
+    /// The refinement's initial step size, relative to each coefficient's magnitude.
+    #[arg(long, default_value_t = 0.1)]
+    pub refine_sigma: f64,
+    /// Episodes each candidate is scored on (seeds 4 000 000 onwards).
+    #[arg(long, default_value_t = 300)]
+    pub refine_episodes: usize,
+    /// Stop the refinement after this many seconds of wall time as well. The evaluation
+    /// budget is deterministic; a time limit makes the result depend on the machine.
+    #[arg(long)]
+    pub refine_seconds: Option<f64>,
     /// Output directory (default `generated/<env>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -284,7 +308,10 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let ctx = report_context(command_line, &ev, &b, samples.n_rows(), teacher_reward);
     // The report shows the policy as shipped, its reward in the provenance.
     let chosen = derived.chosen;
-    derived.levels[chosen].fitted.policy = policy.clone();
+    match &mut derived.refinement {
+        Some(r) if r.kept => r.policy = policy.clone(),
+        _ => derived.levels[chosen].fitted.policy = policy.clone(),
+    }
     let report = render(&derived, &ctx);
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     policy.save(&out.join("policy.json"))?;
@@ -311,8 +338,16 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         ),
         validation: Episodes::new(VALIDATION_SEED, a.validation_episodes),
         dagger: Episodes::new(DAGGER_SEED, a.dagger_episodes),
+        refine: Episodes::new(REFINE_SEED, a.refine_episodes),
         ..SeedPlan::protocol(a.episodes)
     };
+    cfg.held_out = true;
+    cfg.refine = (a.refine == "cmaes").then(|| RefineParams {
+        evaluations: a.refine_evaluations,
+        max_steps: a.refine_steps,
+        sigma0: a.refine_sigma,
+        time_limit: a.refine_seconds.map(std::time::Duration::from_secs_f64),
+    });
     cfg.efs.generations = a.generations;
     cfg.efs.feature_number = a.feature_number;
     cfg.efs.feature_size = a.feature_size;
@@ -351,6 +386,8 @@ fn check_args(a: &DeriveArgs, has_env: bool) -> Result<()> {
         ("--restarts", a.restarts),
         ("--validation-episodes", a.validation_episodes),
         ("--dagger-episodes", a.dagger_episodes),
+        ("--refine-evaluations", a.refine_evaluations),
+        ("--refine-episodes", a.refine_episodes),
     ] {
         if v == 0 {
             bail!("{flag} must be at least 1");
@@ -394,9 +431,15 @@ fn policy_meta(a: &DeriveArgs, cfg: &DeriveConfig, b: &Behaviour, probe: &dyn En
 /// The chosen level's policy, with its reward (and the episodes it was measured on)
 /// recorded in the provenance.
 fn shipped_policy(a: &DeriveArgs, derived: &Derived, has_env: bool) -> Result<ValidPolicy> {
-    let chosen = &derived.levels[derived.chosen];
-    let mut policy = chosen.fitted.policy.clone().into_policy();
-    policy.provenance.reward = chosen.reward;
+    let mut policy = derived.policy().clone().into_policy();
+    policy.provenance.reward = derived.reward();
+    if let Some(r) = derived.refinement.as_ref().filter(|r| r.kept) {
+        policy.provenance.refinement = Some(format!(
+            "heads refined on mean return by CMA-ES ({} candidates on {} refinement episodes \
+             from seed {}); validation return {:.3} -> {:.3}",
+            r.evaluations, a.refine_episodes, REFINE_SEED, r.validation.0, r.validation.1
+        ));
+    }
     policy.provenance.episodes = has_env.then_some(a.episodes as u64);
     policy.validate().context("the derived policy")
 }
@@ -470,7 +513,14 @@ fn summary_json(
         "k": chosen.k,
         "total_feature_size": chosen.fitted.total_size,
         "imitation_mse": chosen.fitted.mse,
-        "reward": chosen.reward,
+        "reward": derived.reward(),
+        "refined": derived.refinement.as_ref().map(|r| r.kept),
+        "held_out": derived.held_out.map(|h| serde_json::json!({
+            "episodes": h.episodes.count,
+            "first_seed": h.episodes.first,
+            "policy": h.policy,
+            "teacher": h.teacher,
+        })),
         "teacher_reward": teacher_reward,
         "dagger_rounds": derived.rounds.len().saturating_sub(1),
         "chosen_round": derived.chosen_round,
@@ -516,7 +566,7 @@ fn print_summary(
             cfg.dagger_rounds, derived.chosen_round
         );
     }
-    if let Some(r) = chosen.reward {
+    if let Some(r) = derived.reward() {
         let t = teacher_reward
             .map(|t| format!(" (teacher {t:.3})"))
             .unwrap_or_default();

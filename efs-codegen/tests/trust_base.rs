@@ -30,8 +30,8 @@ const HEAVY: &[&str] = &[
 /// The most crates (names with versions, the root included) the lean library may have.
 const MAX_CRATES: usize = 40;
 
-/// `cargo tree -p PACKAGE --no-default-features -e normal`, as the set of `name version`.
-fn tree(package: &str, extra: &[&str]) -> BTreeSet<String> {
+/// `cargo tree -p PACKAGE -e normal` with `args`, as the set of `name version`.
+fn tree_with(package: &str, args: &[&str]) -> BTreeSet<String> {
     let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = Command::new(cargo)
@@ -45,8 +45,8 @@ fn tree(package: &str, extra: &[&str]) -> BTreeSet<String> {
             "-e",
             "normal",
         ])
-        .args(["--no-default-features", "-p", package])
-        .args(extra)
+        .args(["-p", package])
+        .args(args)
         .output()
         .expect("cargo runs");
     assert!(
@@ -64,6 +64,13 @@ fn tree(package: &str, extra: &[&str]) -> BTreeSet<String> {
             format!("{name} {version}")
         })
         .collect()
+}
+
+/// The lean tree: `cargo tree -p PACKAGE --no-default-features -e normal` with `extra`.
+fn tree(package: &str, extra: &[&str]) -> BTreeSet<String> {
+    let mut args = vec!["--no-default-features"];
+    args.extend_from_slice(extra);
+    tree_with(package, &args)
 }
 
 fn names(crates: &BTreeSet<String>) -> BTreeSet<&str> {
@@ -137,26 +144,11 @@ fn the_policy_ir_depends_on_no_evolution_code_and_no_numerics() {
 #[test]
 fn the_full_command_line_does_pull_in_the_heavy_crates() {
     // The check above is only meaningful if `cargo tree` sees them when they are there.
-    let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(cargo)
-        .current_dir(&workspace)
-        .args([
-            "tree",
-            "--offline",
-            "--locked",
-            "--prefix",
-            "none",
-            "-e",
-            "normal",
-        ])
-        .args(["-p", "efs-codegen"])
-        .output()
-        .expect("cargo runs");
-    let text = String::from_utf8_lossy(&out.stdout);
+    let present = tree_with("efs-codegen", &[]);
+    let present = names(&present);
     for heavy in ["efs-core", "faer", "rayon", "clap", "plotters"] {
         assert!(
-            text.lines().any(|l| l.starts_with(&format!("{heavy} "))),
+            present.contains(heavy),
             "{heavy} not found in the full tree"
         );
     }

@@ -1,6 +1,8 @@
 //! `DeriveConfig::allowed_operators` (the run never uses an operator outside the set) and
 //! `DeriveConfig::binary32` (the shipped policy measured as an `f32` controller).
 
+mod common;
+
 use std::path::Path;
 
 use efs_core::efs::derive::{Binary32, DeriveConfig, binary32_check, derive, protocol_env_options};
@@ -9,7 +11,7 @@ use efs_core::efs::opsearch::GaParams;
 use efs_core::efs::{PolicyMeta, Recording};
 use efs_core::env;
 use efs_core::ops::Op;
-use efs_core::policy::{Provenance, ValidPolicy, parse_policy};
+use efs_core::policy::{ValidPolicy, parse_policy};
 
 fn policy(text: &str) -> ValidPolicy {
     parse_policy(text, Path::new("test.json")).expect("valid policy")
@@ -128,24 +130,8 @@ fn shipped_policies_are_measured_consistently_on_any_thread_count() {
     }
 }
 
-/// A rule teacher: torque in the direction of the second joint's velocity.
-fn teacher(o: &[f64]) -> usize {
-    if o[5] > 0.0 { 2 } else { 0 }
-}
-
 fn setup() -> (Recording, PolicyMeta) {
-    let opts = protocol_env_options("acrobot");
-    let make = || env::make("acrobot", &opts).expect("registered");
-    let rec = Recording::record(&make, &teacher, 6, 10_000).expect("recording");
-    let probe = make();
-    let meta = PolicyMeta {
-        env: "acrobot".into(),
-        observations: probe.obs_names().iter().map(|s| s.to_string()).collect(),
-        actions: probe.action_names().iter().map(|s| s.to_string()).collect(),
-        operators: vec![],
-        provenance: Provenance::default(),
-    };
-    (rec, meta)
+    common::acrobot_behaviour(6)
 }
 
 /// No transcendental functions, no division.

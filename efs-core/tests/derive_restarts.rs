@@ -3,6 +3,8 @@
 //! DAgger adds the learner's states labelled by the teacher, and the result does not depend
 //! on the thread count.
 
+mod common;
+
 use efs_core::efs::derive::{
     DeriveConfig, Derived, derive, derive_with_teacher, protocol_env_options,
 };
@@ -10,26 +12,9 @@ use efs_core::efs::evaluator::{Episodes, SeedPlan};
 use efs_core::efs::simplify::{self, Level};
 use efs_core::efs::{PolicyMeta, Recording};
 use efs_core::env;
-use efs_core::policy::Provenance;
-
-/// A rule teacher: torque in the direction of the second joint's velocity.
-fn teacher(o: &[f64]) -> usize {
-    if o[5] > 0.0 { 2 } else { 0 }
-}
 
 fn setup() -> (Recording, PolicyMeta) {
-    let opts = protocol_env_options("acrobot");
-    let make = || env::make("acrobot", &opts).expect("registered");
-    let rec = Recording::record(&make, &teacher, 8, 10_000).expect("recording");
-    let probe = make();
-    let meta = PolicyMeta {
-        env: "acrobot".into(),
-        observations: probe.obs_names().iter().map(|s| s.to_string()).collect(),
-        actions: probe.action_names().iter().map(|s| s.to_string()).collect(),
-        operators: vec![],
-        provenance: Provenance::default(),
-    };
-    (rec, meta)
+    common::acrobot_behaviour(8)
 }
 
 fn config(restarts: usize) -> DeriveConfig {
@@ -64,8 +49,16 @@ fn run_dagger(restarts: usize, rounds: usize, threads: usize) -> Derived {
         .num_threads(threads)
         .build()
         .expect("pool");
-    pool.install(|| derive_with_teacher(&cfg, &rec.samples(), Some(&teacher), &meta, &|_| {}))
-        .expect("derives")
+    pool.install(|| {
+        derive_with_teacher(
+            &cfg,
+            &rec.samples(),
+            Some(&common::acrobot_teacher),
+            &meta,
+            &|_| {},
+        )
+    })
+    .expect("derives")
 }
 
 /// `d`'s levels re-evaluated on the validation episodes; the best of them (ties to fewer
@@ -273,7 +266,7 @@ fn dagger_stops_once_the_learner_matches_the_teacher_on_validation() {
     let make = || env::make("acrobot", &opts).expect("registered");
     let stuck = |o: &[f64]| if o[4] > 0.0 { 2 } else { 0 };
     let bad = Recording::record(&make, &stuck, 8, 10_000).expect("recording");
-    let relabelled = run_with(&bad, &teacher);
+    let relabelled = run_with(&bad, &common::acrobot_teacher);
     let t = relabelled.teacher_validation.expect("measured");
     assert!(
         relabelled.rounds[0].score() < t,

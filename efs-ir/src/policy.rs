@@ -90,6 +90,9 @@ pub struct Provenance {
     /// Number of evaluation episodes behind `reward`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub episodes: Option<u64>,
+    /// How the heads were refined on reward after imitation, when they were.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refinement: Option<String>,
     /// Free-form note (how the policy was written, if by hand).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,

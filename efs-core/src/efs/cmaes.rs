@@ -140,6 +140,11 @@ pub fn symmetric_eigen(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
     ((0..n).map(|i| a[i * n + i]).collect(), v)
 }
 
+/// The default population (λ) in `n` dimensions: 4 + ⌊3 ln n⌋.
+pub fn default_population(n: usize) -> usize {
+    4 + (3.0 * (n.max(1) as f64).ln()).floor() as usize
+}
+
 /// The strategy parameters that depend only on the dimension and the population.
 struct Strategy {
     lambda: usize,

@@ -8,6 +8,7 @@ use rayon::prelude::*;
 
 use super::evaluator::{Episodes, Evaluator, SeedPlan};
 use super::opsearch::{self, GaParams, OpSearch};
+use super::refine::{self, RefineParams, Refinement};
 use super::simplify::{self, Level, Ranked};
 use super::{
     EfsError, EfsParams, Evolution, Fitted, PolicyMeta, Recording, Samples, ValidEfsParams,
@@ -59,6 +60,12 @@ pub struct DeriveConfig {
     /// Stop the DAgger rounds once the best policy so far scores at least the teacher's
     /// mean return on the validation episodes: relabelling then has nothing left to teach.
     pub dagger_until_teacher: bool,
+    /// Reward refinement of the shipped level's heads after imitation and DAgger (`None`:
+    /// off, the paper's protocol). Needs an environment.
+    pub refine: Option<RefineParams>,
+    /// Measure the shipped policy and the teacher on the held-out episodes
+    /// ([`Derived::held_out`]). Off in [`DeriveConfig::paper`].
+    pub held_out: bool,
 }
 
 impl DeriveConfig {
@@ -78,6 +85,8 @@ impl DeriveConfig {
             restarts: 1,
             dagger_rounds: 0,
             dagger_until_teacher: true,
+            refine: None,
+            held_out: false,
         }
     }
 }
@@ -201,8 +210,24 @@ pub struct Derived {
     /// The teacher's mean return on the validation episodes, when DAgger measured it to
     /// know when to stop.
     pub teacher_validation: Option<f64>,
+    /// The reward refinement of the chosen level, when it ran.
+    pub refinement: Option<Refinement>,
+    /// The shipped policy's (and the teacher's) mean return on the held-out episodes,
+    /// which chose nothing.
+    pub held_out: Option<HeldOut>,
     /// Wall time per stage.
     pub timings: Vec<(&'static str, Duration)>,
+}
+
+/// Mean returns on the held-out episodes ([`SeedPlan::held_out`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeldOut {
+    /// The episodes.
+    pub episodes: Episodes,
+    /// The shipped policy's mean return.
+    pub policy: f64,
+    /// The teacher's, when there is one.
+    pub teacher: Option<f64>,
 }
 
 /// How the shipped policy behaves as a binary32 (`f32`) controller
@@ -295,9 +320,20 @@ impl Round {
 }
 
 impl Derived {
-    /// The shipped policy.
+    /// The shipped policy: the chosen level's, refined when the refinement was kept.
     pub fn policy(&self) -> &ValidPolicy {
-        &self.levels[self.chosen].fitted.policy
+        match &self.refinement {
+            Some(r) if r.kept => &r.policy,
+            _ => &self.levels[self.chosen].fitted.policy,
+        }
+    }
+
+    /// The shipped policy's mean return on the evaluation episodes.
+    pub fn reward(&self) -> Option<f64> {
+        match &self.refinement {
+            Some(r) if r.kept => r.reward,
+            _ => self.levels[self.chosen].reward,
+        }
     }
 }
 
@@ -398,8 +434,28 @@ pub fn derive_with_teacher(
         progress,
         &mut timings,
     )?;
-    let binary32 = match (&ev, cfg.binary32) {
-        (Some(ev), true) => shipped_binary32(ev, levels.get(chosen), progress, &mut timings)?,
+    let refinement = match (&ev, &cfg.refine, levels.get(chosen)) {
+        (Some(ev), Some(params), Some(level)) => Some(refine_level(
+            cfg,
+            ev,
+            params,
+            &level.fitted.policy,
+            &shipped_data,
+            progress,
+            &mut timings,
+        )?),
+        _ => None,
+    };
+    let shipped = match &refinement {
+        Some(r) if r.kept => Some(&r.policy),
+        _ => levels.get(chosen).map(|l| &l.fitted.policy),
+    };
+    let binary32 = match (&ev, cfg.binary32, shipped) {
+        (Some(ev), true, Some(p)) => Some(shipped_binary32(ev, p, progress, &mut timings)?),
+        _ => None,
+    };
+    let held_out = match (&ev, shipped, cfg.held_out) {
+        (Some(ev), Some(p), true) => Some(held_out(ev, p, teacher, progress, &mut timings)?),
         _ => None,
     };
     let allowed_operators = cfg.allowed_operators.as_ref().map(|allowed| {
@@ -419,6 +475,8 @@ pub fn derive_with_teacher(
         rounds,
         chosen_round,
         teacher_validation: dagger.and_then(|d| d.until),
+        refinement,
+        held_out,
         timings,
     })
 }
@@ -678,22 +736,68 @@ fn simplify_and_evaluate(
 }
 
 /// The shipped policy as an f32 controller, on the episodes of its reported return (when
-/// [`DeriveConfig::binary32`] asks and there is an environment and a level).
+/// [`DeriveConfig::binary32`] asks and there is an environment).
 fn shipped_binary32(
     ev: &Evaluator,
-    shipped: Option<&Level>,
+    shipped: &ValidPolicy,
     progress: &(dyn Fn(Event) + Sync),
     timings: &mut Timings,
-) -> Result<Option<Binary32>, EfsError> {
-    let Some(level) = shipped else {
-        return Ok(None);
-    };
+) -> Result<Binary32, EfsError> {
     let t = Instant::now();
     progress(Event::Start("binary32 check", 1));
-    let b = binary32_check(ev, &level.fitted.policy, ev.seeds().evaluation)?;
+    let b = binary32_check(ev, shipped, ev.seeds().evaluation)?;
     progress(Event::Finish);
     timings.push(("binary32 check", t.elapsed()));
-    Ok(Some(b))
+    Ok(b)
+}
+
+/// The reward refinement of the chosen level's policy, then the refined policy's return
+/// on the evaluation episodes (measured after the choice, which used only the refinement
+/// and validation episodes).
+fn refine_level(
+    cfg: &DeriveConfig,
+    ev: &Evaluator,
+    params: &RefineParams,
+    policy: &ValidPolicy,
+    data: &Samples<'_>,
+    progress: &(dyn Fn(Event) + Sync),
+    timings: &mut Timings,
+) -> Result<Refinement, EfsError> {
+    let t = Instant::now();
+    let seed = crate::seeds::splitmix(cfg.seed ^ 0x7265_6669_6e65); // "refine"
+    let start = |generations| progress(Event::Start("refinement", generations));
+    let scales = refine::score_scales(policy, data);
+    let tick = || progress(Event::Tick);
+    let mut r = refine::refine(ev, policy, &scales, params, seed, &start, &tick)?;
+    r.reward = Some(ev.mean_return(&r.policy, ev.seeds().evaluation)?);
+    progress(Event::Finish);
+    timings.push(("refinement", t.elapsed()));
+    Ok(r)
+}
+
+/// The shipped policy's and the teacher's mean return on the held-out episodes.
+fn held_out(
+    ev: &Evaluator,
+    shipped: &ValidPolicy,
+    teacher: Option<Labeller<'_>>,
+    progress: &(dyn Fn(Event) + Sync),
+    timings: &mut Timings,
+) -> Result<HeldOut, EfsError> {
+    let t = Instant::now();
+    let episodes = ev.seeds().held_out;
+    progress(Event::Start("held-out episodes", 1));
+    let policy = ev.mean_return(shipped, episodes)?;
+    let teacher = teacher
+        .map(|t| ev.rollout(t, episodes).map(|r| r.mean_return()))
+        .transpose()
+        .map_err(|e| EfsError::Data(format!("teacher on the held-out episodes: {e}")))?;
+    progress(Event::Finish);
+    timings.push(("held-out episodes", t.elapsed()));
+    Ok(HeldOut {
+        episodes,
+        policy,
+        teacher,
+    })
 }
 
 /// A final evolution scored on the validation episodes: its best level, the evolution and

@@ -15,6 +15,7 @@
 //! | `validation` | 1 000 000 | choosing among restarts and DAgger rounds; the teacher's validation return |
 //! | `dagger` | 2 000 000 | the learner's rollouts, round j from `first + j·count` |
 //! | `held_out` | 3 000 000 | episodes that choose nothing, for unbiased reports |
+//! | `refine` | 4 000 000 | the reward refinement's training episodes |
 
 use std::fmt;
 
@@ -35,6 +36,8 @@ pub const VALIDATION_SEED: u64 = 1_000_000;
 pub const DAGGER_SEED: u64 = 2_000_000;
 /// First seed of the held-out episodes.
 pub const HELD_OUT_SEED: u64 = 3_000_000;
+/// First seed of the reward refinement's training episodes.
+pub const REFINE_SEED: u64 = 4_000_000;
 
 /// Episodes `first, first + 1, ..., first + count − 1` (episode i is reset with seed
 /// `first + i`).
@@ -99,12 +102,14 @@ pub struct SeedPlan {
     pub dagger: Episodes,
     /// Episodes that choose nothing.
     pub held_out: Episodes,
+    /// The reward refinement's training episodes.
+    pub refine: Episodes,
 }
 
 impl SeedPlan {
     /// The protocol's ranges for `episodes` evaluation episodes: the operator search on a
-    /// fifth as many, 100 validation, DAgger and held-out episodes, 100 behaviour episodes,
-    /// no DAgger round.
+    /// fifth as many, 100 validation episodes, 100 per DAgger round, 1000 held-out, 100
+    /// behaviour episodes and 300 for the refinement.
     pub fn protocol(episodes: usize) -> SeedPlan {
         SeedPlan {
             evaluation: Episodes::new(EVALUATION_SEED, episodes),
@@ -112,7 +117,8 @@ impl SeedPlan {
             search: Episodes::new(SEARCH_SEED, episodes.div_ceil(5)),
             validation: Episodes::new(VALIDATION_SEED, 100),
             dagger: Episodes::new(DAGGER_SEED, 100),
-            held_out: Episodes::new(HELD_OUT_SEED, 100),
+            held_out: Episodes::new(HELD_OUT_SEED, 1000),
+            refine: Episodes::new(REFINE_SEED, 300),
         }
     }
 
@@ -127,7 +133,7 @@ impl SeedPlan {
     }
 
     /// Every range with its name, DAgger's as the block of its `dagger_rounds` rounds.
-    pub fn named(&self, dagger_rounds: usize) -> [(&'static str, Episodes); 6] {
+    pub fn named(&self, dagger_rounds: usize) -> [(&'static str, Episodes); 7] {
         [
             ("evaluation", self.evaluation),
             ("data", self.data),
@@ -138,6 +144,7 @@ impl SeedPlan {
                 Episodes::new(self.dagger.first, self.dagger.count * dagger_rounds),
             ),
             ("held-out", self.held_out),
+            ("refinement", self.refine),
         ]
     }
 

@@ -23,6 +23,7 @@ pub mod cmaes;
 pub mod derive;
 pub mod evaluator;
 pub mod opsearch;
+pub mod refine;
 pub mod report;
 pub mod simplify;
 pub mod stats;

@@ -2,7 +2,9 @@
 
 use std::fmt::Write as _;
 
-use super::derive::{Binary32, Derived, Round};
+use super::derive::{Binary32, Derived, HeldOut, Round};
+use super::refine::Refinement;
+use super::simplify::Level;
 use crate::infix::literal;
 
 /// What the report says besides the derivation itself.
@@ -30,6 +32,95 @@ fn fmt_reward(r: Option<f64>) -> String {
 
 /// The "Binary32 controller" section: the policy computed in `f32` on the evaluation
 /// episodes, beside its binary64 return `reward`.
+/// The "Held-out episodes" section: the shipped policy and the teacher on episodes that
+/// chose nothing, beside the protocol's numbers.
+fn render_held_out(s: &mut String, h: &HeldOut, reward: Option<f64>, teacher: Option<f64>) {
+    let _ = writeln!(
+        s,
+        "## Held-out episodes
+"
+    );
+    let _ = writeln!(
+        s,
+        "Mean return on {} episodes ({}) that no stage of the run saw: nothing the run \
+         chose (operator set, restart, round, simplification level, refinement) was chosen on \
+         them. The \
+         evaluation episodes' numbers above are the protocol's; these are the ones to expect.\n",
+        h.episodes.count, h.episodes
+    );
+    let _ = writeln!(s, "| | held-out | evaluation episodes |\n|---|---|---|");
+    let _ = writeln!(s, "| policy | {:.3} | {} |", h.policy, fmt_reward(reward));
+    if let Some(t) = h.teacher {
+        let _ = writeln!(s, "| teacher | {t:.3} | {} |", fmt_reward(teacher));
+        let _ = writeln!(s, "| policy − teacher | {:+.3} | |", h.policy - t);
+    }
+    let _ = writeln!(s);
+}
+
+/// The "Refinement" section: the heads before and after, and the returns that decided.
+fn render_refinement(s: &mut String, r: &Refinement, imitated: &Level) {
+    let _ = writeln!(
+        s,
+        "## Refinement
+"
+    );
+    let verdict = if r.kept {
+        "it beat the imitated heads on the validation episodes, so the refined heads ship"
+    } else {
+        "it did not beat the imitated heads on the validation episodes, so those ship"
+    };
+    let _ = writeln!(
+        s,
+        "The shipped level's intercepts and coefficients, searched by CMA-ES on mean return \
+         ({} candidate policies in {} generations, stopped by {:?}, {:.1} s) on the \
+         refinement episodes, with the features unchanged: {verdict}.\n",
+        r.evaluations,
+        r.generations,
+        r.stop,
+        r.elapsed.as_secs_f64()
+    );
+    let _ = writeln!(s, "| mean return | imitated | refined |\n|---|---|---|");
+    let _ = writeln!(
+        s,
+        "| refinement episodes | {:.3} | {:.3} |",
+        r.train.0, r.train.1
+    );
+    let _ = writeln!(
+        s,
+        "| validation episodes | {:.3} | {:.3} |",
+        r.validation.0, r.validation.1
+    );
+    let _ = writeln!(
+        s,
+        "| evaluation episodes | {} | {} |\n",
+        fmt_reward(imitated.reward),
+        fmt_reward(r.reward)
+    );
+    let before = imitated.fitted.policy.policy();
+    let after = r.policy.policy();
+    let _ = writeln!(
+        s,
+        "| action | term | imitated | refined |\n|---|---|---|---|"
+    );
+    for (a, (hb, ha)) in before.heads.iter().zip(&after.heads).enumerate() {
+        let name = &before.actions[a];
+        let _ = writeln!(
+            s,
+            "| {name} | intercept | {} | {} |",
+            hb.intercept, ha.intercept
+        );
+        for (i, (cb, ca)) in hb.coefficients.iter().zip(&ha.coefficients).enumerate() {
+            let _ = writeln!(
+                s,
+                "| {name} | feature {} (node {}) | {cb} | {ca} |",
+                i + 1,
+                hb.features[i]
+            );
+        }
+    }
+    let _ = writeln!(s);
+}
+
 fn render_binary32(s: &mut String, b: &Binary32, reward: Option<f64>) {
     let _ = writeln!(s, "## Binary32 controller\n");
     let _ = writeln!(
@@ -75,9 +166,15 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
     let _ = writeln!(s, "# EFS policy for `{}`\n", meta.env);
     let _ = writeln!(s, "Reproduce with:\n\n```sh\n{}\n```\n", ctx.command);
     render_summary(&mut s, d, ctx);
+    if let Some(h) = &d.held_out {
+        render_held_out(&mut s, h, d.reward(), ctx.teacher_reward);
+    }
     render_policy(&mut s, d);
+    if let Some(r) = &d.refinement {
+        render_refinement(&mut s, r, &d.levels[d.chosen]);
+    }
     if let Some(b) = &d.binary32 {
-        render_binary32(&mut s, b, d.levels[d.chosen].reward);
+        render_binary32(&mut s, b, d.reward());
     }
     render_simplification(&mut s, d);
     render_opsearch(&mut s, d);
@@ -103,13 +200,13 @@ fn render_summary(s: &mut String, d: &Derived, ctx: &ReportContext) {
     if ctx.env.is_some() {
         let _ = writeln!(s, "| evaluation | {} |", ctx.evaluation);
         let _ = writeln!(s, "| protocol | {} |", ctx.protocol);
-        let _ = writeln!(s, "| policy mean return | {} |", fmt_reward(chosen.reward));
+        let _ = writeln!(s, "| policy mean return | {} |", fmt_reward(d.reward()));
         let _ = writeln!(
             s,
             "| teacher mean return | {} |",
             fmt_reward(ctx.teacher_reward)
         );
-        if let (Some(p), Some(t)) = (chosen.reward, ctx.teacher_reward) {
+        if let (Some(p), Some(t)) = (d.reward(), ctx.teacher_reward) {
             let verdict = if p > t {
                 "yes"
             } else if p == t {

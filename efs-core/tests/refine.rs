@@ -1,0 +1,129 @@
+//! `DeriveConfig::refine`: the shipped level's heads re-optimised on mean return. The
+//! refined policy keeps the imitated one's structure, ships only when it beats it on the
+//! validation episodes, never touches the evaluation episodes, and is the same for any
+//! thread count.
+
+mod common;
+
+use efs_core::efs::derive::{DeriveConfig, Derived, derive};
+use efs_core::efs::evaluator::{Episodes, SeedPlan};
+use efs_core::efs::refine::{self, RefineParams};
+use efs_core::efs::{PolicyMeta, Recording};
+
+/// Acrobot behaviour of a weak rule teacher, which leaves the refinement room.
+fn setup() -> (Recording, PolicyMeta) {
+    common::acrobot_behaviour(8)
+}
+
+fn config() -> DeriveConfig {
+    let mut cfg = DeriveConfig::paper(Some("acrobot"), 5);
+    cfg.opsearch = None;
+    cfg.efs.generations = 6;
+    cfg.seeds = SeedPlan {
+        validation: Episodes::new(1_000_000, 20),
+        refine: Episodes::new(4_000_000, 20),
+        ..SeedPlan::protocol(10)
+    };
+    cfg.refine = Some(RefineParams {
+        evaluations: 300,
+        ..RefineParams::default()
+    });
+    cfg.held_out = true;
+    cfg.seeds.held_out.count = 50;
+    cfg
+}
+
+fn run(cfg: &DeriveConfig, threads: usize) -> Derived {
+    let (rec, meta) = setup();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("pool");
+    pool.install(|| derive(cfg, &rec.samples(), &meta, &|_| {}))
+        .expect("derives")
+}
+
+#[test]
+fn refinement_keeps_the_structure_and_ships_only_what_validation_prefers() {
+    let cfg = config();
+    let d = run(&cfg, 2);
+    let r = d.refinement.as_ref().expect("refined");
+    let imitated = &d.levels[d.chosen].fitted.policy;
+    // Same DAG, same features per head; only intercepts and coefficients moved.
+    let (a, b) = (imitated.policy(), r.policy.policy());
+    assert_eq!(a.nodes, b.nodes);
+    for (ha, hb) in a.heads.iter().zip(&b.heads) {
+        assert_eq!(ha.features, hb.features);
+    }
+    assert!(r.evaluations <= 300 && r.generations > 0, "{r:?}");
+    assert_eq!(r.kept, r.validation.1 > r.validation.0);
+    // The numbers are what they say: re-measured here.
+    let ev = cfg.evaluator().unwrap().unwrap();
+    assert_eq!(
+        r.validation.0,
+        ev.mean_return(imitated, cfg.seeds.validation).unwrap()
+    );
+    assert_eq!(
+        r.validation.1,
+        ev.mean_return(&r.policy, cfg.seeds.validation).unwrap()
+    );
+    assert_eq!(
+        r.train.0,
+        ev.mean_return(imitated, cfg.seeds.refine).unwrap()
+    );
+    assert_eq!(
+        r.reward,
+        Some(ev.mean_return(&r.policy, cfg.seeds.evaluation).unwrap())
+    );
+    // The weak teacher leaves room: the search finds better heads on its own episodes.
+    assert!(r.train.1 > r.train.0, "{:?}", r.train);
+    // What ships, and what the held-out episodes measured.
+    let shipped = if r.kept { &r.policy } else { imitated };
+    assert_eq!(d.policy().digest(), shipped.digest());
+    let h = d.held_out.expect("measured");
+    assert_eq!(
+        h.policy,
+        ev.mean_return(shipped, cfg.seeds.held_out).unwrap()
+    );
+    assert_eq!(h.teacher, None, "derive without a teacher");
+}
+
+#[test]
+fn refinement_is_the_same_for_one_and_two_threads() {
+    let cfg = config();
+    let one = run(&cfg, 1);
+    let two = run(&cfg, 2);
+    let (r1, r2) = (one.refinement.unwrap(), two.refinement.unwrap());
+    assert_eq!(r1.policy.digest(), r2.policy.digest());
+    assert_eq!(
+        (r1.train, r1.validation, r1.history),
+        (r2.train, r2.validation, r2.history)
+    );
+}
+
+#[test]
+fn parameters_round_trip_and_scales_follow_the_features_spread() {
+    let cfg = config();
+    let d = run(&cfg, 2);
+    let p = &d.levels[d.chosen].fitted.policy;
+    let theta = refine::parameters(p.policy());
+    let n_params: usize = p
+        .policy()
+        .heads
+        .iter()
+        .map(|h| 1 + h.coefficients.len())
+        .sum();
+    assert_eq!(theta.len(), n_params);
+    let back = refine::with_parameters(p.policy(), &theta).unwrap();
+    assert_eq!(back.digest(), p.digest());
+    assert!(refine::with_parameters(p.policy(), &theta[1..]).is_err());
+    let (rec, _) = setup();
+    let scales = refine::score_scales(p, &rec.samples());
+    assert_eq!(scales.len(), n_params);
+    // Intercepts get 1; every scale is positive and finite.
+    assert_eq!(scales[0], 1.0);
+    assert!(
+        scales.iter().all(|s| s.is_finite() && *s > 0.0),
+        "{scales:?}"
+    );
+}
