@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
 use clap::Args;
-use efs_core::efs::derive::{self, DeriveConfig, Derived, Event};
+use efs_core::efs::derive::{self, DeriveConfig, Derived, Event, LevelChoice};
 use efs_core::efs::evaluator::{
     DAGGER_SEED, DATA_SEED, Episodes, Evaluator, REFINE_SEED, SeedPlan, VALIDATION_SEED,
 };
@@ -99,7 +99,8 @@ pub struct DeriveArgs {
     /// Reward refinement after imitation: `cmaes` searches the shipped level's intercepts
     /// and coefficients with CMA-ES on mean return over the refinement episodes (seeds
     /// 4 000 000 onwards), keeping the features, and ships the result only if it beats the
-    /// imitated heads on the validation episodes; `none` ships the imitated heads.
+    /// imitated heads on 300 fresh check episodes (seeds 5 000 000 onwards); `none` ships
+    /// the imitated heads.
     #[arg(long, default_value = "cmaes", value_parser = ["cmaes", "none"])]
     pub refine: String,
     /// The most candidate policies the refinement evaluates.
@@ -342,6 +343,7 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         ..SeedPlan::protocol(a.episodes)
     };
     cfg.held_out = true;
+    cfg.level_choice = LevelChoice::Validation;
     cfg.refine = (a.refine == "cmaes").then(|| RefineParams {
         evaluations: a.refine_evaluations,
         max_steps: a.refine_steps,
@@ -436,7 +438,7 @@ fn shipped_policy(a: &DeriveArgs, derived: &Derived, has_env: bool) -> Result<Va
     if let Some(r) = derived.refinement.as_ref().filter(|r| r.kept) {
         policy.provenance.refinement = Some(format!(
             "heads refined on mean return by CMA-ES ({} candidates on {} refinement episodes \
-             from seed {}); validation return {:.3} -> {:.3}",
+             from seed {}); check return {:.3} -> {:.3} on fresh episodes",
             r.evaluations, a.refine_episodes, REFINE_SEED, r.validation.0, r.validation.1
         ));
     }

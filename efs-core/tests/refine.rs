@@ -1,6 +1,6 @@
 //! `DeriveConfig::refine`: the shipped level's heads re-optimised on mean return. The
 //! refined policy keeps the imitated one's structure, ships only when it beats it on the
-//! validation episodes, never touches the evaluation episodes, and is the same for any
+//! refinement check episodes, never touches the evaluation episodes, and is the same for any
 //! thread count.
 
 mod common;
@@ -22,6 +22,7 @@ fn config() -> DeriveConfig {
     cfg.seeds = SeedPlan {
         validation: Episodes::new(1_000_000, 20),
         refine: Episodes::new(4_000_000, 20),
+        refine_check: Episodes::new(5_000_000, 20),
         ..SeedPlan::protocol(10)
     };
     cfg.refine = Some(RefineParams {
@@ -44,7 +45,7 @@ fn run(cfg: &DeriveConfig, threads: usize) -> Derived {
 }
 
 #[test]
-fn refinement_keeps_the_structure_and_ships_only_what_validation_prefers() {
+fn refinement_keeps_the_structure_and_ships_only_what_the_check_prefers() {
     let cfg = config();
     let d = run(&cfg, 2);
     let r = d.refinement.as_ref().expect("refined");
@@ -61,11 +62,11 @@ fn refinement_keeps_the_structure_and_ships_only_what_validation_prefers() {
     let ev = cfg.evaluator().unwrap().unwrap();
     assert_eq!(
         r.validation.0,
-        ev.mean_return(imitated, cfg.seeds.validation).unwrap()
+        ev.mean_return(imitated, cfg.seeds.refine_check).unwrap()
     );
     assert_eq!(
         r.validation.1,
-        ev.mean_return(&r.policy, cfg.seeds.validation).unwrap()
+        ev.mean_return(&r.policy, cfg.seeds.refine_check).unwrap()
     );
     assert_eq!(
         r.train.0,
@@ -75,8 +76,10 @@ fn refinement_keeps_the_structure_and_ships_only_what_validation_prefers() {
         r.reward,
         Some(ev.mean_return(&r.policy, cfg.seeds.evaluation).unwrap())
     );
-    // The weak teacher leaves room: the search finds better heads on its own episodes.
-    assert!(r.train.1 > r.train.0, "{:?}", r.train);
+    // The weak teacher leaves room: the search finds better heads on its own episodes
+    // (its best candidate; what ships may be its mean, if the check prefers that).
+    let best = r.history.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    assert!(best > r.train.0, "{best} vs {:?}", r.train);
     // What ships, and what the held-out episodes measured.
     let shipped = if r.kept { &r.policy } else { imitated };
     assert_eq!(d.policy().digest(), shipped.digest());

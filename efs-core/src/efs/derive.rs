@@ -63,6 +63,10 @@ pub struct DeriveConfig {
     /// Reward refinement of the shipped level's heads after imitation and DAgger (`None`:
     /// off, the paper's protocol). Needs an environment.
     pub refine: Option<RefineParams>,
+    /// Which episodes choose the simplification level that ships. The paper (and
+    /// `reproduce`'s EFS row) choose on the evaluation episodes that also report it;
+    /// `derive` chooses on the validation episodes, so its reported return is unbiased.
+    pub level_choice: LevelChoice,
     /// Measure the shipped policy and the teacher on the held-out episodes
     /// ([`Derived::held_out`]). Off in [`DeriveConfig::paper`].
     pub held_out: bool,
@@ -86,6 +90,7 @@ impl DeriveConfig {
             dagger_rounds: 0,
             dagger_until_teacher: true,
             refine: None,
+            level_choice: LevelChoice::Evaluation,
             held_out: false,
         }
     }
@@ -210,6 +215,10 @@ pub struct Derived {
     /// The teacher's mean return on the validation episodes, when DAgger measured it to
     /// know when to stop.
     pub teacher_validation: Option<f64>,
+    /// The rule that chose the shipped level.
+    pub level_choice: LevelChoice,
+    /// Each level's mean return on the validation episodes, when they chose the level.
+    pub level_validation: Option<Vec<Option<f64>>>,
     /// The reward refinement of the chosen level, when it ran.
     pub refinement: Option<Refinement>,
     /// The shipped policy's (and the teacher's) mean return on the held-out episodes,
@@ -217,6 +226,15 @@ pub struct Derived {
     pub held_out: Option<HeldOut>,
     /// Wall time per stage.
     pub timings: Vec<(&'static str, Duration)>,
+}
+
+/// The episodes that choose the shipped simplification level ([`DeriveConfig::level_choice`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LevelChoice {
+    /// The evaluation episodes, which also report the return: the paper's protocol.
+    Evaluation,
+    /// The validation episodes: the reported return chose nothing.
+    Validation,
 }
 
 /// Mean returns on the held-out episodes ([`SeedPlan::held_out`]).
@@ -426,8 +444,9 @@ pub fn derive_with_teacher(
         }
         _ => *data,
     };
-    let (levels, chosen) = simplify_and_evaluate(
+    let (levels, chosen, level_validation) = simplify_and_evaluate(
         ev.as_ref(),
+        cfg.level_choice,
         &evolution,
         &shipped_data,
         &meta,
@@ -475,6 +494,8 @@ pub fn derive_with_teacher(
         rounds,
         chosen_round,
         teacher_validation: dagger.and_then(|d| d.until),
+        level_choice: cfg.level_choice,
+        level_validation,
         refinement,
         held_out,
         timings,
@@ -711,16 +732,22 @@ fn dagger_rollout(
     Ok(visited)
 }
 
+/// The levels with their validation returns, when those choose.
+type Series = (Vec<Level>, usize, Option<Vec<Option<f64>>>);
+
 /// The simplification series of the shipped evolution on the data it evolved on, each
-/// level evaluated on the evaluation episodes, and the index of the level that ships.
+/// level evaluated on the evaluation episodes, and the index of the level that ships:
+/// the best on the evaluation episodes, or with [`LevelChoice::Validation`] the best on
+/// the validation episodes (whose returns come back too).
 fn simplify_and_evaluate(
     ev: Option<&Evaluator>,
+    rule: LevelChoice,
     evolution: &Evolution,
     data: &Samples<'_>,
     meta: &PolicyMeta,
     progress: &(dyn Fn(Event) + Sync),
     timings: &mut Timings,
-) -> Result<(Vec<Level>, usize), EfsError> {
+) -> Result<Series, EfsError> {
     let t = Instant::now();
     let levels = evaluated_series(
         ev.map(|ev| (ev, ev.seeds().evaluation)),
@@ -730,9 +757,24 @@ fn simplify_and_evaluate(
         "simplification",
         progress,
     )?;
+    let (chosen, validation) = match (ev, rule) {
+        (Some(ev), LevelChoice::Validation) => {
+            let on_validation = evaluated_series(
+                Some((ev, ev.seeds().validation)),
+                evolution,
+                data,
+                meta,
+                "level choice",
+                progress,
+            )?;
+            let chosen = simplify::choose(&on_validation).map_or(0, |l| l.k);
+            let rewards = on_validation.iter().map(|l| l.reward).collect();
+            (chosen, Some(rewards))
+        }
+        _ => (simplify::choose(&levels).map_or(0, |l| l.k), None),
+    };
     timings.push(("simplification and evaluation", t.elapsed()));
-    let chosen = simplify::choose(&levels).map(|l| l.k).unwrap_or(0);
-    Ok((levels, chosen))
+    Ok((levels, chosen, validation))
 }
 
 /// The shipped policy as an f32 controller, on the episodes of its reported return (when

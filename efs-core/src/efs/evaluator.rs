@@ -16,6 +16,7 @@
 //! | `dagger` | 2 000 000 | the learner's rollouts, round j from `first + j·count` |
 //! | `held_out` | 3 000 000 | episodes that choose nothing, for unbiased reports |
 //! | `refine` | 4 000 000 | the reward refinement's training episodes |
+//! | `refine_check` | 5 000 000 | whether the refined heads ship (fresh: the validation episodes chose the level) |
 
 use std::fmt;
 
@@ -38,6 +39,8 @@ pub const DAGGER_SEED: u64 = 2_000_000;
 pub const HELD_OUT_SEED: u64 = 3_000_000;
 /// First seed of the reward refinement's training episodes.
 pub const REFINE_SEED: u64 = 4_000_000;
+/// First seed of the episodes that decide whether the refined heads ship.
+pub const REFINE_CHECK_SEED: u64 = 5_000_000;
 
 /// Episodes `first, first + 1, ..., first + count − 1` (episode i is reset with seed
 /// `first + i`).
@@ -104,12 +107,14 @@ pub struct SeedPlan {
     pub held_out: Episodes,
     /// The reward refinement's training episodes.
     pub refine: Episodes,
+    /// The episodes that decide whether the refined heads ship.
+    pub refine_check: Episodes,
 }
 
 impl SeedPlan {
     /// The protocol's ranges for `episodes` evaluation episodes: the operator search on a
     /// fifth as many, 100 validation episodes, 100 per DAgger round, 1000 held-out, 100
-    /// behaviour episodes and 300 for the refinement.
+    /// behaviour episodes, 300 for the refinement and 300 to check it.
     pub fn protocol(episodes: usize) -> SeedPlan {
         SeedPlan {
             evaluation: Episodes::new(EVALUATION_SEED, episodes),
@@ -119,6 +124,7 @@ impl SeedPlan {
             dagger: Episodes::new(DAGGER_SEED, 100),
             held_out: Episodes::new(HELD_OUT_SEED, 1000),
             refine: Episodes::new(REFINE_SEED, 300),
+            refine_check: Episodes::new(REFINE_CHECK_SEED, 300),
         }
     }
 
@@ -133,7 +139,7 @@ impl SeedPlan {
     }
 
     /// Every range with its name, DAgger's as the block of its `dagger_rounds` rounds.
-    pub fn named(&self, dagger_rounds: usize) -> [(&'static str, Episodes); 7] {
+    pub fn named(&self, dagger_rounds: usize) -> [(&'static str, Episodes); 8] {
         [
             ("evaluation", self.evaluation),
             ("data", self.data),
@@ -145,6 +151,7 @@ impl SeedPlan {
             ),
             ("held-out", self.held_out),
             ("refinement", self.refine),
+            ("refinement check", self.refine_check),
         ]
     }
 

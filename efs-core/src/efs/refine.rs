@@ -5,7 +5,8 @@
 //! intercepts and coefficients with [`cmaes`](super::cmaes), maximising the mean return on
 //! the seed plan's refinement episodes (common random numbers: every candidate runs the
 //! same episodes). The refined heads ship only if they beat the imitated ones on the
-//! validation episodes; the evaluation episodes are never seen.
+//! refinement check episodes, fresh ones (the validation episodes may have chosen the
+//! level); the evaluation episodes are never seen.
 
 use std::time::{Duration, Instant};
 
@@ -48,11 +49,11 @@ impl Default for RefineParams {
 pub struct Refinement {
     /// The refined policy (the imitated one's structure, new intercepts and coefficients).
     pub policy: ValidPolicy,
-    /// Whether it ships: it beat the imitated policy on the validation episodes.
+    /// Whether it ships: it beat the imitated policy on the refinement check episodes.
     pub kept: bool,
     /// Mean return on the refinement episodes, before and after.
     pub train: (f64, f64),
-    /// Mean return on the validation episodes, before and after.
+    /// Mean return on the refinement check episodes, before and after.
     pub validation: (f64, f64),
     /// Candidate policies evaluated.
     pub evaluations: usize,
@@ -151,8 +152,8 @@ pub fn score_scales(policy: &ValidPolicy, samples: &Samples<'_>) -> Vec<f64> {
 }
 
 /// Refines `policy` in `ev`'s environment: CMA-ES from seed `seed` on the refinement
-/// episodes, then the choice on the validation episodes among the imitated heads, the best
-/// candidate and the final mean. `start` is told the number of generations the budget
+/// episodes, then the choice on the refinement check episodes among the imitated heads,
+/// the best candidate and the final mean. `start` is told the number of generations the budget
 /// allows, and `tick` is called once per generation (for a progress bar).
 pub fn refine(
     ev: &Evaluator,
@@ -167,7 +168,8 @@ pub fn refine(
     let base = policy.policy().clone();
     let theta0 = parameters(&base);
     let train = ev.seeds().refine;
-    let validation = ev.seeds().validation;
+    // Fresh episodes decide: the validation episodes may already have chosen the level.
+    let validation = ev.seeds().refine_check;
     if train.count == 0 {
         return Err(EfsError::Param(
             "refinement needs at least one episode".into(),
@@ -202,7 +204,7 @@ pub fn refine(
     });
     // Two candidates: the best point seen (selected on the same episodes it is scored on,
     // so optimistic) and the distribution's final mean (less overfitted, as for noisy
-    // objectives); the validation episodes choose between them and the imitated heads.
+    // objectives); the check episodes choose between them and the imitated heads.
     let best = with_parameters(&base, &result.best)?;
     let mean = with_parameters(&base, &result.mean)?;
     let validation_before = ev.mean_return(policy, validation)?;

@@ -65,9 +65,9 @@ fn render_refinement(s: &mut String, r: &Refinement, imitated: &Level) {
 "
     );
     let verdict = if r.kept {
-        "it beat the imitated heads on the validation episodes, so the refined heads ship"
+        "it beat the imitated heads on the refinement check episodes, so the refined heads ship"
     } else {
-        "it did not beat the imitated heads on the validation episodes, so those ship"
+        "it did not beat the imitated heads on the refinement check episodes, so those ship"
     };
     let _ = writeln!(
         s,
@@ -87,7 +87,7 @@ fn render_refinement(s: &mut String, r: &Refinement, imitated: &Level) {
     );
     let _ = writeln!(
         s,
-        "| validation episodes | {:.3} | {:.3} |",
+        "| refinement check episodes | {:.3} | {:.3} |",
         r.validation.0, r.validation.1
     );
     let _ = writeln!(
@@ -262,20 +262,47 @@ fn render_policy(s: &mut String, d: &Derived) {
 /// The "Simplification" section: the series of levels, the shipped one marked.
 fn render_simplification(s: &mut String, d: &Derived) {
     let _ = writeln!(s, "## Simplification\n");
+    let rule = match (&d.level_validation, d.level_choice) {
+        (Some(_), _) => {
+            "The shipped level is marked: the best on the validation episodes (ties to fewer \
+             features), so the evaluation episodes' return did not choose it."
+        }
+        _ => {
+            "The shipped level is marked: the best on the evaluation episodes (ties to fewer \
+             features), the paper's rule, so its return there is optimistic (see the held-out \
+             episodes)."
+        }
+    };
     let _ = writeln!(
         s,
         "Each action's evolved features ranked by the p-value of their F statistic; level k refits \
-         least squares on the observation variables plus the top k. The shipped level is marked.\n"
+         least squares on the observation variables plus the top k. {rule}\n"
     );
-    let _ = writeln!(
-        s,
-        "| k | total feature size | imitation MSE | mean return | |\n|---|---|---|---|---|"
-    );
-    for l in &d.levels {
+    match &d.level_validation {
+        Some(_) => {
+            let _ = writeln!(
+                s,
+                "| k | total feature size | imitation MSE | validation return | mean return | |\n\
+                 |---|---|---|---|---|---|"
+            );
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "| k | total feature size | imitation MSE | mean return | |\n|---|---|---|---|---|"
+            );
+        }
+    }
+    for (i, l) in d.levels.iter().enumerate() {
         let mark = if l.k == d.chosen { "**shipped**" } else { "" };
+        let validation = d
+            .level_validation
+            .as_ref()
+            .map(|v| format!(" {} |", fmt_reward(v.get(i).copied().flatten())))
+            .unwrap_or_default();
         let _ = writeln!(
             s,
-            "| {} | {} | {:.6} | {} | {mark} |",
+            "| {} | {} | {:.6} |{validation} {} | {mark} |",
             l.k,
             l.fitted.total_size,
             l.fitted.mse,
