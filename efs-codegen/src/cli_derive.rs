@@ -439,7 +439,7 @@ fn shipped_policy(a: &DeriveArgs, derived: &Derived, has_env: bool) -> Result<Va
         policy.provenance.refinement = Some(format!(
             "heads refined on mean return by CMA-ES ({} candidates on {} refinement episodes \
              from seed {}); check return {:.3} -> {:.3} on fresh episodes",
-            r.evaluations, a.refine_episodes, REFINE_SEED, r.validation.0, r.validation.1
+            r.evaluations, a.refine_episodes, REFINE_SEED, r.check.0, r.check.1
         ));
     }
     policy.provenance.episodes = has_env.then_some(a.episodes as u64);

@@ -57,15 +57,15 @@ fn refinement_keeps_the_structure_and_ships_only_what_the_check_prefers() {
         assert_eq!(ha.features, hb.features);
     }
     assert!(r.evaluations <= 300 && r.generations > 0, "{r:?}");
-    assert_eq!(r.kept, r.validation.1 > r.validation.0);
+    assert_eq!(r.kept, r.check.1 > r.check.0);
     // The numbers are what they say: re-measured here.
     let ev = cfg.evaluator().unwrap().unwrap();
     assert_eq!(
-        r.validation.0,
+        r.check.0,
         ev.mean_return(imitated, cfg.seeds.refine_check).unwrap()
     );
     assert_eq!(
-        r.validation.1,
+        r.check.1,
         ev.mean_return(&r.policy, cfg.seeds.refine_check).unwrap()
     );
     assert_eq!(
@@ -99,8 +99,8 @@ fn refinement_is_the_same_for_one_and_two_threads() {
     let (r1, r2) = (one.refinement.unwrap(), two.refinement.unwrap());
     assert_eq!(r1.policy.digest(), r2.policy.digest());
     assert_eq!(
-        (r1.train, r1.validation, r1.history),
-        (r2.train, r2.validation, r2.history)
+        (r1.train, r1.check, r1.history),
+        (r2.train, r2.check, r2.history)
     );
 }
 

@@ -54,7 +54,7 @@ pub struct Refinement {
     /// Mean return on the refinement episodes, before and after.
     pub train: (f64, f64),
     /// Mean return on the refinement check episodes, before and after.
-    pub validation: (f64, f64),
+    pub check: (f64, f64),
     /// Candidate policies evaluated.
     pub evaluations: usize,
     /// CMA-ES generations.
@@ -152,9 +152,10 @@ pub fn score_scales(policy: &ValidPolicy, samples: &Samples<'_>) -> Vec<f64> {
 }
 
 /// Refines `policy` in `ev`'s environment: CMA-ES from seed `seed` on the refinement
-/// episodes, then the choice on the refinement check episodes among the imitated heads,
-/// the best candidate and the final mean. `start` is told the number of generations the budget
-/// allows, and `tick` is called once per generation (for a progress bar).
+/// episodes, in steps of `scales` ([`score_scales`]), then the choice on the refinement
+/// check episodes among the imitated heads, the best candidate and the final mean. `start`
+/// is told the number of generations the budget allows, and `tick` is called once per
+/// generation (for a progress bar).
 pub fn refine(
     ev: &Evaluator,
     policy: &ValidPolicy,
@@ -169,11 +170,18 @@ pub fn refine(
     let theta0 = parameters(&base);
     let train = ev.seeds().refine;
     // Fresh episodes decide: the validation episodes may already have chosen the level.
-    let validation = ev.seeds().refine_check;
-    if train.count == 0 {
+    let check = ev.seeds().refine_check;
+    if train.count == 0 || check.count == 0 {
         return Err(EfsError::Param(
-            "refinement needs at least one episode".into(),
+            "refinement needs at least one training and one check episode".into(),
         ));
+    }
+    if scales.len() != theta0.len() {
+        return Err(EfsError::Param(format!(
+            "{} scales for {} parameters",
+            scales.len(),
+            theta0.len()
+        )));
     }
     let before = ev
         .rollout(&|o: &[f64]| policy.act(o), train)
@@ -207,20 +215,20 @@ pub fn refine(
     // objectives); the check episodes choose between them and the imitated heads.
     let best = with_parameters(&base, &result.best)?;
     let mean = with_parameters(&base, &result.mean)?;
-    let validation_before = ev.mean_return(policy, validation)?;
-    let best_validation = ev.mean_return(&best, validation)?;
-    let mean_validation = ev.mean_return(&mean, validation)?;
-    let (refined, train_after, validation_after) = if mean_validation >= best_validation {
+    let check_before = ev.mean_return(policy, check)?;
+    let best_check = ev.mean_return(&best, check)?;
+    let mean_check = ev.mean_return(&mean, check)?;
+    let (refined, train_after, check_after) = if mean_check >= best_check {
         let train_mean = ev.mean_return(&mean, train)?;
-        (mean, train_mean, mean_validation)
+        (mean, train_mean, mean_check)
     } else {
-        (best, -result.best_value, best_validation)
+        (best, -result.best_value, best_check)
     };
     Ok(Refinement {
-        kept: validation_after > validation_before,
+        kept: check_after > check_before,
         policy: refined,
         train: (train_before, train_after),
-        validation: (validation_before, validation_after),
+        check: (check_before, check_after),
         evaluations: result.evaluations,
         generations: result.generations,
         stop: result.stop,

@@ -88,7 +88,7 @@ fn render_refinement(s: &mut String, r: &Refinement, imitated: &Level) {
     let _ = writeln!(
         s,
         "| refinement check episodes | {:.3} | {:.3} |",
-        r.validation.0, r.validation.1
+        r.check.0, r.check.1
     );
     let _ = writeln!(
         s,
