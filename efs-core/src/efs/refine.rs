@@ -2,7 +2,7 @@
 //!
 //! EFS imitates, so it is capped by its teacher and by the imitation error. Refinement keeps
 //! the policy's structure (its DAG and each head's features) and searches the heads'
-//! intercepts and coefficients with [`cmaes`](super::cmaes), maximising the mean return on
+//! intercepts and coefficients with [`cmaes`], maximising the mean return on
 //! the seed plan's refinement episodes (common random numbers: every candidate runs the
 //! same episodes). The refined heads ship only if they beat the imitated ones on the
 //! refinement check episodes, fresh ones (the validation episodes may have chosen the
