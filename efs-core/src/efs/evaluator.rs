@@ -147,7 +147,10 @@ impl SeedPlan {
             ("validation", self.validation),
             (
                 "DAgger",
-                Episodes::new(self.dagger.first, self.dagger.count * dagger_rounds),
+                Episodes::new(
+                    self.dagger.first,
+                    self.dagger.count.saturating_mul(dagger_rounds),
+                ),
             ),
             ("held-out", self.held_out),
             ("refinement", self.refine),
@@ -287,6 +290,15 @@ mod tests {
                 .unwrap_err()
                 .to_string()
                 .contains("run past the last seed")
+        );
+        // Absurd round counts are refused, not wrapped around.
+        let e = SeedPlan::protocol(100)
+            .check(usize::MAX)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("DAgger episodes") && e.contains("run past the last seed"),
+            "{e}"
         );
         // Empty ranges overlap nothing.
         let mut plan = SeedPlan::protocol(100);
