@@ -105,7 +105,7 @@ fn refinement_is_the_same_for_one_and_two_threads() {
 }
 
 #[test]
-fn parameters_round_trip_and_scales_follow_the_features_spread() {
+fn parameters_round_trip_and_the_search_coordinates_are_whitened() {
     let cfg = config();
     let d = run(&cfg, 2);
     let p = &d.levels[d.chosen].fitted.policy;
@@ -121,12 +121,42 @@ fn parameters_round_trip_and_scales_follow_the_features_spread() {
     assert_eq!(back.digest(), p.digest());
     assert!(refine::with_parameters(p.policy(), &theta[1..]).is_err());
     let (rec, _) = setup();
-    let scales = refine::score_scales(p, &rec.samples());
-    assert_eq!(scales.len(), n_params);
-    // Intercepts get 1; every scale is positive and finite.
-    assert_eq!(scales[0], 1.0);
-    assert!(
-        scales.iter().all(|s| s.is_finite() && *s > 0.0),
-        "{scales:?}"
-    );
+    let basis = refine::Whitening::new(p, &rec.samples());
+    let z = basis.coordinates(p.policy());
+    assert_eq!(z.len(), basis.len());
+    assert!(z.len() <= n_params && z.len() >= p.policy().heads.len());
+    // The coordinates map back to the imitated parameters (up to rounding).
+    let back = basis.parameters(&z).unwrap();
+    for (a, b) in back.iter().zip(&theta) {
+        assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{a} vs {b}");
+    }
+    assert!(basis.parameters(&z[1..]).is_err());
+    // A unit step along a head's first feature coordinate changes that head's score by a
+    // spread of one over the data (the coordinates are whitened), and leaves the others.
+    let samples = rec.samples();
+    let score = |theta: &[f64], h: usize| -> Vec<f64> {
+        let q = refine::with_parameters(p.policy(), theta).unwrap();
+        (0..samples.n_rows())
+            .map(|r| {
+                let obs: Vec<f64> = samples.columns.iter().map(|c| c[r]).collect();
+                q.scores(&obs)[h]
+            })
+            .collect()
+    };
+    let mut z1 = z.clone();
+    z1[1] += 1.0;
+    let moved = basis.parameters(&z1).unwrap();
+    let (s0, s1) = (score(&back, 0), score(&moved, 0));
+    let d: Vec<f64> = s0.iter().zip(&s1).map(|(a, b)| b - a).collect();
+    let mean = d.iter().sum::<f64>() / d.len() as f64;
+    let sd = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / d.len() as f64).sqrt();
+    assert!(mean.abs() < 0.05, "the step moved the mean score by {mean}");
+    assert!((sd - 1.0).abs() < 0.1, "the step's spread is {sd}");
+    assert_eq!(score(&back, 1), score(&moved, 1));
+    // The offset coordinate shifts the score by exactly that much on average.
+    let mut z2 = z.clone();
+    z2[0] += 0.5;
+    let shifted = score(&basis.parameters(&z2).unwrap(), 0);
+    let m: f64 = shifted.iter().zip(&s0).map(|(a, b)| a - b).sum::<f64>() / s0.len() as f64;
+    assert!((m - 0.5).abs() < 1e-6, "{m}");
 }

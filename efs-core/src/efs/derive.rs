@@ -70,6 +70,9 @@ pub struct DeriveConfig {
     /// Measure the shipped policy and the teacher on the held-out episodes
     /// ([`Derived::held_out`]). Off in [`DeriveConfig::paper`].
     pub held_out: bool,
+    /// The largest total feature size (summed over the heads) a shipped level may have:
+    /// the level choice considers only levels within it (`None`: any, the paper's).
+    pub max_total_size: Option<u64>,
 }
 
 impl DeriveConfig {
@@ -92,6 +95,7 @@ impl DeriveConfig {
             refine: None,
             level_choice: LevelChoice::Evaluation,
             held_out: false,
+            max_total_size: None,
         }
     }
 }
@@ -219,6 +223,8 @@ pub struct Derived {
     pub level_choice: LevelChoice,
     /// Each level's mean return on the validation episodes, when they chose the level.
     pub level_validation: Option<Vec<Option<f64>>>,
+    /// The size limit of the level choice ([`DeriveConfig::max_total_size`]).
+    pub max_total_size: Option<u64>,
     /// The reward refinement of the chosen level, when it ran.
     pub refinement: Option<Refinement>,
     /// The shipped policy's (and the teacher's) mean return on the held-out episodes,
@@ -246,6 +252,11 @@ pub struct HeldOut {
     pub policy: f64,
     /// The teacher's, when there is one.
     pub teacher: Option<f64>,
+    /// A decision tree's (the paper's CART baseline, `baselines::Method::Tree`) fitted on
+    /// the same behaviour data (before any DAgger round): the yardstick for small data.
+    /// Filled in by the caller (`efs` does not depend on the baselines; `derive`'s CLI
+    /// measures it) before the report is rendered.
+    pub tree: Option<f64>,
 }
 
 /// How the shipped policy behaves as a binary32 (`f32`) controller
@@ -446,7 +457,7 @@ pub fn derive_with_teacher(
     };
     let (levels, chosen, level_validation) = simplify_and_evaluate(
         ev.as_ref(),
-        cfg.level_choice,
+        (cfg.level_choice, cfg.max_total_size),
         &evolution,
         &shipped_data,
         &meta,
@@ -496,6 +507,7 @@ pub fn derive_with_teacher(
         teacher_validation: dagger.and_then(|d| d.until),
         level_choice: cfg.level_choice,
         level_validation,
+        max_total_size: cfg.max_total_size,
         refinement,
         held_out,
         timings,
@@ -741,7 +753,7 @@ type Series = (Vec<Level>, usize, Option<Vec<Option<f64>>>);
 /// the validation episodes (whose returns come back too).
 fn simplify_and_evaluate(
     ev: Option<&Evaluator>,
-    rule: LevelChoice,
+    (rule, max_size): (LevelChoice, Option<u64>),
     evolution: &Evolution,
     data: &Samples<'_>,
     meta: &PolicyMeta,
@@ -767,14 +779,37 @@ fn simplify_and_evaluate(
                 "level choice",
                 progress,
             )?;
-            let chosen = simplify::choose(&on_validation).map_or(0, |l| l.k);
+            let chosen = choose_within(&on_validation, max_size)?;
             let rewards = on_validation.iter().map(|l| l.reward).collect();
             (chosen, Some(rewards))
         }
-        _ => (simplify::choose(&levels).map_or(0, |l| l.k), None),
+        _ => (choose_within(&levels, max_size)?, None),
     };
     timings.push(("simplification and evaluation", t.elapsed()));
     Ok((levels, chosen, validation))
+}
+
+/// The index of the level [`simplify::choose`] ships among those of total feature size at
+/// most `max_size`; an error when none is that small.
+fn choose_within(levels: &[Level], max_size: Option<u64>) -> Result<usize, EfsError> {
+    let fits: Vec<Level> = levels
+        .iter()
+        .filter(|l| max_size.is_none_or(|m| l.fitted.total_size <= m))
+        .cloned()
+        .collect();
+    match (simplify::choose(&fits), max_size) {
+        (Some(l), _) => Ok(l.k),
+        (None, Some(m)) if !levels.is_empty() => Err(EfsError::Param(format!(
+            "no simplification level has a total feature size of at most {m} (the smallest \
+             has {})",
+            levels
+                .iter()
+                .map(|l| l.fitted.total_size)
+                .min()
+                .unwrap_or(0)
+        ))),
+        (None, _) => Ok(0),
+    }
 }
 
 /// The shipped policy as an f32 controller, on the episodes of its reported return (when
@@ -808,9 +843,9 @@ fn refine_level(
     let t = Instant::now();
     let seed = crate::seeds::splitmix(cfg.seed ^ 0x7265_6669_6e65); // "refine"
     let start = |generations| progress(Event::Start("refinement", generations));
-    let scales = refine::score_scales(policy, data);
+    let basis = refine::Whitening::new(policy, data);
     let tick = || progress(Event::Tick);
-    let mut r = refine::refine(ev, policy, &scales, params, seed, &start, &tick)?;
+    let mut r = refine::refine(ev, policy, &basis, params, seed, &start, &tick)?;
     r.reward = Some(ev.mean_return(&r.policy, ev.seeds().evaluation)?);
     progress(Event::Finish);
     timings.push(("refinement", t.elapsed()));
@@ -839,6 +874,7 @@ fn held_out(
         episodes,
         policy,
         teacher,
+        tree: None,
     })
 }
 

@@ -26,7 +26,7 @@ pub struct RefineParams {
     /// long episodes (CartPole's 1001 steps, the Industrial Benchmark's 1000) get fewer
     /// candidates. Deterministic, unlike a time limit.
     pub max_steps: u64,
-    /// Initial step size, in units of [`score_scales`].
+    /// Initial step size, in the units of [`Whitening`]'s coordinates (score units).
     pub sigma0: f64,
     /// Stop after this much wall time (`None`: no limit). A time limit makes the result
     /// depend on the machine's speed; the evaluation budget does not.
@@ -100,66 +100,177 @@ pub fn with_parameters(policy: &Policy, theta: &[f64]) -> Result<ValidPolicy, Ef
         .map_err(|e| EfsError::Data(format!("refined policy: {e}")))
 }
 
-/// The scale each parameter is searched at, in the order of [`parameters`]: 1 for an
-/// intercept, and 1 / (the feature's standard deviation over `samples`' rows) for a
-/// coefficient, so that a unit step moves any term of a score by about one unit of the
-/// imitation targets (which are 0/1 indicators). Scaling by the coefficients' own size
-/// would not do: least squares on nearly collinear features gives huge coefficients that
-/// cancel (MountainCar's reach 10⁶), and a relative step there destroys the policy.
-pub fn score_scales(policy: &ValidPolicy, samples: &Samples<'_>) -> Vec<f64> {
-    let n = samples.n_rows();
-    // At most 4096 rows, evenly spaced: the spread is all that is needed.
-    let stride = n.div_ceil(4096).max(1);
-    let dag = policy.dag();
-    let n_nodes = dag.nodes().len();
-    let (mut sum, mut sq, mut count) = (vec![0.0; n_nodes], vec![0.0; n_nodes], 0.0);
-    let mut values = Vec::new();
-    let mut obs = vec![0.0; samples.columns.len()];
-    for row in (0..n).step_by(stride) {
-        for (o, c) in obs.iter_mut().zip(samples.columns) {
-            *o = c[row];
-        }
-        eval_row(dag, &obs, &mut values);
-        for (i, &v) in values.iter().enumerate() {
-            if v.is_finite() {
-                sum[i] += v;
-                sq[i] += v * v;
+/// Relative eigenvalue below which a direction of a head's feature covariance is not
+/// searched: the data cannot tell such a direction's coefficients apart, and large steps
+/// along it would move the scores only off the data.
+const EIGEN_FLOOR: f64 = 1e-9;
+
+/// The coordinates the search runs in: per head, the score's offset at the features' mean,
+/// then the features' principal components scaled to unit spread over the data. A unit
+/// step along any coordinate moves that head's score by about one unit of the imitation
+/// targets (0/1 indicators) on a typical row, whatever the features' means, scales and
+/// correlations. Searching the raw coefficients does not work: least squares on nearly
+/// collinear features gives huge coefficients that cancel (MountainCar's reach 10⁶), a
+/// feature with a large mean and a small spread turns any step of its coefficient into a
+/// shift of the whole score, and CMA-ES would spend its budget learning that covariance.
+#[derive(Debug, Clone)]
+pub struct Whitening {
+    heads: Vec<HeadBasis>,
+}
+
+/// One head's search basis.
+#[derive(Debug, Clone)]
+struct HeadBasis {
+    /// The features' means over the data.
+    mean: Vec<f64>,
+    /// Per searched direction j: vⱼ / √λⱼ (coefficient change per unit step).
+    step: Vec<Vec<f64>>,
+    /// Per searched direction j: √λⱼ vⱼ (the coordinate of coefficients c is this · c).
+    project: Vec<Vec<f64>>,
+    /// The imitated coefficients' part outside the searched directions (kept fixed).
+    fixed: Vec<f64>,
+}
+
+impl Whitening {
+    /// The basis of `policy`'s heads over `samples`' rows (at most 4096 of them, evenly
+    /// spaced: the features' spread is all that is needed). Rows where a head's feature is
+    /// not finite are left out of that head's statistics.
+    pub fn new(policy: &ValidPolicy, samples: &Samples<'_>) -> Whitening {
+        let n = samples.n_rows();
+        let stride = n.div_ceil(4096).max(1);
+        let dag = policy.dag();
+        let mut values = Vec::new();
+        let mut obs = vec![0.0; samples.columns.len()];
+        let heads = &policy.policy().heads;
+        let mut rows: Vec<Vec<Vec<f64>>> = vec![Vec::new(); heads.len()];
+        for row in (0..n).step_by(stride) {
+            for (o, c) in obs.iter_mut().zip(samples.columns) {
+                *o = c[row];
+            }
+            eval_row(dag, &obs, &mut values);
+            for (h, head) in heads.iter().enumerate() {
+                let f: Vec<f64> = head.features.iter().map(|&i| values[i as usize]).collect();
+                if f.iter().all(|v| v.is_finite()) {
+                    rows[h].push(f);
+                }
             }
         }
-        count += 1.0;
+        let heads = heads
+            .iter()
+            .zip(&rows)
+            .map(|(head, rows)| HeadBasis::new(&head.coefficients, rows))
+            .collect();
+        Whitening { heads }
     }
-    let std = |node: u32| -> f64 {
-        let i = node as usize;
-        let mean = sum[i] / count;
-        let var = (sq[i] / count - mean * mean).max(0.0);
-        var.sqrt()
-    };
-    policy
-        .policy()
-        .heads
-        .iter()
-        .flat_map(|h| {
-            std::iter::once(1.0).chain(h.features.iter().map(|&f| {
-                let s = std(f);
-                if s > 1e-12 && s.is_finite() {
-                    1.0 / s
-                } else {
-                    1.0
+
+    /// The search coordinates of `policy` (whose heads this basis was made for).
+    pub fn coordinates(&self, policy: &Policy) -> Vec<f64> {
+        let mut z = Vec::new();
+        for (b, h) in self.heads.iter().zip(&policy.heads) {
+            z.push(h.intercept + dot(&h.coefficients, &b.mean));
+            z.extend(b.project.iter().map(|p| dot(p, &h.coefficients)));
+        }
+        z
+    }
+
+    /// The heads' parameters ([`parameters`]' order) at search coordinates `z`.
+    pub fn parameters(&self, z: &[f64]) -> Result<Vec<f64>, EfsError> {
+        if z.len() != self.len() {
+            return Err(EfsError::Param(format!(
+                "{} coordinates for a basis of {}",
+                z.len(),
+                self.len()
+            )));
+        }
+        let mut theta = Vec::new();
+        let mut at = 0;
+        for b in &self.heads {
+            let offset = z[at];
+            let mut c = b.fixed.clone();
+            for (step, &u) in b.step.iter().zip(&z[at + 1..]) {
+                for (ci, si) in c.iter_mut().zip(step) {
+                    *ci += u * si;
                 }
-            }))
-        })
-        .collect()
+            }
+            at += 1 + b.step.len();
+            theta.push(offset - dot(&c, &b.mean));
+            theta.extend(c);
+        }
+        Ok(theta)
+    }
+
+    /// Number of search coordinates.
+    pub fn len(&self) -> usize {
+        self.heads.iter().map(|b| 1 + b.step.len()).sum()
+    }
+
+    /// Whether there is nothing to search (no heads).
+    pub fn is_empty(&self) -> bool {
+        self.heads.is_empty()
+    }
+}
+
+impl HeadBasis {
+    fn new(coefficients: &[f64], rows: &[Vec<f64>]) -> HeadBasis {
+        let k = coefficients.len();
+        let count = rows.len().max(1) as f64;
+        let mut mean = vec![0.0; k];
+        for r in rows {
+            for (m, v) in mean.iter_mut().zip(r) {
+                *m += v / count;
+            }
+        }
+        let mut cov = vec![0.0; k * k];
+        for r in rows {
+            for i in 0..k {
+                for j in 0..k {
+                    cov[i * k + j] += (r[i] - mean[i]) * (r[j] - mean[j]) / count;
+                }
+            }
+        }
+        let (lambda, v) = cmaes::symmetric_eigen(&cov, k);
+        let top = lambda.iter().copied().fold(0.0, f64::max);
+        let mut fixed = coefficients.to_vec();
+        let (mut step, mut project) = (Vec::new(), Vec::new());
+        // Largest first, so the coordinates' order does not depend on the solver's.
+        let mut order: Vec<usize> = (0..k).collect();
+        order.sort_by(|&a, &b| lambda[b].total_cmp(&lambda[a]));
+        for j in order {
+            let l = lambda[j];
+            if !(l > EIGEN_FLOOR * top && l.is_finite()) {
+                continue;
+            }
+            let vj: Vec<f64> = (0..k).map(|i| v[i * k + j]).collect();
+            let along = dot(&vj, coefficients);
+            for (f, x) in fixed.iter_mut().zip(&vj) {
+                *f -= along * x;
+            }
+            let s = l.sqrt();
+            step.push(vj.iter().map(|x| x / s).collect());
+            project.push(vj.iter().map(|x| x * s).collect());
+        }
+        HeadBasis {
+            mean,
+            step,
+            project,
+            fixed,
+        }
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Refines `policy` in `ev`'s environment: CMA-ES from seed `seed` on the refinement
-/// episodes, in steps of `scales` ([`score_scales`]), then the choice on the refinement
+/// episodes, in the coordinates of `basis` ([`Whitening::new`] of the policy), then the choice on the refinement
 /// check episodes among the imitated heads, the best candidate and the final mean. `start`
 /// is told the number of generations the budget allows, and `tick` is called once per
 /// generation (for a progress bar).
 pub fn refine(
     ev: &Evaluator,
     policy: &ValidPolicy,
-    scales: &[f64],
+    basis: &Whitening,
     params: &RefineParams,
     seed: u64,
     start: &dyn Fn(u64),
@@ -167,7 +278,7 @@ pub fn refine(
 ) -> Result<Refinement, EfsError> {
     let started = Instant::now();
     let base = policy.policy().clone();
-    let theta0 = parameters(&base);
+    let z0 = basis.coordinates(&base);
     let train = ev.seeds().refine;
     // Fresh episodes decide: the validation episodes may already have chosen the level.
     let check = ev.seeds().refine_check;
@@ -176,12 +287,16 @@ pub fn refine(
             "refinement needs at least one training and one check episode".into(),
         ));
     }
-    if scales.len() != theta0.len() {
-        return Err(EfsError::Param(format!(
-            "{} scales for {} parameters",
-            scales.len(),
-            theta0.len()
-        )));
+    if basis.heads.len() != base.heads.len()
+        || basis
+            .heads
+            .iter()
+            .zip(&base.heads)
+            .any(|(b, h)| b.mean.len() != h.coefficients.len())
+    {
+        return Err(EfsError::Param(
+            "the search basis was made for another policy".into(),
+        ));
     }
     let before = ev
         .rollout(&|o: &[f64]| policy.act(o), train)
@@ -191,11 +306,12 @@ pub fn refine(
     let evaluations = params
         .evaluations
         .min(usize::try_from(params.max_steps / per_candidate).unwrap_or(usize::MAX));
-    start((evaluations / cmaes::default_population(theta0.len())).max(1) as u64);
+    start((evaluations / cmaes::default_population(z0.len())).max(1) as u64);
     // Minimise minus the mean return; a candidate that fails (it cannot, the structure is
     // the imitated policy's, but say so) is worst.
-    let objective = |theta: &[f64]| -> f64 {
-        with_parameters(&base, theta)
+    let at = |z: &[f64]| basis.parameters(z).and_then(|t| with_parameters(&base, &t));
+    let objective = |z: &[f64]| -> f64 {
+        at(z)
             .and_then(|p| ev.mean_return(&p, train))
             .map_or(f64::INFINITY, |r| -r)
     };
@@ -206,15 +322,15 @@ pub fn refine(
         ..CmaesParams::default()
     };
     let deadline = params.time_limit.map(|t| started + t);
-    let result = cmaes::minimize(&objective, &theta0, scales, &cma, &mut |_, _| {
+    let result = cmaes::minimize(&objective, &z0, &vec![1.0; z0.len()], &cma, &mut |_, _| {
         tick();
         deadline.is_none_or(|d| Instant::now() < d)
     });
     // Two candidates: the best point seen (selected on the same episodes it is scored on,
     // so optimistic) and the distribution's final mean (less overfitted, as for noisy
     // objectives); the check episodes choose between them and the imitated heads.
-    let best = with_parameters(&base, &result.best)?;
-    let mean = with_parameters(&base, &result.mean)?;
+    let best = at(&result.best)?;
+    let mean = at(&result.mean)?;
     let check_before = ev.mean_return(policy, check)?;
     let best_check = ev.mean_return(&best, check)?;
     let mean_check = ev.mean_return(&mean, check)?;

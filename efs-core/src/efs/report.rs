@@ -54,6 +54,10 @@ fn render_held_out(s: &mut String, h: &HeldOut, reward: Option<f64>, teacher: Op
         let _ = writeln!(s, "| teacher | {t:.3} | {} |", fmt_reward(teacher));
         let _ = writeln!(s, "| policy − teacher | {:+.3} | |", h.policy - t);
     }
+    if let Some(t) = h.tree {
+        let _ = writeln!(s, "| decision tree on the same data | {t:.3} | |");
+        let _ = writeln!(s, "| policy − decision tree | {:+.3} | |", h.policy - t);
+    }
     let _ = writeln!(s);
 }
 
@@ -273,10 +277,16 @@ fn render_simplification(s: &mut String, d: &Derived) {
              episodes)."
         }
     };
+    let limit = d
+        .max_total_size
+        .map(|m| {
+            format!(" Only levels of total feature size at most {m} could ship (`--max-size`).")
+        })
+        .unwrap_or_default();
     let _ = writeln!(
         s,
         "Each action's evolved features ranked by the p-value of their F statistic; level k refits \
-         least squares on the observation variables plus the top k. {rule}\n"
+         least squares on the observation variables plus the top k. {rule}{limit}\n"
     );
     match &d.level_validation {
         Some(_) => {
