@@ -71,7 +71,7 @@ enum Command {
     /// Derive a policy from a teacher's behaviour: operator search, EFS, simplification,
     /// evaluation; writes `policy.json` and `REPORT.md` into `--out` (default
     /// `generated/<env>`).
-    Derive(cli_derive::DeriveArgs),
+    Derive(Box<cli_derive::DeriveArgs>),
     /// Reproduce the paper's comparison: EFS, GP, linear regression, decision tree, KNN and
     /// the teacher over independent runs per environment; REPORT.md with Tables 3–8 beside
     /// the paper's, and SVG figures.
