@@ -74,7 +74,8 @@ enum Command {
     Derive(Box<cli_derive::DeriveArgs>),
     /// Reproduce the paper's comparison: EFS, GP, linear regression, decision tree, KNN and
     /// the teacher over independent runs per environment; REPORT.md with Tables 3–8 beside
-    /// the paper's, and SVG figures.
+    /// the paper's, and SVG figures. `--runs A..B` runs a shard of the runs (no report),
+    /// `--render` writes the report from saved runs.
     Reproduce(reproduce::ReproduceArgs),
     /// Compile a policy into a standalone controller in C, Rust or Python.
     ///

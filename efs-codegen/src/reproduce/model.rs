@@ -11,12 +11,15 @@ use serde::{Deserialize, Serialize};
 use efs_core::efs::derive;
 
 use crate::cli_derive::{DEFAULT_DAGGER, DEFAULT_RESTARTS};
-use efs_core::efs::evaluator::{DATA_SEED, Episodes, SeedPlan};
+use efs_core::efs::evaluator::{
+    DATA_SEED, Episodes, HELD_OUT_SEED, REFINE_CHECK_SEED, REFINE_SEED, SEARCH_SEED, SeedPlan,
+};
+use efs_core::efs::refine::RefineParams;
 
-/// Final evolutions of the `efs_restarts` and `efs_dagger` methods: `derive`'s default.
+/// Final evolutions of the restarted EFS methods ([`RESTARTED_EFS`]): `derive`'s default.
 pub const RESTARTS: usize = DEFAULT_RESTARTS;
 
-/// DAgger rounds of the `efs_dagger` method: `derive`'s default.
+/// DAgger rounds of the `efs_dagger` and `efs_refined` methods: `derive`'s default.
 pub const DAGGER: usize = DEFAULT_DAGGER;
 
 // The names of [`Method::EfsRestarts`] and [`Method::EfsDagger`] spell the number of
@@ -26,10 +29,40 @@ const _: () = assert!(
     "update the names of efs_restarts and efs_dagger in Method::name"
 );
 
-/// EFS as `derive` ships it, with its restarts: (method, DAgger rounds). `efs_restarts`
-/// isolates the restarts; `efs_dagger` is `derive`'s default.
-pub const RESTARTED_EFS: [(Method, usize); 2] =
-    [(Method::EfsRestarts, 0), (Method::EfsDagger, DAGGER)];
+/// An EFS method that starts from the run's operator search and evolves [`RESTARTS`]
+/// times: how it calls `derive`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Restarted {
+    /// The method.
+    pub method: Method,
+    /// DAgger rounds after the restarts.
+    pub dagger_rounds: usize,
+    /// `derive`'s shipping rules on top: the simplification level chosen on the validation
+    /// episodes and the reward refinement ([`Settings::refine_params`]), as `derive`'s
+    /// defaults are. Off, the level is chosen on the evaluation episodes (the paper's rule).
+    pub as_shipped: bool,
+}
+
+/// The restarted EFS methods. `efs_restarts` isolates the restarts, `efs_dagger` adds the
+/// DAgger rounds, `efs_refined` is EFS as `derive` ships it now (restarts, DAgger rounds,
+/// the level chosen on validation episodes, reward refinement).
+pub const RESTARTED_EFS: [Restarted; 3] = [
+    Restarted {
+        method: Method::EfsRestarts,
+        dagger_rounds: 0,
+        as_shipped: false,
+    },
+    Restarted {
+        method: Method::EfsDagger,
+        dagger_rounds: DAGGER,
+        as_shipped: false,
+    },
+    Restarted {
+        method: Method::EfsRefined,
+        dagger_rounds: DAGGER,
+        as_shipped: true,
+    },
+];
 
 /// The environments, in the paper's column order.
 pub const ENVS: [&str; 4] = ["cartpole", "acrobot", "mountaincar", "industrial-benchmark"];
@@ -42,8 +75,12 @@ pub enum Method {
     Efs,
     /// EFS with `derive`'s restarts alone (ours).
     EfsRestarts,
-    /// EFS as `derive` ships it by default: restarts, then DAgger rounds (ours).
+    /// EFS with `derive`'s restarts and DAgger rounds, the level chosen on the evaluation
+    /// episodes (ours).
     EfsDagger,
+    /// EFS as `derive` ships it: restarts, DAgger rounds, the level chosen on the
+    /// validation episodes and the reward refinement (ours).
+    EfsRefined,
     /// Koza-style tree GP.
     Gp,
     /// Linear regression.
@@ -61,10 +98,11 @@ pub enum Method {
 impl Method {
     /// The methods of the tables, in table order ([`Method::EfsAllOps`] has a table of its
     /// own).
-    pub const ALL: [Method; 8] = [
+    pub const ALL: [Method; 9] = [
         Method::Efs,
         Method::EfsRestarts,
         Method::EfsDagger,
+        Method::EfsRefined,
         Method::Gp,
         Method::Linear,
         Method::Tree,
@@ -78,6 +116,7 @@ impl Method {
             Method::Efs => "efs",
             Method::EfsRestarts => "efs_restarts",
             Method::EfsDagger => "efs_dagger",
+            Method::EfsRefined => "efs_refined",
             Method::Gp => "gp",
             Method::Linear => "linear",
             Method::Tree => "tree",
@@ -93,6 +132,7 @@ impl Method {
             Method::Efs => "EFS",
             Method::EfsRestarts => "EFS with 10 restarts",
             Method::EfsDagger => "EFS with 10 restarts and DAgger",
+            Method::EfsRefined => "EFS as derive ships it (restarts, DAgger, refinement)",
             Method::Gp => "GP",
             Method::Linear => "Linear regression",
             Method::Tree => "Decision tree",
@@ -186,12 +226,14 @@ impl FromStr for Stage {
     }
 }
 
-/// Everything that determines a run's results; a saved run is reused only if it matches
-/// (the number of runs aside).
+/// Everything that determines a run's results; a saved run is reused only if it matches.
+///
+/// The number of runs is not part of it: run r's seeds depend on r alone, so `--runs 30`,
+/// `--runs 10` and the shard `--runs 15..30` compute and save the same run 20, and a run
+/// file's bytes (timings aside) do not depend on how it was invoked. Files saved before
+/// shards existed carry a `runs` field here, which loading ignores.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Settings {
-    /// Runs per environment.
-    pub runs: usize,
     /// Evaluation episodes.
     pub episodes: usize,
     /// Behaviour episodes per run.
@@ -210,23 +252,54 @@ pub struct Settings {
     pub gp_population: usize,
     /// Whether GP ran its own operator search (else it used EFS's chosen set).
     pub gp_opsearch: bool,
-    /// Whether this is the `--quick` configuration.
+    /// Whether this is the `--quick` configuration (which also shrinks the held-out and
+    /// refinement episodes and the refinement's budget: [`Settings::seeds`],
+    /// [`Settings::refine_params`]).
     pub quick: bool,
 }
 
+/// Held-out, refinement and refinement-check episodes of the `--quick` configuration
+/// (`derive`'s are 1000, 300 and 300).
+const QUICK_HELD_OUT: usize = 100;
+const QUICK_REFINE_EPISODES: usize = 30;
+/// The refinement's candidate budget with `--quick` (`derive`'s is 3000).
+const QUICK_REFINE_EVALUATIONS: usize = 100;
+
 impl Settings {
     /// Run `r`'s seed ranges: evaluation on seeds `r·episodes` onwards, behaviour on
-    /// `10 000 + r·data_episodes` onwards, the rest as `derive`'s ([`SeedPlan::protocol`]).
-    /// [`Settings::check`] keeps different runs' ranges apart too.
+    /// `10 000 + r·data_episodes` onwards, the rest as `derive`'s ([`SeedPlan::protocol`]:
+    /// the same validation, DAgger, held-out and refinement episodes for every run; with
+    /// `--quick` fewer held-out and refinement episodes). [`Settings::check`] keeps
+    /// different runs' evaluation and behaviour ranges apart too.
     pub fn seeds(&self, r: usize) -> SeedPlan {
-        SeedPlan {
+        let mut plan = SeedPlan {
             data: Episodes::new(
                 DATA_SEED + (r * self.data_episodes) as u64,
                 self.data_episodes,
             ),
             ..SeedPlan::protocol(self.episodes)
         }
-        .evaluated_on(Episodes::new((r * self.episodes) as u64, self.episodes))
+        .evaluated_on(Episodes::new((r * self.episodes) as u64, self.episodes));
+        if self.quick {
+            plan.held_out = Episodes::new(HELD_OUT_SEED, QUICK_HELD_OUT);
+            plan.refine = Episodes::new(REFINE_SEED, QUICK_REFINE_EPISODES);
+            plan.refine_check = Episodes::new(REFINE_CHECK_SEED, QUICK_REFINE_EPISODES);
+        }
+        plan
+    }
+
+    /// The reward refinement of `efs_refined`: `derive`'s default ([`RefineParams`]'s, as
+    /// `derive --refine cmaes` runs it), with `--quick` a smaller candidate budget.
+    pub fn refine_params(&self) -> RefineParams {
+        let default = RefineParams::default();
+        if self.quick {
+            RefineParams {
+                evaluations: QUICK_REFINE_EVALUATIONS,
+                ..default
+            }
+        } else {
+            default
+        }
     }
 
     /// Run `r`'s derive seed (EFS, GP and their operator searches).
@@ -234,21 +307,27 @@ impl Settings {
         self.seed + r as u64
     }
 
-    /// Fails if the settings are empty or their seed ranges would overlap.
-    pub fn check(&self) -> Result<()> {
-        if self.runs == 0 || self.episodes == 0 || self.data_episodes == 0 {
+    /// Fails if the settings are empty or the seed ranges of runs `0..end` would overlap
+    /// (the check depends only on the last run, so a shard `A..B` checks `B`).
+    pub fn check(&self, end: usize) -> Result<()> {
+        if end == 0 || self.episodes == 0 || self.data_episodes == 0 {
             bail!("--runs, --episodes and --data-episodes must be at least 1");
         }
-        // Evaluation seeds 0..runs·episodes stay below the behaviour seeds (10 000 onwards),
+        // Evaluation seeds 0..end·episodes stay below the behaviour seeds (10 000 onwards),
         // which stay below the operator search's (500 000 onwards).
-        if self.runs * self.episodes > DATA_SEED as usize {
+        let evaluation = end.saturating_mul(self.episodes);
+        if evaluation > DATA_SEED as usize {
             bail!(
-                "runs × episodes = {} would reach the behaviour seeds ({DATA_SEED}): at most {DATA_SEED}",
-                self.runs * self.episodes
+                "runs × episodes = {evaluation} would reach the behaviour seeds ({DATA_SEED}): at most {DATA_SEED}"
             );
         }
-        if DATA_SEED as usize + self.runs * self.data_episodes > 500_000 {
-            bail!("runs × data episodes would reach the operator search's seeds (500 000)");
+        let data = end.saturating_mul(self.data_episodes);
+        if data > (SEARCH_SEED - DATA_SEED) as usize {
+            bail!(
+                "runs × data episodes = {data} would reach the operator search's seeds \
+                 ({SEARCH_SEED}): at most {}",
+                SEARCH_SEED - DATA_SEED
+            );
         }
         Ok(())
     }
@@ -271,6 +350,13 @@ pub struct MethodRun {
     pub weighted_leaves: Option<u64>,
     /// The operator set used (EFS and GP).
     pub operators: Option<Vec<String>>,
+    /// Mean return over the run's held-out episodes ([`SeedPlan::held_out`], which chose
+    /// nothing): measured for `efs_refined` and the teacher. Absent in older files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub held_out: Option<f64>,
+    /// Whether the reward refinement's heads shipped (`efs_refined` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refined: Option<bool>,
 }
 
 impl MethodRun {
@@ -345,6 +431,10 @@ mod tests {
                 ("efs", "EFS"),
                 ("efs_restarts", "EFS with 10 restarts"),
                 ("efs_dagger", "EFS with 10 restarts and DAgger"),
+                (
+                    "efs_refined",
+                    "EFS as derive ships it (restarts, DAgger, refinement)"
+                ),
                 ("gp", "GP"),
                 ("linear", "Linear regression"),
                 ("tree", "Decision tree"),
@@ -373,5 +463,81 @@ mod tests {
             assert_eq!(s.name().parse::<Stage>().unwrap(), s);
         }
         assert!("Evolution".parse::<Stage>().is_err());
+    }
+
+    #[test]
+    fn the_number_of_runs_is_not_saved_and_old_files_load() {
+        let s = Settings {
+            episodes: 10,
+            data_episodes: 10,
+            seed: 1,
+            efs_generations: 10,
+            ga_population: 4,
+            ga_generations: 1,
+            gp_generations: 10,
+            gp_population: 60,
+            gp_opsearch: false,
+            quick: true,
+        };
+        let json = serde_json::to_string(&s).unwrap();
+        assert!(!json.contains("runs"), "{json}");
+        // A file saved before shards existed has `runs` in its settings.
+        let old = json.replacen('{', r#"{"runs":30,"#, 1);
+        assert_eq!(serde_json::from_str::<Settings>(&old).unwrap(), s);
+        // The seed check depends on the last run alone.
+        assert!(s.check(1000).is_ok());
+        assert!(
+            s.check(1001)
+                .unwrap_err()
+                .to_string()
+                .contains("behaviour seeds")
+        );
+        assert!(s.check(0).unwrap_err().to_string().contains("at least 1"));
+    }
+
+    #[test]
+    fn a_method_run_without_held_out_keeps_its_bytes() {
+        let old = r#"{"reward":1.5,"imitation_mse":null,"seconds":2.0,"evolution_seconds":null,"depth":null,"weighted_leaves":null,"operators":null}"#;
+        let m: MethodRun = serde_json::from_str(old).unwrap();
+        assert_eq!((m.held_out, m.refined), (None, None));
+        assert_eq!(serde_json::to_string(&m).unwrap(), old);
+        let m = MethodRun {
+            held_out: Some(3.0),
+            refined: Some(true),
+            ..m
+        };
+        let new = serde_json::to_string(&m).unwrap();
+        assert!(new.ends_with(r#""held_out":3.0,"refined":true}"#), "{new}");
+    }
+
+    #[test]
+    fn quick_shrinks_the_held_out_and_refinement_episodes_only() {
+        let s = Settings {
+            episodes: 100,
+            data_episodes: 100,
+            seed: 1,
+            efs_generations: 50,
+            ga_population: 8,
+            ga_generations: 4,
+            gp_generations: 50,
+            gp_population: 300,
+            gp_opsearch: false,
+            quick: false,
+        };
+        let full = s.seeds(3);
+        assert_eq!(full.held_out, SeedPlan::protocol(100).held_out);
+        assert_eq!(
+            (full.held_out.first, full.held_out.count),
+            (HELD_OUT_SEED, 1000)
+        );
+        assert_eq!(full.evaluation, Episodes::new(300, 100));
+        assert_eq!(s.refine_params(), RefineParams::default());
+        let q = Settings { quick: true, ..s };
+        let quick = q.seeds(3);
+        assert_eq!(quick.held_out, Episodes::new(HELD_OUT_SEED, QUICK_HELD_OUT));
+        assert_eq!(quick.validation, full.validation);
+        assert_eq!(quick.dagger, full.dagger);
+        assert_eq!(q.refine_params().evaluations, QUICK_REFINE_EVALUATIONS);
+        quick.check(DAGGER).unwrap();
     }
 }

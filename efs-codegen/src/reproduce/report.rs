@@ -6,7 +6,6 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::{Context as _, Result};
-use efs_core::efs::derive::DeriveConfig;
 use efs_core::stats::{Mark, mark, ranksums};
 
 use super::model::{DAGGER, ENVS, Method, MethodRun, RESTARTED_EFS, RESTARTS, RunResult, Settings};
@@ -18,7 +17,10 @@ pub struct Context {
     pub command: String,
     /// The settings.
     pub settings: Settings,
-    /// Wall time of the whole invocation (including reused runs' loading).
+    /// Runs per environment (`--runs N`).
+    pub runs: usize,
+    /// Wall time of the whole invocation (including reused runs' loading; with `--render`,
+    /// only the loading).
     pub seconds: f64,
 }
 
@@ -298,10 +300,11 @@ pub fn render(ctx: &Context, by_env: &ByEnv, figs: &Figures) -> Result<String> {
         .collect();
     let mut o = String::new();
     header(&mut o, ctx, by_env);
-    protocol(&mut o, &ctx.settings);
+    protocol(&mut o, ctx);
     table3(&mut o, &envs, by_env);
     against_teacher(&mut o, &envs, by_env);
     findings(&mut o, &envs, by_env);
+    held_out(&mut o, &ctx.settings, &envs, by_env);
     table4(&mut o, &envs, by_env);
     table5(&mut o, &envs, by_env);
     tables6_7(&mut o, &envs, by_env);
@@ -331,7 +334,7 @@ fn header(o: &mut String, ctx: &Context, by_env: &ByEnv) {
             let shared = r.method(Method::Efs).map_or(0.0, MethodRun::search_seconds);
             let restarted = RESTARTED_EFS
                 .iter()
-                .filter(|(m, _)| r.method(*m).is_some())
+                .filter(|v| r.method(v.method).is_some())
                 .count();
             own - shared * restarted as f64
         })
@@ -355,26 +358,31 @@ fn header(o: &mut String, ctx: &Context, by_env: &ByEnv) {
 }
 
 /// The protocol, one bullet per method family.
-fn protocol(o: &mut String, s: &Settings) {
+fn protocol(o: &mut String, ctx: &Context) {
+    let s = &ctx.settings;
     let _ = writeln!(o, "## Protocol\n");
     let _ = writeln!(
         o,
         "- {} independent runs per environment. Run r records the shipped teacher \
          (`generated/teachers/<env>/`) for {} episodes (seeds 10000 + r·{} onwards), derives \
          with seed {} + r, and evaluates every method's final model on the same {} episodes \
-         (seeds r·{} onwards); run 0's EFS is exactly `efs-codegen derive --env <env> \
-         --restarts 1 --dagger 0` (the paper's protocol: one final evolution).",
-        s.runs, s.data_episodes, s.data_episodes, s.seed, s.episodes, s.episodes
+         (seeds r·{} onwards); run 0's EFS is `efs-codegen derive --env <env> --restarts 1 \
+         --dagger 0 --refine none` with the paper's level choice (the paper's protocol: one \
+         final evolution, the level chosen on the evaluation episodes, where `derive` now \
+         chooses it on the validation episodes).",
+        ctx.runs, s.data_episodes, s.data_episodes, s.seed, s.episodes, s.episodes
     );
     let _ = writeln!(
         o,
         "- EFS: {} generations, 10 features of size ≤ 8 per action, operator search (GA: \
          population {}, {} generations, fitness = mean return of an EFS with 2/5 of the \
          generations on 1/5 of the episodes), then the simplification series; the shipped \
-         level is the one with the highest mean return (as `derive` does).",
+         level is the one with the highest mean return on the evaluation episodes (the \
+         paper's rule).",
         s.efs_generations, s.ga_population, s.ga_generations
     );
-    protocol_restarted(o);
+    protocol_restarted(o, s);
+    protocol_shipped(o, s);
     let _ = writeln!(
         o,
         "- GP: Koza-style tree GP (`efs_core::gp`), population {}, {} generations, maximum \
@@ -401,24 +409,27 @@ fn protocol(o: &mut String, s: &Settings) {
     );
 }
 
-/// The protocol of the restarted EFS methods ([`RESTARTED_EFS`]).
-fn protocol_restarted(o: &mut String) {
-    // The validation and DAgger episodes are `derive`'s (DeriveConfig::paper's).
-    let p = DeriveConfig::paper(None, 0);
+/// The protocol of the restarted EFS methods without `derive`'s shipping rules
+/// ([`RESTARTED_EFS`]).
+fn protocol_restarted(o: &mut String, s: &Settings) {
+    // The validation and DAgger episodes are `derive`'s, the same for every run.
+    let p = s.seeds(0);
     let _ = writeln!(
         o,
-        "- {}: `derive`'s restarts alone (as `efs-codegen derive --dagger 0` ships it). The \
-         same run's data and the operator set its search chose, then {RESTARTS} final \
-         evolutions (restart 0 is the plain EFS run's); each restart's simplification series \
-         is scored on {} validation episodes (seeds {} onwards), the best restart kept, and \
-         its level chosen on the evaluation episodes. Its time includes EFS's operator search.",
+        "- {}: `derive`'s restarts alone (`efs-codegen derive --dagger 0 --refine none`, \
+         its level chosen as in the paper). The same run's data and the operator set its \
+         search chose, then {RESTARTS} final evolutions (restart 0 is the plain EFS run's); \
+         each restart's simplification series is scored on {} validation episodes (seeds {} \
+         onwards), the best restart kept, and its level chosen on the evaluation episodes. \
+         Its time includes EFS's operator search.",
         Method::EfsRestarts.name(),
-        p.seeds.validation.count,
-        grouped(p.seeds.validation.first),
+        p.validation.count,
+        grouped(p.validation.first),
     );
     let _ = writeln!(
         o,
-        "- {}: EFS as `efs-codegen derive` ships it by default. Its round 0 is the run of \
+        "- {}: `derive`'s restarts and DAgger rounds (`efs-codegen derive --refine none`, \
+         its level chosen as in the paper). Its round 0 is the run of \
          {} ({RESTARTS} restarts chosen on the validation episodes), then up to {DAGGER} DAgger \
          rounds: the previous round's best policy runs {} episodes (seeds {} onwards, \
          fresh ones each round), the teacher labels every state it visits, those rows join \
@@ -431,8 +442,44 @@ fn protocol_restarted(o: &mut String) {
          fitted on).",
         Method::EfsDagger.name(),
         Method::EfsRestarts.name(),
-        p.seeds.dagger.count,
-        grouped(p.seeds.dagger.first),
+        p.dagger.count,
+        grouped(p.dagger.first),
+    );
+}
+
+/// The protocol of [`Method::EfsRefined`]: `derive`'s defaults.
+fn protocol_shipped(o: &mut String, s: &Settings) {
+    let p = s.seeds(0);
+    let refine = s.refine_params();
+    let _ = writeln!(
+        o,
+        "- {}: EFS as `efs-codegen derive` ships it with its defaults. The run of {} \
+         ({RESTARTS} restarts, up to {DAGGER} DAgger rounds), except that the simplification \
+         level is chosen on the {} validation episodes (seeds {} onwards) instead of the \
+         evaluation episodes; then the reward refinement: the shipped level's intercepts and \
+         coefficients searched by CMA-ES on mean return over {} refinement episodes (seeds \
+         {} onwards; at most {} candidates and {} environment steps, no time limit), the \
+         features unchanged, kept only if they beat the imitated heads on {} check episodes \
+         (seeds {} onwards). Its return is the shipped policy's (refined if kept) on the \
+         evaluation episodes, which chose nothing for this row; its imitation error is the \
+         shipped policy's on the run's behaviour data; its time includes EFS's operator \
+         search, the DAgger rounds and the refinement.{}",
+        Method::EfsRefined.name(),
+        Method::EfsDagger.name(),
+        p.validation.count,
+        grouped(p.validation.first),
+        p.refine.count,
+        grouped(p.refine.first),
+        refine.evaluations,
+        grouped(refine.max_steps),
+        p.refine_check.count,
+        grouped(p.refine_check.first),
+        if s.quick {
+            " (`--quick` shrinks the refinement's episodes and candidates; `derive`'s are \
+             300, 300 and 3000.)"
+        } else {
+            ""
+        }
     );
 }
 
@@ -479,7 +526,7 @@ fn table3(o: &mut String, envs: &[&str], by_env: &ByEnv) {
 /// How often each EFS variant beats its teacher, run by run.
 fn against_teacher(o: &mut String, envs: &[&str], by_env: &ByEnv) {
     let efs_methods: Vec<Method> = std::iter::once(Method::Efs)
-        .chain(RESTARTED_EFS.iter().map(|(m, _)| *m))
+        .chain(RESTARTED_EFS.iter().map(|v| v.method))
         .collect();
     let _ = writeln!(
         o,
@@ -575,6 +622,68 @@ fn findings(o: &mut String, envs: &[&str], by_env: &ByEnv) {
         );
     }
     let _ = writeln!(o);
+}
+
+/// The methods measured on the held-out episodes, in table order.
+const HELD_OUT_METHODS: [Method; 2] = [Method::EfsRefined, Method::Network];
+
+/// The held-out episodes: EFS as `derive` ships it and the teacher on episodes that chose
+/// nothing, beside their return on the protocol's evaluation episodes.
+fn held_out(o: &mut String, s: &Settings, envs: &[&str], by_env: &ByEnv) {
+    let h = s.seeds(0).held_out;
+    let _ = writeln!(o, "## Held-out episodes\n");
+    let _ = writeln!(
+        o,
+        "The tables above report each method on the protocol's evaluation episodes (run r: \
+         {} episodes from seed r·{}), which for the EFS rows with the paper's rule also chose \
+         the simplification level. Here {} and the teacher also run {} held-out episodes \
+         (seeds {} to {}, the same for every run), which chose nothing in any row: the \
+         return to expect on new episodes. Mean over runs of each run's mean return (± \
+         standard deviation over runs; the teacher's held-out return is the same in every \
+         run). The EFS row with the paper's protocol keeps it and is not measured here.\n",
+        s.episodes,
+        s.episodes,
+        Method::EfsRefined.name(),
+        h.count,
+        grouped(h.first),
+        grouped(h.first + h.count.saturating_sub(1) as u64),
+    );
+    for e in envs {
+        let runs = &by_env[*e];
+        let _ = writeln!(o, "### {}\n", title(e));
+        let _ = writeln!(
+            o,
+            "| method | evaluation episodes | held-out episodes | runs |\n|---|---|---|---|"
+        );
+        for m in HELD_OUT_METHODS {
+            let measured: Vec<&MethodRun> = runs
+                .iter()
+                .filter_map(|r| r.method(m))
+                .filter(|x| x.held_out.is_some())
+                .collect();
+            let eval: Vec<f64> = measured.iter().map(|x| x.reward).collect();
+            let held: Vec<f64> = measured.iter().filter_map(|x| x.held_out).collect();
+            let _ = writeln!(
+                o,
+                "| {} | {} ± {} | {} ± {} | {} |",
+                m.name(),
+                num(mean(&eval)),
+                num(std(&eval)),
+                num(mean(&held)),
+                num(std(&held)),
+                measured.len()
+            );
+        }
+        let refined = field(runs, Method::EfsRefined, |m| {
+            m.refined.map(|k| f64::from(u8::from(k)))
+        });
+        let _ = writeln!(
+            o,
+            "\nThe refined heads shipped in {} of {} runs (otherwise the imitated ones did).\n",
+            refined.iter().filter(|k| **k > 0.0).count(),
+            refined.len()
+        );
+    }
 }
 
 /// Table 4: EFS with and without the operator search, and the sets the search chose.
@@ -692,7 +801,7 @@ fn tables6_7(o: &mut String, envs: &[&str], by_env: &ByEnv) {
     ];
     for (table, paper, get) in tables {
         let rows = std::iter::once((Method::Efs, Some(paper[0])))
-            .chain(RESTARTED_EFS.iter().map(|(m, _)| (*m, None)))
+            .chain(RESTARTED_EFS.iter().map(|v| (v.method, None)))
             .chain(std::iter::once((Method::Gp, Some(paper[1]))));
         for (m, paper) in rows {
             let mut row = format!("| {table} | {} |", m.name());

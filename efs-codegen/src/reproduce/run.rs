@@ -1,9 +1,12 @@
-//! Running `reproduce`: the arguments, the runs (each saved and resumed), and the hand-over
-//! to [`super::report`].
+//! Running `reproduce`: the arguments, the runs (each saved and resumed, whole or a shard
+//! of them), and the hand-over to [`super::report`], from this invocation's runs or, with
+//! `--render`, from saved ones alone.
 
 use std::collections::BTreeMap;
+use std::fmt;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
@@ -11,8 +14,8 @@ use clap::Args;
 use rayon::prelude::*;
 
 use efs_core::baselines::{self, Imitator};
-use efs_core::efs::derive::{self, DeriveConfig, protocol_env_options};
-use efs_core::efs::evaluator::Evaluator;
+use efs_core::efs::derive::{self, DeriveConfig, LevelChoice, protocol_env_options};
+use efs_core::efs::evaluator::{Episodes, Evaluator};
 use efs_core::efs::opsearch::{self, GaParams};
 use efs_core::efs::{PolicyMeta, Recording, Samples};
 use efs_core::env::{self, EnvOptions};
@@ -22,7 +25,8 @@ use efs_core::policy::{Provenance, ValidPolicy};
 use efs_teacher::Teacher;
 
 use super::model::{
-    ENVS, LevelRun, Method, MethodRun, RESTARTED_EFS, RESTARTS, RunResult, Settings, Stage,
+    ENVS, LevelRun, Method, MethodRun, RESTARTED_EFS, RESTARTS, Restarted, RunResult, Settings,
+    Stage,
 };
 use super::report;
 
@@ -32,9 +36,16 @@ pub struct ReproduceArgs {
     /// Environments, comma-separated (default: cartpole,acrobot,mountaincar,industrial-benchmark).
     #[arg(long, value_delimiter = ',')]
     pub envs: Option<Vec<String>>,
-    /// Independent runs per environment (default 30; 3 with --quick).
+    /// Runs per environment: N runs 0..N (resuming saved ones) and writes the report
+    /// (default 30; 3 with --quick); A..B is a shard, the run indices A to B − 1 saved under
+    /// runs/ and no report (render it with --render --runs N once every shard is done).
+    #[arg(long, value_parser = parse_runs, value_name = "N|A..B")]
+    pub runs: Option<Runs>,
+    /// Compute nothing: load runs 0..N (--runs N) of every environment from runs/ and write
+    /// REPORT.md, results.json and the figures; fails, writing nothing, if a run is missing
+    /// or was made with other settings.
     #[arg(long)]
-    pub runs: Option<usize>,
+    pub render: bool,
     /// Evaluation episodes per final model (default 100; 10 with --quick).
     #[arg(long)]
     pub episodes: Option<usize>,
@@ -42,29 +53,86 @@ pub struct ReproduceArgs {
     #[arg(long)]
     pub data_episodes: Option<usize>,
     /// A small configuration that finishes in minutes (3 runs, 10 episodes, 10 generations of
-    /// EFS and GP, a tiny operator search): it checks the machinery, not the paper's numbers.
+    /// EFS and GP, a tiny operator search, 100 held-out episodes, a small refinement): it
+    /// checks the machinery, not the paper's numbers.
     #[arg(long)]
     pub quick: bool,
     /// Base seed: run r derives with seed + r.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Output directory (REPORT.md, results.json, figures/, runs/).
-    #[arg(long, default_value = "generated/report")]
+    #[arg(long, default_value = DEFAULT_OUT)]
     pub out: PathBuf,
     /// Give GP its own operator search (GA with GP fitness) instead of the operator set EFS's
     /// search chose. Costs dozens of GP runs per run (hours on the Industrial Benchmark).
     #[arg(long)]
     pub gp_opsearch: bool,
     /// Where the teachers are: `<dir>/<env>/teacher.json`.
-    #[arg(long, default_value = "generated/teachers")]
+    #[arg(long, default_value = DEFAULT_TEACHERS)]
     pub teachers: PathBuf,
+}
+
+const DEFAULT_OUT: &str = "generated/report";
+const DEFAULT_TEACHERS: &str = "generated/teachers";
+
+/// The runs an invocation covers (`--runs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Runs {
+    /// `N`: runs `0..N`, then the report.
+    Count(usize),
+    /// `A..B`: a shard, runs `A..B` (half-open, `A < B`), saved without a report.
+    Shard(usize, usize),
+}
+
+impl Runs {
+    /// The run indices covered.
+    pub fn range(self) -> Range<usize> {
+        match self {
+            Runs::Count(n) => 0..n,
+            Runs::Shard(a, b) => a..b,
+        }
+    }
+}
+
+impl fmt::Display for Runs {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Runs::Count(n) => write!(f, "{n}"),
+            Runs::Shard(a, b) => write!(f, "{a}..{b}"),
+        }
+    }
+}
+
+/// Parses `--runs`: a number of runs `N`, or a half-open range of run indices `A..B` with
+/// `A < B`.
+pub fn parse_runs(s: &str) -> Result<Runs, String> {
+    let Some((a, b)) = s.split_once("..") else {
+        return s.parse().map(Runs::Count).map_err(|_| {
+            format!(
+                "expected a number of runs N or a range of run indices A..B (such as 0..15), \
+                 got `{s}`"
+            )
+        });
+    };
+    let (Ok(lo), Ok(hi)) = (a.parse::<usize>(), b.parse::<usize>()) else {
+        return Err(format!(
+            "expected a range of run indices A..B with whole numbers A and B (such as 0..15), \
+             got `{s}`"
+        ));
+    };
+    if lo >= hi {
+        return Err(format!(
+            "the range {lo}..{hi} is empty: A..B runs the indices A to B - 1, so A must be \
+             below B"
+        ));
+    }
+    Ok(Runs::Shard(lo, hi))
 }
 
 /// The settings `a` asks for, `--quick`'s or the paper's where it leaves them open.
 fn settings(a: &ReproduceArgs) -> Settings {
     let q = a.quick;
     Settings {
-        runs: a.runs.unwrap_or(if q { 3 } else { 30 }),
         episodes: a.episodes.unwrap_or(if q { 10 } else { 100 }),
         data_episodes: a.data_episodes.unwrap_or(if q { 10 } else { 100 }),
         seed: a.seed,
@@ -102,31 +170,104 @@ struct EnvJob {
     opts: EnvOptions,
     teacher: Arc<Teacher>,
     meta: PolicyMeta,
+    /// The teacher's mean return on the held-out episodes, measured at most once per
+    /// invocation (every run has the same held-out episodes): [`teacher_held_out`].
+    teacher_held_out: OnceLock<(Episodes, f64)>,
 }
 
-/// Runs `reproduce`.
+/// The runs per environment id, each list in run order.
+type ByEnv = BTreeMap<String, Vec<RunResult>>;
+
+/// What became of a run in this invocation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Outcome {
+    /// Saved before with these settings and complete: loaded.
+    Reused,
+    /// Saved before without some methods or the teacher's held-out return: completed.
+    ToppedUp,
+    /// Run now.
+    Computed,
+}
+
+/// Runs `reproduce`: the runs `--runs` asks for (resuming the saved ones), then the report
+/// unless they are a shard; with `--render`, the report from saved runs alone.
 pub fn run(a: &ReproduceArgs, command_line: &str) -> Result<()> {
     let started = Instant::now();
     let settings = settings(a);
-    settings.check()?;
+    let runs = a.runs.unwrap_or(Runs::Count(if a.quick { 3 } else { 30 }));
+    settings.check(runs.range().end)?;
+    if a.render {
+        let Runs::Count(n) = runs else {
+            bail!(
+                "--render renders runs 0..N of every environment: give it the total number \
+                 of runs, --runs N (not the range {runs})"
+            );
+        };
+        return render(a, n, &settings, command_line, started);
+    }
     let jobs = env_jobs(a)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let done = compute(&a.out, &jobs, runs.range(), &settings)?;
+    let n = match runs {
+        Runs::Shard(..) => {
+            print_shard(a, runs, &jobs, &done, started.elapsed().as_secs_f64());
+            return Ok(());
+        }
+        Runs::Count(n) => n,
+    };
+    let mut by_env = ByEnv::new();
+    for (r, _) in done {
+        by_env.entry(r.env.clone()).or_default().push(r);
+    }
+    let ctx = report::Context {
+        command: command_line.to_owned(),
+        settings,
+        runs: n,
+        seconds: started.elapsed().as_secs_f64(),
+    };
+    write_outputs(&a.out, &ctx, &by_env)?;
+    println!(
+        "reproduced {} environment(s) × {n} runs in {:.1} s",
+        by_env.len(),
+        ctx.seconds
+    );
+    print_means(&a.out, &by_env);
+    Ok(())
+}
+
+/// Runs `range` of every job, each resumed from its saved file when it matches, in
+/// parallel; the results in job then run order.
+fn compute(
+    out: &Path,
+    jobs: &[EnvJob],
+    range: Range<usize>,
+    s: &Settings,
+) -> Result<Vec<(RunResult, Outcome)>> {
+    for job in jobs {
+        let needed = range.clone().any(|r| match load_saved(out, job, r, s) {
+            Saved::Match(run) => lacking(&run).held_out,
+            _ => true,
+        });
+        if needed {
+            teacher_held_out(job, s, range.start)?;
+        }
+    }
     let multi = indicatif::MultiProgress::new();
     let bars: Vec<indicatif::ProgressBar> = jobs
         .iter()
         .map(|j| {
-            let b = multi.add(crate::cli_teach::bar(settings.runs as u64, "runs"));
+            let b = multi.add(crate::cli_teach::bar(range.len() as u64, "runs"));
             b.set_message(j.id.clone());
             b
         })
         .collect();
     let tasks: Vec<(usize, usize)> = (0..jobs.len())
-        .flat_map(|j| (0..settings.runs).map(move |r| (j, r)))
+        .flat_map(|j| range.clone().map(move |r| (j, r)))
         .collect();
-    let results: Vec<Result<RunResult>> = tasks
+    let results: Vec<Result<(RunResult, Outcome)>> = tasks
         .par_iter()
         .map(|&(j, r)| {
-            let res = resume_or_run(&a.out, &jobs[j], r, &settings)?;
+            let res = resume_or_run(out, &jobs[j], r, s)?;
             bars[j].inc(1);
             Ok(res)
         })
@@ -134,27 +275,227 @@ pub fn run(a: &ReproduceArgs, command_line: &str) -> Result<()> {
     for b in &bars {
         b.finish_and_clear();
     }
-    let mut by_env: BTreeMap<String, Vec<RunResult>> = BTreeMap::new();
-    for r in results {
-        let r = r?;
-        by_env.entry(r.env.clone()).or_default().push(r);
+    results.into_iter().collect()
+}
+
+/// `--render`: REPORT.md, results.json and the figures from the saved runs `0..n` of every
+/// environment, computing nothing. Refuses, before writing anything, if a run is missing,
+/// unreadable, made with other settings or another teacher, or lacks what a run computes.
+fn render(
+    a: &ReproduceArgs,
+    n: usize,
+    s: &Settings,
+    command_line: &str,
+    started: Instant,
+) -> Result<()> {
+    let jobs = env_jobs(a)?;
+    let mut problems = Problems::default();
+    let mut by_env = ByEnv::new();
+    for job in &jobs {
+        for r in 0..n {
+            let list = match load_saved(&a.out, job, r, s) {
+                Saved::Missing => &mut problems.missing,
+                Saved::Unreadable => &mut problems.unreadable,
+                Saved::Other => &mut problems.other,
+                Saved::Match(run) if lacking(&run).any() => &mut problems.incomplete,
+                Saved::Match(run) => {
+                    by_env.entry(job.id.clone()).or_default().push(*run);
+                    continue;
+                }
+            };
+            list.push(&job.id, r);
+        }
     }
-    for runs in by_env.values_mut() {
-        runs.sort_by_key(|r| r.run);
-    }
-    let elapsed = started.elapsed().as_secs_f64();
+    problems.refuse()?;
     let ctx = report::Context {
         command: command_line.to_owned(),
-        settings: settings.clone(),
-        seconds: elapsed,
+        settings: s.clone(),
+        runs: n,
+        seconds: started.elapsed().as_secs_f64(),
     };
     write_outputs(&a.out, &ctx, &by_env)?;
     println!(
-        "reproduced {} environment(s) × {} runs in {elapsed:.1} s",
+        "rendered {} environment(s) × {n} saved runs from {} in {:.1} s",
         by_env.len(),
-        settings.runs
+        a.out.join("runs").display(),
+        ctx.seconds
     );
-    for (env, runs) in &by_env {
+    print_means(&a.out, &by_env);
+    Ok(())
+}
+
+/// Runs, by environment, in the order found: `cartpole run 4, run 7; acrobot runs 0..3`
+/// (three or more consecutive runs as the half-open range `--runs` takes).
+#[derive(Debug, Default)]
+struct RunList(Vec<(String, usize)>);
+
+impl RunList {
+    fn push(&mut self, env: &str, r: usize) {
+        self.0.push((env.to_owned(), r));
+    }
+}
+
+impl fmt::Display for RunList {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mut envs: Vec<(&str, Vec<usize>)> = Vec::new();
+        for (env, r) in &self.0 {
+            match envs.last_mut() {
+                Some((e, runs)) if e == env => runs.push(*r),
+                _ => envs.push((env, vec![*r])),
+            }
+        }
+        for (i, (env, runs)) in envs.iter().enumerate() {
+            write!(f, "{}{env} ", if i > 0 { "; " } else { "" })?;
+            let mut k = 0;
+            while k < runs.len() {
+                let mut end = k + 1;
+                while end < runs.len() && runs[end] == runs[end - 1] + 1 {
+                    end += 1;
+                }
+                let sep = if k > 0 { ", " } else { "" };
+                if end - k >= 3 {
+                    write!(f, "{sep}runs {}..{}", runs[k], runs[end - 1] + 1)?;
+                } else {
+                    for (j, r) in runs[k..end].iter().enumerate() {
+                        write!(f, "{}run {r}", if k + j > 0 { ", " } else { "" })?;
+                    }
+                }
+                k = end;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Why `--render` cannot render: the runs in each state.
+#[derive(Debug, Default)]
+struct Problems {
+    missing: RunList,
+    unreadable: RunList,
+    other: RunList,
+    incomplete: RunList,
+}
+
+impl Problems {
+    /// `Err` naming every run that is not ready, `Ok` if none.
+    fn refuse(&self) -> Result<()> {
+        let parts: Vec<String> = [
+            (&self.missing, "missing", "run them with --runs A..B"),
+            (
+                &self.unreadable,
+                "unreadable",
+                "run them again with --runs A..B, which replaces them",
+            ),
+            (
+                &self.other,
+                "made with other settings or another teacher",
+                "run them again with --runs A..B, which replaces them, or render with the \
+                 settings they were made with",
+            ),
+            (
+                &self.incomplete,
+                "saved before efs_refined or the held-out episodes",
+                "--runs A..B adds what they lack",
+            ),
+        ]
+        .into_iter()
+        .filter(|(list, _, _)| !list.0.is_empty())
+        .map(|(list, what, hint)| {
+            let n = list.0.len();
+            let runs = if n == 1 { "run" } else { "runs" };
+            format!("{n} {runs} {what}: {list} ({hint})")
+        })
+        .collect();
+        if parts.is_empty() {
+            return Ok(());
+        }
+        bail!("cannot render: {}", parts.join(". "))
+    }
+}
+
+/// A shard's summary: what it saved and the command that renders the report.
+fn print_shard(
+    a: &ReproduceArgs,
+    runs: Runs,
+    jobs: &[EnvJob],
+    done: &[(RunResult, Outcome)],
+    seconds: f64,
+) {
+    let count = |o: Outcome| done.iter().filter(|(_, x)| *x == o).count();
+    let envs: Vec<&str> = jobs.iter().map(|j| j.id.as_str()).collect();
+    println!(
+        "saved runs {runs} of {} in {seconds:.1} s ({} computed, {} completed, {} already \
+         saved):",
+        envs.join(", "),
+        count(Outcome::Computed),
+        count(Outcome::ToppedUp),
+        count(Outcome::Reused),
+    );
+    let range = runs.range();
+    for env in &envs {
+        let first = run_path(&a.out, env, range.start);
+        if range.len() == 1 {
+            println!("  {}", first.display());
+        } else {
+            println!("  {} .. run-{}.json", first.display(), range.end - 1);
+        }
+    }
+    println!(
+        "a shard writes no report; once every shard is done, render it with N the total \
+         number of runs:\n  {}",
+        render_command(a)
+    );
+}
+
+/// The `--render` command for `a`'s settings, environments and directories, `--runs N`.
+fn render_command(a: &ReproduceArgs) -> String {
+    let mut words: Vec<String> = ["efs-codegen", "reproduce", "--render", "--runs", "N"]
+        .map(str::to_owned)
+        .to_vec();
+    let mut flag = |name: &str, value: Option<String>| {
+        words.push(name.to_owned());
+        words.extend(value.map(|v| shell_word(&v)));
+    };
+    if let Some(envs) = &a.envs {
+        flag("--envs", Some(envs.join(",")));
+    }
+    if a.quick {
+        flag("--quick", None);
+    }
+    if let Some(e) = a.episodes {
+        flag("--episodes", Some(e.to_string()));
+    }
+    if let Some(e) = a.data_episodes {
+        flag("--data-episodes", Some(e.to_string()));
+    }
+    if a.seed != 1 {
+        flag("--seed", Some(a.seed.to_string()));
+    }
+    if a.gp_opsearch {
+        flag("--gp-opsearch", None);
+    }
+    if a.teachers != Path::new(DEFAULT_TEACHERS) {
+        flag("--teachers", Some(a.teachers.display().to_string()));
+    }
+    if a.out != Path::new(DEFAULT_OUT) {
+        flag("--out", Some(a.out.display().to_string()));
+    }
+    words.join(" ")
+}
+
+/// `s` as one word of a POSIX shell command line (single-quoted unless plain).
+fn shell_word(s: &str) -> String {
+    let plain = |c: char| c.is_ascii_alphanumeric() || "_-./,:=+@%".contains(c);
+    if !s.is_empty() && s.chars().all(plain) {
+        s.to_owned()
+    } else {
+        format!("'{}'", s.replace('\'', r"'\''"))
+    }
+}
+
+/// The mean return of the headline methods per environment, and where the report is.
+fn print_means(out: &Path, by_env: &ByEnv) {
+    for (env, runs) in by_env {
         let mean = |m: Method| {
             runs.iter()
                 .filter_map(|r| r.method(m).map(|m| m.reward))
@@ -162,14 +503,14 @@ pub fn run(a: &ReproduceArgs, command_line: &str) -> Result<()> {
                 / runs.len() as f64
         };
         println!(
-            "  {env:<21} EFS {:>10.3}  GP {:>10.3}  network {:>10.3}",
+            "  {env:<21} EFS {:>10.3}  EFS as shipped {:>10.3}  GP {:>10.3}  network {:>10.3}",
             mean(Method::Efs),
+            mean(Method::EfsRefined),
             mean(Method::Gp),
             mean(Method::Network)
         );
     }
-    println!("  wrote {}", a.out.join("REPORT.md").display());
-    Ok(())
+    println!("  wrote {}", out.join("REPORT.md").display());
 }
 
 /// The environments `--envs` asks for, each with its teacher and its policies' metadata.
@@ -213,40 +554,83 @@ fn env_jobs(a: &ReproduceArgs) -> Result<Vec<EnvJob>> {
             opts,
             teacher,
             meta,
+            teacher_held_out: OnceLock::new(),
         });
     }
     Ok(jobs)
 }
 
-/// Run `r` of `job`: the saved one under `out` if it matches (topped up with the restarted
-/// EFS methods it lacks), else a fresh one, saved.
-fn resume_or_run(out: &Path, job: &EnvJob, r: usize, settings: &Settings) -> Result<RunResult> {
-    let path = out.join("runs").join(&job.id).join(format!("run-{r}.json"));
-    if let Some(mut saved) = load_saved(&path, settings, job.teacher.label()) {
-        let missing: Vec<(Method, usize)> = RESTARTED_EFS
+/// Where run `r` of environment `env` is saved.
+fn run_path(out: &Path, env: &str, r: usize) -> PathBuf {
+    out.join("runs").join(env).join(format!("run-{r}.json"))
+}
+
+/// What a saved run lacks that this version computes for every run.
+#[derive(Debug, Default)]
+struct Lacking {
+    /// Restarted EFS methods saved before they existed.
+    methods: Vec<Restarted>,
+    /// The teacher's held-out return.
+    held_out: bool,
+}
+
+impl Lacking {
+    fn any(&self) -> bool {
+        !self.methods.is_empty() || self.held_out
+    }
+}
+
+/// What `saved` lacks (a run saved before `efs_restarts`, `efs_dagger`, `efs_refined` or
+/// the held-out episodes existed).
+fn lacking(saved: &RunResult) -> Lacking {
+    Lacking {
+        methods: RESTARTED_EFS
             .into_iter()
-            .filter(|(m, _)| saved.method(*m).is_none())
-            .collect();
-        if !missing.is_empty() {
-            top_up(job, &mut saved, &missing).with_context(|| {
-                let keys: Vec<&str> = missing.iter().map(|(m, _)| m.key()).collect();
-                format!("{} run {r}: adding {}", job.id, keys.join(" and "))
-            })?;
-            save_run(&path, &saved)?;
+            .filter(|v| saved.method(v.method).is_none())
+            .collect(),
+        held_out: saved
+            .method(Method::Network)
+            .is_some_and(|m| m.held_out.is_none()),
+    }
+}
+
+/// Run `r` of `job`: the saved one under `out` if it matches (completed with what it lacks),
+/// else a fresh one, saved.
+fn resume_or_run(
+    out: &Path,
+    job: &EnvJob,
+    r: usize,
+    settings: &Settings,
+) -> Result<(RunResult, Outcome)> {
+    let path = run_path(out, &job.id, r);
+    if let Saved::Match(saved) = load_saved(out, job, r, settings) {
+        let mut saved = *saved;
+        let lack = lacking(&saved);
+        if !lack.any() {
+            return Ok((saved, Outcome::Reused));
         }
-        return Ok(saved);
+        if !lack.methods.is_empty() {
+            top_up(job, &mut saved, &lack.methods).with_context(|| {
+                let keys: Vec<&str> = lack.methods.iter().map(|v| v.method.key()).collect();
+                format!("{} run {r}: adding {}", job.id, keys.join(", "))
+            })?;
+        }
+        if lack.held_out {
+            let held_out = teacher_held_out(job, settings, r)?;
+            if let Some(m) = saved.methods.get_mut(Method::Network.key()) {
+                m.held_out = Some(held_out);
+            }
+        }
+        save_run(&path, &saved)?;
+        return Ok((saved, Outcome::ToppedUp));
     }
     let res = one_run(job, r, settings).with_context(|| format!("{} run {r}", job.id))?;
     save_run(&path, &res)?;
-    Ok(res)
+    Ok((res, Outcome::Computed))
 }
 
 /// REPORT.md, the figures and results.json (every run, by environment then run).
-fn write_outputs(
-    out: &Path,
-    ctx: &report::Context,
-    by_env: &BTreeMap<String, Vec<RunResult>>,
-) -> Result<()> {
+fn write_outputs(out: &Path, ctx: &report::Context, by_env: &ByEnv) -> Result<()> {
     let figures = report::figures(out, by_env)?;
     let text = report::render(ctx, by_env, &figures)?;
     efs_core::json::write_atomic(&out.join("REPORT.md"), text.as_bytes())
@@ -257,21 +641,39 @@ fn write_outputs(
         .with_context(|| format!("writing {}", out.join("results.json").display()))
 }
 
-/// A saved run, if it was made with these settings and teacher. The number of runs does
-/// not matter (run r's seeds depend on r alone), so `--runs 10` reuses the first ten runs
-/// of a 30-run set and `--runs 30` extends a 10-run one.
-fn load_saved(path: &Path, settings: &Settings, teacher: &str) -> Option<RunResult> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let mut r: RunResult = serde_json::from_str(&text).ok()?;
-    let same = Settings {
-        runs: r.settings.runs,
-        ..settings.clone()
+/// What is saved for a run.
+enum Saved {
+    /// No file.
+    Missing,
+    /// A file that is not a run.
+    Unreadable,
+    /// A run of other settings, another teacher, or another environment or index.
+    Other,
+    /// A run made with these settings and teacher.
+    Match(Box<RunResult>),
+}
+
+/// Run `r` of `job` as saved under `out`, and whether it was made with these settings and
+/// teacher. The number of runs is not a setting (run r's seeds depend on r alone), so
+/// `--runs 10` reuses the first ten runs of a 30-run set, `--runs 30` extends a 10-run one,
+/// and shards share their runs with a whole invocation.
+fn load_saved(out: &Path, job: &EnvJob, r: usize, settings: &Settings) -> Saved {
+    let text = match std::fs::read_to_string(run_path(out, &job.id, r)) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Saved::Missing,
+        Err(_) => return Saved::Unreadable,
     };
-    if r.settings != same || r.teacher != teacher {
-        return None;
+    let Ok(run) = serde_json::from_str::<RunResult>(&text) else {
+        return Saved::Unreadable;
+    };
+    if run.settings != *settings
+        || run.teacher != job.teacher.label()
+        || run.env != job.id
+        || run.run != r
+    {
+        return Saved::Other;
     }
-    r.settings.runs = settings.runs;
-    Some(r)
+    Saved::Match(Box::new(run))
 }
 
 fn save_run(path: &Path, r: &RunResult) -> Result<()> {
@@ -281,6 +683,28 @@ fn save_run(path: &Path, r: &RunResult) -> Result<()> {
     let json = serde_json::to_string_pretty(r).context("serialising a run")?;
     efs_core::json::write_atomic(path, json.as_bytes())
         .with_context(|| format!("writing {}", path.display()))
+}
+
+/// The teacher's mean return on run `r`'s held-out episodes. They are the same for every
+/// run, so the rollout runs once per invocation and environment.
+fn teacher_held_out(job: &EnvJob, s: &Settings, r: usize) -> Result<f64> {
+    let episodes = s.seeds(r).held_out;
+    if let Some((e, v)) = job.teacher_held_out.get() {
+        if *e == episodes {
+            return Ok(*v);
+        }
+    }
+    eprintln!(
+        "{}: the teacher on {} held-out episodes ({episodes})",
+        job.id, episodes.count
+    );
+    let ev = Evaluator::new(&job.id, &job.opts, s.seeds(r))?;
+    let teacher = Arc::clone(&job.teacher);
+    let act = move |o: &[f64]| teacher.act(o).unwrap_or(0);
+    let v = ev.rollout(&act, episodes)?.mean_return();
+    // Another thread may have measured the same range meanwhile: the same value.
+    let _ = job.teacher_held_out.set((episodes, v));
+    Ok(v)
 }
 
 fn shape_of(p: &ValidPolicy) -> (Option<u32>, Option<u64>) {
@@ -369,8 +793,10 @@ fn efs_config(job: &EnvJob, r: usize, s: &Settings) -> DeriveConfig {
     cfg
 }
 
-/// EFS with the operator search: exactly `derive --restarts 1 --dagger 0`. The derivation
-/// comes back too: its levels, curves and operator set feed the other methods.
+/// EFS with the operator search: `derive --restarts 1 --dagger 0 --refine none` with the
+/// paper's level choice (on the evaluation episodes; `derive` chooses on the validation
+/// episodes). The derivation comes back too: its levels, curves and operator set feed the
+/// other methods.
 fn efs(cx: &RunCtx<'_>, cfg: &DeriveConfig) -> Result<(derive::Derived, MethodRun)> {
     let t = Instant::now();
     let d = derive::derive(cfg, &cx.data, cx.meta, &|_| {})?;
@@ -385,6 +811,8 @@ fn efs(cx: &RunCtx<'_>, cfg: &DeriveConfig) -> Result<(derive::Derived, MethodRu
         depth,
         weighted_leaves,
         operators: op_names(&d.operators),
+        held_out: None,
+        refined: None,
     };
     Ok((d, m))
 }
@@ -417,14 +845,17 @@ fn efs_curve(d: &derive::Derived) -> Vec<(f64, f64)> {
     )
 }
 
-/// EFS with `derive`'s restarts, from the run's plain EFS result `efs`: the operator set
-/// its search chose, then [`RESTARTS`] final evolutions, the restart chosen on validation
-/// episodes, and with `dagger_rounds` > 0 up to that many DAgger rounds labelled by the
-/// run's teacher (the round and restart best on the validation episodes ship). Restart 0 of
-/// round 0 is the plain EFS run's final evolution, and round 0 is the run without DAgger.
-/// EFS's time outside its final evolution (the operator search and the plain run's
-/// simplification) is charged to this method too.
-fn efs_restarted(cx: &RunCtx<'_>, efs: &MethodRun, dagger_rounds: usize) -> Result<MethodRun> {
+/// A restarted EFS method `v` ([`RESTARTED_EFS`]), from the run's plain EFS result `efs`:
+/// the operator set its search chose, then [`RESTARTS`] final evolutions, the restart chosen
+/// on validation episodes, and with `v.dagger_rounds` > 0 up to that many DAgger rounds
+/// labelled by the run's teacher (the round and restart best on the validation episodes
+/// ship). Restart 0 of round 0 is the plain EFS run's final evolution, and round 0 is the
+/// run without DAgger. With `v.as_shipped`, `derive`'s defaults on top: the level chosen on
+/// the validation episodes and the reward refinement; the shipped policy (refined if the
+/// refinement was kept) is then also measured on the held-out episodes. EFS's time outside
+/// its final evolution (the operator search and the plain run's simplification) is charged
+/// to this method too.
+fn efs_restarted(cx: &RunCtx<'_>, efs: &MethodRun, v: Restarted) -> Result<MethodRun> {
     let mut cfg = efs_config(cx.job, cx.r, cx.s);
     cfg.opsearch = None;
     cfg.efs.operators = efs
@@ -434,28 +865,45 @@ fn efs_restarted(cx: &RunCtx<'_>, efs: &MethodRun, dagger_rounds: usize) -> Resu
         .map(|n| Op::from_name(n).with_context(|| format!("unknown operator `{n}`")))
         .collect::<Result<Vec<_>>>()?;
     cfg.restarts = RESTARTS;
-    cfg.dagger_rounds = dagger_rounds;
+    cfg.dagger_rounds = v.dagger_rounds;
+    if v.as_shipped {
+        // As `derive`'s command line sets them (cli_derive's `config`); its held-out and
+        // binary32 measurements are reports, not choices, and are left out.
+        cfg.level_choice = LevelChoice::Validation;
+        cfg.refine = Some(cx.s.refine_params());
+    }
     // Asked only with DAgger rounds.
     let label = |o: &[f64]| cx.job.teacher.act(o).unwrap_or(0);
     let t = Instant::now();
     let d = derive::derive_with_teacher(&cfg, &cx.data, Some(&label), cx.meta, &|_| {})?;
-    let chosen = &d.levels[d.chosen];
-    let (depth, weighted_leaves) = shape_of(&chosen.fitted.policy);
-    // After a DAgger round the policy was fitted on the aggregated data: its imitation
-    // error is measured on the run's behaviour data, like every other method's.
-    let imitation_mse = if d.chosen_round == 0 {
-        chosen.fitted.mse
+    let seconds = efs.search_seconds() + t.elapsed().as_secs_f64();
+    let policy = d.policy();
+    let refined = d.refinement.as_ref().is_some_and(|r| r.kept);
+    let (depth, weighted_leaves) = shape_of(policy);
+    // After a DAgger round the policy was fitted on the aggregated data, and a refined one
+    // was not fitted at all: their imitation error is measured on the run's behaviour data,
+    // like every other method's.
+    let imitation_mse = if d.chosen_round == 0 && !refined {
+        d.levels[d.chosen].fitted.mse
     } else {
-        baselines::imitation_mse(&chosen.fitted.policy, &cx.data)?
+        baselines::imitation_mse(policy, &cx.data)?
+    };
+    let held_out = if v.as_shipped {
+        let act = |o: &[f64]| policy.act(o);
+        Some(cx.ev.rollout(&act, cx.ev.seeds().held_out)?.mean_return())
+    } else {
+        None
     };
     Ok(MethodRun {
-        reward: chosen.reward.unwrap_or(f64::NAN),
+        reward: d.reward().unwrap_or(f64::NAN),
         imitation_mse: Some(imitation_mse),
-        seconds: efs.search_seconds() + t.elapsed().as_secs_f64(),
+        seconds,
         evolution_seconds: Stage::Evolution.seconds(&d),
         depth,
         weighted_leaves,
         operators: op_names(&d.operators),
+        held_out,
+        refined: v.as_shipped.then_some(refined),
     })
 }
 
@@ -474,6 +922,8 @@ fn efs_all_ops(cx: &RunCtx<'_>, cfg: &DeriveConfig) -> Result<MethodRun> {
         depth: None,
         weighted_leaves: None,
         operators: op_names(&d.operators),
+        held_out: None,
+        refined: None,
     })
 }
 
@@ -546,6 +996,8 @@ fn gp(cx: &RunCtx<'_>, cfg: &DeriveConfig, efs_ops: &[Op]) -> Result<(MethodRun,
         depth,
         weighted_leaves,
         operators: op_names(&gp_ops),
+        held_out: None,
+        refined: None,
     };
     let gp_curve = curve(
         &evo.runs
@@ -574,6 +1026,8 @@ fn baseline(cx: &RunCtx<'_>, method: baselines::Method) -> Result<MethodRun> {
         depth: None,
         weighted_leaves: None,
         operators: None,
+        held_out: None,
+        refined: None,
     })
 }
 
@@ -596,12 +1050,14 @@ fn network(cx: &RunCtx<'_>) -> Result<MethodRun> {
         depth: None,
         weighted_leaves: None,
         operators: None,
+        held_out: Some(teacher_held_out(cx.job, cx.s, cx.r)?),
+        refined: None,
     })
 }
 
 /// Adds the `missing` methods of [`RESTARTED_EFS`] to a run saved before they existed (its
 /// data is recorded again, which the saved data digest checks).
-fn top_up(job: &EnvJob, saved: &mut RunResult, missing: &[(Method, usize)]) -> Result<()> {
+fn top_up(job: &EnvJob, saved: &mut RunResult, missing: &[Restarted]) -> Result<()> {
     let s = saved.settings.clone();
     let (rec, meta, digest) = run_data(job, saved.run, &s)?;
     if digest != saved.data_digest {
@@ -619,8 +1075,8 @@ fn top_up(job: &EnvJob, saved: &mut RunResult, missing: &[(Method, usize)]) -> R
         data: rec.samples(),
         meta: &meta,
     };
-    for &(m, dagger_rounds) in missing {
-        saved.insert(m, efs_restarted(&cx, &efs, dagger_rounds)?);
+    for &v in missing {
+        saved.insert(v.method, efs_restarted(&cx, &efs, v)?);
     }
     Ok(())
 }
@@ -650,8 +1106,8 @@ fn one_run(job: &EnvJob, r: usize, s: &Settings) -> Result<RunResult> {
     };
     let cfg = efs_config(job, r, s);
     let (d, efs) = efs(&cx, &cfg)?;
-    for (m, dagger_rounds) in RESTARTED_EFS {
-        res.insert(m, efs_restarted(&cx, &efs, dagger_rounds)?);
+    for v in RESTARTED_EFS {
+        res.insert(v.method, efs_restarted(&cx, &efs, v)?);
     }
     res.insert(Method::Efs, efs);
     res.levels = levels(&d);
@@ -665,4 +1121,76 @@ fn one_run(job: &EnvJob, r: usize, s: &Settings) -> Result<RunResult> {
     }
     res.insert(Method::Network, network(&cx)?);
     Ok(res)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn runs_are_a_count_or_a_half_open_range() {
+        assert_eq!(parse_runs("30"), Ok(Runs::Count(30)));
+        assert_eq!(parse_runs("15..30"), Ok(Runs::Shard(15, 30)));
+        assert_eq!(Runs::Shard(15, 30).range(), 15..30);
+        assert_eq!(Runs::Count(3).range(), 0..3);
+        assert_eq!(Runs::Shard(2, 3).to_string(), "2..3");
+        for empty in ["5..2", "3..3"] {
+            let e = parse_runs(empty).unwrap_err();
+            assert!(
+                e.contains("is empty") && e.contains("A must be below B"),
+                "{e}"
+            );
+        }
+        for bad in ["x", "", "-1", "1.5"] {
+            let e = parse_runs(bad).unwrap_err();
+            assert!(e.contains("expected a number of runs N or a range"), "{e}");
+        }
+        for bad in ["1..x", "..3", "0..=3", "a..b"] {
+            let e = parse_runs(bad).unwrap_err();
+            assert!(e.contains("whole numbers A and B"), "{e}");
+        }
+    }
+
+    #[test]
+    fn run_lists_group_by_environment_and_shorten_ranges() {
+        let mut l = RunList::default();
+        for (e, r) in [
+            ("cartpole", 4),
+            ("cartpole", 7),
+            ("acrobot", 12),
+            ("mountaincar", 0),
+            ("mountaincar", 1),
+            ("mountaincar", 2),
+            ("mountaincar", 5),
+            ("mountaincar", 6),
+        ] {
+            l.push(e, r);
+        }
+        assert_eq!(
+            l.to_string(),
+            "cartpole run 4, run 7; acrobot run 12; mountaincar runs 0..3, run 5, run 6"
+        );
+        let p = Problems {
+            missing: RunList(vec![
+                ("cartpole".into(), 4),
+                ("cartpole".into(), 7),
+                ("acrobot".into(), 12),
+            ]),
+            ..Problems::default()
+        };
+        assert_eq!(
+            p.refuse().unwrap_err().to_string(),
+            "cannot render: 3 runs missing: cartpole run 4, run 7; acrobot run 12 (run them \
+             with --runs A..B)"
+        );
+        assert!(Problems::default().refuse().is_ok());
+    }
+
+    #[test]
+    fn shell_words_are_quoted_only_when_needed() {
+        assert_eq!(shell_word("shared/dir-1"), "shared/dir-1");
+        assert_eq!(shell_word("my dir"), "'my dir'");
+        assert_eq!(shell_word("it's"), r"'it'\''s'");
+        assert_eq!(shell_word(""), "''");
+    }
 }
