@@ -108,18 +108,24 @@ pub struct DeriveArgs {
     pub refine_evaluations: usize,
     /// The most environment steps the refinement takes in all (its budget: the candidates
     /// are capped at this over the imitated policy's steps on the refinement episodes).
-    #[arg(long, default_value_t = 100_000_000)]
+    #[arg(long, default_value_t = 1_000_000_000)]
     pub refine_steps: u64,
-    /// The refinement's initial step size, relative to each coefficient's magnitude.
+    /// The refinement's initial step size, in score units: the search runs in coordinates
+    /// where a unit step moves a head's score by one standard deviation over the data (the
+    /// imitation targets are 0/1).
     #[arg(long, default_value_t = 0.1)]
     pub refine_sigma: f64,
     /// Episodes each candidate is scored on (seeds 4 000 000 onwards).
-    #[arg(long, default_value_t = 300)]
+    #[arg(long, default_value_t = 500)]
     pub refine_episodes: usize,
     /// Stop the refinement after this many seconds of wall time as well. The evaluation
     /// budget is deterministic; a time limit makes the result depend on the machine.
     #[arg(long)]
     pub refine_seconds: Option<f64>,
+    /// The largest total feature size (summed over the actions) the shipped level may have:
+    /// the level choice considers only the simplification levels within it. Default: no limit.
+    #[arg(long)]
+    pub max_size: Option<u64>,
     /// Output directory (default `generated/<env>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -306,6 +312,9 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
         Some(t) => Some(ev.rollout(&**t, ev.seeds().evaluation)?.mean_return()),
         None => None,
     };
+    if let Some(h) = &mut derived.held_out {
+        h.tree = Some(tree_held_out(&ev, &samples, &meta)?);
+    }
     let ctx = report_context(command_line, &ev, &b, samples.n_rows(), teacher_reward);
     // The report shows the policy as shipped, its reward in the provenance.
     let chosen = derived.chosen;
@@ -328,6 +337,16 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     Ok(())
 }
 
+/// The decision tree baseline fitted on the run's behaviour data (before any DAgger round),
+/// on the held-out episodes: what the report compares the policy with on small data.
+fn tree_held_out(ev: &Evaluator, data: &Samples<'_>, meta: &PolicyMeta) -> Result<f64> {
+    let tree = efs_core::baselines::fit(efs_core::baselines::Method::Tree, data, meta)?;
+    Ok(ev
+        .rollout(&|o: &[f64]| tree.act(o), ev.seeds().held_out)
+        .context("the decision tree on the held-out episodes")?
+        .mean_return())
+}
+
 /// The pipeline's settings from the flags: the paper's protocol with the flags' sizes,
 /// restarts, DAgger rounds and operators.
 fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
@@ -344,6 +363,7 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
     };
     cfg.held_out = true;
     cfg.level_choice = LevelChoice::Validation;
+    cfg.max_total_size = a.max_size;
     cfg.refine = (a.refine == "cmaes").then(|| RefineParams {
         evaluations: a.refine_evaluations,
         max_steps: a.refine_steps,
@@ -522,6 +542,7 @@ fn summary_json(
             "first_seed": h.episodes.first,
             "policy": h.policy,
             "teacher": h.teacher,
+            "decision_tree": h.tree,
         })),
         "teacher_reward": teacher_reward,
         "dagger_rounds": derived.rounds.len().saturating_sub(1),
@@ -573,6 +594,30 @@ fn print_summary(
             .map(|t| format!(" (teacher {t:.3})"))
             .unwrap_or_default();
         println!("  return      {r:.3} over {} episodes{t}", a.episodes);
+    }
+    if let Some(r) = &derived.refinement {
+        let verdict = if r.kept { "shipped" } else { "not kept" };
+        println!(
+            "  refinement  {verdict}: check episodes {:.3} -> {:.3} ({} candidates, {:.1} s)",
+            r.check.0,
+            r.check.1,
+            r.evaluations,
+            r.elapsed.as_secs_f64()
+        );
+    }
+    if let Some(h) = &derived.held_out {
+        let t = h
+            .teacher
+            .map(|t| format!(", teacher {t:.3}"))
+            .unwrap_or_default();
+        let tree = h
+            .tree
+            .map(|t| format!(", decision tree {t:.3}"))
+            .unwrap_or_default();
+        println!(
+            "  held-out    {:.3}{t}{tree} over {} fresh episodes ({})",
+            h.policy, h.episodes.count, h.episodes
+        );
     }
     if let Some(b) = &derived.binary32 {
         println!(

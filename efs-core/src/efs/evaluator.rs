@@ -114,7 +114,7 @@ pub struct SeedPlan {
 impl SeedPlan {
     /// The protocol's ranges for `episodes` evaluation episodes: the operator search on a
     /// fifth as many, 100 validation episodes, 100 per DAgger round, 1000 held-out, 100
-    /// behaviour episodes, 300 for the refinement and 300 to check it.
+    /// behaviour episodes, 500 for the refinement and 300 to check it.
     pub fn protocol(episodes: usize) -> SeedPlan {
         SeedPlan {
             evaluation: Episodes::new(EVALUATION_SEED, episodes),
@@ -123,7 +123,7 @@ impl SeedPlan {
             validation: Episodes::new(VALIDATION_SEED, 100),
             dagger: Episodes::new(DAGGER_SEED, 100),
             held_out: Episodes::new(HELD_OUT_SEED, 1000),
-            refine: Episodes::new(REFINE_SEED, 300),
+            refine: Episodes::new(REFINE_SEED, 500),
             refine_check: Episodes::new(REFINE_CHECK_SEED, 300),
         }
     }

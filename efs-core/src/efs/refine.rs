@@ -37,7 +37,7 @@ impl Default for RefineParams {
     fn default() -> Self {
         RefineParams {
             evaluations: 3000,
-            max_steps: 100_000_000,
+            max_steps: 1_000_000_000,
             sigma0: 0.1,
             time_limit: None,
         }
