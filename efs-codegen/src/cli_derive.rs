@@ -96,11 +96,12 @@ pub struct DeriveArgs {
     /// Episodes the learner runs per DAgger round (seeds 2 000 000 onwards).
     #[arg(long, default_value_t = 100)]
     pub dagger_episodes: usize,
-    /// Reward refinement after imitation: `cmaes` searches the shipped level's intercepts
-    /// and coefficients with CMA-ES on mean return over the refinement episodes (seeds
-    /// 4 000 000 onwards), keeping the features, and ships the result only if it beats the
-    /// imitated heads on 300 fresh check episodes (seeds 5 000 000 onwards); `none` ships
-    /// the imitated heads.
+    /// Reward refinement after imitation: `cmaes` searches the intercepts and coefficients
+    /// of the chosen level and of the largest level within `--max-size` with CMA-ES on mean
+    /// return over the refinement episodes (seeds 4 000 000 onwards), keeping the features;
+    /// the refined level best on 300 fresh check episodes (seeds 5 000 000 onwards) ships
+    /// only if it beats the chosen level's imitated heads there; `none` ships the imitated
+    /// heads.
     #[arg(long, default_value = "cmaes", value_parser = ["cmaes", "none"])]
     pub refine: String,
     /// The most candidate policies the refinement evaluates.

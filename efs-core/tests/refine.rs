@@ -49,7 +49,20 @@ fn refinement_keeps_the_structure_and_ships_only_what_the_check_prefers() {
     let cfg = config();
     let d = run(&cfg, 2);
     let r = d.refinement.as_ref().expect("refined");
-    let imitated = &d.levels[d.chosen].fitted.policy;
+    // The chosen level is refined first, then the largest level (if larger); the refined
+    // one best on the check episodes is the result.
+    let first = r.tried[0];
+    let largest = d.levels.iter().map(|l| l.fitted.total_size).max().unwrap();
+    let sizes: Vec<u64> = r.tried.iter().map(|t| t.total_size).collect();
+    if first.total_size < largest {
+        assert_eq!(sizes, [first.total_size, largest], "{:?}", r.tried);
+    } else {
+        assert_eq!(sizes, [largest]);
+    }
+    let winner = r.tried.iter().find(|t| t.k == r.level).expect("tried");
+    assert_eq!(winner.check, r.check);
+    assert!(r.tried.iter().all(|t| t.check.1 <= r.check.1));
+    let imitated = &d.levels[r.level].fitted.policy;
     // Same DAG, same features per head; only intercepts and coefficients moved.
     let (a, b) = (imitated.policy(), r.policy.policy());
     assert_eq!(a.nodes, b.nodes);
@@ -57,7 +70,9 @@ fn refinement_keeps_the_structure_and_ships_only_what_the_check_prefers() {
         assert_eq!(ha.features, hb.features);
     }
     assert!(r.evaluations <= 300 && r.generations > 0, "{r:?}");
-    assert_eq!(r.kept, r.check.1 > r.check.0);
+    // Kept iff it beats the chosen level's imitated heads; then its level ships.
+    assert_eq!(r.kept, r.check.1 > first.check.0);
+    assert_eq!(d.chosen, if r.kept { r.level } else { first.k });
     // The numbers are what they say: re-measured here.
     let ev = cfg.evaluator().unwrap().unwrap();
     assert_eq!(
@@ -81,7 +96,11 @@ fn refinement_keeps_the_structure_and_ships_only_what_the_check_prefers() {
     let best = r.history.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     assert!(best > r.train.0, "{best} vs {:?}", r.train);
     // What ships, and what the held-out episodes measured.
-    let shipped = if r.kept { &r.policy } else { imitated };
+    let shipped = if r.kept {
+        &r.policy
+    } else {
+        &d.levels[first.k].fitted.policy
+    };
     assert_eq!(d.policy().digest(), shipped.digest());
     let h = d.held_out.expect("measured");
     assert_eq!(

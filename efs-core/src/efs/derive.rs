@@ -465,16 +465,21 @@ pub fn derive_with_teacher(
         &mut timings,
     )?;
     let refinement = match (&ev, &cfg.refine, levels.get(chosen)) {
-        (Some(ev), Some(params), Some(level)) => Some(refine_level(
+        (Some(ev), Some(params), Some(_)) => Some(refine_levels(
             cfg,
             ev,
             params,
-            &level.fitted.policy,
+            (&levels, chosen),
             &shipped_data,
             progress,
             &mut timings,
         )?),
         _ => None,
+    };
+    // A refined larger level that won the check ships with its structure.
+    let chosen = match &refinement {
+        Some(r) if r.kept => r.level,
+        _ => chosen,
     };
     let shipped = match &refinement {
         Some(r) if r.kept => Some(&r.policy),
@@ -828,26 +833,63 @@ fn shipped_binary32(
     Ok(b)
 }
 
-/// The reward refinement of the chosen level's policy, then the refined policy's return
-/// on the evaluation episodes (measured after the choice, which used only the refinement
-/// and validation episodes).
-fn refine_level(
+/// The reward refinement: the chosen level's heads, and the largest level's within the size
+/// limit (more features give the search more room; imitation alone may score it worse), each
+/// with its share of the budget. The refined level best on the check episodes is the
+/// result, kept if it beats the chosen level's imitated heads there; then its return on the
+/// evaluation episodes (measured after the choice, which used only the refinement and
+/// check episodes).
+fn refine_levels(
     cfg: &DeriveConfig,
     ev: &Evaluator,
     params: &RefineParams,
-    policy: &ValidPolicy,
+    (levels, chosen): (&[Level], usize),
     data: &Samples<'_>,
     progress: &(dyn Fn(Event) + Sync),
     timings: &mut Timings,
 ) -> Result<Refinement, EfsError> {
     let t = Instant::now();
     let seed = crate::seeds::splitmix(cfg.seed ^ 0x7265_6669_6e65); // "refine"
+    let largest = levels
+        .iter()
+        .filter(|l| cfg.max_total_size.is_none_or(|m| l.fitted.total_size <= m))
+        .max_by_key(|l| (l.fitted.total_size, std::cmp::Reverse(l.k)))
+        .map_or(chosen, |l| l.k);
+    let mut ks = vec![chosen];
+    if largest != chosen && levels[largest].fitted.total_size > levels[chosen].fitted.total_size {
+        ks.push(largest);
+    }
+    let share = RefineParams {
+        evaluations: params.evaluations / ks.len(),
+        max_steps: params.max_steps / ks.len() as u64,
+        time_limit: params.time_limit.map(|d| d / ks.len() as u32),
+        ..params.clone()
+    };
     let start = |generations| progress(Event::Start("refinement", generations));
-    let basis = refine::Whitening::new(policy, data);
     let tick = || progress(Event::Tick);
-    let mut r = refine::refine(ev, policy, &basis, params, seed, &start, &tick)?;
+    let mut best: Option<Refinement> = None;
+    let mut tried = Vec::new();
+    for &k in &ks {
+        let policy = &levels[k].fitted.policy;
+        let basis = refine::Whitening::new(policy, data);
+        let mut r = refine::refine(ev, policy, &basis, &share, seed, &start, &tick)?;
+        progress(Event::Finish);
+        r.level = k;
+        tried.push(refine::TriedLevel {
+            k,
+            total_size: levels[k].fitted.total_size,
+            check: r.check,
+        });
+        if best.as_ref().is_none_or(|b| r.check.1 > b.check.1) {
+            best = Some(r);
+        }
+    }
+    let mut r = best.ok_or_else(|| EfsError::Param("no level to refine".into()))?;
+    // The bar to beat is the chosen level's imitated heads (tried first).
+    r.kept = r.check.1 > tried[0].check.0;
+    r.tried = tried;
+    r.elapsed = t.elapsed();
     r.reward = Some(ev.mean_return(&r.policy, ev.seeds().evaluation)?);
-    progress(Event::Finish);
     timings.push(("refinement", t.elapsed()));
     Ok(r)
 }

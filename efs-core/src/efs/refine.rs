@@ -68,6 +68,22 @@ pub struct Refinement {
     /// The refined policy's mean return on the evaluation episodes, filled in by the
     /// pipeline once the choice is made (`derive` reports it; it chose nothing).
     pub reward: Option<f64>,
+    /// The simplification level refined (its k), filled in by the pipeline.
+    pub level: usize,
+    /// Every level the pipeline refined, in order (the chosen level first), with its
+    /// mean return on the check episodes before and after: the best refined one is this.
+    pub tried: Vec<TriedLevel>,
+}
+
+/// One simplification level the pipeline refined.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TriedLevel {
+    /// Its k.
+    pub k: usize,
+    /// Its total feature size.
+    pub total_size: u64,
+    /// Mean return on the refinement check episodes, imitated and refined.
+    pub check: (f64, f64),
 }
 
 /// The heads' parameters in order: per head, its intercept then its coefficients.
@@ -351,5 +367,7 @@ pub fn refine(
         history: result.history.iter().map(|v| -v).collect(),
         elapsed: started.elapsed(),
         reward: None,
+        level: 0,
+        tried: Vec::new(),
     })
 }

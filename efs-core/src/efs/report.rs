@@ -69,19 +69,40 @@ fn render_refinement(s: &mut String, r: &Refinement, imitated: &Level) {
 "
     );
     let verdict = if r.kept {
-        "it beat the imitated heads on the refinement check episodes, so the refined heads ship"
+        "it beat the chosen level's imitated heads on the refinement check episodes, so its \
+         refined heads ship"
     } else {
-        "it did not beat the imitated heads on the refinement check episodes, so those ship"
+        "it did not beat the chosen level's imitated heads on the refinement check episodes, so \
+         those ship"
     };
     let _ = writeln!(
         s,
-        "The shipped level's intercepts and coefficients, searched by CMA-ES on mean return \
-         ({} candidate policies in {} generations, stopped by {:?}, {:.1} s) on the \
-         refinement episodes, with the features unchanged: {verdict}.\n",
+        "The intercepts and coefficients of the level the validation episodes chose, and of \
+         the largest level within the size limit, searched by CMA-ES on mean return over the \
+         refinement episodes (the budget shared between them, the features unchanged); the \
+         refined level best on the refinement check episodes is level {} ({} candidate \
+         policies in {} generations, stopped by {:?}; {:.1} s in all): {verdict}.\n",
+        r.level,
         r.evaluations,
         r.generations,
         r.stop,
         r.elapsed.as_secs_f64()
+    );
+    let _ = writeln!(
+        s,
+        "| level | total feature size | check: imitated | check: refined |\n|---|---|---|---|"
+    );
+    for t in &r.tried {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.3} | {:.3} |",
+            t.k, t.total_size, t.check.0, t.check.1
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nThe bar is the chosen level's imitated heads (the first row). Level {}:\n",
+        r.level
     );
     let _ = writeln!(s, "| mean return | imitated | refined |\n|---|---|---|");
     let _ = writeln!(
@@ -175,7 +196,7 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
     }
     render_policy(&mut s, d);
     if let Some(r) = &d.refinement {
-        render_refinement(&mut s, r, &d.levels[d.chosen]);
+        render_refinement(&mut s, r, &d.levels[r.level]);
     }
     if let Some(b) = &d.binary32 {
         render_binary32(&mut s, b, d.reward());
@@ -277,6 +298,15 @@ fn render_simplification(s: &mut String, d: &Derived) {
              episodes)."
         }
     };
+    let moved = match &d.refinement {
+        Some(r) if r.kept && r.tried.first().is_some_and(|t| t.k != r.level) => format!(
+            " The validation episodes chose level {}; the refinement then shipped level {} \
+             instead, whose refined heads did better on the refinement check episodes (see \
+             Refinement).",
+            r.tried[0].k, r.level
+        ),
+        _ => String::new(),
+    };
     let limit = d
         .max_total_size
         .map(|m| {
@@ -286,7 +316,7 @@ fn render_simplification(s: &mut String, d: &Derived) {
     let _ = writeln!(
         s,
         "Each action's evolved features ranked by the p-value of their F statistic; level k refits \
-         least squares on the observation variables plus the top k. {rule}{limit}\n"
+         least squares on the observation variables plus the top k. {rule}{moved}{limit}\n"
     );
     match &d.level_validation {
         Some(_) => {
