@@ -486,3 +486,75 @@ fn bad_operator_lists_are_refused_before_anything_is_written() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Small logged data, one action almost never taken: 50 episodes of the shipped Acrobot
+/// teacher (about 4000 rows, "no torque" in under 2 % of them). Derived from that log with
+/// the environment given, the refined policy does at least as well on the 1000 held-out
+/// episodes as the paper's decision tree fitted on the same rows, and REPORT.md says so.
+#[test]
+fn from_fifty_logged_episodes_the_refined_policy_beats_the_decision_tree() {
+    let dir = temp("small-data");
+    let log = dir.join("acrobot-50.csv");
+    let teacher = common::root().join("generated/teachers/acrobot");
+    ok(&run(&[
+        "collect",
+        "--env",
+        "acrobot",
+        "--teacher",
+        teacher.to_str().unwrap(),
+        "--episodes",
+        "50",
+        "-o",
+        log.to_str().unwrap(),
+    ]));
+    let text = std::fs::read_to_string(&log).unwrap();
+    let actions: Vec<&str> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.rsplit(',').next().unwrap())
+        .collect();
+    let rare = actions.iter().filter(|a| **a == "1").count();
+    assert!(
+        (2000..6000).contains(&actions.len()) && rare * 50 < actions.len(),
+        "{} rows, {rare} of action 1",
+        actions.len()
+    );
+    // Small settings for the test; the defaults do better (see the issue-15 note).
+    let out = dir.join("out");
+    let o = run(&[
+        "derive",
+        "--env",
+        "acrobot",
+        "--data",
+        log.to_str().unwrap(),
+        "--no-opsearch",
+        "--restarts",
+        "2",
+        "--generations",
+        "10",
+        "--refine-evaluations",
+        "1000",
+        "--refine-episodes",
+        "100",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&ok(&o)).unwrap();
+    let h = &v["held_out"];
+    let (policy, tree) = (
+        h["policy"].as_f64().unwrap(),
+        h["decision_tree"].as_f64().unwrap(),
+    );
+    assert_eq!(h["episodes"], 1000);
+    assert_eq!(v["refined"], true, "{v}");
+    assert!(policy >= tree, "policy {policy} vs decision tree {tree}");
+    // Far better than a policy that never swings up (-500), so the comparison means something.
+    assert!(tree > -150.0 && policy > -100.0, "{policy} {tree}");
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    assert!(
+        report.contains(&format!("| decision tree on the same data | {tree:.3} | |")),
+        "{report}"
+    );
+    assert!(report.contains(&format!("| policy − decision tree | {:+.3} | |", policy - tree)));
+}
