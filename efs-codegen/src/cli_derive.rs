@@ -77,9 +77,9 @@ pub struct DeriveArgs {
     #[arg(long, default_value_t = 4)]
     pub ga_generations: usize,
     /// Independent final evolutions; the restart whose best level scores highest on
-    /// validation episodes (seeds from 1 000 000) ships, and its level is then chosen on the
-    /// evaluation episodes. 1 (with `--dagger 0`) is the paper's protocol, `reproduce`'s EFS
-    /// row; the default closes most of the gap to the teacher for a few seconds more (see
+    /// validation episodes (seeds from 1 000 000) ships. 1 (with `--dagger 0 --refine none
+    /// --level-choice evaluation`) is the paper's protocol, `reproduce`'s EFS row; the
+    /// default closes most of the gap to the teacher for a few seconds more (see
     /// ARCHITECTURE.md).
     #[arg(long, default_value_t = DEFAULT_RESTARTS)]
     pub restarts: usize,
@@ -123,6 +123,11 @@ pub struct DeriveArgs {
     /// budget is deterministic; a time limit makes the result depend on the machine.
     #[arg(long)]
     pub refine_seconds: Option<f64>,
+    /// Which episodes choose the simplification level: `validation` (seeds from 1 000 000,
+    /// so the reported return chose nothing) or `evaluation`, the paper's rule (the level
+    /// best on the very episodes that report it, an optimistic number).
+    #[arg(long, default_value = "validation", value_parser = ["validation", "evaluation"])]
+    pub level_choice: String,
     /// The largest total feature size (summed over the actions) the shipped level may have:
     /// the level choice considers only the simplification levels within it. Default: no limit.
     #[arg(long)]
@@ -363,7 +368,11 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         ..SeedPlan::protocol(a.episodes)
     };
     cfg.held_out = true;
-    cfg.level_choice = LevelChoice::Validation;
+    cfg.level_choice = if a.level_choice == "evaluation" {
+        LevelChoice::Evaluation
+    } else {
+        LevelChoice::Validation
+    };
     cfg.max_total_size = a.max_size;
     cfg.refine = (a.refine == "cmaes").then(|| RefineParams {
         evaluations: a.refine_evaluations,

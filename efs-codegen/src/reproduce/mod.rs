@@ -18,8 +18,8 @@
 //! Run `r` of an environment records the teacher on its own episodes (seeds 10 000 +
 //! r·data_episodes onwards), derives with seed `seed + r`, and evaluates every method on the
 //! same episodes (seeds r·episodes onwards): run 0's EFS is
-//! `efs-codegen derive --env E --restarts 1 --dagger 0 --refine none` with the paper's level
-//! choice. Every random choice flows from those seeds, so the results (not the timings) do
+//! `efs-codegen derive --env E --restarts 1 --dagger 0 --refine none --level-choice
+//! evaluation`. Every random choice flows from those seeds, so the results (not the timings) do
 //! not depend on the thread count. Each finished run is saved under `runs/<env>/run-<r>.json`
 //! and reused by a later invocation with the same settings, so a long run can be resumed.
 //!

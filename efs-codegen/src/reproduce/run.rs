@@ -793,9 +793,9 @@ fn efs_config(job: &EnvJob, r: usize, s: &Settings) -> DeriveConfig {
     cfg
 }
 
-/// EFS with the operator search: `derive --restarts 1 --dagger 0 --refine none` with the
-/// paper's level choice (on the evaluation episodes; `derive` chooses on the validation
-/// episodes). The derivation comes back too: its levels, curves and operator set feed the
+/// EFS with the operator search: `derive --restarts 1 --dagger 0 --refine none
+/// --level-choice evaluation` (the paper's level choice; `derive` chooses on the validation
+/// episodes by default). The derivation comes back too: its levels, curves and operator set feed the
 /// other methods.
 fn efs(cx: &RunCtx<'_>, cfg: &DeriveConfig) -> Result<(derive::Derived, MethodRun)> {
     let t = Instant::now();
