@@ -636,3 +636,47 @@ fn parallel_shards_then_render_equal_one_invocation() {
         assert_eq!(std::fs::read(out.join(f)).unwrap(), bytes, "{f} changed");
     }
 }
+
+/// Run 0's EFS is what the report says it is: `derive` with the paper's protocol flags
+/// (and `--quick`'s sizes) ships the same policy, so its return and imitation error match.
+#[test]
+fn run_zero_efs_is_derive_with_the_papers_protocol() {
+    let p = plain();
+    let efs = p.results[0]["methods"]["efs"].clone();
+    assert_eq!(p.results[0]["run"], 0);
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("reproduce-run0-derive");
+    let _ = std::fs::remove_dir_all(&out);
+    let o = run_with(
+        &[
+            "derive",
+            "--env",
+            "cartpole",
+            "--restarts",
+            "1",
+            "--dagger",
+            "0",
+            "--refine",
+            "none",
+            "--level-choice",
+            "evaluation",
+            "--generations",
+            "10",
+            "--ga-population",
+            "4",
+            "--ga-generations",
+            "1",
+            "--episodes",
+            "10",
+            "--data-episodes",
+            "10",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "2",
+    );
+    let v: serde_json::Value = serde_json::from_str(&ok(&o)).unwrap();
+    assert_eq!(v["reward"], efs["reward"], "{v}\n{efs}");
+    assert_eq!(v["imitation_mse"], efs["imitation_mse"]);
+    assert_eq!(v["operators"], efs["operators"]);
+}
