@@ -52,9 +52,10 @@ pub struct DeriveArgs {
     /// them, and `--no-opsearch` uses exactly them. Default: all 19.
     #[arg(long, value_name = "LIST")]
     pub operators: Option<String>,
-    /// Evaluation episodes (seeds 0..N, disjoint from the data's).
-    #[arg(long, default_value_t = 100)]
-    pub episodes: usize,
+    /// Evaluation episodes, the ones the reported return is measured on (seeds 0..N,
+    /// disjoint from the data's; `--episodes` is an older spelling).
+    #[arg(long, alias = "episodes", default_value_t = 100)]
+    pub eval_episodes: usize,
     /// Episodes of teacher behaviour to record (seeds 10 000 onwards).
     #[arg(long, default_value_t = 100)]
     pub data_episodes: usize,
@@ -365,7 +366,7 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         validation: Episodes::new(VALIDATION_SEED, a.validation_episodes),
         dagger: Episodes::new(DAGGER_SEED, a.dagger_episodes),
         refine: Episodes::new(REFINE_SEED, a.refine_episodes),
-        ..SeedPlan::protocol(a.episodes)
+        ..SeedPlan::protocol(a.eval_episodes)
     };
     cfg.held_out = true;
     cfg.level_choice = if a.level_choice == "evaluation" {
@@ -413,7 +414,7 @@ fn check_args(a: &DeriveArgs, has_env: bool) -> Result<()> {
         bail!("--env none needs --data");
     }
     for (flag, v) in [
-        ("--episodes", a.episodes),
+        ("--eval-episodes", a.eval_episodes),
         ("--data-episodes", a.data_episodes),
         ("--restarts", a.restarts),
         ("--validation-episodes", a.validation_episodes),
@@ -472,7 +473,7 @@ fn shipped_policy(a: &DeriveArgs, derived: &Derived, has_env: bool) -> Result<Va
             r.evaluations, a.refine_episodes, REFINE_SEED, r.check.0, r.check.1
         ));
     }
-    policy.provenance.episodes = has_env.then_some(a.episodes as u64);
+    policy.provenance.episodes = has_env.then_some(a.eval_episodes as u64);
     policy.validate().context("the derived policy")
 }
 
@@ -603,7 +604,7 @@ fn print_summary(
         let t = teacher_reward
             .map(|t| format!(" (teacher {t:.3})"))
             .unwrap_or_default();
-        println!("  return      {r:.3} over {} episodes{t}", a.episodes);
+        println!("  return      {r:.3} over {} episodes{t}", a.eval_episodes);
     }
     if let Some(r) = &derived.refinement {
         let verdict = if r.kept { "shipped" } else { "not kept" };

@@ -256,6 +256,8 @@ fn derive_writes_a_deterministic_policy_and_report() {
             "heuristic",
             "--generations",
             "6",
+            // The older spelling of --eval-episodes, kept as an alias: the provenance
+            // below records 10 evaluation episodes.
             "--episodes",
             "10",
             "--data-episodes",

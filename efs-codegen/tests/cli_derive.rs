@@ -67,7 +67,7 @@ fn derive_from_permuted_labels_with_an_action_map() {
             "--no-opsearch",
             "--generations",
             "4",
-            "--episodes",
+            "--eval-episodes",
             "5",
             "--seed",
             "2",
@@ -147,7 +147,13 @@ fn a_policy_with_a_bad_action_map_is_refused() {
     // which is what the map is for).
     ok(&derive_from(
         &log,
-        &["--no-opsearch", "--generations", "2", "--episodes", "2"],
+        &[
+            "--no-opsearch",
+            "--generations",
+            "2",
+            "--eval-episodes",
+            "2",
+        ],
         &out,
     ));
     let path = out.join("policy.json");
@@ -182,7 +188,7 @@ fn derive_outside_the_project_warns_that_it_imitates_the_heuristic() {
         "--no-opsearch",
         "--generations",
         "2",
-        "--episodes",
+        "--eval-episodes",
         "2",
         "--data-episodes",
         "2",
@@ -227,7 +233,7 @@ fn zero_episodes_or_restarts_are_refused_before_anything_is_written() {
     let dir = temp("zero");
     let out = dir.join("policy");
     for flag in [
-        "--episodes",
+        "--eval-episodes",
         "--data-episodes",
         "--restarts",
         "--validation-episodes",
@@ -269,7 +275,7 @@ fn dagger_with_recorded_data_is_refused_and_off_by_default() {
             "--no-opsearch",
             "--generations",
             "2",
-            "--episodes",
+            "--eval-episodes",
             "2",
             "--restarts",
             "2",
@@ -295,7 +301,7 @@ fn dagger_with_recorded_data_is_refused_and_off_by_default() {
         "--no-opsearch",
         "--generations",
         "2",
-        "--episodes",
+        "--eval-episodes",
         "2",
         "--data-episodes",
         "2",
@@ -349,7 +355,7 @@ fn quick_derive(options: &[&str], out: &Path) -> Output {
         "heuristic",
         "--generations",
         "3",
-        "--episodes",
+        "--eval-episodes",
         "4",
         "--data-episodes",
         "4",
@@ -556,5 +562,8 @@ fn from_fifty_logged_episodes_the_refined_policy_beats_the_decision_tree() {
         report.contains(&format!("| decision tree on the same data | {tree:.3} | |")),
         "{report}"
     );
-    assert!(report.contains(&format!("| policy − decision tree | {:+.3} | |", policy - tree)));
+    assert!(report.contains(&format!(
+        "| policy − decision tree | {:+.3} | |",
+        policy - tree
+    )));
 }

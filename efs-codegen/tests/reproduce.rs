@@ -665,7 +665,7 @@ fn run_zero_efs_is_derive_with_the_papers_protocol() {
             "4",
             "--ga-generations",
             "1",
-            "--episodes",
+            "--eval-episodes",
             "10",
             "--data-episodes",
             "10",
