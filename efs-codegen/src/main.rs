@@ -103,6 +103,10 @@ enum Command {
         /// `f32` rounds its constants and coefficients to the nearest f32 once.
         #[arg(long, value_enum, default_value = "f64")]
         precision: PrecisionArg,
+        /// Write nothing; exit with status 1, naming the files, if what is on disk differs
+        /// from what this command would write now (for CI: generated code kept current).
+        #[arg(long)]
+        check: bool,
     },
     /// Train a teacher network (DQN or policy gradient with candle) and write it with its card.
     Teach(cli_teach::TeachArgs),
@@ -197,7 +201,8 @@ fn run(cli: Cli) -> Result<()> {
             name,
             output,
             precision,
-        } => emit(&policy, lang, name, output, precision.precision()),
+            check,
+        } => emit(&policy, lang, name, output, precision.precision(), check),
         Command::Env(cmd) => cli_env::run_env(cmd),
         Command::Teach(a) => cli_teach::run_teach(a),
         Command::Collect(a) => cli_teach::run_collect(a),
@@ -219,6 +224,7 @@ fn emit(
     name: Option<String>,
     output: Option<PathBuf>,
     precision: Precision,
+    check: bool,
 ) -> Result<()> {
     let policy = load_policy(path)?;
     let name =
@@ -227,6 +233,9 @@ fn emit(
     let langs = lang.langs();
     let single_file = matches!(lang, LangArg::Rust | LangArg::Python);
     if output.as_deref() == Some(Path::new("-")) {
+        if check {
+            bail!("--check compares files on disk: it cannot be used with `-o -`");
+        }
         if !single_file {
             bail!("`-o -` (standard output) works for one file: use --lang rust or python");
         }
@@ -238,11 +247,40 @@ fn emit(
             .context("writing the output")?;
         return Ok(());
     }
-    // Where the files go: (directory, stem), or one exact path for a single-file language.
-    let (dir, stem, exact) = match &output {
-        None => (PathBuf::from("."), name.clone(), None),
+    let (dir, stem, exact) = emit_target(output.as_deref(), &name, single_file)?;
+    let mut planned = Vec::new();
+    for lang in langs {
+        for f in efs_codegen::generate_with(&policy, lang, &name, &stem, precision)? {
+            let target = exact
+                .clone()
+                .unwrap_or_else(|| dir.join(f.file_name(&stem)));
+            planned.push((target, f.contents));
+        }
+    }
+    if check {
+        return check_emitted(&planned);
+    }
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("{}: cannot create the directory", dir.display()))?;
+    for (target, contents) in planned {
+        efs_core::json::write_atomic(&target, contents.as_bytes())
+            .with_context(|| format!("{}: cannot write", target.display()))?;
+        eprintln!("wrote {}", target.display());
+    }
+    Ok(())
+}
+
+/// Where `emit -o OUTPUT` writes: (directory, stem), and one exact path for a single-file
+/// language given a file name.
+fn emit_target(
+    output: Option<&Path>,
+    name: &str,
+    single_file: bool,
+) -> Result<(PathBuf, String, Option<PathBuf>)> {
+    let (dir, stem, exact) = match output {
+        None => (PathBuf::from("."), name.to_owned(), None),
         Some(o) if o.is_dir() || o.as_os_str().to_string_lossy().ends_with('/') => {
-            (o.clone(), name.clone(), None)
+            (o.to_path_buf(), name.to_owned(), None)
         }
         Some(o) => {
             let dir = o
@@ -251,14 +289,14 @@ fn emit(
             let known = ["rs", "c", "h", "py"];
             let stem_path = match o.extension().and_then(|e| e.to_str()) {
                 Some(e) if known.contains(&e) => o.with_extension(""),
-                _ => o.clone(),
+                _ => o.to_path_buf(),
             };
             let stem = stem_path
                 .file_name()
                 .and_then(|s| s.to_str())
                 .with_context(|| format!("{}: not a usable file name", o.display()))?
                 .to_owned();
-            (dir, stem, single_file.then(|| o.clone()))
+            (dir, stem, single_file.then(|| o.to_path_buf()))
         }
     };
     let dir = if dir.as_os_str().is_empty() {
@@ -266,19 +304,54 @@ fn emit(
     } else {
         dir
     };
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    for lang in langs {
-        let files = efs_codegen::generate_with(&policy, lang, &name, &stem, precision)?;
-        for f in files {
-            let target = exact
-                .clone()
-                .unwrap_or_else(|| dir.join(f.file_name(&stem)));
-            efs_core::json::write_atomic(&target, f.contents.as_bytes())
-                .with_context(|| format!("writing {}", target.display()))?;
-            eprintln!("wrote {}", target.display());
+    Ok((dir, stem, exact))
+}
+
+/// `emit --check`: every planned file must be on disk with exactly these bytes. Writes
+/// nothing; the error names each file that is missing or differs.
+fn check_emitted(planned: &[(PathBuf, String)]) -> Result<()> {
+    // (file, whether it is missing rather than different)
+    let mut stale: Vec<(&Path, bool)> = Vec::new();
+    for (target, contents) in planned {
+        match std::fs::read(target) {
+            Ok(bytes) if bytes == contents.as_bytes() => {}
+            Ok(_) => stale.push((target, false)),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => stale.push((target, true)),
+            Err(e) => bail!("{}: cannot read: {e}", target.display()),
         }
     }
-    Ok(())
+    match stale.as_slice() {
+        [] => {
+            let n = planned.len();
+            eprintln!("up to date: {n} file{}", if n == 1 { "" } else { "s" });
+            Ok(())
+        }
+        [(file, true)] => bail!(
+            "{}: does not exist (emit would write it: run the command without --check)",
+            file.display()
+        ),
+        [(file, false)] => bail!(
+            "{}: differs from what emit would write now (run the command without --check to \
+             rewrite it)",
+            file.display()
+        ),
+        _ => {
+            let named: Vec<String> = stale
+                .iter()
+                .map(|(file, missing)| {
+                    let what = if *missing { "is missing" } else { "differs" };
+                    format!("{} {what}", file.display())
+                })
+                .collect();
+            bail!(
+                "{} of {} files are not what emit would write now: {} (run the command \
+                 without --check to rewrite them)",
+                stale.len(),
+                planned.len(),
+                named.join(", ")
+            )
+        }
+    }
 }
 
 /// Formats a coefficient for display with 4 significant digits.

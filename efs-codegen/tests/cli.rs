@@ -360,6 +360,99 @@ fn emit_all_writes_the_four_files_of_the_library() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The environments with a shipped policy: `generated/<env>/policy.json`, whatever is there.
+fn shipped_envs() -> Vec<String> {
+    let mut envs: Vec<String> = std::fs::read_dir(root().join("generated"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.join("policy.json").is_file())
+        .map(|p| p.file_name().unwrap().to_str().unwrap().to_owned())
+        .collect();
+    envs.sort();
+    envs
+}
+
+/// `emit --check` with the arguments ARCHITECTURE.md and README give for regenerating a
+/// shipped controller: `--lang all [--precision f32] --policy DIR/policy.json -o DIR/STEM`.
+fn emit_check(dir: &Path, stem: &str, f32: bool) -> Output {
+    let policy = dir.join("policy.json");
+    let out = dir.join(stem);
+    let mut args = vec!["emit", "--lang", "all"];
+    if f32 {
+        args.extend(["--precision", "f32"]);
+    }
+    args.extend(["--policy", policy.to_str().unwrap()]);
+    args.extend(["-o", out.to_str().unwrap(), "--check"]);
+    run(&args)
+}
+
+#[test]
+fn emit_check_passes_on_the_shipped_controllers_and_names_edited_files() {
+    let envs = shipped_envs();
+    assert!(!envs.is_empty(), "no generated/<env>/policy.json");
+    for env in &envs {
+        let dir = Path::new("generated").join(env);
+        for (stem, f32) in [("policy", false), ("policy_f32", true)] {
+            let o = emit_check(&dir, stem, f32);
+            assert!(
+                o.status.success(),
+                "generated/{env}/{stem}.* are not what emit writes now (regenerate them with \
+                 the commands in ARCHITECTURE.md):\n{}",
+                stderr(&o)
+            );
+            assert_eq!(stderr(&o), "up to date: 4 files\n");
+            assert!(stdout(&o).is_empty());
+        }
+    }
+    // A copy of one environment's controllers, edited by hand.
+    let copy = scratch("check");
+    let shipped = root().join("generated").join(&envs[0]);
+    for file in [
+        "policy.json",
+        "policy.rs",
+        "policy.h",
+        "policy.c",
+        "policy.py",
+    ] {
+        std::fs::copy(shipped.join(file), copy.join(file)).unwrap();
+    }
+    assert!(emit_check(&copy, "policy", false).status.success());
+    let c = copy.join("policy.c");
+    let edited = format!("{}/* a hand edit */\n", read(&c));
+    std::fs::write(&c, &edited).unwrap();
+    let o = emit_check(&copy, "policy", false);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert_eq!(
+        stderr(&o),
+        format!(
+            "error: {}: differs from what emit would write now (run the command without \
+             --check to rewrite it)\n",
+            c.display()
+        )
+    );
+    assert_eq!(read(&c), edited, "--check rewrote the file");
+    let py = copy.join("policy.py");
+    std::fs::remove_file(&py).unwrap();
+    let e = stderr(&emit_check(&copy, "policy", false));
+    assert!(
+        e.contains(&format!(
+            "2 of 4 files are not what emit would write now: {} differs, {} is missing",
+            c.display(),
+            py.display()
+        )),
+        "{e}"
+    );
+    assert!(!py.exists(), "--check wrote a file");
+    // The f32 controllers were never copied: all four are missing.
+    let e = stderr(&emit_check(&copy, "policy_f32", true));
+    assert!(
+        e.contains("4 of 4 files are not what emit would write now"),
+        "{e}"
+    );
+    assert!(!copy.join("policy_f32.c").exists());
+    std::fs::remove_dir_all(&copy).unwrap();
+}
+
 #[test]
 fn emit_c_to_a_file_and_a_directory() {
     let dir = scratch("c");
