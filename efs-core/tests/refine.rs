@@ -179,3 +179,45 @@ fn parameters_round_trip_and_the_search_coordinates_are_whitened() {
     let m: f64 = shifted.iter().zip(&s0).map(|(a, b)| a - b).sum::<f64>() / s0.len() as f64;
     assert!((m - 0.5).abs() < 1e-6, "{m}");
 }
+
+/// A policy at the environment's best possible return on every refinement episode (the
+/// shipped CartPole policy: 1001 steps each) is not searched: nothing could beat it.
+#[test]
+fn a_policy_at_the_best_possible_return_is_not_searched() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/cartpole/policy.json");
+    let policy = efs_core::policy::load_policy(&path).expect("the shipped policy");
+    let seeds = SeedPlan {
+        refine: Episodes::new(4_000_000, 5),
+        refine_check: Episodes::new(5_000_000, 5),
+        ..SeedPlan::protocol(10)
+    };
+    let ev = efs_core::efs::evaluator::Evaluator::new(
+        "cartpole",
+        &efs_core::efs::derive::protocol_env_options("cartpole"),
+        seeds,
+    )
+    .unwrap();
+    assert_eq!(ev.make().max_return(), Some(1001.0));
+    let rec = Recording {
+        columns: vec![vec![0.01, -0.02, 0.03]; 4],
+        actions: vec![0, 1, 0],
+        episodes: vec![0, 0, 0],
+        n_actions: 2,
+    };
+    let basis = refine::Whitening::new(&policy, &rec.samples());
+    let r = refine::refine(
+        &ev,
+        &policy,
+        &basis,
+        &RefineParams::default(),
+        1,
+        &|_| {},
+        &|| {},
+    )
+    .unwrap();
+    assert_eq!((r.train, r.check), ((1001.0, 1001.0), (1001.0, 1001.0)));
+    assert_eq!((r.evaluations, r.generations, r.kept), (0, 0, false));
+    assert_eq!(r.stop, efs_core::efs::cmaes::Stop::Target);
+    assert_eq!(r.policy.digest(), policy.digest());
+}

@@ -318,6 +318,26 @@ pub fn refine(
         .rollout(&|o: &[f64]| policy.act(o), train)
         .map_err(|e| EfsError::Data(format!("refinement failed: {e}")))?;
     let train_before = before.mean_return();
+    let best_possible = ev.make().max_return();
+    if best_possible.is_some_and(|m| train_before >= m) {
+        // Every refinement episode already scores the environment's best return: nothing
+        // to search for (CartPole's 1001 steps would cost 10⁹ steps for nothing).
+        let check_before = ev.mean_return(policy, check)?;
+        return Ok(Refinement {
+            kept: false,
+            policy: policy.clone(),
+            train: (train_before, train_before),
+            check: (check_before, check_before),
+            evaluations: 0,
+            generations: 0,
+            stop: Stop::Target,
+            history: Vec::new(),
+            elapsed: started.elapsed(),
+            reward: None,
+            level: 0,
+            tried: Vec::new(),
+        });
+    }
     let per_candidate = (before.total_steps() as u64).max(1);
     let evaluations = params
         .evaluations
@@ -334,6 +354,8 @@ pub fn refine(
     let cma = CmaesParams {
         sigma0: params.sigma0,
         max_evaluations: evaluations,
+        // A candidate at the best possible return ends the search.
+        target: best_possible.map_or(f64::NEG_INFINITY, |m| -m),
         seed,
         ..CmaesParams::default()
     };

@@ -194,6 +194,11 @@ impl Env for CartPole {
         self.episode.max_steps
     }
 
+    /// A reward of 1 for every step, the terminating one included.
+    fn max_return(&self) -> Option<f64> {
+        Some(self.episode.max_steps as f64)
+    }
+
     fn state_names(&self) -> &'static [&'static str] {
         Self::STATE_NAMES
     }

@@ -82,6 +82,12 @@ pub trait Env: Send {
     }
     /// The step limit after which an episode is truncated.
     fn max_steps(&self) -> usize;
+    /// The highest return an episode can have, when it is known and reachable (CartPole:
+    /// one per step up to the step limit). A policy that scores it on every episode cannot
+    /// be improved, so the reward refinement skips its search.
+    fn max_return(&self) -> Option<f64> {
+        None
+    }
     /// Names of the internal state components accepted by [`Env::set_state`].
     fn state_names(&self) -> &'static [&'static str];
     /// Starts an episode. `Some(seed)` reseeds the environment's generator exactly as
