@@ -11,12 +11,13 @@ use super::opsearch::{self, GaParams, OpSearch};
 use super::refine::{self, RefineParams, Refinement};
 use super::simplify::{self, Level, Ranked};
 use super::{
-    EfsError, EfsParams, Evolution, Fitted, PolicyMeta, Recording, Samples, ValidEfsParams,
-    evolve_all, fit_policy,
+    EfsError, EfsParams, Evolution, PolicyMeta, Recording, Samples, ValidEfsParams, evolve_all,
+    fit_policy,
 };
 use crate::env::{self, EnvOptions};
 use crate::ops::Op;
 use crate::policy::ValidPolicy;
+use crate::rewrite::RewriteStats;
 
 /// Everything `derive` needs besides the data.
 #[derive(Debug, Clone)]
@@ -73,6 +74,13 @@ pub struct DeriveConfig {
     /// The largest total feature size (summed over the heads) a shipped level may have:
     /// the level choice considers only levels within it (`None`: any, the paper's).
     pub max_total_size: Option<u64>,
+    /// Rewrite every simplification level's fitted policy with [`crate::rewrite`]'s exact
+    /// rules (`min(x, x) → x`, constant folding, ...) before it is evaluated, chosen,
+    /// refined or shipped: every score is bit-identical, so no return and no choice by
+    /// return changes, but sizes are those of the simpler formulas (and so is what depends
+    /// on them: [`DeriveConfig::max_total_size`]'s choice, the largest level the refinement
+    /// refines). On in [`DeriveConfig::paper`] (the returns are the same either way).
+    pub rewrite: bool,
 }
 
 impl DeriveConfig {
@@ -96,6 +104,7 @@ impl DeriveConfig {
             level_choice: LevelChoice::Evaluation,
             held_out: false,
             max_total_size: None,
+            rewrite: true,
         }
     }
 }
@@ -227,6 +236,9 @@ pub struct Derived {
     pub max_total_size: Option<u64>,
     /// The reward refinement of the chosen level, when it ran.
     pub refinement: Option<Refinement>,
+    /// What [`DeriveConfig::rewrite`] did to each level of `levels` (empty when it was off).
+    /// The refinement refines the rewritten levels, so its policy has its level's DAG.
+    pub rewrites: Vec<RewriteStats>,
     /// The shipped policy's (and the teacher's) mean return on the held-out episodes,
     /// which chose nothing.
     pub held_out: Option<HeldOut>,
@@ -357,6 +369,11 @@ impl Derived {
         }
     }
 
+    /// What the exact rewrites did to the shipped policy (`None` when they were off).
+    pub fn shipped_rewrites(&self) -> Option<&RewriteStats> {
+        self.rewrites.get(self.chosen)
+    }
+
     /// The shipped policy's mean return on the evaluation episodes.
     pub fn reward(&self) -> Option<f64> {
         match &self.refinement {
@@ -455,9 +472,9 @@ pub fn derive_with_teacher(
         }
         _ => *data,
     };
-    let (levels, chosen, level_validation) = simplify_and_evaluate(
+    let (levels, chosen, level_validation, rewrites) = simplify_and_evaluate(
         ev.as_ref(),
-        (cfg.level_choice, cfg.max_total_size),
+        (cfg.level_choice, cfg.max_total_size, cfg.rewrite),
         &evolution,
         &shipped_data,
         &meta,
@@ -514,6 +531,7 @@ pub fn derive_with_teacher(
         level_validation,
         max_total_size: cfg.max_total_size,
         refinement,
+        rewrites,
         held_out,
         timings,
     })
@@ -749,16 +767,23 @@ fn dagger_rollout(
     Ok(visited)
 }
 
-/// The levels with their validation returns, when those choose.
-type Series = (Vec<Level>, usize, Option<Vec<Option<f64>>>);
+/// The levels, the index of the one that ships, their validation returns when those
+/// choose, and what the rewrites did to each level (empty without them).
+type Series = (
+    Vec<Level>,
+    usize,
+    Option<Vec<Option<f64>>>,
+    Vec<RewriteStats>,
+);
 
-/// The simplification series of the shipped evolution on the data it evolved on, each
-/// level evaluated on the evaluation episodes, and the index of the level that ships:
-/// the best on the evaluation episodes, or with [`LevelChoice::Validation`] the best on
-/// the validation episodes (whose returns come back too).
+/// The simplification series of the shipped evolution on the data it evolved on (rewritten
+/// when `rewrite` asks), each level evaluated on the evaluation episodes, and the index of
+/// the level that ships: the best on the evaluation episodes, or with
+/// [`LevelChoice::Validation`] the best on the validation episodes (whose returns come back
+/// too).
 fn simplify_and_evaluate(
     ev: Option<&Evaluator>,
-    (rule, max_size): (LevelChoice, Option<u64>),
+    (rule, max_size, rewrite): (LevelChoice, Option<u64>, bool),
     evolution: &Evolution,
     data: &Samples<'_>,
     meta: &PolicyMeta,
@@ -766,9 +791,9 @@ fn simplify_and_evaluate(
     timings: &mut Timings,
 ) -> Result<Series, EfsError> {
     let t = Instant::now();
-    let levels = evaluated_series(
+    let (levels, rewrites) = evaluated_series(
         ev.map(|ev| (ev, ev.seeds().evaluation)),
-        evolution,
+        (evolution, rewrite),
         data,
         meta,
         "simplification",
@@ -776,9 +801,9 @@ fn simplify_and_evaluate(
     )?;
     let (chosen, validation) = match (ev, rule) {
         (Some(ev), LevelChoice::Validation) => {
-            let on_validation = evaluated_series(
+            let (on_validation, _) = evaluated_series(
                 Some((ev, ev.seeds().validation)),
-                evolution,
+                (evolution, rewrite),
                 data,
                 meta,
                 "level choice",
@@ -791,7 +816,7 @@ fn simplify_and_evaluate(
         _ => (choose_within(&levels, max_size)?, None),
     };
     timings.push(("simplification and evaluation", t.elapsed()));
-    Ok((levels, chosen, validation))
+    Ok((levels, chosen, validation, rewrites))
 }
 
 /// The index of the level [`simplify::choose`] ships among those of total feature size at
@@ -950,9 +975,9 @@ fn best_restart(
         let t = Instant::now();
         let (evolution, ranking) = evolve_ranked(data, params, seed, progress)?;
         *evolution_time += t.elapsed();
-        let levels = evaluated_series(
+        let (levels, _) = evaluated_series(
             ev.map(|ev| (ev, ev.seeds().validation)),
-            &evolution,
+            (&evolution, cfg.rewrite),
             data,
             meta,
             "validation",
@@ -997,16 +1022,18 @@ fn evolve_ranked(
     Ok((evolution, ranking))
 }
 
-/// The simplification series of `evolution`, each level evaluated on the given episodes
-/// (not evaluated without an environment).
+/// The simplification series of `evolution`, each level's policy rewritten (when `rewrite`
+/// asks: [`Fitted::rewritten`](super::Fitted::rewritten)) and then evaluated on the given
+/// episodes (not evaluated without an environment), with what the rewrites did (empty
+/// without them).
 fn evaluated_series(
     on: Option<(&Evaluator, Episodes)>,
-    evolution: &Evolution,
+    (evolution, rewrite): (&Evolution, bool),
     data: &Samples<'_>,
     meta: &PolicyMeta,
     stage: &'static str,
     progress: &(dyn Fn(Event) + Sync),
-) -> Result<Vec<Level>, EfsError> {
+) -> Result<(Vec<Level>, Vec<RewriteStats>), EfsError> {
     let k_max = evolution
         .sets
         .features
@@ -1015,17 +1042,19 @@ fn evaluated_series(
         .max()
         .unwrap_or(0);
     progress(Event::Start(stage, k_max as u64 + 1));
-    let mut eval_err = None;
-    let mut evaluate_level = |_k: usize, f: &Fitted| -> Option<f64> {
-        let (ev, episodes) = on?;
-        let r = ev.mean_return(&f.policy, episodes);
-        progress(Event::Tick);
-        r.map_err(|e| eval_err = Some(e)).ok()
-    };
-    let levels = simplify::series(&evolution.sets, data, meta, &mut evaluate_level)?;
-    if let Some(e) = eval_err {
-        return Err(e);
+    let mut levels = simplify::series(&evolution.sets, data, meta, &mut |_, _| None)?;
+    let mut rewrites = Vec::new();
+    for level in &mut levels {
+        if rewrite {
+            let (fitted, stats) = level.fitted.rewritten();
+            level.fitted = fitted;
+            rewrites.push(stats);
+        }
+        if let Some((ev, episodes)) = on {
+            level.reward = Some(ev.mean_return(&level.fitted.policy, episodes)?);
+            progress(Event::Tick);
+        }
     }
     progress(Event::Finish);
-    Ok(levels)
+    Ok((levels, rewrites))
 }

@@ -38,6 +38,7 @@ use crate::dag::{Dag, Node, NodeId};
 use crate::eval::Batch;
 use crate::ops::Op;
 use crate::policy::{FORMAT_VERSION, Head, Policy, PolicyError, Provenance, ValidPolicy};
+use crate::rewrite::{RewriteStats, Rewritten};
 use stats::{Fit, f_statistic, lstsq, moments};
 
 /// Every EFS setting, with the paper's defaults (Table 1).
@@ -540,6 +541,32 @@ pub struct Fitted {
     pub n_evolved: usize,
 }
 
+impl Fitted {
+    /// The same fit with its policy rewritten by [`crate::rewrite::rewrite`] (the same bits
+    /// for every observation, in binary64 and binary32, from a smaller DAG), its total size
+    /// recomputed, and what the rewrite did. The imitation error is unchanged: the policy
+    /// computes the same scores.
+    pub fn rewritten(&self) -> (Fitted, RewriteStats) {
+        let Rewritten { policy, stats } = crate::rewrite::rewrite(&self.policy);
+        let fitted = Fitted {
+            total_size: total_size(&policy),
+            policy,
+            ..*self
+        };
+        (fitted, stats)
+    }
+}
+
+/// Sum of the tree sizes of every term of every head ([`Fitted::total_size`]).
+fn total_size(policy: &ValidPolicy) -> u64 {
+    policy
+        .heads()
+        .iter()
+        .flatten()
+        .map(|&(id, _)| policy.dag().size(id))
+        .sum()
+}
+
 /// Fits each action's head by least squares on all rows: the variables plus the first `k[a]`
 /// features of action `a` (all of them when `k` is `None`). Coefficients that come out exactly
 /// zero (dependent columns) are left out of the head.
@@ -625,12 +652,7 @@ pub fn fit_policy(
         provenance: meta.provenance.clone(),
     }
     .validate()?;
-    let total_size = policy
-        .heads()
-        .iter()
-        .flatten()
-        .map(|&(id, _)| policy.dag().size(id))
-        .sum();
+    let total_size = total_size(&policy);
     let mse = sq_err / (data.n_rows() * data.n_actions) as f64;
     Ok(Fitted {
         policy,

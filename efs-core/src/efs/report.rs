@@ -282,6 +282,13 @@ fn render_policy(s: &mut String, d: &Derived) {
         }
     }
     let _ = writeln!(s, "```\n");
+    if let Some(r) = d.shipped_rewrites() {
+        let _ = writeln!(
+            s,
+            "Exact rewrites (the same bits for every observation, in binary64 and binary32): \
+             {r}.\n"
+        );
+    }
 }
 
 /// The "Simplification" section: the series of levels, the shipped one marked.
