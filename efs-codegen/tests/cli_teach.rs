@@ -158,7 +158,7 @@ fn tiny_teacher_end_to_end() {
         a_s,
     ]));
     assert!(
-        e.contains("was trained on `acrobot`, not `cartpole`"),
+        e.contains("teacher.safetensors: trained on `acrobot`, not `cartpole`"),
         "{e}"
     );
     std::fs::remove_dir_all(&dir).unwrap();

@@ -159,6 +159,11 @@ pub struct TeacherCard {
 impl TeacherCard {
     /// Parses and checks a card; `origin` names the file in messages.
     pub fn from_json(text: &str, origin: &str) -> Result<TeacherCard, TeacherError> {
+        if text.trim().is_empty() {
+            return Err(TeacherError::Format(format!(
+                "{origin}: the file is empty (expected a teacher card, JSON)"
+            )));
+        }
         let card: TeacherCard = serde_json::from_str(text).map_err(|e| {
             TeacherError::Format(format!(
                 "{origin}: {}",

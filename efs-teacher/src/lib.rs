@@ -36,10 +36,12 @@ pub use teacher::Teacher;
 #[non_exhaustive]
 pub enum TeacherError {
     /// Reading or writing a file.
-    #[error("{path}: {source}")]
+    #[error("{path}: {doing}: {source}")]
     Io {
         /// The file.
         path: String,
+        /// What failed: `cannot read`, `cannot write`, `cannot create the directory`.
+        doing: &'static str,
         /// The cause.
         source: std::io::Error,
     },
@@ -61,12 +63,26 @@ pub enum TeacherError {
     /// ONNX loading or inference failed.
     #[error("{0}")]
     Onnx(String),
+    /// The network gave a NaN or infinite score: a bad teacher, refused rather than acted on.
+    #[error(
+        "{teacher}: the scores {scores:?} for the observation {obs:?} are not all finite (a \
+         teacher must give every action a finite score)"
+    )]
+    NonFinite {
+        /// The teacher's file.
+        teacher: String,
+        /// The observation, as the environment gave it (before normalisation).
+        obs: Vec<f64>,
+        /// The scores the network gave.
+        scores: Vec<f32>,
+    },
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename.
 pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<(), TeacherError> {
     efs_core::dataset::write_atomic(path, bytes).map_err(|source| TeacherError::Io {
         path: path.display().to_string(),
+        doing: "cannot write",
         source,
     })
 }

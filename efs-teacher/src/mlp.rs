@@ -209,6 +209,11 @@ impl Mlp {
     ) -> Result<Mlp, TeacherError> {
         spec.check()?;
         let bad = |m: String| TeacherError::Format(format!("{origin}: {m}"));
+        if bytes.is_empty() {
+            return Err(bad(
+                "the file is empty (expected safetensors weights)".into()
+            ));
+        }
         let st = safetensors::SafeTensors::deserialize(bytes)
             .map_err(|e| bad(format!("not a safetensors file: {e}")))?;
         let dims = spec.layer_dims();

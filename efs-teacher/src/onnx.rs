@@ -34,6 +34,19 @@ impl OnnxNet {
             )));
         }
         let fact = model.input_fact(0).map_err(|e| fail("input", e))?;
+        if let Some(t) = fact.datum_type.concretize()
+            && t != f32::datum_type()
+        {
+            return Err(TeacherError::Shape(format!(
+                "{origin}: the input is {}; a teacher takes the observation as tensor(float)",
+                onnx_type(t)
+            )));
+        }
+        // The output's declared type, before tract's analysis (which types int64 as TDim).
+        let declared = model.output_fact(0).map_err(|e| fail("output", e))?;
+        if let Some(t) = declared.datum_type.concretize() {
+            check_output_type(t, origin)?;
+        }
         let dims: Vec<Option<i64>> = fact
             .shape
             .dims()
@@ -54,12 +67,7 @@ impl OnnxNet {
             .and_then(|m| m.into_decluttered())
             .map_err(|e| fail("cannot analyse the graph", e))?;
         let out_fact = typed.output_fact(0).map_err(|e| fail("output", e))?;
-        if out_fact.datum_type != f32::datum_type() {
-            return Err(TeacherError::Shape(format!(
-                "{origin}: the output is {:?}; a teacher's scores are f32",
-                out_fact.datum_type
-            )));
-        }
+        check_output_type(out_fact.datum_type, origin)?;
         let output = match out_fact.shape.as_concrete() {
             Some(&[1, k]) if k > 0 => k,
             other => {
@@ -99,6 +107,39 @@ impl OnnxNet {
         let view = out[0].as_slice::<f32>().map_err(fail)?;
         Ok(view.to_vec())
     }
+}
+
+/// Refuses an output that is not f32.
+fn check_output_type(t: DatumType, origin: &str) -> Result<(), TeacherError> {
+    if t == f32::datum_type() {
+        return Ok(());
+    }
+    Err(TeacherError::Shape(format!(
+        "{origin}: the output is {}; a teacher's scores are tensor(float)",
+        onnx_type(t)
+    )))
+}
+
+/// A tensor type as ONNX names it (`tensor(int64)`), not as tract does (`I64`, or `TDim`
+/// for the int64 values of shape computations).
+fn onnx_type(t: DatumType) -> String {
+    let element = match t {
+        DatumType::Bool => "bool",
+        DatumType::U8 => "uint8",
+        DatumType::U16 => "uint16",
+        DatumType::U32 => "uint32",
+        DatumType::U64 => "uint64",
+        DatumType::I8 => "int8",
+        DatumType::I16 => "int16",
+        DatumType::I32 => "int32",
+        DatumType::I64 | DatumType::TDim => "int64",
+        DatumType::F16 => "float16",
+        DatumType::F32 => "float",
+        DatumType::F64 => "double",
+        DatumType::String => "string",
+        other => return format!("{other:?}").to_lowercase(),
+    };
+    format!("tensor({element})")
 }
 
 fn describe(dims: &[Option<i64>]) -> String {

@@ -105,6 +105,6 @@ pub(crate) fn validate(
     let id = env.id.clone();
     let make = move || efs_core::env::make(&id, &opts).expect("options checked before training");
     Ok(teacher
-        .evaluate(&make, episodes, VALIDATION_SEED_BASE)?
+        .evaluate_with(&make, episodes, VALIDATION_SEED_BASE, false)?
         .mean_return())
 }

@@ -35,6 +35,8 @@ pub struct Teacher {
     output: usize,
     card: Option<TeacherCard>,
     label: String,
+    /// The file (or the label of a network made in memory), first in messages.
+    origin: String,
 }
 
 /// Lowercase hex SHA-256 of `bytes`.
@@ -48,6 +50,7 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 fn read(path: &Path) -> Result<Vec<u8>, TeacherError> {
     std::fs::read(path).map_err(|source| TeacherError::Io {
         path: path.display().to_string(),
+        doing: "cannot read",
         source,
     })
 }
@@ -64,6 +67,7 @@ impl Teacher {
             output,
             card: None,
             label: label.into(),
+            origin: label.into(),
         })
     }
 
@@ -91,13 +95,19 @@ impl Teacher {
                 path.with_file_name(CARD_FILE)
             }
         } else {
+            let what = if path.exists() {
+                "not a teacher"
+            } else {
+                "no such file or directory"
+            };
             return Err(TeacherError::Format(format!(
-                "{}: a teacher is a directory, a card (.json), a .safetensors file with its card, or an .onnx model",
+                "{}: {what} (a teacher is a directory, a card (.json), a .safetensors file with its card, or an .onnx model)",
                 path.display()
             )));
         };
         let text = std::fs::read_to_string(&card_path).map_err(|source| TeacherError::Io {
             path: card_path.display().to_string(),
+            doing: "cannot read",
             source,
         })?;
         let origin = card_path.display().to_string();
@@ -107,6 +117,12 @@ impl Teacher {
             .unwrap_or(Path::new("."))
             .join(&card.weights);
         let bytes = read(&weights_path)?;
+        if bytes.is_empty() {
+            return Err(TeacherError::Format(format!(
+                "{}: the file is empty (expected safetensors weights)",
+                weights_path.display()
+            )));
+        }
         let digest = sha256_hex(&bytes);
         if digest != card.weights_sha256 {
             return Err(TeacherError::Format(format!(
@@ -126,6 +142,7 @@ impl Teacher {
             &digest[..16.min(digest.len())]
         );
         let mut t = Teacher::from_mlp(mlp, card.obs_norm.clone(), &label)?;
+        t.origin = weights_path.display().to_string();
         t.card = Some(card);
         Ok(t)
     }
@@ -133,6 +150,12 @@ impl Teacher {
     #[cfg(feature = "onnx")]
     fn load_onnx(path: &Path) -> Result<Teacher, TeacherError> {
         let bytes = read(path)?;
+        if bytes.is_empty() {
+            return Err(TeacherError::Format(format!(
+                "{}: the file is empty (expected an ONNX model)",
+                path.display()
+            )));
+        }
         let digest = sha256_hex(&bytes);
         let net = crate::onnx::OnnxNet::from_bytes(&bytes, &path.display().to_string())?;
         let (input, output) = (net.input(), net.output());
@@ -143,6 +166,7 @@ impl Teacher {
             output,
             card: None,
             label: format!("{} (sha256:{})", path.display(), &digest[..16]),
+            origin: path.display().to_string(),
         })
     }
 
@@ -161,16 +185,16 @@ impl Teacher {
             && card.env.id != env.id()
         {
             return Err(TeacherError::Shape(format!(
-                "{} was trained on `{}`, not `{}`",
-                self.label,
+                "{}: trained on `{}`, not `{}`",
+                self.origin,
                 card.env.id,
                 env.id()
             )));
         }
         if self.input != env.obs_dim() || self.output != env.n_actions() {
             return Err(TeacherError::Shape(format!(
-                "{} maps {} inputs to {} scores, but `{}` has {} observations ({}) and {} actions",
-                self.label,
+                "{}: maps {} inputs to {} scores, but `{}` has {} observations ({}) and {} actions",
+                self.origin,
                 self.input,
                 self.output,
                 env.id(),
@@ -212,8 +236,23 @@ impl Teacher {
         &self.label
     }
 
-    /// The scores of one raw (unnormalised) observation.
+    /// The scores of one raw (unnormalised) observation; a NaN or infinite score is a
+    /// [`TeacherError::NonFinite`].
     pub fn scores(&self, obs: &[f64]) -> Result<Vec<f32>, TeacherError> {
+        let scores = self.raw_scores(obs)?;
+        if scores.iter().all(|s| s.is_finite()) {
+            Ok(scores)
+        } else {
+            Err(TeacherError::NonFinite {
+                teacher: self.origin.clone(),
+                obs: obs.to_vec(),
+                scores,
+            })
+        }
+    }
+
+    /// The network's scores, finite or not.
+    fn raw_scores(&self, obs: &[f64]) -> Result<Vec<f32>, TeacherError> {
         if obs.len() != self.input {
             return Err(TeacherError::Shape(format!(
                 "{} takes {} observations, got {}",
@@ -231,23 +270,43 @@ impl Teacher {
         }
     }
 
-    /// The action: the first index with the highest score ([`efs_core::ops::argmax`]).
+    /// The action: the first index with the highest score ([`efs_core::ops::argmax`]);
+    /// a NaN or infinite score is a [`TeacherError::NonFinite`].
     pub fn act(&self, obs: &[f64]) -> Result<usize, TeacherError> {
-        let s = self.scores(obs)?;
-        let s: Vec<f64> = s.iter().map(|&v| f64::from(v)).collect();
-        Ok(efs_core::ops::argmax(&s))
+        Ok(argmax(&self.scores(obs)?))
     }
 
-    /// Runs the greedy teacher for `episodes` episodes (episode `i` reset with `seed + i`).
+    /// Runs the greedy teacher for `episodes` episodes (episode `i` reset with `seed + i`);
+    /// a NaN or infinite score is an error.
     pub fn evaluate(
         &self,
         make_env: &(dyn Fn() -> Box<dyn Env> + Sync),
         episodes: usize,
         seed: u64,
     ) -> Result<Rollout, TeacherError> {
+        self.evaluate_with(make_env, episodes, seed, true)
+    }
+
+    /// [`Teacher::evaluate`], acting on non-finite scores too when `refuse_non_finite` is
+    /// false: training's checkpoint validation keeps doing so, so that a run chooses the
+    /// checkpoint it always chose.
+    pub(crate) fn evaluate_with(
+        &self,
+        make_env: &(dyn Fn() -> Box<dyn Env> + Sync),
+        episodes: usize,
+        seed: u64,
+        refuse_non_finite: bool,
+    ) -> Result<Rollout, TeacherError> {
         self.check_env(make_env().as_ref())?;
         let failure: Mutex<Option<TeacherError>> = Mutex::new(None);
-        let policy = |obs: &[f64]| match self.act(obs) {
+        let act = |obs: &[f64]| {
+            if refuse_non_finite {
+                self.act(obs)
+            } else {
+                self.raw_scores(obs).map(|s| argmax(&s))
+            }
+        };
+        let policy = |obs: &[f64]| match act(obs) {
             Ok(a) => a,
             Err(e) => {
                 if let Ok(mut f) = failure.lock() {
@@ -264,11 +323,19 @@ impl Teacher {
     }
 }
 
+/// The first index with the highest score, as [`efs_core::ops::argmax`] on the scores
+/// widened to f64.
+fn argmax(scores: &[f32]) -> usize {
+    let wide: Vec<f64> = scores.iter().map(|&v| f64::from(v)).collect();
+    efs_core::ops::argmax(&wide)
+}
+
 /// Saves a trained network into `dir` as [`WEIGHTS_FILE`] and [`CARD_FILE`] (each written
 /// atomically), filling in the card's weights name and digest.
 pub fn save_teacher(dir: &Path, mlp: &Mlp, card: &mut TeacherCard) -> Result<(), TeacherError> {
     std::fs::create_dir_all(dir).map_err(|source| TeacherError::Io {
         path: dir.display().to_string(),
+        doing: "cannot create the directory",
         source,
     })?;
     let bytes = mlp.to_safetensors()?;

@@ -158,7 +158,7 @@ fn tiny_dqn_is_deterministic_and_round_trips() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("was trained on `cartpole`, not `mountaincar`"),
+        e.ends_with("teacher.safetensors: trained on `cartpole`, not `mountaincar`"),
         "{e}"
     );
     std::fs::remove_dir_all(&dir).unwrap();
@@ -228,7 +228,38 @@ fn card_rejections() {
         &|t| t.replacen("\"format\"", "\"colour\": 1, \"format\"", 1),
         "colour",
     );
+    check(&|_| " \n".into(), "card.json: the file is empty");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn non_finite_scores_are_refused() {
+    let spec = MlpSpec {
+        input: 4,
+        hidden: vec![3],
+        output: 2,
+    };
+    for bad in [f32::NAN, f32::INFINITY] {
+        let layers = vec![
+            (vec![0.25; 12], vec![0.0; 3]),
+            (vec![0.5; 6], vec![0.0, bad]),
+        ];
+        let mlp = Mlp::from_weights(&spec, layers).unwrap();
+        let t = Teacher::from_mlp(mlp, efs_teacher::ObsNorm::identity(4), "bad").unwrap();
+        let obs = [0.5, -0.25, 0.0, 1.0];
+        let e = t.act(&obs).unwrap_err();
+        assert!(
+            matches!(&e, TeacherError::NonFinite { teacher, obs: o, scores }
+                if teacher == "bad" && o == &obs && scores[1].to_bits() == bad.to_bits()),
+            "{e:?}"
+        );
+        assert!(e.to_string().starts_with("bad: the scores ["), "{e}");
+        let mk = || make("cartpole", &EnvOptions::default()).unwrap();
+        assert!(matches!(
+            t.evaluate(&mk, 2, 0),
+            Err(TeacherError::NonFinite { .. })
+        ));
+    }
 }
 
 #[test]
@@ -353,8 +384,7 @@ fn onnx_shape_mismatches_are_clear() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("bad_input.onnx (sha256:")
-            && e.ends_with("maps 3 inputs to 2 scores, but `cartpole` has 4 observations (x, x_dot, theta, theta_dot) and 2 actions"),
+        e.ends_with("bad_input.onnx: maps 3 inputs to 2 scores, but `cartpole` has 4 observations (x, x_dot, theta, theta_dot) and 2 actions"),
         "{e}"
     );
     let e = load("bad_output.onnx")
@@ -373,7 +403,28 @@ fn onnx_shape_mismatches_are_clear() {
     let e = load("two_inputs.onnx").unwrap_err();
     assert!(matches!(e, TeacherError::Shape(_)), "{e:?}");
     assert!(e.to_string().ends_with("the graph has 2 inputs and 1 outputs; a teacher has one input (the observation) and one output (the scores)"), "{e}");
+    // Types are named as ONNX names them (tract types int64 results as `TDim`).
+    let e = load("int64_output.onnx").unwrap_err().to_string();
+    assert!(
+        e.ends_with(
+            "int64_output.onnx: the output is tensor(int64); a teacher's scores are tensor(float)"
+        ),
+        "{e}"
+    );
+    let e = load("int64_input.onnx").unwrap_err().to_string();
+    assert!(
+        e.ends_with("int64_input.onnx: the input is tensor(int64); a teacher takes the observation as tensor(float)"),
+        "{e}"
+    );
     let dir = temp_dir("onnx");
+    std::fs::write(dir.join("empty.onnx"), b"").unwrap();
+    let e = Teacher::load(&dir.join("empty.onnx"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.ends_with("empty.onnx: the file is empty (expected an ONNX model)"),
+        "{e}"
+    );
     std::fs::write(dir.join("junk.onnx"), b"not a model").unwrap();
     let e = Teacher::load(&dir.join("junk.onnx"))
         .unwrap_err()

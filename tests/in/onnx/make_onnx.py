@@ -16,6 +16,8 @@ Outputs (beside this script):
 * bad_input.onnx: takes 3 inputs (CartPole has 4 observations).
 * bad_output.onnx: gives 3 scores (CartPole has 2 actions).
 * two_inputs.onnx: two graph inputs.
+* int64_output.onnx: Gemm then Cast to int64: the scores come out as tensor(int64).
+* int64_input.onnx: takes the observation as tensor(int64) (Cast to float, then Gemm).
 """
 
 import json
@@ -84,6 +86,29 @@ def two_inputs_model():
     return helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="make_onnx.py")
 
 
+def cast_model(in_type, out_type, name):
+    """obs (batch, 4) -> [Cast to float] -> Gemm -> [Cast to out_type] -> q (batch, 2)."""
+    w, b = weights([4, 2], seed=8)[0]
+    nodes, inits = [], [numpy_helper.from_array(w, "w"), numpy_helper.from_array(b, "b")]
+    x = "obs"
+    if in_type != TensorProto.FLOAT:
+        nodes.append(helper.make_node("Cast", ["obs"], ["obs_f"], to=TensorProto.FLOAT))
+        x = "obs_f"
+    y = "q" if out_type == TensorProto.FLOAT else "z"
+    nodes.append(helper.make_node("Gemm", [x, "w", "b"], [y], transB=1))
+    if out_type != TensorProto.FLOAT:
+        nodes.append(helper.make_node("Cast", ["z"], ["q"], to=out_type))
+    inp = helper.make_tensor_value_info("obs", in_type, ["batch", 4])
+    out = helper.make_tensor_value_info("q", out_type, ["batch", 2])
+    graph = helper.make_graph(nodes, name, [inp], [out], inits)
+    return helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="make_onnx.py")
+
+
+def save_type_models():
+    save(cast_model(TensorProto.FLOAT, TensorProto.INT64, "int64_output"), "int64_output.onnx")
+    save(cast_model(TensorProto.INT64, TensorProto.FLOAT, "int64_input"), "int64_input.onnx")
+
+
 def safetensors_bytes(layers):
     header, blobs, offset = {}, [], 0
     tensors = []
@@ -127,6 +152,7 @@ def main():
     save(gemm_model(weights([3, 8, 2], seed=5)), "bad_input.onnx")
     save(gemm_model(weights([4, 8, 3], seed=6)), "bad_output.onnx")
     save(two_inputs_model(), "two_inputs.onnx")
+    save_type_models()
 
 
 if __name__ == "__main__":
