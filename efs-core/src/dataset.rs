@@ -38,12 +38,24 @@ pub struct ActionMap {
     pairs: Vec<(i64, u32)>,
 }
 
-/// Reads and validates a policy file, like [`efs_ir::policy::load_policy`], and also checks
-/// the data handling recorded in its provenance: the action map must parse and name only
+/// Reads and validates a policy file, like [`efs_ir::policy::load_policy`] (an empty file is
+/// called empty rather than a JSON syntax error), and also checks the data handling recorded
+/// in its provenance: the action map must parse and name only
 /// the policy's actions. The tools that read policies use this; the code generator alone
 /// (which never reads provenance) does not need it.
 pub fn load_policy(path: &Path) -> Result<ValidPolicy, PolicyFileError> {
-    let policy = efs_ir::policy::load_policy(path)?;
+    let bytes =
+        std::fs::read(path).map_err(|e| PolicyFileError::new(path, format!("cannot read: {e}")))?;
+    if bytes.iter().all(u8::is_ascii_whitespace) {
+        return Err(PolicyFileError::new(
+            path,
+            "the file is empty (expected a policy, JSON)",
+        ));
+    }
+    let text = std::str::from_utf8(&bytes).map_err(|e| {
+        PolicyFileError::new(path, format!("not UTF-8 text (byte {})", e.valid_up_to()))
+    })?;
+    let policy = efs_ir::policy::parse_policy(text, path)?;
     check_provenance(&policy).map_err(|message| PolicyFileError::new(path, message))?;
     Ok(policy)
 }

@@ -29,13 +29,19 @@ use super::{Acrobot, CartPole, Dynamics, Env, EnvError, Integrator, MountainCar,
 #[non_exhaustive]
 pub enum ReplayError {
     /// The file could not be read.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: cannot read: {source}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// The I/O error.
         #[source]
         source: std::io::Error,
+    },
+    /// The file is empty.
+    #[error("{}: the file is empty (expected a golden trajectory, CSV)", path.display())]
+    Empty {
+        /// The file.
+        path: PathBuf,
     },
     /// The file does not follow the golden format (or holds values the environment rejects).
     #[error("{}:{line}: {}{message}", file.display(), column.as_ref().map(|c| format!("column `{c}`: ")).unwrap_or_default())]
@@ -272,6 +278,9 @@ pub fn replay_classic_text(
     text: &str,
 ) -> Result<ReplayReport, ReplayError> {
     let file = file.as_ref().to_path_buf();
+    if text.trim().is_empty() {
+        return Err(ReplayError::Empty { path: file });
+    }
     let golden = Golden::parse(&file, text)?;
     let passes = vec![
         golden.per_step()?,
@@ -954,8 +963,18 @@ mod tests {
         assert!(e.to_string().contains("column `reset_seed`"), "{e}");
         let e = replay_classic_text("h.csv", "episode,step\n0,0").unwrap_err();
         assert!(e.to_string().starts_with("h.csv:1:"), "{e}");
+        let e = replay_classic_text("e.csv", " \n").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "e.csv: the file is empty (expected a golden trajectory, CSV)"
+        );
         let e = replay_classic(Path::new("/nonexistent/x.csv")).unwrap_err();
         assert!(matches!(e, ReplayError::Io { .. }));
+        assert!(
+            e.to_string()
+                .starts_with("/nonexistent/x.csv: cannot read: "),
+            "{e}"
+        );
     }
 
     #[test]

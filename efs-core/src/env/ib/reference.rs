@@ -38,7 +38,7 @@ pub enum IbRefError {
         source: std::io::Error,
     },
     /// The file has no header line.
-    #[error("{file}: empty file (no header line)")]
+    #[error("{file}: the file is empty (no header line)")]
     Empty {
         /// The file.
         file: String,
