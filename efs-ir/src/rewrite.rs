@@ -163,7 +163,7 @@ impl fmt::Display for RewriteStats {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Rewritten {
     /// The rewritten policy: the same metadata, operator set and heads (intercepts,
-    /// coefficients, order), a smaller DAG.
+    /// coefficients, order) over a DAG with no more nodes in use.
     pub policy: ValidPolicy,
     /// What was done.
     pub stats: RewriteStats,
