@@ -157,6 +157,24 @@ struct Behaviour {
     /// Episodes in `--data` (`None`: recorded here, on the seed plan's data episodes).
     data_file_episodes: Option<usize>,
     teacher: Option<PolicyFn>,
+    /// The first error of the teacher while the pipeline ran it (`teacher` answers 0 then).
+    teacher_failure: TeacherFailure,
+}
+
+/// Where [`Behaviour::teacher`] keeps its first error.
+type TeacherFailure = std::sync::Arc<std::sync::OnceLock<String>>;
+
+impl Behaviour {
+    /// Fails with the teacher's first error, if it had one.
+    fn check_teacher(&self) -> Result<()> {
+        match self.teacher_failure.get() {
+            Some(e) => bail!(
+                "{e} (met while the pipeline ran the teacher: DAgger labelling, the \
+                 validation, evaluation or held-out episodes; nothing was written)"
+            ),
+            None => Ok(()),
+        }
+    }
 }
 
 fn digest_recording(rec: &Recording) -> String {
@@ -210,6 +228,7 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
             data_file_episodes: Some(ds.n_episodes()),
             rec: from_dataset(&ds),
             teacher: None,
+            teacher_failure: TeacherFailure::default(),
         });
     }
     let shipped = Path::new("generated/teachers").join(&a.env);
@@ -240,6 +259,7 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
             data_file_episodes: None,
             rec,
             teacher: Some(teacher),
+            teacher_failure: TeacherFailure::default(),
         });
     }
     let teacher = std::sync::Arc::new(crate::cli_teach::load_teacher(
@@ -248,10 +268,13 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
     )?);
     let pb = crate::cli_teach::bar(data.count as u64, "episodes of behaviour");
     let ds =
-        crate::cli_teach::collect(&teacher, ev.id(), ev.options(), data.count, data.first, &pb)?;
+        crate::cli_teach::collect(&teacher, ev.id(), ev.options(), data.count, data.first, &pb);
     pb.finish_and_clear();
+    let b_failure = TeacherFailure::default();
+    let ds = ds?;
     let label = teacher.label().to_owned();
     let t = std::sync::Arc::clone(&teacher);
+    let failure = std::sync::Arc::clone(&b_failure);
     Ok(Behaviour {
         source: format!("teacher {label}"),
         teacher_label: Some(label),
@@ -259,7 +282,19 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
         action_map: None,
         data_file_episodes: None,
         rec: from_dataset(&ds),
-        teacher: Some(Box::new(move |o: &[f64]| t.act(o).unwrap_or(0))),
+        // The pipeline asks for actions only: the first error is kept (and reported once the
+        // pipeline returns, before anything is written), and once there is one the teacher is
+        // no longer asked.
+        teacher: Some(Box::new(move |o: &[f64]| {
+            if failure.get().is_some() {
+                return 0;
+            }
+            t.act(o).unwrap_or_else(|e| {
+                let _ = failure.set(e.to_string());
+                0
+            })
+        })),
+        teacher_failure: b_failure,
     })
 }
 
@@ -309,16 +344,19 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let samples: Samples<'_> = b.rec.samples();
     let meta = policy_meta(a, &cfg, &b, ev.make().as_ref());
     let bars = Bars::new();
-    let mut derived =
-        derive::derive_with_teacher(&cfg, &samples, b.teacher.as_deref(), &meta, &|e| {
-            bars.event(e)
-        })?;
+    let derived = derive::derive_with_teacher(&cfg, &samples, b.teacher.as_deref(), &meta, &|e| {
+        bars.event(e)
+    });
     bars.finish();
+    // A teacher error explains whatever else went wrong.
+    b.check_teacher()?;
+    let mut derived = derived?;
     let policy = shipped_policy(a, &derived, env_id.is_some())?;
     let teacher_reward = match &b.teacher {
         Some(t) => Some(ev.rollout(&**t, ev.seeds().evaluation)?.mean_return()),
         None => None,
     };
+    b.check_teacher()?;
     if let Some(h) = &mut derived.held_out {
         h.tree = Some(tree_held_out(&ev, &samples, &meta)?);
     }

@@ -1,7 +1,6 @@
 //! `env ...`: running policies and teachers in the environments.
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 
 use anyhow::{Result, anyhow, bail};
 use clap::{Args, Subcommand};
@@ -9,7 +8,7 @@ use efs_core::env::rollout::{Rollout, rollout};
 use efs_core::env::{self, make};
 use efs_core::ops::Precision;
 
-use crate::cli_teach::{bar, load_teacher, protocol_options};
+use crate::cli_teach::{bar, protocol_options, teacher_episodes};
 
 /// `efs-codegen env ...` (a group: more environment tools can join `rollout`).
 #[derive(Debug, Subcommand)]
@@ -182,20 +181,12 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
     let id = env_id.clone();
     let o2 = opts.clone();
     let make_env = move || make(&id, &o2).expect("options checked above");
-    let failure: Mutex<Option<String>> = Mutex::new(None);
-    let (label, result) = if let Some(path) = &a.teacher {
-        let t = load_teacher(path, probe.as_ref())?;
-        let policy = |o: &[f64]| match t.act(o) {
-            Ok(a) => a,
-            Err(e) => {
-                if let Ok(mut f) = failure.lock() {
-                    f.get_or_insert(e.to_string());
-                }
-                0
-            }
-        };
-        let r = chunked(&make_env, &policy, a.episodes, a.seed, a.json)?;
-        (t.label().to_string(), r)
+    let (label, result) = if let Some(t) = &teacher {
+        t.check_env(probe.as_ref())?;
+        (
+            t.label().to_string(),
+            teacher_rollout(t, &env_id, &opts, &a)?,
+        )
     } else {
         let name = a.policy.as_deref().unwrap_or_default();
         let builtin = if Path::new(name).exists() {
@@ -231,9 +222,6 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
             }
         }
     };
-    if let Some(e) = failure.into_inner().ok().flatten() {
-        bail!(e);
-    }
     let r = result;
     if a.json {
         let v = serde_json::json!({
@@ -272,6 +260,28 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The teacher's episodes of `env rollout`, stopped at the first non-finite score (see
+/// [`teacher_episodes`]).
+fn teacher_rollout(
+    t: &efs_teacher::Teacher,
+    env_id: &str,
+    opts: &env::EnvOptions,
+    a: &RolloutArgs,
+) -> Result<Rollout> {
+    let pb = bar(a.episodes as u64, "episodes");
+    if a.json {
+        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let episodes = teacher_episodes(t, env_id, opts, (a.episodes, a.seed), false, &pb);
+    pb.finish_and_clear();
+    let episodes = episodes?;
+    Ok(Rollout {
+        seed: a.seed,
+        returns: episodes.iter().map(|e| e.ret).collect(),
+        lengths: episodes.iter().map(|e| e.len).collect(),
+    })
 }
 
 fn check(id: &str, path: &Path) -> Result<()> {

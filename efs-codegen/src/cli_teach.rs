@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use anyhow::{Context as _, Result};
+use anyhow::{Context as _, Result, bail};
 use clap::{Args, Subcommand};
 use efs_core::dataset::{ActionMap, Dataset, read_dataset};
 use efs_core::env::{Env, EnvOptions, make};
@@ -11,6 +11,7 @@ use efs_teacher::Teacher;
 use efs_teacher::train::{Algorithm, Progress, defaults, defaults_for, teach};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Arguments of `teach`.
 #[derive(Debug, Args)]
@@ -174,7 +175,108 @@ pub struct CollectArgs {
     pub output: PathBuf,
 }
 
-/// Runs the teacher greedily for `episodes` episodes and records every step.
+/// One greedy episode of a teacher: its return, its length and, when recorded, its steps.
+pub struct TeacherEpisode {
+    /// The undiscounted return.
+    pub ret: f64,
+    /// The number of steps.
+    pub len: usize,
+    /// Every step, when asked for.
+    pub steps: Option<Dataset>,
+}
+
+/// Runs the teacher greedily for `episodes` episodes (episode i reset with seed S + i, in
+/// parallel, collected in episode order), recording every step when `record` is set.
+///
+/// A NaN or infinite score stops its episode at once, and episodes after the first such one
+/// are not started; the error is that of the first failing episode in episode order (so it
+/// does not depend on the thread count) and names the teacher, the episode, its seed, the
+/// step, the observation and the scores.
+pub fn teacher_episodes(
+    teacher: &Teacher,
+    env_id: &str,
+    opts: &EnvOptions,
+    (episodes, seed): (usize, u64),
+    record: bool,
+    pb: &ProgressBar,
+) -> Result<Vec<TeacherEpisode>> {
+    make(env_id, opts)?;
+    let first_failure = AtomicUsize::new(usize::MAX);
+    let results: Vec<Option<Result<TeacherEpisode>>> = (0..episodes)
+        .into_par_iter()
+        .map(|i| {
+            if i > first_failure.load(Ordering::Relaxed) {
+                return None; // a failure in an earlier episode decides the error
+            }
+            let r = teacher_episode(
+                teacher,
+                env_id,
+                opts,
+                i,
+                seed.wrapping_add(i as u64),
+                record,
+            );
+            if r.is_err() {
+                first_failure.fetch_min(i, Ordering::Relaxed);
+            }
+            pb.inc(1);
+            Some(r)
+        })
+        .collect();
+    // Every episode before the first failure ran, so the first error is the same whatever
+    // the threads did.
+    results.into_iter().flatten().collect()
+}
+
+/// Episode `i` of [`teacher_episodes`], reset with `seed`.
+fn teacher_episode(
+    teacher: &Teacher,
+    env_id: &str,
+    opts: &EnvOptions,
+    i: usize,
+    seed: u64,
+    record: bool,
+) -> Result<TeacherEpisode> {
+    let mut env = make(env_id, opts)?;
+    let mut steps = record.then(|| Dataset::new(env.obs_names(), env.action_names(), true));
+    let mut obs = vec![0.0; env.obs_dim()];
+    env.reset(Some(seed), &mut obs);
+    let (mut ret, mut len) = (0.0, 0usize);
+    loop {
+        let scores = teacher.scores(&obs).map_err(|e| at_step(e, i, seed, len))?;
+        let wide: Vec<f64> = scores.iter().map(|&s| f64::from(s)).collect();
+        let action = efs_core::ops::argmax(&wide);
+        if let Some(ds) = &mut steps {
+            ds.push(i as u32, len as u32, &obs, action as u32, Some(&scores));
+        }
+        let r = env.step(action, &mut obs)?;
+        ret += r.reward;
+        len += 1;
+        if r.terminated || r.truncated {
+            return Ok(TeacherEpisode { ret, len, steps });
+        }
+    }
+}
+
+/// A teacher's error at a step, with the episode and step in the message (a non-finite
+/// score reads `TEACHER: episode E (seed S), step K: the scores ... for the observation ...`).
+fn at_step(e: efs_teacher::TeacherError, episode: usize, seed: u64, step: usize) -> anyhow::Error {
+    match e {
+        efs_teacher::TeacherError::NonFinite {
+            teacher,
+            obs,
+            scores,
+        } => anyhow::anyhow!(
+            "{teacher}: episode {episode} (seed {seed}), step {step}: the scores {scores:?} \
+             for the observation {obs:?} are not all finite (a teacher must give every action \
+             a finite score)"
+        ),
+        e => anyhow::Error::new(e).context(format!("episode {episode} (seed {seed}), step {step}")),
+    }
+}
+
+/// Runs the teacher greedily for `episodes` episodes and records every step (see
+/// [`teacher_episodes`]).
 pub fn collect(
     teacher: &Teacher,
     env_id: &str,
@@ -184,32 +286,9 @@ pub fn collect(
     pb: &ProgressBar,
 ) -> Result<Dataset> {
     let probe = make(env_id, opts)?;
-    let parts: Vec<Result<Dataset>> = (0..episodes)
-        .into_par_iter()
-        .map(|i| {
-            let mut env = make(env_id, opts)?;
-            let mut ds = Dataset::new(env.obs_names(), env.action_names(), true);
-            let mut obs = vec![0.0; env.obs_dim()];
-            env.reset(Some(seed.wrapping_add(i as u64)), &mut obs);
-            let mut step: u32 = 0;
-            loop {
-                let scores = teacher.scores(&obs)?;
-                let wide: Vec<f64> = scores.iter().map(|&s| f64::from(s)).collect();
-                let action = efs_core::ops::argmax(&wide);
-                ds.push(i as u32, step, &obs, action as u32, Some(&scores));
-                let r = env.step(action, &mut obs)?;
-                step += 1;
-                if r.terminated || r.truncated {
-                    break;
-                }
-            }
-            pb.inc(1);
-            Ok(ds)
-        })
-        .collect();
+    let parts = teacher_episodes(teacher, env_id, opts, (episodes, seed), true, pb)?;
     let mut all = Dataset::new(probe.obs_names(), probe.action_names(), true);
-    for part in parts {
-        let part = part?;
+    for part in parts.into_iter().filter_map(|e| e.steps) {
         all.episodes.extend(part.episodes);
         all.steps.extend(part.steps);
         all.obs.extend(part.obs);
@@ -225,11 +304,33 @@ pub fn collect(
 pub fn run_collect(a: CollectArgs) -> Result<()> {
     let opts = protocol_options(&a.env, a.max_steps)?;
     let env = make(&a.env, &opts)?;
+    if a.episodes == 0 {
+        bail!(
+            "--episodes must be at least 1 (a dataset without rows is refused by `dataset check`)"
+        );
+    }
     let teacher = load_teacher(&a.teacher, env.as_ref())?;
     let pb = bar(a.episodes as u64, "episodes");
-    let ds = collect(&teacher, &a.env, &opts, a.episodes, a.seed, &pb)?;
+    let ds = collect(&teacher, &a.env, &opts, a.episodes, a.seed, &pb);
     pb.finish_and_clear();
-    ds.write(&a.output)?;
+    let ds = ds?;
+    // What `dataset check` reads must be what is written: the file's text is read back as
+    // `dataset check` reads it before it is written.
+    let csv = ds.to_csv();
+    efs_core::dataset::parse_dataset(
+        csv.as_bytes(),
+        &a.output.display().to_string(),
+        env.obs_names(),
+        env.action_names(),
+        None,
+    )
+    .map_err(|e| {
+        anyhow::anyhow!(
+            "{e} (the recorded data would not pass `dataset check`; nothing was written)"
+        )
+    })?;
+    efs_core::dataset::write_atomic(&a.output, csv.as_bytes())
+        .with_context(|| format!("{}: cannot write", a.output.display()))?;
     println!(
         "wrote {}: {} rows from {} episodes of {} (seeds {}..{}), sha256 {}",
         a.output.display(),

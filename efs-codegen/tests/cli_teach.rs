@@ -284,3 +284,101 @@ fn dataset_check_with_an_action_map() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_teacher_with_nan_scores_is_refused_by_rollout_collect_and_derive() {
+    let dir = temp("nan");
+    let teacher = dir.join("teacher");
+    common::nan_teacher(&teacher);
+    let t = teacher.to_str().unwrap();
+    let refused = |o: &Output, seed: u64| {
+        assert_eq!(o.status.code(), Some(1), "{}", common::stderr(o));
+        let e = common::stderr(o);
+        assert!(e.starts_with("error: "), "{e}");
+        assert!(
+            e.contains(&format!(
+                "teacher/teacher.safetensors: episode 0 (seed {seed}), step 0: the scores [NaN, "
+            )),
+            "{e}"
+        );
+        assert!(e.contains("for the observation ["), "{e}");
+        assert!(e.contains("are not all finite"), "{e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
+        e
+    };
+    let o = run(&["env", "rollout", "--teacher", t, "--episodes", "3"]);
+    refused(&o, 0);
+    assert!(o.stdout.is_empty(), "no statistics for a refused teacher");
+    let data = dir.join("data.csv");
+    let o = run(&[
+        "collect",
+        "--env",
+        "cartpole",
+        "--teacher",
+        t,
+        "--episodes",
+        "3",
+    ]
+    .into_iter()
+    .chain(["-o", data.to_str().unwrap()])
+    .collect::<Vec<_>>());
+    refused(&o, 10_000);
+    let out = dir.join("derived");
+    let o = run(&[
+        "derive",
+        "--env",
+        "cartpole",
+        "--teacher",
+        t,
+        "--data-episodes",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    refused(&o, 10_000);
+    // Nothing half-written: the directory holds the teacher alone.
+    assert_eq!(common::entries(&dir), ["teacher"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[cfg(feature = "onnx")]
+#[test]
+fn collect_writes_only_what_dataset_check_accepts() {
+    let dir = temp("collect-zero");
+    let data = dir.join("data.csv");
+    let e = fails(&run(&[
+        "collect",
+        "--env",
+        "cartpole",
+        "--teacher",
+        "tests/in/onnx/tiny_cartpole.onnx",
+        "--episodes",
+        "0",
+        "-o",
+        data.to_str().unwrap(),
+    ]));
+    assert!(e.contains("--episodes must be at least 1"), "{e}");
+    assert!(common::entries(&dir).is_empty());
+    // What collect writes, dataset check reads.
+    ok(&run(&[
+        "collect",
+        "--env",
+        "cartpole",
+        "--teacher",
+        "tests/in/onnx/tiny_cartpole.onnx",
+        "--episodes",
+        "2",
+        "-o",
+        data.to_str().unwrap(),
+    ]));
+    let out = ok(&run(&[
+        "dataset",
+        "check",
+        "--env",
+        "cartpole",
+        "--data",
+        data.to_str().unwrap(),
+    ]));
+    assert!(out.contains("scores: yes"), "{out}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -73,3 +73,53 @@ pub fn temp(prefix: &str, tag: &str) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// Writes a CartPole teacher (card and safetensors) into `dir` whose first score is always
+/// NaN: a NaN bias in its output layer. Loading it succeeds; acting on it must not.
+pub fn nan_teacher(dir: &Path) {
+    use efs_teacher::card::{CARD_FORMAT, CARD_VERSION, CardEnv, ScoreKind};
+    let spec = efs_teacher::MlpSpec {
+        input: 4,
+        hidden: vec![3],
+        output: 2,
+    };
+    let layers = vec![
+        (vec![0.25; 12], vec![0.0; 3]),
+        (vec![0.5; 6], vec![f32::NAN, 0.0]),
+    ];
+    let mlp = efs_teacher::Mlp::from_weights(&spec, layers).unwrap();
+    let mut card = efs_teacher::TeacherCard {
+        format: CARD_FORMAT.into(),
+        format_version: CARD_VERSION,
+        env: CardEnv {
+            id: "cartpole".into(),
+            max_steps: 1001,
+            reward_scale: 1.0,
+            setpoint: None,
+        },
+        observations: ["x", "x_dot", "theta", "theta_dot"]
+            .map(String::from)
+            .to_vec(),
+        actions: ["push_left", "push_right"].map(String::from).to_vec(),
+        architecture: spec,
+        scores: ScoreKind::QValues,
+        weights: String::new(),
+        weights_sha256: String::new(),
+        obs_norm: efs_teacher::ObsNorm::identity(4),
+        training: None,
+        evaluation: None,
+        command: None,
+        tool_version: "test".into(),
+    };
+    efs_teacher::teacher::save_teacher(dir, &mlp, &mut card).unwrap();
+}
+
+/// The names of the entries of `dir`, sorted.
+pub fn entries(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
