@@ -326,6 +326,9 @@ pub fn parse_operators(list: &str) -> Result<Vec<Op>> {
 pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let started = Instant::now();
     let env_id = (a.env != "none").then(|| a.env.clone());
+    if let Some(id) = &env_id {
+        crate::cli_teach::check_env_id(id)?;
+    }
     let cfg = config(a, env_id.as_deref())?;
     check_args(a, env_id.is_some())?;
     // The one environment and seed plan of the run: behaviour, every pipeline stage, the

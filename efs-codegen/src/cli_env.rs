@@ -203,13 +203,14 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
                 name.to_string(),
                 chunked(&make_env, &p, a.episodes, a.seed, a.json)?,
             ),
+            None if !Path::new(name).exists() => bail!(
+                "{name}: no such policy file, nor a built-in policy (random, zero, heuristic, \
+                 const:K)"
+            ),
             None => {
                 let p = efs_core::dataset::load_policy(Path::new(name))?;
                 if p.policy().env != env_id {
-                    bail!(
-                        "{name} is a policy for `{}`, not `{env_id}`",
-                        p.policy().env
-                    );
+                    bail!("{name}: a policy for `{}`, not `{env_id}`", p.policy().env);
                 }
                 let policy = |o: &[f64]| match precision {
                     Precision::F64 => p.act(o),

@@ -54,6 +54,7 @@ pub fn bar(len: u64, unit: &str) -> ProgressBar {
 
 /// `efs-codegen teach`.
 pub fn run_teach(a: TeachArgs) -> Result<()> {
+    check_env_id(&a.env)?;
     let mut spec = defaults_for(&a.env, a.algorithm.as_deref())?;
     let mut command = format!("efs-codegen teach --env {} --seed {}", a.env, a.seed);
     if let Some(alg) = &a.algorithm {
@@ -129,11 +130,22 @@ pub fn run_teach(a: TeachArgs) -> Result<()> {
 /// CartPole to 1001 steps, the Industrial Benchmark at p = 50 with reward −cost/100),
 /// with an optional step limit.
 pub fn protocol_options(env: &str, max_steps: Option<usize>) -> Result<EnvOptions> {
+    check_env_id(env)?;
     let mut o = defaults(env)?.env.options();
     if max_steps.is_some() {
         o.max_steps = max_steps;
     }
     Ok(o)
+}
+
+/// Refuses an environment id no environment has, naming the known ones (the same message
+/// from every command).
+pub fn check_env_id(id: &str) -> Result<()> {
+    if efs_core::env::ENV_IDS.contains(&id) {
+        Ok(())
+    } else {
+        Err(efs_core::env::EnvError::UnknownEnv(id.to_owned()).into())
+    }
 }
 
 /// Parses `--action-map` for an environment with `n_actions` actions.
@@ -143,10 +155,9 @@ pub fn parse_action_map(text: Option<&str>, n_actions: usize) -> Result<Option<A
         .context("--action-map")
 }
 
-/// Loads a teacher and checks it against the environment.
+/// Loads a teacher and checks it against the environment (the errors name the file).
 pub fn load_teacher(path: &std::path::Path, env: &dyn Env) -> Result<Teacher> {
-    let t =
-        Teacher::load(path).with_context(|| format!("loading the teacher {}", path.display()))?;
+    let t = Teacher::load(path)?;
     t.check_env(env)?;
     Ok(t)
 }

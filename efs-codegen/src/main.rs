@@ -167,10 +167,28 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_text(&e));
             ExitCode::FAILURE
         }
     }
+}
+
+/// An error and its causes on one line, `outer: inner: ...`, each cause once: a cause whose
+/// text the message already ends with (an error that prints its source, as
+/// `PATH: cannot read: OS ERROR` does) is not repeated.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let part = cause.to_string();
+        if part.is_empty() || text.ends_with(&part) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&part);
+    }
+    text
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -227,8 +245,13 @@ fn emit(
     check: bool,
 ) -> Result<()> {
     let policy = load_policy(path)?;
-    let name =
-        name.unwrap_or_else(|| efs_codegen::namer::default_controller_name(&policy.policy().env));
+    let name = match name {
+        Some(n) => {
+            efs_codegen::namer::check_controller_name(&n).context("--name")?;
+            n
+        }
+        None => efs_codegen::namer::default_controller_name(&policy.policy().env),
+    };
     efs_codegen::namer::check_controller_name(&name)?;
     let langs = lang.langs();
     let single_file = matches!(lang, LangArg::Rust | LangArg::Python);

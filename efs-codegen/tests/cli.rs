@@ -235,7 +235,7 @@ fn env_rollout_policy_files() {
     ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
-        stderr(&o).contains("is a policy for `cartpole`, not `acrobot`"),
+        stderr(&o).contains("cartpole_linear.json: a policy for `cartpole`, not `acrobot`"),
         "{}",
         stderr(&o)
     );
@@ -534,7 +534,7 @@ fn emit_refuses_bad_names_and_policies() {
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stderr(&o).starts_with(
-            "error: controller name \"x; system(\\\"rm\\\")\" is not a plain identifier"
+            "error: --name: controller name \"x; system(\\\"rm\\\")\" is not a plain identifier"
         ),
         "{}",
         stderr(&o)
