@@ -110,7 +110,7 @@ pub struct DeriveArgs {
     pub refine_evaluations: usize,
     /// The most environment steps the refinement takes in all (its budget: the candidates
     /// are capped at this over the imitated policy's steps on the refinement episodes).
-    #[arg(long, default_value_t = 1_000_000_000)]
+    #[arg(long, default_value_t = 500_000_000)]
     pub refine_steps: u64,
     /// The refinement's initial step size, in score units: the search runs in coordinates
     /// where a unit step moves a head's score by one standard deviation over the data (the

@@ -1,7 +1,7 @@
 //! The reward refinement's cost: one candidate (the shipped policy's mean return on `derive`'s
 //! 500 refinement episodes, in parallel like the search runs it) per environment, and a whole
 //! small refinement (60 candidates) on MountainCar. A full refinement costs about its
-//! candidates (at most 3000, and at most 10⁹ environment steps) times the first number;
+//! candidates (at most 3000, and at most 5·10⁸ environment steps) times the first number;
 //! `derive`'s REPORT.md has the measured wall time in its "Time per stage" table.
 
 use std::hint::black_box;

@@ -37,7 +37,7 @@ impl Default for RefineParams {
     fn default() -> Self {
         RefineParams {
             evaluations: 3000,
-            max_steps: 1_000_000_000,
+            max_steps: 500_000_000,
             sigma0: 0.1,
             time_limit: None,
         }
@@ -321,7 +321,7 @@ pub fn refine(
     let best_possible = ev.make().max_return();
     if best_possible.is_some_and(|m| train_before >= m) {
         // Every refinement episode already scores the environment's best return: nothing
-        // to search for (CartPole's 1001 steps would cost 10⁹ steps for nothing).
+        // to search for (CartPole would spend its whole step budget for nothing).
         let check_before = ev.mean_return(policy, check)?;
         return Ok(Refinement {
             kept: false,
