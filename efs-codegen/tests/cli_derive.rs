@@ -64,6 +64,9 @@ fn derive_from_permuted_labels_with_an_action_map() {
         &[
             "--action-map",
             map,
+            // The map is about imitation: the refinement would optimise the return instead.
+            "--refine",
+            "none",
             "--no-opsearch",
             "--generations",
             "4",
@@ -148,6 +151,8 @@ fn a_policy_with_a_bad_action_map_is_refused() {
     ok(&derive_from(
         &log,
         &[
+            "--refine",
+            "none",
             "--no-opsearch",
             "--generations",
             "2",
