@@ -264,6 +264,11 @@ fn derive_writes_a_deterministic_policy_and_report() {
             "10",
             "--seed",
             "3",
+            // The refinement is part of what must not depend on the thread count.
+            "--refine-evaluations",
+            "200",
+            "--refine-episodes",
+            "30",
             "--json",
             "--out",
         ]
@@ -279,7 +284,12 @@ fn derive_writes_a_deterministic_policy_and_report() {
     };
     let (a, b) = (dir.join("one"), dir.join("two"));
     let summary = run_with("1", &a);
-    run_with("2", &b);
+    let summary2 = run_with("2", &b);
+    assert!(
+        summary["refined"].is_boolean(),
+        "the refinement ran: {summary}"
+    );
+    assert_eq!(summary["held_out"], summary2["held_out"]);
     let pa = std::fs::read_to_string(a.join("policy.json")).unwrap();
     assert_eq!(
         pa,

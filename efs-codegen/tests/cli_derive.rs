@@ -199,6 +199,10 @@ fn derive_outside_the_project_warns_that_it_imitates_the_heuristic() {
         "2",
         "--restarts",
         "1",
+        "--refine-evaluations",
+        "60",
+        "--refine-episodes",
+        "10",
         "--out",
         out.to_str().unwrap(),
     ];
@@ -318,6 +322,10 @@ fn dagger_with_recorded_data_is_refused_and_off_by_default() {
         "2",
         "--dagger-episodes",
         "2",
+        "--refine-evaluations",
+        "60",
+        "--refine-episodes",
+        "10",
         "--json",
         "--out",
         out.to_str().unwrap(),
@@ -372,6 +380,11 @@ fn quick_derive(options: &[&str], out: &Path) -> Output {
         "3",
         "--ga-generations",
         "1",
+        // A small refinement: these tests are about other stages.
+        "--refine-evaluations",
+        "60",
+        "--refine-episodes",
+        "10",
         "--json",
     ];
     args.extend(options);
