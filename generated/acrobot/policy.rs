@@ -3,12 +3,12 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 4d35732ab83f4adbd8b93d4c26e3d72622c85606ff152a32cc9f847a25a635f6
+// policy digest:    sha256 fd81f8a7fbd240fea240c1a154750f0435c94e2704314b36bf2739b967e95dc8
 // environment:      acrobot
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,
 //                   cos, abs
-// evaluated reward: -80.36 (mean over 100 episodes)
+// evaluated reward: -67.97 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:d814f2a05e42f7ec)"
 // dataset digest:   "527114f7d3eaa466b7c8cab5fb6118a30cfad24e624a1a7ff3af2d5c9aef1adf"
@@ -54,71 +54,69 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     let t2 = cbrt(t1);
     // cube(cbrt(cbrt(theta1_dot + sin_theta2)))
     let t3 = t2 * t2 * t2;
-    let t4 = min(theta1_dot, theta1_dot);
-    let t5 = t4 - sin_theta1;
-    // cbrt(min(theta1_dot, theta1_dot) - sin_theta1)
+    let t4 = theta1_dot - sin_theta1;
+    // cbrt(theta1_dot - sin_theta1)
+    let t5 = cbrt(t4);
+    // cbrt(cbrt(theta1_dot - sin_theta1))
     let t6 = cbrt(t5);
-    // cbrt(cbrt(min(theta1_dot, theta1_dot) - sin_theta1))
-    let t7 = cbrt(t6);
-    let t8 = cos_theta1 + theta1_dot;
-    let t9 = cbrt(t8);
-    let t10 = t9 - theta2_dot;
+    let t7 = cos_theta1 + theta1_dot;
+    let t8 = cbrt(t7);
+    let t9 = t8 - theta2_dot;
     // cbrt(cbrt(cos_theta1 + theta1_dot) - theta2_dot)
-    let t11 = cbrt(t10);
-    let t12 = sin_theta2 - sin_theta1;
+    let t10 = cbrt(t9);
+    let t11 = sin_theta2 - sin_theta1;
     // min(sin_theta2 - sin_theta1, theta2_dot)
-    let t13 = min(t12, theta2_dot);
-    let t14 = cos(sin_theta2);
-    let t15 = protected_div(theta2_dot, t14);
+    let t12 = min(t11, theta2_dot);
+    let t13 = cos(sin_theta2);
+    let t14 = protected_div(theta2_dot, t13);
     // min(theta2_dot / cos(sin_theta2), theta1_dot)
-    let t16 = min(t15, theta1_dot);
+    let t15 = min(t14, theta1_dot);
     // abs(min(theta2_dot / cos(sin_theta2), theta1_dot))
-    let t17 = f64::abs(t16);
+    let t16 = f64::abs(t15);
     // min(sin_theta2, min(theta2_dot / cos(sin_theta2), theta1_dot))
-    let t18 = min(sin_theta2, t16);
+    let t17 = min(sin_theta2, t15);
     // theta2_dot / cos(sin_theta2) + sin_theta1
-    let t19 = t15 + sin_theta1;
-    let t20 = theta2_dot + sin_theta1;
-    let t21 = t20 - sin_theta2;
+    let t18 = t14 + sin_theta1;
+    let t19 = theta2_dot + sin_theta1;
+    let t20 = t19 - sin_theta2;
     // cbrt(theta2_dot + sin_theta1 - sin_theta2)
-    let t22 = cbrt(t21);
+    let t21 = cbrt(t20);
     // cbrt(theta1_dot)
-    let t23 = cbrt(theta1_dot);
+    let t22 = cbrt(theta1_dot);
     // cbrt(theta2_dot + sin_theta1)
-    let t24 = cbrt(t20);
-    let t25 = t23 - theta2_dot;
+    let t23 = cbrt(t19);
+    let t24 = t22 - theta2_dot;
     // cbrt(cbrt(theta1_dot) - theta2_dot)
-    let t26 = cbrt(t25);
-    let t27 = min(sin_theta1, theta1_dot);
-    let t28 = sqrt(f64::abs(t27));
-    let t29 = theta1_dot - t28;
+    let t25 = cbrt(t24);
+    let t26 = min(sin_theta1, theta1_dot);
+    let t27 = sqrt(f64::abs(t26));
+    let t28 = theta1_dot - t27;
     // cbrt(theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    let t30 = cbrt(t29);
+    let t29 = cbrt(t28);
     // min(sin_theta2, theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    let t31 = min(sin_theta2, t29);
+    let t30 = min(sin_theta2, t28);
 
     // 0: torque_neg
-    let s0 = 0.546362925827196 - 0.06310095110611158 * cos_theta1
-        - 0.066409491049268 * sin_theta1 + 0.01355358239460773 * cos_theta2
-        - 0.051752110993009075 * sin_theta2 - 0.05477727940439229 * theta1_dot
-        + 0.014001579003267137 * theta2_dot + 0.23263633437745534 * t3
-        + 0.026835627293150408 * t2 - 0.1076208190326339 * t6 + 0.1457737248582133 * t7
-        + 0.20216745525069132 * t11;
+    let s0 = 0.2295615573785409 + 0.6359882333765312 * cos_theta1
+        - 0.059800159615880366 * sin_theta1 - 0.3171712556238075 * cos_theta2
+        - 0.2224843293657306 * sin_theta2 - 0.6797093894985821 * theta1_dot
+        - 0.27496327757441963 * theta2_dot - 5.763801977688679 * t3
+        + 1.6822148581084346 * t2 + 10.132159542466717 * t5 - 3.4382911626847834 * t6
+        - 0.4899238618743445 * t10;
     // 1: torque_zero
-    let s1 = 0.002408251122172685 + 0.0020173622043913185 * cos_theta1
-        - 0.0063796531531860184 * sin_theta1 + 0.0061622062563357755 * cos_theta2
-        - 0.004021406691305439 * sin_theta2 - 0.013790142518469018 * theta1_dot
-        - 0.005971245804941093 * theta2_dot - 0.0017529907206666339 * t13
-        + 0.005479319185310169 * t17 - 0.08661166722832872 * t18
-        + 0.09076985837986222 * t16 - 0.003325835740934537 * t19;
+    let s1 = -1.1114840435292588 - 1.2467254107668628 * cos_theta1
+        - 1.6242103274652888 * sin_theta1 + 1.3199246839328858 * cos_theta2
+        - 0.038208104597984516 * sin_theta2 + 0.0033331405194618816 * theta1_dot
+        + 1.176940516912832 * theta2_dot - 1.4991690889395919 * t12
+        + 3.267427803422869 * t16 + 10.579025446967353 * t17 - 6.614811692155874 * t15
+        - 0.5000517078919504 * t18;
     // 2: torque_pos
-    let s2 = 0.3771044855878739 + 0.022943488932124702 * cos_theta1
-        + 0.022715067487586515 * sin_theta1 - 0.021864572233907743 * cos_theta2
-        + 0.11397843712329427 * sin_theta2 + 0.04155950105783911 * theta1_dot
-        - 0.03655012728572162 * theta2_dot + 0.39481243605631133 * t22
-        - 0.23909812072002112 * t23 - 0.05881203279053793 * t24
-        + 0.04394073507886047 * t26 + 0.08377890615686262 * t30
-        - 0.052396729426837936 * t31;
+    let s2 = 0.37820039309917647 - 0.1861504004386047 * cos_theta1
+        - 0.6977751269866089 * sin_theta1 - 0.24995404596759255 * cos_theta2
+        + 1.8153717542457355 * sin_theta2 - 0.4484627747433419 * theta1_dot
+        - 0.1193937581463878 * theta2_dot + 3.9992265940625273 * t21
+        + 1.4050632111025614 * t22 - 0.24078953260029476 * t23 + 1.5167283942632765 * t25
+        - 1.0346545665147577 * t29 + 0.25799283937698003 * t30;
     [s0, s1, s2]
 }
 

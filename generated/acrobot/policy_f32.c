@@ -3,12 +3,12 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 4d35732ab83f4adbd8b93d4c26e3d72622c85606ff152a32cc9f847a25a635f6
+// policy digest:    sha256 fd81f8a7fbd240fea240c1a154750f0435c94e2704314b36bf2739b967e95dc8
 // environment:      acrobot
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,
 //                   cos, abs
-// evaluated reward: -80.36 (mean over 100 episodes)
+// evaluated reward: -67.97 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:d814f2a05e42f7ec)"
 // dataset digest:   "527114f7d3eaa466b7c8cab5fb6118a30cfad24e624a1a7ff3af2d5c9aef1adf"
@@ -296,55 +296,54 @@ void acrobot_scores(const float obs[ACROBOT_N_OBS], float scores[ACROBOT_N_ACTIO
     const float t2 = efs_cbrtf(t1);
     // cube(cbrt(cbrt(theta1_dot + sin_theta2)))
     const float t3 = t2 * t2 * t2;
-    const float t4 = efs_min(theta1_dot, theta1_dot);
-    const float t5 = t4 - sin_theta1;
-    // cbrt(min(theta1_dot, theta1_dot) - sin_theta1)
+    const float t4 = theta1_dot - sin_theta1;
+    // cbrt(theta1_dot - sin_theta1)
+    const float t5 = efs_cbrtf(t4);
+    // cbrt(cbrt(theta1_dot - sin_theta1))
     const float t6 = efs_cbrtf(t5);
-    // cbrt(cbrt(min(theta1_dot, theta1_dot) - sin_theta1))
-    const float t7 = efs_cbrtf(t6);
-    const float t8 = cos_theta1 + theta1_dot;
-    const float t9 = efs_cbrtf(t8);
-    const float t10 = t9 - theta2_dot;
+    const float t7 = cos_theta1 + theta1_dot;
+    const float t8 = efs_cbrtf(t7);
+    const float t9 = t8 - theta2_dot;
     // cbrt(cbrt(cos_theta1 + theta1_dot) - theta2_dot)
-    const float t11 = efs_cbrtf(t10);
-    const float t12 = sin_theta2 - sin_theta1;
+    const float t10 = efs_cbrtf(t9);
+    const float t11 = sin_theta2 - sin_theta1;
     // min(sin_theta2 - sin_theta1, theta2_dot)
-    const float t13 = efs_min(t12, theta2_dot);
-    const float t14 = efs_cosf(sin_theta2);
-    const float t15 = efs_protected_div(theta2_dot, t14);
+    const float t12 = efs_min(t11, theta2_dot);
+    const float t13 = efs_cosf(sin_theta2);
+    const float t14 = efs_protected_div(theta2_dot, t13);
     // min(theta2_dot / cos(sin_theta2), theta1_dot)
-    const float t16 = efs_min(t15, theta1_dot);
+    const float t15 = efs_min(t14, theta1_dot);
     // abs(min(theta2_dot / cos(sin_theta2), theta1_dot))
-    const float t17 = fabsf(t16);
+    const float t16 = fabsf(t15);
     // min(sin_theta2, min(theta2_dot / cos(sin_theta2), theta1_dot))
-    const float t18 = efs_min(sin_theta2, t16);
+    const float t17 = efs_min(sin_theta2, t15);
     // theta2_dot / cos(sin_theta2) + sin_theta1
-    const float t19 = t15 + sin_theta1;
-    const float t20 = theta2_dot + sin_theta1;
-    const float t21 = t20 - sin_theta2;
+    const float t18 = t14 + sin_theta1;
+    const float t19 = theta2_dot + sin_theta1;
+    const float t20 = t19 - sin_theta2;
     // cbrt(theta2_dot + sin_theta1 - sin_theta2)
-    const float t22 = efs_cbrtf(t21);
+    const float t21 = efs_cbrtf(t20);
     // cbrt(theta1_dot)
-    const float t23 = efs_cbrtf(theta1_dot);
+    const float t22 = efs_cbrtf(theta1_dot);
     // cbrt(theta2_dot + sin_theta1)
-    const float t24 = efs_cbrtf(t20);
-    const float t25 = t23 - theta2_dot;
+    const float t23 = efs_cbrtf(t19);
+    const float t24 = t22 - theta2_dot;
     // cbrt(cbrt(theta1_dot) - theta2_dot)
-    const float t26 = efs_cbrtf(t25);
-    const float t27 = efs_min(sin_theta1, theta1_dot);
-    const float t28 = sqrtf(fabsf(t27));
-    const float t29 = theta1_dot - t28;
+    const float t25 = efs_cbrtf(t24);
+    const float t26 = efs_min(sin_theta1, theta1_dot);
+    const float t27 = sqrtf(fabsf(t26));
+    const float t28 = theta1_dot - t27;
     // cbrt(theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    const float t30 = efs_cbrtf(t29);
+    const float t29 = efs_cbrtf(t28);
     // min(sin_theta2, theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    const float t31 = efs_min(sin_theta2, t29);
+    const float t30 = efs_min(sin_theta2, t28);
 
     // 0: torque_neg
-    scores[0] = 0.54636294f - 0.06310095f * cos_theta1 - 0.06640949f * sin_theta1 + 0.013553582f * cos_theta2 - 0.051752113f * sin_theta2 - 0.05477728f * theta1_dot + 0.014001579f * theta2_dot + 0.23263633f * t3 + 0.026835628f * t2 - 0.10762082f * t6 + 0.14577372f * t7 + 0.20216745f * t11;
+    scores[0] = 0.22956155f + 0.63598824f * cos_theta1 - 0.05980016f * sin_theta1 - 0.31717125f * cos_theta2 - 0.22248434f * sin_theta2 - 0.6797094f * theta1_dot - 0.2749633f * theta2_dot - 5.763802f * t3 + 1.6822149f * t2 + 10.132159f * t5 - 3.438291f * t6 - 0.48992386f * t10;
     // 1: torque_zero
-    scores[1] = 0.0024082512f + 0.0020173623f * cos_theta1 - 0.0063796532f * sin_theta1 + 0.006162206f * cos_theta2 - 0.0040214066f * sin_theta2 - 0.013790143f * theta1_dot - 0.005971246f * theta2_dot - 0.0017529908f * t13 + 0.005479319f * t17 - 0.086611666f * t18 + 0.09076986f * t16 - 0.0033258358f * t19;
+    scores[1] = -1.111484f - 1.2467254f * cos_theta1 - 1.6242104f * sin_theta1 + 1.3199247f * cos_theta2 - 0.038208105f * sin_theta2 + 0.0033331406f * theta1_dot + 1.1769406f * theta2_dot - 1.4991691f * t12 + 3.267428f * t16 + 10.579025f * t17 - 6.614812f * t15 - 0.50005174f * t18;
     // 2: torque_pos
-    scores[2] = 0.3771045f + 0.02294349f * cos_theta1 + 0.022715067f * sin_theta1 - 0.021864573f * cos_theta2 + 0.11397844f * sin_theta2 + 0.041559502f * theta1_dot - 0.036550127f * theta2_dot + 0.39481243f * t22 - 0.23909812f * t23 - 0.058812033f * t24 + 0.043940734f * t26 + 0.0837789f * t30 - 0.05239673f * t31;
+    scores[2] = 0.37820038f - 0.1861504f * cos_theta1 - 0.6977751f * sin_theta1 - 0.24995404f * cos_theta2 + 1.8153718f * sin_theta2 - 0.44846278f * theta1_dot - 0.11939376f * theta2_dot + 3.9992266f * t21 + 1.4050632f * t22 - 0.24078953f * t23 + 1.5167284f * t25 - 1.0346546f * t29 + 0.25799283f * t30;
 }
 
 int acrobot_act(const float obs[ACROBOT_N_OBS])

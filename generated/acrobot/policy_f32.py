@@ -4,12 +4,12 @@
 #
 # controller:       acrobot
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 4d35732ab83f4adbd8b93d4c26e3d72622c85606ff152a32cc9f847a25a635f6
+# policy digest:    sha256 fd81f8a7fbd240fea240c1a154750f0435c94e2704314b36bf2739b967e95dc8
 # environment:      acrobot
 # precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 # operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,
 #                   cos, abs
-# evaluated reward: -80.36 (mean over 100 episodes)
+# evaluated reward: -67.97 (mean over 100 episodes)
 # seed:             1
 # teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:d814f2a05e42f7ec)"
 # dataset digest:   "527114f7d3eaa466b7c8cab5fb6118a30cfad24e624a1a7ff3af2d5c9aef1adf"
@@ -276,55 +276,54 @@ def scores(obs) -> list[float]:
     t2 = _cbrtf(t1)
     # cube(cbrt(cbrt(theta1_dot + sin_theta2)))
     t3 = _f32(_f32(t2 * t2) * t2)
-    t4 = _min(theta1_dot, theta1_dot)
-    t5 = _f32(t4 - sin_theta1)
-    # cbrt(min(theta1_dot, theta1_dot) - sin_theta1)
+    t4 = _f32(theta1_dot - sin_theta1)
+    # cbrt(theta1_dot - sin_theta1)
+    t5 = _cbrtf(t4)
+    # cbrt(cbrt(theta1_dot - sin_theta1))
     t6 = _cbrtf(t5)
-    # cbrt(cbrt(min(theta1_dot, theta1_dot) - sin_theta1))
-    t7 = _cbrtf(t6)
-    t8 = _f32(cos_theta1 + theta1_dot)
-    t9 = _cbrtf(t8)
-    t10 = _f32(t9 - theta2_dot)
+    t7 = _f32(cos_theta1 + theta1_dot)
+    t8 = _cbrtf(t7)
+    t9 = _f32(t8 - theta2_dot)
     # cbrt(cbrt(cos_theta1 + theta1_dot) - theta2_dot)
-    t11 = _cbrtf(t10)
-    t12 = _f32(sin_theta2 - sin_theta1)
+    t10 = _cbrtf(t9)
+    t11 = _f32(sin_theta2 - sin_theta1)
     # min(sin_theta2 - sin_theta1, theta2_dot)
-    t13 = _min(t12, theta2_dot)
-    t14 = _cosf(sin_theta2)
-    t15 = _protected_div(theta2_dot, t14)
+    t12 = _min(t11, theta2_dot)
+    t13 = _cosf(sin_theta2)
+    t14 = _protected_div(theta2_dot, t13)
     # min(theta2_dot / cos(sin_theta2), theta1_dot)
-    t16 = _min(t15, theta1_dot)
+    t15 = _min(t14, theta1_dot)
     # abs(min(theta2_dot / cos(sin_theta2), theta1_dot))
-    t17 = abs(t16)
+    t16 = abs(t15)
     # min(sin_theta2, min(theta2_dot / cos(sin_theta2), theta1_dot))
-    t18 = _min(sin_theta2, t16)
+    t17 = _min(sin_theta2, t15)
     # theta2_dot / cos(sin_theta2) + sin_theta1
-    t19 = _f32(t15 + sin_theta1)
-    t20 = _f32(theta2_dot + sin_theta1)
-    t21 = _f32(t20 - sin_theta2)
+    t18 = _f32(t14 + sin_theta1)
+    t19 = _f32(theta2_dot + sin_theta1)
+    t20 = _f32(t19 - sin_theta2)
     # cbrt(theta2_dot + sin_theta1 - sin_theta2)
-    t22 = _cbrtf(t21)
+    t21 = _cbrtf(t20)
     # cbrt(theta1_dot)
-    t23 = _cbrtf(theta1_dot)
+    t22 = _cbrtf(theta1_dot)
     # cbrt(theta2_dot + sin_theta1)
-    t24 = _cbrtf(t20)
-    t25 = _f32(t23 - theta2_dot)
+    t23 = _cbrtf(t19)
+    t24 = _f32(t22 - theta2_dot)
     # cbrt(cbrt(theta1_dot) - theta2_dot)
-    t26 = _cbrtf(t25)
-    t27 = _min(sin_theta1, theta1_dot)
-    t28 = _f32(math.sqrt(abs(t27)))
-    t29 = _f32(theta1_dot - t28)
+    t25 = _cbrtf(t24)
+    t26 = _min(sin_theta1, theta1_dot)
+    t27 = _f32(math.sqrt(abs(t26)))
+    t28 = _f32(theta1_dot - t27)
     # cbrt(theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    t30 = _cbrtf(t29)
+    t29 = _cbrtf(t28)
     # min(sin_theta2, theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    t31 = _min(sin_theta2, t29)
+    t30 = _min(sin_theta2, t28)
 
     # 0: torque_neg
-    s0 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(0.5463629364967346 - _f32(0.06310094892978668 * cos_theta1)) - _f32(0.06640949100255966 * sin_theta1)) + _f32(0.01355358213186264 * cos_theta2)) - _f32(0.05175211280584335 * sin_theta2)) - _f32(0.05477727949619293 * theta1_dot)) + _f32(0.014001579023897648 * theta2_dot)) + _f32(0.23263633251190186 * t3)) + _f32(0.026835627853870392 * t2)) - _f32(0.10762082040309906 * t6)) + _f32(0.1457737237215042 * t7)) + _f32(0.20216745138168335 * t11))
+    s0 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(0.22956155240535736 + _f32(0.6359882354736328 * cos_theta1)) - _f32(0.0598001591861248 * sin_theta1)) - _f32(0.31717124581336975 * cos_theta2)) - _f32(0.22248433530330658 * sin_theta2)) - _f32(0.6797093749046326 * theta1_dot)) - _f32(0.27496328949928284 * theta2_dot)) - _f32(5.7638020515441895 * t3)) + _f32(1.6822148561477661 * t2)) + _f32(10.132159233093262 * t5)) - _f32(3.438291072845459 * t6)) - _f32(0.4899238646030426 * t10))
     # 1: torque_zero
-    s1 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(0.002408251166343689 + _f32(0.0020173622760921717 * cos_theta1)) - _f32(0.006379653234034777 * sin_theta1)) + _f32(0.0061622061766684055 * cos_theta2)) - _f32(0.004021406639367342 * sin_theta2)) - _f32(0.013790142722427845 * theta1_dot)) - _f32(0.005971245933324099 * theta2_dot)) - _f32(0.0017529907636344433 * t13)) + _f32(0.005479319021105766 * t17)) - _f32(0.08661166578531265 * t18)) + _f32(0.09076985716819763 * t16)) - _f32(0.0033258358016610146 * t19))
+    s1 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(-1.1114840507507324 - _f32(1.2467254400253296 * cos_theta1)) - _f32(1.6242103576660156 * sin_theta1)) + _f32(1.3199247121810913 * cos_theta2)) - _f32(0.03820810467004776 * sin_theta2)) + _f32(0.003333140630275011 * theta1_dot)) + _f32(1.1769405603408813 * theta2_dot)) - _f32(1.499169111251831 * t12)) + _f32(3.267427921295166 * t16)) + _f32(10.579025268554688 * t17)) - _f32(6.614811897277832 * t15)) - _f32(0.500051736831665 * t18))
     # 2: torque_pos
-    s2 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(0.3771044909954071 + _f32(0.022943489253520966 * cos_theta1)) + _f32(0.022715067490935326 * sin_theta1)) - _f32(0.021864572539925575 * cos_theta2)) + _f32(0.11397843807935715 * sin_theta2)) + _f32(0.041559502482414246 * theta1_dot)) - _f32(0.0365501269698143 * theta2_dot)) + _f32(0.3948124349117279 * t22)) - _f32(0.23909811675548553 * t23)) - _f32(0.058812033385038376 * t24)) + _f32(0.04394073411822319 * t26)) + _f32(0.08377890288829803 * t30)) - _f32(0.052396729588508606 * t31))
+    s2 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(0.37820038199424744 - _f32(0.18615040183067322 * cos_theta1)) - _f32(0.69777512550354 * sin_theta1)) - _f32(0.24995404481887817 * cos_theta2)) + _f32(1.8153717517852783 * sin_theta2)) - _f32(0.4484627842903137 * theta1_dot)) - _f32(0.11939375847578049 * theta2_dot)) + _f32(3.9992265701293945 * t21)) + _f32(1.4050631523132324 * t22)) - _f32(0.240789532661438 * t23)) + _f32(1.516728401184082 * t25)) - _f32(1.0346546173095703 * t29)) + _f32(0.25799283385276794 * t30))
     return [s0, s1, s2]
 
 

@@ -3,12 +3,12 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 4d35732ab83f4adbd8b93d4c26e3d72622c85606ff152a32cc9f847a25a635f6
+// policy digest:    sha256 fd81f8a7fbd240fea240c1a154750f0435c94e2704314b36bf2739b967e95dc8
 // environment:      acrobot
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,
 //                   cos, abs
-// evaluated reward: -80.36 (mean over 100 episodes)
+// evaluated reward: -67.97 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:d814f2a05e42f7ec)"
 // dataset digest:   "527114f7d3eaa466b7c8cab5fb6118a30cfad24e624a1a7ff3af2d5c9aef1adf"
@@ -54,64 +54,63 @@ pub fn scores(obs: &[f32; N_OBS]) -> [f32; N_ACTIONS] {
     let t2 = cbrtf(t1);
     // cube(cbrt(cbrt(theta1_dot + sin_theta2)))
     let t3 = t2 * t2 * t2;
-    let t4 = min(theta1_dot, theta1_dot);
-    let t5 = t4 - sin_theta1;
-    // cbrt(min(theta1_dot, theta1_dot) - sin_theta1)
+    let t4 = theta1_dot - sin_theta1;
+    // cbrt(theta1_dot - sin_theta1)
+    let t5 = cbrtf(t4);
+    // cbrt(cbrt(theta1_dot - sin_theta1))
     let t6 = cbrtf(t5);
-    // cbrt(cbrt(min(theta1_dot, theta1_dot) - sin_theta1))
-    let t7 = cbrtf(t6);
-    let t8 = cos_theta1 + theta1_dot;
-    let t9 = cbrtf(t8);
-    let t10 = t9 - theta2_dot;
+    let t7 = cos_theta1 + theta1_dot;
+    let t8 = cbrtf(t7);
+    let t9 = t8 - theta2_dot;
     // cbrt(cbrt(cos_theta1 + theta1_dot) - theta2_dot)
-    let t11 = cbrtf(t10);
-    let t12 = sin_theta2 - sin_theta1;
+    let t10 = cbrtf(t9);
+    let t11 = sin_theta2 - sin_theta1;
     // min(sin_theta2 - sin_theta1, theta2_dot)
-    let t13 = min(t12, theta2_dot);
-    let t14 = cosf(sin_theta2);
-    let t15 = protected_div(theta2_dot, t14);
+    let t12 = min(t11, theta2_dot);
+    let t13 = cosf(sin_theta2);
+    let t14 = protected_div(theta2_dot, t13);
     // min(theta2_dot / cos(sin_theta2), theta1_dot)
-    let t16 = min(t15, theta1_dot);
+    let t15 = min(t14, theta1_dot);
     // abs(min(theta2_dot / cos(sin_theta2), theta1_dot))
-    let t17 = f32::abs(t16);
+    let t16 = f32::abs(t15);
     // min(sin_theta2, min(theta2_dot / cos(sin_theta2), theta1_dot))
-    let t18 = min(sin_theta2, t16);
+    let t17 = min(sin_theta2, t15);
     // theta2_dot / cos(sin_theta2) + sin_theta1
-    let t19 = t15 + sin_theta1;
-    let t20 = theta2_dot + sin_theta1;
-    let t21 = t20 - sin_theta2;
+    let t18 = t14 + sin_theta1;
+    let t19 = theta2_dot + sin_theta1;
+    let t20 = t19 - sin_theta2;
     // cbrt(theta2_dot + sin_theta1 - sin_theta2)
-    let t22 = cbrtf(t21);
+    let t21 = cbrtf(t20);
     // cbrt(theta1_dot)
-    let t23 = cbrtf(theta1_dot);
+    let t22 = cbrtf(theta1_dot);
     // cbrt(theta2_dot + sin_theta1)
-    let t24 = cbrtf(t20);
-    let t25 = t23 - theta2_dot;
+    let t23 = cbrtf(t19);
+    let t24 = t22 - theta2_dot;
     // cbrt(cbrt(theta1_dot) - theta2_dot)
-    let t26 = cbrtf(t25);
-    let t27 = min(sin_theta1, theta1_dot);
-    let t28 = sqrtf(f32::abs(t27));
-    let t29 = theta1_dot - t28;
+    let t25 = cbrtf(t24);
+    let t26 = min(sin_theta1, theta1_dot);
+    let t27 = sqrtf(f32::abs(t26));
+    let t28 = theta1_dot - t27;
     // cbrt(theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    let t30 = cbrtf(t29);
+    let t29 = cbrtf(t28);
     // min(sin_theta2, theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    let t31 = min(sin_theta2, t29);
+    let t30 = min(sin_theta2, t28);
 
     // 0: torque_neg
-    let s0 = 0.54636294 - 0.06310095 * cos_theta1 - 0.06640949 * sin_theta1
-        + 0.013553582 * cos_theta2 - 0.051752113 * sin_theta2 - 0.05477728 * theta1_dot
-        + 0.014001579 * theta2_dot + 0.23263633 * t3 + 0.026835628 * t2 - 0.10762082 * t6
-        + 0.14577372 * t7 + 0.20216745 * t11;
+    let s0 = 0.22956155 + 0.63598824 * cos_theta1 - 0.05980016 * sin_theta1
+        - 0.31717125 * cos_theta2 - 0.22248434 * sin_theta2 - 0.6797094 * theta1_dot
+        - 0.2749633 * theta2_dot - 5.763802 * t3 + 1.6822149 * t2 + 10.132159 * t5
+        - 3.438291 * t6 - 0.48992386 * t10;
     // 1: torque_zero
-    let s1 = 0.0024082512 + 0.0020173623 * cos_theta1 - 0.0063796532 * sin_theta1
-        + 0.006162206 * cos_theta2 - 0.0040214066 * sin_theta2 - 0.013790143 * theta1_dot
-        - 0.005971246 * theta2_dot - 0.0017529908 * t13 + 0.005479319 * t17
-        - 0.086611666 * t18 + 0.09076986 * t16 - 0.0033258358 * t19;
+    let s1 = -1.111484 - 1.2467254 * cos_theta1 - 1.6242104 * sin_theta1
+        + 1.3199247 * cos_theta2 - 0.038208105 * sin_theta2 + 0.0033331406 * theta1_dot
+        + 1.1769406 * theta2_dot - 1.4991691 * t12 + 3.267428 * t16 + 10.579025 * t17
+        - 6.614812 * t15 - 0.50005174 * t18;
     // 2: torque_pos
-    let s2 = 0.3771045 + 0.02294349 * cos_theta1 + 0.022715067 * sin_theta1
-        - 0.021864573 * cos_theta2 + 0.11397844 * sin_theta2 + 0.041559502 * theta1_dot
-        - 0.036550127 * theta2_dot + 0.39481243 * t22 - 0.23909812 * t23
-        - 0.058812033 * t24 + 0.043940734 * t26 + 0.0837789 * t30 - 0.05239673 * t31;
+    let s2 = 0.37820038 - 0.1861504 * cos_theta1 - 0.6977751 * sin_theta1
+        - 0.24995404 * cos_theta2 + 1.8153718 * sin_theta2 - 0.44846278 * theta1_dot
+        - 0.11939376 * theta2_dot + 3.9992266 * t21 + 1.4050632 * t22 - 0.24078953 * t23
+        + 1.5167284 * t25 - 1.0346546 * t29 + 0.25799283 * t30;
     [s0, s1, s2]
 }
 

@@ -3,12 +3,12 @@
 //
 // controller:       industrial_benchmark
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 273e82797fe837bd507b0ab55c6970f87f2578cc0b1b1626ffac096ddc4715c5
+// policy digest:    sha256 a920291592b713017191623a3d930dcde3927ab60915752eb69183f4ea5b247e
 // environment:      industrial-benchmark
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
 //                   square, sin
-// evaluated reward: -1670.8951671992793 (mean over 100 episodes)
+// evaluated reward: -1661.5600572219128 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/industrial-benchmark/teacher.safetensors (sha256:8b58a416b5c4ce57)"
 // dataset digest:   "e9bcd63c1aaae804df2acd363014e1eb19eb9d195da1af25a6d0a11c75db6b1a"
@@ -258,59 +258,59 @@ void industrial_benchmark_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], d
     const double t8 = efs_protected_log10(f);
 
     // 0: v_dec_g_dec_h_dec
-    scores[0] = 0.0;
+    scores[0] = 0.2955955986018044;
     // 1: v_dec_g_dec_h_keep
-    scores[1] = 0.0;
+    scores[1] = -0.2114438584233937;
     // 2: v_dec_g_dec_h_inc
-    scores[2] = 0.0;
+    scores[2] = -0.26429269818368417;
     // 3: v_dec_g_keep_h_dec
-    scores[3] = 0.0;
+    scores[3] = -0.14334551340323126;
     // 4: v_dec_g_keep_h_keep
-    scores[4] = -103.9362970091006 - 0.5550994595006842 * v - 0.15413822707828542 * g - 0.0005055659991867699 * f - 0.06217329415106992 * c - 0.0009822619179534922 * t0 + 1.577072279100103 * t2 + 1.7147973817385953 * t4 + 23.30459218351511 * t1;
+    scores[4] = -157.0109037262689 + 0.1852001211587862 * v + 0.3561654191473853 * g + 0.012447748290042098 * f - 0.05564756708797518 * c - 0.002452539247873647 * t0 + 1.372988799947389 * t2 + 1.5066196253651813 * t4 + 23.355132715229786 * t1;
     // 5: v_dec_g_keep_h_inc
-    scores[5] = 0.0;
+    scores[5] = -0.026026307462153876;
     // 6: v_dec_g_inc_h_dec
-    scores[6] = 0.0;
+    scores[6] = -0.3954938098105263;
     // 7: v_dec_g_inc_h_keep
-    scores[7] = 0.0;
+    scores[7] = -0.22027674457600815;
     // 8: v_dec_g_inc_h_inc
-    scores[8] = 0.0;
+    scores[8] = -0.4326084174579806;
     // 9: v_keep_g_dec_h_dec
-    scores[9] = 0.0;
+    scores[9] = 0.29375083781347233;
     // 10: v_keep_g_dec_h_keep
-    scores[10] = 0.0;
+    scores[10] = -0.24929660702771234;
     // 11: v_keep_g_dec_h_inc
-    scores[11] = 0.0;
+    scores[11] = -0.3761448954773901;
     // 12: v_keep_g_keep_h_dec
-    scores[12] = 0.0;
+    scores[12] = -0.6616164325036533;
     // 13: v_keep_g_keep_h_keep
-    scores[13] = 0.0;
+    scores[13] = -0.9872861480796956;
     // 14: v_keep_g_keep_h_inc
-    scores[14] = 0.0;
+    scores[14] = -0.023946449202719905;
     // 15: v_keep_g_inc_h_dec
-    scores[15] = 0.0;
+    scores[15] = 0.07131204690763585;
     // 16: v_keep_g_inc_h_keep
-    scores[16] = 0.03668276886851766 - 0.02367153819008692 * v + 0.07838513881676289 * f + 0.0038986991920381456 * c + 0.00046417206026941327 * t0 - 0.06039621500336046 * t5 - 0.0686061947995867 * t6 - 0.0782024213529219 * t7 - 0.005721138850257975 * t8;
+    scores[16] = -40.30156729970841 - 0.29196571826514817 * v + 0.11452400367774482 * f - 0.12228410335436424 * c + 0.025532856128973967 * t0 - 3.8361923250047854 * t5 + 0.06910373204393916 * t6 - 0.019943134493580233 * t7 + 0.0042562046419602284 * t8;
     // 17: v_keep_g_inc_h_inc
-    scores[17] = 0.0;
+    scores[17] = 0.34932430548816096;
     // 18: v_inc_g_dec_h_dec
-    scores[18] = 0.0;
+    scores[18] = -0.31203642337424464;
     // 19: v_inc_g_dec_h_keep
-    scores[19] = 0.0;
+    scores[19] = 0.23414901410826713;
     // 20: v_inc_g_dec_h_inc
-    scores[20] = 0.0;
+    scores[20] = 0.0892336194697719;
     // 21: v_inc_g_keep_h_dec
-    scores[21] = 0.0;
+    scores[21] = -0.5088866260502267;
     // 22: v_inc_g_keep_h_keep
-    scores[22] = 0.0;
+    scores[22] = 0.9392926685040007;
     // 23: v_inc_g_keep_h_inc
-    scores[23] = 0.0;
+    scores[23] = 0.08519464045985567;
     // 24: v_inc_g_inc_h_dec
-    scores[24] = 0.0;
+    scores[24] = -0.6624155276190885;
     // 25: v_inc_g_inc_h_keep
-    scores[25] = 0.0;
+    scores[25] = 0.5578938140176539;
     // 26: v_inc_g_inc_h_inc
-    scores[26] = 0.0;
+    scores[26] = -0.06377036070114259;
 }
 
 int industrial_benchmark_act(const double obs[INDUSTRIAL_BENCHMARK_N_OBS])

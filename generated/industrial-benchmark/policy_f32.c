@@ -3,12 +3,12 @@
 //
 // controller:       industrial_benchmark
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 273e82797fe837bd507b0ab55c6970f87f2578cc0b1b1626ffac096ddc4715c5
+// policy digest:    sha256 a920291592b713017191623a3d930dcde3927ab60915752eb69183f4ea5b247e
 // environment:      industrial-benchmark
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
 //                   square, sin
-// evaluated reward: -1670.8951671992793 (mean over 100 episodes)
+// evaluated reward: -1661.5600572219128 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/industrial-benchmark/teacher.safetensors (sha256:8b58a416b5c4ce57)"
 // dataset digest:   "e9bcd63c1aaae804df2acd363014e1eb19eb9d195da1af25a6d0a11c75db6b1a"
@@ -253,59 +253,59 @@ void industrial_benchmark_scores(const float obs[INDUSTRIAL_BENCHMARK_N_OBS], fl
     const float t8 = efs_protected_log10(f);
 
     // 0: v_dec_g_dec_h_dec
-    scores[0] = 0.0f;
+    scores[0] = 0.2955956f;
     // 1: v_dec_g_dec_h_keep
-    scores[1] = 0.0f;
+    scores[1] = -0.21144386f;
     // 2: v_dec_g_dec_h_inc
-    scores[2] = 0.0f;
+    scores[2] = -0.2642927f;
     // 3: v_dec_g_keep_h_dec
-    scores[3] = 0.0f;
+    scores[3] = -0.14334552f;
     // 4: v_dec_g_keep_h_keep
-    scores[4] = -103.936295f - 0.5550995f * v - 0.15413822f * g - 0.000505566f * f - 0.062173296f * c - 0.000982262f * t0 + 1.5770723f * t2 + 1.7147974f * t4 + 23.304592f * t1;
+    scores[4] = -157.01091f + 0.18520012f * v + 0.3561654f * g + 0.012447748f * f - 0.055647567f * c - 0.0024525393f * t0 + 1.3729888f * t2 + 1.5066196f * t4 + 23.355133f * t1;
     // 5: v_dec_g_keep_h_inc
-    scores[5] = 0.0f;
+    scores[5] = -0.026026307f;
     // 6: v_dec_g_inc_h_dec
-    scores[6] = 0.0f;
+    scores[6] = -0.3954938f;
     // 7: v_dec_g_inc_h_keep
-    scores[7] = 0.0f;
+    scores[7] = -0.22027674f;
     // 8: v_dec_g_inc_h_inc
-    scores[8] = 0.0f;
+    scores[8] = -0.43260843f;
     // 9: v_keep_g_dec_h_dec
-    scores[9] = 0.0f;
+    scores[9] = 0.29375085f;
     // 10: v_keep_g_dec_h_keep
-    scores[10] = 0.0f;
+    scores[10] = -0.2492966f;
     // 11: v_keep_g_dec_h_inc
-    scores[11] = 0.0f;
+    scores[11] = -0.3761449f;
     // 12: v_keep_g_keep_h_dec
-    scores[12] = 0.0f;
+    scores[12] = -0.66161644f;
     // 13: v_keep_g_keep_h_keep
-    scores[13] = 0.0f;
+    scores[13] = -0.98728615f;
     // 14: v_keep_g_keep_h_inc
-    scores[14] = 0.0f;
+    scores[14] = -0.02394645f;
     // 15: v_keep_g_inc_h_dec
-    scores[15] = 0.0f;
+    scores[15] = 0.07131205f;
     // 16: v_keep_g_inc_h_keep
-    scores[16] = 0.03668277f - 0.023671538f * v + 0.07838514f * f + 0.0038986993f * c + 0.00046417207f * t0 - 0.060396217f * t5 - 0.0686062f * t6 - 0.07820242f * t7 - 0.005721139f * t8;
+    scores[16] = -40.301567f - 0.29196572f * v + 0.11452401f * f - 0.12228411f * c + 0.025532857f * t0 - 3.8361924f * t5 + 0.06910373f * t6 - 0.019943135f * t7 + 0.0042562047f * t8;
     // 17: v_keep_g_inc_h_inc
-    scores[17] = 0.0f;
+    scores[17] = 0.34932432f;
     // 18: v_inc_g_dec_h_dec
-    scores[18] = 0.0f;
+    scores[18] = -0.31203642f;
     // 19: v_inc_g_dec_h_keep
-    scores[19] = 0.0f;
+    scores[19] = 0.23414901f;
     // 20: v_inc_g_dec_h_inc
-    scores[20] = 0.0f;
+    scores[20] = 0.08923362f;
     // 21: v_inc_g_keep_h_dec
-    scores[21] = 0.0f;
+    scores[21] = -0.50888664f;
     // 22: v_inc_g_keep_h_keep
-    scores[22] = 0.0f;
+    scores[22] = 0.93929267f;
     // 23: v_inc_g_keep_h_inc
-    scores[23] = 0.0f;
+    scores[23] = 0.08519464f;
     // 24: v_inc_g_inc_h_dec
-    scores[24] = 0.0f;
+    scores[24] = -0.6624155f;
     // 25: v_inc_g_inc_h_keep
-    scores[25] = 0.0f;
+    scores[25] = 0.5578938f;
     // 26: v_inc_g_inc_h_inc
-    scores[26] = 0.0f;
+    scores[26] = -0.06377036f;
 }
 
 int industrial_benchmark_act(const float obs[INDUSTRIAL_BENCHMARK_N_OBS])

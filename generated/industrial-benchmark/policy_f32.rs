@@ -3,12 +3,12 @@
 //
 // controller:       industrial_benchmark
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 273e82797fe837bd507b0ab55c6970f87f2578cc0b1b1626ffac096ddc4715c5
+// policy digest:    sha256 a920291592b713017191623a3d930dcde3927ab60915752eb69183f4ea5b247e
 // environment:      industrial-benchmark
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
 //                   square, sin
-// evaluated reward: -1670.8951671992793 (mean over 100 episodes)
+// evaluated reward: -1661.5600572219128 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/industrial-benchmark/teacher.safetensors (sha256:8b58a416b5c4ce57)"
 // dataset digest:   "e9bcd63c1aaae804df2acd363014e1eb19eb9d195da1af25a6d0a11c75db6b1a"
@@ -90,63 +90,63 @@ pub fn scores(obs: &[f32; N_OBS]) -> [f32; N_ACTIONS] {
     let t8 = protected_log10(f);
 
     // 0: v_dec_g_dec_h_dec
-    let s0 = 0.0;
+    let s0 = 0.2955956;
     // 1: v_dec_g_dec_h_keep
-    let s1 = 0.0;
+    let s1 = -0.21144386;
     // 2: v_dec_g_dec_h_inc
-    let s2 = 0.0;
+    let s2 = -0.2642927;
     // 3: v_dec_g_keep_h_dec
-    let s3 = 0.0;
+    let s3 = -0.14334552;
     // 4: v_dec_g_keep_h_keep
-    let s4 = -103.936295 - 0.5550995 * v_ - 0.15413822 * g - 0.000505566 * f
-        - 0.062173296 * c - 0.000982262 * t0 + 1.5770723 * t2 + 1.7147974 * t4
-        + 23.304592 * t1;
+    let s4 = -157.01091 + 0.18520012 * v_ + 0.3561654 * g + 0.012447748 * f
+        - 0.055647567 * c - 0.0024525393 * t0 + 1.3729888 * t2 + 1.5066196 * t4
+        + 23.355133 * t1;
     // 5: v_dec_g_keep_h_inc
-    let s5 = 0.0;
+    let s5 = -0.026026307;
     // 6: v_dec_g_inc_h_dec
-    let s6 = 0.0;
+    let s6 = -0.3954938;
     // 7: v_dec_g_inc_h_keep
-    let s7 = 0.0;
+    let s7 = -0.22027674;
     // 8: v_dec_g_inc_h_inc
-    let s8 = 0.0;
+    let s8 = -0.43260843;
     // 9: v_keep_g_dec_h_dec
-    let s9 = 0.0;
+    let s9 = 0.29375085;
     // 10: v_keep_g_dec_h_keep
-    let s10 = 0.0;
+    let s10 = -0.2492966;
     // 11: v_keep_g_dec_h_inc
-    let s11 = 0.0;
+    let s11 = -0.3761449;
     // 12: v_keep_g_keep_h_dec
-    let s12 = 0.0;
+    let s12 = -0.66161644;
     // 13: v_keep_g_keep_h_keep
-    let s13 = 0.0;
+    let s13 = -0.98728615;
     // 14: v_keep_g_keep_h_inc
-    let s14 = 0.0;
+    let s14 = -0.02394645;
     // 15: v_keep_g_inc_h_dec
-    let s15 = 0.0;
+    let s15 = 0.07131205;
     // 16: v_keep_g_inc_h_keep
-    let s16 = 0.03668277 - 0.023671538 * v_ + 0.07838514 * f + 0.0038986993 * c
-        + 0.00046417207 * t0 - 0.060396217 * t5 - 0.0686062 * t6 - 0.07820242 * t7
-        - 0.005721139 * t8;
+    let s16 = -40.301567 - 0.29196572 * v_ + 0.11452401 * f - 0.12228411 * c
+        + 0.025532857 * t0 - 3.8361924 * t5 + 0.06910373 * t6 - 0.019943135 * t7
+        + 0.0042562047 * t8;
     // 17: v_keep_g_inc_h_inc
-    let s17 = 0.0;
+    let s17 = 0.34932432;
     // 18: v_inc_g_dec_h_dec
-    let s18 = 0.0;
+    let s18 = -0.31203642;
     // 19: v_inc_g_dec_h_keep
-    let s19 = 0.0;
+    let s19 = 0.23414901;
     // 20: v_inc_g_dec_h_inc
-    let s20 = 0.0;
+    let s20 = 0.08923362;
     // 21: v_inc_g_keep_h_dec
-    let s21 = 0.0;
+    let s21 = -0.50888664;
     // 22: v_inc_g_keep_h_keep
-    let s22 = 0.0;
+    let s22 = 0.93929267;
     // 23: v_inc_g_keep_h_inc
-    let s23 = 0.0;
+    let s23 = 0.08519464;
     // 24: v_inc_g_inc_h_dec
-    let s24 = 0.0;
+    let s24 = -0.6624155;
     // 25: v_inc_g_inc_h_keep
-    let s25 = 0.0;
+    let s25 = 0.5578938;
     // 26: v_inc_g_inc_h_inc
-    let s26 = 0.0;
+    let s26 = -0.06377036;
     [
         s0,
         s1,

@@ -3,11 +3,11 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 885bc988956c49e37739bea7c6ff35b059a594d91129e322689d9a3a342ab006
+// policy digest:    sha256 e0c509b6cea5a2831aaff5c0a616f558daf2f192956e68b90b7ce6666c5da7b0
 // environment:      mountaincar
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -100.65 (mean over 100 episodes)
+// evaluated reward: -97.09 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -299,67 +299,62 @@ void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNT
     const double t5 = t3 * t4;
     // square(velocity)
     const double t6 = velocity * velocity;
-    const double t7 = efs_max(position, position);
-    // max(position, position) + max(velocity, position)
-    const double t8 = t7 + t3;
+    // position + max(velocity, position)
+    const double t7 = position + t3;
     // square(max(velocity, position))
-    const double t9 = t3 * t3;
-    const double t10 = position * position;
+    const double t8 = t3 * t3;
+    const double t9 = position * position;
+    const double t10 = t9 * t9;
+    // square(square(square(position)))
     const double t11 = t10 * t10;
-    // square(square(position * position))
+    // square(square(square(square(position))))
     const double t12 = t11 * t11;
+    // square(square(square(square(square(position)))))
     const double t13 = t12 * t12;
-    // square(square(square(square(position * position))))
+    // square(square(square(square(square(square(position))))))
     const double t14 = t13 * t13;
-    // square(square(square(square(square(position * position)))))
-    const double t15 = t14 * t14;
-    const double t16 = efs_max(position, t10);
+    const double t15 = efs_max(position, t9);
+    const double t16 = t15 * t15;
+    // square(square(max(position, square(position))))
     const double t17 = t16 * t16;
-    // square(square(max(position, position * position)))
+    // square(square(square(max(position, square(position)))))
     const double t18 = t17 * t17;
-    // square(square(square(max(position, position * position))))
-    const double t19 = t18 * t18;
-    const double t20 = fabs(t12);
-    // square(abs(square(square(position * position))))
+    const double t19 = position + position;
+    const double t20 = t19 * t9;
     const double t21 = t20 * t20;
-    const double t22 = position * position;
-    const double t23 = position + position;
-    const double t24 = t23 * t22;
-    const double t25 = t24 * t24;
     // square(square((position + position) * square(position)))
-    const double t26 = t25 * t25;
-    const double t27 = efs_logistic(t12);
-    const double t28 = t27 * t27;
-    // square(square(logistic(square(square(position * position)))))
-    const double t29 = t28 * t28;
-    const double t30 = efs_protected_ln(velocity);
+    const double t22 = t21 * t21;
+    const double t23 = efs_logistic(t11);
+    const double t24 = t23 * t23;
+    // square(square(logistic(square(square(square(position))))))
+    const double t25 = t24 * t24;
+    const double t26 = efs_protected_ln(velocity);
     // ln(velocity) * velocity
-    const double t31 = t30 * velocity;
-    const double t32 = velocity * velocity;
-    // ln(velocity) * velocity - velocity * velocity
-    const double t33 = t31 - t32;
-    // max(velocity * velocity, ln(velocity) * velocity)
-    const double t34 = efs_max(t32, t31);
-    const double t35 = fabs(velocity);
+    const double t27 = t26 * velocity;
+    // ln(velocity) * velocity - square(velocity)
+    const double t28 = t27 - t6;
+    // max(square(velocity), ln(velocity) * velocity)
+    const double t29 = efs_max(t6, t27);
+    const double t30 = fabs(velocity);
     // ln(velocity) * velocity * abs(velocity)
-    const double t36 = t31 * t35;
-    const double t37 = efs_protected_log2(velocity);
-    const double t38 = t3 * t37;
+    const double t31 = t27 * t30;
+    const double t32 = efs_protected_log2(velocity);
+    const double t33 = t3 * t32;
     // logistic(max(velocity, position) * log2(velocity))
-    const double t39 = efs_logistic(t38);
+    const double t34 = efs_logistic(t33);
     // square(logistic(max(velocity, position) * log2(velocity)))
-    const double t40 = t39 * t39;
+    const double t35 = t34 * t34;
     // max(max(velocity, position) * log2(velocity), velocity)
-    const double t41 = efs_max(t38, velocity);
+    const double t36 = efs_max(t33, velocity);
     // velocity + max(velocity, position)
-    const double t42 = velocity + t3;
+    const double t37 = velocity + t3;
 
     // 0: accel_left
-    scores[0] = 187257.7987400217 - 1967542.418490536 * velocity - 395794.14188940264 * t0 + 4132964.936250283 * t1 - 8.62322953068076 * t2 + 21280.510221691144 * t4 + 4719.579269741626 * t3 - 20122.80223647614 * t5 - 1033325.0542368573 * t6 + 0.6963138999541322 * t8 + 5184.751371853482 * t9;
+    scores[0] = 182646.7655824265 - 1967545.5673624708 * velocity - 395807.55425884074 * t0 + 4132874.888135044 * t1 - 112.0878058676364 * t2 + 30521.93979366045 * t4 - 1445.6294873502193 * t3 - 12500.699183305598 * t5 - 1033677.6625082935 * t6 + 4.635462580338885 * t7 + 3467.2239656595543 * t8;
     // 1: no_accel
-    scores[1] = -0.21519384016526355 + 0.010261838195695481 * position - 0.11606610517921913 * velocity + 0.019950999334934518 * t14 - 2.1657387382154626e-5 * t15 + 4.711781172789737 * t19 - 4.862712813876152 * t21 - 0.023504095241533667 * t26 - 0.3853814524847174 * t18 + 0.11708027535534622 * t12 + 3.5102048835401263 * t29;
+    scores[1] = -1.4659083145471796 - 0.8463564220022866 * position - 0.14127991469673706 * velocity + 0.06738163169774954 * t13 - 0.0001825874323001503 * t14 + 4.630824825838354 * t18 - 4.94326466995266 * t12 - 0.04540842896537298 * t22 - 0.2880464708432944 * t17 + 0.22590622470521415 * t11 + 3.517078773173687 * t25;
     // 2: accel_right
-    scores[2] = 4.328328636933315 - 0.67159019512763 * position - 291.8646467870403 * velocity - 707.6673709092149 * t31 + 731.4272467259598 * t33 - 656.6815199374726 * t34 - 410.2004873424257 * t36 + 2.714866668144065 * t40 + 386.6972834246865 * t41 - 5.90004532286227 * t42 + 8.87082547308364 * t2 - 9.224506303130706 * t39;
+    scores[2] = 30.75633926477762 - 1.717973360083665 * position - 1845.1993623489361 * velocity - 3241.7747493334364 * t27 + 3118.715864887857 * t28 - 1971.215433208405 * t29 - 4425.860197533291 * t31 + 38.887949314279325 * t35 + 1151.001851486386 * t36 - 53.80562255271837 * t37 + 74.25179978439971 * t2 - 79.04608917691611 * t34;
 }
 
 int mountaincar_act(const double obs[MOUNTAINCAR_N_OBS])

@@ -3,11 +3,11 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 885bc988956c49e37739bea7c6ff35b059a594d91129e322689d9a3a342ab006
+// policy digest:    sha256 e0c509b6cea5a2831aaff5c0a616f558daf2f192956e68b90b7ce6666c5da7b0
 // environment:      mountaincar
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -100.65 (mean over 100 episodes)
+// evaluated reward: -97.09 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -53,78 +53,73 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     let t5 = t3 * t4;
     // square(velocity)
     let t6 = velocity * velocity;
-    let t7 = max(position, position);
-    // max(position, position) + max(velocity, position)
-    let t8 = t7 + t3;
+    // position + max(velocity, position)
+    let t7 = position + t3;
     // square(max(velocity, position))
-    let t9 = t3 * t3;
-    let t10 = position * position;
+    let t8 = t3 * t3;
+    let t9 = position * position;
+    let t10 = t9 * t9;
+    // square(square(square(position)))
     let t11 = t10 * t10;
-    // square(square(position * position))
+    // square(square(square(square(position))))
     let t12 = t11 * t11;
+    // square(square(square(square(square(position)))))
     let t13 = t12 * t12;
-    // square(square(square(square(position * position))))
+    // square(square(square(square(square(square(position))))))
     let t14 = t13 * t13;
-    // square(square(square(square(square(position * position)))))
-    let t15 = t14 * t14;
-    let t16 = max(position, t10);
+    let t15 = max(position, t9);
+    let t16 = t15 * t15;
+    // square(square(max(position, square(position))))
     let t17 = t16 * t16;
-    // square(square(max(position, position * position)))
+    // square(square(square(max(position, square(position)))))
     let t18 = t17 * t17;
-    // square(square(square(max(position, position * position))))
-    let t19 = t18 * t18;
-    let t20 = f64::abs(t12);
-    // square(abs(square(square(position * position))))
+    let t19 = position + position;
+    let t20 = t19 * t9;
     let t21 = t20 * t20;
-    let t22 = position * position;
-    let t23 = position + position;
-    let t24 = t23 * t22;
-    let t25 = t24 * t24;
     // square(square((position + position) * square(position)))
-    let t26 = t25 * t25;
-    let t27 = logistic(t12);
-    let t28 = t27 * t27;
-    // square(square(logistic(square(square(position * position)))))
-    let t29 = t28 * t28;
-    let t30 = protected_ln(velocity);
+    let t22 = t21 * t21;
+    let t23 = logistic(t11);
+    let t24 = t23 * t23;
+    // square(square(logistic(square(square(square(position))))))
+    let t25 = t24 * t24;
+    let t26 = protected_ln(velocity);
     // ln(velocity) * velocity
-    let t31 = t30 * velocity;
-    let t32 = velocity * velocity;
-    // ln(velocity) * velocity - velocity * velocity
-    let t33 = t31 - t32;
-    // max(velocity * velocity, ln(velocity) * velocity)
-    let t34 = max(t32, t31);
-    let t35 = f64::abs(velocity);
+    let t27 = t26 * velocity;
+    // ln(velocity) * velocity - square(velocity)
+    let t28 = t27 - t6;
+    // max(square(velocity), ln(velocity) * velocity)
+    let t29 = max(t6, t27);
+    let t30 = f64::abs(velocity);
     // ln(velocity) * velocity * abs(velocity)
-    let t36 = t31 * t35;
-    let t37 = protected_log2(velocity);
-    let t38 = t3 * t37;
+    let t31 = t27 * t30;
+    let t32 = protected_log2(velocity);
+    let t33 = t3 * t32;
     // logistic(max(velocity, position) * log2(velocity))
-    let t39 = logistic(t38);
+    let t34 = logistic(t33);
     // square(logistic(max(velocity, position) * log2(velocity)))
-    let t40 = t39 * t39;
+    let t35 = t34 * t34;
     // max(max(velocity, position) * log2(velocity), velocity)
-    let t41 = max(t38, velocity);
+    let t36 = max(t33, velocity);
     // velocity + max(velocity, position)
-    let t42 = velocity + t3;
+    let t37 = velocity + t3;
 
     // 0: accel_left
-    let s0 = 187257.7987400217 - 1967542.418490536 * velocity - 395794.14188940264 * t0
-        + 4132964.936250283 * t1 - 8.62322953068076 * t2 + 21280.510221691144 * t4
-        + 4719.579269741626 * t3 - 20122.80223647614 * t5 - 1033325.0542368573 * t6
-        + 0.6963138999541322 * t8 + 5184.751371853482 * t9;
+    let s0 = 182646.7655824265 - 1967545.5673624708 * velocity - 395807.55425884074 * t0
+        + 4132874.888135044 * t1 - 112.0878058676364 * t2 + 30521.93979366045 * t4
+        - 1445.6294873502193 * t3 - 12500.699183305598 * t5 - 1033677.6625082935 * t6
+        + 4.635462580338885 * t7 + 3467.2239656595543 * t8;
     // 1: no_accel
-    let s1 = -0.21519384016526355 + 0.010261838195695481 * position
-        - 0.11606610517921913 * velocity + 0.019950999334934518 * t14
-        - 2.1657387382154626e-5 * t15 + 4.711781172789737 * t19 - 4.862712813876152 * t21
-        - 0.023504095241533667 * t26 - 0.3853814524847174 * t18
-        + 0.11708027535534622 * t12 + 3.5102048835401263 * t29;
+    let s1 = -1.4659083145471796 - 0.8463564220022866 * position
+        - 0.14127991469673706 * velocity + 0.06738163169774954 * t13
+        - 0.0001825874323001503 * t14 + 4.630824825838354 * t18 - 4.94326466995266 * t12
+        - 0.04540842896537298 * t22 - 0.2880464708432944 * t17
+        + 0.22590622470521415 * t11 + 3.517078773173687 * t25;
     // 2: accel_right
-    let s2 = 4.328328636933315 - 0.67159019512763 * position
-        - 291.8646467870403 * velocity - 707.6673709092149 * t31
-        + 731.4272467259598 * t33 - 656.6815199374726 * t34 - 410.2004873424257 * t36
-        + 2.714866668144065 * t40 + 386.6972834246865 * t41 - 5.90004532286227 * t42
-        + 8.87082547308364 * t2 - 9.224506303130706 * t39;
+    let s2 = 30.75633926477762 - 1.717973360083665 * position
+        - 1845.1993623489361 * velocity - 3241.7747493334364 * t27
+        + 3118.715864887857 * t28 - 1971.215433208405 * t29 - 4425.860197533291 * t31
+        + 38.887949314279325 * t35 + 1151.001851486386 * t36 - 53.80562255271837 * t37
+        + 74.25179978439971 * t2 - 79.04608917691611 * t34;
     [s0, s1, s2]
 }
 

@@ -3,11 +3,11 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 885bc988956c49e37739bea7c6ff35b059a594d91129e322689d9a3a342ab006
+// policy digest:    sha256 e0c509b6cea5a2831aaff5c0a616f558daf2f192956e68b90b7ce6666c5da7b0
 // environment:      mountaincar
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -100.65 (mean over 100 episodes)
+// evaluated reward: -97.09 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -331,67 +331,62 @@ void mountaincar_scores(const float obs[MOUNTAINCAR_N_OBS], float scores[MOUNTAI
     const float t5 = t3 * t4;
     // square(velocity)
     const float t6 = velocity * velocity;
-    const float t7 = efs_max(position, position);
-    // max(position, position) + max(velocity, position)
-    const float t8 = t7 + t3;
+    // position + max(velocity, position)
+    const float t7 = position + t3;
     // square(max(velocity, position))
-    const float t9 = t3 * t3;
-    const float t10 = position * position;
+    const float t8 = t3 * t3;
+    const float t9 = position * position;
+    const float t10 = t9 * t9;
+    // square(square(square(position)))
     const float t11 = t10 * t10;
-    // square(square(position * position))
+    // square(square(square(square(position))))
     const float t12 = t11 * t11;
+    // square(square(square(square(square(position)))))
     const float t13 = t12 * t12;
-    // square(square(square(square(position * position))))
+    // square(square(square(square(square(square(position))))))
     const float t14 = t13 * t13;
-    // square(square(square(square(square(position * position)))))
-    const float t15 = t14 * t14;
-    const float t16 = efs_max(position, t10);
+    const float t15 = efs_max(position, t9);
+    const float t16 = t15 * t15;
+    // square(square(max(position, square(position))))
     const float t17 = t16 * t16;
-    // square(square(max(position, position * position)))
+    // square(square(square(max(position, square(position)))))
     const float t18 = t17 * t17;
-    // square(square(square(max(position, position * position))))
-    const float t19 = t18 * t18;
-    const float t20 = fabsf(t12);
-    // square(abs(square(square(position * position))))
+    const float t19 = position + position;
+    const float t20 = t19 * t9;
     const float t21 = t20 * t20;
-    const float t22 = position * position;
-    const float t23 = position + position;
-    const float t24 = t23 * t22;
-    const float t25 = t24 * t24;
     // square(square((position + position) * square(position)))
-    const float t26 = t25 * t25;
-    const float t27 = efs_logistic(t12);
-    const float t28 = t27 * t27;
-    // square(square(logistic(square(square(position * position)))))
-    const float t29 = t28 * t28;
-    const float t30 = efs_protected_ln(velocity);
+    const float t22 = t21 * t21;
+    const float t23 = efs_logistic(t11);
+    const float t24 = t23 * t23;
+    // square(square(logistic(square(square(square(position))))))
+    const float t25 = t24 * t24;
+    const float t26 = efs_protected_ln(velocity);
     // ln(velocity) * velocity
-    const float t31 = t30 * velocity;
-    const float t32 = velocity * velocity;
-    // ln(velocity) * velocity - velocity * velocity
-    const float t33 = t31 - t32;
-    // max(velocity * velocity, ln(velocity) * velocity)
-    const float t34 = efs_max(t32, t31);
-    const float t35 = fabsf(velocity);
+    const float t27 = t26 * velocity;
+    // ln(velocity) * velocity - square(velocity)
+    const float t28 = t27 - t6;
+    // max(square(velocity), ln(velocity) * velocity)
+    const float t29 = efs_max(t6, t27);
+    const float t30 = fabsf(velocity);
     // ln(velocity) * velocity * abs(velocity)
-    const float t36 = t31 * t35;
-    const float t37 = efs_protected_log2(velocity);
-    const float t38 = t3 * t37;
+    const float t31 = t27 * t30;
+    const float t32 = efs_protected_log2(velocity);
+    const float t33 = t3 * t32;
     // logistic(max(velocity, position) * log2(velocity))
-    const float t39 = efs_logistic(t38);
+    const float t34 = efs_logistic(t33);
     // square(logistic(max(velocity, position) * log2(velocity)))
-    const float t40 = t39 * t39;
+    const float t35 = t34 * t34;
     // max(max(velocity, position) * log2(velocity), velocity)
-    const float t41 = efs_max(t38, velocity);
+    const float t36 = efs_max(t33, velocity);
     // velocity + max(velocity, position)
-    const float t42 = velocity + t3;
+    const float t37 = velocity + t3;
 
     // 0: accel_left
-    scores[0] = 187257.8f - 1967542.4f * velocity - 395794.16f * t0 + 4132965.0f * t1 - 8.62323f * t2 + 21280.51f * t4 + 4719.579f * t3 - 20122.803f * t5 - 1033325.06f * t6 + 0.6963139f * t8 + 5184.7515f * t9;
+    scores[0] = 182646.77f - 1967545.6f * velocity - 395807.56f * t0 + 4132875.0f * t1 - 112.08781f * t2 + 30521.94f * t4 - 1445.6295f * t3 - 12500.699f * t5 - 1033677.7f * t6 + 4.6354628f * t7 + 3467.2239f * t8;
     // 1: no_accel
-    scores[1] = -0.21519384f + 0.010261838f * position - 0.116066106f * velocity + 0.019950999f * t14 - 2.1657388e-5f * t15 + 4.711781f * t19 - 4.862713f * t21 - 0.023504095f * t26 - 0.38538146f * t18 + 0.11708028f * t12 + 3.5102048f * t29;
+    scores[1] = -1.4659083f - 0.84635645f * position - 0.14127992f * velocity + 0.067381635f * t13 - 0.00018258744f * t14 + 4.630825f * t18 - 4.9432645f * t12 - 0.045408428f * t22 - 0.28804648f * t17 + 0.22590622f * t11 + 3.5170789f * t25;
     // 2: accel_right
-    scores[2] = 4.3283286f - 0.6715902f * position - 291.86465f * velocity - 707.66736f * t31 + 731.42725f * t33 - 656.6815f * t34 - 410.2005f * t36 + 2.7148666f * t40 + 386.6973f * t41 - 5.9000454f * t42 + 8.870826f * t2 - 9.224506f * t39;
+    scores[2] = 30.75634f - 1.7179734f * position - 1845.1993f * velocity - 3241.7747f * t27 + 3118.7158f * t28 - 1971.2155f * t29 - 4425.8604f * t31 + 38.88795f * t35 + 1151.0018f * t36 - 53.805622f * t37 + 74.2518f * t2 - 79.04609f * t34;
 }
 
 int mountaincar_act(const float obs[MOUNTAINCAR_N_OBS])

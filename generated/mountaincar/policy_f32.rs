@@ -3,11 +3,11 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 885bc988956c49e37739bea7c6ff35b059a594d91129e322689d9a3a342ab006
+// policy digest:    sha256 e0c509b6cea5a2831aaff5c0a616f558daf2f192956e68b90b7ce6666c5da7b0
 // environment:      mountaincar
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -100.65 (mean over 100 episodes)
+// evaluated reward: -97.09 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -53,73 +53,68 @@ pub fn scores(obs: &[f32; N_OBS]) -> [f32; N_ACTIONS] {
     let t5 = t3 * t4;
     // square(velocity)
     let t6 = velocity * velocity;
-    let t7 = max(position, position);
-    // max(position, position) + max(velocity, position)
-    let t8 = t7 + t3;
+    // position + max(velocity, position)
+    let t7 = position + t3;
     // square(max(velocity, position))
-    let t9 = t3 * t3;
-    let t10 = position * position;
+    let t8 = t3 * t3;
+    let t9 = position * position;
+    let t10 = t9 * t9;
+    // square(square(square(position)))
     let t11 = t10 * t10;
-    // square(square(position * position))
+    // square(square(square(square(position))))
     let t12 = t11 * t11;
+    // square(square(square(square(square(position)))))
     let t13 = t12 * t12;
-    // square(square(square(square(position * position))))
+    // square(square(square(square(square(square(position))))))
     let t14 = t13 * t13;
-    // square(square(square(square(square(position * position)))))
-    let t15 = t14 * t14;
-    let t16 = max(position, t10);
+    let t15 = max(position, t9);
+    let t16 = t15 * t15;
+    // square(square(max(position, square(position))))
     let t17 = t16 * t16;
-    // square(square(max(position, position * position)))
+    // square(square(square(max(position, square(position)))))
     let t18 = t17 * t17;
-    // square(square(square(max(position, position * position))))
-    let t19 = t18 * t18;
-    let t20 = f32::abs(t12);
-    // square(abs(square(square(position * position))))
+    let t19 = position + position;
+    let t20 = t19 * t9;
     let t21 = t20 * t20;
-    let t22 = position * position;
-    let t23 = position + position;
-    let t24 = t23 * t22;
-    let t25 = t24 * t24;
     // square(square((position + position) * square(position)))
-    let t26 = t25 * t25;
-    let t27 = logistic(t12);
-    let t28 = t27 * t27;
-    // square(square(logistic(square(square(position * position)))))
-    let t29 = t28 * t28;
-    let t30 = protected_ln(velocity);
+    let t22 = t21 * t21;
+    let t23 = logistic(t11);
+    let t24 = t23 * t23;
+    // square(square(logistic(square(square(square(position))))))
+    let t25 = t24 * t24;
+    let t26 = protected_ln(velocity);
     // ln(velocity) * velocity
-    let t31 = t30 * velocity;
-    let t32 = velocity * velocity;
-    // ln(velocity) * velocity - velocity * velocity
-    let t33 = t31 - t32;
-    // max(velocity * velocity, ln(velocity) * velocity)
-    let t34 = max(t32, t31);
-    let t35 = f32::abs(velocity);
+    let t27 = t26 * velocity;
+    // ln(velocity) * velocity - square(velocity)
+    let t28 = t27 - t6;
+    // max(square(velocity), ln(velocity) * velocity)
+    let t29 = max(t6, t27);
+    let t30 = f32::abs(velocity);
     // ln(velocity) * velocity * abs(velocity)
-    let t36 = t31 * t35;
-    let t37 = protected_log2(velocity);
-    let t38 = t3 * t37;
+    let t31 = t27 * t30;
+    let t32 = protected_log2(velocity);
+    let t33 = t3 * t32;
     // logistic(max(velocity, position) * log2(velocity))
-    let t39 = logistic(t38);
+    let t34 = logistic(t33);
     // square(logistic(max(velocity, position) * log2(velocity)))
-    let t40 = t39 * t39;
+    let t35 = t34 * t34;
     // max(max(velocity, position) * log2(velocity), velocity)
-    let t41 = max(t38, velocity);
+    let t36 = max(t33, velocity);
     // velocity + max(velocity, position)
-    let t42 = velocity + t3;
+    let t37 = velocity + t3;
 
     // 0: accel_left
-    let s0 = 187257.8 - 1967542.4 * velocity - 395794.16 * t0 + 4132965.0 * t1
-        - 8.62323 * t2 + 21280.51 * t4 + 4719.579 * t3 - 20122.803 * t5 - 1033325.06 * t6
-        + 0.6963139 * t8 + 5184.7515 * t9;
+    let s0 = 182646.77 - 1967545.6 * velocity - 395807.56 * t0 + 4132875.0 * t1
+        - 112.08781 * t2 + 30521.94 * t4 - 1445.6295 * t3 - 12500.699 * t5
+        - 1033677.7 * t6 + 4.6354628 * t7 + 3467.2239 * t8;
     // 1: no_accel
-    let s1 = -0.21519384 + 0.010261838 * position - 0.116066106 * velocity
-        + 0.019950999 * t14 - 2.1657388e-5 * t15 + 4.711781 * t19 - 4.862713 * t21
-        - 0.023504095 * t26 - 0.38538146 * t18 + 0.11708028 * t12 + 3.5102048 * t29;
+    let s1 = -1.4659083 - 0.84635645 * position - 0.14127992 * velocity
+        + 0.067381635 * t13 - 0.00018258744 * t14 + 4.630825 * t18 - 4.9432645 * t12
+        - 0.045408428 * t22 - 0.28804648 * t17 + 0.22590622 * t11 + 3.5170789 * t25;
     // 2: accel_right
-    let s2 = 4.3283286 - 0.6715902 * position - 291.86465 * velocity - 707.66736 * t31
-        + 731.42725 * t33 - 656.6815 * t34 - 410.2005 * t36 + 2.7148666 * t40
-        + 386.6973 * t41 - 5.9000454 * t42 + 8.870826 * t2 - 9.224506 * t39;
+    let s2 = 30.75634 - 1.7179734 * position - 1845.1993 * velocity - 3241.7747 * t27
+        + 3118.7158 * t28 - 1971.2155 * t29 - 4425.8604 * t31 + 38.88795 * t35
+        + 1151.0018 * t36 - 53.805622 * t37 + 74.2518 * t2 - 79.04609 * t34;
     [s0, s1, s2]
 }
 
