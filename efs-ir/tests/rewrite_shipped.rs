@@ -2,7 +2,8 @@
 //! their binary64 and binary32 scores are bit-identical to the originals' on every state of
 //! the vendored golden trajectories (`tests/reference/golden`) and on a few thousand
 //! synthetic states (boundary values and wide random ones); the test prints what the pass
-//! removes from each.
+//! synthetic states (boundary values and wide random ones); since `derive` rewrites before it
+//! writes, a second pass on them removes nothing (the test prints what it finds).
 
 use std::path::{Path, PathBuf};
 
@@ -185,10 +186,12 @@ fn shipped_policies_score_the_same_bits_after_rewriting() {
             );
         }
     }
-    // The two examples are gone, so those policies are smaller.
+    // generated/ is derived with the pass on, so the shipped policies are already in
+    // rewritten form: a second pass finds nothing (the pass is idempotent).
     for (env, n) in removed {
-        if env == "acrobot" || env == "mountaincar" {
-            assert!(n > 0, "{env}: nothing removed");
-        }
+        assert_eq!(
+            n, 0,
+            "{env}: the shipped policy was not rewritten by derive"
+        );
     }
 }
