@@ -1,7 +1,6 @@
 //! The four shipped policies (`generated/<env>/policy.json`) rewritten by `efs_ir::rewrite`:
 //! their binary64 and binary32 scores are bit-identical to the originals' on every state of
 //! the vendored golden trajectories (`tests/reference/golden`) and on a few thousand
-//! synthetic states (boundary values and wide random ones); the test prints what the pass
 //! synthetic states (boundary values and wide random ones); since `derive` rewrites before it
 //! writes, a second pass on them removes nothing (the test prints what it finds).
 
