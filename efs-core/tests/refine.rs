@@ -198,7 +198,7 @@ fn a_policy_at_the_best_possible_return_is_not_searched() {
         seeds,
     )
     .unwrap();
-    assert_eq!(ev.make().max_return(), Some(1001.0));
+    assert_eq!(ev.max_return(), Some(1001.0));
     let rec = Recording {
         columns: vec![vec![0.01, -0.02, 0.03]; 4],
         actions: vec![0, 1, 0],

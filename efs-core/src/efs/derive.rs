@@ -819,15 +819,17 @@ fn simplify_and_evaluate(
     Ok((levels, chosen, validation, rewrites))
 }
 
-/// The index of the level [`simplify::choose`] ships among those of total feature size at
-/// most `max_size`; an error when none is that small.
-fn choose_within(levels: &[Level], max_size: Option<u64>) -> Result<usize, EfsError> {
-    let fits: Vec<Level> = levels
+/// The levels of total feature size at most `max_size` (all without a limit), in order.
+fn within(levels: &[Level], max_size: Option<u64>) -> impl Iterator<Item = &Level> {
+    levels
         .iter()
-        .filter(|l| max_size.is_none_or(|m| l.fitted.total_size <= m))
-        .cloned()
-        .collect();
-    match (simplify::choose(&fits), max_size) {
+        .filter(move |l| max_size.is_none_or(|m| l.fitted.total_size <= m))
+}
+
+/// The index of the level [`simplify::choose`] ships among those [`within`] `max_size`; an
+/// error when none is that small.
+fn choose_within(levels: &[Level], max_size: Option<u64>) -> Result<usize, EfsError> {
+    match (simplify::choose(within(levels, max_size)), max_size) {
         (Some(l), _) => Ok(l.k),
         (None, Some(m)) if !levels.is_empty() => Err(EfsError::Param(format!(
             "no simplification level has a total feature size of at most {m} (the smallest \
@@ -875,9 +877,7 @@ fn refine_levels(
 ) -> Result<Refinement, EfsError> {
     let t = Instant::now();
     let seed = crate::seeds::splitmix(cfg.seed ^ 0x7265_6669_6e65); // "refine"
-    let largest = levels
-        .iter()
-        .filter(|l| cfg.max_total_size.is_none_or(|m| l.fitted.total_size <= m))
+    let largest = within(levels, cfg.max_total_size)
         .max_by_key(|l| (l.fitted.total_size, std::cmp::Reverse(l.k)))
         .map_or(chosen, |l| l.k);
     let mut ks = vec![chosen];

@@ -188,6 +188,7 @@ pub struct Evaluator {
     options: EnvOptions,
     seeds: SeedPlan,
     max_steps: usize,
+    max_return: Option<f64>,
 }
 
 impl Evaluator {
@@ -200,6 +201,7 @@ impl Evaluator {
             options: options.clone(),
             seeds,
             max_steps: probe.max_steps(),
+            max_return: probe.max_return(),
         })
     }
 
@@ -221,6 +223,11 @@ impl Evaluator {
     /// The episode step limit.
     pub fn max_steps(&self) -> usize {
         self.max_steps
+    }
+
+    /// The environment's best possible episode return, when known ([`Env::max_return`]).
+    pub fn max_return(&self) -> Option<f64> {
+        self.max_return
     }
 
     /// A fresh environment.

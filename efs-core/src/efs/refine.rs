@@ -318,7 +318,7 @@ pub fn refine(
         .rollout(&|o: &[f64]| policy.act(o), train)
         .map_err(|e| EfsError::Data(format!("refinement failed: {e}")))?;
     let train_before = before.mean_return();
-    let best_possible = ev.make().max_return();
+    let best_possible = ev.max_return();
     if best_possible.is_some_and(|m| train_before >= m) {
         // Every refinement episode already scores the environment's best return: nothing
         // to search for (CartPole would spend its whole step budget for nothing).

@@ -96,8 +96,8 @@ pub fn series(
 }
 
 /// The level to ship: the highest mean reward, ties to fewer features; without rewards, the
-/// lowest imitation error, ties to fewer features.
-pub fn choose(levels: &[Level]) -> Option<&Level> {
+/// lowest imitation error, ties to fewer features (the levels in ascending `k`).
+pub fn choose<'a>(levels: impl IntoIterator<Item = &'a Level>) -> Option<&'a Level> {
     let mut best: Option<&Level> = None;
     for l in levels {
         if best.is_none_or(|b| better(l, b)) {
