@@ -26,9 +26,9 @@ pub struct DeriveArgs {
     #[arg(long)]
     pub env: String,
     /// The teacher to imitate: a teacher directory, card, safetensors or ONNX file, or
-    /// `heuristic` (a built-in rule, for smoke tests). Default: the shipped teacher
-    /// `generated/teachers/<env>/` (relative to the current directory), or `heuristic` if
-    /// none is there.
+    /// `heuristic` (a built-in rule, for smoke tests). Default: `generated/teachers/<env>/`
+    /// if the current directory has one (where `teach` writes), else the shipped teacher,
+    /// which is built into the binary.
     #[arg(long, conflicts_with = "data")]
     pub teacher: Option<String>,
     /// Behaviour data to learn from instead of running a teacher (CSV as written by
@@ -231,22 +231,7 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
             teacher_failure: TeacherFailure::default(),
         });
     }
-    let shipped = Path::new("generated/teachers").join(&a.env);
-    let spec = a.teacher.clone().unwrap_or_else(|| {
-        if shipped.join("teacher.json").exists() {
-            shipped.display().to_string()
-        } else {
-            // Not an error (the heuristic makes `derive` usable anywhere), but a policy
-            // imitating the heuristic is rarely what the user meant.
-            eprintln!(
-                "warning: no shipped teacher at {} (run from the project root or pass \
-                 --teacher); imitating the built-in heuristic instead",
-                shipped.join("teacher.json").display()
-            );
-            "heuristic".to_owned()
-        }
-    });
-    if spec == "heuristic" {
+    if a.teacher.as_deref() == Some("heuristic") {
         let teacher = builtin("heuristic", &a.env, probe.n_actions(), a.seed)?
             .ok_or_else(|| anyhow::anyhow!("no built-in heuristic for `{}`", a.env))?;
         let rec = Recording::record(&|| ev.make(), &*teacher, data.count, data.first)?;
@@ -262,10 +247,10 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
             teacher_failure: TeacherFailure::default(),
         });
     }
-    let teacher = std::sync::Arc::new(crate::cli_teach::load_teacher(
-        Path::new(&spec),
-        probe.as_ref(),
-    )?);
+    let teacher = std::sync::Arc::new(match &a.teacher {
+        Some(spec) => crate::cli_teach::load_teacher(Path::new(spec), probe.as_ref())?,
+        None => crate::cli_teach::default_teacher(probe.as_ref())?,
+    });
     let pb = crate::cli_teach::bar(data.count as u64, "episodes of behaviour");
     let ds =
         crate::cli_teach::collect(&teacher, ev.id(), ev.options(), data.count, data.first, &pb);

@@ -162,6 +162,44 @@ pub fn load_teacher(path: &std::path::Path, env: &dyn Env) -> Result<Teacher> {
     Ok(t)
 }
 
+/// The teacher of `env` when none is given: `generated/teachers/<env>/` in the current
+/// directory if it exists (where `teach` writes by default), else the shipped teacher
+/// compiled into the binary ([`efs_teacher::shipped`]), labelled as its files on disk.
+pub fn default_teacher(env: &dyn Env) -> Result<Teacher> {
+    let dir = efs_teacher::shipped::dir(env.id());
+    if dir.is_dir() {
+        return load_teacher(&dir, env);
+    }
+    let Some(t) = efs_teacher::shipped::load(env.id()) else {
+        bail!(
+            "{}: no such directory, and no teacher for `{}` is built in (pass --teacher)",
+            dir.display(),
+            env.id()
+        );
+    };
+    let t = t?;
+    t.check_env(env)?;
+    Ok(t)
+}
+
+/// The teacher of `env` in the directory of teachers `dir`, `<dir>/<env>/` (`reproduce
+/// --teachers`); when `dir` is the default [`efs_teacher::shipped::DIR`], as
+/// [`default_teacher`] finds it (the built-in teacher if there is no such directory).
+pub fn teacher_in(dir: &std::path::Path, env: &dyn Env) -> Result<Teacher> {
+    if dir == std::path::Path::new(efs_teacher::shipped::DIR) {
+        return default_teacher(env);
+    }
+    let (id, dir) = (env.id(), dir.join(env.id()));
+    if !dir.join("teacher.json").exists() {
+        bail!(
+            "no teacher for {id}: {} is missing (train one with `efs-codegen teach --env {id} -o {}`)",
+            dir.join("teacher.json").display(),
+            dir.display()
+        );
+    }
+    load_teacher(&dir, env)
+}
+
 /// Arguments of `collect`.
 #[derive(Debug, Args)]
 pub struct CollectArgs {

@@ -1,5 +1,5 @@
-//! `derive --data` with `--action-map`, and the fallback to the heuristic, run as a user
-//! runs them.
+//! `derive --data` with `--action-map`, and the built-in teacher outside the project, run
+//! as a user runs them.
 
 mod common;
 
@@ -183,57 +183,60 @@ fn a_policy_with_a_bad_action_map_is_refused() {
 }
 
 #[test]
-fn derive_outside_the_project_warns_that_it_imitates_the_heuristic() {
+fn derive_outside_the_project_uses_the_built_in_teacher() {
     let dir = temp("noteacher");
-    let out = dir.join("policy");
-    let args = [
-        "derive",
-        "--env",
-        "mountaincar",
-        "--no-opsearch",
-        "--generations",
-        "2",
-        "--eval-episodes",
-        "2",
-        "--data-episodes",
-        "2",
-        "--restarts",
-        "1",
-        "--refine-evaluations",
-        "60",
-        "--refine-episodes",
-        "10",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    // No `generated/teachers/` below the working directory: the shipped teacher is missing.
-    let o = common::command(&args)
+    let policy = |out: &Path| std::fs::read_to_string(out.join("policy.json")).unwrap();
+    let args = |out: &Path| {
+        [
+            "derive",
+            "--env",
+            "mountaincar",
+            "--no-opsearch",
+            "--generations",
+            "2",
+            "--eval-episodes",
+            "2",
+            "--data-episodes",
+            "2",
+            "--restarts",
+            "1",
+            "--refine-evaluations",
+            "60",
+            "--refine-episodes",
+            "10",
+            "--out",
+        ]
+        .into_iter()
+        .map(String::from)
+        .chain([out.display().to_string()])
+        .collect::<Vec<_>>()
+    };
+    // No `generated/teachers/` below the working directory: the teacher built into the
+    // binary, with the label of the files on disk, and no warning.
+    let outside = dir.join("outside");
+    let o = common::command(&args(&outside))
         .env("RAYON_NUM_THREADS", "1")
         .current_dir(&dir)
         .output()
         .unwrap();
     ok(&o);
-    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(common::stderr(&o).is_empty(), "{}", common::stderr(&o));
+    let report = std::fs::read_to_string(outside.join("REPORT.md")).unwrap();
+    let label = "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)";
     assert!(
-        err.contains(
-            "warning: no shipped teacher at generated/teachers/mountaincar/teacher.json (run \
-             from the project root or pass --teacher); imitating the built-in heuristic instead"
-        ),
-        "{err}"
-    );
-    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
-    assert!(
-        report.contains("| behaviour | built-in heuristic for mountaincar |"),
+        report.contains(&format!("| behaviour | teacher {label} |")),
         "{report}"
     );
-    // The same run with the shipped teacher found (the project root): no warning.
-    let o = run(&args);
-    ok(&o);
     assert!(
-        !String::from_utf8_lossy(&o.stderr).contains("warning"),
+        policy(&outside).contains(&format!("\"teacher\": \"{label}\"")),
         "{}",
-        String::from_utf8_lossy(&o.stderr)
+        policy(&outside)
     );
+    // From the project root, `generated/teachers/mountaincar/` on disk: the same policy,
+    // byte for byte.
+    let inside = dir.join("inside");
+    ok(&run(&args(&inside)));
+    assert_eq!(policy(&outside), policy(&inside));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -7,6 +7,8 @@
 //!   `teacher.safetensors` plus a JSON [`card::TeacherCard`] describing how it was made;
 //! * brought by the user as an ONNX MLP ([`Teacher::load`] on a `.onnx` file, feature `onnx`).
 //!
+//! The shipped teachers (`generated/teachers/<env>/`) are also compiled in ([`shipped`]).
+//!
 //! # Determinism
 //! Every random choice flows from the training seed through ChaCha8 streams (one per purpose,
 //! see [`train::Streams`]); candle's own generator is never used. Training episodes are reset
@@ -23,6 +25,7 @@ pub mod onnx;
 pub(crate) mod optim;
 pub mod pg;
 pub(crate) mod session;
+pub mod shipped;
 pub mod teacher;
 pub mod train;
 

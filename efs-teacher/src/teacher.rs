@@ -110,13 +110,37 @@ impl Teacher {
             doing: "cannot read",
             source,
         })?;
+        Self::from_card(&text, &card_path, read)
+    }
+
+    /// A teacher from a card's text and the bytes of the weights it names, as
+    /// [`Teacher::load`] makes it from the card file `card_path` and the weights beside it:
+    /// `card_path` and the card's `weights` name the files in messages and in the
+    /// [`label`](Teacher::label), and the weights are checked against the card's digest.
+    /// This is how the teachers compiled into the binary ([`crate::shipped`]) load, with the
+    /// label of their files on disk.
+    pub fn from_card_bytes(
+        card_text: &str,
+        card_path: &Path,
+        weights: &[u8],
+    ) -> Result<Teacher, TeacherError> {
+        Self::from_card(card_text, card_path, |_| Ok(weights.to_vec()))
+    }
+
+    /// A teacher from a card's text, read from `card_path`, whose weights `read_weights`
+    /// gives for their path.
+    fn from_card(
+        text: &str,
+        card_path: &Path,
+        read_weights: impl FnOnce(&Path) -> Result<Vec<u8>, TeacherError>,
+    ) -> Result<Teacher, TeacherError> {
         let origin = card_path.display().to_string();
-        let card = TeacherCard::from_json(&text, &origin)?;
+        let card = TeacherCard::from_json(text, &origin)?;
         let weights_path = card_path
             .parent()
             .unwrap_or(Path::new("."))
             .join(&card.weights);
-        let bytes = read(&weights_path)?;
+        let bytes = read_weights(&weights_path)?;
         if bytes.is_empty() {
             return Err(TeacherError::Format(format!(
                 "{}: the file is empty (expected safetensors weights)",
@@ -176,6 +200,12 @@ impl Teacher {
             "{}: this build has no ONNX support (build efs-teacher with the `onnx` feature)",
             path.display()
         )))
+    }
+
+    /// The teacher with `origin` naming it first in its messages (the label stays).
+    pub(crate) fn with_origin(mut self, origin: String) -> Teacher {
+        self.origin = origin;
+        self
     }
 
     /// Checks that the teacher fits `env`: as many inputs as observations, as many scores as

@@ -480,3 +480,41 @@ fn shipped_teachers_reproduce_their_cards() {
     }
     assert!(seen >= 2, "the shipped teachers are missing");
 }
+
+/// The teachers compiled in are the files of `generated/teachers/`: the same labels (so a
+/// policy's provenance and reproduce's saved runs name them alike), the same cards and the
+/// same scores; and the shipped policies' provenance names them.
+#[test]
+fn built_in_teachers_are_the_files_on_disk() {
+    // Integration tests run in the crate's directory: `../` is the project root.
+    let root = Path::new("..");
+    let envs: Vec<&str> = efs_teacher::shipped::envs().collect();
+    assert_eq!(
+        envs,
+        ["cartpole", "acrobot", "mountaincar", "industrial-benchmark"]
+    );
+    for env in envs {
+        let disk = Teacher::load(&root.join(efs_teacher::shipped::dir(env))).unwrap();
+        let built_in = efs_teacher::shipped::load(env).unwrap().unwrap();
+        let label = format!("generated/teachers/{env}/teacher.safetensors (sha256:");
+        assert!(built_in.label().starts_with(&label), "{}", built_in.label());
+        assert_eq!(disk.label().strip_prefix("../"), Some(built_in.label()));
+        assert_eq!(disk.card(), built_in.card());
+        let probe = make(env, &disk.card().unwrap().env.options()).unwrap();
+        built_in.check_env(probe.as_ref()).unwrap();
+        for k in 0..20 {
+            let obs: Vec<f64> = (0..probe.obs_dim())
+                .map(|i| ((k * 7 + i * 3) % 11) as f64 / 5.0 - 1.0)
+                .collect();
+            assert_eq!(disk.scores(&obs).unwrap(), built_in.scores(&obs).unwrap());
+        }
+        let policy =
+            std::fs::read_to_string(root.join(format!("generated/{env}/policy.json"))).unwrap();
+        assert!(
+            policy.contains(&format!("\"teacher\": \"{}\"", built_in.label())),
+            "generated/{env}/policy.json does not name {}",
+            built_in.label()
+        );
+    }
+    assert!(efs_teacher::shipped::load("nope").is_none());
+}

@@ -67,7 +67,8 @@ pub struct ReproduceArgs {
     /// search chose. Costs dozens of GP runs per run (hours on the Industrial Benchmark).
     #[arg(long)]
     pub gp_opsearch: bool,
-    /// Where the teachers are: `<dir>/<env>/teacher.json`.
+    /// Where the teachers are: `<dir>/<env>/teacher.json` (by default, the built-in teacher
+    /// where the current directory has no `generated/teachers/<env>/`).
     #[arg(long, default_value = DEFAULT_TEACHERS)]
     pub teachers: PathBuf,
 }
@@ -529,15 +530,7 @@ fn env_jobs(a: &ReproduceArgs) -> Result<Vec<EnvJob>> {
         }
         let opts = protocol_env_options(id);
         let probe = env::make(id, &opts)?;
-        let dir = a.teachers.join(id);
-        if !dir.join("teacher.json").exists() {
-            bail!(
-                "no teacher for {id}: {} is missing (train one with `efs-codegen teach --env {id} -o {}`)",
-                dir.join("teacher.json").display(),
-                dir.display()
-            );
-        }
-        let teacher = Arc::new(crate::cli_teach::load_teacher(&dir, probe.as_ref())?);
+        let teacher = Arc::new(crate::cli_teach::teacher_in(&a.teachers, probe.as_ref())?);
         let meta = PolicyMeta {
             env: id.clone(),
             observations: probe.obs_names().iter().map(|s| s.to_string()).collect(),
