@@ -98,8 +98,8 @@ pub struct DeriveArgs {
     #[arg(long, default_value_t = 100)]
     pub dagger_episodes: usize,
     /// Reward refinement after imitation: `cmaes` searches the intercepts and coefficients
-    /// of the chosen level and of the largest level within `--max-size` with CMA-ES on mean
-    /// return over the refinement episodes (seeds 4 000 000 onwards), keeping the features;
+    /// of the chosen level and of larger levels within `--max-size` (`--refine-levels`)
+    /// with CMA-ES on mean return over the refinement episodes (seeds 4 000 000 onwards), keeping the features;
     /// the refined level best on 300 fresh check episodes (seeds 5 000 000 onwards) ships
     /// only if it beats the chosen level's imitated heads there; `none` ships the imitated
     /// heads.
@@ -120,6 +120,10 @@ pub struct DeriveArgs {
     /// Episodes each candidate is scored on (seeds 4 000 000 onwards).
     #[arg(long, default_value_t = 500)]
     pub refine_episodes: usize,
+    /// Simplification levels the refinement refines, sharing its budget: the chosen level,
+    /// then up to this many minus one larger levels within `--max-size`, largest first.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u16).range(1..))]
+    pub refine_levels: u16,
     /// Stop the refinement after this many seconds of wall time as well. The evaluation
     /// budget is deterministic; a time limit makes the result depend on the machine.
     #[arg(long)]
@@ -406,6 +410,7 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         max_steps: a.refine_steps,
         sigma0: a.refine_sigma,
         time_limit: a.refine_seconds.map(std::time::Duration::from_secs_f64),
+        levels: usize::from(a.refine_levels),
     });
     cfg.efs.generations = a.generations;
     cfg.efs.feature_number = a.feature_number;

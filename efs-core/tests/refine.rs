@@ -111,6 +111,62 @@ fn refinement_keeps_the_structure_and_ships_only_what_the_check_prefers() {
 }
 
 #[test]
+fn more_refined_levels_are_the_larger_ones_largest_first_within_the_size_limit() {
+    let mut cfg = config();
+    let d = run(&cfg, 2);
+    let chosen = d.refinement.as_ref().expect("refined").tried[0];
+    let mut larger: Vec<(u64, usize)> = d
+        .levels
+        .iter()
+        .filter(|l| l.fitted.total_size > chosen.total_size)
+        .map(|l| (l.fitted.total_size, l.k))
+        .collect();
+    larger.sort_by_key(|&(size, k)| (std::cmp::Reverse(size), k));
+    assert!(
+        larger.len() >= 2,
+        "the test needs two larger levels: {larger:?}"
+    );
+    let tried = |cfg: &DeriveConfig| -> Vec<usize> {
+        run(cfg, 2)
+            .refinement
+            .expect("refined")
+            .tried
+            .iter()
+            .map(|t| t.k)
+            .collect()
+    };
+    let params = cfg.refine.clone().expect("on");
+    cfg.refine = Some(RefineParams {
+        levels: 1,
+        ..params.clone()
+    });
+    assert_eq!(tried(&cfg), [chosen.k]);
+    cfg.refine = Some(RefineParams {
+        levels: 3,
+        ..params.clone()
+    });
+    assert_eq!(tried(&cfg), [chosen.k, larger[0].1, larger[1].1]);
+    // The size limit bounds the larger levels too (the chosen level fits it, as derive
+    // chose it within the same limit).
+    cfg.max_total_size = Some(larger[1].0);
+    let d = run(&cfg, 2);
+    let r = d.refinement.expect("refined");
+    assert!(
+        r.tried.iter().all(|t| t.total_size <= larger[1].0),
+        "{:?}",
+        r.tried
+    );
+    assert_eq!(
+        r.tried.len(),
+        r.tried
+            .iter()
+            .map(|t| t.k)
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+    );
+}
+
+#[test]
 fn refinement_is_the_same_for_one_and_two_threads() {
     let cfg = config();
     let one = run(&cfg, 1);

@@ -860,9 +860,10 @@ fn shipped_binary32(
     Ok(b)
 }
 
-/// The reward refinement: the chosen level's heads, and the largest level's within the size
-/// limit (more features give the search more room; imitation alone may score it worse), each
-/// with its share of the budget. The refined level best on the check episodes is the
+/// The reward refinement: the chosen level's heads, and those of up to
+/// [`RefineParams::levels`] − 1 larger levels within the size limit, largest first (more
+/// features give the search more room; imitation alone may score them worse), each with its
+/// share of the budget. The refined level best on the check episodes is the
 /// result, kept if it beats the chosen level's imitated heads there; then its return on the
 /// evaluation episodes (measured after the choice, which used only the refinement and
 /// check episodes).
@@ -877,13 +878,15 @@ fn refine_levels(
 ) -> Result<Refinement, EfsError> {
     let t = Instant::now();
     let seed = crate::seeds::splitmix(cfg.seed ^ 0x7265_6669_6e65); // "refine"
-    let largest = within(levels, cfg.max_total_size)
-        .max_by_key(|l| (l.fitted.total_size, std::cmp::Reverse(l.k)))
-        .map_or(chosen, |l| l.k);
-    let mut ks = vec![chosen];
-    if largest != chosen && levels[largest].fitted.total_size > levels[chosen].fitted.total_size {
-        ks.push(largest);
-    }
+    let chosen_size = levels[chosen].fitted.total_size;
+    let mut larger: Vec<&Level> = within(levels, cfg.max_total_size)
+        .filter(|l| l.fitted.total_size > chosen_size)
+        .collect();
+    larger.sort_by_key(|l| (std::cmp::Reverse(l.fitted.total_size), l.k));
+    let ks: Vec<usize> = std::iter::once(chosen)
+        .chain(larger.iter().map(|l| l.k))
+        .take(params.levels.max(1))
+        .collect();
     let share = RefineParams {
         evaluations: params.evaluations / ks.len(),
         max_steps: params.max_steps / ks.len() as u64,

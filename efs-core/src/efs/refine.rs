@@ -31,6 +31,9 @@ pub struct RefineParams {
     /// Stop after this much wall time (`None`: no limit). A time limit makes the result
     /// depend on the machine's speed; the evaluation budget does not.
     pub time_limit: Option<Duration>,
+    /// How many simplification levels the pipeline refines, the budget shared between them:
+    /// the chosen level, then larger ones within the size limit, largest first.
+    pub levels: usize,
 }
 
 impl Default for RefineParams {
@@ -40,6 +43,7 @@ impl Default for RefineParams {
             max_steps: 500_000_000,
             sigma0: 0.1,
             time_limit: None,
+            levels: 2,
         }
     }
 }
