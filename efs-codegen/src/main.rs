@@ -12,6 +12,7 @@ use efs_core::ops::Precision;
 use efs_core::policy::ValidPolicy;
 
 mod cli_derive;
+mod cli_diff;
 mod cli_env;
 mod cli_teach;
 mod reproduce;
@@ -108,6 +109,14 @@ enum Command {
         #[arg(long)]
         check: bool,
     },
+    /// Compare two policies for review: features kept, removed and added per action, the
+    /// coefficient, operator and size changes, and, in an environment, how often they act
+    /// alike on the same episodes, their paired returns and their largest disagreements.
+    ///
+    /// Markdown (a pull-request comment) or `--json`. `--max-disagreement X` exits with
+    /// status 1 after the report when the policies disagree on more than a fraction X of the
+    /// steps.
+    Diff(cli_diff::DiffArgs),
     /// Train a teacher network (DQN or policy gradient with candle) and write it with its card.
     Teach(cli_teach::TeachArgs),
     /// Record a teacher's behaviour as a dataset (CSV).
@@ -221,6 +230,7 @@ fn run(cli: Cli) -> Result<()> {
             precision,
             check,
         } => emit(&policy, lang, name, output, precision.precision(), check),
+        Command::Diff(args) => cli_diff::run(&args),
         Command::Env(cmd) => cli_env::run_env(cmd),
         Command::Teach(a) => cli_teach::run_teach(a),
         Command::Collect(a) => cli_teach::run_collect(a),
@@ -378,7 +388,7 @@ fn check_emitted(planned: &[(PathBuf, String)]) -> Result<()> {
 }
 
 /// Formats a coefficient for display with 4 significant digits.
-fn round4(x: f64) -> String {
+pub(crate) fn round4(x: f64) -> String {
     if x == 0.0 || !x.is_finite() {
         return format!("{x}");
     }

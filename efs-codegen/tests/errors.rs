@@ -357,6 +357,50 @@ const CASES: &[(&str, &[&str])] = &[
             "policy.json",
         ],
     ),
+    // Diffs.
+    ("diff-missing", &["diff", "missing.json", "policy.json"]),
+    ("diff-empty", &["diff", "policy.json", "empty.json"]),
+    ("diff-malformed", &["diff", "policy.json", "malformed.json"]),
+    (
+        "diff-other-observations",
+        &["diff", "policy.json", "other_observations.json"],
+    ),
+    (
+        "diff-other-actions",
+        &["diff", "policy.json", "other_actions.json"],
+    ),
+    (
+        "diff-unknown-env",
+        &["diff", "policy.json", "policy.json", "--env", "nope"],
+    ),
+    (
+        "diff-env-of-other-observations",
+        &["diff", "policy.json", "policy.json", "--env", "acrobot"],
+    ),
+    (
+        "diff-zero-episodes",
+        &["diff", "policy.json", "policy.json", "--episodes", "0"],
+    ),
+    (
+        "diff-gate-without-env",
+        &[
+            "diff",
+            "no_env.json",
+            "no_env.json",
+            "--max-disagreement",
+            "0.1",
+        ],
+    ),
+    (
+        "usage-diff-bad-fraction",
+        &[
+            "diff",
+            "policy.json",
+            "policy.json",
+            "--max-disagreement",
+            "1.5",
+        ],
+    ),
     // Flags that only the command can judge.
     (
         "derive-zero-episodes",
@@ -404,6 +448,13 @@ fn fixtures() -> PathBuf {
             .replacen("\"cartpole\"", "\"cart pole\"", 1)
             .as_bytes(),
     );
+    for (name, from, to) in [
+        ("other_observations.json", "\"x_dot\"", "\"v\""),
+        ("other_actions.json", "\"push_right\"", "\"push\""),
+        ("no_env.json", "\"cartpole\"", "\"none\""),
+    ] {
+        w(name, policy.replacen(from, to, 1).as_bytes());
+    }
     w("obs.csv", b"x,x_dot,theta,theta_dot\n0,0,0,0\n");
     w(
         "bad_obs.csv",
