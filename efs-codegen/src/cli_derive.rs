@@ -31,6 +31,10 @@ pub struct DeriveArgs {
     /// which is built into the binary.
     #[arg(long, conflicts_with = "data")]
     pub teacher: Option<String>,
+    /// The ONNX output holding the teacher's scores, for a model with several float outputs
+    /// (default: the only float output; a ZipMap output is read through its float input).
+    #[arg(long, value_name = "NAME", conflicts_with = "data")]
+    pub onnx_output: Option<String>,
     /// Behaviour data to learn from instead of running a teacher (CSV as written by
     /// `collect`: observation columns named as the environment names them, and an
     /// `action` column).
@@ -236,6 +240,9 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
         });
     }
     if a.teacher.as_deref() == Some("heuristic") {
+        if let Some(name) = &a.onnx_output {
+            bail!("--onnx-output {name}: the built-in heuristic is not an ONNX model");
+        }
         let teacher = builtin("heuristic", &a.env, probe.n_actions(), a.seed)?
             .ok_or_else(|| anyhow::anyhow!("no built-in heuristic for `{}`", a.env))?;
         let rec = Recording::record(&|| ev.make(), &*teacher, data.count, data.first)?;
@@ -252,8 +259,12 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
         });
     }
     let teacher = std::sync::Arc::new(match &a.teacher {
-        Some(spec) => crate::cli_teach::load_teacher(Path::new(spec), probe.as_ref())?,
-        None => crate::cli_teach::default_teacher(probe.as_ref())?,
+        Some(spec) => crate::cli_teach::load_teacher(
+            Path::new(spec),
+            probe.as_ref(),
+            a.onnx_output.as_deref(),
+        )?,
+        None => crate::cli_teach::default_teacher(probe.as_ref(), a.onnx_output.as_deref())?,
     });
     let pb = crate::cli_teach::bar(data.count as u64, "episodes of behaviour");
     let ds =

@@ -47,9 +47,14 @@ pub struct RolloutArgs {
     /// one-line hand-written controller) or `const:K` (always action K).
     #[arg(long, conflicts_with = "teacher", required_unless_present = "teacher")]
     pub policy: Option<String>,
-    /// A teacher: a directory with teacher.json, a card, a .safetensors file or an .onnx model.
+    /// A teacher: a directory with teacher.json (or only model.onnx), a card, a .safetensors
+    /// file or an .onnx model.
     #[arg(long)]
     pub teacher: Option<PathBuf>,
+    /// The ONNX output holding the teacher's scores, for a model with several float outputs
+    /// (default: the only float output; a ZipMap output is read through its float input).
+    #[arg(long, value_name = "NAME", requires = "teacher")]
+    pub onnx_output: Option<String>,
     /// Episodes.
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
@@ -160,7 +165,12 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
         );
     }
     let teacher = match &a.teacher {
-        Some(t) => Some(efs_teacher::Teacher::load(t)?),
+        Some(t) => Some(efs_teacher::Teacher::load_with(
+            t,
+            &efs_teacher::teacher::LoadOptions {
+                onnx_output: a.onnx_output.clone(),
+            },
+        )?),
         None => None,
     };
     let env_id = match (&a.env, teacher.as_ref().and_then(|t| t.card())) {

@@ -155,20 +155,36 @@ pub fn parse_action_map(text: Option<&str>, n_actions: usize) -> Result<Option<A
         .context("--action-map")
 }
 
-/// Loads a teacher and checks it against the environment (the errors name the file).
-pub fn load_teacher(path: &std::path::Path, env: &dyn Env) -> Result<Teacher> {
-    let t = Teacher::load(path)?;
+/// Loads a teacher and checks it against the environment (the errors name the file);
+/// `onnx_output` is `--onnx-output`, the ONNX output holding the scores.
+pub fn load_teacher(
+    path: &std::path::Path,
+    env: &dyn Env,
+    onnx_output: Option<&str>,
+) -> Result<Teacher> {
+    let options = efs_teacher::teacher::LoadOptions {
+        onnx_output: onnx_output.map(str::to_owned),
+    };
+    let t = Teacher::load_with(path, &options)?;
     t.check_env(env)?;
     Ok(t)
 }
 
 /// The teacher of `env` when none is given: `generated/teachers/<env>/` in the current
 /// directory if it exists (where `teach` writes by default), else the shipped teacher
-/// compiled into the binary ([`efs_teacher::shipped`]), labelled as its files on disk.
-pub fn default_teacher(env: &dyn Env) -> Result<Teacher> {
+/// compiled into the binary ([`efs_teacher::shipped`]), labelled as its files on disk;
+/// `onnx_output` as for [`load_teacher`].
+pub fn default_teacher(env: &dyn Env, onnx_output: Option<&str>) -> Result<Teacher> {
     let dir = efs_teacher::shipped::dir(env.id());
     if dir.is_dir() {
-        return load_teacher(&dir, env);
+        return load_teacher(&dir, env, onnx_output);
+    }
+    if let Some(name) = onnx_output {
+        bail!(
+            "--onnx-output {name}: the built-in teacher of `{}` is not an ONNX model (pass \
+             --teacher with your model)",
+            env.id()
+        );
     }
     let Some(t) = efs_teacher::shipped::load(env.id()) else {
         bail!(
@@ -187,7 +203,7 @@ pub fn default_teacher(env: &dyn Env) -> Result<Teacher> {
 /// [`default_teacher`] finds it (the built-in teacher if there is no such directory).
 pub fn teacher_in(dir: &std::path::Path, env: &dyn Env) -> Result<Teacher> {
     if dir == std::path::Path::new(efs_teacher::shipped::DIR) {
-        return default_teacher(env);
+        return default_teacher(env, None);
     }
     let (id, dir) = (env.id(), dir.join(env.id()));
     if !dir.join("teacher.json").exists() {
@@ -197,7 +213,7 @@ pub fn teacher_in(dir: &std::path::Path, env: &dyn Env) -> Result<Teacher> {
             dir.display()
         );
     }
-    load_teacher(&dir, env)
+    load_teacher(&dir, env, None)
 }
 
 /// Arguments of `collect`.
@@ -206,9 +222,14 @@ pub struct CollectArgs {
     /// The environment.
     #[arg(long)]
     pub env: String,
-    /// The teacher: a directory with teacher.json, a card, a .safetensors file, or an .onnx model.
+    /// The teacher: a directory with teacher.json (or only model.onnx), a card, a
+    /// .safetensors file, or an .onnx model.
     #[arg(long)]
     pub teacher: PathBuf,
+    /// The ONNX output holding the scores, for a model with several float outputs (default:
+    /// the only float output; a ZipMap output is read through its float input).
+    #[arg(long, value_name = "NAME")]
+    pub onnx_output: Option<String>,
     /// Episodes to record.
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
@@ -358,7 +379,7 @@ pub fn run_collect(a: CollectArgs) -> Result<()> {
             "--episodes must be at least 1 (a dataset without rows is refused by `dataset check`)"
         );
     }
-    let teacher = load_teacher(&a.teacher, env.as_ref())?;
+    let teacher = load_teacher(&a.teacher, env.as_ref(), a.onnx_output.as_deref())?;
     let pb = bar(a.episodes as u64, "episodes");
     let ds = collect(&teacher, &a.env, &opts, a.episodes, a.seed, &pb);
     pb.finish_and_clear();

@@ -250,6 +250,103 @@ fn onnx_teachers_on_the_command_line() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The episodes onnxruntime played with a model of `tests/in/onnx/sklearn/` (seeds 0..9):
+/// per seed, the return and the actions.
+#[cfg(feature = "onnx")]
+fn onnxruntime_episodes(model: &str) -> Vec<(u64, f64, String)> {
+    let path = common::root().join("tests/in/onnx/sklearn/episodes.csv");
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|c| c[0] == model)
+        .map(|c| {
+            (
+                c[1].parse().unwrap(),
+                c[2].parse().unwrap(),
+                c[4].to_owned(),
+            )
+        })
+        .collect()
+}
+
+/// skl2onnx's exports of an MLPClassifier, with and without ZipMap, play CartPole as
+/// onnxruntime predicts: the same returns, and every action `collect` records is the one
+/// onnxruntime chose in that state.
+#[cfg(feature = "onnx")]
+#[test]
+fn sklearn_exports_play_cartpole_as_onnxruntime_predicts() {
+    let dir = temp("sklearn");
+    for (model, output) in [
+        ("mlp_zipmap.onnx", "output_probability"),
+        ("mlp.onnx", "probabilities"),
+    ] {
+        let teacher = format!("tests/in/onnx/sklearn/{model}");
+        let ort = onnxruntime_episodes(model);
+        assert_eq!(ort.len(), 10);
+        let r = json(&ok(&run(&[
+            "env",
+            "rollout",
+            "--env",
+            "cartpole",
+            "--teacher",
+            &teacher,
+            "--episodes",
+            "10",
+            "--json",
+        ])));
+        let mean = ort.iter().map(|e| e.1).sum::<f64>() / 10.0;
+        assert_eq!(r["mean"].as_f64(), Some(mean), "{model}: {r}");
+        assert_eq!(mean, 1001.0, "{model}");
+        // The same with the output named, and through collect, step by step.
+        let data = dir.join(format!("{model}.csv"));
+        ok(&run(&[
+            "collect",
+            "--env",
+            "cartpole",
+            "--teacher",
+            &teacher,
+            "--onnx-output",
+            output,
+            "--episodes",
+            "3",
+            "--seed",
+            "0",
+            "-o",
+            data.to_str().unwrap(),
+        ]));
+        let text = std::fs::read_to_string(&data).unwrap();
+        for (seed, _, actions) in &ort[..3] {
+            // Episode i of `--seed 0` is reset with seed i; column 6 is the action.
+            let recorded: String = text
+                .lines()
+                .skip(1)
+                .map(|l| l.split(',').collect::<Vec<_>>())
+                .filter(|c| c[0] == seed.to_string())
+                .map(|c| c[6])
+                .collect();
+            assert_eq!(&recorded, actions, "{model}, seed {seed}");
+        }
+    }
+    // A name that is not an output is refused, listing the outputs.
+    let e = fails(&run(&[
+        "env",
+        "rollout",
+        "--env",
+        "cartpole",
+        "--teacher",
+        "tests/in/onnx/sklearn/mlp.onnx",
+        "--onnx-output",
+        "output_probability",
+    ]));
+    assert!(
+        e.contains("no output is named `output_probability` (the outputs: label tensor(int64) (?) and probabilities tensor(float) (?, 2))"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn dataset_check_with_an_action_map() {
     let dir = temp("map");

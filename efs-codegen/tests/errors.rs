@@ -218,6 +218,76 @@ const CASES: &[(&str, &[&str])] = &[
         ],
     ),
     (
+        "teacher-two-float-outputs",
+        &[
+            "env",
+            "rollout",
+            "--env",
+            "cartpole",
+            "--teacher",
+            "two_float_outputs.onnx",
+        ],
+    ),
+    (
+        "teacher-unknown-onnx-output",
+        &[
+            "env",
+            "rollout",
+            "--env",
+            "cartpole",
+            "--teacher",
+            "mlp_zipmap.onnx",
+            "--onnx-output",
+            "probs",
+        ],
+    ),
+    (
+        "teacher-unsupported-operator",
+        &[
+            "env",
+            "rollout",
+            "--env",
+            "cartpole",
+            "--teacher",
+            "scaler_logreg.onnx",
+        ],
+    ),
+    (
+        "teacher-ambiguous-reshape",
+        &[
+            "env",
+            "rollout",
+            "--env",
+            "cartpole",
+            "--teacher",
+            "ambiguous_reshape.onnx",
+        ],
+    ),
+    (
+        "teacher-onnx-output-of-safetensors",
+        &[
+            "collect",
+            "--env",
+            "cartpole",
+            "--teacher",
+            "nan-teacher",
+            "--onnx-output",
+            "probabilities",
+            "-o",
+            "out.csv",
+        ],
+    ),
+    (
+        "derive-onnx-output-of-the-built-in-teacher",
+        &[
+            "derive",
+            "--env",
+            "cartpole",
+            "--onnx-output",
+            "probabilities",
+        ],
+    ),
+    (
         "teacher-wrong-env",
         &[
             "env",
@@ -473,6 +543,18 @@ fn fixtures() -> PathBuf {
     ] {
         std::fs::copy(
             common::root().join("tests/in/onnx").join(name),
+            dir.join(name),
+        )
+        .unwrap();
+    }
+    for name in [
+        "two_float_outputs.onnx",
+        "mlp_zipmap.onnx",
+        "scaler_logreg.onnx",
+        "ambiguous_reshape.onnx",
+    ] {
+        std::fs::copy(
+            common::root().join("tests/in/onnx/sklearn").join(name),
             dir.join(name),
         )
         .unwrap();

@@ -18,6 +18,8 @@ pub enum ScoreKind {
     QValues,
     /// Unnormalised log-probabilities (policy gradient).
     Logits,
+    /// Class probabilities (a classifier's `predict_proba`, e.g. a scikit-learn model).
+    Probabilities,
 }
 
 /// The environment a teacher was trained and evaluated on (the options of
@@ -133,14 +135,21 @@ pub struct TeacherCard {
     pub observations: Vec<String>,
     /// Action names, as the environment names them.
     pub actions: Vec<String>,
-    /// The network: `input → hidden (ReLU) → output`, f32.
-    pub architecture: MlpSpec,
+    /// The network: `input → hidden (ReLU) → output`, f32. Required for safetensors
+    /// weights; optional for an ONNX model, whose graph says it (if given, its input and
+    /// output must fit the environment).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub architecture: Option<MlpSpec>,
     /// What the outputs are.
     pub scores: ScoreKind,
-    /// The weights file, relative to the card.
+    /// The weights file, relative to the card: safetensors, or an ONNX model (`.onnx`).
     pub weights: String,
     /// SHA-256 of the weights file (lowercase hex).
     pub weights_sha256: String,
+    /// For an ONNX model: the graph output holding the scores, when the graph has several
+    /// float outputs (`--onnx-output` overrides it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub onnx_output: Option<String>,
     /// The normalisation applied to observations before the network.
     pub obs_norm: ObsNorm,
     /// How it was trained (absent for imported networks).
@@ -185,11 +194,25 @@ impl TeacherCard {
         }
         let env = efs_core::env::make(&card.env.id, &card.env.options())
             .map_err(|e| TeacherError::Format(format!("{origin}: env: {e}")))?;
-        if card.architecture.input != env.obs_dim() || card.architecture.output != env.n_actions() {
+        let onnx = card.weights_are_onnx();
+        if !onnx && card.architecture.is_none() {
+            return bad(
+                "`architecture` is missing (a teacher with safetensors weights needs it)".into(),
+            );
+        }
+        if !onnx && card.onnx_output.is_some() {
+            return bad(format!(
+                "`onnx_output` is for ONNX weights, and `weights` is {:?}",
+                card.weights
+            ));
+        }
+        if let Some(a) = &card.architecture
+            && (a.input != env.obs_dim() || a.output != env.n_actions())
+        {
             return bad(format!(
                 "the architecture maps {} inputs to {} scores, but `{}` has {} observations and {} actions",
-                card.architecture.input,
-                card.architecture.output,
+                a.input,
+                a.output,
                 card.env.id,
                 env.obs_dim(),
                 env.n_actions()
@@ -203,13 +226,21 @@ impl TeacherCard {
                 env.action_names().join(", ")
             ));
         }
-        card.architecture
-            .check()
-            .map_err(|e| TeacherError::Format(format!("{origin}: {e}")))?;
+        if let Some(a) = &card.architecture {
+            a.check()
+                .map_err(|e| TeacherError::Format(format!("{origin}: {e}")))?;
+        }
         if let Err(m) = card.obs_norm.check(env.obs_dim()) {
             return bad(m);
         }
         Ok(card)
+    }
+
+    /// Whether the weights are an ONNX model (`weights` ends in `.onnx`), not safetensors.
+    pub fn weights_are_onnx(&self) -> bool {
+        std::path::Path::new(&self.weights)
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("onnx"))
     }
 
     /// The card as pretty JSON with a trailing newline.

@@ -5,7 +5,9 @@
 //!
 //! * trained here ([`train`]): double DQN or REINFORCE with candle on the CPU, saved as
 //!   `teacher.safetensors` plus a JSON [`card::TeacherCard`] describing how it was made;
-//! * brought by the user as an ONNX MLP ([`Teacher::load`] on a `.onnx` file, feature `onnx`).
+//! * brought by the user as an ONNX model (feature `onnx`): [`Teacher::load`] on a `.onnx`
+//!   file, a card naming one, or a directory holding `model.onnx`; PyTorch's and skl2onnx's
+//!   exports, see [`onnx`] for the outputs and operators it reads.
 //!
 //! The shipped teachers (`generated/teachers/<env>/`) are also compiled in ([`shipped`]).
 //!

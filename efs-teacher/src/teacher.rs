@@ -15,6 +15,27 @@ pub const CARD_FILE: &str = "teacher.json";
 /// The weights file of a teacher directory.
 pub const WEIGHTS_FILE: &str = "teacher.safetensors";
 
+/// The ONNX model a teacher directory may hold instead of a card and its weights.
+pub const ONNX_FILE: &str = "model.onnx";
+
+/// How to load a teacher, beyond its path.
+#[derive(Debug, Clone, Default)]
+pub struct LoadOptions {
+    /// The ONNX graph output holding the scores (`--onnx-output`); it overrides a card's
+    /// `onnx_output`. Refused for a teacher that is not an ONNX model.
+    pub onnx_output: Option<String>,
+}
+
+/// A teacher's label: `PATH (sha256:<first 16 hex digits>)`, with `, output NAME` when an
+/// ONNX output was named.
+fn label(path: &Path, digest: &str, output: Option<&str>) -> String {
+    let digest = &digest[..16.min(digest.len())];
+    match output {
+        Some(name) => format!("{} (sha256:{digest}, output {name})", path.display()),
+        None => format!("{} (sha256:{digest})", path.display()),
+    }
+}
+
 /// The network behind a teacher.
 #[derive(Debug)]
 #[non_exhaustive]
@@ -72,18 +93,28 @@ impl Teacher {
     }
 
     /// Loads a teacher from
-    /// * a directory holding [`CARD_FILE`] and the weights it names,
-    /// * a card (`.json`),
+    /// * a directory holding [`CARD_FILE`] and the weights it names, or only an ONNX model,
+    ///   [`ONNX_FILE`],
+    /// * a card (`.json`), whose weights are safetensors or an ONNX model (`.onnx`),
     /// * a weights file (`.safetensors`) with its card beside it (same stem with `.json`, or
     ///   [`CARD_FILE`] in the same directory),
     /// * an ONNX model (`.onnx`, feature `onnx`): observation in, one score per action out,
-    ///   no normalisation.
+    ///   no normalisation (see [`crate::onnx`] for the outputs it reads).
     pub fn load(path: &Path) -> Result<Teacher, TeacherError> {
+        Self::load_with(path, &LoadOptions::default())
+    }
+
+    /// [`Teacher::load`] with options: the ONNX output holding the scores.
+    pub fn load_with(path: &Path, options: &LoadOptions) -> Result<Teacher, TeacherError> {
         let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
         if ext.eq_ignore_ascii_case("onnx") {
-            return Self::load_onnx(path);
+            return Self::load_onnx(path, options.onnx_output.as_deref());
         }
         let card_path: PathBuf = if path.is_dir() {
+            let model = path.join(ONNX_FILE);
+            if !path.join(CARD_FILE).exists() && model.is_file() {
+                return Self::load_onnx(&model, options.onnx_output.as_deref());
+            }
             path.join(CARD_FILE)
         } else if ext.eq_ignore_ascii_case("json") {
             path.to_path_buf()
@@ -110,7 +141,7 @@ impl Teacher {
             doing: "cannot read",
             source,
         })?;
-        Self::from_card(&text, &card_path, read)
+        Self::from_card(&text, &card_path, read, options)
     }
 
     /// A teacher from a card's text and the bytes of the weights it names, as
@@ -124,7 +155,12 @@ impl Teacher {
         card_path: &Path,
         weights: &[u8],
     ) -> Result<Teacher, TeacherError> {
-        Self::from_card(card_text, card_path, |_| Ok(weights.to_vec()))
+        Self::from_card(
+            card_text,
+            card_path,
+            |_| Ok(weights.to_vec()),
+            &LoadOptions::default(),
+        )
     }
 
     /// A teacher from a card's text, read from `card_path`, whose weights `read_weights`
@@ -133,6 +169,7 @@ impl Teacher {
         text: &str,
         card_path: &Path,
         read_weights: impl FnOnce(&Path) -> Result<Vec<u8>, TeacherError>,
+        options: &LoadOptions,
     ) -> Result<Teacher, TeacherError> {
         let origin = card_path.display().to_string();
         let card = TeacherCard::from_json(text, &origin)?;
@@ -140,10 +177,22 @@ impl Teacher {
             .parent()
             .unwrap_or(Path::new("."))
             .join(&card.weights);
+        let onnx = card.weights_are_onnx();
+        if !onnx && let Some(name) = &options.onnx_output {
+            return Err(TeacherError::Format(format!(
+                "{origin}: the ONNX output `{name}` was asked for, but this teacher's weights \
+                 are safetensors, not an ONNX model"
+            )));
+        }
         let bytes = read_weights(&weights_path)?;
+        let weights = if onnx {
+            "an ONNX model"
+        } else {
+            "safetensors weights"
+        };
         if bytes.is_empty() {
             return Err(TeacherError::Format(format!(
-                "{}: the file is empty (expected safetensors weights)",
+                "{}: the file is empty (expected {weights})",
                 weights_path.display()
             )));
         }
@@ -155,24 +204,41 @@ impl Teacher {
                 card.weights_sha256
             )));
         }
-        let mlp = Mlp::from_safetensors(
-            &card.architecture,
-            &bytes,
-            &weights_path.display().to_string(),
-        )?;
-        let label = format!(
-            "{} (sha256:{})",
-            weights_path.display(),
-            &digest[..16.min(digest.len())]
-        );
+        if onnx {
+            let output = options
+                .onnx_output
+                .as_deref()
+                .or(card.onnx_output.as_deref());
+            let mut t = Self::onnx_teacher(&bytes, &weights_path, output)?;
+            let (n_obs, n_actions) = (card.observations.len(), card.actions.len());
+            if (t.input, t.output) != (n_obs, n_actions) {
+                return Err(TeacherError::Shape(format!(
+                    "{}: maps {} inputs to {} scores, but its card {origin} lists {n_obs} \
+                     observations and {n_actions} actions",
+                    weights_path.display(),
+                    t.input,
+                    t.output
+                )));
+            }
+            t.norm = card.obs_norm.clone();
+            t.card = Some(card);
+            return Ok(t);
+        }
+        let Some(spec) = &card.architecture else {
+            return Err(TeacherError::Format(format!(
+                "{origin}: `architecture` is missing (a teacher with safetensors weights needs it)"
+            )));
+        };
+        let mlp = Mlp::from_safetensors(spec, &bytes, &weights_path.display().to_string())?;
+        let label = label(&weights_path, &digest, None);
         let mut t = Teacher::from_mlp(mlp, card.obs_norm.clone(), &label)?;
         t.origin = weights_path.display().to_string();
         t.card = Some(card);
         Ok(t)
     }
 
-    #[cfg(feature = "onnx")]
-    fn load_onnx(path: &Path) -> Result<Teacher, TeacherError> {
+    /// An ONNX model file as a teacher.
+    fn load_onnx(path: &Path, output: Option<&str>) -> Result<Teacher, TeacherError> {
         let bytes = read(path)?;
         if bytes.is_empty() {
             return Err(TeacherError::Format(format!(
@@ -180,22 +246,33 @@ impl Teacher {
                 path.display()
             )));
         }
-        let digest = sha256_hex(&bytes);
-        let net = crate::onnx::OnnxNet::from_bytes(&bytes, &path.display().to_string())?;
-        let (input, output) = (net.input(), net.output());
+        Self::onnx_teacher(&bytes, path, output)
+    }
+
+    /// An ONNX model's bytes as a teacher (identity normalisation, no card), `path` naming it;
+    /// `output` is the graph output holding the scores, if named.
+    #[cfg(feature = "onnx")]
+    fn onnx_teacher(
+        bytes: &[u8],
+        path: &Path,
+        output: Option<&str>,
+    ) -> Result<Teacher, TeacherError> {
+        let digest = sha256_hex(bytes);
+        let net = crate::onnx::OnnxNet::from_bytes(bytes, &path.display().to_string(), output)?;
+        let (input, n_scores) = (net.input(), net.output());
         Ok(Teacher {
             backend: Backend::Onnx(Box::new(net)),
             norm: ObsNorm::identity(input),
             input,
-            output,
+            output: n_scores,
             card: None,
-            label: format!("{} (sha256:{})", path.display(), &digest[..16]),
+            label: label(path, &digest, output),
             origin: path.display().to_string(),
         })
     }
 
     #[cfg(not(feature = "onnx"))]
-    fn load_onnx(path: &Path) -> Result<Teacher, TeacherError> {
+    fn onnx_teacher(_: &[u8], path: &Path, _: Option<&str>) -> Result<Teacher, TeacherError> {
         Err(TeacherError::Onnx(format!(
             "{}: this build has no ONNX support (build efs-teacher with the `onnx` feature)",
             path.display()

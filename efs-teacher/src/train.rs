@@ -319,10 +319,11 @@ pub fn teach(
         env: spec.env.clone(),
         observations: probe.obs_names().iter().map(|s| s.to_string()).collect(),
         actions: probe.action_names().iter().map(|s| s.to_string()).collect(),
-        architecture: out.mlp.spec().clone(),
+        architecture: Some(out.mlp.spec().clone()),
         scores: out.scores,
         weights: String::new(),
         weights_sha256: String::new(),
+        onnx_output: None,
         obs_norm: out.norm.clone(),
         training: Some(Training {
             algorithm: spec.algorithm.name().into(),

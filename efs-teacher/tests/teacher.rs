@@ -110,7 +110,7 @@ fn tiny_dqn_is_deterministic_and_round_trips() {
     assert_eq!(t.updates, 19 * 4);
     assert!(t.episodes > 0);
     assert_eq!(card.scores, ScoreKind::QValues);
-    assert_eq!(card.architecture.hidden, [16, 16]);
+    assert_eq!(card.architecture.as_ref().unwrap().hidden, [16, 16]);
     let eval = card.evaluation.as_ref().unwrap();
     assert_eq!((eval.episodes, eval.seed), (3, 0));
     assert!(eval.min <= eval.mean && eval.mean <= eval.max);
@@ -402,7 +402,13 @@ fn onnx_shape_mismatches_are_clear() {
     );
     let e = load("two_inputs.onnx").unwrap_err();
     assert!(matches!(e, TeacherError::Shape(_)), "{e:?}");
-    assert!(e.to_string().ends_with("the graph has 2 inputs and 1 outputs; a teacher has one input (the observation) and one output (the scores)"), "{e}");
+    assert!(
+        e.to_string().ends_with(
+            "two_inputs.onnx: the graph has 2 inputs (a tensor(float) (batch, 4) and b \
+             tensor(float) (batch, 4)); a teacher has one input, the observation"
+        ),
+        "{e}"
+    );
     // Types are named as ONNX names them (tract types int64 results as `TDim`).
     let e = load("int64_output.onnx").unwrap_err().to_string();
     assert!(

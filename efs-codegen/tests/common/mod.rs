@@ -101,10 +101,11 @@ pub fn nan_teacher(dir: &Path) {
             .map(String::from)
             .to_vec(),
         actions: ["push_left", "push_right"].map(String::from).to_vec(),
-        architecture: spec,
+        architecture: Some(spec),
         scores: ScoreKind::QValues,
         weights: String::new(),
         weights_sha256: String::new(),
+        onnx_output: None,
         obs_norm: efs_teacher::ObsNorm::identity(4),
         training: None,
         evaluation: None,
