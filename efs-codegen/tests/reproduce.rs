@@ -390,7 +390,9 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
 /// On MountainCar the quick run's EFS stays below the teacher, so `efs_dagger` runs DAgger
 /// rounds (on CartPole it stops before the first). A run saved with `efs_restarts` but
 /// without `efs_dagger` gets only `efs_dagger` added, equal to a fresh run's (on another
-/// thread count).
+/// thread count): the fresh run read it off `efs_refined`'s derive, the top-up derives it
+/// alone. A run saved without `efs_refined` alone gets only `efs_refined`, `efs_dagger`
+/// left as saved.
 #[test]
 fn a_run_saved_without_efs_dagger_is_topped_up() {
     let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("reproduce-dagger");
@@ -425,6 +427,19 @@ fn a_run_saved_without_efs_dagger_is_topped_up() {
     let topped = read(&saved);
     assert_same_result(&topped["methods"]["efs_dagger"], dagger, "efs_dagger");
     // The method already there is not recomputed (its timings are the saved ones).
+    assert_eq!(&topped["methods"]["efs_restarts"], restarts);
+    assert_eq!(topped["methods"]["efs_refined"], original["efs_refined"]);
+
+    // Without efs_refined alone: efs_refined's derive serves only efs_refined.
+    let mut r0 = topped;
+    let dagger = r0["methods"]["efs_dagger"].clone();
+    r0["methods"].as_object_mut().unwrap().remove("efs_refined");
+    std::fs::write(&saved, serde_json::to_string_pretty(&r0).unwrap()).unwrap();
+    ok(&run_with(&args, "2"));
+    let topped = read(&saved);
+    let refined = &topped["methods"]["efs_refined"];
+    assert_same_result(refined, &original["efs_refined"], "efs_refined");
+    assert_eq!(topped["methods"]["efs_dagger"], dagger);
     assert_eq!(&topped["methods"]["efs_restarts"], restarts);
 }
 

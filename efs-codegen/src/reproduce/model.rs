@@ -43,9 +43,38 @@ pub struct Restarted {
     pub as_shipped: bool,
 }
 
+impl Restarted {
+    /// Whether this method's results can be read off `other`'s derive instead of a derive of
+    /// its own: `other` ships with `derive`'s rules ([`Restarted::as_shipped`]) and this
+    /// method is the same without them (the same DAgger rounds). `derive`'s evolution,
+    /// restarts, DAgger rounds and simplification levels (with their returns on the
+    /// evaluation episodes) do not depend on the episodes that choose the level or on the
+    /// refinement, which only come after them; so the level this method ships is the
+    /// evaluation episodes' choice among `other`'s levels. `efs_dagger` is read off
+    /// `efs_refined`'s derive this way.
+    pub fn served_by(self, other: Restarted) -> bool {
+        !self.as_shipped && other.as_shipped && self.dagger_rounds == other.dagger_rounds
+    }
+
+    /// The derives that compute the methods `wanted`: each method of `wanted` that no other
+    /// serves ([`Restarted::served_by`]), in order, with the methods of `wanted` read off
+    /// its derive.
+    pub fn derives(wanted: &[Restarted]) -> Vec<(Restarted, Vec<Restarted>)> {
+        wanted
+            .iter()
+            .filter(|&&v| !wanted.iter().any(|&w| v.served_by(w)))
+            .map(|&v| {
+                let served = wanted.iter().copied().filter(|&w| w.served_by(v)).collect();
+                (v, served)
+            })
+            .collect()
+    }
+}
+
 /// The restarted EFS methods. `efs_restarts` isolates the restarts, `efs_dagger` adds the
 /// DAgger rounds, `efs_refined` is EFS as `derive` ships it now (restarts, DAgger rounds,
-/// the level chosen on validation episodes, reward refinement).
+/// the level chosen on validation episodes, reward refinement). `efs_dagger` is computed
+/// from `efs_refined`'s derive when both are ([`Restarted::served_by`]).
 pub const RESTARTED_EFS: [Restarted; 3] = [
     Restarted {
         method: Method::EfsRestarts,
@@ -205,6 +234,17 @@ impl Stage {
             .iter()
             .find(|(n, _)| *n == self.name())
             .map(|(_, t)| t.as_secs_f64())
+    }
+
+    /// Seconds `d` spent in the stages that ran up to and including this one (its first
+    /// entry), in the order they ran; every stage's if this one did not run.
+    pub fn seconds_through(self, d: &derive::Derived) -> f64 {
+        let end = d
+            .timings
+            .iter()
+            .position(|(n, _)| *n == self.name())
+            .map_or(d.timings.len(), |i| i + 1);
+        d.timings[..end].iter().map(|(_, t)| t.as_secs_f64()).sum()
     }
 }
 
@@ -447,6 +487,41 @@ mod tests {
             assert_eq!(m.to_string(), m.key());
         }
         assert!("EFS".parse::<Method>().is_err());
+    }
+
+    #[test]
+    fn efs_dagger_alone_is_read_off_another_derive() {
+        let served: Vec<(Method, Method)> = RESTARTED_EFS
+            .iter()
+            .flat_map(|v| {
+                RESTARTED_EFS
+                    .iter()
+                    .filter(|w| v.served_by(**w))
+                    .map(|w| (v.method, w.method))
+            })
+            .collect();
+        assert_eq!(served, [(Method::EfsDagger, Method::EfsRefined)]);
+        // A fresh run derives twice; a saved run topped up derives only for what it lacks,
+        // once for efs_dagger and efs_refined together.
+        let [restarts, dagger, refined] = RESTARTED_EFS;
+        let plan = |wanted: &[Restarted]| -> Vec<(Method, Vec<Method>)> {
+            Restarted::derives(wanted)
+                .into_iter()
+                .map(|(v, served)| (v.method, served.iter().map(|w| w.method).collect()))
+                .collect()
+        };
+        use Method::{EfsDagger, EfsRefined, EfsRestarts};
+        assert_eq!(
+            plan(&RESTARTED_EFS),
+            [(EfsRestarts, vec![]), (EfsRefined, vec![EfsDagger])]
+        );
+        assert_eq!(plan(&[refined]), [(EfsRefined, vec![])]);
+        assert_eq!(plan(&[dagger]), [(EfsDagger, vec![])]);
+        assert_eq!(plan(&[dagger, refined]), [(EfsRefined, vec![EfsDagger])]);
+        assert_eq!(
+            plan(&[restarts, refined]),
+            [(EfsRestarts, vec![]), (EfsRefined, vec![])]
+        );
     }
 
     #[test]

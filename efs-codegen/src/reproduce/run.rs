@@ -17,7 +17,7 @@ use efs_core::baselines::{self, Imitator};
 use efs_core::efs::derive::{self, DeriveConfig, LevelChoice, protocol_env_options};
 use efs_core::efs::evaluator::{Episodes, Evaluator};
 use efs_core::efs::opsearch::{self, GaParams};
-use efs_core::efs::{PolicyMeta, Recording, Samples};
+use efs_core::efs::{PolicyMeta, Recording, Samples, simplify};
 use efs_core::env::{self, EnvOptions};
 use efs_core::gp::{self, GpParams};
 use efs_core::ops::Op;
@@ -838,17 +838,38 @@ fn efs_curve(d: &derive::Derived) -> Vec<(f64, f64)> {
     )
 }
 
-/// A restarted EFS method `v` ([`RESTARTED_EFS`]), from the run's plain EFS result `efs`:
-/// the operator set its search chose, then [`RESTARTS`] final evolutions, the restart chosen
-/// on validation episodes, and with `v.dagger_rounds` > 0 up to that many DAgger rounds
+/// The restarted EFS methods `wanted` (of [`RESTARTED_EFS`]), from the run's plain EFS
+/// result `efs`, in the order of [`Restarted::derives`]: each with its derive
+/// ([`restarted_derive`]) but those served by another wanted method's
+/// ([`Restarted::served_by`]): `efs_dagger`, with `efs_refined`, is read off `efs_refined`'s
+/// derive ([`read_off`]), so one evolution with its DAgger rounds serves both. EFS's time outside its final evolution (the operator search and the plain run's
+/// simplification) is charged to every restarted method too.
+fn efs_restarted(
+    cx: &RunCtx<'_>,
+    efs: &MethodRun,
+    wanted: &[Restarted],
+) -> Result<Vec<(Method, MethodRun)>> {
+    let mut out = Vec::new();
+    for (v, served) in Restarted::derives(wanted) {
+        let t = Instant::now();
+        let d = restarted_derive(cx, efs, v)?;
+        let seconds = efs.search_seconds() + t.elapsed().as_secs_f64();
+        out.push((v.method, restarted_result(cx, v, &d, d.chosen, seconds)?));
+        for w in served {
+            out.push((w.method, read_off(cx, efs, w, &d)?));
+        }
+    }
+    Ok(out)
+}
+
+/// The derive of a restarted EFS method `v`, from the run's plain EFS result `efs`: the
+/// operator set its search chose, then [`RESTARTS`] final evolutions, the restart chosen on
+/// validation episodes, and with `v.dagger_rounds` > 0 up to that many DAgger rounds
 /// labelled by the run's teacher (the round and restart best on the validation episodes
 /// ship). Restart 0 of round 0 is the plain EFS run's final evolution, and round 0 is the
 /// run without DAgger. With `v.as_shipped`, `derive`'s defaults on top: the level chosen on
-/// the validation episodes and the reward refinement; the shipped policy (refined if the
-/// refinement was kept) is then also measured on the held-out episodes. EFS's time outside
-/// its final evolution (the operator search and the plain run's simplification) is charged
-/// to this method too.
-fn efs_restarted(cx: &RunCtx<'_>, efs: &MethodRun, v: Restarted) -> Result<MethodRun> {
+/// the validation episodes and the reward refinement.
+fn restarted_derive(cx: &RunCtx<'_>, efs: &MethodRun, v: Restarted) -> Result<derive::Derived> {
     let mut cfg = efs_config(cx.job, cx.r, cx.s);
     cfg.opsearch = None;
     cfg.efs.operators = efs
@@ -867,17 +888,58 @@ fn efs_restarted(cx: &RunCtx<'_>, efs: &MethodRun, v: Restarted) -> Result<Metho
     }
     // Asked only with DAgger rounds.
     let label = |o: &[f64]| cx.job.teacher.act(o).unwrap_or(0);
-    let t = Instant::now();
-    let d = derive::derive_with_teacher(&cfg, &cx.data, Some(&label), cx.meta, &|_| {})?;
-    let seconds = efs.search_seconds() + t.elapsed().as_secs_f64();
-    let policy = d.policy();
-    let refined = d.refinement.as_ref().is_some_and(|r| r.kept);
+    Ok(derive::derive_with_teacher(
+        &cfg,
+        &cx.data,
+        Some(&label),
+        cx.meta,
+        &|_| {},
+    )?)
+}
+
+/// Method `w`, served by the derive `d` of another method ([`Restarted::served_by`]): the
+/// level the evaluation episodes choose among `d`'s levels, as `w`'s own derive would have
+/// chosen it. Its seconds are those its own derive would have spent, EFS's share outside
+/// its final evolution (`efs`'s operator search and simplification) included: `d`'s stages
+/// up to and including the simplification series with its evaluations, not the refinement
+/// that follows. That stage of `d` also evaluated the levels on the validation episodes to
+/// choose `d`'s own level, which `w`'s derive would not have: an overestimate by that much.
+fn read_off(
+    cx: &RunCtx<'_>,
+    efs: &MethodRun,
+    w: Restarted,
+    d: &derive::Derived,
+) -> Result<MethodRun> {
+    // `derive`'s choice with `LevelChoice::Evaluation` and no size limit (`choose_within`).
+    let chosen = simplify::choose(&d.levels).map_or(0, |l| l.k);
+    let seconds = efs.search_seconds() + Stage::Simplification.seconds_through(d);
+    restarted_result(cx, w, d, chosen, seconds)
+}
+
+/// Method `v`'s result from the derive `d`: level `chosen` of it, refined if `v` is
+/// [`Restarted::as_shipped`] and the refinement was kept (`d.chosen` is then the refined
+/// level); the shipped policy is then also measured on the held-out episodes. `seconds`
+/// is the method's time.
+fn restarted_result(
+    cx: &RunCtx<'_>,
+    v: Restarted,
+    d: &derive::Derived,
+    chosen: usize,
+    seconds: f64,
+) -> Result<MethodRun> {
+    let level = &d.levels[chosen];
+    let refinement = d.refinement.as_ref().filter(|r| v.as_shipped && r.kept);
+    let (policy, reward) = match refinement {
+        Some(r) => (&r.policy, r.reward),
+        None => (&level.fitted.policy, level.reward),
+    };
+    let refined = refinement.is_some();
     let (depth, weighted_leaves) = shape_of(policy);
     // After a DAgger round the policy was fitted on the aggregated data, and a refined one
     // was not fitted at all: their imitation error is measured on the run's behaviour data,
     // like every other method's.
     let imitation_mse = if d.chosen_round == 0 && !refined {
-        d.levels[d.chosen].fitted.mse
+        level.fitted.mse
     } else {
         baselines::imitation_mse(policy, &cx.data)?
     };
@@ -888,10 +950,10 @@ fn efs_restarted(cx: &RunCtx<'_>, efs: &MethodRun, v: Restarted) -> Result<Metho
         None
     };
     Ok(MethodRun {
-        reward: d.reward().unwrap_or(f64::NAN),
+        reward: reward.unwrap_or(f64::NAN),
         imitation_mse: Some(imitation_mse),
         seconds,
-        evolution_seconds: Stage::Evolution.seconds(&d),
+        evolution_seconds: Stage::Evolution.seconds(d),
         depth,
         weighted_leaves,
         operators: op_names(&d.operators),
@@ -1049,7 +1111,8 @@ fn network(cx: &RunCtx<'_>) -> Result<MethodRun> {
 }
 
 /// Adds the `missing` methods of [`RESTARTED_EFS`] to a run saved before they existed (its
-/// data is recorded again, which the saved data digest checks).
+/// data is recorded again, which the saved data digest checks); those saved are not
+/// computed again, and `efs_dagger` and `efs_refined`, both missing, share one derive.
 fn top_up(job: &EnvJob, saved: &mut RunResult, missing: &[Restarted]) -> Result<()> {
     let s = saved.settings.clone();
     let (rec, meta, digest) = run_data(job, saved.run, &s)?;
@@ -1068,8 +1131,8 @@ fn top_up(job: &EnvJob, saved: &mut RunResult, missing: &[Restarted]) -> Result<
         data: rec.samples(),
         meta: &meta,
     };
-    for &v in missing {
-        saved.insert(v.method, efs_restarted(&cx, &efs, v)?);
+    for (m, run) in efs_restarted(&cx, &efs, missing)? {
+        saved.insert(m, run);
     }
     Ok(())
 }
@@ -1099,8 +1162,8 @@ fn one_run(job: &EnvJob, r: usize, s: &Settings) -> Result<RunResult> {
     };
     let cfg = efs_config(job, r, s);
     let (d, efs) = efs(&cx, &cfg)?;
-    for v in RESTARTED_EFS {
-        res.insert(v.method, efs_restarted(&cx, &efs, v)?);
+    for (m, run) in efs_restarted(&cx, &efs, &RESTARTED_EFS)? {
+        res.insert(m, run);
     }
     res.insert(Method::Efs, efs);
     res.levels = levels(&d);
@@ -1177,6 +1240,73 @@ mod tests {
              with --runs A..B)"
         );
         assert!(Problems::default().refuse().is_ok());
+    }
+
+    /// `efs_dagger` read off `efs_refined`'s derive is `efs_dagger` derived alone, timings
+    /// aside, bit for bit: Acrobot's run 0 at `--quick`'s size (where, today, the DAgger
+    /// rounds ship round 0, so the level's imitation error is its fit's). MountainCar's
+    /// (where a later round ships and the error is measured on the behaviour data) is
+    /// compared through the CLI by `tests/reproduce.rs`'s
+    /// `a_run_saved_without_efs_dagger_is_topped_up`, which computes it both ways anyway:
+    /// each environment costs two derives with DAgger rounds, about 10 s of CPU each.
+    #[test]
+    fn efs_dagger_read_off_efs_refined_is_efs_dagger_derived_alone() {
+        let args = ReproduceArgs {
+            envs: Some(vec!["acrobot".into()]),
+            runs: None,
+            render: false,
+            episodes: None,
+            data_episodes: None,
+            quick: true,
+            seed: 1,
+            out: PathBuf::new(),
+            gp_opsearch: false,
+            teachers: DEFAULT_TEACHERS.into(),
+        };
+        let s = settings(&args);
+        let [_, dagger, refined] = RESTARTED_EFS;
+        assert_eq!(
+            (dagger.method, refined.method),
+            (Method::EfsDagger, Method::EfsRefined)
+        );
+        for job in env_jobs(&args).unwrap() {
+            let (rec, meta, _) = run_data(&job, 0, &s).unwrap();
+            let cx = RunCtx {
+                job: &job,
+                ev: Evaluator::new(&job.id, &job.opts, s.seeds(0)).unwrap(),
+                r: 0,
+                s: &s,
+                data: rec.samples(),
+                meta: &meta,
+            };
+            let (_, efs) = efs(&cx, &efs_config(&job, 0, &s)).unwrap();
+            let alone = efs_restarted(&cx, &efs, &[dagger]).unwrap();
+            let shared = efs_restarted(&cx, &efs, &[dagger, refined]).unwrap();
+            let methods = |runs: &[(Method, MethodRun)]| -> Vec<Method> {
+                runs.iter().map(|(m, _)| *m).collect()
+            };
+            assert_eq!(methods(&alone), [Method::EfsDagger]);
+            assert_eq!(methods(&shared), [Method::EfsRefined, Method::EfsDagger]);
+            let (a, b) = (&alone[0].1, &shared[1].1);
+            let id = &job.id;
+            assert_eq!(a.reward.to_bits(), b.reward.to_bits(), "{id}: {a:?}\n{b:?}");
+            assert_eq!(
+                a.imitation_mse.map(f64::to_bits),
+                b.imitation_mse.map(f64::to_bits),
+                "{id}: {a:?}\n{b:?}"
+            );
+            assert_eq!(
+                (a.depth, a.weighted_leaves, &a.operators),
+                (b.depth, b.weighted_leaves, &b.operators),
+                "{id}"
+            );
+            assert_eq!((a.held_out, a.refined), (None, None), "{id}");
+            assert_eq!((b.held_out, b.refined), (None, None), "{id}");
+            assert!(a.depth.is_some() && a.operators.is_some(), "{id}: {a:?}");
+            // Charged what its own derive spent up to its level choice, and the search.
+            assert!(b.seconds >= efs.search_seconds(), "{id}: {b:?}");
+            assert!(b.seconds <= shared[0].1.seconds, "{id}: {b:?}");
+        }
     }
 
     #[test]
