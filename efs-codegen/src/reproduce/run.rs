@@ -842,8 +842,9 @@ fn efs_curve(d: &derive::Derived) -> Vec<(f64, f64)> {
 /// result `efs`, in the order of [`Restarted::derives`]: each with its derive
 /// ([`restarted_derive`]) but those served by another wanted method's
 /// ([`Restarted::served_by`]): `efs_dagger`, with `efs_refined`, is read off `efs_refined`'s
-/// derive ([`read_off`]), so one evolution with its DAgger rounds serves both. EFS's time outside its final evolution (the operator search and the plain run's
-/// simplification) is charged to every restarted method too.
+/// derive ([`read_off`]), so one evolution with its DAgger rounds serves both. EFS's time
+/// outside its final evolution (the operator search and the plain run's simplification) is
+/// charged to every restarted method too.
 fn efs_restarted(
     cx: &RunCtx<'_>,
     efs: &MethodRun,
@@ -918,8 +919,8 @@ fn read_off(
 
 /// Method `v`'s result from the derive `d`: level `chosen` of it, refined if `v` is
 /// [`Restarted::as_shipped`] and the refinement was kept (`d.chosen` is then the refined
-/// level); the shipped policy is then also measured on the held-out episodes. `seconds`
-/// is the method's time.
+/// level). With `v.as_shipped` the policy is also measured on the held-out episodes.
+/// `seconds` is the method's time.
 fn restarted_result(
     cx: &RunCtx<'_>,
     v: Restarted,
