@@ -606,6 +606,20 @@ fn summary_json(
     if let Some(allowed) = &derived.allowed_operators {
         v["allowed_operators"] = allowed.iter().map(|o| o.name()).collect();
     }
+    // What the exact rewrites did to the shipped level (absent with the pass off).
+    if let Some(r) = derived.shipped_rewrites() {
+        v["rewrites"] = serde_json::json!({
+            "nodes_before": r.nodes_before,
+            "nodes_after": r.nodes_after,
+            "removed": r.removed(),
+            "applied": r
+                .applied
+                .iter()
+                .map(|(rule, n)| serde_json::json!({"rule": rule.to_string(), "nodes": n}))
+                .collect::<Vec<_>>(),
+            "kept": r.kept,
+        });
+    }
     v
 }
 

@@ -575,6 +575,31 @@ fn from_fifty_logged_episodes_the_refined_policy_beats_the_decision_tree() {
     );
     assert_eq!(h["episodes"], 1000);
     assert_eq!(v["refined"], true, "{v}");
+    // The exact rewrites' account of the shipped level matches the policy written.
+    let rw = &v["rewrites"];
+    let (before, after) = (
+        rw["nodes_before"].as_u64().unwrap(),
+        rw["nodes_after"].as_u64().unwrap(),
+    );
+    assert_eq!(
+        rw["removed"].as_u64(),
+        Some(before.saturating_sub(after)),
+        "{rw}"
+    );
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("policy.json")).unwrap()).unwrap();
+    assert_eq!(
+        written["nodes"].as_array().unwrap().len() as u64,
+        after,
+        "{rw}"
+    );
+    assert!(
+        rw["applied"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|a| a["nodes"].as_u64() > Some(0))
+    );
     assert!(policy >= tree, "policy {policy} vs decision tree {tree}");
     // Far better than a policy that never swings up (-500), so the comparison means something.
     assert!(tree > -150.0 && policy > -100.0, "{policy} {tree}");
