@@ -40,7 +40,7 @@ pub struct DeriveArgs {
     /// `action` column).
     #[arg(long)]
     pub data: Option<PathBuf>,
-    /// With `--data`: translate the data's action labels: `2,0,1` (label i → action map[i])
+    /// With `--data`: translate the data's action labels: `2,0,1` (label i → action `map[i]`)
     /// or `-1:0,0:1,1:2` (label:action pairs). Recorded in the policy's provenance.
     #[arg(long, allow_hyphen_values = true)]
     pub action_map: Option<String>,

@@ -34,7 +34,7 @@ pub struct TeachArgs {
     /// Greedy evaluation episodes for the card (seeds 0..N, disjoint from training).
     #[arg(long, default_value_t = 100)]
     pub eval_episodes: usize,
-    /// Output directory (default: generated/teachers/<env>).
+    /// Output directory (default: `generated/teachers/<env>`).
     #[arg(long, short)]
     pub output: Option<PathBuf>,
 }
@@ -429,7 +429,7 @@ pub enum DatasetCommand {
         /// The CSV file.
         #[arg(long)]
         data: PathBuf,
-        /// Translate the log's action labels: `2,0,1` (label i → action map[i]) or
+        /// Translate the log's action labels: `2,0,1` (label i → action `map[i]`) or
         /// `-1:0,0:1,1:2` (label:action pairs).
         #[arg(long, allow_hyphen_values = true)]
         action_map: Option<String>,
