@@ -367,7 +367,7 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     // The report shows the policy as shipped, its reward in the provenance.
     let chosen = derived.chosen;
     match &mut derived.refinement {
-        Some(r) if r.kept => r.policy = policy.clone(),
+        Some(r) if r.kept => r.search.policy = policy.clone(),
         _ => derived.levels[chosen].fitted.policy = policy.clone(),
     }
     let report = render(&derived, &ctx);
@@ -512,7 +512,11 @@ fn shipped_policy(a: &DeriveArgs, derived: &Derived, has_env: bool) -> Result<Va
         policy.provenance.refinement = Some(format!(
             "heads refined on mean return by CMA-ES ({} candidates on {} refinement episodes \
              from seed {}); check return {:.3} -> {:.3} on fresh episodes",
-            r.evaluations, a.refine_episodes, REFINE_SEED, r.check.0, r.check.1
+            r.search.evaluations,
+            a.refine_episodes,
+            REFINE_SEED,
+            r.search.check.0,
+            r.search.check.1
         ));
     }
     policy.provenance.episodes = has_env.then_some(a.eval_episodes as u64);
@@ -666,9 +670,9 @@ fn print_summary(
         let verdict = if r.kept { "shipped" } else { "not kept" };
         println!(
             "  refinement  {verdict}: check episodes {:.3} -> {:.3} ({} candidates, {:.1} s)",
-            r.check.0,
-            r.check.1,
-            r.evaluations,
+            r.search.check.0,
+            r.search.check.1,
+            r.search.evaluations,
             r.elapsed.as_secs_f64()
         );
     }

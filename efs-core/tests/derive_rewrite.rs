@@ -111,20 +111,20 @@ fn rewriting_changes_the_formulas_and_no_number() {
         without.refinement.as_ref().expect("refined"),
     );
     assert_eq!(
-        (r.kept, r.level, r.evaluations),
-        (s.kept, s.level, s.evaluations)
+        (r.kept, r.level, r.search.evaluations),
+        (s.kept, s.level, s.search.evaluations)
     );
     assert_eq!(
-        (r.train.0.to_bits(), r.train.1.to_bits()),
-        (s.train.0.to_bits(), s.train.1.to_bits())
+        (r.search.train.0.to_bits(), r.search.train.1.to_bits()),
+        (s.search.train.0.to_bits(), s.search.train.1.to_bits())
     );
     assert_eq!(
-        (r.check.0.to_bits(), r.check.1.to_bits()),
-        (s.check.0.to_bits(), s.check.1.to_bits())
+        (r.search.check.0.to_bits(), r.search.check.1.to_bits()),
+        (s.search.check.0.to_bits(), s.search.check.1.to_bits())
     );
-    assert_eq!(bits(r.reward), bits(s.reward));
+    assert_eq!(r.reward.to_bits(), s.reward.to_bits());
     let history = |h: &[f64]| h.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    assert_eq!(history(&r.history), history(&s.history));
+    assert_eq!(history(&r.search.history), history(&s.search.history));
     assert_eq!(bits(with.reward()), bits(without.reward()));
     let (b, c) = (
         with.binary32.expect("checked"),

@@ -60,44 +60,54 @@ fn refinement_keeps_the_structure_and_ships_only_what_the_check_prefers() {
         assert_eq!(sizes, [largest]);
     }
     let winner = r.tried.iter().find(|t| t.k == r.level).expect("tried");
-    assert_eq!(winner.check, r.check);
-    assert!(r.tried.iter().all(|t| t.check.1 <= r.check.1));
+    assert_eq!(winner.check, r.search.check);
+    assert!(r.tried.iter().all(|t| t.check.1 <= r.search.check.1));
     let imitated = &d.levels[r.level].fitted.policy;
     // Same DAG, same features per head; only intercepts and coefficients moved.
-    let (a, b) = (imitated.policy(), r.policy.policy());
+    let (a, b) = (imitated.policy(), r.search.policy.policy());
     assert_eq!(a.nodes, b.nodes);
     for (ha, hb) in a.heads.iter().zip(&b.heads) {
         assert_eq!(ha.features, hb.features);
     }
-    assert!(r.evaluations <= 300 && r.generations > 0, "{r:?}");
+    assert!(
+        r.search.evaluations <= 300 && r.search.generations > 0,
+        "{r:?}"
+    );
     // Kept iff it beats the chosen level's imitated heads; then its level ships.
-    assert_eq!(r.kept, r.check.1 > first.check.0);
+    assert_eq!(r.kept, r.search.check.1 > first.check.0);
     assert_eq!(d.chosen, if r.kept { r.level } else { first.k });
     // The numbers are what they say: re-measured here.
     let ev = cfg.evaluator().unwrap().unwrap();
     assert_eq!(
-        r.check.0,
+        r.search.check.0,
         ev.mean_return(imitated, cfg.seeds.refine_check).unwrap()
     );
     assert_eq!(
-        r.check.1,
-        ev.mean_return(&r.policy, cfg.seeds.refine_check).unwrap()
+        r.search.check.1,
+        ev.mean_return(&r.search.policy, cfg.seeds.refine_check)
+            .unwrap()
     );
     assert_eq!(
-        r.train.0,
+        r.search.train.0,
         ev.mean_return(imitated, cfg.seeds.refine).unwrap()
     );
     assert_eq!(
         r.reward,
-        Some(ev.mean_return(&r.policy, cfg.seeds.evaluation).unwrap())
+        ev.mean_return(&r.search.policy, cfg.seeds.evaluation)
+            .unwrap()
     );
     // The weak teacher leaves room: the search finds better heads on its own episodes
     // (its best candidate; what ships may be its mean, if the check prefers that).
-    let best = r.history.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    assert!(best > r.train.0, "{best} vs {:?}", r.train);
+    let best = r
+        .search
+        .history
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(best > r.search.train.0, "{best} vs {:?}", r.search.train);
     // What ships, and what the held-out episodes measured.
     let shipped = if r.kept {
-        &r.policy
+        &r.search.policy
     } else {
         &d.levels[first.k].fitted.policy
     };
@@ -172,10 +182,10 @@ fn refinement_is_the_same_for_one_and_two_threads() {
     let one = run(&cfg, 1);
     let two = run(&cfg, 2);
     let (r1, r2) = (one.refinement.unwrap(), two.refinement.unwrap());
-    assert_eq!(r1.policy.digest(), r2.policy.digest());
+    assert_eq!(r1.search.policy.digest(), r2.search.policy.digest());
     assert_eq!(
-        (r1.train, r1.check, r1.history),
-        (r2.train, r2.check, r2.history)
+        (r1.search.train, r1.search.check, r1.search.history),
+        (r2.search.train, r2.search.check, r2.search.history)
     );
 }
 

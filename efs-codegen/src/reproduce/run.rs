@@ -931,7 +931,7 @@ fn restarted_result(
     let level = &d.levels[chosen];
     let refinement = d.refinement.as_ref().filter(|r| v.as_shipped && r.kept);
     let (policy, reward) = match refinement {
-        Some(r) => (&r.policy, r.reward),
+        Some(r) => (&r.search.policy, Some(r.reward)),
         None => (&level.fitted.policy, level.reward),
     };
     let refined = refinement.is_some();

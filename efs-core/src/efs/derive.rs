@@ -234,8 +234,8 @@ pub struct Derived {
     pub level_validation: Option<Vec<Option<f64>>>,
     /// The size limit of the level choice ([`DeriveConfig::max_total_size`]).
     pub max_total_size: Option<u64>,
-    /// The reward refinement of the chosen level, when it ran.
-    pub refinement: Option<Refinement>,
+    /// The reward refinement, when it ran.
+    pub refinement: Option<Refined>,
     /// What [`DeriveConfig::rewrite`] did to each level of `levels` (empty when it was off).
     /// The refinement refines the rewritten levels, so its policy has its level's DAG.
     pub rewrites: Vec<RewriteStats>,
@@ -364,7 +364,7 @@ impl Derived {
     /// The shipped policy: the chosen level's, refined when the refinement was kept.
     pub fn policy(&self) -> &ValidPolicy {
         match &self.refinement {
-            Some(r) if r.kept => &r.policy,
+            Some(r) if r.kept => &r.search.policy,
             _ => &self.levels[self.chosen].fitted.policy,
         }
     }
@@ -377,7 +377,7 @@ impl Derived {
     /// The shipped policy's mean return on the evaluation episodes.
     pub fn reward(&self) -> Option<f64> {
         match &self.refinement {
-            Some(r) if r.kept => r.reward,
+            Some(r) if r.kept => Some(r.reward),
             _ => self.levels[self.chosen].reward,
         }
     }
@@ -499,7 +499,7 @@ pub fn derive_with_teacher(
         _ => chosen,
     };
     let shipped = match &refinement {
-        Some(r) if r.kept => Some(&r.policy),
+        Some(r) if r.kept => Some(&r.search.policy),
         _ => levels.get(chosen).map(|l| &l.fitted.policy),
     };
     let binary32 = match (&ev, cfg.binary32, shipped) {
@@ -860,6 +860,38 @@ fn shipped_binary32(
     Ok(b)
 }
 
+/// The reward refinement's result ([`Derived::refinement`]): every level refined, and the
+/// one best on the check episodes.
+#[derive(Debug, Clone)]
+pub struct Refined {
+    /// The simplification level (its k) whose refinement scored best on the check episodes.
+    pub level: usize,
+    /// That level's search: its refined policy and the before/after returns.
+    pub search: Refinement,
+    /// Whether it ships: it beat the chosen level's imitated heads on the check episodes
+    /// (the chosen level's own refinement is measured against the same bar).
+    pub kept: bool,
+    /// Every level refined, in order (the chosen level first), with its mean return on the
+    /// check episodes before and after.
+    pub tried: Vec<TriedLevel>,
+    /// The refined policy's mean return on the evaluation episodes, measured after the
+    /// choice (reported; it chose nothing).
+    pub reward: f64,
+    /// Wall time of all the levels' searches.
+    pub elapsed: Duration,
+}
+
+/// One simplification level the refinement refined.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TriedLevel {
+    /// Its k.
+    pub k: usize,
+    /// Its total feature size.
+    pub total_size: u64,
+    /// Mean return on the refinement check episodes, imitated and refined.
+    pub check: (f64, f64),
+}
+
 /// The reward refinement: the chosen level's heads, and those of up to
 /// [`RefineParams::levels`] − 1 larger levels within the size limit, largest first (more
 /// features give the search more room; imitation alone may score them worse), each with its
@@ -875,7 +907,7 @@ fn refine_levels(
     data: &Samples<'_>,
     progress: &(dyn Fn(Event) + Sync),
     timings: &mut Timings,
-) -> Result<Refinement, EfsError> {
+) -> Result<Refined, EfsError> {
     let t = Instant::now();
     let seed = crate::seeds::splitmix(cfg.seed ^ 0x7265_6669_6e65); // "refine"
     let chosen_size = levels[chosen].fitted.total_size;
@@ -895,31 +927,34 @@ fn refine_levels(
     };
     let start = |generations| progress(Event::Start("refinement", generations));
     let tick = || progress(Event::Tick);
-    let mut best: Option<Refinement> = None;
+    let mut best: Option<(usize, Refinement)> = None;
     let mut tried = Vec::new();
     for &k in &ks {
         let policy = &levels[k].fitted.policy;
         let basis = refine::Whitening::new(policy, data);
-        let mut r = refine::refine(ev, policy, &basis, &share, seed, &start, &tick)?;
+        let r = refine::refine(ev, policy, &basis, &share, seed, &start, &tick)?;
         progress(Event::Finish);
-        r.level = k;
-        tried.push(refine::TriedLevel {
+        tried.push(TriedLevel {
             k,
             total_size: levels[k].fitted.total_size,
             check: r.check,
         });
-        if best.as_ref().is_none_or(|b| r.check.1 > b.check.1) {
-            best = Some(r);
+        if best.as_ref().is_none_or(|(_, b)| r.check.1 > b.check.1) {
+            best = Some((k, r));
         }
     }
-    let mut r = best.ok_or_else(|| EfsError::Param("no level to refine".into()))?;
-    // The bar to beat is the chosen level's imitated heads (tried first).
-    r.kept = r.check.1 > tried[0].check.0;
-    r.tried = tried;
-    r.elapsed = t.elapsed();
-    r.reward = Some(ev.mean_return(&r.policy, ev.seeds().evaluation)?);
+    let (level, search) = best.ok_or_else(|| EfsError::Param("no level to refine".into()))?;
+    let reward = ev.mean_return(&search.policy, ev.seeds().evaluation)?;
     timings.push(("refinement", t.elapsed()));
-    Ok(r)
+    Ok(Refined {
+        level,
+        // The bar to beat is the chosen level's imitated heads (tried first).
+        kept: search.check.1 > tried[0].check.0,
+        search,
+        tried,
+        reward,
+        elapsed: t.elapsed(),
+    })
 }
 
 /// The shipped policy's and the teacher's mean return on the held-out episodes.

@@ -48,12 +48,12 @@ impl Default for RefineParams {
     }
 }
 
-/// What a refinement did.
+/// What refining one policy did.
 #[derive(Debug, Clone)]
 pub struct Refinement {
     /// The refined policy (the imitated one's structure, new intercepts and coefficients).
     pub policy: ValidPolicy,
-    /// Whether it ships: it beat the imitated policy on the refinement check episodes.
+    /// Whether it beat the imitated policy on the refinement check episodes.
     pub kept: bool,
     /// Mean return on the refinement episodes, before and after.
     pub train: (f64, f64),
@@ -69,25 +69,6 @@ pub struct Refinement {
     pub history: Vec<f64>,
     /// Wall time.
     pub elapsed: Duration,
-    /// The refined policy's mean return on the evaluation episodes, filled in by the
-    /// pipeline once the choice is made (`derive` reports it; it chose nothing).
-    pub reward: Option<f64>,
-    /// The simplification level refined (its k), filled in by the pipeline.
-    pub level: usize,
-    /// Every level the pipeline refined, in order (the chosen level first), with its
-    /// mean return on the check episodes before and after: the best refined one is this.
-    pub tried: Vec<TriedLevel>,
-}
-
-/// One simplification level the pipeline refined.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TriedLevel {
-    /// Its k.
-    pub k: usize,
-    /// Its total feature size.
-    pub total_size: u64,
-    /// Mean return on the refinement check episodes, imitated and refined.
-    pub check: (f64, f64),
 }
 
 /// The heads' parameters in order: per head, its intercept then its coefficients.
@@ -337,9 +318,6 @@ pub fn refine(
             stop: Stop::Target,
             history: Vec::new(),
             elapsed: started.elapsed(),
-            reward: None,
-            level: 0,
-            tried: Vec::new(),
         });
     }
     let per_candidate = (before.total_steps() as u64).max(1);
@@ -392,8 +370,5 @@ pub fn refine(
         stop: result.stop,
         history: result.history.iter().map(|v| -v).collect(),
         elapsed: started.elapsed(),
-        reward: None,
-        level: 0,
-        tried: Vec::new(),
     })
 }

@@ -2,8 +2,7 @@
 
 use std::fmt::Write as _;
 
-use super::derive::{Binary32, Derived, HeldOut, Round};
-use super::refine::Refinement;
+use super::derive::{Binary32, Derived, HeldOut, Refined, Round};
 use super::simplify::Level;
 use crate::infix::literal;
 
@@ -62,7 +61,7 @@ fn render_held_out(s: &mut String, h: &HeldOut, reward: Option<f64>, teacher: Op
 }
 
 /// The "Refinement" section: the heads before and after, and the returns that decided.
-fn render_refinement(s: &mut String, r: &Refinement, imitated: &Level) {
+fn render_refinement(s: &mut String, r: &Refined, imitated: &Level) {
     let _ = writeln!(
         s,
         "## Refinement
@@ -75,17 +74,21 @@ fn render_refinement(s: &mut String, r: &Refinement, imitated: &Level) {
         "it did not beat the chosen level's imitated heads on the refinement check episodes, so \
          those ship"
     };
+    let larger = match r.tried.len() {
+        0..=2 => "the largest level".to_owned(),
+        n => format!("the {} largest levels", n - 1),
+    };
     let _ = writeln!(
         s,
         "The intercepts and coefficients of the level the validation episodes chose, and of \
-         the largest level within the size limit, searched by CMA-ES on mean return over the \
+         {larger} within the size limit, searched by CMA-ES on mean return over the \
          refinement episodes (the budget shared between them, the features unchanged); the \
          refined level best on the refinement check episodes is level {} ({} candidate \
          policies in {} generations, stopped by {:?}; {:.1} s in all): {verdict}.\n",
         r.level,
-        r.evaluations,
-        r.generations,
-        r.stop,
+        r.search.evaluations,
+        r.search.generations,
+        r.search.stop,
         r.elapsed.as_secs_f64()
     );
     let _ = writeln!(
@@ -108,21 +111,21 @@ fn render_refinement(s: &mut String, r: &Refinement, imitated: &Level) {
     let _ = writeln!(
         s,
         "| refinement episodes | {:.3} | {:.3} |",
-        r.train.0, r.train.1
+        r.search.train.0, r.search.train.1
     );
     let _ = writeln!(
         s,
         "| refinement check episodes | {:.3} | {:.3} |",
-        r.check.0, r.check.1
+        r.search.check.0, r.search.check.1
     );
     let _ = writeln!(
         s,
         "| evaluation episodes | {} | {} |\n",
         fmt_reward(imitated.reward),
-        fmt_reward(r.reward)
+        fmt_reward(Some(r.reward))
     );
     let before = imitated.fitted.policy.policy();
-    let after = r.policy.policy();
+    let after = r.search.policy.policy();
     let _ = writeln!(
         s,
         "| action | term | imitated | refined |\n|---|---|---|---|"
