@@ -17,7 +17,7 @@ use efs_core::baselines::{self, Imitator};
 use efs_core::efs::derive::{self, DeriveConfig, LevelChoice, protocol_env_options};
 use efs_core::efs::evaluator::{Episodes, Evaluator};
 use efs_core::efs::opsearch::{self, GaParams};
-use efs_core::efs::{PolicyMeta, Recording, Samples, simplify};
+use efs_core::efs::{PolicyMeta, Recording, Samples};
 use efs_core::env::{self, EnvOptions};
 use efs_core::gp::{self, GpParams};
 use efs_core::ops::Op;
@@ -911,8 +911,8 @@ fn read_off(
     w: Restarted,
     d: &derive::Derived,
 ) -> Result<MethodRun> {
-    // `derive`'s choice with `LevelChoice::Evaluation` and no size limit (`choose_within`).
-    let chosen = simplify::choose(&d.levels).map_or(0, |l| l.k);
+    // `derive`'s own choice with `LevelChoice::Evaluation` and no size limit.
+    let chosen = derive::choose_within(&d.levels, None)?;
     let seconds = efs.search_seconds() + Stage::Simplification.seconds_through(d);
     restarted_result(cx, w, d, chosen, seconds)
 }

@@ -826,9 +826,10 @@ fn within(levels: &[Level], max_size: Option<u64>) -> impl Iterator<Item = &Leve
         .filter(move |l| max_size.is_none_or(|m| l.fitted.total_size <= m))
 }
 
-/// The index of the level [`simplify::choose`] ships among those [`within`] `max_size`; an
-/// error when none is that small.
-fn choose_within(levels: &[Level], max_size: Option<u64>) -> Result<usize, EfsError> {
+/// The index of the level [`simplify::choose`] ships among those of total feature size at
+/// most `max_size` (all without a limit): `derive`'s level choice. An error when none is
+/// that small.
+pub fn choose_within(levels: &[Level], max_size: Option<u64>) -> Result<usize, EfsError> {
     match (simplify::choose(within(levels, max_size)), max_size) {
         (Some(l), _) => Ok(l.k),
         (None, Some(m)) if !levels.is_empty() => Err(EfsError::Param(format!(
