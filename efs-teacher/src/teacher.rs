@@ -5,6 +5,7 @@ use std::sync::Mutex;
 
 use efs_core::env::Env;
 use efs_core::env::rollout::{Rollout, rollout};
+use efs_core::ops::argmax_f32;
 use sha2::{Digest as _, Sha256};
 
 use crate::card::TeacherCard;
@@ -377,10 +378,11 @@ impl Teacher {
         }
     }
 
-    /// The action: the first index with the highest score ([`efs_core::ops::argmax`]);
+    /// The action: the first index with the highest score ([`argmax_f32`], the rule of
+    /// [`efs_core::ops::argmax`]; scores are not widened, which would not change the order);
     /// a NaN or infinite score is a [`TeacherError::NonFinite`].
     pub fn act(&self, obs: &[f64]) -> Result<usize, TeacherError> {
-        Ok(argmax(&self.scores(obs)?))
+        Ok(argmax_f32(&self.scores(obs)?))
     }
 
     /// Runs the greedy teacher for `episodes` episodes (episode `i` reset with `seed + i`);
@@ -410,7 +412,7 @@ impl Teacher {
             if refuse_non_finite {
                 self.act(obs)
             } else {
-                self.raw_scores(obs).map(|s| argmax(&s))
+                self.raw_scores(obs).map(|s| argmax_f32(&s))
             }
         };
         let policy = |obs: &[f64]| match act(obs) {
@@ -428,13 +430,6 @@ impl Teacher {
         }
         Ok(r)
     }
-}
-
-/// The first index with the highest score, as [`efs_core::ops::argmax`] on the scores
-/// widened to f64.
-fn argmax(scores: &[f32]) -> usize {
-    let wide: Vec<f64> = scores.iter().map(|&v| f64::from(v)).collect();
-    efs_core::ops::argmax(&wide)
 }
 
 /// Saves a trained network into `dir` as [`WEIGHTS_FILE`] and [`CARD_FILE`] (each written
