@@ -165,7 +165,8 @@ struct Behaviour {
     /// Episodes in `--data` (`None`: recorded here, on the seed plan's data episodes).
     data_file_episodes: Option<usize>,
     teacher: Option<PolicyFn>,
-    /// The first error of the teacher while the pipeline ran it (`teacher` answers 0 then).
+    /// The first error of the teacher while the pipeline ran it (`teacher` answers 0 then,
+    /// and the pipeline stops after that stage).
     teacher_failure: TeacherFailure,
 }
 
@@ -282,9 +283,9 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
         action_map: None,
         data_file_episodes: None,
         rec: from_dataset(&ds),
-        // The pipeline asks for actions only: the first error is kept (and reported once the
-        // pipeline returns, before anything is written), and once there is one the teacher is
-        // no longer asked.
+        // The pipeline asks for actions only: the first error is kept, the pipeline stops
+        // after the stage that met it (`derive::Labeller::failure`) and it is reported before
+        // anything is written; once there is one the teacher is no longer asked.
         teacher: Some(Box::new(move |o: &[f64]| {
             if failure.get().is_some() {
                 return 0;
@@ -347,9 +348,12 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let samples: Samples<'_> = b.rec.samples();
     let meta = policy_meta(a, &cfg, &b, ev.make().as_ref());
     let bars = Bars::new();
-    let derived = derive::derive_with_teacher(&cfg, &samples, b.teacher.as_deref(), &meta, &|e| {
-        bars.event(e)
+    let failure = || b.teacher_failure.get().cloned();
+    let labeller = b.teacher.as_deref().map(|act| derive::Labeller {
+        act,
+        failure: &failure,
     });
+    let derived = derive::derive_with_teacher(&cfg, &samples, labeller, &meta, &|e| bars.event(e));
     bars.finish();
     // A teacher error explains whatever else went wrong.
     b.check_teacher()?;

@@ -6,11 +6,11 @@
 mod common;
 
 use efs_core::efs::derive::{
-    DeriveConfig, Derived, derive, derive_with_teacher, protocol_env_options,
+    DeriveConfig, Derived, Event, Labeller, derive, derive_with_teacher, protocol_env_options,
 };
 use efs_core::efs::evaluator::{Episodes, SeedPlan};
 use efs_core::efs::simplify::{self, Level};
-use efs_core::efs::{PolicyMeta, Recording};
+use efs_core::efs::{EfsError, PolicyMeta, Recording};
 use efs_core::env;
 
 fn setup() -> (Recording, PolicyMeta) {
@@ -53,7 +53,7 @@ fn run_dagger(restarts: usize, rounds: usize, threads: usize) -> Derived {
         derive_with_teacher(
             &cfg,
             &rec.samples(),
-            Some(&common::acrobot_teacher),
+            Some(Labeller::infallible(&common::acrobot_teacher)),
             &meta,
             &|_| {},
         )
@@ -251,7 +251,14 @@ fn dagger_stops_once_the_learner_matches_the_teacher_on_validation() {
     let run_with = |data: &Recording, labeller: &(dyn Fn(&[f64]) -> usize + Sync)| {
         let mut cfg = dagger_config(2, 2);
         cfg.dagger_until_teacher = true;
-        derive_with_teacher(&cfg, &data.samples(), Some(labeller), &meta, &|_| {}).expect("derives")
+        derive_with_teacher(
+            &cfg,
+            &data.samples(),
+            Some(Labeller::infallible(labeller)),
+            &meta,
+            &|_| {},
+        )
+        .expect("derives")
     };
     // A teacher that never swings up (−500 on every validation episode): the policy learnt
     // from the rule's data already beats it, so no DAgger round runs.
@@ -278,4 +285,60 @@ fn dagger_stops_once_the_learner_matches_the_teacher_on_validation() {
     assert!(relabelled.rounds.len() > 1);
     // Relabelling taught it: a later round scores above round 0.
     assert!(relabelled.chosen_round > 0);
+}
+
+#[test]
+fn a_teacher_that_fails_while_labelling_dagger_states_stops_the_derive_after_that_round() {
+    use std::sync::Mutex;
+    let (rec, meta) = setup();
+    let cfg = dagger_config(1, 3);
+    // Answers like the rule teacher, but reports a failure from the first state it is
+    // asked about: with `dagger_until_teacher` off, that is DAgger round 1's labelling.
+    let asked = std::sync::atomic::AtomicUsize::new(0);
+    let act = |o: &[f64]| {
+        asked.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        common::acrobot_teacher(o)
+    };
+    let failure = || {
+        (asked.load(std::sync::atomic::Ordering::Relaxed) > 0)
+            .then(|| "the scores [NaN, 0, 0] are not all finite".to_owned())
+    };
+    let stages = Mutex::new(Vec::new());
+    let r = derive_with_teacher(
+        &cfg,
+        &rec.samples(),
+        Some(Labeller {
+            act: &act,
+            failure: &failure,
+        }),
+        &meta,
+        &|e| {
+            if let Event::Start(stage, _) = e {
+                stages.lock().unwrap().push(stage);
+            }
+        },
+    );
+    match r {
+        Err(EfsError::Teacher(m)) => assert_eq!(
+            m,
+            "the teacher labelling DAgger round 1: the scores [NaN, 0, 0] are not all finite"
+        ),
+        other => panic!("expected the teacher's failure, got {other:?}"),
+    }
+    // Round 0's evolution and the one DAgger rollout ran; rounds 2 and 3, the
+    // simplification and the held-out episodes did not.
+    let stages = stages.into_inner().unwrap();
+    assert_eq!(stages.iter().filter(|s| **s == "dagger rollout").count(), 1);
+    assert_eq!(stages.last(), Some(&"dagger rollout"), "{stages:?}");
+    assert!(asked.into_inner() > 0);
+    // The same teacher without the failure report goes on through every round.
+    let fine = derive_with_teacher(
+        &cfg,
+        &rec.samples(),
+        Some(Labeller::infallible(&common::acrobot_teacher)),
+        &meta,
+        &|_| {},
+    )
+    .expect("derives");
+    assert_eq!(fine.rounds.len(), 4);
 }

@@ -6,7 +6,7 @@
 
 mod common;
 
-use efs_core::efs::derive::{DeriveConfig, Derived, derive_with_teacher};
+use efs_core::efs::derive::{DeriveConfig, Derived, Labeller, derive_with_teacher};
 use efs_core::efs::evaluator::{Episodes, SeedPlan};
 use efs_core::efs::refine::RefineParams;
 use efs_core::efs::report::{ReportContext, render};
@@ -51,7 +51,7 @@ fn run(cfg: &DeriveConfig) -> Derived {
     derive_with_teacher(
         cfg,
         &rec.samples(),
-        Some(&common::acrobot_teacher),
+        Some(Labeller::infallible(&common::acrobot_teacher)),
         &meta,
         &|_| {},
     )

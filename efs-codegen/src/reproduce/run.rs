@@ -887,12 +887,27 @@ fn restarted_derive(cx: &RunCtx<'_>, efs: &MethodRun, v: Restarted) -> Result<de
         cfg.level_choice = LevelChoice::Validation;
         cfg.refine = Some(cx.s.refine_params());
     }
-    // Asked only with DAgger rounds.
-    let label = |o: &[f64]| cx.job.teacher.act(o).unwrap_or(0);
+    // Asked only with DAgger rounds. The first failure is kept, and the derive stops after
+    // the stage that met it with that error, instead of going on with stand-in labels.
+    let failure = std::sync::OnceLock::new();
+    let act = |o: &[f64]| {
+        if failure.get().is_some() {
+            return 0;
+        }
+        cx.job.teacher.act(o).unwrap_or_else(|e| {
+            let _ = failure.set(e.to_string());
+            0
+        })
+    };
+    let failed = || failure.get().cloned();
+    let labeller = derive::Labeller {
+        act: &act,
+        failure: &failed,
+    };
     Ok(derive::derive_with_teacher(
         &cfg,
         &cx.data,
-        Some(&label),
+        Some(labeller),
         cx.meta,
         &|_| {},
     )?)

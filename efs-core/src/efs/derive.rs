@@ -383,8 +383,35 @@ impl Derived {
     }
 }
 
-/// The teacher, as DAgger asks it: the action it takes in a state.
-pub type Labeller<'a> = &'a (dyn Fn(&[f64]) -> usize + Sync);
+/// The teacher, as DAgger, its validation and the held-out episodes ask it: the action it
+/// takes in a state, and whether it has failed so far.
+#[derive(Clone, Copy)]
+pub struct Labeller<'a> {
+    /// The action the teacher takes in a state. A teacher that can fail (say, a network
+    /// with a non-finite score) returns a stand-in action and reports through `failure`.
+    pub act: &'a (dyn Fn(&[f64]) -> usize + Sync),
+    /// The teacher's first failure so far, if any: the pipeline stops after the stage
+    /// that met it, with [`EfsError::Teacher`], instead of going on with stand-in labels.
+    pub failure: &'a (dyn Fn() -> Option<String> + Sync),
+}
+
+impl<'a> Labeller<'a> {
+    /// A teacher that cannot fail.
+    pub fn infallible(act: &'a (dyn Fn(&[f64]) -> usize + Sync)) -> Labeller<'a> {
+        Labeller {
+            act,
+            failure: &|| None,
+        }
+    }
+
+    /// Fails with the teacher's first failure, naming the stage that met it.
+    fn check(&self, stage: &str) -> Result<(), EfsError> {
+        match (self.failure)() {
+            Some(e) => Err(EfsError::Teacher(format!("{stage}: {e}"))),
+            None => Ok(()),
+        }
+    }
+}
 
 /// Runs the whole pipeline on behaviour data (no teacher, so no DAgger rounds).
 pub fn derive(
@@ -620,8 +647,9 @@ fn validate_teacher(
     let t = Instant::now();
     progress(Event::Start("teacher validation", 1));
     let r = ev
-        .rollout(teacher, ev.seeds().validation)
+        .rollout(teacher.act, ev.seeds().validation)
         .map_err(|e| EfsError::Data(format!("teacher validation failed: {e}")))?;
+    teacher.check("the teacher on the validation episodes")?;
     progress(Event::Finish);
     timings.push(("teacher validation", t.elapsed()));
     Ok(r.mean_return())
@@ -758,11 +786,14 @@ fn dagger_rollout(
     let visited = Recording::record_labelled(
         &|| dagger.ev.make(),
         &|o: &[f64]| learner.act(o),
-        dagger.teacher,
+        dagger.teacher.act,
         episodes.count,
         episodes.first,
     )
     .map_err(|e| EfsError::Data(format!("DAgger rollout failed: {e}")))?;
+    dagger
+        .teacher
+        .check(&format!("the teacher labelling DAgger round {}", round + 1))?;
     progress(Event::Finish);
     Ok(visited)
 }
@@ -970,16 +1001,19 @@ fn held_out(
     let episodes = ev.seeds().held_out;
     progress(Event::Start("held-out episodes", 1));
     let policy = ev.mean_return(shipped, episodes)?;
-    let teacher = teacher
-        .map(|t| ev.rollout(t, episodes).map(|r| r.mean_return()))
+    let teacher_return = teacher
+        .map(|t| ev.rollout(t.act, episodes).map(|r| r.mean_return()))
         .transpose()
         .map_err(|e| EfsError::Data(format!("teacher on the held-out episodes: {e}")))?;
+    if let Some(t) = teacher {
+        t.check("the teacher on the held-out episodes")?;
+    }
     progress(Event::Finish);
     timings.push(("held-out episodes", t.elapsed()));
     Ok(HeldOut {
         episodes,
         policy,
-        teacher,
+        teacher: teacher_return,
         tree: None,
     })
 }

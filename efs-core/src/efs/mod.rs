@@ -82,6 +82,10 @@ pub enum EfsError {
     /// The data cannot be learned from.
     #[error("unusable behaviour data: {0}")]
     Data(String),
+    /// The teacher failed while the pipeline asked it (say, a non-finite score); the
+    /// message names the stage.
+    #[error("{0}")]
+    Teacher(String),
     /// The derived policy did not validate (a bug, reported rather than hidden).
     #[error("the derived policy is invalid: {0}")]
     Policy(#[from] PolicyError),
