@@ -19,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod card;
+pub(crate) mod dense;
 pub mod dqn;
 pub mod mlp;
 pub mod norm;

@@ -5,7 +5,7 @@
 //! PyTorch's default for `nn.Linear`: weight and bias uniform in ±1/√fan_in. Layer `i`
 //! stores `l{i}.weight` with shape `(out, in)` and `l{i}.bias` with shape `(out,)`, as f32.
 
-use candle_core::{DType, Device, Tensor, Var};
+use candle_core::{DType, Device, Layout, Storage, Tensor, Var};
 use rand::Rng as _;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -56,6 +56,10 @@ pub struct Mlp {
     spec: MlpSpec,
     /// `(weight (out, in), bias (out,))` per layer.
     layers: Vec<(Var, Var)>,
+    /// `(in, out)` per layer.
+    dims: Vec<(usize, usize)>,
+    /// Whether [`crate::dense`] computes every layer (see [`crate::dense::layer_is_plain`]).
+    plain: bool,
 }
 
 /// Parameter values of an MLP in plain vectors: `(weight row-major (out, in), bias)` per layer.
@@ -93,7 +97,10 @@ impl Mlp {
             )));
         }
         let mut layers = Vec::with_capacity(dims.len());
-        for (k, ((w, b), (fan_in, out))) in weights.into_iter().zip(dims).enumerate() {
+        let plain = dims
+            .iter()
+            .all(|&(fan_in, out)| crate::dense::layer_is_plain(fan_in, out));
+        for (k, ((w, b), &(fan_in, out))) in weights.into_iter().zip(&dims).enumerate() {
             if w.len() != fan_in * out || b.len() != out {
                 return Err(TeacherError::Format(format!(
                     "layer {k}: expected a {out}x{fan_in} weight and {out} biases, got {} and {} values",
@@ -108,7 +115,15 @@ impl Mlp {
         Ok(Mlp {
             spec: spec.clone(),
             layers,
+            dims,
+            plain,
         })
+    }
+
+    /// Whether [`Mlp::forward_one`] runs the plain forward pass (true unless a layer is wider
+    /// than 256 on at most two inputs), rather than candle's tensors.
+    pub fn runs_plain(&self) -> bool {
+        self.plain
     }
 
     /// The architecture.
@@ -140,7 +155,9 @@ impl Mlp {
         Ok(h)
     }
 
-    /// Scores of one observation (already normalised), as f32.
+    /// Scores of one observation (already normalised), as f32: candle's bits (see
+    /// [`Mlp::forward_one_candle`]), computed by a plain loop over the weights, with no tensor
+    /// and no thread pool, so it is cheap inside parallel rollouts.
     pub fn forward_one(&self, x: &[f32]) -> Result<Vec<f32>, TeacherError> {
         if x.len() != self.spec.input {
             return Err(TeacherError::Shape(format!(
@@ -149,9 +166,43 @@ impl Mlp {
                 x.len()
             )));
         }
+        if self.plain {
+            if let Some(scores) = self.forward_plain(x) {
+                return Ok(scores);
+            }
+        }
+        self.forward_one_candle(x)
+    }
+
+    /// [`Mlp::forward_one`] through candle's tensors (what the plain path reproduces bit for
+    /// bit; kept for the layer shapes it does not cover and as the reference of its tests).
+    pub fn forward_one_candle(&self, x: &[f32]) -> Result<Vec<f32>, TeacherError> {
         let t = Tensor::from_slice(x, (1, x.len()), &Device::Cpu)?;
         let out = self.forward(&t)?.squeeze(0)?.to_dtype(DType::F32)?;
         Ok(out.to_vec1::<f32>()?)
+    }
+
+    /// The plain forward pass ([`crate::dense`]) on the variables' own storage, without
+    /// copying it; `None` when a variable is not a contiguous f32 CPU tensor (never the case
+    /// for the tensors [`Mlp::from_weights`] makes, but candle does not promise it).
+    fn forward_plain(&self, x: &[f32]) -> Option<Vec<f32>> {
+        let guards: Vec<_> = self
+            .layers
+            .iter()
+            .map(|(w, b)| {
+                (
+                    w.as_tensor().storage_and_layout(),
+                    b.as_tensor().storage_and_layout(),
+                )
+            })
+            .collect();
+        let mut layers = Vec::with_capacity(guards.len());
+        for (((ws, wl), (bs, bl)), &(fan_in, out)) in guards.iter().zip(&self.dims) {
+            let w = cpu_f32(ws, wl, fan_in * out)?;
+            let b = cpu_f32(bs, bl, out)?;
+            layers.push((w, b));
+        }
+        Some(crate::dense::forward(&layers, x))
     }
 
     /// Copies every parameter value of `other` (same architecture) into this network.
@@ -254,6 +305,16 @@ impl Mlp {
         }
         Mlp::from_weights(spec, weights)
     }
+}
+
+/// The `len` f32 values of a contiguous CPU tensor, borrowed from its storage.
+fn cpu_f32<'a>(storage: &'a Storage, layout: &Layout, len: usize) -> Option<&'a [f32]> {
+    let Storage::Cpu(cpu) = storage else {
+        return None;
+    };
+    let (start, end) = layout.contiguous_offsets()?;
+    let values = cpu.as_slice::<f32>().ok()?.get(start..end)?;
+    (values.len() == len).then_some(values)
 }
 
 fn le_bytes(v: &[f32]) -> Vec<u8> {

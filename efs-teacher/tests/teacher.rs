@@ -524,3 +524,84 @@ fn built_in_teachers_are_the_files_on_disk() {
     }
     assert!(efs_teacher::shipped::load("nope").is_none());
 }
+
+/// The plain forward pass (`efs_teacher`'s `dense` module, what `Mlp::forward_one` runs) gives
+/// candle's f32 scores bit for bit: on every state the shipped teachers visit over their
+/// cards' first evaluation episodes, and on random networks whose shapes reach every path of
+/// the kernel (tails of 1..7 inputs, depth blocks past 1024, layers wider than 256).
+#[test]
+fn the_plain_forward_pass_gives_candles_scores_bit_for_bit() {
+    use efs_teacher::teacher::Backend;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    let bits = |s: &[f32]| s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/teachers");
+    let mut seen = 0;
+    for id in efs_core::env::ENV_IDS {
+        let dir = root.join(id);
+        if !dir.join("teacher.json").exists() {
+            continue;
+        }
+        seen += 1;
+        let t = Teacher::load(&dir).unwrap();
+        let Backend::Candle(mlp) = t.backend() else {
+            panic!("{id}: the shipped teacher is a candle MLP")
+        };
+        assert!(mlp.runs_plain(), "{id}");
+        let eval = t.card().unwrap().evaluation.clone().unwrap();
+        let opts = t.card().unwrap().env.options();
+        let (steps, differ) = (AtomicUsize::new(0), AtomicUsize::new(0));
+        let policy = |obs: &[f64]| {
+            let mut x = Vec::new();
+            t.norm().apply(obs, &mut x);
+            let plain = mlp.forward_one(&x).unwrap();
+            let candle = mlp.forward_one_candle(&x).unwrap();
+            steps.fetch_add(1, Ordering::Relaxed);
+            if bits(&plain) != bits(&candle) {
+                differ.fetch_add(1, Ordering::Relaxed);
+            }
+            efs_core::ops::argmax_f32(&candle)
+        };
+        let mk = move || make(id, &opts).unwrap();
+        let episodes = eval.episodes.min(10);
+        let r = efs_core::env::rollout::rollout(&mk, &policy, episodes, eval.seed).unwrap();
+        let steps = steps.into_inner();
+        assert_eq!(steps, r.lengths.iter().sum::<usize>());
+        assert!(steps >= 500, "{id}: {steps} steps");
+        assert_eq!(differ.into_inner(), 0, "{id}: of {steps} states");
+    }
+    assert_eq!(seen, 4, "the shipped teachers are missing");
+
+    use rand::{Rng as _, SeedableRng as _};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+    let shapes: &[(usize, &[usize], usize)] = &[
+        (1, &[3], 1),
+        (2, &[257], 3),
+        (3, &[300, 9], 2),
+        (5, &[256, 256], 2),
+        (7, &[13, 64], 4),
+        (9, &[1030], 2),
+        (1100, &[17], 3),
+        (70, &[513, 129], 2),
+    ];
+    for &(input, hidden, output) in shapes {
+        let spec = MlpSpec {
+            input,
+            hidden: hidden.to_vec(),
+            output,
+        };
+        let mlp = Mlp::init(&spec, &mut rng).unwrap();
+        // gemm's gevv (a layer wider than 256 on at most two inputs) is left to candle.
+        assert_eq!(mlp.runs_plain(), input > 2 || hidden[0] <= 256, "{spec:?}");
+        for trial in 0..40 {
+            // Ordinary values, then large and tiny ones (cancellation, subnormals), then zeros.
+            let scale = [1.0f32, 1e6, 1e-30, 0.0][trial % 4];
+            let x: Vec<f32> = (0..input)
+                .map(|_| (2.0 * rng.random::<f32>() - 1.0) * scale)
+                .collect();
+            let plain = mlp.forward_one(&x).unwrap();
+            let candle = mlp.forward_one_candle(&x).unwrap();
+            assert_eq!(bits(&plain), bits(&candle), "{spec:?}, trial {trial}");
+        }
+    }
+}
