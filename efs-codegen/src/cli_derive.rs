@@ -5,11 +5,11 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
 use clap::Args;
-use efs_core::efs::derive::{self, DeriveConfig, Derived, Event, LevelChoice};
+use efs_core::efs::derive::{self, DeriveConfig, Derived, Event, LevelChoice, Simplification};
 use efs_core::efs::evaluator::{
     DAGGER_SEED, DATA_SEED, Episodes, Evaluator, REFINE_SEED, SeedPlan, VALIDATION_SEED,
 };
-use efs_core::efs::refine::RefineParams;
+use efs_core::efs::refine::{RefineLevels, RefineParams};
 use efs_core::efs::report::{ReportContext, render};
 use efs_core::efs::{PolicyMeta, Recording, Samples};
 use efs_core::env::Env;
@@ -83,7 +83,7 @@ pub struct DeriveArgs {
     pub ga_generations: usize,
     /// Independent final evolutions; the restart whose best level scores highest on
     /// validation episodes (seeds from 1 000 000) ships. 1 (with `--dagger 0 --refine none
-    /// --level-choice evaluation`) is the paper's protocol, `reproduce`'s EFS row; the
+    /// --level-choice evaluation --simplification pvalue`) is the paper's protocol, `reproduce`'s EFS row; the
     /// default closes most of the gap to the teacher for a few seconds more (see
     /// ARCHITECTURE.md).
     #[arg(long, default_value_t = DEFAULT_RESTARTS)]
@@ -124,10 +124,25 @@ pub struct DeriveArgs {
     /// Episodes each candidate is scored on (seeds 4 000 000 onwards).
     #[arg(long, default_value_t = 500)]
     pub refine_episodes: usize,
-    /// Simplification levels the refinement refines, sharing its budget: the chosen level,
-    /// then up to this many minus one larger levels within `--max-size`, largest first.
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u16).range(1..))]
-    pub refine_levels: u16,
+    /// Simplification levels the refinement refines, sharing its budget in proportion to
+    /// their numbers of parameters: `all` (every level within `--max-size`: the whole front
+    /// of size against return) or a comma-separated list of levels (their k), e.g. `0,2,5`.
+    #[arg(long, default_value = "all", value_parser = parse_refine_levels)]
+    pub refine_levels: RefineLevels,
+    /// How the simplification series is made: `stepwise` (sparse heads: terms, observations
+    /// included, chosen one at a time over all heads by forward selection, each action's
+    /// score relative to the most frequent action's, nearly collinear terms skipped) or
+    /// `pvalue` (the paper's: every observation in every head plus each action's top-k
+    /// features by p-value).
+    #[arg(long, default_value = "stepwise", value_parser = ["stepwise", "pvalue"])]
+    pub simplification: String,
+    /// How far below the best level's mean validation return the shipped level may be: the
+    /// level that ships is the smallest whose mean is within this of the best's and which the
+    /// paired signed-rank test (p < 0.05) does not find worse than the best by more than
+    /// this. Default by environment: CartPole 1, Acrobot 1, MountainCar 0.5, Industrial
+    /// Benchmark 2 (on the protocol's return scale).
+    #[arg(long)]
+    pub pick_tolerance: Option<f64>,
     /// Stop the refinement after this many seconds of wall time as well. The evaluation
     /// budget is deterministic; a time limit makes the result depend on the machine.
     #[arg(long)]
@@ -368,14 +383,28 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
         h.tree = Some(tree_held_out(&ev, &samples, &meta)?);
     }
     let ctx = report_context(command_line, &ev, &b, samples.n_rows(), teacher_reward);
+    // Every level of the front as `derive` would ship it (provenance and all), for
+    // front.json, so that `pick` writes the same bytes a derive shipping that level would.
+    let as_shipped: Vec<ValidPolicy> = (0..derived.front.len())
+        .map(|k| level_as_shipped(a, &derived, k, env_id.is_some()))
+        .collect::<Result<_>>()?;
+    let front_plot = (!derived.front.is_empty()).then(|| crate::cli_front::PLOT_FILE.to_owned());
+    let ctx = ReportContext { front_plot, ..ctx };
     // The report shows the policy as shipped, its reward in the provenance.
     let chosen = derived.chosen;
-    match &mut derived.refinement {
-        Some(r) if r.kept => r.search.policy = policy.clone(),
-        _ => derived.levels[chosen].fitted.policy = policy.clone(),
+    match derived.front.get_mut(chosen).filter(|f| f.is_refined()) {
+        Some(f) => {
+            if let Some(r) = &mut f.refinement {
+                r.policy = policy.clone();
+            }
+        }
+        None => derived.levels[chosen].fitted.policy = policy.clone(),
     }
     let report = render(&derived, &ctx);
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    if !derived.front.is_empty() {
+        crate::cli_front::write_front(&out, &derived, &as_shipped, &ctx, ev.seeds())?;
+    }
     policy.save(&out.join("policy.json"))?;
     efs_core::json::write_atomic(&out.join("REPORT.md"), report.as_bytes())
         .with_context(|| format!("writing {}", out.join("REPORT.md").display()))?;
@@ -420,12 +449,18 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         LevelChoice::Validation
     };
     cfg.max_total_size = a.max_size;
+    cfg.pick_tolerance = a.pick_tolerance;
+    cfg.simplification = if a.simplification == "pvalue" {
+        Simplification::PValue
+    } else {
+        Simplification::Stepwise
+    };
     cfg.refine = (a.refine == "cmaes").then(|| RefineParams {
         evaluations: a.refine_evaluations,
         max_steps: a.refine_steps,
         sigma0: a.refine_sigma,
         time_limit: a.refine_seconds.map(std::time::Duration::from_secs_f64),
-        levels: usize::from(a.refine_levels),
+        levels: a.refine_levels.clone(),
     });
     cfg.efs.generations = a.generations;
     cfg.efs.feature_number = a.feature_number;
@@ -452,6 +487,23 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         cfg.opsearch = None;
     }
     Ok(cfg)
+}
+
+/// `--refine-levels`: `all`, or levels (their k) separated by commas.
+fn parse_refine_levels(text: &str) -> Result<RefineLevels, String> {
+    if text == "all" {
+        return Ok(RefineLevels::All);
+    }
+    let mut ks = Vec::new();
+    for part in text.split(',') {
+        let k: usize = part.trim().parse().map_err(|_| {
+            format!("`{part}` is not a level: give `all` or levels (k) like `0,2,5`")
+        })?;
+        if !ks.contains(&k) {
+            ks.push(k);
+        }
+    }
+    Ok(RefineLevels::Only(ks))
 }
 
 /// Refuses flag combinations `derive` cannot run with, before any work.
@@ -510,17 +562,31 @@ fn policy_meta(a: &DeriveArgs, cfg: &DeriveConfig, b: &Behaviour, probe: &dyn En
 /// The chosen level's policy, with its reward (and the episodes it was measured on)
 /// recorded in the provenance.
 fn shipped_policy(a: &DeriveArgs, derived: &Derived, has_env: bool) -> Result<ValidPolicy> {
-    let mut policy = derived.policy().clone().into_policy();
-    policy.provenance.reward = derived.reward();
-    if let Some(r) = derived.refinement.as_ref().filter(|r| r.kept) {
+    level_as_shipped(a, derived, derived.chosen, has_env)
+}
+
+/// Level `k`'s policy as `derive` ships it when that level is chosen: the front's policy
+/// (refined where kept), its evaluation return and the refinement in the provenance.
+fn level_as_shipped(
+    a: &DeriveArgs,
+    derived: &Derived,
+    k: usize,
+    has_env: bool,
+) -> Result<ValidPolicy> {
+    let mut policy = derived.level_policy(k).clone().into_policy();
+    let front = derived.front.get(k);
+    policy.provenance.reward = match front {
+        Some(f) => f.returns().evaluation,
+        None => derived.levels[k].reward,
+    };
+    if let Some(r) = front
+        .filter(|f| f.is_refined())
+        .and_then(|f| f.refinement.as_ref())
+    {
         policy.provenance.refinement = Some(format!(
             "heads refined on mean return by CMA-ES ({} candidates on {} refinement episodes \
              from seed {}); check return {:.3} -> {:.3} on fresh episodes",
-            r.search.evaluations,
-            a.refine_episodes,
-            REFINE_SEED,
-            r.search.check.0,
-            r.search.check.1
+            r.evaluations, a.refine_episodes, REFINE_SEED, r.check.0, r.check.1
         ));
     }
     policy.provenance.episodes = has_env.then_some(a.eval_episodes as u64);
@@ -568,6 +634,7 @@ fn report_context(
             evaluation.first,
             evaluation.first + evaluation.count as u64 - 1
         ),
+        front_plot: None,
     }
 }
 
@@ -580,6 +647,7 @@ fn summary_json(
     elapsed: f64,
 ) -> serde_json::Value {
     let chosen = &derived.levels[derived.chosen];
+    let (terms, nodes) = efs_core::efs::front::terms_and_nodes(derived.policy());
     let binary32 = derived.binary32.map(|b| {
         serde_json::json!({
             "reward": b.mean_return,
@@ -597,7 +665,18 @@ fn summary_json(
         "total_feature_size": chosen.fitted.total_size,
         "imitation_mse": chosen.fitted.mse,
         "reward": derived.reward(),
-        "refined": derived.refinement.as_ref().map(|r| r.kept),
+        "refined": derived.refinement_time.map(|_| derived.refined()),
+        "terms": terms,
+        "nodes": nodes,
+        "front": (!derived.front.is_empty())
+            .then(|| out.join(crate::cli_front::FRONT_FILE).display().to_string()),
+        "pick": derived.pick.as_ref().map(|p| serde_json::json!({
+            "level": p.picked,
+            "best": p.best,
+            "runner_up": p.runner_up,
+            "tolerance": p.rule.tolerance,
+            "alpha": p.rule.alpha,
+        })),
         "held_out": derived.held_out.map(|h| serde_json::json!({
             "episodes": h.episodes.count,
             "first_seed": h.episodes.first,
@@ -651,8 +730,10 @@ fn print_summary(
             .collect::<Vec<_>>()
             .join(", ")
     );
+    let (terms, nodes) = efs_core::efs::front::terms_and_nodes(derived.policy());
     println!(
-        "  features    k = {} per action, total feature size {}",
+        "  features    k = {} per action: {terms} terms, {nodes} DAG nodes, total feature \
+         size {}",
         chosen.k, chosen.fitted.total_size
     );
     println!("  imitation   MSE {:.6}", chosen.fitted.mse);
@@ -670,14 +751,38 @@ fn print_summary(
             .unwrap_or_default();
         println!("  return      {r:.3} over {} episodes{t}", a.eval_episodes);
     }
-    if let Some(r) = &derived.refinement {
-        let verdict = if r.kept { "shipped" } else { "not kept" };
+    if let (Some(f), Some(t)) = (derived.front.get(derived.chosen), derived.refinement_time) {
+        let refined = derived
+            .front
+            .iter()
+            .filter(|f| f.refinement.is_some())
+            .count();
+        let kept = derived.front.iter().filter(|f| f.is_refined()).count();
+        let verdict = match &f.refinement {
+            Some(r) if f.is_refined() => format!(
+                "shipped: check episodes {:.3} -> {:.3} ({} candidates)",
+                r.check.0, r.check.1, r.evaluations
+            ),
+            Some(r) => format!(
+                "not kept: check episodes {:.3} -> {:.3} ({} candidates)",
+                r.check.0, r.check.1, r.evaluations
+            ),
+            None => "the shipped level was not refined".to_owned(),
+        };
         println!(
-            "  refinement  {verdict}: check episodes {:.3} -> {:.3} ({} candidates, {:.1} s)",
-            r.search.check.0,
-            r.search.check.1,
-            r.search.evaluations,
-            r.elapsed.as_secs_f64()
+            "  refinement  {verdict}; {kept} of {refined} levels refined kept their heads \
+             ({:.1} s)",
+            t.as_secs_f64()
+        );
+    }
+    if let Some(p) = &derived.pick {
+        let runner = p
+            .runner_up
+            .map_or("none".to_owned(), |r| format!("level {r}"));
+        println!(
+            "  pick        level {} (the smallest within {} of the best, level {}, and not \
+             significantly worse); runner-up {runner}",
+            p.picked, p.rule.tolerance, p.best
         );
     }
     if let Some(h) = &derived.held_out {

@@ -14,6 +14,7 @@ use efs_core::policy::ValidPolicy;
 mod cli_derive;
 mod cli_diff;
 mod cli_env;
+mod cli_front;
 mod cli_teach;
 mod reproduce;
 
@@ -73,6 +74,11 @@ enum Command {
     /// evaluation; writes `policy.json` and `REPORT.md` into `--out` (default
     /// `generated/<env>`).
     Derive(Box<cli_derive::DeriveArgs>),
+    /// Write one level of the front `derive` wrote (`front.json`) as a policy file, without
+    /// deriving again: `--level K`, or `--max-size N` for the level `derive`'s rule picks
+    /// among those of total feature size at most N. The file is the one `derive` would have
+    /// written had it shipped that level.
+    Pick(cli_front::PickArgs),
     /// Reproduce the paper's comparison: EFS, GP, linear regression, decision tree, KNN and
     /// the teacher over independent runs per environment; REPORT.md with Tables 3–8 beside
     /// the paper's, and SVG figures. `--runs A..B` runs a shard of the runs (no report),
@@ -231,6 +237,7 @@ fn run(cli: Cli) -> Result<()> {
             check,
         } => emit(&policy, lang, name, output, precision.precision(), check),
         Command::Diff(args) => cli_diff::run(&args),
+        Command::Pick(args) => cli_front::run_pick(&args),
         Command::Env(cmd) => cli_env::run_env(cmd),
         Command::Teach(a) => cli_teach::run_teach(a),
         Command::Collect(a) => cli_teach::run_collect(a),

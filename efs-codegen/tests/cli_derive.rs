@@ -303,13 +303,17 @@ fn dagger_with_recorded_data_is_refused_and_off_by_default() {
     assert!(report.contains("## Restarts"), "{report}");
     assert!(!report.contains("DAgger"), "{report}");
     // With a teacher (here the built-in rule) the rounds run; the report and the summary
-    // say how many and which shipped.
+    // say how many and which shipped. (The paper's series: from these 2 episodes no round
+    // of it matches the teacher, so both rounds run; derive's sparse series matches it
+    // at once, and the rounds would stop before starting.)
     let o = run(&[
         "derive",
         "--env",
         "mountaincar",
         "--teacher",
         "heuristic",
+        "--simplification",
+        "pvalue",
         "--no-opsearch",
         "--generations",
         "2",
@@ -612,4 +616,144 @@ fn from_fifty_logged_episodes_the_refined_policy_beats_the_decision_tree() {
         "| policy − decision tree | {:+.3} | |",
         policy - tree
     )));
+}
+
+/// `derive` writes the front (`front.json`, `front.svg`) with every level refined, and
+/// `pick` ships any level of it as the very file `derive` would have written: the shipped
+/// level's entry is byte for byte `policy.json`, `--max-size` applies derive's rule within
+/// the limit, and bad requests are refused naming the file.
+#[test]
+fn the_front_and_pick() {
+    let dir = temp("front");
+    let out = dir.join("out");
+    let o = quick_derive(&["--max-size", "40"], &out);
+    let v: serde_json::Value = serde_json::from_str(&ok(&o)).unwrap();
+    let front: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("front.json")).unwrap()).unwrap();
+    assert_eq!(front["format"], "efs-front");
+    let levels = front["levels"].as_array().unwrap();
+    assert!(levels.len() >= 2, "{front}");
+    let shipped = front["shipped"].as_u64().unwrap() as usize;
+    assert_eq!(v["k"].as_u64().unwrap() as usize, shipped);
+    assert_eq!(v["pick"]["level"], front["shipped"]);
+    assert_eq!(front["rule"]["tolerance"], 0.5, "MountainCar's default");
+    let mut passing = Vec::new();
+    for (i, l) in levels.iter().enumerate() {
+        assert_eq!(l["k"].as_u64().unwrap() as usize, i);
+        let within = l["total_size"].as_u64().unwrap() <= 40;
+        assert_eq!(l["within_size_limit"], within);
+        // Every level within the limit was refined, none outside it.
+        assert_eq!(l["refinement"].is_object(), within, "level {i}");
+        assert!(l["imitated"]["held_out"].is_f64(), "level {i}");
+        assert_eq!(l["validation_returns"].as_array().unwrap().len(), 100);
+        if l["passes"] == true {
+            passing.push(i);
+        }
+        // Terms and nodes of the level's embedded policy.
+        let p = &l["policy"];
+        let terms: usize = p["heads"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|h| h["coefficients"].as_array().unwrap().len())
+            .sum();
+        assert_eq!(l["terms"].as_u64().unwrap() as usize, terms);
+    }
+    // The smallest passing level ships (sizes grow with k here), and the runner-up is the
+    // next one.
+    assert_eq!(passing.first(), Some(&shipped), "{passing:?}");
+    assert_eq!(
+        front["runner_up"].as_u64().map(|r| r as usize),
+        passing.get(1).copied()
+    );
+    let svg = std::fs::read_to_string(out.join("front.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("teacher") && svg.contains("refined"));
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    assert!(report.contains("## Front: size against return"), "{report}");
+    assert!(report.contains("![held-out return against size](front.svg)"));
+    // pick --level <shipped> is policy.json, byte for byte.
+    let f = out.join("front.json");
+    let picked = dir.join("picked.json");
+    let level = shipped.to_string();
+    let args = [
+        "pick",
+        "--front",
+        f.to_str().unwrap(),
+        "--level",
+        &level,
+        "-o",
+    ];
+    ok(&run(&[&args[..], &[picked.to_str().unwrap()]].concat()));
+    assert_eq!(
+        std::fs::read(&picked).unwrap(),
+        std::fs::read(out.join("policy.json")).unwrap()
+    );
+    // --max-size 40 applies the same rule to the same levels: the same policy.
+    let again = dir.join("again.json");
+    let args = [
+        "pick",
+        "--front",
+        f.to_str().unwrap(),
+        "--max-size",
+        "40",
+        "-o",
+    ];
+    ok(&run(&[&args[..], &[again.to_str().unwrap()]].concat()));
+    assert_eq!(
+        std::fs::read(&again).unwrap(),
+        std::fs::read(&picked).unwrap()
+    );
+    // Level 0 is its own policy, of level 0's size.
+    let zero = dir.join("zero.json");
+    let args = ["pick", "--front", f.to_str().unwrap(), "--level", "0", "-o"];
+    ok(&run(&[&args[..], &[zero.to_str().unwrap()]].concat()));
+    let p = efs_core::dataset::load_policy(&zero).unwrap();
+    assert_eq!(
+        efs_core::efs::front::total_size(&p),
+        levels[0]["total_size"].as_u64().unwrap()
+    );
+    // Refusals name the file and write nothing.
+    let nope = dir.join("nope.json");
+    let e = fails(&run(&[
+        "pick",
+        "--front",
+        f.to_str().unwrap(),
+        "--level",
+        "99",
+        "-o",
+        nope.to_str().unwrap(),
+    ]));
+    assert!(
+        e.contains("front.json: no level 99 (the front has 0, 1"),
+        "{e}"
+    );
+    // Level 0 is the constant policy (every head an intercept): size 0, the only level
+    // within --max-size 0.
+    assert_eq!(levels[0]["total_size"], 0);
+    let constant = dir.join("constant.json");
+    let args = [
+        "pick",
+        "--front",
+        f.to_str().unwrap(),
+        "--max-size",
+        "0",
+        "-o",
+    ];
+    ok(&run(&[&args[..], &[constant.to_str().unwrap()]].concat()));
+    assert_eq!(
+        std::fs::read(&constant).unwrap(),
+        std::fs::read(&zero).unwrap()
+    );
+    let e = fails(&run(&[
+        "pick",
+        "--front",
+        out.join("policy.json").to_str().unwrap(),
+        "--level",
+        "0",
+        "-o",
+        nope.to_str().unwrap(),
+    ]));
+    assert!(e.contains("policy.json: not a front file"), "{e}");
+    assert!(!nope.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
 }

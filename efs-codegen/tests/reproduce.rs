@@ -674,6 +674,8 @@ fn run_zero_efs_is_derive_with_the_papers_protocol() {
             "none",
             "--level-choice",
             "evaluation",
+            "--simplification",
+            "pvalue",
             "--generations",
             "10",
             "--ga-population",

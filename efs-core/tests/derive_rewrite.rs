@@ -102,29 +102,34 @@ fn rewriting_changes_the_formulas_and_no_number() {
         assert!(l.fitted.total_size <= m.fitted.total_size, "level {}", l.k);
     }
     let lv = |d: &Derived| {
-        let v = d.level_validation.as_ref().expect("chosen on validation");
-        v.iter().map(|&r| bits(r)).collect::<Vec<_>>()
+        d.front
+            .iter()
+            .map(|f| {
+                let v = |r: &efs_core::efs::front::Returns| {
+                    r.validation.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+                };
+                (v(&f.imitated), f.refined.as_ref().map(v))
+            })
+            .collect::<Vec<_>>()
     };
     assert_eq!(lv(&with), lv(&without));
-    let (r, s) = (
-        with.refinement.as_ref().expect("refined"),
-        without.refinement.as_ref().expect("refined"),
-    );
-    assert_eq!(
-        (r.kept, r.level, r.search.evaluations),
-        (s.kept, s.level, s.search.evaluations)
-    );
-    assert_eq!(
-        (r.search.train.0.to_bits(), r.search.train.1.to_bits()),
-        (s.search.train.0.to_bits(), s.search.train.1.to_bits())
-    );
-    assert_eq!(
-        (r.search.check.0.to_bits(), r.search.check.1.to_bits()),
-        (s.search.check.0.to_bits(), s.search.check.1.to_bits())
-    );
-    assert_eq!(r.reward.to_bits(), s.reward.to_bits());
-    let history = |h: &[f64]| h.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    assert_eq!(history(&r.search.history), history(&s.search.history));
+    for (r, s) in with.front.iter().zip(&without.front) {
+        let (r, s) = (
+            r.refinement.as_ref().expect("refined"),
+            s.refinement.as_ref().expect("refined"),
+        );
+        assert_eq!((r.kept, r.evaluations), (s.kept, s.evaluations));
+        assert_eq!(
+            (r.train.0.to_bits(), r.train.1.to_bits()),
+            (s.train.0.to_bits(), s.train.1.to_bits())
+        );
+        assert_eq!(
+            (r.check.0.to_bits(), r.check.1.to_bits()),
+            (s.check.0.to_bits(), s.check.1.to_bits())
+        );
+        let history = |h: &[f64]| h.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(history(&r.history), history(&s.history));
+    }
     assert_eq!(bits(with.reward()), bits(without.reward()));
     let (b, c) = (
         with.binary32.expect("checked"),

@@ -5,9 +5,9 @@
 
 mod common;
 
-use efs_core::efs::derive::{DeriveConfig, Derived, derive};
+use efs_core::efs::derive::{DeriveConfig, Derived, LevelChoice, derive};
 use efs_core::efs::evaluator::{Episodes, SeedPlan};
-use efs_core::efs::refine::{self, RefineParams};
+use efs_core::efs::refine::{self, RefineLevels, RefineParams};
 use efs_core::efs::{PolicyMeta, Recording};
 
 /// Acrobot behaviour of a weak rule teacher, which leaves the refinement room.
@@ -31,6 +31,8 @@ fn config() -> DeriveConfig {
     });
     cfg.held_out = true;
     cfg.seeds.held_out.count = 50;
+    // As `derive` runs: the validation episodes pick among the front's levels.
+    cfg.level_choice = LevelChoice::Validation;
     cfg
 }
 
@@ -45,135 +47,115 @@ fn run(cfg: &DeriveConfig, threads: usize) -> Derived {
 }
 
 #[test]
-fn refinement_keeps_the_structure_and_ships_only_what_the_check_prefers() {
+fn every_level_is_refined_keeping_its_structure_and_its_numbers_are_what_they_say() {
     let cfg = config();
     let d = run(&cfg, 2);
-    let r = d.refinement.as_ref().expect("refined");
-    // The chosen level is refined first, then the largest level (if larger); the refined
-    // one best on the check episodes is the result.
-    let first = r.tried[0];
-    let largest = d.levels.iter().map(|l| l.fitted.total_size).max().unwrap();
-    let sizes: Vec<u64> = r.tried.iter().map(|t| t.total_size).collect();
-    if first.total_size < largest {
-        assert_eq!(sizes, [first.total_size, largest], "{:?}", r.tried);
-    } else {
-        assert_eq!(sizes, [largest]);
-    }
-    let winner = r.tried.iter().find(|t| t.k == r.level).expect("tried");
-    assert_eq!(winner.check, r.search.check);
-    assert!(r.tried.iter().all(|t| t.check.1 <= r.search.check.1));
-    let imitated = &d.levels[r.level].fitted.policy;
-    // Same DAG, same features per head; only intercepts and coefficients moved.
-    let (a, b) = (imitated.policy(), r.search.policy.policy());
-    assert_eq!(a.nodes, b.nodes);
-    for (ha, hb) in a.heads.iter().zip(&b.heads) {
-        assert_eq!(ha.features, hb.features);
-    }
-    assert!(
-        r.search.evaluations <= 300 && r.search.generations > 0,
-        "{r:?}"
-    );
-    // Kept iff it beats the chosen level's imitated heads; then its level ships.
-    assert_eq!(r.kept, r.search.check.1 > first.check.0);
-    assert_eq!(d.chosen, if r.kept { r.level } else { first.k });
-    // The numbers are what they say: re-measured here.
     let ev = cfg.evaluator().unwrap().unwrap();
-    assert_eq!(
-        r.search.check.0,
-        ev.mean_return(imitated, cfg.seeds.refine_check).unwrap()
-    );
-    assert_eq!(
-        r.search.check.1,
-        ev.mean_return(&r.search.policy, cfg.seeds.refine_check)
-            .unwrap()
-    );
-    assert_eq!(
-        r.search.train.0,
-        ev.mean_return(imitated, cfg.seeds.refine).unwrap()
-    );
-    assert_eq!(
-        r.reward,
-        ev.mean_return(&r.search.policy, cfg.seeds.evaluation)
-            .unwrap()
-    );
-    // The weak teacher leaves room: the search finds better heads on its own episodes
-    // (its best candidate; what ships may be its mean, if the check prefers that).
-    let best = r
-        .search
-        .history
+    assert_eq!(d.front.len(), d.levels.len());
+    assert!(d.refinement_time.is_some());
+    let mut improved = 0;
+    for (f, level) in d.front.iter().zip(&d.levels) {
+        assert_eq!(f.k, level.k);
+        let r = f
+            .refinement
+            .as_ref()
+            .expect("every level is refined by default");
+        let imitated = &level.fitted.policy;
+        // Same DAG, same features per head; only intercepts and coefficients moved.
+        let (a, b) = (imitated.policy(), r.policy.policy());
+        assert_eq!(a.nodes, b.nodes);
+        for (ha, hb) in a.heads.iter().zip(&b.heads) {
+            assert_eq!(ha.features, hb.features);
+        }
+        // Kept iff the refined heads beat the imitated ones on the check episodes.
+        assert_eq!(r.kept, r.check.1 > r.check.0);
+        assert_eq!(f.is_refined(), r.kept);
+        assert_eq!(
+            r.check.0,
+            ev.mean_return(imitated, cfg.seeds.refine_check).unwrap()
+        );
+        assert_eq!(
+            r.check.1,
+            ev.mean_return(&r.policy, cfg.seeds.refine_check).unwrap()
+        );
+        assert_eq!(
+            r.train.0,
+            ev.mean_return(imitated, cfg.seeds.refine).unwrap()
+        );
+        // The front's returns are re-measured here: held-out, evaluation and validation.
+        let held = |p| ev.mean_return(p, cfg.seeds.held_out).unwrap();
+        assert_eq!(f.imitated.held_out, Some(held(imitated)));
+        assert_eq!(f.imitated.evaluation, level.reward);
+        if let Some(refined) = &f.refined {
+            assert!(r.kept);
+            assert_eq!(refined.held_out, Some(held(&r.policy)));
+            assert_eq!(
+                refined.evaluation,
+                Some(ev.mean_return(&r.policy, cfg.seeds.evaluation).unwrap())
+            );
+            let v = ev
+                .rollout(&|o: &[f64]| r.policy.act(o), cfg.seeds.validation)
+                .unwrap();
+            assert_eq!(refined.validation, v.returns);
+            improved += 1;
+        }
+    }
+    // The weak teacher leaves room: some level's refined heads won.
+    assert!(improved > 0, "no level's refinement was kept");
+    // The budget is shared: the largest level got at least as many candidates as level 0.
+    let candidates: Vec<usize> = d
+        .front
         .iter()
-        .copied()
-        .fold(f64::NEG_INFINITY, f64::max);
-    assert!(best > r.search.train.0, "{best} vs {:?}", r.search.train);
-    // What ships, and what the held-out episodes measured.
-    let shipped = if r.kept {
-        &r.search.policy
-    } else {
-        &d.levels[first.k].fitted.policy
-    };
+        .map(|f| f.refinement.as_ref().unwrap().evaluations)
+        .collect();
+    assert!(candidates.iter().sum::<usize>() <= 300, "{candidates:?}");
+    // What ships is the picked level's policy as the front has it, and the held-out
+    // number is its own.
+    let pick = d.pick.as_ref().expect("the validation episodes pick");
+    assert_eq!(d.chosen, pick.picked);
+    let shipped = d.front[d.chosen].policy(&d.levels[d.chosen].fitted.policy);
     assert_eq!(d.policy().digest(), shipped.digest());
     let h = d.held_out.expect("measured");
     assert_eq!(
         h.policy,
         ev.mean_return(shipped, cfg.seeds.held_out).unwrap()
     );
+    assert_eq!(d.front[d.chosen].returns().held_out, Some(h.policy));
     assert_eq!(h.teacher, None, "derive without a teacher");
 }
 
 #[test]
-fn more_refined_levels_are_the_larger_ones_largest_first_within_the_size_limit() {
+fn an_explicit_subset_and_the_size_limit_bound_the_refined_levels() {
     let mut cfg = config();
-    let d = run(&cfg, 2);
-    let chosen = d.refinement.as_ref().expect("refined").tried[0];
-    let mut larger: Vec<(u64, usize)> = d
-        .levels
-        .iter()
-        .filter(|l| l.fitted.total_size > chosen.total_size)
-        .map(|l| (l.fitted.total_size, l.k))
-        .collect();
-    larger.sort_by_key(|&(size, k)| (std::cmp::Reverse(size), k));
-    assert!(
-        larger.len() >= 2,
-        "the test needs two larger levels: {larger:?}"
-    );
-    let tried = |cfg: &DeriveConfig| -> Vec<usize> {
-        run(cfg, 2)
-            .refinement
-            .expect("refined")
-            .tried
-            .iter()
-            .map(|t| t.k)
-            .collect()
-    };
     let params = cfg.refine.clone().expect("on");
     cfg.refine = Some(RefineParams {
-        levels: 1,
+        levels: RefineLevels::Only(vec![0, 2]),
         ..params.clone()
     });
-    assert_eq!(tried(&cfg), [chosen.k]);
-    cfg.refine = Some(RefineParams {
-        levels: 3,
-        ..params.clone()
-    });
-    assert_eq!(tried(&cfg), [chosen.k, larger[0].1, larger[1].1]);
-    // The size limit bounds the larger levels too (the chosen level fits it, as derive
-    // chose it within the same limit).
-    cfg.max_total_size = Some(larger[1].0);
-    let d = run(&cfg, 2);
-    let r = d.refinement.expect("refined");
-    assert!(
-        r.tried.iter().all(|t| t.total_size <= larger[1].0),
-        "{:?}",
-        r.tried
-    );
-    assert_eq!(
-        r.tried.len(),
-        r.tried
+    let refined = |d: &Derived| -> Vec<usize> {
+        d.front
             .iter()
-            .map(|t| t.k)
-            .collect::<std::collections::BTreeSet<_>>()
-            .len()
-    );
+            .filter(|f| f.refinement.is_some())
+            .map(|f| f.k)
+            .collect()
+    };
+    let d = run(&cfg, 2);
+    assert_eq!(refined(&d), [0, 2]);
+    // Within the size limit only, and the pick stays within it.
+    let limit = d.levels[1].fitted.total_size;
+    cfg.refine = Some(params);
+    cfg.max_total_size = Some(limit);
+    let d = run(&cfg, 2);
+    let within: Vec<usize> = d
+        .levels
+        .iter()
+        .filter(|l| l.fitted.total_size <= limit)
+        .map(|l| l.k)
+        .collect();
+    assert_eq!(refined(&d), within);
+    assert!(d.levels[d.chosen].fitted.total_size <= limit);
+    let pick = d.pick.expect("picked");
+    assert!(pick.tests.iter().all(|t| within.contains(&t.level)));
 }
 
 #[test]
@@ -181,12 +163,20 @@ fn refinement_is_the_same_for_one_and_two_threads() {
     let cfg = config();
     let one = run(&cfg, 1);
     let two = run(&cfg, 2);
-    let (r1, r2) = (one.refinement.unwrap(), two.refinement.unwrap());
-    assert_eq!(r1.search.policy.digest(), r2.search.policy.digest());
-    assert_eq!(
-        (r1.search.train, r1.search.check, r1.search.history),
-        (r2.search.train, r2.search.check, r2.search.history)
-    );
+    assert_eq!(one.policy().digest(), two.policy().digest());
+    for (a, b) in one.front.iter().zip(&two.front) {
+        let (ra, rb) = (
+            a.refinement.as_ref().unwrap(),
+            b.refinement.as_ref().unwrap(),
+        );
+        assert_eq!(ra.policy.digest(), rb.policy.digest());
+        assert_eq!(
+            (ra.train, ra.check, &ra.history),
+            (rb.train, rb.check, &rb.history)
+        );
+        assert_eq!(a.returns(), b.returns());
+    }
+    assert_eq!(one.pick, two.pick);
 }
 
 #[test]

@@ -367,9 +367,10 @@ fn protocol(o: &mut String, ctx: &Context) {
          (`generated/teachers/<env>/`) for {} episodes (seeds 10000 + r·{} onwards), derives \
          with seed {} + r, and evaluates every method's final model on the same {} episodes \
          (seeds r·{} onwards); run 0's EFS is `efs-codegen derive --env <env> --restarts 1 \
-         --dagger 0 --refine none --level-choice evaluation` (the paper's protocol: one \
-         final evolution, the level chosen on the evaluation episodes, where `derive` by \
-         default chooses it on the validation episodes).",
+         --dagger 0 --refine none --level-choice evaluation --simplification pvalue` (the \
+         paper's protocol: one final evolution, the paper's simplification series, the level \
+         chosen on the evaluation episodes, where `derive` by default makes sparse levels and \
+         picks the smallest good one on the validation episodes).",
         ctx.runs, s.data_episodes, s.data_episodes, s.seed, s.episodes, s.episodes
     );
     let _ = writeln!(

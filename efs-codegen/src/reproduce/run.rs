@@ -787,7 +787,7 @@ fn efs_config(job: &EnvJob, r: usize, s: &Settings) -> DeriveConfig {
 }
 
 /// EFS with the operator search: `derive --restarts 1 --dagger 0 --refine none
-/// --level-choice evaluation` (the paper's level choice; `derive` chooses on the validation
+/// --level-choice evaluation --simplification pvalue` (the paper's level choice; `derive` chooses on the validation
 /// episodes by default). The derivation comes back too: its levels, curves and operator set feed the
 /// other methods.
 fn efs(cx: &RunCtx<'_>, cfg: &DeriveConfig) -> Result<(derive::Derived, MethodRun)> {
@@ -933,8 +933,7 @@ fn read_off(
 }
 
 /// Method `v`'s result from the derive `d`: level `chosen` of it, refined if `v` is
-/// [`Restarted::as_shipped`] and the refinement was kept (`d.chosen` is then the refined
-/// level). With `v.as_shipped` the policy is also measured on the held-out episodes.
+/// [`Restarted::as_shipped`] and that level's refinement was kept. With `v.as_shipped` the policy is also measured on the held-out episodes.
 /// `seconds` is the method's time.
 fn restarted_result(
     cx: &RunCtx<'_>,
@@ -944,12 +943,13 @@ fn restarted_result(
     seconds: f64,
 ) -> Result<MethodRun> {
     let level = &d.levels[chosen];
-    let refinement = d.refinement.as_ref().filter(|r| v.as_shipped && r.kept);
-    let (policy, reward) = match refinement {
-        Some(r) => (&r.search.policy, Some(r.reward)),
+    // As shipped: the level's policy on the front (refined where its refinement was kept).
+    let front = d.front.get(chosen).filter(|_| v.as_shipped);
+    let refined = front.is_some_and(|f| f.is_refined());
+    let (policy, reward) = match front {
+        Some(f) => (f.policy(&level.fitted.policy), f.returns().evaluation),
         None => (&level.fitted.policy, level.reward),
     };
-    let refined = refinement.is_some();
     let (depth, weighted_leaves) = shape_of(policy);
     // After a DAgger round the policy was fitted on the aggregated data, and a refined one
     // was not fitted at all: their imitation error is measured on the run's behaviour data,

@@ -7,8 +7,9 @@ use std::time::{Duration, Instant};
 use rayon::prelude::*;
 
 use super::evaluator::{Episodes, Evaluator, SeedPlan};
+use super::front::{self, FrontLevel, Pick, PickRule, Returns};
 use super::opsearch::{self, GaParams, OpSearch};
-use super::refine::{self, RefineParams, Refinement};
+use super::refine::{self, RefineParams};
 use super::simplify::{self, Level, Ranked};
 use super::{
     EfsError, EfsParams, Evolution, PolicyMeta, Recording, Samples, ValidEfsParams, evolve_all,
@@ -72,8 +73,17 @@ pub struct DeriveConfig {
     /// ([`Derived::held_out`]). Off in [`DeriveConfig::paper`].
     pub held_out: bool,
     /// The largest total feature size (summed over the heads) a shipped level may have:
-    /// the level choice considers only levels within it (`None`: any, the paper's).
+    /// the level choice considers only levels within it, and only they are refined
+    /// (`None`: any, the paper's).
     pub max_total_size: Option<u64>,
+    /// How the simplification series is made: the paper's p-value ranking over the evolved
+    /// features with every observation in every head, or `derive`'s sparse forward selection
+    /// relative to a reference action ([`super::stepwise`]).
+    pub simplification: Simplification,
+    /// [`LevelChoice::Validation`]'s tolerance: how far below the best level's mean
+    /// validation return the picked (smallest good) level may be (`None`:
+    /// [`front::default_tolerance`] for the environment).
+    pub pick_tolerance: Option<f64>,
     /// Rewrite every simplification level's fitted policy with [`crate::rewrite`]'s exact
     /// rules (`min(x, x) → x`, constant folding, ...) before it is evaluated, chosen,
     /// refined or shipped: every score is bit-identical, so no return and no choice by
@@ -104,6 +114,8 @@ impl DeriveConfig {
             level_choice: LevelChoice::Evaluation,
             held_out: false,
             max_total_size: None,
+            pick_tolerance: None,
+            simplification: Simplification::PValue,
             rewrite: true,
         }
     }
@@ -141,6 +153,13 @@ impl DeriveConfig {
                  rounds"
                     .into(),
             ));
+        }
+        if let Some(t) = self.pick_tolerance {
+            if !(t >= 0.0 && t.is_finite()) {
+                return Err(EfsError::Param(format!(
+                    "the pick tolerance must be a finite number at least 0, not {t}"
+                )));
+            }
         }
         if self.dagger_rounds > 0 {
             if self.env.is_none() {
@@ -230,12 +249,16 @@ pub struct Derived {
     pub teacher_validation: Option<f64>,
     /// The rule that chose the shipped level.
     pub level_choice: LevelChoice,
-    /// Each level's mean return on the validation episodes, when they chose the level.
-    pub level_validation: Option<Vec<Option<f64>>>,
     /// The size limit of the level choice ([`DeriveConfig::max_total_size`]).
     pub max_total_size: Option<u64>,
-    /// The reward refinement, when it ran.
-    pub refinement: Option<Refined>,
+    /// Every level of `levels` as a policy to ship (in the same order): imitated, refined on
+    /// return when the refinement ran and its heads won, with their returns. Empty without
+    /// an environment.
+    pub front: Vec<FrontLevel>,
+    /// [`LevelChoice::Validation`]'s choice: the smallest good level and the evidence.
+    pub pick: Option<Pick>,
+    /// Wall time of the refinement of every level (`None` when it did not run).
+    pub refinement_time: Option<Duration>,
     /// What [`DeriveConfig::rewrite`] did to each level of `levels` (empty when it was off).
     /// The refinement refines the rewritten levels, so its policy has its level's DAG.
     pub rewrites: Vec<RewriteStats>,
@@ -244,6 +267,17 @@ pub struct Derived {
     pub held_out: Option<HeldOut>,
     /// Wall time per stage.
     pub timings: Vec<(&'static str, Duration)>,
+}
+
+/// How the simplification series is made ([`DeriveConfig::simplification`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Simplification {
+    /// The paper's: each action's features ranked by p-value, level k the observations plus
+    /// the top k ([`simplify::series`]).
+    PValue,
+    /// Sparse heads by forward selection over observations and features, relative to a
+    /// reference action, without nearly collinear terms ([`super::stepwise::series`]).
+    Stepwise,
 }
 
 /// The episodes that choose the shipped simplification level ([`DeriveConfig::level_choice`]).
@@ -361,12 +395,22 @@ impl Round {
 }
 
 impl Derived {
-    /// The shipped policy: the chosen level's, refined when the refinement was kept.
+    /// The shipped policy: the chosen level's, refined when its refinement was kept.
     pub fn policy(&self) -> &ValidPolicy {
-        match &self.refinement {
-            Some(r) if r.kept => &r.search.policy,
-            _ => &self.levels[self.chosen].fitted.policy,
-        }
+        self.level_policy(self.chosen)
+    }
+
+    /// Level `k`'s policy as the front has it: refined when its refinement was kept.
+    pub fn level_policy(&self, k: usize) -> &ValidPolicy {
+        let imitated = &self.levels[k].fitted.policy;
+        self.front.get(k).map_or(imitated, |f| f.policy(imitated))
+    }
+
+    /// Whether the shipped policy's heads are the refined ones.
+    pub fn refined(&self) -> bool {
+        self.front
+            .get(self.chosen)
+            .is_some_and(FrontLevel::is_refined)
     }
 
     /// What the exact rewrites did to the shipped policy (`None` when they were off).
@@ -376,9 +420,9 @@ impl Derived {
 
     /// The shipped policy's mean return on the evaluation episodes.
     pub fn reward(&self) -> Option<f64> {
-        match &self.refinement {
-            Some(r) if r.kept => Some(r.reward),
-            _ => self.levels[self.chosen].reward,
+        match self.front.get(self.chosen) {
+            Some(f) => f.returns().evaluation,
+            None => self.levels[self.chosen].reward,
         }
     }
 }
@@ -499,42 +543,60 @@ pub fn derive_with_teacher(
         }
         _ => *data,
     };
-    let (levels, chosen, level_validation, rewrites) = simplify_and_evaluate(
+    let (levels, validation, rewrites) = simplify_and_evaluate(
         ev.as_ref(),
-        (cfg.level_choice, cfg.max_total_size, cfg.rewrite),
+        (cfg.level_choice, cfg.rewrite, cfg.simplification),
         &evolution,
         &shipped_data,
         &meta,
         progress,
         &mut timings,
     )?;
-    let refinement = match (&ev, &cfg.refine, levels.get(chosen)) {
-        (Some(ev), Some(params), Some(_)) => Some(refine_levels(
+    let mut front: Vec<FrontLevel> = levels
+        .iter()
+        .zip(validation.into_iter().chain(std::iter::repeat(Vec::new())))
+        .map(|(l, validation)| FrontLevel {
+            k: l.k,
+            mse: l.fitted.mse,
+            imitated: Returns {
+                validation,
+                evaluation: l.reward,
+                held_out: None,
+            },
+            refinement: None,
+            refined: None,
+        })
+        .collect();
+    if ev.is_none() {
+        front.clear();
+    }
+    let refinement_time = match (&ev, &cfg.refine) {
+        (Some(ev), Some(params)) => Some(refine_front(
             cfg,
             ev,
             params,
-            (&levels, chosen),
+            (&levels, &mut front),
             &shipped_data,
             progress,
             &mut timings,
         )?),
         _ => None,
     };
-    // A refined larger level that won the check ships with its structure.
-    let chosen = match &refinement {
-        Some(r) if r.kept => r.level,
-        _ => chosen,
-    };
-    let shipped = match &refinement {
-        Some(r) if r.kept => Some(&r.search.policy),
-        _ => levels.get(chosen).map(|l| &l.fitted.policy),
+    let (chosen, pick) = choose_level(cfg, ev.as_ref(), &levels, &front)?;
+    let shipped = match front.get(chosen) {
+        Some(f) => Some(f.policy(&levels[chosen].fitted.policy)),
+        None => levels.get(chosen).map(|l| &l.fitted.policy),
     };
     let binary32 = match (&ev, cfg.binary32, shipped) {
         (Some(ev), true, Some(p)) => Some(shipped_binary32(ev, p, progress, &mut timings)?),
         _ => None,
     };
     let held_out = match (&ev, shipped, cfg.held_out) {
-        (Some(ev), Some(p), true) => Some(held_out(ev, p, teacher, progress, &mut timings)?),
+        (Some(ev), Some(p), true) => {
+            let h = held_out(ev, p, teacher, progress, &mut timings)?;
+            front_held_out(ev, &levels, &mut front, progress, &mut timings)?;
+            Some(h)
+        }
         _ => None,
     };
     let allowed_operators = cfg.allowed_operators.as_ref().map(|allowed| {
@@ -555,9 +617,10 @@ pub fn derive_with_teacher(
         chosen_round,
         teacher_validation: dagger.and_then(|d| d.until),
         level_choice: cfg.level_choice,
-        level_validation,
         max_total_size: cfg.max_total_size,
-        refinement,
+        front,
+        pick,
+        refinement_time,
         rewrites,
         held_out,
         timings,
@@ -798,23 +861,16 @@ fn dagger_rollout(
     Ok(visited)
 }
 
-/// The levels, the index of the one that ships, their validation returns when those
-/// choose, and what the rewrites did to each level (empty without them).
-type Series = (
-    Vec<Level>,
-    usize,
-    Option<Vec<Option<f64>>>,
-    Vec<RewriteStats>,
-);
+/// The levels, each level's returns on the validation episodes (one per episode, when
+/// they choose the level), and what the rewrites did to each level (empty without them).
+type Series = (Vec<Level>, Vec<Vec<f64>>, Vec<RewriteStats>);
 
 /// The simplification series of the shipped evolution on the data it evolved on (rewritten
-/// when `rewrite` asks), each level evaluated on the evaluation episodes, and the index of
-/// the level that ships: the best on the evaluation episodes, or with
-/// [`LevelChoice::Validation`] the best on the validation episodes (whose returns come back
-/// too).
+/// when `rewrite` asks), each level evaluated on the evaluation episodes and, with
+/// [`LevelChoice::Validation`], run on the validation episodes too.
 fn simplify_and_evaluate(
     ev: Option<&Evaluator>,
-    (rule, max_size, rewrite): (LevelChoice, Option<u64>, bool),
+    (rule, rewrite, how): (LevelChoice, bool, Simplification),
     evolution: &Evolution,
     data: &Samples<'_>,
     meta: &PolicyMeta,
@@ -824,30 +880,96 @@ fn simplify_and_evaluate(
     let t = Instant::now();
     let (levels, rewrites) = evaluated_series(
         ev.map(|ev| (ev, ev.seeds().evaluation)),
-        (evolution, rewrite),
+        (evolution, rewrite, how),
         data,
         meta,
         "simplification",
         progress,
     )?;
-    let (chosen, validation) = match (ev, rule) {
+    let validation = match (ev, rule) {
         (Some(ev), LevelChoice::Validation) => {
-            let (on_validation, _) = evaluated_series(
-                Some((ev, ev.seeds().validation)),
-                (evolution, rewrite),
-                data,
-                meta,
-                "level choice",
-                progress,
-            )?;
-            let chosen = choose_within(&on_validation, max_size)?;
-            let rewards = on_validation.iter().map(|l| l.reward).collect();
-            (chosen, Some(rewards))
+            progress(Event::Start("level validation", levels.len() as u64));
+            let returns = levels
+                .iter()
+                .map(|l| {
+                    let r = validation_returns(ev, &l.fitted.policy);
+                    progress(Event::Tick);
+                    r
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            progress(Event::Finish);
+            returns
         }
-        _ => (choose_within(&levels, max_size)?, None),
+        _ => Vec::new(),
     };
     timings.push(("simplification and evaluation", t.elapsed()));
-    Ok((levels, chosen, validation, rewrites))
+    Ok((levels, validation, rewrites))
+}
+
+/// `policy`'s return on each validation episode.
+fn validation_returns(ev: &Evaluator, policy: &ValidPolicy) -> Result<Vec<f64>, EfsError> {
+    Ok(ev
+        .rollout(&|o: &[f64]| policy.act(o), ev.seeds().validation)
+        .map_err(|e| EfsError::Data(format!("validation rollout failed: {e}")))?
+        .returns)
+}
+
+/// The level that ships and, with [`LevelChoice::Validation`], the pick that chose it: the
+/// smallest good level on the validation episodes ([`front::pick`]) among those within the
+/// size limit. With [`LevelChoice::Evaluation`] (the paper's rule) or without an
+/// environment, the best level within the limit on the evaluation episodes (or by imitation
+/// error), ties to fewer features; the front's refined heads count where they were kept.
+fn choose_level(
+    cfg: &DeriveConfig,
+    ev: Option<&Evaluator>,
+    levels: &[Level],
+    front: &[FrontLevel],
+) -> Result<(usize, Option<Pick>), EfsError> {
+    // Levels as the front has them (refined where kept), for the evaluation rule.
+    let as_shipped: Vec<Level> = levels
+        .iter()
+        .map(|l| Level {
+            reward: front.get(l.k).map_or(l.reward, |f| f.returns().evaluation),
+            ..l.clone()
+        })
+        .collect();
+    let chosen = choose_within(&as_shipped, cfg.max_total_size)?;
+    let (Some(ev), LevelChoice::Validation) = (ev, cfg.level_choice) else {
+        return Ok((chosen, None));
+    };
+    let sizes: Vec<(u64, usize, usize)> = front
+        .iter()
+        .map(|f| {
+            let p = f.policy(&levels[f.k].fitted.policy);
+            let (terms, nodes) = front::terms_and_nodes(p);
+            (front::total_size(p), terms, nodes)
+        })
+        .collect();
+    let candidates: Vec<front::Candidate<'_>> = front
+        .iter()
+        .zip(&sizes)
+        .filter(|(_, size)| cfg.max_total_size.is_none_or(|m| size.0 <= m))
+        .map(|(f, &size)| front::Candidate {
+            level: f.k,
+            size,
+            returns: &f.returns().validation,
+        })
+        .collect();
+    let best_mean = candidates
+        .iter()
+        .map(|c| c.returns.iter().sum::<f64>() / c.returns.len().max(1) as f64)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let rule = PickRule {
+        tolerance: cfg
+            .pick_tolerance
+            .unwrap_or_else(|| front::default_tolerance(ev.id(), best_mean)),
+        alpha: front::PICK_ALPHA,
+    };
+    match front::pick(&candidates, rule).map_err(EfsError::Data)? {
+        Some(p) => Ok((p.picked, Some(p))),
+        // No level within the limit: `choose_within` said so above.
+        None => Ok((chosen, None)),
+    }
 }
 
 /// The levels of total feature size at most `max_size` (all without a limit), in order.
@@ -892,101 +1014,89 @@ fn shipped_binary32(
     Ok(b)
 }
 
-/// The reward refinement's result ([`Derived::refinement`]): every level refined, and the
-/// one best on the check episodes.
-#[derive(Debug, Clone)]
-pub struct Refined {
-    /// The simplification level (its k) whose refinement scored best on the check episodes.
-    pub level: usize,
-    /// That level's search: its refined policy and the before/after returns.
-    pub search: Refinement,
-    /// Whether it ships: it beat the chosen level's imitated heads on the check episodes
-    /// (the chosen level's own refinement is measured against the same bar).
-    pub kept: bool,
-    /// Every level refined, in order (the chosen level first), with its mean return on the
-    /// check episodes before and after.
-    pub tried: Vec<TriedLevel>,
-    /// The refined policy's mean return on the evaluation episodes, measured after the
-    /// choice (reported; it chose nothing).
-    pub reward: f64,
-    /// Wall time of all the levels' searches.
-    pub elapsed: Duration,
-}
-
-/// One simplification level the refinement refined.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TriedLevel {
-    /// Its k.
-    pub k: usize,
-    /// Its total feature size.
-    pub total_size: u64,
-    /// Mean return on the refinement check episodes, imitated and refined.
-    pub check: (f64, f64),
-}
-
-/// The reward refinement: the chosen level's heads, and those of up to
-/// [`RefineParams::levels`] − 1 larger levels within the size limit, largest first (more
-/// features give the search more room; imitation alone may score them worse), each with its
-/// share of the budget. The refined level best on the check episodes is the
-/// result, kept if it beats the chosen level's imitated heads there; then its return on the
-/// evaluation episodes (measured after the choice, which used only the refinement and
-/// check episodes).
-fn refine_levels(
+/// The reward refinement of the front: the heads of every level [`RefineParams::levels`]
+/// names within the size limit, each searched by CMA-ES on the refinement episodes with a
+/// share of the budget in proportion to its number of parameters (small levels are cheap).
+/// A level's refined heads replace its imitated ones if they beat them on the refinement
+/// check episodes; they are then run on the validation episodes (with
+/// [`LevelChoice::Validation`], which chooses among the levels next) and the evaluation
+/// episodes (reported). Returns the wall time.
+fn refine_front(
     cfg: &DeriveConfig,
     ev: &Evaluator,
     params: &RefineParams,
-    (levels, chosen): (&[Level], usize),
+    (levels, front): (&[Level], &mut [FrontLevel]),
     data: &Samples<'_>,
     progress: &(dyn Fn(Event) + Sync),
     timings: &mut Timings,
-) -> Result<Refined, EfsError> {
+) -> Result<Duration, EfsError> {
     let t = Instant::now();
     let seed = crate::seeds::splitmix(cfg.seed ^ 0x7265_6669_6e65); // "refine"
-    let chosen_size = levels[chosen].fitted.total_size;
-    let mut larger: Vec<&Level> = within(levels, cfg.max_total_size)
-        .filter(|l| l.fitted.total_size > chosen_size)
+    let ks: Vec<usize> = within(levels, cfg.max_total_size)
+        .map(|l| l.k)
+        .filter(|&k| params.levels.contains(k))
         .collect();
-    larger.sort_by_key(|l| (std::cmp::Reverse(l.fitted.total_size), l.k));
-    let ks: Vec<usize> = std::iter::once(chosen)
-        .chain(larger.iter().map(|l| l.k))
-        .take(params.levels.max(1))
-        .collect();
-    let share = RefineParams {
-        evaluations: params.evaluations / ks.len(),
-        max_steps: params.max_steps / ks.len() as u64,
-        time_limit: params.time_limit.map(|d| d / ks.len() as u32),
-        ..params.clone()
-    };
+    let n_params = |k: usize| refine::parameters(levels[k].fitted.policy.policy()).len();
+    let total: usize = ks.iter().map(|&k| n_params(k)).sum::<usize>().max(1);
     let start = |generations| progress(Event::Start("refinement", generations));
     let tick = || progress(Event::Tick);
-    let mut best: Option<(usize, Refinement)> = None;
-    let mut tried = Vec::new();
     for &k in &ks {
+        let share = n_params(k) as f64 / total as f64;
+        let part = RefineParams {
+            evaluations: ((params.evaluations as f64 * share) as usize).max(1),
+            max_steps: (params.max_steps as f64 * share) as u64,
+            time_limit: params.time_limit.map(|d| d.mul_f64(share)),
+            ..params.clone()
+        };
         let policy = &levels[k].fitted.policy;
         let basis = refine::Whitening::new(policy, data);
-        let r = refine::refine(ev, policy, &basis, &share, seed, &start, &tick)?;
+        let r = refine::refine(ev, policy, &basis, &part, seed, &start, &tick)?;
         progress(Event::Finish);
-        tried.push(TriedLevel {
-            k,
-            total_size: levels[k].fitted.total_size,
-            check: r.check,
-        });
-        if best.as_ref().is_none_or(|(_, b)| r.check.1 > b.check.1) {
-            best = Some((k, r));
+        let refined = if r.kept {
+            let validation = match cfg.level_choice {
+                LevelChoice::Validation => validation_returns(ev, &r.policy)?,
+                LevelChoice::Evaluation => Vec::new(),
+            };
+            Some(Returns {
+                validation,
+                evaluation: Some(ev.mean_return(&r.policy, ev.seeds().evaluation)?),
+                held_out: None,
+            })
+        } else {
+            None
+        };
+        front[k].refinement = Some(r);
+        front[k].refined = refined;
+    }
+    let elapsed = t.elapsed();
+    timings.push(("refinement", elapsed));
+    Ok(elapsed)
+}
+
+/// Every level of the front on the held-out episodes, imitated and (where kept) refined:
+/// reported, never used.
+fn front_held_out(
+    ev: &Evaluator,
+    levels: &[Level],
+    front: &mut [FrontLevel],
+    progress: &(dyn Fn(Event) + Sync),
+    timings: &mut Timings,
+) -> Result<(), EfsError> {
+    let t = Instant::now();
+    let episodes = ev.seeds().held_out;
+    let runs = front.len() + front.iter().filter(|f| f.refined.is_some()).count();
+    progress(Event::Start("front held-out", runs as u64));
+    for f in front.iter_mut() {
+        f.imitated.held_out = Some(ev.mean_return(&levels[f.k].fitted.policy, episodes)?);
+        progress(Event::Tick);
+        if let (Some(r), Some(search)) = (&mut f.refined, &f.refinement) {
+            r.held_out = Some(ev.mean_return(&search.policy, episodes)?);
+            progress(Event::Tick);
         }
     }
-    let (level, search) = best.ok_or_else(|| EfsError::Param("no level to refine".into()))?;
-    let reward = ev.mean_return(&search.policy, ev.seeds().evaluation)?;
-    timings.push(("refinement", t.elapsed()));
-    Ok(Refined {
-        level,
-        // The bar to beat is the chosen level's imitated heads (tried first).
-        kept: search.check.1 > tried[0].check.0,
-        search,
-        tried,
-        reward,
-        elapsed: t.elapsed(),
-    })
+    progress(Event::Finish);
+    timings.push(("front held-out", t.elapsed()));
+    Ok(())
 }
 
 /// The shipped policy's and the teacher's mean return on the held-out episodes.
@@ -1050,7 +1160,7 @@ fn best_restart(
         *evolution_time += t.elapsed();
         let (levels, _) = evaluated_series(
             ev.map(|ev| (ev, ev.seeds().validation)),
-            (&evolution, cfg.rewrite),
+            (&evolution, cfg.rewrite, cfg.simplification),
             data,
             meta,
             "validation",
@@ -1101,7 +1211,7 @@ fn evolve_ranked(
 /// without them).
 fn evaluated_series(
     on: Option<(&Evaluator, Episodes)>,
-    (evolution, rewrite): (&Evolution, bool),
+    (evolution, rewrite, how): (&Evolution, bool, Simplification),
     data: &Samples<'_>,
     meta: &PolicyMeta,
     stage: &'static str,
@@ -1114,8 +1224,11 @@ fn evaluated_series(
         .map(Vec::len)
         .max()
         .unwrap_or(0);
-    progress(Event::Start(stage, k_max as u64 + 1));
-    let mut levels = simplify::series(&evolution.sets, data, meta, &mut |_, _| None)?;
+    let mut levels = match how {
+        Simplification::PValue => simplify::series(&evolution.sets, data, meta, &mut |_, _| None)?,
+        Simplification::Stepwise => super::stepwise::series(&evolution.sets, data, meta)?,
+    };
+    progress(Event::Start(stage, levels.len().max(k_max + 1) as u64));
     let mut rewrites = Vec::new();
     for level in &mut levels {
         if rewrite {

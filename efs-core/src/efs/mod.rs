@@ -22,11 +22,13 @@
 pub mod cmaes;
 pub mod derive;
 pub mod evaluator;
+pub mod front;
 pub mod opsearch;
 pub mod refine;
 pub mod report;
 pub mod simplify;
 pub mod stats;
+pub mod stepwise;
 
 use std::collections::HashMap;
 
@@ -562,7 +564,7 @@ impl Fitted {
 }
 
 /// Sum of the tree sizes of every term of every head ([`Fitted::total_size`]).
-fn total_size(policy: &ValidPolicy) -> u64 {
+pub(crate) fn total_size(policy: &ValidPolicy) -> u64 {
     policy
         .heads()
         .iter()
@@ -623,10 +625,39 @@ pub fn fit_policy(
         // `+ 0.0` turns an intercept of -0 into +0 (same scores, tidier files).
         heads_src.push((fit.intercept + 0.0, terms));
     }
+    let policy = build_policy(&sets.dag, (n_obs, true), &heads_src, meta)?;
+    let total_size = total_size(&policy);
+    let mse = sq_err / (data.n_rows() * data.n_actions) as f64;
+    let n_evolved = chosen.iter().map(|f| f.len()).sum();
+    Ok(Fitted {
+        policy,
+        mse,
+        total_size,
+        n_evolved,
+    })
+}
+
+/// One head as fitted: its intercept and its terms (a node of the evolution's DAG and its
+/// coefficient).
+pub(crate) type HeadSource = (f64, Vec<(NodeId, f64)>);
+
+/// The policy whose heads are `heads` over the nodes of `source`, copied into a fresh DAG
+/// holding only what the heads use: with `all_inputs` every one of the `n_obs` inputs
+/// first (the paper's series, where every head has every observation), else only the inputs
+/// used, in the order the heads first use them.
+pub(crate) fn build_policy(
+    source: &Dag,
+    (n_obs, all_inputs): (usize, bool),
+    heads_src: &[HeadSource],
+    meta: &PolicyMeta,
+) -> Result<ValidPolicy, EfsError> {
+    let sets_dag = source;
     let mut dag = Dag::new();
     let mut map = HashMap::new();
-    for k in 0..n_obs {
-        map.insert(NodeId::from_index(k), dag.input(k));
+    if all_inputs {
+        for k in 0..n_obs {
+            map.insert(NodeId::from_index(k), dag.input(k));
+        }
     }
     let heads: Vec<Head> = heads_src
         .iter()
@@ -634,7 +665,7 @@ pub fn fit_policy(
             let mut features = Vec::new();
             let mut coefficients = Vec::new();
             for &(id, c) in terms {
-                features.push(copy_expr(&sets.dag, id, &mut dag, &mut map).index() as u32);
+                features.push(copy_expr(sets_dag, id, &mut dag, &mut map).index() as u32);
                 coefficients.push(c);
             }
             Head {
@@ -644,8 +675,7 @@ pub fn fit_policy(
             }
         })
         .collect();
-    let n_evolved = chosen.iter().map(|f| f.len()).sum();
-    let policy = Policy {
+    Ok(Policy {
         format_version: FORMAT_VERSION,
         env: meta.env.clone(),
         observations: meta.observations.clone(),
@@ -655,15 +685,7 @@ pub fn fit_policy(
         heads,
         provenance: meta.provenance.clone(),
     }
-    .validate()?;
-    let total_size = total_size(&policy);
-    let mse = sq_err / (data.n_rows() * data.n_actions) as f64;
-    Ok(Fitted {
-        policy,
-        mse,
-        total_size,
-        n_evolved,
-    })
+    .validate()?)
 }
 
 /// The outcome of evolving every action's regressor.

@@ -31,9 +31,29 @@ pub struct RefineParams {
     /// Stop after this much wall time (`None`: no limit). A time limit makes the result
     /// depend on the machine's speed; the evaluation budget does not.
     pub time_limit: Option<Duration>,
-    /// How many simplification levels the pipeline refines, the budget shared between them:
-    /// the chosen level, then larger ones within the size limit, largest first.
-    pub levels: usize,
+    /// Which simplification levels the pipeline refines (those within the size limit), the
+    /// budget shared between them in proportion to their numbers of parameters.
+    pub levels: RefineLevels,
+}
+
+/// Which simplification levels the pipeline refines ([`RefineParams::levels`]); either way
+/// only levels within the size limit.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RefineLevels {
+    /// Every level: the whole front of size against return.
+    All,
+    /// The levels with these k.
+    Only(Vec<usize>),
+}
+
+impl RefineLevels {
+    /// Whether level `k` is among them.
+    pub fn contains(&self, k: usize) -> bool {
+        match self {
+            RefineLevels::All => true,
+            RefineLevels::Only(ks) => ks.contains(&k),
+        }
+    }
 }
 
 impl Default for RefineParams {
@@ -43,7 +63,7 @@ impl Default for RefineParams {
             max_steps: 500_000_000,
             sigma0: 0.1,
             time_limit: None,
-            levels: 2,
+            levels: RefineLevels::All,
         }
     }
 }

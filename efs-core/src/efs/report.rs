@@ -2,8 +2,9 @@
 
 use std::fmt::Write as _;
 
-use super::derive::{Binary32, Derived, HeldOut, Refined, Round};
-use super::simplify::Level;
+use super::derive::{Binary32, Derived, HeldOut, LevelChoice, Round};
+use super::front::{self, FrontLevel};
+use super::refine::Refinement;
 use crate::infix::literal;
 
 /// What the report says besides the derivation itself.
@@ -23,6 +24,8 @@ pub struct ReportContext {
     pub teacher_reward: Option<f64>,
     /// Evaluation episodes and their seeds, one line.
     pub evaluation: String,
+    /// The file name of the front's plot beside the report (`None`: no plot).
+    pub front_plot: Option<String>,
 }
 
 fn fmt_reward(r: Option<f64>) -> String {
@@ -60,72 +63,51 @@ fn render_held_out(s: &mut String, h: &HeldOut, reward: Option<f64>, teacher: Op
     let _ = writeln!(s);
 }
 
-/// The "Refinement" section: the heads before and after, and the returns that decided.
-fn render_refinement(s: &mut String, r: &Refined, imitated: &Level) {
+/// The "Refinement" section: the shipped level's heads before and after, and the returns
+/// that decided.
+fn render_refinement(s: &mut String, d: &Derived, f: &FrontLevel, r: &Refinement) {
+    let imitated = &d.levels[f.k];
     let _ = writeln!(
         s,
         "## Refinement
 "
     );
-    let verdict = if r.kept {
-        "it beat the chosen level's imitated heads on the refinement check episodes, so its \
-         refined heads ship"
+    let refined_levels = d.front.iter().filter(|f| f.refinement.is_some()).count();
+    let kept = d.front.iter().filter(|f| f.is_refined()).count();
+    let verdict = if f.is_refined() {
+        "they beat its imitated heads on the refinement check episodes, so the refined heads ship"
     } else {
-        "it did not beat the chosen level's imitated heads on the refinement check episodes, so \
-         those ship"
-    };
-    let larger = match r.tried.len() {
-        0..=2 => "the largest level".to_owned(),
-        n => format!("the {} largest levels", n - 1),
+        "they did not beat its imitated heads on the refinement check episodes, so those ship"
     };
     let _ = writeln!(
         s,
-        "The intercepts and coefficients of the level the validation episodes chose, and of \
-         {larger} within the size limit, searched by CMA-ES on mean return over the \
-         refinement episodes (the budget shared between them, the features unchanged); the \
-         refined level best on the refinement check episodes is level {} ({} candidate \
-         policies in {} generations, stopped by {:?}; {:.1} s in all): {verdict}.\n",
-        r.level,
-        r.search.evaluations,
-        r.search.generations,
-        r.search.stop,
-        r.elapsed.as_secs_f64()
-    );
-    let _ = writeln!(
-        s,
-        "| level | total feature size | check: imitated | check: refined |\n|---|---|---|---|"
-    );
-    for t in &r.tried {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {:.3} | {:.3} |",
-            t.k, t.total_size, t.check.0, t.check.1
-        );
-    }
-    let _ = writeln!(
-        s,
-        "\nThe bar is the chosen level's imitated heads (the first row). Level {}:\n",
-        r.level
+        "The intercepts and coefficients of {refined_levels} levels within the size limit          (see Front) were searched by CMA-ES on mean return over the refinement episodes, the          features unchanged, the budget shared in proportion to each level's number of          parameters ({:.1} s in all); {kept} of them kept their refined heads. The shipped          level {} ran {} candidate policies in {} generations (stopped by {:?}): {verdict}.\n",
+        d.refinement_time.unwrap_or_default().as_secs_f64(),
+        f.k,
+        r.evaluations,
+        r.generations,
+        r.stop,
     );
     let _ = writeln!(s, "| mean return | imitated | refined |\n|---|---|---|");
     let _ = writeln!(
         s,
         "| refinement episodes | {:.3} | {:.3} |",
-        r.search.train.0, r.search.train.1
+        r.train.0, r.train.1
     );
     let _ = writeln!(
         s,
         "| refinement check episodes | {:.3} | {:.3} |",
-        r.search.check.0, r.search.check.1
+        r.check.0, r.check.1
     );
+    let refined_eval = f.refined.as_ref().and_then(|x| x.evaluation);
     let _ = writeln!(
         s,
         "| evaluation episodes | {} | {} |\n",
         fmt_reward(imitated.reward),
-        fmt_reward(Some(r.reward))
+        fmt_reward(refined_eval)
     );
     let before = imitated.fitted.policy.policy();
-    let after = r.search.policy.policy();
+    let after = r.policy.policy();
     let _ = writeln!(
         s,
         "| action | term | imitated | refined |\n|---|---|---|---|"
@@ -145,6 +127,103 @@ fn render_refinement(s: &mut String, r: &Refined, imitated: &Level) {
                 hb.features[i]
             );
         }
+    }
+    let _ = writeln!(s);
+}
+
+/// "a → b" for a level's imitated and refined return (the imitated one alone when the
+/// refined heads were not kept).
+fn before_after(f: &FrontLevel, get: impl Fn(&front::Returns) -> Option<f64>) -> String {
+    let before = fmt_reward(get(&f.imitated));
+    match f.refined.as_ref().filter(|_| f.is_refined()) {
+        Some(r) => format!("{before} → {}", fmt_reward(get(r))),
+        None => before,
+    }
+}
+
+/// The "Front" section: every level as a policy to ship, its size and its returns before
+/// and after refinement, the pick rule and its verdicts.
+fn render_front(s: &mut String, d: &Derived, ctx: &ReportContext) {
+    if d.front.is_empty() {
+        return;
+    }
+    let _ = writeln!(s, "## Front: size against return\n");
+    let rule = match (&d.pick, d.level_choice) {
+        (Some(p), _) => format!(
+            "The level that ships is the smallest (by total feature size, then terms, then \
+             nodes) whose mean validation return is within {tol} of the best level's \
+             (`--pick-tolerance`) and which the paired Wilcoxon signed-rank test does not find \
+             worse than the best by more than {tol} (the test of each episode's difference to \
+             the best plus {tol}, two-sided at {}; the table gives its one-sided p-value, \
+             failing below {}): level {}, best level {}, runner-up {}.",
+            p.rule.alpha,
+            p.rule.alpha / 2.0,
+            p.picked,
+            p.best,
+            p.runner_up
+                .map_or("none (no other level passes)".to_owned(), |r| format!(
+                    "level {r}"
+                )),
+            tol = p.rule.tolerance,
+        ),
+        (None, LevelChoice::Evaluation) => "The level that ships is the best on the evaluation \
+             episodes (the paper's rule; optimistic there)."
+            .to_owned(),
+        (None, LevelChoice::Validation) => "The level that ships is the best on the validation \
+             episodes."
+            .to_owned(),
+    };
+    let _ = writeln!(
+        s,
+        "Each simplification level as a policy of its own: its imitated heads, then (`→`) \
+         its heads refined on return where they beat the imitated ones on the refinement \
+         check episodes. Terms count every coefficient of every head (raw observations \
+         included); nodes are the DAG nodes the policy computes. Validation episodes choose; \
+         the held-out episodes ({}) chose nothing. {rule}\n",
+        d.held_out
+            .map_or("not run".to_owned(), |h| h.episodes.to_string())
+    );
+    if let Some(plot) = &ctx.front_plot {
+        let _ = writeln!(s, "![held-out return against size]({plot})\n");
+    }
+    let _ = writeln!(
+        s,
+        "| k | total size | terms | nodes | imitation MSE | validation | held-out | p (worse) | |\n\
+         |---|---|---|---|---|---|---|---|---|"
+    );
+    for f in &d.front {
+        let p = d.level_policy(f.k);
+        let (terms, nodes) = front::terms_and_nodes(p);
+        let test = d.pick.as_ref().and_then(|pk| pk.test(f.k));
+        let mut marks = Vec::new();
+        if f.k == d.chosen {
+            marks.push("**shipped**");
+        }
+        if d.pick.as_ref().is_some_and(|pk| pk.best == f.k) {
+            marks.push("best");
+        }
+        if d.pick.as_ref().is_some_and(|pk| pk.runner_up == Some(f.k)) {
+            marks.push("runner-up");
+        }
+        match test {
+            Some(t) if !t.passes => marks.push("fails the rule"),
+            Some(_) if marks.is_empty() => marks.push("passes"),
+            _ => {}
+        }
+        if test.is_none() && d.pick.is_some() {
+            marks.push("over the size limit");
+        }
+        let _ = writeln!(
+            s,
+            "| {} | {} | {terms} | {nodes} | {:.6} | {} | {} | {} | {} |",
+            f.k,
+            front::total_size(p),
+            f.mse,
+            before_after(f, |r| r.validation_mean()),
+            before_after(f, |r| r.held_out),
+            test.map_or("–".to_owned(), |t| format!("{:.3}", t.p_value)),
+            marks.join(", ")
+        );
     }
     let _ = writeln!(s);
 }
@@ -198,8 +277,11 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
         render_held_out(&mut s, h, d.reward(), ctx.teacher_reward);
     }
     render_policy(&mut s, d);
-    if let Some(r) = &d.refinement {
-        render_refinement(&mut s, r, &d.levels[r.level]);
+    render_front(&mut s, d, ctx);
+    if let Some(f) = d.front.get(d.chosen) {
+        if let Some(r) = &f.refinement {
+            render_refinement(&mut s, d, f, r);
+        }
     }
     if let Some(b) = &d.binary32 {
         render_binary32(&mut s, b, d.reward());
@@ -297,25 +379,16 @@ fn render_policy(s: &mut String, d: &Derived) {
 /// The "Simplification" section: the series of levels, the shipped one marked.
 fn render_simplification(s: &mut String, d: &Derived) {
     let _ = writeln!(s, "## Simplification\n");
-    let rule = match (&d.level_validation, d.level_choice) {
-        (Some(_), _) => {
-            "The shipped level is marked: the best on the validation episodes (ties to fewer \
-             features), so the evaluation episodes' return did not choose it."
+    let rule = match d.level_choice {
+        LevelChoice::Validation => {
+            "The shipped level is marked: the smallest good level on the validation episodes \
+             (see Front), so the evaluation episodes' return did not choose it."
         }
-        _ => {
+        LevelChoice::Evaluation => {
             "The shipped level is marked: the best on the evaluation episodes (ties to fewer \
              features), the paper's rule, so its return there is optimistic (see the held-out \
              episodes)."
         }
-    };
-    let moved = match &d.refinement {
-        Some(r) if r.kept && r.tried.first().is_some_and(|t| t.k != r.level) => format!(
-            " The validation episodes chose level {}; the refinement then shipped level {} \
-             instead, whose refined heads did better on the refinement check episodes (see \
-             Refinement).",
-            r.tried[0].k, r.level
-        ),
-        _ => String::new(),
     };
     let limit = d
         .max_total_size
@@ -326,30 +399,30 @@ fn render_simplification(s: &mut String, d: &Derived) {
     let _ = writeln!(
         s,
         "Each action's evolved features ranked by the p-value of their F statistic; level k refits \
-         least squares on the observation variables plus the top k. {rule}{moved}{limit}\n"
+         least squares on the observation variables plus the top k. {rule}{limit} The returns \
+         here are the imitated fits'; the front has the refined ones.\n"
     );
-    match &d.level_validation {
-        Some(_) => {
-            let _ = writeln!(
-                s,
-                "| k | total feature size | imitation MSE | validation return | mean return | |\n\
-                 |---|---|---|---|---|---|"
-            );
-        }
-        None => {
-            let _ = writeln!(
-                s,
-                "| k | total feature size | imitation MSE | mean return | |\n|---|---|---|---|---|"
-            );
-        }
+    let validated = d.front.iter().any(|f| !f.imitated.validation.is_empty());
+    if validated {
+        let _ = writeln!(
+            s,
+            "| k | total feature size | imitation MSE | validation return | mean return | |\n\
+             |---|---|---|---|---|---|"
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "| k | total feature size | imitation MSE | mean return | |\n|---|---|---|---|---|"
+        );
     }
-    for (i, l) in d.levels.iter().enumerate() {
+    for l in &d.levels {
         let mark = if l.k == d.chosen { "**shipped**" } else { "" };
-        let validation = d
-            .level_validation
-            .as_ref()
-            .map(|v| format!(" {} |", fmt_reward(v.get(i).copied().flatten())))
-            .unwrap_or_default();
+        let validation = if validated {
+            let v = d.front.get(l.k).and_then(|f| f.imitated.validation_mean());
+            format!(" {} |", fmt_reward(v))
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             s,
             "| {} | {} | {:.6} |{validation} {} | {mark} |",
