@@ -11,7 +11,7 @@
 //! re-exported here under its module names, so `efs_core::ops` is `efs_ir::ops`.
 #![warn(missing_docs)]
 
-pub use efs_ir::{dag, eval, infix, json, ops, policy, rewrite};
+pub use efs_ir::{dag, eval, infix, json, ops, policy, printed, rewrite};
 
 pub mod baselines;
 pub mod data;

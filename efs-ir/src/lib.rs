@@ -7,6 +7,8 @@
 //! - [`eval`]: the batch interpreter;
 //! - [`policy`]: the policy file (a DAG and one linear head per action), its validation into
 //!   a [`policy::ValidPolicy`], and the argmax interpreter;
+//! - [`printed`]: the policy with every number rounded to a few significant digits, and its
+//!   text, as `show --digits` prints it;
 //! - [`rewrite`]: exact simplifications of a policy (`min(x, x) → x`, constant folding,
 //!   ...) that change no bit it computes, in binary64 or binary32;
 //! - [`json`]: deterministic, diff-friendly JSON and atomic writes.
@@ -22,4 +24,5 @@ pub mod infix;
 pub mod json;
 pub mod ops;
 pub mod policy;
+pub mod printed;
 pub mod rewrite;

@@ -264,7 +264,7 @@ pub fn rewrite(policy: &ValidPolicy) -> Rewritten {
 /// clashing features, a rewritten form that differs from its feature's copy always exists
 /// (copies of distinct original nodes are distinct), so every pass that finds a clash keeps
 /// one more feature, and the loop ends.
-fn distinct_features(
+pub(crate) fn distinct_features(
     new: &mut Dag,
     old: &Dag,
     originals: &[NodeId],
@@ -299,7 +299,7 @@ fn distinct_features(
 }
 
 /// Copies original node `id` and its descendants into `new` unchanged.
-fn copy(new: &mut Dag, old: &Dag, id: NodeId, copies: &mut [Option<NodeId>]) -> NodeId {
+pub(crate) fn copy(new: &mut Dag, old: &Dag, id: NodeId, copies: &mut [Option<NodeId>]) -> NodeId {
     if let Some(c) = copies[id.index()] {
         return c;
     }
@@ -318,7 +318,7 @@ fn copy(new: &mut Dag, old: &Dag, id: NodeId, copies: &mut [Option<NodeId>]) -> 
 
 /// The policy over the nodes of `dag` that `heads` use, and every input node, renumbered in
 /// arena order.
-fn compact(dag: &Dag, heads: &[Vec<NodeId>], data: &Policy) -> ValidPolicy {
+pub(crate) fn compact(dag: &Dag, heads: &[Vec<NodeId>], data: &Policy) -> ValidPolicy {
     let live = dag.reachable(heads.iter().flatten().copied());
     let mut remap: Vec<Option<NodeId>> = vec![None; dag.len()];
     let mut nodes = Vec::new();
@@ -343,8 +343,9 @@ fn compact(dag: &Dag, heads: &[Vec<NodeId>], data: &Policy) -> ValidPolicy {
             .map(|f| remap[f.index()].expect("features are kept").index() as u32)
             .collect();
     }
+    // Callers (`rewrite`, `printed::round_policy`) change no name, operator or depth.
     policy.validate().expect(
-        "a rewritten policy is valid: the same names, heads and operator set, finite \
+        "a rebuilt policy is valid: the same names, heads and operator set, finite \
          constants, distinct features per head, no deeper or larger expressions",
     )
 }
