@@ -1,7 +1,7 @@
 //! The derivation pipeline: operator search, evolution, simplification, evaluation and the
 //! choice of the policy to ship.
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
@@ -15,8 +15,9 @@ use super::{
     fit_policy,
 };
 use crate::env::{self, EnvOptions};
-use crate::ops::Op;
+use crate::ops::{Op, argmax};
 use crate::policy::ValidPolicy;
+use crate::printed::{self, Digits};
 use crate::rewrite::RewriteStats;
 
 /// Everything `derive` needs besides the data.
@@ -69,8 +70,14 @@ pub struct DeriveConfig {
     /// `derive` chooses on the validation episodes, so its reported return is unbiased.
     pub level_choice: LevelChoice,
     /// Measure the shipped policy and the teacher on the held-out episodes
-    /// ([`Derived::held_out`]). Off in [`DeriveConfig::paper`].
+    /// ([`Derived::held_out`]), and along the policy's trajectories there how often its
+    /// printed formula ([`Derived::printed`], rounded to [`DeriveConfig::digits`]) and, with
+    /// [`DeriveConfig::binary32`], its binary32 controller ([`Derived::binary32_held_out`])
+    /// take its action. Off in [`DeriveConfig::paper`].
     pub held_out: bool,
+    /// The significant digits of the printed formula checked on the held-out episodes:
+    /// those of `efs-codegen show --digits` (default 4).
+    pub digits: Digits,
     /// The largest total feature size (summed over the heads) a shipped level may have:
     /// the level choice considers only levels within it (`None`: any, the paper's).
     pub max_total_size: Option<u64>,
@@ -103,6 +110,7 @@ impl DeriveConfig {
             refine: None,
             level_choice: LevelChoice::Evaluation,
             held_out: false,
+            digits: Digits::DEFAULT,
             max_total_size: None,
             rewrite: true,
         }
@@ -242,6 +250,16 @@ pub struct Derived {
     /// The shipped policy's (and the teacher's) mean return on the held-out episodes,
     /// which chose nothing.
     pub held_out: Option<HeldOut>,
+    /// The shipped policy's printed formula (every number rounded to
+    /// [`DeriveConfig::digits`], [`printed::print`]) along the policy's own trajectories on
+    /// the held-out episodes, when they ran.
+    pub printed: Option<PrintedCheck>,
+    /// The shipped policy's binary32 controller along the policy's own trajectories on the
+    /// held-out episodes, when they ran and [`DeriveConfig::binary32`] asked.
+    pub binary32_held_out: Option<Agreement>,
+    /// Each head's cancellation ratio ([`super::cancel::ratios`]) over the behaviour data
+    /// the shipped policy was fitted on.
+    pub cancellation: Option<Cancellation>,
     /// Wall time per stage.
     pub timings: Vec<(&'static str, Duration)>,
 }
@@ -282,6 +300,9 @@ pub struct Binary32 {
     pub steps: usize,
     /// Of those, the steps at which the binary32 controller chooses another action.
     pub differing: usize,
+    /// The smallest score margin of the binary64 policy over those steps
+    /// ([`Agreement::min_margin`]).
+    pub min_margin: Option<f64>,
 }
 
 impl Binary32 {
@@ -297,8 +318,7 @@ impl Binary32 {
 
 /// Measures `policy`'s binary32 controller on `episodes`: its mean return (one rollout of
 /// [`ValidPolicy::act_f32`]), and, along the binary64 policy's own trajectories on the same
-/// episodes, the steps at which the two choose different actions. Episodes run in parallel
-/// and are collected in order, so the result does not depend on the thread count.
+/// episodes, the steps at which the two choose different actions ([`agreements`]).
 pub fn binary32_check(
     ev: &Evaluator,
     policy: &ValidPolicy,
@@ -307,36 +327,157 @@ pub fn binary32_check(
     let r = ev
         .rollout(&|o: &[f64]| policy.act_f32(o), episodes)
         .map_err(|e| EfsError::Data(format!("binary32 rollout failed: {e}")))?;
-    let seed = episodes.first;
-    let compared: Vec<Result<(usize, usize), env::EnvError>> = (0..episodes.count)
+    let f32_act = |o: &[f64]| policy.act_f32(o);
+    let a = agreements(ev, policy, &[&f32_act], episodes)?
+        .into_iter()
+        .next()
+        .ok_or_else(|| EfsError::Data("no binary32 comparison".into()))?;
+    Ok(Binary32 {
+        mean_return: r.mean_return(),
+        steps: a.steps,
+        differing: a.differing,
+        min_margin: a.min_margin,
+    })
+}
+
+/// The agreement [`Derived::printed`] must reach on the held-out steps: 99.9 %.
+pub const PRINTED_TARGET: f64 = 0.999;
+
+/// The agreement [`Derived::binary32_held_out`] must reach: every step.
+pub const BINARY32_TARGET: f64 = 1.0;
+
+/// How often another controller takes a reference policy's action, counted at every step
+/// of the reference's own trajectories ([`agreements`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Agreement {
+    /// The episodes.
+    pub episodes: Episodes,
+    /// Steps compared: every step of the reference's trajectories on them.
+    pub steps: usize,
+    /// Of those, the steps at which the other controller chooses another action.
+    pub differing: usize,
+    /// The smallest score margin of the reference over those steps: its best score minus
+    /// its second-best (binary64), how close it came to a tie. `None` without steps, with a
+    /// single action, or when no step had a finite margin.
+    pub min_margin: Option<f64>,
+}
+
+impl Agreement {
+    /// The fraction of the compared steps at which the actions agree (1 without steps).
+    pub fn rate(&self) -> f64 {
+        if self.steps == 0 {
+            1.0
+        } else {
+            (self.steps - self.differing) as f64 / self.steps as f64
+        }
+    }
+
+    /// Whether the agreement reaches `target` (a fraction: [`PRINTED_TARGET`],
+    /// [`BINARY32_TARGET`]); counted exactly, so 1.0 means every step.
+    pub fn meets(&self, target: f64) -> bool {
+        // `steps − differing >= target·steps`, without the rounding of a division.
+        (self.steps - self.differing) as f64 >= target * self.steps as f64
+    }
+}
+
+/// The reference policy's score margin at one step: its best score minus its second-best
+/// (NaN scores left out), when finite.
+fn margin(scores: &[f64], best: usize) -> Option<f64> {
+    let second = scores
+        .iter()
+        .enumerate()
+        .filter(|&(i, s)| i != best && !s.is_nan())
+        .map(|(_, &s)| s)
+        .reduce(f64::max)?;
+    let m = scores[best] - second;
+    m.is_finite().then_some(m)
+}
+
+/// A controller: the action it takes in a state.
+pub type Actor<'a> = &'a (dyn Fn(&[f64]) -> usize + Sync);
+
+/// Runs `reference` (binary64) on `episodes` and, at every step of its own trajectories,
+/// asks each of `others` for its action in the same state: one [`Agreement`] per other
+/// controller, in order, from one pass. Episodes run in parallel and are collected in
+/// order, so the result does not depend on the thread count.
+pub fn agreements(
+    ev: &Evaluator,
+    reference: &ValidPolicy,
+    others: &[Actor<'_>],
+    episodes: Episodes,
+) -> Result<Vec<Agreement>, EfsError> {
+    // Per episode: its length, the steps each other controller differs at, and the
+    // smallest margin.
+    type EpisodeCount = (usize, Vec<usize>, Option<f64>);
+    let per_episode: Vec<Result<EpisodeCount, env::EnvError>> = (0..episodes.count)
         .into_par_iter()
         .map(|i| {
             let mut e = ev.make();
-            // Per episode, so a plain cell suffices; the binary64 action drives the episode.
-            let differing = Cell::new(0usize);
+            // Per episode, so plain cells suffice; the reference's action drives the episode.
+            let differing = RefCell::new(vec![0usize; others.len()]);
+            let min_margin = Cell::new(None::<f64>);
+            let scratch = RefCell::new((Vec::new(), vec![0.0; reference.n_actions()]));
             let act = |o: &[f64]| {
-                let a = policy.act(o);
-                if policy.act_f32(o) != a {
-                    differing.set(differing.get() + 1);
+                let mut guard = scratch.borrow_mut();
+                let (values, scores) = &mut *guard;
+                reference.scores_into(o, values, scores);
+                let a = argmax(scores);
+                if let Some(m) = margin(scores, a) {
+                    min_margin.set(Some(min_margin.get().map_or(m, |old: f64| old.min(m))));
+                }
+                for (count, other) in differing.borrow_mut().iter_mut().zip(others) {
+                    if other(o) != a {
+                        *count += 1;
+                    }
                 }
                 a
             };
-            let (_, len) =
-                env::rollout::run_episode(e.as_mut(), &act, Some(seed.wrapping_add(i as u64)))?;
-            Ok((len, differing.get()))
+            let seed = episodes.first.wrapping_add(i as u64);
+            let (_, len) = env::rollout::run_episode(e.as_mut(), &act, Some(seed))?;
+            Ok((len, differing.into_inner(), min_margin.get()))
         })
         .collect();
-    let (mut steps, mut differing) = (0, 0);
-    for c in compared {
-        let (len, d) = c.map_err(|e| EfsError::Data(format!("binary32 comparison failed: {e}")))?;
-        steps += len;
-        differing += d;
+    let mut out: Vec<Agreement> = others
+        .iter()
+        .map(|_| Agreement {
+            episodes,
+            steps: 0,
+            differing: 0,
+            min_margin: None,
+        })
+        .collect();
+    for r in per_episode {
+        let (len, differing, m) =
+            r.map_err(|e| EfsError::Data(format!("comparing controllers failed: {e}")))?;
+        for (a, d) in out.iter_mut().zip(differing) {
+            a.steps += len;
+            a.differing += d;
+            if let Some(m) = m {
+                a.min_margin = Some(a.min_margin.map_or(m, |old| old.min(m)));
+            }
+        }
     }
-    Ok(Binary32 {
-        mean_return: r.mean_return(),
-        steps,
-        differing,
-    })
+    Ok(out)
+}
+
+/// The printed formula's check on the held-out episodes ([`Derived::printed`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PrintedCheck {
+    /// The significant digits every number was rounded to.
+    pub digits: Digits,
+    /// Features whose constants stayed unrounded ([`printed::Printed::kept`]).
+    pub kept: usize,
+    /// How often the rounded policy took the shipped policy's action.
+    pub agreement: Agreement,
+}
+
+/// Each head's cancellation ratio over a set of rows ([`Derived::cancellation`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cancellation {
+    /// The rows the ratios were computed over.
+    pub rows: usize,
+    /// Per head, in action order: `None` for a score that does not vary over the rows.
+    pub ratios: Vec<Option<f64>>,
 }
 
 /// One round of final evolutions, scored on the validation episodes.
@@ -537,6 +678,19 @@ pub fn derive_with_teacher(
         (Some(ev), Some(p), true) => Some(held_out(ev, p, teacher, progress, &mut timings)?),
         _ => None,
     };
+    let (printed, binary32_held_out) = match (&ev, shipped, cfg.held_out) {
+        (Some(ev), Some(p), true) => held_out_agreement(ev, p, cfg, progress, &mut timings)?,
+        _ => (None, None),
+    };
+    let cancellation = shipped
+        .map(|p| {
+            let columns: Vec<&[f64]> = shipped_data.columns.iter().map(Vec::as_slice).collect();
+            super::cancel::ratios(p, &columns).map(|ratios| Cancellation {
+                rows: shipped_data.n_rows(),
+                ratios,
+            })
+        })
+        .transpose()?;
     let allowed_operators = cfg.allowed_operators.as_ref().map(|allowed| {
         let mut ops = allowed.clone();
         ops.sort();
@@ -560,6 +714,9 @@ pub fn derive_with_teacher(
         refinement,
         rewrites,
         held_out,
+        printed,
+        binary32_held_out,
+        cancellation,
         timings,
     })
 }
@@ -1016,6 +1173,36 @@ fn held_out(
         teacher: teacher_return,
         tree: None,
     })
+}
+
+/// The shipped policy's printed formula (rounded to [`DeriveConfig::digits`]) and, with
+/// [`DeriveConfig::binary32`], its binary32 controller, along the policy's own trajectories
+/// on the held-out episodes: one pass for both.
+fn held_out_agreement(
+    ev: &Evaluator,
+    shipped: &ValidPolicy,
+    cfg: &DeriveConfig,
+    progress: &(dyn Fn(Event) + Sync),
+    timings: &mut Timings,
+) -> Result<(Option<PrintedCheck>, Option<Agreement>), EfsError> {
+    let t = Instant::now();
+    progress(Event::Start("held-out agreement", 1));
+    let rounded = printed::print(shipped, cfg.digits);
+    let printed_act = |o: &[f64]| rounded.policy.act(o);
+    let f32_act = |o: &[f64]| shipped.act_f32(o);
+    let mut others: Vec<Actor<'_>> = vec![&printed_act];
+    if cfg.binary32 {
+        others.push(&f32_act);
+    }
+    let found = agreements(ev, shipped, &others, ev.seeds().held_out)?;
+    progress(Event::Finish);
+    timings.push(("held-out agreement", t.elapsed()));
+    let check = PrintedCheck {
+        digits: cfg.digits,
+        kept: rounded.kept,
+        agreement: found[0],
+    };
+    Ok((Some(check), found.get(1).copied()))
 }
 
 /// A final evolution scored on the validation episodes: its best level, the evolution and

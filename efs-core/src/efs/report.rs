@@ -2,9 +2,13 @@
 
 use std::fmt::Write as _;
 
-use super::derive::{Binary32, Derived, HeldOut, Refined, Round};
+use super::derive::{
+    Agreement, BINARY32_TARGET, Binary32, Cancellation, Derived, HeldOut, PRINTED_TARGET,
+    PrintedCheck, Refined, Round,
+};
 use super::simplify::Level;
 use crate::infix::literal;
+use crate::printed::{Digits, decimal};
 
 /// What the report says besides the derivation itself.
 #[derive(Debug, Clone, Default)]
@@ -29,8 +33,6 @@ fn fmt_reward(r: Option<f64>) -> String {
     r.map_or("–".to_owned(), |r| format!("{r:.3}"))
 }
 
-/// The "Binary32 controller" section: the policy computed in `f32` on the evaluation
-/// episodes, beside its binary64 return `reward`.
 /// The "Held-out episodes" section: the shipped policy and the teacher on episodes that
 /// chose nothing, beside the protocol's numbers.
 fn render_held_out(s: &mut String, h: &HeldOut, reward: Option<f64>, teacher: Option<f64>) {
@@ -149,6 +151,136 @@ fn render_refinement(s: &mut String, r: &Refined, imitated: &Level) {
     let _ = writeln!(s);
 }
 
+/// `agree` of `steps` as a percentage with 4 decimals, rounded down, so that only
+/// agreement at every step reads 100 %.
+fn percent(agree: usize, steps: usize) -> String {
+    if steps == 0 {
+        return "–".to_owned();
+    }
+    let ppm = (agree as u128 * 1_000_000) / steps as u128;
+    format!("{}.{:04} %", ppm / 10_000, ppm % 10_000)
+}
+
+/// A score margin, to 4 significant digits.
+fn fmt_margin(m: Option<f64>) -> String {
+    m.map_or("–".to_owned(), |m| decimal(m, Digits::DEFAULT))
+}
+
+/// The "Printed formula and binary32 on the held-out episodes" section: the rule, each
+/// comparison's counts, and a plain verdict per target.
+fn render_agreement(s: &mut String, p: &PrintedCheck, b32: Option<&Agreement>) {
+    let e = p.agreement.episodes;
+    let _ = writeln!(
+        s,
+        "## Printed formula and binary32 on the held-out episodes\n"
+    );
+    let d = p.digits;
+    let _ = writeln!(
+        s,
+        "The rule: the formula `efs-codegen show --digits {d}` prints (every intercept, \
+         coefficient and constant rounded to {d} significant digits, as a reader would type it \
+         in) must take the shipped policy's action at no less than {:.1} % of the held-out \
+         steps, and the binary32 controller (`emit --precision f32`) at every one. Both are \
+         counted at every step of the shipped binary64 policy's own trajectories on the {} \
+         held-out episodes ({e}). The margin is the shipped policy's best score minus its \
+         second-best at a step: the smallest over the steps says how close it came to a tie.\n",
+        100.0 * PRINTED_TARGET,
+        e.count
+    );
+    let _ = writeln!(
+        s,
+        "| controller | steps compared | steps with another action | agreement | target | \
+         smallest margin |\n|---|---|---|---|---|---|"
+    );
+    let row = |s: &mut String, name: &str, a: &Agreement, target: f64, want: &str| {
+        let verdict = if a.meets(target) { "met" } else { "**missed**" };
+        let _ = writeln!(
+            s,
+            "| {name} | {} | {} | {} | {want}: {verdict} | {} |",
+            a.steps,
+            a.differing,
+            percent(a.steps - a.differing, a.steps),
+            fmt_margin(a.min_margin)
+        );
+    };
+    row(
+        s,
+        &format!("printed formula, {d} digits"),
+        &p.agreement,
+        PRINTED_TARGET,
+        &format!("≥ {:.1} %", 100.0 * PRINTED_TARGET),
+    );
+    if let Some(b) = b32 {
+        row(s, "binary32", b, BINARY32_TARGET, "100 %");
+    }
+    let _ = writeln!(s);
+    let mut verdicts = Vec::new();
+    if p.agreement.meets(PRINTED_TARGET) {
+        verdicts.push(format!(
+            "The printed formula meets its target: it takes another action at {} of {} steps.",
+            p.agreement.differing, p.agreement.steps
+        ));
+    } else {
+        verdicts.push(format!(
+            "**The printed formula misses its target**: at {} of {} held-out steps \
+             ({}) the {d}-digit formula takes another action than the shipped policy, so the \
+             formula `show` prints is not this controller; print more digits (`show --digits`) \
+             or read the exact numbers in `policy.json`. The cancellation ratios below say \
+             which heads lose their decisions to rounding.",
+            p.agreement.differing,
+            p.agreement.steps,
+            percent(p.agreement.differing, p.agreement.steps)
+        ));
+    }
+    if let Some(b) = b32 {
+        if b.meets(BINARY32_TARGET) {
+            verdicts.push(
+                "The binary32 controller meets its target: the same action at every step."
+                    .to_owned(),
+            );
+        } else {
+            verdicts.push(format!(
+                "**The binary32 controller misses its target**: another action at {} of {} \
+                 held-out steps, where two actions' scores were closer than binary32 rounding \
+                 can tell apart.",
+                b.differing, b.steps
+            ));
+        }
+    }
+    if p.kept > 0 {
+        verdicts.push(format!(
+            "{} feature(s) keep their constants unrounded: rounded, they would be another \
+             feature of the same head.",
+            p.kept
+        ));
+    }
+    let _ = writeln!(s, "{}\n", verdicts.join(" "));
+}
+
+/// The "Cancellation" section: each head's cancellation ratio over the behaviour data.
+fn render_cancellation(s: &mut String, c: &Cancellation, actions: &[String]) {
+    let _ = writeln!(s, "## Cancellation\n");
+    let _ = writeln!(
+        s,
+        "Per head, Σ|cᵢ|·sd(fᵢ) / sd(score) over the {} rows of behaviour data the shipped \
+         policy was fitted on (population standard deviations): 1 when the terms vary \
+         together, large when large terms cancel to a small score. Rounding the coefficients \
+         to a relative precision ε moves a score by up to about ratio·ε of its spread (4 \
+         significant digits: ε ≤ 5·10⁻⁴). A score that does not vary has no ratio (–).\n",
+        c.rows
+    );
+    let _ = writeln!(s, "| action | cancellation ratio |\n|---|---|");
+    for (a, r) in c.ratios.iter().enumerate() {
+        let ratio = r.map_or("–".to_owned(), |r| {
+            decimal(r, Digits::new(3).unwrap_or_default())
+        });
+        let _ = writeln!(s, "| {} | {ratio} |", actions[a]);
+    }
+    let _ = writeln!(s);
+}
+
+/// The "Binary32 controller" section: the policy computed in `f32` on the evaluation
+/// episodes, beside its binary64 return `reward`.
 fn render_binary32(s: &mut String, b: &Binary32, reward: Option<f64>) {
     let _ = writeln!(s, "## Binary32 controller\n");
     let _ = writeln!(
@@ -171,9 +303,14 @@ fn render_binary32(s: &mut String, b: &Binary32, reward: Option<f64>) {
     );
     let _ = writeln!(
         s,
-        "| steps with another action | {} ({:.4} %) |\n",
+        "| steps with another action | {} ({:.4} %) |",
         b.differing,
         100.0 * b.disagreement()
+    );
+    let _ = writeln!(
+        s,
+        "| smallest score margin | {} (the binary64 policy's best score minus its second-best) |\n",
+        fmt_margin(b.min_margin)
     );
     let meaning = if b.differing == 0 {
         "The binary32 controller chose the binary64 policy's action at every compared step, so \
@@ -197,7 +334,13 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
     if let Some(h) = &d.held_out {
         render_held_out(&mut s, h, d.reward(), ctx.teacher_reward);
     }
+    if let Some(p) = &d.printed {
+        render_agreement(&mut s, p, d.binary32_held_out.as_ref());
+    }
     render_policy(&mut s, d);
+    if let Some(c) = &d.cancellation {
+        render_cancellation(&mut s, c, &meta.actions);
+    }
     if let Some(r) = &d.refinement {
         render_refinement(&mut s, r, &d.levels[r.level]);
     }
