@@ -5,7 +5,9 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
 use clap::Args;
-use efs_core::efs::derive::{self, DeriveConfig, Derived, Event, LevelChoice};
+use efs_core::efs::derive::{
+    self, Agreement, BINARY32_TARGET, DeriveConfig, Derived, Event, LevelChoice, PRINTED_TARGET,
+};
 use efs_core::efs::evaluator::{
     DAGGER_SEED, DATA_SEED, Episodes, Evaluator, REFINE_SEED, SeedPlan, VALIDATION_SEED,
 };
@@ -15,6 +17,7 @@ use efs_core::efs::{PolicyMeta, Recording, Samples};
 use efs_core::env::Env;
 use efs_core::ops::{Op, all_names};
 use efs_core::policy::{Provenance, ValidPolicy};
+use efs_core::printed::Digits;
 
 use crate::cli_env::{Policy as PolicyFn, builtin};
 
@@ -141,6 +144,12 @@ pub struct DeriveArgs {
     /// the level choice considers only the simplification levels within it. Default: no limit.
     #[arg(long)]
     pub max_size: Option<u64>,
+    /// Significant digits of the printed formula checked on the held-out episodes, as
+    /// `show --digits D` prints it (1 to 17): REPORT.md says how often that formula, every
+    /// intercept, coefficient and constant rounded to D digits, takes the shipped policy's
+    /// action (target: 99.9 % of the steps).
+    #[arg(long, value_name = "D", default_value_t = Digits::DEFAULT)]
+    pub digits: Digits,
     /// Output directory (default `generated/<env>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -414,6 +423,7 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         ..SeedPlan::protocol(a.eval_episodes)
     };
     cfg.held_out = true;
+    cfg.digits = a.digits;
     cfg.level_choice = if a.level_choice == "evaluation" {
         LevelChoice::Evaluation
     } else {
@@ -586,6 +596,42 @@ fn summary_json(
             "steps_compared": b.steps,
             "differing_steps": b.differing,
             "disagreement": b.disagreement(),
+            "min_margin": b.min_margin,
+        })
+    });
+    // Along the shipped policy's own trajectories on the held-out episodes: the steps
+    // compared, the steps where the other controller takes another action, the fraction
+    // that agree, the smallest score margin of the shipped policy over those steps (its best
+    // binary64 score minus its second-best; null without one), the target fraction and
+    // whether it was met.
+    let agreement = |a: &Agreement, target: f64| {
+        serde_json::json!({
+            "steps_compared": a.steps,
+            "differing_steps": a.differing,
+            "agreement": a.rate(),
+            "min_margin": a.min_margin,
+            "target": target,
+            "met": a.meets(target),
+        })
+    };
+    // The printed formula (`show --digits D`), with its digits and the features whose
+    // constants stayed unrounded.
+    let printed = derived.printed.as_ref().map(|p| {
+        let mut v = agreement(&p.agreement, PRINTED_TARGET);
+        v["digits"] = p.digits.get().into();
+        v["kept_features"] = p.kept.into();
+        v
+    });
+    let binary32_held_out = derived
+        .binary32_held_out
+        .as_ref()
+        .map(|a| agreement(a, BINARY32_TARGET));
+    // Per action, Σ|c|·sd(feature) / sd(score) over the behaviour data the policy was fitted
+    // on (null for a score that does not vary).
+    let cancellation = derived.cancellation.as_ref().map(|c| {
+        serde_json::json!({
+            "rows": c.rows,
+            "ratios": c.ratios,
         })
     });
     let mut v = serde_json::json!({
@@ -609,6 +655,9 @@ fn summary_json(
         "dagger_rounds": derived.rounds.len().saturating_sub(1),
         "chosen_round": derived.chosen_round,
         "binary32": binary32,
+        "printed": printed,
+        "binary32_held_out": binary32_held_out,
+        "cancellation": cancellation,
         "seconds": elapsed,
     });
     if let Some(allowed) = &derived.allowed_operators {
@@ -701,6 +750,28 @@ fn print_summary(
             b.differing,
             b.steps,
             100.0 * b.disagreement()
+        );
+    }
+    let verdict = |a: &Agreement, target: f64| if a.meets(target) { "met" } else { "MISSED" };
+    if let Some(p) = &derived.printed {
+        let a = &p.agreement;
+        println!(
+            "  printed     {} digits: another action at {} of {} held-out steps ({:.4} %); \
+             target {:.1} % {}",
+            p.digits,
+            a.differing,
+            a.steps,
+            100.0 * (1.0 - a.rate()),
+            100.0 * PRINTED_TARGET,
+            verdict(a, PRINTED_TARGET)
+        );
+    }
+    if let Some(a) = &derived.binary32_held_out {
+        println!(
+            "  binary32    another action at {} of {} held-out steps; target every step {}",
+            a.differing,
+            a.steps,
+            verdict(a, BINARY32_TARGET)
         );
     }
     println!(

@@ -10,6 +10,7 @@ use efs_codegen::Lang;
 use efs_core::dataset::load_policy;
 use efs_core::ops::Precision;
 use efs_core::policy::ValidPolicy;
+use efs_core::printed::{self, Digits};
 
 mod cli_derive;
 mod cli_diff;
@@ -32,10 +33,21 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Print a policy: each action's score formula, its features' sizes and depths.
+    /// Print a policy: each action's score formula, its features' sizes and depths, and how
+    /// much each score's terms cancel.
     ///
-    /// Coefficients are rounded to 4 significant digits for display; the file keeps them
-    /// exactly.
+    /// Every intercept and coefficient is printed to `--digits` significant digits (default
+    /// 4), and so is every constant inside a feature: the printed formula is a policy of its
+    /// own, the one a reader would type in (the file keeps the exact numbers). In a built-in
+    /// environment `show` says how often that formula takes the policy's action on the
+    /// evaluation episodes (seeds 0..=99); `derive` checks it on the held-out episodes.
+    ///
+    /// The cancellation ratio of a head is Σ|c|·sd(feature) / sd(score): 1 when its terms
+    /// vary together, large when large terms cancel to a small score (a head with ratio R
+    /// loses about R·10^-D of its score's spread to D-digit rounding; `—` for a score that
+    /// does not vary). It is computed over the observation rows of `--data`, else over the
+    /// states the policy visits in its built-in environment on the evaluation episodes; the
+    /// output names the rows.
     Show {
         /// The policy file (JSON).
         #[arg(long, short)]
@@ -44,6 +56,15 @@ enum Command {
         /// how much rounding changed the constants.
         #[arg(long, value_enum, default_value = "f64")]
         precision: PrecisionArg,
+        /// Significant digits of every printed intercept, coefficient and constant (1 to 17;
+        /// 17 prints every number exactly).
+        #[arg(long, value_name = "D", default_value_t = Digits::DEFAULT)]
+        digits: Digits,
+        /// Observation rows (CSV, as `eval --obs` reads them: a behaviour dataset works, its
+        /// other columns are ignored) to compute the cancellation ratios over, instead of the
+        /// states the policy visits in its environment.
+        #[arg(long, value_name = "CSV")]
+        data: Option<PathBuf>,
     },
     /// Evaluate a policy on observation rows and print the scores and chosen actions.
     ///
@@ -202,9 +223,15 @@ fn error_text(e: &anyhow::Error) -> String {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Show { policy, precision } => {
+        Command::Show {
+            policy,
+            precision,
+            digits,
+            data,
+        } => {
             let policy = load_policy(&policy)?;
-            print!("{}", show(&policy, precision.precision()));
+            let rows = show_rows(&policy, data.as_deref(), digits)?;
+            print!("{}", show(&policy, precision.precision(), digits, &rows));
             Ok(())
         }
         Command::Eval {
@@ -400,7 +427,80 @@ pub(crate) fn round4(x: f64) -> String {
     }
 }
 
-fn show(p: &ValidPolicy, precision: Precision) -> String {
+/// The rows `show` computes the cancellation ratios over: their columns and what they are,
+/// with the printed formula's agreement when they are the policy's own episodes.
+struct ShowRows {
+    /// The rows, column by column (`None`: there are none, and `what` says why).
+    columns: Option<Vec<Vec<f64>>>,
+    /// What the rows are, for the output.
+    what: String,
+    /// The printed formula along the policy's own trajectories, when it ran them.
+    agreement: Option<efs_core::efs::derive::Agreement>,
+}
+
+/// The rows of `show --data`, or the states the policy visits in its built-in environment
+/// on the evaluation episodes (seeds 0..=99), or none.
+fn show_rows(p: &ValidPolicy, data: Option<&Path>, digits: Digits) -> Result<ShowRows> {
+    use efs_core::efs::evaluator::{EVALUATION_SEED, Episodes, Evaluator, SeedPlan};
+    let meta = p.policy();
+    if let Some(path) = data {
+        let rows = efs_core::data::read_observations(path, &meta.observations)?;
+        let columns = (0..p.n_obs())
+            .map(|k| rows.iter().map(|r| r[k]).collect())
+            .collect();
+        return Ok(ShowRows {
+            columns: Some(columns),
+            what: format!("the {} rows of {}", rows.len(), path.display()),
+            agreement: None,
+        });
+    }
+    let env = meta.env.as_str();
+    if !efs_core::env::ENV_IDS.contains(&env) {
+        return Ok(ShowRows {
+            columns: None,
+            what: format!("no rows: `{env}` is not a built-in environment (give --data CSV)"),
+            agreement: None,
+        });
+    }
+    let episodes = Episodes::new(EVALUATION_SEED, 100);
+    let options = efs_core::efs::derive::protocol_env_options(env);
+    let ev = Evaluator::new(env, &options, SeedPlan::protocol(episodes.count))
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let probe = ev.make();
+    let same = |names: &[String], env_names: &[&str]| names.iter().eq(env_names.iter());
+    if !same(&meta.observations, probe.obs_names()) || !same(&meta.actions, probe.action_names()) {
+        return Ok(ShowRows {
+            columns: None,
+            what: format!(
+                "no rows: the policy's observations or actions are not {env}'s (give --data CSV)"
+            ),
+            agreement: None,
+        });
+    }
+    let visited = efs_core::efs::Recording::record(
+        &|| ev.make(),
+        &|o: &[f64]| p.act(o),
+        episodes.count,
+        episodes.first,
+    )
+    .with_context(|| format!("running the policy in {env}"))?;
+    let rounded = printed::print(p, digits);
+    let act = |o: &[f64]| rounded.policy.act(o);
+    let agreement = efs_core::efs::derive::agreements(&ev, p, &[&act], episodes)
+        .with_context(|| format!("running the policy in {env}"))?
+        .into_iter()
+        .next();
+    Ok(ShowRows {
+        what: format!(
+            "the {} states the policy visits in {env} on the evaluation episodes ({episodes})",
+            visited.actions.len()
+        ),
+        columns: Some(visited.columns),
+        agreement,
+    })
+}
+
+fn show(p: &ValidPolicy, precision: Precision, digits: Digits, rows: &ShowRows) -> String {
     use std::fmt::Write as _;
     let meta = p.policy();
     // In binary32 every coefficient and constant is used rounded to the nearest f32.
@@ -408,6 +508,9 @@ fn show(p: &ValidPolicy, precision: Precision) -> String {
         Precision::F64 => x,
         Precision::F32 => f64::from(x as f32),
     };
+    // The text and the numbers of the printed formula come from one place, so what is
+    // printed is what `derive` checks.
+    let printed = printed::print(p, digits);
     let mut s = String::new();
     let _ = writeln!(s, "environment:  {}", meta.env);
     let _ = writeln!(s, "observations: {}", meta.observations.join(", "));
@@ -448,27 +551,27 @@ fn show(p: &ValidPolicy, precision: Precision) -> String {
     }
     let _ = writeln!(s, "digest:       {}", p.digest());
     let mut total_size = 0;
-    for (a, head) in p.heads().iter().enumerate() {
-        let _ = writeln!(
-            s,
-            "\nscore[{a}] {} = {}",
-            meta.actions[a],
-            round4(round(p.intercept(a)))
-        );
-        for &(id, coef) in head {
-            let coef = round(coef);
-            let (sign, mag) = if coef.is_sign_negative() {
-                ('-', -coef)
-            } else {
-                ('+', coef)
+    for (a, (head, text)) in p.heads().iter().zip(&printed.heads).enumerate() {
+        let intercept = match precision {
+            Precision::F64 => text.intercept.clone(),
+            Precision::F32 => printed::decimal(round(p.intercept(a)), digits),
+        };
+        let _ = writeln!(s, "\nscore[{a}] {} = {intercept}", meta.actions[a]);
+        for (&(id, coef), term) in head.iter().zip(&text.terms) {
+            let (negative, magnitude) = match precision {
+                Precision::F64 => (term.negative, term.magnitude.clone()),
+                Precision::F32 => {
+                    let c = round(coef);
+                    (c.is_sign_negative(), printed::decimal(c.abs(), digits))
+                }
             };
+            let sign = if negative { '-' } else { '+' };
             let size = p.dag().size(id);
             total_size += size;
             let _ = writeln!(
                 s,
-                "    {sign} {} * {}    [size {size}, depth {}]",
-                round4(mag),
-                p.factor(id),
+                "    {sign} {magnitude} * {}    [size {size}, depth {}]",
+                term.factor,
                 p.dag().depth(id)
             );
         }
@@ -481,6 +584,59 @@ fn show(p: &ValidPolicy, precision: Precision) -> String {
         p.dag().len()
     );
     let _ = writeln!(s, "action = the first index with the highest score");
+    let kept = if printed.kept > 0 {
+        format!(
+            "; {} feature(s) keep their constants unrounded (rounded, they would be another \
+             feature of the same head)",
+            printed.kept
+        )
+    } else {
+        String::new()
+    };
+    let _ = writeln!(
+        s,
+        "numbers:      intercepts, coefficients and constants to {digits} significant digits \
+         (--digits){kept}; the file keeps them exactly"
+    );
+    if let Some(a) = &rows.agreement {
+        let pct = 100.0 * a.rate();
+        let margin = a
+            .min_margin
+            .map_or("–".to_owned(), |m| printed::decimal(m, Digits::DEFAULT));
+        let _ = writeln!(
+            s,
+            "printed:      the formula above takes the policy's action at {} of {} steps of \
+             its evaluation episodes ({pct:.4} %; smallest score margin {margin})",
+            a.steps - a.differing,
+            a.steps
+        );
+    }
+    match &rows.columns {
+        Some(columns) => {
+            let cols: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+            let _ = writeln!(
+                s,
+                "cancellation: Σ|c|·sd(feature) / sd(score) per head, over {}",
+                rows.what
+            );
+            match efs_core::efs::cancel::ratios(p, &cols) {
+                Ok(ratios) => {
+                    for (a, r) in ratios.iter().enumerate() {
+                        let r = r.map_or("—".to_owned(), |r| {
+                            printed::decimal(r, Digits::new(3).unwrap_or_default())
+                        });
+                        let _ = writeln!(s, "    score[{a}] {}: {r}", meta.actions[a]);
+                    }
+                }
+                Err(e) => {
+                    let _ = writeln!(s, "    not computed: {e}");
+                }
+            }
+        }
+        None => {
+            let _ = writeln!(s, "cancellation: {}", rows.what);
+        }
+    }
     if precision == Precision::F32 {
         let mut numbers: Vec<f64> = Vec::new();
         for (a, head) in p.heads().iter().enumerate() {

@@ -656,3 +656,195 @@ fn binary32_eval_show_and_emit() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Each head of `show`'s output read back as one line of the infix syntax: the intercept,
+/// then every term `± magnitude * factor` without its `[size, depth]` note.
+fn shown_formulas(text: &str) -> Vec<String> {
+    let mut heads: Vec<String> = Vec::new();
+    for line in text.lines() {
+        if let Some(rest) = line.strip_prefix("score[") {
+            let (_, intercept) = rest.split_once(" = ").unwrap();
+            heads.push(intercept.to_owned());
+        } else if let Some(term) = line.strip_prefix("    ").filter(|t| t.contains("[size ")) {
+            let (term, _) = term.rsplit_once("    [size ").unwrap();
+            let head = heads.last_mut().unwrap();
+            head.push(' ');
+            head.push_str(term);
+        }
+    }
+    heads
+}
+
+/// A MountainCar policy with constants inside its features and numbers of every size.
+fn constants_policy(dir: &Path) -> PathBuf {
+    let mut b = efs_core::policy::PolicyBuilder::new(
+        "mountaincar",
+        &["position", "velocity"],
+        &["accel_left", "no_accel", "accel_right"],
+    );
+    b.head(0.123456, &[(-4123456.7, "velocity * 0.0123456")])
+        .unwrap();
+    b.head(-0.5, &[(0.0003, "position - -0.52345")]).unwrap();
+    b.head(
+        1.0e-9,
+        &[(987.654, "velocity"), (2.5e-7, "max(position, 0.3141592)")],
+    )
+    .unwrap();
+    let p = b.build().unwrap();
+    let path = dir.join("constants.json");
+    p.save(&path).unwrap();
+    path
+}
+
+#[test]
+fn show_prints_the_rounded_formula_and_it_is_the_rounded_controller() {
+    use efs_core::printed::{Digits, print};
+    let dir = std::env::temp_dir().join(format!("efs-cli-show-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = constants_policy(&dir);
+    let policy = efs_core::dataset::load_policy(&path).unwrap();
+    let p = path.to_str().unwrap();
+    // The default is 4 digits, constants inside the features included.
+    let s = stdout(&run(&["show", "--policy", p]));
+    for needle in [
+        "score[0] accel_left = 0.1235",
+        "    - 4.123e6 * (velocity * 0.01235)    [size 3, depth 2]",
+        "score[1] no_accel = -0.5000",
+        "    + 0.0003000 * (position - -0.5234)    [size 3, depth 2]",
+        "score[2] accel_right = 1.000e-9",
+        "    + 987.7 * velocity    [size 1, depth 1]",
+        "    + 2.500e-7 * max(position, 0.3142)    [size 3, depth 2]",
+        "numbers:      intercepts, coefficients and constants to 4 significant digits",
+    ] {
+        assert!(s.contains(needle), "missing {needle:?} in\n{s}");
+    }
+    for d in [1, 3, 4, 9, 17] {
+        let o = run(&["show", "--policy", p, "--digits", &d.to_string()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let text = stdout(&o);
+        let rounded = print(&policy, Digits::new(d).unwrap());
+        let shown = shown_formulas(&text);
+        assert_eq!(shown.len(), 3);
+        for (a, line) in shown.iter().enumerate() {
+            // show prints exactly the library's text of the rounded policy ...
+            assert_eq!(*line, rounded.heads[a].formula(), "{d} digits");
+            // ... and typed back in, that text computes the rounded controller's score.
+            let mut dag = efs_core::dag::Dag::new();
+            let root = efs_core::infix::parse_into(&mut dag, line, &policy.policy().observations)
+                .unwrap_or_else(|e| panic!("`{line}`: {e}"));
+            let mut values = Vec::new();
+            for row in [[-0.5, 0.0], [-1.1, 0.03], [0.4, -0.065], [0.3141592, 1e-7]] {
+                efs_core::eval::eval_row(&dag, &row, &mut values);
+                assert_eq!(
+                    values[root.index()].to_bits(),
+                    rounded.policy.scores(&row)[a].to_bits(),
+                    "{d} digits, `{line}` at {row:?}"
+                );
+            }
+        }
+        // 17 digits are the file's numbers.
+        if d == 17 {
+            assert!(text.contains("max(position, 0.3141592)"), "{text}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn show_names_the_rows_of_the_cancellation_ratio() {
+    // --data: the ratios over the file's rows; a constant score has none.
+    let o = run(&[
+        "show",
+        "--policy",
+        "examples/policies/cartpole_linear.json",
+        "--data",
+        "tests/in/cartpole_obs.csv",
+    ]);
+    let s = stdout(&o);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let policy =
+        efs_core::dataset::load_policy(&root().join("examples/policies/cartpole_linear.json"))
+            .unwrap();
+    let rows = efs_core::data::read_observations(
+        &root().join("tests/in/cartpole_obs.csv"),
+        &policy.policy().observations,
+    )
+    .unwrap();
+    let columns: Vec<Vec<f64>> = (0..4)
+        .map(|k| rows.iter().map(|r| r[k]).collect())
+        .collect();
+    let cols: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+    let ratios = efs_core::efs::cancel::ratios(&policy, &cols).unwrap();
+    assert_eq!(ratios[0], None);
+    let want = efs_core::printed::decimal(
+        ratios[1].unwrap(),
+        efs_core::printed::Digits::new(3).unwrap(),
+    );
+    for needle in [
+        "cancellation: Σ|c|·sd(feature) / sd(score) per head, over the 3 rows of \
+         tests/in/cartpole_obs.csv\n",
+        "    score[0] push_left: —\n",
+        &format!("    score[1] push_right: {want}\n"),
+    ] {
+        assert!(s.contains(needle), "missing {needle:?} in\n{s}");
+    }
+    assert!(!s.contains("printed:"), "no episodes ran: {s}");
+
+    // No --data, a built-in environment: the states the policy visits on the evaluation
+    // episodes, and how often the printed formula takes its action there.
+    let o = run(&["show", "--policy", "generated/mountaincar/policy.json"]);
+    let s = stdout(&o);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let p =
+        efs_core::dataset::load_policy(&root().join("generated/mountaincar/policy.json")).unwrap();
+    let opts = efs_core::efs::derive::protocol_env_options("mountaincar");
+    let ev = efs_core::efs::evaluator::Evaluator::new(
+        "mountaincar",
+        &opts,
+        efs_core::efs::evaluator::SeedPlan::protocol(100),
+    )
+    .unwrap();
+    let episodes = efs_core::efs::evaluator::Episodes::new(0, 100);
+    let steps = ev
+        .rollout(&|o: &[f64]| p.act(o), episodes)
+        .unwrap()
+        .total_steps();
+    assert!(
+        s.contains(&format!(
+            "per head, over the {steps} states the policy visits in mountaincar on the \
+             evaluation episodes (seeds 0..=99)\n"
+        )),
+        "{s}"
+    );
+    let rounded = efs_core::printed::print(&p, efs_core::printed::Digits::DEFAULT);
+    let act = |o: &[f64]| rounded.policy.act(o);
+    let a = efs_core::efs::derive::agreements(&ev, &p, &[&act], episodes).unwrap()[0];
+    assert_eq!(a.steps, steps);
+    assert!(
+        s.contains(&format!(
+            "printed:      the formula above takes the policy's action at {} of {steps} steps",
+            steps - a.differing
+        )),
+        "{s}"
+    );
+    // The shipped MountainCar policy's large coefficients cancel (issue 23, item 4).
+    let line = s
+        .lines()
+        .find(|l| l.contains("score[0] accel_left: "))
+        .unwrap();
+    let ratio: f64 = line.rsplit(' ').next().unwrap().parse().unwrap();
+    assert!(ratio > 1000.0, "{line}");
+
+    // Neither: no rows, and why.
+    let s = stdout(&run(&[
+        "show",
+        "--policy",
+        "examples/policies/all_ops.json",
+    ]));
+    assert!(
+        s.contains(
+            "cancellation: no rows: `none` is not a built-in environment (give --data CSV)\n"
+        ),
+        "{s}"
+    );
+}

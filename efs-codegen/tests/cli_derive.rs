@@ -466,13 +466,19 @@ fn derive_within_an_operator_set_and_the_binary32_controller() {
     assert_eq!(b["reward"].as_f64().unwrap(), f32_run.mean_return());
     let f64_run = efs_core::env::rollout::rollout(&make, &|o: &[f64]| policy.act(o), 4, 0).unwrap();
     assert_eq!(steps, f64_run.total_steps() as u64);
+    assert!(b["min_margin"].as_f64().is_some(), "{b}");
+    check_held_out_agreement(&v, &policy, &report, 4);
 
-    // Without the search: exactly the listed set.
+    // Without the search: exactly the listed set; the printed formula checked at 6 digits.
     let out = dir.join("exact");
-    ok(&quick_derive(
-        &["--operators", FIRMWARE, "--no-opsearch"],
+    let o = quick_derive(
+        &["--operators", FIRMWARE, "--no-opsearch", "--digits", "6"],
         &out,
-    ));
+    );
+    let v: serde_json::Value = serde_json::from_str(&ok(&o)).unwrap();
+    let policy = efs_core::dataset::load_policy(&out.join("policy.json")).unwrap();
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    check_held_out_agreement(&v, &policy, &report, 6);
     let (declared, used) = operators_of(&out.join("policy.json"));
     assert_eq!(declared, allowed);
     assert!(
@@ -483,6 +489,63 @@ fn derive_within_an_operator_set_and_the_binary32_controller() {
     assert!(!report.contains("## Operator search"), "{report}");
     assert!(report.contains("## Binary32 controller"), "{report}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `derive --json`'s `printed` and `binary32_held_out` are the shipped policy's printed
+/// formula at `digits` digits and its binary32 controller compared with it along its own
+/// trajectories on the 1000 held-out episodes (seeds 3 000 000..), as efs-core computes them
+/// independently here; REPORT.md carries the same numbers and the verdicts; `cancellation`
+/// holds one ratio (or null) per action.
+fn check_held_out_agreement(
+    v: &serde_json::Value,
+    policy: &efs_core::policy::ValidPolicy,
+    report: &str,
+    digits: u32,
+) {
+    use efs_core::efs::derive::{PRINTED_TARGET, agreements, protocol_env_options};
+    use efs_core::efs::evaluator::{Episodes, Evaluator, HELD_OUT_SEED, SeedPlan};
+    let opts = protocol_env_options("mountaincar");
+    let ev = Evaluator::new("mountaincar", &opts, SeedPlan::protocol(4)).unwrap();
+    let rounded = efs_core::printed::print(policy, efs_core::printed::Digits::new(digits).unwrap());
+    let printed_act = |o: &[f64]| rounded.policy.act(o);
+    let f32_act = |o: &[f64]| policy.act_f32(o);
+    let held_out = Episodes::new(HELD_OUT_SEED, 1000);
+    let want = agreements(&ev, policy, &[&printed_act, &f32_act], held_out).unwrap();
+    let p = &v["printed"];
+    assert_eq!(p["digits"], digits, "{p}");
+    assert_eq!(p["steps_compared"], want[0].steps as u64, "{p}");
+    assert_eq!(p["differing_steps"], want[0].differing as u64, "{p}");
+    assert_eq!(p["agreement"].as_f64().unwrap(), want[0].rate(), "{p}");
+    assert_eq!(p["min_margin"].as_f64(), want[0].min_margin, "{p}");
+    assert_eq!(p["target"].as_f64(), Some(PRINTED_TARGET));
+    assert_eq!(p["met"], want[0].meets(PRINTED_TARGET), "{p}");
+    let b = &v["binary32_held_out"];
+    assert_eq!(b["steps_compared"], want[1].steps as u64, "{b}");
+    assert_eq!(b["differing_steps"], want[1].differing as u64, "{b}");
+    assert_eq!(b["target"].as_f64(), Some(1.0));
+    assert_eq!(b["met"], want[1].differing == 0, "{b}");
+    let c = &v["cancellation"];
+    assert_eq!(c["ratios"].as_array().unwrap().len(), 3, "{c}");
+    assert!(c["rows"].as_u64().unwrap() > 0, "{c}");
+    for needle in [
+        "## Printed formula and binary32 on the held-out episodes".to_owned(),
+        format!("`efs-codegen show --digits {digits}`"),
+        format!(
+            "| printed formula, {digits} digits | {} | {} |",
+            want[0].steps, want[0].differing
+        ),
+        format!("| binary32 | {} | {} |", want[1].steps, want[1].differing),
+        "## Cancellation".to_owned(),
+    ] {
+        assert!(
+            report.contains(&needle),
+            "REPORT.md lacks {needle:?}:\n{report}"
+        );
+    }
+    assert_eq!(
+        report.contains("**The printed formula misses its target**"),
+        !want[0].meets(PRINTED_TARGET)
+    );
 }
 
 #[test]

@@ -18,6 +18,14 @@ const CASES: &[(&str, &[&str])] = &[
         "usage-bad-value",
         &["emit", "--lang", "cobol", "--policy", "policy.json"],
     ),
+    (
+        "usage-show-digits",
+        &["show", "--policy", "policy.json", "--digits", "18"],
+    ),
+    (
+        "usage-derive-digits",
+        &["derive", "--env", "cartpole", "--digits", "0"],
+    ),
     // Policy files.
     ("policy-missing", &["show", "--policy", "missing.json"]),
     ("policy-empty", &["show", "--policy", "empty.json"]),
@@ -56,6 +64,14 @@ const CASES: &[(&str, &[&str])] = &[
         ],
     ),
     // Observation CSVs.
+    (
+        "show-data-missing",
+        &["show", "--policy", "policy.json", "--data", "missing.csv"],
+    ),
+    (
+        "show-data-bad-cell",
+        &["show", "--policy", "policy.json", "--data", "bad_obs.csv"],
+    ),
     (
         "obs-missing",
         &["eval", "--policy", "policy.json", "--obs", "missing.csv"],
