@@ -883,7 +883,8 @@ fn restarted_derive(cx: &RunCtx<'_>, efs: &MethodRun, v: Restarted) -> Result<de
     cfg.dagger_rounds = v.dagger_rounds;
     if v.as_shipped {
         // As `derive`'s command line sets them (cli_derive's `config`); its held-out and
-        // binary32 measurements are reports, not choices, and are left out.
+        // binary32 measurements (and the printed formula's check on the held-out episodes)
+        // are reports, not choices, and are left out.
         cfg.level_choice = LevelChoice::Validation;
         cfg.refine = Some(cx.s.refine_params());
     }
