@@ -43,9 +43,9 @@ enum Command {
     /// evaluation episodes (seeds 0..=99); `derive` checks it on the held-out episodes.
     ///
     /// The cancellation ratio of a head is Σ|c|·sd(feature) / sd(score): 1 when its terms
-    /// vary together, large when large terms cancel to a small score (a head with ratio R
-    /// loses about R·10^-D of its score's spread to D-digit rounding; `—` for a score that
-    /// does not vary). It is computed over the observation rows of `--data`, else over the
+    /// vary together, large when large terms cancel to a small score (rounding to D digits
+    /// moves the score of a head with ratio R by up to about R·5·10^-D of its spread; `—` for
+    /// a score that does not vary). It is computed over the observation rows of `--data`, else over the
     /// states the policy visits in its built-in environment on the evaluation episodes; the
     /// output names the rows.
     Show {
@@ -598,7 +598,12 @@ fn show(p: &ValidPolicy, precision: Precision, digits: Digits, rows: &ShowRows) 
         "numbers:      intercepts, coefficients and constants to {digits} significant digits \
          (--digits){kept}; the file keeps them exactly"
     );
-    if let Some(a) = &rows.agreement {
+    // In binary32 the numbers above are f32 values, not the printed formula's.
+    if let Some(a) = rows
+        .agreement
+        .as_ref()
+        .filter(|_| precision == Precision::F64)
+    {
         let pct = 100.0 * a.rate();
         let margin = a
             .min_margin
