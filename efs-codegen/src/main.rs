@@ -518,44 +518,7 @@ fn show(p: &ValidPolicy, precision: Precision, digits: Digits, rows: &ShowRows) 
     // The text and the numbers of the printed formula come from one place, so what is
     // printed is what `derive` checks.
     let printed = printed::print(p, digits);
-    let mut s = String::new();
-    let _ = writeln!(s, "environment:  {}", meta.env);
-    let _ = writeln!(s, "observations: {}", meta.observations.join(", "));
-    let _ = writeln!(s, "actions:      {}", meta.actions.join(", "));
-    let ops: Vec<&str> = meta.operators.iter().map(|o| o.name()).collect();
-    let _ = writeln!(
-        s,
-        "operators:    {}",
-        if ops.is_empty() {
-            "(none)".into()
-        } else {
-            ops.join(", ")
-        }
-    );
-    let prov = &meta.provenance;
-    let mut facts = Vec::new();
-    if let Some(seed) = prov.seed {
-        facts.push(format!("seed {seed}"));
-    }
-    if let Some(t) = &prov.teacher {
-        facts.push(format!("teacher {t}"));
-    }
-    if let Some(r) = prov.reward {
-        let eps = prov
-            .episodes
-            .map(|e| format!(" over {e} episodes"))
-            .unwrap_or_default();
-        facts.push(format!("mean reward {r}{eps}"));
-    }
-    if !prov.tool_version.is_empty() {
-        facts.push(format!("written by efs-codegen {}", prov.tool_version));
-    }
-    if let Some(note) = &prov.note {
-        facts.push(note.clone());
-    }
-    if !facts.is_empty() {
-        let _ = writeln!(s, "provenance:   {}", facts.join("; "));
-    }
+    let mut s = show_header(p);
     let _ = writeln!(s, "digest:       {}", p.digest());
     let mut total_size = 0;
     for (a, (head, text)) in p.heads().iter().zip(&printed.heads).enumerate() {
@@ -623,6 +586,62 @@ fn show(p: &ValidPolicy, precision: Precision, digits: Digits, rows: &ShowRows) 
             a.steps
         );
     }
+    show_cancellation(&mut s, p, rows);
+    if precision == Precision::F32 {
+        show_f32(&mut s, p);
+    }
+    s
+}
+
+/// `show`'s first lines: names, operators, provenance.
+fn show_header(p: &ValidPolicy) -> String {
+    use std::fmt::Write as _;
+    let meta = p.policy();
+    let mut s = String::new();
+    let _ = writeln!(s, "environment:  {}", meta.env);
+    let _ = writeln!(s, "observations: {}", meta.observations.join(", "));
+    let _ = writeln!(s, "actions:      {}", meta.actions.join(", "));
+    let ops: Vec<&str> = meta.operators.iter().map(|o| o.name()).collect();
+    let _ = writeln!(
+        s,
+        "operators:    {}",
+        if ops.is_empty() {
+            "(none)".into()
+        } else {
+            ops.join(", ")
+        }
+    );
+    let prov = &meta.provenance;
+    let mut facts = Vec::new();
+    if let Some(seed) = prov.seed {
+        facts.push(format!("seed {seed}"));
+    }
+    if let Some(t) = &prov.teacher {
+        facts.push(format!("teacher {t}"));
+    }
+    if let Some(r) = prov.reward {
+        let eps = prov
+            .episodes
+            .map(|e| format!(" over {e} episodes"))
+            .unwrap_or_default();
+        facts.push(format!("mean reward {r}{eps}"));
+    }
+    if !prov.tool_version.is_empty() {
+        facts.push(format!("written by efs-codegen {}", prov.tool_version));
+    }
+    if let Some(note) = &prov.note {
+        facts.push(note.clone());
+    }
+    if !facts.is_empty() {
+        let _ = writeln!(s, "provenance:   {}", facts.join("; "));
+    }
+    s
+}
+
+/// `show`'s cancellation ratios, over the rows `rows` names.
+fn show_cancellation(s: &mut String, p: &ValidPolicy, rows: &ShowRows) {
+    use std::fmt::Write as _;
+    let meta = p.policy();
     match &rows.columns {
         Some(columns) => {
             let cols: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
@@ -649,37 +668,40 @@ fn show(p: &ValidPolicy, precision: Precision, digits: Digits, rows: &ShowRows) 
             let _ = writeln!(s, "cancellation: {}", rows.what);
         }
     }
-    if precision == Precision::F32 {
-        let mut numbers: Vec<f64> = Vec::new();
-        for (a, head) in p.heads().iter().enumerate() {
-            numbers.push(p.intercept(a));
-            numbers.extend(head.iter().map(|&(_, c)| c));
-        }
-        for &id in p.live_nodes() {
-            if let efs_core::dag::Node::Const(c) = *p.dag().node(id) {
-                numbers.push(c);
-            }
-        }
-        let inexact = numbers.iter().filter(|&&x| round(x) != x).count();
-        let overflow = numbers.iter().filter(|&&x| !round(x).is_finite()).count();
-        let worst = numbers
-            .iter()
-            .filter(|&&x| x != 0.0 && round(x).is_finite())
-            .map(|&x| ((round(x) - x) / x).abs())
-            .fold(0.0f64, f64::max);
-        let _ = writeln!(
-            s,
-            "precision:    f32 (binary32 throughout): {inexact} of {} constants and coefficients \
-             rounded, largest relative change {worst:.2e}{}",
-            numbers.len(),
-            if overflow > 0 {
-                format!(", {overflow} beyond the f32 range (infinite)")
-            } else {
-                String::new()
-            }
-        );
+}
+
+/// `show --precision f32`'s account of what rounding to binary32 changed.
+fn show_f32(s: &mut String, p: &ValidPolicy) {
+    use std::fmt::Write as _;
+    let round = |x: f64| f64::from(x as f32);
+    let mut numbers: Vec<f64> = Vec::new();
+    for (a, head) in p.heads().iter().enumerate() {
+        numbers.push(p.intercept(a));
+        numbers.extend(head.iter().map(|&(_, c)| c));
     }
-    s
+    for &id in p.live_nodes() {
+        if let efs_core::dag::Node::Const(c) = *p.dag().node(id) {
+            numbers.push(c);
+        }
+    }
+    let inexact = numbers.iter().filter(|&&x| round(x) != x).count();
+    let overflow = numbers.iter().filter(|&&x| !round(x).is_finite()).count();
+    let worst = numbers
+        .iter()
+        .filter(|&&x| x != 0.0 && round(x).is_finite())
+        .map(|&x| ((round(x) - x) / x).abs())
+        .fold(0.0f64, f64::max);
+    let _ = writeln!(
+        s,
+        "precision:    f32 (binary32 throughout): {inexact} of {} constants and coefficients \
+         rounded, largest relative change {worst:.2e}{}",
+        numbers.len(),
+        if overflow > 0 {
+            format!(", {overflow} beyond the f32 range (infinite)")
+        } else {
+            String::new()
+        }
+    );
 }
 
 fn write_eval(

@@ -693,24 +693,7 @@ pub fn derive_with_teacher(
         progress,
         &mut timings,
     )?;
-    let mut front: Vec<FrontLevel> = levels
-        .iter()
-        .zip(validation.into_iter().chain(std::iter::repeat(Vec::new())))
-        .map(|(l, validation)| FrontLevel {
-            k: l.k,
-            mse: l.fitted.mse,
-            imitated: Returns {
-                validation,
-                evaluation: l.reward,
-                held_out: None,
-            },
-            refinement: None,
-            refined: None,
-        })
-        .collect();
-    if ev.is_none() {
-        front.clear();
-    }
+    let mut front = imitated_front(&levels, validation, ev.is_some());
     let refinement_time = match (&ev, &cfg.refine) {
         (Some(ev), Some(params)) => Some(refine_front(
             cfg,
@@ -734,26 +717,17 @@ pub fn derive_with_teacher(
         (Some(ev), true, Some(p)) => Some(shipped_binary32(ev, p, progress, &mut timings)?),
         _ => None,
     };
-    let held_out = match (&ev, shipped, cfg.held_out) {
+    let (held_out, printed, binary32_held_out) = match (&ev, shipped, cfg.held_out) {
         (Some(ev), Some(p), true) => {
             let h = held_out(ev, p, teacher, progress, &mut timings)?;
             front_held_out(ev, &levels, &mut front, progress, &mut timings)?;
-            Some(h)
+            let (printed, b32) = held_out_agreement(ev, p, cfg, progress, &mut timings)?;
+            (Some(h), printed, b32)
         }
-        _ => None,
-    };
-    let (printed, binary32_held_out) = match (&ev, shipped, cfg.held_out) {
-        (Some(ev), Some(p), true) => held_out_agreement(ev, p, cfg, progress, &mut timings)?,
-        _ => (None, None),
+        _ => (None, None, None),
     };
     let cancellation = shipped
-        .map(|p| {
-            let columns: Vec<&[f64]> = shipped_data.columns.iter().map(Vec::as_slice).collect();
-            super::cancel::ratios(p, &columns).map(|ratios| Cancellation {
-                rows: shipped_data.n_rows(),
-                ratios,
-            })
-        })
+        .map(|p| cancellation(p, &shipped_data))
         .transpose()?;
     let allowed_operators = cfg.allowed_operators.as_ref().map(|allowed| {
         let mut ops = allowed.clone();
@@ -783,6 +757,38 @@ pub fn derive_with_teacher(
         binary32_held_out,
         cancellation,
         timings,
+    })
+}
+
+/// The front before any refinement: every level's imitated fit with its returns (its
+/// validation returns, one per episode, when they were run). Empty without an environment.
+fn imitated_front(levels: &[Level], validation: Vec<Vec<f64>>, has_env: bool) -> Vec<FrontLevel> {
+    if !has_env {
+        return Vec::new();
+    }
+    levels
+        .iter()
+        .zip(validation.into_iter().chain(std::iter::repeat(Vec::new())))
+        .map(|(l, validation)| FrontLevel {
+            k: l.k,
+            mse: l.fitted.mse,
+            imitated: Returns {
+                validation,
+                evaluation: l.reward,
+                held_out: None,
+            },
+            refinement: None,
+            refined: None,
+        })
+        .collect()
+}
+
+/// The shipped policy's cancellation ratios over the data it was fitted on.
+fn cancellation(policy: &ValidPolicy, data: &Samples<'_>) -> Result<Cancellation, EfsError> {
+    let columns: Vec<&[f64]> = data.columns.iter().map(Vec::as_slice).collect();
+    super::cancel::ratios(policy, &columns).map(|ratios| Cancellation {
+        rows: data.n_rows(),
+        ratios,
     })
 }
 
