@@ -3,26 +3,17 @@
 
 mod common;
 
+use common::{CP_TIE, evaluator, policy, pool};
+
 use std::path::Path;
 
 use efs_core::efs::derive::{Binary32, DeriveConfig, binary32_check, derive, protocol_env_options};
-use efs_core::efs::evaluator::{Episodes, Evaluator, SeedPlan};
+use efs_core::efs::evaluator::{Episodes, SeedPlan};
 use efs_core::efs::opsearch::GaParams;
 use efs_core::efs::{PolicyMeta, Recording};
 use efs_core::env;
 use efs_core::ops::Op;
-use efs_core::policy::{ValidPolicy, parse_policy};
-
-fn policy(text: &str) -> ValidPolicy {
-    parse_policy(text, Path::new("test.json")).expect("valid policy")
-}
-
-fn pool(threads: usize) -> rayon::ThreadPool {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("pool")
-}
+use efs_core::policy::ValidPolicy;
 
 /// MountainCar: push with the velocity, `score = (−v, −1, v)`. Rounding to binary32 keeps
 /// the sign of every velocity the dynamics produce (they are 0 or far above 2⁻¹²⁶ in
@@ -44,29 +35,6 @@ const MC_SIGN: &str = r#"{
   ]
 }
 "#;
-
-/// CartPole: constant scores 1 and 1 + 2⁻³⁰. Binary64 always pushes right; in binary32 both
-/// scores round to 1, the tie goes to the lower index, and the controller always pushes left.
-const CP_TIE: &str = r#"{
-  "format_version": 1,
-  "env": "cartpole",
-  "observations": ["x", "x_dot", "theta", "theta_dot"],
-  "actions": ["push_left", "push_right"],
-  "operators": ["add"],
-  "nodes": [
-    {"input": 0}
-  ],
-  "heads": [
-    {"intercept": 1.0, "features": [], "coefficients": []},
-    {"intercept": 1.000000000931322574615478515625, "features": [], "coefficients": []}
-  ]
-}
-"#;
-
-/// The protocol's evaluator for `id`.
-fn evaluator(id: &str) -> Evaluator {
-    Evaluator::new(id, &protocol_env_options(id), SeedPlan::protocol(100)).unwrap()
-}
 
 #[test]
 fn an_exact_policy_never_disagrees() {

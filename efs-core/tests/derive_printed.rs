@@ -4,32 +4,18 @@
 
 mod common;
 
+use common::{CP_TIE, evaluator, policy, pool};
+
 use std::path::Path;
 
 use efs_core::efs::derive::{
     Agreement, BINARY32_TARGET, DeriveConfig, PRINTED_TARGET, agreements, derive,
-    protocol_env_options,
 };
-use efs_core::efs::evaluator::{Episodes, Evaluator, HELD_OUT_SEED, SeedPlan};
+use efs_core::efs::evaluator::{Episodes, HELD_OUT_SEED, SeedPlan};
 use efs_core::efs::report::{ReportContext, render};
 use efs_core::efs::{Recording, cancel};
-use efs_core::policy::{ValidPolicy, load_policy, parse_policy};
+use efs_core::policy::load_policy;
 use efs_core::printed::{Digits, print};
-
-fn policy(text: &str) -> ValidPolicy {
-    parse_policy(text, Path::new("test.json")).expect("valid policy")
-}
-
-fn evaluator(id: &str) -> Evaluator {
-    Evaluator::new(id, &protocol_env_options(id), SeedPlan::protocol(100)).unwrap()
-}
-
-fn pool(threads: usize) -> rayon::ThreadPool {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("pool")
-}
 
 /// MountainCar: `score = (−v, −1 + 0.0003·p, v)`: push with the velocity.
 const MC: &str = r#"{
@@ -46,24 +32,6 @@ const MC: &str = r#"{
     {"intercept": 0.0, "features": [1], "coefficients": [-1.0]},
     {"intercept": -1.0, "features": [0], "coefficients": [0.0003]},
     {"intercept": 0.0, "features": [1], "coefficients": [1.0]}
-  ]
-}
-"#;
-
-/// CartPole: constant scores 1 and 1 + 2⁻³⁰: binary64 always pushes right; in binary32 and
-/// at 4 significant digits both scores are 1, and the tie goes to push_left.
-const CP_TIE: &str = r#"{
-  "format_version": 1,
-  "env": "cartpole",
-  "observations": ["x", "x_dot", "theta", "theta_dot"],
-  "actions": ["push_left", "push_right"],
-  "operators": ["add"],
-  "nodes": [
-    {"input": 0}
-  ],
-  "heads": [
-    {"intercept": 1.0, "features": [], "coefficients": []},
-    {"intercept": 1.000000000931322574615478515625, "features": [], "coefficients": []}
   ]
 }
 "#;
