@@ -535,15 +535,12 @@ fn the_plain_forward_pass_gives_candles_scores_bit_for_bit() {
     use std::sync::atomic::{AtomicUsize, Ordering};
 
     let bits = |s: &[f32]| s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/teachers");
+    // The built-in teachers (the files of generated/teachers/, as
+    // built_in_teachers_are_the_files_on_disk checks).
     let mut seen = 0;
-    for id in efs_core::env::ENV_IDS {
-        let dir = root.join(id);
-        if !dir.join("teacher.json").exists() {
-            continue;
-        }
+    for id in efs_teacher::shipped::envs() {
         seen += 1;
-        let t = Teacher::load(&dir).unwrap();
+        let t = efs_teacher::shipped::load(id).unwrap().unwrap();
         let Backend::Candle(mlp) = t.backend() else {
             panic!("{id}: the shipped teacher is a candle MLP")
         };
