@@ -107,12 +107,12 @@ pub fn write_front(
     let path = out.join(FRONT_FILE);
     efs_core::json::write_atomic(&path, efs_core::json::to_pretty_string(&v).as_bytes())
         .with_context(|| format!("{}: cannot write", path.display()))?;
-    plot(&out.join(PLOT_FILE), d, as_shipped, teacher)
+    plot(&out.join(PLOT_FILE), d, teacher)
 }
 
 /// `front.svg`: held-out return against total feature size, the imitated and the refined
 /// heads of every level, and the teacher's line.
-fn plot(path: &Path, d: &Derived, as_shipped: &[ValidPolicy], teacher: Option<f64>) -> Result<()> {
+fn plot(path: &Path, d: &Derived, teacher: Option<f64>) -> Result<()> {
     let size = |k: usize| front::total_size(&d.levels[k].fitted.policy) as f64;
     let point = |k: usize, r: &Returns| r.held_out.map(|h| (size(k), h));
     let imitated: Vec<(f64, f64)> = d
@@ -134,10 +134,7 @@ fn plot(path: &Path, d: &Derived, as_shipped: &[ValidPolicy], teacher: Option<f6
     if !refined.is_empty() {
         series.push(Series::new("refined heads", refined));
     }
-    let shipped = as_shipped
-        .get(d.chosen)
-        .and(d.front.get(d.chosen))
-        .and_then(|f| point(f.k, f.returns()));
+    let shipped = d.front.get(d.chosen).and_then(|f| point(f.k, f.returns()));
     if let Some(p) = shipped {
         series.push(Series::new("shipped", vec![p]));
     }

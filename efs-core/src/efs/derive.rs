@@ -719,8 +719,10 @@ pub fn derive_with_teacher(
     };
     let (held_out, printed, binary32_held_out) = match (&ev, shipped, cfg.held_out) {
         (Some(ev), Some(p), true) => {
-            let h = held_out(ev, p, teacher, progress, &mut timings)?;
             front_held_out(ev, &levels, &mut front, progress, &mut timings)?;
+            // The front has just measured the shipped level.
+            let measured = front.get(chosen).and_then(|f| f.returns().held_out);
+            let h = held_out(ev, (p, measured), teacher, progress, &mut timings)?;
             let (printed, b32) = held_out_agreement(ev, p, cfg, progress, &mut timings)?;
             (Some(h), printed, b32)
         }
@@ -1264,10 +1266,11 @@ fn front_held_out(
     Ok(())
 }
 
-/// The shipped policy's and the teacher's mean return on the held-out episodes.
+/// The shipped policy's (`measured`, when the front already ran it) and the teacher's mean
+/// return on the held-out episodes.
 fn held_out(
     ev: &Evaluator,
-    shipped: &ValidPolicy,
+    (shipped, measured): (&ValidPolicy, Option<f64>),
     teacher: Option<Labeller<'_>>,
     progress: &(dyn Fn(Event) + Sync),
     timings: &mut Timings,
@@ -1275,7 +1278,10 @@ fn held_out(
     let t = Instant::now();
     let episodes = ev.seeds().held_out;
     progress(Event::Start("held-out episodes", 1));
-    let policy = ev.mean_return(shipped, episodes)?;
+    let policy = match measured {
+        Some(r) => r,
+        None => ev.mean_return(shipped, episodes)?,
+    };
     let teacher_return = teacher
         .map(|t| ev.rollout(t.act, episodes).map(|r| r.mean_return()))
         .transpose()

@@ -68,6 +68,8 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 struct HeadState {
     /// The action this head scores.
     action: usize,
+    /// The head's target, `[action = a] − [action = r]`.
+    target: Vec<f64>,
     /// The centred target's residual after the chosen terms.
     residual: Vec<f64>,
     /// Candidates: node, centred column orthogonalised against the chosen terms, and the
@@ -184,9 +186,11 @@ pub fn series(
                     (id, c, nn)
                 })
                 .collect();
+            let target = target(a);
             HeadState {
                 action: a,
-                residual: centred(&target(a)).0,
+                residual: centred(&target).0,
+                target,
                 candidates,
             }
         })
@@ -227,8 +231,7 @@ pub fn series(
                 .map(|&(_, id)| id)
                 .collect();
             n_evolved += ids.iter().filter(|id| evolved.contains(id)).count();
-            let y = target(head.action);
-            let (src, rss) = fit_scaled(&ids, &y, &column);
+            let (src, rss) = fit_scaled(&ids, &head.target, &column);
             sq_err += rss;
             heads_src[head.action] = src;
         }
@@ -329,6 +332,7 @@ mod tests {
         let mut head = HeadState {
             action: 1,
             residual: centred(&y).0,
+            target: y.clone(),
             candidates: [(0, &x1), (1, &x2), (2, &x3)]
                 .into_iter()
                 .map(|(i, c)| {
