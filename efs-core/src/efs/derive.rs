@@ -720,7 +720,6 @@ pub fn derive_with_teacher(
     let (held_out, printed, binary32_held_out) = match (&ev, shipped, cfg.held_out) {
         (Some(ev), Some(p), true) => {
             front_held_out(ev, &levels, &mut front, progress, &mut timings)?;
-            // The front has just measured the shipped level.
             let measured = front.get(chosen).and_then(|f| f.returns().held_out);
             let h = held_out(ev, (p, measured), teacher, progress, &mut timings)?;
             let (printed, b32) = held_out_agreement(ev, p, cfg, progress, &mut timings)?;
@@ -728,9 +727,7 @@ pub fn derive_with_teacher(
         }
         _ => (None, None, None),
     };
-    let cancellation = shipped
-        .map(|p| cancellation(p, &shipped_data))
-        .transpose()?;
+    let cancellation = shipped.map(|p| cancellation(p, &shipped_data));
     let allowed_operators = cfg.allowed_operators.as_ref().map(|allowed| {
         let mut ops = allowed.clone();
         ops.sort();
@@ -757,7 +754,7 @@ pub fn derive_with_teacher(
         held_out,
         printed,
         binary32_held_out,
-        cancellation,
+        cancellation: cancellation.transpose()?,
         timings,
     })
 }
