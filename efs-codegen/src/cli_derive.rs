@@ -10,10 +10,11 @@ use efs_core::efs::derive::{
     Simplification,
 };
 use efs_core::efs::evaluator::{
-    DAGGER_SEED, DATA_SEED, Episodes, Evaluator, REFINE_SEED, SeedPlan, VALIDATION_SEED,
+    DAGGER_SEED, DATA_SEED, Episodes, Evaluator, PICK_SEED, REFINE_SEED, SeedPlan, VALIDATION_SEED,
 };
 use efs_core::efs::refine::{RefineLevels, RefineParams};
 use efs_core::efs::report::{ReportContext, render};
+use efs_core::efs::structure::StructureParams;
 use efs_core::efs::{PolicyMeta, Recording, Samples};
 use efs_core::env::Env;
 use efs_core::ops::{Op, all_names};
@@ -147,6 +148,28 @@ pub struct DeriveArgs {
     /// Benchmark 2 (on the protocol's return scale).
     #[arg(long)]
     pub pick_tolerance: Option<f64>,
+    /// Episodes every level of the front is run on to pick the one that ships (seeds
+    /// 6 000 000 onwards): levels a point apart differ by less than a tenth of a return's
+    /// spread over episodes, so the pick needs many more than the validation's 100.
+    #[arg(long, default_value_t = 1000)]
+    pub pick_episodes: usize,
+    /// Structure search on return after the refinement: per level of at most
+    /// `--structure-max-terms` terms, this many mutated structures (one feature replaced by
+    /// a new one from the EFS generator, coefficients refitted to the current scores, then a
+    /// short CMA-ES run), each kept if it beats the current one on the first
+    /// `--structure-episodes` refinement episodes; the result ships only if it beats the
+    /// level on the refinement check episodes. 0: off.
+    #[arg(long, default_value_t = 0)]
+    pub structure_search: usize,
+    /// Levels with at most this many terms are structure-searched.
+    #[arg(long, default_value_t = 8)]
+    pub structure_max_terms: usize,
+    /// Refinement episodes (the first this many) that score the mutated structures.
+    #[arg(long, default_value_t = 100)]
+    pub structure_episodes: usize,
+    /// CMA-ES candidates per mutated structure.
+    #[arg(long, default_value_t = 60)]
+    pub structure_evaluations: usize,
     /// Stop the refinement after this many seconds of wall time as well. The evaluation
     /// budget is deterministic; a time limit makes the result depend on the machine.
     #[arg(long)]
@@ -402,12 +425,8 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let ctx = ReportContext { front_plot, ..ctx };
     // The report shows the policy as shipped, its reward in the provenance.
     let chosen = derived.chosen;
-    match derived.front.get_mut(chosen).filter(|f| f.is_refined()) {
-        Some(f) => {
-            if let Some(r) = &mut f.refinement {
-                r.policy = policy.clone();
-            }
-        }
+    match derived.front.get_mut(chosen).and_then(|f| f.policy_mut()) {
+        Some(p) => *p = policy.clone(),
         None => derived.levels[chosen].fitted.policy = policy.clone(),
     }
     let report = render(&derived, &ctx);
@@ -450,6 +469,7 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         validation: Episodes::new(VALIDATION_SEED, a.validation_episodes),
         dagger: Episodes::new(DAGGER_SEED, a.dagger_episodes),
         refine: Episodes::new(REFINE_SEED, a.refine_episodes),
+        pick: Episodes::new(PICK_SEED, a.pick_episodes),
         ..SeedPlan::protocol(a.eval_episodes)
     };
     cfg.held_out = true;
@@ -461,6 +481,12 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
     };
     cfg.max_total_size = a.max_size;
     cfg.pick_tolerance = a.pick_tolerance;
+    cfg.structure = StructureParams {
+        structures: a.structure_search,
+        max_terms: a.structure_max_terms,
+        episodes: a.structure_episodes,
+        evaluations: a.structure_evaluations,
+    };
     cfg.simplification = if a.simplification == "pvalue" {
         Simplification::PValue
     } else {
@@ -530,6 +556,7 @@ fn check_args(a: &DeriveArgs, has_env: bool) -> Result<()> {
         ("--dagger-episodes", a.dagger_episodes),
         ("--refine-evaluations", a.refine_evaluations),
         ("--refine-episodes", a.refine_episodes),
+        ("--pick-episodes", a.pick_episodes),
     ] {
         if v == 0 {
             bail!("{flag} must be at least 1");

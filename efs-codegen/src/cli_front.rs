@@ -5,12 +5,15 @@
 //! `k`; `total_size` (the measure `--max-size` limits), `terms` (every coefficient of every
 //! head, raw observations included) and `nodes` (DAG nodes in use) of the level's policy;
 //! `imitation_mse`; `imitated` and `refined` (`null` when the refined heads were not kept),
-//! each with `validation` (mean), `evaluation` and `held_out` mean returns; `refinement`
-//! (`null` when the level was not refined: `train` and `check` returns before and after,
-//! `candidates`, `kept`); `validation_returns`, the level's policy's return on each
-//! validation episode (what the pick rule tests); `p_value` and `passes` under the rule;
-//! and `policy`, the level's policy exactly as `derive` would write it as `policy.json`.
-//! At the top: `env`, `command`, the episodes (`validation`, `evaluation`, `held_out`:
+//! each with `pick` (the mean over the pick episodes), `evaluation` and `held_out` mean
+//! returns; `refinement` (`null` when the level was not refined: `train` and `check`
+//! returns before and after, `candidates`, `kept`); `structure` (`null` when the structure
+//! search did not run: `tried`, `accepted`, `evaluations`, `train` and `check` returns
+//! before and after, `kept`); `pick_returns`, the level's policy's
+//! return on each pick episode (what the pick rule tests); `p_value` and `passes` under the
+//! rule; and `policy`, the level's policy exactly as `derive` would write it as
+//! `policy.json`. At the top: `env`, `command`, the episodes (`pick`, `evaluation`,
+//! `held_out`:
 //! `first` seed and `count`), `teacher_held_out`, `rule` (`tolerance`, `alpha`,
 //! `max_size`; `null` when the evaluation episodes chose, the paper's rule), `shipped`,
 //! `best`, `runner_up`.
@@ -39,7 +42,7 @@ fn episodes_json(e: Episodes) -> Value {
 
 fn returns_json(r: &Returns) -> Value {
     json!({
-        "validation": r.validation_mean(),
+        "pick": r.pick_mean(),
         "evaluation": r.evaluation,
         "held_out": r.held_out,
     })
@@ -77,7 +80,15 @@ pub fn write_front(
                 "candidates": r.evaluations,
                 "kept": r.kept,
             })),
-            "validation_returns": f.returns().validation,
+            "structure": f.structure.as_ref().map(|s| json!({
+                "tried": s.tried,
+                "accepted": s.accepted,
+                "evaluations": s.evaluations,
+                "train": [s.train.0, s.train.1],
+                "check": [s.check.0, s.check.1],
+                "kept": s.kept,
+            })),
+            "pick_returns": f.returns().pick,
             "p_value": test.map(|t| t.p_value),
             "passes": test.map(|t| t.passes),
             "policy": policy_value,
@@ -89,7 +100,7 @@ pub fn write_front(
         "env": d.policy().policy().env,
         "command": ctx.command,
         "episodes": {
-            "validation": episodes_json(seeds.validation),
+            "pick": episodes_json(seeds.pick),
             "evaluation": episodes_json(seeds.evaluation),
             "held_out": episodes_json(seeds.held_out),
         },
@@ -186,7 +197,7 @@ struct FrontEntry {
     terms: usize,
     nodes: usize,
     evaluation: Option<f64>,
-    validation: Vec<f64>,
+    pick: Vec<f64>,
     policy: Value,
 }
 
@@ -211,15 +222,15 @@ fn read_front(path: &Path) -> Result<(Vec<FrontEntry>, Option<PickRule>)> {
                 .as_u64()
                 .with_context(|| format!("{name}: level {i}: `{key}` is not a whole number"))
         };
-        let validation = match &l["validation_returns"] {
+        let pick = match &l["pick_returns"] {
             Value::Array(a) => a
                 .iter()
                 .map(Value::as_f64)
                 .collect::<Option<Vec<f64>>>()
                 .with_context(|| {
-                    format!("{name}: level {i}: a validation return is not a number")
+                    format!("{name}: level {i}: a `pick_returns` entry is not a number")
                 })?,
-            _ => bail!("{name}: level {i}: `validation_returns` is not a list"),
+            _ => bail!("{name}: level {i}: `pick_returns` is not a list"),
         };
         // The chosen level's own version (refined when kept) is what `evaluation` reports.
         let version = if l["refined"].is_object() {
@@ -233,7 +244,7 @@ fn read_front(path: &Path) -> Result<(Vec<FrontEntry>, Option<PickRule>)> {
             terms: field("terms")? as usize,
             nodes: field("nodes")? as usize,
             evaluation: version["evaluation"].as_f64(),
-            validation,
+            pick,
             policy: l["policy"].clone(),
         });
     }
@@ -246,6 +257,13 @@ fn read_front(path: &Path) -> Result<(Vec<FrontEntry>, Option<PickRule>)> {
             alpha: r["alpha"]
                 .as_f64()
                 .with_context(|| format!("{name}: the rule's `alpha` is not a number"))?,
+            episodes: {
+                let e = &v["episodes"]["pick"];
+                match (e["first"].as_u64(), e["count"].as_u64()) {
+                    (Some(first), Some(count)) => Episodes::new(first, count as usize),
+                    _ => bail!("{name}: `episodes.pick` is not {{\"first\": F, \"count\": N}}"),
+                }
+            },
         }),
     };
     Ok((out, rule))
@@ -276,7 +294,7 @@ pub fn run_pick(a: &PickArgs) -> Result<()> {
                         .map(|l| Candidate {
                             level: l.k,
                             size: (l.total_size, l.terms, l.nodes),
-                            returns: &l.validation,
+                            returns: &l.pick,
                         })
                         .collect();
                     front::pick(&candidates, rule)

@@ -392,6 +392,8 @@ fn quick_derive(options: &[&str], out: &Path) -> Output {
         "60",
         "--refine-episodes",
         "10",
+        "--pick-episodes",
+        "50",
         "--json",
     ];
     args.extend(options);
@@ -700,6 +702,10 @@ fn the_front_and_pick() {
     assert_eq!(v["k"].as_u64().unwrap() as usize, shipped);
     assert_eq!(v["pick"]["level"], front["shipped"]);
     assert_eq!(front["rule"]["tolerance"], 0.5, "MountainCar's default");
+    assert_eq!(
+        front["episodes"]["pick"],
+        serde_json::json!({"first": 6_000_000, "count": 50})
+    );
     let mut passing = Vec::new();
     for (i, l) in levels.iter().enumerate() {
         assert_eq!(l["k"].as_u64().unwrap() as usize, i);
@@ -708,7 +714,7 @@ fn the_front_and_pick() {
         // Every level within the limit was refined, none outside it.
         assert_eq!(l["refinement"].is_object(), within, "level {i}");
         assert!(l["imitated"]["held_out"].is_f64(), "level {i}");
-        assert_eq!(l["validation_returns"].as_array().unwrap().len(), 100);
+        assert_eq!(l["pick_returns"].as_array().unwrap().len(), 50);
         if l["passes"] == true {
             passing.push(i);
         }

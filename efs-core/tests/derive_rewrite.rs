@@ -18,7 +18,7 @@ fn setup() -> (Recording, PolicyMeta) {
 }
 
 /// Every stage that evaluates a policy, at small sizes: 2 restarts and a DAgger round on
-/// validation episodes, the level chosen on them, a short refinement, the binary32 check and
+/// validation episodes, the level chosen on the pick episodes, a short refinement, the binary32 check and
 /// held-out episodes.
 fn config(rewrite: bool) -> DeriveConfig {
     let mut cfg = DeriveConfig::paper(Some("acrobot"), 7);
@@ -28,6 +28,7 @@ fn config(rewrite: bool) -> DeriveConfig {
         validation: Episodes::new(1_000_000, 8),
         refine: Episodes::new(4_000_000, 8),
         refine_check: Episodes::new(5_000_000, 8),
+        pick: Episodes::new(6_000_000, 8),
         ..SeedPlan::protocol(8)
     };
     cfg.seeds.dagger.count = 6;
@@ -106,7 +107,7 @@ fn rewriting_changes_the_formulas_and_no_number() {
             .iter()
             .map(|f| {
                 let v = |r: &efs_core::efs::front::Returns| {
-                    r.validation.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+                    r.pick.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
                 };
                 (v(&f.imitated), f.refined.as_ref().map(v))
             })

@@ -23,6 +23,7 @@ fn config() -> DeriveConfig {
         validation: Episodes::new(1_000_000, 20),
         refine: Episodes::new(4_000_000, 20),
         refine_check: Episodes::new(5_000_000, 20),
+        pick: Episodes::new(6_000_000, 30),
         ..SeedPlan::protocol(10)
     };
     cfg.refine = Some(RefineParams {
@@ -31,7 +32,7 @@ fn config() -> DeriveConfig {
     });
     cfg.held_out = true;
     cfg.seeds.held_out.count = 50;
-    // As `derive` runs: the validation episodes pick among the front's levels.
+    // As `derive` runs: the pick episodes pick among the front's levels.
     cfg.level_choice = LevelChoice::Validation;
     cfg
 }
@@ -82,7 +83,7 @@ fn every_level_is_refined_keeping_its_structure_and_its_numbers_are_what_they_sa
             r.train.0,
             ev.mean_return(imitated, cfg.seeds.refine).unwrap()
         );
-        // The front's returns are re-measured here: held-out, evaluation and validation.
+        // The front's returns are re-measured here: held-out, evaluation and pick.
         let held = |p| ev.mean_return(p, cfg.seeds.held_out).unwrap();
         assert_eq!(f.imitated.held_out, Some(held(imitated)));
         assert_eq!(f.imitated.evaluation, level.reward);
@@ -94,9 +95,10 @@ fn every_level_is_refined_keeping_its_structure_and_its_numbers_are_what_they_sa
                 Some(ev.mean_return(&r.policy, cfg.seeds.evaluation).unwrap())
             );
             let v = ev
-                .rollout(&|o: &[f64]| r.policy.act(o), cfg.seeds.validation)
+                .rollout(&|o: &[f64]| r.policy.act(o), cfg.seeds.pick)
                 .unwrap();
-            assert_eq!(refined.validation, v.returns);
+            assert_eq!(refined.pick, v.returns);
+            assert_eq!(v.returns.len(), 30);
             improved += 1;
         }
     }
@@ -111,7 +113,8 @@ fn every_level_is_refined_keeping_its_structure_and_its_numbers_are_what_they_sa
     assert!(candidates.iter().sum::<usize>() <= 300, "{candidates:?}");
     // What ships is the picked level's policy as the front has it, and the held-out
     // number is its own.
-    let pick = d.pick.as_ref().expect("the validation episodes pick");
+    let pick = d.pick.as_ref().expect("the pick episodes pick");
+    assert_eq!(pick.rule.episodes, cfg.seeds.pick);
     assert_eq!(d.chosen, pick.picked);
     let shipped = d.front[d.chosen].policy(&d.levels[d.chosen].fitted.policy);
     assert_eq!(d.policy().digest(), shipped.digest());

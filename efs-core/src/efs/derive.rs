@@ -11,9 +11,10 @@ use super::front::{self, FrontLevel, Pick, PickRule, Returns};
 use super::opsearch::{self, GaParams, OpSearch};
 use super::refine::{self, RefineParams};
 use super::simplify::{self, Level, Ranked};
+use super::structure::{self, StructureParams};
 use super::{
-    EfsError, EfsParams, Evolution, PolicyMeta, Recording, Samples, ValidEfsParams, evolve_all,
-    fit_policy,
+    EfsError, EfsParams, Evolution, FeatureSets, PolicyMeta, Recording, Samples, ValidEfsParams,
+    evolve_all, fit_policy,
 };
 use crate::env::{self, EnvOptions};
 use crate::ops::{Op, argmax};
@@ -87,8 +88,8 @@ pub struct DeriveConfig {
     /// features with every observation in every head, or `derive`'s sparse forward selection
     /// relative to a reference action ([`super::stepwise`]).
     pub simplification: Simplification,
-    /// [`LevelChoice::Validation`]'s tolerance: how far below the best level's mean
-    /// validation return the picked (smallest good) level may be (`None`:
+    /// [`LevelChoice::Validation`]'s tolerance: how far below the best level's mean return
+    /// on the pick episodes the picked (smallest good) level may be (`None`:
     /// [`front::default_tolerance`] for the environment).
     pub pick_tolerance: Option<f64>,
     /// Rewrite every simplification level's fitted policy with [`crate::rewrite`]'s exact
@@ -98,6 +99,9 @@ pub struct DeriveConfig {
     /// on them: [`DeriveConfig::max_total_size`]'s choice, the largest level the refinement
     /// refines). On in [`DeriveConfig::paper`] (the returns are the same either way).
     pub rewrite: bool,
+    /// The structure search on return of the small levels after the refinement
+    /// ([`super::structure`]; off with 0 structures, as in [`DeriveConfig::paper`]).
+    pub structure: StructureParams,
 }
 
 impl DeriveConfig {
@@ -125,6 +129,7 @@ impl DeriveConfig {
             pick_tolerance: None,
             simplification: Simplification::PValue,
             rewrite: true,
+            structure: StructureParams::default(),
         }
     }
 }
@@ -303,7 +308,8 @@ pub enum Simplification {
 pub enum LevelChoice {
     /// The evaluation episodes, which also report the return: the paper's protocol.
     Evaluation,
-    /// The validation episodes: the reported return chose nothing.
+    /// Episodes apart from the reported ones: the pick episodes choose the level (the
+    /// validation episodes the restart and DAgger round), so the reported return chose nothing.
     Validation,
 }
 
@@ -684,7 +690,7 @@ pub fn derive_with_teacher(
         }
         _ => *data,
     };
-    let (levels, validation, rewrites) = simplify_and_evaluate(
+    let (levels, pick, rewrites) = simplify_and_evaluate(
         ev.as_ref(),
         (cfg.level_choice, cfg.rewrite, cfg.simplification),
         &evolution,
@@ -693,14 +699,14 @@ pub fn derive_with_teacher(
         progress,
         &mut timings,
     )?;
-    let mut front = imitated_front(&levels, validation, ev.is_some());
+    let mut front = imitated_front(&levels, pick, ev.is_some());
     let refinement_time = match (&ev, &cfg.refine) {
         (Some(ev), Some(params)) => Some(refine_front(
             cfg,
             ev,
             params,
             (&levels, &mut front),
-            &shipped_data,
+            (&shipped_data, &evolution.sets),
             progress,
             &mut timings,
         )?),
@@ -760,24 +766,26 @@ pub fn derive_with_teacher(
 }
 
 /// The front before any refinement: every level's imitated fit with its returns (its
-/// validation returns, one per episode, when they were run). Empty without an environment.
-fn imitated_front(levels: &[Level], validation: Vec<Vec<f64>>, has_env: bool) -> Vec<FrontLevel> {
+/// returns on the pick episodes, one per episode, when they were run). Empty without an
+/// environment.
+fn imitated_front(levels: &[Level], pick: Vec<Vec<f64>>, has_env: bool) -> Vec<FrontLevel> {
     if !has_env {
         return Vec::new();
     }
     levels
         .iter()
-        .zip(validation.into_iter().chain(std::iter::repeat(Vec::new())))
-        .map(|(l, validation)| FrontLevel {
+        .zip(pick.into_iter().chain(std::iter::repeat(Vec::new())))
+        .map(|(l, pick)| FrontLevel {
             k: l.k,
             mse: l.fitted.mse,
             imitated: Returns {
-                validation,
+                pick,
                 evaluation: l.reward,
                 held_out: None,
             },
             refinement: None,
             refined: None,
+            structure: None,
         })
         .collect()
 }
@@ -1025,13 +1033,13 @@ fn dagger_rollout(
     Ok(visited)
 }
 
-/// The levels, each level's returns on the validation episodes (one per episode, when
-/// they choose the level), and what the rewrites did to each level (empty without them).
+/// The levels, each level's returns on the pick episodes (one per episode, when they
+/// choose the level), and what the rewrites did to each level (empty without them).
 type Series = (Vec<Level>, Vec<Vec<f64>>, Vec<RewriteStats>);
 
 /// The simplification series of the shipped evolution on the data it evolved on (rewritten
 /// when `rewrite` asks), each level evaluated on the evaluation episodes and, with
-/// [`LevelChoice::Validation`], run on the validation episodes too.
+/// [`LevelChoice::Validation`], run on the pick episodes too.
 fn simplify_and_evaluate(
     ev: Option<&Evaluator>,
     (rule, rewrite, how): (LevelChoice, bool, Simplification),
@@ -1050,13 +1058,13 @@ fn simplify_and_evaluate(
         "simplification",
         progress,
     )?;
-    let validation = match (ev, rule) {
+    let pick = match (ev, rule) {
         (Some(ev), LevelChoice::Validation) => {
-            progress(Event::Start("level validation", levels.len() as u64));
+            progress(Event::Start("level pick episodes", levels.len() as u64));
             let returns = levels
                 .iter()
                 .map(|l| {
-                    let r = validation_returns(ev, &l.fitted.policy);
+                    let r = pick_returns(ev, &l.fitted.policy);
                     progress(Event::Tick);
                     r
                 })
@@ -1067,19 +1075,19 @@ fn simplify_and_evaluate(
         _ => Vec::new(),
     };
     timings.push(("simplification and evaluation", t.elapsed()));
-    Ok((levels, validation, rewrites))
+    Ok((levels, pick, rewrites))
 }
 
-/// `policy`'s return on each validation episode.
-fn validation_returns(ev: &Evaluator, policy: &ValidPolicy) -> Result<Vec<f64>, EfsError> {
+/// `policy`'s return on each of the episodes that pick the front's level.
+fn pick_returns(ev: &Evaluator, policy: &ValidPolicy) -> Result<Vec<f64>, EfsError> {
     Ok(ev
-        .rollout(&|o: &[f64]| policy.act(o), ev.seeds().validation)
-        .map_err(|e| EfsError::Data(format!("validation rollout failed: {e}")))?
+        .rollout(&|o: &[f64]| policy.act(o), ev.seeds().pick)
+        .map_err(|e| EfsError::Data(format!("level pick rollout failed: {e}")))?
         .returns)
 }
 
 /// The level that ships and, with [`LevelChoice::Validation`], the pick that chose it: the
-/// smallest good level on the validation episodes ([`front::pick`]) among those within the
+/// smallest good level on the pick episodes ([`front::pick`]) among those within the
 /// size limit. With [`LevelChoice::Evaluation`] (the paper's rule) or without an
 /// environment, the best level within the limit on the evaluation episodes (or by imitation
 /// error), ties to fewer features; the front's refined heads count where they were kept.
@@ -1116,7 +1124,7 @@ fn choose_level(
         .map(|(f, &size)| front::Candidate {
             level: f.k,
             size,
-            returns: &f.returns().validation,
+            returns: &f.returns().pick,
         })
         .collect();
     let best_mean = candidates
@@ -1128,6 +1136,7 @@ fn choose_level(
             .pick_tolerance
             .unwrap_or_else(|| front::default_tolerance(ev.id(), best_mean)),
         alpha: front::PICK_ALPHA,
+        episodes: ev.seeds().pick,
     };
     match front::pick(&candidates, rule).map_err(EfsError::Data)? {
         Some(p) => Ok((p.picked, Some(p))),
@@ -1182,7 +1191,7 @@ fn shipped_binary32(
 /// names within the size limit, each searched by CMA-ES on the refinement episodes with a
 /// share of the budget in proportion to its number of parameters (small levels are cheap).
 /// A level's refined heads replace its imitated ones if they beat them on the refinement
-/// check episodes; they are then run on the validation episodes (with
+/// check episodes; they are then run on the pick episodes (with
 /// [`LevelChoice::Validation`], which chooses among the levels next) and the evaluation
 /// episodes (reported). Returns the wall time.
 fn refine_front(
@@ -1190,7 +1199,7 @@ fn refine_front(
     ev: &Evaluator,
     params: &RefineParams,
     (levels, front): (&[Level], &mut [FrontLevel]),
-    data: &Samples<'_>,
+    (data, sets): (&Samples<'_>, &FeatureSets),
     progress: &(dyn Fn(Event) + Sync),
     timings: &mut Timings,
 ) -> Result<Duration, EfsError> {
@@ -1217,12 +1226,12 @@ fn refine_front(
         let r = refine::refine(ev, policy, &basis, &part, seed, &start, &tick)?;
         progress(Event::Finish);
         let refined = if r.kept {
-            let validation = match cfg.level_choice {
-                LevelChoice::Validation => validation_returns(ev, &r.policy)?,
+            let pick = match cfg.level_choice {
+                LevelChoice::Validation => pick_returns(ev, &r.policy)?,
                 LevelChoice::Evaluation => Vec::new(),
             };
             Some(Returns {
-                validation,
+                pick,
                 evaluation: Some(ev.mean_return(&r.policy, ev.seeds().evaluation)?),
                 held_out: None,
             })
@@ -1234,7 +1243,71 @@ fn refine_front(
     }
     let elapsed = t.elapsed();
     timings.push(("refinement", elapsed));
+    if cfg.structure.structures > 0 {
+        let t = Instant::now();
+        // Only levels smaller than the one the pick would ship now can change what ships.
+        let (bound, _) = choose_level(cfg, Some(ev), levels, front)?;
+        let size = |f: &FrontLevel| {
+            let p = f.policy(&levels[f.k].fitted.policy);
+            let (terms, nodes) = front::terms_and_nodes(p);
+            (front::total_size(p), terms, nodes)
+        };
+        let limit = size(&front[bound]);
+        for &k in &ks {
+            if size(&front[k]) < limit {
+                restructure(cfg, ev, (&levels[k], &mut front[k]), (data, sets), progress)?;
+            }
+        }
+        timings.push(("structure search", t.elapsed()));
+    }
     Ok(elapsed)
+}
+
+/// The structure search ([`super::structure`]) of `level` when it is small enough (at most
+/// [`StructureParams::max_terms`] terms; [`refine_front`] asks only for levels smaller than
+/// the one the pick ships without it): from the front's policy of the level, seeded by
+/// the run's seed and the level; its policy replaces the level's when it beat it on the
+/// refinement check episodes, and is then run on the pick and evaluation episodes.
+fn restructure(
+    cfg: &DeriveConfig,
+    ev: &Evaluator,
+    (level, f): (&Level, &mut FrontLevel),
+    (data, sets): (&Samples<'_>, &FeatureSets),
+    progress: &(dyn Fn(Event) + Sync),
+) -> Result<(), EfsError> {
+    let start = f.policy(&level.fitted.policy).clone();
+    let terms = front::terms_and_nodes(&start).0;
+    if cfg.structure.structures == 0 || terms == 0 || terms > cfg.structure.max_terms {
+        return Ok(());
+    }
+    let seed = crate::seeds::splitmix(cfg.seed ^ 0x7374_7275_6374 ^ ((level.k as u64) << 48)); // "struct"
+    let ops = start.policy().operators.clone();
+    progress(Event::Start(
+        "structure search",
+        cfg.structure.structures as u64,
+    ));
+    let s = structure::search(
+        ev,
+        &start,
+        (data, sets),
+        (&ops, cfg.efs.feature_size),
+        &cfg.structure,
+        seed,
+        &|| progress(Event::Tick),
+    )?;
+    progress(Event::Finish);
+    if s.kept {
+        f.refined = Some(Returns {
+            pick: match cfg.level_choice {
+                LevelChoice::Validation => pick_returns(ev, &s.policy)?,
+                LevelChoice::Evaluation => Vec::new(),
+            },
+            evaluation: Some(ev.mean_return(&s.policy, ev.seeds().evaluation)?),
+            held_out: None,
+        });
+    }
+    f.structure = Some(s);
+    Ok(())
 }
 
 /// Every level of the front on the held-out episodes, imitated and (where kept) refined:
@@ -1248,13 +1321,17 @@ fn front_held_out(
 ) -> Result<(), EfsError> {
     let t = Instant::now();
     let episodes = ev.seeds().held_out;
-    let runs = front.len() + front.iter().filter(|f| f.refined.is_some()).count();
+    let runs = front.len() + front.iter().filter(|f| f.is_refined()).count();
     progress(Event::Start("front held-out", runs as u64));
     for f in front.iter_mut() {
-        f.imitated.held_out = Some(ev.mean_return(&levels[f.k].fitted.policy, episodes)?);
+        let imitated = &levels[f.k].fitted.policy;
+        f.imitated.held_out = Some(ev.mean_return(imitated, episodes)?);
         progress(Event::Tick);
-        if let (Some(r), Some(search)) = (&mut f.refined, &f.refinement) {
-            r.held_out = Some(ev.mean_return(&search.policy, episodes)?);
+        if f.is_refined() {
+            let r = ev.mean_return(f.policy(imitated), episodes)?;
+            if let Some(refined) = &mut f.refined {
+                refined.held_out = Some(r);
+            }
             progress(Event::Tick);
         }
     }

@@ -17,6 +17,7 @@
 //! | `held_out` | 3 000 000 | episodes that choose nothing, for unbiased reports |
 //! | `refine` | 4 000 000 | the reward refinement's training episodes |
 //! | `refine_check` | 5 000 000 | whether the refined heads ship (fresh: the validation episodes chose the level) |
+//! | `pick` | 6 000 000 | choosing the shipped level of the front (`derive`'s smallest good level) |
 
 use std::fmt;
 
@@ -41,6 +42,8 @@ pub const HELD_OUT_SEED: u64 = 3_000_000;
 pub const REFINE_SEED: u64 = 4_000_000;
 /// First seed of the episodes that decide whether the refined heads ship.
 pub const REFINE_CHECK_SEED: u64 = 5_000_000;
+/// First seed of the episodes the front's levels are compared on to pick the one that ships.
+pub const PICK_SEED: u64 = 6_000_000;
 
 /// Episodes `first, first + 1, ..., first + count − 1` (episode i is reset with seed
 /// `first + i`).
@@ -109,12 +112,17 @@ pub struct SeedPlan {
     pub refine: Episodes,
     /// The episodes that decide whether the refined heads ship.
     pub refine_check: Episodes,
+    /// The episodes every level of the front is run on to pick the level that ships.
+    pub pick: Episodes,
 }
 
 impl SeedPlan {
     /// The protocol's ranges for `episodes` evaluation episodes: the operator search on a
     /// fifth as many, 100 validation episodes, 100 per DAgger round, 1000 held-out, 100
-    /// behaviour episodes, 500 for the refinement and 300 to check it.
+    /// behaviour episodes, 500 for the refinement, 300 to check it and 1000 to pick the
+    /// front's level (the pick compares levels whose returns differ by about a point, and
+    /// a return's spread over episodes is tens of points: 100 episodes cannot tell them
+    /// apart, and the best of many noisy means is an optimistic yardstick).
     pub fn protocol(episodes: usize) -> SeedPlan {
         SeedPlan {
             evaluation: Episodes::new(EVALUATION_SEED, episodes),
@@ -125,6 +133,7 @@ impl SeedPlan {
             held_out: Episodes::new(HELD_OUT_SEED, 1000),
             refine: Episodes::new(REFINE_SEED, 500),
             refine_check: Episodes::new(REFINE_CHECK_SEED, 300),
+            pick: Episodes::new(PICK_SEED, 1000),
         }
     }
 
@@ -139,7 +148,7 @@ impl SeedPlan {
     }
 
     /// Every range with its name, DAgger's as the block of its `dagger_rounds` rounds.
-    pub fn named(&self, dagger_rounds: usize) -> [(&'static str, Episodes); 8] {
+    pub fn named(&self, dagger_rounds: usize) -> [(&'static str, Episodes); 9] {
         [
             ("evaluation", self.evaluation),
             ("data", self.data),
@@ -155,6 +164,7 @@ impl SeedPlan {
             ("held-out", self.held_out),
             ("refinement", self.refine),
             ("refinement check", self.refine_check),
+            ("level pick", self.pick),
         ]
     }
 

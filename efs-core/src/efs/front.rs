@@ -2,11 +2,13 @@
 //! on return, with its size and its returns; and the rule that picks the smallest good one.
 //!
 //! A reviewer reads the controller, so size is a result beside return: `derive` refines
-//! every level within `--max-size` (not only the largest), measures each on the validation
-//! and held-out episodes, and ships the smallest level the validation episodes cannot tell
+//! every level within `--max-size` (not only the largest), measures each on the pick
+//! and held-out episodes, and ships the smallest level the pick episodes cannot tell
 //! from the best ([`pick`]). The held-out numbers are reported, never used.
 
+use super::evaluator::Episodes;
 use super::refine::Refinement;
+use super::structure::StructureSearch;
 use crate::policy::ValidPolicy;
 use crate::stats::signed_rank;
 
@@ -16,7 +18,7 @@ use crate::stats::signed_rank;
 pub const PICK_ALPHA: f64 = 0.05;
 
 /// The default of [`PickRule::tolerance`] for an environment: how far below the best
-/// level's mean validation return a smaller level may be and still be picked, on the
+/// level's mean return on the pick episodes a smaller level may be and still be picked, on the
 /// environment's return scale.
 ///
 /// | environment | tolerance | why |
@@ -35,8 +37,8 @@ pub fn default_tolerance(env: &str, best_mean: f64) -> f64 {
     }
 }
 
-/// The rule that picks the level to ship: the smallest level whose mean validation return
-/// is within `tolerance` of the best level's and which is not significantly worse than the
+/// The rule that picks the level to ship: the smallest level whose mean return on the
+/// pick episodes is within `tolerance` of the best level's and which is not significantly worse than the
 /// best by more than `tolerance`: the paired Wilcoxon signed-rank test of its per-episode
 /// differences to the best level, shifted by the tolerance (`level − best + tolerance`),
 /// does not find them negative (two-sided at level [`PICK_ALPHA`]). With a tolerance of 0 this is the
@@ -49,17 +51,19 @@ pub struct PickRule {
     pub tolerance: f64,
     /// The test's significance level ([`PICK_ALPHA`]).
     pub alpha: f64,
+    /// The episodes the levels' returns are compared on ([`super::evaluator::SeedPlan::pick`]).
+    pub episodes: Episodes,
 }
 
 /// One level as [`pick`] sees it: its size (smaller first: total feature size, then terms,
-/// then nodes) and its per-episode validation returns (the same episodes for every level).
+/// then nodes) and its per-episode returns on the pick episodes (the same episodes for every level).
 #[derive(Debug, Clone, Copy)]
 pub struct Candidate<'a> {
     /// The level (its k), which [`Pick`] names.
     pub level: usize,
     /// `(total feature size, terms, nodes)`: compared in that order.
     pub size: (u64, usize, usize),
-    /// The return of each validation episode, in episode order.
+    /// The return of each pick episode, in episode order.
     pub returns: &'a [f64],
 }
 
@@ -68,7 +72,7 @@ pub struct Candidate<'a> {
 pub struct LevelTest {
     /// The level.
     pub level: usize,
-    /// Its mean validation return.
+    /// Its mean return on the pick episodes.
     pub mean: f64,
     /// The one-sided p-value that it is worse than the best by more than the tolerance: from
     /// the signed-rank test of its per-episode differences to the best level shifted by the
@@ -120,7 +124,9 @@ pub fn pick(candidates: &[Candidate<'_>], rule: PickRule) -> Result<Option<Pick>
     };
     let n = first.returns.len();
     if n == 0 || candidates.iter().any(|c| c.returns.len() != n) {
-        return Err("the levels' validation returns are not paired episode by episode".into());
+        return Err(
+            "the levels' returns on the pick episodes are not paired episode by episode".into(),
+        );
     }
     let mut order: Vec<&Candidate<'_>> = candidates.iter().collect();
     order.sort_by_key(|c| (c.size, c.level));
@@ -173,8 +179,8 @@ pub fn pick(candidates: &[Candidate<'_>], rule: PickRule) -> Result<Option<Pick>
 /// Mean returns of one version of a level (imitated or refined).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Returns {
-    /// Per validation episode (empty when the validation episodes were not run).
-    pub validation: Vec<f64>,
+    /// Per pick episode (empty when the pick episodes were not run).
+    pub pick: Vec<f64>,
     /// The mean over the evaluation episodes (the protocol's number).
     pub evaluation: Option<f64>,
     /// The mean over the held-out episodes (chose nothing).
@@ -182,9 +188,9 @@ pub struct Returns {
 }
 
 impl Returns {
-    /// The mean validation return (`None` when not run).
-    pub fn validation_mean(&self) -> Option<f64> {
-        (!self.validation.is_empty()).then(|| mean(&self.validation))
+    /// The mean return on the pick episodes (`None` when not run).
+    pub fn pick_mean(&self) -> Option<f64> {
+        (!self.pick.is_empty()).then(|| mean(&self.pick))
     }
 }
 
@@ -200,14 +206,23 @@ pub struct FrontLevel {
     /// The refinement of its heads, when this level was refined.
     pub refinement: Option<Refinement>,
     /// The refined heads' returns, when they replaced the imitated ones (they beat them on
-    /// the refinement check episodes).
+    /// the refinement check episodes); when the structure search's policy is kept, its
+    /// returns.
     pub refined: Option<Returns>,
+    /// The structure search of this level ([`super::structure`]), when it ran.
+    pub structure: Option<StructureSearch>,
 }
 
 impl FrontLevel {
-    /// Whether the refined heads are the level's policy.
+    /// Whether the refined heads (or the structure search's policy) are the level's policy.
     pub fn is_refined(&self) -> bool {
-        self.refined.is_some() && self.refinement.as_ref().is_some_and(|r| r.kept)
+        self.refined.is_some()
+            && (self.refinement.as_ref().is_some_and(|r| r.kept) || self.is_restructured())
+    }
+
+    /// Whether the structure search's policy is the level's policy.
+    pub fn is_restructured(&self) -> bool {
+        self.structure.as_ref().is_some_and(|s| s.kept)
     }
 
     /// The returns of the level's policy (refined when kept).
@@ -221,9 +236,21 @@ impl FrontLevel {
     /// The level's policy: the refined heads when they were kept, else `imitated` (the
     /// level's fitted policy, which the front does not copy).
     pub fn policy<'a>(&'a self, imitated: &'a ValidPolicy) -> &'a ValidPolicy {
-        match &self.refinement {
-            Some(r) if self.is_refined() => &r.policy,
+        match (&self.structure, &self.refinement) {
+            (Some(s), _) if s.kept => &s.policy,
+            (_, Some(r)) if self.is_refined() => &r.policy,
             _ => imitated,
+        }
+    }
+
+    /// The level's policy when it is not the imitated one, to change it in place (the CLI
+    /// puts the shipped provenance in).
+    pub fn policy_mut(&mut self) -> Option<&mut ValidPolicy> {
+        let refined = self.is_refined();
+        match (&mut self.structure, &mut self.refinement) {
+            (Some(s), _) if s.kept => Some(&mut s.policy),
+            (_, Some(r)) if refined => Some(&mut r.policy),
+            _ => None,
         }
     }
 }
@@ -249,6 +276,7 @@ mod tests {
         PickRule {
             tolerance,
             alpha: PICK_ALPHA,
+            episodes: Episodes::new(0, 0),
         }
     }
 

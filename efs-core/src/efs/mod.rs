@@ -30,6 +30,7 @@ pub mod report;
 pub mod simplify;
 pub mod stats;
 pub mod stepwise;
+pub mod structure;
 
 use std::collections::HashMap;
 

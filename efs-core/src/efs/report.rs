@@ -76,14 +76,24 @@ fn render_refinement(s: &mut String, d: &Derived, f: &FrontLevel, r: &Refinement
     );
     let refined_levels = d.front.iter().filter(|f| f.refinement.is_some()).count();
     let kept = d.front.iter().filter(|f| f.is_refined()).count();
-    let verdict = if f.is_refined() {
-        "they beat its imitated heads on the refinement check episodes, so the refined heads ship"
-    } else {
-        "they did not beat its imitated heads on the refinement check episodes, so those ship"
+    let verdict = match (r.kept, f.is_restructured()) {
+        (_, true) => "the structure search's policy (see Structure search) ships instead of either",
+        (true, false) => {
+            "they beat its imitated heads on the refinement check episodes, so the refined \
+             heads ship"
+        }
+        (false, false) => {
+            "they did not beat its imitated heads on the refinement check episodes, so those ship"
+        }
     };
     let _ = writeln!(
         s,
-        "The intercepts and coefficients of {refined_levels} levels within the size limit          (see Front) were searched by CMA-ES on mean return over the refinement episodes, the          features unchanged, the budget shared in proportion to each level's number of          parameters ({:.1} s in all); {kept} of them kept their refined heads. The shipped          level {} ran {} candidate policies in {} generations (stopped by {:?}): {verdict}.\n",
+        "The intercepts and coefficients of {refined_levels} levels within the size limit \
+         (see Front) were searched by CMA-ES on mean return over the refinement episodes, the \
+         features unchanged, the budget shared in proportion to each level's number of \
+         parameters ({:.1} s in all); {kept} of them ship other heads than their imitated \
+         ones. The shipped level {} ran {} candidate policies in {} generations (stopped by \
+         {:?}): {verdict}.\n",
         d.refinement_time.unwrap_or_default().as_secs_f64(),
         f.k,
         r.evaluations,
@@ -101,12 +111,19 @@ fn render_refinement(s: &mut String, d: &Derived, f: &FrontLevel, r: &Refinement
         "| refinement check episodes | {:.3} | {:.3} |",
         r.check.0, r.check.1
     );
-    let refined_eval = f.refined.as_ref().and_then(|x| x.evaluation);
+    let refined_eval = f
+        .refined
+        .as_ref()
+        .filter(|_| !f.is_restructured())
+        .and_then(|x| x.evaluation);
     let _ = writeln!(
         s,
         "| evaluation episodes | {} | {} |\n",
         fmt_reward(imitated.reward),
-        fmt_reward(refined_eval)
+        match refined_eval {
+            Some(_) => fmt_reward(refined_eval),
+            None => "not run".to_owned(),
+        }
     );
     let before = imitated.fitted.policy.policy();
     let after = r.policy.policy();
@@ -133,6 +150,52 @@ fn render_refinement(s: &mut String, d: &Derived, f: &FrontLevel, r: &Refinement
     let _ = writeln!(s);
 }
 
+/// The "Structure search" section: what it did over the front and to the shipped level.
+fn render_structure(s: &mut String, d: &Derived, f: &FrontLevel) {
+    let searched: Vec<&FrontLevel> = d.front.iter().filter(|l| l.structure.is_some()).collect();
+    if searched.is_empty() {
+        return;
+    }
+    let kept = searched.iter().filter(|l| l.is_restructured()).count();
+    let _ = writeln!(s, "## Structure search\n");
+    let _ = writeln!(
+        s,
+        "After the refinement, {} small levels had their structure searched on return \
+         (`--structure-search`): each mutation replaces one term's feature by a new one from \
+         the EFS generator (or an observation), refits that head to the current scores and \
+         runs a short CMA-ES on the first refinement episodes; it replaces the current \
+         policy if it scores higher there, and the result ships only if it beats the level's \
+         policy on the refinement check episodes. {kept} of them ship their searched \
+         structure.\n",
+        searched.len()
+    );
+    let _ = writeln!(
+        s,
+        "| k | tried | accepted | scoring episodes | check episodes | |\n|---|---|---|---|---|---|"
+    );
+    for l in &searched {
+        let Some(st) = &l.structure else { continue };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.3} → {:.3} | {:.3} → {:.3} | {}{} |",
+            l.k,
+            st.tried,
+            st.accepted,
+            st.train.0,
+            st.train.1,
+            st.check.0,
+            st.check.1,
+            if st.kept { "kept" } else { "not kept" },
+            if l.k == f.k {
+                ", **shipped level**"
+            } else {
+                ""
+            }
+        );
+    }
+    let _ = writeln!(s);
+}
+
 /// "a → b" for a level's imitated and refined return (the imitated one alone when the
 /// refined heads were not kept).
 fn before_after(f: &FrontLevel, get: impl Fn(&front::Returns) -> Option<f64>) -> String {
@@ -153,11 +216,13 @@ fn render_front(s: &mut String, d: &Derived, ctx: &ReportContext) {
     let rule = match (&d.pick, d.level_choice) {
         (Some(p), _) => format!(
             "The level that ships is the smallest (by total feature size, then terms, then \
-             nodes) whose mean validation return is within {tol} of the best level's \
-             (`--pick-tolerance`) and which the paired Wilcoxon signed-rank test does not find \
-             worse than the best by more than {tol} (the test of each episode's difference to \
-             the best plus {tol}, two-sided at {}; the table gives its one-sided p-value, \
-             failing below {}): level {}, best level {}, runner-up {}.",
+             nodes) whose mean return on the pick episodes ({}, `--pick-episodes`) is within \
+             {tol} of the best level's (`--pick-tolerance`) and which the paired Wilcoxon \
+             signed-rank test does not find worse than the best by more than {tol} (the test \
+             of each episode's difference to the best plus {tol}, two-sided at {}; the table \
+             gives its one-sided p-value, failing below {}): level {}, best level {}, \
+             runner-up {}.",
+            p.rule.episodes,
             p.rule.alpha,
             p.rule.alpha / 2.0,
             p.picked,
@@ -171,7 +236,7 @@ fn render_front(s: &mut String, d: &Derived, ctx: &ReportContext) {
         (None, LevelChoice::Evaluation) => "The level that ships is the best on the evaluation \
              episodes (the paper's rule; optimistic there)."
             .to_owned(),
-        (None, LevelChoice::Validation) => "The level that ships is the best on the validation \
+        (None, LevelChoice::Validation) => "The level that ships is the best on the pick \
              episodes."
             .to_owned(),
     };
@@ -180,7 +245,7 @@ fn render_front(s: &mut String, d: &Derived, ctx: &ReportContext) {
         "Each simplification level as a policy of its own: its imitated heads, then (`→`) \
          its heads refined on return where they beat the imitated ones on the refinement \
          check episodes. Terms count every coefficient of every head (raw observations \
-         included); nodes are the DAG nodes the policy computes. Validation episodes choose; \
+         included); nodes are the DAG nodes the policy computes. The pick episodes choose; \
          the held-out episodes ({}) chose nothing. {rule}\n",
         d.held_out
             .map_or("not run".to_owned(), |h| h.episodes.to_string())
@@ -190,7 +255,7 @@ fn render_front(s: &mut String, d: &Derived, ctx: &ReportContext) {
     }
     let _ = writeln!(
         s,
-        "| k | total size | terms | nodes | imitation MSE | validation | held-out | p (worse) | |\n\
+        "| k | total size | terms | nodes | imitation MSE | pick | held-out | p (worse) | |\n\
          |---|---|---|---|---|---|---|---|---|"
     );
     for f in &d.front {
@@ -215,13 +280,16 @@ fn render_front(s: &mut String, d: &Derived, ctx: &ReportContext) {
         if test.is_none() && d.pick.is_some() {
             marks.push("over the size limit");
         }
+        if f.is_restructured() {
+            marks.push("structure searched");
+        }
         let _ = writeln!(
             s,
             "| {} | {} | {terms} | {nodes} | {:.6} | {} | {} | {} | {} |",
             f.k,
             front::total_size(p),
             f.mse,
-            before_after(f, |r| r.validation_mean()),
+            before_after(f, |r| r.pick_mean()),
             before_after(f, |r| r.held_out),
             test.map_or("–".to_owned(), |t| format!("{:.3}", t.p_value)),
             marks.join(", ")
@@ -425,6 +493,7 @@ pub fn render(d: &Derived, ctx: &ReportContext) -> String {
         if let Some(r) = &f.refinement {
             render_refinement(&mut s, d, f, r);
         }
+        render_structure(&mut s, d, f);
     }
     if let Some(b) = &d.binary32 {
         render_binary32(&mut s, b, d.reward());
@@ -524,7 +593,7 @@ fn render_simplification(s: &mut String, d: &Derived) {
     let _ = writeln!(s, "## Simplification\n");
     let rule = match d.level_choice {
         LevelChoice::Validation => {
-            "The shipped level is marked: the smallest good level on the validation episodes \
+            "The shipped level is marked: the smallest good level on the pick episodes \
              (see Front), so the evaluation episodes' return did not choose it."
         }
         LevelChoice::Evaluation => {
@@ -545,11 +614,11 @@ fn render_simplification(s: &mut String, d: &Derived) {
          least squares on the observation variables plus the top k. {rule}{limit} The returns \
          here are the imitated fits'; the front has the refined ones.\n"
     );
-    let validated = d.front.iter().any(|f| !f.imitated.validation.is_empty());
+    let validated = d.front.iter().any(|f| !f.imitated.pick.is_empty());
     if validated {
         let _ = writeln!(
             s,
-            "| k | total feature size | imitation MSE | validation return | mean return | |\n\
+            "| k | total feature size | imitation MSE | pick return | mean return | |\n\
              |---|---|---|---|---|---|"
         );
     } else {
@@ -561,7 +630,7 @@ fn render_simplification(s: &mut String, d: &Derived) {
     for l in &d.levels {
         let mark = if l.k == d.chosen { "**shipped**" } else { "" };
         let validation = if validated {
-            let v = d.front.get(l.k).and_then(|f| f.imitated.validation_mean());
+            let v = d.front.get(l.k).and_then(|f| f.imitated.pick_mean());
             format!(" {} |", fmt_reward(v))
         } else {
             String::new()

@@ -1,0 +1,163 @@
+//! `DeriveConfig::structure`: the structure search on return of the front's small levels.
+//! A searched level keeps its number of terms, its numbers are what they say (re-measured
+//! here), it ships only when it beats the level on the refinement check episodes, only
+//! levels smaller than the one the pick would ship are searched, and the result is the
+//! same for any thread count.
+
+mod common;
+
+use efs_core::efs::derive::{DeriveConfig, Derived, LevelChoice, Simplification, derive};
+use efs_core::efs::evaluator::{Episodes, SeedPlan};
+use efs_core::efs::front::{self, FrontLevel};
+use efs_core::efs::refine::RefineParams;
+use efs_core::efs::structure::StructureParams;
+use efs_core::policy::ValidPolicy;
+
+fn config() -> DeriveConfig {
+    let mut cfg = DeriveConfig::paper(Some("acrobot"), 5);
+    cfg.opsearch = None;
+    cfg.efs.generations = 6;
+    cfg.seeds = SeedPlan {
+        validation: Episodes::new(1_000_000, 20),
+        refine: Episodes::new(4_000_000, 20),
+        refine_check: Episodes::new(5_000_000, 20),
+        pick: Episodes::new(6_000_000, 30),
+        ..SeedPlan::protocol(10)
+    };
+    cfg.refine = Some(RefineParams {
+        evaluations: 200,
+        ..RefineParams::default()
+    });
+    cfg.held_out = true;
+    cfg.seeds.held_out.count = 30;
+    cfg.level_choice = LevelChoice::Validation;
+    cfg.simplification = Simplification::Stepwise;
+    cfg.structure = StructureParams {
+        structures: 8,
+        max_terms: 8,
+        episodes: 10,
+        evaluations: 16,
+    };
+    cfg
+}
+
+fn run(cfg: &DeriveConfig, threads: usize) -> Derived {
+    // A weak rule teacher leaves room for the search.
+    let (rec, meta) = common::acrobot_behaviour(8);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("pool");
+    pool.install(|| derive(cfg, &rec.samples(), &meta, &|_| {}))
+        .expect("derives")
+}
+
+/// The level's policy before the structure search: refined where the refinement was kept.
+fn start<'a>(d: &'a Derived, f: &'a FrontLevel) -> &'a ValidPolicy {
+    match &f.refinement {
+        Some(r) if r.kept => &r.policy,
+        _ => &d.levels[f.k].fitted.policy,
+    }
+}
+
+fn size(p: &ValidPolicy) -> (u64, usize, usize) {
+    let (terms, nodes) = front::terms_and_nodes(p);
+    (front::total_size(p), terms, nodes)
+}
+
+#[test]
+fn searched_levels_keep_their_terms_and_their_numbers_are_what_they_say() {
+    let cfg = config();
+    let d = run(&cfg, 2);
+    let ev = cfg.evaluator().unwrap().unwrap();
+    let scoring = Episodes::new(cfg.seeds.refine.first, 10);
+    let mut searched = 0;
+    let mut kept = 0;
+    for f in &d.front {
+        let Some(s) = &f.structure else { continue };
+        searched += 1;
+        let before = start(&d, f);
+        assert_eq!(
+            front::terms_and_nodes(&s.policy).0,
+            front::terms_and_nodes(before).0,
+            "level {}: the number of terms never changes",
+            f.k
+        );
+        assert!(front::terms_and_nodes(before).0 <= 8);
+        assert_eq!(s.tried, 8);
+        assert_eq!(s.train.0, ev.mean_return(before, scoring).unwrap());
+        assert_eq!(
+            s.check.0,
+            ev.mean_return(before, cfg.seeds.refine_check).unwrap()
+        );
+        if s.accepted > 0 {
+            assert!(
+                s.train.1 > s.train.0,
+                "level {}: accepted only if better",
+                f.k
+            );
+            assert_eq!(
+                s.check.1,
+                ev.mean_return(&s.policy, cfg.seeds.refine_check).unwrap()
+            );
+        } else {
+            assert_eq!(s.policy.digest(), before.digest());
+        }
+        assert_eq!(s.kept, s.accepted > 0 && s.check.1 > s.check.0);
+        assert_eq!(f.is_restructured(), s.kept);
+        if s.kept {
+            kept += 1;
+            // The front's policy is the searched one, and its returns are its own.
+            let p = f.policy(&d.levels[f.k].fitted.policy);
+            assert_eq!(p.digest(), s.policy.digest());
+            let r = f.returns();
+            assert_eq!(
+                r.evaluation,
+                Some(ev.mean_return(p, cfg.seeds.evaluation).unwrap())
+            );
+            assert_eq!(
+                r.held_out,
+                Some(ev.mean_return(p, cfg.seeds.held_out).unwrap())
+            );
+            let pick = ev.rollout(&|o: &[f64]| p.act(o), cfg.seeds.pick).unwrap();
+            assert_eq!(r.pick, pick.returns);
+        }
+    }
+    assert!(searched > 0, "no level was searched");
+    assert!(kept > 0, "no searched structure was kept");
+    // Only levels smaller than the one the pick ships without the search are searched.
+    let mut off = cfg.clone();
+    off.structure.structures = 0;
+    let d0 = run(&off, 2);
+    assert!(d0.front.iter().all(|f| f.structure.is_none()));
+    let bound = size(d0.policy());
+    for f in &d.front {
+        let before = start(&d, f);
+        assert_eq!(
+            f.structure.is_some(),
+            size(before) < bound && front::terms_and_nodes(before).0 > 0,
+            "level {}",
+            f.k
+        );
+    }
+}
+
+#[test]
+fn the_structure_search_is_the_same_for_one_and_two_threads() {
+    let cfg = config();
+    let one = run(&cfg, 1);
+    let two = run(&cfg, 2);
+    assert_eq!(one.policy().digest(), two.policy().digest());
+    for (a, b) in one.front.iter().zip(&two.front) {
+        assert_eq!(a.structure.is_some(), b.structure.is_some());
+        if let (Some(x), Some(y)) = (&a.structure, &b.structure) {
+            assert_eq!(x.policy.digest(), y.policy.digest());
+            assert_eq!(
+                (x.accepted, x.evaluations, x.train, x.check),
+                (y.accepted, y.evaluations, y.train, y.check)
+            );
+        }
+        assert_eq!(a.returns(), b.returns());
+    }
+    assert_eq!(one.pick, two.pick);
+}
