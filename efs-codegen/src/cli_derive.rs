@@ -144,7 +144,7 @@ pub struct DeriveArgs {
     /// How far below the best level's mean validation return the shipped level may be: the
     /// level that ships is the smallest whose mean is within this of the best's and which the
     /// paired signed-rank test (p < 0.05) does not find worse than the best by more than
-    /// this. Default by environment: CartPole 1, Acrobot 1, MountainCar 0.5, Industrial
+    /// this. Default by environment: CartPole 0, Acrobot 1, MountainCar 0.5, Industrial
     /// Benchmark 2 (on the protocol's return scale).
     #[arg(long)]
     pub pick_tolerance: Option<f64>,
@@ -158,8 +158,9 @@ pub struct DeriveArgs {
     /// a new one from the EFS generator, coefficients refitted to the current scores, then a
     /// short CMA-ES run), each kept if it beats the current one on the first
     /// `--structure-episodes` refinement episodes; the result ships only if it beats the
-    /// level on the refinement check episodes. 0: off.
-    #[arg(long, default_value_t = 0)]
+    /// level on the refinement check episodes. 0: off (the refinement alone). Only levels
+    /// smaller than the one the pick would ship without it are searched.
+    #[arg(long, default_value_t = 100)]
     pub structure_search: usize,
     /// Levels with at most this many terms are structure-searched.
     #[arg(long, default_value_t = 8)]
@@ -486,6 +487,7 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         max_terms: a.structure_max_terms,
         episodes: a.structure_episodes,
         evaluations: a.structure_evaluations,
+        digits: Some(a.digits),
     };
     cfg.simplification = if a.simplification == "pvalue" {
         Simplification::PValue
@@ -498,6 +500,7 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         sigma0: a.refine_sigma,
         time_limit: a.refine_seconds.map(std::time::Duration::from_secs_f64),
         levels: a.refine_levels.clone(),
+        digits: Some(a.digits),
     });
     cfg.efs.generations = a.generations;
     cfg.efs.feature_number = a.feature_number;

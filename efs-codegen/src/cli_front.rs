@@ -10,7 +10,10 @@
 //! returns before and after, `candidates`, `kept`); `structure` (`null` when the structure
 //! search did not run: `tried`, `accepted`, `evaluations`, `train` and `check` returns
 //! before and after, `kept`); `pick_returns`, the level's policy's
-//! return on each pick episode (what the pick rule tests); `p_value` and `passes` under the
+//! return on each pick episode (what the pick rule tests); `pick_agreement` (`null` when
+//! not measured: `printed` and `binary32`, each `steps`, `differing`, `min_margin`, along
+//! the level's own trajectories on the pick episodes, and `stable`, which the pick
+//! prefers); `p_value` and `passes` under the
 //! rule; and `policy`, the level's policy exactly as `derive` would write it as
 //! `policy.json`. At the top: `env`, `command`, the episodes (`pick`, `evaluation`,
 //! `held_out`:
@@ -22,7 +25,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, bail};
 use clap::Args;
-use efs_core::efs::derive::Derived;
+use efs_core::efs::derive::{Agreement, Derived};
 use efs_core::efs::evaluator::{Episodes, SeedPlan};
 use efs_core::efs::front::{self, Candidate, PickRule, Returns};
 use efs_core::efs::report::ReportContext;
@@ -38,6 +41,10 @@ pub const PLOT_FILE: &str = "front.svg";
 
 fn episodes_json(e: Episodes) -> Value {
     json!({"first": e.first, "count": e.count})
+}
+
+fn agreement_json(a: &Agreement) -> Value {
+    json!({"steps": a.steps, "differing": a.differing, "min_margin": a.min_margin})
 }
 
 fn returns_json(r: &Returns) -> Value {
@@ -89,6 +96,11 @@ pub fn write_front(
                 "kept": s.kept,
             })),
             "pick_returns": f.returns().pick,
+            "pick_agreement": f.agreement.map(|a| json!({
+                "printed": agreement_json(&a.printed),
+                "binary32": a.binary32.as_ref().map(agreement_json),
+                "stable": a.stable(),
+            })),
             "p_value": test.map(|t| t.p_value),
             "passes": test.map(|t| t.passes),
             "policy": policy_value,
@@ -198,6 +210,7 @@ struct FrontEntry {
     nodes: usize,
     evaluation: Option<f64>,
     pick: Vec<f64>,
+    stable: Option<bool>,
     policy: Value,
 }
 
@@ -245,6 +258,12 @@ fn read_front(path: &Path) -> Result<(Vec<FrontEntry>, Option<PickRule>)> {
             nodes: field("nodes")? as usize,
             evaluation: version["evaluation"].as_f64(),
             pick,
+            stable: match &l["pick_agreement"] {
+                Value::Null => None,
+                a => Some(a["stable"].as_bool().with_context(|| {
+                    format!("{name}: level {i}: `pick_agreement.stable` is not true or false")
+                })?),
+            },
             policy: l["policy"].clone(),
         });
     }
@@ -295,6 +314,7 @@ pub fn run_pick(a: &PickArgs) -> Result<()> {
                             level: l.k,
                             size: (l.total_size, l.terms, l.nodes),
                             returns: &l.pick,
+                            stable: l.stable,
                         })
                         .collect();
                     front::pick(&candidates, rule)

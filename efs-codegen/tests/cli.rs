@@ -269,6 +269,11 @@ fn derive_writes_a_deterministic_policy_and_report() {
             "200",
             "--refine-episodes",
             "30",
+            // So is the structure search.
+            "--structure-search",
+            "6",
+            "--structure-episodes",
+            "10",
             "--json",
             "--out",
         ]

@@ -22,6 +22,9 @@ fn derive_from(log: &Path, options: &[&str], out: &Path) -> Output {
         "mountaincar",
         "--data",
         log.to_str().unwrap(),
+        // A short structure search: these tests are about other stages.
+        "--structure-search",
+        "4",
     ];
     args.extend(options);
     args.extend(["--out", out.to_str().unwrap()]);
@@ -192,6 +195,8 @@ fn derive_outside_the_project_uses_the_built_in_teacher() {
             "--env",
             "mountaincar",
             "--no-opsearch",
+            "--structure-search",
+            "4",
             "--generations",
             "2",
             "--eval-episodes",
@@ -314,6 +319,8 @@ fn dagger_with_recorded_data_is_refused_and_off_by_default() {
         "heuristic",
         "--simplification",
         "pvalue",
+        "--structure-search",
+        "4",
         "--no-opsearch",
         "--generations",
         "2",
@@ -392,6 +399,8 @@ fn quick_derive(options: &[&str], out: &Path) -> Output {
         "60",
         "--refine-episodes",
         "10",
+        "--structure-search",
+        "4",
         "--pick-episodes",
         "50",
         "--json",
@@ -632,6 +641,8 @@ fn from_fifty_logged_episodes_the_refined_policy_beats_the_decision_tree() {
         "1000",
         "--refine-episodes",
         "100",
+        "--structure-search",
+        "8",
         "--json",
         "--out",
         out.to_str().unwrap(),
@@ -715,6 +726,12 @@ fn the_front_and_pick() {
         assert_eq!(l["refinement"].is_object(), within, "level {i}");
         assert!(l["imitated"]["held_out"].is_f64(), "level {i}");
         assert_eq!(l["pick_returns"].as_array().unwrap().len(), 50);
+        if within {
+            // Measured for the pick: the printed formula's and binary32's agreement.
+            let a = &l["pick_agreement"];
+            assert!(a["stable"].is_boolean(), "level {i}: {a}");
+            assert!(a["printed"]["steps"].as_u64().unwrap() > 0, "level {i}: {a}");
+        }
         if l["passes"] == true {
             passing.push(i);
         }

@@ -5,7 +5,7 @@
 
 mod common;
 
-use efs_core::efs::derive::{DeriveConfig, Derived, LevelChoice, derive};
+use efs_core::efs::derive::{DeriveConfig, Derived, LevelChoice, agreements, derive};
 use efs_core::efs::evaluator::{Episodes, SeedPlan};
 use efs_core::efs::refine::{self, RefineLevels, RefineParams};
 use efs_core::efs::{PolicyMeta, Recording};
@@ -115,6 +115,26 @@ fn every_level_is_refined_keeping_its_structure_and_its_numbers_are_what_they_sa
     // number is its own.
     let pick = d.pick.as_ref().expect("the pick episodes pick");
     assert_eq!(pick.rule.episodes, cfg.seeds.pick);
+    // Every level's printed formula was checked along its own pick-episode trajectories,
+    // and the levels the pick passed over for instability are smaller and unstable.
+    for f in &d.front {
+        let p = f.policy(&d.levels[f.k].fitted.policy);
+        let a = f.agreement.expect("measured for the pick");
+        let rounded = efs_core::printed::print(p, cfg.digits);
+        let printed_act = |o: &[f64]| rounded.policy.act(o);
+        let found = agreements(&ev, p, &[&printed_act], cfg.seeds.pick).unwrap();
+        assert_eq!(a.printed, found[0], "level {}", f.k);
+        assert_eq!(a.binary32, None, "binary32 is off in this run");
+    }
+    for &l in &pick.unstable {
+        assert!(!d.front[l].agreement.unwrap().stable());
+        assert!(pick.test(l).unwrap().passes);
+    }
+    assert!(
+        d.front[d.chosen].agreement.unwrap().stable()
+            || d.front.iter().all(|f| !f.agreement.unwrap().stable()
+                || !pick.test(f.k).is_some_and(|t| t.passes))
+    );
     assert_eq!(d.chosen, pick.picked);
     let shipped = d.front[d.chosen].policy(&d.levels[d.chosen].fitted.policy);
     assert_eq!(d.policy().digest(), shipped.digest());

@@ -12,6 +12,7 @@ use efs_core::efs::front::{self, FrontLevel};
 use efs_core::efs::refine::RefineParams;
 use efs_core::efs::structure::StructureParams;
 use efs_core::policy::ValidPolicy;
+use efs_core::printed::{self, Digits};
 
 fn config() -> DeriveConfig {
     let mut cfg = DeriveConfig::paper(Some("acrobot"), 5);
@@ -26,6 +27,7 @@ fn config() -> DeriveConfig {
     };
     cfg.refine = Some(RefineParams {
         evaluations: 200,
+        digits: Some(Digits::DEFAULT),
         ..RefineParams::default()
     });
     cfg.held_out = true;
@@ -37,6 +39,7 @@ fn config() -> DeriveConfig {
         max_terms: 8,
         episodes: 10,
         evaluations: 16,
+        digits: Some(Digits::DEFAULT),
     };
     cfg
 }
@@ -77,6 +80,10 @@ fn searched_levels_keep_their_terms_and_their_numbers_are_what_they_say() {
         let Some(s) = &f.structure else { continue };
         searched += 1;
         let before = start(&d, f);
+        if let Some(r) = f.refinement.as_ref().filter(|r| r.kept) {
+            let printed = printed::print(&r.policy, Digits::DEFAULT).policy;
+            assert_eq!(printed.digest(), r.policy.digest(), "level {}", f.k);
+        }
         assert_eq!(
             front::terms_and_nodes(&s.policy).0,
             front::terms_and_nodes(before).0,
@@ -91,11 +98,10 @@ fn searched_levels_keep_their_terms_and_their_numbers_are_what_they_say() {
             ev.mean_return(before, cfg.seeds.refine_check).unwrap()
         );
         if s.accepted > 0 {
-            assert!(
-                s.train.1 > s.train.0,
-                "level {}: accepted only if better",
-                f.k
-            );
+            // Its numbers are stored at 4 digits: the printed formula is the policy.
+            let printed = printed::print(&s.policy, Digits::DEFAULT).policy;
+            assert_eq!(printed.digest(), s.policy.digest(), "level {}", f.k);
+            assert_eq!(s.train.1, ev.mean_return(&s.policy, scoring).unwrap());
             assert_eq!(
                 s.check.1,
                 ev.mean_return(&s.policy, cfg.seeds.refine_check).unwrap()

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use rayon::prelude::*;
 
 use super::evaluator::{Episodes, Evaluator, SeedPlan};
-use super::front::{self, FrontLevel, Pick, PickRule, Returns};
+use super::front::{self, FrontLevel, LevelAgreement, Pick, PickRule, Returns};
 use super::opsearch::{self, GaParams, OpSearch};
 use super::refine::{self, RefineParams};
 use super::simplify::{self, Level, Ranked};
@@ -712,7 +712,7 @@ pub fn derive_with_teacher(
         )?),
         _ => None,
     };
-    let (chosen, pick) = choose_level(cfg, ev.as_ref(), &levels, &front)?;
+    let (chosen, pick) = choose_level(cfg, ev.as_ref(), &levels, &mut front)?;
     // A copy: the front's held-out episodes are filled in below, while this is measured.
     let shipped_policy: Option<ValidPolicy> = match front.get(chosen) {
         Some(f) => Some(f.policy(&levels[chosen].fitted.policy).clone()),
@@ -786,6 +786,7 @@ fn imitated_front(levels: &[Level], pick: Vec<Vec<f64>>, has_env: bool) -> Vec<F
             refinement: None,
             refined: None,
             structure: None,
+            agreement: None,
         })
         .collect()
 }
@@ -1095,7 +1096,7 @@ fn choose_level(
     cfg: &DeriveConfig,
     ev: Option<&Evaluator>,
     levels: &[Level],
-    front: &[FrontLevel],
+    front: &mut [FrontLevel],
 ) -> Result<(usize, Option<Pick>), EfsError> {
     // Levels as the front has them (refined where kept), for the evaluation rule.
     let as_shipped: Vec<Level> = levels
@@ -1109,6 +1110,12 @@ fn choose_level(
     let (Some(ev), LevelChoice::Validation) = (ev, cfg.level_choice) else {
         return Ok((chosen, None));
     };
+    for f in front.iter_mut().filter(|f| f.agreement.is_none()) {
+        let p = f.policy(&levels[f.k].fitted.policy);
+        if cfg.max_total_size.is_none_or(|m| front::total_size(p) <= m) {
+            f.agreement = Some(level_agreement(ev, p, cfg)?);
+        }
+    }
     let sizes: Vec<(u64, usize, usize)> = front
         .iter()
         .map(|f| {
@@ -1125,6 +1132,7 @@ fn choose_level(
             level: f.k,
             size,
             returns: &f.returns().pick,
+            stable: f.agreement.map(|a| a.stable()),
         })
         .collect();
     let best_mean = candidates
@@ -1143,6 +1151,28 @@ fn choose_level(
         // No level within the limit: `choose_within` said so above.
         None => Ok((chosen, None)),
     }
+}
+
+/// How `policy`'s printed formula (at [`DeriveConfig::digits`]) and, with
+/// [`DeriveConfig::binary32`], its binary32 controller agree with it along its own
+/// trajectories on the pick episodes.
+fn level_agreement(
+    ev: &Evaluator,
+    policy: &ValidPolicy,
+    cfg: &DeriveConfig,
+) -> Result<LevelAgreement, EfsError> {
+    let rounded = printed::print(policy, cfg.digits);
+    let printed_act = |o: &[f64]| rounded.policy.act(o);
+    let f32_act = |o: &[f64]| policy.act_f32(o);
+    let mut others: Vec<Actor<'_>> = vec![&printed_act];
+    if cfg.binary32 {
+        others.push(&f32_act);
+    }
+    let found = agreements(ev, policy, &others, ev.seeds().pick)?;
+    Ok(LevelAgreement {
+        printed: found[0],
+        binary32: found.get(1).copied(),
+    })
 }
 
 /// The levels of total feature size at most `max_size` (all without a limit), in order.
@@ -1246,7 +1276,7 @@ fn refine_front(
     if cfg.structure.structures > 0 {
         let t = Instant::now();
         // Only levels smaller than the one the pick would ship now can change what ships.
-        let (bound, _) = choose_level(cfg, Some(ev), levels, front)?;
+        let (bound, _) = choose_level(cfg, Some(ev), levels, &mut *front)?;
         let size = |f: &FrontLevel| {
             let p = f.policy(&levels[f.k].fitted.policy);
             let (terms, nodes) = front::terms_and_nodes(p);
@@ -1305,6 +1335,10 @@ fn restructure(
             evaluation: Some(ev.mean_return(&s.policy, ev.seeds().evaluation)?),
             held_out: None,
         });
+    }
+    if s.kept {
+        // Measured again for the new policy when the pick asks.
+        f.agreement = None;
     }
     f.structure = Some(s);
     Ok(())

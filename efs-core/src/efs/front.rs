@@ -6,6 +6,7 @@
 //! and held-out episodes, and ships the smallest level the pick episodes cannot tell
 //! from the best ([`pick`]). The held-out numbers are reported, never used.
 
+use super::derive::{Agreement, BINARY32_TARGET, PRINTED_TARGET};
 use super::evaluator::Episodes;
 use super::refine::Refinement;
 use super::structure::StructureSearch;
@@ -23,14 +24,15 @@ pub const PICK_ALPHA: f64 = 0.05;
 ///
 /// | environment | tolerance | why |
 /// |---|---|---|
-/// | `cartpole` | 1.0 | a thousandth of the 1001-step cap: one step lost in one episode of a thousand |
+/// | `cartpole` | 0.0 | the return is capped at 1001 and good levels reach it on every episode: any loss is a pole that fell, which no size is worth |
 /// | `acrobot` | 1.0 | one step per episode (returns about −70 to −80) |
 /// | `mountaincar` | 0.5 | half a step per episode (returns about −98; one step is 1 %) |
 /// | `industrial-benchmark` | 2.0 | about 0.1 % of the returns (about −1660); the spread between good policies is about 10 |
 /// | any other | 0.1 % of the best mean's magnitude | |
 pub fn default_tolerance(env: &str, best_mean: f64) -> f64 {
     match env {
-        "cartpole" | "acrobot" => 1.0,
+        "cartpole" => 0.0,
+        "acrobot" => 1.0,
         "mountaincar" => 0.5,
         "industrial-benchmark" => 2.0,
         _ => 1e-3 * best_mean.abs(),
@@ -65,6 +67,29 @@ pub struct Candidate<'a> {
     pub size: (u64, usize, usize),
     /// The return of each pick episode, in episode order.
     pub returns: &'a [f64],
+    /// Whether its printed formula and binary32 controller take its action along its own
+    /// trajectories on the pick episodes ([`LevelAgreement::stable`]); `None` when not
+    /// measured, which counts as stable.
+    pub stable: Option<bool>,
+}
+
+/// How a level's printed formula and binary32 controller agree with it along its own
+/// trajectories on the pick episodes (measured before it ships, so that the pick can
+/// prefer a level whose printed formula and binary32 controller are the controller).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LevelAgreement {
+    /// The printed formula (coefficients rounded to `--digits`).
+    pub printed: Agreement,
+    /// The binary32 controller, when the run checks it.
+    pub binary32: Option<Agreement>,
+}
+
+impl LevelAgreement {
+    /// Whether the printed formula reaches [`PRINTED_TARGET`] and the binary32 controller
+    /// (when checked) [`BINARY32_TARGET`].
+    pub fn stable(&self) -> bool {
+        self.printed.meets(PRINTED_TARGET) && self.binary32.is_none_or(|b| b.meets(BINARY32_TARGET))
+    }
 }
 
 /// How one level fared under [`pick`]'s rule.
@@ -93,6 +118,11 @@ pub struct Pick {
     /// The next smallest level that passes the rule, if any: what would ship if the picked
     /// one were ruled out.
     pub runner_up: Option<usize>,
+    /// Levels smaller than the picked one that pass the rule but are not stable (their
+    /// printed formula or binary32 controller takes another action on a pick episode): the
+    /// pick prefers the smallest stable passing level, and takes the smallest passing one
+    /// when none is stable.
+    pub unstable: Vec<usize>,
     /// Every candidate, in size order (smallest first).
     pub tests: Vec<LevelTest>,
     /// The rule applied.
@@ -163,14 +193,31 @@ pub fn pick(candidates: &[Candidate<'_>], rule: PickRule) -> Result<Option<Pick>
             passes: !worse && m >= best_mean - rule.tolerance,
         });
     }
-    let mut passing = tests.iter().filter(|t| t.passes).map(|t| t.level);
+    let stable = |level: usize| {
+        candidates
+            .iter()
+            .find(|c| c.level == level)
+            .is_none_or(|c| c.stable != Some(false))
+    };
+    let passing: Vec<usize> = tests.iter().filter(|t| t.passes).map(|t| t.level).collect();
     // The best level always passes (p = 1 against itself, within any tolerance ≥ 0).
-    let picked = passing.next().unwrap_or(best.level);
-    let runner_up = passing.next();
+    let picked = passing
+        .iter()
+        .copied()
+        .find(|&l| stable(l))
+        .or(passing.first().copied())
+        .unwrap_or(best.level);
+    let at = passing.iter().position(|&l| l == picked);
+    let unstable = match at {
+        Some(i) => passing[..i].to_vec(),
+        None => Vec::new(),
+    };
+    let runner_up = at.and_then(|i| passing.get(i + 1).copied());
     Ok(Some(Pick {
         picked,
         best: best.level,
         runner_up,
+        unstable,
         tests,
         rule,
     }))
@@ -211,6 +258,9 @@ pub struct FrontLevel {
     pub refined: Option<Returns>,
     /// The structure search of this level ([`super::structure`]), when it ran.
     pub structure: Option<StructureSearch>,
+    /// How the level's printed formula and binary32 controller agree with its policy on the
+    /// pick episodes, when measured (for the pick's preference for stable levels).
+    pub agreement: Option<LevelAgreement>,
 }
 
 impl FrontLevel {
@@ -285,7 +335,32 @@ mod tests {
             level,
             size: (size, 0, 0),
             returns,
+            stable: None,
         }
+    }
+
+    #[test]
+    fn the_pick_prefers_the_smallest_stable_passing_level() {
+        let r = vec![-80.0; 20];
+        let unstable = |l, s| Candidate {
+            stable: Some(false),
+            ..c(l, s, &r)
+        };
+        // Levels 0 and 1 pass but are unstable: level 2 ships, level 3 is the runner-up.
+        let cs = [unstable(0, 2), unstable(1, 4), c(2, 6, &r), c(3, 8, &r)];
+        let p = pick(&cs, rule(1.0)).unwrap().unwrap();
+        assert_eq!((p.picked, p.runner_up), (2, Some(3)), "{p:?}");
+        assert_eq!(p.unstable, [0, 1]);
+        // A level measured stable counts as such; none stable: the smallest passing ships.
+        let cs = [unstable(0, 2), unstable(1, 4)];
+        let p = pick(&cs, rule(1.0)).unwrap().unwrap();
+        assert_eq!((p.picked, p.runner_up, p.unstable.len()), (0, Some(1), 0));
+        let stable = Candidate {
+            stable: Some(true),
+            ..c(1, 4, &r)
+        };
+        let p = pick(&[unstable(0, 2), stable], rule(1.0)).unwrap().unwrap();
+        assert_eq!((p.picked, p.unstable.as_slice()), (1, &[0][..]));
     }
 
     #[test]

@@ -14,6 +14,7 @@ use super::cmaes::{self, CmaesParams, Stop};
 use super::evaluator::Evaluator;
 use super::{EfsError, Samples};
 use crate::eval::eval_row;
+use crate::printed::{self, Digits};
 use crate::policy::{Policy, ValidPolicy};
 
 /// Settings of a refinement.
@@ -34,6 +35,12 @@ pub struct RefineParams {
     /// Which simplification levels the pipeline refines (those within the size limit), the
     /// budget shared between them in proportion to their numbers of parameters.
     pub levels: RefineLevels,
+    /// Store the refined policy's numbers at this many significant digits (`None`: as the
+    /// search found them). The candidates are rounded before the check episodes judge them,
+    /// so the refined policy is exactly the formula `show --digits D` prints: a controller
+    /// near a tie flips at a fraction of a percent of its steps when its numbers are
+    /// rounded after the fact (MountainCar's), never when they are rounded before.
+    pub digits: Option<Digits>,
 }
 
 /// Which simplification levels the pipeline refines ([`RefineParams::levels`]); either way
@@ -64,6 +71,7 @@ impl Default for RefineParams {
             sigma0: 0.1,
             time_limit: None,
             levels: RefineLevels::All,
+            digits: None,
         }
     }
 }
@@ -369,8 +377,12 @@ pub fn refine(
     // Two candidates: the best point seen (selected on the same episodes it is scored on,
     // so optimistic) and the distribution's final mean (less overfitted, as for noisy
     // objectives); the check episodes choose between them and the imitated heads.
-    let best = at(&result.best)?;
-    let mean = at(&result.mean)?;
+    let round = |p: ValidPolicy| match params.digits {
+        Some(d) => printed::print(&p, d).policy,
+        None => p,
+    };
+    let best = round(at(&result.best)?);
+    let mean = round(at(&result.mean)?);
     let check_before = ev.mean_return(policy, check)?;
     let best_check = ev.mean_return(&best, check)?;
     let mean_check = ev.mean_return(&mean, check)?;
@@ -378,7 +390,11 @@ pub fn refine(
         let train_mean = ev.mean_return(&mean, train)?;
         (mean, train_mean, mean_check)
     } else {
-        (best, -result.best_value, best_check)
+        let train_best = match params.digits {
+            Some(_) => ev.mean_return(&best, train)?,
+            None => -result.best_value,
+        };
+        (best, train_best, best_check)
     };
     Ok(Refinement {
         kept: check_after > check_before,

@@ -220,8 +220,11 @@ fn render_front(s: &mut String, d: &Derived, ctx: &ReportContext) {
              {tol} of the best level's (`--pick-tolerance`) and which the paired Wilcoxon \
              signed-rank test does not find worse than the best by more than {tol} (the test \
              of each episode's difference to the best plus {tol}, two-sided at {}; the table \
-             gives its one-sided p-value, failing below {}): level {}, best level {}, \
-             runner-up {}.",
+             gives its one-sided p-value, failing below {}), preferring the smallest such \
+             level whose printed formula (`--digits`) takes its action at 99.9 % of the steps \
+             of its own trajectories on the pick episodes and whose binary32 controller takes \
+             it at every step (\"unstable\" otherwise): level {}, best level {}, runner-up \
+             {}.{}",
             p.rule.episodes,
             p.rule.alpha,
             p.rule.alpha / 2.0,
@@ -231,6 +234,18 @@ fn render_front(s: &mut String, d: &Derived, ctx: &ReportContext) {
                 .map_or("none (no other level passes)".to_owned(), |r| format!(
                     "level {r}"
                 )),
+            if p.unstable.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    " Smaller levels passed but were unstable: {}.",
+                    p.unstable
+                        .iter()
+                        .map(|l| format!("level {l}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            },
             tol = p.rule.tolerance,
         ),
         (None, LevelChoice::Evaluation) => "The level that ships is the best on the evaluation \
@@ -282,6 +297,9 @@ fn render_front(s: &mut String, d: &Derived, ctx: &ReportContext) {
         }
         if f.is_restructured() {
             marks.push("structure searched");
+        }
+        if f.agreement.is_some_and(|a| !a.stable()) {
+            marks.push("unstable");
         }
         let _ = writeln!(
             s,

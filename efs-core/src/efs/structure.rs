@@ -12,6 +12,8 @@
 //!   `op(old, x)` are among the candidates, within the feature size limit); one of the
 //!   features the evolution made for any action (imitation found them, the level may not
 //!   have had room for them); or an observation. The number of terms never changes.
+//! - **No nearly collinear term:** a new feature that the head's other features explain to
+//!   R² > 0.99 is refused, as in the simplification ([`super::stepwise::MAX_VIF`]).
 //! - **Its coefficients start where the current policy is:** the mutated head is refitted
 //!   by least squares to the current head's scores over the data, so the candidate starts
 //!   as close to the current behaviour as its features allow. A short CMA-ES run
@@ -32,11 +34,13 @@ use super::cmaes::{self, CmaesParams};
 use super::evaluator::{Episodes, Evaluator};
 use super::refine::{Whitening, parameters, with_parameters};
 use super::stats::lstsq;
+use super::stepwise::MAX_VIF;
 use super::{EfsError, FeatureSets, HeadSource, PolicyMeta, Samples, build_policy, copy_expr};
 use crate::dag::{Dag, Node, NodeId};
 use crate::eval::eval_row;
 use crate::ops::Op;
 use crate::policy::ValidPolicy;
+use crate::printed::{self, Digits};
 
 /// Settings of the structure search.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -50,6 +54,9 @@ pub struct StructureParams {
     pub episodes: usize,
     /// CMA-ES candidates per mutated structure.
     pub evaluations: usize,
+    /// Store the result's numbers at this many significant digits, as the refinement does
+    /// ([`super::refine::RefineParams::digits`]); `None`: as found.
+    pub digits: Option<Digits>,
 }
 
 impl Default for StructureParams {
@@ -59,6 +66,7 @@ impl Default for StructureParams {
             max_terms: 8,
             episodes: 100,
             evaluations: 60,
+            digits: None,
         }
     }
 }
@@ -198,6 +206,9 @@ fn mutate(
         }
     }
     let cols: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+    if collinear(&cols, j) {
+        return Ok(None);
+    }
     let fit = lstsq(&cols, &scores);
     if !fit.intercept.is_finite() || fit.coefficients.iter().any(|c| !c.is_finite()) {
         return Ok(None);
@@ -206,6 +217,27 @@ fn mutate(
     p.heads[h].intercept = fit.intercept + 0.0;
     p.heads[h].coefficients = fit.coefficients;
     Ok(Some(p.validate()?))
+}
+
+/// Whether column `j` is constant or nearly a linear combination of the others (R² above
+/// `1 − 1/`[`MAX_VIF`], the bound the simplification holds its terms to): its coefficient
+/// would cancel against theirs.
+fn collinear(cols: &[&[f64]], j: usize) -> bool {
+    let y = cols[j];
+    let n = y.len().max(1) as f64;
+    let m = y.iter().sum::<f64>() / n;
+    let ss: f64 = y.iter().map(|v| (v - m) * (v - m)).sum();
+    if ss.is_nan() || ss <= 0.0 {
+        return true;
+    }
+    let others: Vec<&[f64]> = cols
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| i != j)
+        .map(|(_, c)| *c)
+        .collect();
+    let rss = lstsq(&others, y).rss;
+    rss * MAX_VIF < ss
 }
 
 /// At most 4096 of the data's rows, evenly spaced, as observation vectors.
@@ -299,6 +331,10 @@ pub fn search(
             score = s;
             accepted += 1;
         }
+    }
+    if let (true, Some(d)) = (accepted > 0, params.digits) {
+        current = printed::print(&current, d).policy;
+        score = ev.mean_return(&current, episodes)?;
     }
     let check_before = ev.mean_return(start, check)?;
     let check_after = if accepted > 0 {
