@@ -160,7 +160,7 @@ pub struct DeriveArgs {
     /// `--structure-episodes` refinement episodes; the result ships only if it beats the
     /// level on the refinement check episodes. 0: off (the refinement alone). Only levels
     /// smaller than the one the pick would ship without it are searched.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = efs_core::efs::structure::DERIVE_STRUCTURES)]
     pub structure_search: usize,
     /// Levels with at most this many terms are structure-searched.
     #[arg(long, default_value_t = 8)]

@@ -730,7 +730,10 @@ fn the_front_and_pick() {
             // Measured for the pick: the printed formula's and binary32's agreement.
             let a = &l["pick_agreement"];
             assert!(a["stable"].is_boolean(), "level {i}: {a}");
-            assert!(a["printed"]["steps"].as_u64().unwrap() > 0, "level {i}: {a}");
+            assert!(
+                a["printed"]["steps"].as_u64().unwrap() > 0,
+                "level {i}: {a}"
+            );
         }
         if l["passes"] == true {
             passing.push(i);

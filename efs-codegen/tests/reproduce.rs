@@ -225,7 +225,8 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
     assert!(
         report.lines().any(|l| l
             .starts_with("- EFS as derive ships it (restarts, DAgger, refinement): ")
-            && l.contains("validation episodes")
+            && l.contains("pick episodes")
+            && l.contains("structure search")
             && l.contains("CMA-ES")),
         "no protocol line for efs_refined in\n{report}"
     );
@@ -253,7 +254,17 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
             .unwrap_or_else(|| panic!("no held-out row for {name} in {held_out}"));
         assert_eq!(row.matches(" ± ").count(), 2, "{row}");
         assert!(row.ends_with("| 3 |"), "{row}");
+        // Size beside return: the shipped EFS's mean terms / DAG nodes, "–" for the network.
+        let size = row.split(" | ").nth(3).unwrap();
+        if name == "Neural network" {
+            assert_eq!(size, "–", "{row}");
+        } else {
+            let (terms, nodes) = size.split_once(" / ").unwrap_or_else(|| panic!("{row}"));
+            assert!(terms.parse::<f64>().is_ok() && nodes.parse::<f64>().is_ok(), "{row}");
+        }
     }
+    assert!(held_out.contains("| terms / DAG nodes |"), "{held_out}");
+    assert!(!held_out.contains("predate"), "every run records its size: {held_out}");
     assert!(!held_out.contains("| EFS |"), "{held_out}");
     assert!(
         report

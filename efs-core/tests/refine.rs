@@ -132,8 +132,9 @@ fn every_level_is_refined_keeping_its_structure_and_its_numbers_are_what_they_sa
     }
     assert!(
         d.front[d.chosen].agreement.unwrap().stable()
-            || d.front.iter().all(|f| !f.agreement.unwrap().stable()
-                || !pick.test(f.k).is_some_and(|t| t.passes))
+            || d.front.iter().all(
+                |f| !f.agreement.unwrap().stable() || !pick.test(f.k).is_some_and(|t| t.passes)
+            )
     );
     assert_eq!(d.chosen, pick.picked);
     let shipped = d.front[d.chosen].policy(&d.levels[d.chosen].fitted.policy);

@@ -12,9 +12,12 @@ use efs_core::efs::derive;
 
 use crate::cli_derive::{DEFAULT_DAGGER, DEFAULT_RESTARTS};
 use efs_core::efs::evaluator::{
-    DATA_SEED, Episodes, HELD_OUT_SEED, REFINE_CHECK_SEED, REFINE_SEED, SEARCH_SEED, SeedPlan,
+    DATA_SEED, Episodes, HELD_OUT_SEED, PICK_SEED, REFINE_CHECK_SEED, REFINE_SEED, SEARCH_SEED,
+    SeedPlan,
 };
 use efs_core::efs::refine::RefineParams;
+use efs_core::efs::structure::StructureParams;
+use efs_core::printed::Digits;
 
 /// Final evolutions of the restarted EFS methods ([`RESTARTED_EFS`]): `derive`'s default.
 pub const RESTARTS: usize = DEFAULT_RESTARTS;
@@ -51,9 +54,24 @@ impl Restarted {
     /// evaluation episodes) do not depend on the episodes that choose the level or on the
     /// refinement, which only come after them; so the level this method ships is the
     /// evaluation episodes' choice among `other`'s levels. `efs_dagger` is read off
-    /// `efs_refined`'s derive this way.
+    /// `efs_refined`'s derive this way. The two must make the same simplification series
+    /// ([`Restarted::series`]): the DAgger rounds are chosen on it. Since `derive` ships its
+    /// own sparse series, `efs_dagger` (the paper's) is no longer served by `efs_refined`.
     pub fn served_by(self, other: Restarted) -> bool {
-        !self.as_shipped && other.as_shipped && self.dagger_rounds == other.dagger_rounds
+        !self.as_shipped
+            && other.as_shipped
+            && self.dagger_rounds == other.dagger_rounds
+            && self.series() == other.series()
+    }
+
+    /// The simplification series the method's derive makes: `derive`'s sparse one when it
+    /// ships as `derive` does, else the paper's.
+    pub fn series(self) -> derive::Simplification {
+        if self.as_shipped {
+            derive::Simplification::Stepwise
+        } else {
+            derive::Simplification::PValue
+        }
     }
 
     /// The derives that compute the methods `wanted`: each method of `wanted` that no other
@@ -298,12 +316,14 @@ pub struct Settings {
     pub quick: bool,
 }
 
-/// Held-out, refinement and refinement-check episodes of the `--quick` configuration
-/// (`derive`'s are 1000, 300 and 300).
+/// Held-out (and level pick), refinement and refinement-check episodes of the `--quick`
+/// configuration (`derive`'s are 1000 (1000), 500 and 300).
 const QUICK_HELD_OUT: usize = 100;
 const QUICK_REFINE_EPISODES: usize = 30;
 /// The refinement's candidate budget with `--quick` (`derive`'s is 3000).
 const QUICK_REFINE_EVALUATIONS: usize = 100;
+/// The structure search's mutations per level with `--quick` (`derive`'s is 300).
+const QUICK_STRUCTURES: usize = 10;
 
 impl Settings {
     /// Run `r`'s seed ranges: evaluation on seeds `r·episodes` onwards, behaviour on
@@ -324,17 +344,37 @@ impl Settings {
             plan.held_out = Episodes::new(HELD_OUT_SEED, QUICK_HELD_OUT);
             plan.refine = Episodes::new(REFINE_SEED, QUICK_REFINE_EPISODES);
             plan.refine_check = Episodes::new(REFINE_CHECK_SEED, QUICK_REFINE_EPISODES);
+            plan.pick = Episodes::new(PICK_SEED, QUICK_HELD_OUT);
         }
         plan
     }
 
     /// The reward refinement of `efs_refined`: `derive`'s default ([`RefineParams`]'s, as
-    /// `derive --refine cmaes` runs it), with `--quick` a smaller candidate budget.
+    /// `derive --refine cmaes` runs it, its numbers stored at 4 digits), with `--quick` a
+    /// smaller candidate budget.
     pub fn refine_params(&self) -> RefineParams {
-        let default = RefineParams::default();
+        let default = RefineParams {
+            digits: Some(Digits::DEFAULT),
+            ..RefineParams::default()
+        };
         if self.quick {
             RefineParams {
                 evaluations: QUICK_REFINE_EVALUATIONS,
+                ..default
+            }
+        } else {
+            default
+        }
+    }
+
+    /// The structure search of `efs_refined`: `derive`'s default
+    /// ([`StructureParams::derive`]), with `--quick` fewer mutations on fewer episodes.
+    pub fn structure_params(&self) -> StructureParams {
+        let default = StructureParams::derive();
+        if self.quick {
+            StructureParams {
+                structures: QUICK_STRUCTURES,
+                episodes: QUICK_REFINE_EPISODES,
                 ..default
             }
         } else {
@@ -397,6 +437,11 @@ pub struct MethodRun {
     /// Whether the reward refinement's heads shipped (`efs_refined` only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub refined: Option<bool>,
+    /// The shipped policy's terms (every coefficient of every head) and DAG nodes in use
+    /// (`efs_refined` only). Absent in files of runs before `derive` shipped the front's
+    /// smallest good level.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub size: Option<(usize, usize)>,
 }
 
 impl MethodRun {
@@ -500,9 +545,17 @@ mod tests {
                     .map(|w| (v.method, w.method))
             })
             .collect();
-        assert_eq!(served, [(Method::EfsDagger, Method::EfsRefined)]);
-        // A fresh run derives twice; a saved run topped up derives only for what it lacks,
-        // once for efs_dagger and efs_refined together.
+        // efs_refined makes derive's sparse series, efs_dagger the paper's: neither serves
+        // the other.
+        assert_eq!(served, []);
+        assert!(
+            !(Restarted {
+                as_shipped: false,
+                ..RESTARTED_EFS[2]
+            })
+            .served_by(RESTARTED_EFS[2])
+        );
+        // A saved run topped up derives only for what it lacks.
         let [restarts, dagger, refined] = RESTARTED_EFS;
         let plan = |wanted: &[Restarted]| -> Vec<(Method, Vec<Method>)> {
             Restarted::derives(wanted)
@@ -513,11 +566,18 @@ mod tests {
         use Method::{EfsDagger, EfsRefined, EfsRestarts};
         assert_eq!(
             plan(&RESTARTED_EFS),
-            [(EfsRestarts, vec![]), (EfsRefined, vec![EfsDagger])]
+            [
+                (EfsRestarts, vec![]),
+                (EfsDagger, vec![]),
+                (EfsRefined, vec![])
+            ]
         );
         assert_eq!(plan(&[refined]), [(EfsRefined, vec![])]);
         assert_eq!(plan(&[dagger]), [(EfsDagger, vec![])]);
-        assert_eq!(plan(&[dagger, refined]), [(EfsRefined, vec![EfsDagger])]);
+        assert_eq!(
+            plan(&[dagger, refined]),
+            [(EfsDagger, vec![]), (EfsRefined, vec![])]
+        );
         assert_eq!(
             plan(&[restarts, refined]),
             [(EfsRestarts, vec![]), (EfsRefined, vec![])]
@@ -579,6 +639,7 @@ mod tests {
         let m = MethodRun {
             held_out: Some(3.0),
             refined: Some(true),
+            size: Some((4, 11)),
             ..m
         };
         let new = serde_json::to_string(&m).unwrap();

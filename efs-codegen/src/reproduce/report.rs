@@ -452,32 +452,40 @@ fn protocol_restarted(o: &mut String, s: &Settings) {
 fn protocol_shipped(o: &mut String, s: &Settings) {
     let p = s.seeds(0);
     let refine = s.refine_params();
+    let structure = s.structure_params();
     let _ = writeln!(
         o,
         "- {}: EFS as `efs-codegen derive` ships it with its defaults. The run of {} \
-         ({RESTARTS} restarts, up to {DAGGER} DAgger rounds), except that the simplification \
-         level is chosen on the {} validation episodes (seeds {} onwards) instead of the \
-         evaluation episodes; then the reward refinement: the shipped level's intercepts and \
-         coefficients searched by CMA-ES on mean return over {} refinement episodes (seeds \
-         {} onwards; at most {} candidates and {} environment steps, no time limit), the \
+         ({RESTARTS} restarts, up to {DAGGER} DAgger rounds) with `derive`'s sparse \
+         simplification series (`--simplification stepwise`); then the reward refinement of \
+         every level: intercepts and coefficients searched by CMA-ES on mean return over {} \
+         refinement episodes (seeds {} onwards; at most {} candidates and {} environment \
+         steps in all, shared in proportion to the levels' parameters, no time limit), the \
          features unchanged, kept only if they beat the imitated heads on {} check episodes \
-         (seeds {} onwards). Its return is the shipped policy's (refined if kept) on the \
-         evaluation episodes, which chose nothing for this row; its imitation error is the \
-         shipped policy's on the run's behaviour data; its time includes EFS's operator \
-         search, the DAgger rounds and the refinement.{}",
+         (seeds {} onwards); then the structure search of the levels of at most {} terms \
+         smaller than the pick ({} mutations each, scored on the first {} refinement \
+         episodes); the numbers stored at 4 significant digits; and the smallest good level \
+         of that front picked on {} pick episodes (seeds {} onwards). Its return is the \
+         shipped policy's on the evaluation episodes, which chose nothing for this row; its \
+         imitation error is the shipped policy's on the run's behaviour data; its time \
+         includes EFS's operator search, the DAgger rounds, the refinement and the structure \
+         search.{}",
         Method::EfsRefined.name(),
         Method::EfsDagger.name(),
-        p.validation.count,
-        grouped(p.validation.first),
         p.refine.count,
         grouped(p.refine.first),
         refine.evaluations,
         grouped(refine.max_steps),
         p.refine_check.count,
         grouped(p.refine_check.first),
+        structure.max_terms,
+        structure.structures,
+        structure.episodes,
+        p.pick.count,
+        grouped(p.pick.first),
         if s.quick {
-            " (`--quick` shrinks the refinement's episodes and candidates; `derive`'s are \
-             300, 300 and 3000.)"
+            " (`--quick` shrinks the episodes and budgets; `derive`'s are 500 refinement, 300 \
+             check and 1000 pick episodes, 3000 candidates and 300 mutations per level.)"
         } else {
             ""
         }
@@ -654,8 +662,10 @@ fn held_out(o: &mut String, s: &Settings, envs: &[&str], by_env: &ByEnv) {
         let _ = writeln!(o, "### {}\n", title(e));
         let _ = writeln!(
             o,
-            "| method | evaluation episodes | held-out episodes | runs |\n|---|---|---|---|"
+            "| method | evaluation episodes | held-out episodes | terms / DAG nodes | runs |\n\
+             |---|---|---|---|---|"
         );
+        let mut unsized_runs = 0;
         for m in HELD_OUT_METHODS {
             let measured: Vec<&MethodRun> = runs
                 .iter()
@@ -664,15 +674,38 @@ fn held_out(o: &mut String, s: &Settings, envs: &[&str], by_env: &ByEnv) {
                 .collect();
             let eval: Vec<f64> = measured.iter().map(|x| x.reward).collect();
             let held: Vec<f64> = measured.iter().filter_map(|x| x.held_out).collect();
+            let sizes: Vec<(usize, usize)> = measured.iter().filter_map(|x| x.size).collect();
+            let size = if m != Method::EfsRefined {
+                "–".to_owned()
+            } else if sizes.is_empty() {
+                "not recorded".to_owned()
+            } else {
+                let terms: Vec<f64> = sizes.iter().map(|s| s.0 as f64).collect();
+                let nodes: Vec<f64> = sizes.iter().map(|s| s.1 as f64).collect();
+                format!("{} / {}", num(mean(&terms)), num(mean(&nodes)))
+            };
+            if m == Method::EfsRefined {
+                unsized_runs = measured.len() - sizes.len();
+            }
             let _ = writeln!(
                 o,
-                "| {} | {} ± {} | {} ± {} | {} |",
+                "| {} | {} ± {} | {} ± {} | {size} | {} |",
                 m.name(),
                 num(mean(&eval)),
                 num(std(&eval)),
                 num(mean(&held)),
                 num(std(&held)),
                 measured.len()
+            );
+        }
+        if unsized_runs > 0 {
+            let _ = writeln!(
+                o,
+                "\n{unsized_runs} of these runs predate `derive`'s front (their files record no \
+                 size): they ran its earlier defaults, the paper's p-value series with the \
+                 level chosen on 100 validation episodes and no structure search, and the size \
+                 is the mean over the runs that record one. Run `reproduce` without \
+                 `--render` to measure them with today's."
             );
         }
         let refined = field(runs, Method::EfsRefined, |m| {

@@ -806,6 +806,7 @@ fn efs(cx: &RunCtx<'_>, cfg: &DeriveConfig) -> Result<(derive::Derived, MethodRu
         operators: op_names(&d.operators),
         held_out: None,
         refined: None,
+        size: None,
     };
     Ok((d, m))
 }
@@ -881,12 +882,14 @@ fn restarted_derive(cx: &RunCtx<'_>, efs: &MethodRun, v: Restarted) -> Result<de
         .collect::<Result<Vec<_>>>()?;
     cfg.restarts = RESTARTS;
     cfg.dagger_rounds = v.dagger_rounds;
+    cfg.simplification = v.series();
     if v.as_shipped {
         // As `derive`'s command line sets them (cli_derive's `config`); its held-out and
         // binary32 measurements (and the printed formula's check on the held-out episodes)
         // are reports, not choices, and are left out.
         cfg.level_choice = LevelChoice::Validation;
         cfg.refine = Some(cx.s.refine_params());
+        cfg.structure = cx.s.structure_params();
     }
     // Asked only with DAgger rounds. The first failure is kept, and the derive stops after
     // the stage that met it with that error, instead of going on with stand-in labels.
@@ -976,6 +979,9 @@ fn restarted_result(
         operators: op_names(&d.operators),
         held_out,
         refined: v.as_shipped.then_some(refined),
+        size: v
+            .as_shipped
+            .then(|| efs_core::efs::front::terms_and_nodes(policy)),
     })
 }
 
@@ -996,6 +1002,7 @@ fn efs_all_ops(cx: &RunCtx<'_>, cfg: &DeriveConfig) -> Result<MethodRun> {
         operators: op_names(&d.operators),
         held_out: None,
         refined: None,
+        size: None,
     })
 }
 
@@ -1070,6 +1077,7 @@ fn gp(cx: &RunCtx<'_>, cfg: &DeriveConfig, efs_ops: &[Op]) -> Result<(MethodRun,
         operators: op_names(&gp_ops),
         held_out: None,
         refined: None,
+        size: None,
     };
     let gp_curve = curve(
         &evo.runs
@@ -1100,6 +1108,7 @@ fn baseline(cx: &RunCtx<'_>, method: baselines::Method) -> Result<MethodRun> {
         operators: None,
         held_out: None,
         refined: None,
+        size: None,
     })
 }
 
@@ -1124,6 +1133,7 @@ fn network(cx: &RunCtx<'_>) -> Result<MethodRun> {
         operators: None,
         held_out: Some(teacher_held_out(cx.job, cx.s, cx.r)?),
         refined: None,
+        size: None,
     })
 }
 

@@ -14,8 +14,8 @@ use super::cmaes::{self, CmaesParams, Stop};
 use super::evaluator::Evaluator;
 use super::{EfsError, Samples};
 use crate::eval::eval_row;
-use crate::printed::{self, Digits};
 use crate::policy::{Policy, ValidPolicy};
+use crate::printed::{self, Digits};
 
 /// Settings of a refinement.
 #[derive(Debug, Clone, PartialEq)]

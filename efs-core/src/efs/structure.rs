@@ -11,7 +11,8 @@
 //!   the run's set over the observations and the policy's own nodes, so `op(old)` and
 //!   `op(old, x)` are among the candidates, within the feature size limit); one of the
 //!   features the evolution made for any action (imitation found them, the level may not
-//!   have had room for them); or an observation. The number of terms never changes.
+//!   have had room for them); or an observation. One mutation in four moves the term to
+//!   another head with its new feature. The number of terms never changes.
 //! - **No nearly collinear term:** a new feature that the head's other features explain to
 //!   R² > 0.99 is refused, as in the simplification ([`super::stepwise::MAX_VIF`]).
 //! - **Its coefficients start where the current policy is:** the mutated head is refitted
@@ -57,6 +58,21 @@ pub struct StructureParams {
     /// Store the result's numbers at this many significant digits, as the refinement does
     /// ([`super::refine::RefineParams::digits`]); `None`: as found.
     pub digits: Option<Digits>,
+}
+
+/// `derive`'s number of mutated structures per level (`--structure-search`).
+pub const DERIVE_STRUCTURES: usize = 300;
+
+impl StructureParams {
+    /// `derive`'s defaults: [`DERIVE_STRUCTURES`] mutations per level of at most 8 terms,
+    /// each scored by 60 CMA-ES candidates on 100 episodes, numbers stored at 4 digits.
+    pub fn derive() -> StructureParams {
+        StructureParams {
+            structures: DERIVE_STRUCTURES,
+            digits: Some(Digits::DEFAULT),
+            ..StructureParams::default()
+        }
+    }
 }
 
 impl Default for StructureParams {
@@ -159,6 +175,13 @@ fn mutate(
         return Ok(None);
     }
     let (h, j) = slots[rng.random_range(0..slots.len())];
+    // One mutation in four moves the term to another head.
+    let to = if heads.len() > 1 && rng.random_range(0..4) == 0 {
+        let other = rng.random_range(0..heads.len() - 1);
+        if other >= h { other + 1 } else { other }
+    } else {
+        h
+    };
     let mut dag = policy.dag().clone();
     let n_obs = policy.policy().observations.len();
     let inputs: Vec<NodeId> = (0..n_obs).map(|k| dag.input(k)).collect();
@@ -183,18 +206,49 @@ fn mutate(
             }
         }
     };
-    if heads[h].1.iter().any(|&(id, _)| id == new) {
+    if heads[to].1.iter().any(|&(id, _)| id == new) {
         return Ok(None);
     }
-    heads[h].1[j].0 = new;
+    let slot = if to == h {
+        heads[h].1[j].0 = new;
+        j
+    } else {
+        heads[h].1.remove(j);
+        heads[to].1.push((new, 0.0));
+        heads[to].1.len() - 1
+    };
     let candidate = build_policy(&dag, (n_obs, false), &heads, &meta_of(policy))?;
-    // The mutated head's coefficients: least squares to the current head's scores.
+    let mut p = candidate.policy().clone();
+    let mut refits = vec![(to, Some(slot))];
+    if to != h {
+        refits.push((h, None));
+    }
+    for (head, new_term) in refits {
+        let Some((intercept, coefficients)) = refit(policy, &candidate, (head, new_term), rows)
+        else {
+            return Ok(None);
+        };
+        p.heads[head].intercept = intercept + 0.0;
+        p.heads[head].coefficients = coefficients;
+    }
+    Ok(Some(p.validate()?))
+}
+
+/// Head `head` of `candidate` fitted by least squares to `policy`'s scores of that head
+/// over `rows`: its intercept and coefficients; `None` when its term `new_term` is nearly
+/// collinear with the others ([`collinear`]) or the fit is not finite.
+fn refit(
+    policy: &ValidPolicy,
+    candidate: &ValidPolicy,
+    (head, new_term): (usize, Option<usize>),
+    rows: &[Vec<f64>],
+) -> Option<(f64, Vec<f64>)> {
+    let features = &candidate.policy().heads[head].features;
     let mut values = Vec::new();
     let mut scores = Vec::with_capacity(rows.len());
-    let mut columns: Vec<Vec<f64>> = vec![Vec::with_capacity(rows.len()); heads[h].1.len()];
-    let features = &candidate.policy().heads[h].features;
+    let mut columns: Vec<Vec<f64>> = vec![Vec::with_capacity(rows.len()); features.len()];
     for row in rows {
-        let s = policy.scores(row)[h];
+        let s = policy.scores(row)[head];
         eval_row(candidate.dag(), row, &mut values);
         let f: Vec<f64> = features.iter().map(|&i| values[i as usize]).collect();
         if !s.is_finite() || f.iter().any(|v| !v.is_finite()) {
@@ -206,17 +260,12 @@ fn mutate(
         }
     }
     let cols: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
-    if collinear(&cols, j) {
-        return Ok(None);
+    if new_term.is_some_and(|j| collinear(&cols, j)) {
+        return None;
     }
     let fit = lstsq(&cols, &scores);
-    if !fit.intercept.is_finite() || fit.coefficients.iter().any(|c| !c.is_finite()) {
-        return Ok(None);
-    }
-    let mut p = candidate.policy().clone();
-    p.heads[h].intercept = fit.intercept + 0.0;
-    p.heads[h].coefficients = fit.coefficients;
-    Ok(Some(p.validate()?))
+    (fit.intercept.is_finite() && fit.coefficients.iter().all(|c| c.is_finite()))
+        .then_some((fit.intercept, fit.coefficients))
 }
 
 /// Whether column `j` is constant or nearly a linear combination of the others (R² above
