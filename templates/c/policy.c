@@ -33,7 +33,7 @@
 // a if |b| < 1e-6 else a / b
 static inline {{ real }} efs_protected_div({{ real }} a, {{ real }} b)
 {
-    return fabs{{ sfx }}(b) < {{ eps }} ? a : a / b;
+    return (fabs{{ sfx }}(b) < {{ eps }}) ? a : (a / b);
 }
 {%- endif %}
 {%- if has_mod %}
@@ -41,15 +41,16 @@ static inline {{ real }} efs_protected_div({{ real }} a, {{ real }} b)
 // The floored remainder of a by d (as Python's %), d = 1 if |b| < 1e-6 else b.
 static inline {{ real }} efs_protected_mod({{ real }} a, {{ real }} b)
 {
-    const {{ real }} d = fabs{{ sfx }}(b) < {{ eps }} ? 1.0{{ sfx }} : b;
+    const {{ real }} d = (fabs{{ sfx }}(b) < {{ eps }}) ? 1.0{{ sfx }} : b;
     {{ real }} r = fmod{{ sfx }}(a, d);
-    if (r != 0.0{{ sfx }}) {
+    // r != 0 (true for NaN), without comparing floats for equality
+    if (!((r >= 0.0{{ sfx }}) && (r <= 0.0{{ sfx }}))) {
         if ((r < 0.0{{ sfx }}) != (d < 0.0{{ sfx }})) {
             r += d;
         }
     } else {
         // A zero with the divisor's sign (d is not NaN here: fmod would be NaN).
-        r = d < 0.0{{ sfx }} ? -0.0{{ sfx }} : 0.0{{ sfx }};
+        r = (d < 0.0{{ sfx }}) ? -0.0{{ sfx }} : 0.0{{ sfx }};
     }
     return r;
 }
@@ -59,7 +60,7 @@ static inline {{ real }} efs_protected_mod({{ real }} a, {{ real }} b)
 // b if b > a else a (a NaN in b never wins)
 static inline {{ real }} efs_max({{ real }} a, {{ real }} b)
 {
-    return b > a ? b : a;
+    return (b > a) ? b : a;
 }
 {%- endif %}
 {%- if has_min %}
@@ -67,7 +68,7 @@ static inline {{ real }} efs_max({{ real }} a, {{ real }} b)
 // b if b < a else a (a NaN in b never wins)
 static inline {{ real }} efs_min({{ real }} a, {{ real }} b)
 {
-    return b < a ? b : a;
+    return (b < a) ? b : a;
 }
 {%- endif %}
 {%- if has_logistic %}
@@ -84,7 +85,7 @@ static inline {{ real }} efs_logistic({{ real }} a)
 static inline {{ real }} efs_protected_ln({{ real }} a)
 {
     const {{ real }} m = fabs{{ sfx }}(a);
-    return m < {{ eps }} ? 0.0{{ sfx }} : efs_ln{{ sfx }}(m);
+    return (m < {{ eps }}) ? 0.0{{ sfx }} : efs_ln{{ sfx }}(m);
 }
 {%- endif %}
 {%- if has_log2 %}
@@ -93,7 +94,7 @@ static inline {{ real }} efs_protected_ln({{ real }} a)
 static inline {{ real }} efs_protected_log2({{ real }} a)
 {
     const {{ real }} m = fabs{{ sfx }}(a);
-    return m < {{ eps }} ? 0.0{{ sfx }} : efs_log2{{ sfx }}(m);
+    return (m < {{ eps }}) ? 0.0{{ sfx }} : efs_log2{{ sfx }}(m);
 }
 {%- endif %}
 {%- if has_log10 %}
@@ -102,7 +103,7 @@ static inline {{ real }} efs_protected_log2({{ real }} a)
 static inline {{ real }} efs_protected_log10({{ real }} a)
 {
     const {{ real }} m = fabs{{ sfx }}(a);
-    return m < {{ eps }} ? 0.0{{ sfx }} : efs_log10{{ sfx }}(m);
+    return (m < {{ eps }}) ? 0.0{{ sfx }} : efs_log10{{ sfx }}(m);
 }
 {%- endif %}
 

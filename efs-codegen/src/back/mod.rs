@@ -238,15 +238,18 @@ pub(crate) fn score_expr(
         } else {
             ('+', t.coef)
         };
-        let term = rounded(
-            format!(
-                "{} * {}",
-                constant(mag, lang, precision),
-                operand(t.value, inputs, lang, precision)
-            ),
-            lang,
-            precision,
+        let product = format!(
+            "{} * {}",
+            constant(mag, lang, precision),
+            operand(t.value, inputs, lang, precision)
         );
+        // MISRA C:2012 rule 12.1: the precedence of `*` under `+` is made explicit.
+        let product = if lang == Lang::C {
+            format!("({product})")
+        } else {
+            product
+        };
+        let term = rounded(product, lang, precision);
         s = rounded(format!("{s} {sign} {term}"), lang, precision);
     }
     s

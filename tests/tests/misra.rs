@@ -1,0 +1,337 @@
+//! The generated C controllers against MISRA C:2012 (cppcheck's addon) and a strict warning
+//! set (gcc, clang, and arm-none-eabi-gcc at `-Os` for the Cortex-M4F), in binary64 and
+//! binary32: the four shipped controllers and a seeded corpus of random policies over all
+//! 19 operators, each beside a caller translation unit that uses its whole API.
+//!
+//! Every MISRA finding must be covered by a deviation of `docs/MISRA.md` (rule and
+//! function), and every deviation there must still be needed. Both gates are shown to fail
+//! on an injected finding. Needs `cppcheck`, `clang` and `arm-none-eabi-gcc` (`.ci/run`
+//! installs them); without them the test says so and skips, unless `EFS_FIRMWARE=require`.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use efs_core::policy::{ValidPolicy, load_policy};
+use efs_tests::firmware::{
+    M4_CPU, PRECISIONS, Precision, c_files, on_path, random_corpus, required,
+};
+use efs_tests::root;
+use efs_tests::toolchain::fresh_dir;
+
+const ENVS: [&str; 4] = ["cartpole", "acrobot", "mountaincar", "industrial-benchmark"];
+
+/// The strict warning set of the issue (and of docs/MISRA.md).
+const STRICT: &[&str] = &[
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+    "-Wpedantic",
+    "-Wconversion",
+    "-Wsign-conversion",
+    "-Wdouble-promotion",
+    "-Wfloat-equal",
+    "-Wshadow",
+    "-Wcast-qual",
+    "-Wstrict-prototypes",
+    "-Wmissing-prototypes",
+    "-Wundef",
+    "-Werror",
+];
+
+fn scratch(name: &str) -> PathBuf {
+    fresh_dir(Path::new(env!("CARGO_TARGET_TMPDIR")), name)
+}
+
+/// Whether every tool is installed; otherwise a loud skip, or a failure under
+/// `EFS_FIRMWARE=require`.
+fn tools(names: &[&str], what: &str) -> bool {
+    for t in names {
+        if !on_path(t) {
+            assert!(
+                !required(),
+                "EFS_FIRMWARE=require and {t} not found (needed for {what})"
+            );
+            eprintln!("\n*** {what}: skipped: {t} not found\n");
+            return false;
+        }
+    }
+    true
+}
+
+/// A controller written to disk: its name and the paths of its source and caller.
+struct Written {
+    name: String,
+    source: PathBuf,
+    caller: PathBuf,
+}
+
+/// A caller that uses the controller's whole API, as the firmware linking it does.
+fn caller(name: &str, precision: Precision) -> String {
+    let upper = name.to_ascii_uppercase();
+    let real = match precision {
+        Precision::F64 => "double",
+        Precision::F32 => "float",
+    };
+    format!(
+        "#include \"{name}.h\"\n\n\
+         int {name}_caller(const {real} obs[{upper}_N_OBS], {real} scores[{upper}_N_ACTIONS]);\n\
+         const char *{name}_precision(void);\n\n\
+         int {name}_caller(const {real} obs[{upper}_N_OBS], {real} scores[{upper}_N_ACTIONS])\n\
+         {{\n    {name}_scores(obs, scores);\n    return {name}_act(obs);\n}}\n\n\
+         const char *{name}_precision(void)\n{{\n    return {upper}_PRECISION;\n}}\n"
+    )
+}
+
+fn write(dir: &Path, policy: &ValidPolicy, name: &str, precision: Precision) -> Written {
+    for f in c_files(policy, name, precision) {
+        std::fs::write(dir.join(format!("{name}.{}", f.extension)), f.contents).unwrap();
+    }
+    let caller_path = dir.join(format!("{name}_caller.c"));
+    std::fs::write(&caller_path, caller(name, precision)).unwrap();
+    Written {
+        name: name.to_owned(),
+        source: dir.join(format!("{name}.c")),
+        caller: caller_path,
+    }
+}
+
+/// The shipped controllers and the random corpus, in both precisions.
+fn controllers(dir: &Path) -> Vec<Written> {
+    let mut out = Vec::new();
+    for precision in PRECISIONS {
+        let p = precision.name();
+        for env in ENVS {
+            let path = root().join(format!("generated/{env}/policy.json"));
+            let policy = load_policy(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let name = format!("{}_{p}", env.replace('-', "_"));
+            out.push(write(dir, &policy, &name, precision));
+        }
+        for (i, (policy, _)) in random_corpus(0x004d_155a, 12).into_iter().enumerate() {
+            out.push(write(dir, &policy, &format!("random{i}_{p}"), precision));
+        }
+    }
+    out
+}
+
+/// One MISRA finding: the rule (`21.15`), the file and the function it is in.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+struct Finding {
+    rule: String,
+    file: String,
+    line: usize,
+    function: String,
+}
+
+/// The function of C source `text` that line `line` (1-based) is in: the last definition
+/// that starts at column 0 before it (`static inline double efs_bits(double x)` → `efs_bits`).
+fn function_at(text: &str, line: usize) -> String {
+    let mut name = String::from("(file scope)");
+    for l in text.lines().take(line) {
+        let starts = l.starts_with(|c: char| c.is_ascii_alphabetic()) && !l.ends_with(';');
+        if let (true, Some(open)) = (starts, l.find('('))
+            && let Some(n) = l[..open].split_whitespace().last()
+        {
+            name = n.trim_start_matches('*').to_owned();
+        }
+    }
+    name
+}
+
+/// cppcheck's MISRA findings on the files, each with its function.
+fn misra(files: &[&Path]) -> Vec<Finding> {
+    let out = Command::new("cppcheck")
+        .args(["--std=c99", "--addon=misra", "-q"])
+        .arg("--template={file}:{line}:{id}")
+        .args(files)
+        .output()
+        .expect("running cppcheck");
+    assert!(out.status.success(), "cppcheck failed: {out:?}");
+    let text =
+        String::from_utf8_lossy(&out.stderr).into_owned() + &String::from_utf8_lossy(&out.stdout);
+    let mut found = Vec::new();
+    for l in text.lines() {
+        let mut parts = l.rsplitn(3, ':');
+        let (Some(id), Some(line), Some(file)) = (parts.next(), parts.next(), parts.next()) else {
+            continue;
+        };
+        let Some(rule) = id.strip_prefix("misra-c2012-") else {
+            continue;
+        };
+        let line: usize = line.parse().unwrap_or(0);
+        let source = std::fs::read_to_string(file).unwrap_or_default();
+        found.push(Finding {
+            rule: rule.to_owned(),
+            file: file.to_owned(),
+            line,
+            function: function_at(&source, line),
+        });
+    }
+    found.sort();
+    found
+}
+
+/// Each controller with its caller, one cppcheck run each.
+fn check_each(part: &[Written]) -> Vec<Finding> {
+    part.iter()
+        .flat_map(|w| misra(&[w.source.as_path(), w.caller.as_path()]))
+        .collect()
+}
+
+/// A deviation of docs/MISRA.md: its id, rule and the functions it covers.
+#[derive(Debug)]
+struct Deviation {
+    id: String,
+    rule: String,
+    functions: Vec<String>,
+}
+
+fn deviations() -> Vec<Deviation> {
+    let text = std::fs::read_to_string(root().join("docs/MISRA.md")).expect("docs/MISRA.md");
+    text.lines()
+        .filter(|l| l.starts_with("| D"))
+        .map(|l| {
+            let cells: Vec<&str> = l.split('|').map(str::trim).collect();
+            Deviation {
+                id: cells[1].to_owned(),
+                rule: cells[2].to_owned(),
+                functions: cells[4].split(',').map(|f| f.trim().to_owned()).collect(),
+            }
+        })
+        .collect()
+}
+
+/// The findings no deviation covers.
+fn uncovered<'a>(found: &'a [Finding], devs: &[Deviation]) -> Vec<&'a Finding> {
+    found
+        .iter()
+        .filter(|f| {
+            !devs
+                .iter()
+                .any(|d| d.rule == f.rule && d.functions.contains(&f.function))
+        })
+        .collect()
+}
+
+#[test]
+fn every_misra_finding_is_a_recorded_deviation_and_every_deviation_is_needed() {
+    if !tools(&["cppcheck"], "the MISRA check") {
+        return;
+    }
+    let dir = scratch("misra");
+    let written = controllers(&dir);
+    // One controller with its caller per run, as a program with one controller is checked
+    // (two controllers in one program share the names of their `static` helpers: rule 5.9,
+    // advisory, see docs/MISRA.md). Two runs at a time.
+    let found: Vec<Finding> = std::thread::scope(|s| {
+        let (a, b) = written.split_at(written.len() / 2);
+        let ha = s.spawn(|| check_each(a));
+        let hb = s.spawn(|| check_each(b));
+        let mut all = ha.join().expect("cppcheck runs");
+        all.extend(hb.join().expect("cppcheck runs"));
+        all
+    });
+    let devs = deviations();
+    assert!(!devs.is_empty(), "docs/MISRA.md has no deviation table");
+    let bad = uncovered(&found, &devs);
+    assert!(
+        bad.is_empty(),
+        "MISRA findings without a deviation:\n{bad:#?}"
+    );
+    for d in &devs {
+        assert!(
+            found
+                .iter()
+                .any(|f| f.rule == d.rule && d.functions.contains(&f.function)),
+            "deviation {} (rule {}) is no longer needed",
+            d.id,
+            d.rule
+        );
+    }
+    // The gate fails on an injected finding: a second exit point (rule 15.5).
+    let victim = &written[0];
+    let mut text = std::fs::read_to_string(&victim.source).unwrap();
+    text.push_str(&format!(
+        "\nint {0}_injected(int a);\nint {0}_injected(int a)\n{{\n    if (a > 0) {{\n        \
+         return 1;\n    }}\n    return 0;\n}}\n",
+        victim.name
+    ));
+    let injected = dir.join(format!("{}_injected.c", victim.name));
+    std::fs::write(&injected, text).unwrap();
+    let found = misra(&[injected.as_path(), victim.caller.as_path()]);
+    let bad = uncovered(&found, &devs);
+    assert!(
+        bad.iter()
+            .any(|f| f.rule == "15.5" && f.function == format!("{}_injected", victim.name)),
+        "the injected second return was not reported: {found:#?}"
+    );
+}
+
+/// Compiles `source` (with its header beside it) to an object with `cc` and `flags`: the
+/// compiler's output when it fails.
+fn compile(cc: &str, flags: &[&str], source: &Path) -> Result<(), String> {
+    let out = Command::new(cc)
+        .args(flags)
+        .arg("-c")
+        .arg(source)
+        .arg("-o")
+        .arg(source.with_extension(format!("{cc}.o")))
+        .output()
+        .unwrap_or_else(|e| panic!("running {cc}: {e}"));
+    if out.status.success() && out.stderr.is_empty() {
+        Ok(())
+    } else {
+        Err(String::from_utf8_lossy(&out.stderr).into_owned())
+    }
+}
+
+#[test]
+fn every_controller_compiles_without_a_warning_under_the_strict_set() {
+    if !tools(
+        &["gcc", "clang", "arm-none-eabi-gcc"],
+        "the strict warning set",
+    ) {
+        return;
+    }
+    let dir = scratch("strict");
+    let written = controllers(&dir);
+    let o2: Vec<&str> = STRICT.iter().copied().chain(["-O2"]).collect();
+    let m4: Vec<&str> = STRICT
+        .iter()
+        .copied()
+        .chain(M4_CPU.iter().copied())
+        .chain(["-Os"])
+        .collect();
+    let compilers: [(&str, &[&str]); 3] =
+        [("gcc", &o2), ("clang", &o2), ("arm-none-eabi-gcc", &m4)];
+    let mut failures = BTreeSet::new();
+    for w in &written {
+        for (cc, flags) in compilers {
+            for file in [&w.source, &w.caller] {
+                if let Err(e) = compile(cc, flags, file) {
+                    failures.insert(format!("{cc} {}:\n{e}", file.display()));
+                }
+            }
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "warnings:\n{}",
+        failures.into_iter().collect::<Vec<_>>().join("\n")
+    );
+    // The gate fails on an injected warning: two floats compared for equality (clang lets
+    // a comparison with an exactly representable literal pass).
+    let victim = &written[0];
+    let mut text = std::fs::read_to_string(&victim.source).unwrap();
+    text.push_str(&format!(
+        "\nint {0}_injected(double a, double b);\nint {0}_injected(double a, double b)\n{{\n    \
+         return a == b;\n}}\n",
+        victim.name
+    ));
+    let injected = dir.join(format!("{}_injected.c", victim.name));
+    std::fs::write(&injected, text).unwrap();
+    for (cc, flags) in compilers {
+        let e = compile(cc, flags, &injected).expect_err("the injected comparison compiles clean");
+        assert!(e.contains("float-equal"), "{cc}: {e}");
+    }
+}
