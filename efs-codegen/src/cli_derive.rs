@@ -620,7 +620,17 @@ fn level_as_shipped(
         Some(f) => f.returns().evaluation,
         None => derived.levels[k].reward,
     };
-    if let Some(r) = front
+    if let Some(s) = front
+        .filter(|f| f.is_restructured())
+        .and_then(|f| f.structure.as_ref())
+    {
+        policy.provenance.refinement = Some(format!(
+            "features and heads searched on mean return ({} structures tried, {} accepted, \
+             on the first {} refinement episodes from seed {}); check return {:.3} -> {:.3} on \
+             fresh episodes",
+            s.tried, s.accepted, a.structure_episodes, REFINE_SEED, s.check.0, s.check.1
+        ));
+    } else if let Some(r) = front
         .filter(|f| f.is_refined())
         .and_then(|f| f.refinement.as_ref())
     {
