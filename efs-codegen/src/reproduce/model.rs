@@ -643,7 +643,10 @@ mod tests {
             ..m
         };
         let new = serde_json::to_string(&m).unwrap();
-        assert!(new.ends_with(r#""held_out":3.0,"refined":true}"#), "{new}");
+        assert!(
+            new.ends_with(r#""held_out":3.0,"refined":true,"size":[4,11]}"#),
+            "{new}"
+        );
     }
 
     #[test]
@@ -667,13 +670,22 @@ mod tests {
             (HELD_OUT_SEED, 1000)
         );
         assert_eq!(full.evaluation, Episodes::new(300, 100));
-        assert_eq!(s.refine_params(), RefineParams::default());
+        assert_eq!(
+            s.refine_params(),
+            RefineParams {
+                digits: Some(Digits::DEFAULT),
+                ..RefineParams::default()
+            }
+        );
+        assert_eq!(s.structure_params(), StructureParams::derive());
         let q = Settings { quick: true, ..s };
         let quick = q.seeds(3);
         assert_eq!(quick.held_out, Episodes::new(HELD_OUT_SEED, QUICK_HELD_OUT));
         assert_eq!(quick.validation, full.validation);
         assert_eq!(quick.dagger, full.dagger);
         assert_eq!(q.refine_params().evaluations, QUICK_REFINE_EVALUATIONS);
+        assert_eq!(q.structure_params().structures, QUICK_STRUCTURES);
+        assert_eq!(quick.pick, Episodes::new(PICK_SEED, QUICK_HELD_OUT));
         quick.check(DAGGER).unwrap();
     }
 }

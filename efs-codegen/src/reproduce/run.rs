@@ -1269,15 +1269,16 @@ mod tests {
         assert!(Problems::default().refuse().is_ok());
     }
 
-    /// `efs_dagger` read off `efs_refined`'s derive is `efs_dagger` derived alone, timings
-    /// aside, bit for bit: Acrobot's run 0 at `--quick`'s size (where, today, the DAgger
+    /// `efs_dagger` computed beside `efs_refined` (which makes `derive`'s own series, so no
+    /// longer serves it) is `efs_dagger` derived alone, timings aside, bit for bit: Acrobot's
+    /// run 0 at `--quick`'s size (where, today, the DAgger
     /// rounds ship round 0, so the level's imitation error is its fit's). MountainCar's
     /// (where a later round ships and the error is measured on the behaviour data) is
     /// compared through the CLI by `tests/reproduce.rs`'s
     /// `a_run_saved_without_efs_dagger_is_topped_up`, which computes it both ways anyway:
     /// each environment costs two derives with DAgger rounds, about 10 s of CPU each.
     #[test]
-    fn efs_dagger_read_off_efs_refined_is_efs_dagger_derived_alone() {
+    fn efs_dagger_beside_efs_refined_is_efs_dagger_derived_alone() {
         let args = ReproduceArgs {
             envs: Some(vec!["acrobot".into()]),
             runs: None,
@@ -1313,8 +1314,10 @@ mod tests {
                 runs.iter().map(|(m, _)| *m).collect()
             };
             assert_eq!(methods(&alone), [Method::EfsDagger]);
-            assert_eq!(methods(&shared), [Method::EfsRefined, Method::EfsDagger]);
-            let (a, b) = (&alone[0].1, &shared[1].1);
+            // efs_refined makes derive's series, efs_dagger the paper's: each derives alone
+            // (Restarted::served_by), and efs_dagger's numbers are the same either way.
+            assert_eq!(methods(&shared), [Method::EfsDagger, Method::EfsRefined]);
+            let (a, b) = (&alone[0].1, &shared[0].1);
             let id = &job.id;
             assert_eq!(a.reward.to_bits(), b.reward.to_bits(), "{id}: {a:?}\n{b:?}");
             assert_eq!(
