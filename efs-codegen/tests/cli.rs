@@ -832,13 +832,14 @@ fn show_names_the_rows_of_the_cancellation_ratio() {
         )),
         "{s}"
     );
-    // The shipped MountainCar policy's large coefficients cancel (issue 23, item 4).
+    // The shipped MountainCar policy's coefficients do not cancel (issue 23, item 4: at
+    // most 10 on every head; the one shipped before it reached 4·10⁶).
     let line = s
         .lines()
         .find(|l| l.contains("score[0] accel_left: "))
         .unwrap();
     let ratio: f64 = line.rsplit(' ').next().unwrap().parse().unwrap();
-    assert!(ratio > 1000.0, "{line}");
+    assert!((1.0..=10.0).contains(&ratio), "{line}");
 
     // Neither: no rows, and why.
     let s = stdout(&run(&[
