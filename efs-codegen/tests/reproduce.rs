@@ -260,11 +260,17 @@ fn quick_reproduce_writes_every_table_and_figure_and_resumes() {
             assert_eq!(size, "–", "{row}");
         } else {
             let (terms, nodes) = size.split_once(" / ").unwrap_or_else(|| panic!("{row}"));
-            assert!(terms.parse::<f64>().is_ok() && nodes.parse::<f64>().is_ok(), "{row}");
+            assert!(
+                terms.parse::<f64>().is_ok() && nodes.parse::<f64>().is_ok(),
+                "{row}"
+            );
         }
     }
     assert!(held_out.contains("| terms / DAG nodes |"), "{held_out}");
-    assert!(!held_out.contains("predate"), "every run records its size: {held_out}");
+    assert!(
+        !held_out.contains("predate"),
+        "every run records its size: {held_out}"
+    );
     assert!(!held_out.contains("| EFS |"), "{held_out}");
     assert!(
         report

@@ -4,12 +4,12 @@
 #
 # controller:       acrobot
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 fd81f8a7fbd240fea240c1a154750f0435c94e2704314b36bf2739b967e95dc8
+# policy digest:    sha256 d8f553e1efd529f6767aaa6a9b5576a91586c43be758bf26a35e41f78807d5be
 # environment:      acrobot
 # precision:        binary64 (double / f64)
 # operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,
 #                   cos, abs
-# evaluated reward: -67.97 (mean over 100 episodes)
+# evaluated reward: -79.41 (mean over 100 episodes)
 # seed:             1
 # teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:d814f2a05e42f7ec)"
 # dataset digest:   "527114f7d3eaa466b7c8cab5fb6118a30cfad24e624a1a7ff3af2d5c9aef1adf"
@@ -49,298 +49,6 @@ _OBSERVATIONS = ("cos_theta1", "sin_theta1", "cos_theta2", "sin_theta2", "theta1
 _ACTIONS = ("torque_neg", "torque_zero", "torque_pos")
 
 
-def _protected_div(a: float, b: float) -> float:
-    # a if |b| < 1e-6 else a / b
-    return a if abs(b) < 1e-6 else a / b
-
-
-def _min(a: float, b: float) -> float:
-    # b if b < a else a (a NaN in b never wins)
-    return b if b < a else a
-
-
-# Portable binary64 sine and cosine: a transcription of efs-ir/src/ops/portable64.rs (the
-# source of truth), which follows Sun fdlibm / FreeBSD msun (s_sin.c, s_cos.c, e_rem_pio2.c,
-# k_rem_pio2.c, k_sin.c, k_cos.c). Copyright (C) 1993 by Sun Microsystems, Inc. All rights
-# reserved. Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy,
-# modify, and distribute this software is freely granted, provided that this notice is
-# preserved.
-def _scalbn(x: float, n: int) -> float:
-    # x * 2^n exactly (one rounding when the result is subnormal), by powers of two from bits.
-    y = x
-    if n > 1023:
-        y *= 8.98846567431158e+307
-        n -= 1023
-        if n > 1023:
-            y *= 8.98846567431158e+307
-            n -= 1023
-            if n > 1023:
-                n = 1023
-    elif n < -1022:
-        y *= 2.004168360008973e-292
-        n += 969
-        if n < -1022:
-            y *= 2.004168360008973e-292
-            n += 969
-            if n < -1022:
-                n = -1022
-    return y * struct.unpack("<d", struct.pack("<Q", (0x3FF + n) << 52))[0]
-
-
-# 2/pi in 24-bit chunks, and pi/2 in 24-bit pieces (fdlibm k_rem_pio2.c).
-_IPIO2 = (
-    0xA2F983, 0x6E4E44, 0x1529FC, 0x2757D1, 0xF534DD, 0xC0DB62, 0x95993C, 0x439041, 0xFE5163,
-    0xABDEBB, 0xC561B7, 0x246E3A, 0x424DD2, 0xE00649, 0x2EEA09, 0xD1921C, 0xFE1DEB, 0x1CB129,
-    0xA73EE8, 0x8235F5, 0x2EBB44, 0x84E99C, 0x7026B4, 0x5F7E41, 0x3991D6, 0x398353, 0x39F49C,
-    0x845F8B, 0xBDF928, 0x3B1FF8, 0x97FFDE, 0x05980F, 0xEF2F11, 0x8B5A0A, 0x6D1F6D, 0x367ECF,
-    0x27CB09, 0xB74F46, 0x3F669E, 0x5FEA2D, 0x7527BA, 0xC7EBE5, 0xF17B3D, 0x0739F7, 0x8A5292,
-    0xEA6BFB, 0x5FB11F, 0x8D5D08, 0x560330, 0x46FC7B, 0x6BABF0, 0xCFBC20, 0x9AF436, 0x1DA9E3,
-    0x91615E, 0xE61B08, 0x659985, 0x5F14A0, 0x68408D, 0xFFD880, 0x4D7327, 0x310606, 0x1556CA,
-    0x73A8C9, 0x60E27B, 0xC08C6B,
-)
-_PIO2 = (
-    1.570796251296997,
-    7.549789415861596e-08,
-    5.390302529957765e-15,
-    3.282003415807913e-22,
-    1.270655753080676e-29,
-)
-
-
-def _rem_pio2_large(x: list[float], nx: int, e0: int) -> tuple[int, float, float]:
-    # Payne-Hanek reduction of a huge argument (fdlibm k_rem_pio2.c, prec = 1): x is
-    # sum(x[i] * 2^(e0 - 24*i)) over i < nx with 24-bit integers x[i]; returns n mod 8 and
-    # y0 + y1 = x - n*pi/2.
-    two24 = 16777216.0
-    twon24 = 5.960464477539063e-08
-    jk = 4
-    jp = 4
-    jx = nx - 1
-    jv = (e0 - 3) // 24
-    if jv < 0:
-        jv = 0
-    q0 = e0 - 24 * (jv + 1)
-    f = [0.0] * 20
-    q = [0.0] * 20
-    fq = [0.0] * 20
-    iq = [0] * 20
-    for i in range(jx + jk + 1):
-        f[i] = 0.0 if jv + i < jx else float(_IPIO2[jv + i - jx])
-    for i in range(jk + 1):
-        fw = 0.0
-        for j in range(jx + 1):
-            fw += x[j] * f[jx + i - j]
-        q[i] = fw
-    jz = jk
-    while True:
-        # distill q[] into iq[] reversingly
-        z = q[jz]
-        i = 0
-        j = jz
-        while j > 0:
-            fw = float(int(twon24 * z))
-            iq[i] = int(z - two24 * fw)
-            z = q[j - 1] + fw
-            i += 1
-            j -= 1
-        # compute n
-        z = _scalbn(z, q0)
-        z -= 8.0 * float(int(z * 0.125))  # trim off the integer part >= 8
-        n = int(z)
-        z -= float(n)
-        ih = 0
-        if q0 > 0:
-            # need iq[jz-1] to determine n
-            t = iq[jz - 1] >> (24 - q0)
-            n += t
-            iq[jz - 1] -= t << (24 - q0)
-            ih = iq[jz - 1] >> (23 - q0)
-        elif q0 == 0:
-            ih = iq[jz - 1] >> 23
-        elif z >= 0.5:
-            ih = 2
-        if ih > 0:
-            # q > 0.5: use 1 - q
-            n += 1
-            carry = 0
-            for i in range(jz):
-                w = iq[i]
-                if carry == 0:
-                    if w != 0:
-                        carry = 1
-                        iq[i] = 0x1000000 - w
-                else:
-                    iq[i] = 0xFFFFFF - w
-            if q0 == 1:
-                iq[jz - 1] &= 0x7FFFFF
-            elif q0 == 2:
-                iq[jz - 1] &= 0x3FFFFF
-            if ih == 2:
-                z = 1.0 - z
-                if carry != 0:
-                    z -= _scalbn(1.0, q0)
-        # check if recomputation is needed
-        if z == 0.0:
-            acc = 0
-            for i in range(jz - 1, jk - 1, -1):
-                acc |= iq[i]
-            if acc == 0:
-                # k = the number of terms needed
-                k = 1
-                while iq[jk - k] == 0:
-                    k += 1
-                # add q[jz+1] to q[jz+k]
-                for i in range(jz + 1, jz + k + 1):
-                    f[jx + i] = float(_IPIO2[jv + i])
-                    fw = 0.0
-                    for j in range(jx + 1):
-                        fw += x[j] * f[jx + i - j]
-                    q[i] = fw
-                jz += k
-                continue
-        break
-    # chop off zero terms
-    if z == 0.0:
-        jz -= 1
-        q0 -= 24
-        while iq[jz] == 0:
-            jz -= 1
-            q0 -= 24
-    else:
-        # break z into 24-bit pieces if necessary
-        z = _scalbn(z, -q0)
-        if z >= two24:
-            fw = float(int(twon24 * z))
-            iq[jz] = int(z - two24 * fw)
-            jz += 1
-            q0 += 24
-            iq[jz] = int(fw)
-        else:
-            iq[jz] = int(z)
-    # convert the integer chunks to floating point
-    fw = _scalbn(1.0, q0)
-    for i in range(jz, -1, -1):
-        q[i] = fw * float(iq[i])
-        fw *= twon24
-    # fq[jz-i] = sum PIO2[k] * q[i+k]
-    for i in range(jz, -1, -1):
-        fw = 0.0
-        k = 0
-        while k <= jp and k <= jz - i:
-            fw += _PIO2[k] * q[i + k]
-            k += 1
-        fq[jz - i] = fw
-    # compress fq[] into y0 + y1
-    fw = 0.0
-    for i in range(jz, -1, -1):
-        fw += fq[i]
-    y0 = fw if ih == 0 else -fw
-    fw = fq[0] - fw
-    for i in range(1, jz + 1):
-        fw += fq[i]
-    y1 = fw if ih == 0 else -fw
-    return n & 7, y0, y1
-
-
-def _rem_pio2(x: float) -> tuple[int, float, float]:
-    # Reduces x (finite, |x| > pi/4) modulo pi/2 (fdlibm e_rem_pio2.c): returns n (only n mod 4
-    # matters) and y0 + y1 = x - n*pi/2, |y0 + y1| <= pi/4.
-    to_int = 6755399441055744.0
-    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
-    ix = (bits >> 32) & 0x7FFFFFFF
-    if ix < 0x413921FB:
-        # |x| < 2^20 * pi/2: n = rint(x * 2/pi) (round to nearest by adding 1.5 * 2^52)
-        f_n = (x * 0.6366197723675814 + to_int) - to_int
-        n = int(f_n)
-        r = x - f_n * 1.5707963267341256
-        w = f_n * 6.077100506506192e-11  # first round, good to 85 bits
-        y0 = r - w
-        ex = ix >> 20
-        ey = (struct.unpack("<Q", struct.pack("<d", y0))[0] >> 52) & 0x7FF
-        if ex - ey > 16:
-            # second round, good to 118 bits
-            t = r
-            w = f_n * 6.077100506303966e-11
-            r = t - w
-            w = f_n * 2.0222662487959506e-21 - ((t - r) - w)
-            y0 = r - w
-            ey = (struct.unpack("<Q", struct.pack("<d", y0))[0] >> 52) & 0x7FF
-            if ex - ey > 49:
-                # third round, good to 151 bits, covers all cases
-                t = r
-                w = f_n * 2.0222662487111665e-21
-                r = t - w
-                w = f_n * 8.4784276603689e-32 - ((t - r) - w)
-                y0 = r - w
-        return n, y0, (r - y0) - w
-    # huge |x|: z = |x| scaled to [2^23, 2^24), split into three 24-bit pieces
-    e0 = (ix >> 20) - (0x3FF + 23)
-    zbits = (bits & 0x000FFFFFFFFFFFFF) | ((0x3FF + 23) << 52)
-    z = struct.unpack("<d", struct.pack("<Q", zbits))[0]
-    tx = [0.0, 0.0, 0.0]
-    tx[0] = float(int(z))
-    z = (z - tx[0]) * 16777216.0
-    tx[1] = float(int(z))
-    z = (z - tx[1]) * 16777216.0
-    tx[2] = z
-    # skip zero terms; the first is not zero
-    nx = 3
-    while nx > 1 and tx[nx - 1] == 0.0:
-        nx -= 1
-    n, y0, y1 = _rem_pio2_large(tx, nx, e0)
-    if bits >> 63:
-        return -n, -y0, -y1
-    return n, y0, y1
-
-
-def _k_sin(x: float, y: float, iy: int) -> float:
-    # The sine kernel on [-pi/4, pi/4] (fdlibm k_sin.c): sin(x + y), y the tail of x (used when
-    # iy != 0).
-    s1 = -0.16666666666666632
-    z = x * x
-    w = z * z
-    r = (0.00833333333332249 + z * (-0.0001984126982985795 + z * 2.7557313707070068e-06)) + (
-        z * w
-    ) * (-2.5050760253406863e-08 + z * 1.58969099521155e-10)
-    v = z * x
-    if iy == 0:
-        return x + v * (s1 + z * r)
-    return x - (((z * (0.5 * y - v * r)) - y) - v * s1)
-
-
-def _k_cos(x: float, y: float) -> float:
-    # The cosine kernel on [-pi/4, pi/4] (FreeBSD k_cos.c): cos(x + y), y the tail of x.
-    z = x * x
-    w = z * z
-    r = z * (0.0416666666666666 + z * (-0.001388888888887411 + z * 2.480158728947673e-05)) + (
-        w * w
-    ) * (-2.7557314351390663e-07 + z * (2.087572321298175e-09 + z * -1.1359647557788195e-11))
-    hz = 0.5 * z
-    v = 1.0 - hz
-    return v + (((1.0 - v) - hz) + (z * r - x * y))
-
-
-def _cos(x: float) -> float:
-    # The cosine (fdlibm s_cos.c), within 1 ulp; NaN for infinities and NaN.
-    ix = (struct.unpack("<Q", struct.pack("<d", x))[0] >> 32) & 0x7FFFFFFF
-    if ix <= 0x3FE921FB:
-        # |x| <~ pi/4
-        if ix < 0x3E46A09E:
-            return 1.0  # |x| < 2^-27 * sqrt(2)
-        return _k_cos(x, 0.0)
-    if ix >= 0x7FF00000:
-        return math.nan  # inf or NaN
-    n, y0, y1 = _rem_pio2(x)
-    n &= 3
-    if n == 0:
-        return _k_cos(y0, y1)
-    if n == 1:
-        return -_k_sin(y0, y1, 1)
-    if n == 2:
-        return -_k_cos(y0, y1)
-    return _k_sin(y0, y1, 1)
-
-
 def _cbrt(x: float) -> float:
     # Portable binary64 real cube root: a transcription of efs-ir/src/ops/portable64.rs,
     # the FreeBSD/musl algorithm (s_cbrt.c, Copyright (C) 1993 by Sun Microsystems, Inc.;
@@ -377,67 +85,19 @@ def scores(obs) -> list[float]:
     """Every action's score for one observation (a sequence of N_OBS numbers)."""
     if len(obs) != N_OBS:
         raise ValueError("expected %d observation components, got %d" % (N_OBS, len(obs)))
-    cos_theta1 = float(obs[0])
-    sin_theta1 = float(obs[1])
-    cos_theta2 = float(obs[2])
-    sin_theta2 = float(obs[3])
     theta1_dot = float(obs[4])
     theta2_dot = float(obs[5])
 
-    t0 = theta1_dot + sin_theta2
-    t1 = _cbrt(t0)
-    # cbrt(cbrt(theta1_dot + sin_theta2))
-    t2 = _cbrt(t1)
-    # cube(cbrt(cbrt(theta1_dot + sin_theta2)))
-    t3 = t2 * t2 * t2
-    t4 = theta1_dot - sin_theta1
-    # cbrt(theta1_dot - sin_theta1)
-    t5 = _cbrt(t4)
-    # cbrt(cbrt(theta1_dot - sin_theta1))
-    t6 = _cbrt(t5)
-    t7 = cos_theta1 + theta1_dot
-    t8 = _cbrt(t7)
-    t9 = t8 - theta2_dot
-    # cbrt(cbrt(cos_theta1 + theta1_dot) - theta2_dot)
-    t10 = _cbrt(t9)
-    t11 = sin_theta2 - sin_theta1
-    # min(sin_theta2 - sin_theta1, theta2_dot)
-    t12 = _min(t11, theta2_dot)
-    t13 = _cos(sin_theta2)
-    t14 = _protected_div(theta2_dot, t13)
-    # min(theta2_dot / cos(sin_theta2), theta1_dot)
-    t15 = _min(t14, theta1_dot)
-    # abs(min(theta2_dot / cos(sin_theta2), theta1_dot))
-    t16 = abs(t15)
-    # min(sin_theta2, min(theta2_dot / cos(sin_theta2), theta1_dot))
-    t17 = _min(sin_theta2, t15)
-    # theta2_dot / cos(sin_theta2) + sin_theta1
-    t18 = t14 + sin_theta1
-    t19 = theta2_dot + sin_theta1
-    t20 = t19 - sin_theta2
-    # cbrt(theta2_dot + sin_theta1 - sin_theta2)
-    t21 = _cbrt(t20)
-    # cbrt(theta1_dot)
-    t22 = _cbrt(theta1_dot)
-    # cbrt(theta2_dot + sin_theta1)
-    t23 = _cbrt(t19)
-    t24 = t22 - theta2_dot
-    # cbrt(cbrt(theta1_dot) - theta2_dot)
-    t25 = _cbrt(t24)
-    t26 = _min(sin_theta1, theta1_dot)
-    t27 = math.sqrt(abs(t26))
-    t28 = theta1_dot - t27
-    # cbrt(theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    t29 = _cbrt(t28)
-    # min(sin_theta2, theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    t30 = _min(sin_theta2, t28)
+    t0 = _cbrt(theta2_dot)
+    # theta1_dot - cbrt(theta2_dot)
+    t1 = theta1_dot - t0
 
     # 0: torque_neg
-    s0 = 0.2295615573785409 + 0.6359882333765312 * cos_theta1 - 0.059800159615880366 * sin_theta1 - 0.3171712556238075 * cos_theta2 - 0.2224843293657306 * sin_theta2 - 0.6797093894985821 * theta1_dot - 0.27496327757441963 * theta2_dot - 5.763801977688679 * t3 + 1.6822148581084346 * t2 + 10.132159542466717 * t5 - 3.4382911626847834 * t6 - 0.4899238618743445 * t10
+    s0 = 0.1486
     # 1: torque_zero
-    s1 = -1.1114840435292588 - 1.2467254107668628 * cos_theta1 - 1.6242103274652888 * sin_theta1 + 1.3199246839328858 * cos_theta2 - 0.038208104597984516 * sin_theta2 + 0.0033331405194618816 * theta1_dot + 1.176940516912832 * theta2_dot - 1.4991690889395919 * t12 + 3.267427803422869 * t16 + 10.579025446967353 * t17 - 6.614811692155874 * t15 - 0.5000517078919504 * t18
+    s1 = -0.2791
     # 2: torque_pos
-    s2 = 0.37820039309917647 - 0.1861504004386047 * cos_theta1 - 0.6977751269866089 * sin_theta1 - 0.24995404596759255 * cos_theta2 + 1.8153717542457355 * sin_theta2 - 0.4484627747433419 * theta1_dot - 0.1193937581463878 * theta2_dot + 3.9992265940625273 * t21 + 1.4050632111025614 * t22 - 0.24078953260029476 * t23 + 1.5167283942632765 * t25 - 1.0346545665147577 * t29 + 0.25799283937698003 * t30
+    s2 = 0.06968 - 0.1709 * t1
     return [s0, s1, s2]
 
 

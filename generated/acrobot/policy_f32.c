@@ -3,12 +3,12 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 fd81f8a7fbd240fea240c1a154750f0435c94e2704314b36bf2739b967e95dc8
+// policy digest:    sha256 d8f553e1efd529f6767aaa6a9b5576a91586c43be758bf26a35e41f78807d5be
 // environment:      acrobot
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,
 //                   cos, abs
-// evaluated reward: -67.97 (mean over 100 episodes)
+// evaluated reward: -79.41 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:d814f2a05e42f7ec)"
 // dataset digest:   "527114f7d3eaa466b7c8cab5fb6118a30cfad24e624a1a7ff3af2d5c9aef1adf"
@@ -92,144 +92,6 @@ static inline float efs_f32_from_bits(uint32_t u)
     return x;
 }
 
-// Integer Payne-Hanek reduction of a finite x with |x| > pi/4: x = n*pi/2 + *y0 + *y1
-// (n mod 4 returned, |*y0 + *y1| <= pi/4, *y1 a tail of about 24 more bits).
-static uint32_t efs_rem_pio2f(float x, float *y0, float *y1)
-{
-    // 32 zero bits followed by the first 288 bits of 2/pi.
-    static const uint32_t two_over_pi[10] = {
-        0x00000000u, 0xA2F9836Eu, 0x4E441529u, 0xFC2757D1u, 0xF534DDC0u,
-        0xDB629599u, 0x3C439041u, 0xFE5163ABu, 0xDEBBC561u, 0xB7246E3Au
-    };
-    const uint64_t pio4 = 0xC90FDAA22168C235u; // pi/4 * 2^64
-    const uint64_t m32 = 0xFFFFFFFFu;
-    const uint32_t ux = efs_f32_to_bits(x);
-    const uint32_t ix = ux & 0x7fffffffu;
-    const uint64_t m = (uint64_t)((ix & 0x007fffffu) | 0x00800000u);
-    const uint32_t q = (ix >> 23) - 121u;
-    const uint32_t k = q >> 5;
-    const uint32_t sh = q & 31u;
-    const uint64_t w0 = ((((uint64_t)two_over_pi[k] << 32) | two_over_pi[k + 1u]) >> (32u - sh)) & m32;
-    const uint64_t w1 = ((((uint64_t)two_over_pi[k + 1u] << 32) | two_over_pi[k + 2u]) >> (32u - sh)) & m32;
-    const uint64_t w2 = ((((uint64_t)two_over_pi[k + 2u] << 32) | two_over_pi[k + 3u]) >> (32u - sh)) & m32;
-    const uint64_t p2 = m * w2;
-    const uint64_t p1 = m * w1 + (p2 >> 32);
-    const uint64_t p0 = m * w0 + (p1 >> 32);
-    uint32_t n = (uint32_t)((p0 >> 29) & 3u);
-    const uint64_t frac = (p0 << 35) | ((p1 & m32) << 3) | ((p2 & m32) >> 29);
-    const int neg = (frac >> 63) != 0u;
-    uint64_t a = frac;
-    uint64_t a1, a0, c1, c0, mid, hi;
-    int lz = 0, e2;
-    float h, l, t0, t1, scale;
-    if (neg) {
-        n += 1u;
-        a = (uint64_t)0u - frac;
-    }
-    if (a == 0u) {
-        *y0 = 0.0f;
-        *y1 = 0.0f;
-        return n & 3u;
-    }
-    while ((a >> 63) == 0u) {
-        a <<= 1;
-        lz += 1;
-    }
-    a1 = a >> 32;
-    a0 = a & m32;
-    c1 = pio4 >> 32;
-    c0 = pio4 & m32;
-    mid = ((a0 * c0) >> 32) + ((a1 * c0) & m32) + ((a0 * c1) & m32);
-    hi = a1 * c1 + ((a1 * c0) >> 32) + ((a0 * c1) >> 32) + (mid >> 32);
-    e2 = 1 - lz;
-    if ((hi >> 63) == 0u) {
-        hi <<= 1;
-        e2 -= 1;
-    }
-    h = (float)(uint32_t)(hi >> 40);
-    l = (float)(uint32_t)((hi >> 16) & 0x00ffffffu) * 0x1p-24f;
-    t0 = h + l;
-    t1 = (h - t0) + l;
-    scale = efs_f32_from_bits((uint32_t)(e2 - 24 + 127) << 23);
-    *y0 = t0 * scale;
-    *y1 = t1 * scale;
-    if (neg != ((ux >> 31) != 0u)) {
-        *y0 = -*y0;
-        *y1 = -*y1;
-    }
-    if ((ux >> 31) != 0u) {
-        n = 0u - n;
-    }
-    return n & 3u;
-}
-
-// sin(x + y) for |x| <= pi/4, y a tail of x (iy == 0: y is zero); fdlibm __kernel_sinf.
-static float efs_k_sinf(float x, float y, int iy)
-{
-    const float s1 = -0x1.555556p-3f;
-    const float s2 = 0x1.111112p-7f;
-    const float s3 = -0x1.a01a02p-13f;
-    const float s4 = 0x1.71de36p-19f;
-    const float s5 = -0x1.ae5e68p-26f;
-    const float s6 = 0x1.5d93a6p-33f;
-    const float z = x * x;
-    const float v = z * x;
-    const float r = s2 + z * (s3 + z * (s4 + z * (s5 + z * s6)));
-    if (iy == 0) {
-        return x + v * (s1 + z * r);
-    }
-    return x - ((z * (0.5f * y - v * r) - y) - v * s1);
-}
-
-// cos(x + y) for |x| <= pi/4, y a tail of x; fdlibm __kernel_cosf polynomial, evaluated with
-// the rounding error of x*x recovered exactly.
-static float efs_k_cosf(float x, float y)
-{
-    const float c1 = 0x1.555556p-5f;
-    const float c2 = -0x1.6c16c2p-10f;
-    const float c3 = 0x1.a01a02p-16f;
-    const float c4 = -0x1.27e4f8p-22f;
-    const float c5 = 0x1.1ee9ecp-29f;
-    const float c6 = -0x1.8fae9cp-37f;
-    const uint32_t ix = efs_f32_to_bits(x) & 0x7fffffffu;
-    float z, r, xh, xl, zl, hz, w;
-    if (ix < 0x32000000u) {
-        return 1.0f;
-    }
-    z = x * x;
-    r = z * (c1 + z * (c2 + z * (c3 + z * (c4 + z * (c5 + z * c6)))));
-    xh = efs_f32_from_bits(efs_f32_to_bits(x) & 0xfffff000u);
-    xl = x - xh;
-    zl = ((xh * xh - z) + (xh * xl + xh * xl)) + xl * xl;
-    hz = 0.5f * z;
-    w = 1.0f - hz;
-    return w + ((((1.0f - w) - hz) - 0.5f * zl) + (z * r - x * y));
-}
-
-// cos(x), within 1 ulp (fdlibm kernel, Sun Microsystems notice above; integer reduction).
-static float efs_cosf(float x)
-{
-    const uint32_t ix = efs_f32_to_bits(x) & 0x7fffffffu;
-    float y0, y1;
-    uint32_t n;
-    if (ix <= 0x3f490fd8u) {
-        if (ix < 0x39800000u) {
-            return 1.0f;
-        }
-        return efs_k_cosf(x, 0.0f);
-    }
-    if (ix >= 0x7f800000u) {
-        return efs_f32_from_bits(0x7fc00000u);
-    }
-    n = efs_rem_pio2f(x, &y0, &y1);
-    switch (n) {
-    case 0u: return efs_k_cosf(y0, y1);
-    case 1u: return -efs_k_sinf(y0, y1, 1);
-    case 2u: return -efs_k_cosf(y0, y1);
-    default: return efs_k_sinf(y0, y1, 1);
-    }
-}
-
 // The real cube root, within 1 ulp; newlib sf_cbrt.c (Sun Microsystems / Cygnus notice above).
 static float efs_cbrtf(float x)
 {
@@ -269,81 +131,21 @@ static float efs_cbrtf(float x)
     return efs_f32_from_bits(efs_f32_to_bits(t) | sign);
 }
 
-// a if |b| < 1e-6 else a / b
-static inline float efs_protected_div(float a, float b)
-{
-    return fabsf(b) < 1e-6f ? a : a / b;
-}
-
-// b if b < a else a (a NaN in b never wins)
-static inline float efs_min(float a, float b)
-{
-    return b < a ? b : a;
-}
-
 void acrobot_scores(const float obs[ACROBOT_N_OBS], float scores[ACROBOT_N_ACTIONS])
 {
-    const float cos_theta1 = obs[0];
-    const float sin_theta1 = obs[1];
-    const float cos_theta2 = obs[2];
-    const float sin_theta2 = obs[3];
     const float theta1_dot = obs[4];
     const float theta2_dot = obs[5];
 
-    const float t0 = theta1_dot + sin_theta2;
-    const float t1 = efs_cbrtf(t0);
-    // cbrt(cbrt(theta1_dot + sin_theta2))
-    const float t2 = efs_cbrtf(t1);
-    // cube(cbrt(cbrt(theta1_dot + sin_theta2)))
-    const float t3 = t2 * t2 * t2;
-    const float t4 = theta1_dot - sin_theta1;
-    // cbrt(theta1_dot - sin_theta1)
-    const float t5 = efs_cbrtf(t4);
-    // cbrt(cbrt(theta1_dot - sin_theta1))
-    const float t6 = efs_cbrtf(t5);
-    const float t7 = cos_theta1 + theta1_dot;
-    const float t8 = efs_cbrtf(t7);
-    const float t9 = t8 - theta2_dot;
-    // cbrt(cbrt(cos_theta1 + theta1_dot) - theta2_dot)
-    const float t10 = efs_cbrtf(t9);
-    const float t11 = sin_theta2 - sin_theta1;
-    // min(sin_theta2 - sin_theta1, theta2_dot)
-    const float t12 = efs_min(t11, theta2_dot);
-    const float t13 = efs_cosf(sin_theta2);
-    const float t14 = efs_protected_div(theta2_dot, t13);
-    // min(theta2_dot / cos(sin_theta2), theta1_dot)
-    const float t15 = efs_min(t14, theta1_dot);
-    // abs(min(theta2_dot / cos(sin_theta2), theta1_dot))
-    const float t16 = fabsf(t15);
-    // min(sin_theta2, min(theta2_dot / cos(sin_theta2), theta1_dot))
-    const float t17 = efs_min(sin_theta2, t15);
-    // theta2_dot / cos(sin_theta2) + sin_theta1
-    const float t18 = t14 + sin_theta1;
-    const float t19 = theta2_dot + sin_theta1;
-    const float t20 = t19 - sin_theta2;
-    // cbrt(theta2_dot + sin_theta1 - sin_theta2)
-    const float t21 = efs_cbrtf(t20);
-    // cbrt(theta1_dot)
-    const float t22 = efs_cbrtf(theta1_dot);
-    // cbrt(theta2_dot + sin_theta1)
-    const float t23 = efs_cbrtf(t19);
-    const float t24 = t22 - theta2_dot;
-    // cbrt(cbrt(theta1_dot) - theta2_dot)
-    const float t25 = efs_cbrtf(t24);
-    const float t26 = efs_min(sin_theta1, theta1_dot);
-    const float t27 = sqrtf(fabsf(t26));
-    const float t28 = theta1_dot - t27;
-    // cbrt(theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    const float t29 = efs_cbrtf(t28);
-    // min(sin_theta2, theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    const float t30 = efs_min(sin_theta2, t28);
+    const float t0 = efs_cbrtf(theta2_dot);
+    // theta1_dot - cbrt(theta2_dot)
+    const float t1 = theta1_dot - t0;
 
     // 0: torque_neg
-    scores[0] = 0.22956155f + 0.63598824f * cos_theta1 - 0.05980016f * sin_theta1 - 0.31717125f * cos_theta2 - 0.22248434f * sin_theta2 - 0.6797094f * theta1_dot - 0.2749633f * theta2_dot - 5.763802f * t3 + 1.6822149f * t2 + 10.132159f * t5 - 3.438291f * t6 - 0.48992386f * t10;
+    scores[0] = 0.1486f;
     // 1: torque_zero
-    scores[1] = -1.111484f - 1.2467254f * cos_theta1 - 1.6242104f * sin_theta1 + 1.3199247f * cos_theta2 - 0.038208105f * sin_theta2 + 0.0033331406f * theta1_dot + 1.1769406f * theta2_dot - 1.4991691f * t12 + 3.267428f * t16 + 10.579025f * t17 - 6.614812f * t15 - 0.50005174f * t18;
+    scores[1] = -0.2791f;
     // 2: torque_pos
-    scores[2] = 0.37820038f - 0.1861504f * cos_theta1 - 0.6977751f * sin_theta1 - 0.24995404f * cos_theta2 + 1.8153718f * sin_theta2 - 0.44846278f * theta1_dot - 0.11939376f * theta2_dot + 3.9992266f * t21 + 1.4050632f * t22 - 0.24078953f * t23 + 1.5167284f * t25 - 1.0346546f * t29 + 0.25799283f * t30;
+    scores[2] = 0.06968f - 0.1709f * t1;
 }
 
 int acrobot_act(const float obs[ACROBOT_N_OBS])

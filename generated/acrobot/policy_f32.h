@@ -3,12 +3,12 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 fd81f8a7fbd240fea240c1a154750f0435c94e2704314b36bf2739b967e95dc8
+// policy digest:    sha256 d8f553e1efd529f6767aaa6a9b5576a91586c43be758bf26a35e41f78807d5be
 // environment:      acrobot
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,
 //                   cos, abs
-// evaluated reward: -67.97 (mean over 100 episodes)
+// evaluated reward: -79.41 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:d814f2a05e42f7ec)"
 // dataset digest:   "527114f7d3eaa466b7c8cab5fb6118a30cfad24e624a1a7ff3af2d5c9aef1adf"

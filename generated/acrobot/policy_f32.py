@@ -4,12 +4,12 @@
 #
 # controller:       acrobot
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 fd81f8a7fbd240fea240c1a154750f0435c94e2704314b36bf2739b967e95dc8
+# policy digest:    sha256 d8f553e1efd529f6767aaa6a9b5576a91586c43be758bf26a35e41f78807d5be
 # environment:      acrobot
 # precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 # operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,
 #                   cos, abs
-# evaluated reward: -67.97 (mean over 100 episodes)
+# evaluated reward: -79.41 (mean over 100 episodes)
 # seed:             1
 # teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:d814f2a05e42f7ec)"
 # dataset digest:   "527114f7d3eaa466b7c8cab5fb6118a30cfad24e624a1a7ff3af2d5c9aef1adf"
@@ -61,16 +61,6 @@ def _f32(x: float) -> float:
         # struct refuses what rounds to infinity.
         return math.copysign(math.inf, x)
 
-
-def _protected_div(a: float, b: float) -> float:
-    # a if |b| < 1e-6 else a / b
-    return a if abs(b) < 9.999999974752427e-7 else _f32(a / b)
-
-
-def _min(a: float, b: float) -> float:
-    # b if b < a else a (a NaN in b never wins)
-    return b if b < a else a
-
 # Portable binary32 elementary functions: the same algorithms, and the same bits, as the Rust
 # efs_ir::ops::portable32 (and the C portable_f32.c), within 1 ulp of the correctly rounded
 # value for every binary32 input.
@@ -106,122 +96,6 @@ def _f32_to_bits(x: float) -> int:
 def _f32_from_bits(u: int) -> float:
     """The binary32 value with the given bits."""
     return struct.unpack('<f', struct.pack('<I', u & 0xFFFFFFFF))[0]
-
-_TWO_OVER_PI_BITS = (
-    0x00000000, 0xA2F9836E, 0x4E441529, 0xFC2757D1, 0xF534DDC0,
-    0xDB629599, 0x3C439041, 0xFE5163AB, 0xDEBBC561, 0xB7246E3A,
-)
-
-
-def _rem_pio2f(x: float):
-    """Integer Payne-Hanek reduction of a finite x with |x| > pi/4: (n mod 4, y0, y1)."""
-    m32 = 0xFFFFFFFF
-    m64 = 0xFFFFFFFFFFFFFFFF
-    pio4 = 0xC90FDAA22168C235
-    t = _TWO_OVER_PI_BITS
-    ux = _f32_to_bits(x)
-    ix = ux & 0x7FFFFFFF
-    m = (ix & 0x007FFFFF) | 0x00800000
-    q = (ix >> 23) - 121
-    k = q >> 5
-    sh = q & 31
-    w0 = (((t[k] << 32) | t[k + 1]) >> (32 - sh)) & m32
-    w1 = (((t[k + 1] << 32) | t[k + 2]) >> (32 - sh)) & m32
-    w2 = (((t[k + 2] << 32) | t[k + 3]) >> (32 - sh)) & m32
-    p2 = m * w2
-    p1 = m * w1 + (p2 >> 32)
-    p0 = m * w0 + (p1 >> 32)
-    n = (p0 >> 29) & 3
-    frac = ((p0 << 35) & m64) | ((p1 & m32) << 3) | ((p2 & m32) >> 29)
-    neg = (frac >> 63) != 0
-    a = frac
-    if neg:
-        n += 1
-        a = (-frac) & m64
-    if a == 0:
-        return n & 3, 0.0, 0.0
-    lz = 64 - a.bit_length()
-    a = (a << lz) & m64
-    a1, a0 = a >> 32, a & m32
-    c1, c0 = pio4 >> 32, pio4 & m32
-    mid = ((a0 * c0) >> 32) + ((a1 * c0) & m32) + ((a0 * c1) & m32)
-    hi = a1 * c1 + ((a1 * c0) >> 32) + ((a0 * c1) >> 32) + (mid >> 32)
-    e2 = 1 - lz
-    if (hi >> 63) == 0:
-        hi = (hi << 1) & m64
-        e2 -= 1
-    h = float(hi >> 40)
-    l = _f32(float((hi >> 16) & 0x00FFFFFF) * 5.960464477539063e-08)
-    t0 = _f32(h + l)
-    t1 = _f32(_f32(h - t0) + l)
-    scale = _f32_from_bits((e2 - 24 + 127) << 23)
-    y0 = _f32(t0 * scale)
-    y1 = _f32(t1 * scale)
-    if neg != ((ux >> 31) != 0):
-        y0 = -y0
-        y1 = -y1
-    if (ux >> 31) != 0:
-        n = -n
-    return n & 3, y0, y1
-
-
-def _k_sinf(x: float, y: float, iy: int) -> float:
-    """sin(x + y) for |x| <= pi/4 (fdlibm __kernel_sinf)."""
-    f = _f32
-    s1 = -0.1666666716337204
-    s2 = 0.008333333767950535
-    s3 = -0.00019841270113829523
-    s4 = 2.7557314297155244e-06
-    s5 = -2.5050759688838298e-08
-    s6 = 1.5896910177115586e-10
-    z = f(x * x)
-    v = f(z * x)
-    r = f(s2 + f(z * f(s3 + f(z * f(s4 + f(z * f(s5 + f(z * s6))))))))
-    if iy == 0:
-        return f(x + f(v * f(s1 + f(z * r))))
-    return f(x - f(f(f(z * f(f(0.5 * y) - f(v * r))) - y) - f(v * s1)))
-
-
-def _k_cosf(x: float, y: float) -> float:
-    """cos(x + y) for |x| <= pi/4 (fdlibm __kernel_cosf polynomial, exact x*x error)."""
-    f = _f32
-    c1 = 0.0416666679084301
-    c2 = -0.0013888889225199819
-    c3 = 2.4801587642286904e-05
-    c4 = -2.7557314297155244e-07
-    c5 = 2.087572337217125e-09
-    c6 = -1.135964759757524e-11
-    ix = _f32_to_bits(x) & 0x7FFFFFFF
-    if ix < 0x32000000:
-        return 1.0
-    z = f(x * x)
-    r = f(z * f(c1 + f(z * f(c2 + f(z * f(c3 + f(z * f(c4 + f(z * f(c5 + f(z * c6)))))))))))
-    xh = _f32_from_bits(_f32_to_bits(x) & 0xFFFFF000)
-    xl = f(x - xh)
-    xhxl = f(xh * xl)
-    zl = f(f(f(f(xh * xh) - z) + f(xhxl + xhxl)) + f(xl * xl))
-    hz = f(0.5 * z)
-    w = f(1.0 - hz)
-    return f(w + f(f(f(f(1.0 - w) - hz) - f(0.5 * zl)) + f(f(z * r) - f(x * y))))
-
-
-def _cosf(x: float) -> float:
-    """cos(x), within 1 ulp (fdlibm kernel, Sun Microsystems notice above)."""
-    ix = _f32_to_bits(x) & 0x7FFFFFFF
-    if ix <= 0x3F490FD8:
-        if ix < 0x39800000:
-            return 1.0
-        return _k_cosf(x, 0.0)
-    if ix >= 0x7F800000:
-        return math.nan
-    n, y0, y1 = _rem_pio2f(x)
-    if n == 0:
-        return _k_cosf(y0, y1)
-    if n == 1:
-        return -_k_sinf(y0, y1, 1)
-    if n == 2:
-        return -_k_cosf(y0, y1)
-    return _k_sinf(y0, y1, 1)
 
 
 def _cbrtf(x: float) -> float:
@@ -263,67 +137,19 @@ def scores(obs) -> list[float]:
     """Every action's score for one observation (a sequence of N_OBS numbers)."""
     if len(obs) != N_OBS:
         raise ValueError("expected %d observation components, got %d" % (N_OBS, len(obs)))
-    cos_theta1 = _f32(float(obs[0]))
-    sin_theta1 = _f32(float(obs[1]))
-    cos_theta2 = _f32(float(obs[2]))
-    sin_theta2 = _f32(float(obs[3]))
     theta1_dot = _f32(float(obs[4]))
     theta2_dot = _f32(float(obs[5]))
 
-    t0 = _f32(theta1_dot + sin_theta2)
-    t1 = _cbrtf(t0)
-    # cbrt(cbrt(theta1_dot + sin_theta2))
-    t2 = _cbrtf(t1)
-    # cube(cbrt(cbrt(theta1_dot + sin_theta2)))
-    t3 = _f32(_f32(t2 * t2) * t2)
-    t4 = _f32(theta1_dot - sin_theta1)
-    # cbrt(theta1_dot - sin_theta1)
-    t5 = _cbrtf(t4)
-    # cbrt(cbrt(theta1_dot - sin_theta1))
-    t6 = _cbrtf(t5)
-    t7 = _f32(cos_theta1 + theta1_dot)
-    t8 = _cbrtf(t7)
-    t9 = _f32(t8 - theta2_dot)
-    # cbrt(cbrt(cos_theta1 + theta1_dot) - theta2_dot)
-    t10 = _cbrtf(t9)
-    t11 = _f32(sin_theta2 - sin_theta1)
-    # min(sin_theta2 - sin_theta1, theta2_dot)
-    t12 = _min(t11, theta2_dot)
-    t13 = _cosf(sin_theta2)
-    t14 = _protected_div(theta2_dot, t13)
-    # min(theta2_dot / cos(sin_theta2), theta1_dot)
-    t15 = _min(t14, theta1_dot)
-    # abs(min(theta2_dot / cos(sin_theta2), theta1_dot))
-    t16 = abs(t15)
-    # min(sin_theta2, min(theta2_dot / cos(sin_theta2), theta1_dot))
-    t17 = _min(sin_theta2, t15)
-    # theta2_dot / cos(sin_theta2) + sin_theta1
-    t18 = _f32(t14 + sin_theta1)
-    t19 = _f32(theta2_dot + sin_theta1)
-    t20 = _f32(t19 - sin_theta2)
-    # cbrt(theta2_dot + sin_theta1 - sin_theta2)
-    t21 = _cbrtf(t20)
-    # cbrt(theta1_dot)
-    t22 = _cbrtf(theta1_dot)
-    # cbrt(theta2_dot + sin_theta1)
-    t23 = _cbrtf(t19)
-    t24 = _f32(t22 - theta2_dot)
-    # cbrt(cbrt(theta1_dot) - theta2_dot)
-    t25 = _cbrtf(t24)
-    t26 = _min(sin_theta1, theta1_dot)
-    t27 = _f32(math.sqrt(abs(t26)))
-    t28 = _f32(theta1_dot - t27)
-    # cbrt(theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    t29 = _cbrtf(t28)
-    # min(sin_theta2, theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    t30 = _min(sin_theta2, t28)
+    t0 = _cbrtf(theta2_dot)
+    # theta1_dot - cbrt(theta2_dot)
+    t1 = _f32(theta1_dot - t0)
 
     # 0: torque_neg
-    s0 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(0.22956155240535736 + _f32(0.6359882354736328 * cos_theta1)) - _f32(0.0598001591861248 * sin_theta1)) - _f32(0.31717124581336975 * cos_theta2)) - _f32(0.22248433530330658 * sin_theta2)) - _f32(0.6797093749046326 * theta1_dot)) - _f32(0.27496328949928284 * theta2_dot)) - _f32(5.7638020515441895 * t3)) + _f32(1.6822148561477661 * t2)) + _f32(10.132159233093262 * t5)) - _f32(3.438291072845459 * t6)) - _f32(0.4899238646030426 * t10))
+    s0 = 0.1485999971628189
     # 1: torque_zero
-    s1 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(-1.1114840507507324 - _f32(1.2467254400253296 * cos_theta1)) - _f32(1.6242103576660156 * sin_theta1)) + _f32(1.3199247121810913 * cos_theta2)) - _f32(0.03820810467004776 * sin_theta2)) + _f32(0.003333140630275011 * theta1_dot)) + _f32(1.1769405603408813 * theta2_dot)) - _f32(1.499169111251831 * t12)) + _f32(3.267427921295166 * t16)) + _f32(10.579025268554688 * t17)) - _f32(6.614811897277832 * t15)) - _f32(0.500051736831665 * t18))
+    s1 = -0.2791000008583069
     # 2: torque_pos
-    s2 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(0.37820038199424744 - _f32(0.18615040183067322 * cos_theta1)) - _f32(0.69777512550354 * sin_theta1)) - _f32(0.24995404481887817 * cos_theta2)) + _f32(1.8153717517852783 * sin_theta2)) - _f32(0.4484627842903137 * theta1_dot)) - _f32(0.11939375847578049 * theta2_dot)) + _f32(3.9992265701293945 * t21)) + _f32(1.4050631523132324 * t22)) - _f32(0.240789532661438 * t23)) + _f32(1.516728401184082 * t25)) - _f32(1.0346546173095703 * t29)) + _f32(0.25799283385276794 * t30))
+    s2 = _f32(0.06967999786138535 - _f32(0.17090000212192535 * t1))
     return [s0, s1, s2]
 
 

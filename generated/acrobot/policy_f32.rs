@@ -3,12 +3,12 @@
 //
 // controller:       acrobot
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 fd81f8a7fbd240fea240c1a154750f0435c94e2704314b36bf2739b967e95dc8
+// policy digest:    sha256 d8f553e1efd529f6767aaa6a9b5576a91586c43be758bf26a35e41f78807d5be
 // environment:      acrobot
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, max, min, log2, log10, sqrt_abs, cube, square, cbrt,
 //                   cos, abs
-// evaluated reward: -67.97 (mean over 100 episodes)
+// evaluated reward: -79.41 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/acrobot/teacher.safetensors (sha256:d814f2a05e42f7ec)"
 // dataset digest:   "527114f7d3eaa466b7c8cab5fb6118a30cfad24e624a1a7ff3af2d5c9aef1adf"
@@ -41,76 +41,19 @@ pub const N_ACTIONS: usize = 3;
 /// Every action's score for the observation `obs`.
 #[allow(clippy::approx_constant, clippy::eq_op, clippy::neg_multiply)]
 pub fn scores(obs: &[f32; N_OBS]) -> [f32; N_ACTIONS] {
-    let cos_theta1 = obs[0];
-    let sin_theta1 = obs[1];
-    let cos_theta2 = obs[2];
-    let sin_theta2 = obs[3];
     let theta1_dot = obs[4];
     let theta2_dot = obs[5];
 
-    let t0 = theta1_dot + sin_theta2;
-    let t1 = cbrtf(t0);
-    // cbrt(cbrt(theta1_dot + sin_theta2))
-    let t2 = cbrtf(t1);
-    // cube(cbrt(cbrt(theta1_dot + sin_theta2)))
-    let t3 = t2 * t2 * t2;
-    let t4 = theta1_dot - sin_theta1;
-    // cbrt(theta1_dot - sin_theta1)
-    let t5 = cbrtf(t4);
-    // cbrt(cbrt(theta1_dot - sin_theta1))
-    let t6 = cbrtf(t5);
-    let t7 = cos_theta1 + theta1_dot;
-    let t8 = cbrtf(t7);
-    let t9 = t8 - theta2_dot;
-    // cbrt(cbrt(cos_theta1 + theta1_dot) - theta2_dot)
-    let t10 = cbrtf(t9);
-    let t11 = sin_theta2 - sin_theta1;
-    // min(sin_theta2 - sin_theta1, theta2_dot)
-    let t12 = min(t11, theta2_dot);
-    let t13 = cosf(sin_theta2);
-    let t14 = protected_div(theta2_dot, t13);
-    // min(theta2_dot / cos(sin_theta2), theta1_dot)
-    let t15 = min(t14, theta1_dot);
-    // abs(min(theta2_dot / cos(sin_theta2), theta1_dot))
-    let t16 = f32::abs(t15);
-    // min(sin_theta2, min(theta2_dot / cos(sin_theta2), theta1_dot))
-    let t17 = min(sin_theta2, t15);
-    // theta2_dot / cos(sin_theta2) + sin_theta1
-    let t18 = t14 + sin_theta1;
-    let t19 = theta2_dot + sin_theta1;
-    let t20 = t19 - sin_theta2;
-    // cbrt(theta2_dot + sin_theta1 - sin_theta2)
-    let t21 = cbrtf(t20);
-    // cbrt(theta1_dot)
-    let t22 = cbrtf(theta1_dot);
-    // cbrt(theta2_dot + sin_theta1)
-    let t23 = cbrtf(t19);
-    let t24 = t22 - theta2_dot;
-    // cbrt(cbrt(theta1_dot) - theta2_dot)
-    let t25 = cbrtf(t24);
-    let t26 = min(sin_theta1, theta1_dot);
-    let t27 = sqrtf(f32::abs(t26));
-    let t28 = theta1_dot - t27;
-    // cbrt(theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    let t29 = cbrtf(t28);
-    // min(sin_theta2, theta1_dot - sqrt_abs(min(sin_theta1, theta1_dot)))
-    let t30 = min(sin_theta2, t28);
+    let t0 = cbrtf(theta2_dot);
+    // theta1_dot - cbrt(theta2_dot)
+    let t1 = theta1_dot - t0;
 
     // 0: torque_neg
-    let s0 = 0.22956155 + 0.63598824 * cos_theta1 - 0.05980016 * sin_theta1
-        - 0.31717125 * cos_theta2 - 0.22248434 * sin_theta2 - 0.6797094 * theta1_dot
-        - 0.2749633 * theta2_dot - 5.763802 * t3 + 1.6822149 * t2 + 10.132159 * t5
-        - 3.438291 * t6 - 0.48992386 * t10;
+    let s0 = 0.1486;
     // 1: torque_zero
-    let s1 = -1.111484 - 1.2467254 * cos_theta1 - 1.6242104 * sin_theta1
-        + 1.3199247 * cos_theta2 - 0.038208105 * sin_theta2 + 0.0033331406 * theta1_dot
-        + 1.1769406 * theta2_dot - 1.4991691 * t12 + 3.267428 * t16 + 10.579025 * t17
-        - 6.614812 * t15 - 0.50005174 * t18;
+    let s1 = -0.2791;
     // 2: torque_pos
-    let s2 = 0.37820038 - 0.1861504 * cos_theta1 - 0.6977751 * sin_theta1
-        - 0.24995404 * cos_theta2 + 1.8153718 * sin_theta2 - 0.44846278 * theta1_dot
-        - 0.11939376 * theta2_dot + 3.9992266 * t21 + 1.4050632 * t22 - 0.24078953 * t23
-        + 1.5167284 * t25 - 1.0346546 * t29 + 0.25799283 * t30;
+    let s2 = 0.06968 - 0.1709 * t1;
     [s0, s1, s2]
 }
 
@@ -125,178 +68,6 @@ pub fn act(obs: &[f32; N_OBS]) -> usize {
         }
     }
     best
-}
-
-/// `a` if `|b| < 1e-6`, else `a / b`.
-fn protected_div(a: f32, b: f32) -> f32 {
-    if f32::abs(b) < 1e-6 { a } else { a / b }
-}
-
-/// `b` if `b < a`, else `a` (a NaN in `b` never wins).
-fn min(a: f32, b: f32) -> f32 {
-    if b < a { b } else { a }
-}
-
-/// Integer Payne-Hanek reduction of a finite `x` with |x| > pi/4: returns `(n, y0, y1)` with
-/// x ~ n*pi/2 + y0 + y1 (n taken mod 4, |y0 + y1| <= pi/4, y1 below half an ulp of y0, about
-/// 48 correct bits). Own algorithm; see the module doc for the fdlibm notice.
-fn rem_pio2f(x: f32) -> (u32, f32, f32) {
-    /// 32 zero bits followed by the first 288 bits of 2/pi.
-    const TWO_OVER_PI: [u32; 10] = [
-        0x0000_0000, 0xA2F9_836E, 0x4E44_1529, 0xFC27_57D1, 0xF534_DDC0, 0xDB62_9599,
-        0x3C43_9041, 0xFE51_63AB, 0xDEBB_C561, 0xB724_6E3A,
-    ];
-    /// pi/4 * 2^64, rounded to nearest.
-    const PIO4: u64 = 0xC90F_DAA2_2168_C235;
-    /// Mask of the low 32 bits.
-    const M32: u64 = 0xFFFF_FFFF;
-    let ux = x.to_bits();
-    let ix = ux & 0x7fff_ffff;
-    let m = u64::from((ix & 0x007f_ffff) | 0x0080_0000);
-    let q = (ix >> 23) - 121;
-    let k = (q >> 5) as usize;
-    let sh = q & 31;
-    let w0 = (((u64::from(TWO_OVER_PI[k]) << 32) | u64::from(TWO_OVER_PI[k + 1]))
-        >> (32 - sh)) & M32;
-    let w1 = (((u64::from(TWO_OVER_PI[k + 1]) << 32) | u64::from(TWO_OVER_PI[k + 2]))
-        >> (32 - sh)) & M32;
-    let w2 = (((u64::from(TWO_OVER_PI[k + 2]) << 32) | u64::from(TWO_OVER_PI[k + 3]))
-        >> (32 - sh)) & M32;
-    let p2 = m * w2;
-    let p1 = m * w1 + (p2 >> 32);
-    let p0 = m * w0 + (p1 >> 32);
-    let mut n = ((p0 >> 29) & 3) as u32;
-    let frac = (p0 << 35) | ((p1 & M32) << 3) | ((p2 & M32) >> 29);
-    let neg = (frac >> 63) != 0;
-    let mut a = frac;
-    if neg {
-        n += 1;
-        a = frac.wrapping_neg();
-    }
-    if a == 0 {
-        return (n & 3, 0.0, 0.0);
-    }
-    let lz = a.leading_zeros() as i32;
-    a <<= lz;
-    let (a1, a0) = (a >> 32, a & M32);
-    let (c1, c0) = (PIO4 >> 32, PIO4 & M32);
-    let mid = ((a0 * c0) >> 32) + ((a1 * c0) & M32) + ((a0 * c1) & M32);
-    let mut hi = a1 * c1 + ((a1 * c0) >> 32) + ((a0 * c1) >> 32) + (mid >> 32);
-    let mut e2 = 1 - lz;
-    if (hi >> 63) == 0 {
-        hi <<= 1;
-        e2 -= 1;
-    }
-    let h = ((hi >> 40) as u32) as f32;
-    let l = (((hi >> 16) & 0x00ff_ffff) as u32) as f32 * f32::from_bits(0x3380_0000);
-    let t0 = h + l;
-    let t1 = (h - t0) + l;
-    let scale = f32::from_bits(((e2 - 24 + 127) as u32) << 23);
-    let mut y0 = t0 * scale;
-    let mut y1 = t1 * scale;
-    if neg != ((ux >> 31) != 0) {
-        y0 = -y0;
-        y1 = -y1;
-    }
-    if (ux >> 31) != 0 {
-        n = n.wrapping_neg();
-    }
-    (n & 3, y0, y1)
-}
-
-/// sin(x + y) for |x| <= pi/4, y a tail below half an ulp of x (`iy == 0`: y is zero). From
-/// fdlibm `__kernel_sinf` (Sun Microsystems, Cygnus float version; see the module doc).
-fn k_sinf(x: f32, y: f32, iy: i32) -> f32 {
-    /// sin polynomial coefficient (fdlibm `S1`, -1/6).
-    const S1: u32 = 0xbe2a_aaab;
-    /// sin polynomial coefficient (fdlibm `S2`).
-    const S2: u32 = 0x3c08_8889;
-    /// sin polynomial coefficient (fdlibm `S3`).
-    const S3: u32 = 0xb950_0d01;
-    /// sin polynomial coefficient (fdlibm `S4`).
-    const S4: u32 = 0x3638_ef1b;
-    /// sin polynomial coefficient (fdlibm `S5`).
-    const S5: u32 = 0xb2d7_2f34;
-    /// sin polynomial coefficient (fdlibm `S6`).
-    const S6: u32 = 0x2f2e_c9d3;
-    let s1 = f32::from_bits(S1);
-    let z = x * x;
-    let v = z * x;
-    let r = f32::from_bits(S2)
-        + z
-            * (f32::from_bits(S3)
-                + z
-                    * (f32::from_bits(S4)
-                        + z * (f32::from_bits(S5) + z * f32::from_bits(S6))));
-    if iy == 0 {
-        x + v * (s1 + z * r)
-    } else {
-        x - ((z * (0.5 * y - v * r) - y) - v * s1)
-    }
-}
-
-/// cos(x + y) for |x| <= pi/4, y a tail below half an ulp of x. Polynomial from fdlibm
-/// `__kernel_cosf` (Sun Microsystems, Cygnus float version; see the module doc); evaluated as
-/// w + (((1 - w) - z/2) + (z*r - x*y)) with w = 1 - z/2 and the rounding error of z = x*x
-/// recovered exactly (Dekker product), instead of fdlibm's x/4 split which is not exact in
-/// binary32.
-fn k_cosf(x: f32, y: f32) -> f32 {
-    /// cos polynomial coefficient (fdlibm `C1`, 1/24).
-    const C1: u32 = 0x3d2a_aaab;
-    /// cos polynomial coefficient (fdlibm `C2`).
-    const C2: u32 = 0xbab6_0b61;
-    /// cos polynomial coefficient (fdlibm `C3`).
-    const C3: u32 = 0x37d0_0d01;
-    /// cos polynomial coefficient (fdlibm `C4`).
-    const C4: u32 = 0xb493_f27c;
-    /// cos polynomial coefficient (fdlibm `C5`).
-    const C5: u32 = 0x310f_74f6;
-    /// cos polynomial coefficient (fdlibm `C6`).
-    const C6: u32 = 0xad47_d74e;
-    let ix = x.to_bits() & 0x7fff_ffff;
-    if ix < 0x3200_0000 {
-        return 1.0;
-    }
-    let z = x * x;
-    let r = z
-        * (f32::from_bits(C1)
-            + z
-                * (f32::from_bits(C2)
-                    + z
-                        * (f32::from_bits(C3)
-                            + z
-                                * (f32::from_bits(C4)
-                                    + z * (f32::from_bits(C5) + z * f32::from_bits(C6))))));
-    let xh = f32::from_bits(x.to_bits() & 0xffff_f000);
-    let xl = x - xh;
-    let zl = ((xh * xh - z) + (xh * xl + xh * xl)) + xl * xl;
-    let hz = 0.5 * z;
-    let w = 1.0 - hz;
-    w + ((((1.0 - w) - hz) - 0.5 * zl) + (z * r - x * y))
-}
-
-/// The cosine of `x` (radians), within 1 ulp for all binary32 inputs. Kernel from fdlibm
-/// (Copyright (C) 1993 by Sun Microsystems, Inc.; permission to use, copy, modify, and
-/// distribute this software is freely granted, provided that this notice is preserved),
-/// integer Payne-Hanek argument reduction.
-fn cosf(x: f32) -> f32 {
-    let ix = x.to_bits() & 0x7fff_ffff;
-    if ix <= 0x3f49_0fd8 {
-        if ix < 0x3980_0000 {
-            return 1.0;
-        }
-        return k_cosf(x, 0.0);
-    }
-    if ix >= 0x7f80_0000 {
-        return f32::from_bits(0x7fc0_0000);
-    }
-    let (n, y0, y1) = rem_pio2f(x);
-    match n {
-        0 => k_cosf(y0, y1),
-        1 => -k_sinf(y0, y1, 1),
-        2 => -k_cosf(y0, y1),
-        _ => k_sinf(y0, y1, 1),
-    }
 }
 
 /// The real cube root of `x`, within 1 ulp for all binary32 inputs. From newlib `sf_cbrt.c`
@@ -346,57 +117,4 @@ fn cbrtf(x: f32) -> f32 {
     let r = (r - t) / (w + r);
     t += t * r;
     f32::from_bits(t.to_bits() | sign)
-}
-
-/// The correctly rounded square root of `x` in integer arithmetic (bit-by-bit), equal to the
-/// IEEE-754 square root for every binary32 input, for targets without `f32::sqrt`. From newlib
-/// `ef_sqrt.c` (fdlibm, Copyright (C) 1993 by Sun Microsystems, Inc.; float conversion by Ian
-/// Lance Taylor, Cygnus Support; permission to use, copy, modify, and distribute this software
-/// is freely granted, provided that this notice is preserved).
-fn sqrtf(x: f32) -> f32 {
-    let ux = x.to_bits();
-    let hx = ux & 0x7fff_ffff;
-    if hx >= 0x7f80_0000 {
-        return x * x + x;
-    }
-    if hx == 0 {
-        return x;
-    }
-    if (ux >> 31) != 0 {
-        return f32::from_bits(0x7fc0_0000);
-    }
-    let mut ix = ux;
-    let mut m = (ix >> 23) as i32;
-    if hx < 0x0080_0000 {
-        let mut i = 0;
-        while (ix & 0x0080_0000) == 0 {
-            ix <<= 1;
-            i += 1;
-        }
-        m -= i - 1;
-    }
-    m -= 127;
-    ix = (ix & 0x007f_ffff) | 0x0080_0000;
-    if (m & 1) != 0 {
-        ix += ix;
-    }
-    m >>= 1;
-    ix += ix;
-    let mut q: u32 = 0;
-    let mut s: u32 = 0;
-    let mut r: u32 = 0x0100_0000;
-    while r != 0 {
-        let t = s + r;
-        if t <= ix {
-            s = t + r;
-            ix -= t;
-            q += r;
-        }
-        ix += ix;
-        r >>= 1;
-    }
-    if ix != 0 {
-        q += q & 1;
-    }
-    f32::from_bits((((q >> 1) as i32 + 0x3f00_0000) + (m << 23)) as u32)
 }

@@ -3,7 +3,7 @@
 //
 // controller:       cartpole
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 52926d5081b36d2f86f2ead7802ff43a1894fc63d06cc6af4a9c46ce6134fb34
+// policy digest:    sha256 a5fa1c39b8ccc39666a0e155550ef9c1ab3af1ddf8a3567d4de146c41c669815
 // environment:      cartpole
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, min, neg, logistic, sqrt_abs, square, abs
@@ -35,6 +35,8 @@
 
 #include <float.h>
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
 
 #if defined(__FAST_MATH__)
 #error "compile without -ffast-math: the controller relies on exact IEEE-754 arithmetic"
@@ -50,6 +52,108 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
+// Portable binary64 exponential, within 1 ulp: a transcription of portable64.rs, after
+// FreeBSD msun e_exp.c. Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
+// Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy, modify,
+// and distribute this software is freely granted, provided that this notice is preserved.
+static double efs_exp(double x)
+{
+    const double o_threshold = 0x1.62e42fefa39efp+9;
+    const double u_threshold = -0x1.74910d52d3051p+9;
+    const double ln2_hi = 0x1.62e42feep-1;
+    const double ln2_lo = 0x1.a39ef35793c76p-33;
+    const double inv_ln2 = 0x1.71547652b82fep+0;
+    const double p1 = 0x1.555555555553ep-3;
+    const double p2 = -0x1.6c16c16bebd93p-9;
+    const double p3 = 0x1.1566aaf25de2cp-14;
+    const double p4 = -0x1.bbd41c5d26bf1p-20;
+    const double p5 = 0x1.6376972bea4d0p-25;
+    const double x1p1023 = 0x1p1023;
+    const double twom1000 = 0x1p-1000;
+    uint64_t bits;
+    uint32_t hx;
+    int neg, k;
+    double hi, lo, r, t, c, y, twopk;
+    memcpy(&bits, &x, sizeof bits);
+    neg = (int)(bits >> 63);
+    hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
+    if (hx >= 0x40862e42u) {
+        // |x| >= 709.78...
+        if (hx >= 0x7ff00000u) {
+            if (x != x) {
+                return x + x; // NaN
+            }
+            return neg ? 0.0 : x; // exp(-inf) = 0, exp(+inf) = inf
+        }
+        if (x > o_threshold) {
+            return x1p1023 * x1p1023; // overflow: +inf
+        }
+        if (x < u_threshold) {
+            return twom1000 * twom1000; // underflow: +0
+        }
+    }
+    // argument reduction: x = k*ln2 + (hi - lo)
+    if (hx > 0x3fd62e42u) {
+        // |x| > 0.5 ln2
+        if (hx < 0x3ff0a2b2u) {
+            // |x| < 1.5 ln2
+            if (neg) {
+                k = -1;
+                hi = x + ln2_hi;
+                lo = -ln2_lo;
+            } else {
+                k = 1;
+                hi = x - ln2_hi;
+                lo = ln2_lo;
+            }
+        } else {
+            double tk;
+            k = (int)(inv_ln2 * x + (neg ? -0.5 : 0.5));
+            tk = (double)k;
+            hi = x - tk * ln2_hi; // tk*ln2_hi is exact here
+            lo = tk * ln2_lo;
+        }
+    } else if (hx < 0x3e300000u) {
+        return 1.0 + x; // |x| < 2^-28
+    } else {
+        k = 0;
+        hi = x;
+        lo = 0.0;
+    }
+    r = hi - lo;
+    // r is now in the primary range
+    t = r * r;
+    c = r - t * (p1 + t * (p2 + t * (p3 + t * (p4 + t * p5))));
+    if (k == 0) {
+        return 1.0 - ((r * c) / (c - 2.0) - r);
+    }
+    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi);
+    if (k >= -1021) {
+        if (k == 1024) {
+            return (y * 2.0) * x1p1023;
+        }
+        bits = (uint64_t)(0x3ff + k) << 52;
+        memcpy(&twopk, &bits, sizeof twopk);
+        return y * twopk;
+    }
+    // the result is subnormal or tiny: scale by 2^(k+1000) exactly, then round once
+    bits = (uint64_t)(0x3ff + 1000 + k) << 52;
+    memcpy(&twopk, &bits, sizeof twopk);
+    return (y * twopk) * twom1000;
+}
+
+// b if b < a else a (a NaN in b never wins)
+static inline double efs_min(double a, double b)
+{
+    return b < a ? b : a;
+}
+
+// 1 / (1 + exp(-a))
+static inline double efs_logistic(double a)
+{
+    return 1.0 / (1.0 + efs_exp(-a));
+}
+
 void cartpole_scores(const double obs[CARTPOLE_N_OBS], double scores[CARTPOLE_N_ACTIONS])
 {
     const double x = obs[0];
@@ -57,10 +161,20 @@ void cartpole_scores(const double obs[CARTPOLE_N_OBS], double scores[CARTPOLE_N_
     const double theta = obs[2];
     const double theta_dot = obs[3];
 
+    const double t0 = theta_dot * x;
+    // theta_dot * x - theta
+    const double t1 = t0 - theta;
+    const double t2 = -theta_dot;
+    const double t3 = efs_logistic(t2);
+    const double t4 = efs_min(t3, theta_dot);
+    const double t5 = efs_logistic(t4);
+    // square(logistic(min(logistic(-theta_dot), theta_dot)))
+    const double t6 = t5 * t5;
+
     // 0: push_left
-    scores[0] = 0.41224624471449567 - 0.14543750984974932 * x - 0.21588573926621407 * x_dot - 2.6737875432682094 * theta - 1.5107720570614211 * theta_dot;
+    scores[0] = -0.02357;
     // 1: push_right
-    scores[1] = 0.5877537552855008 + 0.14543750984974918 * x + 0.21588573926621452 * x_dot + 2.673787543268208 * theta + 1.5107720570614216 * theta_dot;
+    scores[1] = -2.655 - 1.135 * t1 + 10.55 * t6 + 0.6309 * x_dot;
 }
 
 int cartpole_act(const double obs[CARTPOLE_N_OBS])

@@ -3,7 +3,7 @@
 //
 // controller:       cartpole
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 52926d5081b36d2f86f2ead7802ff43a1894fc63d06cc6af4a9c46ce6134fb34
+// policy digest:    sha256 a5fa1c39b8ccc39666a0e155550ef9c1ab3af1ddf8a3567d4de146c41c669815
 // environment:      cartpole
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, min, neg, logistic, sqrt_abs, square, abs

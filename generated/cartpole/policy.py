@@ -4,7 +4,7 @@
 #
 # controller:       cartpole
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 52926d5081b36d2f86f2ead7802ff43a1894fc63d06cc6af4a9c46ce6134fb34
+# policy digest:    sha256 a5fa1c39b8ccc39666a0e155550ef9c1ab3af1ddf8a3567d4de146c41c669815
 # environment:      cartpole
 # precision:        binary64 (double / f64)
 # operator set:     add, sub, mul, div, min, neg, logistic, sqrt_abs, square, abs
@@ -45,6 +45,75 @@ _OBSERVATIONS = ("x", "x_dot", "theta", "theta_dot")
 _ACTIONS = ("push_left", "push_right")
 
 
+def _min(a: float, b: float) -> float:
+    # b if b < a else a (a NaN in b never wins)
+    return b if b < a else a
+
+
+def _logistic(a: float) -> float:
+    # 1 / (1 + exp(-a))
+    return 1.0 / (1.0 + _exp(-a))
+
+
+def _exp(x: float) -> float:
+    # Portable binary64 exponential, within 1 ulp: a transcription of portable64.rs, after
+    # FreeBSD msun e_exp.c. Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
+    # Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy, modify,
+    # and distribute this software is freely granted, provided that this notice is preserved.
+    ln2_hi = 0.6931471803691238
+    ln2_lo = 1.9082149292705877e-10
+    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
+    neg = bits >> 63
+    hx = (bits >> 32) & 0x7FFFFFFF
+    if hx >= 0x40862E42:
+        # |x| >= 709.78...
+        if hx >= 0x7FF00000:
+            if x != x:
+                return x  # NaN
+            return 0.0 if neg else x  # exp(-inf) = 0, exp(+inf) = inf
+        if x > 709.782712893384:
+            return math.inf  # overflow
+        if x < -745.1332191019411:
+            return 0.0  # underflow
+    # argument reduction: x = k*ln2 + (hi - lo)
+    if hx > 0x3FD62E42:
+        # |x| > 0.5 ln2
+        if hx < 0x3FF0A2B2:
+            # |x| < 1.5 ln2
+            if neg:
+                k, hi, lo = -1, x + ln2_hi, -ln2_lo
+            else:
+                k, hi, lo = 1, x - ln2_hi, ln2_lo
+        else:
+            k = int(1.4426950408889634 * x + (-0.5 if neg else 0.5))
+            tk = float(k)
+            hi = x - tk * ln2_hi  # tk*ln2_hi is exact here
+            lo = tk * ln2_lo
+    elif hx < 0x3E300000:
+        return 1.0 + x  # |x| < 2^-28
+    else:
+        k, hi, lo = 0, x, 0.0
+    r = hi - lo
+    # r is now in the primary range
+    t = r * r
+    p1 = 0.16666666666666602
+    p2 = -0.0027777777777015593
+    p3 = 6.613756321437934e-05
+    p4 = -1.6533902205465252e-06
+    p5 = 4.1381367970572385e-08
+    c = r - t * (p1 + t * (p2 + t * (p3 + t * (p4 + t * p5))))
+    if k == 0:
+        return 1.0 - ((r * c) / (c - 2.0) - r)
+    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
+    if k >= -1021:
+        if k == 1024:
+            return (y * 2.0) * 8.98846567431158e+307
+        return y * struct.unpack("<d", struct.pack("<Q", (0x3FF + k) << 52))[0]
+    # the result is subnormal or tiny: scale by 2^(k+1000) exactly, then round once
+    twopk = struct.unpack("<d", struct.pack("<Q", (0x3FF + 1000 + k) << 52))[0]
+    return (y * twopk) * 9.332636185032189e-302
+
+
 def scores(obs) -> list[float]:
     """Every action's score for one observation (a sequence of N_OBS numbers)."""
     if len(obs) != N_OBS:
@@ -54,10 +123,20 @@ def scores(obs) -> list[float]:
     theta = float(obs[2])
     theta_dot = float(obs[3])
 
+    t0 = theta_dot * x
+    # theta_dot * x - theta
+    t1 = t0 - theta
+    t2 = -theta_dot
+    t3 = _logistic(t2)
+    t4 = _min(t3, theta_dot)
+    t5 = _logistic(t4)
+    # square(logistic(min(logistic(-theta_dot), theta_dot)))
+    t6 = t5 * t5
+
     # 0: push_left
-    s0 = 0.41224624471449567 - 0.14543750984974932 * x - 0.21588573926621407 * x_dot - 2.6737875432682094 * theta - 1.5107720570614211 * theta_dot
+    s0 = -0.02357
     # 1: push_right
-    s1 = 0.5877537552855008 + 0.14543750984974918 * x + 0.21588573926621452 * x_dot + 2.673787543268208 * theta + 1.5107720570614216 * theta_dot
+    s1 = -2.655 - 1.135 * t1 + 10.55 * t6 + 0.6309 * x_dot
     return [s0, s1]
 
 

@@ -3,7 +3,7 @@
 //
 // controller:       cartpole
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 52926d5081b36d2f86f2ead7802ff43a1894fc63d06cc6af4a9c46ce6134fb34
+// policy digest:    sha256 a5fa1c39b8ccc39666a0e155550ef9c1ab3af1ddf8a3567d4de146c41c669815
 // environment:      cartpole
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, min, neg, logistic, sqrt_abs, square, abs
@@ -42,12 +42,20 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     let theta = obs[2];
     let theta_dot = obs[3];
 
+    let t0 = theta_dot * x;
+    // theta_dot * x - theta
+    let t1 = t0 - theta;
+    let t2 = -theta_dot;
+    let t3 = logistic(t2);
+    let t4 = min(t3, theta_dot);
+    let t5 = logistic(t4);
+    // square(logistic(min(logistic(-theta_dot), theta_dot)))
+    let t6 = t5 * t5;
+
     // 0: push_left
-    let s0 = 0.41224624471449567 - 0.14543750984974932 * x - 0.21588573926621407 * x_dot
-        - 2.6737875432682094 * theta - 1.5107720570614211 * theta_dot;
+    let s0 = -0.02357;
     // 1: push_right
-    let s1 = 0.5877537552855008 + 0.14543750984974918 * x + 0.21588573926621452 * x_dot
-        + 2.673787543268208 * theta + 1.5107720570614216 * theta_dot;
+    let s1 = -2.655 - 1.135 * t1 + 10.55 * t6 + 0.6309 * x_dot;
     [s0, s1]
 }
 
@@ -62,4 +70,82 @@ pub fn act(obs: &[f64; N_OBS]) -> usize {
         }
     }
     best
+}
+
+/// `b` if `b < a`, else `a` (a NaN in `b` never wins).
+fn min(a: f64, b: f64) -> f64 {
+    if b < a { b } else { a }
+}
+
+/// `1 / (1 + exp(-a))`.
+fn logistic(a: f64) -> f64 {
+    1.0 / (1.0 + exp(-a))
+}
+
+/// `e` raised to the power `x`, within 1 ulp; `+inf` above 709.78..., `0` below -745.13...,
+/// subnormal results correctly scaled.
+///
+/// fdlibm's `e_exp.c` (FreeBSD version): `x = k*ln2 + r` with `|r| <= ln2/2`, a degree-5
+/// Remez rational form for `exp(r)`, then an exact scaling by `2^k` built from bits. From Sun
+/// fdlibm / FreeBSD msun, Copyright (C) 1993 by Sun Microsystems, Inc.; permission to use,
+/// copy, modify, and distribute this software is freely granted, provided that this notice is
+/// preserved.
+fn exp(x: f64) -> f64 {
+    const O_THRESHOLD: f64 = f64::from_bits(0x4086_2e42_fefa_39ef);
+    const U_THRESHOLD: f64 = f64::from_bits(0xc087_4910_d52d_3051);
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    const INV_LN2: f64 = f64::from_bits(0x3ff7_1547_652b_82fe);
+    const P1: f64 = f64::from_bits(0x3fc5_5555_5555_553e);
+    const P2: f64 = f64::from_bits(0xbf66_c16c_16be_bd93);
+    const P3: f64 = f64::from_bits(0x3f11_566a_af25_de2c);
+    const P4: f64 = f64::from_bits(0xbebb_bd41_c5d2_6bf1);
+    const P5: f64 = f64::from_bits(0x3e66_3769_72be_a4d0);
+    const X1P1023: f64 = f64::from_bits(0x7fe0_0000_0000_0000);
+    const TWOM1000: f64 = f64::from_bits(0x0170_0000_0000_0000);
+    let bits = x.to_bits();
+    let neg = bits >> 63 != 0;
+    let hx = (bits >> 32) as u32 & 0x7fff_ffff;
+    if hx >= 0x4086_2e42 {
+        if hx >= 0x7ff0_0000 {
+            if x.is_nan() {
+                return x + x;
+            }
+            return if neg { 0.0 } else { x };
+        }
+        if x > O_THRESHOLD {
+            return X1P1023 * X1P1023;
+        }
+        if x < U_THRESHOLD {
+            return TWOM1000 * TWOM1000;
+        }
+    }
+    let (k, hi, lo) = if hx > 0x3fd6_2e42 {
+        if hx < 0x3ff0_a2b2 {
+            if neg { (-1, x + LN2_HI, -LN2_LO) } else { (1, x - LN2_HI, LN2_LO) }
+        } else {
+            let k = (INV_LN2 * x + if neg { -0.5 } else { 0.5 }) as i32;
+            let t = f64::from(k);
+            (k, x - t * LN2_HI, t * LN2_LO)
+        }
+    } else if hx < 0x3e30_0000 {
+        return 1.0 + x;
+    } else {
+        (0, x, 0.0)
+    };
+    let r = hi - lo;
+    let t = r * r;
+    let c = r - t * (P1 + t * (P2 + t * (P3 + t * (P4 + t * P5))));
+    if k == 0 {
+        return 1.0 - ((r * c) / (c - 2.0) - r);
+    }
+    let y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi);
+    if k >= -1021 {
+        if k == 1024 {
+            return (y * 2.0) * X1P1023;
+        }
+        y * f64::from_bits(((0x3ff + k) as u64) << 52)
+    } else {
+        (y * f64::from_bits(((0x3ff + 1000 + k) as u64) << 52)) * TWOM1000
+    }
 }

@@ -3,7 +3,7 @@
 //
 // controller:       cartpole
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 52926d5081b36d2f86f2ead7802ff43a1894fc63d06cc6af4a9c46ce6134fb34
+// policy digest:    sha256 a5fa1c39b8ccc39666a0e155550ef9c1ab3af1ddf8a3567d4de146c41c669815
 // environment:      cartpole
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, min, neg, logistic, sqrt_abs, square, abs
@@ -36,6 +36,8 @@
 
 #include <float.h>
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
 
 #if defined(__FAST_MATH__)
 #error "compile without -ffast-math: the controller relies on exact IEEE-754 arithmetic"
@@ -51,6 +53,123 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
+/*
+ * Portable binary32 elementary functions, the same algorithms (and bits) as the Rust
+ * efs_ir::ops::portable32: plain IEEE-754 binary32 arithmetic and integer bit manipulation,
+ * no binary64 arithmetic, no fused multiply-add, no library calls. Every result is within 1 ulp of the
+ * correctly rounded value (checked exhaustively over all 2^32 inputs).
+ *
+ * Origins: exp/log from FreeBSD msun e_expf.c, e_logf.c, e_log2f.c, e_log10f.c, k_logf.h;
+ * sin/cos kernels and cbrt from newlib kf_sin.c, kf_cos.c, sf_cbrt.c (fdlibm float versions);
+ * the sin/cos argument reduction is an integer Payne-Hanek reduction (24-bit mantissa times a
+ * 96-bit window of the bits of 2/pi) written for this project.
+ *
+ * Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
+ * Developed at SunPro, a Sun Microsystems, Inc. business.
+ * Permission to use, copy, modify, and distribute this software is freely granted,
+ * provided that this notice is preserved.
+ *
+ * Float conversion by Ian Lance Taylor, Cygnus Support, ian@cygnus.com.
+ */
+
+// The bits of a binary32 value.
+static inline uint32_t efs_f32_to_bits(float x)
+{
+    uint32_t u;
+    memcpy(&u, &x, sizeof u);
+    return u;
+}
+
+// The binary32 value with the given bits.
+static inline float efs_f32_from_bits(uint32_t u)
+{
+    float x;
+    memcpy(&x, &u, sizeof x);
+    return x;
+}
+
+// e^x, within 1 ulp; FreeBSD msun e_expf.c (Sun Microsystems / Cygnus notice above).
+static float efs_expf(float x)
+{
+    const float ln2hi = 0x1.62e4p-1f;
+    const float ln2lo = 0x1.7f7d1cp-20f;
+    const float invln2 = 0x1.715476p+0f;
+    const float p1 = 0x1.55551ep-3f;
+    const float p2 = -0x1.6aa42ap-9f;
+    const uint32_t ux = efs_f32_to_bits(x);
+    const int neg = (ux >> 31) != 0u;
+    const uint32_t hx = ux & 0x7fffffffu;
+    float hi = 0.0f, lo = 0.0f, xr = x, t, twopk, c, y;
+    int32_t k = 0;
+    if (hx >= 0x42b17218u) {
+        if (hx > 0x7f800000u) {
+            return x + x;
+        }
+        if (hx == 0x7f800000u) {
+            return neg ? 0.0f : x;
+        }
+        if (x > 0x1.62e3p+6f) {
+            return efs_f32_from_bits(0x7f800000u);
+        }
+        if (x < -0x1.9fe36ap+6f) {
+            return 0.0f;
+        }
+    }
+    if (hx > 0x3eb17218u) {
+        if (hx < 0x3f851592u) {
+            if (neg) {
+                hi = x + ln2hi;
+                lo = -ln2lo;
+                k = -1;
+            } else {
+                hi = x - ln2hi;
+                lo = ln2lo;
+                k = 1;
+            }
+        } else {
+            const float half = neg ? -0.5f : 0.5f;
+            float tk;
+            k = (int32_t)(invln2 * x + half);
+            tk = (float)k;
+            hi = x - tk * ln2hi;
+            lo = tk * ln2lo;
+        }
+        xr = hi - lo;
+    } else if (hx < 0x31800000u) {
+        return 1.0f + x;
+    }
+    t = xr * xr;
+    if (k >= -125) {
+        twopk = efs_f32_from_bits(0x3f800000u + ((uint32_t)k << 23));
+    } else {
+        twopk = efs_f32_from_bits(0x3f800000u + ((uint32_t)(k + 100) << 23));
+    }
+    c = xr - t * (p1 + t * p2);
+    if (k == 0) {
+        return 1.0f - ((xr * c) / (c - 2.0f) - xr);
+    }
+    y = 1.0f - ((lo - (xr * c) / (2.0f - c)) - hi);
+    if (k >= -125) {
+        if (k == 128) {
+            return y * 2.0f * 0x1p+127f;
+        }
+        return y * twopk;
+    }
+    return y * twopk * 0x1p-100f;
+}
+
+// b if b < a else a (a NaN in b never wins)
+static inline float efs_min(float a, float b)
+{
+    return b < a ? b : a;
+}
+
+// 1 / (1 + exp(-a))
+static inline float efs_logistic(float a)
+{
+    return 1.0f / (1.0f + efs_expf(-a));
+}
+
 void cartpole_scores(const float obs[CARTPOLE_N_OBS], float scores[CARTPOLE_N_ACTIONS])
 {
     const float x = obs[0];
@@ -58,10 +177,20 @@ void cartpole_scores(const float obs[CARTPOLE_N_OBS], float scores[CARTPOLE_N_AC
     const float theta = obs[2];
     const float theta_dot = obs[3];
 
+    const float t0 = theta_dot * x;
+    // theta_dot * x - theta
+    const float t1 = t0 - theta;
+    const float t2 = -theta_dot;
+    const float t3 = efs_logistic(t2);
+    const float t4 = efs_min(t3, theta_dot);
+    const float t5 = efs_logistic(t4);
+    // square(logistic(min(logistic(-theta_dot), theta_dot)))
+    const float t6 = t5 * t5;
+
     // 0: push_left
-    scores[0] = 0.41224626f - 0.14543751f * x - 0.21588574f * x_dot - 2.6737876f * theta - 1.5107721f * theta_dot;
+    scores[0] = -0.02357f;
     // 1: push_right
-    scores[1] = 0.5877538f + 0.14543751f * x + 0.21588574f * x_dot + 2.6737876f * theta + 1.5107721f * theta_dot;
+    scores[1] = -2.655f - 1.135f * t1 + 10.55f * t6 + 0.6309f * x_dot;
 }
 
 int cartpole_act(const float obs[CARTPOLE_N_OBS])

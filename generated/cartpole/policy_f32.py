@@ -4,7 +4,7 @@
 #
 # controller:       cartpole
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 52926d5081b36d2f86f2ead7802ff43a1894fc63d06cc6af4a9c46ce6134fb34
+# policy digest:    sha256 a5fa1c39b8ccc39666a0e155550ef9c1ab3af1ddf8a3567d4de146c41c669815
 # environment:      cartpole
 # precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 # operator set:     add, sub, mul, div, min, neg, logistic, sqrt_abs, square, abs
@@ -58,6 +58,111 @@ def _f32(x: float) -> float:
         return math.copysign(math.inf, x)
 
 
+def _min(a: float, b: float) -> float:
+    # b if b < a else a (a NaN in b never wins)
+    return b if b < a else a
+
+
+def _logistic(a: float) -> float:
+    # 1 / (1 + exp(-a))
+    return _f32(1.0 / _f32(1.0 + _expf(-a)))
+
+# Portable binary32 elementary functions: the same algorithms, and the same bits, as the Rust
+# efs_ir::ops::portable32 (and the C portable_f32.c), within 1 ulp of the correctly rounded
+# value for every binary32 input.
+#
+# Origins: exp/log from FreeBSD msun e_expf.c, e_logf.c, e_log2f.c, e_log10f.c, k_logf.h;
+# sin/cos kernels and cbrt from newlib kf_sin.c, kf_cos.c, sf_cbrt.c (fdlibm float versions);
+# the sin/cos argument reduction is an integer Payne-Hanek reduction written for this project.
+#
+# Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
+# Developed at SunPro, a Sun Microsystems, Inc. business.
+# Permission to use, copy, modify, and distribute this software is freely granted,
+# provided that this notice is preserved.
+#
+# Float conversion by Ian Lance Taylor, Cygnus Support, ian@cygnus.com.
+#
+# Binary32 emulation. Values are Python floats (binary64) that always hold exact binary32
+# values, and the result of every arithmetic operation is rounded with _f32 (defined by the
+# including template; struct.pack('<f') rounds to nearest-even and raises OverflowError where
+# the value rounds to infinity, which _f32 maps to +-inf). This gives exactly the binary32
+# result: the binary64 sum, difference, product, quotient or square root of two binary32
+# values is their exact result rounded to 53 bits, and rounding that again to 24 bits equals
+# rounding the exact result directly to 24 bits because 53 >= 2*24 + 2 (Figueroa, "When is
+# double rounding innocuous?", 1995); the binary64 range is wide enough that the first rounding
+# never overflows or underflows, so the argument also holds for binary32 overflow and
+# subnormal results. Integer arithmetic is masked to emulate u32/u64 wrap-around.
+
+
+def _f32_to_bits(x: float) -> int:
+    """The bits of a binary32 value."""
+    return struct.unpack('<I', struct.pack('<f', x))[0]
+
+
+def _f32_from_bits(u: int) -> float:
+    """The binary32 value with the given bits."""
+    return struct.unpack('<f', struct.pack('<I', u & 0xFFFFFFFF))[0]
+
+
+def _expf(x: float) -> float:
+    """e^x, within 1 ulp (FreeBSD msun e_expf.c; Sun Microsystems / Cygnus notice above)."""
+    f = _f32
+    ln2hi = 0.693145751953125
+    ln2lo = 1.428606765330187e-06
+    invln2 = 1.4426950216293335
+    p1 = 0.16666625440120697
+    p2 = -0.0027667332906275988
+    ux = _f32_to_bits(x)
+    neg = (ux >> 31) != 0
+    hx = ux & 0x7FFFFFFF
+    if hx >= 0x42B17218:
+        if hx > 0x7F800000:
+            return x
+        if hx == 0x7F800000:
+            return 0.0 if neg else x
+        if x > 88.7216796875:
+            return math.inf
+        if x < -103.97208404541016:
+            return 0.0
+    hi = 0.0
+    lo = 0.0
+    k = 0
+    xr = x
+    if hx > 0x3EB17218:
+        if hx < 0x3F851592:
+            if neg:
+                hi = f(x + ln2hi)
+                lo = -ln2lo
+                k = -1
+            else:
+                hi = f(x - ln2hi)
+                lo = ln2lo
+                k = 1
+        else:
+            half = -0.5 if neg else 0.5
+            k = int(f(f(invln2 * x) + half))
+            tk = float(k)
+            hi = f(x - f(tk * ln2hi))
+            lo = f(tk * ln2lo)
+        xr = f(hi - lo)
+    elif hx < 0x31800000:
+        return f(1.0 + x)
+    t = f(xr * xr)
+    if k >= -125:
+        twopk = _f32_from_bits(0x3F800000 + (k << 23))
+    else:
+        twopk = _f32_from_bits(0x3F800000 + ((k + 100) << 23))
+    c = f(xr - f(t * f(p1 + f(t * p2))))
+    if k == 0:
+        return f(1.0 - f(f(f(xr * c) / f(c - 2.0)) - xr))
+    y = f(1.0 - f(f(lo - f(f(xr * c) / f(2.0 - c))) - hi))
+    if k >= -125:
+        if k == 128:
+            return f(f(y * 2.0) * 1.7014118346046923e+38)
+        return f(y * twopk)
+    return f(f(y * twopk) * 7.888609052210118e-31)
+
+
 def scores(obs) -> list[float]:
     """Every action's score for one observation (a sequence of N_OBS numbers)."""
     if len(obs) != N_OBS:
@@ -67,10 +172,20 @@ def scores(obs) -> list[float]:
     theta = _f32(float(obs[2]))
     theta_dot = _f32(float(obs[3]))
 
+    t0 = _f32(theta_dot * x)
+    # theta_dot * x - theta
+    t1 = _f32(t0 - theta)
+    t2 = -theta_dot
+    t3 = _logistic(t2)
+    t4 = _min(t3, theta_dot)
+    t5 = _logistic(t4)
+    # square(logistic(min(logistic(-theta_dot), theta_dot)))
+    t6 = _f32(t5 * t5)
+
     # 0: push_left
-    s0 = _f32(_f32(_f32(_f32(0.4122462570667267 - _f32(0.14543750882148743 * x)) - _f32(0.21588574349880219 * x_dot)) - _f32(2.6737875938415527 * theta)) - _f32(1.5107721090316772 * theta_dot))
+    s0 = -0.023569999262690544
     # 1: push_right
-    s1 = _f32(_f32(_f32(_f32(0.5877537727355957 + _f32(0.14543750882148743 * x)) + _f32(0.21588574349880219 * x_dot)) + _f32(2.6737875938415527 * theta)) + _f32(1.5107721090316772 * theta_dot))
+    s1 = _f32(_f32(_f32(-2.6549999713897705 - _f32(1.1349999904632568 * t1)) + _f32(10.550000190734863 * t6)) + _f32(0.6309000253677368 * x_dot))
     return [s0, s1]
 
 

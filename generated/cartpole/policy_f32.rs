@@ -3,7 +3,7 @@
 //
 // controller:       cartpole
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 52926d5081b36d2f86f2ead7802ff43a1894fc63d06cc6af4a9c46ce6134fb34
+// policy digest:    sha256 a5fa1c39b8ccc39666a0e155550ef9c1ab3af1ddf8a3567d4de146c41c669815
 // environment:      cartpole
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, min, neg, logistic, sqrt_abs, square, abs
@@ -42,12 +42,20 @@ pub fn scores(obs: &[f32; N_OBS]) -> [f32; N_ACTIONS] {
     let theta = obs[2];
     let theta_dot = obs[3];
 
+    let t0 = theta_dot * x;
+    // theta_dot * x - theta
+    let t1 = t0 - theta;
+    let t2 = -theta_dot;
+    let t3 = logistic(t2);
+    let t4 = min(t3, theta_dot);
+    let t5 = logistic(t4);
+    // square(logistic(min(logistic(-theta_dot), theta_dot)))
+    let t6 = t5 * t5;
+
     // 0: push_left
-    let s0 = 0.41224626 - 0.14543751 * x - 0.21588574 * x_dot - 2.6737876 * theta
-        - 1.5107721 * theta_dot;
+    let s0 = -0.02357;
     // 1: push_right
-    let s1 = 0.5877538 + 0.14543751 * x + 0.21588574 * x_dot + 2.6737876 * theta
-        + 1.5107721 * theta_dot;
+    let s1 = -2.655 - 1.135 * t1 + 10.55 * t6 + 0.6309 * x_dot;
     [s0, s1]
 }
 
@@ -62,4 +70,95 @@ pub fn act(obs: &[f32; N_OBS]) -> usize {
         }
     }
     best
+}
+
+/// `b` if `b < a`, else `a` (a NaN in `b` never wins).
+fn min(a: f32, b: f32) -> f32 {
+    if b < a { b } else { a }
+}
+
+/// `1 / (1 + exp(-a))`.
+fn logistic(a: f32) -> f32 {
+    1.0 / (1.0 + expf(-a))
+}
+
+/// e^x, within 1 ulp for all binary32 inputs. From FreeBSD msun `e_expf.c` (fdlibm,
+/// Copyright (C) 1993 by Sun Microsystems, Inc.; float conversion by Ian Lance Taylor, Cygnus
+/// Support; permission to use, copy, modify, and distribute this software is freely granted,
+/// provided that this notice is preserved).
+fn expf(x: f32) -> f32 {
+    /// ln 2, high part (exact multiples by the reduction quotient).
+    const LN2HI: u32 = 0x3f31_7200;
+    /// ln 2 - LN2HI.
+    const LN2LO: u32 = 0x35bf_be8e;
+    /// 1/ln 2.
+    const INVLN2: u32 = 0x3fb8_aa3b;
+    /// exp remez coefficient (FreeBSD `P1`).
+    const P1: u32 = 0x3e2a_aa8f;
+    /// exp remez coefficient (FreeBSD `P2`).
+    const P2: u32 = 0xbb35_5215;
+    let ux = x.to_bits();
+    let neg = (ux >> 31) != 0;
+    let hx = ux & 0x7fff_ffff;
+    if hx >= 0x42b1_7218 {
+        if hx > 0x7f80_0000 {
+            return x + x;
+        }
+        if hx == 0x7f80_0000 {
+            return if neg { 0.0 } else { x };
+        }
+        if x > f32::from_bits(0x42b1_7180) {
+            return f32::from_bits(0x7f80_0000);
+        }
+        if x < f32::from_bits(0xc2cf_f1b5) {
+            return 0.0;
+        }
+    }
+    let ln2hi = f32::from_bits(LN2HI);
+    let ln2lo = f32::from_bits(LN2LO);
+    let mut hi = 0.0f32;
+    let mut lo = 0.0f32;
+    let mut k: i32 = 0;
+    let mut xr = x;
+    if hx > 0x3eb1_7218 {
+        if hx < 0x3f85_1592 {
+            if neg {
+                hi = x + ln2hi;
+                lo = -ln2lo;
+                k = -1;
+            } else {
+                hi = x - ln2hi;
+                lo = ln2lo;
+                k = 1;
+            }
+        } else {
+            let half = if neg { -0.5f32 } else { 0.5f32 };
+            k = (f32::from_bits(INVLN2) * x + half) as i32;
+            let t = k as f32;
+            hi = x - t * ln2hi;
+            lo = t * ln2lo;
+        }
+        xr = hi - lo;
+    } else if hx < 0x3180_0000 {
+        return 1.0 + x;
+    }
+    let t = xr * xr;
+    let twopk = if k >= -125 {
+        f32::from_bits((0x3f80_0000 + (k << 23)) as u32)
+    } else {
+        f32::from_bits((0x3f80_0000 + ((k + 100) << 23)) as u32)
+    };
+    let c = xr - t * (f32::from_bits(P1) + t * f32::from_bits(P2));
+    if k == 0 {
+        return 1.0 - ((xr * c) / (c - 2.0) - xr);
+    }
+    let y = 1.0 - ((lo - (xr * c) / (2.0 - c)) - hi);
+    if k >= -125 {
+        if k == 128 {
+            return y * 2.0 * f32::from_bits(0x7f00_0000);
+        }
+        y * twopk
+    } else {
+        y * twopk * f32::from_bits(0x0d80_0000)
+    }
 }

@@ -3,12 +3,12 @@
 //
 // controller:       industrial_benchmark
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 a920291592b713017191623a3d930dcde3927ab60915752eb69183f4ea5b247e
+// policy digest:    sha256 596632ffb7a86a16aacbf4854955b139fb4017e2f87cd02e056acc1435d9beb8
 // environment:      industrial-benchmark
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
 //                   square, sin
-// evaluated reward: -1661.5600572219128 (mean over 100 episodes)
+// evaluated reward: -1658.113938137558 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/industrial-benchmark/teacher.safetensors (sha256:8b58a416b5c4ce57)"
 // dataset digest:   "e9bcd63c1aaae804df2acd363014e1eb19eb9d195da1af25a6d0a11c75db6b1a"
@@ -63,8 +63,6 @@
 
 #include <float.h>
 #include <math.h>
-#include <stdint.h>
-#include <string.h>
 
 #if defined(__FAST_MATH__)
 #error "compile without -ffast-math: the controller relies on exact IEEE-754 arithmetic"
@@ -80,237 +78,67 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
-// Portable binary64 logarithms: a transcription of portable64.rs, after FreeBSD msun e_log.c,
-// e_log2.c, e_log10.c and k_log.h. Copyright (C) 1993 by Sun Microsystems, Inc. All rights
-// reserved. Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy,
-// modify, and distribute this software is freely granted, provided that this notice is
-// preserved.
-
-// log(1 + f) - f + f*f/2 for f in [sqrt(2)/2 - 1, sqrt(2) - 1] (FreeBSD k_log.h k_log1p).
-static double efs_k_log1p(double f)
-{
-    const double lg1 = 0x1.5555555555593p-1;
-    const double lg2 = 0x1.999999997fa04p-2;
-    const double lg3 = 0x1.2492494229359p-2;
-    const double lg4 = 0x1.c71c51d8e78afp-3;
-    const double lg5 = 0x1.7466496cb03dep-3;
-    const double lg6 = 0x1.39a09d078c69fp-3;
-    const double lg7 = 0x1.2f112df3e5244p-3;
-    const double s = f / (2.0 + f);
-    const double z = s * s;
-    const double w = z * z;
-    const double t1 = w * (lg2 + w * (lg4 + w * lg6));
-    const double t2 = z * (lg1 + w * (lg3 + w * (lg5 + w * lg7)));
-    const double r = t2 + t1;
-    const double hfsq = 0.5 * f * f;
-    return s * (hfsq + r);
-}
-
-// Splits x (positive, finite, not zero) as 2^k * (1 + f), 1 + f in [sqrt(2)/2, sqrt(2)),
-// exactly; returns f and stores k.
-static double efs_log_reduce(double x, int *kp)
-{
-    const double two54 = 0x1p54;
-    uint64_t bits;
-    uint32_t hx, i;
-    int k = 0;
-    double m;
-    memcpy(&bits, &x, sizeof bits);
-    if (bits < 0x0010000000000000u) {
-        // subnormal: scale up
-        const double scaled = x * two54;
-        k = -54;
-        memcpy(&bits, &scaled, sizeof bits);
-    }
-    hx = (uint32_t)(bits >> 32);
-    k += (int)(hx >> 20) - 1023;
-    hx &= 0x000fffffu;
-    i = (hx + 0x00095f64u) & 0x00100000u;
-    // normalize x or x/2
-    bits = ((uint64_t)(hx | (i ^ 0x3ff00000u)) << 32) | (bits & 0xffffffffu);
-    memcpy(&m, &bits, sizeof m);
-    k += (int)(i >> 20);
-    *kp = k;
-    return m - 1.0;
-}
-
-// The base-2 logarithm (FreeBSD e_log2.c), within 1 ulp.
-static double efs_log2(double x)
-{
-    const double ivln2hi = 0x1.71547652p+0;
-    const double ivln2lo = 0x1.705fc2eefa2p-33;
-    uint64_t bits;
-    int k;
-    double f, hfsq, r, hi, lo, val_hi, val_lo, y, w;
-    memcpy(&bits, &x, sizeof bits);
-    if (bits << 1 == 0) {
-        return -HUGE_VAL; // log2(+-0)
-    }
-    if (bits >> 63 != 0 || bits >= 0x7ff0000000000000u) {
-        return x == HUGE_VAL ? x : NAN; // +inf, or negative or NaN
-    }
-    if (bits == 0x3ff0000000000000u) {
-        return 0.0;
-    }
-    f = efs_log_reduce(x, &k);
-    hfsq = 0.5 * f * f;
-    r = efs_k_log1p(f);
-    hi = f - hfsq;
-    memcpy(&bits, &hi, sizeof bits);
-    bits &= 0xffffffff00000000u;
-    memcpy(&hi, &bits, sizeof hi);
-    lo = ((f - hi) - hfsq) + r;
-    val_hi = hi * ivln2hi;
-    val_lo = (lo + hi) * ivln2lo + lo * ivln2hi;
-    y = (double)k;
-    w = y + val_hi;
-    val_lo += (y - w) + val_hi;
-    return val_lo + w;
-}
-
-// The base-10 logarithm (FreeBSD e_log10.c), within 1 ulp.
-static double efs_log10(double x)
-{
-    const double ivln10hi = 0x1.bcb7b152p-2;
-    const double ivln10lo = 0x1.b9438ca9aadd5p-36;
-    const double log10_2hi = 0x1.34413509f6p-2;
-    const double log10_2lo = 0x1.9fef311f12b36p-42;
-    uint64_t bits;
-    int k;
-    double f, hfsq, r, hi, lo, val_hi, val_lo, y, y2, w;
-    memcpy(&bits, &x, sizeof bits);
-    if (bits << 1 == 0) {
-        return -HUGE_VAL; // log10(+-0)
-    }
-    if (bits >> 63 != 0 || bits >= 0x7ff0000000000000u) {
-        return x == HUGE_VAL ? x : NAN; // +inf, or negative or NaN
-    }
-    if (bits == 0x3ff0000000000000u) {
-        return 0.0;
-    }
-    f = efs_log_reduce(x, &k);
-    hfsq = 0.5 * f * f;
-    r = efs_k_log1p(f);
-    hi = f - hfsq;
-    memcpy(&bits, &hi, sizeof bits);
-    bits &= 0xffffffff00000000u;
-    memcpy(&hi, &bits, sizeof hi);
-    lo = ((f - hi) - hfsq) + r;
-    val_hi = hi * ivln10hi;
-    y = (double)k;
-    y2 = y * log10_2hi;
-    val_lo = (y * log10_2lo + (lo + hi) * ivln10lo) + lo * ivln10hi;
-    w = y2 + val_hi;
-    val_lo += (y2 - w) + val_hi;
-    return val_lo + w;
-}
-
-// a if |b| < 1e-6 else a / b
-static inline double efs_protected_div(double a, double b)
-{
-    return fabs(b) < 1e-6 ? a : a / b;
-}
-
-// b if b < a else a (a NaN in b never wins)
-static inline double efs_min(double a, double b)
-{
-    return b < a ? b : a;
-}
-
-// 0 if |a| < 1e-6 else log2(|a|)
-static inline double efs_protected_log2(double a)
-{
-    const double m = fabs(a);
-    return m < 1e-6 ? 0.0 : efs_log2(m);
-}
-
-// 0 if |a| < 1e-6 else log10(|a|)
-static inline double efs_protected_log10(double a)
-{
-    const double m = fabs(a);
-    return m < 1e-6 ? 0.0 : efs_log10(m);
-}
-
 void industrial_benchmark_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], double scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
 {
     const double v = obs[1];
-    const double g = obs[2];
-    const double h = obs[3];
-    const double f = obs[4];
-    const double c = obs[5];
 
-    // square(g)
-    const double t0 = g * g;
-    // log2(v)
-    const double t1 = efs_protected_log2(v);
-    // g / log2(v)
-    const double t2 = efs_protected_div(g, t1);
-    const double t3 = efs_min(c, v);
-    // c / min(c, v)
-    const double t4 = efs_protected_div(c, t3);
-    // g - h
-    const double t5 = g - h;
-    // log2(c)
-    const double t6 = efs_protected_log2(c);
-    // min(f, v)
-    const double t7 = efs_min(f, v);
-    // log10(f)
-    const double t8 = efs_protected_log10(f);
+    // square(v)
+    const double t0 = v * v;
 
     // 0: v_dec_g_dec_h_dec
-    scores[0] = 0.2955955986018044;
+    scores[0] = -0.9899;
     // 1: v_dec_g_dec_h_keep
-    scores[1] = -0.2114438584233937;
+    scores[1] = -1.199;
     // 2: v_dec_g_dec_h_inc
-    scores[2] = -0.26429269818368417;
+    scores[2] = -1.058;
     // 3: v_dec_g_keep_h_dec
-    scores[3] = -0.14334551340323126;
+    scores[3] = -0.9795;
     // 4: v_dec_g_keep_h_keep
-    scores[4] = -157.0109037262689 + 0.1852001211587862 * v + 0.3561654191473853 * g + 0.012447748290042098 * f - 0.05564756708797518 * c - 0.002452539247873647 * t0 + 1.372988799947389 * t2 + 1.5066196253651813 * t4 + 23.355132715229786 * t1;
+    scores[4] = -2.146 + 0.001885 * t0;
     // 5: v_dec_g_keep_h_inc
-    scores[5] = -0.026026307462153876;
+    scores[5] = -1.078;
     // 6: v_dec_g_inc_h_dec
-    scores[6] = -0.3954938098105263;
+    scores[6] = -0.9953;
     // 7: v_dec_g_inc_h_keep
-    scores[7] = -0.22027674457600815;
+    scores[7] = -0.9166;
     // 8: v_dec_g_inc_h_inc
-    scores[8] = -0.4326084174579806;
+    scores[8] = -1.071;
     // 9: v_keep_g_dec_h_dec
-    scores[9] = 0.29375083781347233;
+    scores[9] = -1.211;
     // 10: v_keep_g_dec_h_keep
-    scores[10] = -0.24929660702771234;
+    scores[10] = -1.13;
     // 11: v_keep_g_dec_h_inc
-    scores[11] = -0.3761448954773901;
+    scores[11] = -1.169;
     // 12: v_keep_g_keep_h_dec
-    scores[12] = -0.6616164325036533;
+    scores[12] = -1.049;
     // 13: v_keep_g_keep_h_keep
-    scores[13] = -0.9872861480796956;
+    scores[13] = -0.9424;
     // 14: v_keep_g_keep_h_inc
-    scores[14] = -0.023946449202719905;
+    scores[14] = -1.001;
     // 15: v_keep_g_inc_h_dec
-    scores[15] = 0.07131204690763585;
+    scores[15] = -1.07;
     // 16: v_keep_g_inc_h_keep
-    scores[16] = -40.30156729970841 - 0.29196571826514817 * v + 0.11452400367774482 * f - 0.12228410335436424 * c + 0.025532856128973967 * t0 - 3.8361923250047854 * t5 + 0.06910373204393916 * t6 - 0.019943134493580233 * t7 + 0.0042562046419602284 * t8;
+    scores[16] = -0.2988;
     // 17: v_keep_g_inc_h_inc
-    scores[17] = 0.34932430548816096;
+    scores[17] = -0.9544;
     // 18: v_inc_g_dec_h_dec
-    scores[18] = -0.31203642337424464;
+    scores[18] = -0.9304;
     // 19: v_inc_g_dec_h_keep
-    scores[19] = 0.23414901410826713;
+    scores[19] = -1.102;
     // 20: v_inc_g_dec_h_inc
-    scores[20] = 0.0892336194697719;
+    scores[20] = -0.9807;
     // 21: v_inc_g_keep_h_dec
-    scores[21] = -0.5088866260502267;
+    scores[21] = -0.9721;
     // 22: v_inc_g_keep_h_keep
-    scores[22] = 0.9392926685040007;
+    scores[22] = -1.012;
     // 23: v_inc_g_keep_h_inc
-    scores[23] = 0.08519464045985567;
+    scores[23] = -0.9475;
     // 24: v_inc_g_inc_h_dec
-    scores[24] = -0.6624155276190885;
+    scores[24] = -1.247;
     // 25: v_inc_g_inc_h_keep
-    scores[25] = 0.5578938140176539;
+    scores[25] = -1.089;
     // 26: v_inc_g_inc_h_inc
-    scores[26] = -0.06377036070114259;
+    scores[26] = -0.9136;
 }
 
 int industrial_benchmark_act(const double obs[INDUSTRIAL_BENCHMARK_N_OBS])

@@ -4,12 +4,12 @@
 #
 # controller:       industrial_benchmark
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 a920291592b713017191623a3d930dcde3927ab60915752eb69183f4ea5b247e
+# policy digest:    sha256 596632ffb7a86a16aacbf4854955b139fb4017e2f87cd02e056acc1435d9beb8
 # environment:      industrial-benchmark
 # precision:        binary64 (double / f64)
 # operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
 #                   square, sin
-# evaluated reward: -1661.5600572219128 (mean over 100 episodes)
+# evaluated reward: -1658.113938137558 (mean over 100 episodes)
 # seed:             1
 # teacher:          "generated/teachers/industrial-benchmark/teacher.safetensors (sha256:8b58a416b5c4ce57)"
 # dataset digest:   "e9bcd63c1aaae804df2acd363014e1eb19eb9d195da1af25a6d0a11c75db6b1a"
@@ -73,202 +73,69 @@ _OBSERVATIONS = ("p", "v", "g", "h", "f", "c")
 _ACTIONS = ("v_dec_g_dec_h_dec", "v_dec_g_dec_h_keep", "v_dec_g_dec_h_inc", "v_dec_g_keep_h_dec", "v_dec_g_keep_h_keep", "v_dec_g_keep_h_inc", "v_dec_g_inc_h_dec", "v_dec_g_inc_h_keep", "v_dec_g_inc_h_inc", "v_keep_g_dec_h_dec", "v_keep_g_dec_h_keep", "v_keep_g_dec_h_inc", "v_keep_g_keep_h_dec", "v_keep_g_keep_h_keep", "v_keep_g_keep_h_inc", "v_keep_g_inc_h_dec", "v_keep_g_inc_h_keep", "v_keep_g_inc_h_inc", "v_inc_g_dec_h_dec", "v_inc_g_dec_h_keep", "v_inc_g_dec_h_inc", "v_inc_g_keep_h_dec", "v_inc_g_keep_h_keep", "v_inc_g_keep_h_inc", "v_inc_g_inc_h_dec", "v_inc_g_inc_h_keep", "v_inc_g_inc_h_inc")
 
 
-def _protected_div(a: float, b: float) -> float:
-    # a if |b| < 1e-6 else a / b
-    return a if abs(b) < 1e-6 else a / b
-
-
-def _min(a: float, b: float) -> float:
-    # b if b < a else a (a NaN in b never wins)
-    return b if b < a else a
-
-
-def _protected_log2(a: float) -> float:
-    # 0 if |a| < 1e-6 else log2(|a|)
-    m = abs(a)
-    return 0.0 if m < 1e-6 else _log2(m)
-
-
-def _protected_log10(a: float) -> float:
-    # 0 if |a| < 1e-6 else log10(|a|)
-    m = abs(a)
-    return 0.0 if m < 1e-6 else _log10(m)
-
-
-# Portable binary64 logarithms: a transcription of portable64.rs, after FreeBSD msun e_log.c,
-# e_log2.c, e_log10.c and k_log.h. Copyright (C) 1993 by Sun Microsystems, Inc. All rights
-# reserved. Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy,
-# modify, and distribute this software is freely granted, provided that this notice is
-# preserved.
-def _k_log1p(f: float) -> float:
-    # log(1 + f) - f + f*f/2 for f in [sqrt(2)/2 - 1, sqrt(2) - 1] (FreeBSD k_log.h k_log1p).
-    s = f / (2.0 + f)
-    z = s * s
-    w = z * z
-    lg1 = 0.6666666666666735
-    lg2 = 0.3999999999940942
-    lg3 = 0.2857142874366239
-    lg4 = 0.22222198432149784
-    lg5 = 0.1818357216161805
-    lg6 = 0.15313837699209373
-    lg7 = 0.14798198605116586
-    t1 = w * (lg2 + w * (lg4 + w * lg6))
-    t2 = z * (lg1 + w * (lg3 + w * (lg5 + w * lg7)))
-    r = t2 + t1
-    hfsq = 0.5 * f * f
-    return s * (hfsq + r)
-
-
-def _log_reduce(x: float) -> tuple[int, float]:
-    # Splits x (positive, finite, not zero) as 2^k * (1 + f), 1 + f in [sqrt(2)/2, sqrt(2)),
-    # exactly; returns (k, f).
-    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
-    k = 0
-    if bits < 0x0010000000000000:
-        # subnormal: scale up
-        k = -54
-        bits = struct.unpack("<Q", struct.pack("<d", x * 1.8014398509481984e+16))[0]
-    hx = bits >> 32
-    k += (hx >> 20) - 1023
-    hx &= 0x000FFFFF
-    i = (hx + 0x00095F64) & 0x00100000
-    # normalize x or x/2
-    mbits = ((hx | (i ^ 0x3FF00000)) << 32) | (bits & 0xFFFFFFFF)
-    m = struct.unpack("<d", struct.pack("<Q", mbits))[0]
-    k += i >> 20
-    return k, m - 1.0
-
-
-def _log2(x: float) -> float:
-    # The base-2 logarithm (FreeBSD e_log2.c), within 1 ulp.
-    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
-    if bits & 0x7FFFFFFFFFFFFFFF == 0:
-        return -math.inf  # log2(+-0)
-    if bits >> 63 or bits >= 0x7FF0000000000000:
-        return x if x == math.inf else math.nan  # +inf, or negative or NaN
-    if bits == 0x3FF0000000000000:
-        return 0.0
-    k, f = _log_reduce(x)
-    hfsq = 0.5 * f * f
-    r = _k_log1p(f)
-    hbits = struct.unpack("<Q", struct.pack("<d", f - hfsq))[0] & 0xFFFFFFFF00000000
-    hi = struct.unpack("<d", struct.pack("<Q", hbits))[0]
-    lo = ((f - hi) - hfsq) + r
-    val_hi = hi * 1.4426950407214463
-    val_lo = (lo + hi) * 1.6751713164886512e-10 + lo * 1.4426950407214463
-    y = float(k)
-    w = y + val_hi
-    val_lo += (y - w) + val_hi
-    return val_lo + w
-
-
-def _log10(x: float) -> float:
-    # The base-10 logarithm (FreeBSD e_log10.c), within 1 ulp.
-    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
-    if bits & 0x7FFFFFFFFFFFFFFF == 0:
-        return -math.inf  # log10(+-0)
-    if bits >> 63 or bits >= 0x7FF0000000000000:
-        return x if x == math.inf else math.nan  # +inf, or negative or NaN
-    if bits == 0x3FF0000000000000:
-        return 0.0
-    k, f = _log_reduce(x)
-    hfsq = 0.5 * f * f
-    r = _k_log1p(f)
-    hbits = struct.unpack("<Q", struct.pack("<d", f - hfsq))[0] & 0xFFFFFFFF00000000
-    hi = struct.unpack("<d", struct.pack("<Q", hbits))[0]
-    lo = ((f - hi) - hfsq) + r
-    ivln10hi = 0.4342944818781689
-    val_hi = hi * ivln10hi
-    y = float(k)
-    y2 = y * 0.30102999566361177
-    val_lo = (y * 3.694239077158931e-13 + (lo + hi) * 2.5082946711645275e-11) + lo * ivln10hi
-    w = y2 + val_hi
-    val_lo += (y2 - w) + val_hi
-    return val_lo + w
-
-
 def scores(obs) -> list[float]:
     """Every action's score for one observation (a sequence of N_OBS numbers)."""
     if len(obs) != N_OBS:
         raise ValueError("expected %d observation components, got %d" % (N_OBS, len(obs)))
     v = float(obs[1])
-    g = float(obs[2])
-    h = float(obs[3])
-    f = float(obs[4])
-    c = float(obs[5])
 
-    # square(g)
-    t0 = g * g
-    # log2(v)
-    t1 = _protected_log2(v)
-    # g / log2(v)
-    t2 = _protected_div(g, t1)
-    t3 = _min(c, v)
-    # c / min(c, v)
-    t4 = _protected_div(c, t3)
-    # g - h
-    t5 = g - h
-    # log2(c)
-    t6 = _protected_log2(c)
-    # min(f, v)
-    t7 = _min(f, v)
-    # log10(f)
-    t8 = _protected_log10(f)
+    # square(v)
+    t0 = v * v
 
     # 0: v_dec_g_dec_h_dec
-    s0 = 0.2955955986018044
+    s0 = -0.9899
     # 1: v_dec_g_dec_h_keep
-    s1 = -0.2114438584233937
+    s1 = -1.199
     # 2: v_dec_g_dec_h_inc
-    s2 = -0.26429269818368417
+    s2 = -1.058
     # 3: v_dec_g_keep_h_dec
-    s3 = -0.14334551340323126
+    s3 = -0.9795
     # 4: v_dec_g_keep_h_keep
-    s4 = -157.0109037262689 + 0.1852001211587862 * v + 0.3561654191473853 * g + 0.012447748290042098 * f - 0.05564756708797518 * c - 0.002452539247873647 * t0 + 1.372988799947389 * t2 + 1.5066196253651813 * t4 + 23.355132715229786 * t1
+    s4 = -2.146 + 0.001885 * t0
     # 5: v_dec_g_keep_h_inc
-    s5 = -0.026026307462153876
+    s5 = -1.078
     # 6: v_dec_g_inc_h_dec
-    s6 = -0.3954938098105263
+    s6 = -0.9953
     # 7: v_dec_g_inc_h_keep
-    s7 = -0.22027674457600815
+    s7 = -0.9166
     # 8: v_dec_g_inc_h_inc
-    s8 = -0.4326084174579806
+    s8 = -1.071
     # 9: v_keep_g_dec_h_dec
-    s9 = 0.29375083781347233
+    s9 = -1.211
     # 10: v_keep_g_dec_h_keep
-    s10 = -0.24929660702771234
+    s10 = -1.13
     # 11: v_keep_g_dec_h_inc
-    s11 = -0.3761448954773901
+    s11 = -1.169
     # 12: v_keep_g_keep_h_dec
-    s12 = -0.6616164325036533
+    s12 = -1.049
     # 13: v_keep_g_keep_h_keep
-    s13 = -0.9872861480796956
+    s13 = -0.9424
     # 14: v_keep_g_keep_h_inc
-    s14 = -0.023946449202719905
+    s14 = -1.001
     # 15: v_keep_g_inc_h_dec
-    s15 = 0.07131204690763585
+    s15 = -1.07
     # 16: v_keep_g_inc_h_keep
-    s16 = -40.30156729970841 - 0.29196571826514817 * v + 0.11452400367774482 * f - 0.12228410335436424 * c + 0.025532856128973967 * t0 - 3.8361923250047854 * t5 + 0.06910373204393916 * t6 - 0.019943134493580233 * t7 + 0.0042562046419602284 * t8
+    s16 = -0.2988
     # 17: v_keep_g_inc_h_inc
-    s17 = 0.34932430548816096
+    s17 = -0.9544
     # 18: v_inc_g_dec_h_dec
-    s18 = -0.31203642337424464
+    s18 = -0.9304
     # 19: v_inc_g_dec_h_keep
-    s19 = 0.23414901410826713
+    s19 = -1.102
     # 20: v_inc_g_dec_h_inc
-    s20 = 0.0892336194697719
+    s20 = -0.9807
     # 21: v_inc_g_keep_h_dec
-    s21 = -0.5088866260502267
+    s21 = -0.9721
     # 22: v_inc_g_keep_h_keep
-    s22 = 0.9392926685040007
+    s22 = -1.012
     # 23: v_inc_g_keep_h_inc
-    s23 = 0.08519464045985567
+    s23 = -0.9475
     # 24: v_inc_g_inc_h_dec
-    s24 = -0.6624155276190885
+    s24 = -1.247
     # 25: v_inc_g_inc_h_keep
-    s25 = 0.5578938140176539
+    s25 = -1.089
     # 26: v_inc_g_inc_h_inc
-    s26 = -0.06377036070114259
+    s26 = -0.9136
     return [s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15, s16, s17, s18, s19, s20, s21, s22, s23, s24, s25, s26]
 
 

@@ -3,12 +3,12 @@
 //
 // controller:       industrial_benchmark
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 a920291592b713017191623a3d930dcde3927ab60915752eb69183f4ea5b247e
+// policy digest:    sha256 596632ffb7a86a16aacbf4854955b139fb4017e2f87cd02e056acc1435d9beb8
 // environment:      industrial-benchmark
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
 //                   square, sin
-// evaluated reward: -1661.5600572219128 (mean over 100 episodes)
+// evaluated reward: -1658.113938137558 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/industrial-benchmark/teacher.safetensors (sha256:8b58a416b5c4ce57)"
 // dataset digest:   "e9bcd63c1aaae804df2acd363014e1eb19eb9d195da1af25a6d0a11c75db6b1a"
@@ -66,88 +66,64 @@ pub const N_ACTIONS: usize = 27;
 #[allow(clippy::approx_constant, clippy::eq_op, clippy::neg_multiply)]
 pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
     let v_ = obs[1];
-    let g = obs[2];
-    let h = obs[3];
-    let f = obs[4];
-    let c = obs[5];
 
-    // square(g)
-    let t0 = g * g;
-    // log2(v)
-    let t1 = protected_log2(v_);
-    // g / log2(v)
-    let t2 = protected_div(g, t1);
-    let t3 = min(c, v_);
-    // c / min(c, v)
-    let t4 = protected_div(c, t3);
-    // g - h
-    let t5 = g - h;
-    // log2(c)
-    let t6 = protected_log2(c);
-    // min(f, v)
-    let t7 = min(f, v_);
-    // log10(f)
-    let t8 = protected_log10(f);
+    // square(v)
+    let t0 = v_ * v_;
 
     // 0: v_dec_g_dec_h_dec
-    let s0 = 0.2955955986018044;
+    let s0 = -0.9899;
     // 1: v_dec_g_dec_h_keep
-    let s1 = -0.2114438584233937;
+    let s1 = -1.199;
     // 2: v_dec_g_dec_h_inc
-    let s2 = -0.26429269818368417;
+    let s2 = -1.058;
     // 3: v_dec_g_keep_h_dec
-    let s3 = -0.14334551340323126;
+    let s3 = -0.9795;
     // 4: v_dec_g_keep_h_keep
-    let s4 = -157.0109037262689 + 0.1852001211587862 * v_ + 0.3561654191473853 * g
-        + 0.012447748290042098 * f - 0.05564756708797518 * c - 0.002452539247873647 * t0
-        + 1.372988799947389 * t2 + 1.5066196253651813 * t4 + 23.355132715229786 * t1;
+    let s4 = -2.146 + 0.001885 * t0;
     // 5: v_dec_g_keep_h_inc
-    let s5 = -0.026026307462153876;
+    let s5 = -1.078;
     // 6: v_dec_g_inc_h_dec
-    let s6 = -0.3954938098105263;
+    let s6 = -0.9953;
     // 7: v_dec_g_inc_h_keep
-    let s7 = -0.22027674457600815;
+    let s7 = -0.9166;
     // 8: v_dec_g_inc_h_inc
-    let s8 = -0.4326084174579806;
+    let s8 = -1.071;
     // 9: v_keep_g_dec_h_dec
-    let s9 = 0.29375083781347233;
+    let s9 = -1.211;
     // 10: v_keep_g_dec_h_keep
-    let s10 = -0.24929660702771234;
+    let s10 = -1.13;
     // 11: v_keep_g_dec_h_inc
-    let s11 = -0.3761448954773901;
+    let s11 = -1.169;
     // 12: v_keep_g_keep_h_dec
-    let s12 = -0.6616164325036533;
+    let s12 = -1.049;
     // 13: v_keep_g_keep_h_keep
-    let s13 = -0.9872861480796956;
+    let s13 = -0.9424;
     // 14: v_keep_g_keep_h_inc
-    let s14 = -0.023946449202719905;
+    let s14 = -1.001;
     // 15: v_keep_g_inc_h_dec
-    let s15 = 0.07131204690763585;
+    let s15 = -1.07;
     // 16: v_keep_g_inc_h_keep
-    let s16 = -40.30156729970841 - 0.29196571826514817 * v_ + 0.11452400367774482 * f
-        - 0.12228410335436424 * c + 0.025532856128973967 * t0 - 3.8361923250047854 * t5
-        + 0.06910373204393916 * t6 - 0.019943134493580233 * t7
-        + 0.0042562046419602284 * t8;
+    let s16 = -0.2988;
     // 17: v_keep_g_inc_h_inc
-    let s17 = 0.34932430548816096;
+    let s17 = -0.9544;
     // 18: v_inc_g_dec_h_dec
-    let s18 = -0.31203642337424464;
+    let s18 = -0.9304;
     // 19: v_inc_g_dec_h_keep
-    let s19 = 0.23414901410826713;
+    let s19 = -1.102;
     // 20: v_inc_g_dec_h_inc
-    let s20 = 0.0892336194697719;
+    let s20 = -0.9807;
     // 21: v_inc_g_keep_h_dec
-    let s21 = -0.5088866260502267;
+    let s21 = -0.9721;
     // 22: v_inc_g_keep_h_keep
-    let s22 = 0.9392926685040007;
+    let s22 = -1.012;
     // 23: v_inc_g_keep_h_inc
-    let s23 = 0.08519464045985567;
+    let s23 = -0.9475;
     // 24: v_inc_g_inc_h_dec
-    let s24 = -0.6624155276190885;
+    let s24 = -1.247;
     // 25: v_inc_g_inc_h_keep
-    let s25 = 0.5578938140176539;
+    let s25 = -1.089;
     // 26: v_inc_g_inc_h_inc
-    let s26 = -0.06377036070114259;
+    let s26 = -0.9136;
     [
         s0,
         s1,
@@ -190,141 +166,4 @@ pub fn act(obs: &[f64; N_OBS]) -> usize {
         }
     }
     best
-}
-
-/// `a` if `|b| < 1e-6`, else `a / b`.
-fn protected_div(a: f64, b: f64) -> f64 {
-    if f64::abs(b) < 1e-6 { a } else { a / b }
-}
-
-/// `b` if `b < a`, else `a` (a NaN in `b` never wins).
-fn min(a: f64, b: f64) -> f64 {
-    if b < a { b } else { a }
-}
-
-/// `0` if `|a| < 1e-6`, else `log2 |a|`.
-fn protected_log2(a: f64) -> f64 {
-    let m = f64::abs(a);
-    if m < 1e-6 { 0.0 } else { log2(m) }
-}
-
-/// `0` if `|a| < 1e-6`, else `log10 |a|`.
-fn protected_log10(a: f64) -> f64 {
-    let m = f64::abs(a);
-    if m < 1e-6 { 0.0 } else { log10(m) }
-}
-
-/// `log(1 + f) - f + f*f/2` for `f` in `[sqrt(2)/2 - 1, sqrt(2) - 1]` (FreeBSD `k_log.h`
-/// `k_log1p`), by fdlibm's degree-14 polynomial in `s = f/(2+f)`. Sun fdlibm, Copyright (C)
-/// 1993 by Sun Microsystems, Inc.; freely distributable provided this notice is preserved.
-fn k_log1p(f: f64) -> f64 {
-    const LG1: f64 = f64::from_bits(0x3fe5_5555_5555_5593);
-    const LG2: f64 = f64::from_bits(0x3fd9_9999_9997_fa04);
-    const LG3: f64 = f64::from_bits(0x3fd2_4924_9422_9359);
-    const LG4: f64 = f64::from_bits(0x3fcc_71c5_1d8e_78af);
-    const LG5: f64 = f64::from_bits(0x3fc7_4664_96cb_03de);
-    const LG6: f64 = f64::from_bits(0x3fc3_9a09_d078_c69f);
-    const LG7: f64 = f64::from_bits(0x3fc2_f112_df3e_5244);
-    let s = f / (2.0 + f);
-    let z = s * s;
-    let w = z * z;
-    let t1 = w * (LG2 + w * (LG4 + w * LG6));
-    let t2 = z * (LG1 + w * (LG3 + w * (LG5 + w * LG7)));
-    let r = t2 + t1;
-    let hfsq = 0.5 * f * f;
-    s * (hfsq + r)
-}
-
-/// Splits `x` (positive, finite, not zero) as `2^k * (1 + f)` with `1 + f` in
-/// `[sqrt(2)/2, sqrt(2))` and returns `(k, f)` exactly (the reduction of fdlibm's `e_log.c`,
-/// `e_log2.c` and `e_log10.c`; subnormals are scaled by 2^54 first). Sun fdlibm, Copyright
-/// (C) 1993 by Sun Microsystems, Inc.; freely distributable provided this notice is preserved.
-fn log_reduce(x: f64) -> (i32, f64) {
-    const TWO54: f64 = f64::from_bits(0x4350_0000_0000_0000);
-    let mut bits = x.to_bits();
-    let mut k = 0;
-    if bits < 0x0010_0000_0000_0000 {
-        k = -54;
-        bits = (x * TWO54).to_bits();
-    }
-    let mut hx = (bits >> 32) as u32;
-    k += (hx >> 20) as i32 - 1023;
-    hx &= 0x000f_ffff;
-    let i = (hx + 0x0009_5f64) & 0x0010_0000;
-    let m = f64::from_bits(
-        (u64::from(hx | (i ^ 0x3ff0_0000)) << 32) | (bits & 0xffff_ffff),
-    );
-    k += (i >> 20) as i32;
-    (k, m - 1.0)
-}
-
-/// The base-2 logarithm of `x`, within 1 ulp (exact at powers of two): `-inf` at `+-0`, NaN
-/// below 0 and for NaN, `+inf` at `+inf`.
-///
-/// FreeBSD `e_log2.c`: the `e_log.c` reduction and `k_log1p` kernel, with `log(1+f)` split
-/// into `hi + lo` (`hi` with 33 significant bits) and multiplied by a two-part `1/ln2` in
-/// extra precision. From Sun fdlibm / FreeBSD msun, Copyright (C) 1993 by Sun Microsystems,
-/// Inc.; permission to use, copy, modify, and distribute this software is freely granted,
-/// provided that this notice is preserved.
-fn log2(x: f64) -> f64 {
-    const IVLN2HI: f64 = f64::from_bits(0x3ff7_1547_6520_0000);
-    const IVLN2LO: f64 = f64::from_bits(0x3de7_05fc_2eef_a200);
-    let bits = x.to_bits();
-    if bits << 1 == 0 {
-        return f64::NEG_INFINITY;
-    }
-    if bits >> 63 != 0 || bits >= 0x7ff0_0000_0000_0000 {
-        return if x == f64::INFINITY { x } else { f64::NAN };
-    }
-    if bits == 0x3ff0_0000_0000_0000 {
-        return 0.0;
-    }
-    let (k, f) = log_reduce(x);
-    let hfsq = 0.5 * f * f;
-    let r = k_log1p(f);
-    let hi = f64::from_bits((f - hfsq).to_bits() & 0xffff_ffff_0000_0000);
-    let lo = ((f - hi) - hfsq) + r;
-    let val_hi = hi * IVLN2HI;
-    let mut val_lo = (lo + hi) * IVLN2LO + lo * IVLN2HI;
-    let y = f64::from(k);
-    let w = y + val_hi;
-    val_lo += (y - w) + val_hi;
-    val_lo + w
-}
-
-/// The base-10 logarithm of `x`, within 1 ulp: `-inf` at `+-0`, NaN below 0 and for NaN,
-/// `+inf` at `+inf`.
-///
-/// FreeBSD `e_log10.c`: the `e_log.c` reduction and `k_log1p` kernel, with `log(1+f)` split
-/// into `hi + lo` and multiplied by two-part `1/ln10` and `log10(2)` in extra precision. From
-/// Sun fdlibm / FreeBSD msun, Copyright (C) 1993 by Sun Microsystems, Inc.; permission to
-/// use, copy, modify, and distribute this software is freely granted, provided that this
-/// notice is preserved.
-fn log10(x: f64) -> f64 {
-    const IVLN10HI: f64 = f64::from_bits(0x3fdb_cb7b_1520_0000);
-    const IVLN10LO: f64 = f64::from_bits(0x3dbb_9438_ca9a_add5);
-    const LOG10_2HI: f64 = f64::from_bits(0x3fd3_4413_509f_6000);
-    const LOG10_2LO: f64 = f64::from_bits(0x3d59_fef3_11f1_2b36);
-    let bits = x.to_bits();
-    if bits << 1 == 0 {
-        return f64::NEG_INFINITY;
-    }
-    if bits >> 63 != 0 || bits >= 0x7ff0_0000_0000_0000 {
-        return if x == f64::INFINITY { x } else { f64::NAN };
-    }
-    if bits == 0x3ff0_0000_0000_0000 {
-        return 0.0;
-    }
-    let (k, f) = log_reduce(x);
-    let hfsq = 0.5 * f * f;
-    let r = k_log1p(f);
-    let hi = f64::from_bits((f - hfsq).to_bits() & 0xffff_ffff_0000_0000);
-    let lo = ((f - hi) - hfsq) + r;
-    let val_hi = hi * IVLN10HI;
-    let y = f64::from(k);
-    let y2 = y * LOG10_2HI;
-    let mut val_lo = (y * LOG10_2LO + (lo + hi) * IVLN10LO) + lo * IVLN10HI;
-    let w = y2 + val_hi;
-    val_lo += (y2 - w) + val_hi;
-    val_lo + w
 }

@@ -3,12 +3,12 @@
 //
 // controller:       industrial_benchmark
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 a920291592b713017191623a3d930dcde3927ab60915752eb69183f4ea5b247e
+// policy digest:    sha256 596632ffb7a86a16aacbf4854955b139fb4017e2f87cd02e056acc1435d9beb8
 // environment:      industrial-benchmark
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
 //                   square, sin
-// evaluated reward: -1661.5600572219128 (mean over 100 episodes)
+// evaluated reward: -1658.113938137558 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/industrial-benchmark/teacher.safetensors (sha256:8b58a416b5c4ce57)"
 // dataset digest:   "e9bcd63c1aaae804df2acd363014e1eb19eb9d195da1af25a6d0a11c75db6b1a"
@@ -64,8 +64,6 @@
 
 #include <float.h>
 #include <math.h>
-#include <stdint.h>
-#include <string.h>
 
 #if defined(__FAST_MATH__)
 #error "compile without -ffast-math: the controller relies on exact IEEE-754 arithmetic"
@@ -81,231 +79,67 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
-/*
- * Portable binary32 elementary functions, the same algorithms (and bits) as the Rust
- * efs_ir::ops::portable32: plain IEEE-754 binary32 arithmetic and integer bit manipulation,
- * no binary64 arithmetic, no fused multiply-add, no library calls. Every result is within 1 ulp of the
- * correctly rounded value (checked exhaustively over all 2^32 inputs).
- *
- * Origins: exp/log from FreeBSD msun e_expf.c, e_logf.c, e_log2f.c, e_log10f.c, k_logf.h;
- * sin/cos kernels and cbrt from newlib kf_sin.c, kf_cos.c, sf_cbrt.c (fdlibm float versions);
- * the sin/cos argument reduction is an integer Payne-Hanek reduction (24-bit mantissa times a
- * 96-bit window of the bits of 2/pi) written for this project.
- *
- * Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
- * Developed at SunPro, a Sun Microsystems, Inc. business.
- * Permission to use, copy, modify, and distribute this software is freely granted,
- * provided that this notice is preserved.
- *
- * Float conversion by Ian Lance Taylor, Cygnus Support, ian@cygnus.com.
- */
-
-// The bits of a binary32 value.
-static inline uint32_t efs_f32_to_bits(float x)
-{
-    uint32_t u;
-    memcpy(&u, &x, sizeof u);
-    return u;
-}
-
-// The binary32 value with the given bits.
-static inline float efs_f32_from_bits(uint32_t u)
-{
-    float x;
-    memcpy(&x, &u, sizeof x);
-    return x;
-}
-
-// Splits a finite positive x for log2/log10: returns k with x = 2^k (1 + f) and sets
-// ln(1 + f) ~ *hi + *lo; FreeBSD msun e_log2f.c, k_logf.h (Sun Microsystems notice above).
-static float efs_log_splitf(float x, float *hi, float *lo)
-{
-    const float lg1 = 0x1.555554p-1f;
-    const float lg2 = 0x1.999c26p-2f;
-    const float lg3 = 0x1.23d3dcp-2f;
-    const float lg4 = 0x1.f13c4cp-3f;
-    int32_t hx = (int32_t)efs_f32_to_bits(x);
-    int32_t k = 0, i;
-    float xs = x, y, f, hfsq, s, z, w, t1, t2, r, h;
-    if (hx < 0x00800000) {
-        k -= 25;
-        xs *= 0x1p+25f;
-        hx = (int32_t)efs_f32_to_bits(xs);
-    }
-    k += (hx >> 23) - 127;
-    hx &= 0x007fffff;
-    i = (hx + 0x004afb0d) & 0x00800000;
-    xs = efs_f32_from_bits((uint32_t)(hx | (i ^ 0x3f800000)));
-    k += i >> 23;
-    y = (float)k;
-    f = xs - 1.0f;
-    hfsq = 0.5f * f * f;
-    s = f / (2.0f + f);
-    z = s * s;
-    w = z * z;
-    t1 = w * (lg2 + w * lg4);
-    t2 = z * (lg1 + w * lg3);
-    r = s * (hfsq + (t2 + t1));
-    h = efs_f32_from_bits(efs_f32_to_bits(f - hfsq) & 0xfffff000u);
-    *hi = h;
-    *lo = ((f - h) - hfsq) + r;
-    return y;
-}
-
-// log2(x), within 1 ulp; FreeBSD msun e_log2f.c (Sun Microsystems notice above).
-static float efs_log2f(float x)
-{
-    const float ivln2hi = 0x1.716p+0f;
-    const float ivln2lo = -0x1.7135a8p-13f;
-    const int32_t hx = (int32_t)efs_f32_to_bits(x);
-    float y, hi, lo;
-    if ((hx & 0x7fffffff) == 0) {
-        return efs_f32_from_bits(0xff800000u);
-    }
-    if (hx < 0) {
-        return efs_f32_from_bits(0x7fc00000u);
-    }
-    if (hx >= 0x7f800000) {
-        return x + x;
-    }
-    if (hx == 0x3f800000) {
-        return 0.0f;
-    }
-    y = efs_log_splitf(x, &hi, &lo);
-    return (lo + hi) * ivln2lo + lo * ivln2hi + hi * ivln2hi + y;
-}
-
-// log10(x), within 1 ulp; FreeBSD msun e_log10f.c (Sun Microsystems notice above).
-static float efs_log10f(float x)
-{
-    const float ivln10hi = 0x1.bccp-2f;
-    const float ivln10lo = -0x1.09d5b2p-15f;
-    const float log10_2hi = 0x1.3441p-2f;
-    const float log10_2lo = 0x1.a84fb6p-21f;
-    const int32_t hx = (int32_t)efs_f32_to_bits(x);
-    float y, hi, lo;
-    if ((hx & 0x7fffffff) == 0) {
-        return efs_f32_from_bits(0xff800000u);
-    }
-    if (hx < 0) {
-        return efs_f32_from_bits(0x7fc00000u);
-    }
-    if (hx >= 0x7f800000) {
-        return x + x;
-    }
-    if (hx == 0x3f800000) {
-        return 0.0f;
-    }
-    y = efs_log_splitf(x, &hi, &lo);
-    return y * log10_2lo + (lo + hi) * ivln10lo + lo * ivln10hi + hi * ivln10hi + y * log10_2hi;
-}
-
-// a if |b| < 1e-6 else a / b
-static inline float efs_protected_div(float a, float b)
-{
-    return fabsf(b) < 1e-6f ? a : a / b;
-}
-
-// b if b < a else a (a NaN in b never wins)
-static inline float efs_min(float a, float b)
-{
-    return b < a ? b : a;
-}
-
-// 0 if |a| < 1e-6 else log2(|a|)
-static inline float efs_protected_log2(float a)
-{
-    const float m = fabsf(a);
-    return m < 1e-6f ? 0.0f : efs_log2f(m);
-}
-
-// 0 if |a| < 1e-6 else log10(|a|)
-static inline float efs_protected_log10(float a)
-{
-    const float m = fabsf(a);
-    return m < 1e-6f ? 0.0f : efs_log10f(m);
-}
-
 void industrial_benchmark_scores(const float obs[INDUSTRIAL_BENCHMARK_N_OBS], float scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
 {
     const float v = obs[1];
-    const float g = obs[2];
-    const float h = obs[3];
-    const float f = obs[4];
-    const float c = obs[5];
 
-    // square(g)
-    const float t0 = g * g;
-    // log2(v)
-    const float t1 = efs_protected_log2(v);
-    // g / log2(v)
-    const float t2 = efs_protected_div(g, t1);
-    const float t3 = efs_min(c, v);
-    // c / min(c, v)
-    const float t4 = efs_protected_div(c, t3);
-    // g - h
-    const float t5 = g - h;
-    // log2(c)
-    const float t6 = efs_protected_log2(c);
-    // min(f, v)
-    const float t7 = efs_min(f, v);
-    // log10(f)
-    const float t8 = efs_protected_log10(f);
+    // square(v)
+    const float t0 = v * v;
 
     // 0: v_dec_g_dec_h_dec
-    scores[0] = 0.2955956f;
+    scores[0] = -0.9899f;
     // 1: v_dec_g_dec_h_keep
-    scores[1] = -0.21144386f;
+    scores[1] = -1.199f;
     // 2: v_dec_g_dec_h_inc
-    scores[2] = -0.2642927f;
+    scores[2] = -1.058f;
     // 3: v_dec_g_keep_h_dec
-    scores[3] = -0.14334552f;
+    scores[3] = -0.9795f;
     // 4: v_dec_g_keep_h_keep
-    scores[4] = -157.01091f + 0.18520012f * v + 0.3561654f * g + 0.012447748f * f - 0.055647567f * c - 0.0024525393f * t0 + 1.3729888f * t2 + 1.5066196f * t4 + 23.355133f * t1;
+    scores[4] = -2.146f + 0.001885f * t0;
     // 5: v_dec_g_keep_h_inc
-    scores[5] = -0.026026307f;
+    scores[5] = -1.078f;
     // 6: v_dec_g_inc_h_dec
-    scores[6] = -0.3954938f;
+    scores[6] = -0.9953f;
     // 7: v_dec_g_inc_h_keep
-    scores[7] = -0.22027674f;
+    scores[7] = -0.9166f;
     // 8: v_dec_g_inc_h_inc
-    scores[8] = -0.43260843f;
+    scores[8] = -1.071f;
     // 9: v_keep_g_dec_h_dec
-    scores[9] = 0.29375085f;
+    scores[9] = -1.211f;
     // 10: v_keep_g_dec_h_keep
-    scores[10] = -0.2492966f;
+    scores[10] = -1.13f;
     // 11: v_keep_g_dec_h_inc
-    scores[11] = -0.3761449f;
+    scores[11] = -1.169f;
     // 12: v_keep_g_keep_h_dec
-    scores[12] = -0.66161644f;
+    scores[12] = -1.049f;
     // 13: v_keep_g_keep_h_keep
-    scores[13] = -0.98728615f;
+    scores[13] = -0.9424f;
     // 14: v_keep_g_keep_h_inc
-    scores[14] = -0.02394645f;
+    scores[14] = -1.001f;
     // 15: v_keep_g_inc_h_dec
-    scores[15] = 0.07131205f;
+    scores[15] = -1.07f;
     // 16: v_keep_g_inc_h_keep
-    scores[16] = -40.301567f - 0.29196572f * v + 0.11452401f * f - 0.12228411f * c + 0.025532857f * t0 - 3.8361924f * t5 + 0.06910373f * t6 - 0.019943135f * t7 + 0.0042562047f * t8;
+    scores[16] = -0.2988f;
     // 17: v_keep_g_inc_h_inc
-    scores[17] = 0.34932432f;
+    scores[17] = -0.9544f;
     // 18: v_inc_g_dec_h_dec
-    scores[18] = -0.31203642f;
+    scores[18] = -0.9304f;
     // 19: v_inc_g_dec_h_keep
-    scores[19] = 0.23414901f;
+    scores[19] = -1.102f;
     // 20: v_inc_g_dec_h_inc
-    scores[20] = 0.08923362f;
+    scores[20] = -0.9807f;
     // 21: v_inc_g_keep_h_dec
-    scores[21] = -0.50888664f;
+    scores[21] = -0.9721f;
     // 22: v_inc_g_keep_h_keep
-    scores[22] = 0.93929267f;
+    scores[22] = -1.012f;
     // 23: v_inc_g_keep_h_inc
-    scores[23] = 0.08519464f;
+    scores[23] = -0.9475f;
     // 24: v_inc_g_inc_h_dec
-    scores[24] = -0.6624155f;
+    scores[24] = -1.247f;
     // 25: v_inc_g_inc_h_keep
-    scores[25] = 0.5578938f;
+    scores[25] = -1.089f;
     // 26: v_inc_g_inc_h_inc
-    scores[26] = -0.06377036f;
+    scores[26] = -0.9136f;
 }
 
 int industrial_benchmark_act(const float obs[INDUSTRIAL_BENCHMARK_N_OBS])

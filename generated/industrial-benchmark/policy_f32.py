@@ -4,12 +4,12 @@
 #
 # controller:       industrial_benchmark
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 a920291592b713017191623a3d930dcde3927ab60915752eb69183f4ea5b247e
+# policy digest:    sha256 596632ffb7a86a16aacbf4854955b139fb4017e2f87cd02e056acc1435d9beb8
 # environment:      industrial-benchmark
 # precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 # operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
 #                   square, sin
-# evaluated reward: -1661.5600572219128 (mean over 100 episodes)
+# evaluated reward: -1658.113938137558 (mean over 100 episodes)
 # seed:             1
 # teacher:          "generated/teachers/industrial-benchmark/teacher.safetensors (sha256:8b58a416b5c4ce57)"
 # dataset digest:   "e9bcd63c1aaae804df2acd363014e1eb19eb9d195da1af25a6d0a11c75db6b1a"
@@ -86,219 +86,69 @@ def _f32(x: float) -> float:
         return math.copysign(math.inf, x)
 
 
-def _protected_div(a: float, b: float) -> float:
-    # a if |b| < 1e-6 else a / b
-    return a if abs(b) < 9.999999974752427e-7 else _f32(a / b)
-
-
-def _min(a: float, b: float) -> float:
-    # b if b < a else a (a NaN in b never wins)
-    return b if b < a else a
-
-
-def _protected_log2(a: float) -> float:
-    # 0 if |a| < 1e-6 else log2(|a|)
-    m = abs(a)
-    return 0.0 if m < 9.999999974752427e-7 else _log2f(m)
-
-
-def _protected_log10(a: float) -> float:
-    # 0 if |a| < 1e-6 else log10(|a|)
-    m = abs(a)
-    return 0.0 if m < 9.999999974752427e-7 else _log10f(m)
-
-# Portable binary32 elementary functions: the same algorithms, and the same bits, as the Rust
-# efs_ir::ops::portable32 (and the C portable_f32.c), within 1 ulp of the correctly rounded
-# value for every binary32 input.
-#
-# Origins: exp/log from FreeBSD msun e_expf.c, e_logf.c, e_log2f.c, e_log10f.c, k_logf.h;
-# sin/cos kernels and cbrt from newlib kf_sin.c, kf_cos.c, sf_cbrt.c (fdlibm float versions);
-# the sin/cos argument reduction is an integer Payne-Hanek reduction written for this project.
-#
-# Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
-# Developed at SunPro, a Sun Microsystems, Inc. business.
-# Permission to use, copy, modify, and distribute this software is freely granted,
-# provided that this notice is preserved.
-#
-# Float conversion by Ian Lance Taylor, Cygnus Support, ian@cygnus.com.
-#
-# Binary32 emulation. Values are Python floats (binary64) that always hold exact binary32
-# values, and the result of every arithmetic operation is rounded with _f32 (defined by the
-# including template; struct.pack('<f') rounds to nearest-even and raises OverflowError where
-# the value rounds to infinity, which _f32 maps to +-inf). This gives exactly the binary32
-# result: the binary64 sum, difference, product, quotient or square root of two binary32
-# values is their exact result rounded to 53 bits, and rounding that again to 24 bits equals
-# rounding the exact result directly to 24 bits because 53 >= 2*24 + 2 (Figueroa, "When is
-# double rounding innocuous?", 1995); the binary64 range is wide enough that the first rounding
-# never overflows or underflows, so the argument also holds for binary32 overflow and
-# subnormal results. Integer arithmetic is masked to emulate u32/u64 wrap-around.
-
-
-def _f32_to_bits(x: float) -> int:
-    """The bits of a binary32 value."""
-    return struct.unpack('<I', struct.pack('<f', x))[0]
-
-
-def _f32_from_bits(u: int) -> float:
-    """The binary32 value with the given bits."""
-    return struct.unpack('<f', struct.pack('<I', u & 0xFFFFFFFF))[0]
-
-
-def _log_splitf(x: float):
-    """(k, hi, lo) with x = 2^k (1 + f), ln(1 + f) ~ hi + lo (FreeBSD e_log2f.c, k_logf.h)."""
-    f = _f32
-    lg1 = 0.6666666269302368
-    lg2 = 0.40000972151756287
-    lg3 = 0.2849878668785095
-    lg4 = 0.24279078841209412
-    hx = _f32_to_bits(x)
-    k = 0
-    xs = x
-    if hx < 0x00800000:
-        k -= 25
-        xs = f(xs * 33554432.0)
-        hx = _f32_to_bits(xs)
-    k += (hx >> 23) - 127
-    hx &= 0x007FFFFF
-    i = (hx + 0x004AFB0D) & 0x00800000
-    xs = _f32_from_bits(hx | (i ^ 0x3F800000))
-    k += i >> 23
-    y = float(k)
-    fm = f(xs - 1.0)
-    hfsq = f(f(0.5 * fm) * fm)
-    s = f(fm / f(2.0 + fm))
-    z = f(s * s)
-    w = f(z * z)
-    t1 = f(w * f(lg2 + f(w * lg4)))
-    t2 = f(z * f(lg1 + f(w * lg3)))
-    r = f(s * f(hfsq + f(t2 + t1)))
-    hi = _f32_from_bits(_f32_to_bits(f(fm - hfsq)) & 0xFFFFF000)
-    lo = f(f(f(fm - hi) - hfsq) + r)
-    return y, hi, lo
-
-
-def _log2f(x: float) -> float:
-    """log2(x), within 1 ulp (FreeBSD msun e_log2f.c; Sun Microsystems notice above)."""
-    f = _f32
-    ivln2hi = 1.44287109375
-    ivln2lo = -0.00017605285393074155
-    hx = _f32_to_bits(x)
-    if (hx & 0x7FFFFFFF) == 0:
-        return -math.inf
-    if hx >= 0x80000000:
-        return math.nan
-    if hx >= 0x7F800000:
-        return x
-    if hx == 0x3F800000:
-        return 0.0
-    y, hi, lo = _log_splitf(x)
-    return f(f(f(f(f(lo + hi) * ivln2lo) + f(lo * ivln2hi)) + f(hi * ivln2hi)) + y)
-
-
-def _log10f(x: float) -> float:
-    """log10(x), within 1 ulp (FreeBSD msun e_log10f.c; Sun Microsystems notice above)."""
-    f = _f32
-    ivln10hi = 0.434326171875
-    ivln10lo = -3.168997136526741e-05
-    log10_2hi = 0.3010292053222656
-    log10_2lo = 7.903415166765626e-07
-    hx = _f32_to_bits(x)
-    if (hx & 0x7FFFFFFF) == 0:
-        return -math.inf
-    if hx >= 0x80000000:
-        return math.nan
-    if hx >= 0x7F800000:
-        return x
-    if hx == 0x3F800000:
-        return 0.0
-    y, hi, lo = _log_splitf(x)
-    acc = f(f(y * log10_2lo) + f(f(lo + hi) * ivln10lo))
-    acc = f(f(acc + f(lo * ivln10hi)) + f(hi * ivln10hi))
-    return f(acc + f(y * log10_2hi))
-
-
 def scores(obs) -> list[float]:
     """Every action's score for one observation (a sequence of N_OBS numbers)."""
     if len(obs) != N_OBS:
         raise ValueError("expected %d observation components, got %d" % (N_OBS, len(obs)))
     v = _f32(float(obs[1]))
-    g = _f32(float(obs[2]))
-    h = _f32(float(obs[3]))
-    f = _f32(float(obs[4]))
-    c = _f32(float(obs[5]))
 
-    # square(g)
-    t0 = _f32(g * g)
-    # log2(v)
-    t1 = _protected_log2(v)
-    # g / log2(v)
-    t2 = _protected_div(g, t1)
-    t3 = _min(c, v)
-    # c / min(c, v)
-    t4 = _protected_div(c, t3)
-    # g - h
-    t5 = _f32(g - h)
-    # log2(c)
-    t6 = _protected_log2(c)
-    # min(f, v)
-    t7 = _min(f, v)
-    # log10(f)
-    t8 = _protected_log10(f)
+    # square(v)
+    t0 = _f32(v * v)
 
     # 0: v_dec_g_dec_h_dec
-    s0 = 0.29559558629989624
+    s0 = -0.9898999929428101
     # 1: v_dec_g_dec_h_keep
-    s1 = -0.21144385635852814
+    s1 = -1.1990000009536743
     # 2: v_dec_g_dec_h_inc
-    s2 = -0.2642926871776581
+    s2 = -1.0579999685287476
     # 3: v_dec_g_keep_h_dec
-    s3 = -0.14334551990032196
+    s3 = -0.9794999957084656
     # 4: v_dec_g_keep_h_keep
-    s4 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(-157.0109100341797 + _f32(0.18520012497901917 * v)) + _f32(0.35616540908813477 * g)) + _f32(0.012447748333215714 * f)) - _f32(0.05564756691455841 * c)) - _f32(0.0024525392800569534 * t0)) + _f32(1.3729888200759888 * t2)) + _f32(1.5066195726394653 * t4)) + _f32(23.355133056640625 * t1))
+    s4 = _f32(-2.1459999084472656 + _f32(0.0018850000342354178 * t0))
     # 5: v_dec_g_keep_h_inc
-    s5 = -0.026026306673884392
+    s5 = -1.0779999494552612
     # 6: v_dec_g_inc_h_dec
-    s6 = -0.3954938054084778
+    s6 = -0.9952999949455261
     # 7: v_dec_g_inc_h_keep
-    s7 = -0.22027674317359924
+    s7 = -0.9165999889373779
     # 8: v_dec_g_inc_h_inc
-    s8 = -0.432608425617218
+    s8 = -1.0709999799728394
     # 9: v_keep_g_dec_h_dec
-    s9 = 0.2937508523464203
+    s9 = -1.2109999656677246
     # 10: v_keep_g_dec_h_keep
-    s10 = -0.24929660558700562
+    s10 = -1.1299999952316284
     # 11: v_keep_g_dec_h_inc
-    s11 = -0.3761448860168457
+    s11 = -1.1690000295639038
     # 12: v_keep_g_keep_h_dec
-    s12 = -0.6616164445877075
+    s12 = -1.0490000247955322
     # 13: v_keep_g_keep_h_keep
-    s13 = -0.9872861504554749
+    s13 = -0.9423999786376953
     # 14: v_keep_g_keep_h_inc
-    s14 = -0.023946449160575867
+    s14 = -1.0010000467300415
     # 15: v_keep_g_inc_h_dec
-    s15 = 0.07131204754114151
+    s15 = -1.0700000524520874
     # 16: v_keep_g_inc_h_keep
-    s16 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(-40.30156707763672 - _f32(0.2919657230377197 * v)) + _f32(0.1145240068435669 * f)) - _f32(0.12228410691022873 * c)) + _f32(0.025532856583595276 * t0)) - _f32(3.8361923694610596 * t5)) + _f32(0.06910373270511627 * t6)) - _f32(0.019943134859204292 * t7)) + _f32(0.004256204701960087 * t8))
+    s16 = -0.298799991607666
     # 17: v_keep_g_inc_h_inc
-    s17 = 0.3493243157863617
+    s17 = -0.9544000029563904
     # 18: v_inc_g_dec_h_dec
-    s18 = -0.3120364248752594
+    s18 = -0.930400013923645
     # 19: v_inc_g_dec_h_keep
-    s19 = 0.2341490089893341
+    s19 = -1.1019999980926514
     # 20: v_inc_g_dec_h_inc
-    s20 = 0.08923362195491791
+    s20 = -0.9807000160217285
     # 21: v_inc_g_keep_h_dec
-    s21 = -0.5088866353034973
+    s21 = -0.972100019454956
     # 22: v_inc_g_keep_h_keep
-    s22 = 0.9392926692962646
+    s22 = -1.0119999647140503
     # 23: v_inc_g_keep_h_inc
-    s23 = 0.08519463986158371
+    s23 = -0.9474999904632568
     # 24: v_inc_g_inc_h_dec
-    s24 = -0.6624155044555664
+    s24 = -1.246999979019165
     # 25: v_inc_g_inc_h_keep
-    s25 = 0.5578938126564026
+    s25 = -1.0889999866485596
     # 26: v_inc_g_inc_h_inc
-    s26 = -0.0637703612446785
+    s26 = -0.9136000275611877
     return [s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15, s16, s17, s18, s19, s20, s21, s22, s23, s24, s25, s26]
 
 

@@ -3,12 +3,12 @@
 //
 // controller:       industrial_benchmark
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 a920291592b713017191623a3d930dcde3927ab60915752eb69183f4ea5b247e
+// policy digest:    sha256 596632ffb7a86a16aacbf4854955b139fb4017e2f87cd02e056acc1435d9beb8
 // environment:      industrial-benchmark
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, mod, min, neg, logistic, log2, ln, log10, sqrt_abs,
 //                   square, sin
-// evaluated reward: -1661.5600572219128 (mean over 100 episodes)
+// evaluated reward: -1658.113938137558 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/industrial-benchmark/teacher.safetensors (sha256:8b58a416b5c4ce57)"
 // dataset digest:   "e9bcd63c1aaae804df2acd363014e1eb19eb9d195da1af25a6d0a11c75db6b1a"
@@ -66,87 +66,64 @@ pub const N_ACTIONS: usize = 27;
 #[allow(clippy::approx_constant, clippy::eq_op, clippy::neg_multiply)]
 pub fn scores(obs: &[f32; N_OBS]) -> [f32; N_ACTIONS] {
     let v_ = obs[1];
-    let g = obs[2];
-    let h = obs[3];
-    let f = obs[4];
-    let c = obs[5];
 
-    // square(g)
-    let t0 = g * g;
-    // log2(v)
-    let t1 = protected_log2(v_);
-    // g / log2(v)
-    let t2 = protected_div(g, t1);
-    let t3 = min(c, v_);
-    // c / min(c, v)
-    let t4 = protected_div(c, t3);
-    // g - h
-    let t5 = g - h;
-    // log2(c)
-    let t6 = protected_log2(c);
-    // min(f, v)
-    let t7 = min(f, v_);
-    // log10(f)
-    let t8 = protected_log10(f);
+    // square(v)
+    let t0 = v_ * v_;
 
     // 0: v_dec_g_dec_h_dec
-    let s0 = 0.2955956;
+    let s0 = -0.9899;
     // 1: v_dec_g_dec_h_keep
-    let s1 = -0.21144386;
+    let s1 = -1.199;
     // 2: v_dec_g_dec_h_inc
-    let s2 = -0.2642927;
+    let s2 = -1.058;
     // 3: v_dec_g_keep_h_dec
-    let s3 = -0.14334552;
+    let s3 = -0.9795;
     // 4: v_dec_g_keep_h_keep
-    let s4 = -157.01091 + 0.18520012 * v_ + 0.3561654 * g + 0.012447748 * f
-        - 0.055647567 * c - 0.0024525393 * t0 + 1.3729888 * t2 + 1.5066196 * t4
-        + 23.355133 * t1;
+    let s4 = -2.146 + 0.001885 * t0;
     // 5: v_dec_g_keep_h_inc
-    let s5 = -0.026026307;
+    let s5 = -1.078;
     // 6: v_dec_g_inc_h_dec
-    let s6 = -0.3954938;
+    let s6 = -0.9953;
     // 7: v_dec_g_inc_h_keep
-    let s7 = -0.22027674;
+    let s7 = -0.9166;
     // 8: v_dec_g_inc_h_inc
-    let s8 = -0.43260843;
+    let s8 = -1.071;
     // 9: v_keep_g_dec_h_dec
-    let s9 = 0.29375085;
+    let s9 = -1.211;
     // 10: v_keep_g_dec_h_keep
-    let s10 = -0.2492966;
+    let s10 = -1.13;
     // 11: v_keep_g_dec_h_inc
-    let s11 = -0.3761449;
+    let s11 = -1.169;
     // 12: v_keep_g_keep_h_dec
-    let s12 = -0.66161644;
+    let s12 = -1.049;
     // 13: v_keep_g_keep_h_keep
-    let s13 = -0.98728615;
+    let s13 = -0.9424;
     // 14: v_keep_g_keep_h_inc
-    let s14 = -0.02394645;
+    let s14 = -1.001;
     // 15: v_keep_g_inc_h_dec
-    let s15 = 0.07131205;
+    let s15 = -1.07;
     // 16: v_keep_g_inc_h_keep
-    let s16 = -40.301567 - 0.29196572 * v_ + 0.11452401 * f - 0.12228411 * c
-        + 0.025532857 * t0 - 3.8361924 * t5 + 0.06910373 * t6 - 0.019943135 * t7
-        + 0.0042562047 * t8;
+    let s16 = -0.2988;
     // 17: v_keep_g_inc_h_inc
-    let s17 = 0.34932432;
+    let s17 = -0.9544;
     // 18: v_inc_g_dec_h_dec
-    let s18 = -0.31203642;
+    let s18 = -0.9304;
     // 19: v_inc_g_dec_h_keep
-    let s19 = 0.23414901;
+    let s19 = -1.102;
     // 20: v_inc_g_dec_h_inc
-    let s20 = 0.08923362;
+    let s20 = -0.9807;
     // 21: v_inc_g_keep_h_dec
-    let s21 = -0.50888664;
+    let s21 = -0.9721;
     // 22: v_inc_g_keep_h_keep
-    let s22 = 0.93929267;
+    let s22 = -1.012;
     // 23: v_inc_g_keep_h_inc
-    let s23 = 0.08519464;
+    let s23 = -0.9475;
     // 24: v_inc_g_inc_h_dec
-    let s24 = -0.6624155;
+    let s24 = -1.247;
     // 25: v_inc_g_inc_h_keep
-    let s25 = 0.5578938;
+    let s25 = -1.089;
     // 26: v_inc_g_inc_h_inc
-    let s26 = -0.06377036;
+    let s26 = -0.9136;
     [
         s0,
         s1,
@@ -189,125 +166,4 @@ pub fn act(obs: &[f32; N_OBS]) -> usize {
         }
     }
     best
-}
-
-/// `a` if `|b| < 1e-6`, else `a / b`.
-fn protected_div(a: f32, b: f32) -> f32 {
-    if f32::abs(b) < 1e-6 { a } else { a / b }
-}
-
-/// `b` if `b < a`, else `a` (a NaN in `b` never wins).
-fn min(a: f32, b: f32) -> f32 {
-    if b < a { b } else { a }
-}
-
-/// `0` if `|a| < 1e-6`, else `log2 |a|`.
-fn protected_log2(a: f32) -> f32 {
-    let m = f32::abs(a);
-    if m < 1e-6 { 0.0 } else { log2f(m) }
-}
-
-/// `0` if `|a| < 1e-6`, else `log10 |a|`.
-fn protected_log10(a: f32) -> f32 {
-    let m = f32::abs(a);
-    if m < 1e-6 { 0.0 } else { log10f(m) }
-}
-
-/// Splits a finite positive `x` (normal or subnormal, already checked) for the log2/log10
-/// algorithms: returns `(k, hi, lo)` with x = 2^k * (1 + f), f in [sqrt2/2 - 1, sqrt2 - 1), and
-/// ln(1 + f) ~ hi + lo, hi having 12 significant bits. From FreeBSD msun `e_log2f.c`, `k_logf.h` (fdlibm, Copyright (C)
-/// 1993 by Sun Microsystems, Inc.; see the module doc).
-fn log_splitf(x: f32) -> (f32, f32, f32) {
-    /// log polynomial coefficient (`Lg1`).
-    const LG1: u32 = 0x3f2a_aaaa;
-    /// log polynomial coefficient (`Lg2`).
-    const LG2: u32 = 0x3ecc_ce13;
-    /// log polynomial coefficient (`Lg3`).
-    const LG3: u32 = 0x3e91_e9ee;
-    /// log polynomial coefficient (`Lg4`).
-    const LG4: u32 = 0x3e78_9e26;
-    let mut hx = x.to_bits() as i32;
-    let mut xs = x;
-    let mut k: i32 = 0;
-    if hx < 0x0080_0000 {
-        k -= 25;
-        xs *= f32::from_bits(0x4c00_0000);
-        hx = xs.to_bits() as i32;
-    }
-    k += (hx >> 23) - 127;
-    hx &= 0x007f_ffff;
-    let i = (hx + 0x004a_fb0d) & 0x0080_0000;
-    xs = f32::from_bits((hx | (i ^ 0x3f80_0000)) as u32);
-    k += i >> 23;
-    let y = k as f32;
-    let f = xs - 1.0;
-    let hfsq = 0.5 * f * f;
-    let s = f / (2.0 + f);
-    let z = s * s;
-    let w = z * z;
-    let t1 = w * (f32::from_bits(LG2) + w * f32::from_bits(LG4));
-    let t2 = z * (f32::from_bits(LG1) + w * f32::from_bits(LG3));
-    let r = s * (hfsq + (t2 + t1));
-    let hi = f32::from_bits((f - hfsq).to_bits() & 0xffff_f000);
-    let lo = ((f - hi) - hfsq) + r;
-    (y, hi, lo)
-}
-
-/// The base-2 logarithm of `x`, within 1 ulp for all binary32 inputs. From FreeBSD msun
-/// `e_log2f.c` (fdlibm, Copyright (C) 1993 by Sun Microsystems, Inc.; permission to use, copy,
-/// modify, and distribute this software is freely granted, provided that this notice is
-/// preserved).
-fn log2f(x: f32) -> f32 {
-    /// 1/ln 2, high part.
-    const IVLN2HI: u32 = 0x3fb8_b000;
-    /// 1/ln 2 - IVLN2HI.
-    const IVLN2LO: u32 = 0xb938_9ad4;
-    let hx = x.to_bits() as i32;
-    if (hx & 0x7fff_ffff) == 0 {
-        return f32::from_bits(0xff80_0000);
-    }
-    if hx < 0 {
-        return f32::from_bits(0x7fc0_0000);
-    }
-    if hx >= 0x7f80_0000 {
-        return x + x;
-    }
-    if hx == 0x3f80_0000 {
-        return 0.0;
-    }
-    let (y, hi, lo) = log_splitf(x);
-    let ivln2hi = f32::from_bits(IVLN2HI);
-    (lo + hi) * f32::from_bits(IVLN2LO) + lo * ivln2hi + hi * ivln2hi + y
-}
-
-/// The base-10 logarithm of `x`, within 1 ulp for all binary32 inputs. From FreeBSD msun
-/// `e_log10f.c` (fdlibm, Copyright (C) 1993 by Sun Microsystems, Inc.; permission to use,
-/// copy, modify, and distribute this software is freely granted, provided that this notice is
-/// preserved).
-fn log10f(x: f32) -> f32 {
-    /// 1/ln 10, high part.
-    const IVLN10HI: u32 = 0x3ede_6000;
-    /// 1/ln 10 - IVLN10HI.
-    const IVLN10LO: u32 = 0xb804_ead9;
-    /// log10(2), high part.
-    const LOG10_2HI: u32 = 0x3e9a_2080;
-    /// log10(2) - LOG10_2HI.
-    const LOG10_2LO: u32 = 0x3554_27db;
-    let hx = x.to_bits() as i32;
-    if (hx & 0x7fff_ffff) == 0 {
-        return f32::from_bits(0xff80_0000);
-    }
-    if hx < 0 {
-        return f32::from_bits(0x7fc0_0000);
-    }
-    if hx >= 0x7f80_0000 {
-        return x + x;
-    }
-    if hx == 0x3f80_0000 {
-        return 0.0;
-    }
-    let (y, hi, lo) = log_splitf(x);
-    let ivln10hi = f32::from_bits(IVLN10HI);
-    y * f32::from_bits(LOG10_2LO) + (lo + hi) * f32::from_bits(IVLN10LO) + lo * ivln10hi
-        + hi * ivln10hi + y * f32::from_bits(LOG10_2HI)
 }

@@ -3,11 +3,11 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 e0c509b6cea5a2831aaff5c0a616f558daf2f192956e68b90b7ce6666c5da7b0
+// policy digest:    sha256 57ebc95f3510a4b815e42d9e942cda84d199196b11603f5034348c24061a0d54
 // environment:      mountaincar
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -97.09 (mean over 100 episodes)
+// evaluated reward: -97.4 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -254,6 +254,49 @@ static double efs_log2(double x)
     return val_lo + w;
 }
 
+// The base-10 logarithm (FreeBSD e_log10.c), within 1 ulp.
+static double efs_log10(double x)
+{
+    const double ivln10hi = 0x1.bcb7b152p-2;
+    const double ivln10lo = 0x1.b9438ca9aadd5p-36;
+    const double log10_2hi = 0x1.34413509f6p-2;
+    const double log10_2lo = 0x1.9fef311f12b36p-42;
+    uint64_t bits;
+    int k;
+    double f, hfsq, r, hi, lo, val_hi, val_lo, y, y2, w;
+    memcpy(&bits, &x, sizeof bits);
+    if (bits << 1 == 0) {
+        return -HUGE_VAL; // log10(+-0)
+    }
+    if (bits >> 63 != 0 || bits >= 0x7ff0000000000000u) {
+        return x == HUGE_VAL ? x : NAN; // +inf, or negative or NaN
+    }
+    if (bits == 0x3ff0000000000000u) {
+        return 0.0;
+    }
+    f = efs_log_reduce(x, &k);
+    hfsq = 0.5 * f * f;
+    r = efs_k_log1p(f);
+    hi = f - hfsq;
+    memcpy(&bits, &hi, sizeof bits);
+    bits &= 0xffffffff00000000u;
+    memcpy(&hi, &bits, sizeof hi);
+    lo = ((f - hi) - hfsq) + r;
+    val_hi = hi * ivln10hi;
+    y = (double)k;
+    y2 = y * log10_2hi;
+    val_lo = (y * log10_2lo + (lo + hi) * ivln10lo) + lo * ivln10hi;
+    w = y2 + val_hi;
+    val_lo += (y2 - w) + val_hi;
+    return val_lo + w;
+}
+
+// a if |b| < 1e-6 else a / b
+static inline double efs_protected_div(double a, double b)
+{
+    return fabs(b) < 1e-6 ? a : a / b;
+}
+
 // b if b > a else a (a NaN in b never wins)
 static inline double efs_max(double a, double b)
 {
@@ -280,6 +323,13 @@ static inline double efs_protected_log2(double a)
     return m < 1e-6 ? 0.0 : efs_log2(m);
 }
 
+// 0 if |a| < 1e-6 else log10(|a|)
+static inline double efs_protected_log10(double a)
+{
+    const double m = fabs(a);
+    return m < 1e-6 ? 0.0 : efs_log10(m);
+}
+
 void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNTAINCAR_N_ACTIONS])
 {
     const double position = obs[0];
@@ -287,74 +337,29 @@ void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNT
 
     // logistic(velocity)
     const double t0 = efs_logistic(velocity);
-    // velocity * logistic(velocity)
-    const double t1 = velocity * t0;
-    // velocity * position
-    const double t2 = velocity * position;
-    // max(velocity, position)
-    const double t3 = efs_max(velocity, position);
-    // logistic(max(velocity, position))
-    const double t4 = efs_logistic(t3);
-    // max(velocity, position) * logistic(max(velocity, position))
-    const double t5 = t3 * t4;
-    // square(velocity)
-    const double t6 = velocity * velocity;
-    // position + max(velocity, position)
-    const double t7 = position + t3;
-    // square(max(velocity, position))
-    const double t8 = t3 * t3;
-    const double t9 = position * position;
-    const double t10 = t9 * t9;
+    const double t1 = position + velocity;
+    const double t2 = efs_protected_log10(position);
+    // (position + velocity) * log10(position)
+    const double t3 = t1 * t2;
+    const double t4 = efs_protected_log2(position);
+    // max(log2(position), position)
+    const double t5 = efs_max(t4, position);
+    const double t6 = position * position;
+    const double t7 = t6 * t6;
     // square(square(square(position)))
-    const double t11 = t10 * t10;
-    // square(square(square(square(position))))
-    const double t12 = t11 * t11;
-    // square(square(square(square(square(position)))))
-    const double t13 = t12 * t12;
-    // square(square(square(square(square(square(position))))))
-    const double t14 = t13 * t13;
-    const double t15 = efs_max(position, t9);
-    const double t16 = t15 * t15;
-    // square(square(max(position, square(position))))
-    const double t17 = t16 * t16;
-    // square(square(square(max(position, square(position)))))
-    const double t18 = t17 * t17;
-    const double t19 = position + position;
-    const double t20 = t19 * t9;
-    const double t21 = t20 * t20;
-    // square(square((position + position) * square(position)))
-    const double t22 = t21 * t21;
-    const double t23 = efs_logistic(t11);
-    const double t24 = t23 * t23;
-    // square(square(logistic(square(square(square(position))))))
-    const double t25 = t24 * t24;
-    const double t26 = efs_protected_ln(velocity);
-    // ln(velocity) * velocity
-    const double t27 = t26 * velocity;
-    // ln(velocity) * velocity - square(velocity)
-    const double t28 = t27 - t6;
-    // max(square(velocity), ln(velocity) * velocity)
-    const double t29 = efs_max(t6, t27);
-    const double t30 = fabs(velocity);
-    // ln(velocity) * velocity * abs(velocity)
-    const double t31 = t27 * t30;
-    const double t32 = efs_protected_log2(velocity);
-    const double t33 = t3 * t32;
-    // logistic(max(velocity, position) * log2(velocity))
-    const double t34 = efs_logistic(t33);
-    // square(logistic(max(velocity, position) * log2(velocity)))
-    const double t35 = t34 * t34;
-    // max(max(velocity, position) * log2(velocity), velocity)
-    const double t36 = efs_max(t33, velocity);
-    // velocity + max(velocity, position)
-    const double t37 = velocity + t3;
+    const double t8 = t7 * t7;
+    const double t9 = t8 * t8;
+    // ln(square(square(square(square(position)))))
+    const double t10 = efs_protected_ln(t9);
+    // velocity / velocity
+    const double t11 = efs_protected_div(velocity, velocity);
 
     // 0: accel_left
-    scores[0] = 182646.7655824265 - 1967545.5673624708 * velocity - 395807.55425884074 * t0 + 4132874.888135044 * t1 - 112.0878058676364 * t2 + 30521.93979366045 * t4 - 1445.6294873502193 * t3 - 12500.699183305598 * t5 - 1033677.6625082935 * t6 + 4.635462580338885 * t7 + 3467.2239656595543 * t8;
+    scores[0] = 66.25 - 132.9 * t0 + 9.362 * t3 + 2.235 * t5 + 0.0538 * t10;
     // 1: no_accel
-    scores[1] = -1.4659083145471796 - 0.8463564220022866 * position - 0.14127991469673706 * velocity + 0.06738163169774954 * t13 - 0.0001825874323001503 * t14 + 4.630824825838354 * t18 - 4.94326466995266 * t12 - 0.04540842896537298 * t22 - 0.2880464708432944 * t17 + 0.22590622470521415 * t11 + 3.517078773173687 * t25;
+    scores[1] = -0.9589;
     // 2: accel_right
-    scores[2] = 30.75633926477762 - 1.717973360083665 * position - 1845.1993623489361 * velocity - 3241.7747493334364 * t27 + 3118.715864887857 * t28 - 1971.215433208405 * t29 - 4425.860197533291 * t31 + 38.887949314279325 * t35 + 1151.001851486386 * t36 - 53.80562255271837 * t37 + 74.25179978439971 * t2 - 79.04608917691611 * t34;
+    scores[2] = -0.4337 + 1.058 * t8 - 0.03422 * t11;
 }
 
 int mountaincar_act(const double obs[MOUNTAINCAR_N_OBS])

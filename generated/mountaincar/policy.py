@@ -4,11 +4,11 @@
 #
 # controller:       mountaincar
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 e0c509b6cea5a2831aaff5c0a616f558daf2f192956e68b90b7ce6666c5da7b0
+# policy digest:    sha256 57ebc95f3510a4b815e42d9e942cda84d199196b11603f5034348c24061a0d54
 # environment:      mountaincar
 # precision:        binary64 (double / f64)
 # operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-# evaluated reward: -97.09 (mean over 100 episodes)
+# evaluated reward: -97.4 (mean over 100 episodes)
 # seed:             1
 # teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 # dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -44,6 +44,11 @@ _OBSERVATIONS = ("position", "velocity")
 _ACTIONS = ("accel_left", "no_accel", "accel_right")
 
 
+def _protected_div(a: float, b: float) -> float:
+    # a if |b| < 1e-6 else a / b
+    return a if abs(b) < 1e-6 else a / b
+
+
 def _max(a: float, b: float) -> float:
     # b if b > a else a (a NaN in b never wins)
     return b if b > a else a
@@ -64,6 +69,12 @@ def _protected_log2(a: float) -> float:
     # 0 if |a| < 1e-6 else log2(|a|)
     m = abs(a)
     return 0.0 if m < 1e-6 else _log2(m)
+
+
+def _protected_log10(a: float) -> float:
+    # 0 if |a| < 1e-6 else log10(|a|)
+    m = abs(a)
+    return 0.0 if m < 1e-6 else _log10(m)
 
 
 def _exp(x: float) -> float:
@@ -208,6 +219,31 @@ def _log2(x: float) -> float:
     return val_lo + w
 
 
+def _log10(x: float) -> float:
+    # The base-10 logarithm (FreeBSD e_log10.c), within 1 ulp.
+    bits = struct.unpack("<Q", struct.pack("<d", x))[0]
+    if bits & 0x7FFFFFFFFFFFFFFF == 0:
+        return -math.inf  # log10(+-0)
+    if bits >> 63 or bits >= 0x7FF0000000000000:
+        return x if x == math.inf else math.nan  # +inf, or negative or NaN
+    if bits == 0x3FF0000000000000:
+        return 0.0
+    k, f = _log_reduce(x)
+    hfsq = 0.5 * f * f
+    r = _k_log1p(f)
+    hbits = struct.unpack("<Q", struct.pack("<d", f - hfsq))[0] & 0xFFFFFFFF00000000
+    hi = struct.unpack("<d", struct.pack("<Q", hbits))[0]
+    lo = ((f - hi) - hfsq) + r
+    ivln10hi = 0.4342944818781689
+    val_hi = hi * ivln10hi
+    y = float(k)
+    y2 = y * 0.30102999566361177
+    val_lo = (y * 3.694239077158931e-13 + (lo + hi) * 2.5082946711645275e-11) + lo * ivln10hi
+    w = y2 + val_hi
+    val_lo += (y2 - w) + val_hi
+    return val_lo + w
+
+
 def scores(obs) -> list[float]:
     """Every action's score for one observation (a sequence of N_OBS numbers)."""
     if len(obs) != N_OBS:
@@ -217,74 +253,29 @@ def scores(obs) -> list[float]:
 
     # logistic(velocity)
     t0 = _logistic(velocity)
-    # velocity * logistic(velocity)
-    t1 = velocity * t0
-    # velocity * position
-    t2 = velocity * position
-    # max(velocity, position)
-    t3 = _max(velocity, position)
-    # logistic(max(velocity, position))
-    t4 = _logistic(t3)
-    # max(velocity, position) * logistic(max(velocity, position))
-    t5 = t3 * t4
-    # square(velocity)
-    t6 = velocity * velocity
-    # position + max(velocity, position)
-    t7 = position + t3
-    # square(max(velocity, position))
-    t8 = t3 * t3
-    t9 = position * position
-    t10 = t9 * t9
+    t1 = position + velocity
+    t2 = _protected_log10(position)
+    # (position + velocity) * log10(position)
+    t3 = t1 * t2
+    t4 = _protected_log2(position)
+    # max(log2(position), position)
+    t5 = _max(t4, position)
+    t6 = position * position
+    t7 = t6 * t6
     # square(square(square(position)))
-    t11 = t10 * t10
-    # square(square(square(square(position))))
-    t12 = t11 * t11
-    # square(square(square(square(square(position)))))
-    t13 = t12 * t12
-    # square(square(square(square(square(square(position))))))
-    t14 = t13 * t13
-    t15 = _max(position, t9)
-    t16 = t15 * t15
-    # square(square(max(position, square(position))))
-    t17 = t16 * t16
-    # square(square(square(max(position, square(position)))))
-    t18 = t17 * t17
-    t19 = position + position
-    t20 = t19 * t9
-    t21 = t20 * t20
-    # square(square((position + position) * square(position)))
-    t22 = t21 * t21
-    t23 = _logistic(t11)
-    t24 = t23 * t23
-    # square(square(logistic(square(square(square(position))))))
-    t25 = t24 * t24
-    t26 = _protected_ln(velocity)
-    # ln(velocity) * velocity
-    t27 = t26 * velocity
-    # ln(velocity) * velocity - square(velocity)
-    t28 = t27 - t6
-    # max(square(velocity), ln(velocity) * velocity)
-    t29 = _max(t6, t27)
-    t30 = abs(velocity)
-    # ln(velocity) * velocity * abs(velocity)
-    t31 = t27 * t30
-    t32 = _protected_log2(velocity)
-    t33 = t3 * t32
-    # logistic(max(velocity, position) * log2(velocity))
-    t34 = _logistic(t33)
-    # square(logistic(max(velocity, position) * log2(velocity)))
-    t35 = t34 * t34
-    # max(max(velocity, position) * log2(velocity), velocity)
-    t36 = _max(t33, velocity)
-    # velocity + max(velocity, position)
-    t37 = velocity + t3
+    t8 = t7 * t7
+    t9 = t8 * t8
+    # ln(square(square(square(square(position)))))
+    t10 = _protected_ln(t9)
+    # velocity / velocity
+    t11 = _protected_div(velocity, velocity)
 
     # 0: accel_left
-    s0 = 182646.7655824265 - 1967545.5673624708 * velocity - 395807.55425884074 * t0 + 4132874.888135044 * t1 - 112.0878058676364 * t2 + 30521.93979366045 * t4 - 1445.6294873502193 * t3 - 12500.699183305598 * t5 - 1033677.6625082935 * t6 + 4.635462580338885 * t7 + 3467.2239656595543 * t8
+    s0 = 66.25 - 132.9 * t0 + 9.362 * t3 + 2.235 * t5 + 0.0538 * t10
     # 1: no_accel
-    s1 = -1.4659083145471796 - 0.8463564220022866 * position - 0.14127991469673706 * velocity + 0.06738163169774954 * t13 - 0.0001825874323001503 * t14 + 4.630824825838354 * t18 - 4.94326466995266 * t12 - 0.04540842896537298 * t22 - 0.2880464708432944 * t17 + 0.22590622470521415 * t11 + 3.517078773173687 * t25
+    s1 = -0.9589
     # 2: accel_right
-    s2 = 30.75633926477762 - 1.717973360083665 * position - 1845.1993623489361 * velocity - 3241.7747493334364 * t27 + 3118.715864887857 * t28 - 1971.215433208405 * t29 - 4425.860197533291 * t31 + 38.887949314279325 * t35 + 1151.001851486386 * t36 - 53.80562255271837 * t37 + 74.25179978439971 * t2 - 79.04608917691611 * t34
+    s2 = -0.4337 + 1.058 * t8 - 0.03422 * t11
     return [s0, s1, s2]
 
 

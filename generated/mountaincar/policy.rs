@@ -3,11 +3,11 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 e0c509b6cea5a2831aaff5c0a616f558daf2f192956e68b90b7ce6666c5da7b0
+// policy digest:    sha256 57ebc95f3510a4b815e42d9e942cda84d199196b11603f5034348c24061a0d54
 // environment:      mountaincar
 // precision:        binary64 (double / f64)
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -97.09 (mean over 100 episodes)
+// evaluated reward: -97.4 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -41,85 +41,29 @@ pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS] {
 
     // logistic(velocity)
     let t0 = logistic(velocity);
-    // velocity * logistic(velocity)
-    let t1 = velocity * t0;
-    // velocity * position
-    let t2 = velocity * position;
-    // max(velocity, position)
-    let t3 = max(velocity, position);
-    // logistic(max(velocity, position))
-    let t4 = logistic(t3);
-    // max(velocity, position) * logistic(max(velocity, position))
-    let t5 = t3 * t4;
-    // square(velocity)
-    let t6 = velocity * velocity;
-    // position + max(velocity, position)
-    let t7 = position + t3;
-    // square(max(velocity, position))
-    let t8 = t3 * t3;
-    let t9 = position * position;
-    let t10 = t9 * t9;
+    let t1 = position + velocity;
+    let t2 = protected_log10(position);
+    // (position + velocity) * log10(position)
+    let t3 = t1 * t2;
+    let t4 = protected_log2(position);
+    // max(log2(position), position)
+    let t5 = max(t4, position);
+    let t6 = position * position;
+    let t7 = t6 * t6;
     // square(square(square(position)))
-    let t11 = t10 * t10;
-    // square(square(square(square(position))))
-    let t12 = t11 * t11;
-    // square(square(square(square(square(position)))))
-    let t13 = t12 * t12;
-    // square(square(square(square(square(square(position))))))
-    let t14 = t13 * t13;
-    let t15 = max(position, t9);
-    let t16 = t15 * t15;
-    // square(square(max(position, square(position))))
-    let t17 = t16 * t16;
-    // square(square(square(max(position, square(position)))))
-    let t18 = t17 * t17;
-    let t19 = position + position;
-    let t20 = t19 * t9;
-    let t21 = t20 * t20;
-    // square(square((position + position) * square(position)))
-    let t22 = t21 * t21;
-    let t23 = logistic(t11);
-    let t24 = t23 * t23;
-    // square(square(logistic(square(square(square(position))))))
-    let t25 = t24 * t24;
-    let t26 = protected_ln(velocity);
-    // ln(velocity) * velocity
-    let t27 = t26 * velocity;
-    // ln(velocity) * velocity - square(velocity)
-    let t28 = t27 - t6;
-    // max(square(velocity), ln(velocity) * velocity)
-    let t29 = max(t6, t27);
-    let t30 = f64::abs(velocity);
-    // ln(velocity) * velocity * abs(velocity)
-    let t31 = t27 * t30;
-    let t32 = protected_log2(velocity);
-    let t33 = t3 * t32;
-    // logistic(max(velocity, position) * log2(velocity))
-    let t34 = logistic(t33);
-    // square(logistic(max(velocity, position) * log2(velocity)))
-    let t35 = t34 * t34;
-    // max(max(velocity, position) * log2(velocity), velocity)
-    let t36 = max(t33, velocity);
-    // velocity + max(velocity, position)
-    let t37 = velocity + t3;
+    let t8 = t7 * t7;
+    let t9 = t8 * t8;
+    // ln(square(square(square(square(position)))))
+    let t10 = protected_ln(t9);
+    // velocity / velocity
+    let t11 = protected_div(velocity, velocity);
 
     // 0: accel_left
-    let s0 = 182646.7655824265 - 1967545.5673624708 * velocity - 395807.55425884074 * t0
-        + 4132874.888135044 * t1 - 112.0878058676364 * t2 + 30521.93979366045 * t4
-        - 1445.6294873502193 * t3 - 12500.699183305598 * t5 - 1033677.6625082935 * t6
-        + 4.635462580338885 * t7 + 3467.2239656595543 * t8;
+    let s0 = 66.25 - 132.9 * t0 + 9.362 * t3 + 2.235 * t5 + 0.0538 * t10;
     // 1: no_accel
-    let s1 = -1.4659083145471796 - 0.8463564220022866 * position
-        - 0.14127991469673706 * velocity + 0.06738163169774954 * t13
-        - 0.0001825874323001503 * t14 + 4.630824825838354 * t18 - 4.94326466995266 * t12
-        - 0.04540842896537298 * t22 - 0.2880464708432944 * t17
-        + 0.22590622470521415 * t11 + 3.517078773173687 * t25;
+    let s1 = -0.9589;
     // 2: accel_right
-    let s2 = 30.75633926477762 - 1.717973360083665 * position
-        - 1845.1993623489361 * velocity - 3241.7747493334364 * t27
-        + 3118.715864887857 * t28 - 1971.215433208405 * t29 - 4425.860197533291 * t31
-        + 38.887949314279325 * t35 + 1151.001851486386 * t36 - 53.80562255271837 * t37
-        + 74.25179978439971 * t2 - 79.04608917691611 * t34;
+    let s2 = -0.4337 + 1.058 * t8 - 0.03422 * t11;
     [s0, s1, s2]
 }
 
@@ -134,6 +78,11 @@ pub fn act(obs: &[f64; N_OBS]) -> usize {
         }
     }
     best
+}
+
+/// `a` if `|b| < 1e-6`, else `a / b`.
+fn protected_div(a: f64, b: f64) -> f64 {
+    if f64::abs(b) < 1e-6 { a } else { a / b }
 }
 
 /// `b` if `b > a`, else `a` (a NaN in `b` never wins).
@@ -156,6 +105,12 @@ fn protected_ln(a: f64) -> f64 {
 fn protected_log2(a: f64) -> f64 {
     let m = f64::abs(a);
     if m < 1e-6 { 0.0 } else { log2(m) }
+}
+
+/// `0` if `|a| < 1e-6`, else `log10 |a|`.
+fn protected_log10(a: f64) -> f64 {
+    let m = f64::abs(a);
+    if m < 1e-6 { 0.0 } else { log10(m) }
 }
 
 /// `e` raised to the power `x`, within 1 ulp; `+inf` above 709.78..., `0` below -745.13...,
@@ -328,5 +283,42 @@ fn log2(x: f64) -> f64 {
     let y = f64::from(k);
     let w = y + val_hi;
     val_lo += (y - w) + val_hi;
+    val_lo + w
+}
+
+/// The base-10 logarithm of `x`, within 1 ulp: `-inf` at `+-0`, NaN below 0 and for NaN,
+/// `+inf` at `+inf`.
+///
+/// FreeBSD `e_log10.c`: the `e_log.c` reduction and `k_log1p` kernel, with `log(1+f)` split
+/// into `hi + lo` and multiplied by two-part `1/ln10` and `log10(2)` in extra precision. From
+/// Sun fdlibm / FreeBSD msun, Copyright (C) 1993 by Sun Microsystems, Inc.; permission to
+/// use, copy, modify, and distribute this software is freely granted, provided that this
+/// notice is preserved.
+fn log10(x: f64) -> f64 {
+    const IVLN10HI: f64 = f64::from_bits(0x3fdb_cb7b_1520_0000);
+    const IVLN10LO: f64 = f64::from_bits(0x3dbb_9438_ca9a_add5);
+    const LOG10_2HI: f64 = f64::from_bits(0x3fd3_4413_509f_6000);
+    const LOG10_2LO: f64 = f64::from_bits(0x3d59_fef3_11f1_2b36);
+    let bits = x.to_bits();
+    if bits << 1 == 0 {
+        return f64::NEG_INFINITY;
+    }
+    if bits >> 63 != 0 || bits >= 0x7ff0_0000_0000_0000 {
+        return if x == f64::INFINITY { x } else { f64::NAN };
+    }
+    if bits == 0x3ff0_0000_0000_0000 {
+        return 0.0;
+    }
+    let (k, f) = log_reduce(x);
+    let hfsq = 0.5 * f * f;
+    let r = k_log1p(f);
+    let hi = f64::from_bits((f - hfsq).to_bits() & 0xffff_ffff_0000_0000);
+    let lo = ((f - hi) - hfsq) + r;
+    let val_hi = hi * IVLN10HI;
+    let y = f64::from(k);
+    let y2 = y * LOG10_2HI;
+    let mut val_lo = (y * LOG10_2LO + (lo + hi) * IVLN10LO) + lo * IVLN10HI;
+    let w = y2 + val_hi;
+    val_lo += (y2 - w) + val_hi;
     val_lo + w
 }

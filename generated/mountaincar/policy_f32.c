@@ -3,11 +3,11 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 e0c509b6cea5a2831aaff5c0a616f558daf2f192956e68b90b7ce6666c5da7b0
+// policy digest:    sha256 57ebc95f3510a4b815e42d9e942cda84d199196b11603f5034348c24061a0d54
 // environment:      mountaincar
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -97.09 (mean over 100 episodes)
+// evaluated reward: -97.4 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -286,6 +286,37 @@ static float efs_log2f(float x)
     return (lo + hi) * ivln2lo + lo * ivln2hi + hi * ivln2hi + y;
 }
 
+// log10(x), within 1 ulp; FreeBSD msun e_log10f.c (Sun Microsystems notice above).
+static float efs_log10f(float x)
+{
+    const float ivln10hi = 0x1.bccp-2f;
+    const float ivln10lo = -0x1.09d5b2p-15f;
+    const float log10_2hi = 0x1.3441p-2f;
+    const float log10_2lo = 0x1.a84fb6p-21f;
+    const int32_t hx = (int32_t)efs_f32_to_bits(x);
+    float y, hi, lo;
+    if ((hx & 0x7fffffff) == 0) {
+        return efs_f32_from_bits(0xff800000u);
+    }
+    if (hx < 0) {
+        return efs_f32_from_bits(0x7fc00000u);
+    }
+    if (hx >= 0x7f800000) {
+        return x + x;
+    }
+    if (hx == 0x3f800000) {
+        return 0.0f;
+    }
+    y = efs_log_splitf(x, &hi, &lo);
+    return y * log10_2lo + (lo + hi) * ivln10lo + lo * ivln10hi + hi * ivln10hi + y * log10_2hi;
+}
+
+// a if |b| < 1e-6 else a / b
+static inline float efs_protected_div(float a, float b)
+{
+    return fabsf(b) < 1e-6f ? a : a / b;
+}
+
 // b if b > a else a (a NaN in b never wins)
 static inline float efs_max(float a, float b)
 {
@@ -312,6 +343,13 @@ static inline float efs_protected_log2(float a)
     return m < 1e-6f ? 0.0f : efs_log2f(m);
 }
 
+// 0 if |a| < 1e-6 else log10(|a|)
+static inline float efs_protected_log10(float a)
+{
+    const float m = fabsf(a);
+    return m < 1e-6f ? 0.0f : efs_log10f(m);
+}
+
 void mountaincar_scores(const float obs[MOUNTAINCAR_N_OBS], float scores[MOUNTAINCAR_N_ACTIONS])
 {
     const float position = obs[0];
@@ -319,74 +357,29 @@ void mountaincar_scores(const float obs[MOUNTAINCAR_N_OBS], float scores[MOUNTAI
 
     // logistic(velocity)
     const float t0 = efs_logistic(velocity);
-    // velocity * logistic(velocity)
-    const float t1 = velocity * t0;
-    // velocity * position
-    const float t2 = velocity * position;
-    // max(velocity, position)
-    const float t3 = efs_max(velocity, position);
-    // logistic(max(velocity, position))
-    const float t4 = efs_logistic(t3);
-    // max(velocity, position) * logistic(max(velocity, position))
-    const float t5 = t3 * t4;
-    // square(velocity)
-    const float t6 = velocity * velocity;
-    // position + max(velocity, position)
-    const float t7 = position + t3;
-    // square(max(velocity, position))
-    const float t8 = t3 * t3;
-    const float t9 = position * position;
-    const float t10 = t9 * t9;
+    const float t1 = position + velocity;
+    const float t2 = efs_protected_log10(position);
+    // (position + velocity) * log10(position)
+    const float t3 = t1 * t2;
+    const float t4 = efs_protected_log2(position);
+    // max(log2(position), position)
+    const float t5 = efs_max(t4, position);
+    const float t6 = position * position;
+    const float t7 = t6 * t6;
     // square(square(square(position)))
-    const float t11 = t10 * t10;
-    // square(square(square(square(position))))
-    const float t12 = t11 * t11;
-    // square(square(square(square(square(position)))))
-    const float t13 = t12 * t12;
-    // square(square(square(square(square(square(position))))))
-    const float t14 = t13 * t13;
-    const float t15 = efs_max(position, t9);
-    const float t16 = t15 * t15;
-    // square(square(max(position, square(position))))
-    const float t17 = t16 * t16;
-    // square(square(square(max(position, square(position)))))
-    const float t18 = t17 * t17;
-    const float t19 = position + position;
-    const float t20 = t19 * t9;
-    const float t21 = t20 * t20;
-    // square(square((position + position) * square(position)))
-    const float t22 = t21 * t21;
-    const float t23 = efs_logistic(t11);
-    const float t24 = t23 * t23;
-    // square(square(logistic(square(square(square(position))))))
-    const float t25 = t24 * t24;
-    const float t26 = efs_protected_ln(velocity);
-    // ln(velocity) * velocity
-    const float t27 = t26 * velocity;
-    // ln(velocity) * velocity - square(velocity)
-    const float t28 = t27 - t6;
-    // max(square(velocity), ln(velocity) * velocity)
-    const float t29 = efs_max(t6, t27);
-    const float t30 = fabsf(velocity);
-    // ln(velocity) * velocity * abs(velocity)
-    const float t31 = t27 * t30;
-    const float t32 = efs_protected_log2(velocity);
-    const float t33 = t3 * t32;
-    // logistic(max(velocity, position) * log2(velocity))
-    const float t34 = efs_logistic(t33);
-    // square(logistic(max(velocity, position) * log2(velocity)))
-    const float t35 = t34 * t34;
-    // max(max(velocity, position) * log2(velocity), velocity)
-    const float t36 = efs_max(t33, velocity);
-    // velocity + max(velocity, position)
-    const float t37 = velocity + t3;
+    const float t8 = t7 * t7;
+    const float t9 = t8 * t8;
+    // ln(square(square(square(square(position)))))
+    const float t10 = efs_protected_ln(t9);
+    // velocity / velocity
+    const float t11 = efs_protected_div(velocity, velocity);
 
     // 0: accel_left
-    scores[0] = 182646.77f - 1967545.6f * velocity - 395807.56f * t0 + 4132875.0f * t1 - 112.08781f * t2 + 30521.94f * t4 - 1445.6295f * t3 - 12500.699f * t5 - 1033677.7f * t6 + 4.6354628f * t7 + 3467.2239f * t8;
+    scores[0] = 66.25f - 132.9f * t0 + 9.362f * t3 + 2.235f * t5 + 0.0538f * t10;
     // 1: no_accel
-    scores[1] = -1.4659083f - 0.84635645f * position - 0.14127992f * velocity + 0.067381635f * t13 - 0.00018258744f * t14 + 4.630825f * t18 - 4.9432645f * t12 - 0.045408428f * t22 - 0.28804648f * t17 + 0.22590622f * t11 + 3.5170789f * t25;
+    scores[1] = -0.9589f;
     // 2: accel_right
-    scores[2] = 30.75634f - 1.7179734f * position - 1845.1993f * velocity - 3241.7747f * t27 + 3118.7158f * t28 - 1971.2155f * t29 - 4425.8604f * t31 + 38.88795f * t35 + 1151.0018f * t36 - 53.805622f * t37 + 74.2518f * t2 - 79.04609f * t34;
+    scores[2] = -0.4337f + 1.058f * t8 - 0.03422f * t11;
 }
 
 int mountaincar_act(const float obs[MOUNTAINCAR_N_OBS])

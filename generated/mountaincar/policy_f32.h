@@ -3,11 +3,11 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 e0c509b6cea5a2831aaff5c0a616f558daf2f192956e68b90b7ce6666c5da7b0
+// policy digest:    sha256 57ebc95f3510a4b815e42d9e942cda84d199196b11603f5034348c24061a0d54
 // environment:      mountaincar
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -97.09 (mean over 100 episodes)
+// evaluated reward: -97.4 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"

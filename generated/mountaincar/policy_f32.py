@@ -4,11 +4,11 @@
 #
 # controller:       mountaincar
 # generator:        efs-codegen 0.1.0
-# policy digest:    sha256 e0c509b6cea5a2831aaff5c0a616f558daf2f192956e68b90b7ce6666c5da7b0
+# policy digest:    sha256 57ebc95f3510a4b815e42d9e942cda84d199196b11603f5034348c24061a0d54
 # environment:      mountaincar
 # precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 # operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-# evaluated reward: -97.09 (mean over 100 episodes)
+# evaluated reward: -97.4 (mean over 100 episodes)
 # seed:             1
 # teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 # dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -57,6 +57,11 @@ def _f32(x: float) -> float:
         return math.copysign(math.inf, x)
 
 
+def _protected_div(a: float, b: float) -> float:
+    # a if |b| < 1e-6 else a / b
+    return a if abs(b) < 9.999999974752427e-7 else _f32(a / b)
+
+
 def _max(a: float, b: float) -> float:
     # b if b > a else a (a NaN in b never wins)
     return b if b > a else a
@@ -77,6 +82,12 @@ def _protected_log2(a: float) -> float:
     # 0 if |a| < 1e-6 else log2(|a|)
     m = abs(a)
     return 0.0 if m < 9.999999974752427e-7 else _log2f(m)
+
+
+def _protected_log10(a: float) -> float:
+    # 0 if |a| < 1e-6 else log10(|a|)
+    m = abs(a)
+    return 0.0 if m < 9.999999974752427e-7 else _log10f(m)
 
 # Portable binary32 elementary functions: the same algorithms, and the same bits, as the Rust
 # efs_ir::ops::portable32 (and the C portable_f32.c), within 1 ulp of the correctly rounded
@@ -286,6 +297,28 @@ def _log2f(x: float) -> float:
     return f(f(f(f(f(lo + hi) * ivln2lo) + f(lo * ivln2hi)) + f(hi * ivln2hi)) + y)
 
 
+def _log10f(x: float) -> float:
+    """log10(x), within 1 ulp (FreeBSD msun e_log10f.c; Sun Microsystems notice above)."""
+    f = _f32
+    ivln10hi = 0.434326171875
+    ivln10lo = -3.168997136526741e-05
+    log10_2hi = 0.3010292053222656
+    log10_2lo = 7.903415166765626e-07
+    hx = _f32_to_bits(x)
+    if (hx & 0x7FFFFFFF) == 0:
+        return -math.inf
+    if hx >= 0x80000000:
+        return math.nan
+    if hx >= 0x7F800000:
+        return x
+    if hx == 0x3F800000:
+        return 0.0
+    y, hi, lo = _log_splitf(x)
+    acc = f(f(y * log10_2lo) + f(f(lo + hi) * ivln10lo))
+    acc = f(f(acc + f(lo * ivln10hi)) + f(hi * ivln10hi))
+    return f(acc + f(y * log10_2hi))
+
+
 def scores(obs) -> list[float]:
     """Every action's score for one observation (a sequence of N_OBS numbers)."""
     if len(obs) != N_OBS:
@@ -295,74 +328,29 @@ def scores(obs) -> list[float]:
 
     # logistic(velocity)
     t0 = _logistic(velocity)
-    # velocity * logistic(velocity)
-    t1 = _f32(velocity * t0)
-    # velocity * position
-    t2 = _f32(velocity * position)
-    # max(velocity, position)
-    t3 = _max(velocity, position)
-    # logistic(max(velocity, position))
-    t4 = _logistic(t3)
-    # max(velocity, position) * logistic(max(velocity, position))
-    t5 = _f32(t3 * t4)
-    # square(velocity)
-    t6 = _f32(velocity * velocity)
-    # position + max(velocity, position)
-    t7 = _f32(position + t3)
-    # square(max(velocity, position))
-    t8 = _f32(t3 * t3)
-    t9 = _f32(position * position)
-    t10 = _f32(t9 * t9)
+    t1 = _f32(position + velocity)
+    t2 = _protected_log10(position)
+    # (position + velocity) * log10(position)
+    t3 = _f32(t1 * t2)
+    t4 = _protected_log2(position)
+    # max(log2(position), position)
+    t5 = _max(t4, position)
+    t6 = _f32(position * position)
+    t7 = _f32(t6 * t6)
     # square(square(square(position)))
-    t11 = _f32(t10 * t10)
-    # square(square(square(square(position))))
-    t12 = _f32(t11 * t11)
-    # square(square(square(square(square(position)))))
-    t13 = _f32(t12 * t12)
-    # square(square(square(square(square(square(position))))))
-    t14 = _f32(t13 * t13)
-    t15 = _max(position, t9)
-    t16 = _f32(t15 * t15)
-    # square(square(max(position, square(position))))
-    t17 = _f32(t16 * t16)
-    # square(square(square(max(position, square(position)))))
-    t18 = _f32(t17 * t17)
-    t19 = _f32(position + position)
-    t20 = _f32(t19 * t9)
-    t21 = _f32(t20 * t20)
-    # square(square((position + position) * square(position)))
-    t22 = _f32(t21 * t21)
-    t23 = _logistic(t11)
-    t24 = _f32(t23 * t23)
-    # square(square(logistic(square(square(square(position))))))
-    t25 = _f32(t24 * t24)
-    t26 = _protected_ln(velocity)
-    # ln(velocity) * velocity
-    t27 = _f32(t26 * velocity)
-    # ln(velocity) * velocity - square(velocity)
-    t28 = _f32(t27 - t6)
-    # max(square(velocity), ln(velocity) * velocity)
-    t29 = _max(t6, t27)
-    t30 = abs(velocity)
-    # ln(velocity) * velocity * abs(velocity)
-    t31 = _f32(t27 * t30)
-    t32 = _protected_log2(velocity)
-    t33 = _f32(t3 * t32)
-    # logistic(max(velocity, position) * log2(velocity))
-    t34 = _logistic(t33)
-    # square(logistic(max(velocity, position) * log2(velocity)))
-    t35 = _f32(t34 * t34)
-    # max(max(velocity, position) * log2(velocity), velocity)
-    t36 = _max(t33, velocity)
-    # velocity + max(velocity, position)
-    t37 = _f32(velocity + t3)
+    t8 = _f32(t7 * t7)
+    t9 = _f32(t8 * t8)
+    # ln(square(square(square(square(position)))))
+    t10 = _protected_ln(t9)
+    # velocity / velocity
+    t11 = _protected_div(velocity, velocity)
 
     # 0: accel_left
-    s0 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(182646.765625 - _f32(1967545.625 * velocity)) - _f32(395807.5625 * t0)) + _f32(4132875.0 * t1)) - _f32(112.08780670166016 * t2)) + _f32(30521.939453125 * t4)) - _f32(1445.6295166015625 * t3)) - _f32(12500.69921875 * t5)) - _f32(1033677.6875 * t6)) + _f32(4.635462760925293 * t7)) + _f32(3467.223876953125 * t8))
+    s0 = _f32(_f32(_f32(_f32(66.25 - _f32(132.89999389648438 * t0)) + _f32(9.362000465393066 * t3)) + _f32(2.234999895095825 * t5)) + _f32(0.05380000174045563 * t10))
     # 1: no_accel
-    s1 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(-1.4659082889556885 - _f32(0.8463564515113831 * position)) - _f32(0.1412799209356308 * velocity)) + _f32(0.06738163530826569 * t13)) - _f32(0.00018258743511978537 * t14)) + _f32(4.630825042724609 * t18)) - _f32(4.943264484405518 * t12)) - _f32(0.045408427715301514 * t22)) - _f32(0.2880464792251587 * t17)) + _f32(0.22590622305870056 * t11)) + _f32(3.5170788764953613 * t25))
+    s1 = -0.958899974822998
     # 2: accel_right
-    s2 = _f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(_f32(30.75634002685547 - _f32(1.7179733514785767 * position)) - _f32(1845.1993408203125 * velocity)) - _f32(3241.774658203125 * t27)) + _f32(3118.7158203125 * t28)) - _f32(1971.2154541015625 * t29)) - _f32(4425.8603515625 * t31)) + _f32(38.8879508972168 * t35)) + _f32(1151.0018310546875 * t36)) - _f32(53.80562210083008 * t37)) + _f32(74.25180053710938 * t2)) - _f32(79.04608917236328 * t34))
+    s2 = _f32(_f32(-0.43369999527931213 + _f32(1.0579999685287476 * t8)) - _f32(0.034219998866319656 * t11))
     return [s0, s1, s2]
 
 

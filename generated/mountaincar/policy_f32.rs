@@ -3,11 +3,11 @@
 //
 // controller:       mountaincar
 // generator:        efs-codegen 0.1.0
-// policy digest:    sha256 e0c509b6cea5a2831aaff5c0a616f558daf2f192956e68b90b7ce6666c5da7b0
+// policy digest:    sha256 57ebc95f3510a4b815e42d9e942cda84d199196b11603f5034348c24061a0d54
 // environment:      mountaincar
 // precision:        binary32 (float / f32): constants rounded to f32 once, every operation in binary32
 // operator set:     add, sub, mul, div, max, logistic, log2, ln, log10, square, abs
-// evaluated reward: -97.09 (mean over 100 episodes)
+// evaluated reward: -97.4 (mean over 100 episodes)
 // seed:             1
 // teacher:          "generated/teachers/mountaincar/teacher.safetensors (sha256:1de7faccc48a258c)"
 // dataset digest:   "069f7a012bfa1e8c4b2c1131bde821876b5bcc04bb7a5df37d9758177b8c6c8b"
@@ -41,80 +41,29 @@ pub fn scores(obs: &[f32; N_OBS]) -> [f32; N_ACTIONS] {
 
     // logistic(velocity)
     let t0 = logistic(velocity);
-    // velocity * logistic(velocity)
-    let t1 = velocity * t0;
-    // velocity * position
-    let t2 = velocity * position;
-    // max(velocity, position)
-    let t3 = max(velocity, position);
-    // logistic(max(velocity, position))
-    let t4 = logistic(t3);
-    // max(velocity, position) * logistic(max(velocity, position))
-    let t5 = t3 * t4;
-    // square(velocity)
-    let t6 = velocity * velocity;
-    // position + max(velocity, position)
-    let t7 = position + t3;
-    // square(max(velocity, position))
-    let t8 = t3 * t3;
-    let t9 = position * position;
-    let t10 = t9 * t9;
+    let t1 = position + velocity;
+    let t2 = protected_log10(position);
+    // (position + velocity) * log10(position)
+    let t3 = t1 * t2;
+    let t4 = protected_log2(position);
+    // max(log2(position), position)
+    let t5 = max(t4, position);
+    let t6 = position * position;
+    let t7 = t6 * t6;
     // square(square(square(position)))
-    let t11 = t10 * t10;
-    // square(square(square(square(position))))
-    let t12 = t11 * t11;
-    // square(square(square(square(square(position)))))
-    let t13 = t12 * t12;
-    // square(square(square(square(square(square(position))))))
-    let t14 = t13 * t13;
-    let t15 = max(position, t9);
-    let t16 = t15 * t15;
-    // square(square(max(position, square(position))))
-    let t17 = t16 * t16;
-    // square(square(square(max(position, square(position)))))
-    let t18 = t17 * t17;
-    let t19 = position + position;
-    let t20 = t19 * t9;
-    let t21 = t20 * t20;
-    // square(square((position + position) * square(position)))
-    let t22 = t21 * t21;
-    let t23 = logistic(t11);
-    let t24 = t23 * t23;
-    // square(square(logistic(square(square(square(position))))))
-    let t25 = t24 * t24;
-    let t26 = protected_ln(velocity);
-    // ln(velocity) * velocity
-    let t27 = t26 * velocity;
-    // ln(velocity) * velocity - square(velocity)
-    let t28 = t27 - t6;
-    // max(square(velocity), ln(velocity) * velocity)
-    let t29 = max(t6, t27);
-    let t30 = f32::abs(velocity);
-    // ln(velocity) * velocity * abs(velocity)
-    let t31 = t27 * t30;
-    let t32 = protected_log2(velocity);
-    let t33 = t3 * t32;
-    // logistic(max(velocity, position) * log2(velocity))
-    let t34 = logistic(t33);
-    // square(logistic(max(velocity, position) * log2(velocity)))
-    let t35 = t34 * t34;
-    // max(max(velocity, position) * log2(velocity), velocity)
-    let t36 = max(t33, velocity);
-    // velocity + max(velocity, position)
-    let t37 = velocity + t3;
+    let t8 = t7 * t7;
+    let t9 = t8 * t8;
+    // ln(square(square(square(square(position)))))
+    let t10 = protected_ln(t9);
+    // velocity / velocity
+    let t11 = protected_div(velocity, velocity);
 
     // 0: accel_left
-    let s0 = 182646.77 - 1967545.6 * velocity - 395807.56 * t0 + 4132875.0 * t1
-        - 112.08781 * t2 + 30521.94 * t4 - 1445.6295 * t3 - 12500.699 * t5
-        - 1033677.7 * t6 + 4.6354628 * t7 + 3467.2239 * t8;
+    let s0 = 66.25 - 132.9 * t0 + 9.362 * t3 + 2.235 * t5 + 0.0538 * t10;
     // 1: no_accel
-    let s1 = -1.4659083 - 0.84635645 * position - 0.14127992 * velocity
-        + 0.067381635 * t13 - 0.00018258744 * t14 + 4.630825 * t18 - 4.9432645 * t12
-        - 0.045408428 * t22 - 0.28804648 * t17 + 0.22590622 * t11 + 3.5170789 * t25;
+    let s1 = -0.9589;
     // 2: accel_right
-    let s2 = 30.75634 - 1.7179734 * position - 1845.1993 * velocity - 3241.7747 * t27
-        + 3118.7158 * t28 - 1971.2155 * t29 - 4425.8604 * t31 + 38.88795 * t35
-        + 1151.0018 * t36 - 53.805622 * t37 + 74.2518 * t2 - 79.04609 * t34;
+    let s2 = -0.4337 + 1.058 * t8 - 0.03422 * t11;
     [s0, s1, s2]
 }
 
@@ -129,6 +78,11 @@ pub fn act(obs: &[f32; N_OBS]) -> usize {
         }
     }
     best
+}
+
+/// `a` if `|b| < 1e-6`, else `a / b`.
+fn protected_div(a: f32, b: f32) -> f32 {
+    if f32::abs(b) < 1e-6 { a } else { a / b }
 }
 
 /// `b` if `b > a`, else `a` (a NaN in `b` never wins).
@@ -151,6 +105,12 @@ fn protected_ln(a: f32) -> f32 {
 fn protected_log2(a: f32) -> f32 {
     let m = f32::abs(a);
     if m < 1e-6 { 0.0 } else { log2f(m) }
+}
+
+/// `0` if `|a| < 1e-6`, else `log10 |a|`.
+fn protected_log10(a: f32) -> f32 {
+    let m = f32::abs(a);
+    if m < 1e-6 { 0.0 } else { log10f(m) }
 }
 
 /// e^x, within 1 ulp for all binary32 inputs. From FreeBSD msun `e_expf.c` (fdlibm,
@@ -380,4 +340,36 @@ fn log2f(x: f32) -> f32 {
     let (y, hi, lo) = log_splitf(x);
     let ivln2hi = f32::from_bits(IVLN2HI);
     (lo + hi) * f32::from_bits(IVLN2LO) + lo * ivln2hi + hi * ivln2hi + y
+}
+
+/// The base-10 logarithm of `x`, within 1 ulp for all binary32 inputs. From FreeBSD msun
+/// `e_log10f.c` (fdlibm, Copyright (C) 1993 by Sun Microsystems, Inc.; permission to use,
+/// copy, modify, and distribute this software is freely granted, provided that this notice is
+/// preserved).
+fn log10f(x: f32) -> f32 {
+    /// 1/ln 10, high part.
+    const IVLN10HI: u32 = 0x3ede_6000;
+    /// 1/ln 10 - IVLN10HI.
+    const IVLN10LO: u32 = 0xb804_ead9;
+    /// log10(2), high part.
+    const LOG10_2HI: u32 = 0x3e9a_2080;
+    /// log10(2) - LOG10_2HI.
+    const LOG10_2LO: u32 = 0x3554_27db;
+    let hx = x.to_bits() as i32;
+    if (hx & 0x7fff_ffff) == 0 {
+        return f32::from_bits(0xff80_0000);
+    }
+    if hx < 0 {
+        return f32::from_bits(0x7fc0_0000);
+    }
+    if hx >= 0x7f80_0000 {
+        return x + x;
+    }
+    if hx == 0x3f80_0000 {
+        return 0.0;
+    }
+    let (y, hi, lo) = log_splitf(x);
+    let ivln10hi = f32::from_bits(IVLN10HI);
+    y * f32::from_bits(LOG10_2LO) + (lo + hi) * f32::from_bits(IVLN10LO) + lo * ivln10hi
+        + hi * ivln10hi + y * f32::from_bits(LOG10_2HI)
 }

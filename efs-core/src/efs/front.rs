@@ -6,7 +6,7 @@
 //! and held-out episodes, and ships the smallest level the pick episodes cannot tell
 //! from the best ([`pick`]). The held-out numbers are reported, never used.
 
-use super::derive::{Agreement, BINARY32_TARGET, PRINTED_TARGET};
+use super::agree::{Agreement, BINARY32_TARGET, PRINTED_TARGET};
 use super::evaluator::Episodes;
 use super::refine::Refinement;
 use super::structure::StructureSearch;

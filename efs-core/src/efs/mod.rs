@@ -19,6 +19,7 @@
 //! (earliest on ties). Its feature set is then refitted on all rows: that is the final
 //! regressor, and the `k = K` level of [`simplify`].
 
+pub mod agree;
 pub mod cancel;
 pub mod cmaes;
 pub mod derive;

@@ -1,0 +1,133 @@
+//! How often another controller (the printed formula, the binary32 controller) takes a
+//! policy's action, counted at every step of the policy's own trajectories: what `derive`
+//! reports on the held-out episodes and what the front's pick checks on the pick episodes.
+
+use std::cell::{Cell, RefCell};
+
+use rayon::prelude::*;
+
+use super::EfsError;
+use super::evaluator::{Episodes, Evaluator};
+use crate::env;
+use crate::ops::argmax;
+use crate::policy::ValidPolicy;
+
+/// The agreement `Derived::printed` must reach on the held-out steps: 99.9 %.
+pub const PRINTED_TARGET: f64 = 0.999;
+
+/// The agreement `Derived::binary32_held_out` must reach: every step.
+pub const BINARY32_TARGET: f64 = 1.0;
+
+/// How often another controller takes a reference policy's action, counted at every step
+/// of the reference's own trajectories ([`agreements`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Agreement {
+    /// The episodes.
+    pub episodes: Episodes,
+    /// Steps compared: every step of the reference's trajectories on them.
+    pub steps: usize,
+    /// Of those, the steps at which the other controller chooses another action.
+    pub differing: usize,
+    /// The smallest score margin of the reference over those steps: its best score minus
+    /// its second-best (binary64), how close it came to a tie. `None` without steps, with a
+    /// single action, or when no step had a finite margin.
+    pub min_margin: Option<f64>,
+}
+
+impl Agreement {
+    /// The fraction of the compared steps at which the actions agree (1 without steps).
+    pub fn rate(&self) -> f64 {
+        if self.steps == 0 {
+            1.0
+        } else {
+            (self.steps - self.differing) as f64 / self.steps as f64
+        }
+    }
+
+    /// Whether the agreement reaches `target` (a fraction: [`PRINTED_TARGET`],
+    /// [`BINARY32_TARGET`]); counted exactly, so 1.0 means every step.
+    pub fn meets(&self, target: f64) -> bool {
+        // `steps − differing >= target·steps`, without the rounding of a division.
+        (self.steps - self.differing) as f64 >= target * self.steps as f64
+    }
+}
+
+/// The reference policy's score margin at one step: its best score minus its second-best
+/// (NaN scores left out), when finite.
+fn margin(scores: &[f64], best: usize) -> Option<f64> {
+    let second = scores
+        .iter()
+        .enumerate()
+        .filter(|&(i, s)| i != best && !s.is_nan())
+        .map(|(_, &s)| s)
+        .reduce(f64::max)?;
+    let m = scores[best] - second;
+    m.is_finite().then_some(m)
+}
+
+/// A controller: the action it takes in a state.
+pub type Actor<'a> = &'a (dyn Fn(&[f64]) -> usize + Sync);
+
+/// Runs `reference` (binary64) on `episodes` and, at every step of its own trajectories,
+/// asks each of `others` for its action in the same state: one [`Agreement`] per other
+/// controller, in order, from one pass. Episodes run in parallel and are collected in
+/// order, so the result does not depend on the thread count.
+pub fn agreements(
+    ev: &Evaluator,
+    reference: &ValidPolicy,
+    others: &[Actor<'_>],
+    episodes: Episodes,
+) -> Result<Vec<Agreement>, EfsError> {
+    // Per episode: its length, the steps each other controller differs at, and the
+    // smallest margin.
+    type EpisodeCount = (usize, Vec<usize>, Option<f64>);
+    let per_episode: Vec<Result<EpisodeCount, env::EnvError>> = (0..episodes.count)
+        .into_par_iter()
+        .map(|i| {
+            let mut e = ev.make();
+            // Per episode, so plain cells suffice; the reference's action drives the episode.
+            let differing = RefCell::new(vec![0usize; others.len()]);
+            let min_margin = Cell::new(None::<f64>);
+            let scratch = RefCell::new((Vec::new(), vec![0.0; reference.n_actions()]));
+            let act = |o: &[f64]| {
+                let mut guard = scratch.borrow_mut();
+                let (values, scores) = &mut *guard;
+                reference.scores_into(o, values, scores);
+                let a = argmax(scores);
+                if let Some(m) = margin(scores, a) {
+                    min_margin.set(Some(min_margin.get().map_or(m, |old: f64| old.min(m))));
+                }
+                for (count, other) in differing.borrow_mut().iter_mut().zip(others) {
+                    if other(o) != a {
+                        *count += 1;
+                    }
+                }
+                a
+            };
+            let seed = episodes.first.wrapping_add(i as u64);
+            let (_, len) = env::rollout::run_episode(e.as_mut(), &act, Some(seed))?;
+            Ok((len, differing.into_inner(), min_margin.get()))
+        })
+        .collect();
+    let mut out: Vec<Agreement> = others
+        .iter()
+        .map(|_| Agreement {
+            episodes,
+            steps: 0,
+            differing: 0,
+            min_margin: None,
+        })
+        .collect();
+    for r in per_episode {
+        let (len, differing, m) =
+            r.map_err(|e| EfsError::Data(format!("comparing controllers failed: {e}")))?;
+        for (a, d) in out.iter_mut().zip(differing) {
+            a.steps += len;
+            a.differing += d;
+            if let Some(m) = m {
+                a.min_margin = Some(a.min_margin.map_or(m, |old| old.min(m)));
+            }
+        }
+    }
+    Ok(out)
+}
