@@ -56,6 +56,22 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
+// The IEEE-754 bit pattern of x, and the double of a bit pattern: the controller's only
+// memcpy between a double and an integer (MISRA C:2012 deviation D1, rule 21.15).
+static inline uint64_t efs_bits(double x)
+{
+    uint64_t b;
+    (void)memcpy(&b, &x, sizeof b);
+    return b;
+}
+
+static inline double efs_from_bits(uint64_t b)
+{
+    double x;
+    (void)memcpy(&x, &b, sizeof x);
+    return x;
+}
+
 // Portable binary64 real cube root: a transcription of efs-ir/src/ops/portable64.rs (the
 // source of truth), the FreeBSD/musl algorithm (s_cbrt.c, Copyright (C) 1993 by Sun
 // Microsystems, Inc.; permission to use, copy, modify, and distribute this software is freely
@@ -69,37 +85,43 @@ static double efs_cbrt(double x)
     const double p2 = 0x1.9f1604a49d6c2p+0;
     const double p3 = -0x1.844cbbee751d9p-1;
     const double p4 = 0x1.2b000d4e4edd7p-3;
-    uint64_t bits;
-    uint32_t hx;
-    double t, r, s, w;
-    memcpy(&bits, &x, sizeof bits);
-    hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
+    uint64_t bits = efs_bits(x);
+    uint32_t hx = (uint32_t)(bits >> 32u) & 0x7fffffffu;
+    double result;
     if (hx >= 0x7ff00000u) {
-        return x + x;
-    }
-    if (hx < 0x00100000u) {
-        const double scaled = x * 0x1p54;
-        memcpy(&bits, &scaled, sizeof bits);
-        hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
-        if (hx == 0u) {
-            return x;
-        }
-        hx = hx / 3u + b2;
+        result = x + x;
     } else {
-        hx = hx / 3u + b1;
+        int zero = 0;
+        double t;
+        double r;
+        double s;
+        double w;
+        if (hx < 0x00100000u) {
+            bits = efs_bits(x * 0x1p54);
+            hx = (uint32_t)(bits >> 32u) & 0x7fffffffu;
+            if (hx == 0u) {
+                zero = 1;
+            } else {
+                hx = (hx / 3u) + b2;
+            }
+        } else {
+            hx = (hx / 3u) + b1;
+        }
+        if (zero != 0) {
+            result = x;
+        } else {
+            t = efs_from_bits((bits & (((uint64_t)1u) << 63u)) | (((uint64_t)hx) << 32u));
+            r = (t * t) * (t / x);
+            t = t * ((p0 + (r * (p1 + (r * p2)))) + (((r * r) * r) * (p3 + (r * p4))));
+            t = efs_from_bits((efs_bits(t) + 0x80000000u) & 0xffffffffc0000000u);
+            s = t * t;
+            r = x / s;
+            w = t + t;
+            r = (r - t) / (w + r);
+            result = t + (t * r);
+        }
     }
-    bits = (bits & ((uint64_t)1 << 63)) | ((uint64_t)hx << 32);
-    memcpy(&t, &bits, sizeof t);
-    r = (t * t) * (t / x);
-    t = t * ((p0 + r * (p1 + r * p2)) + ((r * r) * r) * (p3 + r * p4));
-    memcpy(&bits, &t, sizeof bits);
-    bits = (bits + (uint64_t)0x80000000u) & (uint64_t)0xffffffffc0000000u;
-    memcpy(&t, &bits, sizeof t);
-    s = t * t;
-    r = x / s;
-    w = t + t;
-    r = (r - t) / (w + r);
-    return t + t * r;
+    return result;
 }
 
 void acrobot_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACTIONS])
@@ -116,7 +138,7 @@ void acrobot_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACT
     // 1: torque_zero
     scores[1] = -0.2791;
     // 2: torque_pos
-    scores[2] = 0.06968 - 0.1709 * t1;
+    scores[2] = 0.06968 - (0.1709 * t1);
 }
 
 int acrobot_act(const double obs[ACROBOT_N_OBS])

@@ -80,7 +80,7 @@
 static inline uint32_t efs_f32_to_bits(float x)
 {
     uint32_t u;
-    memcpy(&u, &x, sizeof u);
+    (void)memcpy(&u, &x, sizeof u);
     return u;
 }
 
@@ -88,7 +88,7 @@ static inline uint32_t efs_f32_to_bits(float x)
 static inline float efs_f32_from_bits(uint32_t u)
 {
     float x;
-    memcpy(&x, &u, sizeof x);
+    (void)memcpy(&x, &u, sizeof x);
     return x;
 }
 
@@ -105,30 +105,35 @@ static float efs_cbrtf(float x)
     const uint32_t ux = efs_f32_to_bits(x);
     const uint32_t sign = ux & 0x80000000u;
     const uint32_t hx = ux ^ sign;
-    float ax, t, r, s, w;
+    float result;
     if (hx >= 0x7f800000u) {
-        return x + x;
-    }
-    if (hx == 0u) {
-        return x;
-    }
-    ax = efs_f32_from_bits(hx);
-    if (hx < 0x00800000u) {
-        const float tt = 0x1p+24f * ax;
-        t = efs_f32_from_bits(efs_f32_to_bits(tt) / 3u + b2);
+        result = x + x;
+    } else if (hx == 0u) {
+        result = x;
     } else {
-        t = efs_f32_from_bits(hx / 3u + b1);
+        const float ax = efs_f32_from_bits(hx);
+        float t;
+        float r;
+        float s;
+        float w;
+        if (hx < 0x00800000u) {
+            const float tt = 0x1p+24f * ax;
+            t = efs_f32_from_bits((efs_f32_to_bits(tt) / 3u) + b2);
+        } else {
+            t = efs_f32_from_bits((hx / 3u) + b1);
+        }
+        r = (t * t) / ax;
+        s = c + (r * t);
+        t *= g + (f / ((s + e) + (d / s)));
+        t = efs_f32_from_bits((efs_f32_to_bits(t) & 0xfffff000u) + 0x00001000u);
+        s = t * t;
+        r = ax / s;
+        w = t + t;
+        r = (r - t) / (w + r);
+        t += t * r;
+        result = efs_f32_from_bits(efs_f32_to_bits(t) | sign);
     }
-    r = t * t / ax;
-    s = c + r * t;
-    t *= g + f / (s + e + d / s);
-    t = efs_f32_from_bits((efs_f32_to_bits(t) & 0xfffff000u) + 0x00001000u);
-    s = t * t;
-    r = ax / s;
-    w = t + t;
-    r = (r - t) / (w + r);
-    t += t * r;
-    return efs_f32_from_bits(efs_f32_to_bits(t) | sign);
+    return result;
 }
 
 void acrobot_scores(const float obs[ACROBOT_N_OBS], float scores[ACROBOT_N_ACTIONS])
@@ -145,7 +150,7 @@ void acrobot_scores(const float obs[ACROBOT_N_OBS], float scores[ACROBOT_N_ACTIO
     // 1: torque_zero
     scores[1] = -0.2791f;
     // 2: torque_pos
-    scores[2] = 0.06968f - 0.1709f * t1;
+    scores[2] = 0.06968f - (0.1709f * t1);
 }
 
 int acrobot_act(const float obs[ACROBOT_N_OBS])

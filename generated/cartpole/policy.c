@@ -52,6 +52,22 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
+// The IEEE-754 bit pattern of x, and the double of a bit pattern: the controller's only
+// memcpy between a double and an integer (MISRA C:2012 deviation D1, rule 21.15).
+static inline uint64_t efs_bits(double x)
+{
+    uint64_t b;
+    (void)memcpy(&b, &x, sizeof b);
+    return b;
+}
+
+static inline double efs_from_bits(uint64_t b)
+{
+    double x;
+    (void)memcpy(&x, &b, sizeof x);
+    return x;
+}
+
 // Portable binary64 exponential, within 1 ulp: a transcription of portable64.rs, after
 // FreeBSD msun e_exp.c. Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
 // Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy, modify,
@@ -70,82 +86,98 @@ static double efs_exp(double x)
     const double p5 = 0x1.6376972bea4d0p-25;
     const double x1p1023 = 0x1p1023;
     const double twom1000 = 0x1p-1000;
-    uint64_t bits;
-    uint32_t hx;
-    int neg, k;
-    double hi, lo, r, t, c, y, twopk;
-    memcpy(&bits, &x, sizeof bits);
-    neg = (int)(bits >> 63);
-    hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
+    const uint64_t bits = efs_bits(x);
+    const uint32_t hx = (uint32_t)(bits >> 32u) & 0x7fffffffu;
+    int neg = 0;
+    int done = 0;
+    int k = 0;
+    double result = 0.0;
+    double hi = 0.0;
+    double lo = 0.0;
+    if ((bits >> 63u) != 0u) {
+        neg = 1;
+    }
     if (hx >= 0x40862e42u) {
         // |x| >= 709.78...
         if (hx >= 0x7ff00000u) {
-            if (x != x) {
-                return x + x; // NaN
-            }
-            return neg ? 0.0 : x; // exp(-inf) = 0, exp(+inf) = inf
-        }
-        if (x > o_threshold) {
-            return x1p1023 * x1p1023; // overflow: +inf
-        }
-        if (x < u_threshold) {
-            return twom1000 * twom1000; // underflow: +0
-        }
-    }
-    // argument reduction: x = k*ln2 + (hi - lo)
-    if (hx > 0x3fd62e42u) {
-        // |x| > 0.5 ln2
-        if (hx < 0x3ff0a2b2u) {
-            // |x| < 1.5 ln2
-            if (neg) {
-                k = -1;
-                hi = x + ln2_hi;
-                lo = -ln2_lo;
+            if ((bits & 0x7fffffffffffffffu) > 0x7ff0000000000000u) {
+                result = x + x; // NaN
             } else {
-                k = 1;
-                hi = x - ln2_hi;
-                lo = ln2_lo;
+                result = (neg != 0) ? 0.0 : x; // exp(-inf) = 0, exp(+inf) = inf
             }
+            done = 1;
+        } else if (x > o_threshold) {
+            result = x1p1023 * x1p1023; // overflow: +inf
+            done = 1;
+        } else if (x < u_threshold) {
+            result = twom1000 * twom1000; // underflow: +0
+            done = 1;
         } else {
-            double tk;
-            k = (int)(inv_ln2 * x + (neg ? -0.5 : 0.5));
-            tk = (double)k;
-            hi = x - tk * ln2_hi; // tk*ln2_hi is exact here
-            lo = tk * ln2_lo;
+            // in range: reduced below
         }
-    } else if (hx < 0x3e300000u) {
-        return 1.0 + x; // |x| < 2^-28
-    } else {
-        k = 0;
-        hi = x;
-        lo = 0.0;
     }
-    r = hi - lo;
-    // r is now in the primary range
-    t = r * r;
-    c = r - t * (p1 + t * (p2 + t * (p3 + t * (p4 + t * p5))));
-    if (k == 0) {
-        return 1.0 - ((r * c) / (c - 2.0) - r);
-    }
-    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi);
-    if (k >= -1021) {
-        if (k == 1024) {
-            return (y * 2.0) * x1p1023;
+    if (done == 0) {
+        // argument reduction: x = k*ln2 + (hi - lo)
+        if (hx > 0x3fd62e42u) {
+            // |x| > 0.5 ln2
+            if (hx < 0x3ff0a2b2u) {
+                // |x| < 1.5 ln2
+                if (neg != 0) {
+                    k = -1;
+                    hi = x + ln2_hi;
+                    lo = -ln2_lo;
+                } else {
+                    k = 1;
+                    hi = x - ln2_hi;
+                    lo = ln2_lo;
+                }
+            } else {
+                const double kf = (inv_ln2 * x) + ((neg != 0) ? -0.5 : 0.5);
+                double tk;
+                k = (int)kf;
+                tk = (double)k;
+                hi = x - (tk * ln2_hi); // tk*ln2_hi is exact here
+                lo = tk * ln2_lo;
+            }
+        } else if (hx < 0x3e300000u) {
+            result = 1.0 + x; // |x| < 2^-28
+            done = 1;
+        } else {
+            k = 0;
+            hi = x;
+            lo = 0.0;
         }
-        bits = (uint64_t)(0x3ff + k) << 52;
-        memcpy(&twopk, &bits, sizeof twopk);
-        return y * twopk;
     }
-    // the result is subnormal or tiny: scale by 2^(k+1000) exactly, then round once
-    bits = (uint64_t)(0x3ff + 1000 + k) << 52;
-    memcpy(&twopk, &bits, sizeof twopk);
-    return (y * twopk) * twom1000;
+    if (done == 0) {
+        const double r = hi - lo;
+        // r is now in the primary range
+        const double t = r * r;
+        const double c = r - (t * (p1 + (t * (p2 + (t * (p3 + (t * (p4 + (t * p5)))))))));
+        if (k == 0) {
+            result = 1.0 - (((r * c) / (c - 2.0)) - r);
+        } else {
+            const double y = 1.0 - ((lo - ((r * c) / (2.0 - c))) - hi);
+            if (k >= -1021) {
+                if (k == 1024) {
+                    result = (y * 2.0) * x1p1023;
+                } else {
+                    const int biased = 0x3ff + k;
+                    result = y * efs_from_bits(((uint64_t)biased) << 52u);
+                }
+            } else {
+                // the result is subnormal or tiny: scale by 2^(k+1000) exactly, then round once
+                const int biased = 0x3ff + 1000 + k;
+                result = (y * efs_from_bits(((uint64_t)biased) << 52u)) * twom1000;
+            }
+        }
+    }
+    return result;
 }
 
 // b if b < a else a (a NaN in b never wins)
 static inline double efs_min(double a, double b)
 {
-    return b < a ? b : a;
+    return (b < a) ? b : a;
 }
 
 // 1 / (1 + exp(-a))
@@ -174,7 +206,7 @@ void cartpole_scores(const double obs[CARTPOLE_N_OBS], double scores[CARTPOLE_N_
     // 0: push_left
     scores[0] = -0.02357;
     // 1: push_right
-    scores[1] = -2.655 - 1.135 * t1 + 10.55 * t6 + 0.6309 * x_dot;
+    scores[1] = -2.655 - (1.135 * t1) + (10.55 * t6) + (0.6309 * x_dot);
 }
 
 int cartpole_act(const double obs[CARTPOLE_N_OBS])

@@ -76,7 +76,7 @@
 static inline uint32_t efs_f32_to_bits(float x)
 {
     uint32_t u;
-    memcpy(&u, &x, sizeof u);
+    (void)memcpy(&u, &x, sizeof u);
     return u;
 }
 
@@ -84,7 +84,7 @@ static inline uint32_t efs_f32_to_bits(float x)
 static inline float efs_f32_from_bits(uint32_t u)
 {
     float x;
-    memcpy(&x, &u, sizeof x);
+    (void)memcpy(&x, &u, sizeof x);
     return x;
 }
 
@@ -97,71 +97,95 @@ static float efs_expf(float x)
     const float p1 = 0x1.55551ep-3f;
     const float p2 = -0x1.6aa42ap-9f;
     const uint32_t ux = efs_f32_to_bits(x);
-    const int neg = (ux >> 31) != 0u;
     const uint32_t hx = ux & 0x7fffffffu;
-    float hi = 0.0f, lo = 0.0f, xr = x, t, twopk, c, y;
+    int neg = 0;
+    int done = 0;
+    float result = 0.0f;
+    float hi = 0.0f;
+    float lo = 0.0f;
+    float xr = x;
     int32_t k = 0;
+    if ((ux >> 31u) != 0u) {
+        neg = 1;
+    }
     if (hx >= 0x42b17218u) {
         if (hx > 0x7f800000u) {
-            return x + x;
-        }
-        if (hx == 0x7f800000u) {
-            return neg ? 0.0f : x;
-        }
-        if (x > 0x1.62e3p+6f) {
-            return efs_f32_from_bits(0x7f800000u);
-        }
-        if (x < -0x1.9fe36ap+6f) {
-            return 0.0f;
-        }
-    }
-    if (hx > 0x3eb17218u) {
-        if (hx < 0x3f851592u) {
-            if (neg) {
-                hi = x + ln2hi;
-                lo = -ln2lo;
-                k = -1;
-            } else {
-                hi = x - ln2hi;
-                lo = ln2lo;
-                k = 1;
-            }
+            result = x + x;
+            done = 1;
+        } else if (hx == 0x7f800000u) {
+            result = (neg != 0) ? 0.0f : x;
+            done = 1;
+        } else if (x > 0x1.62e3p+6f) {
+            result = efs_f32_from_bits(0x7f800000u);
+            done = 1;
+        } else if (x < -0x1.9fe36ap+6f) {
+            result = 0.0f;
+            done = 1;
         } else {
-            const float half = neg ? -0.5f : 0.5f;
-            float tk;
-            k = (int32_t)(invln2 * x + half);
-            tk = (float)k;
-            hi = x - tk * ln2hi;
-            lo = tk * ln2lo;
+            // in range: reduced below
         }
-        xr = hi - lo;
-    } else if (hx < 0x31800000u) {
-        return 1.0f + x;
     }
-    t = xr * xr;
-    if (k >= -125) {
-        twopk = efs_f32_from_bits(0x3f800000u + ((uint32_t)k << 23));
-    } else {
-        twopk = efs_f32_from_bits(0x3f800000u + ((uint32_t)(k + 100) << 23));
-    }
-    c = xr - t * (p1 + t * p2);
-    if (k == 0) {
-        return 1.0f - ((xr * c) / (c - 2.0f) - xr);
-    }
-    y = 1.0f - ((lo - (xr * c) / (2.0f - c)) - hi);
-    if (k >= -125) {
-        if (k == 128) {
-            return y * 2.0f * 0x1p+127f;
+    if (done == 0) {
+        if (hx > 0x3eb17218u) {
+            if (hx < 0x3f851592u) {
+                if (neg != 0) {
+                    hi = x + ln2hi;
+                    lo = -ln2lo;
+                    k = -1;
+                } else {
+                    hi = x - ln2hi;
+                    lo = ln2lo;
+                    k = 1;
+                }
+            } else {
+                const float half = (neg != 0) ? -0.5f : 0.5f;
+                const float kf = (invln2 * x) + half;
+                float tk;
+                k = (int32_t)kf;
+                tk = (float)k;
+                hi = x - (tk * ln2hi);
+                lo = tk * ln2lo;
+            }
+            xr = hi - lo;
+        } else if (hx < 0x31800000u) {
+            result = 1.0f + x;
+            done = 1;
+        } else {
+            // |x| small: no reduction (k = 0)
         }
-        return y * twopk;
     }
-    return y * twopk * 0x1p-100f;
+    if (done == 0) {
+        const float t = xr * xr;
+        const float c = xr - (t * (p1 + (t * p2)));
+        float twopk;
+        if (k >= -125) {
+            twopk = efs_f32_from_bits(0x3f800000u + (((uint32_t)k) << 23u));
+        } else {
+            const int32_t kk = k + 100;
+            twopk = efs_f32_from_bits(0x3f800000u + (((uint32_t)kk) << 23u));
+        }
+        if (k == 0) {
+            result = 1.0f - (((xr * c) / (c - 2.0f)) - xr);
+        } else {
+            const float y = 1.0f - ((lo - ((xr * c) / (2.0f - c))) - hi);
+            if (k >= -125) {
+                if (k == 128) {
+                    result = (y * 2.0f) * 0x1p+127f;
+                } else {
+                    result = y * twopk;
+                }
+            } else {
+                result = (y * twopk) * 0x1p-100f;
+            }
+        }
+    }
+    return result;
 }
 
 // b if b < a else a (a NaN in b never wins)
 static inline float efs_min(float a, float b)
 {
-    return b < a ? b : a;
+    return (b < a) ? b : a;
 }
 
 // 1 / (1 + exp(-a))
@@ -190,7 +214,7 @@ void cartpole_scores(const float obs[CARTPOLE_N_OBS], float scores[CARTPOLE_N_AC
     // 0: push_left
     scores[0] = -0.02357f;
     // 1: push_right
-    scores[1] = -2.655f - 1.135f * t1 + 10.55f * t6 + 0.6309f * x_dot;
+    scores[1] = -2.655f - (1.135f * t1) + (10.55f * t6) + (0.6309f * x_dot);
 }
 
 int cartpole_act(const float obs[CARTPOLE_N_OBS])

@@ -94,7 +94,7 @@ void industrial_benchmark_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], d
     // 3: v_dec_g_keep_h_dec
     scores[3] = -0.9795;
     // 4: v_dec_g_keep_h_keep
-    scores[4] = -2.146 + 0.001885 * t0;
+    scores[4] = -2.146 + (0.001885 * t0);
     // 5: v_dec_g_keep_h_inc
     scores[5] = -1.078;
     // 6: v_dec_g_inc_h_dec

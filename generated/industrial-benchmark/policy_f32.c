@@ -95,7 +95,7 @@ void industrial_benchmark_scores(const float obs[INDUSTRIAL_BENCHMARK_N_OBS], fl
     // 3: v_dec_g_keep_h_dec
     scores[3] = -0.9795f;
     // 4: v_dec_g_keep_h_keep
-    scores[4] = -2.146f + 0.001885f * t0;
+    scores[4] = -2.146f + (0.001885f * t0);
     // 5: v_dec_g_keep_h_inc
     scores[5] = -1.078f;
     // 6: v_dec_g_inc_h_dec

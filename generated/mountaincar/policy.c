@@ -51,6 +51,22 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
+// The IEEE-754 bit pattern of x, and the double of a bit pattern: the controller's only
+// memcpy between a double and an integer (MISRA C:2012 deviation D1, rule 21.15).
+static inline uint64_t efs_bits(double x)
+{
+    uint64_t b;
+    (void)memcpy(&b, &x, sizeof b);
+    return b;
+}
+
+static inline double efs_from_bits(uint64_t b)
+{
+    double x;
+    (void)memcpy(&x, &b, sizeof x);
+    return x;
+}
+
 // Portable binary64 exponential, within 1 ulp: a transcription of portable64.rs, after
 // FreeBSD msun e_exp.c. Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
 // Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy, modify,
@@ -69,76 +85,92 @@ static double efs_exp(double x)
     const double p5 = 0x1.6376972bea4d0p-25;
     const double x1p1023 = 0x1p1023;
     const double twom1000 = 0x1p-1000;
-    uint64_t bits;
-    uint32_t hx;
-    int neg, k;
-    double hi, lo, r, t, c, y, twopk;
-    memcpy(&bits, &x, sizeof bits);
-    neg = (int)(bits >> 63);
-    hx = (uint32_t)(bits >> 32) & 0x7fffffffu;
+    const uint64_t bits = efs_bits(x);
+    const uint32_t hx = (uint32_t)(bits >> 32u) & 0x7fffffffu;
+    int neg = 0;
+    int done = 0;
+    int k = 0;
+    double result = 0.0;
+    double hi = 0.0;
+    double lo = 0.0;
+    if ((bits >> 63u) != 0u) {
+        neg = 1;
+    }
     if (hx >= 0x40862e42u) {
         // |x| >= 709.78...
         if (hx >= 0x7ff00000u) {
-            if (x != x) {
-                return x + x; // NaN
-            }
-            return neg ? 0.0 : x; // exp(-inf) = 0, exp(+inf) = inf
-        }
-        if (x > o_threshold) {
-            return x1p1023 * x1p1023; // overflow: +inf
-        }
-        if (x < u_threshold) {
-            return twom1000 * twom1000; // underflow: +0
-        }
-    }
-    // argument reduction: x = k*ln2 + (hi - lo)
-    if (hx > 0x3fd62e42u) {
-        // |x| > 0.5 ln2
-        if (hx < 0x3ff0a2b2u) {
-            // |x| < 1.5 ln2
-            if (neg) {
-                k = -1;
-                hi = x + ln2_hi;
-                lo = -ln2_lo;
+            if ((bits & 0x7fffffffffffffffu) > 0x7ff0000000000000u) {
+                result = x + x; // NaN
             } else {
-                k = 1;
-                hi = x - ln2_hi;
-                lo = ln2_lo;
+                result = (neg != 0) ? 0.0 : x; // exp(-inf) = 0, exp(+inf) = inf
             }
+            done = 1;
+        } else if (x > o_threshold) {
+            result = x1p1023 * x1p1023; // overflow: +inf
+            done = 1;
+        } else if (x < u_threshold) {
+            result = twom1000 * twom1000; // underflow: +0
+            done = 1;
         } else {
-            double tk;
-            k = (int)(inv_ln2 * x + (neg ? -0.5 : 0.5));
-            tk = (double)k;
-            hi = x - tk * ln2_hi; // tk*ln2_hi is exact here
-            lo = tk * ln2_lo;
+            // in range: reduced below
         }
-    } else if (hx < 0x3e300000u) {
-        return 1.0 + x; // |x| < 2^-28
-    } else {
-        k = 0;
-        hi = x;
-        lo = 0.0;
     }
-    r = hi - lo;
-    // r is now in the primary range
-    t = r * r;
-    c = r - t * (p1 + t * (p2 + t * (p3 + t * (p4 + t * p5))));
-    if (k == 0) {
-        return 1.0 - ((r * c) / (c - 2.0) - r);
-    }
-    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi);
-    if (k >= -1021) {
-        if (k == 1024) {
-            return (y * 2.0) * x1p1023;
+    if (done == 0) {
+        // argument reduction: x = k*ln2 + (hi - lo)
+        if (hx > 0x3fd62e42u) {
+            // |x| > 0.5 ln2
+            if (hx < 0x3ff0a2b2u) {
+                // |x| < 1.5 ln2
+                if (neg != 0) {
+                    k = -1;
+                    hi = x + ln2_hi;
+                    lo = -ln2_lo;
+                } else {
+                    k = 1;
+                    hi = x - ln2_hi;
+                    lo = ln2_lo;
+                }
+            } else {
+                const double kf = (inv_ln2 * x) + ((neg != 0) ? -0.5 : 0.5);
+                double tk;
+                k = (int)kf;
+                tk = (double)k;
+                hi = x - (tk * ln2_hi); // tk*ln2_hi is exact here
+                lo = tk * ln2_lo;
+            }
+        } else if (hx < 0x3e300000u) {
+            result = 1.0 + x; // |x| < 2^-28
+            done = 1;
+        } else {
+            k = 0;
+            hi = x;
+            lo = 0.0;
         }
-        bits = (uint64_t)(0x3ff + k) << 52;
-        memcpy(&twopk, &bits, sizeof twopk);
-        return y * twopk;
     }
-    // the result is subnormal or tiny: scale by 2^(k+1000) exactly, then round once
-    bits = (uint64_t)(0x3ff + 1000 + k) << 52;
-    memcpy(&twopk, &bits, sizeof twopk);
-    return (y * twopk) * twom1000;
+    if (done == 0) {
+        const double r = hi - lo;
+        // r is now in the primary range
+        const double t = r * r;
+        const double c = r - (t * (p1 + (t * (p2 + (t * (p3 + (t * (p4 + (t * p5)))))))));
+        if (k == 0) {
+            result = 1.0 - (((r * c) / (c - 2.0)) - r);
+        } else {
+            const double y = 1.0 - ((lo - ((r * c) / (2.0 - c))) - hi);
+            if (k >= -1021) {
+                if (k == 1024) {
+                    result = (y * 2.0) * x1p1023;
+                } else {
+                    const int biased = 0x3ff + k;
+                    result = y * efs_from_bits(((uint64_t)biased) << 52u);
+                }
+            } else {
+                // the result is subnormal or tiny: scale by 2^(k+1000) exactly, then round once
+                const int biased = 0x3ff + 1000 + k;
+                result = (y * efs_from_bits(((uint64_t)biased) << 52u)) * twom1000;
+            }
+        }
+    }
+    return result;
 }
 
 // Portable binary64 logarithms: a transcription of portable64.rs, after FreeBSD msun e_log.c,
@@ -160,10 +192,10 @@ static double efs_k_log1p(double f)
     const double s = f / (2.0 + f);
     const double z = s * s;
     const double w = z * z;
-    const double t1 = w * (lg2 + w * (lg4 + w * lg6));
-    const double t2 = z * (lg1 + w * (lg3 + w * (lg5 + w * lg7)));
+    const double t1 = w * (lg2 + (w * (lg4 + (w * lg6))));
+    const double t2 = z * (lg1 + (w * (lg3 + (w * (lg5 + (w * lg7))))));
     const double r = t2 + t1;
-    const double hfsq = 0.5 * f * f;
+    const double hfsq = (0.5 * f) * f;
     return s * (hfsq + r);
 }
 
@@ -172,27 +204,29 @@ static double efs_k_log1p(double f)
 static double efs_log_reduce(double x, int *kp)
 {
     const double two54 = 0x1p54;
-    uint64_t bits;
-    uint32_t hx, i;
+    uint64_t bits = efs_bits(x);
+    uint32_t hx;
+    uint32_t i;
+    uint32_t e;
+    uint32_t top;
     int k = 0;
-    double m;
-    memcpy(&bits, &x, sizeof bits);
     if (bits < 0x0010000000000000u) {
         // subnormal: scale up
-        const double scaled = x * two54;
         k = -54;
-        memcpy(&bits, &scaled, sizeof bits);
+        bits = efs_bits(x * two54);
     }
-    hx = (uint32_t)(bits >> 32);
-    k += (int)(hx >> 20) - 1023;
+    hx = (uint32_t)(bits >> 32u);
+    e = hx >> 20u;
+    k += (int)e - 1023;
     hx &= 0x000fffffu;
     i = (hx + 0x00095f64u) & 0x00100000u;
     // normalize x or x/2
-    bits = ((uint64_t)(hx | (i ^ 0x3ff00000u)) << 32) | (bits & 0xffffffffu);
-    memcpy(&m, &bits, sizeof m);
-    k += (int)(i >> 20);
+    top = hx | (i ^ 0x3ff00000u);
+    bits = (((uint64_t)top) << 32u) | (bits & 0xffffffffu);
+    e = i >> 20u;
+    k += (int)e;
     *kp = k;
-    return m - 1.0;
+    return efs_from_bits(bits) - 1.0;
 }
 
 // The natural logarithm (fdlibm e_log.c reduction, k_log1p kernel), within 1 ulp.
@@ -200,24 +234,24 @@ static double efs_ln(double x)
 {
     const double ln2_hi = 0x1.62e42feep-1;
     const double ln2_lo = 0x1.a39ef35793c76p-33;
-    uint64_t bits;
-    int k;
-    double f, hfsq, r, dk;
-    memcpy(&bits, &x, sizeof bits);
-    if (bits << 1 == 0) {
-        return -HUGE_VAL; // ln(+-0)
+    const uint64_t bits = efs_bits(x);
+    double result;
+    if ((bits << 1u) == 0u) {
+        result = -HUGE_VAL; // ln(+-0)
+    } else if (((bits >> 63u) != 0u) || (bits >= 0x7ff0000000000000u)) {
+        // +inf, or negative or NaN
+        result = (bits == 0x7ff0000000000000u) ? x : efs_from_bits(0x7ff8000000000000u);
+    } else if (bits == 0x3ff0000000000000u) {
+        result = 0.0;
+    } else {
+        int k;
+        const double f = efs_log_reduce(x, &k);
+        const double hfsq = (0.5 * f) * f;
+        const double r = efs_k_log1p(f);
+        const double dk = (double)k;
+        result = (((r + (dk * ln2_lo)) - hfsq) + f) + (dk * ln2_hi);
     }
-    if (bits >> 63 != 0 || bits >= 0x7ff0000000000000u) {
-        return x == HUGE_VAL ? x : NAN; // +inf, or negative or NaN
-    }
-    if (bits == 0x3ff0000000000000u) {
-        return 0.0;
-    }
-    f = efs_log_reduce(x, &k);
-    hfsq = 0.5 * f * f;
-    r = efs_k_log1p(f);
-    dk = (double)k;
-    return (((r + dk * ln2_lo) - hfsq) + f) + dk * ln2_hi;
+    return result;
 }
 
 // The base-2 logarithm (FreeBSD e_log2.c), within 1 ulp.
@@ -225,33 +259,30 @@ static double efs_log2(double x)
 {
     const double ivln2hi = 0x1.71547652p+0;
     const double ivln2lo = 0x1.705fc2eefa2p-33;
-    uint64_t bits;
-    int k;
-    double f, hfsq, r, hi, lo, val_hi, val_lo, y, w;
-    memcpy(&bits, &x, sizeof bits);
-    if (bits << 1 == 0) {
-        return -HUGE_VAL; // log2(+-0)
+    const uint64_t bits = efs_bits(x);
+    double result;
+    if ((bits << 1u) == 0u) {
+        result = -HUGE_VAL; // log2(+-0)
+    } else if (((bits >> 63u) != 0u) || (bits >= 0x7ff0000000000000u)) {
+        // +inf, or negative or NaN
+        result = (bits == 0x7ff0000000000000u) ? x : efs_from_bits(0x7ff8000000000000u);
+    } else if (bits == 0x3ff0000000000000u) {
+        result = 0.0;
+    } else {
+        int k;
+        const double f = efs_log_reduce(x, &k);
+        const double hfsq = (0.5 * f) * f;
+        const double r = efs_k_log1p(f);
+        const double hi = efs_from_bits(efs_bits(f - hfsq) & 0xffffffff00000000u);
+        const double lo = ((f - hi) - hfsq) + r;
+        const double val_hi = hi * ivln2hi;
+        const double y = (double)k;
+        const double w = y + val_hi;
+        double val_lo = ((lo + hi) * ivln2lo) + (lo * ivln2hi);
+        val_lo += (y - w) + val_hi;
+        result = val_lo + w;
     }
-    if (bits >> 63 != 0 || bits >= 0x7ff0000000000000u) {
-        return x == HUGE_VAL ? x : NAN; // +inf, or negative or NaN
-    }
-    if (bits == 0x3ff0000000000000u) {
-        return 0.0;
-    }
-    f = efs_log_reduce(x, &k);
-    hfsq = 0.5 * f * f;
-    r = efs_k_log1p(f);
-    hi = f - hfsq;
-    memcpy(&bits, &hi, sizeof bits);
-    bits &= 0xffffffff00000000u;
-    memcpy(&hi, &bits, sizeof hi);
-    lo = ((f - hi) - hfsq) + r;
-    val_hi = hi * ivln2hi;
-    val_lo = (lo + hi) * ivln2lo + lo * ivln2hi;
-    y = (double)k;
-    w = y + val_hi;
-    val_lo += (y - w) + val_hi;
-    return val_lo + w;
+    return result;
 }
 
 // The base-10 logarithm (FreeBSD e_log10.c), within 1 ulp.
@@ -261,46 +292,43 @@ static double efs_log10(double x)
     const double ivln10lo = 0x1.b9438ca9aadd5p-36;
     const double log10_2hi = 0x1.34413509f6p-2;
     const double log10_2lo = 0x1.9fef311f12b36p-42;
-    uint64_t bits;
-    int k;
-    double f, hfsq, r, hi, lo, val_hi, val_lo, y, y2, w;
-    memcpy(&bits, &x, sizeof bits);
-    if (bits << 1 == 0) {
-        return -HUGE_VAL; // log10(+-0)
+    const uint64_t bits = efs_bits(x);
+    double result;
+    if ((bits << 1u) == 0u) {
+        result = -HUGE_VAL; // log10(+-0)
+    } else if (((bits >> 63u) != 0u) || (bits >= 0x7ff0000000000000u)) {
+        // +inf, or negative or NaN
+        result = (bits == 0x7ff0000000000000u) ? x : efs_from_bits(0x7ff8000000000000u);
+    } else if (bits == 0x3ff0000000000000u) {
+        result = 0.0;
+    } else {
+        int k;
+        const double f = efs_log_reduce(x, &k);
+        const double hfsq = (0.5 * f) * f;
+        const double r = efs_k_log1p(f);
+        const double hi = efs_from_bits(efs_bits(f - hfsq) & 0xffffffff00000000u);
+        const double lo = ((f - hi) - hfsq) + r;
+        const double val_hi = hi * ivln10hi;
+        const double y = (double)k;
+        const double y2 = y * log10_2hi;
+        const double w = y2 + val_hi;
+        double val_lo = ((y * log10_2lo) + ((lo + hi) * ivln10lo)) + (lo * ivln10hi);
+        val_lo += (y2 - w) + val_hi;
+        result = val_lo + w;
     }
-    if (bits >> 63 != 0 || bits >= 0x7ff0000000000000u) {
-        return x == HUGE_VAL ? x : NAN; // +inf, or negative or NaN
-    }
-    if (bits == 0x3ff0000000000000u) {
-        return 0.0;
-    }
-    f = efs_log_reduce(x, &k);
-    hfsq = 0.5 * f * f;
-    r = efs_k_log1p(f);
-    hi = f - hfsq;
-    memcpy(&bits, &hi, sizeof bits);
-    bits &= 0xffffffff00000000u;
-    memcpy(&hi, &bits, sizeof hi);
-    lo = ((f - hi) - hfsq) + r;
-    val_hi = hi * ivln10hi;
-    y = (double)k;
-    y2 = y * log10_2hi;
-    val_lo = (y * log10_2lo + (lo + hi) * ivln10lo) + lo * ivln10hi;
-    w = y2 + val_hi;
-    val_lo += (y2 - w) + val_hi;
-    return val_lo + w;
+    return result;
 }
 
 // a if |b| < 1e-6 else a / b
 static inline double efs_protected_div(double a, double b)
 {
-    return fabs(b) < 1e-6 ? a : a / b;
+    return (fabs(b) < 1e-6) ? a : (a / b);
 }
 
 // b if b > a else a (a NaN in b never wins)
 static inline double efs_max(double a, double b)
 {
-    return b > a ? b : a;
+    return (b > a) ? b : a;
 }
 
 // 1 / (1 + exp(-a))
@@ -313,21 +341,21 @@ static inline double efs_logistic(double a)
 static inline double efs_protected_ln(double a)
 {
     const double m = fabs(a);
-    return m < 1e-6 ? 0.0 : efs_ln(m);
+    return (m < 1e-6) ? 0.0 : efs_ln(m);
 }
 
 // 0 if |a| < 1e-6 else log2(|a|)
 static inline double efs_protected_log2(double a)
 {
     const double m = fabs(a);
-    return m < 1e-6 ? 0.0 : efs_log2(m);
+    return (m < 1e-6) ? 0.0 : efs_log2(m);
 }
 
 // 0 if |a| < 1e-6 else log10(|a|)
 static inline double efs_protected_log10(double a)
 {
     const double m = fabs(a);
-    return m < 1e-6 ? 0.0 : efs_log10(m);
+    return (m < 1e-6) ? 0.0 : efs_log10(m);
 }
 
 void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNTAINCAR_N_ACTIONS])
@@ -355,11 +383,11 @@ void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNT
     const double t11 = efs_protected_div(velocity, velocity);
 
     // 0: accel_left
-    scores[0] = 66.25 - 132.9 * t0 + 9.362 * t3 + 2.235 * t5 + 0.0538 * t10;
+    scores[0] = 66.25 - (132.9 * t0) + (9.362 * t3) + (2.235 * t5) + (0.0538 * t10);
     // 1: no_accel
     scores[1] = -0.9589;
     // 2: accel_right
-    scores[2] = -0.4337 + 1.058 * t8 - 0.03422 * t11;
+    scores[2] = -0.4337 + (1.058 * t8) - (0.03422 * t11);
 }
 
 int mountaincar_act(const double obs[MOUNTAINCAR_N_OBS])

@@ -75,7 +75,7 @@
 static inline uint32_t efs_f32_to_bits(float x)
 {
     uint32_t u;
-    memcpy(&u, &x, sizeof u);
+    (void)memcpy(&u, &x, sizeof u);
     return u;
 }
 
@@ -83,7 +83,7 @@ static inline uint32_t efs_f32_to_bits(float x)
 static inline float efs_f32_from_bits(uint32_t u)
 {
     float x;
-    memcpy(&x, &u, sizeof x);
+    (void)memcpy(&x, &u, sizeof x);
     return x;
 }
 
@@ -96,65 +96,89 @@ static float efs_expf(float x)
     const float p1 = 0x1.55551ep-3f;
     const float p2 = -0x1.6aa42ap-9f;
     const uint32_t ux = efs_f32_to_bits(x);
-    const int neg = (ux >> 31) != 0u;
     const uint32_t hx = ux & 0x7fffffffu;
-    float hi = 0.0f, lo = 0.0f, xr = x, t, twopk, c, y;
+    int neg = 0;
+    int done = 0;
+    float result = 0.0f;
+    float hi = 0.0f;
+    float lo = 0.0f;
+    float xr = x;
     int32_t k = 0;
+    if ((ux >> 31u) != 0u) {
+        neg = 1;
+    }
     if (hx >= 0x42b17218u) {
         if (hx > 0x7f800000u) {
-            return x + x;
-        }
-        if (hx == 0x7f800000u) {
-            return neg ? 0.0f : x;
-        }
-        if (x > 0x1.62e3p+6f) {
-            return efs_f32_from_bits(0x7f800000u);
-        }
-        if (x < -0x1.9fe36ap+6f) {
-            return 0.0f;
-        }
-    }
-    if (hx > 0x3eb17218u) {
-        if (hx < 0x3f851592u) {
-            if (neg) {
-                hi = x + ln2hi;
-                lo = -ln2lo;
-                k = -1;
-            } else {
-                hi = x - ln2hi;
-                lo = ln2lo;
-                k = 1;
-            }
+            result = x + x;
+            done = 1;
+        } else if (hx == 0x7f800000u) {
+            result = (neg != 0) ? 0.0f : x;
+            done = 1;
+        } else if (x > 0x1.62e3p+6f) {
+            result = efs_f32_from_bits(0x7f800000u);
+            done = 1;
+        } else if (x < -0x1.9fe36ap+6f) {
+            result = 0.0f;
+            done = 1;
         } else {
-            const float half = neg ? -0.5f : 0.5f;
-            float tk;
-            k = (int32_t)(invln2 * x + half);
-            tk = (float)k;
-            hi = x - tk * ln2hi;
-            lo = tk * ln2lo;
+            // in range: reduced below
         }
-        xr = hi - lo;
-    } else if (hx < 0x31800000u) {
-        return 1.0f + x;
     }
-    t = xr * xr;
-    if (k >= -125) {
-        twopk = efs_f32_from_bits(0x3f800000u + ((uint32_t)k << 23));
-    } else {
-        twopk = efs_f32_from_bits(0x3f800000u + ((uint32_t)(k + 100) << 23));
-    }
-    c = xr - t * (p1 + t * p2);
-    if (k == 0) {
-        return 1.0f - ((xr * c) / (c - 2.0f) - xr);
-    }
-    y = 1.0f - ((lo - (xr * c) / (2.0f - c)) - hi);
-    if (k >= -125) {
-        if (k == 128) {
-            return y * 2.0f * 0x1p+127f;
+    if (done == 0) {
+        if (hx > 0x3eb17218u) {
+            if (hx < 0x3f851592u) {
+                if (neg != 0) {
+                    hi = x + ln2hi;
+                    lo = -ln2lo;
+                    k = -1;
+                } else {
+                    hi = x - ln2hi;
+                    lo = ln2lo;
+                    k = 1;
+                }
+            } else {
+                const float half = (neg != 0) ? -0.5f : 0.5f;
+                const float kf = (invln2 * x) + half;
+                float tk;
+                k = (int32_t)kf;
+                tk = (float)k;
+                hi = x - (tk * ln2hi);
+                lo = tk * ln2lo;
+            }
+            xr = hi - lo;
+        } else if (hx < 0x31800000u) {
+            result = 1.0f + x;
+            done = 1;
+        } else {
+            // |x| small: no reduction (k = 0)
         }
-        return y * twopk;
     }
-    return y * twopk * 0x1p-100f;
+    if (done == 0) {
+        const float t = xr * xr;
+        const float c = xr - (t * (p1 + (t * p2)));
+        float twopk;
+        if (k >= -125) {
+            twopk = efs_f32_from_bits(0x3f800000u + (((uint32_t)k) << 23u));
+        } else {
+            const int32_t kk = k + 100;
+            twopk = efs_f32_from_bits(0x3f800000u + (((uint32_t)kk) << 23u));
+        }
+        if (k == 0) {
+            result = 1.0f - (((xr * c) / (c - 2.0f)) - xr);
+        } else {
+            const float y = 1.0f - ((lo - ((xr * c) / (2.0f - c))) - hi);
+            if (k >= -125) {
+                if (k == 128) {
+                    result = (y * 2.0f) * 0x1p+127f;
+                } else {
+                    result = y * twopk;
+                }
+            } else {
+                result = (y * twopk) * 0x1p-100f;
+            }
+        }
+    }
+    return result;
 }
 
 // ln(x), within 1 ulp; FreeBSD msun e_logf.c (Sun Microsystems / Cygnus notice above).
@@ -166,65 +190,87 @@ static float efs_lnf(float x)
     const float lg2 = 0x1.999c26p-2f;
     const float lg3 = 0x1.23d3dcp-2f;
     const float lg4 = 0x1.f13c4cp-3f;
-    int32_t ix = (int32_t)efs_f32_to_bits(x);
-    int32_t k = 0, i, j;
-    float xs = x, f, s, dk, z, w, t1, t2, r;
-    if (ix < 0x00800000) {
-        if ((ix & 0x7fffffff) == 0) {
-            return efs_f32_from_bits(0xff800000u);
+    uint32_t ix = efs_f32_to_bits(x);
+    int32_t k = 0;
+    int done = 0;
+    float xs = x;
+    float result = 0.0f;
+    // ix < 0x00800000 as a signed integer: negative, zero or subnormal
+    if (((ix >> 31u) != 0u) || (ix < 0x00800000u)) {
+        if ((ix & 0x7fffffffu) == 0u) {
+            result = efs_f32_from_bits(0xff800000u);
+            done = 1;
+        } else if ((ix >> 31u) != 0u) {
+            result = efs_f32_from_bits(0x7fc00000u);
+            done = 1;
+        } else {
+            k -= 25;
+            xs *= 0x1p+25f;
+            ix = efs_f32_to_bits(xs);
         }
-        if (ix < 0) {
-            return efs_f32_from_bits(0x7fc00000u);
-        }
-        k -= 25;
-        xs *= 0x1p+25f;
-        ix = (int32_t)efs_f32_to_bits(xs);
     }
-    if (ix >= 0x7f800000) {
-        return xs + xs;
+    if ((done == 0) && (ix >= 0x7f800000u)) {
+        result = xs + xs;
+        done = 1;
     }
-    k += (ix >> 23) - 127;
-    ix &= 0x007fffff;
-    i = (ix + 0x004afb20) & 0x00800000;
-    xs = efs_f32_from_bits((uint32_t)(ix | (i ^ 0x3f800000)));
-    k += i >> 23;
-    f = xs - 1.0f;
-    if ((0x007fffff & (0x8000 + ix)) < 0xc000) {
-        if (f == 0.0f) {
-            if (k == 0) {
-                return 0.0f;
-            }
-            dk = (float)k;
-            return dk * ln2_hi + dk * ln2_lo;
-        }
-        r = f * f * (0.5f - 0x1.555556p-2f * f);
-        if (k == 0) {
-            return f - r;
-        }
+    if (done == 0) {
+        const uint32_t e = ix >> 23u;
+        uint32_t i;
+        uint32_t j;
+        uint32_t ih;
+        float f;
+        float dk;
+        k += (int32_t)e - 127;
+        ix &= 0x007fffffu;
+        i = (ix + 0x004afb20u) & 0x00800000u;
+        xs = efs_f32_from_bits(ix | (i ^ 0x3f800000u));
+        ih = i >> 23u;
+        k += (int32_t)ih;
+        f = xs - 1.0f;
         dk = (float)k;
-        return dk * ln2_hi - ((r - dk * ln2_lo) - f);
-    }
-    s = f / (2.0f + f);
-    dk = (float)k;
-    z = s * s;
-    i = ix - (0x6147a << 3);
-    w = z * z;
-    j = (0x6b851 << 3) - ix;
-    t1 = w * (lg2 + w * lg4);
-    t2 = z * (lg1 + w * lg3);
-    i |= j;
-    r = t2 + t1;
-    if (i > 0) {
-        const float hfsq = 0.5f * f * f;
-        if (k == 0) {
-            return f - (hfsq - s * (hfsq + r));
+        if ((0x007fffffu & (0x8000u + ix)) < 0xc000u) {
+            if ((efs_f32_to_bits(f) << 1u) == 0u) {
+                // f is zero
+                if (k == 0) {
+                    result = 0.0f;
+                } else {
+                    result = (dk * ln2_hi) + (dk * ln2_lo);
+                }
+            } else {
+                const float r = (f * f) * (0.5f - (0x1.555556p-2f * f));
+                if (k == 0) {
+                    result = f - r;
+                } else {
+                    result = (dk * ln2_hi) - ((r - (dk * ln2_lo)) - f);
+                }
+            }
+        } else {
+            const float s = f / (2.0f + f);
+            const float z = s * s;
+            const float w = z * z;
+            const float t1 = w * (lg2 + (w * lg4));
+            const float t2 = z * (lg1 + (w * lg3));
+            const float r = t2 + t1;
+            uint32_t both;
+            // (ix - 0x6147a * 8) | (0x6b851 * 8 - ix) > 0 as signed integers
+            i = ix - (0x6147au << 3u);
+            j = (0x6b851u << 3u) - ix;
+            both = i | j;
+            if (((both >> 31u) == 0u) && (both != 0u)) {
+                const float hfsq = (0.5f * f) * f;
+                if (k == 0) {
+                    result = f - (hfsq - (s * (hfsq + r)));
+                } else {
+                    result = (dk * ln2_hi) - ((hfsq - ((s * (hfsq + r)) + (dk * ln2_lo))) - f);
+                }
+            } else if (k == 0) {
+                result = f - (s * (f - r));
+            } else {
+                result = (dk * ln2_hi) - (((s * (f - r)) - (dk * ln2_lo)) - f);
+            }
         }
-        return dk * ln2_hi - ((hfsq - (s * (hfsq + r) + dk * ln2_lo)) - f);
     }
-    if (k == 0) {
-        return f - s * (f - r);
-    }
-    return dk * ln2_hi - ((s * (f - r) - dk * ln2_lo) - f);
+    return result;
 }
 
 // Splits a finite positive x for log2/log10: returns k with x = 2^k (1 + f) and sets
@@ -235,27 +281,42 @@ static float efs_log_splitf(float x, float *hi, float *lo)
     const float lg2 = 0x1.999c26p-2f;
     const float lg3 = 0x1.23d3dcp-2f;
     const float lg4 = 0x1.f13c4cp-3f;
-    int32_t hx = (int32_t)efs_f32_to_bits(x);
-    int32_t k = 0, i;
-    float xs = x, y, f, hfsq, s, z, w, t1, t2, r, h;
-    if (hx < 0x00800000) {
+    uint32_t hx = efs_f32_to_bits(x);
+    uint32_t e;
+    uint32_t i;
+    uint32_t ih;
+    int32_t k = 0;
+    float xs = x;
+    float y;
+    float f;
+    float hfsq;
+    float s;
+    float z;
+    float w;
+    float t1;
+    float t2;
+    float r;
+    float h;
+    if (hx < 0x00800000u) {
         k -= 25;
         xs *= 0x1p+25f;
-        hx = (int32_t)efs_f32_to_bits(xs);
+        hx = efs_f32_to_bits(xs);
     }
-    k += (hx >> 23) - 127;
-    hx &= 0x007fffff;
-    i = (hx + 0x004afb0d) & 0x00800000;
-    xs = efs_f32_from_bits((uint32_t)(hx | (i ^ 0x3f800000)));
-    k += i >> 23;
+    e = hx >> 23u;
+    k += (int32_t)e - 127;
+    hx &= 0x007fffffu;
+    i = (hx + 0x004afb0du) & 0x00800000u;
+    xs = efs_f32_from_bits(hx | (i ^ 0x3f800000u));
+    ih = i >> 23u;
+    k += (int32_t)ih;
     y = (float)k;
     f = xs - 1.0f;
-    hfsq = 0.5f * f * f;
+    hfsq = (0.5f * f) * f;
     s = f / (2.0f + f);
     z = s * s;
     w = z * z;
-    t1 = w * (lg2 + w * lg4);
-    t2 = z * (lg1 + w * lg3);
+    t1 = w * (lg2 + (w * lg4));
+    t2 = z * (lg1 + (w * lg3));
     r = s * (hfsq + (t2 + t1));
     h = efs_f32_from_bits(efs_f32_to_bits(f - hfsq) & 0xfffff000u);
     *hi = h;
@@ -268,22 +329,23 @@ static float efs_log2f(float x)
 {
     const float ivln2hi = 0x1.716p+0f;
     const float ivln2lo = -0x1.7135a8p-13f;
-    const int32_t hx = (int32_t)efs_f32_to_bits(x);
-    float y, hi, lo;
-    if ((hx & 0x7fffffff) == 0) {
-        return efs_f32_from_bits(0xff800000u);
+    const uint32_t hx = efs_f32_to_bits(x);
+    float result;
+    if ((hx & 0x7fffffffu) == 0u) {
+        result = efs_f32_from_bits(0xff800000u);
+    } else if ((hx >> 31u) != 0u) {
+        result = efs_f32_from_bits(0x7fc00000u);
+    } else if (hx >= 0x7f800000u) {
+        result = x + x;
+    } else if (hx == 0x3f800000u) {
+        result = 0.0f;
+    } else {
+        float hi;
+        float lo;
+        const float y = efs_log_splitf(x, &hi, &lo);
+        result = ((((lo + hi) * ivln2lo) + (lo * ivln2hi)) + (hi * ivln2hi)) + y;
     }
-    if (hx < 0) {
-        return efs_f32_from_bits(0x7fc00000u);
-    }
-    if (hx >= 0x7f800000) {
-        return x + x;
-    }
-    if (hx == 0x3f800000) {
-        return 0.0f;
-    }
-    y = efs_log_splitf(x, &hi, &lo);
-    return (lo + hi) * ivln2lo + lo * ivln2hi + hi * ivln2hi + y;
+    return result;
 }
 
 // log10(x), within 1 ulp; FreeBSD msun e_log10f.c (Sun Microsystems notice above).
@@ -293,34 +355,36 @@ static float efs_log10f(float x)
     const float ivln10lo = -0x1.09d5b2p-15f;
     const float log10_2hi = 0x1.3441p-2f;
     const float log10_2lo = 0x1.a84fb6p-21f;
-    const int32_t hx = (int32_t)efs_f32_to_bits(x);
-    float y, hi, lo;
-    if ((hx & 0x7fffffff) == 0) {
-        return efs_f32_from_bits(0xff800000u);
+    const uint32_t hx = efs_f32_to_bits(x);
+    float result;
+    if ((hx & 0x7fffffffu) == 0u) {
+        result = efs_f32_from_bits(0xff800000u);
+    } else if ((hx >> 31u) != 0u) {
+        result = efs_f32_from_bits(0x7fc00000u);
+    } else if (hx >= 0x7f800000u) {
+        result = x + x;
+    } else if (hx == 0x3f800000u) {
+        result = 0.0f;
+    } else {
+        float hi;
+        float lo;
+        const float y = efs_log_splitf(x, &hi, &lo);
+        result = ((((y * log10_2lo) + ((lo + hi) * ivln10lo)) + (lo * ivln10hi)) + (hi * ivln10hi))
+            + (y * log10_2hi);
     }
-    if (hx < 0) {
-        return efs_f32_from_bits(0x7fc00000u);
-    }
-    if (hx >= 0x7f800000) {
-        return x + x;
-    }
-    if (hx == 0x3f800000) {
-        return 0.0f;
-    }
-    y = efs_log_splitf(x, &hi, &lo);
-    return y * log10_2lo + (lo + hi) * ivln10lo + lo * ivln10hi + hi * ivln10hi + y * log10_2hi;
+    return result;
 }
 
 // a if |b| < 1e-6 else a / b
 static inline float efs_protected_div(float a, float b)
 {
-    return fabsf(b) < 1e-6f ? a : a / b;
+    return (fabsf(b) < 1e-6f) ? a : (a / b);
 }
 
 // b if b > a else a (a NaN in b never wins)
 static inline float efs_max(float a, float b)
 {
-    return b > a ? b : a;
+    return (b > a) ? b : a;
 }
 
 // 1 / (1 + exp(-a))
@@ -333,21 +397,21 @@ static inline float efs_logistic(float a)
 static inline float efs_protected_ln(float a)
 {
     const float m = fabsf(a);
-    return m < 1e-6f ? 0.0f : efs_lnf(m);
+    return (m < 1e-6f) ? 0.0f : efs_lnf(m);
 }
 
 // 0 if |a| < 1e-6 else log2(|a|)
 static inline float efs_protected_log2(float a)
 {
     const float m = fabsf(a);
-    return m < 1e-6f ? 0.0f : efs_log2f(m);
+    return (m < 1e-6f) ? 0.0f : efs_log2f(m);
 }
 
 // 0 if |a| < 1e-6 else log10(|a|)
 static inline float efs_protected_log10(float a)
 {
     const float m = fabsf(a);
-    return m < 1e-6f ? 0.0f : efs_log10f(m);
+    return (m < 1e-6f) ? 0.0f : efs_log10f(m);
 }
 
 void mountaincar_scores(const float obs[MOUNTAINCAR_N_OBS], float scores[MOUNTAINCAR_N_ACTIONS])
@@ -375,11 +439,11 @@ void mountaincar_scores(const float obs[MOUNTAINCAR_N_OBS], float scores[MOUNTAI
     const float t11 = efs_protected_div(velocity, velocity);
 
     // 0: accel_left
-    scores[0] = 66.25f - 132.9f * t0 + 9.362f * t3 + 2.235f * t5 + 0.0538f * t10;
+    scores[0] = 66.25f - (132.9f * t0) + (9.362f * t3) + (2.235f * t5) + (0.0538f * t10);
     // 1: no_accel
     scores[1] = -0.9589f;
     // 2: accel_right
-    scores[2] = -0.4337f + 1.058f * t8 - 0.03422f * t11;
+    scores[2] = -0.4337f + (1.058f * t8) - (0.03422f * t11);
 }
 
 int mountaincar_act(const float obs[MOUNTAINCAR_N_OBS])

@@ -1,3 +1,4 @@
+{%- if has_portable %}
 
 // The IEEE-754 bit pattern of x, and the double of a bit pattern: the controller's only
 // memcpy between a double and an integer (MISRA C:2012 deviation D1, rule 21.15).
@@ -14,6 +15,7 @@ static inline double efs_from_bits(uint64_t b)
     (void)memcpy(&x, &b, sizeof x);
     return x;
 }
+{%- endif %}
 {%- if has_sin || has_cos %}
 
 // Portable binary64 sine and cosine: a transcription of efs-ir/src/ops/portable64.rs (the

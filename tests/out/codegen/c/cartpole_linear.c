@@ -58,7 +58,7 @@ void cartpole_linear_scores(const double obs[CARTPOLE_LINEAR_N_OBS], double scor
     // 0: push_left
     scores[0] = 0.0;
     // 1: push_right
-    scores[1] = 0.0 + 0.1 * x + 0.5 * x_dot + 3.0 * theta + 1.0 * theta_dot;
+    scores[1] = 0.0 + (0.1 * x) + (0.5 * x_dot) + (3.0 * theta) + (1.0 * theta_dot);
 }
 
 int cartpole_linear_act(const double obs[CARTPOLE_LINEAR_N_OBS])

@@ -52,7 +52,7 @@ void constant_scores(const double obs[CONSTANT_N_OBS], double scores[CONSTANT_N_
     const double t0 = -3.0;
 
     // 0: only
-    scores[0] = 0.5 + 2.0 * t0;
+    scores[0] = 0.5 + (2.0 * t0);
 }
 
 int constant_act(const double obs[CONSTANT_N_OBS])

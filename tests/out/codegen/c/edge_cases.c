@@ -50,7 +50,7 @@
 // a if |b| < 1e-6 else a / b
 static inline double efs_protected_div(double a, double b)
 {
-    return fabs(b) < 1e-6 ? a : a / b;
+    return (fabs(b) < 1e-6) ? a : (a / b);
 }
 
 void edge_cases_scores(const double obs[EDGE_CASES_N_OBS], double scores[EDGE_CASES_N_ACTIONS])
@@ -95,11 +95,11 @@ void edge_cases_scores(const double obs[EDGE_CASES_N_OBS], double scores[EDGE_CA
     const double t19 = b * -INFINITY;
 
     // 0: first
-    scores[0] = 0.0 + 1.0 * t0 - 1.0 * t1 + 1.0 * t4 - 0.0 * t5 + 1.0 * t6 + 1e-300 * t17;
+    scores[0] = 0.0 + (1.0 * t0) - (1.0 * t1) + (1.0 * t4) - (0.0 * t5) + (1.0 * t6) + (1e-300 * t17);
     // 1: second
-    scores[1] = 1e-7 + 0.5 * t7 - 0.5 * t9 + 2.0 * t10 + 1e-300 * t11;
+    scores[1] = 1e-7 + (0.5 * t7) - (0.5 * t9) + (2.0 * t10) + (1e-300 * t11);
     // 2: third
-    scores[2] = -1e300 + 1.0 * t13 + 1.0 * t15 + 1.0 * t16 + 3.0 * 0.1 + 1.0 * t19 + 1.0 * t18;
+    scores[2] = -1e300 + (1.0 * t13) + (1.0 * t15) + (1.0 * t16) + (3.0 * 0.1) + (1.0 * t19) + (1.0 * t18);
 }
 
 int edge_cases_act(const double obs[EDGE_CASES_N_OBS])

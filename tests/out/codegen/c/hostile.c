@@ -53,7 +53,7 @@ void hostile_scores(const double obs[HOSTILE_N_OBS], double scores[HOSTILE_N_ACT
     const double x = obs[0];
 
     // 0: go
-    scores[0] = 0.0 + 1.0 * x;
+    scores[0] = 0.0 + (1.0 * x);
     // 1: stop
     scores[1] = 0.5;
 }

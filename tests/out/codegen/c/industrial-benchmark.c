@@ -77,6 +77,22 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
+// The IEEE-754 bit pattern of x, and the double of a bit pattern: the controller's only
+// memcpy between a double and an integer (MISRA C:2012 deviation D1, rule 21.15).
+static inline uint64_t efs_bits(double x)
+{
+    uint64_t b;
+    (void)memcpy(&b, &x, sizeof b);
+    return b;
+}
+
+static inline double efs_from_bits(uint64_t b)
+{
+    double x;
+    (void)memcpy(&x, &b, sizeof x);
+    return x;
+}
+
 // Portable binary64 logarithms: a transcription of portable64.rs, after FreeBSD msun e_log.c,
 // e_log2.c, e_log10.c and k_log.h. Copyright (C) 1993 by Sun Microsystems, Inc. All rights
 // reserved. Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use, copy,
@@ -96,10 +112,10 @@ static double efs_k_log1p(double f)
     const double s = f / (2.0 + f);
     const double z = s * s;
     const double w = z * z;
-    const double t1 = w * (lg2 + w * (lg4 + w * lg6));
-    const double t2 = z * (lg1 + w * (lg3 + w * (lg5 + w * lg7)));
+    const double t1 = w * (lg2 + (w * (lg4 + (w * lg6))));
+    const double t2 = z * (lg1 + (w * (lg3 + (w * (lg5 + (w * lg7))))));
     const double r = t2 + t1;
-    const double hfsq = 0.5 * f * f;
+    const double hfsq = (0.5 * f) * f;
     return s * (hfsq + r);
 }
 
@@ -108,27 +124,29 @@ static double efs_k_log1p(double f)
 static double efs_log_reduce(double x, int *kp)
 {
     const double two54 = 0x1p54;
-    uint64_t bits;
-    uint32_t hx, i;
+    uint64_t bits = efs_bits(x);
+    uint32_t hx;
+    uint32_t i;
+    uint32_t e;
+    uint32_t top;
     int k = 0;
-    double m;
-    memcpy(&bits, &x, sizeof bits);
     if (bits < 0x0010000000000000u) {
         // subnormal: scale up
-        const double scaled = x * two54;
         k = -54;
-        memcpy(&bits, &scaled, sizeof bits);
+        bits = efs_bits(x * two54);
     }
-    hx = (uint32_t)(bits >> 32);
-    k += (int)(hx >> 20) - 1023;
+    hx = (uint32_t)(bits >> 32u);
+    e = hx >> 20u;
+    k += (int)e - 1023;
     hx &= 0x000fffffu;
     i = (hx + 0x00095f64u) & 0x00100000u;
     // normalize x or x/2
-    bits = ((uint64_t)(hx | (i ^ 0x3ff00000u)) << 32) | (bits & 0xffffffffu);
-    memcpy(&m, &bits, sizeof m);
-    k += (int)(i >> 20);
+    top = hx | (i ^ 0x3ff00000u);
+    bits = (((uint64_t)top) << 32u) | (bits & 0xffffffffu);
+    e = i >> 20u;
+    k += (int)e;
     *kp = k;
-    return m - 1.0;
+    return efs_from_bits(bits) - 1.0;
 }
 
 // The base-10 logarithm (FreeBSD e_log10.c), within 1 ulp.
@@ -138,41 +156,38 @@ static double efs_log10(double x)
     const double ivln10lo = 0x1.b9438ca9aadd5p-36;
     const double log10_2hi = 0x1.34413509f6p-2;
     const double log10_2lo = 0x1.9fef311f12b36p-42;
-    uint64_t bits;
-    int k;
-    double f, hfsq, r, hi, lo, val_hi, val_lo, y, y2, w;
-    memcpy(&bits, &x, sizeof bits);
-    if (bits << 1 == 0) {
-        return -HUGE_VAL; // log10(+-0)
+    const uint64_t bits = efs_bits(x);
+    double result;
+    if ((bits << 1u) == 0u) {
+        result = -HUGE_VAL; // log10(+-0)
+    } else if (((bits >> 63u) != 0u) || (bits >= 0x7ff0000000000000u)) {
+        // +inf, or negative or NaN
+        result = (bits == 0x7ff0000000000000u) ? x : efs_from_bits(0x7ff8000000000000u);
+    } else if (bits == 0x3ff0000000000000u) {
+        result = 0.0;
+    } else {
+        int k;
+        const double f = efs_log_reduce(x, &k);
+        const double hfsq = (0.5 * f) * f;
+        const double r = efs_k_log1p(f);
+        const double hi = efs_from_bits(efs_bits(f - hfsq) & 0xffffffff00000000u);
+        const double lo = ((f - hi) - hfsq) + r;
+        const double val_hi = hi * ivln10hi;
+        const double y = (double)k;
+        const double y2 = y * log10_2hi;
+        const double w = y2 + val_hi;
+        double val_lo = ((y * log10_2lo) + ((lo + hi) * ivln10lo)) + (lo * ivln10hi);
+        val_lo += (y2 - w) + val_hi;
+        result = val_lo + w;
     }
-    if (bits >> 63 != 0 || bits >= 0x7ff0000000000000u) {
-        return x == HUGE_VAL ? x : NAN; // +inf, or negative or NaN
-    }
-    if (bits == 0x3ff0000000000000u) {
-        return 0.0;
-    }
-    f = efs_log_reduce(x, &k);
-    hfsq = 0.5 * f * f;
-    r = efs_k_log1p(f);
-    hi = f - hfsq;
-    memcpy(&bits, &hi, sizeof bits);
-    bits &= 0xffffffff00000000u;
-    memcpy(&hi, &bits, sizeof hi);
-    lo = ((f - hi) - hfsq) + r;
-    val_hi = hi * ivln10hi;
-    y = (double)k;
-    y2 = y * log10_2hi;
-    val_lo = (y * log10_2lo + (lo + hi) * ivln10lo) + lo * ivln10hi;
-    w = y2 + val_hi;
-    val_lo += (y2 - w) + val_hi;
-    return val_lo + w;
+    return result;
 }
 
 // 0 if |a| < 1e-6 else log10(|a|)
 static inline double efs_protected_log10(double a)
 {
     const double m = fabs(a);
-    return m < 1e-6 ? 0.0 : efs_log10(m);
+    return (m < 1e-6) ? 0.0 : efs_log10(m);
 }
 
 void industrial_benchmark_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], double scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
@@ -194,59 +209,59 @@ void industrial_benchmark_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], d
     const double t4 = efs_protected_log10(t3);
 
     // 0: v_dec_g_dec_h_dec
-    scores[0] = 0.0 - 1.0 * t0 - 1.0 * t1 - 0.5 * t2 - 0.03 * t4;
+    scores[0] = 0.0 - (1.0 * t0) - (1.0 * t1) - (0.5 * t2) - (0.03 * t4);
     // 1: v_dec_g_dec_h_keep
-    scores[1] = 0.0 - 1.0 * t0 - 1.0 * t1 - 0.02 * t4;
+    scores[1] = 0.0 - (1.0 * t0) - (1.0 * t1) - (0.02 * t4);
     // 2: v_dec_g_dec_h_inc
-    scores[2] = 0.0 - 1.0 * t0 - 1.0 * t1 + 0.5 * t2 - 0.03 * t4;
+    scores[2] = 0.0 - (1.0 * t0) - (1.0 * t1) + (0.5 * t2) - (0.03 * t4);
     // 3: v_dec_g_keep_h_dec
-    scores[3] = 0.0 - 1.0 * t0 - 0.5 * t2 - 0.02 * t4;
+    scores[3] = 0.0 - (1.0 * t0) - (0.5 * t2) - (0.02 * t4);
     // 4: v_dec_g_keep_h_keep
-    scores[4] = 0.0 - 1.0 * t0 - 0.01 * t4;
+    scores[4] = 0.0 - (1.0 * t0) - (0.01 * t4);
     // 5: v_dec_g_keep_h_inc
-    scores[5] = 0.0 - 1.0 * t0 + 0.5 * t2 - 0.02 * t4;
+    scores[5] = 0.0 - (1.0 * t0) + (0.5 * t2) - (0.02 * t4);
     // 6: v_dec_g_inc_h_dec
-    scores[6] = 0.0 - 1.0 * t0 + 1.0 * t1 - 0.5 * t2 - 0.03 * t4;
+    scores[6] = 0.0 - (1.0 * t0) + (1.0 * t1) - (0.5 * t2) - (0.03 * t4);
     // 7: v_dec_g_inc_h_keep
-    scores[7] = 0.0 - 1.0 * t0 + 1.0 * t1 - 0.02 * t4;
+    scores[7] = 0.0 - (1.0 * t0) + (1.0 * t1) - (0.02 * t4);
     // 8: v_dec_g_inc_h_inc
-    scores[8] = 0.0 - 1.0 * t0 + 1.0 * t1 + 0.5 * t2 - 0.03 * t4;
+    scores[8] = 0.0 - (1.0 * t0) + (1.0 * t1) + (0.5 * t2) - (0.03 * t4);
     // 9: v_keep_g_dec_h_dec
-    scores[9] = 0.0 - 1.0 * t1 - 0.5 * t2 - 0.02 * t4;
+    scores[9] = 0.0 - (1.0 * t1) - (0.5 * t2) - (0.02 * t4);
     // 10: v_keep_g_dec_h_keep
-    scores[10] = 0.0 - 1.0 * t1 - 0.01 * t4;
+    scores[10] = 0.0 - (1.0 * t1) - (0.01 * t4);
     // 11: v_keep_g_dec_h_inc
-    scores[11] = 0.0 - 1.0 * t1 + 0.5 * t2 - 0.02 * t4;
+    scores[11] = 0.0 - (1.0 * t1) + (0.5 * t2) - (0.02 * t4);
     // 12: v_keep_g_keep_h_dec
-    scores[12] = 0.0 - 0.5 * t2 - 0.01 * t4;
+    scores[12] = 0.0 - (0.5 * t2) - (0.01 * t4);
     // 13: v_keep_g_keep_h_keep
     scores[13] = 0.0;
     // 14: v_keep_g_keep_h_inc
-    scores[14] = 0.0 + 0.5 * t2 - 0.01 * t4;
+    scores[14] = 0.0 + (0.5 * t2) - (0.01 * t4);
     // 15: v_keep_g_inc_h_dec
-    scores[15] = 0.0 + 1.0 * t1 - 0.5 * t2 - 0.02 * t4;
+    scores[15] = 0.0 + (1.0 * t1) - (0.5 * t2) - (0.02 * t4);
     // 16: v_keep_g_inc_h_keep
-    scores[16] = 0.0 + 1.0 * t1 - 0.01 * t4;
+    scores[16] = 0.0 + (1.0 * t1) - (0.01 * t4);
     // 17: v_keep_g_inc_h_inc
-    scores[17] = 0.0 + 1.0 * t1 + 0.5 * t2 - 0.02 * t4;
+    scores[17] = 0.0 + (1.0 * t1) + (0.5 * t2) - (0.02 * t4);
     // 18: v_inc_g_dec_h_dec
-    scores[18] = 0.0 + 1.0 * t0 - 1.0 * t1 - 0.5 * t2 - 0.03 * t4;
+    scores[18] = 0.0 + (1.0 * t0) - (1.0 * t1) - (0.5 * t2) - (0.03 * t4);
     // 19: v_inc_g_dec_h_keep
-    scores[19] = 0.0 + 1.0 * t0 - 1.0 * t1 - 0.02 * t4;
+    scores[19] = 0.0 + (1.0 * t0) - (1.0 * t1) - (0.02 * t4);
     // 20: v_inc_g_dec_h_inc
-    scores[20] = 0.0 + 1.0 * t0 - 1.0 * t1 + 0.5 * t2 - 0.03 * t4;
+    scores[20] = 0.0 + (1.0 * t0) - (1.0 * t1) + (0.5 * t2) - (0.03 * t4);
     // 21: v_inc_g_keep_h_dec
-    scores[21] = 0.0 + 1.0 * t0 - 0.5 * t2 - 0.02 * t4;
+    scores[21] = 0.0 + (1.0 * t0) - (0.5 * t2) - (0.02 * t4);
     // 22: v_inc_g_keep_h_keep
-    scores[22] = 0.0 + 1.0 * t0 - 0.01 * t4;
+    scores[22] = 0.0 + (1.0 * t0) - (0.01 * t4);
     // 23: v_inc_g_keep_h_inc
-    scores[23] = 0.0 + 1.0 * t0 + 0.5 * t2 - 0.02 * t4;
+    scores[23] = 0.0 + (1.0 * t0) + (0.5 * t2) - (0.02 * t4);
     // 24: v_inc_g_inc_h_dec
-    scores[24] = 0.0 + 1.0 * t0 + 1.0 * t1 - 0.5 * t2 - 0.03 * t4;
+    scores[24] = 0.0 + (1.0 * t0) + (1.0 * t1) - (0.5 * t2) - (0.03 * t4);
     // 25: v_inc_g_inc_h_keep
-    scores[25] = 0.0 + 1.0 * t0 + 1.0 * t1 - 0.02 * t4;
+    scores[25] = 0.0 + (1.0 * t0) + (1.0 * t1) - (0.02 * t4);
     // 26: v_inc_g_inc_h_inc
-    scores[26] = 0.0 + 1.0 * t0 + 1.0 * t1 + 0.5 * t2 - 0.03 * t4;
+    scores[26] = 0.0 + (1.0 * t0) + (1.0 * t1) + (0.5 * t2) - (0.03 * t4);
 }
 
 int industrial_benchmark_act(const double obs[INDUSTRIAL_BENCHMARK_N_OBS])

@@ -68,19 +68,19 @@
 // a if |b| < 1e-6 else a / b
 static inline double efs_protected_div(double a, double b)
 {
-    return fabs(b) < 1e-6 ? a : a / b;
+    return (fabs(b) < 1e-6) ? a : (a / b);
 }
 
 // b if b > a else a (a NaN in b never wins)
 static inline double efs_max(double a, double b)
 {
-    return b > a ? b : a;
+    return (b > a) ? b : a;
 }
 
 // b if b < a else a (a NaN in b never wins)
 static inline double efs_min(double a, double b)
 {
-    return b < a ? b : a;
+    return (b < a) ? b : a;
 }
 
 void keywords_scores(const double obs[KEYWORDS_N_OBS], double scores[KEYWORDS_N_ACTIONS])
@@ -127,13 +127,13 @@ void keywords_scores(const double obs[KEYWORDS_N_OBS], double scores[KEYWORDS_N_
     const double t11 = act - t10;
 
     // 0: return
-    scores[0] = 0.0 + 1.0 * t0 + 0.5 * t2;
+    scores[0] = 0.0 + (1.0 * t0) + (0.5 * t2);
     // 1: while
-    scores[1] = 0.125 + 1.0 * t3 - 2.0 * t4;
+    scores[1] = 0.125 + (1.0 * t3) - (2.0 * t4);
     // 2: class
-    scores[2] = -0.25 + 1.0 * t5 + 1.0 * t7;
+    scores[2] = -0.25 + (1.0 * t5) + (1.0 * t7);
     // 3: main
-    scores[3] = 0.0 + 0.75 * t9 + 1.5 * t11;
+    scores[3] = 0.0 + (0.75 * t9) + (1.5 * t11);
 }
 
 int keywords_act(const double obs[KEYWORDS_N_OBS])

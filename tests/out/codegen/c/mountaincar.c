@@ -49,6 +49,22 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
+// The IEEE-754 bit pattern of x, and the double of a bit pattern: the controller's only
+// memcpy between a double and an integer (MISRA C:2012 deviation D1, rule 21.15).
+static inline uint64_t efs_bits(double x)
+{
+    uint64_t b;
+    (void)memcpy(&b, &x, sizeof b);
+    return b;
+}
+
+static inline double efs_from_bits(uint64_t b)
+{
+    double x;
+    (void)memcpy(&x, &b, sizeof x);
+    return x;
+}
+
 // Portable binary64 sine and cosine: a transcription of efs-ir/src/ops/portable64.rs (the
 // source of truth), which follows Sun fdlibm / FreeBSD msun (s_sin.c, s_cos.c, e_rem_pio2.c,
 // k_rem_pio2.c, k_sin.c, k_cos.c). Copyright (C) 1993 by Sun Microsystems, Inc. All rights
@@ -62,37 +78,52 @@ static double efs_scalbn(double x, int n)
     const double x1p1023 = 0x1p1023;
     const double x1p_969 = 0x1p-969;
     double y = x;
-    double s;
-    uint64_t bits;
-    if (n > 1023) {
+    int e = n;
+    int biased;
+    if (e > 1023) {
         y *= x1p1023;
-        n -= 1023;
-        if (n > 1023) {
+        e -= 1023;
+        if (e > 1023) {
             y *= x1p1023;
-            n -= 1023;
-            if (n > 1023) {
-                n = 1023;
+            e -= 1023;
+            if (e > 1023) {
+                e = 1023;
             }
         }
-    } else if (n < -1022) {
+    } else if (e < -1022) {
         y *= x1p_969;
-        n += 969;
-        if (n < -1022) {
+        e += 969;
+        if (e < -1022) {
             y *= x1p_969;
-            n += 969;
-            if (n < -1022) {
-                n = -1022;
+            e += 969;
+            if (e < -1022) {
+                e = -1022;
             }
         }
+    } else {
+        // 2^e is a normal number: one multiplication below
     }
-    bits = (uint64_t)(0x3ff + n) << 52;
-    memcpy(&s, &bits, sizeof s);
-    return y * s;
+    biased = 0x3ff + e;
+    return y * efs_from_bits(((uint64_t)biased) << 52u);
+}
+
+// Whether x is +0 or -0, by its bits.
+static int efs_is_zero(double x)
+{
+    return ((efs_bits(x) << 1u) == 0u) ? 1 : 0;
+}
+
+// (double)(int32_t)v: v truncated toward zero to a 32-bit integer (|v| < 2^31).
+static double efs_trunc_i32(double v)
+{
+    const int32_t i = (int32_t)v;
+    return (double)i;
 }
 
 // Payne-Hanek reduction of a huge argument (fdlibm k_rem_pio2.c, prec = 1): x is
 // sum(x[i] * 2^(e0 - 24*i)) over i < nx with 24-bit integers x[i]; returns n mod 8 and
-// y[0] + y[1] = x - n*pi/2.
+// y[0] + y[1] = x - n*pi/2. The 24-bit chunks iq[] are held unsigned (they are in
+// [0, 2^24)), so every shift and mask is on an unsigned value.
 static int efs_rem_pio2_large(const double *x, int nx, double *y, int e0)
 {
     // 2/pi in 24-bit chunks
@@ -104,83 +135,117 @@ static int efs_rem_pio2_large(const double *x, int nx, double *y, int e0)
         0x27cb09, 0xb74f46, 0x3f669e, 0x5fea2d, 0x7527ba, 0xc7ebe5, 0xf17b3d, 0x0739f7, 0x8a5292,
         0xea6bfb, 0x5fb11f, 0x8d5d08, 0x560330, 0x46fc7b, 0x6babf0, 0xcfbc20, 0x9af436, 0x1da9e3,
         0x91615e, 0xe61b08, 0x659985, 0x5f14a0, 0x68408d, 0xffd880, 0x4d7327, 0x310606, 0x1556ca,
-        0x73a8c9, 0x60e27b, 0xc08c6b,
+        0x73a8c9, 0x60e27b, 0xc08c6b
     };
     // pi/2 in 24-bit pieces
     static const double pio2[5] = {
-        0x1.921fb4p+0, 0x1.4442dp-24, 0x1.846988p-48, 0x1.8cc516p-72, 0x1.01b838p-96,
+        0x1.921fb4p+0, 0x1.4442dp-24, 0x1.846988p-48, 0x1.8cc516p-72, 0x1.01b838p-96
     };
     const double two24 = 0x1p24;
     const double twon24 = 0x1p-24;
     const int jk = 4;
     const int jp = 4;
     const int jx = nx - 1;
-    int jv, q0, jz, n, ih, i, j, k;
-    double z, fw;
-    double f[20] = {0.0};
-    double q[20] = {0.0};
-    double fq[20] = {0.0};
-    int32_t iq[20] = {0};
+    int jv;
+    int q0;
+    int jz;
+    int n;
+    int ih;
+    int i;
+    int j;
+    int k;
+    int again;
+    uint32_t low;
+    double z;
+    double fw;
+    double f[20];
+    double q[20];
+    double fq[20];
+    uint32_t iq[20];
+    for (i = 0; i < 20; i++) {
+        f[i] = 0.0;
+        q[i] = 0.0;
+        fq[i] = 0.0;
+        iq[i] = 0u;
+    }
     jv = (e0 - 3) / 24;
     if (jv < 0) {
         jv = 0;
     }
-    q0 = e0 - 24 * (jv + 1);
-    for (i = 0; i <= jx + jk; i++) {
-        f[i] = jv + i < jx ? 0.0 : (double)ipio2[jv + i - jx];
+    q0 = e0 - (24 * (jv + 1));
+    for (i = 0; i <= (jx + jk); i++) {
+        f[i] = ((jv + i) < jx) ? 0.0 : (double)ipio2[(jv + i) - jx];
     }
     for (i = 0; i <= jk; i++) {
         fw = 0.0;
         for (j = 0; j <= jx; j++) {
-            fw += x[j] * f[jx + i - j];
+            fw += x[j] * f[(jx + i) - j];
         }
         q[i] = fw;
     }
     jz = jk;
-    for (;;) {
+    again = 1;
+    while (again != 0) {
+        again = 0;
         // distill q[] into iq[] reversingly
         z = q[jz];
-        for (i = 0, j = jz; j > 0; i++, j--) {
-            fw = (double)(int32_t)(twon24 * z);
-            iq[i] = (int32_t)(z - two24 * fw);
+        i = 0;
+        for (j = jz; j > 0; j--) {
+            double chunk;
+            fw = efs_trunc_i32(twon24 * z);
+            chunk = z - (two24 * fw);
+            iq[i] = (uint32_t)(int32_t)chunk;
             z = q[j - 1] + fw;
+            i++;
         }
         // compute n
         z = efs_scalbn(z, q0);
-        z -= 8.0 * (double)(int64_t)(z * 0.125); // trim off the integer part >= 8
+        {
+            const double eighth = z * 0.125;
+            const int64_t whole = (int64_t)eighth;
+            z -= 8.0 * (double)whole; // trim off the integer part >= 8
+        }
         n = (int)z;
         z -= (double)n;
         ih = 0;
         if (q0 > 0) {
             // need iq[jz-1] to determine n
-            const int32_t t = iq[jz - 1] >> (24 - q0);
-            n += t;
-            iq[jz - 1] -= t << (24 - q0);
-            ih = iq[jz - 1] >> (23 - q0);
+            const int up = 24 - q0;
+            const int down = 23 - q0;
+            const uint32_t t = iq[jz - 1] >> (uint32_t)up;
+            const uint32_t rest = iq[jz - 1] - (t << (uint32_t)up);
+            n += (int)t;
+            iq[jz - 1] = rest;
+            ih = (int)(uint32_t)(rest >> (uint32_t)down);
         } else if (q0 == 0) {
-            ih = iq[jz - 1] >> 23;
+            const uint32_t top = iq[jz - 1] >> 23u;
+            ih = (int)top;
         } else if (z >= 0.5) {
             ih = 2;
+        } else {
+            // ih stays 0
         }
         if (ih > 0) {
             // q > 0.5: use 1 - q
             int carry = 0;
             n += 1;
             for (i = 0; i < jz; i++) {
-                const int32_t w = iq[i];
+                const uint32_t w = iq[i];
                 if (carry == 0) {
-                    if (w != 0) {
+                    if (w != 0u) {
                         carry = 1;
-                        iq[i] = 0x01000000 - w;
+                        iq[i] = 0x01000000u - w;
                     }
                 } else {
-                    iq[i] = 0x00ffffff - w;
+                    iq[i] = 0x00ffffffu - w;
                 }
             }
             if (q0 == 1) {
-                iq[jz - 1] &= 0x007fffff;
+                iq[jz - 1] &= 0x007fffffu;
             } else if (q0 == 2) {
-                iq[jz - 1] &= 0x003fffff;
+                iq[jz - 1] &= 0x003fffffu;
+            } else {
+                // no masking
             }
             if (ih == 2) {
                 z = 1.0 - z;
@@ -190,35 +255,36 @@ static int efs_rem_pio2_large(const double *x, int nx, double *y, int e0)
             }
         }
         // check if recomputation is needed
-        if (z == 0.0) {
-            int32_t acc = 0;
+        if (efs_is_zero(z) != 0) {
+            uint32_t acc = 0u;
             for (i = jz - 1; i >= jk; i--) {
                 acc |= iq[i];
             }
-            if (acc == 0) {
+            if (acc == 0u) {
                 // k = the number of terms needed
-                for (k = 1; iq[jk - k] == 0; k++) {
+                k = 1;
+                while (iq[jk - k] == 0u) {
+                    k++;
                 }
                 // add q[jz+1] to q[jz+k]
-                for (i = jz + 1; i <= jz + k; i++) {
+                for (i = jz + 1; i <= (jz + k); i++) {
                     f[jx + i] = (double)ipio2[jv + i];
                     fw = 0.0;
                     for (j = 0; j <= jx; j++) {
-                        fw += x[j] * f[jx + i - j];
+                        fw += x[j] * f[(jx + i) - j];
                     }
                     q[i] = fw;
                 }
                 jz += k;
-                continue;
+                again = 1;
             }
         }
-        break;
     }
     // chop off zero terms
-    if (z == 0.0) {
+    if (efs_is_zero(z) != 0) {
         jz -= 1;
         q0 -= 24;
-        while (iq[jz] == 0) {
+        while (iq[jz] == 0u) {
             jz -= 1;
             q0 -= 24;
         }
@@ -226,13 +292,15 @@ static int efs_rem_pio2_large(const double *x, int nx, double *y, int e0)
         // break z into 24-bit pieces if necessary
         z = efs_scalbn(z, -q0);
         if (z >= two24) {
-            fw = (double)(int32_t)(twon24 * z);
-            iq[jz] = (int32_t)(z - two24 * fw);
+            double chunk;
+            fw = efs_trunc_i32(twon24 * z);
+            chunk = z - (two24 * fw);
+            iq[jz] = (uint32_t)(int32_t)chunk;
             jz += 1;
             q0 += 24;
-            iq[jz] = (int32_t)fw;
+            iq[jz] = (uint32_t)(int32_t)fw;
         } else {
-            iq[jz] = (int32_t)z;
+            iq[jz] = (uint32_t)(int32_t)z;
         }
     }
     // convert the integer chunks to floating point
@@ -244,7 +312,7 @@ static int efs_rem_pio2_large(const double *x, int nx, double *y, int e0)
     // fq[jz-i] = sum pio2[k] * q[i+k]
     for (i = jz; i >= 0; i--) {
         fw = 0.0;
-        for (k = 0; k <= jp && k <= jz - i; k++) {
+        for (k = 0; (k <= jp) && (k <= (jz - i)); k++) {
             fw += pio2[k] * q[i + k];
         }
         fq[jz - i] = fw;
@@ -254,13 +322,14 @@ static int efs_rem_pio2_large(const double *x, int nx, double *y, int e0)
     for (i = jz; i >= 0; i--) {
         fw += fq[i];
     }
-    y[0] = ih == 0 ? fw : -fw;
+    y[0] = (ih == 0) ? fw : -fw;
     fw = fq[0] - fw;
     for (i = 1; i <= jz; i++) {
         fw += fq[i];
     }
-    y[1] = ih == 0 ? fw : -fw;
-    return n & 7;
+    y[1] = (ih == 0) ? fw : -fw;
+    low = (uint32_t)n & 7u;
+    return (int)low;
 }
 
 // Reduces x (finite, |x| > pi/4) modulo pi/2 (fdlibm e_rem_pio2.c): returns n (only n mod 4
@@ -276,71 +345,75 @@ static int efs_rem_pio2(double x, double *y)
     const double pio2_3 = 0x1.3198a2ep-69;
     const double pio2_3t = 0x1.b839a252049c1p-104;
     const double two24 = 0x1p24;
-    uint64_t bits;
-    uint32_t ix;
-    double z, tx[3], ty[2];
-    int e0, nx, n;
-    memcpy(&bits, &x, sizeof bits);
-    ix = (uint32_t)(bits >> 32) & 0x7fffffffu;
+    const uint64_t bits = efs_bits(x);
+    const uint32_t hi_word = (uint32_t)(bits >> 32u);
+    const uint32_t ix = hi_word & 0x7fffffffu;
+    const uint32_t ex_bits = ix >> 20u;
+    int n;
     if (ix < 0x413921fbu) {
         // |x| < 2^20 * pi/2: n = rint(x * 2/pi) (round to nearest by adding 1.5 * 2^52)
-        const double f_n = (x * inv_pio2 + to_int) - to_int;
-        const int ex = (int)(ix >> 20);
-        double r, w, y0, t;
-        uint64_t ybits;
+        const double f_n = ((x * inv_pio2) + to_int) - to_int;
+        const int ex = (int)ex_bits;
+        double r;
+        double w;
+        double y0;
+        double t;
+        uint32_t ey_bits;
         int ey;
         n = (int)f_n;
-        r = x - f_n * pio2_1;
+        r = x - (f_n * pio2_1);
         w = f_n * pio2_1t; // first round, good to 85 bits
         y0 = r - w;
-        memcpy(&ybits, &y0, sizeof ybits);
-        ey = (int)((ybits >> 52) & 0x7ffu);
-        if (ex - ey > 16) {
+        ey_bits = (uint32_t)(efs_bits(y0) >> 52u) & 0x7ffu;
+        ey = (int)ey_bits;
+        if ((ex - ey) > 16) {
             // second round, good to 118 bits
             t = r;
             w = f_n * pio2_2;
             r = t - w;
-            w = f_n * pio2_2t - ((t - r) - w);
+            w = (f_n * pio2_2t) - ((t - r) - w);
             y0 = r - w;
-            memcpy(&ybits, &y0, sizeof ybits);
-            ey = (int)((ybits >> 52) & 0x7ffu);
-            if (ex - ey > 49) {
+            ey_bits = (uint32_t)(efs_bits(y0) >> 52u) & 0x7ffu;
+            ey = (int)ey_bits;
+            if ((ex - ey) > 49) {
                 // third round, good to 151 bits, covers all cases
                 t = r;
                 w = f_n * pio2_3;
                 r = t - w;
-                w = f_n * pio2_3t - ((t - r) - w);
+                w = (f_n * pio2_3t) - ((t - r) - w);
                 y0 = r - w;
             }
         }
         y[0] = y0;
         y[1] = (r - y0) - w;
-        return n;
+    } else {
+        // huge |x|: z = |x| scaled to [2^23, 2^24), split into three 24-bit pieces
+        const int e0 = (int)ex_bits - (0x3ff + 23);
+        const uint64_t zbits = (bits & 0x000fffffffffffffu) | (((uint64_t)0x3ff + 23u) << 52u);
+        double z = efs_from_bits(zbits);
+        double tx[3];
+        double ty[2];
+        int nx;
+        tx[0] = efs_trunc_i32(z);
+        z = (z - tx[0]) * two24;
+        tx[1] = efs_trunc_i32(z);
+        z = (z - tx[1]) * two24;
+        tx[2] = z;
+        // skip zero terms; the first is not zero
+        nx = 3;
+        while ((nx > 1) && (efs_is_zero(tx[nx - 1]) != 0)) {
+            nx -= 1;
+        }
+        n = efs_rem_pio2_large(tx, nx, ty, e0);
+        if ((bits >> 63u) != 0u) {
+            y[0] = -ty[0];
+            y[1] = -ty[1];
+            n = -n;
+        } else {
+            y[0] = ty[0];
+            y[1] = ty[1];
+        }
     }
-    // huge |x|: z = |x| scaled to [2^23, 2^24), split into three 24-bit pieces
-    e0 = (int)(ix >> 20) - (0x3ff + 23);
-    {
-        const uint64_t zbits = (bits & 0x000fffffffffffffu) | ((uint64_t)(0x3ff + 23) << 52);
-        memcpy(&z, &zbits, sizeof z);
-    }
-    tx[0] = (double)(int32_t)z;
-    z = (z - tx[0]) * two24;
-    tx[1] = (double)(int32_t)z;
-    z = (z - tx[1]) * two24;
-    tx[2] = z;
-    // skip zero terms; the first is not zero
-    nx = 3;
-    while (nx > 1 && tx[nx - 1] == 0.0) {
-        nx -= 1;
-    }
-    n = efs_rem_pio2_large(tx, nx, ty, e0);
-    if (bits >> 63 != 0) {
-        y[0] = -ty[0];
-        y[1] = -ty[1];
-        return -n;
-    }
-    y[0] = ty[0];
-    y[1] = ty[1];
     return n;
 }
 
@@ -356,12 +429,15 @@ static double efs_k_sin(double x, double y, int iy)
     const double s6 = 0x1.5d93a5acfd57cp-33;
     const double z = x * x;
     const double w = z * z;
-    const double r = (s2 + z * (s3 + z * s4)) + (z * w) * (s5 + z * s6);
+    const double r = (s2 + (z * (s3 + (z * s4)))) + ((z * w) * (s5 + (z * s6)));
     const double v = z * x;
+    double result;
     if (iy == 0) {
-        return x + v * (s1 + z * r);
+        result = x + (v * (s1 + (z * r)));
+    } else {
+        result = x - (((z * ((0.5 * y) - (v * r))) - y) - (v * s1));
     }
-    return x - (((z * (0.5 * y - v * r)) - y) - v * s1);
+    return result;
 }
 
 // The cosine kernel on [-pi/4, pi/4] (FreeBSD k_cos.c): cos(x + y), y the tail of x.
@@ -375,42 +451,45 @@ static double efs_k_cos(double x, double y)
     const double c6 = -0x1.8fae9be8838d4p-37;
     const double z = x * x;
     const double w = z * z;
-    const double r = z * (c1 + z * (c2 + z * c3)) + (w * w) * (c4 + z * (c5 + z * c6));
+    const double r = (z * (c1 + (z * (c2 + (z * c3))))) + ((w * w) * (c4 + (z * (c5 + (z * c6)))));
     const double hz = 0.5 * z;
     const double v = 1.0 - hz;
-    return v + (((1.0 - v) - hz) + (z * r - x * y));
+    return v + (((1.0 - v) - hz) + ((z * r) - (x * y)));
 }
 
 // The cosine (fdlibm s_cos.c), within 1 ulp; NaN for infinities and NaN.
 static double efs_cos(double x)
 {
-    uint64_t bits;
-    uint32_t ix;
-    double y[2];
-    int n;
-    memcpy(&bits, &x, sizeof bits);
-    ix = (uint32_t)(bits >> 32) & 0x7fffffffu;
+    const uint32_t ix = (uint32_t)(efs_bits(x) >> 32u) & 0x7fffffffu;
+    double result;
     if (ix <= 0x3fe921fbu) {
         // |x| <~ pi/4
         if (ix < 0x3e46a09eu) {
-            return 1.0; // |x| < 2^-27 * sqrt(2)
+            result = 1.0; // |x| < 2^-27 * sqrt(2)
+        } else {
+            result = efs_k_cos(x, 0.0);
         }
-        return efs_k_cos(x, 0.0);
+    } else if (ix >= 0x7ff00000u) {
+        result = x - x; // inf or NaN
+    } else {
+        double y[2];
+        const uint32_t quadrant = (uint32_t)efs_rem_pio2(x, y) & 3u;
+        switch (quadrant) {
+        case 0u:
+            result = efs_k_cos(y[0], y[1]);
+            break;
+        case 1u:
+            result = -efs_k_sin(y[0], y[1], 1);
+            break;
+        case 2u:
+            result = -efs_k_cos(y[0], y[1]);
+            break;
+        default:
+            result = efs_k_sin(y[0], y[1], 1);
+            break;
+        }
     }
-    if (ix >= 0x7ff00000u) {
-        return x - x; // inf or NaN
-    }
-    n = efs_rem_pio2(x, y);
-    switch (n & 3) {
-    case 0:
-        return efs_k_cos(y[0], y[1]);
-    case 1:
-        return -efs_k_sin(y[0], y[1], 1);
-    case 2:
-        return -efs_k_cos(y[0], y[1]);
-    default:
-        return efs_k_sin(y[0], y[1], 1);
-    }
+    return result;
 }
 
 void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNTAINCAR_N_ACTIONS])
@@ -427,11 +506,11 @@ void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNT
     const double t4 = fabs(position);
 
     // 0: accel_left
-    scores[0] = 0.0 - 1.0 * t3;
+    scores[0] = 0.0 - (1.0 * t3);
     // 1: no_accel
-    scores[1] = -0.001 + 0.001 * t4;
+    scores[1] = -0.001 + (0.001 * t4);
     // 2: accel_right
-    scores[2] = 0.0 + 1.0 * t3;
+    scores[2] = 0.0 + (1.0 * t3);
 }
 
 int mountaincar_act(const double obs[MOUNTAINCAR_N_OBS])

@@ -77,7 +77,7 @@
 static inline uint32_t efs_f32_to_bits(float x)
 {
     uint32_t u;
-    memcpy(&u, &x, sizeof u);
+    (void)memcpy(&u, &x, sizeof u);
     return u;
 }
 
@@ -85,7 +85,7 @@ static inline uint32_t efs_f32_to_bits(float x)
 static inline float efs_f32_from_bits(uint32_t u)
 {
     float x;
-    memcpy(&x, &u, sizeof x);
+    (void)memcpy(&x, &u, sizeof x);
     return x;
 }
 
@@ -102,60 +102,84 @@ static uint32_t efs_rem_pio2f(float x, float *y0, float *y1)
     const uint64_t m32 = 0xFFFFFFFFu;
     const uint32_t ux = efs_f32_to_bits(x);
     const uint32_t ix = ux & 0x7fffffffu;
-    const uint64_t m = (uint64_t)((ix & 0x007fffffu) | 0x00800000u);
-    const uint32_t q = (ix >> 23) - 121u;
-    const uint32_t k = q >> 5;
+    const uint32_t mantissa = (ix & 0x007fffffu) | 0x00800000u;
+    const uint64_t m = (uint64_t)mantissa;
+    const uint32_t q = (ix >> 23u) - 121u;
+    const uint32_t k = q >> 5u;
     const uint32_t sh = q & 31u;
-    const uint64_t w0 = ((((uint64_t)two_over_pi[k] << 32) | two_over_pi[k + 1u]) >> (32u - sh)) & m32;
-    const uint64_t w1 = ((((uint64_t)two_over_pi[k + 1u] << 32) | two_over_pi[k + 2u]) >> (32u - sh)) & m32;
-    const uint64_t w2 = ((((uint64_t)two_over_pi[k + 2u] << 32) | two_over_pi[k + 3u]) >> (32u - sh)) & m32;
+    const uint64_t w0 = (((((uint64_t)two_over_pi[k]) << 32u) | two_over_pi[k + 1u]) >> (32u - sh)) & m32;
+    const uint64_t w1 = (((((uint64_t)two_over_pi[k + 1u]) << 32u) | two_over_pi[k + 2u]) >> (32u - sh)) & m32;
+    const uint64_t w2 = (((((uint64_t)two_over_pi[k + 2u]) << 32u) | two_over_pi[k + 3u]) >> (32u - sh)) & m32;
     const uint64_t p2 = m * w2;
-    const uint64_t p1 = m * w1 + (p2 >> 32);
-    const uint64_t p0 = m * w0 + (p1 >> 32);
-    uint32_t n = (uint32_t)((p0 >> 29) & 3u);
-    const uint64_t frac = (p0 << 35) | ((p1 & m32) << 3) | ((p2 & m32) >> 29);
-    const int neg = (frac >> 63) != 0u;
+    const uint64_t p1 = (m * w1) + (p2 >> 32u);
+    const uint64_t p0 = (m * w0) + (p1 >> 32u);
+    uint32_t n = (uint32_t)((p0 >> 29u) & 3u);
+    const uint64_t frac = (p0 << 35u) | ((p1 & m32) << 3u) | ((p2 & m32) >> 29u);
+    int neg = 0;
+    int xneg = 0;
     uint64_t a = frac;
-    uint64_t a1, a0, c1, c0, mid, hi;
-    int lz = 0, e2;
-    float h, l, t0, t1, scale;
-    if (neg) {
+    if ((frac >> 63u) != 0u) {
+        neg = 1;
+    }
+    if ((ux >> 31u) != 0u) {
+        xneg = 1;
+    }
+    if (neg != 0) {
         n += 1u;
-        a = (uint64_t)0u - frac;
+        a = 0u - frac;
     }
     if (a == 0u) {
         *y0 = 0.0f;
         *y1 = 0.0f;
-        return n & 3u;
-    }
-    while ((a >> 63) == 0u) {
-        a <<= 1;
-        lz += 1;
-    }
-    a1 = a >> 32;
-    a0 = a & m32;
-    c1 = pio4 >> 32;
-    c0 = pio4 & m32;
-    mid = ((a0 * c0) >> 32) + ((a1 * c0) & m32) + ((a0 * c1) & m32);
-    hi = a1 * c1 + ((a1 * c0) >> 32) + ((a0 * c1) >> 32) + (mid >> 32);
-    e2 = 1 - lz;
-    if ((hi >> 63) == 0u) {
-        hi <<= 1;
-        e2 -= 1;
-    }
-    h = (float)(uint32_t)(hi >> 40);
-    l = (float)(uint32_t)((hi >> 16) & 0x00ffffffu) * 0x1p-24f;
-    t0 = h + l;
-    t1 = (h - t0) + l;
-    scale = efs_f32_from_bits((uint32_t)(e2 - 24 + 127) << 23);
-    *y0 = t0 * scale;
-    *y1 = t1 * scale;
-    if (neg != ((ux >> 31) != 0u)) {
-        *y0 = -*y0;
-        *y1 = -*y1;
-    }
-    if ((ux >> 31) != 0u) {
-        n = 0u - n;
+    } else {
+        uint64_t a1;
+        uint64_t a0;
+        uint64_t c1;
+        uint64_t c0;
+        uint64_t mid;
+        uint64_t hi;
+        uint32_t top;
+        uint32_t next;
+        int lz = 0;
+        int e2;
+        int biased;
+        float h;
+        float l;
+        float t0;
+        float t1;
+        float scale;
+        while ((a >> 63u) == 0u) {
+            a <<= 1u;
+            lz += 1;
+        }
+        a1 = a >> 32u;
+        a0 = a & m32;
+        c1 = pio4 >> 32u;
+        c0 = pio4 & m32;
+        mid = (((a0 * c0) >> 32u) + ((a1 * c0) & m32)) + ((a0 * c1) & m32);
+        hi = (((a1 * c1) + ((a1 * c0) >> 32u)) + ((a0 * c1) >> 32u)) + (mid >> 32u);
+        e2 = 1 - lz;
+        if ((hi >> 63u) == 0u) {
+            hi <<= 1u;
+            e2 -= 1;
+        }
+        top = (uint32_t)(hi >> 40u);
+        next = (uint32_t)((hi >> 16u) & 0x00ffffffu);
+        h = (float)top;
+        l = ((float)next) * 0x1p-24f;
+        t0 = h + l;
+        t1 = (h - t0) + l;
+        biased = (e2 - 24) + 127;
+        scale = efs_f32_from_bits(((uint32_t)biased) << 23u);
+        *y0 = t0 * scale;
+        *y1 = t1 * scale;
+        if (neg != xneg) {
+            *y0 = -*y0;
+            *y1 = -*y1;
+        }
+        if (xneg != 0) {
+            n = 0u - n;
+        }
     }
     return n & 3u;
 }
@@ -171,11 +195,14 @@ static float efs_k_sinf(float x, float y, int iy)
     const float s6 = 0x1.5d93a6p-33f;
     const float z = x * x;
     const float v = z * x;
-    const float r = s2 + z * (s3 + z * (s4 + z * (s5 + z * s6)));
+    const float r = s2 + (z * (s3 + (z * (s4 + (z * (s5 + (z * s6)))))));
+    float result;
     if (iy == 0) {
-        return x + v * (s1 + z * r);
+        result = x + (v * (s1 + (z * r)));
+    } else {
+        result = x - (((z * ((0.5f * y) - (v * r))) - y) - (v * s1));
     }
-    return x - ((z * (0.5f * y - v * r) - y) - v * s1);
+    return result;
 }
 
 // cos(x + y) for |x| <= pi/4, y a tail of x; fdlibm __kernel_cosf polynomial, evaluated with
@@ -189,42 +216,55 @@ static float efs_k_cosf(float x, float y)
     const float c5 = 0x1.1ee9ecp-29f;
     const float c6 = -0x1.8fae9cp-37f;
     const uint32_t ix = efs_f32_to_bits(x) & 0x7fffffffu;
-    float z, r, xh, xl, zl, hz, w;
+    float result;
     if (ix < 0x32000000u) {
-        return 1.0f;
+        result = 1.0f;
+    } else {
+        const float z = x * x;
+        const float r = z * (c1 + (z * (c2 + (z * (c3 + (z * (c4 + (z * (c5 + (z * c6))))))))));
+        const float xh = efs_f32_from_bits(efs_f32_to_bits(x) & 0xfffff000u);
+        const float xl = x - xh;
+        const float zl = (((xh * xh) - z) + ((xh * xl) + (xh * xl))) + (xl * xl);
+        const float hz = 0.5f * z;
+        const float w = 1.0f - hz;
+        result = w + ((((1.0f - w) - hz) - (0.5f * zl)) + ((z * r) - (x * y)));
     }
-    z = x * x;
-    r = z * (c1 + z * (c2 + z * (c3 + z * (c4 + z * (c5 + z * c6)))));
-    xh = efs_f32_from_bits(efs_f32_to_bits(x) & 0xfffff000u);
-    xl = x - xh;
-    zl = ((xh * xh - z) + (xh * xl + xh * xl)) + xl * xl;
-    hz = 0.5f * z;
-    w = 1.0f - hz;
-    return w + ((((1.0f - w) - hz) - 0.5f * zl) + (z * r - x * y));
+    return result;
 }
 
 // sin(x), within 1 ulp (fdlibm kernel, Sun Microsystems notice above; integer reduction).
 static float efs_sinf(float x)
 {
     const uint32_t ix = efs_f32_to_bits(x) & 0x7fffffffu;
-    float y0, y1;
-    uint32_t n;
+    float result;
     if (ix <= 0x3f490fd8u) {
         if (ix < 0x39800000u) {
-            return x;
+            result = x;
+        } else {
+            result = efs_k_sinf(x, 0.0f, 0);
         }
-        return efs_k_sinf(x, 0.0f, 0);
+    } else if (ix >= 0x7f800000u) {
+        result = efs_f32_from_bits(0x7fc00000u);
+    } else {
+        float y0;
+        float y1;
+        const uint32_t n = efs_rem_pio2f(x, &y0, &y1);
+        switch (n) {
+        case 0u:
+            result = efs_k_sinf(y0, y1, 1);
+            break;
+        case 1u:
+            result = efs_k_cosf(y0, y1);
+            break;
+        case 2u:
+            result = -efs_k_sinf(y0, y1, 1);
+            break;
+        default:
+            result = -efs_k_cosf(y0, y1);
+            break;
+        }
     }
-    if (ix >= 0x7f800000u) {
-        return efs_f32_from_bits(0x7fc00000u);
-    }
-    n = efs_rem_pio2f(x, &y0, &y1);
-    switch (n) {
-    case 0u: return efs_k_sinf(y0, y1, 1);
-    case 1u: return efs_k_cosf(y0, y1);
-    case 2u: return -efs_k_sinf(y0, y1, 1);
-    default: return -efs_k_cosf(y0, y1);
-    }
+    return result;
 }
 
 // e^x, within 1 ulp; FreeBSD msun e_expf.c (Sun Microsystems / Cygnus notice above).
@@ -236,65 +276,89 @@ static float efs_expf(float x)
     const float p1 = 0x1.55551ep-3f;
     const float p2 = -0x1.6aa42ap-9f;
     const uint32_t ux = efs_f32_to_bits(x);
-    const int neg = (ux >> 31) != 0u;
     const uint32_t hx = ux & 0x7fffffffu;
-    float hi = 0.0f, lo = 0.0f, xr = x, t, twopk, c, y;
+    int neg = 0;
+    int done = 0;
+    float result = 0.0f;
+    float hi = 0.0f;
+    float lo = 0.0f;
+    float xr = x;
     int32_t k = 0;
+    if ((ux >> 31u) != 0u) {
+        neg = 1;
+    }
     if (hx >= 0x42b17218u) {
         if (hx > 0x7f800000u) {
-            return x + x;
-        }
-        if (hx == 0x7f800000u) {
-            return neg ? 0.0f : x;
-        }
-        if (x > 0x1.62e3p+6f) {
-            return efs_f32_from_bits(0x7f800000u);
-        }
-        if (x < -0x1.9fe36ap+6f) {
-            return 0.0f;
-        }
-    }
-    if (hx > 0x3eb17218u) {
-        if (hx < 0x3f851592u) {
-            if (neg) {
-                hi = x + ln2hi;
-                lo = -ln2lo;
-                k = -1;
-            } else {
-                hi = x - ln2hi;
-                lo = ln2lo;
-                k = 1;
-            }
+            result = x + x;
+            done = 1;
+        } else if (hx == 0x7f800000u) {
+            result = (neg != 0) ? 0.0f : x;
+            done = 1;
+        } else if (x > 0x1.62e3p+6f) {
+            result = efs_f32_from_bits(0x7f800000u);
+            done = 1;
+        } else if (x < -0x1.9fe36ap+6f) {
+            result = 0.0f;
+            done = 1;
         } else {
-            const float half = neg ? -0.5f : 0.5f;
-            float tk;
-            k = (int32_t)(invln2 * x + half);
-            tk = (float)k;
-            hi = x - tk * ln2hi;
-            lo = tk * ln2lo;
+            // in range: reduced below
         }
-        xr = hi - lo;
-    } else if (hx < 0x31800000u) {
-        return 1.0f + x;
     }
-    t = xr * xr;
-    if (k >= -125) {
-        twopk = efs_f32_from_bits(0x3f800000u + ((uint32_t)k << 23));
-    } else {
-        twopk = efs_f32_from_bits(0x3f800000u + ((uint32_t)(k + 100) << 23));
-    }
-    c = xr - t * (p1 + t * p2);
-    if (k == 0) {
-        return 1.0f - ((xr * c) / (c - 2.0f) - xr);
-    }
-    y = 1.0f - ((lo - (xr * c) / (2.0f - c)) - hi);
-    if (k >= -125) {
-        if (k == 128) {
-            return y * 2.0f * 0x1p+127f;
+    if (done == 0) {
+        if (hx > 0x3eb17218u) {
+            if (hx < 0x3f851592u) {
+                if (neg != 0) {
+                    hi = x + ln2hi;
+                    lo = -ln2lo;
+                    k = -1;
+                } else {
+                    hi = x - ln2hi;
+                    lo = ln2lo;
+                    k = 1;
+                }
+            } else {
+                const float half = (neg != 0) ? -0.5f : 0.5f;
+                const float kf = (invln2 * x) + half;
+                float tk;
+                k = (int32_t)kf;
+                tk = (float)k;
+                hi = x - (tk * ln2hi);
+                lo = tk * ln2lo;
+            }
+            xr = hi - lo;
+        } else if (hx < 0x31800000u) {
+            result = 1.0f + x;
+            done = 1;
+        } else {
+            // |x| small: no reduction (k = 0)
         }
-        return y * twopk;
     }
-    return y * twopk * 0x1p-100f;
+    if (done == 0) {
+        const float t = xr * xr;
+        const float c = xr - (t * (p1 + (t * p2)));
+        float twopk;
+        if (k >= -125) {
+            twopk = efs_f32_from_bits(0x3f800000u + (((uint32_t)k) << 23u));
+        } else {
+            const int32_t kk = k + 100;
+            twopk = efs_f32_from_bits(0x3f800000u + (((uint32_t)kk) << 23u));
+        }
+        if (k == 0) {
+            result = 1.0f - (((xr * c) / (c - 2.0f)) - xr);
+        } else {
+            const float y = 1.0f - ((lo - ((xr * c) / (2.0f - c))) - hi);
+            if (k >= -125) {
+                if (k == 128) {
+                    result = (y * 2.0f) * 0x1p+127f;
+                } else {
+                    result = y * twopk;
+                }
+            } else {
+                result = (y * twopk) * 0x1p-100f;
+            }
+        }
+    }
+    return result;
 }
 
 // 1 / (1 + exp(-a))
@@ -319,11 +383,11 @@ void acrobot_scores(const float obs[ACROBOT_N_OBS], float scores[ACROBOT_N_ACTIO
     const float t4 = efs_logistic(t3);
 
     // 0: torque_neg
-    scores[0] = 0.0f - 1.0f * t2 + 0.01f * t4;
+    scores[0] = 0.0f - (1.0f * t2) + (0.01f * t4);
     // 1: torque_zero
     scores[1] = -0.05f;
     // 2: torque_pos
-    scores[2] = 0.0f + 1.0f * t2 - 0.01f * t4;
+    scores[2] = 0.0f + (1.0f * t2) - (0.01f * t4);
 }
 
 int acrobot_act(const float obs[ACROBOT_N_OBS])

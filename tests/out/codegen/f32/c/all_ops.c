@@ -75,7 +75,7 @@
 static inline uint32_t efs_f32_to_bits(float x)
 {
     uint32_t u;
-    memcpy(&u, &x, sizeof u);
+    (void)memcpy(&u, &x, sizeof u);
     return u;
 }
 
@@ -83,7 +83,7 @@ static inline uint32_t efs_f32_to_bits(float x)
 static inline float efs_f32_from_bits(uint32_t u)
 {
     float x;
-    memcpy(&x, &u, sizeof x);
+    (void)memcpy(&x, &u, sizeof x);
     return x;
 }
 
@@ -100,60 +100,84 @@ static uint32_t efs_rem_pio2f(float x, float *y0, float *y1)
     const uint64_t m32 = 0xFFFFFFFFu;
     const uint32_t ux = efs_f32_to_bits(x);
     const uint32_t ix = ux & 0x7fffffffu;
-    const uint64_t m = (uint64_t)((ix & 0x007fffffu) | 0x00800000u);
-    const uint32_t q = (ix >> 23) - 121u;
-    const uint32_t k = q >> 5;
+    const uint32_t mantissa = (ix & 0x007fffffu) | 0x00800000u;
+    const uint64_t m = (uint64_t)mantissa;
+    const uint32_t q = (ix >> 23u) - 121u;
+    const uint32_t k = q >> 5u;
     const uint32_t sh = q & 31u;
-    const uint64_t w0 = ((((uint64_t)two_over_pi[k] << 32) | two_over_pi[k + 1u]) >> (32u - sh)) & m32;
-    const uint64_t w1 = ((((uint64_t)two_over_pi[k + 1u] << 32) | two_over_pi[k + 2u]) >> (32u - sh)) & m32;
-    const uint64_t w2 = ((((uint64_t)two_over_pi[k + 2u] << 32) | two_over_pi[k + 3u]) >> (32u - sh)) & m32;
+    const uint64_t w0 = (((((uint64_t)two_over_pi[k]) << 32u) | two_over_pi[k + 1u]) >> (32u - sh)) & m32;
+    const uint64_t w1 = (((((uint64_t)two_over_pi[k + 1u]) << 32u) | two_over_pi[k + 2u]) >> (32u - sh)) & m32;
+    const uint64_t w2 = (((((uint64_t)two_over_pi[k + 2u]) << 32u) | two_over_pi[k + 3u]) >> (32u - sh)) & m32;
     const uint64_t p2 = m * w2;
-    const uint64_t p1 = m * w1 + (p2 >> 32);
-    const uint64_t p0 = m * w0 + (p1 >> 32);
-    uint32_t n = (uint32_t)((p0 >> 29) & 3u);
-    const uint64_t frac = (p0 << 35) | ((p1 & m32) << 3) | ((p2 & m32) >> 29);
-    const int neg = (frac >> 63) != 0u;
+    const uint64_t p1 = (m * w1) + (p2 >> 32u);
+    const uint64_t p0 = (m * w0) + (p1 >> 32u);
+    uint32_t n = (uint32_t)((p0 >> 29u) & 3u);
+    const uint64_t frac = (p0 << 35u) | ((p1 & m32) << 3u) | ((p2 & m32) >> 29u);
+    int neg = 0;
+    int xneg = 0;
     uint64_t a = frac;
-    uint64_t a1, a0, c1, c0, mid, hi;
-    int lz = 0, e2;
-    float h, l, t0, t1, scale;
-    if (neg) {
+    if ((frac >> 63u) != 0u) {
+        neg = 1;
+    }
+    if ((ux >> 31u) != 0u) {
+        xneg = 1;
+    }
+    if (neg != 0) {
         n += 1u;
-        a = (uint64_t)0u - frac;
+        a = 0u - frac;
     }
     if (a == 0u) {
         *y0 = 0.0f;
         *y1 = 0.0f;
-        return n & 3u;
-    }
-    while ((a >> 63) == 0u) {
-        a <<= 1;
-        lz += 1;
-    }
-    a1 = a >> 32;
-    a0 = a & m32;
-    c1 = pio4 >> 32;
-    c0 = pio4 & m32;
-    mid = ((a0 * c0) >> 32) + ((a1 * c0) & m32) + ((a0 * c1) & m32);
-    hi = a1 * c1 + ((a1 * c0) >> 32) + ((a0 * c1) >> 32) + (mid >> 32);
-    e2 = 1 - lz;
-    if ((hi >> 63) == 0u) {
-        hi <<= 1;
-        e2 -= 1;
-    }
-    h = (float)(uint32_t)(hi >> 40);
-    l = (float)(uint32_t)((hi >> 16) & 0x00ffffffu) * 0x1p-24f;
-    t0 = h + l;
-    t1 = (h - t0) + l;
-    scale = efs_f32_from_bits((uint32_t)(e2 - 24 + 127) << 23);
-    *y0 = t0 * scale;
-    *y1 = t1 * scale;
-    if (neg != ((ux >> 31) != 0u)) {
-        *y0 = -*y0;
-        *y1 = -*y1;
-    }
-    if ((ux >> 31) != 0u) {
-        n = 0u - n;
+    } else {
+        uint64_t a1;
+        uint64_t a0;
+        uint64_t c1;
+        uint64_t c0;
+        uint64_t mid;
+        uint64_t hi;
+        uint32_t top;
+        uint32_t next;
+        int lz = 0;
+        int e2;
+        int biased;
+        float h;
+        float l;
+        float t0;
+        float t1;
+        float scale;
+        while ((a >> 63u) == 0u) {
+            a <<= 1u;
+            lz += 1;
+        }
+        a1 = a >> 32u;
+        a0 = a & m32;
+        c1 = pio4 >> 32u;
+        c0 = pio4 & m32;
+        mid = (((a0 * c0) >> 32u) + ((a1 * c0) & m32)) + ((a0 * c1) & m32);
+        hi = (((a1 * c1) + ((a1 * c0) >> 32u)) + ((a0 * c1) >> 32u)) + (mid >> 32u);
+        e2 = 1 - lz;
+        if ((hi >> 63u) == 0u) {
+            hi <<= 1u;
+            e2 -= 1;
+        }
+        top = (uint32_t)(hi >> 40u);
+        next = (uint32_t)((hi >> 16u) & 0x00ffffffu);
+        h = (float)top;
+        l = ((float)next) * 0x1p-24f;
+        t0 = h + l;
+        t1 = (h - t0) + l;
+        biased = (e2 - 24) + 127;
+        scale = efs_f32_from_bits(((uint32_t)biased) << 23u);
+        *y0 = t0 * scale;
+        *y1 = t1 * scale;
+        if (neg != xneg) {
+            *y0 = -*y0;
+            *y1 = -*y1;
+        }
+        if (xneg != 0) {
+            n = 0u - n;
+        }
     }
     return n & 3u;
 }
@@ -169,11 +193,14 @@ static float efs_k_sinf(float x, float y, int iy)
     const float s6 = 0x1.5d93a6p-33f;
     const float z = x * x;
     const float v = z * x;
-    const float r = s2 + z * (s3 + z * (s4 + z * (s5 + z * s6)));
+    const float r = s2 + (z * (s3 + (z * (s4 + (z * (s5 + (z * s6)))))));
+    float result;
     if (iy == 0) {
-        return x + v * (s1 + z * r);
+        result = x + (v * (s1 + (z * r)));
+    } else {
+        result = x - (((z * ((0.5f * y) - (v * r))) - y) - (v * s1));
     }
-    return x - ((z * (0.5f * y - v * r) - y) - v * s1);
+    return result;
 }
 
 // cos(x + y) for |x| <= pi/4, y a tail of x; fdlibm __kernel_cosf polynomial, evaluated with
@@ -187,66 +214,90 @@ static float efs_k_cosf(float x, float y)
     const float c5 = 0x1.1ee9ecp-29f;
     const float c6 = -0x1.8fae9cp-37f;
     const uint32_t ix = efs_f32_to_bits(x) & 0x7fffffffu;
-    float z, r, xh, xl, zl, hz, w;
+    float result;
     if (ix < 0x32000000u) {
-        return 1.0f;
+        result = 1.0f;
+    } else {
+        const float z = x * x;
+        const float r = z * (c1 + (z * (c2 + (z * (c3 + (z * (c4 + (z * (c5 + (z * c6))))))))));
+        const float xh = efs_f32_from_bits(efs_f32_to_bits(x) & 0xfffff000u);
+        const float xl = x - xh;
+        const float zl = (((xh * xh) - z) + ((xh * xl) + (xh * xl))) + (xl * xl);
+        const float hz = 0.5f * z;
+        const float w = 1.0f - hz;
+        result = w + ((((1.0f - w) - hz) - (0.5f * zl)) + ((z * r) - (x * y)));
     }
-    z = x * x;
-    r = z * (c1 + z * (c2 + z * (c3 + z * (c4 + z * (c5 + z * c6)))));
-    xh = efs_f32_from_bits(efs_f32_to_bits(x) & 0xfffff000u);
-    xl = x - xh;
-    zl = ((xh * xh - z) + (xh * xl + xh * xl)) + xl * xl;
-    hz = 0.5f * z;
-    w = 1.0f - hz;
-    return w + ((((1.0f - w) - hz) - 0.5f * zl) + (z * r - x * y));
+    return result;
 }
 
 // sin(x), within 1 ulp (fdlibm kernel, Sun Microsystems notice above; integer reduction).
 static float efs_sinf(float x)
 {
     const uint32_t ix = efs_f32_to_bits(x) & 0x7fffffffu;
-    float y0, y1;
-    uint32_t n;
+    float result;
     if (ix <= 0x3f490fd8u) {
         if (ix < 0x39800000u) {
-            return x;
+            result = x;
+        } else {
+            result = efs_k_sinf(x, 0.0f, 0);
         }
-        return efs_k_sinf(x, 0.0f, 0);
+    } else if (ix >= 0x7f800000u) {
+        result = efs_f32_from_bits(0x7fc00000u);
+    } else {
+        float y0;
+        float y1;
+        const uint32_t n = efs_rem_pio2f(x, &y0, &y1);
+        switch (n) {
+        case 0u:
+            result = efs_k_sinf(y0, y1, 1);
+            break;
+        case 1u:
+            result = efs_k_cosf(y0, y1);
+            break;
+        case 2u:
+            result = -efs_k_sinf(y0, y1, 1);
+            break;
+        default:
+            result = -efs_k_cosf(y0, y1);
+            break;
+        }
     }
-    if (ix >= 0x7f800000u) {
-        return efs_f32_from_bits(0x7fc00000u);
-    }
-    n = efs_rem_pio2f(x, &y0, &y1);
-    switch (n) {
-    case 0u: return efs_k_sinf(y0, y1, 1);
-    case 1u: return efs_k_cosf(y0, y1);
-    case 2u: return -efs_k_sinf(y0, y1, 1);
-    default: return -efs_k_cosf(y0, y1);
-    }
+    return result;
 }
 
 // cos(x), within 1 ulp (fdlibm kernel, Sun Microsystems notice above; integer reduction).
 static float efs_cosf(float x)
 {
     const uint32_t ix = efs_f32_to_bits(x) & 0x7fffffffu;
-    float y0, y1;
-    uint32_t n;
+    float result;
     if (ix <= 0x3f490fd8u) {
         if (ix < 0x39800000u) {
-            return 1.0f;
+            result = 1.0f;
+        } else {
+            result = efs_k_cosf(x, 0.0f);
         }
-        return efs_k_cosf(x, 0.0f);
+    } else if (ix >= 0x7f800000u) {
+        result = efs_f32_from_bits(0x7fc00000u);
+    } else {
+        float y0;
+        float y1;
+        const uint32_t n = efs_rem_pio2f(x, &y0, &y1);
+        switch (n) {
+        case 0u:
+            result = efs_k_cosf(y0, y1);
+            break;
+        case 1u:
+            result = -efs_k_sinf(y0, y1, 1);
+            break;
+        case 2u:
+            result = -efs_k_cosf(y0, y1);
+            break;
+        default:
+            result = efs_k_sinf(y0, y1, 1);
+            break;
+        }
     }
-    if (ix >= 0x7f800000u) {
-        return efs_f32_from_bits(0x7fc00000u);
-    }
-    n = efs_rem_pio2f(x, &y0, &y1);
-    switch (n) {
-    case 0u: return efs_k_cosf(y0, y1);
-    case 1u: return -efs_k_sinf(y0, y1, 1);
-    case 2u: return -efs_k_cosf(y0, y1);
-    default: return efs_k_sinf(y0, y1, 1);
-    }
+    return result;
 }
 
 // e^x, within 1 ulp; FreeBSD msun e_expf.c (Sun Microsystems / Cygnus notice above).
@@ -258,65 +309,89 @@ static float efs_expf(float x)
     const float p1 = 0x1.55551ep-3f;
     const float p2 = -0x1.6aa42ap-9f;
     const uint32_t ux = efs_f32_to_bits(x);
-    const int neg = (ux >> 31) != 0u;
     const uint32_t hx = ux & 0x7fffffffu;
-    float hi = 0.0f, lo = 0.0f, xr = x, t, twopk, c, y;
+    int neg = 0;
+    int done = 0;
+    float result = 0.0f;
+    float hi = 0.0f;
+    float lo = 0.0f;
+    float xr = x;
     int32_t k = 0;
+    if ((ux >> 31u) != 0u) {
+        neg = 1;
+    }
     if (hx >= 0x42b17218u) {
         if (hx > 0x7f800000u) {
-            return x + x;
-        }
-        if (hx == 0x7f800000u) {
-            return neg ? 0.0f : x;
-        }
-        if (x > 0x1.62e3p+6f) {
-            return efs_f32_from_bits(0x7f800000u);
-        }
-        if (x < -0x1.9fe36ap+6f) {
-            return 0.0f;
-        }
-    }
-    if (hx > 0x3eb17218u) {
-        if (hx < 0x3f851592u) {
-            if (neg) {
-                hi = x + ln2hi;
-                lo = -ln2lo;
-                k = -1;
-            } else {
-                hi = x - ln2hi;
-                lo = ln2lo;
-                k = 1;
-            }
+            result = x + x;
+            done = 1;
+        } else if (hx == 0x7f800000u) {
+            result = (neg != 0) ? 0.0f : x;
+            done = 1;
+        } else if (x > 0x1.62e3p+6f) {
+            result = efs_f32_from_bits(0x7f800000u);
+            done = 1;
+        } else if (x < -0x1.9fe36ap+6f) {
+            result = 0.0f;
+            done = 1;
         } else {
-            const float half = neg ? -0.5f : 0.5f;
-            float tk;
-            k = (int32_t)(invln2 * x + half);
-            tk = (float)k;
-            hi = x - tk * ln2hi;
-            lo = tk * ln2lo;
+            // in range: reduced below
         }
-        xr = hi - lo;
-    } else if (hx < 0x31800000u) {
-        return 1.0f + x;
     }
-    t = xr * xr;
-    if (k >= -125) {
-        twopk = efs_f32_from_bits(0x3f800000u + ((uint32_t)k << 23));
-    } else {
-        twopk = efs_f32_from_bits(0x3f800000u + ((uint32_t)(k + 100) << 23));
-    }
-    c = xr - t * (p1 + t * p2);
-    if (k == 0) {
-        return 1.0f - ((xr * c) / (c - 2.0f) - xr);
-    }
-    y = 1.0f - ((lo - (xr * c) / (2.0f - c)) - hi);
-    if (k >= -125) {
-        if (k == 128) {
-            return y * 2.0f * 0x1p+127f;
+    if (done == 0) {
+        if (hx > 0x3eb17218u) {
+            if (hx < 0x3f851592u) {
+                if (neg != 0) {
+                    hi = x + ln2hi;
+                    lo = -ln2lo;
+                    k = -1;
+                } else {
+                    hi = x - ln2hi;
+                    lo = ln2lo;
+                    k = 1;
+                }
+            } else {
+                const float half = (neg != 0) ? -0.5f : 0.5f;
+                const float kf = (invln2 * x) + half;
+                float tk;
+                k = (int32_t)kf;
+                tk = (float)k;
+                hi = x - (tk * ln2hi);
+                lo = tk * ln2lo;
+            }
+            xr = hi - lo;
+        } else if (hx < 0x31800000u) {
+            result = 1.0f + x;
+            done = 1;
+        } else {
+            // |x| small: no reduction (k = 0)
         }
-        return y * twopk;
     }
-    return y * twopk * 0x1p-100f;
+    if (done == 0) {
+        const float t = xr * xr;
+        const float c = xr - (t * (p1 + (t * p2)));
+        float twopk;
+        if (k >= -125) {
+            twopk = efs_f32_from_bits(0x3f800000u + (((uint32_t)k) << 23u));
+        } else {
+            const int32_t kk = k + 100;
+            twopk = efs_f32_from_bits(0x3f800000u + (((uint32_t)kk) << 23u));
+        }
+        if (k == 0) {
+            result = 1.0f - (((xr * c) / (c - 2.0f)) - xr);
+        } else {
+            const float y = 1.0f - ((lo - ((xr * c) / (2.0f - c))) - hi);
+            if (k >= -125) {
+                if (k == 128) {
+                    result = (y * 2.0f) * 0x1p+127f;
+                } else {
+                    result = y * twopk;
+                }
+            } else {
+                result = (y * twopk) * 0x1p-100f;
+            }
+        }
+    }
+    return result;
 }
 
 // ln(x), within 1 ulp; FreeBSD msun e_logf.c (Sun Microsystems / Cygnus notice above).
@@ -328,65 +403,87 @@ static float efs_lnf(float x)
     const float lg2 = 0x1.999c26p-2f;
     const float lg3 = 0x1.23d3dcp-2f;
     const float lg4 = 0x1.f13c4cp-3f;
-    int32_t ix = (int32_t)efs_f32_to_bits(x);
-    int32_t k = 0, i, j;
-    float xs = x, f, s, dk, z, w, t1, t2, r;
-    if (ix < 0x00800000) {
-        if ((ix & 0x7fffffff) == 0) {
-            return efs_f32_from_bits(0xff800000u);
+    uint32_t ix = efs_f32_to_bits(x);
+    int32_t k = 0;
+    int done = 0;
+    float xs = x;
+    float result = 0.0f;
+    // ix < 0x00800000 as a signed integer: negative, zero or subnormal
+    if (((ix >> 31u) != 0u) || (ix < 0x00800000u)) {
+        if ((ix & 0x7fffffffu) == 0u) {
+            result = efs_f32_from_bits(0xff800000u);
+            done = 1;
+        } else if ((ix >> 31u) != 0u) {
+            result = efs_f32_from_bits(0x7fc00000u);
+            done = 1;
+        } else {
+            k -= 25;
+            xs *= 0x1p+25f;
+            ix = efs_f32_to_bits(xs);
         }
-        if (ix < 0) {
-            return efs_f32_from_bits(0x7fc00000u);
-        }
-        k -= 25;
-        xs *= 0x1p+25f;
-        ix = (int32_t)efs_f32_to_bits(xs);
     }
-    if (ix >= 0x7f800000) {
-        return xs + xs;
+    if ((done == 0) && (ix >= 0x7f800000u)) {
+        result = xs + xs;
+        done = 1;
     }
-    k += (ix >> 23) - 127;
-    ix &= 0x007fffff;
-    i = (ix + 0x004afb20) & 0x00800000;
-    xs = efs_f32_from_bits((uint32_t)(ix | (i ^ 0x3f800000)));
-    k += i >> 23;
-    f = xs - 1.0f;
-    if ((0x007fffff & (0x8000 + ix)) < 0xc000) {
-        if (f == 0.0f) {
-            if (k == 0) {
-                return 0.0f;
-            }
-            dk = (float)k;
-            return dk * ln2_hi + dk * ln2_lo;
-        }
-        r = f * f * (0.5f - 0x1.555556p-2f * f);
-        if (k == 0) {
-            return f - r;
-        }
+    if (done == 0) {
+        const uint32_t e = ix >> 23u;
+        uint32_t i;
+        uint32_t j;
+        uint32_t ih;
+        float f;
+        float dk;
+        k += (int32_t)e - 127;
+        ix &= 0x007fffffu;
+        i = (ix + 0x004afb20u) & 0x00800000u;
+        xs = efs_f32_from_bits(ix | (i ^ 0x3f800000u));
+        ih = i >> 23u;
+        k += (int32_t)ih;
+        f = xs - 1.0f;
         dk = (float)k;
-        return dk * ln2_hi - ((r - dk * ln2_lo) - f);
-    }
-    s = f / (2.0f + f);
-    dk = (float)k;
-    z = s * s;
-    i = ix - (0x6147a << 3);
-    w = z * z;
-    j = (0x6b851 << 3) - ix;
-    t1 = w * (lg2 + w * lg4);
-    t2 = z * (lg1 + w * lg3);
-    i |= j;
-    r = t2 + t1;
-    if (i > 0) {
-        const float hfsq = 0.5f * f * f;
-        if (k == 0) {
-            return f - (hfsq - s * (hfsq + r));
+        if ((0x007fffffu & (0x8000u + ix)) < 0xc000u) {
+            if ((efs_f32_to_bits(f) << 1u) == 0u) {
+                // f is zero
+                if (k == 0) {
+                    result = 0.0f;
+                } else {
+                    result = (dk * ln2_hi) + (dk * ln2_lo);
+                }
+            } else {
+                const float r = (f * f) * (0.5f - (0x1.555556p-2f * f));
+                if (k == 0) {
+                    result = f - r;
+                } else {
+                    result = (dk * ln2_hi) - ((r - (dk * ln2_lo)) - f);
+                }
+            }
+        } else {
+            const float s = f / (2.0f + f);
+            const float z = s * s;
+            const float w = z * z;
+            const float t1 = w * (lg2 + (w * lg4));
+            const float t2 = z * (lg1 + (w * lg3));
+            const float r = t2 + t1;
+            uint32_t both;
+            // (ix - 0x6147a * 8) | (0x6b851 * 8 - ix) > 0 as signed integers
+            i = ix - (0x6147au << 3u);
+            j = (0x6b851u << 3u) - ix;
+            both = i | j;
+            if (((both >> 31u) == 0u) && (both != 0u)) {
+                const float hfsq = (0.5f * f) * f;
+                if (k == 0) {
+                    result = f - (hfsq - (s * (hfsq + r)));
+                } else {
+                    result = (dk * ln2_hi) - ((hfsq - ((s * (hfsq + r)) + (dk * ln2_lo))) - f);
+                }
+            } else if (k == 0) {
+                result = f - (s * (f - r));
+            } else {
+                result = (dk * ln2_hi) - (((s * (f - r)) - (dk * ln2_lo)) - f);
+            }
         }
-        return dk * ln2_hi - ((hfsq - (s * (hfsq + r) + dk * ln2_lo)) - f);
     }
-    if (k == 0) {
-        return f - s * (f - r);
-    }
-    return dk * ln2_hi - ((s * (f - r) - dk * ln2_lo) - f);
+    return result;
 }
 
 // Splits a finite positive x for log2/log10: returns k with x = 2^k (1 + f) and sets
@@ -397,27 +494,42 @@ static float efs_log_splitf(float x, float *hi, float *lo)
     const float lg2 = 0x1.999c26p-2f;
     const float lg3 = 0x1.23d3dcp-2f;
     const float lg4 = 0x1.f13c4cp-3f;
-    int32_t hx = (int32_t)efs_f32_to_bits(x);
-    int32_t k = 0, i;
-    float xs = x, y, f, hfsq, s, z, w, t1, t2, r, h;
-    if (hx < 0x00800000) {
+    uint32_t hx = efs_f32_to_bits(x);
+    uint32_t e;
+    uint32_t i;
+    uint32_t ih;
+    int32_t k = 0;
+    float xs = x;
+    float y;
+    float f;
+    float hfsq;
+    float s;
+    float z;
+    float w;
+    float t1;
+    float t2;
+    float r;
+    float h;
+    if (hx < 0x00800000u) {
         k -= 25;
         xs *= 0x1p+25f;
-        hx = (int32_t)efs_f32_to_bits(xs);
+        hx = efs_f32_to_bits(xs);
     }
-    k += (hx >> 23) - 127;
-    hx &= 0x007fffff;
-    i = (hx + 0x004afb0d) & 0x00800000;
-    xs = efs_f32_from_bits((uint32_t)(hx | (i ^ 0x3f800000)));
-    k += i >> 23;
+    e = hx >> 23u;
+    k += (int32_t)e - 127;
+    hx &= 0x007fffffu;
+    i = (hx + 0x004afb0du) & 0x00800000u;
+    xs = efs_f32_from_bits(hx | (i ^ 0x3f800000u));
+    ih = i >> 23u;
+    k += (int32_t)ih;
     y = (float)k;
     f = xs - 1.0f;
-    hfsq = 0.5f * f * f;
+    hfsq = (0.5f * f) * f;
     s = f / (2.0f + f);
     z = s * s;
     w = z * z;
-    t1 = w * (lg2 + w * lg4);
-    t2 = z * (lg1 + w * lg3);
+    t1 = w * (lg2 + (w * lg4));
+    t2 = z * (lg1 + (w * lg3));
     r = s * (hfsq + (t2 + t1));
     h = efs_f32_from_bits(efs_f32_to_bits(f - hfsq) & 0xfffff000u);
     *hi = h;
@@ -430,22 +542,23 @@ static float efs_log2f(float x)
 {
     const float ivln2hi = 0x1.716p+0f;
     const float ivln2lo = -0x1.7135a8p-13f;
-    const int32_t hx = (int32_t)efs_f32_to_bits(x);
-    float y, hi, lo;
-    if ((hx & 0x7fffffff) == 0) {
-        return efs_f32_from_bits(0xff800000u);
+    const uint32_t hx = efs_f32_to_bits(x);
+    float result;
+    if ((hx & 0x7fffffffu) == 0u) {
+        result = efs_f32_from_bits(0xff800000u);
+    } else if ((hx >> 31u) != 0u) {
+        result = efs_f32_from_bits(0x7fc00000u);
+    } else if (hx >= 0x7f800000u) {
+        result = x + x;
+    } else if (hx == 0x3f800000u) {
+        result = 0.0f;
+    } else {
+        float hi;
+        float lo;
+        const float y = efs_log_splitf(x, &hi, &lo);
+        result = ((((lo + hi) * ivln2lo) + (lo * ivln2hi)) + (hi * ivln2hi)) + y;
     }
-    if (hx < 0) {
-        return efs_f32_from_bits(0x7fc00000u);
-    }
-    if (hx >= 0x7f800000) {
-        return x + x;
-    }
-    if (hx == 0x3f800000) {
-        return 0.0f;
-    }
-    y = efs_log_splitf(x, &hi, &lo);
-    return (lo + hi) * ivln2lo + lo * ivln2hi + hi * ivln2hi + y;
+    return result;
 }
 
 // log10(x), within 1 ulp; FreeBSD msun e_log10f.c (Sun Microsystems notice above).
@@ -455,22 +568,24 @@ static float efs_log10f(float x)
     const float ivln10lo = -0x1.09d5b2p-15f;
     const float log10_2hi = 0x1.3441p-2f;
     const float log10_2lo = 0x1.a84fb6p-21f;
-    const int32_t hx = (int32_t)efs_f32_to_bits(x);
-    float y, hi, lo;
-    if ((hx & 0x7fffffff) == 0) {
-        return efs_f32_from_bits(0xff800000u);
+    const uint32_t hx = efs_f32_to_bits(x);
+    float result;
+    if ((hx & 0x7fffffffu) == 0u) {
+        result = efs_f32_from_bits(0xff800000u);
+    } else if ((hx >> 31u) != 0u) {
+        result = efs_f32_from_bits(0x7fc00000u);
+    } else if (hx >= 0x7f800000u) {
+        result = x + x;
+    } else if (hx == 0x3f800000u) {
+        result = 0.0f;
+    } else {
+        float hi;
+        float lo;
+        const float y = efs_log_splitf(x, &hi, &lo);
+        result = ((((y * log10_2lo) + ((lo + hi) * ivln10lo)) + (lo * ivln10hi)) + (hi * ivln10hi))
+            + (y * log10_2hi);
     }
-    if (hx < 0) {
-        return efs_f32_from_bits(0x7fc00000u);
-    }
-    if (hx >= 0x7f800000) {
-        return x + x;
-    }
-    if (hx == 0x3f800000) {
-        return 0.0f;
-    }
-    y = efs_log_splitf(x, &hi, &lo);
-    return y * log10_2lo + (lo + hi) * ivln10lo + lo * ivln10hi + hi * ivln10hi + y * log10_2hi;
+    return result;
 }
 
 // The real cube root, within 1 ulp; newlib sf_cbrt.c (Sun Microsystems / Cygnus notice above).
@@ -486,50 +601,56 @@ static float efs_cbrtf(float x)
     const uint32_t ux = efs_f32_to_bits(x);
     const uint32_t sign = ux & 0x80000000u;
     const uint32_t hx = ux ^ sign;
-    float ax, t, r, s, w;
+    float result;
     if (hx >= 0x7f800000u) {
-        return x + x;
-    }
-    if (hx == 0u) {
-        return x;
-    }
-    ax = efs_f32_from_bits(hx);
-    if (hx < 0x00800000u) {
-        const float tt = 0x1p+24f * ax;
-        t = efs_f32_from_bits(efs_f32_to_bits(tt) / 3u + b2);
+        result = x + x;
+    } else if (hx == 0u) {
+        result = x;
     } else {
-        t = efs_f32_from_bits(hx / 3u + b1);
+        const float ax = efs_f32_from_bits(hx);
+        float t;
+        float r;
+        float s;
+        float w;
+        if (hx < 0x00800000u) {
+            const float tt = 0x1p+24f * ax;
+            t = efs_f32_from_bits((efs_f32_to_bits(tt) / 3u) + b2);
+        } else {
+            t = efs_f32_from_bits((hx / 3u) + b1);
+        }
+        r = (t * t) / ax;
+        s = c + (r * t);
+        t *= g + (f / ((s + e) + (d / s)));
+        t = efs_f32_from_bits((efs_f32_to_bits(t) & 0xfffff000u) + 0x00001000u);
+        s = t * t;
+        r = ax / s;
+        w = t + t;
+        r = (r - t) / (w + r);
+        t += t * r;
+        result = efs_f32_from_bits(efs_f32_to_bits(t) | sign);
     }
-    r = t * t / ax;
-    s = c + r * t;
-    t *= g + f / (s + e + d / s);
-    t = efs_f32_from_bits((efs_f32_to_bits(t) & 0xfffff000u) + 0x00001000u);
-    s = t * t;
-    r = ax / s;
-    w = t + t;
-    r = (r - t) / (w + r);
-    t += t * r;
-    return efs_f32_from_bits(efs_f32_to_bits(t) | sign);
+    return result;
 }
 
 // a if |b| < 1e-6 else a / b
 static inline float efs_protected_div(float a, float b)
 {
-    return fabsf(b) < 1e-6f ? a : a / b;
+    return (fabsf(b) < 1e-6f) ? a : (a / b);
 }
 
 // The floored remainder of a by d (as Python's %), d = 1 if |b| < 1e-6 else b.
 static inline float efs_protected_mod(float a, float b)
 {
-    const float d = fabsf(b) < 1e-6f ? 1.0f : b;
+    const float d = (fabsf(b) < 1e-6f) ? 1.0f : b;
     float r = fmodf(a, d);
-    if (r != 0.0f) {
+    // r != 0 (true for NaN), without comparing floats for equality
+    if (!((r >= 0.0f) && (r <= 0.0f))) {
         if ((r < 0.0f) != (d < 0.0f)) {
             r += d;
         }
     } else {
         // A zero with the divisor's sign (d is not NaN here: fmod would be NaN).
-        r = d < 0.0f ? -0.0f : 0.0f;
+        r = (d < 0.0f) ? -0.0f : 0.0f;
     }
     return r;
 }
@@ -537,13 +658,13 @@ static inline float efs_protected_mod(float a, float b)
 // b if b > a else a (a NaN in b never wins)
 static inline float efs_max(float a, float b)
 {
-    return b > a ? b : a;
+    return (b > a) ? b : a;
 }
 
 // b if b < a else a (a NaN in b never wins)
 static inline float efs_min(float a, float b)
 {
-    return b < a ? b : a;
+    return (b < a) ? b : a;
 }
 
 // 1 / (1 + exp(-a))
@@ -556,21 +677,21 @@ static inline float efs_logistic(float a)
 static inline float efs_protected_ln(float a)
 {
     const float m = fabsf(a);
-    return m < 1e-6f ? 0.0f : efs_lnf(m);
+    return (m < 1e-6f) ? 0.0f : efs_lnf(m);
 }
 
 // 0 if |a| < 1e-6 else log2(|a|)
 static inline float efs_protected_log2(float a)
 {
     const float m = fabsf(a);
-    return m < 1e-6f ? 0.0f : efs_log2f(m);
+    return (m < 1e-6f) ? 0.0f : efs_log2f(m);
 }
 
 // 0 if |a| < 1e-6 else log10(|a|)
 static inline float efs_protected_log10(float a)
 {
     const float m = fabsf(a);
-    return m < 1e-6f ? 0.0f : efs_log10f(m);
+    return (m < 1e-6f) ? 0.0f : efs_log10f(m);
 }
 
 void all_ops_scores(const float obs[ALL_OPS_N_OBS], float scores[ALL_OPS_N_ACTIONS])
@@ -614,11 +735,11 @@ void all_ops_scores(const float obs[ALL_OPS_N_OBS], float scores[ALL_OPS_N_ACTIO
     const float t21 = t20 + b;
 
     // 0: act_a
-    scores[0] = 0.25f + 1.5f * t2 - 0.75f * t4 + 2.0f * t7;
+    scores[0] = 0.25f + (1.5f * t2) - (0.75f * t4) + (2.0f * t7);
     // 1: act_b
-    scores[1] = -0.5f + 1.0f * t8 + 0.3f * t9 + 0.2f * t11 + 0.1f * t14 + 0.125f * t2;
+    scores[1] = -0.5f + (1.0f * t8) + (0.3f * t9) + (0.2f * t11) + (0.1f * t14) + (0.125f * t2);
     // 2: act_c
-    scores[2] = 0.0f + 0.1f * t17 + 0.05f * t19 + 1.0f * t21 + 0.01f * t5;
+    scores[2] = 0.0f + (0.1f * t17) + (0.05f * t19) + (1.0f * t21) + (0.01f * t5);
 }
 
 int all_ops_act(const float obs[ALL_OPS_N_OBS])

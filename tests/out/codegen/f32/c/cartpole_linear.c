@@ -59,7 +59,7 @@ void cartpole_linear_scores(const float obs[CARTPOLE_LINEAR_N_OBS], float scores
     // 0: push_left
     scores[0] = 0.0f;
     // 1: push_right
-    scores[1] = 0.0f + 0.1f * x + 0.5f * x_dot + 3.0f * theta + 1.0f * theta_dot;
+    scores[1] = 0.0f + (0.1f * x) + (0.5f * x_dot) + (3.0f * theta) + (1.0f * theta_dot);
 }
 
 int cartpole_linear_act(const float obs[CARTPOLE_LINEAR_N_OBS])

@@ -53,7 +53,7 @@ void constant_scores(const float obs[CONSTANT_N_OBS], float scores[CONSTANT_N_AC
     const float t0 = -3.0f;
 
     // 0: only
-    scores[0] = 0.5f + 2.0f * t0;
+    scores[0] = 0.5f + (2.0f * t0);
 }
 
 int constant_act(const float obs[CONSTANT_N_OBS])

@@ -51,7 +51,7 @@
 // a if |b| < 1e-6 else a / b
 static inline float efs_protected_div(float a, float b)
 {
-    return fabsf(b) < 1e-6f ? a : a / b;
+    return (fabsf(b) < 1e-6f) ? a : (a / b);
 }
 
 void edge_cases_scores(const float obs[EDGE_CASES_N_OBS], float scores[EDGE_CASES_N_ACTIONS])
@@ -96,11 +96,11 @@ void edge_cases_scores(const float obs[EDGE_CASES_N_OBS], float scores[EDGE_CASE
     const float t19 = b * -INFINITY;
 
     // 0: first
-    scores[0] = 0.0f + 1.0f * t0 - 1.0f * t1 + 1.0f * t4 - 0.0f * t5 + 1.0f * t6 + 0.0f * t17;
+    scores[0] = 0.0f + (1.0f * t0) - (1.0f * t1) + (1.0f * t4) - (0.0f * t5) + (1.0f * t6) + (0.0f * t17);
     // 1: second
-    scores[1] = 1e-7f + 0.5f * t7 - 0.5f * t9 + 2.0f * t10 + 0.0f * t11;
+    scores[1] = 1e-7f + (0.5f * t7) - (0.5f * t9) + (2.0f * t10) + (0.0f * t11);
     // 2: third
-    scores[2] = -INFINITY + 1.0f * t13 + 1.0f * t15 + 1.0f * t16 + 3.0f * 0.1f + 1.0f * t19 + 1.0f * t18;
+    scores[2] = -INFINITY + (1.0f * t13) + (1.0f * t15) + (1.0f * t16) + (3.0f * 0.1f) + (1.0f * t19) + (1.0f * t18);
 }
 
 int edge_cases_act(const float obs[EDGE_CASES_N_OBS])

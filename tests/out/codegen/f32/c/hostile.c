@@ -54,7 +54,7 @@ void hostile_scores(const float obs[HOSTILE_N_OBS], float scores[HOSTILE_N_ACTIO
     const float x = obs[0];
 
     // 0: go
-    scores[0] = 0.0f + 1.0f * x;
+    scores[0] = 0.0f + (1.0f * x);
     // 1: stop
     scores[1] = 0.5f;
 }

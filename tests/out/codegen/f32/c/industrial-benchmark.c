@@ -101,7 +101,7 @@
 static inline uint32_t efs_f32_to_bits(float x)
 {
     uint32_t u;
-    memcpy(&u, &x, sizeof u);
+    (void)memcpy(&u, &x, sizeof u);
     return u;
 }
 
@@ -109,7 +109,7 @@ static inline uint32_t efs_f32_to_bits(float x)
 static inline float efs_f32_from_bits(uint32_t u)
 {
     float x;
-    memcpy(&x, &u, sizeof x);
+    (void)memcpy(&x, &u, sizeof x);
     return x;
 }
 
@@ -121,27 +121,42 @@ static float efs_log_splitf(float x, float *hi, float *lo)
     const float lg2 = 0x1.999c26p-2f;
     const float lg3 = 0x1.23d3dcp-2f;
     const float lg4 = 0x1.f13c4cp-3f;
-    int32_t hx = (int32_t)efs_f32_to_bits(x);
-    int32_t k = 0, i;
-    float xs = x, y, f, hfsq, s, z, w, t1, t2, r, h;
-    if (hx < 0x00800000) {
+    uint32_t hx = efs_f32_to_bits(x);
+    uint32_t e;
+    uint32_t i;
+    uint32_t ih;
+    int32_t k = 0;
+    float xs = x;
+    float y;
+    float f;
+    float hfsq;
+    float s;
+    float z;
+    float w;
+    float t1;
+    float t2;
+    float r;
+    float h;
+    if (hx < 0x00800000u) {
         k -= 25;
         xs *= 0x1p+25f;
-        hx = (int32_t)efs_f32_to_bits(xs);
+        hx = efs_f32_to_bits(xs);
     }
-    k += (hx >> 23) - 127;
-    hx &= 0x007fffff;
-    i = (hx + 0x004afb0d) & 0x00800000;
-    xs = efs_f32_from_bits((uint32_t)(hx | (i ^ 0x3f800000)));
-    k += i >> 23;
+    e = hx >> 23u;
+    k += (int32_t)e - 127;
+    hx &= 0x007fffffu;
+    i = (hx + 0x004afb0du) & 0x00800000u;
+    xs = efs_f32_from_bits(hx | (i ^ 0x3f800000u));
+    ih = i >> 23u;
+    k += (int32_t)ih;
     y = (float)k;
     f = xs - 1.0f;
-    hfsq = 0.5f * f * f;
+    hfsq = (0.5f * f) * f;
     s = f / (2.0f + f);
     z = s * s;
     w = z * z;
-    t1 = w * (lg2 + w * lg4);
-    t2 = z * (lg1 + w * lg3);
+    t1 = w * (lg2 + (w * lg4));
+    t2 = z * (lg1 + (w * lg3));
     r = s * (hfsq + (t2 + t1));
     h = efs_f32_from_bits(efs_f32_to_bits(f - hfsq) & 0xfffff000u);
     *hi = h;
@@ -156,29 +171,31 @@ static float efs_log10f(float x)
     const float ivln10lo = -0x1.09d5b2p-15f;
     const float log10_2hi = 0x1.3441p-2f;
     const float log10_2lo = 0x1.a84fb6p-21f;
-    const int32_t hx = (int32_t)efs_f32_to_bits(x);
-    float y, hi, lo;
-    if ((hx & 0x7fffffff) == 0) {
-        return efs_f32_from_bits(0xff800000u);
+    const uint32_t hx = efs_f32_to_bits(x);
+    float result;
+    if ((hx & 0x7fffffffu) == 0u) {
+        result = efs_f32_from_bits(0xff800000u);
+    } else if ((hx >> 31u) != 0u) {
+        result = efs_f32_from_bits(0x7fc00000u);
+    } else if (hx >= 0x7f800000u) {
+        result = x + x;
+    } else if (hx == 0x3f800000u) {
+        result = 0.0f;
+    } else {
+        float hi;
+        float lo;
+        const float y = efs_log_splitf(x, &hi, &lo);
+        result = ((((y * log10_2lo) + ((lo + hi) * ivln10lo)) + (lo * ivln10hi)) + (hi * ivln10hi))
+            + (y * log10_2hi);
     }
-    if (hx < 0) {
-        return efs_f32_from_bits(0x7fc00000u);
-    }
-    if (hx >= 0x7f800000) {
-        return x + x;
-    }
-    if (hx == 0x3f800000) {
-        return 0.0f;
-    }
-    y = efs_log_splitf(x, &hi, &lo);
-    return y * log10_2lo + (lo + hi) * ivln10lo + lo * ivln10hi + hi * ivln10hi + y * log10_2hi;
+    return result;
 }
 
 // 0 if |a| < 1e-6 else log10(|a|)
 static inline float efs_protected_log10(float a)
 {
     const float m = fabsf(a);
-    return m < 1e-6f ? 0.0f : efs_log10f(m);
+    return (m < 1e-6f) ? 0.0f : efs_log10f(m);
 }
 
 void industrial_benchmark_scores(const float obs[INDUSTRIAL_BENCHMARK_N_OBS], float scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
@@ -200,59 +217,59 @@ void industrial_benchmark_scores(const float obs[INDUSTRIAL_BENCHMARK_N_OBS], fl
     const float t4 = efs_protected_log10(t3);
 
     // 0: v_dec_g_dec_h_dec
-    scores[0] = 0.0f - 1.0f * t0 - 1.0f * t1 - 0.5f * t2 - 0.03f * t4;
+    scores[0] = 0.0f - (1.0f * t0) - (1.0f * t1) - (0.5f * t2) - (0.03f * t4);
     // 1: v_dec_g_dec_h_keep
-    scores[1] = 0.0f - 1.0f * t0 - 1.0f * t1 - 0.02f * t4;
+    scores[1] = 0.0f - (1.0f * t0) - (1.0f * t1) - (0.02f * t4);
     // 2: v_dec_g_dec_h_inc
-    scores[2] = 0.0f - 1.0f * t0 - 1.0f * t1 + 0.5f * t2 - 0.03f * t4;
+    scores[2] = 0.0f - (1.0f * t0) - (1.0f * t1) + (0.5f * t2) - (0.03f * t4);
     // 3: v_dec_g_keep_h_dec
-    scores[3] = 0.0f - 1.0f * t0 - 0.5f * t2 - 0.02f * t4;
+    scores[3] = 0.0f - (1.0f * t0) - (0.5f * t2) - (0.02f * t4);
     // 4: v_dec_g_keep_h_keep
-    scores[4] = 0.0f - 1.0f * t0 - 0.01f * t4;
+    scores[4] = 0.0f - (1.0f * t0) - (0.01f * t4);
     // 5: v_dec_g_keep_h_inc
-    scores[5] = 0.0f - 1.0f * t0 + 0.5f * t2 - 0.02f * t4;
+    scores[5] = 0.0f - (1.0f * t0) + (0.5f * t2) - (0.02f * t4);
     // 6: v_dec_g_inc_h_dec
-    scores[6] = 0.0f - 1.0f * t0 + 1.0f * t1 - 0.5f * t2 - 0.03f * t4;
+    scores[6] = 0.0f - (1.0f * t0) + (1.0f * t1) - (0.5f * t2) - (0.03f * t4);
     // 7: v_dec_g_inc_h_keep
-    scores[7] = 0.0f - 1.0f * t0 + 1.0f * t1 - 0.02f * t4;
+    scores[7] = 0.0f - (1.0f * t0) + (1.0f * t1) - (0.02f * t4);
     // 8: v_dec_g_inc_h_inc
-    scores[8] = 0.0f - 1.0f * t0 + 1.0f * t1 + 0.5f * t2 - 0.03f * t4;
+    scores[8] = 0.0f - (1.0f * t0) + (1.0f * t1) + (0.5f * t2) - (0.03f * t4);
     // 9: v_keep_g_dec_h_dec
-    scores[9] = 0.0f - 1.0f * t1 - 0.5f * t2 - 0.02f * t4;
+    scores[9] = 0.0f - (1.0f * t1) - (0.5f * t2) - (0.02f * t4);
     // 10: v_keep_g_dec_h_keep
-    scores[10] = 0.0f - 1.0f * t1 - 0.01f * t4;
+    scores[10] = 0.0f - (1.0f * t1) - (0.01f * t4);
     // 11: v_keep_g_dec_h_inc
-    scores[11] = 0.0f - 1.0f * t1 + 0.5f * t2 - 0.02f * t4;
+    scores[11] = 0.0f - (1.0f * t1) + (0.5f * t2) - (0.02f * t4);
     // 12: v_keep_g_keep_h_dec
-    scores[12] = 0.0f - 0.5f * t2 - 0.01f * t4;
+    scores[12] = 0.0f - (0.5f * t2) - (0.01f * t4);
     // 13: v_keep_g_keep_h_keep
     scores[13] = 0.0f;
     // 14: v_keep_g_keep_h_inc
-    scores[14] = 0.0f + 0.5f * t2 - 0.01f * t4;
+    scores[14] = 0.0f + (0.5f * t2) - (0.01f * t4);
     // 15: v_keep_g_inc_h_dec
-    scores[15] = 0.0f + 1.0f * t1 - 0.5f * t2 - 0.02f * t4;
+    scores[15] = 0.0f + (1.0f * t1) - (0.5f * t2) - (0.02f * t4);
     // 16: v_keep_g_inc_h_keep
-    scores[16] = 0.0f + 1.0f * t1 - 0.01f * t4;
+    scores[16] = 0.0f + (1.0f * t1) - (0.01f * t4);
     // 17: v_keep_g_inc_h_inc
-    scores[17] = 0.0f + 1.0f * t1 + 0.5f * t2 - 0.02f * t4;
+    scores[17] = 0.0f + (1.0f * t1) + (0.5f * t2) - (0.02f * t4);
     // 18: v_inc_g_dec_h_dec
-    scores[18] = 0.0f + 1.0f * t0 - 1.0f * t1 - 0.5f * t2 - 0.03f * t4;
+    scores[18] = 0.0f + (1.0f * t0) - (1.0f * t1) - (0.5f * t2) - (0.03f * t4);
     // 19: v_inc_g_dec_h_keep
-    scores[19] = 0.0f + 1.0f * t0 - 1.0f * t1 - 0.02f * t4;
+    scores[19] = 0.0f + (1.0f * t0) - (1.0f * t1) - (0.02f * t4);
     // 20: v_inc_g_dec_h_inc
-    scores[20] = 0.0f + 1.0f * t0 - 1.0f * t1 + 0.5f * t2 - 0.03f * t4;
+    scores[20] = 0.0f + (1.0f * t0) - (1.0f * t1) + (0.5f * t2) - (0.03f * t4);
     // 21: v_inc_g_keep_h_dec
-    scores[21] = 0.0f + 1.0f * t0 - 0.5f * t2 - 0.02f * t4;
+    scores[21] = 0.0f + (1.0f * t0) - (0.5f * t2) - (0.02f * t4);
     // 22: v_inc_g_keep_h_keep
-    scores[22] = 0.0f + 1.0f * t0 - 0.01f * t4;
+    scores[22] = 0.0f + (1.0f * t0) - (0.01f * t4);
     // 23: v_inc_g_keep_h_inc
-    scores[23] = 0.0f + 1.0f * t0 + 0.5f * t2 - 0.02f * t4;
+    scores[23] = 0.0f + (1.0f * t0) + (0.5f * t2) - (0.02f * t4);
     // 24: v_inc_g_inc_h_dec
-    scores[24] = 0.0f + 1.0f * t0 + 1.0f * t1 - 0.5f * t2 - 0.03f * t4;
+    scores[24] = 0.0f + (1.0f * t0) + (1.0f * t1) - (0.5f * t2) - (0.03f * t4);
     // 25: v_inc_g_inc_h_keep
-    scores[25] = 0.0f + 1.0f * t0 + 1.0f * t1 - 0.02f * t4;
+    scores[25] = 0.0f + (1.0f * t0) + (1.0f * t1) - (0.02f * t4);
     // 26: v_inc_g_inc_h_inc
-    scores[26] = 0.0f + 1.0f * t0 + 1.0f * t1 + 0.5f * t2 - 0.03f * t4;
+    scores[26] = 0.0f + (1.0f * t0) + (1.0f * t1) + (0.5f * t2) - (0.03f * t4);
 }
 
 int industrial_benchmark_act(const float obs[INDUSTRIAL_BENCHMARK_N_OBS])

@@ -69,19 +69,19 @@
 // a if |b| < 1e-6 else a / b
 static inline float efs_protected_div(float a, float b)
 {
-    return fabsf(b) < 1e-6f ? a : a / b;
+    return (fabsf(b) < 1e-6f) ? a : (a / b);
 }
 
 // b if b > a else a (a NaN in b never wins)
 static inline float efs_max(float a, float b)
 {
-    return b > a ? b : a;
+    return (b > a) ? b : a;
 }
 
 // b if b < a else a (a NaN in b never wins)
 static inline float efs_min(float a, float b)
 {
-    return b < a ? b : a;
+    return (b < a) ? b : a;
 }
 
 void keywords_scores(const float obs[KEYWORDS_N_OBS], float scores[KEYWORDS_N_ACTIONS])
@@ -128,13 +128,13 @@ void keywords_scores(const float obs[KEYWORDS_N_OBS], float scores[KEYWORDS_N_AC
     const float t11 = act - t10;
 
     // 0: return
-    scores[0] = 0.0f + 1.0f * t0 + 0.5f * t2;
+    scores[0] = 0.0f + (1.0f * t0) + (0.5f * t2);
     // 1: while
-    scores[1] = 0.125f + 1.0f * t3 - 2.0f * t4;
+    scores[1] = 0.125f + (1.0f * t3) - (2.0f * t4);
     // 2: class
-    scores[2] = -0.25f + 1.0f * t5 + 1.0f * t7;
+    scores[2] = -0.25f + (1.0f * t5) + (1.0f * t7);
     // 3: main
-    scores[3] = 0.0f + 0.75f * t9 + 1.5f * t11;
+    scores[3] = 0.0f + (0.75f * t9) + (1.5f * t11);
 }
 
 int keywords_act(const float obs[KEYWORDS_N_OBS])
