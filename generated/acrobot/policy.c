@@ -124,7 +124,9 @@ static double efs_cbrt(double x)
     return result;
 }
 
-void acrobot_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACTIONS])
 {
     const double theta1_dot = obs[4];
     const double theta2_dot = obs[5];
@@ -141,12 +143,17 @@ void acrobot_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACT
     scores[2] = 0.06968 - (0.1709 * t1);
 }
 
+void acrobot_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int acrobot_act(const double obs[ACROBOT_N_OBS])
 {
     double s[ACROBOT_N_ACTIONS];
     int best = 0;
     int i;
-    acrobot_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < ACROBOT_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -136,7 +136,9 @@ static float efs_cbrtf(float x)
     return result;
 }
 
-void acrobot_scores(const float obs[ACROBOT_N_OBS], float scores[ACROBOT_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const float obs[ACROBOT_N_OBS], float scores[ACROBOT_N_ACTIONS])
 {
     const float theta1_dot = obs[4];
     const float theta2_dot = obs[5];
@@ -153,12 +155,17 @@ void acrobot_scores(const float obs[ACROBOT_N_OBS], float scores[ACROBOT_N_ACTIO
     scores[2] = 0.06968f - (0.1709f * t1);
 }
 
+void acrobot_scores(const float obs[ACROBOT_N_OBS], float scores[ACROBOT_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int acrobot_act(const float obs[ACROBOT_N_OBS])
 {
     float s[ACROBOT_N_ACTIONS];
     int best = 0;
     int i;
-    acrobot_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < ACROBOT_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -186,7 +186,9 @@ static inline double efs_logistic(double a)
     return 1.0 / (1.0 + efs_exp(-a));
 }
 
-void cartpole_scores(const double obs[CARTPOLE_N_OBS], double scores[CARTPOLE_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const double obs[CARTPOLE_N_OBS], double scores[CARTPOLE_N_ACTIONS])
 {
     const double x = obs[0];
     const double x_dot = obs[1];
@@ -209,12 +211,17 @@ void cartpole_scores(const double obs[CARTPOLE_N_OBS], double scores[CARTPOLE_N_
     scores[1] = -2.655 - (1.135 * t1) + (10.55 * t6) + (0.6309 * x_dot);
 }
 
+void cartpole_scores(const double obs[CARTPOLE_N_OBS], double scores[CARTPOLE_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int cartpole_act(const double obs[CARTPOLE_N_OBS])
 {
     double s[CARTPOLE_N_ACTIONS];
     int best = 0;
     int i;
-    cartpole_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < CARTPOLE_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -194,7 +194,9 @@ static inline float efs_logistic(float a)
     return 1.0f / (1.0f + efs_expf(-a));
 }
 
-void cartpole_scores(const float obs[CARTPOLE_N_OBS], float scores[CARTPOLE_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const float obs[CARTPOLE_N_OBS], float scores[CARTPOLE_N_ACTIONS])
 {
     const float x = obs[0];
     const float x_dot = obs[1];
@@ -217,12 +219,17 @@ void cartpole_scores(const float obs[CARTPOLE_N_OBS], float scores[CARTPOLE_N_AC
     scores[1] = -2.655f - (1.135f * t1) + (10.55f * t6) + (0.6309f * x_dot);
 }
 
+void cartpole_scores(const float obs[CARTPOLE_N_OBS], float scores[CARTPOLE_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int cartpole_act(const float obs[CARTPOLE_N_OBS])
 {
     float s[CARTPOLE_N_ACTIONS];
     int best = 0;
     int i;
-    cartpole_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < CARTPOLE_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -79,7 +79,9 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
-void industrial_benchmark_scores(const float obs[INDUSTRIAL_BENCHMARK_N_OBS], float scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const float obs[INDUSTRIAL_BENCHMARK_N_OBS], float scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
 {
     const float v = obs[1];
 
@@ -142,12 +144,17 @@ void industrial_benchmark_scores(const float obs[INDUSTRIAL_BENCHMARK_N_OBS], fl
     scores[26] = -0.9136f;
 }
 
+void industrial_benchmark_scores(const float obs[INDUSTRIAL_BENCHMARK_N_OBS], float scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int industrial_benchmark_act(const float obs[INDUSTRIAL_BENCHMARK_N_OBS])
 {
     float s[INDUSTRIAL_BENCHMARK_N_ACTIONS];
     int best = 0;
     int i;
-    industrial_benchmark_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < INDUSTRIAL_BENCHMARK_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -358,7 +358,9 @@ static inline double efs_protected_log10(double a)
     return (m < 1e-6) ? 0.0 : efs_log10(m);
 }
 
-void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNTAINCAR_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNTAINCAR_N_ACTIONS])
 {
     const double position = obs[0];
     const double velocity = obs[1];
@@ -390,12 +392,17 @@ void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNT
     scores[2] = -0.4337 + (1.058 * t8) - (0.03422 * t11);
 }
 
+void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNTAINCAR_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int mountaincar_act(const double obs[MOUNTAINCAR_N_OBS])
 {
     double s[MOUNTAINCAR_N_ACTIONS];
     int best = 0;
     int i;
-    mountaincar_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < MOUNTAINCAR_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

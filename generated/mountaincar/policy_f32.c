@@ -414,7 +414,9 @@ static inline float efs_protected_log10(float a)
     return (m < 1e-6f) ? 0.0f : efs_log10f(m);
 }
 
-void mountaincar_scores(const float obs[MOUNTAINCAR_N_OBS], float scores[MOUNTAINCAR_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const float obs[MOUNTAINCAR_N_OBS], float scores[MOUNTAINCAR_N_ACTIONS])
 {
     const float position = obs[0];
     const float velocity = obs[1];
@@ -446,12 +448,17 @@ void mountaincar_scores(const float obs[MOUNTAINCAR_N_OBS], float scores[MOUNTAI
     scores[2] = -0.4337f + (1.058f * t8) - (0.03422f * t11);
 }
 
+void mountaincar_scores(const float obs[MOUNTAINCAR_N_OBS], float scores[MOUNTAINCAR_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int mountaincar_act(const float obs[MOUNTAINCAR_N_OBS])
 {
     float s[MOUNTAINCAR_N_ACTIONS];
     int best = 0;
     int i;
-    mountaincar_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < MOUNTAINCAR_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

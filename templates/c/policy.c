@@ -107,7 +107,9 @@ static inline {{ real }} efs_protected_log10({{ real }} a)
 }
 {%- endif %}
 
-void {{ name }}_scores(const {{ real }} obs[{{ upper }}_N_OBS], {{ real }} scores[{{ upper }}_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const {{ real }} obs[{{ upper }}_N_OBS], {{ real }} scores[{{ upper }}_N_ACTIONS])
 {
 {%- if inputs.is_empty() %}
     (void)obs;
@@ -135,12 +137,17 @@ void {{ name }}_scores(const {{ real }} obs[{{ upper }}_N_OBS], {{ real }} score
 {%- endfor %}
 }
 
+void {{ name }}_scores(const {{ real }} obs[{{ upper }}_N_OBS], {{ real }} scores[{{ upper }}_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int {{ name }}_act(const {{ real }} obs[{{ upper }}_N_OBS])
 {
     {{ real }} s[{{ upper }}_N_ACTIONS];
     int best = 0;
     int i;
-    {{ name }}_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < {{ upper }}_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -124,8 +124,16 @@ struct Finding {
 }
 
 /// The function of C source `text` that line `line` (1-based) is in: the last definition
-/// that starts at column 0 before it (`static inline double efs_bits(double x)` → `efs_bits`).
+/// that starts at column 0 before it (`static inline double efs_bits(double x)` → `efs_bits`);
+/// on a `#define` line, the macro's name.
 fn function_at(text: &str, line: usize) -> String {
+    if let Some(def) = text
+        .lines()
+        .nth(line.saturating_sub(1))
+        .and_then(|l| l.strip_prefix("#define "))
+    {
+        return def.split_whitespace().next().unwrap_or("").to_owned();
+    }
     let mut name = String::from("(file scope)");
     for l in text.lines().take(line) {
         let starts = l.starts_with(|c: char| c.is_ascii_alphabetic()) && !l.ends_with(';');
@@ -171,11 +179,17 @@ fn misra(files: &[&Path]) -> Vec<Finding> {
     found
 }
 
-/// Each controller with its caller, one cppcheck run each.
-fn check_each(part: &[Written]) -> Vec<Finding> {
-    part.iter()
+/// Each controller alone and with its caller, one cppcheck run each: `(alone, with caller)`.
+fn check_each(part: &[Written]) -> (Vec<Finding>, Vec<Finding>) {
+    let alone = part
+        .iter()
+        .flat_map(|w| misra(&[w.source.as_path()]))
+        .collect();
+    let with = part
+        .iter()
         .flat_map(|w| misra(&[w.source.as_path(), w.caller.as_path()]))
-        .collect()
+        .collect();
+    (alone, with)
 }
 
 /// A deviation of docs/MISRA.md: its id, rule and the functions it covers.
@@ -201,15 +215,22 @@ fn deviations() -> Vec<Deviation> {
         .collect()
 }
 
+impl Deviation {
+    /// Whether it covers `f` (a `*` in front of a name matches any prefix).
+    fn covers(&self, f: &Finding) -> bool {
+        self.rule == f.rule
+            && self.functions.iter().any(|n| match n.strip_prefix('*') {
+                Some(suffix) => f.function.ends_with(suffix),
+                None => *n == f.function,
+            })
+    }
+}
+
 /// The findings no deviation covers.
 fn uncovered<'a>(found: &'a [Finding], devs: &[Deviation]) -> Vec<&'a Finding> {
     found
         .iter()
-        .filter(|f| {
-            !devs
-                .iter()
-                .any(|d| d.rule == f.rule && d.functions.contains(&f.function))
-        })
+        .filter(|f| !devs.iter().any(|d| d.covers(f)))
         .collect()
 }
 
@@ -223,31 +244,35 @@ fn every_misra_finding_is_a_recorded_deviation_and_every_deviation_is_needed() {
     // One controller with its caller per run, as a program with one controller is checked
     // (two controllers in one program share the names of their `static` helpers: rule 5.9,
     // advisory, see docs/MISRA.md). Two runs at a time.
-    let found: Vec<Finding> = std::thread::scope(|s| {
+    let (alone, found): (Vec<Finding>, Vec<Finding>) = std::thread::scope(|s| {
         let (a, b) = written.split_at(written.len() / 2);
         let ha = s.spawn(|| check_each(a));
         let hb = s.spawn(|| check_each(b));
-        let mut all = ha.join().expect("cppcheck runs");
-        all.extend(hb.join().expect("cppcheck runs"));
-        all
+        let (mut alone, mut with) = ha.join().expect("cppcheck runs");
+        let (alone_b, with_b) = hb.join().expect("cppcheck runs");
+        alone.extend(alone_b);
+        with.extend(with_b);
+        (alone, with)
     });
     let devs = deviations();
     assert!(!devs.is_empty(), "docs/MISRA.md has no deviation table");
-    let bad = uncovered(&found, &devs);
-    assert!(
-        bad.is_empty(),
-        "MISRA findings without a deviation:\n{bad:#?}"
-    );
+    for (how, found) in [("alone", &alone), ("with its caller", &found)] {
+        let bad = uncovered(found, &devs);
+        assert!(
+            bad.is_empty(),
+            "MISRA findings without a deviation ({how}):\n{bad:#?}"
+        );
+    }
     for d in &devs {
         assert!(
-            found
-                .iter()
-                .any(|f| f.rule == d.rule && d.functions.contains(&f.function)),
+            alone.iter().chain(&found).any(|f| d.covers(f)),
             "deviation {} (rule {}) is no longer needed",
             d.id,
             d.rule
         );
     }
+    // With the caller, the API macro is used: D2 is not needed there.
+    assert!(!found.iter().any(|f| f.rule == "2.5"), "{found:#?}");
     // The gate fails on an injected finding: a second exit point (rule 15.5).
     let victim = &written[0];
     let mut text = std::fs::read_to_string(&victim.source).unwrap();

@@ -180,7 +180,8 @@ fn render(rows: &[Row]) -> String {
          (do not edit). Target: Cortex-M4F (`-mcpu=cortex-m4 -mthumb -mfloat-abi=hard \
          -mfpu=fpv4-sp-d16`), controller compiled alone at `-Os` with the strict flags the tests use.\n\n\
          Every controller here is MISRA C:2012 clean under cppcheck 2.10's MISRA addon \
-         but for deviation D1 (rule 21.15, the bit-pattern `memcpy` of four 3-line helpers), \
+         but for deviation D1 (rule 21.15, the bit-pattern `memcpy` of four 3-line helpers; \
+         checked without a caller also D2, rule 2.5, the API macro `NAME_PRECISION`), \
          and compiles without a warning under the strict set of `docs/MISRA.md` \
          (`-Wconversion -Wdouble-promotion -Wfloat-equal ... -Werror`) with gcc, clang and \
          arm-none-eabi-gcc; `tests/tests/misra.rs` checks both.\n\n",

@@ -608,7 +608,9 @@ static inline double efs_logistic(double a)
     return 1.0 / (1.0 + efs_exp(-a));
 }
 
-void acrobot_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACTIONS])
 {
     const double cos_theta1 = obs[0];
     const double sin_theta2 = obs[3];
@@ -631,12 +633,17 @@ void acrobot_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACT
     scores[2] = 0.0 + (1.0 * t2) - (0.01 * t4);
 }
 
+void acrobot_scores(const double obs[ACROBOT_N_OBS], double scores[ACROBOT_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int acrobot_act(const double obs[ACROBOT_N_OBS])
 {
     double s[ACROBOT_N_ACTIONS];
     int best = 0;
     int i;
-    acrobot_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < ACROBOT_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -895,7 +895,9 @@ static inline double efs_protected_log10(double a)
     return (m < 1e-6) ? 0.0 : efs_log10(m);
 }
 
-void all_ops_scores(const double obs[ALL_OPS_N_OBS], double scores[ALL_OPS_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const double obs[ALL_OPS_N_OBS], double scores[ALL_OPS_N_ACTIONS])
 {
     const double a = obs[0];
     const double b = obs[1];
@@ -943,12 +945,17 @@ void all_ops_scores(const double obs[ALL_OPS_N_OBS], double scores[ALL_OPS_N_ACT
     scores[2] = 0.0 + (0.1 * t17) + (0.05 * t19) + (1.0 * t21) + (0.01 * t5);
 }
 
+void all_ops_scores(const double obs[ALL_OPS_N_OBS], double scores[ALL_OPS_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int all_ops_act(const double obs[ALL_OPS_N_OBS])
 {
     double s[ALL_OPS_N_ACTIONS];
     int best = 0;
     int i;
-    all_ops_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < ALL_OPS_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

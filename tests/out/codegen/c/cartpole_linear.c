@@ -48,7 +48,9 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
-void cartpole_linear_scores(const double obs[CARTPOLE_LINEAR_N_OBS], double scores[CARTPOLE_LINEAR_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const double obs[CARTPOLE_LINEAR_N_OBS], double scores[CARTPOLE_LINEAR_N_ACTIONS])
 {
     const double x = obs[0];
     const double x_dot = obs[1];
@@ -61,12 +63,17 @@ void cartpole_linear_scores(const double obs[CARTPOLE_LINEAR_N_OBS], double scor
     scores[1] = 0.0 + (0.1 * x) + (0.5 * x_dot) + (3.0 * theta) + (1.0 * theta_dot);
 }
 
+void cartpole_linear_scores(const double obs[CARTPOLE_LINEAR_N_OBS], double scores[CARTPOLE_LINEAR_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int cartpole_linear_act(const double obs[CARTPOLE_LINEAR_N_OBS])
 {
     double s[CARTPOLE_LINEAR_N_ACTIONS];
     int best = 0;
     int i;
-    cartpole_linear_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < CARTPOLE_LINEAR_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

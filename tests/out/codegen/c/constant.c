@@ -45,7 +45,9 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
-void constant_scores(const double obs[CONSTANT_N_OBS], double scores[CONSTANT_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const double obs[CONSTANT_N_OBS], double scores[CONSTANT_N_ACTIONS])
 {
     (void)obs;
     // cbrt(-27.0)
@@ -55,12 +57,17 @@ void constant_scores(const double obs[CONSTANT_N_OBS], double scores[CONSTANT_N_
     scores[0] = 0.5 + (2.0 * t0);
 }
 
+void constant_scores(const double obs[CONSTANT_N_OBS], double scores[CONSTANT_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int constant_act(const double obs[CONSTANT_N_OBS])
 {
     double s[CONSTANT_N_ACTIONS];
     int best = 0;
     int i;
-    constant_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < CONSTANT_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -53,7 +53,9 @@ static inline double efs_protected_div(double a, double b)
     return (fabs(b) < 1e-6) ? a : (a / b);
 }
 
-void edge_cases_scores(const double obs[EDGE_CASES_N_OBS], double scores[EDGE_CASES_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const double obs[EDGE_CASES_N_OBS], double scores[EDGE_CASES_N_ACTIONS])
 {
     const double a = obs[0];
     const double b = obs[1];
@@ -102,12 +104,17 @@ void edge_cases_scores(const double obs[EDGE_CASES_N_OBS], double scores[EDGE_CA
     scores[2] = -1e300 + (1.0 * t13) + (1.0 * t15) + (1.0 * t16) + (3.0 * 0.1) + (1.0 * t19) + (1.0 * t18);
 }
 
+void edge_cases_scores(const double obs[EDGE_CASES_N_OBS], double scores[EDGE_CASES_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int edge_cases_act(const double obs[EDGE_CASES_N_OBS])
 {
     double s[EDGE_CASES_N_ACTIONS];
     int best = 0;
     int i;
-    edge_cases_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < EDGE_CASES_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

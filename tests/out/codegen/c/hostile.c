@@ -48,7 +48,9 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
-void hostile_scores(const double obs[HOSTILE_N_OBS], double scores[HOSTILE_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const double obs[HOSTILE_N_OBS], double scores[HOSTILE_N_ACTIONS])
 {
     const double x = obs[0];
 
@@ -58,12 +60,17 @@ void hostile_scores(const double obs[HOSTILE_N_OBS], double scores[HOSTILE_N_ACT
     scores[1] = 0.5;
 }
 
+void hostile_scores(const double obs[HOSTILE_N_OBS], double scores[HOSTILE_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int hostile_act(const double obs[HOSTILE_N_OBS])
 {
     double s[HOSTILE_N_ACTIONS];
     int best = 0;
     int i;
-    hostile_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < HOSTILE_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

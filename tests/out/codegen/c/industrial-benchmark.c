@@ -190,7 +190,9 @@ static inline double efs_protected_log10(double a)
     return (m < 1e-6) ? 0.0 : efs_log10(m);
 }
 
-void industrial_benchmark_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], double scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], double scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
 {
     const double v = obs[1];
     const double g = obs[2];
@@ -264,12 +266,17 @@ void industrial_benchmark_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], d
     scores[26] = 0.0 + (1.0 * t0) + (1.0 * t1) + (0.5 * t2) - (0.03 * t4);
 }
 
+void industrial_benchmark_scores(const double obs[INDUSTRIAL_BENCHMARK_N_OBS], double scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int industrial_benchmark_act(const double obs[INDUSTRIAL_BENCHMARK_N_OBS])
 {
     double s[INDUSTRIAL_BENCHMARK_N_ACTIONS];
     int best = 0;
     int i;
-    industrial_benchmark_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < INDUSTRIAL_BENCHMARK_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

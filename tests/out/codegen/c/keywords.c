@@ -83,7 +83,9 @@ static inline double efs_min(double a, double b)
     return (b < a) ? b : a;
 }
 
-void keywords_scores(const double obs[KEYWORDS_N_OBS], double scores[KEYWORDS_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const double obs[KEYWORDS_N_OBS], double scores[KEYWORDS_N_ACTIONS])
 {
     const double int_ = obs[0];
     const double class_ = obs[1];
@@ -136,12 +138,17 @@ void keywords_scores(const double obs[KEYWORDS_N_OBS], double scores[KEYWORDS_N_
     scores[3] = 0.0 + (0.75 * t9) + (1.5 * t11);
 }
 
+void keywords_scores(const double obs[KEYWORDS_N_OBS], double scores[KEYWORDS_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int keywords_act(const double obs[KEYWORDS_N_OBS])
 {
     double s[KEYWORDS_N_ACTIONS];
     int best = 0;
     int i;
-    keywords_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < KEYWORDS_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

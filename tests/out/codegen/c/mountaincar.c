@@ -492,7 +492,9 @@ static double efs_cos(double x)
     return result;
 }
 
-void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNTAINCAR_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNTAINCAR_N_ACTIONS])
 {
     const double position = obs[0];
     const double velocity = obs[1];
@@ -513,12 +515,17 @@ void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNT
     scores[2] = 0.0 + (1.0 * t3);
 }
 
+void mountaincar_scores(const double obs[MOUNTAINCAR_N_OBS], double scores[MOUNTAINCAR_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int mountaincar_act(const double obs[MOUNTAINCAR_N_OBS])
 {
     double s[MOUNTAINCAR_N_ACTIONS];
     int best = 0;
     int i;
-    mountaincar_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < MOUNTAINCAR_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

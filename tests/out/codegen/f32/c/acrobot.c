@@ -367,7 +367,9 @@ static inline float efs_logistic(float a)
     return 1.0f / (1.0f + efs_expf(-a));
 }
 
-void acrobot_scores(const float obs[ACROBOT_N_OBS], float scores[ACROBOT_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const float obs[ACROBOT_N_OBS], float scores[ACROBOT_N_ACTIONS])
 {
     const float cos_theta1 = obs[0];
     const float sin_theta2 = obs[3];
@@ -390,12 +392,17 @@ void acrobot_scores(const float obs[ACROBOT_N_OBS], float scores[ACROBOT_N_ACTIO
     scores[2] = 0.0f + (1.0f * t2) - (0.01f * t4);
 }
 
+void acrobot_scores(const float obs[ACROBOT_N_OBS], float scores[ACROBOT_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int acrobot_act(const float obs[ACROBOT_N_OBS])
 {
     float s[ACROBOT_N_ACTIONS];
     int best = 0;
     int i;
-    acrobot_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < ACROBOT_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -694,7 +694,9 @@ static inline float efs_protected_log10(float a)
     return (m < 1e-6f) ? 0.0f : efs_log10f(m);
 }
 
-void all_ops_scores(const float obs[ALL_OPS_N_OBS], float scores[ALL_OPS_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const float obs[ALL_OPS_N_OBS], float scores[ALL_OPS_N_ACTIONS])
 {
     const float a = obs[0];
     const float b = obs[1];
@@ -742,12 +744,17 @@ void all_ops_scores(const float obs[ALL_OPS_N_OBS], float scores[ALL_OPS_N_ACTIO
     scores[2] = 0.0f + (0.1f * t17) + (0.05f * t19) + (1.0f * t21) + (0.01f * t5);
 }
 
+void all_ops_scores(const float obs[ALL_OPS_N_OBS], float scores[ALL_OPS_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int all_ops_act(const float obs[ALL_OPS_N_OBS])
 {
     float s[ALL_OPS_N_ACTIONS];
     int best = 0;
     int i;
-    all_ops_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < ALL_OPS_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -49,7 +49,9 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
-void cartpole_linear_scores(const float obs[CARTPOLE_LINEAR_N_OBS], float scores[CARTPOLE_LINEAR_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const float obs[CARTPOLE_LINEAR_N_OBS], float scores[CARTPOLE_LINEAR_N_ACTIONS])
 {
     const float x = obs[0];
     const float x_dot = obs[1];
@@ -62,12 +64,17 @@ void cartpole_linear_scores(const float obs[CARTPOLE_LINEAR_N_OBS], float scores
     scores[1] = 0.0f + (0.1f * x) + (0.5f * x_dot) + (3.0f * theta) + (1.0f * theta_dot);
 }
 
+void cartpole_linear_scores(const float obs[CARTPOLE_LINEAR_N_OBS], float scores[CARTPOLE_LINEAR_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int cartpole_linear_act(const float obs[CARTPOLE_LINEAR_N_OBS])
 {
     float s[CARTPOLE_LINEAR_N_ACTIONS];
     int best = 0;
     int i;
-    cartpole_linear_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < CARTPOLE_LINEAR_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -46,7 +46,9 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
-void constant_scores(const float obs[CONSTANT_N_OBS], float scores[CONSTANT_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const float obs[CONSTANT_N_OBS], float scores[CONSTANT_N_ACTIONS])
 {
     (void)obs;
     // cbrt(-27.0)
@@ -56,12 +58,17 @@ void constant_scores(const float obs[CONSTANT_N_OBS], float scores[CONSTANT_N_AC
     scores[0] = 0.5f + (2.0f * t0);
 }
 
+void constant_scores(const float obs[CONSTANT_N_OBS], float scores[CONSTANT_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int constant_act(const float obs[CONSTANT_N_OBS])
 {
     float s[CONSTANT_N_ACTIONS];
     int best = 0;
     int i;
-    constant_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < CONSTANT_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -54,7 +54,9 @@ static inline float efs_protected_div(float a, float b)
     return (fabsf(b) < 1e-6f) ? a : (a / b);
 }
 
-void edge_cases_scores(const float obs[EDGE_CASES_N_OBS], float scores[EDGE_CASES_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const float obs[EDGE_CASES_N_OBS], float scores[EDGE_CASES_N_ACTIONS])
 {
     const float a = obs[0];
     const float b = obs[1];
@@ -103,12 +105,17 @@ void edge_cases_scores(const float obs[EDGE_CASES_N_OBS], float scores[EDGE_CASE
     scores[2] = -INFINITY + (1.0f * t13) + (1.0f * t15) + (1.0f * t16) + (3.0f * 0.1f) + (1.0f * t19) + (1.0f * t18);
 }
 
+void edge_cases_scores(const float obs[EDGE_CASES_N_OBS], float scores[EDGE_CASES_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int edge_cases_act(const float obs[EDGE_CASES_N_OBS])
 {
     float s[EDGE_CASES_N_ACTIONS];
     int best = 0;
     int i;
-    edge_cases_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < EDGE_CASES_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -49,7 +49,9 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
-void hostile_scores(const float obs[HOSTILE_N_OBS], float scores[HOSTILE_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const float obs[HOSTILE_N_OBS], float scores[HOSTILE_N_ACTIONS])
 {
     const float x = obs[0];
 
@@ -59,12 +61,17 @@ void hostile_scores(const float obs[HOSTILE_N_OBS], float scores[HOSTILE_N_ACTIO
     scores[1] = 0.5f;
 }
 
+void hostile_scores(const float obs[HOSTILE_N_OBS], float scores[HOSTILE_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int hostile_act(const float obs[HOSTILE_N_OBS])
 {
     float s[HOSTILE_N_ACTIONS];
     int best = 0;
     int i;
-    hostile_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < HOSTILE_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -198,7 +198,9 @@ static inline float efs_protected_log10(float a)
     return (m < 1e-6f) ? 0.0f : efs_log10f(m);
 }
 
-void industrial_benchmark_scores(const float obs[INDUSTRIAL_BENCHMARK_N_OBS], float scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const float obs[INDUSTRIAL_BENCHMARK_N_OBS], float scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
 {
     const float v = obs[1];
     const float g = obs[2];
@@ -272,12 +274,17 @@ void industrial_benchmark_scores(const float obs[INDUSTRIAL_BENCHMARK_N_OBS], fl
     scores[26] = 0.0f + (1.0f * t0) + (1.0f * t1) + (0.5f * t2) - (0.03f * t4);
 }
 
+void industrial_benchmark_scores(const float obs[INDUSTRIAL_BENCHMARK_N_OBS], float scores[INDUSTRIAL_BENCHMARK_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int industrial_benchmark_act(const float obs[INDUSTRIAL_BENCHMARK_N_OBS])
 {
     float s[INDUSTRIAL_BENCHMARK_N_ACTIONS];
     int best = 0;
     int i;
-    industrial_benchmark_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < INDUSTRIAL_BENCHMARK_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -84,7 +84,9 @@ static inline float efs_min(float a, float b)
     return (b < a) ? b : a;
 }
 
-void keywords_scores(const float obs[KEYWORDS_N_OBS], float scores[KEYWORDS_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const float obs[KEYWORDS_N_OBS], float scores[KEYWORDS_N_ACTIONS])
 {
     const float int_ = obs[0];
     const float class_ = obs[1];
@@ -137,12 +139,17 @@ void keywords_scores(const float obs[KEYWORDS_N_OBS], float scores[KEYWORDS_N_AC
     scores[3] = 0.0f + (0.75f * t9) + (1.5f * t11);
 }
 
+void keywords_scores(const float obs[KEYWORDS_N_OBS], float scores[KEYWORDS_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int keywords_act(const float obs[KEYWORDS_N_OBS])
 {
     float s[KEYWORDS_N_ACTIONS];
     int best = 0;
     int i;
-    keywords_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < KEYWORDS_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;

@@ -263,7 +263,9 @@ static float efs_cosf(float x)
     return result;
 }
 
-void mountaincar_scores(const float obs[MOUNTAINCAR_N_OBS], float scores[MOUNTAINCAR_N_ACTIONS])
+// The scores, behind both API functions: neither is referenced inside this file (MISRA
+// C:2012 rule 8.7: an external function is for other translation units).
+static void efs_scores(const float obs[MOUNTAINCAR_N_OBS], float scores[MOUNTAINCAR_N_ACTIONS])
 {
     const float position = obs[0];
     const float velocity = obs[1];
@@ -284,12 +286,17 @@ void mountaincar_scores(const float obs[MOUNTAINCAR_N_OBS], float scores[MOUNTAI
     scores[2] = 0.0f + (1.0f * t3);
 }
 
+void mountaincar_scores(const float obs[MOUNTAINCAR_N_OBS], float scores[MOUNTAINCAR_N_ACTIONS])
+{
+    efs_scores(obs, scores);
+}
+
 int mountaincar_act(const float obs[MOUNTAINCAR_N_OBS])
 {
     float s[MOUNTAINCAR_N_ACTIONS];
     int best = 0;
     int i;
-    mountaincar_scores(obs, s);
+    efs_scores(obs, s);
     for (i = 1; i < MOUNTAINCAR_N_ACTIONS; ++i) {
         if (s[i] > s[best]) {
             best = i;
