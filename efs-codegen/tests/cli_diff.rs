@@ -222,9 +222,13 @@ fn a_policy_against_itself_agrees_everywhere() {
     assert_eq!(b["largest_on_old"], serde_json::json!([]));
     assert_eq!(b["largest_on_new"], serde_json::json!([]));
     let st = &d["structure"];
+    // Every term of every head is kept.
+    let shipped = efs_core::policy::load_policy(&root().join(SHIPPED)).unwrap();
+    let terms: usize = shipped.heads().iter().map(Vec::len).sum();
+    assert!(terms > 0);
     assert_eq!(
         (u(&st["kept"]), u(&st["removed"]), u(&st["added"])),
-        (34, 0, 0)
+        (terms, 0, 0)
     );
     assert_eq!(u(&st["coefficients_changed"]), 0);
     // The returns are `env rollout`'s: the same episodes, the same environment.
