@@ -992,7 +992,7 @@ fn choose_level(
     for f in front.iter_mut().filter(|f| f.agreement.is_none()) {
         let p = f.policy(&levels[f.k].fitted.policy);
         if cfg.max_total_size.is_none_or(|m| front::total_size(p) <= m) {
-            f.agreement = Some(level_agreement(ev, p, cfg)?);
+            f.agreement = Some(level_agreement(ev, p, cfg, ev.seeds().pick)?.0);
         }
     }
     let sizes: Vec<(u64, usize, usize)> = front
@@ -1034,12 +1034,15 @@ fn choose_level(
 
 /// How `policy`'s printed formula (at [`DeriveConfig::digits`]) and, with
 /// [`DeriveConfig::binary32`], its binary32 controller agree with it along its own
-/// trajectories on the pick episodes.
+/// trajectories on `episodes`; with the number of features the printed formula kept
+/// unrounded ([`printed::Printed::kept`]). The front's pick asks on the pick episodes, the
+/// report on the held-out ones.
 fn level_agreement(
     ev: &Evaluator,
     policy: &ValidPolicy,
     cfg: &DeriveConfig,
-) -> Result<LevelAgreement, EfsError> {
+    episodes: Episodes,
+) -> Result<(LevelAgreement, usize), EfsError> {
     let rounded = printed::print(policy, cfg.digits);
     let printed_act = |o: &[f64]| rounded.policy.act(o);
     let f32_act = |o: &[f64]| policy.act_f32(o);
@@ -1047,11 +1050,12 @@ fn level_agreement(
     if cfg.binary32 {
         others.push(&f32_act);
     }
-    let found = agreements(ev, policy, &others, ev.seeds().pick)?;
-    Ok(LevelAgreement {
+    let found = agreements(ev, policy, &others, episodes)?;
+    let agreement = LevelAgreement {
         printed: found[0],
         binary32: found.get(1).copied(),
-    })
+    };
+    Ok((agreement, rounded.kept))
 }
 
 /// The levels of total feature size at most `max_size` (all without a limit), in order.
@@ -1298,22 +1302,15 @@ fn held_out_agreement(
 ) -> Result<(Option<PrintedCheck>, Option<Agreement>), EfsError> {
     let t = Instant::now();
     progress(Event::Start("held-out agreement", 1));
-    let rounded = printed::print(shipped, cfg.digits);
-    let printed_act = |o: &[f64]| rounded.policy.act(o);
-    let f32_act = |o: &[f64]| shipped.act_f32(o);
-    let mut others: Vec<Actor<'_>> = vec![&printed_act];
-    if cfg.binary32 {
-        others.push(&f32_act);
-    }
-    let found = agreements(ev, shipped, &others, ev.seeds().held_out)?;
+    let (found, kept) = level_agreement(ev, shipped, cfg, ev.seeds().held_out)?;
     progress(Event::Finish);
     timings.push(("held-out agreement", t.elapsed()));
     let check = PrintedCheck {
         digits: cfg.digits,
-        kept: rounded.kept,
-        agreement: found[0],
+        kept,
+        agreement: found.printed,
     };
-    Ok((Some(check), found.get(1).copied()))
+    Ok((Some(check), found.binary32))
 }
 
 /// A final evolution scored on the validation episodes: its best level, the evolution and

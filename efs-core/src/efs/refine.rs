@@ -10,8 +10,8 @@
 
 use std::time::{Duration, Instant};
 
-use super::cmaes::{self, CmaesParams, Stop};
-use super::evaluator::Evaluator;
+use super::cmaes::{self, CmaesParams, CmaesResult, Stop};
+use super::evaluator::{Episodes, Evaluator};
 use super::{EfsError, Samples};
 use crate::eval::eval_row;
 use crate::policy::{Policy, ValidPolicy};
@@ -165,17 +165,11 @@ impl Whitening {
     /// spaced: the features' spread is all that is needed). Rows where a head's feature is
     /// not finite are left out of that head's statistics.
     pub fn new(policy: &ValidPolicy, samples: &Samples<'_>) -> Whitening {
-        let n = samples.n_rows();
-        let stride = n.div_ceil(4096).max(1);
         let dag = policy.dag();
         let mut values = Vec::new();
-        let mut obs = vec![0.0; samples.columns.len()];
         let heads = &policy.policy().heads;
         let mut rows: Vec<Vec<Vec<f64>>> = vec![Vec::new(); heads.len()];
-        for row in (0..n).step_by(stride) {
-            for (o, c) in obs.iter_mut().zip(samples.columns) {
-                *o = c[row];
-            }
+        for obs in sample_rows(samples) {
             eval_row(dag, &obs, &mut values);
             for (h, head) in heads.iter().enumerate() {
                 let f: Vec<f64> = head.features.iter().map(|&i| values[i as usize]).collect();
@@ -291,6 +285,53 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// At most 4096 of the data's rows, evenly spaced, as observation vectors: enough for the
+/// features' spread ([`Whitening::new`]) and for refitting a head to scores
+/// ([`super::structure`]).
+pub(crate) fn sample_rows(data: &Samples<'_>) -> Vec<Vec<f64>> {
+    let n = data.n_rows();
+    let stride = n.div_ceil(4096).max(1);
+    (0..n)
+        .step_by(stride)
+        .map(|r| data.columns.iter().map(|c| c[r]).collect())
+        .collect()
+}
+
+/// CMA-ES over the heads of `base` in `basis`'s coordinates, from `base`'s own, maximising
+/// the mean return on `episodes`: `sigma0`, at most `evaluations` candidates, seeded by
+/// `seed`, stopping early at the environment's best possible return or when `go_on` says
+/// (it is called once per generation). The result is in `basis`'s coordinates (minus the
+/// return as the value). Shared by the refinement and the structure search.
+pub(crate) fn search_heads(
+    ev: &Evaluator,
+    (base, basis): (&Policy, &Whitening),
+    episodes: Episodes,
+    (sigma0, evaluations, seed): (f64, usize, u64),
+    go_on: &mut dyn FnMut() -> bool,
+) -> CmaesResult {
+    let z0 = basis.coordinates(base);
+    // Minimise minus the mean return; a candidate that fails (it cannot, the structure is
+    // `base`'s, but say so) is worst.
+    let objective = |z: &[f64]| -> f64 {
+        basis
+            .parameters(z)
+            .and_then(|t| with_parameters(base, &t))
+            .and_then(|p| ev.mean_return(&p, episodes))
+            .map_or(f64::INFINITY, |r| -r)
+    };
+    let cma = CmaesParams {
+        sigma0,
+        max_evaluations: evaluations,
+        // A candidate at the best possible return ends the search.
+        target: ev.max_return().map_or(f64::NEG_INFINITY, |m| -m),
+        seed,
+        ..CmaesParams::default()
+    };
+    cmaes::minimize(&objective, &z0, &vec![1.0; z0.len()], &cma, &mut |_, _| {
+        go_on()
+    })
+}
+
 /// Refines `policy` in `ev`'s environment: CMA-ES from seed `seed` on the refinement
 /// episodes, in the coordinates of `basis` ([`Whitening::new`] of the policy), then the choice on the refinement
 /// check episodes among the imitated heads, the best candidate and the final mean. `start`
@@ -353,27 +394,18 @@ pub fn refine(
         .evaluations
         .min(usize::try_from(params.max_steps / per_candidate).unwrap_or(usize::MAX));
     start((evaluations / cmaes::default_population(z0.len())).max(1) as u64);
-    // Minimise minus the mean return; a candidate that fails (it cannot, the structure is
-    // the imitated policy's, but say so) is worst.
     let at = |z: &[f64]| basis.parameters(z).and_then(|t| with_parameters(&base, &t));
-    let objective = |z: &[f64]| -> f64 {
-        at(z)
-            .and_then(|p| ev.mean_return(&p, train))
-            .map_or(f64::INFINITY, |r| -r)
-    };
-    let cma = CmaesParams {
-        sigma0: params.sigma0,
-        max_evaluations: evaluations,
-        // A candidate at the best possible return ends the search.
-        target: best_possible.map_or(f64::NEG_INFINITY, |m| -m),
-        seed,
-        ..CmaesParams::default()
-    };
     let deadline = params.time_limit.map(|t| started + t);
-    let result = cmaes::minimize(&objective, &z0, &vec![1.0; z0.len()], &cma, &mut |_, _| {
-        tick();
-        deadline.is_none_or(|d| Instant::now() < d)
-    });
+    let result = search_heads(
+        ev,
+        (&base, basis),
+        train,
+        (params.sigma0, evaluations, seed),
+        &mut || {
+            tick();
+            deadline.is_none_or(|d| Instant::now() < d)
+        },
+    );
     // Two candidates: the best point seen (selected on the same episodes it is scored on,
     // so optimistic) and the distribution's final mean (less overfitted, as for noisy
     // objectives); the check episodes choose between them and the imitated heads.

@@ -31,9 +31,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::cmaes::{self, CmaesParams};
 use super::evaluator::{Episodes, Evaluator};
-use super::refine::{Whitening, parameters, with_parameters};
+use super::refine::{Whitening, parameters, sample_rows, search_heads, with_parameters};
 use super::stats::lstsq;
 use super::stepwise::MAX_VIF;
 use super::{EfsError, FeatureSets, HeadSource, PolicyMeta, Samples, build_policy, copy_expr};
@@ -289,16 +288,6 @@ fn collinear(cols: &[&[f64]], j: usize) -> bool {
     rss * MAX_VIF < ss
 }
 
-/// At most 4096 of the data's rows, evenly spaced, as observation vectors.
-fn sample_rows(data: &Samples<'_>) -> Vec<Vec<f64>> {
-    let n = data.n_rows();
-    let stride = n.div_ceil(4096).max(1);
-    (0..n)
-        .step_by(stride)
-        .map(|r| data.columns.iter().map(|c| c[r]).collect())
-        .collect()
-}
-
 /// A short CMA-ES run of `policy`'s heads on `episodes`: the best policy seen, its mean
 /// return there, and the candidates run.
 fn short_refine(
@@ -309,25 +298,18 @@ fn short_refine(
     seed: u64,
 ) -> Result<(ValidPolicy, f64, usize), EfsError> {
     let basis = Whitening::new(policy, data);
-    let base = policy.policy().clone();
-    let z0 = basis.coordinates(&base);
-    let at = |z: &[f64]| basis.parameters(z).and_then(|t| with_parameters(&base, &t));
-    let objective = |z: &[f64]| -> f64 {
-        at(z)
-            .and_then(|p| ev.mean_return(&p, episodes))
-            .map_or(f64::INFINITY, |r| -r)
-    };
-    let cma = CmaesParams {
-        sigma0: 0.1,
-        max_evaluations: evaluations,
-        target: ev.max_return().map_or(f64::NEG_INFINITY, |m| -m),
-        seed,
-        ..CmaesParams::default()
-    };
-    let r = cmaes::minimize(&objective, &z0, &vec![1.0; z0.len()], &cma, &mut |_, _| {
-        true
-    });
-    Ok((at(&r.best)?, -r.best_value, r.evaluations))
+    let base = policy.policy();
+    let r = search_heads(
+        ev,
+        (base, &basis),
+        episodes,
+        (0.1, evaluations, seed),
+        &mut || true,
+    );
+    let best = basis
+        .parameters(&r.best)
+        .and_then(|t| with_parameters(base, &t))?;
+    Ok((best, -r.best_value, r.evaluations))
 }
 
 /// Searches the structure of `start` (see the module's documentation) with the operators
