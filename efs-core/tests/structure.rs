@@ -63,11 +63,6 @@ fn start<'a>(d: &'a Derived, f: &'a FrontLevel) -> &'a ValidPolicy {
     }
 }
 
-fn size(p: &ValidPolicy) -> (u64, usize, usize) {
-    let (terms, nodes) = front::terms_and_nodes(p);
-    (front::total_size(p), terms, nodes)
-}
-
 #[test]
 fn searched_levels_keep_their_terms_and_their_numbers_are_what_they_say() {
     let cfg = config();
@@ -136,12 +131,12 @@ fn searched_levels_keep_their_terms_and_their_numbers_are_what_they_say() {
     off.structure.structures = 0;
     let d0 = run(&off, 2);
     assert!(d0.front.iter().all(|f| f.structure.is_none()));
-    let bound = size(d0.policy());
+    let bound = front::size(d0.policy());
     for f in &d.front {
         let before = start(&d, f);
         assert_eq!(
             f.structure.is_some(),
-            size(before) < bound && front::terms_and_nodes(before).0 > 0,
+            front::size(before) < bound && front::terms_and_nodes(before).0 > 0,
             "level {}",
             f.k
         );

@@ -997,11 +997,7 @@ fn choose_level(
     }
     let sizes: Vec<(u64, usize, usize)> = front
         .iter()
-        .map(|f| {
-            let p = f.policy(&levels[f.k].fitted.policy);
-            let (terms, nodes) = front::terms_and_nodes(p);
-            (front::total_size(p), terms, nodes)
-        })
+        .map(|f| front::size(f.policy(&levels[f.k].fitted.policy)))
         .collect();
     let candidates: Vec<front::Candidate<'_>> = front
         .iter()
@@ -1160,11 +1156,7 @@ fn refine_front(
         let t = Instant::now();
         // Only levels smaller than the one the pick would ship now can change what ships.
         let (bound, _) = choose_level(cfg, Some(ev), levels, &mut *front)?;
-        let size = |f: &FrontLevel| {
-            let p = f.policy(&levels[f.k].fitted.policy);
-            let (terms, nodes) = front::terms_and_nodes(p);
-            (front::total_size(p), terms, nodes)
-        };
+        let size = |f: &FrontLevel| front::size(f.policy(&levels[f.k].fitted.policy));
         let limit = size(&front[bound]);
         for &k in &ks {
             if size(&front[k]) < limit {

@@ -305,6 +305,13 @@ impl FrontLevel {
     }
 }
 
+/// `(total feature size, terms, nodes)`: the order [`pick`] compares sizes in
+/// ([`Candidate::size`]).
+pub fn size(policy: &ValidPolicy) -> (u64, usize, usize) {
+    let (terms, nodes) = terms_and_nodes(policy);
+    (total_size(policy), terms, nodes)
+}
+
 /// Sum of the tree sizes of every term of every head (raw observations count 1): the
 /// measure `--max-size` limits.
 pub fn total_size(policy: &ValidPolicy) -> u64 {
