@@ -11,7 +11,7 @@ use efs_core::efs::evaluator::{Episodes, SeedPlan};
 use efs_core::efs::front::{self, FrontLevel};
 use efs_core::efs::refine::RefineParams;
 use efs_core::efs::structure::StructureParams;
-use efs_core::policy::ValidPolicy;
+use efs_core::policy::{ValidPolicy, load_policy};
 use efs_core::printed::{self, Digits};
 
 fn config() -> DeriveConfig {
@@ -86,6 +86,7 @@ fn searched_levels_keep_their_terms_and_their_numbers_are_what_they_say() {
             f.k
         );
         assert!(front::terms_and_nodes(before).0 <= 8);
+        // Acrobot has no best possible return to stop at: every mutation is tried.
         assert_eq!(s.tried, 8);
         assert_eq!(s.train.0, ev.mean_return(before, scoring).unwrap());
         assert_eq!(
@@ -161,4 +162,58 @@ fn the_structure_search_is_the_same_for_one_and_two_threads() {
         assert_eq!(a.returns(), b.returns());
     }
     assert_eq!(one.pick, two.pick);
+}
+
+#[test]
+fn a_policy_at_the_best_possible_return_tries_no_structure() {
+    // The shipped CartPole policy balances every refinement episode (1001 steps): there is
+    // nothing to search for, and the search says it tried nothing.
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/cartpole/policy.json");
+    let policy = load_policy(&path).expect("the shipped policy");
+    let seeds = SeedPlan {
+        refine: Episodes::new(4_000_000, 5),
+        refine_check: Episodes::new(5_000_000, 5),
+        ..SeedPlan::protocol(10)
+    };
+    let ev = efs_core::efs::evaluator::Evaluator::new(
+        "cartpole",
+        &efs_core::efs::derive::protocol_env_options("cartpole"),
+        seeds,
+    )
+    .unwrap();
+    let rec = efs_core::efs::Recording {
+        columns: vec![vec![0.01, -0.02, 0.03]; 4],
+        actions: vec![0, 1, 0],
+        episodes: vec![0, 0, 0],
+        n_actions: 2,
+    };
+    let mut dag = efs_core::dag::Dag::new();
+    for k in 0..4 {
+        dag.input(k);
+    }
+    let sets = efs_core::efs::FeatureSets {
+        dag,
+        features: vec![Vec::new(); 2],
+        importance: vec![Vec::new(); 2],
+    };
+    let params = StructureParams {
+        structures: 20,
+        episodes: 5,
+        ..StructureParams::derive()
+    };
+    let ops = policy.policy().operators.clone();
+    let s = efs_core::efs::structure::search(
+        &ev,
+        &policy,
+        (&rec.samples(), &sets),
+        (&ops, 8),
+        &params,
+        1,
+        &|| {},
+    )
+    .unwrap();
+    assert_eq!(s.train.0, 1001.0);
+    assert_eq!((s.tried, s.accepted, s.kept), (0, 0, false));
+    assert_eq!(s.policy.digest(), policy.digest());
 }

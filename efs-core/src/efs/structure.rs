@@ -91,7 +91,8 @@ impl Default for StructureParams {
 pub struct StructureSearch {
     /// The searched policy (the start's number of terms, other features).
     pub policy: ValidPolicy,
-    /// Mutated structures tried.
+    /// Mutated structures tried (fewer than asked when the policy reached the environment's
+    /// best possible return).
     pub tried: usize,
     /// Mutations accepted (each beat the policy before it on the scoring episodes).
     pub accepted: usize,
@@ -337,11 +338,13 @@ pub fn search(
     let before = ev.mean_return(start, episodes)?;
     let (mut current, mut score) = (start.clone(), before);
     let (mut accepted, mut evaluations) = (0, 1);
+    let mut tried = 0;
     for i in 0..params.structures {
         tick();
         if ev.max_return().is_some_and(|m| score >= m) {
             break;
         }
+        tried += 1;
         let Some(candidate) = mutate(&current, (ops, max_size, sets), &rows, &mut rng)? else {
             continue;
         };
@@ -376,7 +379,7 @@ pub fn search(
     Ok(StructureSearch {
         kept: accepted > 0 && check_after > check_before,
         policy: current,
-        tried: params.structures,
+        tried,
         accepted,
         evaluations,
         train: (before, score),
