@@ -24,7 +24,7 @@
 //! let files = generate(&policy, Lang::C, "cartpole").unwrap();
 //! assert_eq!(files[0].file_name("policy"), "policy.h");
 //! assert!(files[0].contents.contains("int cartpole_act(const double obs[CARTPOLE_N_OBS]);"));
-//! assert!(files[1].contents.contains("scores[1] = 0.0 + 3.0 * theta + 1.0 * theta_dot;"));
+//! assert!(files[1].contents.contains("scores[1] = 0.0 + (3.0 * theta) + (1.0 * theta_dot);"));
 //! ```
 #![warn(missing_docs)]
 
