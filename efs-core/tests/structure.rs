@@ -40,6 +40,7 @@ fn config() -> DeriveConfig {
         episodes: 10,
         evaluations: 16,
         digits: Some(Digits::DEFAULT),
+        race: true,
     };
     cfg
 }

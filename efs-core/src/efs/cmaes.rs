@@ -67,8 +67,11 @@ pub struct CmaesResult {
     pub best_value: f64,
     /// The distribution mean at the end.
     pub mean: Vec<f64>,
-    /// Function evaluations made.
+    /// Function evaluations made (candidates, raced or not).
     pub evaluations: usize,
+    /// Case evaluations made: one per candidate for [`minimize`]; for [`minimize_raced`]
+    /// the cases (episodes) actually run, at most `evaluations · race.cases`.
+    pub cases: u64,
     /// Generations run.
     pub generations: usize,
     /// The best value of each generation.
@@ -202,6 +205,165 @@ pub fn minimize(
     params: &CmaesParams,
     go_on: &mut dyn FnMut(usize, f64) -> bool,
 ) -> CmaesResult {
+    let mut evaluate = |xs: &[Vec<f64>], _mu: usize| -> (Vec<f64>, u64) {
+        let values = xs
+            .par_iter()
+            .map(|x| {
+                let v = f(x);
+                if v.is_nan() { f64::INFINITY } else { v }
+            })
+            .collect();
+        (values, xs.len() as u64)
+    };
+    run(&mut evaluate, x0, scales, params, go_on)
+}
+
+/// How [`minimize_raced`] races a generation: the objective is a mean over `cases` cases
+/// (episodes, all candidates on the same ones), measured on a prefix that starts at
+/// `first` cases and doubles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Race {
+    /// The cases a candidate that is never dropped is measured on.
+    pub cases: usize,
+    /// The first prefix.
+    pub first: usize,
+    /// The paired t statistic beyond which a candidate is dropped ([`minimize_raced`]).
+    pub z: f64,
+}
+
+impl Race {
+    /// The race the pipeline runs on `cases` episodes: a first prefix of a tenth of them
+    /// (at least 10) and a one-sided bound of 3 standard errors (a candidate as good as the
+    /// cut is dropped at one prefix with probability about 0.13 % if its differences are
+    /// normal).
+    pub fn on(cases: usize) -> Race {
+        Race {
+            cases,
+            first: cases.div_ceil(10).max(10).min(cases),
+            z: 3.0,
+        }
+    }
+
+    /// The prefix after `done` cases.
+    fn next(&self, done: usize) -> usize {
+        if done == 0 {
+            self.first.clamp(1, self.cases)
+        } else {
+            (done * 2).min(self.cases)
+        }
+    }
+}
+
+/// The per-case values of a candidate: `f(x, cases)` is one value per case of the range,
+/// in order. The candidate's value is their mean.
+pub type CaseValues<'a> = &'a (dyn Fn(&[f64], std::ops::Range<usize>) -> Vec<f64> + Sync);
+
+/// [`minimize`] of the mean of `f`'s per-case values over `race.cases` cases, with each
+/// generation raced: every candidate is measured on the first prefix of the cases, then
+/// the prefix doubles and only the candidates still in the race are measured further.
+///
+/// **The rule.** After each prefix of n cases, the candidates are ranked by their mean so
+/// far and the μ-th (the last one recombination uses, the *cut*) is taken as the
+/// yardstick. A candidate ranked below it leaves the race when its per-case differences
+/// from the cut, dᵢ = vᵢ − v_cut over the n cases (paired: the same episodes), have a mean
+/// above `race.z` standard errors: d̄ > z · s_d / √n (s_d the sample standard deviation;
+/// any d̄ > 0 when s_d = 0). The μ best are never dropped, so at least μ candidates run
+/// all the cases and get the same value as [`minimize`] would give them (the per-case
+/// values summed in case order); dropped candidates rank after them, and CMA-ES uses only
+/// the μ best, so a generation's update is [`minimize`]'s whenever no dropped candidate
+/// would have reached the μ best on all the cases. Deterministic and independent of the
+/// thread count: candidates are measured in parallel but collected in order.
+///
+/// [`CmaesResult::cases`] counts the case evaluations made.
+pub fn minimize_raced(
+    f: CaseValues<'_>,
+    race: &Race,
+    x0: &[f64],
+    scales: &[f64],
+    params: &CmaesParams,
+    go_on: &mut dyn FnMut(usize, f64) -> bool,
+) -> CmaesResult {
+    assert!(race.cases > 0, "a race needs at least one case");
+    let mut evaluate = |xs: &[Vec<f64>], mu: usize| race_generation(f, race, xs, mu);
+    run(&mut evaluate, x0, scales, params, go_on)
+}
+
+/// Whether a candidate with per-case values `v` is behind the cut's `cut` beyond `z`
+/// standard errors of the paired mean difference.
+fn behind(v: &[f64], cut: &[f64], z: f64) -> bool {
+    let n = v.len() as f64;
+    let d: Vec<f64> = v.iter().zip(cut).map(|(a, b)| a - b).collect();
+    let mean = d.iter().sum::<f64>() / n;
+    if mean.is_nan() || mean <= 0.0 {
+        return false;
+    }
+    if mean == f64::INFINITY {
+        return true;
+    }
+    let var = if d.len() > 1 {
+        d.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    // s_d = 0: every difference is the same positive number.
+    var == 0.0 || mean > z * (var / n).sqrt()
+}
+
+/// One raced generation: the candidates' values (+∞ for those dropped) and the cases run.
+fn race_generation(f: CaseValues<'_>, race: &Race, xs: &[Vec<f64>], mu: usize) -> (Vec<f64>, u64) {
+    let clean = |v: f64| if v.is_nan() { f64::INFINITY } else { v };
+    let mut per: Vec<Vec<f64>> = vec![Vec::with_capacity(race.cases); xs.len()];
+    let mut alive = vec![true; xs.len()];
+    let (mut done, mut cases) = (0usize, 0u64);
+    while done < race.cases {
+        let next = race.next(done);
+        let running: Vec<usize> = (0..xs.len()).filter(|&i| alive[i]).collect();
+        let parts: Vec<Vec<f64>> = running.par_iter().map(|&i| f(&xs[i], done..next)).collect();
+        for (&i, part) in running.iter().zip(parts) {
+            assert_eq!(part.len(), next - done, "one value per case");
+            per[i].extend(part.into_iter().map(clean));
+        }
+        cases += (running.len() * (next - done)) as u64;
+        done = next;
+        if done >= race.cases || running.len() <= mu {
+            continue;
+        }
+        let mean = |i: usize| per[i].iter().sum::<f64>() / done as f64;
+        let mut order = running;
+        order.sort_by(|&i, &j| mean(i).total_cmp(&mean(j)).then(i.cmp(&j)));
+        let cut = order[mu.max(1) - 1];
+        for &i in &order[mu.max(1)..] {
+            if behind(&per[i], &per[cut], race.z) {
+                alive[i] = false;
+            }
+        }
+    }
+    let values = per
+        .iter()
+        .zip(&alive)
+        .map(|(v, &a)| {
+            if a {
+                clean(v.iter().sum::<f64>() / v.len() as f64)
+            } else {
+                f64::INFINITY
+            }
+        })
+        .collect();
+    (values, cases)
+}
+
+/// How [`run`] measures a generation: `evaluate(candidates, μ)` returns their values and
+/// the case evaluations it made.
+type Generation<'a> = &'a mut dyn FnMut(&[Vec<f64>], usize) -> (Vec<f64>, u64);
+
+/// The CMA-ES loop, a generation's candidates measured by `evaluate`.
+fn run(
+    evaluate: Generation<'_>,
+    x0: &[f64],
+    scales: &[f64],
+    params: &CmaesParams,
+    go_on: &mut dyn FnMut(usize, f64) -> bool,
+) -> CmaesResult {
     let n = x0.len();
     assert_eq!(scales.len(), n, "one scale per coordinate");
     assert!(n > 0, "at least one coordinate");
@@ -224,6 +386,7 @@ pub fn minimize(
     let mut best = x0.to_vec();
     let mut best_value = f64::INFINITY;
     let mut evaluations = 0;
+    let mut cases = 0u64;
     let mut history = Vec::new();
     let mut eigen_at = 0usize;
     let mut generation = 0usize;
@@ -241,13 +404,8 @@ pub fn minimize(
             .iter()
             .map(|y| mean.iter().zip(y).map(|(m, y)| m + sigma * y).collect())
             .collect();
-        let values: Vec<f64> = xs
-            .par_iter()
-            .map(|x| {
-                let v = f(x);
-                if v.is_nan() { f64::INFINITY } else { v }
-            })
-            .collect();
+        let (values, ran) = evaluate(&xs, st.weights.len());
+        cases += ran;
         evaluations += st.lambda;
         let mut order: Vec<usize> = (0..st.lambda).collect();
         order.sort_by(|&i, &j| values[i].total_cmp(&values[j]).then(i.cmp(&j)));
@@ -333,6 +491,7 @@ pub fn minimize(
         best_value,
         mean,
         evaluations,
+        cases,
         generations: generation,
         history,
         stop,
@@ -461,6 +620,113 @@ mod tests {
         assert_eq!(one, go(2));
         assert_eq!(one, go(4));
         assert_ne!(one.history, run(rosenbrock, 6, 0.0, 0.5, 4).history);
+    }
+
+    /// Per-case values of the sphere with noise that depends on the case only (common
+    /// random numbers): every difference between two candidates is the same on every case.
+    fn shifted_sphere(x: &[f64], cases: std::ops::Range<usize>) -> Vec<f64> {
+        cases
+            .map(|k| sphere(x) + ((k * 7919) % 13) as f64)
+            .collect()
+    }
+
+    fn raced(f: CaseValues<'_>, race: &Race, seed: u64, evaluations: usize) -> CmaesResult {
+        let params = CmaesParams {
+            sigma0: 0.5,
+            max_evaluations: evaluations,
+            seed,
+            ..CmaesParams::default()
+        };
+        minimize_raced(f, race, &[1.0; 6], &[1.0; 6], &params, &mut |_, _| true)
+    }
+
+    #[test]
+    fn a_race_with_separable_candidates_is_the_unraced_run_on_fewer_cases() {
+        let race = Race::on(100);
+        assert_eq!((race.first, race.z), (10, 3.0));
+        let r = raced(&shifted_sphere, &race, 5, 600);
+        // The same run unraced: each candidate's mean over all 100 cases.
+        let mean = |x: &[f64]| {
+            let v = shifted_sphere(x, 0..100);
+            v.iter().sum::<f64>() / 100.0
+        };
+        let params = CmaesParams {
+            sigma0: 0.5,
+            max_evaluations: 600,
+            seed: 5,
+            ..CmaesParams::default()
+        };
+        let plain = minimize(&mean, &[1.0; 6], &[1.0; 6], &params, &mut |_, _| true);
+        assert_eq!(r.best, plain.best);
+        assert_eq!(r.mean, plain.mean);
+        assert_eq!(r.history, plain.history);
+        assert_eq!(
+            (r.evaluations, r.generations),
+            (plain.evaluations, plain.generations)
+        );
+        // λ = 9, μ = 4: every generation the 5 candidates behind the cut leave after the
+        // first 10 cases (their differences are constant and positive, or they tie).
+        assert_eq!(plain.cases, plain.evaluations as u64);
+        let generations = r.generations as u64;
+        assert_eq!(r.cases, generations * (4 * 100 + 5 * 10));
+    }
+
+    #[test]
+    fn noisy_races_converge_and_do_not_depend_on_the_thread_count() {
+        // Noise of spread 0.3 per case, different for every candidate and case.
+        let noisy = |x: &[f64], cases: std::ops::Range<usize>| -> Vec<f64> {
+            let h = x
+                .iter()
+                .fold(0u64, |h, v| crate::seeds::splitmix(h ^ v.to_bits()));
+            cases
+                .map(|k| {
+                    let u = crate::seeds::splitmix(h ^ k as u64) >> 11;
+                    sphere(x) + 0.3 * (u as f64 / (1u64 << 53) as f64 - 0.5)
+                })
+                .collect()
+        };
+        let race = Race::on(200);
+        let go = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| raced(&noisy, &race, 2, 900))
+        };
+        let one = go(1);
+        assert_eq!(one, go(3));
+        // From sphere(1, ..., 1) = 6 down to the noise's scale.
+        assert!(one.best_value < 0.5, "{}", one.best_value);
+        assert!(one.cases < one.evaluations as u64 * 200, "{}", one.cases);
+    }
+
+    #[test]
+    fn the_drop_rule() {
+        // Mean difference 1, sample sd 1 over 4 cases: t = 2, not beyond 3.
+        let cut = [0.0; 4];
+        assert!(!behind(&[0.0, 2.0, 0.0, 2.0], &cut, 3.0));
+        // The same over 16 cases: t = 4.
+        let v: Vec<f64> = (0..16)
+            .map(|i| if i % 2 == 0 { 0.0 } else { 2.0 })
+            .collect();
+        assert!(behind(&v, &[0.0; 16], 3.0));
+        // Ahead of the cut, level with it, NaN: stays.
+        assert!(!behind(&[-1.0; 4], &cut, 3.0));
+        assert!(!behind(&cut, &cut, 3.0));
+        assert!(!behind(&[f64::NAN; 4], &cut, 3.0));
+        // Constant positive differences, or an infinite one: behind.
+        assert!(behind(&[0.5; 4], &cut, 3.0));
+        assert!(behind(&[f64::INFINITY, 0.0, 0.0, 0.0], &cut, 3.0));
+        // The prefixes: a tenth (at least 10), then doubling, never past the cases.
+        let r = Race::on(500);
+        let mut at = vec![];
+        let mut done = 0;
+        while done < r.cases {
+            done = r.next(done);
+            at.push(done);
+        }
+        assert_eq!(at, [50, 100, 200, 400, 500]);
+        assert_eq!(Race::on(4).first, 4);
     }
 
     #[test]

@@ -10,7 +10,7 @@
 
 use std::time::{Duration, Instant};
 
-use super::cmaes::{self, CmaesParams, CmaesResult, Stop};
+use super::cmaes::{self, CmaesParams, CmaesResult, Race, Stop};
 use super::evaluator::{Episodes, Evaluator};
 use super::{EfsError, Samples};
 use crate::eval::eval_row;
@@ -41,6 +41,10 @@ pub struct RefineParams {
     /// near a tie flips at a fraction of a percent of its steps when its numbers are
     /// rounded after the fact (MountainCar's), never when they are rounded before.
     pub digits: Option<Digits>,
+    /// Race each CMA-ES generation on a growing prefix of the refinement episodes
+    /// ([`cmaes::minimize_raced`], [`Race::on`]): candidates clearly behind the cut stop
+    /// early. Off, every candidate plays every episode.
+    pub race: bool,
 }
 
 /// Which simplification levels the pipeline refines ([`RefineParams::levels`]); either way
@@ -72,6 +76,7 @@ impl Default for RefineParams {
             time_limit: None,
             levels: RefineLevels::All,
             digits: None,
+            race: true,
         }
     }
 }
@@ -89,6 +94,9 @@ pub struct Refinement {
     pub check: (f64, f64),
     /// Candidate policies evaluated.
     pub evaluations: usize,
+    /// Episodes the candidates played in all (less than `evaluations` times the refinement
+    /// episodes when the generations were raced).
+    pub episodes_run: u64,
     /// CMA-ES generations.
     pub generations: usize,
     /// Why the search stopped.
@@ -299,25 +307,36 @@ pub(crate) fn sample_rows(data: &Samples<'_>) -> Vec<Vec<f64>> {
 
 /// CMA-ES over the heads of `base` in `basis`'s coordinates, from `base`'s own, maximising
 /// the mean return on `episodes`: `sigma0`, at most `evaluations` candidates, seeded by
-/// `seed`, stopping early at the environment's best possible return or when `go_on` says
-/// (it is called once per generation). The result is in `basis`'s coordinates (minus the
-/// return as the value). Shared by the refinement and the structure search.
+/// `seed`, each generation raced on a growing prefix of the episodes when `race`
+/// ([`cmaes::minimize_raced`]), stopping early at the environment's best possible return or
+/// when `go_on` says (it is called once per generation). The result is in `basis`'s
+/// coordinates (minus the return as the value). Shared by the refinement and the structure
+/// search.
 pub(crate) fn search_heads(
     ev: &Evaluator,
     (base, basis): (&Policy, &Whitening),
     episodes: Episodes,
-    (sigma0, evaluations, seed): (f64, usize, u64),
+    (sigma0, evaluations, seed, race): (f64, usize, u64, bool),
     go_on: &mut dyn FnMut() -> bool,
 ) -> CmaesResult {
     let z0 = basis.coordinates(base);
-    // Minimise minus the mean return; a candidate that fails (it cannot, the structure is
+    // Minus each episode's return; a candidate that fails (it cannot, the structure is
     // `base`'s, but say so) is worst.
-    let objective = |z: &[f64]| -> f64 {
+    let per_episode = |z: &[f64], cases: std::ops::Range<usize>| -> Vec<f64> {
+        let these = Episodes::new(episodes.first.wrapping_add(cases.start as u64), cases.len());
         basis
             .parameters(z)
             .and_then(|t| with_parameters(base, &t))
-            .and_then(|p| ev.mean_return(&p, episodes))
-            .map_or(f64::INFINITY, |r| -r)
+            .and_then(|p| ev.returns(&p, these))
+            .map_or_else(
+                |_| vec![f64::INFINITY; cases.len()],
+                |r| r.iter().map(|r| -r).collect(),
+            )
+    };
+    let objective = |z: &[f64]| -> f64 {
+        let v = per_episode(z, 0..episodes.count);
+        // Rollout::mean_return's sum, negated: the raced survivors' value, bit for bit.
+        v.iter().sum::<f64>() / v.len() as f64
     };
     let cma = CmaesParams {
         sigma0,
@@ -327,9 +346,13 @@ pub(crate) fn search_heads(
         seed,
         ..CmaesParams::default()
     };
-    cmaes::minimize(&objective, &z0, &vec![1.0; z0.len()], &cma, &mut |_, _| {
-        go_on()
-    })
+    let scales = vec![1.0; z0.len()];
+    if race {
+        let race = Race::on(episodes.count);
+        cmaes::minimize_raced(&per_episode, &race, &z0, &scales, &cma, &mut |_, _| go_on())
+    } else {
+        cmaes::minimize(&objective, &z0, &scales, &cma, &mut |_, _| go_on())
+    }
 }
 
 /// Refines `policy` in `ev`'s environment: CMA-ES from seed `seed` on the refinement
@@ -369,7 +392,7 @@ pub fn refine(
         ));
     }
     let before = ev
-        .rollout(&|o: &[f64]| policy.act(o), train)
+        .policy_rollout(policy, train)
         .map_err(|e| EfsError::Data(format!("refinement failed: {e}")))?;
     let train_before = before.mean_return();
     let best_possible = ev.max_return();
@@ -383,6 +406,7 @@ pub fn refine(
             train: (train_before, train_before),
             check: (check_before, check_before),
             evaluations: 0,
+            episodes_run: 0,
             generations: 0,
             stop: Stop::Target,
             history: Vec::new(),
@@ -400,7 +424,7 @@ pub fn refine(
         ev,
         (&base, basis),
         train,
-        (params.sigma0, evaluations, seed),
+        (params.sigma0, evaluations, seed, params.race),
         &mut || {
             tick();
             deadline.is_none_or(|d| Instant::now() < d)
@@ -434,6 +458,7 @@ pub fn refine(
         train: (train_before, train_after),
         check: (check_before, check_after),
         evaluations: result.evaluations,
+        episodes_run: result.cases * if params.race { 1 } else { train.count as u64 },
         generations: result.generations,
         stop: result.stop,
         history: result.history.iter().map(|v| -v).collect(),

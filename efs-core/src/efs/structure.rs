@@ -57,6 +57,9 @@ pub struct StructureParams {
     /// Store the result's numbers at this many significant digits, as the refinement does
     /// ([`super::refine::RefineParams::digits`]); `None`: as found.
     pub digits: Option<Digits>,
+    /// Race the CMA-ES generations on a growing prefix of the episodes
+    /// ([`super::refine::RefineParams::race`]).
+    pub race: bool,
 }
 
 /// `derive`'s number of mutated structures per level (`--structure-search`).
@@ -82,6 +85,7 @@ impl Default for StructureParams {
             episodes: 100,
             evaluations: 60,
             digits: None,
+            race: true,
         }
     }
 }
@@ -295,7 +299,7 @@ fn short_refine(
     ev: &Evaluator,
     policy: &ValidPolicy,
     data: &Samples<'_>,
-    (episodes, evaluations): (Episodes, usize),
+    (episodes, evaluations, race): (Episodes, usize, bool),
     seed: u64,
 ) -> Result<(ValidPolicy, f64, usize), EfsError> {
     let basis = Whitening::new(policy, data);
@@ -304,7 +308,7 @@ fn short_refine(
         ev,
         (base, &basis),
         episodes,
-        (0.1, evaluations, seed),
+        (0.1, evaluations, seed, race),
         &mut || true,
     );
     let best = basis
@@ -356,7 +360,7 @@ pub fn search(
             ev,
             &candidate,
             data,
-            (episodes, params.evaluations),
+            (episodes, params.evaluations, params.race),
             cma_seed,
         )?;
         evaluations += n;
