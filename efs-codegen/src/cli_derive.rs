@@ -171,6 +171,13 @@ pub struct DeriveArgs {
     /// CMA-ES candidates per mutated structure.
     #[arg(long, default_value_t = 60)]
     pub structure_evaluations: usize,
+    /// Play every CMA-ES candidate of the refinement and the structure search on all its
+    /// episodes. By default each generation is raced: candidates play a tenth of the
+    /// episodes, then twice as many, and so on, and one whose per-episode returns are
+    /// behind the generation's cut (the last candidate recombination uses) by more than 3
+    /// paired standard errors stops early.
+    #[arg(long)]
+    pub no_race: bool,
     /// Stop the refinement after this many seconds of wall time as well. The evaluation
     /// budget is deterministic; a time limit makes the result depend on the machine.
     #[arg(long)]
@@ -214,10 +221,15 @@ struct Behaviour {
     /// Episodes in `--data` (`None`: recorded here, on the seed plan's data episodes).
     data_file_episodes: Option<usize>,
     teacher: Option<PolicyFn>,
+    /// The teacher on a batch of rows (a network's batched forward pass), when it has one.
+    teacher_rows: Option<RowsFn>,
     /// The first error of the teacher while the pipeline ran it (`teacher` answers 0 then,
     /// and the pipeline stops after that stage).
     teacher_failure: TeacherFailure,
 }
+
+/// A teacher acting on observations stored row after row ([`derive::Labeller::rows`]).
+type RowsFn = Box<dyn Fn(&[f64], &mut [usize]) + Sync>;
 
 /// Where [`Behaviour::teacher`] keeps its first error.
 type TeacherFailure = std::sync::Arc<std::sync::OnceLock<String>>;
@@ -286,6 +298,7 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
             data_file_episodes: Some(ds.n_episodes()),
             rec: from_dataset(&ds),
             teacher: None,
+            teacher_rows: None,
             teacher_failure: TeacherFailure::default(),
         });
     }
@@ -305,6 +318,7 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
             data_file_episodes: None,
             rec,
             teacher: Some(teacher),
+            teacher_rows: None,
             teacher_failure: TeacherFailure::default(),
         });
     }
@@ -325,7 +339,22 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
     let label = teacher.label().to_owned();
     let t = std::sync::Arc::clone(&teacher);
     let failure = std::sync::Arc::clone(&b_failure);
+    let (t_rows, rows_failure) = (
+        std::sync::Arc::clone(&teacher),
+        std::sync::Arc::clone(&b_failure),
+    );
+    let teacher_rows: RowsFn = Box::new(move |obs: &[f64], actions: &mut [usize]| {
+        if rows_failure.get().is_some() {
+            actions.fill(0);
+            return;
+        }
+        if let Err(e) = t_rows.act_rows(obs, actions) {
+            let _ = rows_failure.set(e.to_string());
+            actions.fill(0);
+        }
+    });
     Ok(Behaviour {
+        teacher_rows: Some(teacher_rows),
         source: format!("teacher {label}"),
         teacher_label: Some(label),
         dataset_digest: ds.digest(),
@@ -400,6 +429,10 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let failure = || b.teacher_failure.get().cloned();
     let labeller = b.teacher.as_deref().map(|act| derive::Labeller {
         act,
+        rows: b
+            .teacher_rows
+            .as_deref()
+            .map(|r| r as efs_core::env::rollout::RowsAct<'_>),
         failure: &failure,
     });
     let derived = derive::derive_with_teacher(&cfg, &samples, labeller, &meta, &|e| bars.event(e));
@@ -408,9 +441,13 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     b.check_teacher()?;
     let mut derived = derived?;
     let policy = shipped_policy(a, &derived, env_id.is_some())?;
-    let teacher_reward = match &b.teacher {
-        Some(t) => Some(ev.rollout(&**t, ev.seeds().evaluation)?.mean_return()),
-        None => None,
+    let teacher_reward = match (&b.teacher_rows, &b.teacher) {
+        (Some(rows), _) => Some(
+            ev.rollout_rows(&**rows, ev.seeds().evaluation)?
+                .mean_return(),
+        ),
+        (None, Some(t)) => Some(ev.rollout(&**t, ev.seeds().evaluation)?.mean_return()),
+        (None, None) => None,
     };
     b.check_teacher()?;
     if let Some(h) = &mut derived.held_out {
@@ -488,6 +525,7 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         episodes: a.structure_episodes,
         evaluations: a.structure_evaluations,
         digits: Some(a.digits),
+        race: !a.no_race,
     };
     cfg.simplification = if a.simplification == "pvalue" {
         Simplification::PValue
@@ -501,6 +539,7 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         time_limit: a.refine_seconds.map(std::time::Duration::from_secs_f64),
         levels: a.refine_levels.clone(),
         digits: Some(a.digits),
+        race: !a.no_race,
     });
     cfg.efs.generations = a.generations;
     cfg.efs.feature_number = a.feature_number;

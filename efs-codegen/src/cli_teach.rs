@@ -255,12 +255,14 @@ pub struct TeacherEpisode {
     pub steps: Option<Dataset>,
 }
 
-/// Runs the teacher greedily for `episodes` episodes (episode i reset with seed S + i, in
-/// parallel, collected in episode order), recording every step when `record` is set.
+/// Runs the teacher greedily for `episodes` episodes (episode i reset with seed S + i),
+/// recording every step when `record` is set. The episodes run in lockstep batches
+/// ([`efs_core::env::rollout::batch_size`]), one batched forward pass per step, the batches
+/// in parallel, collected in episode order; each episode is what it is run alone.
 ///
-/// A NaN or infinite score stops its episode at once, and episodes after the first such one
-/// are not started; the error is that of the first failing episode in episode order (so it
-/// does not depend on the thread count) and names the teacher, the episode, its seed, the
+/// A NaN or infinite score stops its episode at once, and batches after the first failing
+/// one are not started; the error is that of the first failing episode in episode order (so
+/// it does not depend on the thread count) and names the teacher, the episode, its seed, the
 /// step, the observation and the scores.
 pub fn teacher_episodes(
     teacher: &Teacher,
@@ -271,60 +273,137 @@ pub fn teacher_episodes(
     pb: &ProgressBar,
 ) -> Result<Vec<TeacherEpisode>> {
     make(env_id, opts)?;
+    let batch = efs_core::env::rollout::batch_size(episodes);
     let first_failure = AtomicUsize::new(usize::MAX);
-    let results: Vec<Option<Result<TeacherEpisode>>> = (0..episodes)
+    let results: Vec<Option<Result<TeacherEpisode>>> = (0..episodes.div_ceil(batch))
         .into_par_iter()
-        .map(|i| {
-            if i > first_failure.load(Ordering::Relaxed) {
-                return None; // a failure in an earlier episode decides the error
+        .flat_map_iter(|b| {
+            let first = b * batch;
+            let count = batch.min(episodes - first);
+            if first > first_failure.load(Ordering::Relaxed) {
+                // A failure in an earlier episode decides the error.
+                return Vec::new();
             }
-            let r = teacher_episode(
+            let run = TeacherBatch {
                 teacher,
-                env_id,
-                opts,
-                i,
-                seed.wrapping_add(i as u64),
                 record,
-            );
-            if r.is_err() {
-                first_failure.fetch_min(i, Ordering::Relaxed);
+                first,
+                seed,
+            };
+            let out = run.episodes(env_id, opts, count, pb);
+            if let Some(i) = out.iter().position(|r| r.is_err()) {
+                first_failure.fetch_min(first + i, Ordering::Relaxed);
             }
-            pb.inc(1);
-            Some(r)
+            out.into_iter().map(Some).collect()
         })
         .collect();
-    // Every episode before the first failure ran, so the first error is the same whatever
-    // the threads did.
-    results.into_iter().flatten().collect()
+    // Every batch before the first failure ran, so the first error is the same whatever the
+    // threads did.
+    let mut out = Vec::with_capacity(episodes);
+    for r in results.into_iter().flatten() {
+        out.push(r?);
+    }
+    Ok(out)
 }
 
-/// Episode `i` of [`teacher_episodes`], reset with `seed`.
-fn teacher_episode(
-    teacher: &Teacher,
-    env_id: &str,
-    opts: &EnvOptions,
-    i: usize,
-    seed: u64,
+/// One lockstep batch of [`teacher_episodes`]: episodes `first..first + count`.
+struct TeacherBatch<'a> {
+    teacher: &'a Teacher,
     record: bool,
-) -> Result<TeacherEpisode> {
-    let mut env = make(env_id, opts)?;
-    let mut steps = record.then(|| Dataset::new(env.obs_names(), env.action_names(), true));
-    let mut obs = vec![0.0; env.obs_dim()];
-    env.reset(Some(seed), &mut obs);
-    let (mut ret, mut len) = (0.0, 0usize);
-    loop {
-        let scores = teacher.scores(&obs).map_err(|e| at_step(e, i, seed, len))?;
-        let wide: Vec<f64> = scores.iter().map(|&s| f64::from(s)).collect();
-        let action = efs_core::ops::argmax(&wide);
-        if let Some(ds) = &mut steps {
-            ds.push(i as u32, len as u32, &obs, action as u32, Some(&scores));
+    first: usize,
+    seed: u64,
+}
+
+impl TeacherBatch<'_> {
+    fn episodes(
+        &self,
+        env_id: &str,
+        opts: &EnvOptions,
+        count: usize,
+        pb: &ProgressBar,
+    ) -> Vec<Result<TeacherEpisode>> {
+        let mut envs = Vec::with_capacity(count);
+        for _ in 0..count {
+            match make(env_id, opts) {
+                Ok(e) => envs.push(e),
+                Err(e) => return vec![Err(e.into())],
+            }
         }
-        let r = env.step(action, &mut obs)?;
-        ret += r.reward;
-        len += 1;
-        if r.terminated || r.truncated {
-            return Ok(TeacherEpisode { ret, len, steps });
+        let dim = envs.first().map_or(0, |e| e.obs_dim());
+        let seed_of = |e: usize| self.seed.wrapping_add((self.first + e) as u64);
+        let mut obs = vec![0.0; count * dim];
+        for (e, env) in envs.iter_mut().enumerate() {
+            env.reset(Some(seed_of(e)), &mut obs[e * dim..(e + 1) * dim]);
         }
+        let mut steps: Vec<Option<Dataset>> = envs
+            .iter()
+            .map(|env| {
+                self.record
+                    .then(|| Dataset::new(env.obs_names(), env.action_names(), true))
+            })
+            .collect();
+        let mut ret = vec![0.0; count];
+        let mut len = vec![0usize; count];
+        let mut done: Vec<Option<Result<TeacherEpisode>>> = (0..count).map(|_| None).collect();
+        let mut running: Vec<usize> = (0..count).collect();
+        while !running.is_empty() {
+            let m = running.len();
+            let scores = match self.teacher.scores_rows(&obs[..m * dim], m) {
+                Ok(s) => s,
+                Err(err) => {
+                    let e = running[0];
+                    done[e] = Some(Err(at_step(err, self.first + e, seed_of(e), len[e])));
+                    for &e in &running[1..] {
+                        done[e] = Some(Err(anyhow::anyhow!("not run")));
+                    }
+                    break;
+                }
+            };
+            let n_scores = scores.len() / m;
+            let mut kept = 0;
+            for r in 0..m {
+                let e = running[r];
+                let row = r * dim..(r + 1) * dim;
+                let s = &scores[r * n_scores..(r + 1) * n_scores];
+                if let Err(err) = self.teacher.check_scores(&obs[row.clone()], s) {
+                    done[e] = Some(Err(at_step(err, self.first + e, seed_of(e), len[e])));
+                    pb.inc(1);
+                    continue;
+                }
+                let wide: Vec<f64> = s.iter().map(|&v| f64::from(v)).collect();
+                let action = efs_core::ops::argmax(&wide);
+                if let Some(ds) = &mut steps[e] {
+                    let i = (self.first + e) as u32;
+                    ds.push(i, len[e] as u32, &obs[row.clone()], action as u32, Some(s));
+                }
+                match envs[e].step(action, &mut obs[row.clone()]) {
+                    Err(err) => {
+                        done[e] = Some(Err(err.into()));
+                        pb.inc(1);
+                    }
+                    Ok(step) => {
+                        ret[e] += step.reward;
+                        len[e] += 1;
+                        if step.terminated || step.truncated {
+                            done[e] = Some(Ok(TeacherEpisode {
+                                ret: ret[e],
+                                len: len[e],
+                                steps: steps[e].take(),
+                            }));
+                            pb.inc(1);
+                        } else {
+                            obs.copy_within(row, kept * dim);
+                            running[kept] = e;
+                            kept += 1;
+                        }
+                    }
+                }
+            }
+            running.truncate(kept);
+        }
+        done.into_iter()
+            .map(|d| d.unwrap_or_else(|| Err(anyhow::anyhow!("episode not run"))))
+            .collect()
     }
 }
 

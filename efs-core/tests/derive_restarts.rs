@@ -309,6 +309,7 @@ fn a_teacher_that_fails_while_labelling_dagger_states_stops_the_derive_after_tha
         &rec.samples(),
         Some(Labeller {
             act: &act,
+            rows: None,
             failure: &failure,
         }),
         &meta,

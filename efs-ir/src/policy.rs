@@ -540,7 +540,7 @@ impl ValidPolicy {
     pub fn scores_into(&self, obs: &[f64], values: &mut Vec<f64>, scores: &mut [f64]) {
         assert_eq!(obs.len(), self.n_obs(), "observation length");
         assert_eq!(scores.len(), self.n_actions(), "scores length");
-        values.clear();
+        // No need to clear: the program computes every slot it reads before reading it.
         values.resize(self.dag.len(), 0.0);
         for &id in &self.program {
             values[id.index()] = eval_node(self.dag.node(id), obs, values);
@@ -603,6 +603,25 @@ impl ValidPolicy {
     /// The chosen action for one observation (argmax of the scores, ties to the lowest index).
     pub fn act(&self, obs: &[f64]) -> usize {
         argmax(&self.scores(obs))
+    }
+
+    /// [`ValidPolicy::act`] for `actions.len()` observations stored row after row in `obs`,
+    /// with one scratch buffer for them all (a lockstep rollout's step).
+    ///
+    /// # Panics
+    /// If `obs` does not hold `actions.len()` observations.
+    #[track_caller]
+    pub fn act_rows(&self, obs: &[f64], actions: &mut [usize]) {
+        assert_eq!(obs.len(), actions.len() * self.n_obs(), "observation rows");
+        let mut values = Vec::new();
+        let mut scores = vec![0.0; self.n_actions()];
+        for (o, a) in obs
+            .chunks_exact(self.n_obs().max(1))
+            .zip(actions.iter_mut())
+        {
+            self.scores_into(o, &mut values, &mut scores);
+            *a = argmax(&scores);
+        }
     }
 
     /// Scores over a dataset given column-wise (`inputs[k]` = observation `k` of every row):

@@ -3,10 +3,13 @@
 //! pool (what a user gets with nothing set; run it without `RAYON_NUM_THREADS`), in a pool of
 //! one thread and in a pool of two. `plain` is what `Teacher::act` runs (`Mlp::forward_one`);
 //! `candle` is the tensor path it replaced (`Mlp::forward_one_candle`), which reads
-//! `/proc/cpuinfo` on every matmul when `RAYON_NUM_THREADS` is unset.
+//! `/proc/cpuinfo` on every matmul when `RAYON_NUM_THREADS` is unset. `lockstep` steps the
+//! episodes together and asks the teacher once per step for all of them
+//! (`Teacher::act_rows`, one batched forward pass): `lockstep` in the rollout's own batches
+//! (`batch_size`: 3 episodes for 20), `lockstep 20` with all 20 in one batch.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use efs_core::env::rollout::rollout;
+use efs_core::env::rollout::{batch_size, rollout, rollout_rows};
 use efs_core::env::{EnvOptions, make};
 use efs_core::ops::argmax_f32;
 use efs_teacher::teacher::Backend;
@@ -59,6 +62,22 @@ fn teacher_steps(c: &mut Criterion) {
     ] {
         let run = || rollout(&mk, policy, EPISODES, 0).expect("rollout");
         group.bench_function(format!("{name}/default"), |b| b.iter(run));
+        group.bench_function(format!("{name}/1 thread"), |b| b.iter(|| one.install(run)));
+        group.bench_function(format!("{name}/2 threads"), |b| b.iter(|| two.install(run)));
+    }
+    let rows = |obs: &[f64], actions: &mut [usize]| {
+        teacher.act_rows(obs, actions).expect("scores");
+    };
+    for (name, batch) in [
+        ("lockstep".to_string(), batch_size(EPISODES)),
+        (format!("lockstep {EPISODES}"), EPISODES),
+    ] {
+        let run = || rollout_rows(&mk, &rows, EPISODES, 0, batch).expect("rollout");
+        assert_eq!(
+            run().lengths.iter().sum::<usize>(),
+            steps,
+            "the same episodes"
+        );
         group.bench_function(format!("{name}/1 thread"), |b| b.iter(|| one.install(run)));
         group.bench_function(format!("{name}/2 threads"), |b| b.iter(|| two.install(run)));
     }

@@ -174,6 +174,31 @@ impl Mlp {
         self.forward_one_candle(x)
     }
 
+    /// [`Mlp::forward_one`] of `n` inputs stored row after row in `x` (`n · input` values):
+    /// the `n · output` scores row after row, each row's bits those [`Mlp::forward_one`]
+    /// gives it. The plain path runs the rows together (each weight loaded once for
+    /// several of them); the shapes it does not cover run row by row through candle.
+    pub fn forward_rows(&self, x: &[f32]) -> Result<Vec<f32>, TeacherError> {
+        let input = self.spec.input;
+        if input == 0 || x.len() % input != 0 {
+            return Err(TeacherError::Shape(format!(
+                "the network takes rows of {input} inputs, got {} values",
+                x.len()
+            )));
+        }
+        if self.plain
+            && let Some(scores) =
+                self.with_plain_layers(|layers| crate::dense::forward_rows(layers, x))
+        {
+            return Ok(scores);
+        }
+        let mut out = Vec::with_capacity(x.len() / input * self.spec.output);
+        for row in x.chunks_exact(input) {
+            out.extend(self.forward_one_candle(row)?);
+        }
+        Ok(out)
+    }
+
     /// [`Mlp::forward_one`] through candle's tensors (what the plain path reproduces bit for
     /// bit; kept for the layer shapes it does not cover and as the reference of its tests).
     pub fn forward_one_candle(&self, x: &[f32]) -> Result<Vec<f32>, TeacherError> {
@@ -186,6 +211,14 @@ impl Mlp {
     /// copying it; `None` when a variable is not a contiguous f32 CPU tensor (never the case
     /// for the tensors [`Mlp::from_weights`] makes, but candle does not promise it).
     fn forward_plain(&self, x: &[f32]) -> Option<Vec<f32>> {
+        self.with_plain_layers(|layers| crate::dense::forward(layers, x))
+    }
+
+    /// `run` on the layers' weights and biases as plain slices (see [`Mlp::forward_plain`]).
+    fn with_plain_layers(
+        &self,
+        run: impl FnOnce(&[(&[f32], &[f32])]) -> Vec<f32>,
+    ) -> Option<Vec<f32>> {
         let guards: Vec<_> = self
             .layers
             .iter()
@@ -202,7 +235,7 @@ impl Mlp {
             let b = cpu_f32(bs, bl, out)?;
             layers.push((w, b));
         }
-        Some(crate::dense::forward(&layers, x))
+        Some(run(&layers))
     }
 
     /// Copies every parameter value of `other` (same architecture) into this network.

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use efs_core::env::Env;
-use efs_core::env::rollout::{Rollout, rollout};
+use efs_core::env::rollout::{Rollout, batch_size, rollout_rows};
 use efs_core::ops::argmax_f32;
 use sha2::{Digest as _, Sha256};
 
@@ -378,6 +378,81 @@ impl Teacher {
         }
     }
 
+    /// [`Teacher::act`] on `actions.len()` raw observations stored row after row in `obs`,
+    /// in one batched forward pass: each action is the one [`Teacher::act`] gives that row
+    /// (the same score bits). The first row with a NaN or infinite score is a
+    /// [`TeacherError::NonFinite`].
+    pub fn act_rows(&self, obs: &[f64], actions: &mut [usize]) -> Result<(), TeacherError> {
+        self.act_rows_with(obs, actions, true)
+    }
+
+    fn act_rows_with(
+        &self,
+        obs: &[f64],
+        actions: &mut [usize],
+        refuse_non_finite: bool,
+    ) -> Result<(), TeacherError> {
+        let scores = self.scores_rows(obs, actions.len())?;
+        for (r, (s, a)) in scores
+            .chunks_exact(self.output.max(1))
+            .zip(actions.iter_mut())
+            .enumerate()
+        {
+            if refuse_non_finite {
+                self.check_scores(&obs[r * self.input..(r + 1) * self.input], s)?;
+            }
+            *a = argmax_f32(s);
+        }
+        Ok(())
+    }
+
+    /// A [`TeacherError::NonFinite`] naming the teacher, the raw observation and its scores
+    /// when a score is NaN or infinite.
+    pub fn check_scores(&self, obs: &[f64], scores: &[f32]) -> Result<(), TeacherError> {
+        if scores.iter().all(|s| s.is_finite()) {
+            return Ok(());
+        }
+        Err(TeacherError::NonFinite {
+            teacher: self.origin.clone(),
+            obs: obs.to_vec(),
+            scores: scores.to_vec(),
+        })
+    }
+
+    /// The network's scores, finite or not, of `n` raw observations stored row after row in
+    /// `obs`, in one batched forward pass: `n · output` scores row after row, each row's
+    /// bits those the teacher gives that observation alone.
+    pub fn scores_rows(&self, obs: &[f64], n: usize) -> Result<Vec<f32>, TeacherError> {
+        if obs.len() != n * self.input {
+            return Err(TeacherError::Shape(format!(
+                "{} takes {} observations per row, got {} values for {n} rows",
+                self.label,
+                self.input,
+                obs.len()
+            )));
+        }
+        let mut x = Vec::with_capacity(obs.len());
+        let mut row = Vec::with_capacity(self.input);
+        for o in obs.chunks_exact(self.input.max(1)) {
+            self.norm.apply(o, &mut row);
+            x.extend_from_slice(&row);
+        }
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        match &self.backend {
+            Backend::Candle(m) => m.forward_rows(&x),
+            #[cfg(feature = "onnx")]
+            Backend::Onnx(net) => {
+                let mut out = Vec::with_capacity(n * self.output);
+                for r in x.chunks_exact(self.input.max(1)) {
+                    out.extend(net.forward_one(r)?);
+                }
+                Ok(out)
+            }
+        }
+    }
+
     /// The action: the first index with the highest score ([`argmax_f32`], the rule of
     /// [`efs_core::ops::argmax`]; scores are not widened, which would not change the order);
     /// a NaN or infinite score is a [`TeacherError::NonFinite`].
@@ -408,23 +483,16 @@ impl Teacher {
     ) -> Result<Rollout, TeacherError> {
         self.check_env(make_env().as_ref())?;
         let failure: Mutex<Option<TeacherError>> = Mutex::new(None);
-        let act = |obs: &[f64]| {
-            if refuse_non_finite {
-                self.act(obs)
-            } else {
-                self.raw_scores(obs).map(|s| argmax_f32(&s))
-            }
-        };
-        let policy = |obs: &[f64]| match act(obs) {
-            Ok(a) => a,
-            Err(e) => {
+        // One forward pass per lockstep step: the episodes' observations as one batch.
+        let policy = |obs: &[f64], actions: &mut [usize]| {
+            if let Err(e) = self.act_rows_with(obs, actions, refuse_non_finite) {
+                actions.fill(0);
                 if let Ok(mut f) = failure.lock() {
                     f.get_or_insert(e);
                 }
-                0
             }
         };
-        let r = rollout(make_env, &policy, episodes, seed)?;
+        let r = rollout_rows(make_env, &policy, episodes, seed, batch_size(episodes))?;
         if let Some(e) = failure.into_inner().ok().flatten() {
             return Err(e);
         }

@@ -602,3 +602,81 @@ fn the_plain_forward_pass_gives_candles_scores_bit_for_bit() {
         }
     }
 }
+
+/// The lockstep rollout of every shipped teacher (one batched forward pass per step,
+/// `Teacher::evaluate`) plays the episodes of the one-observation-at-a-time rollout step for
+/// step: the same returns and lengths, and on every state the batch's scores are candle's
+/// bits. Also on random networks: every row of a batch of 1 to 21 has candle's bits.
+#[test]
+fn lockstep_teachers_act_as_they_do_one_observation_at_a_time() {
+    use efs_teacher::teacher::Backend;
+    use std::sync::Mutex;
+
+    let bits = |s: &[f32]| s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    for id in efs_teacher::shipped::envs() {
+        let t = efs_teacher::shipped::load(id).unwrap().unwrap();
+        let Backend::Candle(mlp) = t.backend() else {
+            panic!("{id}: the shipped teacher is a candle MLP")
+        };
+        let opts = t.card().unwrap().env.options();
+        let mk = move || make(id, &opts).unwrap();
+        let (episodes, seed) = (21, 3_000_000);
+        // One at a time, through candle's tensors.
+        let candle = |obs: &[f64]| {
+            let mut x = Vec::new();
+            t.norm().apply(obs, &mut x);
+            efs_core::ops::argmax_f32(&mlp.forward_one_candle(&x).unwrap())
+        };
+        let one = efs_core::env::rollout::rollout(&mk, &candle, episodes, seed).unwrap();
+        let batched = t.evaluate(&mk, episodes, seed).unwrap();
+        let r_bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(batched.lengths, one.lengths, "{id}");
+        assert_eq!(r_bits(&batched.returns), r_bits(&one.returns), "{id}");
+        // Scores, row by row, inside batches of the rollout's own making.
+        let rows_seen = Mutex::new(0usize);
+        let check = |obs: &[f64], actions: &mut [usize]| {
+            let scores = t.scores_rows(obs, actions.len()).unwrap();
+            let k = scores.len() / actions.len();
+            for (r, o) in obs.chunks_exact(obs.len() / actions.len()).enumerate() {
+                let mut x = Vec::new();
+                t.norm().apply(o, &mut x);
+                let alone = mlp.forward_one_candle(&x).unwrap();
+                assert_eq!(bits(&scores[r * k..(r + 1) * k]), bits(&alone), "{id}");
+            }
+            t.act_rows(obs, actions).unwrap();
+            *rows_seen.lock().unwrap() += actions.len();
+        };
+        let r = efs_core::env::rollout::rollout_rows(&mk, &check, 9, seed, 9).unwrap();
+        assert_eq!(*rows_seen.lock().unwrap(), r.total_steps(), "{id}");
+        assert_eq!(r.lengths, one.lengths[..9], "{id}");
+    }
+
+    use rand::{Rng as _, SeedableRng as _};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(23);
+    for (input, hidden, output) in [
+        (4, vec![256, 256], 2),
+        (3, vec![13, 40], 5),
+        (9, vec![1030], 2),
+    ] {
+        let spec = MlpSpec {
+            input,
+            hidden,
+            output,
+        };
+        let mlp = Mlp::init(&spec, &mut rng).unwrap();
+        for n in [1usize, 7, 8, 21] {
+            let x: Vec<f32> = (0..n * input)
+                .map(|_| 4.0 * rng.random::<f32>() - 2.0)
+                .collect();
+            let batch = mlp.forward_rows(&x).unwrap();
+            for (r, row) in x.chunks_exact(input).enumerate() {
+                let alone = mlp.forward_one_candle(row).unwrap();
+                assert_eq!(
+                    bits(&batch[r * output..(r + 1) * output]),
+                    bits(&alone),
+                    "{spec:?} n {n}"
+                );
+            }
+        }
+    }
+}

@@ -906,6 +906,7 @@ fn restarted_derive(cx: &RunCtx<'_>, efs: &MethodRun, v: Restarted) -> Result<de
     let failed = || failure.get().cloned();
     let labeller = derive::Labeller {
         act: &act,
+        rows: None,
         failure: &failed,
     };
     Ok(derive::derive_with_teacher(

@@ -13,7 +13,8 @@ use super::{
     EfsError, EfsParams, Evolution, FeatureSets, PolicyMeta, Recording, Samples, ValidEfsParams,
     evolve_all, fit_policy,
 };
-use crate::env::EnvOptions;
+use crate::env::rollout::Rollout;
+use crate::env::{EnvError, EnvOptions};
 use crate::ops::Op;
 use crate::policy::ValidPolicy;
 use crate::printed::{self, Digits};
@@ -460,6 +461,11 @@ pub struct Labeller<'a> {
     /// The action the teacher takes in a state. A teacher that can fail (say, a network
     /// with a non-finite score) returns a stand-in action and reports through `failure`.
     pub act: &'a (dyn Fn(&[f64]) -> usize + Sync),
+    /// The same actions for a batch of observations at once (a network's batched forward
+    /// pass), when the teacher has one: the teacher's own rollouts (its validation and
+    /// held-out returns) then run in lockstep with one call per step. It must give each row
+    /// the action `act` gives it.
+    pub rows: Option<crate::env::rollout::RowsAct<'a>>,
     /// The teacher's first failure so far, if any: the pipeline stops after the stage
     /// that met it, with [`EfsError::Teacher`], instead of going on with stand-in labels.
     pub failure: &'a (dyn Fn() -> Option<String> + Sync),
@@ -470,7 +476,16 @@ impl<'a> Labeller<'a> {
     pub fn infallible(act: &'a (dyn Fn(&[f64]) -> usize + Sync)) -> Labeller<'a> {
         Labeller {
             act,
+            rows: None,
             failure: &|| None,
+        }
+    }
+
+    /// The teacher's own rollout on `episodes`: in lockstep batches when it acts on rows.
+    fn rollout(&self, ev: &Evaluator, episodes: Episodes) -> Result<Rollout, EnvError> {
+        match self.rows {
+            Some(rows) => ev.rollout_rows(rows, episodes),
+            None => ev.rollout(self.act, episodes),
         }
     }
 
@@ -761,8 +776,8 @@ fn validate_teacher(
 ) -> Result<f64, EfsError> {
     let t = Instant::now();
     progress(Event::Start("teacher validation", 1));
-    let r = ev
-        .rollout(teacher.act, ev.seeds().validation)
+    let r = teacher
+        .rollout(ev, ev.seeds().validation)
         .map_err(|e| EfsError::Data(format!("teacher validation failed: {e}")))?;
     teacher.check("the teacher on the validation episodes")?;
     progress(Event::Finish);
@@ -961,7 +976,7 @@ fn simplify_and_evaluate(
 /// `policy`'s return on each of the episodes that pick the front's level.
 fn pick_returns(ev: &Evaluator, policy: &ValidPolicy) -> Result<Vec<f64>, EfsError> {
     Ok(ev
-        .rollout(&|o: &[f64]| policy.act(o), ev.seeds().pick)
+        .policy_rollout(policy, ev.seeds().pick)
         .map_err(|e| EfsError::Data(format!("level pick rollout failed: {e}")))?
         .returns)
 }
@@ -1266,7 +1281,7 @@ fn held_out(
         None => ev.mean_return(shipped, episodes)?,
     };
     let teacher_return = teacher
-        .map(|t| ev.rollout(t.act, episodes).map(|r| r.mean_return()))
+        .map(|t| t.rollout(ev, episodes).map(|r| r.mean_return()))
         .transpose()
         .map_err(|e| EfsError::Data(format!("teacher on the held-out episodes: {e}")))?;
     if let Some(t) = teacher {

@@ -254,10 +254,46 @@ impl Evaluator {
         rollout::rollout(&|| self.make(), act, episodes.count, episodes.first)
     }
 
+    /// Runs `act`, a policy asked once per lockstep step for all the running episodes of a
+    /// batch ([`rollout::rollout_rows`]), on `episodes`.
+    pub fn rollout_rows(
+        &self,
+        act: rollout::RowsAct<'_>,
+        episodes: Episodes,
+    ) -> Result<Rollout, EnvError> {
+        rollout::rollout_rows(
+            &|| self.make(),
+            act,
+            episodes.count,
+            episodes.first,
+            rollout::batch_size(episodes.count),
+        )
+    }
+
+    /// Runs `policy` on `episodes` (in lockstep, [`ValidPolicy::act_rows`]).
+    pub fn policy_rollout(
+        &self,
+        policy: &ValidPolicy,
+        episodes: Episodes,
+    ) -> Result<Rollout, EnvError> {
+        self.rollout_rows(
+            &|obs: &[f64], a: &mut [usize]| policy.act_rows(obs, a),
+            episodes,
+        )
+    }
+
+    /// The return of each of `episodes` under `policy`, in episode order.
+    pub fn returns(&self, policy: &ValidPolicy, episodes: Episodes) -> Result<Vec<f64>, EfsError> {
+        let r = self
+            .policy_rollout(policy, episodes)
+            .map_err(|e| EfsError::Data(format!("evaluation failed: {e}")))?;
+        Ok(r.returns)
+    }
+
     /// Mean return of `policy` on `episodes`.
     pub fn mean_return(&self, policy: &ValidPolicy, episodes: Episodes) -> Result<f64, EfsError> {
         let r = self
-            .rollout(&|o: &[f64]| policy.act(o), episodes)
+            .policy_rollout(policy, episodes)
             .map_err(|e| EfsError::Data(format!("evaluation failed: {e}")))?;
         Ok(r.mean_return())
     }

@@ -1,4 +1,12 @@
 //! Running a policy for many episodes, in parallel and reproducibly.
+//!
+//! Episodes run in *lockstep*: a batch of them is stepped together and the policy is asked
+//! once per step for every episode still running ([`rollout_rows`]), which is what a
+//! network wants (one matrix product per step, not one per observation) and what a bridge to
+//! another process wants (one message per step). Episodes that end leave the batch. Each
+//! episode's trajectory depends only on its seed and on the action the policy gives its own
+//! row, so the returns are those of running the episodes one by one ([`run_episode`]),
+//! whatever the batch size and the number of threads.
 
 use rayon::prelude::*;
 
@@ -94,8 +102,9 @@ where
 }
 
 /// Runs `episodes` episodes of `policy`, episode `i` on a fresh environment from `make_env`
-/// reset with `Some(seed + i)` (wrapping). Episodes run in parallel on the current rayon pool
-/// and are collected in order, so the result does not depend on the number of threads.
+/// reset with `Some(seed + i)` (wrapping). Episodes run in lockstep batches
+/// ([`rollout_rows`], the policy asked row by row), the batches in parallel on the current
+/// rayon pool, collected in order, so the result does not depend on the number of threads.
 ///
 /// The first failing episode (in episode order) decides the error, e.g.
 /// [`EnvError::BadAction`] when the policy returns an action out of range.
@@ -108,11 +117,49 @@ pub fn rollout<F>(
 where
     F: Fn(&[f64]) -> usize + Sync + ?Sized,
 {
-    let results: Vec<Result<(f64, usize), EnvError>> = (0..episodes)
+    let rows = |obs: &[f64], actions: &mut [usize]| {
+        let dim = obs.len() / actions.len().max(1);
+        for (o, a) in obs.chunks_exact(dim.max(1)).zip(actions.iter_mut()) {
+            *a = policy(o);
+        }
+    };
+    rollout_rows(make_env, &rows, episodes, seed, batch_size(episodes))
+}
+
+/// The most episodes a lockstep batch holds.
+pub const MAX_BATCH: usize = 64;
+
+/// The batch size [`rollout`] uses for `episodes` episodes: up to [`MAX_BATCH`], and small
+/// enough that there are at least eight batches to share out among threads. It depends on
+/// the number of episodes only, and the results on neither.
+pub fn batch_size(episodes: usize) -> usize {
+    episodes.div_ceil(8).clamp(1, MAX_BATCH)
+}
+
+/// A policy asked for a batch of observations at once: `act(obs, actions)` gets
+/// `actions.len()` observations stored row after row in `obs` and writes one action per row.
+pub type RowsAct<'a> = &'a (dyn Fn(&[f64], &mut [usize]) + Sync);
+
+/// [`rollout`] with a policy that acts on a batch of rows ([`RowsAct`]): episodes are
+/// stepped in lockstep batches of `batch` (the last may be smaller), and `act` is called
+/// once per step of a batch with the observations of its episodes still running, in episode
+/// order. The batches run in parallel and are collected in order. The returns and lengths
+/// are those of [`run_episode`] on each seed with the action `act` gives that row, for every
+/// batch size and thread count.
+pub fn rollout_rows(
+    make_env: &(dyn Fn() -> Box<dyn Env> + Sync),
+    act: RowsAct<'_>,
+    episodes: usize,
+    seed: u64,
+    batch: usize,
+) -> Result<Rollout, EnvError> {
+    let batch = batch.max(1);
+    let results: Vec<Result<(f64, usize), EnvError>> = (0..episodes.div_ceil(batch))
         .into_par_iter()
-        .map(|i| {
-            let mut env = make_env();
-            run_episode(env.as_mut(), policy, Some(seed.wrapping_add(i as u64)))
+        .flat_map_iter(|b| {
+            let first = b * batch;
+            let count = batch.min(episodes - first);
+            lockstep(make_env, act, seed.wrapping_add(first as u64), count)
         })
         .collect();
     let mut returns = Vec::with_capacity(episodes);
@@ -127,6 +174,60 @@ where
         returns,
         lengths,
     })
+}
+
+/// Runs `count` episodes (seeds `seed`, `seed + 1`, ...) in lockstep: one call of `act` per
+/// step for all the episodes still running. Each episode's result, in order.
+fn lockstep(
+    make_env: &(dyn Fn() -> Box<dyn Env> + Sync),
+    act: RowsAct<'_>,
+    seed: u64,
+    count: usize,
+) -> Vec<Result<(f64, usize), EnvError>> {
+    let mut envs: Vec<Box<dyn Env>> = (0..count).map(|_| make_env()).collect();
+    let dim = envs.first().map_or(0, |e| e.obs_dim());
+    let mut obs = vec![0.0; count * dim];
+    for (i, (env, o)) in envs
+        .iter_mut()
+        .zip(obs.chunks_exact_mut(dim.max(1)))
+        .enumerate()
+    {
+        env.reset(Some(seed.wrapping_add(i as u64)), o);
+    }
+    let mut returns = vec![0.0; count];
+    let mut lengths = vec![0usize; count];
+    let mut results: Vec<Option<Result<(f64, usize), EnvError>>> = vec![None; count];
+    // Row r of `obs` is episode `running[r]`'s observation.
+    let mut running: Vec<usize> = (0..count).collect();
+    let mut actions = vec![0usize; count];
+    while !running.is_empty() {
+        let m = running.len();
+        act(&obs[..m * dim], &mut actions[..m]);
+        let mut kept = 0;
+        for r in 0..m {
+            let e = running[r];
+            let row = r * dim..(r + 1) * dim;
+            match envs[e].step(actions[r], &mut obs[row.clone()]) {
+                Err(err) => results[e] = Some(Err(err)),
+                Ok(step) => {
+                    returns[e] += step.reward;
+                    lengths[e] += 1;
+                    if step.terminated || step.truncated {
+                        results[e] = Some(Ok((returns[e], lengths[e])));
+                    } else {
+                        obs.copy_within(row, kept * dim);
+                        running[kept] = e;
+                        kept += 1;
+                    }
+                }
+            }
+        }
+        running.truncate(kept);
+    }
+    results
+        .into_iter()
+        .map(|r| r.expect("every episode ends"))
+        .collect()
 }
 
 #[cfg(test)]
@@ -222,6 +323,93 @@ mod tests {
         assert_eq!(one, two);
         assert_eq!(one.0.seed, 1000);
         assert!(one.0.returns.iter().any(|&r| r != one.0.returns[0]));
+    }
+
+    #[test]
+    fn lockstep_batches_give_the_sequential_episodes_on_every_environment() {
+        // A heuristic with a random action at a third of the steps, the choice a hash of
+        // every bit of the observation: any difference in the states an episode visits shows
+        // in its actions and its return, and the episodes end at different steps.
+        fn hashed(o: &[f64], n: usize) -> usize {
+            let h = o
+                .iter()
+                .fold(0u64, |h, v| crate::seeds::splitmix(h ^ v.to_bits()));
+            if h % 3 == 0 {
+                return ((h / 3) % n as u64) as usize;
+            }
+            match o.len() {
+                4 => cp_lean(o),
+                2 => mc_velocity(o),
+                6 if n == 3 => ac_dtheta2(o),
+                _ => 13,
+            }
+        }
+        for id in crate::env::ENV_IDS {
+            let opts = EnvOptions {
+                max_steps: Some(if *id == "industrial-benchmark" {
+                    60
+                } else {
+                    300
+                }),
+                ..EnvOptions::default()
+            };
+            let mk = || make(id, &opts).unwrap();
+            let n = mk().n_actions();
+            let policy = |o: &[f64]| hashed(o, n);
+            let (episodes, seed) = (37, 4_000_000);
+            let mut returns = Vec::new();
+            let mut lengths = Vec::new();
+            for i in 0..episodes {
+                let mut env = mk();
+                let (r, l) = run_episode(env.as_mut(), &policy, Some(seed + i as u64)).unwrap();
+                returns.push(r);
+                lengths.push(l);
+            }
+            let varied = lengths.iter().any(|&l| l != lengths[0]);
+            assert!(varied || *id == "industrial-benchmark", "{id}: {lengths:?}");
+            let rows = |obs: &[f64], acts: &mut [usize]| {
+                let dim = obs.len() / acts.len();
+                for (o, a) in obs.chunks_exact(dim).zip(acts.iter_mut()) {
+                    *a = policy(o);
+                }
+            };
+            for threads in [1, 2] {
+                for batch in [1, 5, 64] {
+                    let r = pool(threads)
+                        .install(|| rollout_rows(&mk, &rows, episodes, seed, batch))
+                        .unwrap();
+                    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&r.returns), bits(&returns), "{id} batch {batch}");
+                    assert_eq!(r.lengths, lengths, "{id} batch {batch}");
+                }
+            }
+            let plain = rollout(&mk, &policy, episodes, seed).unwrap();
+            assert_eq!(plain.lengths, lengths, "{id}");
+        }
+        assert_eq!(
+            (batch_size(1), batch_size(100), batch_size(1000)),
+            (1, 13, 64)
+        );
+    }
+
+    #[test]
+    fn a_batch_asks_only_for_the_running_episodes() {
+        // MountainCar episodes end at different steps: every call gets fewer rows, never
+        // an ended one, and the calls stop when the last episode ends.
+        let mk = maker("mountaincar");
+        let calls = std::sync::Mutex::new(Vec::new());
+        let rows = |obs: &[f64], acts: &mut [usize]| {
+            calls.lock().unwrap().push(acts.len());
+            for (o, a) in obs.chunks_exact(2).zip(acts.iter_mut()) {
+                *a = mc_velocity(o);
+            }
+        };
+        let r = rollout_rows(&mk, &rows, 10, 10, 10).unwrap();
+        let calls = calls.into_inner().unwrap();
+        assert_eq!(calls.len(), *r.lengths.iter().max().unwrap());
+        assert_eq!(calls.iter().sum::<usize>(), r.total_steps());
+        assert!(calls.windows(2).all(|w| w[1] <= w[0]));
+        assert_eq!(calls[0], 10);
     }
 
     #[test]
