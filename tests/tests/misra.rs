@@ -243,17 +243,9 @@ fn every_misra_finding_is_a_recorded_deviation_and_every_deviation_is_needed() {
     let written = controllers(&dir);
     // One controller with its caller per run, as a program with one controller is checked
     // (two controllers in one program share the names of their `static` helpers: rule 5.9,
-    // advisory, see docs/MISRA.md). Two runs at a time.
-    let (alone, found): (Vec<Finding>, Vec<Finding>) = std::thread::scope(|s| {
-        let (a, b) = written.split_at(written.len() / 2);
-        let ha = s.spawn(|| check_each(a));
-        let hb = s.spawn(|| check_each(b));
-        let (mut alone, mut with) = ha.join().expect("cppcheck runs");
-        let (alone_b, with_b) = hb.join().expect("cppcheck runs");
-        alone.extend(alone_b);
-        with.extend(with_b);
-        (alone, with)
-    });
+    // advisory, see docs/MISRA.md). One run at a time: with two at once, a CI run once saw
+    // rule 2.5 (an unused macro) on a header whose caller uses it, and not on the rerun.
+    let (alone, found) = check_each(&written);
     let devs = deviations();
     assert!(!devs.is_empty(), "docs/MISRA.md has no deviation table");
     for (how, found) in [("alone", &alone), ("with its caller", &found)] {
