@@ -14,6 +14,7 @@ use efs_tests::root;
 /// Crates whose module graphs must be acyclic.
 const CRATES: &[&str] = &[
     "efs-ir/src",
+    "efs-env/src",
     "efs-core/src",
     "efs-teacher/src",
     "efs-codegen/src",

@@ -5,8 +5,8 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use efs_core::env::Env;
-use efs_core::env::ib::{IbConfig, IndustrialBenchmark, N_ACTIONS};
+use efs_env::Env;
+use efs_env::ib::{IbConfig, IndustrialBenchmark, N_ACTIONS};
 
 /// Steps per benchmark iteration.
 const STEPS: u64 = 10_000;

@@ -233,7 +233,7 @@ fn lockstep(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::{EnvOptions, make};
+    use crate::{EnvOptions, make};
 
     fn maker(id: &'static str) -> impl Fn() -> Box<dyn Env> + Sync {
         move || make(id, &EnvOptions::default()).unwrap()
@@ -344,7 +344,7 @@ mod tests {
                 _ => 13,
             }
         }
-        for id in crate::env::ENV_IDS {
+        for id in crate::ENV_IDS {
             let opts = EnvOptions {
                 max_steps: Some(if *id == "industrial-benchmark" {
                     60

@@ -4,7 +4,7 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use efs_core::env::{ENV_IDS, Env, EnvOptions, make};
+use efs_env::{ENV_IDS, Env, EnvOptions, make};
 
 /// Steps per measured iteration.
 const STEPS: u64 = 10_000;

@@ -1,4 +1,5 @@
-//! Environments: the control tasks a policy is judged on.
+//! Environments: the control tasks a policy is judged on, and the lockstep rollouts that
+//! run them ([`rollout`]).
 //!
 //! Every environment implements [`Env`]: a discrete-action, episodic task with named
 //! observations and actions. Observations are written into a caller-owned buffer so that
@@ -15,6 +16,7 @@ pub(crate) mod npmath;
 pub mod reference;
 pub mod rollout;
 pub(crate) mod seeding;
+pub mod seeds;
 
 pub use acrobot::{Acrobot, Dynamics};
 pub use cartpole::{CartPole, Integrator};

@@ -290,7 +290,7 @@ mod tests {
     /// uniforms, bit for bit.
     #[test]
     fn rng_vectors() {
-        let path = crate::env::reference::classic_reference_dir()
+        let path = crate::reference::classic_reference_dir()
             .unwrap()
             .join("vectors/rng_vectors.csv");
         let text = std::fs::read_to_string(&path).unwrap();

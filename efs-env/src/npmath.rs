@@ -104,7 +104,7 @@ mod tests {
     use super::*;
 
     fn vectors(name: &str) -> String {
-        let path = crate::env::reference::classic_reference_dir()
+        let path = crate::reference::classic_reference_dir()
             .unwrap()
             .join("vectors")
             .join(name);
