@@ -431,14 +431,14 @@ impl Teacher {
                 obs.len()
             )));
         }
+        if n == 0 {
+            return Ok(Vec::new());
+        }
         let mut x = Vec::with_capacity(obs.len());
         let mut row = Vec::with_capacity(self.input);
         for o in obs.chunks_exact(self.input.max(1)) {
             self.norm.apply(o, &mut row);
             x.extend_from_slice(&row);
-        }
-        if n == 0 {
-            return Ok(Vec::new());
         }
         match &self.backend {
             Backend::Candle(m) => m.forward_rows(&x),

@@ -254,9 +254,33 @@ impl Race {
     }
 }
 
-/// The per-case values of a candidate: `f(x, cases)` is one value per case of the range,
-/// in order. The candidate's value is their mean.
-pub type CaseValues<'a> = &'a (dyn Fn(&[f64], std::ops::Range<usize>) -> Vec<f64> + Sync);
+/// A raced objective ([`minimize_raced`]): a candidate's value is the mean of its per-case
+/// values. Each candidate is prepared once per generation (say, a policy built and
+/// validated from its parameters) and then measured on the ranges of cases its race asks for.
+pub trait CaseObjective: Sync {
+    /// A candidate made ready to be measured.
+    type Candidate: Send + Sync;
+    /// Makes the candidate `x` ready.
+    fn prepare(&self, x: &[f64]) -> Self::Candidate;
+    /// One value per case of `cases`, in order.
+    fn values(&self, candidate: &Self::Candidate, cases: std::ops::Range<usize>) -> Vec<f64>;
+}
+
+/// A [`CaseObjective`] that needs no preparation: `f(x, cases)`.
+pub struct PerCase<F>(pub F);
+
+impl<F> CaseObjective for PerCase<F>
+where
+    F: Fn(&[f64], std::ops::Range<usize>) -> Vec<f64> + Sync,
+{
+    type Candidate = Vec<f64>;
+    fn prepare(&self, x: &[f64]) -> Vec<f64> {
+        x.to_vec()
+    }
+    fn values(&self, x: &Vec<f64>, cases: std::ops::Range<usize>) -> Vec<f64> {
+        (self.0)(x, cases)
+    }
+}
 
 /// [`minimize`] of the mean of `f`'s per-case values over `race.cases` cases, with each
 /// generation raced: every candidate is measured on the first prefix of the cases, then
@@ -275,8 +299,8 @@ pub type CaseValues<'a> = &'a (dyn Fn(&[f64], std::ops::Range<usize>) -> Vec<f64
 /// thread count: candidates are measured in parallel but collected in order.
 ///
 /// [`CmaesResult::cases`] counts the case evaluations made.
-pub fn minimize_raced(
-    f: CaseValues<'_>,
+pub fn minimize_raced<O: CaseObjective>(
+    f: &O,
     race: &Race,
     x0: &[f64],
     scales: &[f64],
@@ -310,7 +334,13 @@ fn behind(v: &[f64], cut: &[f64], z: f64) -> bool {
 }
 
 /// One raced generation: the candidates' values (+∞ for those dropped) and the cases run.
-fn race_generation(f: CaseValues<'_>, race: &Race, xs: &[Vec<f64>], mu: usize) -> (Vec<f64>, u64) {
+fn race_generation<O: CaseObjective>(
+    f: &O,
+    race: &Race,
+    xs: &[Vec<f64>],
+    mu: usize,
+) -> (Vec<f64>, u64) {
+    let candidates: Vec<O::Candidate> = xs.par_iter().map(|x| f.prepare(x)).collect();
     let clean = |v: f64| if v.is_nan() { f64::INFINITY } else { v };
     let mut per: Vec<Vec<f64>> = vec![Vec::with_capacity(race.cases); xs.len()];
     let mut alive = vec![true; xs.len()];
@@ -318,7 +348,10 @@ fn race_generation(f: CaseValues<'_>, race: &Race, xs: &[Vec<f64>], mu: usize) -
     while done < race.cases {
         let next = race.next(done);
         let running: Vec<usize> = (0..xs.len()).filter(|&i| alive[i]).collect();
-        let parts: Vec<Vec<f64>> = running.par_iter().map(|&i| f(&xs[i], done..next)).collect();
+        let parts: Vec<Vec<f64>> = running
+            .par_iter()
+            .map(|&i| f.values(&candidates[i], done..next))
+            .collect();
         for (&i, part) in running.iter().zip(parts) {
             assert_eq!(part.len(), next - done, "one value per case");
             per[i].extend(part.into_iter().map(clean));
@@ -630,21 +663,31 @@ mod tests {
             .collect()
     }
 
-    fn raced(f: CaseValues<'_>, race: &Race, seed: u64, evaluations: usize) -> CmaesResult {
+    fn raced<F>(f: F, race: &Race, seed: u64, evaluations: usize) -> CmaesResult
+    where
+        F: Fn(&[f64], std::ops::Range<usize>) -> Vec<f64> + Sync,
+    {
         let params = CmaesParams {
             sigma0: 0.5,
             max_evaluations: evaluations,
             seed,
             ..CmaesParams::default()
         };
-        minimize_raced(f, race, &[1.0; 6], &[1.0; 6], &params, &mut |_, _| true)
+        minimize_raced(
+            &PerCase(f),
+            race,
+            &[1.0; 6],
+            &[1.0; 6],
+            &params,
+            &mut |_, _| true,
+        )
     }
 
     #[test]
     fn a_race_with_separable_candidates_is_the_unraced_run_on_fewer_cases() {
         let race = Race::on(100);
         assert_eq!((race.first, race.z), (10, 3.0));
-        let r = raced(&shifted_sphere, &race, 5, 600);
+        let r = raced(shifted_sphere, &race, 5, 600);
         // The same run unraced: each candidate's mean over all 100 cases.
         let mean = |x: &[f64]| {
             let v = shifted_sphere(x, 0..100);
@@ -691,7 +734,7 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| raced(&noisy, &race, 2, 900))
+                .install(|| raced(noisy, &race, 2, 900))
         };
         let one = go(1);
         assert_eq!(one, go(3));

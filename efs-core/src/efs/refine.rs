@@ -10,7 +10,7 @@
 
 use std::time::{Duration, Instant};
 
-use super::cmaes::{self, CmaesParams, CmaesResult, Race, Stop};
+use super::cmaes::{self, CaseObjective, CmaesParams, CmaesResult, Race, Stop};
 use super::evaluator::{Episodes, Evaluator};
 use super::{EfsError, Samples};
 use crate::eval::eval_row;
@@ -305,6 +305,41 @@ pub(crate) fn sample_rows(data: &Samples<'_>) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// Minus each episode's return of `base` with its heads at `basis`'s coordinates z: the
+/// objective [`search_heads`] races. The policy is built and validated once per candidate.
+struct HeadReturns<'a> {
+    ev: &'a Evaluator,
+    base: &'a Policy,
+    basis: &'a Whitening,
+    episodes: Episodes,
+}
+
+impl CaseObjective for HeadReturns<'_> {
+    /// `None` when the parameters make no valid policy (they cannot, the structure is
+    /// `base`'s, but such a candidate is worst).
+    type Candidate = Option<ValidPolicy>;
+
+    fn prepare(&self, z: &[f64]) -> Option<ValidPolicy> {
+        self.basis
+            .parameters(z)
+            .and_then(|t| with_parameters(self.base, &t))
+            .ok()
+    }
+
+    fn values(&self, p: &Option<ValidPolicy>, cases: std::ops::Range<usize>) -> Vec<f64> {
+        let these = Episodes::new(
+            self.episodes.first.wrapping_add(cases.start as u64),
+            cases.len(),
+        );
+        p.as_ref()
+            .and_then(|p| self.ev.returns(p, these).ok())
+            .map_or_else(
+                || vec![f64::INFINITY; cases.len()],
+                |r| r.iter().map(|r| -r).collect(),
+            )
+    }
+}
+
 /// CMA-ES over the heads of `base` in `basis`'s coordinates, from `base`'s own, maximising
 /// the mean return on `episodes`: `sigma0`, at most `evaluations` candidates, seeded by
 /// `seed`, each generation raced on a growing prefix of the episodes when `race`
@@ -320,21 +355,14 @@ pub(crate) fn search_heads(
     go_on: &mut dyn FnMut() -> bool,
 ) -> CmaesResult {
     let z0 = basis.coordinates(base);
-    // Minus each episode's return; a candidate that fails (it cannot, the structure is
-    // `base`'s, but say so) is worst.
-    let per_episode = |z: &[f64], cases: std::ops::Range<usize>| -> Vec<f64> {
-        let these = Episodes::new(episodes.first.wrapping_add(cases.start as u64), cases.len());
-        basis
-            .parameters(z)
-            .and_then(|t| with_parameters(base, &t))
-            .and_then(|p| ev.returns(&p, these))
-            .map_or_else(
-                |_| vec![f64::INFINITY; cases.len()],
-                |r| r.iter().map(|r| -r).collect(),
-            )
+    let heads = HeadReturns {
+        ev,
+        base,
+        basis,
+        episodes,
     };
     let objective = |z: &[f64]| -> f64 {
-        let v = per_episode(z, 0..episodes.count);
+        let v = heads.values(&heads.prepare(z), 0..episodes.count);
         // Rollout::mean_return's sum, negated: the raced survivors' value, bit for bit.
         v.iter().sum::<f64>() / v.len() as f64
     };
@@ -349,7 +377,7 @@ pub(crate) fn search_heads(
     let scales = vec![1.0; z0.len()];
     if race {
         let race = Race::on(episodes.count);
-        cmaes::minimize_raced(&per_episode, &race, &z0, &scales, &cma, &mut |_, _| go_on())
+        cmaes::minimize_raced(&heads, &race, &z0, &scales, &cma, &mut |_, _| go_on())
     } else {
         cmaes::minimize(&objective, &z0, &scales, &cma, &mut |_, _| go_on())
     }
