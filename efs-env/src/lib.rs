@@ -10,6 +10,7 @@ use std::fmt;
 pub mod acrobot;
 pub mod cartpole;
 mod episode;
+pub mod gym;
 pub mod ib;
 pub mod mountaincar;
 pub(crate) mod npmath;
@@ -17,6 +18,7 @@ pub mod reference;
 pub mod rollout;
 pub(crate) mod seeding;
 pub mod seeds;
+pub mod source;
 
 pub use acrobot::{Acrobot, Dynamics};
 pub use cartpole::{CartPole, Integrator};
@@ -24,7 +26,7 @@ pub use ib::{IbConfig, IndustrialBenchmark};
 pub use mountaincar::MountainCar;
 
 /// What one call to [`Env::step`] returns besides the observation.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StepResult {
     /// The reward of this step, in the environment's own scale.
     pub reward: f64,
@@ -60,6 +62,10 @@ pub enum EnvError {
     /// `step` was called before the first reset, or after a step that terminated the episode.
     #[error("reset needed: {0}")]
     NeedsReset(String),
+    /// The Gymnasium bridge failed: a worker could not start, refused the environment, died,
+    /// hung or reported an error ([`gym`]).
+    #[error("{0}")]
+    Bridge(String),
 }
 
 /// A discrete-action episodic environment.

@@ -10,7 +10,8 @@
 
 use rayon::prelude::*;
 
-use super::{Env, EnvError};
+use super::{Env, EnvError, StepResult};
+use crate::source::{EnvSource, Native};
 
 /// Per-episode returns and lengths of a [`rollout`], in episode order.
 #[derive(Debug, Clone, PartialEq)]
@@ -153,13 +154,27 @@ pub fn rollout_rows(
     seed: u64,
     batch: usize,
 ) -> Result<Rollout, EnvError> {
+    let source = Native::new(make_env);
+    rollout_source(&source, act, episodes, seed, batch)
+}
+
+/// [`rollout_rows`] on the environments of `source` (native or through the bridge):
+/// batches of `batch` instances from [`EnvSource::batch`], episode `i` reset with
+/// `seed + i`.
+pub fn rollout_source(
+    source: &dyn EnvSource,
+    act: RowsAct<'_>,
+    episodes: usize,
+    seed: u64,
+    batch: usize,
+) -> Result<Rollout, EnvError> {
     let batch = batch.max(1);
     let results: Vec<Result<(f64, usize), EnvError>> = (0..episodes.div_ceil(batch))
         .into_par_iter()
         .flat_map_iter(|b| {
             let first = b * batch;
             let count = batch.min(episodes - first);
-            lockstep(make_env, act, seed.wrapping_add(first as u64), count)
+            lockstep(source, act, seed.wrapping_add(first as u64), count)
         })
         .collect();
     let mut returns = Vec::with_capacity(episodes);
@@ -179,47 +194,65 @@ pub fn rollout_rows(
 /// Runs `count` episodes (seeds `seed`, `seed + 1`, ...) in lockstep: one call of `act` per
 /// step for all the episodes still running. Each episode's result, in order.
 fn lockstep(
-    make_env: &(dyn Fn() -> Box<dyn Env> + Sync),
+    source: &dyn EnvSource,
     act: RowsAct<'_>,
     seed: u64,
     count: usize,
 ) -> Vec<Result<(f64, usize), EnvError>> {
-    let mut envs: Vec<Box<dyn Env>> = (0..count).map(|_| make_env()).collect();
-    let dim = envs.first().map_or(0, |e| e.obs_dim());
+    let dim = source.spec().obs_dim();
     let mut obs = vec![0.0; count * dim];
-    for (i, (env, o)) in envs
-        .iter_mut()
-        .zip(obs.chunks_exact_mut(dim.max(1)))
-        .enumerate()
-    {
-        env.reset(Some(seed.wrapping_add(i as u64)), o);
-    }
+    let seeds: Vec<u64> = (0..count).map(|i| seed.wrapping_add(i as u64)).collect();
+    let mut envs = match source.batch(count).and_then(|mut b| {
+        b.reset(&seeds, &mut obs)?;
+        Ok(b)
+    }) {
+        Ok(b) => b,
+        Err(err) => return vec![Err(err); count],
+    };
     let mut returns = vec![0.0; count];
     let mut lengths = vec![0usize; count];
     let mut results: Vec<Option<Result<(f64, usize), EnvError>>> = vec![None; count];
     // Row r of `obs` is episode `running[r]`'s observation.
     let mut running: Vec<usize> = (0..count).collect();
     let mut actions = vec![0usize; count];
+    let mut stepped = vec![StepResult::default(); count];
+    let mut next = vec![0.0; count * dim];
     while !running.is_empty() {
         let m = running.len();
         act(&obs[..m * dim], &mut actions[..m]);
+        // An episode whose step fails leaves; the others after it in the row order still
+        // step, as they would alone.
+        let mut from = 0;
+        while from < m {
+            let rows = from..m;
+            match envs.step(
+                &running[rows.clone()],
+                &actions[rows.clone()],
+                &mut next[from * dim..m * dim],
+                &mut stepped[rows],
+            ) {
+                Ok(()) => from = m,
+                Err((k, err)) => {
+                    results[running[from + k]] = Some(Err(err));
+                    from += k + 1;
+                }
+            }
+        }
         let mut kept = 0;
         for r in 0..m {
             let e = running[r];
-            let row = r * dim..(r + 1) * dim;
-            match envs[e].step(actions[r], &mut obs[row.clone()]) {
-                Err(err) => results[e] = Some(Err(err)),
-                Ok(step) => {
-                    returns[e] += step.reward;
-                    lengths[e] += 1;
-                    if step.terminated || step.truncated {
-                        results[e] = Some(Ok((returns[e], lengths[e])));
-                    } else {
-                        obs.copy_within(row, kept * dim);
-                        running[kept] = e;
-                        kept += 1;
-                    }
-                }
+            if results[e].is_some() {
+                continue;
+            }
+            let step = stepped[r];
+            returns[e] += step.reward;
+            lengths[e] += 1;
+            if step.terminated || step.truncated {
+                results[e] = Some(Ok((returns[e], lengths[e])));
+            } else {
+                obs[kept * dim..(kept + 1) * dim].copy_from_slice(&next[r * dim..(r + 1) * dim]);
+                running[kept] = e;
+                kept += 1;
             }
         }
         running.truncate(kept);

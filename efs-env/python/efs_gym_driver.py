@@ -1,0 +1,314 @@
+"""The efs-codegen Gymnasium worker: runs `gymnasium.make(ID, **kwargs)` environments for the
+efs-codegen binary, which talks to it over this process's stdin and stdout.
+
+The binary embeds this file and starts it as `python -c <this file>`; nothing here is run by
+importing it. The protocol is documented in efs-env/src/gym/mod.rs (module `efs_env::gym`):
+
+  frame    = u32 little-endian payload length, then the payload
+  payload  = one tag byte, then the tag's body
+  H json   -> h json                   handshake: spaces, step limit, versions
+  R seeds  -> r obs                    fresh environments, reset(seed=...)
+  S steps  -> s obs, rewards, flags    one step of some of them
+  P obs    -> p scores                 the user's teacher (`python:MODULE:CALLABLE`)
+  Q        -> (exit)
+  any error -> E json {kind, message, traceback}
+
+Numbers are little-endian: seeds u64, slots u32, actions i64, observations, rewards and
+scores f64 (a float32 observation widens exactly), flags u8 (1 terminated, 2 truncated).
+"""
+
+import json
+import os
+import struct
+import sys
+import traceback
+
+PROTOCOL = 1
+
+
+def _die_with_parent():
+    # Linux: SIGTERM when the parent dies, however it dies (a killed parent closes no pipe
+    # we would notice while inside a long step).
+    try:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() == 1:
+            os._exit(1)
+    except Exception:
+        pass
+
+
+class Failure(Exception):
+    """An error the binary reports as it is: `kind` names what failed."""
+
+    def __init__(self, kind, message, tb=""):
+        super().__init__(message)
+        self.kind = kind
+        self.message = message
+        self.tb = tb
+        self.index = None
+
+
+def _last_traceback_line():
+    lines = [l for l in traceback.format_exc().strip().splitlines() if l.strip()]
+    return lines[-1].strip() if lines else ""
+
+
+class Channel:
+    def __init__(self):
+        # Whatever the user's code prints, from Python or from C, must not corrupt the
+        # frames: the channel keeps its own copy of fd 1, and fd 1 becomes stderr.
+        self.rd = os.fdopen(os.dup(0), "rb", buffering=1 << 16)
+        self.wr = os.fdopen(os.dup(1), "wb", buffering=1 << 16)
+        os.dup2(2, 1)
+        sys.stdout = sys.stderr
+
+    def read(self):
+        head = self.rd.read(4)
+        if len(head) < 4:
+            return None
+        (n,) = struct.unpack("<I", head)
+        body = self.rd.read(n)
+        if len(body) < n:
+            return None
+        return body
+
+    def write(self, tag, body=b""):
+        self.wr.write(struct.pack("<I", len(body) + 1))
+        self.wr.write(tag)
+        self.wr.write(body)
+        self.wr.flush()
+
+    def error(self, kind, message, tb="", index=None):
+        body = {"kind": kind, "message": message, "traceback": tb, "index": index}
+        self.write(b"E", json.dumps(body).encode())
+
+
+def _import_user(spec):
+    import importlib
+    import importlib.util
+
+    if spec.endswith(".py") or os.sep in spec or os.path.isfile(spec):
+        path = os.path.abspath(spec)
+        if not os.path.isfile(path):
+            raise Failure("import", f"--import {spec}: no such file")
+        name = "efs_user_" + os.path.splitext(os.path.basename(path))[0]
+        module_spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(module_spec)
+        sys.modules[name] = module
+        module_spec.loader.exec_module(module)
+        return module
+    return importlib.import_module(spec)
+
+
+def _space(space):
+    """The space as the binary reads it; `kind` is the class name, `repr` names it in errors."""
+    out = {"kind": type(space).__name__, "repr": repr(space)}
+    shape = getattr(space, "shape", None)
+    if shape is not None:
+        out["shape"] = [int(s) for s in shape]
+    dtype = getattr(space, "dtype", None)
+    if dtype is not None:
+        out["dtype"] = str(dtype)
+    if out["kind"] == "Discrete":
+        out["n"] = int(space.n)
+        out["start"] = int(space.start)
+    if out["kind"] == "Box":
+        # JSON has no infinities: a non-finite bound is the string "inf", "-inf" or "nan".
+        bound = lambda v: float(v) if abs(float(v)) != float("inf") and v == v else str(float(v))
+        out["low"] = [bound(v) for v in space.low.reshape(-1)]
+        out["high"] = [bound(v) for v in space.high.reshape(-1)]
+    return out
+
+
+def _names(env, attrs):
+    base = getattr(env, "unwrapped", env)
+    for a in attrs:
+        v = getattr(base, a, None)
+        if v is not None:
+            try:
+                return [str(x) for x in v]
+            except TypeError:
+                pass
+    return None
+
+
+class Driver:
+    def __init__(self, ch):
+        self.ch = ch
+        self.envs = []
+        self.teacher = None
+
+    def hello(self, req):
+        if req.get("protocol") != PROTOCOL:
+            raise Failure("protocol", f"the binary speaks protocol {req.get('protocol')}, this driver {PROTOCOL}")
+        sys.path.insert(0, os.getcwd())
+        try:
+            import numpy as np
+        except Exception:
+            raise Failure("numpy-missing", _last_traceback_line())
+        try:
+            import gymnasium as gym
+        except Exception:
+            raise Failure("gymnasium-missing", _last_traceback_line())
+        self.np = np
+        self.gym = gym
+        for spec in req.get("imports", []):
+            try:
+                _import_user(spec)
+            except Failure:
+                raise
+            except BaseException:
+                raise Failure("import", f"--import {spec} raised: {_last_traceback_line()}", traceback.format_exc())
+        self.id = req["id"]
+        self.kwargs = req.get("kwargs") or {}
+        try:
+            env = self.make()
+        except BaseException:
+            raise Failure("make", _last_traceback_line(), traceback.format_exc())
+        self.obs_space = env.observation_space
+        self.action_space = env.action_space
+        self.obs_shape = tuple(getattr(self.obs_space, "shape", None) or ())
+        self.obs_size = int(np.prod(self.obs_shape)) if self.obs_shape else 0
+        self.start = int(getattr(self.action_space, "start", 0) or 0)
+        spec = getattr(env, "spec", None)
+        teacher_outputs = None
+        if req.get("teacher"):
+            self.teacher = self.load_teacher(req["teacher"])
+        reply = {
+            "protocol": PROTOCOL,
+            "observation_space": _space(env.observation_space),
+            "action_space": _space(env.action_space),
+            "max_episode_steps": getattr(spec, "max_episode_steps", None),
+            "obs_names": _names(env, ["obs_names", "observation_names"]),
+            "action_names": _names(env, ["action_names"]),
+            "teacher_outputs": teacher_outputs,
+            "versions": {
+                "python": sys.version.split()[0],
+                "gymnasium": gym.__version__,
+                "numpy": np.__version__,
+            },
+        }
+        env.close()
+        return json.dumps(reply).encode()
+
+    def load_teacher(self, spec):
+        import importlib
+
+        module, _, name = spec.rpartition(":")
+        if not module or not name:
+            raise Failure("teacher", f"python:{spec}: expected python:MODULE:CALLABLE")
+        try:
+            m = _import_user(module) if module.endswith(".py") else importlib.import_module(module)
+            return getattr(m, name)
+        except BaseException:
+            raise Failure("teacher", f"python:{spec}: {_last_traceback_line()}", traceback.format_exc())
+
+    def make(self):
+        return self.gym.make(self.id, **self.kwargs)
+
+    def observation(self, obs, what):
+        a = self.np.asarray(obs, dtype=self.np.float64)
+        if a.shape != self.obs_shape:
+            raise Failure("observation", f"{what} gave an observation of shape {list(a.shape)}, the space says {list(self.obs_shape)}")
+        return a.reshape(-1)
+
+    def reset(self, body):
+        np = self.np
+        (n,) = struct.unpack_from("<I", body, 0)
+        seeds = struct.unpack_from(f"<{n}Q", body, 4)
+        for e in self.envs:
+            e.close()
+        self.envs = []
+        out = np.empty((n, self.obs_size), dtype="<f8")
+        for i, s in enumerate(seeds):
+            try:
+                env = self.make()
+                obs, _info = env.reset(seed=int(s))
+            except BaseException:
+                raise Failure("reset", f"reset(seed={s}): {_last_traceback_line()}", traceback.format_exc())
+            self.envs.append(env)
+            out[i] = self.observation(obs, f"reset(seed={s})")
+        return out.tobytes()
+
+    def step(self, body):
+        np = self.np
+        (m,) = struct.unpack_from("<I", body, 0)
+        slots = struct.unpack_from(f"<{m}I", body, 4)
+        actions = struct.unpack_from(f"<{m}q", body, 4 + 4 * m)
+        obs_out = np.empty((m, self.obs_size), dtype="<f8")
+        rewards = np.empty(m, dtype="<f8")
+        flags = bytearray(m)
+        space = self.action_space
+        for k in range(m):
+            try:
+                env = self.envs[slots[k]]
+                a = actions[k] + self.start
+                if not space.contains(a):
+                    raise Failure("action", f"action {a} is not in the action space {space!r}")
+                try:
+                    obs, reward, terminated, truncated, _info = env.step(a)
+                except BaseException:
+                    raise Failure("step", f"step({a}): {_last_traceback_line()}", traceback.format_exc())
+                obs_out[k] = self.observation(obs, f"step({a})")
+                rewards[k] = float(reward)
+                flags[k] = (1 if terminated else 0) | (2 if truncated else 0)
+            except Failure as f:
+                f.index = k
+                raise
+        return obs_out.tobytes() + rewards.tobytes() + bytes(flags)
+
+    def scores(self, body):
+        np = self.np
+        (m,) = struct.unpack_from("<I", body, 0)
+        obs = np.frombuffer(body, dtype="<f8", count=m * self.obs_size, offset=4).reshape((m,) + self.obs_shape)
+        try:
+            s = np.asarray(self.teacher(obs), dtype=np.float64)
+        except BaseException:
+            raise Failure("teacher", f"the teacher raised: {_last_traceback_line()}", traceback.format_exc())
+        if s.ndim != 2 or s.shape[0] != m:
+            raise Failure("teacher", f"the teacher returned shape {list(s.shape)} for {m} observations (expected [{m}, actions])")
+        return struct.pack("<I", s.shape[1]) + s.astype("<f8").tobytes()
+
+    def serve(self):
+        ch = self.ch
+        while True:
+            msg = ch.read()
+            if msg is None or msg[:1] == b"Q":
+                return
+            tag, body = msg[:1], msg[1:]
+            try:
+                if tag == b"H":
+                    ch.write(b"h", self.hello(json.loads(body.decode())))
+                elif tag == b"R":
+                    ch.write(b"r", self.reset(body))
+                elif tag == b"S":
+                    ch.write(b"s", self.step(body))
+                elif tag == b"P":
+                    if self.teacher is None:
+                        raise Failure("teacher", "no python: teacher was named in the handshake")
+                    ch.write(b"p", self.scores(body))
+                else:
+                    raise Failure("protocol", f"unknown message tag {tag!r}")
+            except Failure as f:
+                ch.error(f.kind, f.message, f.tb, f.index)
+            except Exception:
+                ch.error("internal", _last_traceback_line(), traceback.format_exc())
+
+
+def main():
+    _die_with_parent()
+    ch = Channel()
+    try:
+        Driver(ch).serve()
+    except KeyboardInterrupt:
+        os._exit(130)
+    except BrokenPipeError:
+        os._exit(0)
+
+
+main()
