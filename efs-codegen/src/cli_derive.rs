@@ -16,7 +16,7 @@ use efs_core::efs::refine::{RefineLevels, RefineParams};
 use efs_core::efs::report::{ReportContext, render};
 use efs_core::efs::structure::StructureParams;
 use efs_core::efs::{PolicyMeta, Recording, Samples};
-use efs_core::env::Env;
+use efs_core::env::source::EnvSpec;
 use efs_core::ops::{Op, all_names};
 use efs_core::policy::{Provenance, ValidPolicy};
 use efs_core::printed::Digits;
@@ -272,14 +272,14 @@ fn from_dataset(ds: &efs_core::dataset::Dataset) -> Recording {
 }
 
 fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
-    let probe = ev.make();
+    let probe = ev.spec();
     let data = ev.seeds().data;
     if let Some(path) = &a.data {
         let map = crate::cli_teach::parse_action_map(a.action_map.as_deref(), probe.n_actions())?;
         let ds = efs_core::dataset::read_dataset(
             path,
-            probe.obs_names(),
-            probe.action_names(),
+            &probe.obs_refs(),
+            &probe.action_refs(),
             map.as_ref(),
         )?;
         let action_map = map.map(|m| m.to_spec());
@@ -308,7 +308,12 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
         }
         let teacher = builtin("heuristic", &a.env, probe.n_actions(), a.seed)?
             .ok_or_else(|| anyhow::anyhow!("no built-in heuristic for `{}`", a.env))?;
-        let rec = Recording::record(&|| ev.make(), &*teacher, data.count, data.first)?;
+        let one_by_one = |obs: &[f64], out: &mut [usize]| {
+            for (o, a) in obs.chunks_exact(probe.obs_dim().max(1)).zip(out.iter_mut()) {
+                *a = teacher(o);
+            }
+        };
+        let rec = Recording::record_source(ev.source(), &one_by_one, None, data.count, data.first)?;
         let digest = digest_recording(&rec);
         return Ok(Behaviour {
             source: format!("built-in heuristic for {}", a.env),
@@ -323,12 +328,10 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
         });
     }
     let teacher = std::sync::Arc::new(match &a.teacher {
-        Some(spec) => crate::cli_teach::load_teacher(
-            Path::new(spec),
-            probe.as_ref(),
-            a.onnx_output.as_deref(),
-        )?,
-        None => crate::cli_teach::default_teacher(probe.as_ref(), a.onnx_output.as_deref())?,
+        Some(spec) => {
+            crate::cli_teach::load_teacher(Path::new(spec), probe, a.onnx_output.as_deref())?
+        }
+        None => crate::cli_teach::default_teacher(probe, a.onnx_output.as_deref())?,
     });
     let pb = crate::cli_teach::bar(data.count as u64, "episodes of behaviour");
     let ds =
@@ -424,7 +427,7 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
         .unwrap_or_else(|| Path::new("generated").join(&a.env));
     let b = behaviour(a, &ev)?;
     let samples: Samples<'_> = b.rec.samples();
-    let meta = policy_meta(a, &cfg, &b, ev.make().as_ref());
+    let meta = policy_meta(a, &cfg, &b, ev.spec());
     let bars = Bars::new();
     let failure = || b.teacher_failure.get().cloned();
     let labeller = b.teacher.as_deref().map(|act| derive::Labeller {
@@ -613,11 +616,11 @@ fn check_args(a: &DeriveArgs, has_env: bool) -> Result<()> {
 }
 
 /// The shipped policy's names and provenance (its operators are filled in by the pipeline).
-fn policy_meta(a: &DeriveArgs, cfg: &DeriveConfig, b: &Behaviour, probe: &dyn Env) -> PolicyMeta {
+fn policy_meta(a: &DeriveArgs, cfg: &DeriveConfig, b: &Behaviour, probe: &EnvSpec) -> PolicyMeta {
     PolicyMeta {
         env: a.env.clone(),
-        observations: probe.obs_names().iter().map(|s| s.to_string()).collect(),
-        actions: probe.action_names().iter().map(|s| s.to_string()).collect(),
+        observations: probe.obs_names.clone(),
+        actions: probe.action_names.clone(),
         operators: vec![],
         provenance: Provenance {
             seed: Some(a.seed),

@@ -28,7 +28,6 @@
 //! Episodes run in parallel and are collected in order, so the report does not depend on
 //! the number of threads.
 
-use std::cell::RefCell;
 use std::collections::{BTreeMap, VecDeque};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -36,7 +35,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context as _, Result, anyhow, bail};
 use clap::Args;
 use efs_core::efs::evaluator::{EVALUATION_SEED, Episodes, Evaluator, SeedPlan};
-use efs_core::env::rollout::run_episode;
 use efs_core::ops::argmax;
 use efs_core::policy::ValidPolicy;
 use efs_core::stats::{ALPHA, SignedRank, signed_rank};
@@ -594,7 +592,7 @@ fn episode(
         other: Vec<f64>,
     }
     let n = drive.n_actions();
-    let scratch = RefCell::new(Scratch {
+    let scratch = std::sync::Mutex::new(Scratch {
         step: 0,
         agreeing: 0,
         top: Vec::new(),
@@ -603,7 +601,7 @@ fn episode(
         other: vec![0.0; n],
     });
     let act = |o: &[f64]| {
-        let mut guard = scratch.borrow_mut();
+        let mut guard = scratch.lock().unwrap_or_else(|p| p.into_inner());
         let s = &mut *guard;
         drive.scores_into(o, &mut s.values, &mut s.drive);
         other.scores_into(o, &mut s.values, &mut s.other);
@@ -634,9 +632,10 @@ fn episode(
         s.step += 1;
         a
     };
-    let mut env = ev.make();
-    let (ret, len) = run_episode(env.as_mut(), &act, Some(seed))?;
-    let s = scratch.into_inner();
+    // One episode: its steps in order, so the scratch sees them as run_episode would.
+    let r = ev.rollout(&act, Episodes::new(seed, 1))?;
+    let (ret, len) = (r.returns[0], r.lengths[0]);
+    let s = scratch.into_inner().unwrap_or_else(|p| p.into_inner());
     Ok(EpisodeRun {
         ret,
         len,
@@ -660,25 +659,24 @@ fn behaviour(
         SeedPlan::protocol(0).evaluated_on(episodes),
     )
     .map_err(|e| anyhow!("{e}"))?;
-    let probe = ev.make();
-    let names = |n: &[&str]| n.iter().map(|s| (*s).to_owned()).collect::<Vec<_>>();
+    let probe = ev.spec().clone();
     let p = old.policy();
-    if p.observations != names(probe.obs_names()) {
+    if p.observations != probe.obs_names {
         bail!(
             "{}: the policies observe ({}), {id} observes ({}) (choose the policies' environment \
              with --env)",
             a.old.display(),
             comma_list(&p.observations),
-            probe.obs_names().join(", ")
+            probe.obs_names.join(", ")
         );
     }
-    if p.actions != names(probe.action_names()) {
+    if p.actions != probe.action_names {
         bail!(
             "{}: the policies' actions are ({}), {id}'s are ({}) (choose the policies' \
              environment with --env)",
             a.old.display(),
             comma_list(&p.actions),
-            probe.action_names().join(", ")
+            probe.action_names.join(", ")
         );
     }
     let n = episodes.count;

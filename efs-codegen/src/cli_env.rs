@@ -19,7 +19,8 @@ pub enum EnvCommand {
     /// Episode i is reset with seed S + i. The environment follows the evaluation protocol:
     /// CartPole runs to 1001 steps and the Industrial Benchmark (p = 50) returns
     /// Σ −cost/100; a teacher's card decides for the teacher; --max-steps overrides.
-    Rollout(RolloutArgs),
+    /// `--env gym:ID` runs a Gymnasium environment through the bridge.
+    Rollout(Box<RolloutArgs>),
     /// Replay a reference trajectory file and report, per column, the largest deviation.
     ///
     /// Accepts the golden CSV formats of `tests/reference/golden/*/README.md` (Gymnasium
@@ -72,12 +73,15 @@ pub struct RolloutArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+    /// The options of a `gym:ID` environment.
+    #[command(flatten)]
+    pub gym: crate::cli_gym::GymArgs,
 }
 
 /// Runs an `env` subcommand.
 pub fn run_env(c: EnvCommand) -> Result<()> {
     match c {
-        EnvCommand::Rollout(a) => run_rollout(a),
+        EnvCommand::Rollout(a) => run_rollout(*a),
         EnvCommand::Check { env, reference } => check(&env, &reference),
     }
 }
@@ -173,11 +177,26 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
         )?),
         None => None,
     };
-    let env_id = match (&a.env, teacher.as_ref().and_then(|t| t.card())) {
-        (Some(e), _) => e.clone(),
-        (None, Some(card)) => card.env.id.clone(),
-        (None, None) => bail!("--env is required (the teacher or policy does not name one)"),
+    // A policy file names its environment.
+    let policy_env = a
+        .policy
+        .as_deref()
+        .filter(|p| Path::new(p).is_file())
+        .map(|p| efs_core::dataset::load_policy(Path::new(p)).map(|v| v.policy().env.clone()))
+        .transpose()?;
+    let env_id = match (&a.env, teacher.as_ref().and_then(|t| t.card()), policy_env) {
+        (Some(e), _, _) => e.clone(),
+        (None, Some(card), _) => card.env.id.clone(),
+        (None, None, Some(e)) => e,
+        (None, None, None) => {
+            bail!("--env is required (the teacher or policy does not name one)")
+        }
     };
+    if crate::cli_gym::is_gym(&env_id) {
+        let (label, r, max_steps) = gym_rollout(&a, &env_id, teacher.as_ref(), precision)?;
+        print_rollout(&a, &env_id, &label, &r, max_steps, precision);
+        return Ok(());
+    }
     let mut opts = protocol_options(&env_id, a.max_steps)?;
     if let Some(card) = teacher.as_ref().and_then(|t| t.card())
         && card.env.id == env_id
@@ -233,7 +252,92 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
             }
         }
     };
-    let r = result;
+    print_rollout(&a, &env_id, &label, &result, probe.max_steps(), precision);
+    Ok(())
+}
+
+/// `env rollout` in a `gym:ID` environment: the policy or teacher in lockstep through the
+/// bridge. The label, the rollout and the step limit.
+fn gym_rollout(
+    a: &RolloutArgs,
+    env_id: &str,
+    teacher: Option<&efs_teacher::Teacher>,
+    precision: Precision,
+) -> Result<(String, Rollout, usize)> {
+    if a.max_steps.is_some() {
+        bail!(
+            "--max-steps: a gym:ID environment takes its step limit from gymnasium.make              (--env-kwargs '{{\"max_episode_steps\": N}}')"
+        );
+    }
+    let seeds = efs_core::efs::evaluator::SeedPlan::protocol(0);
+    let ev = a
+        .gym
+        .evaluator(env_id, &env::EnvOptions::default(), seeds)?;
+    let spec = ev.spec().clone();
+    let episodes = efs_core::efs::evaluator::Episodes::new(a.seed, a.episodes);
+    let pb = bar(a.episodes as u64, "episodes");
+    if a.json {
+        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let failure = std::sync::Mutex::new(None::<String>);
+    let result = if let Some(t) = teacher {
+        t.check_spec(&spec)?;
+        let act = |obs: &[f64], out: &mut [usize]| {
+            if let Err(e) = t.act_rows(obs, out) {
+                out.fill(0);
+                let mut f = failure.lock().unwrap_or_else(|p| p.into_inner());
+                f.get_or_insert(e.to_string());
+            }
+        };
+        (t.label().to_string(), ev.rollout_rows(&act, episodes)?)
+    } else {
+        let name = a.policy.as_deref().unwrap_or_default();
+        if Path::new(name).is_file() {
+            let p = efs_core::dataset::load_policy(Path::new(name))?;
+            if p.policy().env != env_id {
+                bail!("{name}: a policy for `{}`, not `{env_id}`", p.policy().env);
+            }
+            if p.policy().observations != spec.obs_names || p.policy().actions != spec.action_names
+            {
+                bail!(
+                    "{name}: the policy observes ({}) and acts ({}), {env_id} observes ({}) and                      acts ({})",
+                    p.policy().observations.join(", "),
+                    p.policy().actions.join(", "),
+                    spec.obs_names.join(", "),
+                    spec.action_names.join(", ")
+                );
+            }
+            let act = |o: &[f64]| match precision {
+                Precision::F64 => p.act(o),
+                Precision::F32 => p.act_f32(o),
+            };
+            (name.to_string(), ev.rollout(&act, episodes)?)
+        } else {
+            let Some(p) = builtin(name, env_id, spec.n_actions(), a.seed)? else {
+                bail!("{name}: no such policy file, nor a built-in policy (random, zero, const:K)");
+            };
+            if precision != Precision::F64 {
+                bail!("--precision {precision} is for policy files (their binary32 controller)");
+            }
+            (name.to_string(), ev.rollout(&*p, episodes)?)
+        }
+    };
+    pb.finish_and_clear();
+    if let Some(e) = failure.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        bail!("{e}");
+    }
+    Ok((result.0, result.1, spec.max_steps))
+}
+
+/// Prints `env rollout`'s result.
+fn print_rollout(
+    a: &RolloutArgs,
+    env_id: &str,
+    label: &str,
+    r: &Rollout,
+    max_steps: usize,
+    precision: Precision,
+) {
     if a.json {
         let v = serde_json::json!({
             "env": env_id,
@@ -241,7 +345,7 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
             "episodes": r.episodes(),
             "seed": a.seed,
             "precision": precision.name(),
-            "max_steps": probe.max_steps(),
+            "max_steps": max_steps,
             "mean": r.mean_return(),
             "std": r.std_return(),
             "min": r.min_return(),
@@ -252,12 +356,12 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
     } else {
         // The default precision leaves the line as it always was.
         let label = match precision {
-            Precision::F64 => label,
+            Precision::F64 => label.to_string(),
             p => format!("{label} in {p}"),
         };
         println!(
             "{env_id} ({} steps max), {label}, {} episodes from seed {}:",
-            probe.max_steps(),
+            max_steps,
             r.episodes(),
             a.seed
         );
@@ -270,7 +374,6 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
             r.mean_length()
         );
     }
-    Ok(())
 }
 
 /// The teacher's episodes of `env rollout`, stopped at the first non-finite score (see

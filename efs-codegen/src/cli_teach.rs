@@ -6,7 +6,8 @@ use std::time::Duration;
 use anyhow::{Context as _, Result, bail};
 use clap::{Args, Subcommand};
 use efs_core::dataset::{ActionMap, Dataset, read_dataset};
-use efs_core::env::{Env, EnvOptions, make};
+use efs_core::env::source::EnvSpec;
+use efs_core::env::{EnvOptions, make};
 use efs_teacher::Teacher;
 use efs_teacher::train::{Algorithm, Progress, defaults, defaults_for, teach};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -159,14 +160,14 @@ pub fn parse_action_map(text: Option<&str>, n_actions: usize) -> Result<Option<A
 /// `onnx_output` is `--onnx-output`, the ONNX output holding the scores.
 pub fn load_teacher(
     path: &std::path::Path,
-    env: &dyn Env,
+    env: &EnvSpec,
     onnx_output: Option<&str>,
 ) -> Result<Teacher> {
     let options = efs_teacher::teacher::LoadOptions {
         onnx_output: onnx_output.map(str::to_owned),
     };
     let t = Teacher::load_with(path, &options)?;
-    t.check_env(env)?;
+    t.check_spec(env)?;
     Ok(t)
 }
 
@@ -174,8 +175,8 @@ pub fn load_teacher(
 /// directory if it exists (where `teach` writes by default), else the shipped teacher
 /// compiled into the binary ([`efs_teacher::shipped`]), labelled as its files on disk;
 /// `onnx_output` as for [`load_teacher`].
-pub fn default_teacher(env: &dyn Env, onnx_output: Option<&str>) -> Result<Teacher> {
-    let dir = efs_teacher::shipped::dir(env.id());
+pub fn default_teacher(env: &EnvSpec, onnx_output: Option<&str>) -> Result<Teacher> {
+    let dir = efs_teacher::shipped::dir(&env.id);
     if dir.is_dir() {
         return load_teacher(&dir, env, onnx_output);
     }
@@ -183,29 +184,29 @@ pub fn default_teacher(env: &dyn Env, onnx_output: Option<&str>) -> Result<Teach
         bail!(
             "--onnx-output {name}: the built-in teacher of `{}` is not an ONNX model (pass \
              --teacher with your model)",
-            env.id()
+            env.id
         );
     }
-    let Some(t) = efs_teacher::shipped::load(env.id()) else {
+    let Some(t) = efs_teacher::shipped::load(&env.id) else {
         bail!(
             "{}: no such directory, and no teacher for `{}` is built in (pass --teacher)",
             dir.display(),
-            env.id()
+            env.id
         );
     };
     let t = t?;
-    t.check_env(env)?;
+    t.check_spec(env)?;
     Ok(t)
 }
 
 /// The teacher of `env` in the directory of teachers `dir`, `<dir>/<env>/` (`reproduce
 /// --teachers`); when `dir` is the default [`efs_teacher::shipped::DIR`], as
 /// [`default_teacher`] finds it (the built-in teacher if there is no such directory).
-pub fn teacher_in(dir: &std::path::Path, env: &dyn Env) -> Result<Teacher> {
+pub fn teacher_in(dir: &std::path::Path, env: &EnvSpec) -> Result<Teacher> {
     if dir == std::path::Path::new(efs_teacher::shipped::DIR) {
         return default_teacher(env, None);
     }
-    let (id, dir) = (env.id(), dir.join(env.id()));
+    let (id, dir) = (env.id.as_str(), dir.join(&env.id));
     if !dir.join("teacher.json").exists() {
         bail!(
             "no teacher for {id}: {} is missing (train one with `efs-codegen teach --env {id} -o {}`)",
@@ -458,7 +459,11 @@ pub fn run_collect(a: CollectArgs) -> Result<()> {
             "--episodes must be at least 1 (a dataset without rows is refused by `dataset check`)"
         );
     }
-    let teacher = load_teacher(&a.teacher, env.as_ref(), a.onnx_output.as_deref())?;
+    let teacher = load_teacher(
+        &a.teacher,
+        &EnvSpec::of(env.as_ref()),
+        a.onnx_output.as_deref(),
+    )?;
     let pb = bar(a.episodes as u64, "episodes");
     let ds = collect(&teacher, &a.env, &opts, a.episodes, a.seed, &pb);
     pb.finish_and_clear();

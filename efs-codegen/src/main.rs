@@ -16,6 +16,7 @@ mod cli_derive;
 mod cli_diff;
 mod cli_env;
 mod cli_front;
+mod cli_gym;
 mod cli_teach;
 mod reproduce;
 
@@ -473,9 +474,8 @@ fn show_rows(p: &ValidPolicy, data: Option<&Path>, digits: Digits) -> Result<Sho
     let options = efs_core::efs::derive::protocol_env_options(env);
     let ev = Evaluator::new(env, &options, SeedPlan::protocol(episodes.count))
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let probe = ev.make();
-    let same = |names: &[String], env_names: &[&str]| names.iter().eq(env_names.iter());
-    if !same(&meta.observations, probe.obs_names()) || !same(&meta.actions, probe.action_names()) {
+    let probe = ev.spec();
+    if meta.observations != probe.obs_names || meta.actions != probe.action_names {
         return Ok(ShowRows {
             columns: None,
             what: format!(
@@ -484,9 +484,10 @@ fn show_rows(p: &ValidPolicy, data: Option<&Path>, digits: Digits) -> Result<Sho
             agreement: None,
         });
     }
-    let visited = efs_core::efs::Recording::record(
-        &|| ev.make(),
-        &|o: &[f64]| p.act(o),
+    let visited = efs_core::efs::Recording::record_source(
+        ev.source(),
+        &|o: &[f64], a: &mut [usize]| p.act_rows(o, a),
+        None,
         episodes.count,
         episodes.first,
     )

@@ -42,30 +42,8 @@ fn one_candidate(c: &mut Criterion) {
 
 /// The states the shipped MountainCar policy visits, as the data the basis is fitted on.
 fn visited(ev: &Evaluator, policy: &ValidPolicy) -> Recording {
-    let mut env = ev.make();
-    let mut obs = vec![0.0; env.obs_dim()];
-    let mut rec = Recording {
-        columns: vec![Vec::new(); env.obs_dim()],
-        actions: Vec::new(),
-        episodes: Vec::new(),
-        n_actions: env.n_actions(),
-    };
-    for e in 0..20u32 {
-        env.reset(Some(10_000 + u64::from(e)), &mut obs);
-        for _ in 0..200 {
-            let a = policy.act(&obs);
-            for (c, &o) in rec.columns.iter_mut().zip(&obs) {
-                c.push(o);
-            }
-            rec.actions.push(a as u32);
-            rec.episodes.push(e);
-            let s = env.step(a, &mut obs).expect("valid action");
-            if s.terminated || s.truncated {
-                break;
-            }
-        }
-    }
-    rec
+    let act = |obs: &[f64], a: &mut [usize]| policy.act_rows(obs, a);
+    Recording::record_source(ev.source(), &act, None, 20, 10_000).expect("valid actions")
 }
 
 fn small_refinement(c: &mut Criterion) {

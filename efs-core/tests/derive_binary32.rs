@@ -90,7 +90,7 @@ fn shipped_policies_are_measured_consistently_on_any_thread_count() {
         assert!(b.differing <= b.steps);
         // The return is that of an independent binary32 rollout, and the steps those of the
         // binary64 one.
-        let make = || ev.make();
+        let make = || env::make(id, ev.options()).unwrap();
         let f32_run = env::rollout::rollout(&make, &|o: &[f64]| p.act_f32(o), 12, 3).unwrap();
         let f64_run = env::rollout::rollout(&make, &|o: &[f64]| p.act(o), 12, 3).unwrap();
         assert_eq!(b.mean_return, f32_run.mean_return(), "{id}");

@@ -46,8 +46,14 @@ fn agreement_is_counted_at_every_step_of_the_reference_trajectories() {
     let f32_act = |o: &[f64]| p.act_f32(o);
     let found = agreements(&ev, &p, &[&same, &left, &f32_act], episodes).unwrap();
     // Independently: the states the policy visits, its actions there and its margins.
-    let visited =
-        Recording::record(&|| ev.make(), &|o: &[f64]| p.act(o), episodes.count, 7).unwrap();
+    let visited = Recording::record_source(
+        ev.source(),
+        &|o: &[f64], a: &mut [usize]| p.act_rows(o, a),
+        None,
+        episodes.count,
+        7,
+    )
+    .unwrap();
     let steps = visited.actions.len();
     let not_left = visited.actions.iter().filter(|&&a| a != 0).count();
     let mut min_margin = f64::INFINITY;

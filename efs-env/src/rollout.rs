@@ -168,13 +168,35 @@ pub fn rollout_source(
     seed: u64,
     batch: usize,
 ) -> Result<Rollout, EnvError> {
+    rollout_indexed(
+        source,
+        &|_: &[usize], obs: &[f64], a: &mut [usize]| act(obs, a),
+        episodes,
+        seed,
+        batch,
+    )
+}
+
+/// A [`RowsAct`] that is also told which episode each row is (`episodes[r]`, counted from
+/// the rollout's first): what an observer of the episodes needs, such as a recorder of the
+/// states visited. It is called in step order for every episode.
+pub type IndexedAct<'a> = &'a (dyn Fn(&[usize], &[f64], &mut [usize]) + Sync);
+
+/// [`rollout_source`] with an [`IndexedAct`].
+pub fn rollout_indexed(
+    source: &dyn EnvSource,
+    act: IndexedAct<'_>,
+    episodes: usize,
+    seed: u64,
+    batch: usize,
+) -> Result<Rollout, EnvError> {
     let batch = batch.max(1);
     let results: Vec<Result<(f64, usize), EnvError>> = (0..episodes.div_ceil(batch))
         .into_par_iter()
         .flat_map_iter(|b| {
             let first = b * batch;
             let count = batch.min(episodes - first);
-            lockstep(source, act, seed.wrapping_add(first as u64), count)
+            lockstep(source, act, (first, seed.wrapping_add(first as u64)), count)
         })
         .collect();
     let mut returns = Vec::with_capacity(episodes);
@@ -191,12 +213,13 @@ pub fn rollout_source(
     })
 }
 
-/// Runs `count` episodes (seeds `seed`, `seed + 1`, ...) in lockstep: one call of `act` per
-/// step for all the episodes still running. Each episode's result, in order.
+/// Runs `count` episodes, the rollout's `first..first + count` (seeds `seed`, `seed + 1`,
+/// ...), in lockstep: one call of `act` per step for all the episodes still running. Each
+/// episode's result, in order.
 fn lockstep(
     source: &dyn EnvSource,
-    act: RowsAct<'_>,
-    seed: u64,
+    act: IndexedAct<'_>,
+    (first, seed): (usize, u64),
     count: usize,
 ) -> Vec<Result<(f64, usize), EnvError>> {
     let dim = source.spec().obs_dim();
@@ -217,9 +240,13 @@ fn lockstep(
     let mut actions = vec![0usize; count];
     let mut stepped = vec![StepResult::default(); count];
     let mut next = vec![0.0; count * dim];
+    let mut index = vec![0usize; count];
     while !running.is_empty() {
         let m = running.len();
-        act(&obs[..m * dim], &mut actions[..m]);
+        for (i, &e) in index.iter_mut().zip(&running) {
+            *i = first + e;
+        }
+        act(&index[..m], &obs[..m * dim], &mut actions[..m]);
         // An episode whose step fails leaves; the others after it in the row order still
         // step, as they would alone.
         let mut from = 0;

@@ -46,6 +46,16 @@ impl EnvSpec {
     pub fn n_actions(&self) -> usize {
         self.action_names.len()
     }
+
+    /// The observation names as `&str`s.
+    pub fn obs_refs(&self) -> Vec<&str> {
+        self.obs_names.iter().map(String::as_str).collect()
+    }
+
+    /// The action names as `&str`s.
+    pub fn action_refs(&self) -> Vec<&str> {
+        self.action_names.iter().map(String::as_str).collect()
+    }
 }
 
 /// `count` environment instances stepped together. Slot `i` is its own instance: its

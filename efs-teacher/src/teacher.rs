@@ -5,6 +5,7 @@ use std::sync::Mutex;
 
 use efs_core::env::Env;
 use efs_core::env::rollout::{Rollout, batch_size, rollout_rows};
+use efs_core::env::source::EnvSpec;
 use efs_core::ops::argmax_f32;
 use sha2::{Digest as _, Sha256};
 
@@ -289,14 +290,17 @@ impl Teacher {
     /// Checks that the teacher fits `env`: as many inputs as observations, as many scores as
     /// actions, and (for a teacher with a card) the same environment.
     pub fn check_env(&self, env: &dyn Env) -> Result<(), TeacherError> {
+        self.check_spec(&EnvSpec::of(env))
+    }
+
+    /// [`Teacher::check_env`] against an environment's spec (native or bridged).
+    pub fn check_spec(&self, env: &EnvSpec) -> Result<(), TeacherError> {
         if let Some(card) = &self.card
-            && card.env.id != env.id()
+            && card.env.id != env.id
         {
             return Err(TeacherError::Shape(format!(
                 "{}: trained on `{}`, not `{}`",
-                self.origin,
-                card.env.id,
-                env.id()
+                self.origin, card.env.id, env.id
             )));
         }
         if self.input != env.obs_dim() || self.output != env.n_actions() {
@@ -305,9 +309,9 @@ impl Teacher {
                 self.origin,
                 self.input,
                 self.output,
-                env.id(),
+                env.id,
                 env.obs_dim(),
-                env.obs_names().join(", "),
+                env.obs_names.join(", "),
                 env.n_actions()
             )));
         }

@@ -530,7 +530,8 @@ fn env_jobs(a: &ReproduceArgs) -> Result<Vec<EnvJob>> {
         }
         let opts = protocol_env_options(id);
         let probe = env::make(id, &opts)?;
-        let teacher = Arc::new(crate::cli_teach::teacher_in(&a.teachers, probe.as_ref())?);
+        let spec = env::source::EnvSpec::of(probe.as_ref());
+        let teacher = Arc::new(crate::cli_teach::teacher_in(&a.teachers, &spec)?);
         let meta = PolicyMeta {
             env: id.clone(),
             observations: probe.obs_names().iter().map(|s| s.to_string()).collect(),

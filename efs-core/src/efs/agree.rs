@@ -2,13 +2,10 @@
 //! policy's action, counted at every step of the policy's own trajectories: what `derive`
 //! reports on the held-out episodes and what the front's pick checks on the pick episodes.
 
-use std::cell::{Cell, RefCell};
-
-use rayon::prelude::*;
+use std::sync::Mutex;
 
 use super::EfsError;
 use super::evaluator::{Episodes, Evaluator};
-use crate::env;
 use crate::ops::argmax;
 use crate::policy::ValidPolicy;
 
@@ -78,37 +75,42 @@ pub fn agreements(
     others: &[Actor<'_>],
     episodes: Episodes,
 ) -> Result<Vec<Agreement>, EfsError> {
-    // Per episode: its length, the steps each other controller differs at, and the
-    // smallest margin.
-    type EpisodeCount = (usize, Vec<usize>, Option<f64>);
-    let per_episode: Vec<Result<EpisodeCount, env::EnvError>> = (0..episodes.count)
-        .into_par_iter()
-        .map(|i| {
-            let mut e = ev.make();
-            // Per episode, so plain cells suffice; the reference's action drives the episode.
-            let differing = RefCell::new(vec![0usize; others.len()]);
-            let min_margin = Cell::new(None::<f64>);
-            let scratch = RefCell::new((Vec::new(), vec![0.0; reference.n_actions()]));
-            let act = |o: &[f64]| {
-                let mut guard = scratch.borrow_mut();
-                let (values, scores) = &mut *guard;
-                reference.scores_into(o, values, scores);
-                let a = argmax(scores);
-                if let Some(m) = margin(scores, a) {
-                    min_margin.set(Some(min_margin.get().map_or(m, |old: f64| old.min(m))));
-                }
-                for (count, other) in differing.borrow_mut().iter_mut().zip(others) {
-                    if other(o) != a {
-                        *count += 1;
-                    }
-                }
-                a
-            };
-            let seed = episodes.first.wrapping_add(i as u64);
-            let (_, len) = env::rollout::run_episode(e.as_mut(), &act, Some(seed))?;
-            Ok((len, differing.into_inner(), min_margin.get()))
-        })
+    // Per episode: the steps each other controller differs at, and the smallest margin.
+    type EpisodeCount = (Vec<usize>, Option<f64>);
+    let counts: Vec<Mutex<EpisodeCount>> = (0..episodes.count)
+        .map(|_| Mutex::new((vec![0usize; others.len()], None)))
         .collect();
+    let dim = ev.spec().obs_dim();
+    // The reference's action drives every episode.
+    let act = |index: &[usize], obs: &[f64], actions: &mut [usize]| {
+        let mut values = Vec::new();
+        let mut scores = vec![0.0; reference.n_actions()];
+        for ((&e, o), action) in index
+            .iter()
+            .zip(obs.chunks_exact(dim.max(1)))
+            .zip(actions.iter_mut())
+        {
+            reference.scores_into(o, &mut values, &mut scores);
+            let a = argmax(&scores);
+            let mut c = counts[e].lock().unwrap_or_else(|p| p.into_inner());
+            if let Some(m) = margin(&scores, a) {
+                c.1 = Some(c.1.map_or(m, |old: f64| old.min(m)));
+            }
+            for (count, other) in c.0.iter_mut().zip(others) {
+                if other(o) != a {
+                    *count += 1;
+                }
+            }
+            *action = a;
+        }
+    };
+    let rollout = ev
+        .rollout_indexed(&act, episodes)
+        .map_err(|e| EfsError::Data(format!("comparing controllers failed: {e}")))?;
+    let per_episode = rollout.lengths.iter().zip(counts).map(|(&len, c)| {
+        let (differing, m) = c.into_inner().unwrap_or_else(|p| p.into_inner());
+        Ok::<_, EfsError>((len, differing, m))
+    });
     let mut out: Vec<Agreement> = others
         .iter()
         .map(|_| Agreement {
@@ -119,8 +121,7 @@ pub fn agreements(
         })
         .collect();
     for r in per_episode {
-        let (len, differing, m) =
-            r.map_err(|e| EfsError::Data(format!("comparing controllers failed: {e}")))?;
+        let (len, differing, m) = r?;
         for (a, d) in out.iter_mut().zip(differing) {
             a.steps += len;
             a.differing += d;

@@ -913,10 +913,16 @@ fn dagger_rollout(
 ) -> Result<Recording, EfsError> {
     let episodes = dagger.ev.seeds().dagger.block(round);
     progress(Event::Start("dagger rollout", 1));
-    let visited = Recording::record_labelled(
-        &|| dagger.ev.make(),
-        &|o: &[f64]| learner.act(o),
-        dagger.teacher.act,
+    let one_by_one = |obs: &[f64], out: &mut [usize]| {
+        let dim = obs.len() / out.len().max(1);
+        for (o, a) in obs.chunks_exact(dim.max(1)).zip(out.iter_mut()) {
+            *a = (dagger.teacher.act)(o);
+        }
+    };
+    let visited = Recording::record_source(
+        dagger.ev.source(),
+        &|obs: &[f64], a: &mut [usize]| learner.act_rows(obs, a),
+        Some(dagger.teacher.rows.unwrap_or(&one_by_one)),
         episodes.count,
         episodes.first,
     )

@@ -20,10 +20,12 @@
 //! | `pick` | 6 000 000 | choosing the shipped level of the front (`derive`'s smallest good level) |
 
 use std::fmt;
+use std::sync::Arc;
 
 use super::EfsError;
 use crate::env::rollout::{self, Rollout};
-use crate::env::{self, Env, EnvError, EnvOptions};
+use crate::env::source::{EnvSource, EnvSpec};
+use crate::env::{self, EnvError, EnvOptions};
 use crate::policy::ValidPolicy;
 
 /// First seed of the evaluation episodes (Gymnasium's `reset(seed=0..)`).
@@ -191,36 +193,73 @@ impl SeedPlan {
     }
 }
 
-/// The environment a run evaluates in, built and checked once, with its seed plan.
+/// The environment a run evaluates in, built and checked once, with its seed plan. The
+/// environment is an [`EnvSource`]: a native port or the Gymnasium bridge, which no stage
+/// of the pipeline tells apart.
 #[derive(Debug, Clone)]
 pub struct Evaluator {
-    id: String,
+    source: Arc<dyn EnvSource>,
     options: EnvOptions,
     seeds: SeedPlan,
-    max_steps: usize,
-    max_return: Option<f64>,
 }
 
 impl Evaluator {
-    /// An evaluator for environment `id` with `options` and `seeds` (checked by the caller,
-    /// [`SeedPlan::check`]); refuses an unknown environment and options it rejects.
+    /// An evaluator for the native environment `id` with `options` and `seeds` (checked by
+    /// the caller, [`SeedPlan::check`]); refuses an unknown environment and options it
+    /// rejects.
     pub fn new(id: &str, options: &EnvOptions, seeds: SeedPlan) -> Result<Evaluator, EfsError> {
-        let probe = env::make(id, options).map_err(|e| EfsError::Param(e.to_string()))?;
+        let source =
+            env::source::native(id, options).map_err(|e| EfsError::Param(e.to_string()))?;
         Ok(Evaluator {
-            id: id.to_owned(),
+            source: Arc::new(source),
             options: options.clone(),
             seeds,
-            max_steps: probe.max_steps(),
-            max_return: probe.max_return(),
         })
+    }
+
+    /// An evaluator for the environments of `source` (say, [`env::gym::GymEnvs`]);
+    /// `options` are recorded, not used.
+    pub fn with_source(
+        source: Arc<dyn EnvSource>,
+        options: &EnvOptions,
+        seeds: SeedPlan,
+    ) -> Evaluator {
+        Evaluator {
+            source,
+            options: options.clone(),
+            seeds,
+        }
+    }
+
+    /// The same environment with other seed ranges (the workers, if any, are shared).
+    pub fn with_seeds(&self, seeds: SeedPlan) -> Evaluator {
+        Evaluator {
+            seeds,
+            ..self.clone()
+        }
     }
 
     /// The environment id.
     pub fn id(&self) -> &str {
-        &self.id
+        &self.source.spec().id
     }
 
-    /// The options the environment is built with.
+    /// The environment's spec: names, step limit.
+    pub fn spec(&self) -> &EnvSpec {
+        self.source.spec()
+    }
+
+    /// Where the environments come from.
+    pub fn source(&self) -> &dyn EnvSource {
+        &*self.source
+    }
+
+    /// The shared source.
+    pub fn source_arc(&self) -> Arc<dyn EnvSource> {
+        Arc::clone(&self.source)
+    }
+
+    /// The options the native environment is built with (the defaults for a bridged one).
     pub fn options(&self) -> &EnvOptions {
         &self.options
     }
@@ -232,17 +271,13 @@ impl Evaluator {
 
     /// The episode step limit.
     pub fn max_steps(&self) -> usize {
-        self.max_steps
+        self.spec().max_steps
     }
 
-    /// The environment's best possible episode return, when known ([`Env::max_return`]).
+    /// The environment's best possible episode return, when known
+    /// ([`env::Env::max_return`]).
     pub fn max_return(&self) -> Option<f64> {
-        self.max_return
-    }
-
-    /// A fresh environment.
-    pub fn make(&self) -> Box<dyn Env> {
-        env::make(&self.id, &self.options).expect("the options were checked by Evaluator::new")
+        self.spec().max_return
     }
 
     /// Runs `act` on `episodes` (in parallel, collected in episode order).
@@ -251,7 +286,13 @@ impl Evaluator {
         act: &(dyn Fn(&[f64]) -> usize + Sync),
         episodes: Episodes,
     ) -> Result<Rollout, EnvError> {
-        rollout::rollout(&|| self.make(), act, episodes.count, episodes.first)
+        let rows = |obs: &[f64], actions: &mut [usize]| {
+            let dim = obs.len() / actions.len().max(1);
+            for (o, a) in obs.chunks_exact(dim.max(1)).zip(actions.iter_mut()) {
+                *a = act(o);
+            }
+        };
+        self.rollout_rows(&rows, episodes)
     }
 
     /// Runs `act`, a policy asked once per lockstep step for all the running episodes of a
@@ -261,8 +302,24 @@ impl Evaluator {
         act: rollout::RowsAct<'_>,
         episodes: Episodes,
     ) -> Result<Rollout, EnvError> {
-        rollout::rollout_rows(
-            &|| self.make(),
+        rollout::rollout_source(
+            self.source(),
+            act,
+            episodes.count,
+            episodes.first,
+            rollout::batch_size(episodes.count),
+        )
+    }
+
+    /// [`Evaluator::rollout_rows`] with a policy that is told each row's episode (counted
+    /// from `episodes.first`), [`rollout::rollout_indexed`].
+    pub fn rollout_indexed(
+        &self,
+        act: rollout::IndexedAct<'_>,
+        episodes: Episodes,
+    ) -> Result<Rollout, EnvError> {
+        rollout::rollout_indexed(
+            self.source(),
             act,
             episodes.count,
             episodes.first,

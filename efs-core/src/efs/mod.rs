@@ -757,38 +757,65 @@ impl Recording {
         episodes: usize,
         seed: u64,
     ) -> Result<Recording, crate::env::EnvError> {
-        type Episode = Result<(Vec<Vec<f64>>, Vec<u32>), crate::env::EnvError>;
-        let per_episode: Vec<Episode> = (0..episodes)
-            .into_par_iter()
-            .map(|e| {
-                let mut env = make_env();
-                let mut obs = vec![0.0; env.obs_dim()];
-                env.reset(Some(seed + e as u64), &mut obs);
-                let mut rows = Vec::new();
-                let mut acts = Vec::new();
-                loop {
-                    let a = actor(&obs);
-                    acts.push(labeller(&obs) as u32);
-                    rows.push(obs.clone());
-                    let r = env.step(a, &mut obs)?;
-                    if r.terminated || r.truncated {
-                        break;
-                    }
-                }
-                Ok((rows, acts))
-            })
+        let source = crate::env::source::Native::new(make_env);
+        let per_row = |f: &(dyn Fn(&[f64]) -> usize + Sync), obs: &[f64], out: &mut [usize]| {
+            let dim = obs.len() / out.len().max(1);
+            for (o, a) in obs.chunks_exact(dim.max(1)).zip(out.iter_mut()) {
+                *a = f(o);
+            }
+        };
+        let act = |obs: &[f64], out: &mut [usize]| per_row(actor, obs, out);
+        let label = |obs: &[f64], out: &mut [usize]| per_row(labeller, obs, out);
+        Recording::record_source(&source, &act, Some(&label), episodes, seed)
+    }
+
+    /// [`Recording::record_labelled`] on any environment source, in lockstep
+    /// ([`crate::env::rollout::rollout_indexed`]): `actor` drives, asked once per step for
+    /// all the running episodes of a batch, and `labeller` (the actor itself when `None`)
+    /// labels the same rows at once, so a network labeller runs one batched forward pass
+    /// per step. The rows are those of running the episodes one by one.
+    pub fn record_source(
+        source: &dyn crate::env::source::EnvSource,
+        actor: crate::env::rollout::RowsAct<'_>,
+        labeller: Option<crate::env::rollout::RowsAct<'_>>,
+        episodes: usize,
+        seed: u64,
+    ) -> Result<Recording, crate::env::EnvError> {
+        use std::sync::Mutex;
+        let dim = source.spec().obs_dim();
+        // Per episode: its rows, flat, and their labels, in step order.
+        let visited: Vec<Mutex<(Vec<f64>, Vec<u32>)>> = (0..episodes)
+            .map(|_| Mutex::new((Vec::new(), Vec::new())))
             .collect();
-        let probe = make_env();
+        let act = |index: &[usize], obs: &[f64], actions: &mut [usize]| {
+            actor(obs, actions);
+            let mut labels = actions.to_vec();
+            if let Some(l) = labeller {
+                l(obs, &mut labels);
+            }
+            for ((&e, row), &label) in index.iter().zip(obs.chunks_exact(dim.max(1))).zip(&labels) {
+                let mut v = visited[e].lock().unwrap_or_else(|p| p.into_inner());
+                v.0.extend_from_slice(row);
+                v.1.push(label as u32);
+            }
+        };
+        crate::env::rollout::rollout_indexed(
+            source,
+            &act,
+            episodes,
+            seed,
+            crate::env::rollout::batch_size(episodes),
+        )?;
         let mut rec = Recording {
-            columns: vec![Vec::new(); probe.obs_dim()],
-            n_actions: probe.n_actions(),
+            columns: vec![Vec::new(); dim],
+            n_actions: source.spec().n_actions(),
             ..Recording::default()
         };
-        for (e, ep) in per_episode.into_iter().enumerate() {
-            let (rows, acts) = ep?;
-            for row in rows {
-                for (c, v) in rec.columns.iter_mut().zip(row) {
-                    c.push(v);
+        for (e, v) in visited.into_iter().enumerate() {
+            let (rows, acts) = v.into_inner().unwrap_or_else(|p| p.into_inner());
+            for row in rows.chunks_exact(dim.max(1)) {
+                for (c, &x) in rec.columns.iter_mut().zip(row) {
+                    c.push(x);
                 }
             }
             rec.episodes

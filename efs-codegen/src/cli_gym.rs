@@ -1,0 +1,99 @@
+//! `--env gym:ID`: the command-line side of the Gymnasium bridge ([`efs_core::env::gym`]).
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{Context as _, Result, anyhow, bail};
+use clap::Args;
+use efs_core::efs::evaluator::{Evaluator, SeedPlan};
+use efs_core::env::EnvOptions;
+use efs_core::env::gym::{self, GymEnvs, GymOptions};
+
+/// The options of a `gym:ID` environment (ignored by the native ones).
+#[derive(Args, Debug, Clone, Default)]
+pub struct GymArgs {
+    /// With `--env gym:ID`: keyword arguments of `gymnasium.make`, a JSON object, e.g.
+    /// `'{"max_episode_steps": 1000}'`.
+    #[arg(long, value_name = "JSON")]
+    pub env_kwargs: Option<String>,
+    /// With `--env gym:ID`: a module or a `.py` file the workers import first, where your
+    /// environment registers itself (repeatable).
+    #[arg(long = "import", value_name = "MODULE_OR_FILE")]
+    pub imports: Vec<String>,
+    /// With `--env gym:ID`: the Python interpreter of the workers (default: `$EFS_PYTHON`,
+    /// else `python3`).
+    #[arg(long, value_name = "PATH")]
+    pub python: Option<PathBuf>,
+    /// With `--env gym:ID`: seconds a worker may take to answer one request before it is
+    /// stopped and the run fails.
+    #[arg(long, value_name = "SECONDS", default_value_t = gym::DEFAULT_TIMEOUT.as_secs_f64())]
+    pub env_timeout: f64,
+    /// With `--env gym:ID`: observation names, comma-separated (default: the environment's
+    /// `obs_names` attribute, else `obs0`, `obs1`, ...).
+    #[arg(long, value_name = "NAMES")]
+    pub obs_names: Option<String>,
+    /// With `--env gym:ID`: action names, comma-separated (default: the environment's
+    /// `action_names` attribute, else `a0`, `a1`, ...).
+    #[arg(long, value_name = "NAMES")]
+    pub action_names: Option<String>,
+}
+
+/// Whether `id` names a bridged environment.
+pub fn is_gym(id: &str) -> bool {
+    id.starts_with(gym::PREFIX)
+}
+
+impl GymArgs {
+    /// The bridge options for `id` (`gym:ID`).
+    pub fn options(&self, id: &str) -> Result<GymOptions> {
+        let mut o = GymOptions::new(id);
+        if o.id.is_empty() {
+            bail!("--env gym:ID: the Gymnasium id is missing (say, gym:CartPole-v1)");
+        }
+        if let Some(text) = &self.env_kwargs {
+            let v: serde_json::Value = serde_json::from_str(text)
+                .with_context(|| format!("--env-kwargs `{text}`: not JSON"))?;
+            o.kwargs = match v {
+                serde_json::Value::Object(m) => m,
+                _ => bail!("--env-kwargs `{text}`: expected a JSON object"),
+            };
+        }
+        o.imports = self.imports.clone();
+        if let Some(p) = &self.python {
+            o.python = p.clone();
+        }
+        if !(self.env_timeout.is_finite() && self.env_timeout > 0.0) {
+            bail!(
+                "--env-timeout {}: expected a positive number of seconds",
+                self.env_timeout
+            );
+        }
+        o.timeout = Duration::from_secs_f64(self.env_timeout);
+        let list = |s: &str| {
+            s.split(',')
+                .map(|x| x.trim().to_string())
+                .collect::<Vec<_>>()
+        };
+        o.obs_names = self.obs_names.as_deref().map(list);
+        o.action_names = self.action_names.as_deref().map(list);
+        Ok(o)
+    }
+
+    /// Starts the workers of `id` (`gym:ID`) and checks the environment.
+    pub fn start(&self, id: &str) -> Result<GymEnvs> {
+        let o = self.options(id)?;
+        GymEnvs::start(&o).map_err(|e| anyhow!("{e}"))
+    }
+
+    /// An evaluator over the environment `id`: the bridge for `gym:ID`, else the native
+    /// environment with `opts`.
+    pub fn evaluator(&self, id: &str, opts: &EnvOptions, seeds: SeedPlan) -> Result<Evaluator> {
+        if is_gym(id) {
+            let envs = self.start(id)?;
+            Ok(Evaluator::with_source(Arc::new(envs), opts, seeds))
+        } else {
+            Evaluator::new(id, opts, seeds).map_err(|e| anyhow!("{e}"))
+        }
+    }
+}
