@@ -148,13 +148,13 @@ class Driver:
             raise Failure("protocol", f"the binary speaks protocol {req.get('protocol')}, this driver {PROTOCOL}")
         sys.path.insert(0, os.getcwd())
         try:
-            import numpy as np
-        except Exception:
-            raise Failure("numpy-missing", _last_traceback_line())
-        try:
             import gymnasium as gym
         except Exception:
             raise Failure("gymnasium-missing", _last_traceback_line())
+        try:
+            import numpy as np
+        except Exception:
+            raise Failure("numpy-missing", _last_traceback_line())
         self.np = np
         self.gym = gym
         for spec in req.get("imports", []):

@@ -32,8 +32,12 @@ fn pool(threads: usize) -> rayon::ThreadPool {
         .unwrap()
 }
 
+/// Held by every test that starts workers: the worker census must see only its own.
+static WORKERS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn bridged_classic_control_gives_the_native_episodes_bit_for_bit() {
+    let _census = WORKERS.lock().unwrap_or_else(|p| p.into_inner());
     for (native, gym) in [
         ("cartpole", "CartPole-v1"),
         ("acrobot", "Acrobot-v1"),
@@ -75,4 +79,193 @@ fn bridged_classic_control_gives_the_native_episodes_bit_for_bit() {
             envs.workers()
         );
     }
+}
+
+fn test_envs() -> String {
+    format!(
+        "{}/../tests/python/efs_test_envs.py",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+fn point(mode: &str) -> GymOptions {
+    let mut o = GymOptions::new("gym:EfsTest/Point-v0");
+    o.imports = vec![test_envs()];
+    o.kwargs.insert("mode".into(), mode.into());
+    o.timeout = std::time::Duration::from_secs(3);
+    o
+}
+
+/// The bridge workers that are children of this process (their command line is the driver).
+fn workers() -> Vec<u32> {
+    let me = std::process::id();
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+            continue;
+        };
+        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        // Field 4 of stat (after the parenthesised name) is the parent's pid.
+        let ppid = stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(me)
+            && String::from_utf8_lossy(&cmd).contains("efs-codegen Gymnasium worker")
+        {
+            out.push(pid);
+        }
+    }
+    out
+}
+
+/// Runs `f` and asserts its error contains every one of `want`, and that no worker is
+/// left once the environment is dropped.
+fn fails(what: &str, want: &[&str], f: impl FnOnce() -> Result<(), efs_env::EnvError>) {
+    let e = f().expect_err(what);
+    let text = e.to_string();
+    for w in want {
+        assert!(text.contains(w), "{what}: `{text}` lacks `{w}`");
+    }
+    assert_eq!(
+        workers(),
+        Vec::<u32>::new(),
+        "{what}: a worker outlived the error"
+    );
+}
+
+fn run(o: &GymOptions, episodes: usize) -> Result<(), efs_env::EnvError> {
+    let envs = GymEnvs::start(o)?;
+    let act = |_: &[f64], a: &mut [usize]| a.fill(2);
+    rollout_source(&envs, &act, episodes, 0, 4).map(|_| ())
+}
+
+#[test]
+fn a_users_environment_runs_and_every_failure_is_clear_and_leaves_no_worker() {
+    let _census = WORKERS.lock().unwrap_or_else(|p| p.into_inner());
+    // The user's own environment, its names from its attributes.
+    let envs = GymEnvs::start(&point("ok")).unwrap();
+    let spec = envs.spec().clone();
+    assert_eq!(spec.obs_names, ["x", "v"]);
+    assert_eq!(spec.action_names, ["left", "stay", "right"]);
+    assert_eq!(spec.max_steps, 200);
+    let h = envs.handshake();
+    assert_eq!(h.gymnasium, "1.4.0");
+    let act = hashed(3);
+    let a = rollout_source(&envs, &act, 12, 40, 5).unwrap();
+    let b = pool(1)
+        .install(|| rollout_source(&envs, &act, 12, 40, 12))
+        .unwrap();
+    assert_eq!(a, b, "the batch size changed the episodes");
+    assert!(a.lengths.iter().all(|&l| l >= 1 && l <= 200));
+    assert!(!workers().is_empty());
+    drop(envs);
+    assert_eq!(
+        workers(),
+        Vec::<u32>::new(),
+        "dropping the source stops its workers"
+    );
+
+    let mut missing = GymOptions::new("gym:CartPole-v1");
+    missing.python = "/nonexistent/python3".into();
+    fails(
+        "no interpreter",
+        &[
+            "cannot start the Python interpreter",
+            "/nonexistent/python3",
+            "EFS_PYTHON",
+        ],
+        || run(&missing, 1),
+    );
+    // The same interpreter without its site-packages: no gymnasium.
+    let dir = std::env::temp_dir().join(format!("efs-bridge-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bare_python = dir.join("python-without-site");
+    let python = efs_env::gym::default_python();
+    let script = format!("#!/bin/sh\nexec '{}' -S \"$@\"\n", python.display());
+    std::fs::write(&bare_python, script).unwrap();
+    let mut perm = std::fs::metadata(&bare_python).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut perm, 0o755);
+    std::fs::set_permissions(&bare_python, perm).unwrap();
+    let mut bare = GymOptions::new("gym:CartPole-v1");
+    bare.python = bare_python;
+    fails(
+        "no gymnasium",
+        &[
+            "cannot import gymnasium",
+            "No module named 'gymnasium'",
+            "pip install gymnasium==1.4.0",
+        ],
+        || run(&bare, 1),
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+    fails(
+        "unknown id",
+        &["gym:NoSuchEnv-v9", "gymnasium.make failed", "NoSuchEnv"],
+        || run(&GymOptions::new("gym:NoSuchEnv-v9"), 1),
+    );
+    let mut raising = GymOptions::new("gym:CartPole-v1");
+    raising.imports = vec![format!(
+        "{}/../tests/python/efs_raising_import.py",
+        env!("CARGO_MANIFEST_DIR")
+    )];
+    fails(
+        "import raises",
+        &[
+            "efs_raising_import.py raised",
+            "ValueError: this module refuses to load",
+        ],
+        || run(&raising, 1),
+    );
+    fails(
+        "Box actions",
+        &["action space Box(", "not supported", "Discrete(n)"],
+        || {
+            let mut o = point("ok");
+            o.id = "EfsTest/Continuous-v0".into();
+            o.kwargs.clear();
+            run(&o, 1)
+        },
+    );
+    fails(
+        "NaN observation",
+        &["non-finite observation", "v = NaN"],
+        || run(&point("nan"), 6),
+    );
+    fails(
+        "wrong shape",
+        &["observation of shape [3]", "the space says [2]"],
+        || run(&point("shape"), 6),
+    );
+    fails("step raises", &["the plant broke on purpose"], || {
+        run(&point("raise"), 6)
+    });
+    fails(
+        "worker dies",
+        &[
+            "the worker process died",
+            "exit status: 3",
+            "dying on purpose",
+        ],
+        || run(&point("die"), 6),
+    );
+    let started = std::time::Instant::now();
+    fails(
+        "hang",
+        &["did not answer within 3.0 s", "--env-timeout"],
+        || run(&point("hang"), 2),
+    );
+    assert!(started.elapsed().as_secs() < 30, "{:?}", started.elapsed());
+    let mut names = point("ok");
+    names.obs_names = Some(vec!["position (m)".into(), "1speed".into()]);
+    let envs = GymEnvs::start(&names).unwrap();
+    assert_eq!(envs.spec().obs_names, ["position__m_", "_1speed"]);
+    drop(envs);
+    names.obs_names = Some(vec!["x".into()]);
+    fails(
+        "too few names",
+        &["1 observation names for 2 observations"],
+        || run(&names, 1),
+    );
 }
