@@ -158,7 +158,7 @@ fn a_users_environment_runs_and_every_failure_is_clear_and_leaves_no_worker() {
         .install(|| rollout_source(&envs, &act, 12, 40, 12))
         .unwrap();
     assert_eq!(a, b, "the batch size changed the episodes");
-    assert!(a.lengths.iter().all(|&l| l >= 1 && l <= 200));
+    assert!(a.lengths.iter().all(|l| (1..=200).contains(l)));
     assert!(!workers().is_empty());
     drop(envs);
     assert_eq!(
