@@ -10,7 +10,8 @@ use efs_core::efs::derive::{
     Simplification,
 };
 use efs_core::efs::evaluator::{
-    DAGGER_SEED, DATA_SEED, Episodes, Evaluator, PICK_SEED, REFINE_SEED, SeedPlan, VALIDATION_SEED,
+    DAGGER_SEED, DATA_SEED, Episodes, Evaluator, HELD_OUT_SEED, PICK_SEED, REFINE_SEED, SeedPlan,
+    VALIDATION_SEED,
 };
 use efs_core::efs::refine::{RefineLevels, RefineParams};
 use efs_core::efs::report::{ReportContext, render};
@@ -26,11 +27,14 @@ use crate::cli_env::{Policy as PolicyFn, builtin};
 /// Options of `derive`.
 #[derive(Debug, Args)]
 pub struct DeriveArgs {
-    /// The environment (`cartpole`, `acrobot`, `mountaincar`, `industrial-benchmark`), or
-    /// `none` with `--data` for imitation only.
+    /// The environment (`cartpole`, `acrobot`, `mountaincar`, `industrial-benchmark`), a
+    /// Gymnasium environment `gym:ID` (run through the bridge), or `none` with `--data` for
+    /// imitation only.
     #[arg(long)]
     pub env: String,
-    /// The teacher to imitate: a teacher directory, card, safetensors or ONNX file, or
+    /// The teacher to imitate: a teacher directory, card, safetensors or ONNX file,
+    /// `python:MODULE:CALLABLE` (with `--env gym:ID`: a Python function from a batch of
+    /// observations to a batch of scores, run in the bridge's workers), or
     /// `heuristic` (a built-in rule, for smoke tests). Default: `generated/teachers/<env>/`
     /// if the current directory has one (where `teach` writes), else the shipped teacher,
     /// which is built into the binary.
@@ -65,6 +69,11 @@ pub struct DeriveArgs {
     /// disjoint from the data's; `--episodes` is an older spelling).
     #[arg(long, alias = "episodes", default_value_t = 100)]
     pub eval_episodes: usize,
+    /// Held-out episodes: fresh seeds that chose nothing, where the report measures every
+    /// level, the teacher and the baselines (seeds from 3 000 000). Fewer for a slow
+    /// environment.
+    #[arg(long, default_value_t = 1000)]
+    pub held_out_episodes: usize,
     /// Episodes of teacher behaviour to record (seeds 10 000 onwards).
     #[arg(long, default_value_t = 100)]
     pub data_episodes: usize,
@@ -203,6 +212,9 @@ pub struct DeriveArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    /// The options of a `gym:ID` environment.
+    #[command(flatten)]
+    pub gym: crate::cli_gym::GymArgs,
 }
 
 /// `derive`'s default number of final evolutions (`--restarts`).
@@ -328,14 +340,18 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
         });
     }
     let teacher = std::sync::Arc::new(match &a.teacher {
+        Some(spec) if spec.starts_with(crate::cli_gym::PYTHON_TEACHER) => {
+            let t = crate::cli_gym::python_teacher(spec, &a.env, &a.gym)?;
+            t.check_spec(probe)?;
+            t
+        }
         Some(spec) => {
             crate::cli_teach::load_teacher(Path::new(spec), probe, a.onnx_output.as_deref())?
         }
         None => crate::cli_teach::default_teacher(probe, a.onnx_output.as_deref())?,
     });
     let pb = crate::cli_teach::bar(data.count as u64, "episodes of behaviour");
-    let ds =
-        crate::cli_teach::collect(&teacher, ev.id(), ev.options(), data.count, data.first, &pb);
+    let ds = crate::cli_teach::collect(&teacher, ev.source(), data.count, data.first, &pb);
     pb.finish_and_clear();
     let b_failure = TeacherFailure::default();
     let ds = ds?;
@@ -408,11 +424,23 @@ pub fn parse_operators(list: &str) -> Result<Vec<Op>> {
 pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let started = Instant::now();
     let env_id = (a.env != "none").then(|| a.env.clone());
-    if let Some(id) = &env_id {
+    let gym = crate::cli_gym::is_gym(&a.env);
+    if let Some(id) = env_id.as_ref().filter(|_| !gym) {
         crate::cli_teach::check_env_id(id)?;
     }
-    let cfg = config(a, env_id.as_deref())?;
+    let mut cfg = config(a, env_id.as_deref())?;
     check_args(a, env_id.is_some())?;
+    let mut made = None;
+    if gym {
+        // The workers start once; every stage shares them.
+        let envs = a.gym.start(&a.env)?;
+        made = Some(efs_core::policy::GymMake {
+            kwargs: envs.options().kwargs.clone(),
+            imports: envs.options().imports.clone(),
+            gymnasium: envs.handshake().gymnasium.clone(),
+        });
+        cfg.source = Some(std::sync::Arc::new(envs));
+    }
     // The one environment and seed plan of the run: behaviour, every pipeline stage, the
     // teacher's return and the report use it.
     let Some(ev) = cfg.evaluator()? else {
@@ -424,10 +452,11 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let out = a
         .out
         .clone()
-        .unwrap_or_else(|| Path::new("generated").join(&a.env));
+        .unwrap_or_else(|| Path::new("generated").join(crate::cli_gym::dir_name(&a.env)));
     let b = behaviour(a, &ev)?;
     let samples: Samples<'_> = b.rec.samples();
-    let meta = policy_meta(a, &cfg, &b, ev.spec());
+    let mut meta = policy_meta(a, &cfg, &b, ev.spec());
+    meta.provenance.gym = made;
     let bars = Bars::new();
     let failure = || b.teacher_failure.get().cloned();
     let labeller = b.teacher.as_deref().map(|act| derive::Labeller {
@@ -511,6 +540,7 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         dagger: Episodes::new(DAGGER_SEED, a.dagger_episodes),
         refine: Episodes::new(REFINE_SEED, a.refine_episodes),
         pick: Episodes::new(PICK_SEED, a.pick_episodes),
+        held_out: Episodes::new(HELD_OUT_SEED, a.held_out_episodes),
         ..SeedPlan::protocol(a.eval_episodes)
     };
     cfg.held_out = true;

@@ -169,6 +169,14 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
         );
     }
     let teacher = match &a.teacher {
+        Some(t)
+            if t.to_str()
+                .is_some_and(|s| s.starts_with(crate::cli_gym::PYTHON_TEACHER)) =>
+        {
+            let env = a.env.as_deref().unwrap_or("none");
+            let spec = t.to_str().unwrap_or_default();
+            Some(crate::cli_gym::python_teacher(spec, env, &a.gym)?)
+        }
         Some(t) => Some(efs_teacher::Teacher::load_with(
             t,
             &efs_teacher::teacher::LoadOptions {
@@ -270,9 +278,16 @@ fn gym_rollout(
         );
     }
     let seeds = efs_core::efs::evaluator::SeedPlan::protocol(0);
-    let ev = a
-        .gym
-        .evaluator(env_id, &env::EnvOptions::default(), seeds)?;
+    // A policy file says how its environment was made.
+    let mut gym = a.gym.clone();
+    let name = a.policy.as_deref().unwrap_or_default();
+    if teacher.is_none() && Path::new(name).is_file() {
+        let p = efs_core::dataset::load_policy(Path::new(name))?;
+        if let Some(made) = &p.policy().provenance.gym {
+            crate::cli_gym::adopt(&mut gym, made, name)?;
+        }
+    }
+    let ev = gym.evaluator(env_id, &env::EnvOptions::default(), seeds)?;
     let spec = ev.spec().clone();
     let episodes = efs_core::efs::evaluator::Episodes::new(a.seed, a.episodes);
     let pb = bar(a.episodes as u64, "episodes");
@@ -388,7 +403,8 @@ fn teacher_rollout(
     if a.json {
         pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    let episodes = teacher_episodes(t, env_id, opts, (a.episodes, a.seed), false, &pb);
+    let source = env::source::native(env_id, opts)?;
+    let episodes = teacher_episodes(t, &source, (a.episodes, a.seed), false, &pb);
     pb.finish_and_clear();
     let episodes = episodes?;
     Ok(Rollout {

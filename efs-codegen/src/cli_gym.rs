@@ -39,6 +39,61 @@ pub struct GymArgs {
     pub action_names: Option<String>,
 }
 
+/// A directory name for the environment `id`: `gym:LunarLander-v3` is `gym-LunarLander-v3`,
+/// `gym:EfsTest/Point-v0` is `gym-EfsTest-Point-v0`.
+pub fn dir_name(id: &str) -> String {
+    id.replace([':', '/', '\\'], "-")
+}
+
+/// Takes the way a policy's environment was made (its provenance) where the command line
+/// is silent: its `make` keyword arguments. Its imports are code, so they are only shown:
+/// the user must name them with `--import` (an error says which).
+pub fn adopt(gym: &mut GymArgs, made: &efs_core::policy::GymMake, origin: &str) -> Result<()> {
+    if gym.env_kwargs.is_none() && !made.kwargs.is_empty() {
+        gym.env_kwargs = Some(serde_json::Value::Object(made.kwargs.clone()).to_string());
+    }
+    let missing: Vec<&String> = made
+        .imports
+        .iter()
+        .filter(|i| !gym.imports.contains(i))
+        .collect();
+    if !missing.is_empty() {
+        let flags: Vec<String> = missing.iter().map(|i| format!("--import {i}")).collect();
+        bail!(
+            "{origin}: its environment was made after importing {}; a policy file does not \
+             run code, so pass {} to import it",
+            missing
+                .iter()
+                .map(|s| s.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            flags.join(" ")
+        );
+    }
+    Ok(())
+}
+
+/// The prefix of a teacher written in Python.
+pub const PYTHON_TEACHER: &str = "python:";
+
+/// The teacher `python:MODULE:CALLABLE` for the bridged environment `env` (`gym:ID`), run by
+/// workers of its own that import what `gym` imports.
+pub fn python_teacher(spec: &str, env: &str, gym: &GymArgs) -> Result<efs_teacher::Teacher> {
+    let callable = spec.strip_prefix(PYTHON_TEACHER).unwrap_or(spec);
+    if !is_gym(env) {
+        bail!(
+            "--teacher {spec}: a Python teacher runs in the Gymnasium bridge's workers, so it \
+             needs --env gym:ID (for a built-in environment, use gym:CartPole-v1, \
+             gym:Acrobot-v1 or gym:MountainCar-v0)"
+        );
+    }
+    if !callable.contains(':') {
+        bail!("--teacher {spec}: expected python:MODULE:CALLABLE");
+    }
+    let o = gym.options(env)?;
+    efs_teacher::Teacher::python(callable, &o).map_err(|e| anyhow!("{e}"))
+}
+
 /// Whether `id` names a bridged environment.
 pub fn is_gym(id: &str) -> bool {
     id.starts_with(gym::PREFIX)

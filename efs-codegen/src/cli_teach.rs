@@ -6,13 +6,13 @@ use std::time::Duration;
 use anyhow::{Context as _, Result, bail};
 use clap::{Args, Subcommand};
 use efs_core::dataset::{ActionMap, Dataset, read_dataset};
-use efs_core::env::source::EnvSpec;
+use efs_core::env::rollout::STOP;
+use efs_core::env::source::{EnvSource, EnvSpec};
 use efs_core::env::{EnvOptions, make};
 use efs_teacher::Teacher;
 use efs_teacher::train::{Algorithm, Progress, defaults, defaults_for, teach};
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 /// Arguments of `teach`.
 #[derive(Debug, Args)]
@@ -256,156 +256,107 @@ pub struct TeacherEpisode {
     pub steps: Option<Dataset>,
 }
 
-/// Runs the teacher greedily for `episodes` episodes (episode i reset with seed S + i),
-/// recording every step when `record` is set. The episodes run in lockstep batches
-/// ([`efs_core::env::rollout::batch_size`]), one batched forward pass per step, the batches
-/// in parallel, collected in episode order; each episode is what it is run alone.
+/// Runs the teacher greedily for `episodes` episodes of `source` (episode i reset with seed
+/// S + i), recording every step when `record` is set. The episodes run in lockstep
+/// ([`efs_core::env::rollout::rollout_indexed`]), one batched forward pass per step; each
+/// episode is what it is run alone.
 ///
-/// A NaN or infinite score stops its episode at once, and batches after the first failing
-/// one are not started; the error is that of the first failing episode in episode order (so
-/// it does not depend on the thread count) and names the teacher, the episode, its seed, the
-/// step, the observation and the scores.
+/// A NaN or infinite score stops its episode at once; the error is that of the first
+/// failing episode in episode order (so it does not depend on the thread count) and names
+/// the teacher, the episode, its seed, the step, the observation and the scores.
 pub fn teacher_episodes(
     teacher: &Teacher,
-    env_id: &str,
-    opts: &EnvOptions,
+    source: &dyn EnvSource,
     (episodes, seed): (usize, u64),
     record: bool,
     pb: &ProgressBar,
 ) -> Result<Vec<TeacherEpisode>> {
-    make(env_id, opts)?;
-    let batch = efs_core::env::rollout::batch_size(episodes);
-    let first_failure = AtomicUsize::new(usize::MAX);
-    let results: Vec<Option<Result<TeacherEpisode>>> = (0..episodes.div_ceil(batch))
-        .into_par_iter()
-        .flat_map_iter(|b| {
-            let first = b * batch;
-            let count = batch.min(episodes - first);
-            if first > first_failure.load(Ordering::Relaxed) {
-                // A failure in an earlier episode decides the error.
-                return Vec::new();
-            }
-            let run = TeacherBatch {
-                teacher,
-                record,
-                first,
-                seed,
-            };
-            let out = run.episodes(env_id, opts, count, pb);
-            if let Some(i) = out.iter().position(|r| r.is_err()) {
-                first_failure.fetch_min(first + i, Ordering::Relaxed);
-            }
-            out.into_iter().map(Some).collect()
+    let spec = source.spec();
+    let dim = spec.obs_dim();
+    struct Run {
+        steps: Option<Dataset>,
+        len: usize,
+        failure: Option<anyhow::Error>,
+    }
+    let runs: Vec<Mutex<Run>> = (0..episodes)
+        .map(|_| {
+            Mutex::new(Run {
+                steps: record.then(|| Dataset::new(&spec.obs_refs(), &spec.action_refs(), true)),
+                len: 0,
+                failure: None,
+            })
         })
         .collect();
-    // Every batch before the first failure ran, so the first error is the same whatever the
-    // threads did.
+    let lock = |e: usize| runs[e].lock().unwrap_or_else(|p| p.into_inner());
+    // Chunks of episodes, so that the bar moves; episode i is seed + i whatever the chunk.
+    let chunk = (rayon::current_num_threads() * efs_core::env::rollout::MAX_BATCH).max(1);
     let mut out = Vec::with_capacity(episodes);
-    for r in results.into_iter().flatten() {
-        out.push(r?);
-    }
-    Ok(out)
-}
-
-/// One lockstep batch of [`teacher_episodes`]: episodes `first..first + count`.
-struct TeacherBatch<'a> {
-    teacher: &'a Teacher,
-    record: bool,
-    first: usize,
-    seed: u64,
-}
-
-impl TeacherBatch<'_> {
-    fn episodes(
-        &self,
-        env_id: &str,
-        opts: &EnvOptions,
-        count: usize,
-        pb: &ProgressBar,
-    ) -> Vec<Result<TeacherEpisode>> {
-        let mut envs = Vec::with_capacity(count);
-        for _ in 0..count {
-            match make(env_id, opts) {
-                Ok(e) => envs.push(e),
-                Err(e) => return vec![Err(e.into())],
-            }
-        }
-        let dim = envs.first().map_or(0, |e| e.obs_dim());
-        let seed_of = |e: usize| self.seed.wrapping_add((self.first + e) as u64);
-        let mut obs = vec![0.0; count * dim];
-        for (e, env) in envs.iter_mut().enumerate() {
-            env.reset(Some(seed_of(e)), &mut obs[e * dim..(e + 1) * dim]);
-        }
-        let mut steps: Vec<Option<Dataset>> = envs
-            .iter()
-            .map(|env| {
-                self.record
-                    .then(|| Dataset::new(env.obs_names(), env.action_names(), true))
-            })
-            .collect();
-        let mut ret = vec![0.0; count];
-        let mut len = vec![0usize; count];
-        let mut done: Vec<Option<Result<TeacherEpisode>>> = (0..count).map(|_| None).collect();
-        let mut running: Vec<usize> = (0..count).collect();
-        while !running.is_empty() {
-            let m = running.len();
-            let scores = match self.teacher.scores_rows(&obs[..m * dim], m) {
+    let mut first = 0;
+    while first < episodes {
+        let n = chunk.min(episodes - first);
+        let act = |index: &[usize], obs: &[f64], actions: &mut [usize]| {
+            let m = actions.len();
+            let scores = match teacher.scores_rows(obs, m) {
                 Ok(s) => s,
                 Err(err) => {
-                    let e = running[0];
-                    done[e] = Some(Err(at_step(err, self.first + e, seed_of(e), len[e])));
-                    for &e in &running[1..] {
-                        done[e] = Some(Err(anyhow::anyhow!("not run")));
-                    }
-                    break;
+                    let e = first + index[0];
+                    let mut r = lock(e);
+                    let len = r.len;
+                    r.failure = Some(at_step(err, e, seed.wrapping_add(e as u64), len));
+                    actions.fill(STOP);
+                    return;
                 }
             };
-            let n_scores = scores.len() / m;
-            let mut kept = 0;
-            for r in 0..m {
-                let e = running[r];
-                let row = r * dim..(r + 1) * dim;
-                let s = &scores[r * n_scores..(r + 1) * n_scores];
-                if let Err(err) = self.teacher.check_scores(&obs[row.clone()], s) {
-                    done[e] = Some(Err(at_step(err, self.first + e, seed_of(e), len[e])));
-                    pb.inc(1);
+            let k = scores.len() / m.max(1);
+            for (r, (&i, o)) in index.iter().zip(obs.chunks_exact(dim.max(1))).enumerate() {
+                let e = first + i;
+                let s = &scores[r * k..(r + 1) * k];
+                let mut run = lock(e);
+                if let Err(err) = teacher.check_scores(o, s) {
+                    let len = run.len;
+                    run.failure = Some(at_step(err, e, seed.wrapping_add(e as u64), len));
+                    actions[r] = STOP;
                     continue;
                 }
                 let wide: Vec<f64> = s.iter().map(|&v| f64::from(v)).collect();
-                let action = efs_core::ops::argmax(&wide);
-                if let Some(ds) = &mut steps[e] {
-                    let i = (self.first + e) as u32;
-                    ds.push(i, len[e] as u32, &obs[row.clone()], action as u32, Some(s));
+                actions[r] = efs_core::ops::argmax(&wide);
+                let len = run.len as u32;
+                if let Some(ds) = &mut run.steps {
+                    ds.push(e as u32, len, o, actions[r] as u32, Some(s));
                 }
-                match envs[e].step(action, &mut obs[row.clone()]) {
-                    Err(err) => {
-                        done[e] = Some(Err(err.into()));
-                        pb.inc(1);
-                    }
-                    Ok(step) => {
-                        ret[e] += step.reward;
-                        len[e] += 1;
-                        if step.terminated || step.truncated {
-                            done[e] = Some(Ok(TeacherEpisode {
-                                ret: ret[e],
-                                len: len[e],
-                                steps: steps[e].take(),
-                            }));
-                            pb.inc(1);
-                        } else {
-                            obs.copy_within(row, kept * dim);
-                            running[kept] = e;
-                            kept += 1;
-                        }
-                    }
+                run.len += 1;
+            }
+        };
+        let batch = source.batch_size(n);
+        let rolled = efs_core::env::rollout::rollout_indexed(
+            source,
+            &act,
+            n,
+            seed.wrapping_add(first as u64),
+            batch,
+        );
+        match rolled {
+            Ok(r) => {
+                for (i, (ret, len)) in r.returns.into_iter().zip(r.lengths).enumerate() {
+                    let steps = lock(first + i).steps.take();
+                    out.push(TeacherEpisode { ret, len, steps });
                 }
             }
-            running.truncate(kept);
+            Err(e) => {
+                // The first failing episode in order: a teacher's failure, else the
+                // environment's error.
+                for i in first..first + n {
+                    if let Some(f) = lock(i).failure.take() {
+                        return Err(f);
+                    }
+                }
+                return Err(e.into());
+            }
         }
-        done.into_iter()
-            .map(|d| d.unwrap_or_else(|| Err(anyhow::anyhow!("episode not run"))))
-            .collect()
+        first += n;
+        pb.set_position(first as u64);
     }
+    Ok(out)
 }
 
 /// A teacher's error at a step, with the episode and step in the message (a non-finite
@@ -429,15 +380,14 @@ fn at_step(e: efs_teacher::TeacherError, episode: usize, seed: u64, step: usize)
 /// [`teacher_episodes`]).
 pub fn collect(
     teacher: &Teacher,
-    env_id: &str,
-    opts: &EnvOptions,
+    source: &dyn EnvSource,
     episodes: usize,
     seed: u64,
     pb: &ProgressBar,
 ) -> Result<Dataset> {
-    let probe = make(env_id, opts)?;
-    let parts = teacher_episodes(teacher, env_id, opts, (episodes, seed), true, pb)?;
-    let mut all = Dataset::new(probe.obs_names(), probe.action_names(), true);
+    let parts = teacher_episodes(teacher, source, (episodes, seed), true, pb)?;
+    let spec = source.spec();
+    let mut all = Dataset::new(&spec.obs_refs(), &spec.action_refs(), true);
     for part in parts.into_iter().filter_map(|e| e.steps) {
         all.episodes.extend(part.episodes);
         all.steps.extend(part.steps);
@@ -465,7 +415,8 @@ pub fn run_collect(a: CollectArgs) -> Result<()> {
         a.onnx_output.as_deref(),
     )?;
     let pb = bar(a.episodes as u64, "episodes");
-    let ds = collect(&teacher, &a.env, &opts, a.episodes, a.seed, &pb);
+    let source = efs_core::env::source::native(&a.env, &opts)?;
+    let ds = collect(&teacher, &source, a.episodes, a.seed, &pb);
     pb.finish_and_clear();
     let ds = ds?;
     // What `dataset check` reads must be what is written: the file's text is read back as

@@ -175,6 +175,7 @@ class Driver:
         self.obs_shape = tuple(getattr(self.obs_space, "shape", None) or ())
         self.obs_size = int(np.prod(self.obs_shape)) if self.obs_shape else 0
         self.start = int(getattr(self.action_space, "start", 0) or 0)
+        self.discrete = isinstance(self.action_space, gym.spaces.Discrete)
         spec = getattr(env, "spec", None)
         teacher_outputs = None
         if req.get("teacher"):
@@ -240,27 +241,45 @@ class Driver:
         (m,) = struct.unpack_from("<I", body, 0)
         slots = struct.unpack_from(f"<{m}I", body, 4)
         actions = struct.unpack_from(f"<{m}q", body, 4 + 4 * m)
-        obs_out = np.empty((m, self.obs_size), dtype="<f8")
-        rewards = np.empty(m, dtype="<f8")
-        flags = bytearray(m)
+        if m == 0:
+            return b""
         space = self.action_space
+        # The binary checks 0 <= action < n for Discrete(n); another space checks here.
+        check = not self.discrete
+        start = self.start
+        envs = self.envs
+        observations = []
+        rewards = []
+        flags = bytearray(m)
         for k in range(m):
+            a = actions[k] + start
             try:
-                env = self.envs[slots[k]]
-                a = actions[k] + self.start
-                if not space.contains(a):
+                if check and not space.contains(a):
                     raise Failure("action", f"action {a} is not in the action space {space!r}")
                 try:
-                    obs, reward, terminated, truncated, _info = env.step(a)
+                    obs, reward, terminated, truncated, _info = envs[slots[k]].step(a)
                 except BaseException:
                     raise Failure("step", f"step({a}): {_last_traceback_line()}", traceback.format_exc())
-                obs_out[k] = self.observation(obs, f"step({a})")
-                rewards[k] = float(reward)
+                observations.append(obs)
+                rewards.append(float(reward))
                 flags[k] = (1 if terminated else 0) | (2 if truncated else 0)
             except Failure as f:
                 f.index = k
                 raise
-        return obs_out.tobytes() + rewards.tobytes() + bytes(flags)
+        try:
+            out = np.asarray(observations, dtype="<f8")
+        except Exception:
+            out = None
+        if out is None or out.shape != (m,) + self.obs_shape:
+            # Find the culprit.
+            for k, obs in enumerate(observations):
+                try:
+                    self.observation(obs, f"step({actions[k] + start})")
+                except Failure as f:
+                    f.index = k
+                    raise
+            raise Failure("observation", "the observations do not make one float array")
+        return out.tobytes() + struct.pack(f"<{m}d", *rewards) + bytes(flags)
 
     def scores(self, body):
         np = self.np

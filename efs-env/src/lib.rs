@@ -66,6 +66,9 @@ pub enum EnvError {
     /// hung or reported an error ([`gym`]).
     #[error("{0}")]
     Bridge(String),
+    /// The policy ended the episode ([`rollout::STOP`]).
+    #[error("the policy stopped the episode")]
+    Stopped,
 }
 
 /// A discrete-action episodic environment.

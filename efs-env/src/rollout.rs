@@ -182,6 +182,11 @@ pub fn rollout_source(
 /// states visited. It is called in step order for every episode.
 pub type IndexedAct<'a> = &'a (dyn Fn(&[usize], &[f64], &mut [usize]) + Sync);
 
+/// The action an [`IndexedAct`] gives a row to end its episode at once, with
+/// [`EnvError::Stopped`] as the episode's result (say, a teacher that cannot score the
+/// state).
+pub const STOP: usize = usize::MAX;
+
 /// [`rollout_source`] with an [`IndexedAct`].
 pub fn rollout_indexed(
     source: &dyn EnvSource,
@@ -247,6 +252,23 @@ fn lockstep(
             *i = first + e;
         }
         act(&index[..m], &obs[..m * dim], &mut actions[..m]);
+        // Episodes the act stopped leave before the step.
+        let mut m = m;
+        if actions[..m].contains(&STOP) {
+            let mut kept = 0;
+            for r in 0..m {
+                if actions[r] == STOP {
+                    results[running[r]] = Some(Err(EnvError::Stopped));
+                } else {
+                    obs.copy_within(r * dim..(r + 1) * dim, kept * dim);
+                    running[kept] = running[r];
+                    actions[kept] = actions[r];
+                    kept += 1;
+                }
+            }
+            running.truncate(kept);
+            m = kept;
+        }
         // An episode whose step fails leaves; the others after it in the row order still
         // step, as they would alone.
         let mut from = 0;

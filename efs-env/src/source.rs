@@ -90,6 +90,12 @@ pub trait EnvSource: Send + Sync {
     fn spec(&self) -> &EnvSpec;
     /// `count` fresh instances (not yet reset).
     fn batch(&self, count: usize) -> Result<Box<dyn EnvBatch + '_>, EnvError>;
+    /// The lockstep batch size for `episodes` episodes. The results do not depend on it
+    /// (episode i is seed S + i in its own instance); a source whose steps cost a message
+    /// wants few, large batches.
+    fn batch_size(&self, episodes: usize) -> usize {
+        crate::rollout::batch_size(episodes)
+    }
 }
 
 impl fmt::Debug for dyn EnvSource + '_ {

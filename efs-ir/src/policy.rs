@@ -96,9 +96,27 @@ pub struct Provenance {
     /// Free-form note (how the policy was written, if by hand).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,
+    /// How a `gym:ID` environment was made, so that the tools can make it again.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gym: Option<GymMake>,
     /// Version of the tool that wrote the file.
     #[serde(default)]
     pub tool_version: String,
+}
+
+/// How a `gym:ID` environment was made ([`Provenance::gym`]). It is data: the imports are
+/// shown, and imported only when the user names them again on the command line.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GymMake {
+    /// The keyword arguments of `gymnasium.make`.
+    #[serde(default, skip_serializing_if = "serde_json::Map::is_empty")]
+    pub kwargs: serde_json::Map<String, serde_json::Value>,
+    /// The modules or files imported before `make` (`--import`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub imports: Vec<String>,
+    /// The gymnasium version the workers ran.
+    pub gymnasium: String,
 }
 
 /// Every way a policy can be invalid.
@@ -112,7 +130,10 @@ pub enum PolicyError {
         found: u32,
     },
     /// The environment id is not a lower-case slug.
-    #[error("environment id {0:?} is not a lower-case name of letters, digits, `-` and `_`")]
+    #[error(
+        "environment id {0:?} is not a lower-case name of letters, digits, `-` and `_`, nor \
+         `gym:` and a Gymnasium id (letters, digits, `_`, `-`, `.` and `/`)"
+    )]
     BadEnvId(String),
     /// A name that is not a plain ASCII identifier.
     #[error(
@@ -281,8 +302,21 @@ fn is_identifier(name: &str) -> bool {
 }
 
 /// True for a valid environment id: lower-case letters, digits, `-` and `_`, starting with a
-/// letter.
+/// letter (at most 64 bytes); or `gym:` and a Gymnasium id of letters, digits, `_`, `-`, `.`
+/// and `/` starting with a letter or digit (at most 96 bytes after `gym:`).
 pub fn is_env_id(id: &str) -> bool {
+    if let Some(gym) = id.strip_prefix("gym:") {
+        // A Gymnasium id, without gymnasium's `module:` prefix, which would make `make`
+        // import code named by the file.
+        return gym.len() <= 96
+            && gym
+                .bytes()
+                .next()
+                .is_some_and(|b| b.is_ascii_alphanumeric())
+            && gym
+                .bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b"_-./".contains(&b));
+    }
     id.len() <= 64
         && id.bytes().next().is_some_and(|b| b.is_ascii_lowercase())
         && id
@@ -868,5 +902,38 @@ impl PolicyBuilder {
             provenance: self.provenance,
         }
         .validate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_env_id;
+
+    #[test]
+    fn environment_ids_are_slugs_or_gymnasium_ids_without_a_module() {
+        for ok in [
+            "cartpole",
+            "industrial-benchmark",
+            "gym:CartPole-v1",
+            "gym:EfsTest/Point-v0",
+            "gym:ALE/Pong-v5",
+            "gym:my_env.v2-v0",
+        ] {
+            assert!(is_env_id(ok), "{ok}");
+        }
+        for bad in [
+            "",
+            "CartPole",
+            "gym:",
+            "gym:mymodule:Env-v0",
+            "gym:-x",
+            "gym:a b",
+            "gym:a*/b",
+            "1cartpole",
+        ] {
+            assert!(!is_env_id(bad), "{bad}");
+        }
+        assert!(is_env_id(&format!("gym:{}", "a".repeat(96))));
+        assert!(!is_env_id(&format!("gym:{}", "a".repeat(97))));
     }
 }

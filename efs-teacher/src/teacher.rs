@@ -47,6 +47,8 @@ pub enum Backend {
     /// An ONNX graph run with tract.
     #[cfg(feature = "onnx")]
     Onnx(Box<crate::onnx::OnnxNet>),
+    /// A Python function run by Gymnasium-bridge workers (`python:MODULE:CALLABLE`).
+    Python(Box<efs_core::env::gym::PyScorer>),
 }
 
 /// A network mapping an observation to one score per action.
@@ -78,7 +80,49 @@ fn read(path: &Path) -> Result<Vec<u8>, TeacherError> {
     })
 }
 
+/// The scores of a Python teacher as the other teachers give theirs: `f32`, checked in
+/// number.
+fn python_scores(
+    py: &efs_core::env::gym::PyScorer,
+    obs: &[f64],
+    n: usize,
+    output: usize,
+) -> Result<Vec<f32>, TeacherError> {
+    let s = py.scores(obs, n).map_err(TeacherError::Env)?;
+    if s.len() != n * output {
+        return Err(TeacherError::Shape(format!(
+            "python:{} returned {} scores per observation; the environment has {output} actions",
+            py.callable(),
+            s.len() / n.max(1)
+        )));
+    }
+    // Rounded to binary32 like every teacher's scores (an f64 tie stays a tie; two scores
+    // closer than binary32 resolves become one, and the lower action wins).
+    Ok(s.iter().map(|&v| v as f32).collect())
+}
+
 impl Teacher {
+    /// A teacher written in Python, `python:MODULE:CALLABLE`, for the bridged environment of
+    /// `opts`: its workers import `opts`' modules and the teacher's (see
+    /// [`efs_core::env::gym::PyScorer`]). The observations reach it raw (no normalisation).
+    pub fn python(
+        callable: &str,
+        opts: &efs_core::env::gym::GymOptions,
+    ) -> Result<Teacher, TeacherError> {
+        let py = efs_core::env::gym::PyScorer::start(opts, callable)?;
+        let spec = py.spec().clone();
+        let label = format!("python:{callable}");
+        Ok(Teacher {
+            backend: Backend::Python(Box::new(py)),
+            norm: ObsNorm::identity(spec.obs_dim()),
+            input: spec.obs_dim(),
+            output: spec.n_actions(),
+            card: None,
+            origin: label.clone(),
+            label,
+        })
+    }
+
     /// A teacher from a candle network and its normalisation.
     pub fn from_mlp(mlp: Mlp, norm: ObsNorm, label: &str) -> Result<Teacher, TeacherError> {
         let (input, output) = (mlp.spec().input, mlp.spec().output);
@@ -295,8 +339,10 @@ impl Teacher {
 
     /// [`Teacher::check_env`] against an environment's spec (native or bridged).
     pub fn check_spec(&self, env: &EnvSpec) -> Result<(), TeacherError> {
+        // A teacher of a native port fits the Gymnasium environment it reproduces.
         if let Some(card) = &self.card
             && card.env.id != env.id
+            && efs_core::env::gym::twin(&card.env.id) != Some(env.id.as_str())
         {
             return Err(TeacherError::Shape(format!(
                 "{}: trained on `{}`, not `{}`",
@@ -379,6 +425,7 @@ impl Teacher {
             Backend::Candle(m) => m.forward_one(&x),
             #[cfg(feature = "onnx")]
             Backend::Onnx(n) => n.forward_one(&x),
+            Backend::Python(py) => python_scores(py, obs, 1, self.output),
         }
     }
 
@@ -454,6 +501,7 @@ impl Teacher {
                 }
                 Ok(out)
             }
+            Backend::Python(py) => python_scores(py, obs, n, self.output),
         }
     }
 

@@ -727,14 +727,8 @@ fn curve(train: &[Vec<f64>], hold: &[Vec<f64>]) -> Vec<(f64, f64)> {
 fn run_data(job: &EnvJob, r: usize, s: &Settings) -> Result<(Recording, PolicyMeta, String)> {
     let data = s.seeds(r).data;
     let hidden = indicatif::ProgressBar::hidden();
-    let ds = crate::cli_teach::collect(
-        &job.teacher,
-        &job.id,
-        &job.opts,
-        data.count,
-        data.first,
-        &hidden,
-    )?;
+    let source = env::source::native(&job.id, &job.opts)?;
+    let ds = crate::cli_teach::collect(&job.teacher, &source, data.count, data.first, &hidden)?;
     let rec = Recording {
         columns: ds.columns(),
         actions: ds.actions.clone(),

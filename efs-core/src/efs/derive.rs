@@ -27,6 +27,9 @@ pub struct DeriveConfig {
     pub env: Option<String>,
     /// How to build it.
     pub env_options: EnvOptions,
+    /// The environment already opened (the Gymnasium bridge's workers, say): when set, the
+    /// run evaluates in it instead of building `env` natively, and `env` is its id.
+    pub source: Option<std::sync::Arc<dyn crate::env::source::EnvSource>>,
     /// EFS settings; `operators` is the set used when the operator search is off (the
     /// search draws from [`GaParams::universe`] instead).
     pub efs: EfsParams,
@@ -110,6 +113,7 @@ impl DeriveConfig {
         DeriveConfig {
             env: env.map(str::to_owned),
             env_options: protocol_env_options(env.unwrap_or("none")),
+            source: None,
             efs: EfsParams::default(),
             opsearch: Some(GaParams::default()),
             allowed_operators: None,
@@ -189,6 +193,13 @@ impl DeriveConfig {
 
     /// The evaluator of the run's environment (`None`: imitation only), built once.
     pub fn evaluator(&self) -> Result<Option<Evaluator>, EfsError> {
+        if let Some(source) = &self.source {
+            return Ok(Some(Evaluator::with_source(
+                std::sync::Arc::clone(source),
+                &self.env_options,
+                self.seeds,
+            )));
+        }
         self.env
             .as_deref()
             .map(|id| Evaluator::new(id, &self.env_options, self.seeds))

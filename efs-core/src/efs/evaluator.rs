@@ -307,7 +307,7 @@ impl Evaluator {
             act,
             episodes.count,
             episodes.first,
-            rollout::batch_size(episodes.count),
+            self.source.batch_size(episodes.count),
         )
     }
 
@@ -323,7 +323,7 @@ impl Evaluator {
             act,
             episodes.count,
             episodes.first,
-            rollout::batch_size(episodes.count),
+            self.source.batch_size(episodes.count),
         )
     }
 

@@ -30,7 +30,7 @@ pub const PICK_ALPHA: f64 = 0.05;
 /// | `industrial-benchmark` | 2.0 | about 0.1 % of the returns (about −1660); the spread between good policies is about 10 |
 /// | any other | 0.1 % of the best mean's magnitude | |
 pub fn default_tolerance(env: &str, best_mean: f64) -> f64 {
-    match env {
+    match crate::env::gym::native_twin(env).unwrap_or(env) {
         "cartpole" => 0.0,
         "acrobot" => 1.0,
         "mountaincar" => 0.5,

@@ -804,7 +804,7 @@ impl Recording {
             &act,
             episodes,
             seed,
-            crate::env::rollout::batch_size(episodes),
+            source.batch_size(episodes),
         )?;
         let mut rec = Recording {
             columns: vec![Vec::new(); dim],

@@ -49,6 +49,29 @@ pub const PROTOCOL: u64 = 1;
 /// The prefix of a bridged environment id.
 pub const PREFIX: &str = "gym:";
 
+/// The Gymnasium environment a native port reproduces bit for bit (`cartpole` is
+/// `gym:CartPole-v1`), if any.
+pub fn twin(native: &str) -> Option<&'static str> {
+    match native {
+        "cartpole" => Some("gym:CartPole-v1"),
+        "acrobot" => Some("gym:Acrobot-v1"),
+        "mountaincar" => Some("gym:MountainCar-v0"),
+        _ => None,
+    }
+}
+
+/// The native port of a Gymnasium environment ([`twin`]'s inverse): `gym:CartPole-v1` is
+/// `cartpole`. The per-environment defaults of the pipeline follow it, so that a twin
+/// derives what its port derives.
+pub fn native_twin(gym: &str) -> Option<&'static str> {
+    ["cartpole", "acrobot", "mountaincar"]
+        .into_iter()
+        .find(|n| twin(n) == Some(gym))
+}
+
+/// The most episodes a worker steps per message.
+pub const MAX_GYM_BATCH: usize = 256;
+
 /// The default of [`GymOptions::timeout`].
 pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(60);
 
@@ -150,7 +173,10 @@ impl Worker {
                 ))
             })?;
         let stdin = child.stdin.take();
-        let mut stdout = child.stdout.take().expect("stdout is piped");
+        let mut stdout = std::io::BufReader::with_capacity(
+            1 << 16,
+            child.stdout.take().expect("stdout is piped"),
+        );
         let mut err_pipe = child.stderr.take().expect("stderr is piped");
         let (tx, frames) = mpsc::channel();
         std::thread::spawn(move || {
@@ -230,12 +256,13 @@ impl Worker {
     fn call(&mut self, tag: u8, body: &[u8], want: u8) -> Result<Vec<u8>, EnvError> {
         let len = u32::try_from(body.len() + 1)
             .map_err(|_| bridge(format!("{}: a request too large to send", self.label)))?;
+        // One write per frame: one system call.
+        let mut frame = Vec::with_capacity(body.len() + 5);
+        frame.extend(len.to_le_bytes());
+        frame.push(tag);
+        frame.extend_from_slice(body);
         let sent = match self.stdin.as_mut() {
-            Some(w) => w
-                .write_all(&len.to_le_bytes())
-                .and_then(|()| w.write_all(&[tag]))
-                .and_then(|()| w.write_all(body))
-                .and_then(|()| w.flush()),
+            Some(w) => w.write_all(&frame).and_then(|()| w.flush()),
             None => Err(std::io::ErrorKind::BrokenPipe.into()),
         };
         if sent.is_err() {
@@ -282,6 +309,7 @@ impl Worker {
                  (it brings numpy): `python3 -m pip install gymnasium==1.4.0`"
             ),
             "make" => format!("{label}: gymnasium.make failed: {message}"),
+            "teacher" => format!("{label}: {message}"),
             "import" => format!("{label}: {message}"),
             "action" => format!("{label}: the environment refuses an action: {message}"),
             "observation" => format!("{label}: {message}"),
@@ -290,12 +318,21 @@ impl Worker {
     }
 
     fn hello(&mut self, opts: &GymOptions) -> Result<Handshake, EnvError> {
+        self.hello_with(opts, None)
+    }
+
+    /// The handshake, loading the user's teacher `MODULE:CALLABLE` too when given.
+    fn hello_with(
+        &mut self,
+        opts: &GymOptions,
+        teacher: Option<&str>,
+    ) -> Result<Handshake, EnvError> {
         let req = json!({
             "protocol": PROTOCOL,
             "id": opts.id,
             "kwargs": opts.kwargs,
             "imports": opts.imports,
-            "teacher": Value::Null,
+            "teacher": teacher,
         });
         let reply = self.call(b'H', req.to_string().as_bytes(), b'h')?;
         let v: Value = serde_json::from_slice(&reply)
@@ -516,6 +553,14 @@ impl EnvSource for GymEnvs {
         &self.hello.spec
     }
 
+    /// One batch per thread (at most [`MAX_GYM_BATCH`] episodes): a step of a batch is one
+    /// round trip to a worker.
+    fn batch_size(&self, episodes: usize) -> usize {
+        episodes
+            .div_ceil(rayon::current_num_threads().max(1))
+            .clamp(1, MAX_GYM_BATCH)
+    }
+
     fn batch(&self, count: usize) -> Result<Box<dyn EnvBatch + '_>, EnvError> {
         Ok(Box::new(GymBatch {
             envs: self,
@@ -687,5 +732,84 @@ impl Drop for GymBatch<'_> {
                 .unwrap_or_else(|p| p.into_inner())
                 .push(w);
         }
+    }
+}
+
+/// A teacher written in Python, `python:MODULE:CALLABLE`: a function from a batch of
+/// observations (`numpy` array `(m, dim)`) to a batch of scores (`(m, actions)`), run in
+/// bridge workers of its own that import the user's code as the environment's do. Nothing
+/// runs it but a command line that names it.
+pub struct PyScorer {
+    opts: GymOptions,
+    callable: String,
+    hello: Handshake,
+    idle: Mutex<Vec<Worker>>,
+}
+
+impl std::fmt::Debug for PyScorer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PyScorer")
+            .field("callable", &self.callable)
+            .finish()
+    }
+}
+
+impl PyScorer {
+    /// Starts a worker for the environment of `opts` with the teacher `callable`
+    /// (`MODULE:CALLABLE`, the module a name or a `.py` file) loaded.
+    pub fn start(opts: &GymOptions, callable: &str) -> Result<PyScorer, EnvError> {
+        let mut w = Worker::spawn(opts)?;
+        let hello = w.hello_with(opts, Some(callable))?;
+        Ok(PyScorer {
+            opts: opts.clone(),
+            callable: callable.to_string(),
+            hello,
+            idle: Mutex::new(vec![w]),
+        })
+    }
+
+    /// The environment the teacher was loaded with.
+    pub fn spec(&self) -> &EnvSpec {
+        &self.hello.spec
+    }
+
+    /// The teacher's name, `MODULE:CALLABLE`.
+    pub fn callable(&self) -> &str {
+        &self.callable
+    }
+
+    /// The scores of `n` observations stored row after row in `obs`: `n × actions` values,
+    /// row after row.
+    pub fn scores(&self, obs: &[f64], n: usize) -> Result<Vec<f64>, EnvError> {
+        let mut w = match self.idle.lock().unwrap_or_else(|p| p.into_inner()).pop() {
+            Some(w) => w,
+            None => {
+                let mut w = Worker::spawn(&self.opts)?;
+                w.hello_with(&self.opts, Some(&self.callable))?;
+                w
+            }
+        };
+        let mut body = Vec::with_capacity(4 + obs.len() * 8);
+        body.extend((n as u32).to_le_bytes());
+        for v in obs {
+            body.extend(v.to_le_bytes());
+        }
+        // A worker that failed is dropped (and stopped), not reused.
+        let reply = w.call(b'P', &body, b'p')?;
+        let k = reply
+            .get(..4)
+            .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize)
+            .unwrap_or(0);
+        if reply.len() != 4 + n * k * 8 {
+            return Err(bridge(format!(
+                "python:{}: a scores reply of {} bytes for {n} rows of {k} scores",
+                self.callable,
+                reply.len()
+            )));
+        }
+        let mut out = vec![0.0; n * k];
+        f64s(&reply[4..], &mut out);
+        self.idle.lock().unwrap_or_else(|p| p.into_inner()).push(w);
+        Ok(out)
     }
 }
