@@ -321,9 +321,7 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
         let teacher = builtin("heuristic", &a.env, probe.n_actions(), a.seed)?
             .ok_or_else(|| anyhow::anyhow!("no built-in heuristic for `{}`", a.env))?;
         let one_by_one = |obs: &[f64], out: &mut [usize]| {
-            for (o, a) in obs.chunks_exact(probe.obs_dim().max(1)).zip(out.iter_mut()) {
-                *a = teacher(o);
-            }
+            efs_core::env::rollout::row_by_row(&*teacher, obs, out)
         };
         let rec = Recording::record_source(ev.source(), &one_by_one, None, data.count, data.first)?;
         let digest = digest_recording(&rec);

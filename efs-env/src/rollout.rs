@@ -118,13 +118,19 @@ pub fn rollout<F>(
 where
     F: Fn(&[f64]) -> usize + Sync + ?Sized,
 {
-    let rows = |obs: &[f64], actions: &mut [usize]| {
-        let dim = obs.len() / actions.len().max(1);
-        for (o, a) in obs.chunks_exact(dim.max(1)).zip(actions.iter_mut()) {
-            *a = policy(o);
-        }
-    };
+    let rows = |obs: &[f64], actions: &mut [usize]| row_by_row(policy, obs, actions);
     rollout_rows(make_env, &rows, episodes, seed, batch_size(episodes))
+}
+
+/// A one-row policy asked for a batch ([`RowsAct`]): `actions[r] = policy(row r of obs)`.
+pub fn row_by_row<F>(policy: &F, obs: &[f64], actions: &mut [usize])
+where
+    F: Fn(&[f64]) -> usize + ?Sized,
+{
+    let dim = obs.len() / actions.len().max(1);
+    for (o, a) in obs.chunks_exact(dim.max(1)).zip(actions.iter_mut()) {
+        *a = policy(o);
+    }
 }
 
 /// The most episodes a lockstep batch holds.

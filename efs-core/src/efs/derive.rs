@@ -925,10 +925,7 @@ fn dagger_rollout(
     let episodes = dagger.ev.seeds().dagger.block(round);
     progress(Event::Start("dagger rollout", 1));
     let one_by_one = |obs: &[f64], out: &mut [usize]| {
-        let dim = obs.len() / out.len().max(1);
-        for (o, a) in obs.chunks_exact(dim.max(1)).zip(out.iter_mut()) {
-            *a = (dagger.teacher.act)(o);
-        }
+        crate::env::rollout::row_by_row(dagger.teacher.act, obs, out)
     };
     let visited = Recording::record_source(
         dagger.ev.source(),

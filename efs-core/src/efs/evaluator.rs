@@ -286,12 +286,7 @@ impl Evaluator {
         act: &(dyn Fn(&[f64]) -> usize + Sync),
         episodes: Episodes,
     ) -> Result<Rollout, EnvError> {
-        let rows = |obs: &[f64], actions: &mut [usize]| {
-            let dim = obs.len() / actions.len().max(1);
-            for (o, a) in obs.chunks_exact(dim.max(1)).zip(actions.iter_mut()) {
-                *a = act(o);
-            }
-        };
+        let rows = |obs: &[f64], actions: &mut [usize]| rollout::row_by_row(act, obs, actions);
         self.rollout_rows(&rows, episodes)
     }
 

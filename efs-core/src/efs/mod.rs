@@ -758,14 +758,9 @@ impl Recording {
         seed: u64,
     ) -> Result<Recording, crate::env::EnvError> {
         let source = crate::env::source::Native::new(make_env);
-        let per_row = |f: &(dyn Fn(&[f64]) -> usize + Sync), obs: &[f64], out: &mut [usize]| {
-            let dim = obs.len() / out.len().max(1);
-            for (o, a) in obs.chunks_exact(dim.max(1)).zip(out.iter_mut()) {
-                *a = f(o);
-            }
-        };
-        let act = |obs: &[f64], out: &mut [usize]| per_row(actor, obs, out);
-        let label = |obs: &[f64], out: &mut [usize]| per_row(labeller, obs, out);
+        use crate::env::rollout::row_by_row;
+        let act = |obs: &[f64], out: &mut [usize]| row_by_row(actor, obs, out);
+        let label = |obs: &[f64], out: &mut [usize]| row_by_row(labeller, obs, out);
         Recording::record_source(&source, &act, Some(&label), episodes, seed)
     }
 
