@@ -133,15 +133,7 @@ where
     }
 }
 
-/// The most episodes a lockstep batch holds.
-pub const MAX_BATCH: usize = 64;
-
-/// The batch size [`rollout`] uses for `episodes` episodes: up to [`MAX_BATCH`], and small
-/// enough that there are at least eight batches to share out among threads. It depends on
-/// the number of episodes only, and the results on neither.
-pub fn batch_size(episodes: usize) -> usize {
-    episodes.div_ceil(8).clamp(1, MAX_BATCH)
-}
+pub use crate::source::{MAX_BATCH, batch_size};
 
 /// A policy asked for a batch of observations at once: `act(obs, actions)` gets
 /// `actions.len()` observations stored row after row in `obs` and writes one action per row.

@@ -3,12 +3,22 @@
 //!
 //! An [`EnvSource`] describes its environment ([`EnvSpec`], names known at run time) and
 //! hands out [`EnvBatch`]es: `count` fresh environment instances stepped together, the shape
-//! of a lockstep rollout ([`crate::rollout`]) and of one bridge message per step. No stage
+//! of a lockstep rollout (the `rollout` module) and of one bridge message per step. No stage
 //! of the pipeline needs to know which kind of source it runs.
 
 use std::fmt;
 
 use crate::{Env, EnvError, EnvOptions, StepResult, make};
+
+/// The most episodes a native lockstep batch holds.
+pub const MAX_BATCH: usize = 64;
+
+/// The batch size a native rollout uses for `episodes` episodes: up to [`MAX_BATCH`], and
+/// small enough that there are at least eight batches to share out among threads. It
+/// depends on the number of episodes only, and the results on neither.
+pub fn batch_size(episodes: usize) -> usize {
+    episodes.div_ceil(8).clamp(1, MAX_BATCH)
+}
 
 /// What a rollout needs to know of an environment, known at run time.
 #[derive(Debug, Clone, PartialEq)]
@@ -94,7 +104,7 @@ pub trait EnvSource: Send + Sync {
     /// (episode i is seed S + i in its own instance); a source whose steps cost a message
     /// wants few, large batches.
     fn batch_size(&self, episodes: usize) -> usize {
-        crate::rollout::batch_size(episodes)
+        batch_size(episodes)
     }
 }
 
