@@ -274,7 +274,8 @@ fn gym_rollout(
 ) -> Result<(String, Rollout, usize)> {
     if a.max_steps.is_some() {
         bail!(
-            "--max-steps: a gym:ID environment takes its step limit from gymnasium.make              (--env-kwargs '{{\"max_episode_steps\": N}}')"
+            "--max-steps: a gym:ID environment takes its step limit from gymnasium.make \
+             (--env-kwargs '{{\"max_episode_steps\": N}}')"
         );
     }
     let seeds = efs_core::efs::evaluator::SeedPlan::protocol(0);
@@ -315,7 +316,8 @@ fn gym_rollout(
             if p.policy().observations != spec.obs_names || p.policy().actions != spec.action_names
             {
                 bail!(
-                    "{name}: the policy observes ({}) and acts ({}), {env_id} observes ({}) and                      acts ({})",
+                    "{name}: the policy observes ({}) and acts ({}), {env_id} observes ({}) and \
+                     acts ({})",
                     p.policy().observations.join(", "),
                     p.policy().actions.join(", "),
                     spec.obs_names.join(", "),
