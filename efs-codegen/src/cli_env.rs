@@ -185,13 +185,14 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
         )?),
         None => None,
     };
-    // A policy file names its environment.
-    let policy_env = a
+    // A policy file, loaded once; it names its environment.
+    let file = a
         .policy
         .as_deref()
         .filter(|p| Path::new(p).is_file())
-        .map(|p| efs_core::dataset::load_policy(Path::new(p)).map(|v| v.policy().env.clone()))
+        .map(|p| efs_core::dataset::load_policy(Path::new(p)))
         .transpose()?;
+    let policy_env = file.as_ref().map(|p| p.policy().env.clone());
     let env_id = match (&a.env, teacher.as_ref().and_then(|t| t.card()), policy_env) {
         (Some(e), _, _) => e.clone(),
         (None, Some(card), _) => card.env.id.clone(),
@@ -201,7 +202,8 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
         }
     };
     if crate::cli_gym::is_gym(&env_id) {
-        let (label, r, max_steps) = gym_rollout(&a, &env_id, teacher.as_ref(), precision)?;
+        let (label, r, max_steps) =
+            gym_rollout(&a, &env_id, (teacher.as_ref(), file.as_ref()), precision)?;
         print_rollout(&a, &env_id, &label, &r, max_steps, precision);
         return Ok(());
     }
@@ -220,16 +222,13 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
     let make_env = move || make(&id, &o2).expect("options checked above");
     let (label, result) = if let Some(t) = &teacher {
         t.check_env(probe.as_ref())?;
-        (
-            t.label().to_string(),
-            teacher_rollout(t, &env_id, &opts, &a)?,
-        )
+        let source = env::source::native(&env_id, &opts)?;
+        (t.label().to_string(), teacher_rollout(t, &source, &a)?)
     } else {
         let name = a.policy.as_deref().unwrap_or_default();
-        let builtin = if Path::new(name).exists() {
-            None
-        } else {
-            builtin(name, &env_id, probe.n_actions(), a.seed)?
+        let builtin = match &file {
+            Some(_) => None,
+            None => builtin(name, &env_id, probe.n_actions(), a.seed)?,
         };
         match builtin {
             Some(_) if precision != Precision::F64 => bail!(
@@ -240,12 +239,13 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
                 name.to_string(),
                 chunked(&make_env, &p, a.episodes, a.seed, a.json)?,
             ),
-            None if !Path::new(name).exists() => bail!(
-                "{name}: no such policy file, nor a built-in policy (random, zero, heuristic, \
-                 const:K)"
-            ),
             None => {
-                let p = efs_core::dataset::load_policy(Path::new(name))?;
+                let Some(p) = &file else {
+                    bail!(
+                        "{name}: no such policy file, nor a built-in policy (random, zero, \
+                         heuristic, const:K)"
+                    );
+                };
                 if p.policy().env != env_id {
                     bail!("{name}: a policy for `{}`, not `{env_id}`", p.policy().env);
                 }
@@ -269,7 +269,10 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
 fn gym_rollout(
     a: &RolloutArgs,
     env_id: &str,
-    teacher: Option<&efs_teacher::Teacher>,
+    (teacher, file): (
+        Option<&efs_teacher::Teacher>,
+        Option<&efs_core::policy::ValidPolicy>,
+    ),
     precision: Precision,
 ) -> Result<(String, Rollout, usize)> {
     if a.max_steps.is_some() {
@@ -282,34 +285,21 @@ fn gym_rollout(
     // A policy file says how its environment was made.
     let mut gym = a.gym.clone();
     let name = a.policy.as_deref().unwrap_or_default();
-    if teacher.is_none() && Path::new(name).is_file() {
-        let p = efs_core::dataset::load_policy(Path::new(name))?;
-        if let Some(made) = &p.policy().provenance.gym {
-            crate::cli_gym::adopt(&mut gym, made, name)?;
-        }
+    if let Some(made) = file
+        .filter(|_| teacher.is_none())
+        .and_then(|p| p.policy().provenance.gym.as_ref())
+    {
+        crate::cli_gym::adopt(&mut gym, made, name)?;
     }
     let ev = gym.evaluator(env_id, &env::EnvOptions::default(), seeds)?;
     let spec = ev.spec().clone();
     let episodes = efs_core::efs::evaluator::Episodes::new(a.seed, a.episodes);
-    let pb = bar(a.episodes as u64, "episodes");
-    if a.json {
-        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    }
-    let failure = std::sync::Mutex::new(None::<String>);
     let result = if let Some(t) = teacher {
         t.check_spec(&spec)?;
-        let act = |obs: &[f64], out: &mut [usize]| {
-            if let Err(e) = t.act_rows(obs, out) {
-                out.fill(0);
-                let mut f = failure.lock().unwrap_or_else(|p| p.into_inner());
-                f.get_or_insert(e.to_string());
-            }
-        };
-        (t.label().to_string(), ev.rollout_rows(&act, episodes)?)
+        // The native path's teacher episodes: stopped at the first non-finite score.
+        (t.label().to_string(), teacher_rollout(t, ev.source(), a)?)
     } else {
-        let name = a.policy.as_deref().unwrap_or_default();
-        if Path::new(name).is_file() {
-            let p = efs_core::dataset::load_policy(Path::new(name))?;
+        if let Some(p) = file {
             if p.policy().env != env_id {
                 bail!("{name}: a policy for `{}`, not `{env_id}`", p.policy().env);
             }
@@ -339,10 +329,6 @@ fn gym_rollout(
             (name.to_string(), ev.rollout(&*p, episodes)?)
         }
     };
-    pb.finish_and_clear();
-    if let Some(e) = failure.into_inner().unwrap_or_else(|p| p.into_inner()) {
-        bail!("{e}");
-    }
     Ok((result.0, result.1, spec.max_steps))
 }
 
@@ -397,16 +383,14 @@ fn print_rollout(
 /// [`teacher_episodes`]).
 fn teacher_rollout(
     t: &efs_teacher::Teacher,
-    env_id: &str,
-    opts: &env::EnvOptions,
+    source: &dyn env::source::EnvSource,
     a: &RolloutArgs,
 ) -> Result<Rollout> {
     let pb = bar(a.episodes as u64, "episodes");
     if a.json {
         pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    let source = env::source::native(env_id, opts)?;
-    let episodes = teacher_episodes(t, &source, (a.episodes, a.seed), false, &pb);
+    let episodes = teacher_episodes(t, source, (a.episodes, a.seed), false, &pb);
     pb.finish_and_clear();
     let episodes = episodes?;
     Ok(Rollout {
