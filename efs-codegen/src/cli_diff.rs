@@ -74,6 +74,10 @@ pub struct DiffArgs {
     /// `efs-codegen/src/cli_diff.rs`).
     #[arg(long)]
     pub json: bool,
+    /// The options of a `gym:ID` environment (default: the way the policies' own was made,
+    /// from OLD's provenance; its imports must be named again).
+    #[command(flatten)]
+    pub gym: crate::cli_gym::GymArgs,
 }
 
 /// `--max-disagreement`: a finite fraction in [0, 1].
@@ -355,22 +359,28 @@ pub fn run(a: &DiffArgs) -> Result<()> {
     }
     let env = match &a.env {
         Some(e) => {
-            check_env_id(e)?;
+            if !crate::cli_gym::is_gym(e) {
+                check_env_id(e)?;
+            }
             Ok((e.clone(), "--env"))
         }
         None if po.env != pn.env => Err(format!(
             "the policies name different environments (`{}`, `{}`)",
             po.env, pn.env
         )),
-        None if !efs_core::env::ENV_IDS.contains(&po.env.as_str()) => Err(format!(
-            "the policies' environment `{}` is not one diff can run",
-            po.env
-        )),
+        None if !efs_core::env::ENV_IDS.contains(&po.env.as_str())
+            && !crate::cli_gym::is_gym(&po.env) =>
+        {
+            Err(format!(
+                "the policies' environment `{}` is not one diff can run",
+                po.env
+            ))
+        }
         None => Ok((po.env.clone(), "policies")),
     };
     let env = env.map_err(|why| {
         format!(
-            "{why} (known: {}; give --env to compare behaviour)",
+            "{why} (known: {}, gym:ID; give --env to compare behaviour)",
             efs_core::env::ENV_IDS.join(", ")
         )
     });
@@ -575,6 +585,46 @@ fn rank_key(margin: f64) -> f64 {
     }
 }
 
+/// The evaluator of the `gym:ID` environment `id`: made as OLD's provenance says where the
+/// command line is silent (NEW's must agree, else `--env-kwargs` decides).
+fn bridged(
+    a: &DiffArgs,
+    old: &ValidPolicy,
+    new: &ValidPolicy,
+    id: &str,
+    seeds: SeedPlan,
+) -> Result<Evaluator> {
+    let mut gym = a.gym.clone();
+    let made = |p: &ValidPolicy| {
+        p.policy()
+            .provenance
+            .gym
+            .clone()
+            .filter(|_| p.policy().env == id)
+    };
+    let (mo, mn) = (made(old), made(new));
+    if gym.env_kwargs.is_none()
+        && let (Some(o), Some(n)) = (&mo, &mn)
+        && o.kwargs != n.kwargs
+    {
+        bail!(
+            "{} and {}: their environments were made with different keyword arguments ({} and \
+             {}); choose one with --env-kwargs",
+            a.old.display(),
+            a.new.display(),
+            serde_json::Value::Object(o.kwargs.clone()),
+            serde_json::Value::Object(n.kwargs.clone())
+        );
+    }
+    if let Some(m) = &mo {
+        crate::cli_gym::adopt(&mut gym, m, &a.old.display().to_string())?;
+    }
+    if let Some(m) = &mn {
+        crate::cli_gym::adopt(&mut gym, m, &a.new.display().to_string())?;
+    }
+    gym.evaluator(id, &efs_core::env::EnvOptions::default(), seeds)
+}
+
 /// Runs `drive` for one episode from `seed`, asking `other` at every step.
 fn episode(
     ev: &Evaluator,
@@ -653,12 +703,12 @@ fn behaviour(
     env_from: &'static str,
 ) -> Result<Behaviour> {
     let episodes = Episodes::new(a.seed, a.episodes);
-    let ev = Evaluator::new(
-        id,
-        &protocol_options(id, None)?,
-        SeedPlan::protocol(0).evaluated_on(episodes),
-    )
-    .map_err(|e| anyhow!("{e}"))?;
+    let seeds = SeedPlan::protocol(0).evaluated_on(episodes);
+    let ev = if crate::cli_gym::is_gym(id) {
+        bridged(a, old, new, id, seeds)?
+    } else {
+        Evaluator::new(id, &protocol_options(id, None)?, seeds).map_err(|e| anyhow!("{e}"))?
+    };
     let probe = ev.spec().clone();
     let p = old.policy();
     if p.observations != probe.obs_names {

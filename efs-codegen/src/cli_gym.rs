@@ -42,7 +42,10 @@ pub struct GymArgs {
 /// A directory name for the environment `id`: `gym:LunarLander-v3` is `gym-LunarLander-v3`,
 /// `gym:EfsTest/Point-v0` is `gym-EfsTest-Point-v0`.
 pub fn dir_name(id: &str) -> String {
-    id.replace([':', '/', '\\'], "-")
+    efs_teacher::shipped::dir(id)
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 /// Takes the way a policy's environment was made (its provenance) where the command line

@@ -1,6 +1,6 @@
 //! `teach`, `collect` and `dataset check`: training teachers and recording their behaviour.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{Context as _, Result, bail};
@@ -10,14 +10,16 @@ use efs_core::env::rollout::STOP;
 use efs_core::env::source::{EnvSource, EnvSpec};
 use efs_core::env::{EnvOptions, make};
 use efs_teacher::Teacher;
-use efs_teacher::train::{Algorithm, Progress, defaults, defaults_for, teach};
+use efs_teacher::train::{Algorithm, Progress, defaults, defaults_for, teach, teach_on};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::sync::Mutex;
 
 /// Arguments of `teach`.
 #[derive(Debug, Args)]
 pub struct TeachArgs {
-    /// The environment: cartpole, acrobot, mountaincar or industrial-benchmark.
+    /// The environment: cartpole, acrobot, mountaincar, industrial-benchmark, or `gym:ID`
+    /// (trained through the bridge: a native port's twin with the port's settings, any other
+    /// with generic double-DQN settings, see the card).
     #[arg(long)]
     pub env: String,
     /// The seed every random choice flows from.
@@ -35,9 +37,54 @@ pub struct TeachArgs {
     /// Greedy evaluation episodes for the card (seeds 0..N, disjoint from training).
     #[arg(long, default_value_t = 100)]
     pub eval_episodes: usize,
-    /// Output directory (default: `generated/teachers/<env>`).
+    /// Output directory (default: `generated/teachers/<env>`, `gym:A/B-v0` as `gym-A-B-v0`).
     #[arg(long, short)]
     pub output: Option<PathBuf>,
+    /// The options of a `gym:ID` environment.
+    #[command(flatten)]
+    pub gym: crate::cli_gym::GymArgs,
+}
+
+/// The training settings and, for `gym:ID`, the started workers and the command-line words
+/// that made them.
+fn teach_setup(
+    a: &TeachArgs,
+) -> Result<(
+    efs_teacher::train::TrainSpec,
+    Option<efs_core::env::gym::GymEnvs>,
+    String,
+)> {
+    if !crate::cli_gym::is_gym(&a.env) {
+        check_env_id(&a.env)?;
+        return Ok((
+            defaults_for(&a.env, a.algorithm.as_deref())?,
+            None,
+            String::new(),
+        ));
+    }
+    let envs = a.gym.start(&a.env)?;
+    let made = efs_core::policy::GymMake {
+        kwargs: envs.options().kwargs.clone(),
+        imports: envs.options().imports.clone(),
+        gymnasium: envs.handshake().gymnasium.clone(),
+    };
+    let spec = efs_teacher::train::gym_defaults(envs.spec(), made, a.algorithm.as_deref())?;
+    let mut words = String::new();
+    if let Some(k) = &a.gym.env_kwargs {
+        words.push_str(&format!(" --env-kwargs '{k}'"));
+    }
+    for i in &a.gym.imports {
+        words.push_str(&format!(" --import {i}"));
+    }
+    for (flag, v) in [
+        ("--obs-names", &a.gym.obs_names),
+        ("--action-names", &a.gym.action_names),
+    ] {
+        if let Some(v) = v {
+            words.push_str(&format!(" {flag} {v}"));
+        }
+    }
+    Ok((spec, Some(envs), words))
 }
 
 /// Builds a progress bar with the style every long command uses.
@@ -55,9 +102,11 @@ pub fn bar(len: u64, unit: &str) -> ProgressBar {
 
 /// `efs-codegen teach`.
 pub fn run_teach(a: TeachArgs) -> Result<()> {
-    check_env_id(&a.env)?;
-    let mut spec = defaults_for(&a.env, a.algorithm.as_deref())?;
-    let mut command = format!("efs-codegen teach --env {} --seed {}", a.env, a.seed);
+    let (mut spec, envs, gym_words) = teach_setup(&a)?;
+    let mut command = format!(
+        "efs-codegen teach --env {}{gym_words} --seed {}",
+        a.env, a.seed
+    );
     if let Some(alg) = &a.algorithm {
         command.push_str(&format!(" --algorithm {alg}"));
     }
@@ -76,10 +125,9 @@ pub fn run_teach(a: TeachArgs) -> Result<()> {
     if a.eval_episodes != 100 {
         command.push_str(&format!(" --eval-episodes {}", a.eval_episodes));
     }
-    let out = a
-        .output
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("generated/teachers").join(&a.env));
+    let out = a.output.clone().unwrap_or_else(|| {
+        PathBuf::from("generated/teachers").join(crate::cli_gym::dir_name(&a.env))
+    });
     command.push_str(&format!(" -o {}", out.display()));
     let threads = efs_teacher::train::thread_count();
     if threads != 1 {
@@ -105,7 +153,10 @@ pub fn run_teach(a: TeachArgs) -> Result<()> {
         pb.set_position(p.step);
         pb.set_message(msg);
     };
-    let (mlp, mut card) = teach(&spec, a.seed, a.eval_episodes, &command, &mut report)?;
+    let (mlp, mut card) = match &envs {
+        Some(envs) => teach_on(&spec, envs, a.seed, a.eval_episodes, &command, &mut report)?,
+        None => teach(&spec, a.seed, a.eval_episodes, &command, &mut report)?,
+    };
     pb.finish_and_clear();
     efs_teacher::teacher::save_teacher(&out, &mlp, &mut card)
         .with_context(|| format!("saving the teacher into {}", out.display()))?;
@@ -224,7 +275,8 @@ pub struct CollectArgs {
     #[arg(long)]
     pub env: String,
     /// The teacher: a directory with teacher.json (or only model.onnx), a card, a
-    /// .safetensors file, or an .onnx model.
+    /// .safetensors file, an .onnx model, or (with `--env gym:ID`) `python:MODULE:CALLABLE`,
+    /// a function from an (m, obs) array of observations to (m, actions) scores.
     #[arg(long)]
     pub teacher: PathBuf,
     /// The ONNX output holding the scores, for a model with several float outputs (default:
@@ -244,6 +296,9 @@ pub struct CollectArgs {
     /// The dataset to write (CSV, written atomically).
     #[arg(long, short)]
     pub output: PathBuf,
+    /// The options of a `gym:ID` environment.
+    #[command(flatten)]
+    pub gym: crate::cli_gym::GymArgs,
 }
 
 /// One greedy episode of a teacher: its return, its length and, when recorded, its steps.
@@ -402,21 +457,34 @@ pub fn collect(
 
 /// `efs-codegen collect`.
 pub fn run_collect(a: CollectArgs) -> Result<()> {
-    let opts = protocol_options(&a.env, a.max_steps)?;
-    let env = make(&a.env, &opts)?;
     if a.episodes == 0 {
         bail!(
             "--episodes must be at least 1 (a dataset without rows is refused by `dataset check`)"
         );
     }
-    let teacher = load_teacher(
-        &a.teacher,
-        &EnvSpec::of(env.as_ref()),
-        a.onnx_output.as_deref(),
-    )?;
+    let source: Box<dyn EnvSource> = if crate::cli_gym::is_gym(&a.env) {
+        if a.max_steps.is_some() {
+            bail!(
+                "--max-steps: a gym:ID environment takes its step limit from gymnasium.make \
+                 (--env-kwargs '{{\"max_episode_steps\": N}}')"
+            );
+        }
+        Box::new(a.gym.start(&a.env)?)
+    } else {
+        let opts = protocol_options(&a.env, a.max_steps)?;
+        Box::new(efs_core::env::source::native(&a.env, &opts)?)
+    };
+    let spec = source.spec().clone();
+    let teacher = match a.teacher.to_str() {
+        Some(t) if t.starts_with(crate::cli_gym::PYTHON_TEACHER) => {
+            let t = crate::cli_gym::python_teacher(t, &a.env, &a.gym)?;
+            t.check_spec(&spec)?;
+            t
+        }
+        _ => load_teacher(&a.teacher, &spec, a.onnx_output.as_deref())?,
+    };
     let pb = bar(a.episodes as u64, "episodes");
-    let source = efs_core::env::source::native(&a.env, &opts)?;
-    let ds = collect(&teacher, &source, a.episodes, a.seed, &pb);
+    let ds = collect(&teacher, source.as_ref(), a.episodes, a.seed, &pb);
     pb.finish_and_clear();
     let ds = ds?;
     // What `dataset check` reads must be what is written: the file's text is read back as
@@ -425,8 +493,8 @@ pub fn run_collect(a: CollectArgs) -> Result<()> {
     efs_core::dataset::parse_dataset(
         csv.as_bytes(),
         &a.output.display().to_string(),
-        env.obs_names(),
-        env.action_names(),
+        &spec.obs_refs(),
+        &spec.action_refs(),
         None,
     )
     .map_err(|e| {
@@ -458,9 +526,14 @@ pub enum DatasetCommand {
     /// are required; `episode`, `step` and `score_<action>` columns are optional. Problems
     /// are reported with the file line and column.
     Check {
-        /// The environment the data is from.
-        #[arg(long)]
-        env: String,
+        /// The environment the data is from (`gym:ID` starts its workers once to learn its
+        /// names). Default: the environment of `--policy`.
+        #[arg(long, required_unless_present = "policy")]
+        env: Option<String>,
+        /// A policy file whose observations and actions the data must have: a `gym:ID`
+        /// policy's data is checked without starting Python.
+        #[arg(long, value_name = "FILE")]
+        policy: Option<PathBuf>,
         /// The CSV file.
         #[arg(long)]
         data: PathBuf,
@@ -468,7 +541,38 @@ pub enum DatasetCommand {
         /// `-1:0,0:1,1:2` (label:action pairs).
         #[arg(long, allow_hyphen_values = true)]
         action_map: Option<String>,
+        /// The options of a `gym:ID` environment.
+        #[command(flatten)]
+        gym: Box<crate::cli_gym::GymArgs>,
     },
+}
+
+/// The observation and action names `dataset check` checks against: a policy's, else the
+/// environment's (a `gym:ID` one from its workers' handshake).
+fn check_names(
+    env: Option<&str>,
+    policy: Option<&Path>,
+    gym: &crate::cli_gym::GymArgs,
+) -> Result<(Vec<String>, Vec<String>)> {
+    if let Some(path) = policy {
+        let p = efs_core::dataset::load_policy(path)?;
+        let p = p.policy();
+        if let Some(e) = env.filter(|e| *e != p.env) {
+            bail!(
+                "{}: a policy for `{}`, not `{e}` (leave --env out to check against the policy)",
+                path.display(),
+                p.env
+            );
+        }
+        return Ok((p.observations.clone(), p.actions.clone()));
+    }
+    let env = env.unwrap_or_default();
+    let spec = if crate::cli_gym::is_gym(env) {
+        gym.start(env)?.spec().clone()
+    } else {
+        EnvSpec::of(make(env, &EnvOptions::default())?.as_ref())
+    };
+    Ok((spec.obs_names, spec.action_names))
 }
 
 /// Runs a `dataset` subcommand.
@@ -478,10 +582,15 @@ pub fn run_dataset(c: DatasetCommand) -> Result<()> {
             env,
             data,
             action_map,
+            policy,
+            gym,
         } => {
-            let e = make(&env, &EnvOptions::default())?;
-            let map = parse_action_map(action_map.as_deref(), e.n_actions())?;
-            let ds = read_dataset(&data, e.obs_names(), e.action_names(), map.as_ref())?;
+            let (obs, actions) = check_names(env.as_deref(), policy.as_deref(), &gym)?;
+            fn refs(v: &[String]) -> Vec<&str> {
+                v.iter().map(String::as_str).collect()
+            }
+            let map = parse_action_map(action_map.as_deref(), actions.len())?;
+            let ds = read_dataset(&data, &refs(&obs), &refs(&actions), map.as_ref())?;
             let mut counts = vec![0usize; ds.n_actions()];
             for &a in &ds.actions {
                 counts[a as usize] += 1;

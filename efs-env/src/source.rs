@@ -108,6 +108,37 @@ pub trait EnvSource: Send + Sync {
     }
 }
 
+/// One instance of a source, stepped alone: what a learner that acts step by step (a DQN)
+/// needs from a native port or the bridge. Every [`Single::reset`] starts an episode in a
+/// fresh instance state, as `reset(seed=...)` does.
+pub struct Single<'a> {
+    batch: Box<dyn EnvBatch + 'a>,
+    result: [StepResult; 1],
+}
+
+impl<'a> Single<'a> {
+    /// One instance of `source`.
+    pub fn new(source: &'a dyn EnvSource) -> Result<Single<'a>, EnvError> {
+        Ok(Single {
+            batch: source.batch(1)?,
+            result: [StepResult::default()],
+        })
+    }
+
+    /// Starts an episode with `reset(seed)`, writing its first observation into `obs`.
+    pub fn reset(&mut self, seed: u64, obs: &mut [f64]) -> Result<(), EnvError> {
+        self.batch.reset(&[seed], obs)
+    }
+
+    /// Takes `action`, writing the next observation into `obs`.
+    pub fn step(&mut self, action: usize, obs: &mut [f64]) -> Result<StepResult, EnvError> {
+        self.batch
+            .step(&[0], &[action], obs, &mut self.result)
+            .map_err(|(_, e)| e)?;
+        Ok(self.result[0])
+    }
+}
+
 impl fmt::Debug for dyn EnvSource + '_ {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("EnvSource")

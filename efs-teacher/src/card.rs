@@ -37,10 +37,63 @@ pub struct CardEnv {
     /// The Industrial Benchmark's setpoint (absent elsewhere).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub setpoint: Option<f64>,
+    /// How a `gym:ID` environment was made (absent for the native ones): `make`'s keyword
+    /// arguments, the imports (shown, never run from the card) and the gymnasium version.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gym: Option<efs_core::policy::GymMake>,
 }
 
 fn one() -> f64 {
     1.0
+}
+
+/// [`TeacherCard::spec`].
+fn card_spec(card: &TeacherCard) -> Result<efs_core::env::source::EnvSpec, String> {
+    let id = &card.env.id;
+    if !id.starts_with(efs_core::env::gym::PREFIX) {
+        if card.env.gym.is_some() {
+            return Err(format!("env: `gym` is for gym:ID environments, not `{id}`"));
+        }
+        let env = efs_core::env::make(id, &card.env.options()).map_err(|e| format!("env: {e}"))?;
+        return Ok(efs_core::env::source::EnvSpec::of(env.as_ref()));
+    }
+    if !efs_core::policy::is_env_id(id) {
+        return Err(format!("env: `{id}` is not a gym:ID environment id"));
+    }
+    if card.env.gym.is_none() {
+        return Err(format!(
+            "env: `gym` (how `{id}` was made: its kwargs and gymnasium version) is missing"
+        ));
+    }
+    if card.env.max_steps == 0 {
+        return Err("env: max_steps must be at least 1".into());
+    }
+    for (what, names) in [
+        ("observations", &card.observations),
+        ("actions", &card.actions),
+    ] {
+        if names.is_empty() {
+            return Err(format!("`{what}` is empty"));
+        }
+        if let Some(bad) = names
+            .iter()
+            .find(|n| efs_core::env::gym::safe_name(n) != **n)
+        {
+            return Err(format!("`{what}`: `{bad}` is not a safe identifier"));
+        }
+        let mut sorted = names.clone();
+        sorted.sort();
+        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            return Err(format!("`{what}`: `{}` is listed twice", w[0]));
+        }
+    }
+    Ok(efs_core::env::source::EnvSpec {
+        id: id.clone(),
+        obs_names: card.observations.clone(),
+        action_names: card.actions.clone(),
+        max_steps: card.env.max_steps,
+        max_return: None,
+    })
 }
 
 impl CardEnv {
@@ -192,8 +245,7 @@ impl TeacherCard {
                 card.format_version
             ));
         }
-        let env = efs_core::env::make(&card.env.id, &card.env.options())
-            .map_err(|e| TeacherError::Format(format!("{origin}: env: {e}")))?;
+        let env = card_spec(&card).map_err(|e| TeacherError::Format(format!("{origin}: {e}")))?;
         let onnx = card.weights_are_onnx();
         if !onnx && card.architecture.is_none() {
             return bad(
@@ -218,12 +270,12 @@ impl TeacherCard {
                 env.n_actions()
             ));
         }
-        if card.observations != env.obs_names() || card.actions != env.action_names() {
+        if card.observations != env.obs_names || card.actions != env.action_names {
             return bad(format!(
                 "observation or action names do not match `{}` ({} / {})",
                 card.env.id,
-                env.obs_names().join(", "),
-                env.action_names().join(", ")
+                env.obs_names.join(", "),
+                env.action_names.join(", ")
             ));
         }
         if let Some(a) = &card.architecture {
@@ -234,6 +286,12 @@ impl TeacherCard {
             return bad(m);
         }
         Ok(card)
+    }
+
+    /// The spec of the card's environment: a native one's from the registry; a `gym:ID`
+    /// one's as the card records it (a card runs no Python).
+    pub fn spec(&self) -> Result<efs_core::env::source::EnvSpec, String> {
+        card_spec(self)
     }
 
     /// Whether the weights are an ONNX model (`weights` ends in `.onnx`), not safetensors.

@@ -6,10 +6,11 @@ use candle_core::{Device, Tensor};
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
-use crate::card::{CardEnv, ScoreKind};
+use crate::card::ScoreKind;
 use crate::optim::{adam, clipped_step, huber};
 use crate::session::{Progress, Streams, TrainOutcome, recent_mean, stream, train_episode_seed};
 use crate::{Mlp, MlpSpec, ObsNorm, TeacherError};
+use efs_core::env::source::{EnvSource, Single};
 
 /// DQN hyper-parameters (double or plain, one-step or n-step).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -259,17 +260,18 @@ fn sample(
     })
 }
 
-/// Trains a DQN (double if `cfg.double`) on `env` with `cfg` and `seed`.
+/// Trains a DQN (double if `cfg.double`) on the environments of `source` with `cfg` and
+/// `seed`.
 pub fn train(
-    env: &CardEnv,
+    source: &dyn EnvSource,
     cfg: &DqnConfig,
     seed: u64,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<TrainOutcome, TeacherError> {
     cfg.check()?;
-    let mut e = efs_core::env::make(&env.id, &env.options())?;
-    let dim = e.obs_dim();
-    let n_actions = e.n_actions();
+    let mut e = Single::new(source)?;
+    let dim = source.spec().obs_dim();
+    let n_actions = source.spec().n_actions();
     let spec = MlpSpec {
         input: dim,
         hidden: cfg.hidden.clone(),
@@ -310,7 +312,7 @@ pub fn train(
     let mut episode: u64 = 0;
     let mut ep_return = 0.0;
     let mut returns: Vec<f64> = Vec::new();
-    e.reset(Some(train_episode_seed(seed, episode)), &mut obs);
+    e.reset(train_episode_seed(seed, episode), &mut obs)?;
     let mut step: u64 = 0;
     let mut norm = fixed_norm.clone().unwrap_or_else(|| ObsNorm::identity(dim));
     let mut replay = Replay::new(dim, cfg.buffer);
@@ -374,7 +376,7 @@ pub fn train(
             returns.push(ep_return);
             ep_return = 0.0;
             episode += 1;
-            e.reset(Some(train_episode_seed(seed, episode)), &mut obs);
+            e.reset(train_episode_seed(seed, episode), &mut obs)?;
         } else {
             obs.copy_from_slice(&next);
         }
@@ -407,7 +409,7 @@ pub fn train(
             && step > warm
             && (step % cfg.validate_every == 0 || step == cfg.steps)
         {
-            let v = crate::session::validate(env, &online, &norm, cfg.validate_episodes)?;
+            let v = crate::session::validate(source, &online, &norm, cfg.validate_episodes)?;
             if v >= best {
                 best = v;
                 best_weights = Some(online.weights()?);

@@ -5,10 +5,11 @@ use candle_core::{D, Device, Tensor};
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
-use crate::card::{CardEnv, ScoreKind};
+use crate::card::ScoreKind;
 use crate::optim::{adam, clipped_step};
 use crate::session::{Progress, Streams, TrainOutcome, recent_mean, stream, train_episode_seed};
 use crate::{Mlp, MlpSpec, ObsNorm, TeacherError};
+use efs_core::env::source::{EnvSource, Single};
 
 /// Policy-gradient hyper-parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -51,9 +52,10 @@ fn sample_softmax(logits: &[f32], rng: &mut rand_chacha::ChaCha8Rng) -> usize {
     w.len() - 1
 }
 
-/// Trains a softmax policy with REINFORCE on `env` with `cfg` and `seed`.
+/// Trains a softmax policy with REINFORCE on the environments of `source` with `cfg` and
+/// `seed`.
 pub fn train(
-    env: &CardEnv,
+    source: &dyn EnvSource,
     cfg: &PgConfig,
     seed: u64,
     progress: &mut dyn FnMut(&Progress),
@@ -63,9 +65,9 @@ pub fn train(
             "episodes_per_update, steps and lr must be > 0".into(),
         ));
     }
-    let mut e = efs_core::env::make(&env.id, &env.options())?;
-    let dim = e.obs_dim();
-    let n_actions = e.n_actions();
+    let mut e = Single::new(source)?;
+    let dim = source.spec().obs_dim();
+    let n_actions = source.spec().n_actions();
     let spec = MlpSpec {
         input: dim,
         hidden: cfg.hidden.clone(),
@@ -81,13 +83,13 @@ pub fn train(
 
     // Normalisation from random-action steps (episodes of their own seeds).
     let mut rows = Vec::with_capacity(cfg.norm_steps as usize);
-    e.reset(Some(train_episode_seed(seed, episode)), &mut obs);
+    e.reset(train_episode_seed(seed, episode), &mut obs)?;
     episode += 1;
     while (rows.len() as u64) < cfg.norm_steps {
         rows.push(obs.clone());
         let r = e.step(rng.random_range(0..n_actions), &mut obs)?;
         if r.terminated || r.truncated {
-            e.reset(Some(train_episode_seed(seed, episode)), &mut obs);
+            e.reset(train_episode_seed(seed, episode), &mut obs)?;
             episode += 1;
         }
     }
@@ -113,7 +115,7 @@ pub fn train(
         let mut batch_a: Vec<u32> = Vec::new();
         let mut batch_g: Vec<f64> = Vec::new();
         for _ in 0..cfg.episodes_per_update {
-            e.reset(Some(train_episode_seed(seed, episode)), &mut obs);
+            e.reset(train_episode_seed(seed, episode), &mut obs)?;
             episode += 1;
             let mut rewards = Vec::new();
             loop {
@@ -160,7 +162,7 @@ pub fn train(
         updates += 1;
         let done = step >= cfg.steps;
         if cfg.validate_every_updates > 0 && (updates % cfg.validate_every_updates == 0 || done) {
-            let v = crate::session::validate(env, &net, &norm, cfg.validate_episodes)?;
+            let v = crate::session::validate(source, &net, &norm, cfg.validate_episodes)?;
             if v >= best {
                 best = v;
                 best_weights = Some(net.weights()?);

@@ -5,7 +5,7 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::card::{CardEnv, ScoreKind};
+use crate::card::ScoreKind;
 use crate::{Mlp, TeacherError};
 
 /// Training episode `k` of a run with seed `s` is reset with
@@ -95,16 +95,13 @@ pub fn thread_count() -> usize {
 /// Greedy mean return of `mlp` over `episodes` validation episodes
 /// (seeds [`VALIDATION_SEED_BASE`]`..`), for keeping the best checkpoint.
 pub(crate) fn validate(
-    env: &CardEnv,
+    source: &dyn efs_core::env::source::EnvSource,
     mlp: &Mlp,
     norm: &crate::ObsNorm,
     episodes: usize,
 ) -> Result<f64, TeacherError> {
     let teacher = crate::Teacher::from_mlp(mlp.clone(), norm.clone(), "checkpoint")?;
-    let opts = env.options();
-    let id = env.id.clone();
-    let make = move || efs_core::env::make(&id, &opts).expect("options checked before training");
     Ok(teacher
-        .evaluate_with(&make, episodes, VALIDATION_SEED_BASE, false)?
+        .evaluate_source_with(source, episodes, VALIDATION_SEED_BASE, false)?
         .mean_return())
 }

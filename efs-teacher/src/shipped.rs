@@ -56,9 +56,9 @@ pub fn envs() -> impl Iterator<Item = &'static str> {
 }
 
 /// `generated/teachers/<env>`: where the shipped teacher of `env` is on disk, relative to the
-/// project root.
+/// project root (`gym:A/B-v0` as `gym-A-B-v0`).
 pub fn dir(env: &str) -> PathBuf {
-    Path::new(DIR).join(env)
+    Path::new(DIR).join(env.replace([':', '/', '\\'], "-"))
 }
 
 /// The compiled-in card (JSON text) and weights (safetensors bytes) of `env`'s shipped

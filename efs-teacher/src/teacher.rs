@@ -4,8 +4,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use efs_core::env::Env;
-use efs_core::env::rollout::{Rollout, batch_size, rollout_rows};
-use efs_core::env::source::EnvSpec;
+use efs_core::env::rollout::{Rollout, rollout_source};
+use efs_core::env::source::{EnvSource, EnvSpec};
 use efs_core::ops::argmax_f32;
 use sha2::{Digest as _, Sha256};
 
@@ -533,7 +533,30 @@ impl Teacher {
         seed: u64,
         refuse_non_finite: bool,
     ) -> Result<Rollout, TeacherError> {
-        self.check_env(make_env().as_ref())?;
+        let source = efs_core::env::source::Native::new(make_env);
+        self.evaluate_source_with(&source, episodes, seed, refuse_non_finite)
+    }
+
+    /// [`Teacher::evaluate`] on the environments of `source` (native, or through the bridge).
+    pub fn evaluate_source(
+        &self,
+        source: &dyn EnvSource,
+        episodes: usize,
+        seed: u64,
+    ) -> Result<Rollout, TeacherError> {
+        self.evaluate_source_with(source, episodes, seed, true)
+    }
+
+    /// [`Teacher::evaluate_source`], acting on non-finite scores too when
+    /// `refuse_non_finite` is false (see [`Teacher::evaluate_with`]).
+    pub(crate) fn evaluate_source_with(
+        &self,
+        source: &dyn EnvSource,
+        episodes: usize,
+        seed: u64,
+        refuse_non_finite: bool,
+    ) -> Result<Rollout, TeacherError> {
+        self.check_spec(source.spec())?;
         let failure: Mutex<Option<TeacherError>> = Mutex::new(None);
         // One forward pass per lockstep step: the episodes' observations as one batch.
         let policy = |obs: &[f64], actions: &mut [usize]| {
@@ -544,7 +567,7 @@ impl Teacher {
                 }
             }
         };
-        let r = rollout_rows(make_env, &policy, episodes, seed, batch_size(episodes))?;
+        let r = rollout_source(source, &policy, episodes, seed, source.batch_size(episodes))?;
         if let Some(e) = failure.into_inner().ok().flatten() {
             return Err(e);
         }

@@ -10,6 +10,7 @@ use crate::card::{CARD_FORMAT, CARD_VERSION, CardEnv, Evaluation, TeacherCard, T
 use crate::dqn::DqnConfig;
 use crate::pg::PgConfig;
 use crate::{Mlp, TeacherError};
+use efs_core::env::source::EnvSource;
 
 pub use crate::session::{
     Progress, SEED_CONVENTION, Streams, TRAIN_SEED_BASE, TrainOutcome, VALIDATION_SEED_BASE,
@@ -106,6 +107,83 @@ pub fn defaults_for(env_id: &str, algorithm: Option<&str>) -> Result<TrainSpec, 
     )))
 }
 
+/// The settings for a `gym:ID` environment (`spec`, made as `made` says). A native port's
+/// twin (`gym:CartPole-v1`, ...) trains with the port's settings; any other environment
+/// with [`generic_dqn`]'s. The step limit is the environment's own.
+pub fn gym_defaults(
+    spec: &efs_core::env::source::EnvSpec,
+    made: efs_core::policy::GymMake,
+    algorithm: Option<&str>,
+) -> Result<TrainSpec, TeacherError> {
+    let env = CardEnv {
+        id: spec.id.clone(),
+        max_steps: spec.max_steps,
+        reward_scale: 1.0,
+        setpoint: None,
+        gym: Some(made),
+    };
+    if let Some(native) = efs_core::env::gym::native_twin(&spec.id) {
+        let mut t = defaults_for(native, algorithm)?;
+        t.adaptations.insert(
+            0,
+            format!(
+                "the settings of the native port `{native}` (whose twin `{}` is), with \
+                 gymnasium's step limit of {} steps",
+                spec.id, spec.max_steps
+            ),
+        );
+        t.env = env;
+        return Ok(t);
+    }
+    match algorithm {
+        None | Some("dqn" | "double_dqn") => Ok(TrainSpec {
+            env,
+            algorithm: Algorithm::DoubleDqn(generic_dqn()),
+            adaptations: GENERIC_DQN.iter().map(|s| (*s).to_string()).collect(),
+        }),
+        Some(other) => Err(TeacherError::Config(format!(
+            "no `{other}` settings for `{}` (a Gymnasium environment trains with double_dqn)",
+            spec.id
+        ))),
+    }
+}
+
+/// Double DQN settings for a Gymnasium environment of our own: rl-baselines3-zoo's DQN for
+/// LunarLander, trained longer and kept at its best validation checkpoint.
+pub fn generic_dqn() -> DqnConfig {
+    DqnConfig {
+        hidden: vec![256, 256],
+        lr: 6.3e-4,
+        gamma: 0.99,
+        batch: 128,
+        buffer: 50_000,
+        learning_starts: 10_000,
+        train_freq: 4,
+        gradient_steps: 4,
+        target_update_interval: 250,
+        exploration_fraction: 0.12,
+        eps_start: 1.0,
+        eps_final: 0.1,
+        max_grad_norm: 10.0,
+        steps: 300_000,
+        validate_every: 10_000,
+        validate_episodes: 20,
+        double: true,
+        obs_bounds: None,
+        normalise: true,
+        n_step: 1,
+    }
+}
+
+/// The adaptations [`generic_dqn`]'s cards record.
+const GENERIC_DQN: &[&str] = &[
+    "settings of rl-baselines3-zoo's DQN for LunarLander (lr 6.3e-4, batch 128, buffer 5e4, γ 0.99, target update every 250 steps, train every 4 steps with 4 gradient steps, ε 1 → 0.1 over 12%, hidden (256, 256)), the defaults for a Gymnasium environment without settings of its own",
+    "double DQN with Huber loss and gradient-norm clipping at 10; 3e5 steps instead of the zoo's 1e5",
+    "observations normalised with statistics of 10000 random warm-up steps (the zoo learns from step 0, unnormalised)",
+    "episodes run to the environment's own step limit; truncation bootstraps, only termination ends the return",
+    "the checkpoint with the best greedy validation return (20 validation episodes every 10000 steps) is kept",
+];
+
 fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
     let s = |v: &[&str]| v.iter().map(|x| (*x).to_string()).collect::<Vec<_>>();
     Ok(match env_id {
@@ -115,6 +193,7 @@ fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
                 max_steps: 1001,
                 reward_scale: 1.0,
                 setpoint: None,
+                gym: None,
             },
             algorithm: Algorithm::DoubleDqn(DqnConfig {
                 hidden: vec![256, 256],
@@ -151,6 +230,7 @@ fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
                 max_steps: 200,
                 reward_scale: 1.0,
                 setpoint: None,
+                gym: None,
             },
             algorithm: Algorithm::DoubleDqn(DqnConfig {
                 hidden: vec![256, 256],
@@ -188,6 +268,7 @@ fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
                 max_steps: 500,
                 reward_scale: 1.0,
                 setpoint: None,
+                gym: None,
             },
             algorithm: Algorithm::DoubleDqn(DqnConfig {
                 hidden: vec![64, 64],
@@ -227,6 +308,7 @@ fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
                 max_steps: 500,
                 reward_scale: 1.0,
                 setpoint: None,
+                gym: None,
             },
             algorithm: Algorithm::Reinforce(PgConfig {
                 hidden: vec![32],
@@ -252,6 +334,7 @@ fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
                 max_steps: 1000,
                 reward_scale: 0.01,
                 setpoint: Some(50.0),
+                gym: None,
             },
             algorithm: Algorithm::DoubleDqn(DqnConfig {
                 hidden: vec![64, 64, 64, 64, 64, 32],
@@ -299,26 +382,43 @@ pub fn teach(
     command: &str,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(Mlp, TeacherCard), TeacherError> {
-    let opts = spec.env.options();
-    let probe = efs_core::env::make(&spec.env.id, &opts)?;
+    let source = efs_core::env::source::native(&spec.env.id, &spec.env.options())?;
+    teach_on(spec, &source, seed, eval_episodes, command, progress)
+}
+
+/// [`teach`] on the environments of `source`: a native port, or a `gym:ID` environment
+/// through the bridge (whose `spec.env` records how it was made).
+pub fn teach_on(
+    spec: &TrainSpec,
+    source: &dyn EnvSource,
+    seed: u64,
+    eval_episodes: usize,
+    command: &str,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(Mlp, TeacherCard), TeacherError> {
+    let probe = source.spec();
+    if probe.id != spec.env.id {
+        return Err(TeacherError::Config(format!(
+            "the settings are for `{}`, the environment is `{}`",
+            spec.env.id, probe.id
+        )));
+    }
     let start = Instant::now();
     let out = match &spec.algorithm {
-        Algorithm::DoubleDqn(c) => crate::dqn::train(&spec.env, c, seed, progress)?,
-        Algorithm::Reinforce(c) => crate::pg::train(&spec.env, c, seed, progress)?,
+        Algorithm::DoubleDqn(c) => crate::dqn::train(source, c, seed, progress)?,
+        Algorithm::Reinforce(c) => crate::pg::train(source, c, seed, progress)?,
     };
     let wall = start.elapsed().as_secs_f64();
     let teacher = crate::Teacher::from_mlp(out.mlp.clone(), out.norm.clone(), "trained")?;
-    let env_id = spec.env.id.clone();
-    let make = move || efs_core::env::make(&env_id, &opts).expect("options checked above");
-    let eval = teacher.evaluate(&make, eval_episodes, 0)?;
+    let eval = teacher.evaluate_source(source, eval_episodes, 0)?;
     let hyper =
         serde_json::to_value(&spec.algorithm).map_err(|e| TeacherError::Format(e.to_string()))?;
     let card = TeacherCard {
         format: CARD_FORMAT.into(),
         format_version: CARD_VERSION,
         env: spec.env.clone(),
-        observations: probe.obs_names().iter().map(|s| s.to_string()).collect(),
-        actions: probe.action_names().iter().map(|s| s.to_string()).collect(),
+        observations: probe.obs_names.clone(),
+        actions: probe.action_names.clone(),
         architecture: Some(out.mlp.spec().clone()),
         scores: out.scores,
         weights: String::new(),

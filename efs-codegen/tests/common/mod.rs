@@ -96,6 +96,7 @@ pub fn nan_teacher(dir: &Path) {
             max_steps: 1001,
             reward_scale: 1.0,
             setpoint: None,
+            gym: None,
         },
         observations: ["x", "x_dot", "theta", "theta_dot"]
             .map(String::from)
