@@ -349,3 +349,92 @@ fn teach_trains_through_the_bridge() {
     assert_eq!(n["evaluation"], b["evaluation"]);
     assert_eq!(b["env"]["id"], "gym:MountainCar-v0");
 }
+
+/// The bridge's workers in process group `pgid` (a worker keeps its group when its parent
+/// dies, so orphans are found too).
+fn workers_in_group(pgid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+            continue;
+        };
+        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        // After the parenthesised name: state, ppid, pgrp.
+        let pgrp = stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().nth(2))
+            .and_then(|p| p.parse::<u32>().ok());
+        if pgrp == Some(pgid)
+            && String::from_utf8_lossy(&cmd).contains("efs-codegen Gymnasium worker")
+        {
+            out.push(pid);
+        }
+    }
+    out
+}
+
+#[test]
+fn ctrl_c_during_derive_leaves_no_worker_and_writes_nothing() {
+    use std::os::unix::process::CommandExt as _;
+    let dir = common::temp("efs-gym-user", "ctrl-c");
+    let import = path(&root().join("tests/python/efs_test_envs.py"));
+    let teacher = format!(
+        "python:{}:point_teacher",
+        path(&root().join("tests/python/efs_test_teachers.py"))
+    );
+    // Ctrl-C at a terminal interrupts the whole foreground group; `kill -INT PID` the binary
+    // alone, whose workers must then stop by themselves.
+    for whole_group in [true, false] {
+        let out = dir.join(format!("out-{whole_group}"));
+        let mut cmd = common::command(&[
+            "derive",
+            "--env",
+            ID,
+            "--import",
+            &import,
+            "--teacher",
+            &teacher,
+            "--out",
+            &path(&out),
+        ]);
+        cmd.process_group(0)
+            .env("RAYON_NUM_THREADS", "2")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null());
+        let mut child = cmd.spawn().unwrap();
+        let pid = child.id();
+        let start = std::time::Instant::now();
+        while workers_in_group(pid).len() < 2 {
+            assert!(
+                start.elapsed().as_secs() < 60,
+                "no workers after 60 s (set EFS_PYTHON)"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        let target = if whole_group {
+            format!("-{pid}")
+        } else {
+            pid.to_string()
+        };
+        let kill = Command::new("kill")
+            .args(["-INT", "--", &target])
+            .status()
+            .unwrap();
+        assert!(kill.success());
+        let status = child.wait().unwrap();
+        assert!(!status.success(), "derive ended normally after SIGINT");
+        let start = std::time::Instant::now();
+        while !workers_in_group(pid).is_empty() {
+            assert!(
+                start.elapsed().as_secs() < 10,
+                "workers {:?} left 10 s after SIGINT (whole group: {whole_group})",
+                workers_in_group(pid)
+            );
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        assert!(!out.join("policy.json").exists());
+        assert!(!out.join("REPORT.md").exists());
+    }
+}

@@ -1,7 +1,8 @@
 """The efs-codegen Gymnasium worker: runs `gymnasium.make(ID, **kwargs)` environments for the
 efs-codegen binary, which talks to it over this process's stdin and stdout.
 
-The binary embeds this file and starts it as `python -c <this file>`; nothing here is run by
+The binary embeds this file and runs it from a short `python -c` bootstrap that takes it from
+the environment variable EFS_GYM_DRIVER (so `ps` shows one line); nothing here is run by
 importing it. The protocol is documented in efs-env/src/gym/mod.rs (module `efs_env::gym`):
 
   frame    = u32 little-endian payload length, then the payload

@@ -1,7 +1,7 @@
 //! The Gymnasium bridge: `gym:ID` environments run by Python worker processes.
 //!
-//! [`GymEnvs::start`] starts a worker (`python -c` the driver [`DRIVER`], embedded from
-//! `efs-env/python/efs_gym_driver.py`), shakes hands with it and checks the spaces; it is
+//! [`GymEnvs::start`] starts a worker (`python -c` a bootstrap that runs the driver
+//! [`DRIVER`], embedded from `efs-env/python/efs_gym_driver.py`), shakes hands with it and checks the spaces; it is
 //! then an [`EnvSource`] like the native environments. Each batch of a rollout takes an idle
 //! worker, or starts one: at most one per concurrent batch, so the number of workers follows
 //! the thread count. Every batch makes fresh instances, `gymnasium.make(ID, **kwargs)`, one
@@ -40,8 +40,18 @@ use serde_json::{Value, json};
 use crate::source::{EnvBatch, EnvSource, EnvSpec};
 use crate::{EnvError, StepResult};
 
-/// The worker's Python source, run as `python -c DRIVER`.
+/// The worker's Python source, handed to the interpreter by [`BOOTSTRAP`].
 pub const DRIVER: &str = include_str!("../../python/efs_gym_driver.py");
+
+/// The environment variable that carries [`DRIVER`] to a worker.
+const DRIVER_VAR: &str = "EFS_GYM_DRIVER";
+
+/// The worker's command line, `python -c BOOTSTRAP`: it runs [`DRIVER`] from
+/// [`DRIVER_VAR`] (removed at once, so the user's code does not inherit it), so that `ps`
+/// shows one short line and tracebacks name `efs_gym_driver.py`.
+const BOOTSTRAP: &str = "# efs-codegen Gymnasium worker (its driver: efs-env/python/efs_gym_driver.py)\n\
+import os\n\
+exec(compile(os.environ.pop('EFS_GYM_DRIVER'), 'efs_gym_driver.py', 'exec'))\n";
 
 /// The protocol version of [`DRIVER`].
 pub const PROTOCOL: u64 = 1;
@@ -159,7 +169,8 @@ impl Worker {
         let label = format!("{PREFIX}{}", opts.id);
         let mut child = Command::new(&opts.python)
             .arg("-c")
-            .arg(DRIVER)
+            .arg(BOOTSTRAP)
+            .env(DRIVER_VAR, DRIVER)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
