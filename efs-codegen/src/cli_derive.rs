@@ -25,7 +25,7 @@ use efs_core::printed::Digits;
 use crate::cli_env::{Policy as PolicyFn, builtin};
 
 /// Options of `derive`.
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct DeriveArgs {
     /// The environment (`cartpole`, `acrobot`, `mountaincar`, `industrial-benchmark`), a
     /// Gymnasium environment `gym:ID` (run through the bridge), or `none` with `--data` for
@@ -72,6 +72,7 @@ pub struct DeriveArgs {
     /// Held-out episodes: fresh seeds that chose nothing, where the report measures every
     /// level, the teacher and the baselines (seeds from 3 000 000). Fewer for a slow
     /// environment.
+    /// With `--env gym:ID` the default is 300 (a bridged step costs far more).
     #[arg(long, default_value_t = 1000)]
     pub held_out_episodes: usize,
     /// Episodes of teacher behaviour to record (seeds 10 000 onwards).
@@ -124,6 +125,7 @@ pub struct DeriveArgs {
     #[arg(long, default_value = "cmaes", value_parser = ["cmaes", "none"])]
     pub refine: String,
     /// The most candidate policies the refinement evaluates.
+    /// With `--env gym:ID` the default is 600 (a bridged step costs far more).
     #[arg(long, default_value_t = 3000)]
     pub refine_evaluations: usize,
     /// The most environment steps the refinement takes in all (its budget: the candidates
@@ -136,6 +138,7 @@ pub struct DeriveArgs {
     #[arg(long, default_value_t = 0.1)]
     pub refine_sigma: f64,
     /// Episodes each candidate is scored on (seeds 4 000 000 onwards).
+    /// With `--env gym:ID` the default is 100 (a bridged step costs far more).
     #[arg(long, default_value_t = 500)]
     pub refine_episodes: usize,
     /// Simplification levels the refinement refines, sharing its budget in proportion to
@@ -160,6 +163,7 @@ pub struct DeriveArgs {
     /// Episodes every level of the front is run on to pick the one that ships (seeds
     /// 6 000 000 onwards): levels a point apart differ by less than a tenth of a return's
     /// spread over episodes, so the pick needs many more than the validation's 100.
+    /// With `--env gym:ID` the default is 300 (a bridged step costs far more).
     #[arg(long, default_value_t = 1000)]
     pub pick_episodes: usize,
     /// Structure search on return after the refinement: per level of at most
@@ -169,12 +173,14 @@ pub struct DeriveArgs {
     /// `--structure-episodes` refinement episodes; the result ships only if it beats the
     /// level on the refinement check episodes. 0: off (the refinement alone). Only levels
     /// smaller than the one the pick would ship without it are searched.
+    /// With `--env gym:ID` the default is 60 (a bridged step costs far more).
     #[arg(long, default_value_t = efs_core::efs::structure::DERIVE_STRUCTURES)]
     pub structure_search: usize,
     /// Levels with at most this many terms are structure-searched.
     #[arg(long, default_value_t = 8)]
     pub structure_max_terms: usize,
     /// Refinement episodes (the first this many) that score the mutated structures.
+    /// With `--env gym:ID` the default is 50 (a bridged step costs far more).
     #[arg(long, default_value_t = 100)]
     pub structure_episodes: usize,
     /// CMA-ES candidates per mutated structure.
@@ -215,6 +221,10 @@ pub struct DeriveArgs {
     /// The options of a `gym:ID` environment.
     #[command(flatten)]
     pub gym: crate::cli_gym::GymArgs,
+    /// The flags given on the command line (their clap ids), for defaults that depend on the
+    /// environment ([`BRIDGED_DEFAULTS`]).
+    #[arg(skip)]
+    pub given: Vec<String>,
 }
 
 /// `derive`'s default number of final evolutions (`--restarts`).
@@ -418,11 +428,51 @@ pub fn parse_operators(list: &str) -> Result<Vec<Op>> {
     Ok(ops)
 }
 
+/// The defaults that differ for a `gym:ID` environment, by flag (clap id): a step through
+/// the bridge costs about a hundred native ones, so the stages that play many episodes play
+/// fewer. A flag given on the command line keeps its value.
+pub const BRIDGED_DEFAULTS: &[(&str, usize)] = &[
+    ("refine_episodes", 100),
+    ("refine_evaluations", 600),
+    ("structure_search", 60),
+    ("structure_episodes", 50),
+    ("pick_episodes", 300),
+    ("held_out_episodes", 300),
+];
+
+/// `a` with [`BRIDGED_DEFAULTS`] where its flags were not given.
+fn with_bridged_defaults(a: &DeriveArgs) -> DeriveArgs {
+    let mut b = a.clone();
+    for &(id, v) in BRIDGED_DEFAULTS {
+        if a.given.iter().any(|g| g == id) {
+            continue;
+        }
+        let field = match id {
+            "refine_episodes" => &mut b.refine_episodes,
+            "refine_evaluations" => &mut b.refine_evaluations,
+            "structure_search" => &mut b.structure_search,
+            "structure_episodes" => &mut b.structure_episodes,
+            "pick_episodes" => &mut b.pick_episodes,
+            "held_out_episodes" => &mut b.held_out_episodes,
+            _ => continue,
+        };
+        *field = v;
+    }
+    b
+}
+
 /// Runs `derive`.
 pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let started = Instant::now();
-    let env_id = (a.env != "none").then(|| a.env.clone());
     let gym = crate::cli_gym::is_gym(&a.env);
+    let bridged;
+    let a = if gym {
+        bridged = with_bridged_defaults(a);
+        &bridged
+    } else {
+        a
+    };
+    let env_id = (a.env != "none").then(|| a.env.clone());
     if let Some(id) = env_id.as_ref().filter(|_| !gym) {
         crate::cli_teach::check_env_id(id)?;
     }
@@ -1039,5 +1089,55 @@ impl Bars {
 
     fn finish(&self) {
         self.event(Event::Finish);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Wrap {
+        #[command(flatten)]
+        a: DeriveArgs,
+    }
+
+    fn parse(args: &[&str]) -> DeriveArgs {
+        let mut a = Wrap::parse_from(std::iter::once("derive").chain(args.iter().copied())).a;
+        // As main does: the flags given.
+        a.given = args
+            .iter()
+            .filter_map(|s| s.strip_prefix("--"))
+            .map(|s| s.replace('-', "_"))
+            .collect();
+        a
+    }
+
+    #[test]
+    fn bridged_defaults_apply_to_every_listed_flag_unless_it_is_given() {
+        let native = parse(&["--env", "gym:CartPole-v1"]);
+        let b = with_bridged_defaults(&native);
+        let value = |a: &DeriveArgs, id: &str| match id {
+            "refine_episodes" => a.refine_episodes,
+            "refine_evaluations" => a.refine_evaluations,
+            "structure_search" => a.structure_search,
+            "structure_episodes" => a.structure_episodes,
+            "pick_episodes" => a.pick_episodes,
+            "held_out_episodes" => a.held_out_episodes,
+            other => panic!("{other} is not a bridged default"),
+        };
+        for &(id, v) in BRIDGED_DEFAULTS {
+            assert_eq!(value(&b, id), v, "{id}");
+            assert_ne!(
+                value(&native, id),
+                v,
+                "{id}: the same as the native default"
+            );
+        }
+        let given = parse(&["--env", "gym:CartPole-v1", "--refine-episodes", "7"]);
+        let b = with_bridged_defaults(&given);
+        assert_eq!(b.refine_episodes, 7);
+        assert_eq!(b.pick_episodes, 300);
     }
 }

@@ -603,6 +603,15 @@ fn bridged(
             .filter(|_| p.policy().env == id)
     };
     let (mo, mn) = (made(old), made(new));
+    fn recorded<'a>(
+        p: &'a ValidPolicy,
+        m: Option<&'a efs_core::policy::GymMake>,
+    ) -> crate::cli_gym::Recorded<'a> {
+        crate::cli_gym::Recorded {
+            made: m,
+            ..crate::cli_gym::Recorded::policy(p.policy())
+        }
+    }
     if gym.env_kwargs.is_none()
         && let (Some(o), Some(n)) = (&mo, &mn)
         && o.kwargs != n.kwargs
@@ -616,12 +625,16 @@ fn bridged(
             serde_json::Value::Object(n.kwargs.clone())
         );
     }
-    if let Some(m) = &mo {
-        crate::cli_gym::adopt(&mut gym, m, &a.old.display().to_string())?;
-    }
-    if let Some(m) = &mn {
-        crate::cli_gym::adopt(&mut gym, m, &a.new.display().to_string())?;
-    }
+    crate::cli_gym::adopt(
+        &mut gym,
+        recorded(old, mo.as_ref()),
+        &a.old.display().to_string(),
+    )?;
+    crate::cli_gym::adopt(
+        &mut gym,
+        recorded(new, mn.as_ref()),
+        &a.new.display().to_string(),
+    )?;
     gym.evaluator(id, &efs_core::env::EnvOptions::default(), seeds)
 }
 

@@ -282,14 +282,17 @@ fn gym_rollout(
         );
     }
     let seeds = efs_core::efs::evaluator::SeedPlan::protocol(0);
-    // A policy file says how its environment was made.
+    // A policy file or a teacher's card says how its environment was made.
     let mut gym = a.gym.clone();
     let name = a.policy.as_deref().unwrap_or_default();
-    if let Some(made) = file
-        .filter(|_| teacher.is_none())
-        .and_then(|p| p.policy().provenance.gym.as_ref())
+    if let Some(p) = file.filter(|p| teacher.is_none() && p.policy().env == env_id) {
+        crate::cli_gym::adopt(&mut gym, crate::cli_gym::Recorded::policy(p.policy()), name)?;
+    }
+    if let (Some(card), Some(path)) = (teacher.and_then(|t| t.card()), &a.teacher)
+        && card.env.id == env_id
     {
-        crate::cli_gym::adopt(&mut gym, made, name)?;
+        let origin = path.display().to_string();
+        crate::cli_gym::adopt(&mut gym, crate::cli_gym::Recorded::card(card), &origin)?;
     }
     let ev = gym.evaluator(env_id, &env::EnvOptions::default(), seeds)?;
     let spec = ev.spec().clone();

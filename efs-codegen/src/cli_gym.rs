@@ -48,10 +48,50 @@ pub fn dir_name(id: &str) -> String {
         .unwrap_or_default()
 }
 
-/// Takes the way a policy's environment was made (its provenance) where the command line
-/// is silent: its `make` keyword arguments. Its imports are code, so they are only shown:
+/// What a policy or a teacher card records of its `gym:ID` environment.
+#[derive(Debug, Clone, Copy)]
+pub struct Recorded<'a> {
+    /// The observation names.
+    pub observations: &'a [String],
+    /// The action names.
+    pub actions: &'a [String],
+    /// How it was made, when recorded.
+    pub made: Option<&'a efs_core::policy::GymMake>,
+}
+
+impl<'a> Recorded<'a> {
+    /// What a policy records.
+    pub fn policy(p: &'a efs_core::policy::Policy) -> Recorded<'a> {
+        Recorded {
+            observations: &p.observations,
+            actions: &p.actions,
+            made: p.provenance.gym.as_ref(),
+        }
+    }
+
+    /// What a teacher card records.
+    pub fn card(c: &'a efs_teacher::TeacherCard) -> Recorded<'a> {
+        Recorded {
+            observations: &c.observations,
+            actions: &c.actions,
+            made: c.env.gym.as_ref(),
+        }
+    }
+}
+
+/// Takes the way a policy's or card's environment was made where the command line is
+/// silent: its observation and action names, and its `make` keyword arguments. Its imports are code, so they are only shown:
 /// the user must name them with `--import` (an error says which).
-pub fn adopt(gym: &mut GymArgs, made: &efs_core::policy::GymMake, origin: &str) -> Result<()> {
+pub fn adopt(gym: &mut GymArgs, from: Recorded<'_>, origin: &str) -> Result<()> {
+    if gym.obs_names.is_none() {
+        gym.obs_names = Some(from.observations.join(","));
+    }
+    if gym.action_names.is_none() {
+        gym.action_names = Some(from.actions.join(","));
+    }
+    let Some(made) = from.made else {
+        return Ok(());
+    };
     if gym.env_kwargs.is_none() && !made.kwargs.is_empty() {
         gym.env_kwargs = Some(serde_json::Value::Object(made.kwargs.clone()).to_string());
     }

@@ -225,11 +225,24 @@ pub fn load_teacher(
 /// The teacher of `env` when none is given: `generated/teachers/<env>/` in the current
 /// directory if it exists (where `teach` writes by default), else the shipped teacher
 /// compiled into the binary ([`efs_teacher::shipped`]), labelled as its files on disk;
-/// `onnx_output` as for [`load_teacher`].
+/// `onnx_output` as for [`load_teacher`]. A native port's twin (`gym:CartPole-v1`) without
+/// a teacher of its own takes the port's.
 pub fn default_teacher(env: &EnvSpec, onnx_output: Option<&str>) -> Result<Teacher> {
     let dir = efs_teacher::shipped::dir(&env.id);
     if dir.is_dir() {
         return load_teacher(&dir, env, onnx_output);
+    }
+    if let Some(native) = efs_core::env::gym::native_twin(&env.id)
+        && efs_teacher::shipped::load(&env.id).is_none()
+    {
+        let port = EnvSpec {
+            id: native.to_string(),
+            ..env.clone()
+        };
+        return default_teacher(&port, onnx_output).and_then(|t| {
+            t.check_spec(env)?;
+            Ok(t)
+        });
     }
     if let Some(name) = onnx_output {
         bail!(

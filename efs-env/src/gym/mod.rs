@@ -79,6 +79,20 @@ pub fn native_twin(gym: &str) -> Option<&'static str> {
         .find(|n| twin(n) == Some(gym))
 }
 
+/// The highest return of a native port's twin made with no keyword argument but the step
+/// limit (CartPole: one per step), as the port knows it; else unknown.
+fn twin_max_return(opts: &GymOptions, max_steps: usize) -> Option<f64> {
+    let native = native_twin(&format!("{PREFIX}{}", opts.id))?;
+    if opts.kwargs.keys().any(|k| k != "max_episode_steps") {
+        return None;
+    }
+    let o = crate::EnvOptions {
+        max_steps: Some(max_steps),
+        ..Default::default()
+    };
+    crate::make(native, &o).ok()?.max_return()
+}
+
 /// The most episodes a worker steps per message.
 pub const MAX_GYM_BATCH: usize = 256;
 
@@ -489,7 +503,7 @@ fn handshake(label: &str, v: &Value, opts: &GymOptions) -> Result<Handshake, Env
             obs_names,
             action_names,
             max_steps,
-            max_return: None,
+            max_return: twin_max_return(opts, max_steps),
         },
         observation_space: repr(obs),
         action_space: repr(act),
