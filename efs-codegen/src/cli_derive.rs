@@ -173,17 +173,18 @@ pub struct DeriveArgs {
     /// `--structure-episodes` refinement episodes; the result ships only if it beats the
     /// level on the refinement check episodes. 0: off (the refinement alone). Only levels
     /// smaller than the one the pick would ship without it are searched.
-    /// With `--env gym:ID` the default is 60 (a bridged step costs far more).
+    /// With `--env gym:ID` the default is 30 (a bridged step costs far more).
     #[arg(long, default_value_t = efs_core::efs::structure::DERIVE_STRUCTURES)]
     pub structure_search: usize,
     /// Levels with at most this many terms are structure-searched.
     #[arg(long, default_value_t = 8)]
     pub structure_max_terms: usize,
     /// Refinement episodes (the first this many) that score the mutated structures.
-    /// With `--env gym:ID` the default is 50 (a bridged step costs far more).
+    /// With `--env gym:ID` the default is 30 (a bridged step costs far more).
     #[arg(long, default_value_t = 100)]
     pub structure_episodes: usize,
     /// CMA-ES candidates per mutated structure.
+    /// With `--env gym:ID` the default is 20 (a bridged step costs far more).
     #[arg(long, default_value_t = 60)]
     pub structure_evaluations: usize,
     /// Play every CMA-ES candidate of the refinement and the structure search on all its
@@ -434,8 +435,9 @@ pub fn parse_operators(list: &str) -> Result<Vec<Op>> {
 pub const BRIDGED_DEFAULTS: &[(&str, usize)] = &[
     ("refine_episodes", 100),
     ("refine_evaluations", 600),
-    ("structure_search", 60),
-    ("structure_episodes", 50),
+    ("structure_search", 30),
+    ("structure_episodes", 30),
+    ("structure_evaluations", 20),
     ("pick_episodes", 300),
     ("held_out_episodes", 300),
 ];
@@ -452,6 +454,7 @@ fn with_bridged_defaults(a: &DeriveArgs) -> DeriveArgs {
             "refine_evaluations" => &mut b.refine_evaluations,
             "structure_search" => &mut b.structure_search,
             "structure_episodes" => &mut b.structure_episodes,
+            "structure_evaluations" => &mut b.structure_evaluations,
             "pick_episodes" => &mut b.pick_episodes,
             "held_out_episodes" => &mut b.held_out_episodes,
             _ => continue,
@@ -481,7 +484,9 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let mut made = None;
     if gym {
         // The workers start once; every stage shares them.
-        let envs = a.gym.start(&a.env)?;
+        let mut gym = a.gym.clone();
+        crate::cli_gym::names_from_card(&mut gym, &a.env, a.teacher.as_deref());
+        let envs = gym.start(&a.env)?;
         made = Some(efs_core::policy::GymMake {
             kwargs: envs.options().kwargs.clone(),
             imports: envs.options().imports.clone(),
@@ -1123,6 +1128,7 @@ mod tests {
             "refine_evaluations" => a.refine_evaluations,
             "structure_search" => a.structure_search,
             "structure_episodes" => a.structure_episodes,
+            "structure_evaluations" => a.structure_evaluations,
             "pick_episodes" => a.pick_episodes,
             "held_out_episodes" => a.held_out_episodes,
             other => panic!("{other} is not a bridged default"),

@@ -116,6 +116,40 @@ pub fn adopt(gym: &mut GymArgs, from: Recorded<'_>, origin: &str) -> Result<()> 
     Ok(())
 }
 
+/// Where the command line names no observations or actions, the names of the teacher's
+/// card for `env` (the teacher `--teacher` names, else `generated/teachers/<env>/`), so
+/// that `derive --env gym:ID` with a teacher trained by `teach` needs no `--obs-names`. A
+/// teacher without a card, or with a card of another environment, lends nothing.
+pub fn names_from_card(gym: &mut GymArgs, env: &str, teacher: Option<&str>) {
+    if gym.obs_names.is_some() && gym.action_names.is_some() {
+        return;
+    }
+    let path = match teacher {
+        Some(t) if t.starts_with(PYTHON_TEACHER) => return,
+        Some(t) => PathBuf::from(t),
+        None => efs_teacher::shipped::dir(env),
+    };
+    let card = if path.is_dir() {
+        path.join(efs_teacher::teacher::CARD_FILE)
+    } else {
+        path
+    };
+    if card.extension().is_none_or(|e| e != "json") {
+        return;
+    }
+    let Ok(text) = std::fs::read_to_string(&card) else {
+        return;
+    };
+    let Ok(c) = efs_teacher::TeacherCard::from_json(&text, &card.display().to_string()) else {
+        return;
+    };
+    if c.env.id == env {
+        gym.obs_names
+            .get_or_insert_with(|| c.observations.join(","));
+        gym.action_names.get_or_insert_with(|| c.actions.join(","));
+    }
+}
+
 /// The prefix of a teacher written in Python.
 pub const PYTHON_TEACHER: &str = "python:";
 
