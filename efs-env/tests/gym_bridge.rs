@@ -3,6 +3,9 @@
 //! These tests need an interpreter with gymnasium 1.4.0 (`EFS_PYTHON`, else `python3`);
 //! `.ci/run` makes one. They fail, never skip, when it is missing.
 
+#[path = "support/census.rs"]
+mod census;
+
 use efs_env::gym::{GymEnvs, GymOptions};
 use efs_env::rollout::{RowsAct, rollout_rows, rollout_source};
 use efs_env::source::EnvSource;
@@ -99,25 +102,11 @@ fn point(mode: &str) -> GymOptions {
 /// The bridge workers that are children of this process (their command line is the driver).
 fn workers() -> Vec<u32> {
     let me = std::process::id();
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Some(pid) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
-            continue;
-        };
-        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
-        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
-        // Field 4 of stat (after the parenthesised name) is the parent's pid.
-        let ppid = stat
-            .rsplit_once(')')
-            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
-            .and_then(|p| p.parse::<u32>().ok());
-        if ppid == Some(me)
-            && String::from_utf8_lossy(&cmd).contains("efs-codegen Gymnasium worker")
-        {
-            out.push(pid);
-        }
-    }
-    out
+    census::workers()
+        .into_iter()
+        .filter(|w| w.ppid == me)
+        .map(|w| w.pid)
+        .collect()
 }
 
 /// Runs `f` and asserts its error contains every one of `want`, and that no worker is

@@ -141,17 +141,7 @@ pub mod toolchain {
 
     /// The flags the generated C must compile cleanly with (`-ffp-contract=off` is implied by
     /// `-std=c99` in gcc, and spelled out as the generated header asks).
-    pub const GCC_FLAGS: &[&str] = &[
-        "-std=c99",
-        "-O2",
-        "-Wall",
-        "-Wextra",
-        "-Wpedantic",
-        "-Wshadow",
-        "-Wconversion",
-        "-Werror",
-        "-ffp-contract=off",
-    ];
+    pub use efs_codegen::back::c::GCC_FLAGS;
 
     /// A fresh, empty directory `base/name`.
     pub fn fresh_dir(base: &Path, name: &str) -> PathBuf {

@@ -22,6 +22,22 @@ use crate::lower::Program;
 use crate::namer::{self, Namer};
 use crate::text;
 
+/// The gcc flags every generated C file is tested to compile cleanly with (the workspace's
+/// tests use them, `-Werror` included): C99, every warning of `-Wall -Wextra -Wpedantic
+/// -Wshadow -Wconversion`, and no contraction of `a * b + c` into a fused multiply-add, which
+/// would change the bits.
+pub const GCC_FLAGS: &[&str] = &[
+    "-std=c99",
+    "-O2",
+    "-Wall",
+    "-Wextra",
+    "-Wpedantic",
+    "-Wshadow",
+    "-Wconversion",
+    "-Werror",
+    "-ffp-contract=off",
+];
+
 /// Options of the C backend.
 #[derive(Debug, Clone, Default)]
 pub struct Options {
