@@ -342,10 +342,6 @@ impl Worker {
         })
     }
 
-    fn hello(&mut self, opts: &GymOptions) -> Result<Handshake, EnvError> {
-        self.hello_with(opts, None)
-    }
-
     /// The handshake, loading the user's teacher `MODULE:CALLABLE` too when given.
     fn hello_with(
         &mut self,
@@ -513,56 +509,35 @@ fn handshake(label: &str, v: &Value, opts: &GymOptions) -> Result<Handshake, Env
     })
 }
 
-/// A `gym:ID` environment served by worker processes ([module docs](self)).
-pub struct GymEnvs {
+/// Workers started alike (the environment of `opts`, with the Python teacher `teacher`
+/// loaded if any): the idle ones, and the first one's handshake, which every later worker
+/// must repeat.
+struct Pool {
     opts: GymOptions,
+    teacher: Option<String>,
     hello: Handshake,
     idle: Mutex<Vec<Worker>>,
 }
 
-impl std::fmt::Debug for GymEnvs {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("GymEnvs")
-            .field("opts", &self.opts)
-            .field("hello", &self.hello)
-            .finish()
-    }
-}
-
-impl GymEnvs {
-    /// Starts a first worker and checks the environment: the interpreter starts, gymnasium
-    /// imports, the imports run, `make` succeeds, and the spaces are supported.
-    pub fn start(opts: &GymOptions) -> Result<GymEnvs, EnvError> {
+impl Pool {
+    fn start(opts: &GymOptions, teacher: Option<&str>) -> Result<Pool, EnvError> {
         let mut w = Worker::spawn(opts)?;
-        let hello = w.hello(opts)?;
-        Ok(GymEnvs {
+        let hello = w.hello_with(opts, teacher)?;
+        Ok(Pool {
             opts: opts.clone(),
+            teacher: teacher.map(str::to_string),
             hello,
             idle: Mutex::new(vec![w]),
         })
     }
 
-    /// The handshake of the first worker.
-    pub fn handshake(&self) -> &Handshake {
-        &self.hello
-    }
-
-    /// The options the workers were started with.
-    pub fn options(&self) -> &GymOptions {
-        &self.opts
-    }
-
-    /// How many workers are idle (all of them between rollouts).
-    pub fn workers(&self) -> usize {
-        self.idle.lock().unwrap_or_else(|p| p.into_inner()).len()
-    }
-
+    /// An idle worker, or a new one.
     fn take(&self) -> Result<Worker, EnvError> {
-        if let Some(w) = self.idle.lock().unwrap_or_else(|p| p.into_inner()).pop() {
+        if let Some(w) = self.idle().pop() {
             return Ok(w);
         }
         let mut w = Worker::spawn(&self.opts)?;
-        let hello = w.hello(&self.opts)?;
+        let hello = w.hello_with(&self.opts, self.teacher.as_deref())?;
         if hello.spec != self.hello.spec {
             return Err(bridge(format!(
                 "{}: a second worker saw another environment ({:?}, not {:?})",
@@ -571,11 +546,59 @@ impl GymEnvs {
         }
         Ok(w)
     }
+
+    /// Returns a worker that answered its last request.
+    fn put(&self, w: Worker) {
+        self.idle().push(w);
+    }
+
+    fn idle(&self) -> std::sync::MutexGuard<'_, Vec<Worker>> {
+        self.idle.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+/// A `gym:ID` environment served by worker processes ([module docs](self)).
+pub struct GymEnvs {
+    pool: Pool,
+}
+
+impl std::fmt::Debug for GymEnvs {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GymEnvs")
+            .field("opts", &self.pool.opts)
+            .field("hello", &self.pool.hello)
+            .finish()
+    }
+}
+
+impl GymEnvs {
+    /// Starts a first worker and checks the environment: the interpreter starts, gymnasium
+    /// imports, the imports run, `make` succeeds, and the spaces are supported.
+    pub fn start(opts: &GymOptions) -> Result<GymEnvs, EnvError> {
+        Ok(GymEnvs {
+            pool: Pool::start(opts, None)?,
+        })
+    }
+
+    /// The handshake of the first worker.
+    pub fn handshake(&self) -> &Handshake {
+        &self.pool.hello
+    }
+
+    /// The options the workers were started with.
+    pub fn options(&self) -> &GymOptions {
+        &self.pool.opts
+    }
+
+    /// How many workers are idle (all of them between rollouts).
+    pub fn workers(&self) -> usize {
+        self.pool.idle().len()
+    }
 }
 
 impl EnvSource for GymEnvs {
     fn spec(&self) -> &EnvSpec {
-        &self.hello.spec
+        &self.pool.hello.spec
     }
 
     /// One batch per thread (at most [`MAX_GYM_BATCH`] episodes): a step of a batch is one
@@ -589,10 +612,10 @@ impl EnvSource for GymEnvs {
     fn batch(&self, count: usize) -> Result<Box<dyn EnvBatch + '_>, EnvError> {
         Ok(Box::new(GymBatch {
             envs: self,
-            worker: Some(self.take()?),
+            worker: Some(self.pool.take()?),
             count,
-            dim: self.hello.spec.obs_dim(),
-            n_actions: self.hello.spec.n_actions(),
+            dim: self.pool.hello.spec.obs_dim(),
+            n_actions: self.pool.hello.spec.n_actions(),
             failed: None,
             failed_index: None,
             buf: Vec::new(),
@@ -642,9 +665,9 @@ impl GymBatch<'_> {
             if let Some(j) = row.iter().position(|v| !v.is_finite()) {
                 let e = bridge(format!(
                     "{}: {} gave a non-finite observation ({} = {})",
-                    self.envs.hello.spec.id,
+                    self.envs.pool.hello.spec.id,
                     what(k),
-                    self.envs.hello.spec.obs_names[j],
+                    self.envs.pool.hello.spec.obs_names[j],
                     row[j]
                 ));
                 self.failed = Some(e.clone());
@@ -680,7 +703,7 @@ impl EnvBatch for GymBatch<'_> {
         if reply.len() != want {
             return Err(bridge(format!(
                 "{}: a reset reply of {} bytes, expected {want}",
-                self.envs.hello.spec.id,
+                self.envs.pool.hello.spec.id,
                 reply.len()
             )));
         }
@@ -726,7 +749,7 @@ impl EnvBatch for GymBatch<'_> {
                 0,
                 bridge(format!(
                     "{}: a step reply of {} bytes, expected {}",
-                    self.envs.hello.spec.id,
+                    self.envs.pool.hello.spec.id,
                     reply.len(),
                     m * (d * 8 + 9)
                 )),
@@ -751,11 +774,7 @@ impl EnvBatch for GymBatch<'_> {
 impl Drop for GymBatch<'_> {
     fn drop(&mut self) {
         if let Some(w) = self.worker.take() {
-            self.envs
-                .idle
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .push(w);
+            self.envs.pool.put(w);
         }
     }
 }
@@ -765,10 +784,8 @@ impl Drop for GymBatch<'_> {
 /// bridge workers of its own that import the user's code as the environment's do. Nothing
 /// runs it but a command line that names it.
 pub struct PyScorer {
-    opts: GymOptions,
     callable: String,
-    hello: Handshake,
-    idle: Mutex<Vec<Worker>>,
+    pool: Pool,
 }
 
 impl std::fmt::Debug for PyScorer {
@@ -783,19 +800,15 @@ impl PyScorer {
     /// Starts a worker for the environment of `opts` with the teacher `callable`
     /// (`MODULE:CALLABLE`, the module a name or a `.py` file) loaded.
     pub fn start(opts: &GymOptions, callable: &str) -> Result<PyScorer, EnvError> {
-        let mut w = Worker::spawn(opts)?;
-        let hello = w.hello_with(opts, Some(callable))?;
         Ok(PyScorer {
-            opts: opts.clone(),
             callable: callable.to_string(),
-            hello,
-            idle: Mutex::new(vec![w]),
+            pool: Pool::start(opts, Some(callable))?,
         })
     }
 
     /// The environment the teacher was loaded with.
     pub fn spec(&self) -> &EnvSpec {
-        &self.hello.spec
+        &self.pool.hello.spec
     }
 
     /// The teacher's name, `MODULE:CALLABLE`.
@@ -806,14 +819,7 @@ impl PyScorer {
     /// The scores of `n` observations stored row after row in `obs`: `n × actions` values,
     /// row after row.
     pub fn scores(&self, obs: &[f64], n: usize) -> Result<Vec<f64>, EnvError> {
-        let mut w = match self.idle.lock().unwrap_or_else(|p| p.into_inner()).pop() {
-            Some(w) => w,
-            None => {
-                let mut w = Worker::spawn(&self.opts)?;
-                w.hello_with(&self.opts, Some(&self.callable))?;
-                w
-            }
-        };
+        let mut w = self.pool.take()?;
         let mut body = Vec::with_capacity(4 + obs.len() * 8);
         body.extend((n as u32).to_le_bytes());
         for v in obs {
@@ -834,7 +840,7 @@ impl PyScorer {
         }
         let mut out = vec![0.0; n * k];
         f64s(&reply[4..], &mut out);
-        self.idle.lock().unwrap_or_else(|p| p.into_inner()).push(w);
+        self.pool.put(w);
         Ok(out)
     }
 }
