@@ -59,6 +59,15 @@ impl Episode {
 
     /// Checks that a step may be taken with `action`.
     pub(crate) fn check_step(&self, action: usize, n_actions: usize) -> Result<(), EnvError> {
+        self.check_running()?;
+        if action >= n_actions {
+            return Err(EnvError::BadAction { action, n_actions });
+        }
+        Ok(())
+    }
+
+    /// Checks that a step may be taken: the episode was reset and has not terminated.
+    pub(crate) fn check_running(&self) -> Result<(), EnvError> {
         match self.phase {
             Phase::NeedsReset => {
                 return Err(EnvError::NeedsReset(
@@ -71,9 +80,6 @@ impl Episode {
                 ));
             }
             Phase::Running => {}
-        }
-        if action >= n_actions {
-            return Err(EnvError::BadAction { action, n_actions });
         }
         Ok(())
     }
