@@ -147,3 +147,27 @@ fn mountaincar_continuous_replays_gymnasium_bit_for_bit() {
         bad[..bad.len().min(20)].join("\n")
     );
 }
+
+/// The vendored files are what Gymnasium makes now: the generator, run with the bridge's
+/// interpreter (`EFS_PYTHON`, gymnasium 1.4.0), writes them byte for byte.
+#[test]
+fn the_goldens_are_gymnasiums_output() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = std::env::temp_dir().join(format!("efs-ccc-{}", std::process::id()));
+    let status = std::process::Command::new(efs_env::gym::default_python())
+        .arg(root.join("tests/reference/golden/scripts/continuous_control.py"))
+        .arg(&out)
+        .status()
+        .expect("python (set EFS_PYTHON to an interpreter with gymnasium 1.4.0)");
+    assert!(status.success());
+    for f in ["pendulum.csv", "mountaincar_continuous.csv"] {
+        let made = std::fs::read(out.join(f)).unwrap();
+        let vendored = std::fs::read(
+            root.join("tests/reference/golden/continuous_control")
+                .join(f),
+        )
+        .unwrap();
+        assert!(made == vendored, "{f}: the generator writes another file");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
