@@ -109,7 +109,7 @@ pub fn agreements(
         .map_err(|e| EfsError::Data(format!("comparing controllers failed: {e}")))?;
     let per_episode = rollout.lengths.iter().zip(counts).map(|(&len, c)| {
         let (differing, m) = c.into_inner().unwrap_or_else(|p| p.into_inner());
-        Ok::<_, EfsError>((len, differing, m))
+        (len, differing, m)
     });
     let mut out: Vec<Agreement> = others
         .iter()
@@ -120,8 +120,7 @@ pub fn agreements(
             min_margin: None,
         })
         .collect();
-    for r in per_episode {
-        let (len, differing, m) = r?;
+    for (len, differing, m) in per_episode {
         for (a, d) in out.iter_mut().zip(differing) {
             a.steps += len;
             a.differing += d;
