@@ -3,7 +3,7 @@
 //! from `reset(seed=i)`, run to its end).
 //!
 //! `EFS_PYTHON=.venv/bin/python cargo bench -p efs-env --bench gym_bridge` prints one table
-//! row per environment and worker count; the README quotes it. The targets: at least
+//! row per case (the best of three alternating rounds of each run); the README quotes it. The targets: at least
 //! 0.8× the plain loop with one worker and 1.6× with two.
 
 use std::process::Command;
@@ -117,16 +117,27 @@ fn main() {
         "| environment | policy | episodes | steps | plain Python loop | 1 worker | 2 workers |"
     );
     println!("|---|---|---:|---:|---:|---:|---:|");
+    // The machine's speed drifts: the three runs alternate, ROUNDS times, and each keeps its
+    // fastest round.
+    const ROUNDS: usize = 3;
     for case in CASES {
-        let (steps, py) = plain_python(case);
-        let (s1, t1) = bridged(case, 1);
-        let (s2, t2) = bridged(case, 2);
-        assert_eq!(
-            (steps, steps),
-            (s1, s2),
-            "{}: the bridge ran other episodes",
-            case.id
-        );
+        let (mut py, mut t1, mut t2) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+        let mut steps = 0;
+        for _ in 0..ROUNDS {
+            let (s0, t) = plain_python(case);
+            py = py.min(t);
+            let (s1, t) = bridged(case, 1);
+            t1 = t1.min(t);
+            let (s2, t) = bridged(case, 2);
+            t2 = t2.min(t);
+            assert_eq!(
+                (s0, s0),
+                (s1, s2),
+                "{}: the bridge ran other episodes",
+                case.id
+            );
+            steps = s0;
+        }
         let rate = |t: f64| steps as f64 / t / 1000.0;
         println!(
             "| {} {} | `{}` | {} | {steps} | {:.0} k/s | {:.0} k/s ({:.2}×) | {:.0} k/s ({:.2}×) |",

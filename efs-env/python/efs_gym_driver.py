@@ -210,8 +210,11 @@ class Driver:
         except BaseException:
             raise Failure("teacher", f"python:{spec}: {_last_traceback_line()}", traceback.format_exc())
 
-    def make(self):
-        return self.gym.make(self.id, **self.kwargs)
+    def make(self, checked=True):
+        # Episodes' instances skip gymnasium's passive env checker (it only warns, and it
+        # would check the first step of every fresh instance); the handshake's keeps it.
+        kwargs = self.kwargs if checked else {"disable_env_checker": True, **self.kwargs}
+        return self.gym.make(self.id, **kwargs)
 
     def observation(self, obs, what):
         a = self.np.asarray(obs, dtype=self.np.float64)
@@ -229,7 +232,7 @@ class Driver:
         out = np.empty((n, self.obs_size), dtype="<f8")
         for i, s in enumerate(seeds):
             try:
-                env = self.make()
+                env = self.make(checked=False)
                 obs, _info = env.reset(seed=int(s))
             except BaseException:
                 raise Failure("reset", f"reset(seed={s}): {_last_traceback_line()}", traceback.format_exc())
