@@ -69,10 +69,48 @@ const SMALL: &[&str] = &[
     "20",
 ];
 
+/// Smaller still, for the twins whose episodes run long (every stage still runs).
+const TINY: &[&str] = &[
+    "--seed",
+    "3",
+    "--restarts",
+    "1",
+    "--dagger",
+    "1",
+    "--dagger-episodes",
+    "5",
+    "--generations",
+    "4",
+    "--ga-population",
+    "2",
+    "--ga-generations",
+    "1",
+    "--data-episodes",
+    "10",
+    "--eval-episodes",
+    "10",
+    "--validation-episodes",
+    "10",
+    "--held-out-episodes",
+    "20",
+    "--pick-episodes",
+    "20",
+    "--refine-evaluations",
+    "12",
+    "--refine-episodes",
+    "6",
+    "--structure-search",
+    "1",
+    "--structure-episodes",
+    "6",
+    "--structure-evaluations",
+    "6",
+];
+
 /// REPORT.md without what names the run rather than measures it: the title, the command,
 /// the policy digest (the file names its environment) and the times; the environment id
-/// `id` reads `mountaincar`.
-fn measured(report: &str, id: &str) -> String {
+/// `id` reads `native`.
+fn measured(report: &str, id: &str, native: &str) -> String {
     let mut out = Vec::new();
     let mut times = false;
     for line in report.lines() {
@@ -91,20 +129,42 @@ fn measured(report: &str, id: &str) -> String {
             (Some(a), Some(b)) if a < b => format!("{}{}", &line[..a], &line[b..]),
             _ => line.to_string(),
         };
-        out.push(line.replace(id, "mountaincar"));
+        out.push(line.replace(id, native));
     }
     out.join("\n")
 }
 
 #[test]
 fn derive_through_the_bridge_ships_the_native_policy_and_report() {
-    let dir = common::temp("efs-gym-derive", "mountaincar");
-    let teacher = root().join("generated/teachers/mountaincar");
+    same_as_native("mountaincar", "gym:MountainCar-v0", None, SMALL);
+}
+
+#[test]
+fn derive_on_gym_acrobot_ships_the_native_policy_and_report() {
+    same_as_native("acrobot", "gym:Acrobot-v1", None, TINY);
+}
+
+#[test]
+fn derive_on_gym_cartpole_ships_the_native_policy_and_report() {
+    // The native port runs the evaluation protocol's 1001 steps; so does the twin made so.
+    same_as_native(
+        "cartpole",
+        "gym:CartPole-v1",
+        Some(r#"{"max_episode_steps":1001}"#),
+        TINY,
+    );
+}
+
+/// Derives in the native port `native` and in its twin `gym` (made with `kwargs`) with the
+/// same seed, teacher and small settings, and asserts the same policy and REPORT numbers.
+fn same_as_native(native: &str, gym: &str, kwargs: Option<&str>, settings: &[&str]) {
+    let dir = common::temp("efs-gym-derive", native);
+    let teacher = root().join("generated/teachers").join(native);
     let derive = |env: &str, extra: &[&str], out: &str| {
         let out = dir.join(out);
         let mut args: Vec<String> = vec!["derive".into(), "--env".into(), env.into()];
         args.extend(["--teacher".into(), teacher.display().to_string()]);
-        args.extend(SMALL.iter().map(|s| s.to_string()));
+        args.extend(settings.iter().map(|s| s.to_string()));
         args.extend(extra.iter().map(|s| s.to_string()));
         args.extend(["--out".into(), out.display().to_string()]);
         ok(&run_with(&args, "2"));
@@ -112,8 +172,8 @@ fn derive_through_the_bridge_ships_the_native_policy_and_report() {
         let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
         (policy, report)
     };
-    let (native, native_report) = derive("mountaincar", &[], "native");
-    let v: serde_json::Value = serde_json::from_str(&native).unwrap();
+    let (native_policy, native_report) = derive(native, &[], "native");
+    let v: serde_json::Value = serde_json::from_str(&native_policy).unwrap();
     let names = |k: &str| {
         v[k].as_array()
             .unwrap()
@@ -123,27 +183,28 @@ fn derive_through_the_bridge_ships_the_native_policy_and_report() {
             .join(",")
     };
     let (obs, acts) = (names("observations"), names("actions"));
-    let (bridged, bridged_report) = derive(
-        "gym:MountainCar-v0",
-        &["--obs-names", &obs, "--action-names", &acts],
-        "gym",
-    );
+    let mut extra = vec!["--obs-names", &obs, "--action-names", &acts];
+    if let Some(k) = kwargs {
+        extra.extend(["--env-kwargs", k]);
+    }
+    let (bridged, bridged_report) = derive(gym, &extra, "gym");
     // The same policy, numbers bit for bit, but its environment and how it was made.
     let mut b: serde_json::Value = serde_json::from_str(&bridged).unwrap();
-    assert_eq!(b["env"], "gym:MountainCar-v0");
-    assert_eq!(
-        b["provenance"]["gym"],
-        serde_json::json!({"gymnasium": "1.4.0"})
-    );
-    b["env"] = "mountaincar".into();
+    assert_eq!(b["env"], gym);
+    let mut made = serde_json::json!({"gymnasium": "1.4.0"});
+    if let Some(k) = kwargs {
+        made["kwargs"] = serde_json::from_str(k).unwrap();
+    }
+    assert_eq!(b["provenance"]["gym"], made);
+    b["env"] = native.into();
     b["provenance"].as_object_mut().unwrap().remove("gym");
-    assert_eq!(b, v, "the bridged policy differs");
+    assert_eq!(b, v, "{gym}: the bridged policy differs");
     let (a, b) = (
-        measured(&native_report, "mountaincar"),
-        measured(&bridged_report, "gym:MountainCar-v0"),
+        measured(&native_report, native, native),
+        measured(&bridged_report, gym, native),
     );
     assert!(a.contains("held-out"), "{a}");
-    assert_eq!(a, b, "the REPORT numbers differ");
+    assert_eq!(a, b, "{gym}: the REPORT numbers differ");
 }
 
 const ID: &str = "gym:EfsTest/Point-v0";
