@@ -508,7 +508,15 @@ fn ctrl_c_during_derive_leaves_no_worker_and_writes_nothing() {
     // alone, whose workers must then stop by themselves.
     for whole_group in [true, false] {
         let out = dir.join(format!("out-{whole_group}"));
-        let mut cmd = common::command(&[
+        // A terminal's foreground job has SIGINT's default action, but a job started in the
+        // background by a non-interactive shell (`nohup .ci/run &`) inherits SIGINT ignored,
+        // and no shell can undo that: a one-line Python exec restores the default first.
+        let mut cmd = Command::new(efs_core::env::gym::default_python());
+        cmd.args([
+            "-c",
+            "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); \
+             os.execv(sys.argv[1], sys.argv[1:])",
+            env!("CARGO_BIN_EXE_efs-codegen"),
             "derive",
             "--env",
             ID,
@@ -518,7 +526,8 @@ fn ctrl_c_during_derive_leaves_no_worker_and_writes_nothing() {
             &teacher,
             "--out",
             &path(&out),
-        ]);
+        ])
+        .current_dir(root());
         cmd.process_group(0)
             .env("RAYON_NUM_THREADS", "2")
             .stdout(Stdio::null())
