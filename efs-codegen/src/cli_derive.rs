@@ -432,34 +432,28 @@ pub fn parse_operators(list: &str) -> Result<Vec<Op>> {
 /// The defaults that differ for a `gym:ID` environment, by flag (clap id): a step through
 /// the bridge costs about a hundred native ones, so the stages that play many episodes play
 /// fewer. A flag given on the command line keeps its value.
-pub const BRIDGED_DEFAULTS: &[(&str, usize)] = &[
-    ("refine_episodes", 100),
-    ("refine_evaluations", 600),
-    ("structure_search", 30),
-    ("structure_episodes", 30),
-    ("structure_evaluations", 20),
-    ("pick_episodes", 300),
-    ("held_out_episodes", 300),
+pub const BRIDGED_DEFAULTS: &[(&str, usize, Field)] = &[
+    ("refine_episodes", 100, |a| &mut a.refine_episodes),
+    ("refine_evaluations", 600, |a| &mut a.refine_evaluations),
+    ("structure_search", 30, |a| &mut a.structure_search),
+    ("structure_episodes", 30, |a| &mut a.structure_episodes),
+    ("structure_evaluations", 20, |a| {
+        &mut a.structure_evaluations
+    }),
+    ("pick_episodes", 300, |a| &mut a.pick_episodes),
+    ("held_out_episodes", 300, |a| &mut a.held_out_episodes),
 ];
+
+/// The field of [`DeriveArgs`] a flag sets.
+pub type Field = fn(&mut DeriveArgs) -> &mut usize;
 
 /// `a` with [`BRIDGED_DEFAULTS`] where its flags were not given.
 fn with_bridged_defaults(a: &DeriveArgs) -> DeriveArgs {
     let mut b = a.clone();
-    for &(id, v) in BRIDGED_DEFAULTS {
-        if a.given.iter().any(|g| g == id) {
-            continue;
+    for &(id, v, field) in BRIDGED_DEFAULTS {
+        if !a.given.iter().any(|g| g == id) {
+            *field(&mut b) = v;
         }
-        let field = match id {
-            "refine_episodes" => &mut b.refine_episodes,
-            "refine_evaluations" => &mut b.refine_evaluations,
-            "structure_search" => &mut b.structure_search,
-            "structure_episodes" => &mut b.structure_episodes,
-            "structure_evaluations" => &mut b.structure_evaluations,
-            "pick_episodes" => &mut b.pick_episodes,
-            "held_out_episodes" => &mut b.held_out_episodes,
-            _ => continue,
-        };
-        *field = v;
     }
     b
 }
@@ -1121,25 +1115,19 @@ mod tests {
 
     #[test]
     fn bridged_defaults_apply_to_every_listed_flag_unless_it_is_given() {
-        let native = parse(&["--env", "gym:CartPole-v1"]);
-        let b = with_bridged_defaults(&native);
-        let value = |a: &DeriveArgs, id: &str| match id {
-            "refine_episodes" => a.refine_episodes,
-            "refine_evaluations" => a.refine_evaluations,
-            "structure_search" => a.structure_search,
-            "structure_episodes" => a.structure_episodes,
-            "structure_evaluations" => a.structure_evaluations,
-            "pick_episodes" => a.pick_episodes,
-            "held_out_episodes" => a.held_out_episodes,
-            other => panic!("{other} is not a bridged default"),
-        };
-        for &(id, v) in BRIDGED_DEFAULTS {
-            assert_eq!(value(&b, id), v, "{id}");
+        let mut native = parse(&["--env", "gym:CartPole-v1"]);
+        let mut b = with_bridged_defaults(&native);
+        for &(id, v, field) in BRIDGED_DEFAULTS {
+            assert_eq!(*field(&mut b), v, "{id}");
             assert_ne!(
-                value(&native, id),
+                *field(&mut native),
                 v,
                 "{id}: the same as the native default"
             );
+            // The id is the flag's: giving the flag keeps its value.
+            let flag = format!("--{}", id.replace('_', "-"));
+            let mut given = with_bridged_defaults(&parse(&["--env", "gym:X-v0", &flag, "7"]));
+            assert_eq!(*field(&mut given), 7, "{id}");
         }
         let given = parse(&["--env", "gym:CartPole-v1", "--refine-episodes", "7"]);
         let b = with_bridged_defaults(&given);
