@@ -349,13 +349,8 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
         });
     }
     let teacher = std::sync::Arc::new(match &a.teacher {
-        Some(spec) if spec.starts_with(crate::cli_gym::PYTHON_TEACHER) => {
-            let t = crate::cli_gym::python_teacher(spec, &a.env, &a.gym)?;
-            t.check_spec(probe)?;
-            t
-        }
         Some(spec) => {
-            crate::cli_teach::load_teacher(Path::new(spec), probe, a.onnx_output.as_deref())?
+            crate::cli_teach::load_any_teacher(spec, probe, &a.gym, a.onnx_output.as_deref())?
         }
         None => crate::cli_teach::default_teacher(probe, a.onnx_output.as_deref())?,
     });

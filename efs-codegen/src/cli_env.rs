@@ -275,12 +275,7 @@ fn gym_rollout(
     ),
     precision: Precision,
 ) -> Result<(String, Rollout, usize)> {
-    if a.max_steps.is_some() {
-        bail!(
-            "--max-steps: a gym:ID environment takes its step limit from gymnasium.make \
-             (--env-kwargs '{{\"max_episode_steps\": N}}')"
-        );
-    }
+    crate::cli_gym::refuse_max_steps(a.max_steps)?;
     let seeds = efs_core::efs::evaluator::SeedPlan::protocol(0);
     // A policy file or a teacher's card says how its environment was made.
     let mut gym = a.gym.clone();

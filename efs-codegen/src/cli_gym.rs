@@ -150,6 +150,17 @@ pub fn names_from_card(gym: &mut GymArgs, env: &str, teacher: Option<&str>) {
     }
 }
 
+/// Refuses `--max-steps` for a `gym:ID` environment, whose step limit is `make`'s.
+pub fn refuse_max_steps(max_steps: Option<usize>) -> Result<()> {
+    if max_steps.is_some() {
+        bail!(
+            "--max-steps: a gym:ID environment takes its step limit from gymnasium.make \
+             (--env-kwargs '{{\"max_episode_steps\": N}}')"
+        );
+    }
+    Ok(())
+}
+
 /// The prefix of a teacher written in Python.
 pub const PYTHON_TEACHER: &str = "python:";
 

@@ -222,6 +222,22 @@ pub fn load_teacher(
     Ok(t)
 }
 
+/// The teacher `--teacher` names for `env`: `python:MODULE:CALLABLE` (run by bridge workers
+/// that import what `gym` imports), else a file or directory as [`load_teacher`] reads it.
+pub fn load_any_teacher(
+    teacher: &str,
+    env: &EnvSpec,
+    gym: &crate::cli_gym::GymArgs,
+    onnx_output: Option<&str>,
+) -> Result<Teacher> {
+    if !teacher.starts_with(crate::cli_gym::PYTHON_TEACHER) {
+        return load_teacher(Path::new(teacher), env, onnx_output);
+    }
+    let t = crate::cli_gym::python_teacher(teacher, &env.id, gym)?;
+    t.check_spec(env)?;
+    Ok(t)
+}
+
 /// The teacher of `env` when none is given: `generated/teachers/<env>/` in the current
 /// directory if it exists (where `teach` writes by default), else the shipped teacher
 /// compiled into the binary ([`efs_teacher::shipped`]), labelled as its files on disk;
@@ -476,26 +492,19 @@ pub fn run_collect(a: CollectArgs) -> Result<()> {
         );
     }
     let source: Box<dyn EnvSource> = if crate::cli_gym::is_gym(&a.env) {
-        if a.max_steps.is_some() {
-            bail!(
-                "--max-steps: a gym:ID environment takes its step limit from gymnasium.make \
-                 (--env-kwargs '{{\"max_episode_steps\": N}}')"
-            );
-        }
+        crate::cli_gym::refuse_max_steps(a.max_steps)?;
         Box::new(a.gym.start(&a.env)?)
     } else {
         let opts = protocol_options(&a.env, a.max_steps)?;
         Box::new(efs_core::env::source::native(&a.env, &opts)?)
     };
     let spec = source.spec().clone();
-    let teacher = match a.teacher.to_str() {
-        Some(t) if t.starts_with(crate::cli_gym::PYTHON_TEACHER) => {
-            let t = crate::cli_gym::python_teacher(t, &a.env, &a.gym)?;
-            t.check_spec(&spec)?;
-            t
-        }
-        _ => load_teacher(&a.teacher, &spec, a.onnx_output.as_deref())?,
-    };
+    let teacher = load_any_teacher(
+        &a.teacher.to_string_lossy(),
+        &spec,
+        &a.gym,
+        a.onnx_output.as_deref(),
+    )?;
     let pb = bar(a.episodes as u64, "episodes");
     let ds = collect(&teacher, source.as_ref(), a.episodes, a.seed, &pb);
     pb.finish_and_clear();

@@ -324,7 +324,10 @@ pub fn is_env_id(id: &str) -> bool {
             .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_')
 }
 
-fn check_names(what: &'static str, names: &[String]) -> Result<(), PolicyError> {
+/// Checks a policy's `observation` or `action` names (`what`): not empty, identifiers,
+/// distinct, and observation names neither syntax words nor another index's `xK`. A teacher
+/// card's names, which a derived policy takes, are checked with it too.
+pub fn check_names(what: &'static str, names: &[String]) -> Result<(), PolicyError> {
     if names.is_empty() {
         return Err(PolicyError::Empty(what));
     }

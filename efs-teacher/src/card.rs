@@ -47,7 +47,8 @@ fn one() -> f64 {
     1.0
 }
 
-/// [`TeacherCard::spec`].
+/// The spec of a card's environment: a native one's from the registry; a `gym:ID` one's as
+/// the card records it (a card runs no Python).
 fn card_spec(card: &TeacherCard) -> Result<efs_core::env::source::EnvSpec, String> {
     let id = &card.env.id;
     if !id.starts_with(efs_core::env::gym::PREFIX) {
@@ -68,25 +69,10 @@ fn card_spec(card: &TeacherCard) -> Result<efs_core::env::source::EnvSpec, Strin
     if card.env.max_steps == 0 {
         return Err("env: max_steps must be at least 1".into());
     }
-    for (what, names) in [
-        ("observations", &card.observations),
-        ("actions", &card.actions),
-    ] {
-        if names.is_empty() {
-            return Err(format!("`{what}` is empty"));
-        }
-        if let Some(bad) = names
-            .iter()
-            .find(|n| efs_core::env::gym::safe_name(n) != **n)
-        {
-            return Err(format!("`{what}`: `{bad}` is not a safe identifier"));
-        }
-        let mut sorted = names.clone();
-        sorted.sort();
-        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
-            return Err(format!("`{what}`: `{}` is listed twice", w[0]));
-        }
-    }
+    // The names a policy derived from this teacher takes, checked as a policy's are.
+    efs_core::policy::check_names("observation", &card.observations)
+        .and_then(|()| efs_core::policy::check_names("action", &card.actions))
+        .map_err(|e| e.to_string())?;
     Ok(efs_core::env::source::EnvSpec {
         id: id.clone(),
         obs_names: card.observations.clone(),
@@ -286,12 +272,6 @@ impl TeacherCard {
             return bad(m);
         }
         Ok(card)
-    }
-
-    /// The spec of the card's environment: a native one's from the registry; a `gym:ID`
-    /// one's as the card records it (a card runs no Python).
-    pub fn spec(&self) -> Result<efs_core::env::source::EnvSpec, String> {
-        card_spec(self)
     }
 
     /// Whether the weights are an ONNX model (`weights` ends in `.onnx`), not safetensors.

@@ -40,18 +40,22 @@ use serde_json::{Value, json};
 use crate::source::{EnvBatch, EnvSource, EnvSpec};
 use crate::{EnvError, StepResult};
 
-/// The worker's Python source, handed to the interpreter by [`BOOTSTRAP`].
+/// The worker's Python source, handed to the interpreter by `bootstrap()`.
 pub const DRIVER: &str = include_str!("../../python/efs_gym_driver.py");
 
 /// The environment variable that carries [`DRIVER`] to a worker.
 const DRIVER_VAR: &str = "EFS_GYM_DRIVER";
 
-/// The worker's command line, `python -c BOOTSTRAP`: it runs [`DRIVER`] from
+/// The worker's command line, `python -c` and this: it runs [`DRIVER`] from
 /// [`DRIVER_VAR`] (removed at once, so the user's code does not inherit it), so that `ps`
 /// shows one short line and tracebacks name `efs_gym_driver.py`.
-const BOOTSTRAP: &str = "# efs-codegen Gymnasium worker (its driver: efs-env/python/efs_gym_driver.py)\n\
-import os\n\
-exec(compile(os.environ.pop('EFS_GYM_DRIVER'), 'efs_gym_driver.py', 'exec'))\n";
+fn bootstrap() -> String {
+    format!(
+        "# efs-codegen Gymnasium worker (its driver: efs-env/python/efs_gym_driver.py)\n\
+         import os\n\
+         exec(compile(os.environ.pop({DRIVER_VAR:?}), 'efs_gym_driver.py', 'exec'))\n"
+    )
+}
 
 /// The protocol version of [`DRIVER`].
 pub const PROTOCOL: u64 = 1;
@@ -183,7 +187,7 @@ impl Worker {
         let label = format!("{PREFIX}{}", opts.id);
         let mut child = Command::new(&opts.python)
             .arg("-c")
-            .arg(BOOTSTRAP)
+            .arg(bootstrap())
             .env(DRIVER_VAR, DRIVER)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
