@@ -9,6 +9,7 @@ use clap::Args;
 use efs_core::efs::evaluator::{Evaluator, SeedPlan};
 use efs_core::env::EnvOptions;
 use efs_core::env::gym::{self, GymEnvs, GymOptions};
+use efs_core::env::source::EnvSource as _;
 
 /// The options of a `gym:ID` environment (ignored by the native ones).
 #[derive(Args, Debug, Clone, Default)]
@@ -226,7 +227,22 @@ impl GymArgs {
     /// Starts the workers of `id` (`gym:ID`) and checks the environment.
     pub fn start(&self, id: &str) -> Result<GymEnvs> {
         let o = self.options(id)?;
-        GymEnvs::start(&o).map_err(|e| anyhow!("{e}"))
+        let envs = GymEnvs::start(&o).map_err(|e| anyhow!("{e}"))?;
+        // The names become the derived policy's: refuse now, not after a derive, one that
+        // a policy cannot have (`sin`, or `x3` as observation 0).
+        let spec = envs.spec();
+        let source = |given: bool, flag: &str| {
+            if given {
+                format!("--{flag}")
+            } else {
+                format!("{id}'s names")
+            }
+        };
+        efs_core::policy::check_names("observation", &spec.obs_names)
+            .map_err(|e| anyhow!("{}: {e}", source(o.obs_names.is_some(), "obs-names")))?;
+        efs_core::policy::check_names("action", &spec.action_names)
+            .map_err(|e| anyhow!("{}: {e}", source(o.action_names.is_some(), "action-names")))?;
+        Ok(envs)
     }
 
     /// An evaluator over the environment `id`: the bridge for `gym:ID`, else the native

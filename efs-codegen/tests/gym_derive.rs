@@ -417,6 +417,41 @@ fn a_users_environment_is_derived_and_its_c_controller_runs_it_in_closed_loop() 
     assert_eq!(b["pooled"]["steps"], b["pooled"]["agreeing"]);
 }
 
+/// Names a policy cannot have are refused when the workers start, naming where they came
+/// from, not at the end of a derive.
+#[test]
+fn names_a_policy_cannot_take_are_refused_at_the_handshake() {
+    let import = path(&root().join("tests/python/efs_test_envs.py"));
+    let rollout = |flag: &str, names: &str| {
+        fails(&run(&[
+            "env",
+            "rollout",
+            "--env",
+            ID,
+            "--import",
+            &import,
+            "--policy",
+            "random",
+            "--episodes",
+            "1",
+            flag,
+            names,
+        ]))
+    };
+    let e = rollout("--obs-names", "sin,v");
+    assert!(
+        e.contains("--obs-names") && e.contains("\"sin\" is reserved"),
+        "{e}"
+    );
+    let e = rollout("--obs-names", "v,x0");
+    assert!(
+        e.contains("--obs-names") && e.contains("`x0` denotes observation 0"),
+        "{e}"
+    );
+    let e = rollout("--action-names", "left,left,right");
+    assert!(e.contains("the action name `left` appears twice"), "{e}");
+}
+
 #[test]
 fn teach_trains_through_the_bridge() {
     let dir = common::temp("efs-gym-user", "teach");

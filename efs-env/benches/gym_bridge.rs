@@ -3,8 +3,10 @@
 //! from `reset(seed=i)`, run to its end).
 //!
 //! `EFS_PYTHON=.venv/bin/python cargo bench -p efs-env --bench gym_bridge` prints one table
-//! row per case (the best of three alternating rounds of each run); the README quotes it. The issue's targets: at least
-//! 0.8× the plain loop with one worker and 1.6× with two.
+//! row per case (the best of three alternating rounds of each run); the README quotes it.
+//! The issue's targets: at least 0.8× the plain loop with one worker and 1.6× with two. The
+//! plain loop is also timed with a fresh instance per episode, which the bridge makes (the
+//! work of a `make`, which dominates short episodes).
 
 use std::process::Command;
 use std::time::Instant;
@@ -48,14 +50,29 @@ const CASES: &[Case] = &[
     },
 ];
 
-/// The plain loop: one environment, `reset(seed=i)` per episode; steps and seconds.
-fn plain_python(case: &Case) -> (u64, f64) {
+/// The plain loop, `reset(seed=i)` per episode; steps and seconds. With `fresh`, each
+/// episode has an instance of its own, made as the bridge makes them (the bridge's rule:
+/// episode i never sees what an earlier episode left in an instance); without, one
+/// instance serves every episode (the issue's baseline).
+fn plain_python(case: &Case, fresh: bool) -> (u64, f64) {
+    let make = |extra: &str| {
+        format!(
+            "gym.make({:?}{extra}, **json.loads({:?}))",
+            case.id, case.kwargs
+        )
+    };
+    let (once, per_episode) = if fresh {
+        ("None".to_string(), make(", disable_env_checker=True"))
+    } else {
+        (make(""), "env".to_string())
+    };
     let script = format!(
         "import json, time, gymnasium as gym\n\
-         env = gym.make({id:?}, **json.loads({kw:?}))\n\
+         env = {once}\n\
          steps = 0\n\
          t = time.perf_counter()\n\
          for i in range({n}):\n\
+         \x20   env = {per_episode}\n\
          \x20   o, _ = env.reset(seed=i)\n\
          \x20   done = False\n\
          \x20   while not done:\n\
@@ -63,8 +80,6 @@ fn plain_python(case: &Case) -> (u64, f64) {
          \x20       steps += 1\n\
          \x20       done = term or trunc\n\
          print(steps, time.perf_counter() - t)\n",
-        id = case.id,
-        kw = case.kwargs,
         n = case.episodes,
         policy = case.python_policy
     );
@@ -114,18 +129,22 @@ fn bridged(case: &Case, threads: usize) -> (u64, f64) {
 
 fn main() {
     println!(
-        "| environment | policy | episodes | steps | plain Python loop | 1 worker | 2 workers |"
+        "| environment | policy | episodes | steps | plain Python loop | same, fresh instances \
+         | 1 worker | 2 workers |"
     );
-    println!("|---|---|---:|---:|---:|---:|---:|");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|");
     // The machine's speed drifts: the three runs alternate, ROUNDS times, and each keeps its
     // fastest round.
     const ROUNDS: usize = 3;
     for case in CASES {
-        let (mut py, mut t1, mut t2) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+        let [mut py, mut fresh, mut t1, mut t2] = [f64::INFINITY; 4];
         let mut steps = 0;
         for _ in 0..ROUNDS {
-            let (s0, t) = plain_python(case);
+            let (s0, t) = plain_python(case, false);
             py = py.min(t);
+            let (sf, t) = plain_python(case, true);
+            fresh = fresh.min(t);
+            assert_eq!(s0, sf, "{}: fresh instances ran other episodes", case.id);
             let (s1, t) = bridged(case, 1);
             t1 = t1.min(t);
             let (s2, t) = bridged(case, 2);
@@ -140,12 +159,15 @@ fn main() {
         }
         let rate = |t: f64| steps as f64 / t / 1000.0;
         println!(
-            "| {} {} | `{}` | {} | {steps} | {:.0} k/s | {:.0} k/s ({:.2}×) | {:.0} k/s ({:.2}×) |",
+            "| {} {} | `{}` | {} | {steps} | {:.0} k/s | {:.0} k/s ({:.2}×) | {:.0} k/s ({:.2}×) \
+             | {:.0} k/s ({:.2}×) |",
             case.id,
             case.kwargs,
             case.python_policy,
             case.episodes,
             rate(py),
+            rate(fresh),
+            py / fresh,
             rate(t1),
             py / t1,
             rate(t2),
