@@ -88,6 +88,20 @@ pub struct Score {
     pub terms: Vec<Term>,
 }
 
+/// How a continuous policy turns score `j` into command `j`: `mid` for a NaN score, else the
+/// score clipped to `[low, high]` ([`efs_ir::policy::Bound::command`]). In binary32 the three
+/// are already rounded to `f32`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clip {
+    /// The lowest command.
+    pub low: f64,
+    /// The highest command.
+    pub high: f64,
+    /// The command a NaN score gives: the midpoint `0.5 * low + 0.5 * high`, computed in
+    /// binary64 from the policy's bounds (then rounded, in binary32).
+    pub mid: f64,
+}
+
 /// A policy lowered to a straight-line program.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Program {
@@ -99,6 +113,9 @@ pub struct Program {
     pub temps: Vec<Temp>,
     /// One score per action, in action order.
     pub scores: Vec<Score>,
+    /// For a continuous policy, one clip per action: the controller outputs commands, not
+    /// the argmax of the scores.
+    pub clips: Option<Vec<Clip>>,
     /// Which operators occur, indexed by [`Op::index`]: backends emit only the helpers used.
     pub uses: [bool; Op::ALL.len()],
     /// The arithmetic of the program. In binary32 every constant, coefficient, intercept and
@@ -230,14 +247,48 @@ impl Program {
                     .collect(),
             })
             .collect();
+        let clips = policy.form().bounds().map(|bounds| {
+            bounds
+                .iter()
+                .map(|b| Clip {
+                    low: round_to(b.low, precision),
+                    high: round_to(b.high, precision),
+                    mid: round_to(b.midpoint(), precision),
+                })
+                .collect()
+        });
         Program {
             n_obs: policy.n_obs(),
             inputs,
             temps,
             scores,
+            clips,
             uses,
             precision,
         }
+    }
+
+    /// The commands of a continuous program for its scores (from [`Program::eval`]): each
+    /// clipped as [`efs_ir::policy::Bound::command`] does; `None` for an argmax program.
+    pub fn commands(&self, scores: &[f64]) -> Option<Vec<f64>> {
+        let clips = self.clips.as_ref()?;
+        Some(
+            scores
+                .iter()
+                .zip(clips)
+                .map(|(&s, c)| {
+                    if s.is_nan() {
+                        c.mid
+                    } else if s < c.low {
+                        c.low
+                    } else if s > c.high {
+                        c.high
+                    } else {
+                        s
+                    }
+                })
+                .collect(),
+        )
     }
 
     /// True if the program applies `op` somewhere.

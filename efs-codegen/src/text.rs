@@ -160,18 +160,34 @@ pub fn header_lines(
     for (k, o) in meta.observations.iter().enumerate() {
         lines.push(format!("  obs[{k}]  {}", comment_text(o)));
     }
-    lines.push("Actions (the index act returns):".to_owned());
-    for (a, o) in meta.actions.iter().enumerate() {
-        lines.push(format!("  {a}  {}", comment_text(o)));
+    if let Some(bounds) = meta.form.bounds() {
+        lines.push("Commands (act[j], in [low, high]):".to_owned());
+        for (j, (o, b)) in meta.actions.iter().zip(bounds).enumerate() {
+            let (low, high) = (literal(b.low), literal(b.high));
+            lines.push(format!("  {j}  {} in [{low}, {high}]", comment_text(o)));
+        }
+        lines.push(String::new());
+        lines.push(
+            "score[j] = intercept + coefficient * feature + ..., summed left to right;".to_owned(),
+        );
+        lines.push(
+            "act[j] = score[j] clipped to [low, high]; a NaN score gives 0.5 * low + 0.5 * high."
+                .to_owned(),
+        );
+    } else {
+        lines.push("Actions (the index act returns):".to_owned());
+        for (a, o) in meta.actions.iter().enumerate() {
+            lines.push(format!("  {a}  {}", comment_text(o)));
+        }
+        lines.push(String::new());
+        lines.push(
+            "score[a] = intercept + coefficient * feature + ..., summed left to right;".to_owned(),
+        );
+        lines.push(
+            "act = the first index with the greatest score (ties go to the lowest index, NaN never wins)."
+                .to_owned(),
+        );
     }
-    lines.push(String::new());
-    lines.push(
-        "score[a] = intercept + coefficient * feature + ..., summed left to right;".to_owned(),
-    );
-    lines.push(
-        "act = the first index with the greatest score (ties go to the lowest index, NaN never wins)."
-            .to_owned(),
-    );
     let mut note = |s: &str| lines.push(s.to_owned());
     let interp = match precision {
         Precision::F64 => "`efs-codegen eval --exact`",

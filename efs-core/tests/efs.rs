@@ -140,6 +140,7 @@ fn constant_column_and_single_action() {
         actions: &actions,
         episodes: &episodes,
         n_actions: 2,
+        commands: None,
     };
     let evo = evolve_all(&data, &params, 1).unwrap();
     let fitted = fit_policy(&evo.sets, &data, &m, None).unwrap();
@@ -178,6 +179,7 @@ fn unusable_data_is_refused() {
         actions: &actions,
         episodes: &episodes,
         n_actions: 2,
+        commands: None,
     };
     assert_eq!(
         evolve_all(&data, &params, 1).unwrap_err(),
@@ -189,6 +191,7 @@ fn unusable_data_is_refused() {
         actions: &actions,
         episodes: &episodes,
         n_actions: 1,
+        commands: None,
     };
     assert!(
         evolve_all(&data, &params, 1)
@@ -246,4 +249,171 @@ fn relabelled_recordings_follow_the_actor_and_carry_the_labellers_actions() {
     all.truncate(n);
     assert_eq!(all, driven);
     assert_eq!(Recording::from_samples(&driven.samples()), driven);
+}
+
+/// A pendulum-like teacher: `torque = clip(2 x0 x1 - 0.5 sin(x1), -2, 2)` on uniform
+/// observations, 40 episodes of 25 rows.
+fn continuous_data() -> (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<u32>) {
+    let mut state = 7u64;
+    let mut unit = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let (mut x0, mut x1, mut torque, mut episodes) = (vec![], vec![], vec![], vec![]);
+    for i in 0..1000u32 {
+        let (a, b) = (unit() * 1.5, unit() * 1.5);
+        x0.push(a);
+        x1.push(b);
+        torque.push((2.0 * a * b - 0.5 * b.sin()).clamp(-2.0, 2.0));
+        episodes.push(i / 25);
+    }
+    (vec![x0, x1], vec![torque], episodes)
+}
+
+#[test]
+fn continuous_commands_are_regressed_and_clipped_to_their_bounds() {
+    use efs_core::efs::Commands;
+    use efs_core::policy::{Bound, Form};
+    let (cols, commands, episodes) = continuous_data();
+    let bounds = [Bound {
+        low: -2.0,
+        high: 2.0,
+    }];
+    let params = EfsParams {
+        generations: 15,
+        operators: vec![Op::Mul, Op::Sin, Op::Add],
+        ..EfsParams::default()
+    }
+    .check()
+    .unwrap();
+    let m = meta("pendulum", &["a", "b"], &["torque"], &params.operators);
+    let data = Samples {
+        columns: &cols,
+        actions: &[],
+        episodes: &episodes,
+        n_actions: 1,
+        commands: Some(Commands {
+            columns: &commands,
+            bounds: &bounds,
+        }),
+    };
+    let fit = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let evo = evolve_all(&data, &params, 5).unwrap();
+            fit_policy(&evo.sets, &data, &m, None).unwrap()
+        })
+    };
+    let fitted = fit(1);
+    assert_eq!(fitted.policy.to_json(), fit(2).policy.to_json());
+    let p = &fitted.policy;
+    assert_eq!(p.policy().format_version, 2);
+    assert_eq!(
+        p.form(),
+        &Form::Continuous {
+            bounds: bounds.to_vec()
+        }
+    );
+    // The variance of the target is about 1; the evolved product brings the error far below.
+    assert!(fitted.mse < 0.05, "imitation mse {}", fitted.mse);
+    let mut worst = 0.0f64;
+    for i in 0..cols[0].len() {
+        let c = p.commands(&[cols[0][i], cols[1][i]])[0];
+        assert!((-2.0..=2.0).contains(&c));
+        worst = worst.max((c - commands[0][i]).abs());
+    }
+    assert!(worst < 0.6, "largest command error {worst}");
+    // A linear model alone (k = 0) is much worse: the product was evolved.
+    let evo = evolve_all(&data, &params, 5).unwrap();
+    let linear = fit_policy(&evo.sets, &data, &m, Some(0)).unwrap();
+    assert!(
+        linear.mse > 5.0 * fitted.mse,
+        "{} vs {}",
+        linear.mse,
+        fitted.mse
+    );
+}
+
+#[test]
+fn continuous_data_that_does_not_fit_is_refused() {
+    use efs_core::efs::Commands;
+    use efs_core::policy::Bound;
+    let (cols, mut commands, episodes) = continuous_data();
+    let params = EfsParams::default().check().unwrap();
+    let bounds = [Bound {
+        low: -2.0,
+        high: 2.0,
+    }];
+    commands[0][9] = f64::INFINITY;
+    let data = Samples {
+        columns: &cols,
+        actions: &[],
+        episodes: &episodes,
+        n_actions: 1,
+        commands: Some(Commands {
+            columns: &commands,
+            bounds: &bounds,
+        }),
+    };
+    assert_eq!(
+        evolve_all(&data, &params, 1).unwrap_err(),
+        EfsError::Data("command 0 is not finite at row 9".into())
+    );
+    let data = Samples {
+        n_actions: 2,
+        ..data
+    };
+    assert_eq!(
+        evolve_all(&data, &params, 1).unwrap_err(),
+        EfsError::Data("1 command columns and 1 bounds for 2 action dimensions".into())
+    );
+}
+
+#[test]
+fn the_tree_and_linear_baselines_regress_continuous_commands() {
+    use efs_core::baselines::{self, Method};
+    use efs_core::efs::Commands;
+    use efs_core::policy::Bound;
+    let (cols, commands, episodes) = continuous_data();
+    let bounds = [Bound {
+        low: -2.0,
+        high: 2.0,
+    }];
+    let data = Samples {
+        columns: &cols,
+        actions: &[],
+        episodes: &episodes,
+        n_actions: 1,
+        commands: Some(Commands {
+            columns: &commands,
+            bounds: &bounds,
+        }),
+    };
+    let m = meta("pendulum", &["a", "b"], &["torque"], &[]);
+    // A fully grown tree reproduces its training targets.
+    let tree = baselines::fit(Method::Tree, &data, &m).unwrap();
+    assert_eq!(baselines::imitation_mse(tree.as_ref(), &data).unwrap(), 0.0);
+    let mut s = [0.0];
+    tree.scores_into(&[cols[0][3], cols[1][3]], &mut s);
+    assert_eq!(s[0], commands[0][3]);
+    // The linear baseline is a continuous policy with the bounds.
+    let linear = baselines::fit(Method::Linear, &data, &m).unwrap();
+    let p = linear.policy().unwrap();
+    assert!(p.is_continuous());
+    let mse = baselines::imitation_mse(linear.as_ref(), &data).unwrap();
+    assert!(mse > 0.1, "a product is not linear: mse {mse}");
+    // KNN votes over actions: refused.
+    let e = baselines::fit(Method::Knn, &data, &m)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("continuous commands take the tree or the linear baseline"),
+        "{e}"
+    );
 }

@@ -273,6 +273,7 @@ fn learns_the_indicator_of_a_threshold() {
         actions: &actions,
         episodes: &episodes,
         n_actions: 2,
+        commands: None,
     };
     let ops = [Op::Add, Op::Sub, Op::Mul, Op::Max, Op::Min, Op::Logistic];
     let p = params(|p| {
@@ -315,6 +316,7 @@ fn linear_scaling_fits_the_heads() {
         actions: &actions,
         episodes: &episodes,
         n_actions: 2,
+        commands: None,
     };
     let p = params(|p| {
         p.population = 80;
@@ -345,6 +347,7 @@ fn same_seed_same_bytes_for_any_thread_count_and_cache_size() {
         actions: &actions,
         episodes: &episodes,
         n_actions: 3,
+        commands: None,
     };
     let p = params(|p| {
         p.population = 60;
@@ -393,6 +396,7 @@ fn constant_column_and_single_action() {
         actions: &actions,
         episodes: &episodes,
         n_actions: 2,
+        commands: None,
     };
     let fitted = gp::fit_policy(
         &gp::evolve_all(&data, &p, 1).unwrap(),
@@ -437,6 +441,7 @@ fn unusable_data_is_refused() {
         actions: &actions,
         episodes: &episodes,
         n_actions: 2,
+        commands: None,
     };
     assert_eq!(
         gp::evolve_all(&data, &p, 1).unwrap_err(),
@@ -448,6 +453,7 @@ fn unusable_data_is_refused() {
         actions: &actions,
         episodes: &episodes,
         n_actions: 1,
+        commands: None,
     };
     assert!(
         gp::evolve_all(&data, &p, 1)

@@ -6,8 +6,11 @@
 //! every code generator require. After validation nothing is re-checked.
 //!
 //! The score of action `a` is computed in exactly this order, which generated code repeats:
-//! `s = intercept; for (f, c) in features.zip(coefficients) { s = s + c * value(f) }`, and the
-//! action is [`argmax`] over the scores.
+//! `s = intercept; for (f, c) in features.zip(coefficients) { s = s + c * value(f) }`. What
+//! the scores mean is the policy's [`Form`]: for discrete actions ([`Form::Argmax`], the only
+//! form of format version 1) the action is [`argmax`] over the scores; for continuous actions
+//! ([`Form::Continuous`], format version 2) command `j` is score `j` clipped to its bounds,
+//! a NaN score giving the bounds' midpoint ([`Bound::command`]).
 
 use std::collections::HashSet;
 use std::path::Path;
@@ -20,8 +23,13 @@ use crate::infix::{self, VarNames};
 use crate::json;
 use crate::ops::{Op, argmax, argmax_f32};
 
-/// The policy file format this build reads and writes.
+/// The format version of a discrete-action ([`Form::Argmax`]) policy: such policies are
+/// written as version 1, which every reader of version 1 reads as before.
 pub const FORMAT_VERSION: u32 = 1;
+
+/// The format version of a continuous-action ([`Form::Continuous`]) policy, the newest this
+/// build reads and writes. A version 2 file may also hold an argmax policy.
+pub const CONTINUOUS_FORMAT_VERSION: u32 = 2;
 
 /// Deepest expression a policy may hold (keeps printers and generated code sane).
 pub const MAX_DEPTH: u32 = 256;
@@ -34,7 +42,8 @@ pub const MAX_FEATURE_SIZE: u64 = 1 << 16;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Policy {
-    /// Must equal [`FORMAT_VERSION`].
+    /// [`FORMAT_VERSION`] or [`CONTINUOUS_FORMAT_VERSION`] ([`Form::format_version`] is the
+    /// lowest that holds the policy's form).
     pub format_version: u32,
     /// The environment id (`cartpole`, ..., or `none` for imitation-only policies).
     pub env: String,
@@ -48,9 +57,109 @@ pub struct Policy {
     pub nodes: Vec<Node>,
     /// One linear head per action, in action order.
     pub heads: Vec<Head>,
+    /// What the heads' scores mean; absent (argmax) in version 1 files.
+    #[serde(default, skip_serializing_if = "Form::is_argmax")]
+    pub form: Form,
     /// Where the policy came from.
     #[serde(default)]
     pub provenance: Provenance,
+}
+
+/// What a policy's scores mean.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Form {
+    /// Discrete actions: the action is the argmax of the scores (ties to the lowest index, a
+    /// NaN score never wins; [`argmax`]).
+    #[default]
+    Argmax,
+    /// Continuous actions, one command per head: [`Bound::command`] of its score.
+    Continuous {
+        /// One `[low, high]` per action, in action order.
+        bounds: Vec<Bound>,
+    },
+}
+
+impl Form {
+    /// Whether this is [`Form::Argmax`] (which version 1 files leave unsaid).
+    pub fn is_argmax(&self) -> bool {
+        matches!(self, Form::Argmax)
+    }
+
+    /// The bounds of a continuous policy.
+    pub fn bounds(&self) -> Option<&[Bound]> {
+        match self {
+            Form::Argmax => None,
+            Form::Continuous { bounds } => Some(bounds),
+        }
+    }
+
+    /// The lowest format version that holds this form.
+    pub fn format_version(&self) -> u32 {
+        match self {
+            Form::Argmax => FORMAT_VERSION,
+            Form::Continuous { .. } => CONTINUOUS_FORMAT_VERSION,
+        }
+    }
+}
+
+/// An actuator's range, `[low, high]` in the file, both finite and `low <= high`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(from = "[f64; 2]", into = "[f64; 2]")]
+pub struct Bound {
+    /// The lowest command.
+    pub low: f64,
+    /// The highest command.
+    pub high: f64,
+}
+
+impl From<[f64; 2]> for Bound {
+    fn from([low, high]: [f64; 2]) -> Bound {
+        Bound { low, high }
+    }
+}
+
+impl From<Bound> for [f64; 2] {
+    fn from(b: Bound) -> [f64; 2] {
+        [b.low, b.high]
+    }
+}
+
+impl Bound {
+    /// The command a NaN score gives: `0.5 * low + 0.5 * high` (which cannot overflow).
+    pub fn midpoint(&self) -> f64 {
+        0.5 * self.low + 0.5 * self.high
+    }
+
+    /// The command for score `s`: `s` clipped to `[low, high]`, and the midpoint for a NaN.
+    /// Generated code computes exactly this: `isnan(s) ? mid : (s < low ? low : (s > high ?
+    /// high : s))`, so a `-0.0` score inside the bounds stays `-0.0`.
+    pub fn command(&self, s: f64) -> f64 {
+        if s.is_nan() {
+            self.midpoint()
+        } else if s < self.low {
+            self.low
+        } else if s > self.high {
+            self.high
+        } else {
+            s
+        }
+    }
+
+    /// [`Bound::command`] as an `f32` controller computes it: the bounds and the midpoint
+    /// (computed in binary64) each rounded to the nearest `f32` once.
+    pub fn command_f32(&self, s: f32) -> f32 {
+        let (low, high) = (self.low as f32, self.high as f32);
+        if s.is_nan() {
+            self.midpoint() as f32
+        } else if s < low {
+            low
+        } else if s > high {
+            high
+        } else {
+            s
+        }
+    }
 }
 
 /// A linear model over DAG nodes: `intercept + Σ coefficients[i] · node(features[i])`.
@@ -124,10 +233,40 @@ pub struct GymMake {
 #[non_exhaustive]
 pub enum PolicyError {
     /// `format_version` is not one this build reads.
-    #[error("unsupported format_version {found} (this build reads version {FORMAT_VERSION})")]
+    #[error(
+        "unsupported format_version {found} (this build reads versions {FORMAT_VERSION} and \
+         {CONTINUOUS_FORMAT_VERSION})"
+    )]
     UnsupportedVersion {
         /// The version in the file.
         found: u32,
+    },
+    /// A form the file's format version does not have.
+    #[error(
+        "a continuous policy (`form`) needs format_version {CONTINUOUS_FORMAT_VERSION}, the \
+         file says {found}"
+    )]
+    FormNeedsVersion {
+        /// The version in the file.
+        found: u32,
+    },
+    /// A continuous policy with another number of bounds than actions.
+    #[error("the policy has {actions} actions but {bounds} bounds")]
+    BoundCount {
+        /// Number of actions.
+        actions: usize,
+        /// Number of bounds.
+        bounds: usize,
+    },
+    /// Bounds that are not finite, or with `low > high`.
+    #[error("action {action}: bounds [{low}, {high}] are not finite numbers with low <= high")]
+    BadBound {
+        /// The action name.
+        action: String,
+        /// The low bound.
+        low: f64,
+        /// The high bound.
+        high: f64,
     },
     /// The environment id is not a lower-case slug.
     #[error(
@@ -374,6 +513,28 @@ fn finite(value: f64, what: impl FnOnce() -> String) -> Result<(), PolicyError> 
 }
 
 impl Policy {
+    fn check_bounds(&self) -> Result<(), PolicyError> {
+        let Some(bounds) = self.form.bounds() else {
+            return Ok(());
+        };
+        if bounds.len() != self.actions.len() {
+            return Err(PolicyError::BoundCount {
+                actions: self.actions.len(),
+                bounds: bounds.len(),
+            });
+        }
+        for (b, action) in bounds.iter().zip(&self.actions) {
+            if !(b.low.is_finite() && b.high.is_finite() && b.low <= b.high) {
+                return Err(PolicyError::BadBound {
+                    action: action.clone(),
+                    low: b.low,
+                    high: b.high,
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// Parses a policy from JSON text (no validation yet).
     pub fn from_json(text: &str) -> Result<Policy, serde_json::Error> {
         serde_json::from_str(text)
@@ -381,8 +542,13 @@ impl Policy {
 
     /// Checks every invariant and returns the validated policy.
     pub fn validate(self) -> Result<ValidPolicy, PolicyError> {
-        if self.format_version != FORMAT_VERSION {
+        if ![FORMAT_VERSION, CONTINUOUS_FORMAT_VERSION].contains(&self.format_version) {
             return Err(PolicyError::UnsupportedVersion {
+                found: self.format_version,
+            });
+        }
+        if self.form.format_version() > self.format_version {
+            return Err(PolicyError::FormNeedsVersion {
                 found: self.format_version,
             });
         }
@@ -433,6 +599,7 @@ impl Policy {
                 heads: self.heads.len(),
             });
         }
+        self.check_bounds()?;
         for (h, head) in self.heads.iter().enumerate() {
             let action = || self.actions[h].clone();
             finite(head.intercept, || {
@@ -628,6 +795,73 @@ impl ValidPolicy {
     pub fn act_f32(&self, obs: &[f64]) -> usize {
         let obs: Vec<f32> = obs.iter().map(|&x| x as f32).collect();
         argmax_f32(&self.scores_f32(&obs))
+    }
+
+    /// What the scores mean.
+    pub fn form(&self) -> &Form {
+        &self.policy.form
+    }
+
+    /// Whether the policy outputs continuous commands ([`Form::Continuous`]).
+    pub fn is_continuous(&self) -> bool {
+        !self.policy.form.is_argmax()
+    }
+
+    /// A continuous policy's commands for one observation into `commands` (one per action),
+    /// `values` being scratch space as for [`ValidPolicy::scores_into`].
+    ///
+    /// # Panics
+    /// If the policy is not continuous, or a length is wrong.
+    #[track_caller]
+    pub fn commands_into(&self, obs: &[f64], values: &mut Vec<f64>, commands: &mut [f64]) {
+        let bounds = self.policy.form.bounds().expect("a continuous policy");
+        self.scores_into(obs, values, commands);
+        for (c, b) in commands.iter_mut().zip(bounds) {
+            *c = b.command(*c);
+        }
+    }
+
+    /// A continuous policy's commands for one observation ([`Bound::command`] of each score).
+    ///
+    /// # Panics
+    /// If the policy is not continuous, or `obs` has the wrong length.
+    #[track_caller]
+    pub fn commands(&self, obs: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.n_actions()];
+        self.commands_into(obs, &mut Vec::new(), &mut out);
+        out
+    }
+
+    /// The commands an `f32` controller outputs for an observation given in binary64: the
+    /// observation rounded to `f32`, [`ValidPolicy::scores_into_f32`], then
+    /// [`Bound::command_f32`].
+    ///
+    /// # Panics
+    /// If the policy is not continuous, or `obs` has the wrong length.
+    #[track_caller]
+    pub fn commands_f32(&self, obs: &[f64]) -> Vec<f32> {
+        let bounds = self.policy.form.bounds().expect("a continuous policy");
+        let obs: Vec<f32> = obs.iter().map(|&x| x as f32).collect();
+        let mut out = self.scores_f32(&obs);
+        for (c, b) in out.iter_mut().zip(bounds) {
+            *c = b.command_f32(*c);
+        }
+        out
+    }
+
+    /// [`ValidPolicy::commands_into`] for observations stored row after row in `obs`, the
+    /// commands row after row in `commands` (a lockstep rollout's step).
+    ///
+    /// # Panics
+    /// If the policy is not continuous, or the rows do not match.
+    #[track_caller]
+    pub fn command_rows(&self, obs: &[f64], commands: &mut [f64]) {
+        let (d, k) = (self.n_obs().max(1), self.n_actions().max(1));
+        assert_eq!(obs.len() / d, commands.len() / k, "observation rows");
+        let mut values = Vec::new();
+        for (o, c) in obs.chunks_exact(d).zip(commands.chunks_exact_mut(k)) {
+            self.commands_into(o, &mut values, c);
+        }
     }
 
     /// Every action's score for one observation.
@@ -845,6 +1079,7 @@ pub struct PolicyBuilder {
     actions: Vec<String>,
     dag: Dag,
     heads: Vec<Head>,
+    form: Form,
     provenance: Provenance,
 }
 
@@ -857,6 +1092,7 @@ impl PolicyBuilder {
             actions: actions.iter().map(|s| (*s).to_owned()).collect(),
             dag: Dag::new(),
             heads: Vec::new(),
+            form: Form::Argmax,
             provenance: Provenance {
                 tool_version: env!("CARGO_PKG_VERSION").to_owned(),
                 ..Provenance::default()
@@ -884,6 +1120,12 @@ impl PolicyBuilder {
         Ok(self)
     }
 
+    /// Sets the form (argmax unless set).
+    pub fn form(&mut self, form: Form) -> &mut Self {
+        self.form = form;
+        self
+    }
+
     /// Sets the provenance block.
     pub fn provenance(&mut self, provenance: Provenance) -> &mut Self {
         self.provenance = provenance;
@@ -895,13 +1137,14 @@ impl PolicyBuilder {
         let used: HashSet<Op> = self.dag.nodes().iter().filter_map(Node::op).collect();
         let operators = Op::ALL.into_iter().filter(|op| used.contains(op)).collect();
         Policy {
-            format_version: FORMAT_VERSION,
+            format_version: self.form.format_version(),
             env: self.env,
             observations: self.observations,
             actions: self.actions,
             operators,
             nodes: self.dag.nodes().to_vec(),
             heads: self.heads,
+            form: self.form,
             provenance: self.provenance,
         }
         .validate()

@@ -334,10 +334,11 @@ fn duplicate_names() {
 
 #[test]
 fn unsupported_format_version() {
-    let m = reject_edit(|v| v["format_version"] = json!(2));
+    let m = reject_edit(|v| v["format_version"] = json!(3));
     assert_eq!(
         m,
-        "bad.json: invalid policy: unsupported format_version 2 (this build reads version 1)"
+        "bad.json: invalid policy: unsupported format_version 3 (this build reads versions 1 \
+         and 2)"
     );
 }
 

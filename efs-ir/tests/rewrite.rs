@@ -99,6 +99,7 @@ fn policy_of(dag: &Dag, n_obs: usize, heads: &[Vec<NodeId>], extra: &[Op]) -> Va
                 coefficients: vec![1.0; h.len()],
             })
             .collect(),
+        form: Default::default(),
         provenance: Provenance::default(),
     }
     .validate()
@@ -675,6 +676,7 @@ fn random_policy(specs: &[NodeSpec], heads: &[Vec<u16>], extra: &[bool; 4]) -> O
                 coefficients: (0..h.len()).map(|i| 1.0 - i as f64 * 0.375).collect(),
             })
             .collect(),
+        form: Default::default(),
         provenance: Provenance::default(),
     }
     .validate()

@@ -109,7 +109,7 @@ static inline {{ real }} efs_protected_log10({{ real }} a)
 
 // The scores, behind both API functions: neither is referenced inside this file (MISRA
 // C:2012 rule 8.7: an external function is for other translation units).
-static void efs_scores(const {{ real }} obs[{{ upper }}_N_OBS], {{ real }} scores[{{ upper }}_N_ACTIONS])
+static void efs_scores(const {{ real }} obs[{{ upper }}_N_OBS], {{ real }} scores[{{ upper }}_{{ n_out }}])
 {
 {%- if inputs.is_empty() %}
     (void)obs;
@@ -137,10 +137,38 @@ static void efs_scores(const {{ real }} obs[{{ upper }}_N_OBS], {{ real }} score
 {%- endfor %}
 }
 
-void {{ name }}_scores(const {{ real }} obs[{{ upper }}_N_OBS], {{ real }} scores[{{ upper }}_N_ACTIONS])
+void {{ name }}_scores(const {{ real }} obs[{{ upper }}_N_OBS], {{ real }} scores[{{ upper }}_{{ n_out }}])
 {
     efs_scores(obs, scores);
 }
+{%- if continuous %}
+
+// x clipped to [low, high], and mid for a NaN x (every comparison with a NaN is false).
+static {{ real }} efs_clip({{ real }} x, {{ real }} low, {{ real }} high, {{ real }} mid)
+{
+    {{ real }} c = mid;
+    if (x < low) {
+        c = low;
+    } else if (x > high) {
+        c = high;
+    } else if (x >= low) {
+        c = x;
+    } else {
+        // x is NaN: c stays mid.
+    }
+    return c;
+}
+
+void {{ name }}_act(const {{ real }} obs[{{ upper }}_N_OBS], {{ real }} act[{{ upper }}_N_ACT])
+{
+    {{ real }} s[{{ upper }}_N_ACT];
+    efs_scores(obs, s);
+{%- for line in clips %}
+    // {{ line.comment.as_deref().unwrap_or("") }}
+    {{ line.code }};
+{%- endfor %}
+}
+{%- else %}
 
 int {{ name }}_act(const {{ real }} obs[{{ upper }}_N_OBS])
 {
@@ -155,3 +183,4 @@ int {{ name }}_act(const {{ real }} obs[{{ upper }}_N_OBS])
     }
     return best;
 }
+{%- endif %}

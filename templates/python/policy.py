@@ -8,8 +8,13 @@ import sys
 
 # The number of observation components.
 N_OBS = {{ n_obs }}
+{%- if continuous %}
+# The number of actuator commands.
+N_ACT = {{ n_actions }}
+{%- else %}
 # The number of actions.
 N_ACTIONS = {{ n_actions }}
+{%- endif %}
 
 _OBSERVATIONS = ({{ obs_names }})
 _ACTIONS = ({{ action_names }})
@@ -109,7 +114,11 @@ def _protected_log10(a: float) -> float:
 
 
 def scores(obs) -> list[float]:
+{%- if continuous %}
+    """Every command's score (before its clip) for one observation (N_OBS numbers)."""
+{%- else %}
     """Every action's score for one observation (a sequence of N_OBS numbers)."""
+{%- endif %}
     if len(obs) != N_OBS:
         raise ValueError("expected %d observation components, got %d" % (N_OBS, len(obs)))
 {%- for (local, k) in inputs %}
@@ -140,6 +149,33 @@ def scores(obs) -> list[float]:
     return [{{ score_list }}]
 
 
+{%- if continuous %}
+
+
+def _clip(x: float, low: float, high: float, mid: float) -> float:
+    # x clipped to [low, high], and mid for a NaN x (every comparison with a NaN is false)
+    if x < low:
+        return low
+    if x > high:
+        return high
+    if x >= low:
+        return x
+    return mid
+
+
+def act(obs) -> list[float]:
+    """The commands for one observation: each score clipped to its bounds, and a NaN score
+    gives the midpoint of its bounds."""
+    s = scores(obs)
+    return [
+{%- for line in clips %}
+        # {{ line.comment.as_deref().unwrap_or("") }}
+        {{ line.code }},
+{%- endfor %}
+    ]
+{%- else %}
+
+
 def _argmax(s: list[float]) -> int:
     best = 0
     for i in range(1, len(s)):
@@ -151,6 +187,7 @@ def _argmax(s: list[float]) -> int:
 def act(obs) -> int:
     """The chosen action for one observation: the first index with the greatest score."""
     return _argmax(scores(obs))
+{%- endif %}
 
 
 def _hex(x: float) -> str:
@@ -186,7 +223,11 @@ def _cell(text: str):
 def _main() -> int:
     # Reads CSV observation rows from stdin (with a header naming the observations, or
     # without one and exactly N_OBS columns) and prints what `efs-codegen eval --exact`
+{%- if continuous %}
+    # prints: `<action names>`, then per row each command's bits.
+{%- else %}
     # prints: `action,<action names>`, then per row the action and each score's bits.
+{%- endif %}
     import csv
 
     rows = [row for row in csv.reader(sys.stdin) if row]
@@ -217,7 +258,11 @@ def _main() -> int:
                 return 1
         rows = rows[1:]
         start = 2
+{%- if continuous %}
+    out = [",".join(_ACTIONS)]
+{%- else %}
     out = ["action," + ",".join(_ACTIONS)]
+{%- endif %}
     for line, row in enumerate(rows, start):
         if len(row) != width:
             sys.stderr.write(
@@ -231,8 +276,12 @@ def _main() -> int:
                 sys.stderr.write("error: <stdin>:%d: not a number: %r\n" % (line, row[c]))
                 return 1
             obs.append(v)
+{%- if continuous %}
+        out.append(",".join([_hex(x) for x in act(obs)]))
+{%- else %}
         s = scores(obs)
         out.append(",".join([str(_argmax(s))] + [_hex(x) for x in s]))
+{%- endif %}
     sys.stdout.write("\n".join(out) + "\n")
     return 0
 

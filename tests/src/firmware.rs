@@ -933,6 +933,7 @@ pub fn random_corpus(seed: u64, n: usize) -> Vec<(ValidPolicy, Vec<Vec<f64>>)> {
             operators: Op::ALL.to_vec(),
             nodes: dag.nodes().to_vec(),
             heads,
+            form: Default::default(),
             provenance: Default::default(),
         }
         .validate();

@@ -167,6 +167,7 @@ fn build(spec: &Spec) -> Option<ValidPolicy> {
         operators: Op::ALL.to_vec(),
         nodes: dag.nodes().to_vec(),
         heads,
+        form: Default::default(),
         provenance: Default::default(),
     }
     .validate()

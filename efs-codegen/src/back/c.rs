@@ -3,7 +3,11 @@
 //! API (with `NAME` the controller name and `UPPER` its upper-case form):
 //! `#define UPPER_N_OBS`, `#define UPPER_N_ACTIONS`, `#define UPPER_PRECISION` (`"f64"` or
 //! `"f32"`), `void NAME_scores(const double obs[UPPER_N_OBS], double scores[UPPER_N_ACTIONS])`
-//! and `int NAME_act(const double obs[UPPER_N_OBS])` (`float` throughout in binary32). No heap,
+//! and `int NAME_act(const double obs[UPPER_N_OBS])` (`float` throughout in binary32). A
+//! continuous policy has `#define UPPER_N_ACT` instead of `UPPER_N_ACTIONS`, and
+//! `void NAME_act(const double obs[UPPER_N_OBS], double act[UPPER_N_ACT])` writes the
+//! commands: each score clipped to its bounds by `efs_clip`, a NaN score giving the bounds'
+//! midpoint, with ordered comparisons only (no `isnan`, no float equality). No heap,
 //! no globals, re-entrant. Helpers are `static` functions prefixed `efs_`, emitted only when
 //! used; the transcendental ones are transcriptions of `efs_ir::ops::portable64` /
 //! `portable32` (templates `c/portable_f64.c`, `c/portable_f32.c`), so the only library calls
@@ -88,6 +92,8 @@ struct HeaderTemplate<'a> {
     name: &'a str,
     n_obs: usize,
     n_actions: usize,
+    continuous: bool,
+    clip_docs: Vec<String>,
 }
 
 #[derive(Template)]
@@ -119,6 +125,11 @@ struct SourceTemplate<'a> {
     inputs: Vec<(String, usize)>,
     temps: Vec<Line>,
     scores: Vec<Line>,
+    /// `N_ACT` (continuous) or `N_ACTIONS`.
+    n_out: &'a str,
+    continuous: bool,
+    /// `act[j] = efs_clip(s[j], low, high, mid)`, with the action's name and bounds.
+    clips: Vec<Line>,
 }
 
 fn check_header_file(file: &str) -> Result<(), Error> {
@@ -159,19 +170,7 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
         "",
     );
 
-    let reserved: Vec<String> = vec![
-        "obs".into(),
-        "scores".into(),
-        "s".into(),
-        "best".into(),
-        "i".into(),
-        format!("{name}_scores"),
-        format!("{name}_act"),
-        format!("{upper}_N_OBS"),
-        format!("{upper}_N_ACTIONS"),
-        format!("{upper}_PRECISION"),
-        guard.clone(),
-    ];
+    let reserved = reserved_names(&name, &upper, &guard, policy.is_continuous());
     let reserved: Vec<&str> = reserved.iter().map(String::as_str).collect();
     let mut namer = Namer::new(Lang::C, &reserved);
     let inputs = input_names(&program, &policy.policy().observations, &mut namer);
@@ -219,6 +218,10 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
     let helpers = Helper::used(&program);
     let has = |h: Helper| helpers.contains(&h);
     let portable = Portable::of(&program);
+    let clip_lines = super::clip_lines(&program);
+    let clips = clip_calls(&clip_lines, precision);
+    let continuous = program.clips.is_some();
+    let n_out = if continuous { "N_ACT" } else { "N_ACTIONS" };
     let source = SourceTemplate {
         header: &header,
         include: &include,
@@ -252,6 +255,9 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
             .collect(),
         temps,
         scores,
+        n_out,
+        continuous,
+        clips,
     }
     .render()?;
     let header_file = HeaderTemplate {
@@ -268,12 +274,55 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<Files, Er
         name: &name,
         n_obs: policy.n_obs(),
         n_actions: policy.n_actions(),
+        continuous,
+        clip_docs: clip_lines.iter().map(|c| c.doc.clone()).collect(),
     }
     .render()?;
     Ok(Files {
         header: ensure_newline(header_file),
         source: ensure_newline(source),
     })
+}
+
+/// `act[j] = efs_clip(s[j], low, high, mid);` per command, documented.
+fn clip_calls(clip_lines: &[super::ClipLine], precision: Precision) -> Vec<Line> {
+    let lit = |x: f64| super::constant(x, Lang::C, precision);
+    clip_lines
+        .iter()
+        .map(|c| Line {
+            blank: false,
+            comment: Some(c.doc.clone()),
+            code: format!(
+                "act[{}] = efs_clip(s[{}], {}, {}, {})",
+                c.index,
+                c.index,
+                lit(c.clip.low),
+                lit(c.clip.high),
+                lit(c.clip.mid)
+            ),
+        })
+        .collect()
+}
+
+/// The names the generated code uses itself, which no observation local may take.
+fn reserved_names(name: &str, upper: &str, guard: &str, continuous: bool) -> Vec<String> {
+    let mut reserved: Vec<String> = vec![
+        "obs".into(),
+        "scores".into(),
+        "s".into(),
+        "best".into(),
+        "i".into(),
+        format!("{name}_scores"),
+        format!("{name}_act"),
+        format!("{upper}_N_OBS"),
+        format!("{upper}_N_ACTIONS"),
+        format!("{upper}_PRECISION"),
+        guard.to_owned(),
+    ];
+    if continuous {
+        reserved.extend([format!("{upper}_N_ACT"), "efs_clip".into()]);
+    }
+    reserved
 }
 
 /// Templates end where their last line ends; files end with exactly one newline.

@@ -10,7 +10,7 @@ use efs_ir::infix::{literal, literal_f32};
 use efs_ir::ops::{Op, Precision};
 
 use crate::Lang;
-use crate::lower::{Inst, Program, Score, Value};
+use crate::lower::{Clip, Inst, Program, Score, Value};
 use crate::namer::Namer;
 
 /// A protected operator implemented as a small private function in the generated code.
@@ -264,4 +264,36 @@ pub(crate) struct Line {
     pub code: String,
     /// Whether an empty line separates it from the line before.
     pub blank: bool,
+}
+
+/// One command of a continuous program: its index, clip, and the line that documents it
+/// (`0: torque in [-2, 2]; NaN gives 0`).
+#[derive(Debug, Clone)]
+pub(crate) struct ClipLine {
+    pub index: usize,
+    pub clip: Clip,
+    pub doc: String,
+}
+
+/// The commands of a continuous program (none for an argmax program).
+pub(crate) fn clip_lines(program: &Program) -> Vec<ClipLine> {
+    let Some(clips) = &program.clips else {
+        return Vec::new();
+    };
+    clips
+        .iter()
+        .zip(&program.scores)
+        .enumerate()
+        .map(|(index, (&clip, score))| ClipLine {
+            index,
+            clip,
+            doc: format!(
+                "{index}: {} in [{}, {}]; NaN gives {}",
+                crate::text::comment_text(&score.action),
+                literal(clip.low),
+                literal(clip.high),
+                literal(clip.mid)
+            ),
+        })
+        .collect()
 }

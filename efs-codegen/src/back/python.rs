@@ -1,9 +1,11 @@
 //! The Python backend: one Python 3 module (standard library only), rendered from
 //! `templates/python/policy.py`.
 //!
-//! API: `N_OBS`, `N_ACTIONS`, `scores(obs) -> list[float]`, `act(obs) -> int`. Run as a
-//! program it reads CSV observation rows from stdin and prints what `efs-codegen eval
-//! --exact` prints, so the file can be checked against the interpreter with no glue.
+//! API: `N_OBS`, `N_ACTIONS`, `scores(obs) -> list[float]`, `act(obs) -> int`; for a
+//! continuous policy `N_ACT` and `act(obs) -> list[float]`, the commands (each score clipped
+//! to its bounds, a NaN score giving the bounds' midpoint). Run as a program it reads CSV
+//! observation rows from stdin and prints what `efs-codegen eval --exact` prints, so the file
+//! can be checked against the interpreter with no glue.
 //!
 //! The transcendental operators are transcriptions of `efs_ir::ops::portable64` /
 //! `portable32` in pure floats (templates `python/portable_f64.py`, `portable_f32.py`), not
@@ -79,6 +81,9 @@ struct ModuleTemplate<'a> {
     temps: Vec<Line>,
     scores: Vec<Line>,
     score_list: String,
+    continuous: bool,
+    /// `_clip(s[j], low, high, mid)`, with the action's name and bounds.
+    clips: Vec<Line>,
 }
 
 /// A tuple body of string literals. Policy names are ASCII identifiers, so they need no
@@ -166,6 +171,21 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
     let helpers = Helper::used(&program);
     let has = |h: Helper| helpers.contains(&h);
     let portable = Portable::of(&program);
+    let lit = |x: f64| super::constant(x, Lang::Python, precision);
+    let clips = super::clip_lines(&program)
+        .into_iter()
+        .map(|c| Line {
+            blank: false,
+            comment: Some(c.doc),
+            code: format!(
+                "_clip(s[{}], {}, {}, {})",
+                c.index,
+                lit(c.clip.low),
+                lit(c.clip.high),
+                lit(c.clip.mid)
+            ),
+        })
+        .collect();
     let module = ModuleTemplate {
         header: &header,
         n_obs: policy.n_obs(),
@@ -201,6 +221,8 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         temps,
         scores,
         score_list,
+        continuous: program.clips.is_some(),
+        clips,
     }
     .render()?;
     Ok(ensure_newline(module))

@@ -3,7 +3,10 @@
 //!
 //! API: `pub const N_OBS: usize`, `pub const N_ACTIONS: usize`,
 //! `pub fn scores(obs: &[f64; N_OBS]) -> [f64; N_ACTIONS]` and
-//! `pub fn act(obs: &[f64; N_OBS]) -> usize` (`f32` throughout in binary32); helpers are
+//! `pub fn act(obs: &[f64; N_OBS]) -> usize` (`f32` throughout in binary32). A continuous
+//! policy has `pub const N_ACT: usize` instead of `N_ACTIONS`, and
+//! `pub fn act(obs: &[f64; N_OBS]) -> [f64; N_ACT]` returns the commands: each score clipped
+//! to its bounds by a private `clip`, a NaN score giving the bounds' midpoint. Helpers are
 //! private functions, emitted only when used. The file has no inner attributes, so it works
 //! both as `mod policy;` and through `include!`, and it compiles cleanly under
 //! `#![deny(warnings)]` and clippy's defaults.
@@ -343,6 +346,10 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         "n_obs",
         "n_actions",
     ];
+    let command_locals: Vec<String> = (0..policy.n_actions()).map(|j| format!("a{j}")).collect();
+    if policy.is_continuous() {
+        reserved.extend(command_locals.iter().map(String::as_str));
+    }
     reserved.extend(Helper::ALL.iter().map(|h| h.base_name()));
     reserved.extend(portable_names()?.iter().map(String::as_str));
     let mut namer = Namer::new(Lang::Rust, &reserved);
@@ -403,9 +410,120 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         }
     }
     let pasted = portable_closure(items, &roots);
+    let tokens = api_tokens(
+        policy,
+        &program,
+        &real,
+        (body, score_names),
+        (helpers, pasted),
+    )?;
+    let clip_lines = super::clip_lines(&program);
+    let file: syn::File = syn::parse2(tokens)?;
+    let code = prettyplease::unparse(&file);
+
+    // Comments above the lines they describe.
+    let mut comments: Vec<Annotation> = Vec::new();
+    for (i, t) in program.temps.iter().enumerate() {
+        let blank = i == 0 && !program.inputs.is_empty();
+        if t.feature.is_some() || blank {
+            comments.push(Annotation {
+                local: temp_name(i),
+                comment: t.feature.as_deref().map(text::formula_comment),
+                blank,
+            });
+        }
+    }
+    for (a, s) in program.scores.iter().enumerate() {
+        comments.push(Annotation {
+            local: format!("s{a}"),
+            comment: Some(format!("{a}: {}", text::comment_text(&s.action))),
+            blank: a == 0 && !(program.inputs.is_empty() && program.temps.is_empty()),
+        });
+    }
+    for c in &clip_lines {
+        comments.push(Annotation {
+            local: format!("a{}", c.index),
+            comment: Some(c.doc.clone()),
+            blank: false,
+        });
+    }
+    let code = separate_items(&attach_comments(&code, &comments)?);
+    let header = text::render_comment(
+        &text::header_lines(policy, &name, Lang::Rust, precision),
+        "//",
+        "",
+    );
+    Ok(format!("{header}\n{code}"))
+}
+
+/// The module's items: the API (argmax or continuous), the helpers and the pasted portable
+/// functions.
+fn api_tokens(
+    policy: &ValidPolicy,
+    program: &Program,
+    real: &Ident,
+    (body, score_names): (TokenStream, Vec<Ident>),
+    (helpers, pasted): (Vec<TokenStream>, Vec<syn::ItemFn>),
+) -> Result<TokenStream, Error> {
+    let precision = program.precision;
     let n_obs = Literal::usize_unsuffixed(policy.n_obs());
     let n_actions = Literal::usize_unsuffixed(policy.n_actions());
-    let tokens = quote! {
+    let clip_lines = super::clip_lines(program);
+    Ok(if program.clips.is_some() {
+        let mut act = TokenStream::new();
+        let mut locals = Vec::new();
+        for c in &clip_lines {
+            let local = format_ident!("a{}", c.index);
+            let j = Literal::usize_unsuffixed(c.index);
+            let (low, high, mid) = (
+                float_in(c.clip.low, precision)?,
+                float_in(c.clip.high, precision)?,
+                float_in(c.clip.mid, precision)?,
+            );
+            act.extend(quote!(let #local = clip(s[#j], #low, #high, #mid);));
+            locals.push(local);
+        }
+        quote! {
+            /// The number of observation components.
+            pub const N_OBS: usize = #n_obs;
+            /// The number of actuator commands.
+            pub const N_ACT: usize = #n_actions;
+
+            /// Every command's score (before its clip) for the observation `obs`.
+            #[allow(clippy::approx_constant, clippy::eq_op, clippy::neg_multiply)]
+            pub fn scores(obs: &[#real; N_OBS]) -> [#real; N_ACT] {
+                #body
+                [#(#score_names),*]
+            }
+
+            /// The commands for the observation `obs`: each score clipped to its bounds, and
+            /// a NaN score gives the midpoint of its bounds.
+            pub fn act(obs: &[#real; N_OBS]) -> [#real; N_ACT] {
+                let s = scores(obs);
+                #act
+                [#(#locals),*]
+            }
+
+            /// `x` clipped to `[low, high]`, and `mid` for a NaN `x` (every comparison with a
+            /// NaN is false).
+            fn clip(x: #real, low: #real, high: #real, mid: #real) -> #real {
+                if x < low {
+                    low
+                } else if x > high {
+                    high
+                } else if x >= low {
+                    x
+                } else {
+                    mid
+                }
+            }
+
+            #(#helpers)*
+
+            #(#pasted)*
+        }
+    } else {
+        quote! {
         /// The number of observation components.
         pub const N_OBS: usize = #n_obs;
         /// The number of actions.
@@ -434,36 +552,8 @@ pub fn write_string(policy: &ValidPolicy, options: &Options) -> Result<String, E
         #(#helpers)*
 
         #(#pasted)*
-    };
-    let file: syn::File = syn::parse2(tokens)?;
-    let code = prettyplease::unparse(&file);
-
-    // Comments above the lines they describe.
-    let mut comments: Vec<Annotation> = Vec::new();
-    for (i, t) in program.temps.iter().enumerate() {
-        let blank = i == 0 && !program.inputs.is_empty();
-        if t.feature.is_some() || blank {
-            comments.push(Annotation {
-                local: temp_name(i),
-                comment: t.feature.as_deref().map(text::formula_comment),
-                blank,
-            });
         }
-    }
-    for (a, s) in program.scores.iter().enumerate() {
-        comments.push(Annotation {
-            local: format!("s{a}"),
-            comment: Some(format!("{a}: {}", text::comment_text(&s.action))),
-            blank: a == 0 && !(program.inputs.is_empty() && program.temps.is_empty()),
-        });
-    }
-    let code = separate_items(&attach_comments(&code, &comments)?);
-    let header = text::render_comment(
-        &text::header_lines(policy, &name, Lang::Rust, precision),
-        "//",
-        "",
-    );
-    Ok(format!("{header}\n{code}"))
+    })
 }
 
 /// What to put above the line that defines a local.

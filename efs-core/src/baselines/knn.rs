@@ -258,6 +258,13 @@ impl Knn {
         if k == 0 {
             return Err(EfsError::Param("k must be at least 1".into()));
         }
+        if data.commands.is_some() {
+            return Err(EfsError::Param(
+                "KNN votes over discrete actions: continuous commands take the tree or the \
+                 linear baseline"
+                    .into(),
+            ));
+        }
         check_samples(data, k)?;
         let columns: Vec<&[f64]> = data.columns.iter().map(Vec::as_slice).collect();
         Ok(Knn {

@@ -128,7 +128,8 @@ pub fn fit(
 }
 
 /// The paper's imitation error of `model` on `data`:
-/// `Σ_b Σ_i (f_b(s_i) − I_b(s_i))² / (|S| |A|)`.
+/// `Σ_b Σ_i (f_b(s_i) − I_b(s_i))² / (|S| |A|)`, the teacher's command in dimension `b`
+/// taking the place of `I_b` for continuous data.
 ///
 /// Rows are scored in parallel in fixed chunks whose sums are added in order, so the result
 /// does not depend on the thread count. Errors on data that does not fit the model (widths,
@@ -158,9 +159,12 @@ pub fn imitation_mse(model: &dyn Imitator, data: &Samples<'_>) -> Result<f64, Ef
                     *o = col[i];
                 }
                 model.scores_into(&obs, &mut scores);
-                let chosen = data.actions[i] as usize;
                 for (b, &s) in scores.iter().enumerate() {
-                    let e = s - f64::from(u8::from(b == chosen));
+                    let target = match &data.commands {
+                        Some(c) => c.columns[b][i],
+                        None => f64::from(u8::from(b == data.actions[i] as usize)),
+                    };
+                    let e = s - target;
                     sum += e * e;
                 }
             }
@@ -206,6 +210,25 @@ pub(crate) fn check_samples(data: &Samples<'_>, min_rows: usize) -> Result<(), E
             "action {a} out of range (n_actions = {})",
             data.n_actions
         ));
+    }
+    if let Some(c) = &data.commands {
+        if !data.actions.is_empty() || c.columns.len() != data.n_actions {
+            return bad(format!(
+                "continuous data needs {} command columns and no actions",
+                data.n_actions
+            ));
+        }
+        if let Some(j) = c.columns.iter().position(|col| col.len() != n) {
+            return bad(format!(
+                "command {j} has {} rows, not {n}",
+                c.columns[j].len()
+            ));
+        }
+        for (j, col) in c.columns.iter().enumerate() {
+            if let Some(i) = col.iter().position(|v| !v.is_finite()) {
+                return bad(format!("command {j} is not finite at row {i}"));
+            }
+        }
     }
     for (k, c) in data.columns.iter().enumerate() {
         if let Some(i) = c.iter().position(|v| !v.is_finite()) {

@@ -50,7 +50,7 @@ use rayon::prelude::*;
 
 use crate::efs::{EfsError, Samples};
 
-use super::{Imitator, check_samples, indicator};
+use super::{Imitator, check_samples};
 
 /// Values of one feature closer than this (in `float32` arithmetic) are treated as equal,
 /// as scikit-learn's `FEATURE_THRESHOLD`.
@@ -487,7 +487,7 @@ impl TreeImitator {
         let pre = Presorted::new(&columns)?;
         let trees = (0..data.n_actions)
             .into_par_iter()
-            .map(|a| pre.fit(&indicator(data.actions, a)))
+            .map(|a| pre.fit(&data.target(a)))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(TreeImitator {
             trees,

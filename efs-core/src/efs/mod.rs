@@ -1,6 +1,8 @@
 //! Evolutionary Feature Synthesis (Arnaldo, O'Reilly and Veeramachaneni, GECCO 2015), as the
 //! policy-derivation paper uses it: one regressor per action on the indicator target
-//! "the teacher chose this action", ensembled by argmax.
+//! "the teacher chose this action", ensembled by argmax. For continuous actions
+//! ([`Samples::commands`]) each action dimension's regressor predicts the teacher's command
+//! itself, and the policy clips it to the actuator's bounds ([`Form::Continuous`]).
 //!
 //! One regressor evolves a population of features over the observations:
 //! - the population starts as the observation variables, which are always kept;
@@ -42,7 +44,7 @@ use rayon::prelude::*;
 use crate::dag::{Dag, Node, NodeId};
 use crate::eval::Batch;
 use crate::ops::Op;
-use crate::policy::{FORMAT_VERSION, Head, Policy, PolicyError, Provenance, ValidPolicy};
+use crate::policy::{Bound, Form, Head, Policy, PolicyError, Provenance, ValidPolicy};
 use crate::rewrite::{RewriteStats, Rewritten};
 use stats::{Fit, f_statistic, lstsq, moments};
 
@@ -145,18 +147,52 @@ impl EfsParams {
 pub struct Samples<'a> {
     /// One column per observation variable.
     pub columns: &'a [Vec<f64>],
-    /// The teacher's action per row, in `0..n_actions`.
+    /// The teacher's action per row, in `0..n_actions` (empty for continuous actions).
     pub actions: &'a [u32],
     /// The episode each row comes from (rows of one episode stay on one side of the split).
     pub episodes: &'a [u32],
-    /// Number of actions.
+    /// Number of actions (of action dimensions, for continuous actions).
     pub n_actions: usize,
+    /// For continuous actions: the teacher's commands, which each head regresses.
+    pub commands: Option<Commands<'a>>,
+}
+
+/// The teacher's continuous commands: the regression targets of a continuous policy.
+#[derive(Debug, Clone, Copy)]
+pub struct Commands<'a> {
+    /// One column per action dimension: the teacher's command at every row.
+    pub columns: &'a [Vec<f64>],
+    /// The actuators' bounds, one per action dimension: the derived policy's clip.
+    pub bounds: &'a [Bound],
 }
 
 impl Samples<'_> {
-    /// Number of rows.
+    /// Number of rows: of actions, or of episode ids for continuous data (which has no
+    /// actions).
     pub fn n_rows(&self) -> usize {
-        self.actions.len()
+        match self.commands {
+            Some(_) => self.episodes.len(),
+            None => self.actions.len(),
+        }
+    }
+
+    /// Head `a`'s regression target at every row: the indicator "the teacher chose action
+    /// `a`", or the teacher's command in dimension `a`.
+    pub fn target(&self, a: usize) -> Vec<f64> {
+        match &self.commands {
+            Some(c) => c.columns[a].clone(),
+            None => indicator(self.actions, a),
+        }
+    }
+
+    /// The form of the policy derived from this data.
+    pub fn form(&self) -> Form {
+        match &self.commands {
+            Some(c) => Form::Continuous {
+                bounds: c.bounds.to_vec(),
+            },
+            None => Form::Argmax,
+        }
     }
 
     /// The distinct episode ids, ascending.
@@ -179,6 +215,9 @@ impl Samples<'_> {
         if n < 3 {
             return Err(EfsError::Data(format!("{n} rows; at least 3 are needed")));
         }
+        if let Some(c) = &self.commands {
+            return self.check_commands(c);
+        }
         if self.columns.iter().any(|c| c.len() != n) || self.episodes.len() != n {
             return Err(EfsError::Data(
                 "columns, actions and episodes differ in length".into(),
@@ -190,6 +229,10 @@ impl Samples<'_> {
                 self.n_actions
             )));
         }
+        self.check_columns()
+    }
+
+    fn check_columns(&self) -> Result<(), EfsError> {
         for (k, c) in self.columns.iter().enumerate() {
             if let Some(i) = c.iter().position(|v| !v.is_finite()) {
                 return Err(EfsError::Data(format!(
@@ -198,6 +241,36 @@ impl Samples<'_> {
             }
         }
         Ok(())
+    }
+
+    fn check_commands(&self, c: &Commands<'_>) -> Result<(), EfsError> {
+        let n = self.n_rows();
+        if !self.actions.is_empty() {
+            return Err(EfsError::Data(
+                "continuous data has commands, not discrete actions".into(),
+            ));
+        }
+        if c.columns.len() != self.n_actions || c.bounds.len() != self.n_actions {
+            return Err(EfsError::Data(format!(
+                "{} command columns and {} bounds for {} action dimensions",
+                c.columns.len(),
+                c.bounds.len(),
+                self.n_actions
+            )));
+        }
+        if self.columns.iter().chain(c.columns).any(|c| c.len() != n) {
+            return Err(EfsError::Data(
+                "columns, commands and episodes differ in length".into(),
+            ));
+        }
+        for (j, col) in c.columns.iter().enumerate() {
+            if let Some(i) = col.iter().position(|v| !v.is_finite()) {
+                return Err(EfsError::Data(format!(
+                    "command {j} is not finite at row {i}"
+                )));
+            }
+        }
+        self.check_columns()
     }
 }
 
@@ -220,6 +293,10 @@ pub struct Split {
     pub hold: Vec<Vec<f64>>,
     /// Held-out actions.
     pub hold_actions: Vec<u32>,
+    /// Each head's regression target ([`Samples::target`]) on the training rows.
+    pub train_targets: Vec<Vec<f64>>,
+    /// Each head's target on the held-out rows.
+    pub hold_targets: Vec<Vec<f64>>,
 }
 
 impl Split {
@@ -243,19 +320,32 @@ impl Split {
             train_actions: Vec::new(),
             hold: vec![Vec::new(); n_obs],
             hold_actions: Vec::new(),
+            train_targets: vec![Vec::new(); data.n_actions],
+            hold_targets: vec![Vec::new(); data.n_actions],
         };
+        let targets: Vec<Vec<f64>> = (0..data.n_actions).map(|a| data.target(a)).collect();
         for i in 0..data.n_rows() {
-            let (cols, acts) = if held.contains(&data.episodes[i]) {
-                (&mut s.hold, &mut s.hold_actions)
+            let (cols, acts, ys) = if held.contains(&data.episodes[i]) {
+                (&mut s.hold, &mut s.hold_actions, &mut s.hold_targets)
             } else {
-                (&mut s.train, &mut s.train_actions)
+                (&mut s.train, &mut s.train_actions, &mut s.train_targets)
             };
             for (c, col) in cols.iter_mut().zip(data.columns) {
                 c.push(col[i]);
             }
-            acts.push(data.actions[i]);
+            if let Some(&a) = data.actions.get(i) {
+                acts.push(a);
+            }
+            for (y, t) in ys.iter_mut().zip(&targets) {
+                y.push(t[i]);
+            }
         }
         s
+    }
+
+    /// The number of training rows.
+    pub fn n_train(&self) -> usize {
+        self.train.first().map_or(0, Vec::len)
     }
 }
 
@@ -317,8 +407,8 @@ pub fn evolve(
     rng: &mut ChaCha8Rng,
 ) -> Regressor {
     let n_obs = split.train.len();
-    let y = indicator(&split.train_actions, action);
-    let y_hold = indicator(&split.hold_actions, action);
+    let y = split.train_targets[action].clone();
+    let y_hold = split.hold_targets[action].clone();
     let n = y.len();
     let y_mean = y.iter().sum::<f64>() / n as f64;
     let syy: f64 = y.iter().map(|t| (t - y_mean) * (t - y_mean)).sum();
@@ -608,7 +698,7 @@ pub fn fit_policy(
     let mut heads_src = Vec::new();
     let mut sq_err = 0.0;
     for (a, feats) in chosen.iter().enumerate() {
-        let y = indicator(data.actions, a);
+        let y = data.target(a);
         let ids: Vec<NodeId> = (0..n_obs)
             .map(NodeId::from_index)
             .chain(feats.iter().copied())
@@ -628,7 +718,7 @@ pub fn fit_policy(
         // `+ 0.0` turns an intercept of -0 into +0 (same scores, tidier files).
         heads_src.push((fit.intercept + 0.0, terms));
     }
-    let policy = build_policy(&sets.dag, (n_obs, true), &heads_src, meta)?;
+    let policy = build_policy(&sets.dag, (n_obs, true), &heads_src, meta, data.form())?;
     let total_size = total_size(&policy);
     let mse = sq_err / (data.n_rows() * data.n_actions) as f64;
     let n_evolved = chosen.iter().map(|f| f.len()).sum();
@@ -653,6 +743,7 @@ pub(crate) fn build_policy(
     (n_obs, all_inputs): (usize, bool),
     heads_src: &[HeadSource],
     meta: &PolicyMeta,
+    form: Form,
 ) -> Result<ValidPolicy, EfsError> {
     let sets_dag = source;
     let mut dag = Dag::new();
@@ -679,13 +770,14 @@ pub(crate) fn build_policy(
         })
         .collect();
     Ok(Policy {
-        format_version: FORMAT_VERSION,
+        format_version: form.format_version(),
         env: meta.env.clone(),
         observations: meta.observations.clone(),
         actions: meta.actions.clone(),
         operators: meta.operators.clone(),
         nodes: dag.nodes().to_vec(),
         heads,
+        form,
         provenance: meta.provenance.clone(),
     }
     .validate()?)
@@ -709,7 +801,7 @@ pub fn evolve_all(
 ) -> Result<Evolution, EfsError> {
     data.check()?;
     let split = Split::new(data, params.holdout_fraction, seed);
-    if split.train_actions.len() < 3 {
+    if split.n_train() < 3 {
         return Err(EfsError::Data(
             "fewer than 3 training rows after the split".into(),
         ));
@@ -858,6 +950,7 @@ impl Recording {
             actions: &self.actions,
             episodes: &self.episodes,
             n_actions: self.n_actions,
+            commands: None,
         }
     }
 }

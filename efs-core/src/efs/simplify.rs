@@ -6,7 +6,7 @@ use crate::dag::NodeId;
 use crate::eval::Batch;
 
 use super::stats::{f_p_value, f_statistic, moments};
-use super::{EfsError, FeatureSets, Fitted, PolicyMeta, Samples, fit_policy, indicator};
+use super::{EfsError, FeatureSets, Fitted, PolicyMeta, Samples, fit_policy};
 
 /// A feature's rank statistics on all rows.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,7 +31,7 @@ pub fn rank(sets: &mut FeatureSets, data: &Samples<'_>) -> Vec<Vec<Ranked>> {
     let n = data.n_rows();
     let mut all = Vec::new();
     for (a, feats) in sets.features.iter_mut().enumerate() {
-        let y = indicator(data.actions, a);
+        let y = data.target(a);
         let ym = y.iter().sum::<f64>() / n as f64;
         let syy: f64 = y.iter().map(|t| (t - ym) * (t - ym)).sum();
         let mut ranked: Vec<Ranked> = feats

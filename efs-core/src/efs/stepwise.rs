@@ -235,7 +235,14 @@ pub fn series(
             sq_err += rss;
             heads_src[head.action] = src;
         }
-        let policy = build_policy(&sets.dag, (n_obs, false), &heads_src, meta)?;
+        // Stepwise selection picks terms for the argmax (its steps score action agreement).
+        let policy = build_policy(
+            &sets.dag,
+            (n_obs, false),
+            &heads_src,
+            meta,
+            crate::policy::Form::Argmax,
+        )?;
         let fitted = Fitted {
             total_size: super::total_size(&policy),
             policy,

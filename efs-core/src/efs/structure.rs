@@ -221,7 +221,13 @@ fn mutate(
         heads[to].1.push((new, 0.0));
         heads[to].1.len() - 1
     };
-    let candidate = build_policy(&dag, (n_obs, false), &heads, &meta_of(policy))?;
+    let candidate = build_policy(
+        &dag,
+        (n_obs, false),
+        &heads,
+        &meta_of(policy),
+        policy.form().clone(),
+    )?;
     let mut p = candidate.policy().clone();
     let mut refits = vec![(to, Some(slot))];
     if to != h {

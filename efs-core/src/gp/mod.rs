@@ -682,6 +682,7 @@ pub fn fit_policy(
         operators: meta.operators.clone(),
         nodes: dag.nodes().to_vec(),
         heads,
+        form: Default::default(),
         provenance: meta.provenance.clone(),
     }
     .validate()?;
