@@ -466,7 +466,7 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     };
     let env_id = (a.env != "none").then(|| a.env.clone());
     if let Some(id) = env_id.as_ref().filter(|_| !gym) {
-        crate::cli_teach::check_env_id(id)?;
+        crate::cli_teach::check_env_id(id, "derive")?;
     }
     let mut cfg = config(a, env_id.as_deref())?;
     check_args(a, env_id.is_some())?;

@@ -360,7 +360,7 @@ pub fn run(a: &DiffArgs) -> Result<()> {
     let env = match &a.env {
         Some(e) => {
             if !crate::cli_gym::is_gym(e) {
-                check_env_id(e)?;
+                check_env_id(e, "diff")?;
             }
             Ok((e.clone(), "--env"))
         }
@@ -720,7 +720,8 @@ fn behaviour(
     let ev = if crate::cli_gym::is_gym(id) {
         bridged(a, old, new, id, seeds)?
     } else {
-        Evaluator::new(id, &protocol_options(id, None)?, seeds).map_err(|e| anyhow!("{e}"))?
+        Evaluator::new(id, &protocol_options(id, None, "diff")?, seeds)
+            .map_err(|e| anyhow!("{e}"))?
     };
     let probe = ev.spec().clone();
     let p = old.policy();

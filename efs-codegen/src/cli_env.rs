@@ -19,16 +19,20 @@ pub enum EnvCommand {
     /// Episode i is reset with seed S + i. The environment follows the evaluation protocol:
     /// CartPole runs to 1001 steps and the Industrial Benchmark (p = 50) returns
     /// Σ −cost/100; a teacher's card decides for the teacher; --max-steps overrides.
-    /// `--env gym:ID` runs a Gymnasium environment through the bridge.
+    /// `--env gym:ID` runs a Gymnasium environment through the bridge. The continuous-action
+    /// environments (`pendulum`, `mountaincar-continuous`) run the built-in `zero` and
+    /// `random` policies only, for now.
     Rollout(Box<RolloutArgs>),
     /// Replay a reference trajectory file and report, per column, the largest deviation.
     ///
     /// Accepts the golden CSV formats of `tests/reference/golden/*/README.md` (Gymnasium
-    /// classic control, and the Industrial Benchmark with every random draw recorded).
+    /// classic control, Pendulum and MountainCarContinuous, and the Industrial Benchmark with
+    /// every random draw recorded).
     /// Every column is expected to match bit for bit on x86-64 Linux with glibc, as both
     /// specifications state; the command exits with status 1 if any value differs.
     Check {
-        /// `cartpole`, `acrobot`, `mountaincar` or `industrial-benchmark`.
+        /// `cartpole`, `acrobot`, `mountaincar`, `industrial-benchmark`, `pendulum` or
+        /// `mountaincar-continuous`.
         #[arg(long)]
         env: String,
         /// The reference CSV file.
@@ -44,8 +48,9 @@ pub struct RolloutArgs {
     #[arg(long)]
     pub env: Option<String>,
     /// A policy file, or a built-in policy: `random` (a uniform action drawn from a hash of
-    /// the seed and the observation), `zero` (the do-nothing action), `heuristic` (a
-    /// one-line hand-written controller) or `const:K` (always action K).
+    /// the seed and the observation; for continuous actions, a command uniform within the
+    /// bounds), `zero` (the do-nothing action; the zero command), `heuristic` (a one-line
+    /// hand-written controller) or `const:K` (always action K).
     #[arg(long, conflicts_with = "teacher", required_unless_present = "teacher")]
     pub policy: Option<String>,
     /// A teacher: a directory with teacher.json (or only model.onnx), a card, a .safetensors
@@ -134,6 +139,19 @@ fn chunked(
     seed: u64,
     quiet: bool,
 ) -> Result<Rollout> {
+    in_chunks(episodes, seed, quiet, &|n, s| {
+        rollout(make_env, policy, n, s)
+    })
+}
+
+/// Runs `run(n, seed)` on chunks of ten episodes, moving a progress bar (hidden when
+/// `quiet`), and joins the chunks: the rollout of `episodes` episodes from `seed`.
+fn in_chunks(
+    episodes: usize,
+    seed: u64,
+    quiet: bool,
+    run: &dyn Fn(usize, u64) -> Result<Rollout, env::EnvError>,
+) -> Result<Rollout> {
     let pb = bar(episodes as u64, "episodes");
     if quiet {
         pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
@@ -147,7 +165,7 @@ fn chunked(
     let mut done = 0;
     while done < episodes {
         let n = chunk.min(episodes - done);
-        let r = rollout(make_env, policy, n, seed.wrapping_add(done as u64))?;
+        let r = run(n, seed.wrapping_add(done as u64))?;
         all.returns.extend(r.returns);
         all.lengths.extend(r.lengths);
         done += n;
@@ -155,6 +173,89 @@ fn chunked(
     }
     pb.finish_and_clear();
     Ok(all)
+}
+
+/// A continuous policy: observation rows to command rows
+/// ([`efs_core::env::rollout::CommandsAct`]).
+pub type CommandPolicy = Box<dyn Fn(&[f64], &mut [f64]) + Sync>;
+
+/// A built-in policy for a continuous-action environment with the command bounds `bounds`:
+/// `zero` (the zero command) or `random` (each component uniform within its bounds, from a
+/// hash of the seed, the observation and the component, as the discrete `random`);
+/// `None` when `name` is not one.
+pub fn builtin_command(
+    name: &str,
+    env: &str,
+    bounds: &[[f64; 2]],
+    seed: u64,
+) -> Result<Option<CommandPolicy>> {
+    let dim = bounds.len().max(1);
+    let bounds = bounds.to_vec();
+    let p: CommandPolicy = match name {
+        "zero" => Box::new(|_: &[f64], c: &mut [f64]| c.fill(0.0)),
+        "random" => Box::new(move |obs: &[f64], c: &mut [f64]| {
+            let n_obs = obs.len() / (c.len() / dim).max(1);
+            for (o, row) in obs.chunks(n_obs.max(1)).zip(c.chunks_exact_mut(dim)) {
+                let h = o.iter().fold(efs_core::seeds::splitmix(seed), |h, x| {
+                    efs_core::seeds::splitmix(h ^ x.to_bits())
+                });
+                for (k, (v, [lo, hi])) in row.iter_mut().zip(&bounds).enumerate() {
+                    let u = (efs_core::seeds::splitmix(h ^ k as u64) >> 11) as f64
+                        * (1.0 / (1u64 << 53) as f64);
+                    *v = lo + (hi - lo) * u;
+                }
+            }
+        }),
+        "heuristic" => bail!("no heuristic policy for `{env}`"),
+        _ if name.starts_with("const:") => bail!(
+            "`{name}`: `{env}` has continuous actions, const:K is for discrete ones (use zero \
+             or random)"
+        ),
+        _ => return Ok(None),
+    };
+    Ok(Some(p))
+}
+
+/// `env rollout` in a native environment with continuous actions: the built-in `zero` and
+/// `random` commands (policy files and teachers for continuous actions are not supported
+/// yet). The label, the rollout and the step limit.
+fn continuous_rollout(
+    a: &RolloutArgs,
+    env_id: &str,
+    precision: Precision,
+    has_policy: bool,
+) -> Result<(String, Rollout, usize)> {
+    if a.teacher.is_some() || has_policy {
+        bail!(
+            "continuous policies: not yet supported by env rollout (`{env_id}` has continuous \
+             actions; the built-in policies zero and random run it)"
+        );
+    }
+    let opts = env::EnvOptions {
+        max_steps: a.max_steps,
+        ..env::EnvOptions::default()
+    };
+    let source = env::source::native(env_id, &opts)?;
+    let spec = env::source::EnvSource::spec(&source).clone();
+    let bounds = spec.action_bounds.clone().unwrap_or_default();
+    let name = a.policy.as_deref().unwrap_or_default();
+    let Some(p) = builtin_command(name, env_id, &bounds, a.seed)? else {
+        bail!(
+            "{name}: no such policy file, nor a built-in policy for continuous actions (zero, \
+             random)"
+        );
+    };
+    if precision != Precision::F64 {
+        bail!(
+            "--precision {precision} is for policy files (their binary32 controller); the \
+             built-in policy `{name}` runs in f64 only"
+        );
+    }
+    let r = in_chunks(a.episodes, a.seed, a.json, &|n, s| {
+        let batch = env::rollout::batch_size(n);
+        env::rollout::rollout_commands(&source, &*p, n, s, batch)
+    })?;
+    Ok((name.to_string(), r, spec.max_steps))
 }
 
 fn run_rollout(a: RolloutArgs) -> Result<()> {
@@ -207,7 +308,12 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
         print_rollout(&a, &env_id, &label, &r, max_steps, precision);
         return Ok(());
     }
-    let mut opts = protocol_options(&env_id, a.max_steps)?;
+    if env::CONTINUOUS_ENV_IDS.contains(&env_id.as_str()) {
+        let (label, r, max_steps) = continuous_rollout(&a, &env_id, precision, file.is_some())?;
+        print_rollout(&a, &env_id, &label, &r, max_steps, precision);
+        return Ok(());
+    }
+    let mut opts = protocol_options(&env_id, a.max_steps, "env rollout")?;
     if let Some(card) = teacher.as_ref().and_then(|t| t.card())
         && card.env.id == env_id
     {
@@ -417,7 +523,11 @@ fn check(id: &str, path: &Path) -> Result<()> {
         println!("\n{report}");
         report.is_exact()
     } else {
-        let report = env::reference::replay_classic(path)?;
+        let report = if env::CONTINUOUS_ENV_IDS.contains(&id) {
+            env::reference::replay_continuous(path)?
+        } else {
+            env::reference::replay_classic(path)?
+        };
         if report.env_id != id {
             bail!(
                 "{}: this is a {} trajectory, not {id}",

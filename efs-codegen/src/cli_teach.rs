@@ -55,7 +55,7 @@ fn teach_setup(
     String,
 )> {
     if !crate::cli_gym::is_gym(&a.env) {
-        check_env_id(&a.env)?;
+        check_env_id(&a.env, "teach")?;
         return Ok((
             defaults_for(&a.env, a.algorithm.as_deref())?,
             None,
@@ -180,9 +180,9 @@ pub fn run_teach(a: TeachArgs) -> Result<()> {
 
 /// The environment options of the evaluation protocol (the shipped teachers' settings:
 /// CartPole to 1001 steps, the Industrial Benchmark at p = 50 with reward −cost/100),
-/// with an optional step limit.
-pub fn protocol_options(env: &str, max_steps: Option<usize>) -> Result<EnvOptions> {
-    check_env_id(env)?;
+/// with an optional step limit; `command` names the command for [`check_env_id`].
+pub fn protocol_options(env: &str, max_steps: Option<usize>, command: &str) -> Result<EnvOptions> {
+    check_env_id(env, command)?;
     let mut o = defaults(env)?.env.options();
     if max_steps.is_some() {
         o.max_steps = max_steps;
@@ -191,13 +191,30 @@ pub fn protocol_options(env: &str, max_steps: Option<usize>) -> Result<EnvOption
 }
 
 /// Refuses an environment id no environment has, naming the known ones (the same message
-/// from every command).
-pub fn check_env_id(id: &str) -> Result<()> {
+/// from every command), and an environment with continuous actions, which `command` (the
+/// subcommand's name, `derive`, `dataset check`, ...) does not run yet (issue 26).
+pub fn check_env_id(id: &str, command: &str) -> Result<()> {
     if efs_core::env::ENV_IDS.contains(&id) {
-        Ok(())
+        refuse_continuous(id, command)
     } else {
         Err(efs_core::env::EnvError::UnknownEnv(id.to_owned()).into())
     }
+}
+
+/// Refuses the native environment `id` if its actions are continuous: `command` takes
+/// discrete actions only, for now (`env rollout` and `env check` run continuous ones).
+pub fn refuse_continuous(id: &str, command: &str) -> Result<()> {
+    let Ok(env) = make(id, &EnvOptions::default()) else {
+        return Ok(());
+    };
+    if env.is_continuous() {
+        bail!(
+            "`{id}` has continuous actions ({}): continuous actions are not supported by \
+             `{command}` yet (`env rollout` and `env check` run it)",
+            env.action_names().join(", ")
+        );
+    }
+    Ok(())
 }
 
 /// Parses `--action-map` for an environment with `n_actions` actions.
@@ -495,7 +512,7 @@ pub fn run_collect(a: CollectArgs) -> Result<()> {
         crate::cli_gym::refuse_max_steps(a.max_steps)?;
         Box::new(a.gym.start(&a.env)?)
     } else {
-        let opts = protocol_options(&a.env, a.max_steps)?;
+        let opts = protocol_options(&a.env, a.max_steps, "collect")?;
         Box::new(efs_core::env::source::native(&a.env, &opts)?)
     };
     let spec = source.spec().clone();
@@ -592,6 +609,7 @@ fn check_names(
     let spec = if crate::cli_gym::is_gym(env) {
         gym.start(env)?.spec().clone()
     } else {
+        refuse_continuous(env, "dataset check")?;
         EnvSpec::of(make(env, &EnvOptions::default())?.as_ref())
     };
     Ok((spec.obs_names, spec.action_names))

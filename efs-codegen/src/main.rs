@@ -485,6 +485,16 @@ fn show_rows(p: &ValidPolicy, data: Option<&Path>, digits: Digits) -> Result<Sho
             agreement: None,
         });
     }
+    if efs_core::env::CONTINUOUS_ENV_IDS.contains(&env) {
+        return Ok(ShowRows {
+            columns: None,
+            what: format!(
+                "no rows: `{env}` has continuous actions, which `show` does not run yet (give \
+                 --data CSV)"
+            ),
+            agreement: None,
+        });
+    }
     let episodes = Episodes::new(EVALUATION_SEED, 100);
     let options = efs_core::efs::derive::protocol_env_options(env);
     let ev = Evaluator::new(env, &options, SeedPlan::protocol(episodes.count))
@@ -569,7 +579,22 @@ fn show(p: &ValidPolicy, precision: Precision, digits: Digits, rows: &ShowRows) 
         p.live_nodes().len(),
         p.dag().len()
     );
-    let _ = writeln!(s, "action = the first index with the highest score");
+    match p.form().bounds() {
+        Some(bounds) => {
+            for (j, (name, b)) in p.policy().actions.iter().zip(bounds).enumerate() {
+                let _ = writeln!(
+                    s,
+                    "command[{j}] {name} = score[{j}] clipped to [{}, {}]; NaN gives {}",
+                    efs_core::infix::literal(b.low),
+                    efs_core::infix::literal(b.high),
+                    efs_core::infix::literal(b.midpoint())
+                );
+            }
+        }
+        None => {
+            let _ = writeln!(s, "action = the first index with the highest score");
+        }
+    }
     let kept = if printed.kept > 0 {
         format!(
             "; {} feature(s) keep their constants unrounded (rounded, they would be another \
@@ -720,6 +745,40 @@ fn show_f32(s: &mut String, p: &ValidPolicy) {
     );
 }
 
+/// `eval` of a continuous policy: a header of the action names, then each row's commands
+/// (their bits with `exact`), as the Python controller run as a program prints them.
+fn write_commands(
+    p: &ValidPolicy,
+    rows: &[Vec<f64>],
+    exact: bool,
+    precision: Precision,
+    out: &mut impl std::io::Write,
+) -> std::io::Result<()> {
+    use efs_core::infix::{hex_bits, hex_bits_f32, literal, literal_f32};
+    writeln!(out, "{}", p.policy().actions.join(","))?;
+    for row in rows {
+        let cells: Vec<String> = if precision == Precision::F32 {
+            let c = p.commands_f32(row);
+            c.iter()
+                .map(|&x| {
+                    if exact {
+                        hex_bits_f32(x)
+                    } else {
+                        literal_f32(x)
+                    }
+                })
+                .collect()
+        } else {
+            let c = p.commands(row);
+            c.iter()
+                .map(|&x| if exact { hex_bits(x) } else { literal(x) })
+                .collect()
+        };
+        writeln!(out, "{}", cells.join(","))?;
+    }
+    Ok(())
+}
+
 fn write_eval(
     p: &ValidPolicy,
     rows: &[Vec<f64>],
@@ -727,6 +786,9 @@ fn write_eval(
     precision: Precision,
     out: &mut impl std::io::Write,
 ) -> std::io::Result<()> {
+    if p.is_continuous() {
+        return write_commands(p, rows, exact, precision, out);
+    }
     writeln!(out, "action,{}", p.policy().actions.join(","))?;
     if precision == Precision::F32 {
         let mut values = Vec::new();

@@ -239,9 +239,20 @@ fn env_rollout_policy_files() {
         "{}",
         stderr(&o)
     );
-    let o = run(&["env", "rollout", "--env", "pendulum", "--policy", "random"]);
+    let o = run(&[
+        "env",
+        "rollout",
+        "--env",
+        "pendulum",
+        "--policy",
+        "examples/policies/cartpole_linear.json",
+    ]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("pendulum"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("continuous policies: not yet supported by env rollout"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

@@ -4,7 +4,7 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use efs_env::{ENV_IDS, Env, EnvOptions, make};
+use efs_env::{DISCRETE_ENV_IDS, Env, EnvOptions, make};
 
 /// Steps per measured iteration.
 const STEPS: u64 = 10_000;
@@ -36,7 +36,7 @@ fn run(env: &mut dyn Env, rng: &mut XorShift, obs: &mut [f64], seed: &mut u64) {
 fn env_steps(c: &mut Criterion) {
     let mut group = c.benchmark_group("env_steps");
     group.throughput(Throughput::Elements(STEPS));
-    for &id in ENV_IDS {
+    for &id in DISCRETE_ENV_IDS {
         let mut env = make(id, &EnvOptions::default()).expect("registered id");
         let mut obs = vec![0.0; env.obs_dim()];
         let mut seed = 0;

@@ -1,9 +1,11 @@
 //! Environments: the control tasks a policy is judged on, and the lockstep rollouts that
 //! run them ([`rollout`]).
 //!
-//! Every environment implements [`Env`]: a discrete-action, episodic task with named
-//! observations and actions. Observations are written into a caller-owned buffer so that
-//! a rollout allocates nothing per step.
+//! Every environment implements [`Env`]: an episodic task with named observations and
+//! actions. Most take a discrete action ([`Env::step`]); the continuous-control ports
+//! ([`pendulum`], [`mountaincar_continuous`]) take a command, one bounded `f64` per action
+//! name ([`Env::action_bounds`], [`Env::step_command`]). Observations are written into a
+//! caller-owned buffer so that a rollout allocates nothing per step.
 
 use std::fmt;
 
@@ -26,6 +28,8 @@ pub use acrobot::{Acrobot, Dynamics};
 pub use cartpole::{CartPole, Integrator};
 pub use ib::{IbConfig, IndustrialBenchmark};
 pub use mountaincar::MountainCar;
+pub use mountaincar_continuous::MountainCarContinuous;
+pub use pendulum::Pendulum;
 
 /// What one call to [`Env::step`] returns besides the observation.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -44,7 +48,8 @@ pub struct StepResult {
 pub enum EnvError {
     /// No environment has this id.
     #[error(
-        "unknown environment `{0}` (known: cartpole, acrobot, mountaincar, industrial-benchmark)"
+        "unknown environment `{0}` (known: cartpole, acrobot, mountaincar, industrial-benchmark, \
+         pendulum, mountaincar-continuous)"
     )]
     UnknownEnv(String),
     /// An action index outside `0..n_actions`.
@@ -71,25 +76,71 @@ pub enum EnvError {
     /// The policy ended the episode ([`rollout::STOP`]).
     #[error("the policy stopped the episode")]
     Stopped,
+    /// A discrete action (or a discrete rollout) for an environment with continuous
+    /// actions, which is stepped with a command ([`Env::step_command`]).
+    #[error(
+        "`{env}` has continuous actions: it is stepped with a command (`step_command`), not a \
+         discrete action"
+    )]
+    NeedsCommand {
+        /// The environment's id.
+        env: String,
+    },
+    /// A command (or a continuous rollout) for an environment with discrete actions, which
+    /// is stepped with an action index ([`Env::step`]).
+    #[error(
+        "`{env}` has discrete actions: it is stepped with an action index (`step`), not a \
+         command"
+    )]
+    NeedsAction {
+        /// The environment's id.
+        env: String,
+    },
+    /// A command with the wrong number of values.
+    #[error("`{env}` takes a command of {expected} value(s), got {got}")]
+    BadCommand {
+        /// The environment's id.
+        env: String,
+        /// The command's length the environment takes (one value per action name).
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// Something this environment or batch cannot do (yet).
+    #[error("not supported: {0}")]
+    Unsupported(String),
 }
 
-/// A discrete-action episodic environment.
+/// An episodic environment, with discrete actions ([`Env::step`]) or continuous ones
+/// ([`Env::action_bounds`] is `Some`, [`Env::step_command`]).
 ///
 /// The protocol follows Gymnasium's `make` wrapper stack: `reset` starts an episode and
-/// zeroes the step counter; `step` advances it and reports truncation when the counter reaches
-/// [`Env::max_steps`].
+/// zeroes the step counter; `step` (or `step_command`) advances it and reports truncation
+/// when the counter reaches [`Env::max_steps`].
 pub trait Env: Send {
     /// The registry id (`cartpole`, `acrobot`, ...).
     fn id(&self) -> &'static str;
     /// Names of the observation components, in order (plain ASCII identifiers).
     fn obs_names(&self) -> &'static [&'static str];
-    /// Names of the discrete actions, in order (plain ASCII identifiers).
+    /// Names of the discrete actions, in order (plain ASCII identifiers); for a
+    /// continuous-action environment, the names of the command's components.
     fn action_names(&self) -> &'static [&'static str];
+    /// `None` for discrete actions (the default); `Some` for a continuous (`Box`) action
+    /// space: one `[low, high]` per action name. The environment clips a command to these
+    /// bounds itself, as Gymnasium's does.
+    fn action_bounds(&self) -> Option<&'static [[f64; 2]]> {
+        None
+    }
+    /// Whether the actions are continuous ([`Env::action_bounds`] is `Some`).
+    fn is_continuous(&self) -> bool {
+        self.action_bounds().is_some()
+    }
     /// The observation dimension.
     fn obs_dim(&self) -> usize {
         self.obs_names().len()
     }
-    /// The number of discrete actions.
+    /// The number of discrete actions (of a continuous-action environment: the command's
+    /// length).
     fn n_actions(&self) -> usize {
         self.action_names().len()
     }
@@ -131,8 +182,19 @@ pub trait Env: Send {
     fn set_state(&mut self, state: &[f64], obs: &mut [f64]) -> Result<(), EnvError>;
     /// The current internal state (layout [`Env::state_names`]).
     fn state(&self) -> Vec<f64>;
-    /// Applies `action` and writes the next observation into `obs`.
+    /// Applies `action` and writes the next observation into `obs`. A continuous-action
+    /// environment refuses it with [`EnvError::NeedsCommand`].
     fn step(&mut self, action: usize, obs: &mut [f64]) -> Result<StepResult, EnvError>;
+    /// Applies the continuous `command` (one value per action name, clipped by the
+    /// environment to [`Env::action_bounds`] as Gymnasium does) and writes the next
+    /// observation into `obs`. A command of the wrong length is [`EnvError::BadCommand`];
+    /// the default, for discrete-action environments, is [`EnvError::NeedsAction`].
+    fn step_command(&mut self, command: &[f64], obs: &mut [f64]) -> Result<StepResult, EnvError> {
+        let _ = (command, obs);
+        Err(EnvError::NeedsAction {
+            env: self.id().to_string(),
+        })
+    }
 }
 
 impl fmt::Debug for dyn Env {
@@ -142,16 +204,32 @@ impl fmt::Debug for dyn Env {
 }
 
 /// The ids [`make`] accepts.
-pub const ENV_IDS: &[&str] = &["cartpole", "acrobot", "mountaincar", "industrial-benchmark"];
+pub const ENV_IDS: &[&str] = &[
+    "cartpole",
+    "acrobot",
+    "mountaincar",
+    "industrial-benchmark",
+    "pendulum",
+    "mountaincar-continuous",
+];
+
+/// The ids of [`ENV_IDS`] whose actions are discrete.
+pub const DISCRETE_ENV_IDS: &[&str] =
+    &["cartpole", "acrobot", "mountaincar", "industrial-benchmark"];
+
+/// The ids of [`ENV_IDS`] whose actions are continuous ([`Env::action_bounds`]).
+pub const CONTINUOUS_ENV_IDS: &[&str] = &[pendulum::ID, mountaincar_continuous::ID];
 
 /// Construction options for [`make`]. Fields an environment does not use are ignored.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EnvOptions {
     /// The step limit; `None` keeps the environment's default (CartPole 500, Acrobot 500,
-    /// MountainCar 200). Must be at least 1, as in Gymnasium's `TimeLimit`.
+    /// MountainCar 200, Pendulum 200, MountainCarContinuous 999). Must be at least 1, as in
+    /// Gymnasium's `TimeLimit`.
     pub max_steps: Option<usize>,
     /// A dynamics variant: CartPole `default`/`euler` or `semi_implicit`; Acrobot
-    /// `default`/`book` or `nips`; MountainCar only `default`. `None` means `default`.
+    /// `default`/`book` or `nips`; MountainCar, Pendulum and MountainCarContinuous only
+    /// `default`. `None` means `default`.
     pub variant: Option<String>,
     /// Industrial Benchmark: the setpoint `p` (default 50.0).
     pub ib_setpoint: f64,
@@ -214,6 +292,24 @@ pub fn make(id: &str, opts: &EnvOptions) -> Result<Box<dyn Env>, EnvError> {
             }
             let env = MountainCar::new()
                 .with_max_steps(opts.max_steps.unwrap_or(MountainCar::DEFAULT_MAX_STEPS));
+            Ok(Box::new(env))
+        }
+        pendulum::ID => {
+            if variant != "default" {
+                return Err(bad_variant());
+            }
+            let env = Pendulum::new()
+                .with_max_steps(opts.max_steps.unwrap_or(Pendulum::DEFAULT_MAX_STEPS));
+            Ok(Box::new(env))
+        }
+        mountaincar_continuous::ID => {
+            if variant != "default" {
+                return Err(bad_variant());
+            }
+            let env = MountainCarContinuous::new().with_max_steps(
+                opts.max_steps
+                    .unwrap_or(MountainCarContinuous::DEFAULT_MAX_STEPS),
+            );
             Ok(Box::new(env))
         }
         ib::ID => {
@@ -314,6 +410,8 @@ mod tests {
             ("acrobot", 6, 3, 500),
             ("mountaincar", 2, 3, 200),
             ("industrial-benchmark", 6, 27, 1000),
+            ("pendulum", 3, 1, 200),
+            ("mountaincar-continuous", 2, 1, 999),
         ];
         assert_eq!(ENV_IDS.len(), dims.len());
         for (id, obs_dim, n_actions, max_steps) in dims {
@@ -355,8 +453,45 @@ mod tests {
         assert!(make("acrobot", &v("nips")).is_ok());
         assert!(make("mountaincar", &v("nips")).is_err());
         assert_eq!(
-            make("pendulum", &EnvOptions::default()).unwrap_err(),
-            EnvError::UnknownEnv("pendulum".into())
+            make("pong", &EnvOptions::default()).unwrap_err(),
+            EnvError::UnknownEnv("pong".into())
+        );
+        assert!(
+            EnvError::UnknownEnv("pong".into())
+                .to_string()
+                .ends_with("pendulum, mountaincar-continuous)")
+        );
+        for id in ENV_IDS {
+            let env = make(id, &EnvOptions::default()).unwrap();
+            let continuous = CONTINUOUS_ENV_IDS.contains(id);
+            assert_eq!(env.is_continuous(), continuous, "{id}");
+            assert_eq!(DISCRETE_ENV_IDS.contains(id), !continuous, "{id}");
+        }
+        assert_eq!(
+            ENV_IDS.len(),
+            DISCRETE_ENV_IDS.len() + CONTINUOUS_ENV_IDS.len()
+        );
+        let p = make("pendulum", &EnvOptions::default()).unwrap();
+        assert_eq!(p.obs_names(), ["cos_theta", "sin_theta", "theta_dot"]);
+        assert_eq!(p.action_names(), ["torque"]);
+        assert_eq!(p.action_bounds(), Some(&[[-2.0, 2.0]][..]));
+        assert_eq!(p.state_names(), ["theta", "theta_dot"]);
+        assert_eq!(p.max_return(), None);
+        let m = make("mountaincar-continuous", &EnvOptions::default()).unwrap();
+        assert_eq!(m.obs_names(), ["position", "velocity"]);
+        assert_eq!(m.action_names(), ["force"]);
+        assert_eq!(m.action_bounds(), Some(&[[-1.0, 1.0]][..]));
+        assert_eq!(m.max_return(), None);
+        // A discrete environment refuses commands.
+        let mut cp = make("cartpole", &EnvOptions::default()).unwrap();
+        let mut obs = [0.0; 4];
+        cp.reset(Some(0), &mut obs);
+        assert_eq!(cp.action_bounds(), None);
+        assert_eq!(
+            cp.step_command(&[0.0], &mut obs).unwrap_err(),
+            EnvError::NeedsAction {
+                env: "cartpole".into()
+            }
         );
         let scaled = EnvOptions {
             ib_reward_scale: 0.01,

@@ -7,10 +7,14 @@
 //! command within the bounds is a float64, a clipped one a Python float. [`Num`] carries
 //! each value with its type, so the port does what numpy does.
 
-use super::episode::Episode;
+use super::episode::{Episode, check_state};
 use super::npmath::pow2;
+use super::pendulum::single_command;
 use super::seeding::{Pcg64, reset_bounds};
-use super::{EnvError, StepResult};
+use super::{Env, EnvError, StepResult};
+
+/// The registry id.
+pub const ID: &str = "mountaincar-continuous";
 
 const MIN_POSITION: f64 = -1.2;
 const MAX_POSITION: f64 = 0.6;
@@ -136,6 +140,8 @@ impl MountainCarContinuous {
     pub const STATE_NAMES: &'static [&'static str] = &["position", "velocity"];
     /// The command's name.
     pub const ACTION_NAMES: &'static [&'static str] = &["force"];
+    /// The command's bounds (Gymnasium's action space, `Box(−1, 1, (1,))`).
+    pub const ACTION_BOUNDS: &'static [[f64; 2]] = &[[-Self::MAX_ACTION, Self::MAX_ACTION]];
 
     /// A MountainCarContinuous-v0 with the default limit (999) and `goal_velocity = 0`.
     pub fn new() -> Self {
@@ -172,6 +178,37 @@ impl MountainCarContinuous {
     /// The reset generator, if the environment has been seeded.
     pub fn rng(&self) -> Option<&Pcg64> {
         self.episode.rng()
+    }
+
+    /// Replaces the reset generator (the next `reset(None)` draws from it).
+    pub fn set_rng(&mut self, rng: Pcg64) {
+        self.episode.set_rng(rng);
+    }
+
+    /// Overrides the elapsed-step counter, e.g. to resume an episode from a recorded state.
+    pub fn set_elapsed_steps(&mut self, elapsed: usize) {
+        self.episode.elapsed = elapsed;
+    }
+
+    /// Starts an episode from a state as a step leaves it: float32 position and velocity
+    /// (what Gymnasium's state is after every step, which decides the next step's
+    /// arithmetic). Values that are not float32 are [`EnvError::BadState`].
+    pub fn set_stepped_state(&mut self, state: &[f64], obs: &mut [f64]) -> Result<(), EnvError> {
+        check_state(state, Self::STATE_NAMES)?;
+        let narrow = [state[0] as f32, state[1] as f32];
+        for (k, (&v, &n)) in state.iter().zip(&narrow).enumerate() {
+            if f64::from(n).to_bits() != v.to_bits() {
+                return Err(EnvError::BadState(format!(
+                    "component {k} ({}) is not a float32 value: {v:e}",
+                    Self::STATE_NAMES[k]
+                )));
+            }
+        }
+        self.position = F32(narrow[0]);
+        self.velocity = F32(narrow[1]);
+        self.episode.start();
+        self.write_obs(obs);
+        Ok(())
     }
 
     /// `reset(seed=seed, options={"low": low, "high": high})`: the position from
@@ -269,6 +306,76 @@ impl MountainCarContinuous {
     }
 }
 
+impl Env for MountainCarContinuous {
+    fn id(&self) -> &'static str {
+        ID
+    }
+
+    fn obs_names(&self) -> &'static [&'static str] {
+        Self::STATE_NAMES
+    }
+
+    fn action_names(&self) -> &'static [&'static str] {
+        Self::ACTION_NAMES
+    }
+
+    fn action_bounds(&self) -> Option<&'static [[f64; 2]]> {
+        Some(Self::ACTION_BOUNDS)
+    }
+
+    fn max_steps(&self) -> usize {
+        self.episode.max_steps
+    }
+
+    fn state_names(&self) -> &'static [&'static str] {
+        Self::STATE_NAMES
+    }
+
+    /// # Panics
+    /// If `obs` is shorter than 2.
+    fn reset(&mut self, seed: Option<u64>, obs: &mut [f64]) {
+        MountainCarContinuous::reset(self, seed, obs);
+    }
+
+    fn reset_with_bounds(
+        &mut self,
+        seed: Option<u64>,
+        low: Option<f64>,
+        high: Option<f64>,
+        obs: &mut [f64],
+    ) -> Result<(), EnvError> {
+        MountainCarContinuous::reset_with_bounds(self, seed, low, high, obs)
+    }
+
+    /// Starts an episode from `(position, velocity)` as float64 values, as a reset leaves
+    /// them (finite values; not clipped). [`MountainCarContinuous::set_stepped_state`]
+    /// starts from a state as a step leaves it.
+    fn set_state(&mut self, state: &[f64], obs: &mut [f64]) -> Result<(), EnvError> {
+        check_state(state, Self::STATE_NAMES)?;
+        self.position = F64(state[0]);
+        self.velocity = F64(state[1]);
+        self.episode.start();
+        self.write_obs(obs);
+        Ok(())
+    }
+
+    fn state(&self) -> Vec<f64> {
+        MountainCarContinuous::state(self).to_vec()
+    }
+
+    /// Refused: MountainCarContinuous is stepped with a command ([`Env::step_command`]).
+    fn step(&mut self, _action: usize, _obs: &mut [f64]) -> Result<StepResult, EnvError> {
+        Err(EnvError::NeedsCommand { env: ID.into() })
+    }
+
+    /// [`MountainCarContinuous::step`] with `command[0]`, the force (a NaN goes through,
+    /// as in Gymnasium).
+    fn step_command(&mut self, command: &[f64], obs: &mut [f64]) -> Result<StepResult, EnvError> {
+        let a = single_command(ID, command)?;
+        MountainCarContinuous::step(self, a, obs)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -306,5 +413,40 @@ mod tests {
             env.step(0.0, &mut obs),
             Err(EnvError::NeedsReset(_))
         ));
+    }
+
+    #[test]
+    fn behind_the_trait() {
+        let mut env = MountainCarContinuous::new();
+        let mut obs = [0.0; 2];
+        let dyn_env: &mut dyn Env = &mut env;
+        assert_eq!(dyn_env.action_bounds(), Some(&[[-1.0, 1.0]][..]));
+        dyn_env.reset(Some(0), &mut obs);
+        assert_eq!(
+            dyn_env.step(2, &mut obs).unwrap_err(),
+            EnvError::NeedsCommand { env: ID.into() }
+        );
+        assert!(matches!(
+            dyn_env.step_command(&[], &mut obs),
+            Err(EnvError::BadCommand { got: 0, .. })
+        ));
+        // The penalty is of the command as given, the dynamics of the clipped one.
+        let r = dyn_env.step_command(&[3.0], &mut obs).unwrap();
+        assert_eq!(r.reward, -(3.0f64.powi(2)) * 0.1);
+        assert!(
+            dyn_env
+                .reset_with_bounds(None, Some(1.0), Some(0.0), &mut obs)
+                .is_err()
+        );
+        dyn_env.set_state(&[-0.5, 0.0], &mut obs).unwrap();
+        assert_eq!(dyn_env.state(), vec![-0.5, 0.0]);
+        assert!(dyn_env.set_state(&[0.0, f64::INFINITY], &mut obs).is_err());
+        assert!(matches!(
+            env.set_stepped_state(&[0.1, 0.0], &mut obs),
+            Err(EnvError::BadState(_))
+        ));
+        env.set_stepped_state(&[f64::from(0.1f32), 0.0], &mut obs)
+            .unwrap();
+        assert_eq!(env.position, F32(0.1));
     }
 }

@@ -3,11 +3,16 @@
 //!
 //! A continuous-action environment: [`Pendulum::step`] takes the torque as an `f64`, as a
 //! controller (or the bridge) passes it, `np.array([u], dtype=np.float64)` in Gymnasium.
+//! Behind [`Env`] it is `pendulum`, stepped with a one-value command
+//! ([`Env::step_command`]).
 
-use super::episode::Episode;
+use super::episode::{Episode, check_state};
 use super::npmath::{clip, pow2};
 use super::seeding::Pcg64;
-use super::{EnvError, StepResult};
+use super::{Env, EnvError, StepResult};
+
+/// The registry id.
+pub const ID: &str = "pendulum";
 
 const MAX_SPEED: f64 = 8.0;
 const DT: f64 = 0.05;
@@ -63,6 +68,8 @@ impl Pendulum {
     pub const OBS_NAMES: &'static [&'static str] = &["cos_theta", "sin_theta", "theta_dot"];
     /// The command's name.
     pub const ACTION_NAMES: &'static [&'static str] = &["torque"];
+    /// The command's bounds (Gymnasium's action space, `Box(−2, 2, (1,))`).
+    pub const ACTION_BOUNDS: &'static [[f64; 2]] = &[[-Self::MAX_TORQUE, Self::MAX_TORQUE]];
 
     /// A Pendulum-v1 with the default limit (200) and `g = 10`. Reset before stepping.
     pub fn new() -> Self {
@@ -98,6 +105,16 @@ impl Pendulum {
     /// The reset generator, if the environment has been seeded.
     pub fn rng(&self) -> Option<&Pcg64> {
         self.episode.rng()
+    }
+
+    /// Replaces the reset generator (the next `reset(None)` draws from it).
+    pub fn set_rng(&mut self, rng: Pcg64) {
+        self.episode.set_rng(rng);
+    }
+
+    /// Overrides the elapsed-step counter, e.g. to resume an episode from a recorded state.
+    pub fn set_elapsed_steps(&mut self, elapsed: usize) {
+        self.episode.elapsed = elapsed;
     }
 
     /// `reset(seed=seed)`: θ and θ̇ from `uniform(−π, π)` and `uniform(−1, 1)`, in that order;
@@ -148,6 +165,75 @@ impl Pendulum {
     }
 }
 
+impl Env for Pendulum {
+    fn id(&self) -> &'static str {
+        ID
+    }
+
+    fn obs_names(&self) -> &'static [&'static str] {
+        Self::OBS_NAMES
+    }
+
+    fn action_names(&self) -> &'static [&'static str] {
+        Self::ACTION_NAMES
+    }
+
+    fn action_bounds(&self) -> Option<&'static [[f64; 2]]> {
+        Some(Self::ACTION_BOUNDS)
+    }
+
+    fn max_steps(&self) -> usize {
+        self.episode.max_steps
+    }
+
+    fn state_names(&self) -> &'static [&'static str] {
+        Self::STATE_NAMES
+    }
+
+    /// # Panics
+    /// If `obs` is shorter than 3.
+    fn reset(&mut self, seed: Option<u64>, obs: &mut [f64]) {
+        Pendulum::reset(self, seed, obs);
+    }
+
+    /// Starts an episode from `(θ, θ̇)` (finite values; θ̇ is not clipped).
+    fn set_state(&mut self, state: &[f64], obs: &mut [f64]) -> Result<(), EnvError> {
+        check_state(state, Self::STATE_NAMES)?;
+        self.state = [state[0], state[1]];
+        self.episode.start();
+        self.write_obs(obs);
+        Ok(())
+    }
+
+    fn state(&self) -> Vec<f64> {
+        self.state.to_vec()
+    }
+
+    /// Refused: Pendulum is stepped with a command ([`Env::step_command`]).
+    fn step(&mut self, _action: usize, _obs: &mut [f64]) -> Result<StepResult, EnvError> {
+        Err(EnvError::NeedsCommand { env: ID.into() })
+    }
+
+    /// [`Pendulum::step`] with `command[0]`, the torque (a NaN goes through, as in
+    /// Gymnasium).
+    fn step_command(&mut self, command: &[f64], obs: &mut [f64]) -> Result<StepResult, EnvError> {
+        let u = single_command(ID, command)?;
+        Pendulum::step(self, u, obs)
+    }
+}
+
+/// The one value of a one-component command, or [`EnvError::BadCommand`].
+pub(crate) fn single_command(env: &str, command: &[f64]) -> Result<f64, EnvError> {
+    match command {
+        [u] => Ok(*u),
+        _ => Err(EnvError::BadCommand {
+            env: env.to_string(),
+            expected: 1,
+            got: command.len(),
+        }),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -176,5 +262,46 @@ mod tests {
             assert!(!r.terminated);
             assert_eq!(r.truncated, t == 200);
         }
+    }
+
+    #[test]
+    fn behind_the_trait() {
+        let mut p = Pendulum::new();
+        let mut obs = [0.0; 3];
+        let env: &mut dyn Env = &mut p;
+        assert_eq!(env.action_bounds(), Some(&[[-2.0, 2.0]][..]));
+        assert!(env.is_continuous());
+        env.reset(Some(0), &mut obs);
+        assert_eq!(
+            env.step(0, &mut obs).unwrap_err(),
+            EnvError::NeedsCommand { env: ID.into() }
+        );
+        assert_eq!(
+            env.step_command(&[0.0, 1.0], &mut obs).unwrap_err(),
+            EnvError::BadCommand {
+                env: ID.into(),
+                expected: 1,
+                got: 2
+            }
+        );
+        assert!(env.step_command(&[], &mut obs).is_err());
+        // A clipped command is the bound's step; a NaN goes through to the dynamics.
+        let mut q = Pendulum::new();
+        let mut obs_q = [0.0; 3];
+        q.reset(Some(0), &mut obs_q);
+        let a = env.step_command(&[7.0], &mut obs).unwrap();
+        let b = Pendulum::step(&mut q, 2.0, &mut obs_q).unwrap();
+        assert_eq!((a.reward.to_bits(), obs), (b.reward.to_bits(), obs_q));
+        assert!(env.step_command(&[f64::NAN], &mut obs).is_ok());
+        assert!(env.set_state(&[0.5], &mut obs).is_err());
+        assert!(matches!(
+            env.set_state(&[f64::NAN, 0.0], &mut obs),
+            Err(EnvError::BadState(_))
+        ));
+        env.set_state(&[0.0, 0.0], &mut obs).unwrap();
+        assert_eq!(obs, [1.0, 0.0, 0.0]);
+        assert_eq!(env.state(), vec![0.0, 0.0]);
+        let r = env.step_command(&[0.0], &mut obs).unwrap();
+        assert_eq!((r.reward, r.terminated), (-0.0, false));
     }
 }

@@ -17,12 +17,21 @@
 //! * [`ReplayPass::SeededReset`]: one environment per file performs every reset from
 //!   `reset_seed` (empty = continue the generator) and `reset_low`/`reset_high`, comparing
 //!   `after_*` and `obs*`.
+//!
+//! [`replay_continuous`] replays the continuous-control goldens
+//! (`tests/reference/golden/continuous_control/*.csv`: Pendulum-v1 and
+//! MountainCarContinuous-v0) with the same three passes: the same columns, except that
+//! `action` is the float64 command, applied with [`Env::step_command`], and that
+//! `reset_low`/`reset_high` and `variant` may be absent.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
 
 use super::seeding::{Pcg64, seed_words_decimal};
-use super::{Acrobot, CartPole, Dynamics, Env, EnvError, Integrator, MountainCar, StepResult};
+use super::{
+    Acrobot, CartPole, Dynamics, Env, EnvError, Integrator, MountainCar, MountainCarContinuous,
+    Pendulum, StepResult,
+};
 
 /// Errors of the replay: unreadable or malformed golden files.
 #[derive(Debug, thiserror::Error)]
@@ -68,13 +77,19 @@ pub enum ReplayError {
 /// `<workspace>/tests/reference/golden/classic_control` (located from this crate's manifest
 /// at build time).
 pub fn classic_reference_dir() -> Result<PathBuf, ReplayError> {
+    reference_dir("classic_control")
+}
+
+/// `$EFS_REFERENCE_DIR/<folder>` if the variable is set and that folder exists, else
+/// `<workspace>/tests/reference/golden/<folder>`.
+fn reference_dir(folder: &str) -> Result<PathBuf, ReplayError> {
     let mut tried = Vec::new();
     if let Some(dir) = std::env::var_os("EFS_REFERENCE_DIR") {
-        tried.push(PathBuf::from(dir).join("classic_control"));
+        tried.push(PathBuf::from(dir).join(folder));
     }
     let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
     if let Some(workspace) = manifest.parent() {
-        tried.push(workspace.join("tests/reference/golden/classic_control"));
+        tried.push(workspace.join("tests/reference/golden").join(folder));
     }
     match tried.iter().find(|p| p.is_dir()) {
         Some(p) => Ok(p.clone()),
@@ -82,7 +97,14 @@ pub fn classic_reference_dir() -> Result<PathBuf, ReplayError> {
     }
 }
 
-/// The three comparisons [`replay_classic`] makes.
+/// The folder of the continuous-control goldens, as [`classic_reference_dir`] finds the
+/// classic ones: `$EFS_REFERENCE_DIR/continuous_control` if set and present, else the
+/// vendored `<workspace>/tests/reference/golden/continuous_control`.
+pub fn continuous_reference_dir() -> Result<PathBuf, ReplayError> {
+    reference_dir("continuous_control")
+}
+
+/// The three comparisons [`replay_classic`] (and [`replay_continuous`]) makes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ReplayPass {
     /// Each step from its recorded `before_*` state.
@@ -188,7 +210,7 @@ impl PassReport {
     }
 }
 
-/// The result of [`replay_classic`].
+/// The result of [`replay_classic`] or [`replay_continuous`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReplayReport {
     /// The file replayed.
@@ -277,11 +299,36 @@ pub fn replay_classic_text(
     file: impl AsRef<Path>,
     text: &str,
 ) -> Result<ReplayReport, ReplayError> {
-    let file = file.as_ref().to_path_buf();
+    replay_text(file.as_ref(), text, false)
+}
+
+/// Replays a continuous-control golden file (Pendulum-v1, MountainCarContinuous-v0; see the
+/// module documentation).
+pub fn replay_continuous(path: impl AsRef<Path>) -> Result<ReplayReport, ReplayError> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|source| ReplayError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    replay_continuous_text(path, &text)
+}
+
+/// [`replay_continuous`] on contents already in memory; `file` names them in reports and
+/// errors.
+pub fn replay_continuous_text(
+    file: impl AsRef<Path>,
+    text: &str,
+) -> Result<ReplayReport, ReplayError> {
+    replay_text(file.as_ref(), text, true)
+}
+
+/// Replays a golden file of the discrete ports or (`continuous`) of the continuous ones.
+fn replay_text(file: &Path, text: &str, continuous: bool) -> Result<ReplayReport, ReplayError> {
+    let file = file.to_path_buf();
     if text.trim().is_empty() {
         return Err(ReplayError::Empty { path: file });
     }
-    let golden = Golden::parse(&file, text)?;
+    let golden = Golden::parse(&file, text, continuous)?;
     let passes = vec![
         golden.per_step()?,
         golden.free_running()?,
@@ -302,15 +349,32 @@ enum Port {
     CartPole(CartPole),
     Acrobot(Acrobot),
     MountainCar(MountainCar),
+    Pendulum(Pendulum),
+    MountainCarContinuous(MountainCarContinuous),
+}
+
+/// A step row's action: an index for the discrete ports, a command for the continuous ones.
+#[derive(Debug, Clone, Copy)]
+enum Action {
+    Index(usize),
+    Command(f64),
 }
 
 impl Port {
-    fn all() -> [Port; 3] {
-        [
-            Port::CartPole(CartPole::new()),
-            Port::Acrobot(Acrobot::new()),
-            Port::MountainCar(MountainCar::new()),
-        ]
+    /// The ports a file may be of: the discrete ones, or the continuous ones.
+    fn all(continuous: bool) -> Vec<Port> {
+        if continuous {
+            vec![
+                Port::Pendulum(Pendulum::new()),
+                Port::MountainCarContinuous(MountainCarContinuous::new()),
+            ]
+        } else {
+            vec![
+                Port::CartPole(CartPole::new()),
+                Port::Acrobot(Acrobot::new()),
+                Port::MountainCar(MountainCar::new()),
+            ]
+        }
     }
 
     fn env(&mut self) -> &mut dyn Env {
@@ -318,6 +382,8 @@ impl Port {
             Port::CartPole(e) => e,
             Port::Acrobot(e) => e,
             Port::MountainCar(e) => e,
+            Port::Pendulum(e) => e,
+            Port::MountainCarContinuous(e) => e,
         }
     }
 
@@ -326,6 +392,29 @@ impl Port {
             Port::CartPole(e) => e,
             Port::Acrobot(e) => e,
             Port::MountainCar(e) => e,
+            Port::Pendulum(e) => e,
+            Port::MountainCarContinuous(e) => e,
+        }
+    }
+
+    fn step(&mut self, action: Action, obs: &mut [f64]) -> Result<StepResult, EnvError> {
+        match action {
+            Action::Index(a) => self.env().step(a, obs),
+            Action::Command(u) => self.env().step_command(&[u], obs),
+        }
+    }
+
+    /// Sets a step row's `before_*` state: MountainCarContinuous's state is float32 after
+    /// a step (`step > 1`), which decides its next step's arithmetic.
+    fn set_before_state(
+        &mut self,
+        state: &[f64],
+        step: usize,
+        obs: &mut [f64],
+    ) -> Result<(), EnvError> {
+        match self {
+            Port::MountainCarContinuous(e) if step > 1 => e.set_stepped_state(state, obs),
+            other => other.env().set_state(state, obs),
         }
     }
 
@@ -354,11 +443,22 @@ impl Port {
                 e.set_max_steps(max_steps);
                 variant == "default"
             }
+            Port::Pendulum(e) => {
+                *e = e.clone().with_max_steps(max_steps);
+                variant == "default"
+            }
+            Port::MountainCarContinuous(e) => {
+                *e = e.clone().with_max_steps(max_steps);
+                variant == "default"
+            }
         };
         if ok {
             Ok(())
         } else {
-            Err(format!("unknown MountainCar variant `{variant}`"))
+            Err(format!(
+                "unknown {} variant `{variant}`",
+                self.env_ref().id()
+            ))
         }
     }
 
@@ -367,6 +467,8 @@ impl Port {
             Port::CartPole(e) => e.set_elapsed_steps(n),
             Port::Acrobot(e) => e.set_elapsed_steps(n),
             Port::MountainCar(e) => e.set_elapsed_steps(n),
+            Port::Pendulum(e) => e.set_elapsed_steps(n),
+            Port::MountainCarContinuous(e) => e.set_elapsed_steps(n),
         }
     }
 
@@ -399,6 +501,8 @@ impl Port {
             Port::CartPole(e) => e.set_rng(rng),
             Port::Acrobot(e) => e.set_rng(rng),
             Port::MountainCar(e) => e.set_rng(rng),
+            Port::Pendulum(e) => e.set_rng(rng),
+            Port::MountainCarContinuous(e) => e.set_rng(rng),
         }
     }
 
@@ -407,6 +511,8 @@ impl Port {
             Port::CartPole(e) => e.rng().is_some(),
             Port::Acrobot(e) => e.rng().is_some(),
             Port::MountainCar(e) => e.rng().is_some(),
+            Port::Pendulum(e) => e.rng().is_some(),
+            Port::MountainCarContinuous(e) => e.rng().is_some(),
         }
     }
 
@@ -421,6 +527,8 @@ impl Port {
             Port::CartPole(e) => e.reset_with_bounds(None, low, high, obs),
             Port::Acrobot(e) => e.reset_with_bounds(None, low, high, obs),
             Port::MountainCar(e) => e.reset_with_bounds(None, low, high, obs),
+            Port::Pendulum(e) => Env::reset_with_bounds(e, None, low, high, obs),
+            Port::MountainCarContinuous(e) => e.reset_with_bounds(None, low, high, obs),
         }
     }
 }
@@ -438,7 +546,7 @@ struct Row {
 struct StepRow {
     row: Row,
     step: usize,
-    action: usize,
+    action: Action,
     before: Vec<f64>,
     reward: f64,
     terminated: bool,
@@ -475,8 +583,8 @@ struct Columns {
     episode: usize,
     step: usize,
     reset_seed: usize,
-    reset_low: usize,
-    reset_high: usize,
+    reset_low: Option<usize>,
+    reset_high: Option<usize>,
     max_steps: usize,
     variant: Option<usize>,
     action: usize,
@@ -522,12 +630,50 @@ impl<'a> Parser<'a> {
             .map_err(|_| self.err(line, Some(col), format!("expected {what}, found `{text}`")))
     }
 
-    fn opt_f64(
+    /// The `reset_low`/`reset_high` column: required in a discrete file, optional in a
+    /// continuous one.
+    fn bound_column(&self, name: &str, optional: bool) -> Result<Option<usize>, ReplayError> {
+        match self.find(name) {
+            Ok(c) => Ok(Some(c)),
+            Err(_) if optional => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// A step row's action: an index below the port's action count, or a command.
+    fn action(
         &self,
         fields: &[&str],
         line: usize,
         col: usize,
+        env: &dyn Env,
+    ) -> Result<Action, ReplayError> {
+        if env.is_continuous() {
+            return self
+                .parse(fields, line, col, "a number")
+                .map(Action::Command);
+        }
+        let action: usize = self.parse(fields, line, col, "an action index")?;
+        let n_actions = env.n_actions();
+        if action >= n_actions {
+            return Err(self.err(
+                line,
+                Some(col),
+                format!("action {action} is out of range 0..{n_actions}"),
+            ));
+        }
+        Ok(Action::Index(action))
+    }
+
+    fn opt_f64(
+        &self,
+        fields: &[&str],
+        line: usize,
+        col: Option<usize>,
     ) -> Result<Option<f64>, ReplayError> {
+        let Some(col) = col else {
+            return Ok(None);
+        };
         if fields[col].is_empty() {
             Ok(None)
         } else {
@@ -566,7 +712,7 @@ impl<'a> Parser<'a> {
 }
 
 impl Golden {
-    fn parse(file: &Path, text: &str) -> Result<Self, ReplayError> {
+    fn parse(file: &Path, text: &str, continuous: bool) -> Result<Self, ReplayError> {
         let mut lines = text.lines().map(|l| l.strip_suffix('\r').unwrap_or(l));
         let header_line = lines.next().unwrap_or("");
         let header: Vec<&str> = header_line.split(',').collect();
@@ -594,8 +740,8 @@ impl Golden {
             episode: p.find("episode")?,
             step: p.find("step")?,
             reset_seed: p.find("reset_seed")?,
-            reset_low: p.find("reset_low")?,
-            reset_high: p.find("reset_high")?,
+            reset_low: p.bound_column("reset_low", continuous)?,
+            reset_high: p.bound_column("reset_high", continuous)?,
             max_steps: p.find("max_episode_steps")?,
             variant: p.header.iter().position(|h| *h == "variant"),
             action: p.find("action")?,
@@ -606,7 +752,7 @@ impl Golden {
             after,
             obs,
         };
-        let port = Port::all()
+        let port = Port::all(continuous)
             .into_iter()
             .find(|port| {
                 let env = port.env_ref();
@@ -702,15 +848,7 @@ impl Golden {
                         format!("expected step {expected}, found {step}"),
                     ));
                 }
-                let action: usize = p.parse(&fields, line, cols.action, "an action index")?;
-                let n_actions = port.env_ref().n_actions();
-                if action >= n_actions {
-                    return Err(p.err(
-                        line,
-                        Some(cols.action),
-                        format!("action {action} is out of range 0..{n_actions}"),
-                    ));
-                }
+                let action = p.action(&fields, line, cols.action, port.env_ref())?;
                 let before = p.floats(&fields, line, &cols.before)?;
                 if let Some(j) = before.iter().position(|v| !v.is_finite()) {
                     return Err(p.err(line, Some(cols.before[j]), "state value is not finite"));
@@ -803,12 +941,10 @@ impl Golden {
             port.configure(ep.max_steps, &ep.variant)
                 .map_err(|m| self.err(ep.reset.line, m))?;
             for s in &ep.steps {
-                let env = port.env();
-                env.set_state(&s.before, &mut obs)
+                port.set_before_state(&s.before, s.step, &mut obs)
                     .map_err(|e| self.err(s.row.line, e.to_string()))?;
                 port.set_elapsed(s.step - 1);
                 let r = port
-                    .env()
                     .step(s.action, &mut obs)
                     .map_err(|e| self.err(s.row.line, e.to_string()))?;
                 Self::compare_step(&mut report, port.env_ref(), &obs, r, s);
@@ -829,7 +965,7 @@ impl Golden {
             Self::compare_state(&mut report, &port.env_ref().state(), &obs, &ep.reset);
             report.rows += 1;
             for (i, s) in ep.steps.iter().enumerate() {
-                match port.env().step(s.action, &mut obs) {
+                match port.step(s.action, &mut obs) {
                     Ok(r) => Self::compare_step(&mut report, port.env_ref(), &obs, r, s),
                     Err(_) => {
                         // The port's copy of the episode ended earlier than the file's.

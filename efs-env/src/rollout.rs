@@ -7,11 +7,14 @@
 //! episode's trajectory depends only on its seed and on the action the policy gives its own
 //! row, so the returns are those of running the episodes one by one ([`run_episode`]),
 //! whatever the batch size and the number of threads.
+//!
+//! Environments with continuous actions run the same way with commands instead of action
+//! indices ([`rollout_commands`], [`run_episode_commands`]).
 
 use rayon::prelude::*;
 
 use super::{Env, EnvError, StepResult};
-use crate::source::{EnvSource, Native};
+use crate::source::{EnvBatch, EnvSource, Native};
 
 /// Per-episode returns and lengths of a [`rollout`], in episode order.
 #[derive(Debug, Clone, PartialEq)]
@@ -185,7 +188,8 @@ pub type IndexedAct<'a> = &'a (dyn Fn(&[usize], &[f64], &mut [usize]) + Sync);
 /// state).
 pub const STOP: usize = usize::MAX;
 
-/// [`rollout_source`] with an [`IndexedAct`].
+/// [`rollout_source`] with an [`IndexedAct`]. A source with continuous actions is
+/// [`EnvError::NeedsCommand`] ([`rollout_commands`] runs it).
 pub fn rollout_indexed(
     source: &dyn EnvSource,
     act: IndexedAct<'_>,
@@ -193,13 +197,112 @@ pub fn rollout_indexed(
     seed: u64,
     batch: usize,
 ) -> Result<Rollout, EnvError> {
+    let spec = source.spec();
+    if spec.is_continuous() {
+        return Err(EnvError::NeedsCommand {
+            env: spec.id.clone(),
+        });
+    }
+    let kind = Kind {
+        width: 1,
+        act,
+        stop: Some(STOP),
+        step: &|b: &mut dyn EnvBatch,
+                slots: &[usize],
+                a: &[usize],
+                o: &mut [f64],
+                r: &mut [StepResult]| { b.step(slots, a, o, r) },
+    };
+    in_batches(episodes, seed, batch, &|first, count| {
+        lockstep(source, &kind, first, count)
+    })
+}
+
+/// A continuous policy asked for a batch of observations at once: `act(obs, commands)`
+/// gets `m` observations stored row after row in `obs` and writes `m` commands of
+/// [`EnvSpec::action_dim`](crate::source::EnvSpec::action_dim) values, row after row, into
+/// `commands`.
+pub type CommandsAct<'a> = &'a (dyn Fn(&[f64], &mut [f64]) + Sync);
+
+/// The continuous twin of [`rollout_source`]: `episodes` episodes of the commands `act`
+/// gives ([`CommandsAct`]) on the continuous-action environments of `source`, episode `i`
+/// reset with `seed + i` (wrapping), in lockstep batches of `batch` run in parallel and
+/// collected in order. The returns and lengths are those of [`run_episode_commands`] on
+/// each seed, for every batch size and thread count; the first failing episode (in episode
+/// order) decides the error. A source with discrete actions is [`EnvError::NeedsAction`].
+pub fn rollout_commands(
+    source: &dyn EnvSource,
+    act: CommandsAct<'_>,
+    episodes: usize,
+    seed: u64,
+    batch: usize,
+) -> Result<Rollout, EnvError> {
+    let spec = source.spec();
+    if !spec.is_continuous() {
+        return Err(EnvError::NeedsAction {
+            env: spec.id.clone(),
+        });
+    }
+    let kind = Kind {
+        width: spec.action_dim(),
+        act: &|_: &[usize], obs: &[f64], c: &mut [f64]| act(obs, c),
+        stop: None,
+        step: &|b: &mut dyn EnvBatch,
+                slots: &[usize],
+                c: &[f64],
+                o: &mut [f64],
+                r: &mut [StepResult]| { b.step_commands(slots, c, o, r) },
+    };
+    in_batches(episodes, seed, batch, &|first, count| {
+        lockstep(source, &kind, first, count)
+    })
+}
+
+/// Runs one episode of the continuous `policy` (observation to command) on `env` from
+/// `reset(seed)` until it terminates or is truncated; returns `(return, length)`.
+pub fn run_episode_commands<F>(
+    env: &mut dyn Env,
+    policy: &F,
+    seed: Option<u64>,
+) -> Result<(f64, usize), EnvError>
+where
+    F: Fn(&[f64], &mut [f64]) + ?Sized,
+{
+    let mut obs = vec![0.0; env.obs_dim()];
+    let mut command = vec![0.0; env.n_actions()];
+    env.reset(seed, &mut obs);
+    let mut ret = 0.0;
+    let mut len = 0;
+    loop {
+        policy(&obs, &mut command);
+        let r = env.step_command(&command, &mut obs)?;
+        ret += r.reward;
+        len += 1;
+        if r.terminated || r.truncated {
+            return Ok((ret, len));
+        }
+    }
+}
+
+/// One episode's `(return, length)`, or its error.
+type EpisodeResult = Result<(f64, usize), EnvError>;
+
+/// Runs episodes `0..episodes` in batches of `batch` in parallel, `run(first, count)`
+/// giving the results of episodes `first..first + count` (seeds from `seed + first`), and
+/// collects them in order; the first error in episode order is the result's.
+fn in_batches(
+    episodes: usize,
+    seed: u64,
+    batch: usize,
+    run: &(dyn Fn((usize, u64), usize) -> Vec<EpisodeResult> + Sync),
+) -> Result<Rollout, EnvError> {
     let batch = batch.max(1);
     let results: Vec<Result<(f64, usize), EnvError>> = (0..episodes.div_ceil(batch))
         .into_par_iter()
         .flat_map_iter(|b| {
             let first = b * batch;
             let count = batch.min(episodes - first);
-            lockstep(source, act, (first, seed.wrapping_add(first as u64)), count)
+            run((first, seed.wrapping_add(first as u64)), count)
         })
         .collect();
     let mut returns = Vec::with_capacity(episodes);
@@ -216,16 +319,43 @@ pub fn rollout_indexed(
     })
 }
 
+/// A batch step with actions of type `A`, row after row ([`EnvBatch::step`] or
+/// [`EnvBatch::step_commands`]).
+type BatchStep<'a, A> = &'a (
+        dyn Fn(
+    &mut dyn EnvBatch,
+    &[usize],
+    &[A],
+    &mut [f64],
+    &mut [StepResult],
+) -> Result<(), (usize, EnvError)>
+            + Sync
+    );
+
+/// An act that writes actions of type `A` for the rows of a batch, told each row's episode.
+type RowsOf<'a, A> = &'a (dyn Fn(&[usize], &[f64], &mut [A]) + Sync);
+
+/// The kind of actions a lockstep batch asks for: `width` values of type `A` per row (one
+/// discrete action, or a command), the act that writes them, the value that stops an
+/// episode (discrete: [`STOP`]) and the batch step that applies them.
+struct Kind<'a, A> {
+    width: usize,
+    act: RowsOf<'a, A>,
+    stop: Option<A>,
+    step: BatchStep<'a, A>,
+}
+
 /// Runs `count` episodes, the rollout's `first..first + count` (seeds `seed`, `seed + 1`,
-/// ...), in lockstep: one call of `act` per step for all the episodes still running. Each
-/// episode's result, in order.
-fn lockstep(
+/// ...), in lockstep: one call of the act per step for all the episodes still running.
+/// Each episode's result, in order.
+fn lockstep<A: Copy + Default + PartialEq>(
     source: &dyn EnvSource,
-    act: IndexedAct<'_>,
+    kind: &Kind<'_, A>,
     (first, seed): (usize, u64),
     count: usize,
 ) -> Vec<Result<(f64, usize), EnvError>> {
     let dim = source.spec().obs_dim();
+    let w = kind.width;
     let mut obs = vec![0.0; count * dim];
     let seeds: Vec<u64> = (0..count).map(|i| seed.wrapping_add(i as u64)).collect();
     let mut envs = match source.batch(count).and_then(|mut b| {
@@ -240,7 +370,7 @@ fn lockstep(
     let mut results: Vec<Option<Result<(f64, usize), EnvError>>> = vec![None; count];
     // Row r of `obs` is episode `running[r]`'s observation.
     let mut running: Vec<usize> = (0..count).collect();
-    let mut actions = vec![0usize; count];
+    let mut actions = vec![A::default(); count * w];
     let mut stepped = vec![StepResult::default(); count];
     let mut next = vec![0.0; count * dim];
     let mut index = vec![0usize; count];
@@ -249,32 +379,35 @@ fn lockstep(
         for (i, &e) in index.iter_mut().zip(&running) {
             *i = first + e;
         }
-        act(&index[..m], &obs[..m * dim], &mut actions[..m]);
+        (kind.act)(&index[..m], &obs[..m * dim], &mut actions[..m * w]);
         // Episodes the act stopped leave before the step.
-        let mut m = m;
-        if actions[..m].contains(&STOP) {
-            let mut kept = 0;
-            for r in 0..m {
-                if actions[r] == STOP {
-                    results[running[r]] = Some(Err(EnvError::Stopped));
-                } else {
-                    obs.copy_within(r * dim..(r + 1) * dim, kept * dim);
-                    running[kept] = running[r];
-                    actions[kept] = actions[r];
-                    kept += 1;
+        let m = match kind.stop {
+            Some(stop) if actions[..m * w].contains(&stop) => {
+                let mut kept = 0;
+                for r in 0..m {
+                    if actions[r * w..(r + 1) * w].contains(&stop) {
+                        results[running[r]] = Some(Err(EnvError::Stopped));
+                    } else {
+                        obs.copy_within(r * dim..(r + 1) * dim, kept * dim);
+                        actions.copy_within(r * w..(r + 1) * w, kept * w);
+                        running[kept] = running[r];
+                        kept += 1;
+                    }
                 }
+                running.truncate(kept);
+                kept
             }
-            running.truncate(kept);
-            m = kept;
-        }
+            _ => m,
+        };
         // An episode whose step fails leaves; the others after it in the row order still
         // step, as they would alone.
         let mut from = 0;
         while from < m {
             let rows = from..m;
-            match envs.step(
+            match (kind.step)(
+                envs.as_mut(),
                 &running[rows.clone()],
-                &actions[rows.clone()],
+                &actions[from * w..m * w],
                 &mut next[from * dim..m * dim],
                 &mut stepped[rows],
             ) {
@@ -424,7 +557,7 @@ mod tests {
                 _ => 13,
             }
         }
-        for id in crate::ENV_IDS {
+        for id in crate::DISCRETE_ENV_IDS {
             let opts = EnvOptions {
                 max_steps: Some(if *id == "industrial-benchmark" {
                     60
@@ -516,5 +649,141 @@ mod tests {
         assert_eq!(r.mean_return(), 3.0);
         assert_eq!(r.std_return(), 3.5f64.sqrt());
         assert_eq!((r.min_return(), r.max_return()), (1.0, 6.0));
+    }
+
+    /// A continuous policy that depends on every bit of the observation: a hashed command,
+    /// sometimes beyond the bounds (clipped by the environment), sometimes a bang-bang push.
+    fn hashed_command(o: &[f64], c: &mut [f64]) {
+        let h = o
+            .iter()
+            .fold(0u64, |h, v| crate::seeds::splitmix(h ^ v.to_bits()));
+        let u = (h >> 11) as f64 / (1u64 << 53) as f64;
+        c[0] = if h % 4 == 0 {
+            if o[o.len() - 1] >= 0.0 { 1.0 } else { -1.0 }
+        } else {
+            6.0 * u - 3.0
+        };
+    }
+
+    #[test]
+    fn continuous_rollouts_give_the_sequential_episodes() {
+        for (id, max_steps) in [("pendulum", None), ("mountaincar-continuous", Some(300))] {
+            let opts = EnvOptions {
+                max_steps,
+                ..EnvOptions::default()
+            };
+            let mk = || make(id, &opts).unwrap();
+            let (episodes, seed) = (23, 77);
+            let mut returns = Vec::new();
+            let mut lengths = Vec::new();
+            for i in 0..episodes {
+                // A hand-written loop over the trait object.
+                let mut env = mk();
+                let mut obs = vec![0.0; env.obs_dim()];
+                let mut c = [0.0];
+                env.reset(Some(seed + i as u64), &mut obs);
+                let (mut ret, mut len) = (0.0, 0);
+                loop {
+                    hashed_command(&obs, &mut c);
+                    let r = env.step_command(&c, &mut obs).unwrap();
+                    ret += r.reward;
+                    len += 1;
+                    if r.terminated || r.truncated {
+                        break;
+                    }
+                }
+                let mut env = mk();
+                let alone =
+                    run_episode_commands(env.as_mut(), &hashed_command, Some(seed + i as u64))
+                        .unwrap();
+                assert_eq!((alone.0.to_bits(), alone.1), (ret.to_bits(), len));
+                returns.push(ret);
+                lengths.push(len);
+            }
+            let source = Native::new(mk);
+            let rows = |obs: &[f64], cs: &mut [f64]| {
+                let dim = obs.len() / cs.len();
+                for (o, c) in obs.chunks_exact(dim).zip(cs.chunks_exact_mut(1)) {
+                    hashed_command(o, c);
+                }
+            };
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            for threads in [1, 2] {
+                for batch in [1, 4, 64] {
+                    let r = pool(threads)
+                        .install(|| rollout_commands(&source, &rows, episodes, seed, batch))
+                        .unwrap();
+                    assert_eq!(r.seed, seed);
+                    assert_eq!(bits(&r.returns), bits(&returns), "{id} batch {batch}");
+                    assert_eq!(r.lengths, lengths, "{id} batch {batch}");
+                }
+            }
+            if id == "pendulum" {
+                assert!(lengths.iter().all(|&l| l == 200));
+                assert!(returns.iter().all(|&r| r < 0.0));
+            }
+        }
+        // MountainCarContinuous episodes end at different steps under a pump.
+        let source =
+            Native::new(|| make("mountaincar-continuous", &EnvOptions::default()).unwrap());
+        let pump = |obs: &[f64], cs: &mut [f64]| {
+            for (o, c) in obs.chunks_exact(2).zip(cs.iter_mut()) {
+                *c = if o[1] >= 0.0 { 1.0 } else { -1.0 };
+            }
+        };
+        let r = rollout_commands(&source, &pump, 10, 0, 3).unwrap();
+        assert!(
+            r.lengths.iter().any(|&l| l != r.lengths[0]),
+            "{:?}",
+            r.lengths
+        );
+        assert!(r.lengths.iter().all(|&l| l < 999));
+        assert!(r.returns.iter().all(|&x| x > 80.0), "{:?}", r.returns);
+    }
+
+    #[test]
+    fn the_kinds_of_action_do_not_mix() {
+        let pendulum = Native::new(|| make("pendulum", &EnvOptions::default()).unwrap());
+        let zero = |_: &[f64], a: &mut [usize]| a.fill(0);
+        assert_eq!(
+            rollout_source(&pendulum, &zero, 3, 0, 1).unwrap_err(),
+            EnvError::NeedsCommand {
+                env: "pendulum".into()
+            }
+        );
+        let e = rollout(&maker("pendulum"), &|_: &[f64]| 0usize, 3, 0).unwrap_err();
+        assert!(e.to_string().contains("`step_command`"), "{e}");
+        let cartpole = Native::new(maker("cartpole"));
+        let none = |_: &[f64], c: &mut [f64]| c.fill(0.0);
+        assert_eq!(
+            rollout_commands(&cartpole, &none, 3, 0, 1).unwrap_err(),
+            EnvError::NeedsAction {
+                env: "cartpole".into()
+            }
+        );
+        // A command the act leaves NaN goes to the environment, as in Gymnasium.
+        let nan = |_: &[f64], c: &mut [f64]| c.fill(f64::NAN);
+        let r = rollout_commands(&pendulum, &nan, 2, 0, 2).unwrap();
+        assert_eq!(r.lengths, vec![200, 200]);
+        assert!(r.returns.iter().all(|x| x.is_nan()));
+        // A bad command fails every episode of a batch step alone.
+        let mut batch = pendulum.batch(2).unwrap();
+        let mut obs = [0.0; 6];
+        batch.reset(&[0, 1], &mut obs).unwrap();
+        let mut out = [StepResult::default(); 2];
+        let e = batch
+            .step_commands(&[0, 1], &[0.0], &mut obs, &mut out)
+            .unwrap_err();
+        assert_eq!(
+            e,
+            (
+                0,
+                EnvError::BadCommand {
+                    env: "pendulum".into(),
+                    expected: 1,
+                    got: 0
+                }
+            )
+        );
     }
 }

@@ -27,8 +27,12 @@ pub struct EnvSpec {
     pub id: String,
     /// The observation names, in order (safe identifiers).
     pub obs_names: Vec<String>,
-    /// The discrete actions' names, in order (safe identifiers).
+    /// The discrete actions' names, in order (safe identifiers); for continuous actions,
+    /// the command's components.
     pub action_names: Vec<String>,
+    /// `None` for discrete actions; for continuous ones, `[low, high]` per action name
+    /// ([`Env::action_bounds`]).
+    pub action_bounds: Option<Vec<[f64; 2]>>,
     /// The step limit after which an episode is truncated.
     pub max_steps: usize,
     /// The highest return an episode can have, when known and reachable ([`Env::max_return`]).
@@ -42,6 +46,7 @@ impl EnvSpec {
             id: env.id().to_string(),
             obs_names: env.obs_names().iter().map(|s| s.to_string()).collect(),
             action_names: env.action_names().iter().map(|s| s.to_string()).collect(),
+            action_bounds: env.action_bounds().map(<[[f64; 2]]>::to_vec),
             max_steps: env.max_steps(),
             max_return: env.max_return(),
         }
@@ -52,8 +57,18 @@ impl EnvSpec {
         self.obs_names.len()
     }
 
-    /// The number of discrete actions.
+    /// The number of discrete actions (for continuous actions: the command's length).
     pub fn n_actions(&self) -> usize {
+        self.action_names.len()
+    }
+
+    /// Whether the actions are continuous (a command, [`EnvSpec::action_bounds`]).
+    pub fn is_continuous(&self) -> bool {
+        self.action_bounds.is_some()
+    }
+
+    /// The length of a command (the number of action names).
+    pub fn action_dim(&self) -> usize {
         self.action_names.len()
     }
 
@@ -91,6 +106,22 @@ pub trait EnvBatch {
         obs: &mut [f64],
         out: &mut [StepResult],
     ) -> Result<(), (usize, EnvError)>;
+    /// [`EnvBatch::step`] with continuous commands: `commands` holds one command of
+    /// `action_dim` values per slot of `slots`, row after row ([`Env::step_command`]). The
+    /// default refuses with [`EnvError::Unsupported`].
+    fn step_commands(
+        &mut self,
+        slots: &[usize],
+        commands: &[f64],
+        obs: &mut [f64],
+        out: &mut [StepResult],
+    ) -> Result<(), (usize, EnvError)> {
+        let _ = (slots, commands, obs, out);
+        Err((
+            0,
+            EnvError::Unsupported("this environment batch does not take commands".into()),
+        ))
+    }
 }
 
 /// A source of environments: a spec and fresh batches of instances. Shared by the threads
@@ -188,6 +219,7 @@ where
         Ok(Box::new(NativeBatch {
             envs: (0..count).map(|_| (self.make)()).collect(),
             dim: self.spec.obs_dim(),
+            action_dim: self.spec.action_dim(),
         }))
     }
 }
@@ -195,6 +227,7 @@ where
 struct NativeBatch {
     envs: Vec<Box<dyn Env>>,
     dim: usize,
+    action_dim: usize,
 }
 
 impl EnvBatch for NativeBatch {
@@ -221,6 +254,36 @@ impl EnvBatch for NativeBatch {
         for (k, (&e, &a)) in slots.iter().zip(actions).enumerate() {
             out[k] = self.envs[e]
                 .step(a, &mut obs[k * d..(k + 1) * d])
+                .map_err(|err| (k, err))?;
+        }
+        Ok(())
+    }
+    fn step_commands(
+        &mut self,
+        slots: &[usize],
+        commands: &[f64],
+        obs: &mut [f64],
+        out: &mut [StepResult],
+    ) -> Result<(), (usize, EnvError)> {
+        let (d, a) = (self.dim, self.action_dim);
+        if commands.len() != slots.len() * a {
+            let env = self.envs.first().map_or("", |e| e.id()).to_string();
+            return Err((
+                0,
+                EnvError::BadCommand {
+                    env,
+                    expected: a,
+                    got: commands.len() / slots.len().max(1),
+                },
+            ));
+        }
+        for (k, (&e, c)) in slots
+            .iter()
+            .zip(commands.chunks_exact(a.max(1)))
+            .enumerate()
+        {
+            out[k] = self.envs[e]
+                .step_command(c, &mut obs[k * d..(k + 1) * d])
                 .map_err(|err| (k, err))?;
         }
         Ok(())

@@ -2,21 +2,18 @@
 //! (`tests/reference/golden/continuous_control/`, made by
 //! `tests/reference/golden/scripts/continuous_control.py`): every episode from its seeded
 //! reset with the recorded float64 commands, every state, observation, reward and flag bit
-//! for bit.
+//! for bit, through the registry's trait objects (`make` + `step_command`) and through the
+//! library's replay (`reference::replay_continuous`, what `env check` runs).
 
 use std::collections::HashMap;
 
-use efs_env::StepResult;
-use efs_env::mountaincar_continuous::MountainCarContinuous;
-use efs_env::pendulum::Pendulum;
+use efs_env::reference::{ReplayPass, continuous_reference_dir, replay_continuous};
+use efs_env::{EnvOptions, make};
 
 /// The rows of a golden file, as maps from column name to cell.
 fn rows(name: &str) -> Vec<HashMap<String, String>> {
-    let path = format!(
-        "{}/../tests/reference/golden/continuous_control/{name}",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let path = continuous_reference_dir().unwrap().join(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     lines
@@ -36,53 +33,22 @@ fn f64_of(row: &HashMap<String, String>, col: &str) -> f64 {
         .unwrap_or_else(|_| panic!("{col}: `{}`", row[col]))
 }
 
-/// An environment as the replay drives it.
-trait Continuous {
-    fn reset(&mut self, seed: u64, obs: &mut [f64]);
-    fn step(&mut self, a: f64, obs: &mut [f64]) -> StepResult;
-    fn state(&self) -> [f64; 2];
-}
-
-impl Continuous for Pendulum {
-    fn reset(&mut self, seed: u64, obs: &mut [f64]) {
-        Pendulum::reset(self, Some(seed), obs)
-    }
-    fn step(&mut self, a: f64, obs: &mut [f64]) -> StepResult {
-        Pendulum::step(self, a, obs).unwrap()
-    }
-    fn state(&self) -> [f64; 2] {
-        Pendulum::state(self)
-    }
-}
-
-impl Continuous for MountainCarContinuous {
-    fn reset(&mut self, seed: u64, obs: &mut [f64]) {
-        MountainCarContinuous::reset(self, Some(seed), obs)
-    }
-    fn step(&mut self, a: f64, obs: &mut [f64]) -> StepResult {
-        MountainCarContinuous::step(self, a, obs).unwrap()
-    }
-    fn state(&self) -> [f64; 2] {
-        MountainCarContinuous::state(self)
-    }
-}
-
-/// Replays every row; returns the number of steps and the mismatches.
-fn replay(
-    file: &str,
-    env: &mut dyn Continuous,
-    states: [&str; 2],
-    n_obs: usize,
-) -> (usize, Vec<String>) {
-    let mut obs = vec![0.0; n_obs];
+/// Replays every row on `make(id)` through the `Env` trait; returns the number of steps
+/// and the mismatches.
+fn replay(file: &str, id: &str) -> (usize, Vec<String>) {
+    let mut env = make(id, &EnvOptions::default()).unwrap();
+    let states = env.state_names();
+    let mut obs = vec![0.0; env.obs_dim()];
     let mut bad = Vec::new();
     let mut steps = 0;
     for row in rows(file) {
         let where_ = format!("{file} episode {} step {}", row["episode"], row["step"]);
         if row["step"] == "0" {
-            env.reset(row["reset_seed"].parse().unwrap(), &mut obs);
+            env.reset(Some(row["reset_seed"].parse().unwrap()), &mut obs);
         } else {
-            let r = env.step(f64_of(&row, "action"), &mut obs);
+            let r = env
+                .step_command(&[f64_of(&row, "action")], &mut obs)
+                .unwrap();
             steps += 1;
             let reward = f64_of(&row, "reward");
             if r.reward.to_bits() != reward.to_bits() {
@@ -116,12 +82,7 @@ fn replay(
 
 #[test]
 fn pendulum_replays_gymnasium_bit_for_bit() {
-    let (steps, bad) = replay(
-        "pendulum.csv",
-        &mut Pendulum::new(),
-        ["theta", "theta_dot"],
-        3,
-    );
+    let (steps, bad) = replay("pendulum.csv", "pendulum");
     assert_eq!(steps, 15 * 200);
     assert!(
         bad.is_empty(),
@@ -133,19 +94,69 @@ fn pendulum_replays_gymnasium_bit_for_bit() {
 
 #[test]
 fn mountaincar_continuous_replays_gymnasium_bit_for_bit() {
-    let (steps, bad) = replay(
-        "mountaincar_continuous.csv",
-        &mut MountainCarContinuous::new(),
-        ["position", "velocity"],
-        2,
-    );
-    assert!(steps > 5000, "{steps}");
+    let (steps, bad) = replay("mountaincar_continuous.csv", "mountaincar-continuous");
+    assert_eq!(steps, 6221);
     assert!(
         bad.is_empty(),
         "{} mismatches:\n{}",
         bad.len(),
         bad[..bad.len().min(20)].join("\n")
     );
+}
+
+/// The library's replay (`env check`): three passes, every value exact.
+#[test]
+fn the_library_replay_is_exact() {
+    let dir = continuous_reference_dir().unwrap();
+    for (file, id, episodes, steps, n_values) in [
+        ("pendulum.csv", "pendulum", 15, 3000, 5),
+        (
+            "mountaincar_continuous.csv",
+            "mountaincar-continuous",
+            10,
+            6221,
+            4,
+        ),
+    ] {
+        let report = replay_continuous(dir.join(file)).unwrap();
+        assert_eq!(report.env_id, id);
+        assert_eq!((report.episodes, report.step_rows), (episodes, steps));
+        assert!(report.is_exact(), "{report}");
+        let per = report.pass(ReplayPass::PerStep).unwrap();
+        assert_eq!(per.rows, steps);
+        assert_eq!(per.compared(), steps * (n_values + 3), "{file}");
+        let free = report.pass(ReplayPass::FreeRunning).unwrap();
+        assert_eq!(free.rows, steps + episodes);
+        let seeded = report.pass(ReplayPass::SeededReset).unwrap();
+        assert_eq!(seeded.compared(), episodes * n_values);
+    }
+}
+
+/// A wrong value is found and named; a discrete file is not a continuous one.
+#[test]
+fn the_library_replay_measures_deviations() {
+    let dir = continuous_reference_dir().unwrap();
+    let text = std::fs::read_to_string(dir.join("pendulum.csv")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    // Line 3 is episode 0's first step: change its reward's last digit.
+    let mut cells: Vec<String> = lines[2].split(',').map(str::to_string).collect();
+    let reward: f64 = cells[6].parse().unwrap();
+    cells[6] = format!("{:?}", f64::from_bits(reward.to_bits() + 1));
+    lines[2] = cells.join(",");
+    let report = efs_env::reference::replay_continuous_text("p.csv", &lines.join("\n")).unwrap();
+    assert!(!report.is_exact());
+    let per = report.pass(ReplayPass::PerStep).unwrap();
+    let col = per.columns.iter().find(|c| c.column == "reward").unwrap();
+    assert_eq!((col.mismatches, col.first_mismatch_line), (1, Some(3)));
+    assert_eq!(report.total_mismatches(), 2, "{report}");
+    let classic = efs_env::reference::classic_reference_dir()
+        .unwrap()
+        .join("mountaincar.csv");
+    if classic.is_file() {
+        assert!(replay_continuous(&classic).is_err());
+    }
+    let e = efs_env::reference::replay_continuous_text("x.csv", "episode,step\n0,0").unwrap_err();
+    assert!(e.to_string().starts_with("x.csv:1:"), "{e}");
 }
 
 /// The vendored files are what Gymnasium makes now: the generator, run with the bridge's

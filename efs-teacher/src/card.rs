@@ -77,6 +77,7 @@ fn card_spec(card: &TeacherCard) -> Result<efs_core::env::source::EnvSpec, Strin
         id: id.clone(),
         obs_names: card.observations.clone(),
         action_names: card.actions.clone(),
+        action_bounds: None,
         max_steps: card.env.max_steps,
         max_return: None,
     })

@@ -221,8 +221,8 @@ fn card_rejections() {
         "observation or action names do not match",
     );
     check(
-        &|t| t.replacen("\"id\": \"cartpole\"", "\"id\": \"pendulum\"", 1),
-        "unknown environment `pendulum`",
+        &|t| t.replacen("\"id\": \"cartpole\"", "\"id\": \"hopper\"", 1),
+        "unknown environment `hopper`",
     );
     check(
         &|t| t.replacen("\"format\"", "\"colour\": 1, \"format\"", 1),

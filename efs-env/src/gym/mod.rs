@@ -502,6 +502,8 @@ fn handshake(label: &str, v: &Value, opts: &GymOptions) -> Result<Handshake, Env
             id: format!("{PREFIX}{}", opts.id),
             obs_names,
             action_names,
+            // The driver speaks discrete actions only (issue 26).
+            action_bounds: None,
             max_steps,
             max_return: twin_max_return(opts, max_steps),
         },
@@ -772,6 +774,23 @@ impl EnvBatch for GymBatch<'_> {
         }
         let label = |k: usize| format!("step({}) in slot {}", actions[k], slots[k]);
         self.check_obs(&obs[..m * d], &label)
+    }
+
+    /// Refused: the driver speaks discrete `i64` actions only.
+    fn step_commands(
+        &mut self,
+        _slots: &[usize],
+        _commands: &[f64],
+        _obs: &mut [f64],
+        _out: &mut [StepResult],
+    ) -> Result<(), (usize, EnvError)> {
+        Err((
+            0,
+            bridge(format!(
+                "{}: continuous actions through the bridge are not supported yet",
+                self.envs.pool.hello.spec.id
+            )),
+        ))
     }
 }
 
