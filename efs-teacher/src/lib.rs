@@ -29,6 +29,7 @@ pub(crate) mod optim;
 pub mod pg;
 pub(crate) mod session;
 pub mod shipped;
+pub mod td3;
 pub mod teacher;
 pub mod train;
 
