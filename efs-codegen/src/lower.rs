@@ -268,29 +268,6 @@ impl Program {
         }
     }
 
-    /// The commands of a continuous program for its scores (from [`Program::eval`]): each
-    /// clipped as [`efs_ir::policy::Bound::command`] does; `None` for an argmax program.
-    pub fn commands(&self, scores: &[f64]) -> Option<Vec<f64>> {
-        let clips = self.clips.as_ref()?;
-        Some(
-            scores
-                .iter()
-                .zip(clips)
-                .map(|(&s, c)| {
-                    if s.is_nan() {
-                        c.mid
-                    } else if s < c.low {
-                        c.low
-                    } else if s > c.high {
-                        c.high
-                    } else {
-                        s
-                    }
-                })
-                .collect(),
-        )
-    }
-
     /// True if the program applies `op` somewhere.
     pub fn uses(&self, op: Op) -> bool {
         self.uses[op.index()]
