@@ -19,6 +19,7 @@ fn data<const D: usize>(x: &[[f64; D]], actions: &[u32], n_actions: usize) -> Re
         actions: actions.to_vec(),
         episodes: (0..actions.len() as u32).map(|i| i / 10).collect(),
         n_actions,
+        commands: None,
     }
 }
 

@@ -121,6 +121,7 @@ fn no_steps_agree_vacuously_and_one_action_has_no_margin() {
         steps: 0,
         differing: 0,
         min_margin: None,
+        max_deviation: None,
     };
     assert_eq!(a.rate(), 1.0);
     assert!(a.meets(BINARY32_TARGET));

@@ -310,6 +310,7 @@ fn a_teacher_that_fails_while_labelling_dagger_states_stops_the_derive_after_tha
         Some(Labeller {
             act: &act,
             rows: None,
+            commands: None,
             failure: &failure,
         }),
         &meta,

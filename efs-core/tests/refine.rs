@@ -284,6 +284,7 @@ fn a_policy_at_the_best_possible_return_is_not_searched() {
         actions: vec![0, 1, 0],
         episodes: vec![0, 0, 0],
         n_actions: 2,
+        commands: None,
     };
     let basis = refine::Whitening::new(&policy, &rec.samples());
     let r = refine::refine(

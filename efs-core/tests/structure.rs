@@ -188,6 +188,7 @@ fn a_policy_at_the_best_possible_return_tries_no_structure() {
         actions: vec![0, 1, 0],
         episodes: vec![0, 0, 0],
         n_actions: 2,
+        commands: None,
     };
     let mut dag = efs_core::dag::Dag::new();
     for k in 0..4 {

@@ -237,6 +237,29 @@ pub fn rollout_commands(
     seed: u64,
     batch: usize,
 ) -> Result<Rollout, EnvError> {
+    rollout_commands_indexed(
+        source,
+        &|_: &[usize], obs: &[f64], c: &mut [f64]| act(obs, c),
+        episodes,
+        seed,
+        batch,
+    )
+}
+
+/// A [`CommandsAct`] that is also told which episode each row is (`episodes[r]`, counted
+/// from the rollout's first), as [`IndexedAct`] is: what a recorder of the visited states
+/// needs.
+pub type IndexedCommandsAct<'a> = &'a (dyn Fn(&[usize], &[f64], &mut [f64]) + Sync);
+
+/// [`rollout_commands`] with an [`IndexedCommandsAct`]: the act is called in step order for
+/// every episode, and the returns and lengths are those of [`rollout_commands`].
+pub fn rollout_commands_indexed(
+    source: &dyn EnvSource,
+    act: IndexedCommandsAct<'_>,
+    episodes: usize,
+    seed: u64,
+    batch: usize,
+) -> Result<Rollout, EnvError> {
     let spec = source.spec();
     if !spec.is_continuous() {
         return Err(EnvError::NeedsAction {
@@ -245,7 +268,7 @@ pub fn rollout_commands(
     }
     let kind = Kind {
         width: spec.action_dim(),
-        act: &|_: &[usize], obs: &[f64], c: &mut [f64]| act(obs, c),
+        act,
         stop: None,
         step: &|b: &mut dyn EnvBatch,
                 slots: &[usize],

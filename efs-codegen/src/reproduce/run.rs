@@ -734,6 +734,7 @@ fn run_data(job: &EnvJob, r: usize, s: &Settings) -> Result<(Recording, PolicyMe
         actions: ds.actions.clone(),
         episodes: ds.episodes.clone(),
         n_actions: ds.n_actions(),
+        commands: None,
     };
     let mut meta = job.meta.clone();
     meta.provenance.seed = Some(s.run_seed(r));
@@ -902,6 +903,7 @@ fn restarted_derive(cx: &RunCtx<'_>, efs: &MethodRun, v: Restarted) -> Result<de
     let labeller = derive::Labeller {
         act: &act,
         rows: None,
+        commands: None,
         failure: &failed,
     };
     Ok(derive::derive_with_teacher(

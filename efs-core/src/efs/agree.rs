@@ -27,8 +27,12 @@ pub struct Agreement {
     pub differing: usize,
     /// The smallest score margin of the reference over those steps: its best score minus
     /// its second-best (binary64), how close it came to a tie. `None` without steps, with a
-    /// single action, or when no step had a finite margin.
+    /// single action, or when no step had a finite margin. `None` for continuous policies.
     pub min_margin: Option<f64>,
+    /// For continuous policies: the largest |Δa| over those steps and the action
+    /// dimensions, the other controller's command minus the reference's (`None` for
+    /// discrete policies and without steps). A NaN command counts as infinitely far.
+    pub max_deviation: Option<f64>,
 }
 
 impl Agreement {
@@ -118,6 +122,7 @@ pub fn agreements(
             steps: 0,
             differing: 0,
             min_margin: None,
+            max_deviation: None,
         })
         .collect();
     for (len, differing, m) in per_episode {
@@ -126,6 +131,91 @@ pub fn agreements(
             a.differing += d;
             if let Some(m) = m {
                 a.min_margin = Some(a.min_margin.map_or(m, |old| old.min(m)));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// A step of two continuous controllers agrees when every command is within this fraction
+/// of its bounds' width (`high − low`) of the reference's: 10⁻³, a thousandth of the
+/// actuator's range.
+pub const COMMAND_TOLERANCE: f64 = 1e-3;
+
+/// A continuous controller: its commands in a state (one per action dimension).
+pub type CommandActor<'a> = &'a (dyn Fn(&[f64], &mut [f64]) + Sync);
+
+/// [`agreements`] for a continuous reference policy: at every step of its own trajectories
+/// on `episodes`, each of `others` gives its commands in the same state, and a step
+/// differs when a command is farther than [`COMMAND_TOLERANCE`] of the bounds' width from
+/// the reference's ([`Agreement::max_deviation`] is the largest distance). Episodes run in
+/// parallel and are collected in order.
+pub fn command_agreements(
+    ev: &Evaluator,
+    reference: &ValidPolicy,
+    others: &[CommandActor<'_>],
+    episodes: Episodes,
+) -> Result<Vec<Agreement>, EfsError> {
+    let bounds = reference
+        .form()
+        .bounds()
+        .ok_or_else(|| EfsError::Param("command agreements need a continuous policy".into()))?
+        .to_vec();
+    let tolerance: Vec<f64> = bounds
+        .iter()
+        .map(|b| COMMAND_TOLERANCE * (b.high - b.low))
+        .collect();
+    // Per episode: the steps each other controller differs at, and its largest |Δa|.
+    type EpisodeCount = (Vec<usize>, Vec<f64>);
+    let counts: Vec<Mutex<EpisodeCount>> = (0..episodes.count)
+        .map(|_| Mutex::new((vec![0usize; others.len()], vec![0.0; others.len()])))
+        .collect();
+    let (dim, width) = (ev.spec().obs_dim().max(1), reference.n_actions().max(1));
+    let act = |index: &[usize], obs: &[f64], commands: &mut [f64]| {
+        let mut values = Vec::new();
+        let mut theirs = vec![0.0; width];
+        for ((&e, o), mine) in index
+            .iter()
+            .zip(obs.chunks_exact(dim))
+            .zip(commands.chunks_exact_mut(width))
+        {
+            reference.commands_into(o, &mut values, mine);
+            let mut c = counts[e].lock().unwrap_or_else(|p| p.into_inner());
+            let (differing, deviation) = &mut *c;
+            for ((count, dev), other) in differing.iter_mut().zip(deviation.iter_mut()).zip(others)
+            {
+                other(o, &mut theirs);
+                let mut far = false;
+                for ((&a, &b), &tol) in mine.iter().zip(&theirs).zip(&tolerance) {
+                    let d = (a - b).abs();
+                    let d = if d.is_nan() { f64::INFINITY } else { d };
+                    *dev = dev.max(d);
+                    far |= d > tol;
+                }
+                *count += usize::from(far);
+            }
+        }
+    };
+    let rollout = ev
+        .rollout_commands_indexed(&act, episodes)
+        .map_err(|e| EfsError::Data(format!("comparing controllers failed: {e}")))?;
+    let mut out: Vec<Agreement> = others
+        .iter()
+        .map(|_| Agreement {
+            episodes,
+            steps: 0,
+            differing: 0,
+            min_margin: None,
+            max_deviation: None,
+        })
+        .collect();
+    for (&len, c) in rollout.lengths.iter().zip(counts) {
+        let (differing, deviation) = c.into_inner().unwrap_or_else(|p| p.into_inner());
+        for ((a, d), dev) in out.iter_mut().zip(differing).zip(deviation) {
+            a.steps += len;
+            a.differing += d;
+            if len > 0 {
+                a.max_deviation = Some(a.max_deviation.map_or(dev, |old| old.max(dev)));
             }
         }
     }

@@ -352,6 +352,10 @@ pub struct Binary32 {
     /// The smallest score margin of the binary64 policy over those steps
     /// ([`Agreement::min_margin`]).
     pub min_margin: Option<f64>,
+    /// For a continuous policy, the largest |Δa| between the two controllers' commands
+    /// over those steps ([`Agreement::max_deviation`]); a step differs when a command is
+    /// farther than [`super::agree::COMMAND_TOLERANCE`] of its bounds' width.
+    pub max_deviation: Option<f64>,
 }
 
 impl Binary32 {
@@ -373,11 +377,21 @@ pub fn binary32_check(
     policy: &ValidPolicy,
     episodes: Episodes,
 ) -> Result<Binary32, EfsError> {
-    let r = ev
-        .rollout(&|o: &[f64]| policy.act_f32(o), episodes)
-        .map_err(|e| EfsError::Data(format!("binary32 rollout failed: {e}")))?;
-    let f32_act = |o: &[f64]| policy.act_f32(o);
-    let a = agreements(ev, policy, &[&f32_act], episodes)?
+    let (r, found) = if policy.is_continuous() {
+        let rows = |obs: &[f64], c: &mut [f64]| f32_command_rows(policy, obs, c);
+        let r = ev.rollout_commands(&rows, episodes);
+        let one = |o: &[f64], c: &mut [f64]| f32_command_rows(policy, o, c);
+        (
+            r,
+            super::agree::command_agreements(ev, policy, &[&one], episodes)?,
+        )
+    } else {
+        let r = ev.rollout(&|o: &[f64]| policy.act_f32(o), episodes);
+        let f32_act = |o: &[f64]| policy.act_f32(o);
+        (r, agreements(ev, policy, &[&f32_act], episodes)?)
+    };
+    let r = r.map_err(|e| EfsError::Data(format!("binary32 rollout failed: {e}")))?;
+    let a = found
         .into_iter()
         .next()
         .ok_or_else(|| EfsError::Data("no binary32 comparison".into()))?;
@@ -386,7 +400,19 @@ pub fn binary32_check(
         steps: a.steps,
         differing: a.differing,
         min_margin: a.min_margin,
+        max_deviation: a.max_deviation,
     })
+}
+
+/// The binary32 controller's commands ([`ValidPolicy::commands_f32`], widened) for the
+/// observations stored row after row in `obs`.
+fn f32_command_rows(policy: &ValidPolicy, obs: &[f64], commands: &mut [f64]) {
+    let (d, k) = (policy.n_obs().max(1), policy.n_actions().max(1));
+    for (o, c) in obs.chunks_exact(d).zip(commands.chunks_exact_mut(k)) {
+        for (c, x) in c.iter_mut().zip(policy.commands_f32(o)) {
+            *c = f64::from(x);
+        }
+    }
 }
 
 pub use super::agree::{Actor, Agreement, BINARY32_TARGET, PRINTED_TARGET, agreements};
@@ -477,6 +503,10 @@ pub struct Labeller<'a> {
     /// held-out returns) then run in lockstep with one call per step. It must give each row
     /// the action `act` gives it.
     pub rows: Option<crate::env::rollout::RowsAct<'a>>,
+    /// For continuous actions: the teacher's commands for a batch of observations
+    /// ([`crate::env::rollout::CommandsAct`]), which DAgger, the validation and the
+    /// held-out episodes use instead of `act` (a continuous teacher's `act` is not asked).
+    pub commands: Option<crate::env::rollout::CommandsAct<'a>>,
     /// The teacher's first failure so far, if any: the pipeline stops after the stage
     /// that met it, with [`EfsError::Teacher`], instead of going on with stand-in labels.
     pub failure: &'a (dyn Fn() -> Option<String> + Sync),
@@ -488,12 +518,32 @@ impl<'a> Labeller<'a> {
         Labeller {
             act,
             rows: None,
+            commands: None,
             failure: &|| None,
         }
     }
 
-    /// The teacher's own rollout on `episodes`: in lockstep batches when it acts on rows.
+    /// A continuous teacher that cannot fail: its commands on rows.
+    pub fn infallible_commands(commands: crate::env::rollout::CommandsAct<'a>) -> Labeller<'a> {
+        Labeller {
+            act: &|_| 0,
+            rows: None,
+            commands: Some(commands),
+            failure: &|| None,
+        }
+    }
+
+    /// The teacher's own rollout on `episodes`: in lockstep batches when it acts on rows;
+    /// its commands in a continuous environment.
     fn rollout(&self, ev: &Evaluator, episodes: Episodes) -> Result<Rollout, EnvError> {
+        if ev.spec().is_continuous() {
+            return match self.commands {
+                Some(c) => ev.rollout_commands(c, episodes),
+                None => Err(EnvError::NeedsCommand {
+                    env: ev.id().to_owned(),
+                }),
+            };
+        }
         match self.rows {
             Some(rows) => ev.rollout_rows(rows, episodes),
             None => ev.rollout(self.act, episodes),
@@ -883,7 +933,7 @@ fn evolve_validated(
             best = Some(candidate);
             chosen_round = round;
             if let Some((rec, rows)) = &mut aggregate {
-                *rows = rec.actions.len();
+                *rows = rec.n_rows();
             }
         }
         let learned_enough = dagger
@@ -924,6 +974,26 @@ fn dagger_rollout(
 ) -> Result<Recording, EfsError> {
     let episodes = dagger.ev.seeds().dagger.block(round);
     progress(Event::Start("dagger rollout", 1));
+    if dagger.ev.spec().is_continuous() {
+        let Some(teacher) = dagger.teacher.commands else {
+            return Err(EfsError::Param(
+                "DAgger in a continuous environment needs the teacher's commands".into(),
+            ));
+        };
+        let visited = Recording::record_commands(
+            dagger.ev.source(),
+            &|obs: &[f64], c: &mut [f64]| learner.command_rows(obs, c),
+            Some(teacher),
+            episodes.count,
+            episodes.first,
+        )
+        .map_err(|e| EfsError::Data(format!("DAgger rollout failed: {e}")))?;
+        dagger
+            .teacher
+            .check(&format!("the teacher labelling DAgger round {}", round + 1))?;
+        progress(Event::Finish);
+        return Ok(visited);
+    }
     let one_by_one = |obs: &[f64], out: &mut [usize]| {
         crate::env::rollout::row_by_row(dagger.teacher.act, obs, out)
     };
@@ -1069,6 +1139,21 @@ fn level_agreement(
     episodes: Episodes,
 ) -> Result<(LevelAgreement, usize), EfsError> {
     let rounded = printed::print(policy, cfg.digits);
+    if policy.is_continuous() {
+        let printed_commands =
+            |o: &[f64], c: &mut [f64]| rounded.policy.commands_into(o, &mut Vec::new(), c);
+        let f32_commands = |o: &[f64], c: &mut [f64]| f32_command_rows(policy, o, c);
+        let mut others: Vec<super::agree::CommandActor<'_>> = vec![&printed_commands];
+        if cfg.binary32 {
+            others.push(&f32_commands);
+        }
+        let found = super::agree::command_agreements(ev, policy, &others, episodes)?;
+        let agreement = LevelAgreement {
+            printed: found[0],
+            binary32: found.get(1).copied(),
+        };
+        return Ok((agreement, rounded.kept));
+    }
     let printed_act = |o: &[f64]| rounded.policy.act(o);
     let f32_act = |o: &[f64]| policy.act_f32(o);
     let mut others: Vec<Actor<'_>> = vec![&printed_act];

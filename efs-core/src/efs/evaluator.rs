@@ -322,12 +322,51 @@ impl Evaluator {
         )
     }
 
-    /// Runs `policy` on `episodes` (in lockstep, [`ValidPolicy::act_rows`]).
+    /// Runs the continuous `act` ([`rollout::CommandsAct`]) on `episodes`, in lockstep
+    /// ([`rollout::rollout_commands`]).
+    pub fn rollout_commands(
+        &self,
+        act: rollout::CommandsAct<'_>,
+        episodes: Episodes,
+    ) -> Result<Rollout, EnvError> {
+        rollout::rollout_commands(
+            self.source(),
+            act,
+            episodes.count,
+            episodes.first,
+            self.source.batch_size(episodes.count),
+        )
+    }
+
+    /// [`Evaluator::rollout_commands`] with a policy that is told each row's episode
+    /// (counted from `episodes.first`), [`rollout::rollout_commands_indexed`].
+    pub fn rollout_commands_indexed(
+        &self,
+        act: rollout::IndexedCommandsAct<'_>,
+        episodes: Episodes,
+    ) -> Result<Rollout, EnvError> {
+        rollout::rollout_commands_indexed(
+            self.source(),
+            act,
+            episodes.count,
+            episodes.first,
+            self.source.batch_size(episodes.count),
+        )
+    }
+
+    /// Runs `policy` on `episodes` (in lockstep): its actions ([`ValidPolicy::act_rows`]),
+    /// or for a continuous policy its commands ([`ValidPolicy::command_rows`]).
     pub fn policy_rollout(
         &self,
         policy: &ValidPolicy,
         episodes: Episodes,
     ) -> Result<Rollout, EnvError> {
+        if policy.is_continuous() {
+            return self.rollout_commands(
+                &|obs: &[f64], c: &mut [f64]| policy.command_rows(obs, c),
+                episodes,
+            );
+        }
         self.rollout_rows(
             &|obs: &[f64], a: &mut [usize]| policy.act_rows(obs, a),
             episodes,

@@ -823,11 +823,105 @@ pub struct Recording {
     pub actions: Vec<u32>,
     /// The episode index (0-based) of every row.
     pub episodes: Vec<u32>,
-    /// Number of actions of the environment.
+    /// Number of actions of the environment (of action dimensions, for continuous actions).
     pub n_actions: usize,
+    /// For continuous actions: the command recorded at every row, with the bounds (then
+    /// `actions` is empty).
+    pub commands: Option<RecordedCommands>,
+}
+
+/// The commands of a continuous [`Recording`]: what [`Commands`] borrows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedCommands {
+    /// One column per action dimension.
+    pub columns: Vec<Vec<f64>>,
+    /// The actuators' bounds, one per action dimension.
+    pub bounds: Vec<Bound>,
 }
 
 impl Recording {
+    /// Number of rows.
+    pub fn n_rows(&self) -> usize {
+        self.episodes.len()
+    }
+
+    /// Runs the continuous `actor` for `episodes` episodes of `source` (episode i reset
+    /// with seed `seed + i`) in lockstep, and records every visited state with the command
+    /// `labeller` (the actor itself when `None`) gives there: for a network labeller, one
+    /// batched call per step. DAgger's relabelling for continuous actions. The rows are
+    /// those of running the episodes one by one.
+    pub fn record_commands(
+        source: &dyn crate::env::source::EnvSource,
+        actor: crate::env::rollout::CommandsAct<'_>,
+        labeller: Option<crate::env::rollout::CommandsAct<'_>>,
+        episodes: usize,
+        seed: u64,
+    ) -> Result<Recording, crate::env::EnvError> {
+        use std::sync::Mutex;
+        let spec = source.spec();
+        let (dim, width) = (spec.obs_dim(), spec.action_dim());
+        let bounds: Vec<Bound> = spec
+            .action_bounds
+            .as_ref()
+            .map(|b| b.iter().map(|&[low, high]| Bound { low, high }).collect())
+            .unwrap_or_default();
+        // Per episode: its rows and their labels, flat, in step order.
+        let visited: Vec<Mutex<(Vec<f64>, Vec<f64>)>> = (0..episodes)
+            .map(|_| Mutex::new((Vec::new(), Vec::new())))
+            .collect();
+        let act = |index: &[usize], obs: &[f64], commands: &mut [f64]| {
+            actor(obs, commands);
+            let mut labels = commands.to_vec();
+            if let Some(l) = labeller {
+                l(obs, &mut labels);
+            }
+            let rows = obs.chunks_exact(dim.max(1));
+            for ((&e, row), label) in index
+                .iter()
+                .zip(rows)
+                .zip(labels.chunks_exact(width.max(1)))
+            {
+                let mut v = visited[e].lock().unwrap_or_else(|p| p.into_inner());
+                v.0.extend_from_slice(row);
+                v.1.extend_from_slice(label);
+            }
+        };
+        crate::env::rollout::rollout_commands_indexed(
+            source,
+            &act,
+            episodes,
+            seed,
+            source.batch_size(episodes),
+        )?;
+        let mut rec = Recording {
+            columns: vec![Vec::new(); dim],
+            n_actions: width,
+            commands: Some(RecordedCommands {
+                columns: vec![Vec::new(); width],
+                bounds,
+            }),
+            ..Recording::default()
+        };
+        for (e, v) in visited.into_iter().enumerate() {
+            let (rows, labels) = v.into_inner().unwrap_or_else(|p| p.into_inner());
+            for row in rows.chunks_exact(dim.max(1)) {
+                for (c, &x) in rec.columns.iter_mut().zip(row) {
+                    c.push(x);
+                }
+            }
+            if let Some(rc) = &mut rec.commands {
+                for label in labels.chunks_exact(width.max(1)) {
+                    for (c, &x) in rc.columns.iter_mut().zip(label) {
+                        c.push(x);
+                    }
+                }
+            }
+            rec.episodes
+                .extend(std::iter::repeat_n(e as u32, labels.len() / width.max(1)));
+        }
+        Ok(rec)
+    }
+
     /// Runs `policy` for `episodes` episodes (episode i reset with seed `seed + i`) and
     /// records every visited state with the action taken there.
     pub fn record(
@@ -920,6 +1014,11 @@ impl Recording {
             c.extend_from_slice(o);
         }
         self.actions.extend_from_slice(&other.actions);
+        if let (Some(mine), Some(theirs)) = (&mut self.commands, &other.commands) {
+            for (c, o) in mine.columns.iter_mut().zip(&theirs.columns) {
+                c.extend_from_slice(o);
+            }
+        }
         self.episodes
             .extend(other.episodes.iter().map(|&e| e + offset));
     }
@@ -930,6 +1029,11 @@ impl Recording {
             c.truncate(rows);
         }
         self.actions.truncate(rows);
+        if let Some(rc) = &mut self.commands {
+            for c in &mut rc.columns {
+                c.truncate(rows);
+            }
+        }
         self.episodes.truncate(rows);
     }
 
@@ -940,6 +1044,10 @@ impl Recording {
             actions: data.actions.to_vec(),
             episodes: data.episodes.to_vec(),
             n_actions: data.n_actions,
+            commands: data.commands.map(|c| RecordedCommands {
+                columns: c.columns.to_vec(),
+                bounds: c.bounds.to_vec(),
+            }),
         }
     }
 
@@ -950,7 +1058,10 @@ impl Recording {
             actions: &self.actions,
             episodes: &self.episodes,
             n_actions: self.n_actions,
-            commands: None,
+            commands: self.commands.as_ref().map(|c| Commands {
+                columns: &c.columns,
+                bounds: &c.bounds,
+            }),
         }
     }
 }

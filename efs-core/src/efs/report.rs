@@ -2,6 +2,7 @@
 
 use std::fmt::Write as _;
 
+use super::agree::COMMAND_TOLERANCE;
 use super::derive::{
     Agreement, BINARY32_TARGET, Binary32, Cancellation, Derived, HeldOut, LevelChoice,
     PRINTED_TARGET, PrintedCheck, Round,
@@ -334,6 +335,9 @@ fn fmt_margin(m: Option<f64>) -> String {
 /// The "Printed formula and binary32 on the held-out episodes" section: the rule, each
 /// comparison's counts, and a plain verdict per target.
 fn render_agreement(s: &mut String, p: &PrintedCheck, b32: Option<&Agreement>) {
+    if p.agreement.max_deviation.is_some() {
+        return render_command_agreement(s, p, b32);
+    }
     let e = p.agreement.episodes;
     let _ = writeln!(
         s,
@@ -422,6 +426,73 @@ fn render_agreement(s: &mut String, p: &PrintedCheck, b32: Option<&Agreement>) {
     let _ = writeln!(s, "{}\n", verdicts.join(" "));
 }
 
+/// [`render_agreement`] for a continuous policy: steps whose commands stay within
+/// [`COMMAND_TOLERANCE`] of the bounds' width, and the largest |Δa|.
+fn render_command_agreement(s: &mut String, p: &PrintedCheck, b32: Option<&Agreement>) {
+    let e = p.agreement.episodes;
+    let d = p.digits;
+    let _ = writeln!(
+        s,
+        "## Printed formula and binary32 on the held-out episodes\n"
+    );
+    let _ = writeln!(
+        s,
+        "The rule: the commands of the formula `efs-codegen show --digits {d}` prints (every \
+         intercept, coefficient and constant rounded to {d} significant digits) must stay \
+         within {} of each bound's width of the shipped policy's at no less than {:.1} % of \
+         the held-out steps, and the binary32 controller's (`emit --precision f32`) at every \
+         one. Both are compared at every step of the shipped binary64 policy's own \
+         trajectories on the {} held-out episodes ({e}); |Δa| is the largest distance \
+         between the two commands.\n",
+        COMMAND_TOLERANCE,
+        100.0 * PRINTED_TARGET,
+        e.count
+    );
+    let _ = writeln!(
+        s,
+        "| controller | steps compared | steps beyond the tolerance | within | target | \
+         largest \\|Δa\\| |\n|---|---|---|---|---|---|"
+    );
+    let row = |s: &mut String, name: &str, a: &Agreement, target: f64, want: &str| {
+        let verdict = if a.meets(target) { "met" } else { "**missed**" };
+        let _ = writeln!(
+            s,
+            "| {name} | {} | {} | {} | {want}: {verdict} | {} |",
+            a.steps,
+            a.differing,
+            percent(a.steps - a.differing, a.steps),
+            fmt_margin(a.max_deviation)
+        );
+    };
+    row(
+        s,
+        &format!("printed formula, {d} digits"),
+        &p.agreement,
+        PRINTED_TARGET,
+        &format!("≥ {:.1} %", 100.0 * PRINTED_TARGET),
+    );
+    if let Some(b) = b32 {
+        row(s, "binary32", b, BINARY32_TARGET, "100 %");
+    }
+    let _ = writeln!(s);
+    if !p.agreement.meets(PRINTED_TARGET) {
+        let _ = writeln!(
+            s,
+            "**The printed formula misses its target**: its commands leave the tolerance at \
+             {} of {} held-out steps, so the formula `show` prints is not this controller; \
+             print more digits (`show --digits`) or read the exact numbers in `policy.json`.\n",
+            p.agreement.differing, p.agreement.steps
+        );
+    }
+    if b32.is_some_and(|b| !b.meets(BINARY32_TARGET)) {
+        let _ = writeln!(
+            s,
+            "**The binary32 controller misses its target**: its commands leave the tolerance \
+             at some held-out steps.\n"
+        );
+    }
+}
+
 /// The "Cancellation" section: each head's cancellation ratio over the behaviour data.
 fn render_cancellation(s: &mut String, c: &Cancellation, actions: &[String]) {
     let _ = writeln!(s, "## Cancellation\n");
@@ -466,6 +537,21 @@ fn render_binary32(s: &mut String, b: &Binary32, reward: Option<f64>) {
         "| steps compared | {} (every step of the binary64 policy's own trajectories) |",
         b.steps
     );
+    if let Some(dev) = b.max_deviation {
+        let _ = writeln!(
+            s,
+            "| steps with a command farther than {COMMAND_TOLERANCE} of the bounds' width | {} \
+             ({:.4} %) |",
+            b.differing,
+            100.0 * b.disagreement()
+        );
+        let _ = writeln!(
+            s,
+            "| largest \\|Δa\\| | {} (binary32 command minus binary64 command) |\n",
+            fmt_margin(Some(dev))
+        );
+        return;
+    }
     let _ = writeln!(
         s,
         "| steps with another action | {} ({:.4} %) |",
@@ -583,7 +669,30 @@ fn render_policy(s: &mut String, d: &Derived) {
     let policy = d.policy();
     let meta = policy.policy();
     let _ = writeln!(s, "## Policy\n");
-    let _ = writeln!(s, "The action is the first index with the highest score.\n");
+    match policy.form().bounds() {
+        Some(bounds) => {
+            let clips: Vec<String> = bounds
+                .iter()
+                .zip(&meta.actions)
+                .map(|(b, name)| {
+                    format!(
+                        "`{name}` to [{}, {}] (NaN gives {})",
+                        literal(b.low),
+                        literal(b.high),
+                        literal(b.midpoint())
+                    )
+                })
+                .collect();
+            let _ = writeln!(
+                s,
+                "Each command is its score clipped to its bounds: {}.\n",
+                clips.join(", ")
+            );
+        }
+        None => {
+            let _ = writeln!(s, "The action is the first index with the highest score.\n");
+        }
+    }
     let _ = writeln!(s, "```text");
     for (a, head) in policy.heads().iter().enumerate() {
         let _ = writeln!(

@@ -146,8 +146,19 @@ pub fn series(
     let n_obs = data.columns.len();
     let n_actions = data.n_actions;
     let n = data.n_rows();
-    let reference = reference_action(data.actions, n_actions);
-    let shown: HashSet<usize> = data.actions.iter().map(|&a| a as usize).collect();
+    // Continuous heads regress their commands themselves: no reference head, every head
+    // shown. (For an argmax only differences to the reference matter.)
+    let continuous = data.commands.is_some();
+    let reference = if continuous {
+        usize::MAX
+    } else {
+        reference_action(data.actions, n_actions)
+    };
+    let shown: HashSet<usize> = if continuous {
+        (0..n_actions).collect()
+    } else {
+        data.actions.iter().map(|&a| a as usize).collect()
+    };
     // Every candidate's column, once.
     let inputs: Vec<&[f64]> = data.columns.iter().map(Vec::as_slice).collect();
     let roots = sets
@@ -163,6 +174,9 @@ pub fn series(
         .expect("nothing released");
     let column = |id: NodeId| batch.column(id).expect("wanted");
     let target = |a: usize| -> Vec<f64> {
+        if continuous {
+            return data.target(a);
+        }
         data.actions
             .iter()
             .map(|&x| {
@@ -174,7 +188,8 @@ pub fn series(
         .filter(|&a| a != reference && shown.contains(&a))
         .map(|a| {
             let mut ids: Vec<NodeId> = (0..n_obs).map(NodeId::from_index).collect();
-            for &id in sets.features[a].iter().chain(&sets.features[reference]) {
+            let reference_features = sets.features.get(reference).map_or(&[][..], Vec::as_slice);
+            for &id in sets.features[a].iter().chain(reference_features) {
                 if !ids.contains(&id) {
                     ids.push(id);
                 }
@@ -235,14 +250,7 @@ pub fn series(
             sq_err += rss;
             heads_src[head.action] = src;
         }
-        // Stepwise selection picks terms for the argmax (its steps score action agreement).
-        let policy = build_policy(
-            &sets.dag,
-            (n_obs, false),
-            &heads_src,
-            meta,
-            crate::policy::Form::Argmax,
-        )?;
+        let policy = build_policy(&sets.dag, (n_obs, false), &heads_src, meta, data.form())?;
         let fitted = Fitted {
             total_size: super::total_size(&policy),
             policy,

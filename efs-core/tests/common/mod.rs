@@ -10,12 +10,14 @@ use efs_core::policy::Provenance;
 use efs_core::policy::{ValidPolicy, parse_policy};
 
 /// A rule teacher: torque in the direction of the second joint's velocity.
+#[allow(dead_code)]
 pub fn acrobot_teacher(o: &[f64]) -> usize {
     if o[5] > 0.0 { 2 } else { 0 }
 }
 
 /// `episodes` episodes of the rule teacher's Acrobot behaviour (seeds 10 000..) and the
 /// metadata of the policies derived from them.
+#[allow(dead_code)]
 pub fn acrobot_behaviour(episodes: usize) -> (Recording, PolicyMeta) {
     let opts = protocol_env_options("acrobot");
     let make = || env::make("acrobot", &opts).expect("registered");
