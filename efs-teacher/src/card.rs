@@ -3,12 +3,18 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use efs_core::policy::Bound;
+
 use crate::{MlpSpec, ObsNorm, TeacherError};
 
 /// The `format` value of every card.
 pub const CARD_FORMAT: &str = "efs-teacher";
-/// The card version this build writes and reads.
+/// The card version of a teacher with discrete actions (scores, acting by argmax). This
+/// build reads it and [`CONTINUOUS_CARD_VERSION`].
 pub const CARD_VERSION: u32 = 1;
+/// The card version of a teacher with continuous actions: a card with
+/// [`TeacherCard::commands`] (an older build refuses it rather than act by argmax on it).
+pub const CONTINUOUS_CARD_VERSION: u32 = 2;
 
 /// What the scores mean.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -20,6 +26,93 @@ pub enum ScoreKind {
     Logits,
     /// Class probabilities (a classifier's `predict_proba`, e.g. a scikit-learn model).
     Probabilities,
+    /// Commands of a continuous-action environment (an actor), one output per command
+    /// component, made into commands as [`TeacherCard::commands`] says.
+    Commands,
+}
+
+/// How a continuous teacher's network output `y` becomes command component `j` with bounds
+/// `[lo, hi]`. Every command is finally clipped to the bounds ([`Bound::command`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandOutput {
+    /// `y` is before `tanh` (this crate's TD3 actor, [`crate::td3::actor_commands`]):
+    /// `lo + (tanh(y) + 1) · ((hi − lo)/2)`, in binary32 as the actor computes it.
+    TanhScaled,
+    /// `y` is already in `[−1, 1]` (a Stable-Baselines3 TD3 or SAC actor as its docs export
+    /// it, `tanh` inside the graph): `lo + 0.5 · (y + 1) · (hi − lo)`, in binary32 as SB3's
+    /// `unscale_action` computes it on float32 bounds.
+    UnitScaled,
+    /// `y` is the command.
+    Clipped,
+}
+
+impl CommandOutput {
+    /// The name in a card (`tanh_scaled`, `unit_scaled`, `clipped`).
+    pub fn name(self) -> &'static str {
+        match self {
+            CommandOutput::TanhScaled => "tanh_scaled",
+            CommandOutput::UnitScaled => "unit_scaled",
+            CommandOutput::Clipped => "clipped",
+        }
+    }
+
+    /// The command of output `y` for the bounds `b`: mapped as the variant says, then
+    /// clipped ([`Bound::command`]; a NaN gives the midpoint).
+    pub fn command(self, y: f32, b: &Bound) -> f64 {
+        let (lo, hi) = (b.low as f32, b.high as f32);
+        let v = match self {
+            CommandOutput::TanhScaled => f64::from(lo + (y.tanh() + 1.0) * (0.5 * (hi - lo))),
+            CommandOutput::UnitScaled => f64::from(lo + 0.5 * (y + 1.0) * (hi - lo)),
+            CommandOutput::Clipped => f64::from(y),
+        };
+        b.command(v)
+    }
+}
+
+impl std::fmt::Display for CommandOutput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for CommandOutput {
+    type Err = String;
+
+    /// `tanh_scaled`, `unit_scaled` or `clipped` (or with `-` for `_`).
+    fn from_str(s: &str) -> Result<CommandOutput, String> {
+        match s.replace('-', "_").as_str() {
+            "tanh_scaled" => Ok(CommandOutput::TanhScaled),
+            "unit_scaled" => Ok(CommandOutput::UnitScaled),
+            "clipped" => Ok(CommandOutput::Clipped),
+            _ => Err(format!(
+                "unknown teacher output `{s}` (known: unit-scaled, tanh-scaled, clipped)"
+            )),
+        }
+    }
+}
+
+/// What a continuous teacher's outputs are: how each becomes a command, and the command
+/// bounds (`[lo, hi]` per component, the environment's).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CardCommands {
+    /// How the network output becomes a command.
+    pub output: CommandOutput,
+    /// `[lo, hi]` per command component, as the environment bounds it.
+    pub bounds: Vec<Bound>,
+}
+
+impl CardCommands {
+    /// The commands of one row of network outputs `y` (one per bound), each mapped and
+    /// clipped ([`CommandOutput::command`]).
+    pub fn commands_into(&self, y: &[f32], out: &mut Vec<f64>) {
+        out.extend(
+            y.iter()
+                .zip(&self.bounds)
+                .map(|(&v, b)| self.output.command(v, b)),
+        );
+    }
 }
 
 /// The environment a teacher was trained and evaluated on (the options of
@@ -77,7 +170,10 @@ fn card_spec(card: &TeacherCard) -> Result<efs_core::env::source::EnvSpec, Strin
         id: id.clone(),
         obs_names: card.observations.clone(),
         action_names: card.actions.clone(),
-        action_bounds: None,
+        action_bounds: card
+            .commands
+            .as_ref()
+            .map(|c| c.bounds.iter().map(|&b| b.into()).collect()),
         max_steps: card.env.max_steps,
         max_return: None,
     })
@@ -137,7 +233,7 @@ impl Evaluation {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Training {
-    /// `double_dqn` or `reinforce`.
+    /// `double_dqn`, `reinforce` or `td3`.
     pub algorithm: String,
     /// Every hyper-parameter, as the training configuration serialises it.
     pub hyperparameters: serde_json::Value,
@@ -167,7 +263,7 @@ pub struct Training {
 pub struct TeacherCard {
     /// Always [`CARD_FORMAT`].
     pub format: String,
-    /// Always [`CARD_VERSION`].
+    /// [`CARD_VERSION`], or [`CONTINUOUS_CARD_VERSION`] for a card with `commands`.
     pub format_version: u32,
     /// The environment.
     pub env: CardEnv,
@@ -182,6 +278,10 @@ pub struct TeacherCard {
     pub architecture: Option<MlpSpec>,
     /// What the outputs are.
     pub scores: ScoreKind,
+    /// For a continuous-action environment (with `scores` `commands`): how the outputs
+    /// become commands, and the bounds. Absent for discrete actions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub commands: Option<CardCommands>,
     /// The weights file, relative to the card: safetensors, or an ONNX model (`.onnx`).
     pub weights: String,
     /// SHA-256 of the weights file (lowercase hex).
@@ -226,13 +326,16 @@ impl TeacherCard {
                 card.format
             ));
         }
-        if card.format_version != CARD_VERSION {
+        if card.format_version != CARD_VERSION && card.format_version != CONTINUOUS_CARD_VERSION {
             return bad(format!(
-                "unsupported format_version {} (this build reads {CARD_VERSION})",
+                "unsupported format_version {} (this build reads {CARD_VERSION}, and \
+                 {CONTINUOUS_CARD_VERSION} for continuous actions)",
                 card.format_version
             ));
         }
         let env = card_spec(&card).map_err(|e| TeacherError::Format(format!("{origin}: {e}")))?;
+        card.check_commands(&env)
+            .map_err(|m| TeacherError::Format(format!("{origin}: {m}")))?;
         let onnx = card.weights_are_onnx();
         if !onnx && card.architecture.is_none() {
             return bad(
@@ -273,6 +376,80 @@ impl TeacherCard {
             return bad(m);
         }
         Ok(card)
+    }
+
+    /// Checks `commands`, `scores` and `format_version` against each other and against the
+    /// environment: a continuous environment needs `commands` with its bounds, one per
+    /// command component; a discrete one refuses them.
+    fn check_commands(&self, env: &efs_core::env::source::EnvSpec) -> Result<(), String> {
+        let id = &self.env.id;
+        let Some(c) = &self.commands else {
+            if env.is_continuous() {
+                return Err(format!(
+                    "`{id}` has continuous actions ({}): the card needs `commands` (how the \
+                     outputs become commands: {{\"output\": \"tanh_scaled\" | \"unit_scaled\" | \
+                     \"clipped\", \"bounds\": [[lo, hi], ...]}}), `scores` \"commands\" and \
+                     format_version {CONTINUOUS_CARD_VERSION}",
+                    env.action_names.join(", ")
+                ));
+            }
+            if self.scores == ScoreKind::Commands {
+                return Err(format!(
+                    "`scores` is \"commands\", but `{id}` has discrete actions ({})",
+                    env.action_names.join(", ")
+                ));
+            }
+            if self.format_version != CARD_VERSION {
+                return Err(format!(
+                    "format_version {} is for continuous actions (a card with `commands`); a \
+                     teacher of discrete actions has format_version {CARD_VERSION}",
+                    self.format_version
+                ));
+            }
+            return Ok(());
+        };
+        let Some(bounds) = &env.action_bounds else {
+            return Err(format!(
+                "`commands` is for continuous actions, but `{id}` has discrete actions ({})",
+                env.action_names.join(", ")
+            ));
+        };
+        if self.scores != ScoreKind::Commands {
+            return Err(format!(
+                "a card with `commands` has `scores` \"commands\", not {:?}",
+                self.scores
+            ));
+        }
+        if self.format_version != CONTINUOUS_CARD_VERSION {
+            return Err(format!(
+                "a card with `commands` has format_version {CONTINUOUS_CARD_VERSION}, not {}",
+                self.format_version
+            ));
+        }
+        if c.bounds.len() != env.action_dim() {
+            return Err(format!(
+                "`commands` has {} bounds, but `{id}` has {} command components ({})",
+                c.bounds.len(),
+                env.action_dim(),
+                env.action_names.join(", ")
+            ));
+        }
+        let want: Vec<Bound> = bounds.iter().map(|&b| b.into()).collect();
+        if c.bounds != want {
+            let show = |b: &[Bound]| {
+                let v: Vec<String> = b
+                    .iter()
+                    .map(|b| format!("[{}, {}]", b.low, b.high))
+                    .collect();
+                format!("[{}]", v.join(", "))
+            };
+            return Err(format!(
+                "the command bounds {} differ from `{id}`'s {}",
+                show(&c.bounds),
+                show(&want)
+            ));
+        }
+        Ok(())
     }
 
     /// Whether the weights are an ONNX model (`weights` ends in `.onnx`), not safetensors.

@@ -1,13 +1,17 @@
 //! Teachers: the neural networks whose behaviour EFS imitates.
 //!
 //! A teacher maps an observation to one score per action (Q-values or logits) and acts with
-//! [`efs_core::ops::argmax`] (ties to the lowest index). Teachers come from two places:
+//! [`efs_core::ops::argmax`] (ties to the lowest index), or, on a continuous-action
+//! environment, to a command ([`Teacher::commands`]). Teachers come from two places:
 //!
 //! * trained here ([`train`]): double DQN or REINFORCE with candle on the CPU, saved as
 //!   `teacher.safetensors` plus a JSON [`card::TeacherCard`] describing how it was made;
+//!   for continuous actions, a TD3 actor ([`td3`]) whose outputs become commands
+//!   ([`Teacher::commands_rows`], [`card::CardCommands`]);
 //! * brought by the user as an ONNX model (feature `onnx`): [`Teacher::load`] on a `.onnx`
 //!   file, a card naming one, or a directory holding `model.onnx`; PyTorch's and skl2onnx's
-//!   exports, see [`onnx`] for the outputs and operators it reads.
+//!   exports, see [`onnx`] for the outputs and operators it reads; a Stable-Baselines3
+//!   actor's `(batch, action_dim)` output as commands (`unit_scaled`).
 //!
 //! The shipped teachers (`generated/teachers/<env>/`) are also compiled in ([`shipped`]).
 //!

@@ -1,6 +1,12 @@
 //! ONNX teachers run with tract: the networks PyTorch exports (Stable-Baselines3, CleanRL)
 //! and scikit-learn's, exported by skl2onnx. One input `(batch, n_obs)`, f32; the scores are
-//! one float output `(batch, n_actions)`.
+//! one float output `(batch, n_actions)`, or for continuous actions the actor's outputs
+//! `(batch, action_dim)` (a Stable-Baselines3 TD3 or SAC actor: the action in `[−1, 1]`,
+//! which [`crate::card::CommandOutput::UnitScaled`] maps onto the bounds).
+//!
+//! The graph is analysed for one observation, `(1, n_obs)`: symbolic dimensions in the
+//! graph's shape annotations (PyTorch's dynamo exporter names the batch `batch` on every
+//! intermediate tensor) are forgotten first (`forget_symbols`).
 //!
 //! Before tract analyses it, the graph is prepared as protobuf:
 //! * the scores output is chosen (`choose_output`): the one named (`--onnx-output`, or the
@@ -380,6 +386,7 @@ fn analyse(
         )));
     };
     cut_at(graph, tensor);
+    forget_symbols(graph);
     expand_linear(graph, origin)?;
     unsupported(graph, framework, origin)?;
     let model = framework
@@ -416,6 +423,28 @@ fn analyse(
     let out_fact = typed.output_fact(0).map_err(|e| fail("output", e))?;
     check_output_type(out_fact.datum_type, origin)?;
     Ok((typed, input))
+}
+
+/// Makes the symbolic dimensions (`dim_param`, such as PyTorch's dynamo exporter's `batch`)
+/// of the graph's intermediate and output shape annotations unknown: the graph is analysed
+/// for one observation, `(1, n)`, which a symbol named in the annotations would contradict.
+/// The input keeps its annotation (its `n` is read from it); concrete dimensions stay.
+fn forget_symbols(graph: &mut GraphProto) {
+    for v in graph.value_info.iter_mut().chain(graph.output.iter_mut()) {
+        let Some(type_proto::Value::TensorType(t)) =
+            v.r#type.as_mut().and_then(|t| t.value.as_mut())
+        else {
+            continue;
+        };
+        for d in t.shape.iter_mut().flat_map(|s| s.dim.iter_mut()) {
+            if matches!(
+                d.value,
+                Some(tensor_shape_proto::dimension::Value::DimParam(_))
+            ) {
+                d.value = None;
+            }
+        }
+    }
 }
 
 /// Makes `tensor` the graph's only output and removes every node it does not depend on

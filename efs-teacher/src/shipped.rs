@@ -1,10 +1,13 @@
 //! The shipped teachers, `generated/teachers/<env>/teacher.json` and `teacher.safetensors`,
-//! compiled into the crate (664 KB in all) so that the default teacher is the real one
+//! compiled into the crate (about 700 KB in all) so that the default teacher is the real one
 //! wherever the tool runs, from any directory and after `cargo install`.
 //!
 //! A teacher loaded from here has the label of its files on disk,
 //! `generated/teachers/<env>/teacher.safetensors (sha256:…)`, so a policy's provenance and
 //! `reproduce`'s saved runs do not depend on where the bytes came from.
+//!
+//! `pendulum` and `mountaincar-continuous` are continuous teachers (TD3 actors, cards of
+//! version 2 with `commands`, see [`crate::card::CardCommands`]).
 
 use std::path::{Path, PathBuf};
 
@@ -43,11 +46,13 @@ macro_rules! files {
     };
 }
 
-const SHIPPED: [Files; 4] = [
+const SHIPPED: [Files; 6] = [
     files!("cartpole"),
     files!("acrobot"),
     files!("mountaincar"),
     files!("industrial-benchmark"),
+    files!("pendulum"),
+    files!("mountaincar-continuous"),
 ];
 
 /// The environments with a shipped teacher.

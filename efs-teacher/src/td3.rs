@@ -11,10 +11,10 @@
 //! pre-`tanh` values); [`actor_commands`] turns them into commands.
 //!
 //! **Determinism.** Every random draw comes from a ChaCha8 stream of the run seed: the
-//! initial weights (actor, critic 1, critic 2, in that order) from [`Streams::Init`](crate::train::Streams::Init), the
-//! warm-up actions and exploration noise from [`Streams::Explore`](crate::train::Streams::Explore), the minibatch indices from
-//! [`Streams::Replay`](crate::train::Streams::Replay), the target smoothing noise from stream [`SMOOTHING_STREAM`]; training
-//! episode `k` is reset with [`train_episode_seed`](crate::train::train_episode_seed)`(seed, k)`. Candle's CPU matmul splits
+//! initial weights (actor, critic 1, critic 2, in that order) from [`Streams::Init`], the
+//! warm-up actions and exploration noise from [`Streams::Explore`], the minibatch indices from
+//! [`Streams::Replay`], the target smoothing noise from stream [`SMOOTHING_STREAM`]; training
+//! episode `k` is reset with [`train_episode_seed`]`(seed, k)`. Candle's CPU matmul splits
 //! its output tiles over threads (gemm 0.19) but sums every tile in the same order, whatever
 //! the thread count, so a seed gives the same weights with any `RAYON_NUM_THREADS`
 //! (`tests/td3.rs` checks 1 and 2). The Gaussian draws use Box–Muller with the platform's
@@ -33,7 +33,7 @@ use crate::{Mlp, MlpSpec, TeacherError};
 use efs_core::env::{Env, EnvOptions};
 
 /// The ChaCha8 stream number of the target policy smoothing noise (after
-/// [`Streams::Init`](crate::train::Streams::Init), [`Streams::Explore`](crate::train::Streams::Explore) and [`Streams::Replay`](crate::train::Streams::Replay)).
+/// [`Streams::Init`], [`Streams::Explore`] and [`Streams::Replay`]).
 pub const SMOOTHING_STREAM: u64 = 4;
 
 /// The exploration noise added to the actor's scaled action (in `[−1, 1]` units, i.e. as a
@@ -127,9 +127,11 @@ impl Td3Config {
 
     /// MountainCarContinuous-v0: rl-baselines3-zoo's `td3.yml` (Ornstein–Uhlenbeck noise
     /// σ = 0.5, batch 256, lr 1e-3, γ = 0.99, SB3's buffer of 10⁶ and 100 warm-up steps) with
-    /// hidden layers `[64, 64]` instead of `[400, 300]` and 100 000 steps instead of 300 000
-    /// (at 999 steps an episode, about 100 episodes), to keep a CPU run in minutes. Not yet
-    /// validated by a full run.
+    /// hidden layers `[64, 64]` instead of `[400, 300]` and 200 000 steps instead of 300 000,
+    /// to keep a CPU run in minutes. Measured with seed 0 and `RAYON_NUM_THREADS=1` (release
+    /// build, beside another run): 100 000 steps took 668 s and reached the flag in every one
+    /// of the 100 evaluation episodes, mean return 91.27 (min 90.69); 200 000 steps took
+    /// 856 s, mean 93.95 (min 93.57, std 0.12): the same start, a more frugal push.
     pub fn mountaincar_continuous() -> Td3Config {
         Td3Config {
             hidden: vec![64, 64],
@@ -141,7 +143,7 @@ impl Td3Config {
                 theta: 0.15,
                 dt: 1e-2,
             },
-            steps: 100_000,
+            steps: 200_000,
             ..Td3Config::pendulum()
         }
     }

@@ -1,15 +1,16 @@
-//! A loaded teacher: a network plus its observation normalisation, acting by argmax.
+//! A loaded teacher: a network plus its observation normalisation, acting by argmax on
+//! discrete actions, or giving commands on continuous ones ([`Teacher::commands_rows`]).
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use efs_core::env::Env;
-use efs_core::env::rollout::{Rollout, rollout_source};
+use efs_core::env::rollout::{Rollout, rollout_commands, rollout_source};
 use efs_core::env::source::{EnvSource, EnvSpec};
 use efs_core::ops::argmax_f32;
 use sha2::{Digest as _, Sha256};
 
-use crate::card::TeacherCard;
+use crate::card::{Bound, CardCommands, CommandOutput, TeacherCard};
 use crate::{Mlp, ObsNorm, TeacherError};
 
 /// The file names a teacher directory holds.
@@ -51,7 +52,9 @@ pub enum Backend {
     Python(Box<efs_core::env::gym::PyScorer>),
 }
 
-/// A network mapping an observation to one score per action.
+/// A network mapping an observation to one score per action (acting by argmax), or, for a
+/// continuous-action environment, to one output per command component that becomes the
+/// command ([`Teacher::commands_rows`]).
 #[derive(Debug)]
 pub struct Teacher {
     backend: Backend,
@@ -59,6 +62,8 @@ pub struct Teacher {
     input: usize,
     output: usize,
     card: Option<TeacherCard>,
+    /// For continuous actions: how the outputs become commands, and the bounds.
+    commands: Option<CardCommands>,
     label: String,
     /// The file (or the label of a network made in memory), first in messages.
     origin: String,
@@ -118,6 +123,7 @@ impl Teacher {
             input: spec.obs_dim(),
             output: spec.n_actions(),
             card: None,
+            commands: None,
             origin: label.clone(),
             label,
         })
@@ -133,6 +139,7 @@ impl Teacher {
             input,
             output,
             card: None,
+            commands: None,
             label: label.into(),
             origin: label.into(),
         })
@@ -267,6 +274,7 @@ impl Teacher {
                 )));
             }
             t.norm = card.obs_norm.clone();
+            t.commands = card.commands.clone();
             t.card = Some(card);
             return Ok(t);
         }
@@ -279,6 +287,7 @@ impl Teacher {
         let label = label(&weights_path, &digest, None);
         let mut t = Teacher::from_mlp(mlp, card.obs_norm.clone(), &label)?;
         t.origin = weights_path.display().to_string();
+        t.commands = card.commands.clone();
         t.card = Some(card);
         Ok(t)
     }
@@ -312,6 +321,7 @@ impl Teacher {
             input,
             output: n_scores,
             card: None,
+            commands: None,
             label: label(path, &digest, output),
             origin: path.display().to_string(),
         })
@@ -361,7 +371,148 @@ impl Teacher {
                 env.n_actions()
             )));
         }
-        Ok(())
+        self.check_commands_spec(env)
+    }
+
+    /// The continuous half of [`Teacher::check_spec`]: a teacher of commands for a
+    /// continuous environment with its bounds, one of scores for a discrete one.
+    fn check_commands_spec(&self, env: &EnvSpec) -> Result<(), TeacherError> {
+        let err = |m: String| Err(TeacherError::Shape(format!("{}: {m}", self.origin)));
+        match (&self.commands, &env.action_bounds) {
+            (None, None) => Ok(()),
+            (Some(_), None) => err(format!(
+                "gives commands (continuous actions), but `{}` has discrete actions ({})",
+                env.id,
+                env.action_names.join(", ")
+            )),
+            (None, Some(_)) => err(format!(
+                "gives one score per action to act by argmax, but `{}` has continuous actions \
+                 ({}): a continuous teacher's card has `commands` (a teacher without a card \
+                 is made continuous with `--teacher-output`, or `Teacher::with_commands`)",
+                env.id,
+                env.action_names.join(", ")
+            )),
+            (Some(c), Some(bounds)) => {
+                let want: Vec<Bound> = bounds.iter().map(|&b| b.into()).collect();
+                if c.bounds == want {
+                    return Ok(());
+                }
+                err(format!(
+                    "its command bounds {:?} differ from `{}`'s {bounds:?}",
+                    c.bounds
+                        .iter()
+                        .map(|&b| <[f64; 2]>::from(b))
+                        .collect::<Vec<_>>(),
+                    env.id
+                ))
+            }
+        }
+    }
+
+    /// Whether the teacher gives commands (continuous actions) rather than scores to act on
+    /// by argmax.
+    pub fn is_continuous(&self) -> bool {
+        self.commands.is_some()
+    }
+
+    /// The command bounds of a continuous teacher (`None` for discrete actions).
+    pub fn bounds(&self) -> Option<&[Bound]> {
+        self.commands.as_ref().map(|c| c.bounds.as_slice())
+    }
+
+    /// How a continuous teacher's outputs become commands (`None` for discrete actions).
+    pub fn command_output(&self) -> Option<CommandOutput> {
+        self.commands.as_ref().map(|c| c.output)
+    }
+
+    /// The teacher made continuous: its outputs become commands as `commands` says (one
+    /// bound per output). For a teacher without a card (a bare ONNX model, a network made
+    /// in memory); a teacher whose card says how its outputs become commands keeps that,
+    /// and giving it other `commands` is an error.
+    pub fn with_commands(mut self, commands: CardCommands) -> Result<Teacher, TeacherError> {
+        if commands.bounds.len() != self.output {
+            return Err(TeacherError::Shape(format!(
+                "{}: has {} outputs, but {} command bounds were given",
+                self.origin,
+                self.output,
+                commands.bounds.len()
+            )));
+        }
+        if let Some(card) = &self.card
+            && card.commands.as_ref() != Some(&commands)
+        {
+            return Err(TeacherError::Format(format!(
+                "{}: its card says how its outputs become commands ({}); they cannot be \
+                 changed to {} with bounds {:?}",
+                self.origin,
+                card.commands
+                    .as_ref()
+                    .map_or("none: discrete actions".to_owned(), |c| c
+                        .output
+                        .to_string()),
+                commands.output,
+                commands.bounds
+            )));
+        }
+        self.commands = Some(commands);
+        Ok(self)
+    }
+
+    /// The commands of `n` raw observations stored row after row in `obs`, in one batched
+    /// forward pass: `n · output` commands row after row, each the network's output mapped
+    /// and clipped as the teacher's [`CommandOutput`] says; each row's bits are those the
+    /// teacher gives that observation alone. A NaN or infinite network output is a
+    /// [`TeacherError::NonFinite`] (the first such row); a discrete teacher is an error.
+    pub fn commands_rows(&self, obs: &[f64], n: usize) -> Result<Vec<f64>, TeacherError> {
+        self.commands_rows_with(obs, n, true)
+    }
+
+    fn commands_rows_with(
+        &self,
+        obs: &[f64],
+        n: usize,
+        refuse_non_finite: bool,
+    ) -> Result<Vec<f64>, TeacherError> {
+        let Some(c) = &self.commands else {
+            return Err(TeacherError::Shape(format!(
+                "{}: gives one score per action (discrete actions), not commands",
+                self.origin
+            )));
+        };
+        let y = self.scores_rows(obs, n)?;
+        let mut out = Vec::with_capacity(y.len());
+        for (r, row) in y.chunks_exact(self.output.max(1)).enumerate() {
+            if refuse_non_finite {
+                self.check_scores(&obs[r * self.input..(r + 1) * self.input], row)?;
+            }
+            c.commands_into(row, &mut out);
+        }
+        Ok(out)
+    }
+
+    /// The command of one raw observation ([`Teacher::commands_rows`] of one row).
+    pub fn commands(&self, obs: &[f64]) -> Result<Vec<f64>, TeacherError> {
+        if obs.len() != self.input {
+            return Err(TeacherError::Shape(format!(
+                "{} takes {} observations, got {}",
+                self.label,
+                self.input,
+                obs.len()
+            )));
+        }
+        self.commands_rows(obs, 1)
+    }
+
+    /// The error of acting by argmax on a continuous teacher.
+    fn refuse_argmax(&self) -> Result<(), TeacherError> {
+        if self.commands.is_none() {
+            return Ok(());
+        }
+        Err(TeacherError::Shape(format!(
+            "{}: gives commands (continuous actions), not one score per action to act on by \
+             argmax (use `commands`)",
+            self.origin
+        )))
     }
 
     /// The observation dimension.
@@ -443,6 +594,7 @@ impl Teacher {
         actions: &mut [usize],
         refuse_non_finite: bool,
     ) -> Result<(), TeacherError> {
+        self.refuse_argmax()?;
         let scores = self.scores_rows(obs, actions.len())?;
         for (r, (s, a)) in scores
             .chunks_exact(self.output.max(1))
@@ -508,12 +660,15 @@ impl Teacher {
     /// The action: the first index with the highest score ([`argmax_f32`], the rule of
     /// [`efs_core::ops::argmax`]; scores are not widened, which would not change the order);
     /// a NaN or infinite score is a [`TeacherError::NonFinite`].
+    /// A continuous teacher is an error (its [`Teacher::commands`] are its actions).
     pub fn act(&self, obs: &[f64]) -> Result<usize, TeacherError> {
+        self.refuse_argmax()?;
         Ok(argmax_f32(&self.scores(obs)?))
     }
 
     /// Runs the greedy teacher for `episodes` episodes (episode `i` reset with `seed + i`);
-    /// a NaN or infinite score is an error.
+    /// a NaN or infinite score is an error. A continuous teacher plays its commands
+    /// ([`Teacher::commands_rows`], through [`rollout_commands`]).
     pub fn evaluate(
         &self,
         make_env: &(dyn Fn() -> Box<dyn Env> + Sync),
@@ -558,13 +713,36 @@ impl Teacher {
     ) -> Result<Rollout, TeacherError> {
         self.check_spec(source.spec())?;
         let failure: Mutex<Option<TeacherError>> = Mutex::new(None);
+        let fail = |e: TeacherError| {
+            if let Ok(mut f) = failure.lock() {
+                f.get_or_insert(e);
+            }
+        };
+        if let Some(c) = &self.commands {
+            // One forward pass per lockstep step; a failing batch gets the midpoints.
+            let policy = |obs: &[f64], commands: &mut [f64]| {
+                let n = commands.len() / c.bounds.len().max(1);
+                match self.commands_rows_with(obs, n, refuse_non_finite) {
+                    Ok(v) => commands.copy_from_slice(&v),
+                    Err(e) => {
+                        for (x, b) in commands.iter_mut().zip(c.bounds.iter().cycle()) {
+                            *x = b.midpoint();
+                        }
+                        fail(e);
+                    }
+                }
+            };
+            let r = rollout_commands(source, &policy, episodes, seed, source.batch_size(episodes))?;
+            return match failure.into_inner().ok().flatten() {
+                Some(e) => Err(e),
+                None => Ok(r),
+            };
+        }
         // One forward pass per lockstep step: the episodes' observations as one batch.
         let policy = |obs: &[f64], actions: &mut [usize]| {
             if let Err(e) = self.act_rows_with(obs, actions, refuse_non_finite) {
                 actions.fill(0);
-                if let Ok(mut f) = failure.lock() {
-                    f.get_or_insert(e);
-                }
+                fail(e);
             }
         };
         let r = rollout_source(source, &policy, episodes, seed, source.batch_size(episodes))?;

@@ -1,14 +1,18 @@
 //! Training settings per environment and the entry point [`teach`], which runs
-//! [`crate::dqn`] or [`crate::pg`]. The seed convention and streams they share are
+//! [`crate::dqn`] or [`crate::pg`] (discrete actions) or [`crate::td3`] (continuous ones). The seed convention and streams they share are
 //! `session`'s (crate-private), re-exported here.
 
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::card::{CARD_FORMAT, CARD_VERSION, CardEnv, Evaluation, TeacherCard, Training};
+use crate::card::{
+    CARD_FORMAT, CARD_VERSION, CONTINUOUS_CARD_VERSION, CardCommands, CardEnv, CommandOutput,
+    Evaluation, ScoreKind, TeacherCard, Training,
+};
 use crate::dqn::DqnConfig;
 use crate::pg::PgConfig;
+use crate::td3::Td3Config;
 use crate::{Mlp, TeacherError};
 use efs_core::env::source::EnvSource;
 
@@ -25,6 +29,8 @@ pub enum Algorithm {
     DoubleDqn(DqnConfig),
     /// REINFORCE (Monte-Carlo policy gradient).
     Reinforce(PgConfig),
+    /// TD3 (continuous actions).
+    Td3(Td3Config),
 }
 
 impl Algorithm {
@@ -34,6 +40,7 @@ impl Algorithm {
             Algorithm::DoubleDqn(c) if !c.double => "dqn",
             Algorithm::DoubleDqn(_) => "double_dqn",
             Algorithm::Reinforce(_) => "reinforce",
+            Algorithm::Td3(_) => "td3",
         }
     }
 
@@ -42,6 +49,7 @@ impl Algorithm {
         match self {
             Algorithm::DoubleDqn(c) => c.steps,
             Algorithm::Reinforce(c) => c.steps,
+            Algorithm::Td3(c) => c.steps,
         }
     }
 
@@ -50,6 +58,7 @@ impl Algorithm {
         match self {
             Algorithm::DoubleDqn(c) => c.steps = steps,
             Algorithm::Reinforce(c) => c.steps = steps,
+            Algorithm::Td3(c) => c.steps = steps,
         }
     }
 
@@ -58,6 +67,16 @@ impl Algorithm {
         match self {
             Algorithm::DoubleDqn(c) => &c.hidden,
             Algorithm::Reinforce(c) => &c.hidden,
+            Algorithm::Td3(c) => &c.hidden,
+        }
+    }
+
+    /// Sets the hidden layer widths (of the actor and each critic for TD3).
+    pub fn set_hidden(&mut self, hidden: Vec<usize>) {
+        match self {
+            Algorithm::DoubleDqn(c) => c.hidden = hidden,
+            Algorithm::Reinforce(c) => c.hidden = hidden,
+            Algorithm::Td3(c) => c.hidden = hidden,
         }
     }
 }
@@ -78,22 +97,28 @@ pub fn defaults(env_id: &str) -> Result<TrainSpec, TeacherError> {
     defaults_for(env_id, None)
 }
 
-/// The settings for `env_id` with a given algorithm (`dqn` or `reinforce`; `None`: the
-/// shipped one). Only Acrobot has settings for both.
+/// The settings for `env_id` with a given algorithm (`dqn`, `reinforce` or `td3`; `None`:
+/// the shipped one). Only Acrobot has settings for two; the continuous-action environments
+/// train with `td3`.
 pub fn defaults_for(env_id: &str, algorithm: Option<&str>) -> Result<TrainSpec, TeacherError> {
     let spec = defaults_table(env_id)?;
     let want = match algorithm {
         None => return Ok(spec),
         Some("dqn" | "double_dqn") => "double_dqn",
         Some("reinforce" | "pg") => "reinforce",
+        Some("td3") => "td3",
         Some(other) => {
             return Err(TeacherError::Config(format!(
-                "unknown algorithm `{other}` (known: dqn, reinforce)"
+                "unknown algorithm `{other}` (known: dqn, reinforce, td3)"
             )));
         }
     };
-    let is_dqn = matches!(spec.algorithm, Algorithm::DoubleDqn(_));
-    if is_dqn == (want == "double_dqn") {
+    let family = match spec.algorithm {
+        Algorithm::DoubleDqn(_) => "double_dqn",
+        Algorithm::Reinforce(_) => "reinforce",
+        Algorithm::Td3(_) => "td3",
+    };
+    if family == want {
         return Ok(spec);
     }
     if env_id == "acrobot" && want == "reinforce" {
@@ -364,11 +389,46 @@ fn defaults_table(env_id: &str) -> Result<TrainSpec, TeacherError> {
                 "the checkpoint with the best greedy validation return (10 validation episodes every 10000 steps) is kept; 5e5 steps (Table 2: 50000 iterations)",
             ]),
         },
+        "pendulum" | "mountaincar-continuous" => td3_defaults(env_id)?,
         other => {
             return Err(TeacherError::Config(format!(
-                "no training defaults for `{other}` (known: cartpole, acrobot, mountaincar, industrial-benchmark)"
+                "no training defaults for `{other}` (known: cartpole, acrobot, mountaincar, \
+                 industrial-benchmark, pendulum, mountaincar-continuous)"
             )));
         }
+    })
+}
+
+/// The TD3 settings of a continuous-action port ([`Td3Config::for_env`]), at the
+/// environment's own step limit.
+fn td3_defaults(env_id: &str) -> Result<TrainSpec, TeacherError> {
+    let config = Td3Config::for_env(env_id)?;
+    let env = efs_core::env::make(env_id, &efs_core::env::EnvOptions::default())?;
+    let mut adaptations = vec![
+        "TD3 as Stable-Baselines3 implements it (clipped double-Q target, target policy smoothing, delayed actor and target updates); actions, noise and replay in the unit box, commands low + (tanh(y) + 1)/2 · (high − low)".to_string(),
+        format!(
+            "hidden layers {:?} for the actor and each critic instead of rl-baselines3-zoo's [400, 300], to fit a CPU budget",
+            config.hidden
+        ),
+        "raw observations (no normalisation); the last actor is kept (no checkpoint validation)".to_string(),
+    ];
+    adaptations.push(match env_id {
+        "pendulum" => "rl-baselines3-zoo's td3.yml for Pendulum-v1 (2e4 steps, γ 0.98, buffer 2e5, lr 1e-3, Gaussian noise 0.1) with 1000 warm-up steps instead of 10000".to_string(),
+        _ => format!(
+            "rl-baselines3-zoo's td3.yml for MountainCarContinuous-v0 (Ornstein-Uhlenbeck noise σ 0.5, lr 1e-3, γ 0.99, batch 256, {} warm-up steps) with {} steps instead of 300000",
+            config.learning_starts, config.steps
+        ),
+    });
+    Ok(TrainSpec {
+        env: CardEnv {
+            id: env_id.into(),
+            max_steps: env.max_steps(),
+            reward_scale: 1.0,
+            setpoint: None,
+            gym: None,
+        },
+        algorithm: Algorithm::Td3(config),
+        adaptations,
     })
 }
 
@@ -404,23 +464,35 @@ pub fn teach_on(
         )));
     }
     let start = Instant::now();
-    let out = match &spec.algorithm {
-        Algorithm::DoubleDqn(c) => crate::dqn::train(source, c, seed, progress)?,
-        Algorithm::Reinforce(c) => crate::pg::train(source, c, seed, progress)?,
+    let (out, commands) = match &spec.algorithm {
+        Algorithm::DoubleDqn(c) => (crate::dqn::train(source, c, seed, progress)?, None),
+        Algorithm::Reinforce(c) => (crate::pg::train(source, c, seed, progress)?, None),
+        Algorithm::Td3(c) => {
+            let (out, commands) = train_td3_source(spec, source, c, seed, progress)?;
+            (out, Some(commands))
+        }
     };
     let wall = start.elapsed().as_secs_f64();
-    let teacher = crate::Teacher::from_mlp(out.mlp.clone(), out.norm.clone(), "trained")?;
+    let mut teacher = crate::Teacher::from_mlp(out.mlp.clone(), out.norm.clone(), "trained")?;
+    if let Some(c) = &commands {
+        teacher = teacher.with_commands(c.clone())?;
+    }
     let eval = teacher.evaluate_source(source, eval_episodes, 0)?;
     let hyper =
         serde_json::to_value(&spec.algorithm).map_err(|e| TeacherError::Format(e.to_string()))?;
     let card = TeacherCard {
         format: CARD_FORMAT.into(),
-        format_version: CARD_VERSION,
+        format_version: if commands.is_some() {
+            CONTINUOUS_CARD_VERSION
+        } else {
+            CARD_VERSION
+        },
         env: spec.env.clone(),
         observations: probe.obs_names.clone(),
         actions: probe.action_names.clone(),
         architecture: Some(out.mlp.spec().clone()),
         scores: out.scores,
+        commands,
         weights: String::new(),
         weights_sha256: String::new(),
         onnx_output: None,
@@ -443,6 +515,42 @@ pub fn teach_on(
         tool_version: env!("CARGO_PKG_VERSION").into(),
     };
     Ok((out.mlp, card))
+}
+
+/// A TD3 run on a native continuous port (`source`'s environment, made with `spec`'s
+/// options): the actor as a [`TrainOutcome`] (critic updates as its updates) and how its
+/// outputs become commands.
+fn train_td3_source(
+    spec: &TrainSpec,
+    source: &dyn EnvSource,
+    config: &Td3Config,
+    seed: u64,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(TrainOutcome, CardCommands), TeacherError> {
+    if spec.env.gym.is_some() {
+        return Err(TeacherError::Config(format!(
+            "`{}`: TD3 trains on the native continuous ports (pendulum, \
+             mountaincar-continuous), not through the Gymnasium bridge",
+            spec.env.id
+        )));
+    }
+    let mut env = efs_core::env::make(&spec.env.id, &spec.env.options())?;
+    let out = crate::td3::train_td3_on(env.as_mut(), config, seed, progress)?;
+    let obs_dim = source.spec().obs_dim();
+    let commands = CardCommands {
+        output: CommandOutput::TanhScaled,
+        bounds: out.bounds.iter().map(|&b| b.into()).collect(),
+    };
+    let outcome = TrainOutcome {
+        mlp: out.actor,
+        norm: crate::ObsNorm::identity(obs_dim),
+        steps: out.steps,
+        episodes: out.returns.len() as u64,
+        updates: out.critic_updates,
+        final_train_mean: out.final_train_mean,
+        scores: ScoreKind::Commands,
+    };
+    Ok((outcome, commands))
 }
 
 #[cfg(test)]

@@ -67,10 +67,10 @@ fn zero_torque_mean(env_id: &str) -> f64 {
 
 #[test]
 fn training_never_uses_the_evaluation_seeds() {
-    // Every training episode of the longest default run (MountainCarContinuous: 10^5 steps,
+    // Every training episode of the longest default run (MountainCarContinuous: 2·10^5 steps,
     // at least one step per episode) is reset outside the evaluation seeds.
     let eval = EVAL_SEED..EVAL_SEED + EVAL_EPISODES as u64;
-    for k in 0..100_000 {
+    for k in 0..200_000 {
         let s = train_episode_seed(SEED, k);
         assert!(
             !eval.contains(&s),

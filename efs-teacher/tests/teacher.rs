@@ -497,7 +497,14 @@ fn built_in_teachers_are_the_files_on_disk() {
     let envs: Vec<&str> = efs_teacher::shipped::envs().collect();
     assert_eq!(
         envs,
-        ["cartpole", "acrobot", "mountaincar", "industrial-benchmark"]
+        [
+            "cartpole",
+            "acrobot",
+            "mountaincar",
+            "industrial-benchmark",
+            "pendulum",
+            "mountaincar-continuous"
+        ]
     );
     for env in envs {
         let disk = Teacher::load(&root.join(efs_teacher::shipped::dir(env))).unwrap();
@@ -513,6 +520,11 @@ fn built_in_teachers_are_the_files_on_disk() {
                 .map(|i| ((k * 7 + i * 3) % 11) as f64 / 5.0 - 1.0)
                 .collect();
             assert_eq!(disk.scores(&obs).unwrap(), built_in.scores(&obs).unwrap());
+        }
+        assert_eq!(built_in.is_continuous(), probe.is_continuous(), "{env}");
+        if built_in.is_continuous() {
+            // No policy has been derived from a continuous teacher yet.
+            continue;
         }
         let policy =
             std::fs::read_to_string(root.join(format!("generated/{env}/policy.json"))).unwrap();
@@ -539,8 +551,12 @@ fn the_plain_forward_pass_gives_candles_scores_bit_for_bit() {
     // built_in_teachers_are_the_files_on_disk checks).
     let mut seen = 0;
     for id in efs_teacher::shipped::envs() {
-        seen += 1;
         let t = efs_teacher::shipped::load(id).unwrap().unwrap();
+        if t.is_continuous() {
+            // continuous_teachers_command_as_they_do_one_observation_at_a_time
+            continue;
+        }
+        seen += 1;
         let Backend::Candle(mlp) = t.backend() else {
             panic!("{id}: the shipped teacher is a candle MLP")
         };
@@ -615,6 +631,9 @@ fn lockstep_teachers_act_as_they_do_one_observation_at_a_time() {
     let bits = |s: &[f32]| s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     for id in efs_teacher::shipped::envs() {
         let t = efs_teacher::shipped::load(id).unwrap().unwrap();
+        if t.is_continuous() {
+            continue;
+        }
         let Backend::Candle(mlp) = t.backend() else {
             panic!("{id}: the shipped teacher is a candle MLP")
         };
