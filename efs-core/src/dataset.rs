@@ -12,6 +12,18 @@
 //! per-action scores (f32). Floats are written in the shortest form that reads back to the
 //! same bits, so [`Dataset::to_csv`] → [`read_dataset`] is exact.
 //!
+//! # Continuous actions
+//! An environment with continuous actions (a command of one value per action name, within
+//! the environment's bounds) has a command column per action name instead of `action` and
+//! the score columns:
+//!
+//! ```text
+//! episode,step,<observation names>,<action names>
+//! ```
+//!
+//! Each action-name column holds that component of the command (f64, written like the
+//! observations), so [`Dataset::to_csv`] → [`read_continuous_dataset`] is exact too.
+//!
 //! # Users' own logs
 //! [`read_dataset`] also reads logs written elsewhere: the observation columns and `action`
 //! are enough (columns may come in any order; `episode` and `step` default to one episode
@@ -19,11 +31,14 @@
 //! Every cell is checked and each problem is reported with its file line and column:
 //! ragged rows, non-numeric or non-finite cells, actions out of range, unknown or missing
 //! columns. Actions numbered differently from the environment are translated with an
-//! [`ActionMap`].
+//! [`ActionMap`]. [`read_continuous_dataset`] reads continuous logs the same way: the
+//! observation and command columns are enough, and every command must be finite and within
+//! its bounds ([`read_env_dataset`] picks the reader an environment needs).
 
 use std::path::Path;
 
-use efs_ir::policy::{PolicyFileError, ValidPolicy};
+use efs_env::source::EnvSpec;
+use efs_ir::policy::{Bound, PolicyFileError, ValidPolicy};
 use sha2::{Digest as _, Sha256};
 
 pub use crate::data::DataError;
@@ -146,6 +161,9 @@ pub struct Dataset {
     pub actions: Vec<u32>,
     /// The teacher's scores, row-major (`len() × n_actions()`), when recorded.
     pub scores: Option<Vec<f32>>,
+    /// For continuous actions, the command of each row, row-major (`len() × n_actions()`,
+    /// one value per action name); `actions` and `scores` are then empty and `None`.
+    pub commands: Option<Vec<f64>>,
 }
 
 /// Column names that [`read_dataset`] skips in users' logs.
@@ -167,7 +185,36 @@ impl Dataset {
             obs: Vec::new(),
             actions: Vec::new(),
             scores: with_scores.then(Vec::new),
+            commands: None,
         }
+    }
+
+    /// An empty dataset of continuous commands (one value per action name, see the module
+    /// documentation).
+    pub fn new_continuous(obs_names: &[&str], action_names: &[&str]) -> Dataset {
+        Dataset {
+            commands: Some(Vec::new()),
+            ..Dataset::new(obs_names, action_names, false)
+        }
+    }
+
+    /// Whether the rows hold continuous commands rather than discrete actions.
+    pub fn is_continuous(&self) -> bool {
+        self.commands.is_some()
+    }
+
+    /// Appends a row of a continuous dataset: `command` has one value per action name.
+    #[track_caller]
+    pub fn push_command(&mut self, episode: u32, step: u32, obs: &[f64], command: &[f64]) {
+        assert_eq!(obs.len(), self.obs_dim(), "observation length");
+        assert_eq!(command.len(), self.n_actions(), "command length");
+        let Some(all) = &mut self.commands else {
+            panic!("push_command on a dataset of discrete actions (use push)");
+        };
+        all.extend_from_slice(command);
+        self.episodes.push(episode);
+        self.steps.push(step);
+        self.obs.extend_from_slice(obs);
     }
 
     /// Appends a row. `scores` must be given exactly when the dataset records scores.
@@ -181,6 +228,10 @@ impl Dataset {
         scores: Option<&[f32]>,
     ) {
         assert_eq!(obs.len(), self.obs_dim(), "observation length");
+        assert!(
+            !self.is_continuous(),
+            "push on a dataset of continuous commands (use push_command)"
+        );
         assert!((action as usize) < self.n_actions(), "action out of range");
         self.episodes.push(episode);
         self.steps.push(step);
@@ -198,12 +249,12 @@ impl Dataset {
 
     /// The number of rows.
     pub fn len(&self) -> usize {
-        self.actions.len()
+        self.episodes.len()
     }
 
     /// Whether there are no rows.
     pub fn is_empty(&self) -> bool {
-        self.actions.is_empty()
+        self.episodes.is_empty()
     }
 
     /// The observation dimension.
@@ -211,7 +262,7 @@ impl Dataset {
         self.obs_names.len()
     }
 
-    /// The number of actions.
+    /// The number of actions (for continuous actions: the command's length).
     pub fn n_actions(&self) -> usize {
         self.action_names.len()
     }
@@ -234,6 +285,26 @@ impl Dataset {
     pub fn row_scores(&self, i: usize) -> Option<&[f32]> {
         let a = self.n_actions();
         self.scores.as_ref().map(|s| &s[i * a..(i + 1) * a])
+    }
+
+    /// The command of row `i`, for continuous actions.
+    pub fn row_command(&self, i: usize) -> Option<&[f64]> {
+        let a = self.n_actions();
+        self.commands.as_ref().map(|c| &c[i * a..(i + 1) * a])
+    }
+
+    /// Every command column (`n_actions()` vectors of `len()` values, component `j` of every
+    /// row's command in column `j`), for continuous actions.
+    pub fn command_columns(&self) -> Option<Vec<Vec<f64>>> {
+        let commands = self.commands.as_ref()?;
+        let a = self.n_actions();
+        let mut cols = vec![Vec::with_capacity(self.len()); a];
+        for row in commands.chunks_exact(a.max(1)) {
+            for (c, &x) in cols.iter_mut().zip(row) {
+                c.push(x);
+            }
+        }
+        Some(cols)
     }
 
     /// Observation component `j` of every row.
@@ -259,6 +330,10 @@ impl Dataset {
     pub fn header(&self) -> Vec<String> {
         let mut h = vec!["episode".to_string(), "step".to_string()];
         h.extend(self.obs_names.iter().cloned());
+        if self.is_continuous() {
+            h.extend(self.action_names.iter().cloned());
+            return h;
+        }
         h.push("action".into());
         if self.scores.is_some() {
             h.extend(self.action_names.iter().map(|a| score_column(a)));
@@ -277,6 +352,13 @@ impl Dataset {
             let _ = write!(s, "{},{}", self.episodes[i], self.steps[i]);
             for x in self.row(i) {
                 let _ = write!(s, ",{x:?}");
+            }
+            if let Some(command) = self.row_command(i) {
+                for x in command {
+                    let _ = write!(s, ",{x:?}");
+                }
+                s.push('\n');
+                continue;
             }
             let _ = write!(s, ",{}", self.actions[i]);
             if let Some(sc) = self.row_scores(i) {
@@ -321,12 +403,7 @@ pub fn read_dataset(
     action_names: &[&str],
     action_map: Option<&ActionMap>,
 ) -> Result<Dataset, DataError> {
-    let text = std::fs::read(path).map_err(|e| DataError {
-        path: path.display().to_string(),
-        line: None,
-        column: None,
-        message: format!("cannot read: {e}"),
-    })?;
+    let text = read_bytes(path)?;
     parse_dataset(
         &text,
         &path.display().to_string(),
@@ -334,6 +411,71 @@ pub fn read_dataset(
         action_names,
         action_map,
     )
+}
+
+/// Reads a dataset (or a user's log) of continuous commands: the observation columns
+/// `obs_names` and one command column per name of `action_names`, whose values must lie
+/// within `bounds` (one per action name, in order); see the module documentation.
+pub fn read_continuous_dataset(
+    path: &Path,
+    obs_names: &[&str],
+    action_names: &[&str],
+    bounds: &[Bound],
+) -> Result<Dataset, DataError> {
+    let text = read_bytes(path)?;
+    parse_continuous_dataset(
+        &text,
+        &path.display().to_string(),
+        obs_names,
+        action_names,
+        bounds,
+    )
+}
+
+/// The dataset reader an environment needs: [`read_continuous_dataset`] with the
+/// environment's bounds for continuous actions, else [`read_dataset`]. An action map is
+/// refused for continuous actions (there are no labels to translate).
+pub fn read_env_dataset(
+    path: &Path,
+    spec: &EnvSpec,
+    action_map: Option<&ActionMap>,
+) -> Result<Dataset, DataError> {
+    let (obs, actions) = (spec.obs_refs(), spec.action_refs());
+    let Some(bounds) = env_bounds(spec) else {
+        return read_dataset(path, &obs, &actions, action_map);
+    };
+    if let Some(m) = action_map {
+        return Err(Origin(&path.display().to_string()).err(
+            None,
+            None,
+            format!(
+                "an action map ({}) translates discrete action labels, but `{}` has continuous \
+                 actions ({}): its data has a command column per action instead",
+                m.to_spec(),
+                spec.id,
+                actions.join(", ")
+            ),
+        ));
+    }
+    read_continuous_dataset(path, &obs, &actions, &bounds)
+}
+
+/// The command bounds of an environment with continuous actions, as [`Bound`]s (`None` for
+/// discrete actions): what [`read_continuous_dataset`] checks its data against.
+pub fn env_bounds(spec: &EnvSpec) -> Option<Vec<Bound>> {
+    spec.action_bounds
+        .as_ref()
+        .map(|b| b.iter().map(|&b| Bound::from(b)).collect())
+}
+
+/// The bytes of `path`, or a [`DataError`] naming it.
+fn read_bytes(path: &Path) -> Result<Vec<u8>, DataError> {
+    std::fs::read(path).map_err(|e| DataError {
+        path: path.display().to_string(),
+        line: None,
+        column: None,
+        message: format!("cannot read: {e}"),
+    })
 }
 
 /// [`read_dataset`] on bytes already in memory; `origin` names them in messages.
@@ -344,7 +486,53 @@ pub fn parse_dataset(
     action_names: &[&str],
     action_map: Option<&ActionMap>,
 ) -> Result<Dataset, DataError> {
-    let origin = Origin(origin);
+    parse_any(
+        text,
+        Origin(origin),
+        obs_names,
+        action_names,
+        Actions::Discrete(action_map),
+    )
+}
+
+/// [`read_continuous_dataset`] on bytes already in memory; `origin` names them in messages.
+///
+/// # Panics
+/// If `bounds` does not have one bound per action name.
+pub fn parse_continuous_dataset(
+    text: &[u8],
+    origin: &str,
+    obs_names: &[&str],
+    action_names: &[&str],
+    bounds: &[Bound],
+) -> Result<Dataset, DataError> {
+    assert_eq!(bounds.len(), action_names.len(), "one bound per action");
+    parse_any(
+        text,
+        Origin(origin),
+        obs_names,
+        action_names,
+        Actions::Continuous(bounds),
+    )
+}
+
+/// What the action columns of a dataset hold.
+#[derive(Clone, Copy)]
+enum Actions<'a> {
+    /// An `action` column of labels (translated by the map, if any) and optional scores.
+    Discrete(Option<&'a ActionMap>),
+    /// One command column per action name, each within its bound.
+    Continuous(&'a [Bound]),
+}
+
+/// The reader behind [`parse_dataset`] and [`parse_continuous_dataset`].
+fn parse_any(
+    text: &[u8],
+    origin: Origin<'_>,
+    obs_names: &[&str],
+    action_names: &[&str],
+    kind: Actions<'_>,
+) -> Result<Dataset, DataError> {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
@@ -356,30 +544,40 @@ pub fn parse_dataset(
         Some(r) => r.map_err(|e| origin.csv_err(&e))?,
     };
     let header: Vec<String> = header.iter().map(str::to_string).collect();
-    let layout = Layout::resolve(header, obs_names, action_names, origin)?;
+    let continuous = matches!(kind, Actions::Continuous(_));
+    let layout = Layout::resolve(header, obs_names, action_names, continuous, origin)?;
     let mut rows = RowReader {
         layout: &layout,
         origin,
-        action_map,
+        kind,
         n_actions: action_names.len(),
         obs: Vec::with_capacity(layout.obs.len()),
         scores: Vec::with_capacity(layout.scores.len()),
+        command: Vec::with_capacity(layout.commands.len()),
         auto_step: 0,
     };
-    let mut ds = Dataset::new(obs_names, action_names, !layout.scores.is_empty());
+    let mut ds = if continuous {
+        Dataset::new_continuous(obs_names, action_names)
+    } else {
+        Dataset::new(obs_names, action_names, !layout.scores.is_empty())
+    };
     for record in records {
         let record = record.map_err(|e| origin.csv_err(&e))?;
         if record.len() == 1 && record[0].is_empty() {
             continue; // a blank line
         }
         let (episode, step, action) = rows.parse(&record)?;
-        ds.push(
-            episode,
-            step,
-            &rows.obs,
-            action,
-            (!layout.scores.is_empty()).then_some(rows.scores.as_slice()),
-        );
+        if continuous {
+            ds.push_command(episode, step, &rows.obs, &rows.command);
+        } else {
+            ds.push(
+                episode,
+                step,
+                &rows.obs,
+                action,
+                (!layout.scores.is_empty()).then_some(rows.scores.as_slice()),
+            );
+        }
     }
     if ds.is_empty() {
         return Err(origin.err(None, None, "no data rows after the header".into()));
@@ -414,26 +612,36 @@ struct Layout {
     obs: Vec<usize>,
     /// One per action, in the environment's order, or empty without score columns.
     scores: Vec<usize>,
-    action: usize,
+    /// Continuous actions: one per action name, in the environment's order (else empty).
+    commands: Vec<usize>,
+    /// The `action` column (discrete actions only).
+    action: Option<usize>,
     episode: Option<usize>,
     step: Option<usize>,
 }
 
 impl Layout {
     /// Checks the header (present, no column twice, every column known, none missing,
-    /// score columns all or none) and locates the columns.
+    /// score columns all or none) and locates the columns. `continuous`: the actions are
+    /// command columns named as the actions, with neither `action` nor score columns.
     fn resolve(
         header: Vec<String>,
         obs_names: &[&str],
         action_names: &[&str],
+        continuous: bool,
         origin: Origin<'_>,
     ) -> Result<Layout, DataError> {
         if header.iter().all(|c| parse_cell(c).is_some()) {
+            let actions = if continuous {
+                action_names.join(", ")
+            } else {
+                "action".to_string()
+            };
             return Err(origin.err(
                 Some(1),
                 None,
                 format!(
-                    "no header: the first line must name the columns (episode, step, {}, action)",
+                    "no header: the first line must name the columns (episode, step, {}, {actions})",
                     obs_names.join(", ")
                 ),
             ));
@@ -445,6 +653,9 @@ impl Layout {
         }
         let find = |name: &str| header.iter().position(|h| h == name);
         let obs: Vec<Option<usize>> = obs_names.iter().map(|n| find(n)).collect();
+        if continuous {
+            return Layout::continuous(header, obs_names, obs, action_names, origin);
+        }
         let score_names: Vec<String> = action_names.iter().map(|a| score_column(a)).collect();
         let scores: Vec<Option<usize>> = score_names.iter().map(|n| find(n)).collect();
         let action = find("action");
@@ -466,7 +677,79 @@ impl Layout {
         Ok(Layout {
             obs: obs.into_iter().flatten().collect(),
             scores: scores.into_iter().flatten().collect(),
-            action: action.unwrap_or_default(),
+            commands: Vec::new(),
+            action,
+            episode: find("episode"),
+            step: find("step"),
+            header,
+        })
+    }
+
+    /// [`Layout::resolve`] for continuous actions, once the observations are located:
+    /// refuses an `action` column (the commands have a column per action name), unknown
+    /// and missing columns.
+    fn continuous(
+        header: Vec<String>,
+        obs_names: &[&str],
+        obs: Vec<Option<usize>>,
+        action_names: &[&str],
+        origin: Origin<'_>,
+    ) -> Result<Layout, DataError> {
+        let find = |name: &str| header.iter().position(|h| h == name);
+        let actions = action_names.join(", ");
+        if find("action").is_some() && !action_names.contains(&"action") {
+            return Err(origin.err(
+                Some(1),
+                Some("action"),
+                format!(
+                    "a log of continuous actions has no `action` column: the command goes in \
+                     the column(s) {actions} (one number per action name, within its bounds)"
+                ),
+            ));
+        }
+        let commands: Vec<Option<usize>> = action_names.iter().map(|n| find(n)).collect();
+        let known = |h: &str| {
+            h == "episode"
+                || h == "step"
+                || obs_names.contains(&h)
+                || action_names.contains(&h)
+                || IGNORED_COLUMNS.contains(&h)
+        };
+        let unknown: Vec<&str> = header
+            .iter()
+            .map(String::as_str)
+            .filter(|h| !known(h))
+            .collect();
+        let missing: Vec<&str> = obs_names
+            .iter()
+            .zip(&obs)
+            .chain(action_names.iter().zip(&commands))
+            .filter(|(_, c)| c.is_none())
+            .map(|(n, _)| *n)
+            .collect();
+        if !unknown.is_empty() || !missing.is_empty() {
+            let mut parts = Vec::new();
+            if !missing.is_empty() {
+                parts.push(format!("missing column(s) {}", missing.join(", ")));
+            }
+            if !unknown.is_empty() {
+                parts.push(format!("unknown column(s) {}", unknown.join(", ")));
+            }
+            return Err(origin.err(
+                Some(1),
+                None,
+                format!(
+                    "{}; the environment's observations are {} and its command columns are {actions}",
+                    parts.join("; "),
+                    obs_names.join(", ")
+                ),
+            ));
+        }
+        Ok(Layout {
+            obs: obs.into_iter().flatten().collect(),
+            scores: Vec::new(),
+            commands: commands.into_iter().flatten().collect(),
+            action: None,
             episode: find("episode"),
             step: find("step"),
             header,
@@ -529,20 +812,23 @@ fn check_columns(
 struct RowReader<'a> {
     layout: &'a Layout,
     origin: Origin<'a>,
-    action_map: Option<&'a ActionMap>,
+    kind: Actions<'a>,
     n_actions: usize,
     /// The last row's observation.
     obs: Vec<f64>,
     /// The last row's scores (empty without score columns).
     scores: Vec<f32>,
+    /// The last row's command (continuous actions; else empty).
+    command: Vec<f64>,
     /// The step of the next row when there is no `step` column.
     auto_step: u32,
 }
 
 impl RowReader<'_> {
-    /// Parses one non-blank row into `obs` and `scores`; returns its episode, step and
-    /// (environment) action. Cells are checked in the order observations, action,
-    /// episode, step, scores, so the first bad one is reported.
+    /// Parses one non-blank row into `obs`, `command` and `scores`; returns its episode,
+    /// step and (environment) action (0 for continuous actions). Cells are checked in the
+    /// order observations, action or commands, episode, step, scores, so the first bad one
+    /// is reported.
     fn parse(&mut self, record: &csv::StringRecord) -> Result<(u32, u32, u32), DataError> {
         let line = record.position().map_or(0, |p| p.line());
         let width = self.layout.header.len();
@@ -557,7 +843,29 @@ impl RowReader<'_> {
         for &c in &self.layout.obs {
             self.obs.push(self.number(record, line, c)?);
         }
-        let action = self.action(&record[self.layout.action], line)?;
+        let action = match (self.kind, self.layout.action) {
+            (Actions::Discrete(map), Some(c)) => self.action(&record[c], line, map)?,
+            (Actions::Continuous(bounds), _) => {
+                self.command.clear();
+                for (&c, b) in self.layout.commands.iter().zip(bounds) {
+                    let v = self.number(record, line, c)?;
+                    if !(b.low..=b.high).contains(&v) {
+                        let cell = &record[c];
+                        return Err(self.cell_err(
+                            line,
+                            c,
+                            format!(
+                                "the command {cell} is outside the bounds [{}, {}]",
+                                b.low, b.high
+                            ),
+                        ));
+                    }
+                    self.command.push(v);
+                }
+                0
+            }
+            (Actions::Discrete(_), None) => unreachable!("a discrete layout has an action"),
+        };
         let episode = match self.layout.episode {
             Some(c) => self.count(record, line, c)?,
             None => 0,
@@ -606,12 +914,17 @@ impl RowReader<'_> {
 
     /// The environment action of an `action` cell: its label through the action map, or
     /// the label itself when it is in range.
-    fn action(&self, cell: &str, line: u64) -> Result<u32, DataError> {
+    fn action(
+        &self,
+        cell: &str,
+        line: u64,
+        action_map: Option<&ActionMap>,
+    ) -> Result<u32, DataError> {
         let err = |message: String| self.origin.err(Some(line), Some("action"), message);
         let label: i64 = cell
             .parse()
             .map_err(|_| err(format!("not an integer action: {cell:?}")))?;
-        match self.action_map {
+        match action_map {
             Some(m) => m.get(label).ok_or_else(|| {
                 err(format!(
                     "label {label} is not in the action map ({})",
