@@ -9,13 +9,16 @@ importing it. The protocol is documented in efs-env/src/gym/mod.rs (module `efs_
   payload  = one tag byte, then the tag's body
   H json   -> h json                   handshake: spaces, step limit, versions
   R seeds  -> r obs                    fresh environments, reset(seed=...)
-  S steps  -> s obs, rewards, flags    one step of some of them
+  S steps  -> s obs, rewards, flags    one step of some of them (Discrete actions)
+  C steps  -> s obs, rewards, flags    the same with commands (a 1-D Box of actions)
   P obs    -> p scores                 the user's teacher (`python:MODULE:CALLABLE`)
   Q        -> (exit)
   any error -> E json {kind, message, traceback}
 
-Numbers are little-endian: seeds u64, slots u32, actions i64, observations, rewards and
-scores f64 (a float32 observation widens exactly), flags u8 (1 terminated, 2 truncated).
+Numbers are little-endian: seeds u64, slots u32, actions i64, commands, observations,
+rewards and scores f64 (a float32 observation widens exactly), flags u8 (1 terminated, 2
+truncated). A command goes to env.step as a float64 array, whatever the Box's dtype (see
+Driver.commands).
 """
 
 import json
@@ -24,7 +27,7 @@ import struct
 import sys
 import traceback
 
-PROTOCOL = 1
+PROTOCOL = 2
 
 
 def _die_with_parent():
@@ -177,6 +180,8 @@ class Driver:
         self.obs_size = int(np.prod(self.obs_shape)) if self.obs_shape else 0
         self.start = int(getattr(self.action_space, "start", 0) or 0)
         self.discrete = isinstance(self.action_space, gym.spaces.Discrete)
+        self.boxed = isinstance(self.action_space, gym.spaces.Box)
+        self.action_dim = int(np.prod(self.action_space.shape)) if self.boxed else 0
         spec = getattr(env, "spec", None)
         teacher_outputs = None
         if req.get("teacher"):
@@ -247,23 +252,55 @@ class Driver:
         actions = struct.unpack_from(f"<{m}q", body, 4 + 4 * m)
         if m == 0:
             return b""
+        if self.boxed:
+            raise Failure("action", f"the action space {self.action_space!r} takes commands, not action indices")
         space = self.action_space
         # The binary checks 0 <= action < n for Discrete(n); another space checks here.
         check = not self.discrete
         start = self.start
+        chosen = []
+        for k in range(m):
+            a = actions[k] + start
+            if check and not space.contains(a):
+                f = Failure("action", f"action {a} is not in the action space {space!r}")
+                f.index = k
+                raise f
+            chosen.append(a)
+        return self.step_all(slots, chosen, [str(a) for a in chosen])
+
+    def commands(self, body):
+        np = self.np
+        (m,) = struct.unpack_from("<I", body, 0)
+        slots = struct.unpack_from(f"<{m}I", body, 4)
+        if m == 0:
+            return b""
+        if not self.boxed:
+            raise Failure("action", f"the action space {self.action_space!r} takes action indices, not commands")
+        k = self.action_dim
+        rows = np.frombuffer(body, dtype="<f8", count=m * k, offset=4 + 4 * m).reshape((m,) + tuple(self.action_space.shape))
+        # Each command is a float64 array, not cast to the space's dtype (float32 for
+        # Pendulum-v1 and MountainCarContinuous-v0): Box does not check a step's action, and
+        # these environments compute in float64 with it, as the binary's native ports do
+        # (rounding to float32 would change the command and Pendulum's 0.001 * u**2). Not
+        # clipped either: the environment clips, as it does for any caller.
+        chosen = [np.array(rows[j], dtype=np.float64) for j in range(m)]
+        return self.step_all(slots, chosen, [repr(rows[j].tolist()) for j in range(m)])
+
+    def step_all(self, slots, chosen, labels):
+        """Steps environment slots[k] with chosen[k] (labels[k] names it in errors)."""
+        np = self.np
+        m = len(slots)
         envs = self.envs
         observations = []
         rewards = []
         flags = bytearray(m)
         for k in range(m):
-            a = actions[k] + start
+            a = chosen[k]
             try:
-                if check and not space.contains(a):
-                    raise Failure("action", f"action {a} is not in the action space {space!r}")
                 try:
                     obs, reward, terminated, truncated, _info = envs[slots[k]].step(a)
                 except BaseException:
-                    raise Failure("step", f"step({a}): {_last_traceback_line()}", traceback.format_exc())
+                    raise Failure("step", f"step({labels[k]}): {_last_traceback_line()}", traceback.format_exc())
                 observations.append(obs)
                 rewards.append(float(reward))
                 flags[k] = (1 if terminated else 0) | (2 if truncated else 0)
@@ -278,7 +315,7 @@ class Driver:
             # Find the culprit.
             for k, obs in enumerate(observations):
                 try:
-                    self.observation(obs, f"step({actions[k] + start})")
+                    self.observation(obs, f"step({labels[k]})")
                 except Failure as f:
                     f.index = k
                     raise
@@ -311,6 +348,8 @@ class Driver:
                     ch.write(b"r", self.reset(body))
                 elif tag == b"S":
                     ch.write(b"s", self.step(body))
+                elif tag == b"C":
+                    ch.write(b"s", self.commands(body))
                 elif tag == b"P":
                     if self.teacher is None:
                         raise Failure("teacher", "no python: teacher was named in the handshake")

@@ -207,16 +207,14 @@ fn a_users_environment_runs_and_every_failure_is_clear_and_leaves_no_worker() {
         ],
         || run(&raising, 1),
     );
-    fails(
-        "Box actions",
-        &["action space Box(", "not supported", "Discrete(n)"],
-        || {
-            let mut o = point("ok");
-            o.id = "EfsTest/Continuous-v0".into();
-            o.kwargs.clear();
-            run(&o, 1)
-        },
-    );
+    // A 1-D float Box of actions with finite bounds is continuous (tests/gym_box.rs has the
+    // action spaces still refused).
+    let mut boxed = point("ok");
+    boxed.id = "EfsTest/Continuous-v0".into();
+    boxed.kwargs.clear();
+    let envs = GymEnvs::start(&boxed).unwrap();
+    assert_eq!(envs.spec().action_bounds, Some(vec![[-1.0, 1.0]]));
+    drop(envs);
     fails(
         "NaN observation",
         &["non-finite observation", "v = NaN"],

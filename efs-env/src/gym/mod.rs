@@ -8,7 +8,7 @@
 //! per episode, and episode `i` is `reset(seed=S+i)` in its own instance, so the results do
 //! not depend on how many workers there are or which ran what.
 //!
-//! # Protocol (version 1)
+//! # Protocol (version 2)
 //!
 //! The binary and a worker exchange frames over the worker's stdin and stdout: a `u32`
 //! little-endian length, then that many bytes of payload. A payload is a tag byte and a body.
@@ -19,12 +19,15 @@
 //! | `H` | JSON `{protocol, id, kwargs, imports, teacher}` | `h` | JSON: `observation_space`, `action_space` (`kind`, `repr`, `shape`, `dtype`, `n`, `start`, `low`, `high`), `max_episode_steps`, `obs_names`, `action_names`, `versions` (`python`, `gymnasium`, `numpy`) |
 //! | `R` | `u32 n`, `n × u64` seeds | `r` | `n × dim × f64` first observations |
 //! | `S` | `u32 m`, `m × u32` slots, `m × i64` actions | `s` | `m × dim × f64` observations, `m × f64` rewards, `m × u8` flags (1 terminated, 2 truncated) |
+//! | `C` | `u32 m`, `m × u32` slots, `m × k × f64` commands | `s` | as for `S` |
 //! | `P` | `u32 m`, `m × dim × f64` observations | `p` | `u32 k`, `m × k × f64` teacher scores |
 //! | `Q` | — | — | the worker exits |
 //!
 //! Any request may instead get `E` with a JSON body `{kind, message, traceback}`. An `R`
 //! closes the worker's previous instances. Actions are indices `0..n`; the driver adds the
-//! space's `start`. The worker's stderr is kept (its last lines name a crash); anything the
+//! space's `start`. A `Box` of `k` actions (shape `(k,)`, finite bounds) is stepped with
+//! `C`: each command, `k` binary64 values, is passed to `env.step` as a float64 array,
+//! whatever the space's dtype (see [`EnvBatch::step_commands`] for why). The worker's stderr is kept (its last lines name a crash); anything the
 //! user's code prints goes there too, never into the frames.
 
 use std::collections::VecDeque;
@@ -58,29 +61,32 @@ fn bootstrap() -> String {
 }
 
 /// The protocol version of [`DRIVER`].
-pub const PROTOCOL: u64 = 1;
+pub const PROTOCOL: u64 = 2;
 
 /// The prefix of a bridged environment id.
 pub const PREFIX: &str = "gym:";
 
+/// The native ports and the Gymnasium environments they reproduce bit for bit (the
+/// continuous ones for float64 commands, which is what the bridge passes).
+const TWINS: [(&str, &str); 5] = [
+    ("cartpole", "gym:CartPole-v1"),
+    ("acrobot", "gym:Acrobot-v1"),
+    ("mountaincar", "gym:MountainCar-v0"),
+    ("pendulum", "gym:Pendulum-v1"),
+    ("mountaincar-continuous", "gym:MountainCarContinuous-v0"),
+];
+
 /// The Gymnasium environment a native port reproduces bit for bit (`cartpole` is
 /// `gym:CartPole-v1`), if any.
 pub fn twin(native: &str) -> Option<&'static str> {
-    match native {
-        "cartpole" => Some("gym:CartPole-v1"),
-        "acrobot" => Some("gym:Acrobot-v1"),
-        "mountaincar" => Some("gym:MountainCar-v0"),
-        _ => None,
-    }
+    TWINS.iter().find(|(n, _)| *n == native).map(|&(_, g)| g)
 }
 
 /// The native port of a Gymnasium environment ([`twin`]'s inverse): `gym:CartPole-v1` is
 /// `cartpole`. The per-environment defaults of the pipeline follow it, so that a twin
 /// derives what its port derives.
 pub fn native_twin(gym: &str) -> Option<&'static str> {
-    ["cartpole", "acrobot", "mountaincar"]
-        .into_iter()
-        .find(|n| twin(n) == Some(gym))
+    TWINS.iter().find(|(_, g)| *g == gym).map(|&(n, _)| n)
 }
 
 /// The highest return of a native port's twin made with no keyword argument but the step
@@ -436,8 +442,70 @@ fn strings(v: &Value) -> Option<Vec<String>> {
         .collect()
 }
 
-/// Checks the handshake's spaces: a 1-D float `Box` of observations, `Discrete` actions, and
-/// a step limit.
+/// Continuous actions' `[low, high]` per component.
+type Bounds = Vec<[f64; 2]>;
+
+/// The actions of a handshake's action space: `Discrete(n)`, `n ≥ 2` (the number of
+/// actions, no bounds), or a 1-D float `Box` of `k` commands with finite bounds (`k` and
+/// the bounds).
+fn action_space(label: &str, act: &Value) -> Result<(usize, Option<Bounds>), EnvError> {
+    let repr = act["repr"].as_str().unwrap_or("?");
+    if act["kind"] == "Discrete" {
+        let n = act["n"].as_u64().unwrap_or(0) as usize;
+        if n < 2 {
+            return Err(bridge(format!(
+                "{label}: the action space {repr} has fewer than two actions"
+            )));
+        }
+        return Ok((n, None));
+    }
+    let shape: Vec<u64> = act["shape"]
+        .as_array()
+        .map(|a| a.iter().filter_map(Value::as_u64).collect())
+        .unwrap_or_default();
+    let float = act["dtype"]
+        .as_str()
+        .is_some_and(|d| d.starts_with("float"));
+    if act["kind"] != "Box" || shape.len() != 1 || shape[0] == 0 || !float {
+        return Err(bridge(format!(
+            "{label}: the action space {repr} is not supported: efs-codegen takes Discrete(n) \
+             actions or a 1-D float Box of commands"
+        )));
+    }
+    let k = shape[0] as usize;
+    // The driver sends a non-finite bound as the string "inf", "-inf" or "nan".
+    let side = |key: &str| -> Vec<Option<f64>> {
+        act[key]
+            .as_array()
+            .map(|a| a.iter().map(Value::as_f64).collect())
+            .unwrap_or_default()
+    };
+    let (low, high) = (side("low"), side("high"));
+    let finite =
+        |v: &[Option<f64>]| v.len() == k && v.iter().all(|x| x.is_some_and(f64::is_finite));
+    if !finite(&low) || !finite(&high) {
+        return Err(bridge(format!(
+            "{label}: the action space {repr} has bounds that are not finite (low {}, high {}): \
+             a controller clips its commands to finite bounds (wrap the environment, e.g. in \
+             gymnasium.wrappers.ClipAction over a Box with finite bounds)",
+            act["low"], act["high"]
+        )));
+    }
+    let bounds: Vec<[f64; 2]> = low
+        .iter()
+        .zip(&high)
+        .map(|(l, h)| [l.unwrap_or_default(), h.unwrap_or_default()])
+        .collect();
+    if bounds.iter().any(|[l, h]| l > h) {
+        return Err(bridge(format!(
+            "{label}: the action space {repr} has a low bound above its high bound"
+        )));
+    }
+    Ok((k, Some(bounds)))
+}
+
+/// Checks the handshake's spaces: a 1-D float `Box` of observations, `Discrete` actions or a
+/// 1-D float `Box` of commands with finite bounds ([`action_space`]), and a step limit.
 fn handshake(label: &str, v: &Value, opts: &GymOptions) -> Result<Handshake, EnvError> {
     let obs = &v["observation_space"];
     let act = &v["action_space"];
@@ -456,20 +524,7 @@ fn handshake(label: &str, v: &Value, opts: &GymOptions) -> Result<Handshake, Env
             repr(obs)
         )));
     }
-    if act["kind"] != "Discrete" {
-        return Err(bridge(format!(
-            "{label}: the action space {} is not supported: efs-codegen takes Discrete(n) \
-             actions",
-            repr(act)
-        )));
-    }
-    let n = act["n"].as_u64().unwrap_or(0) as usize;
-    if n < 2 {
-        return Err(bridge(format!(
-            "{label}: the action space {} has fewer than two actions",
-            repr(act)
-        )));
-    }
+    let (n, action_bounds) = action_space(label, act)?;
     let max_steps = v["max_episode_steps"]
         .as_u64()
         .filter(|&m| m > 0)
@@ -502,8 +557,7 @@ fn handshake(label: &str, v: &Value, opts: &GymOptions) -> Result<Handshake, Env
             id: format!("{PREFIX}{}", opts.id),
             obs_names,
             action_names,
-            // The driver speaks discrete actions only (issue 26).
-            action_bounds: None,
+            action_bounds,
             max_steps,
             max_return: twin_max_return(opts, max_steps),
         },
@@ -727,7 +781,15 @@ impl EnvBatch for GymBatch<'_> {
         obs: &mut [f64],
         out: &mut [StepResult],
     ) -> Result<(), (usize, EnvError)> {
-        let m = slots.len();
+        let spec = &self.envs.pool.hello.spec;
+        if spec.is_continuous() {
+            return Err((
+                0,
+                EnvError::NeedsCommand {
+                    env: spec.id.clone(),
+                },
+            ));
+        }
         if let Some(k) = actions.iter().position(|&a| a >= self.n_actions) {
             return Err((
                 k,
@@ -738,14 +800,83 @@ impl EnvBatch for GymBatch<'_> {
             ));
         }
         self.buf.clear();
-        self.buf.extend((m as u32).to_le_bytes());
+        self.buf.extend((slots.len() as u32).to_le_bytes());
         for &s in slots {
             self.buf.extend((s as u32).to_le_bytes());
         }
         for &a in actions {
             self.buf.extend((a as i64).to_le_bytes());
         }
-        let reply = match self.call(b'S', b's') {
+        self.stepped(b'S', slots, obs, out, &|k| {
+            format!("step({}) in slot {}", actions[k], slots[k])
+        })
+    }
+
+    /// The commands go to the worker as binary64 and on to `env.step` as a float64 array of
+    /// shape `(k,)`, whatever the action space's dtype: neither rounded to the space's
+    /// float32 (Pendulum-v1's, MountainCarContinuous-v0's) nor clipped, since Gymnasium's
+    /// `Box` does not check a step's action and these environments clip and compute in
+    /// float64 with it, which is what the native ports reproduce bit for bit
+    /// (`tests/reference/golden/continuous_control/README.md`). A float32 array would
+    /// round each command and make Pendulum's `0.001·u²` a float32 product.
+    fn step_commands(
+        &mut self,
+        slots: &[usize],
+        commands: &[f64],
+        obs: &mut [f64],
+        out: &mut [StepResult],
+    ) -> Result<(), (usize, EnvError)> {
+        let spec = &self.envs.pool.hello.spec;
+        if !spec.is_continuous() {
+            return Err((
+                0,
+                EnvError::NeedsAction {
+                    env: spec.id.clone(),
+                },
+            ));
+        }
+        let k = self.n_actions;
+        if commands.len() != slots.len() * k {
+            return Err((
+                0,
+                EnvError::BadCommand {
+                    env: spec.id.clone(),
+                    expected: k,
+                    got: commands.len() / slots.len().max(1),
+                },
+            ));
+        }
+        self.buf.clear();
+        self.buf.extend((slots.len() as u32).to_le_bytes());
+        for &s in slots {
+            self.buf.extend((s as u32).to_le_bytes());
+        }
+        for c in commands {
+            self.buf.extend(c.to_le_bytes());
+        }
+        self.stepped(b'C', slots, obs, out, &|j| {
+            format!(
+                "step({:?}) in slot {}",
+                &commands[j * k..(j + 1) * k],
+                slots[j]
+            )
+        })
+    }
+}
+
+impl GymBatch<'_> {
+    /// Sends the step request in `buf` (tag `tag`) and reads the `s` reply of `slots` into
+    /// `obs` and `out`; `label(k)` names slot `k`'s step in an error.
+    fn stepped(
+        &mut self,
+        tag: u8,
+        slots: &[usize],
+        obs: &mut [f64],
+        out: &mut [StepResult],
+        label: &dyn Fn(usize) -> String,
+    ) -> Result<(), (usize, EnvError)> {
+        let m = slots.len();
+        let reply = match self.call(tag, b's') {
             Ok(r) => r,
             Err(e) => return Err((self.failed_index.take().unwrap_or(0), e)),
         };
@@ -772,25 +903,7 @@ impl EnvBatch for GymBatch<'_> {
                 truncated: flags[k] & 2 != 0,
             };
         }
-        let label = |k: usize| format!("step({}) in slot {}", actions[k], slots[k]);
-        self.check_obs(&obs[..m * d], &label)
-    }
-
-    /// Refused: the driver speaks discrete `i64` actions only.
-    fn step_commands(
-        &mut self,
-        _slots: &[usize],
-        _commands: &[f64],
-        _obs: &mut [f64],
-        _out: &mut [StepResult],
-    ) -> Result<(), (usize, EnvError)> {
-        Err((
-            0,
-            bridge(format!(
-                "{}: continuous actions through the bridge are not supported yet",
-                self.envs.pool.hello.spec.id
-            )),
-        ))
+        self.check_obs(&obs[..m * d], label)
     }
 }
 
