@@ -13,8 +13,9 @@
 //! program** as a generated `const` array of IEEE-754 bit patterns (`uint64_t` or `uint32_t`,
 //! `memcpy`'d into `double`/`float`), which keeps every value exact: ±0, subnormals, ±inf,
 //! NaN. Per row the program prints the interpreter's line `policy_index,action,score_hex,...`
-//! (every NaN canonical: `0x7ff8000000000000` / `0x7fc00000`), formatted by hand into a
-//! buffer, no `printf`. Large batches are split into several programs on the M4
+//! (every NaN canonical: `0x7ff8000000000000` / `0x7fc00000`), for a continuous controller
+//! `policy_index,c,score_hex,...,command_hex,...` (the commands' raw bits, from
+//! `void NAME_act(obs, act)`), formatted by hand into a buffer, no `printf`. Large batches are split into several programs on the M4
 //! ([`Target::limits`]). [`undefined_symbols`] reads an object's `nm -u`.
 //!
 //! # Running the proofs locally
@@ -44,7 +45,9 @@ use efs_core::env::Env;
 use efs_core::infix::hex_bits_f32;
 pub use efs_core::ops::Precision;
 use efs_core::ops::{Op, argmax, argmax_f32};
-use efs_core::policy::{FORMAT_VERSION, Head, Policy, ValidPolicy};
+use efs_core::policy::{
+    Bound, CONTINUOUS_FORMAT_VERSION, FORMAT_VERSION, Form, Head, Policy, ValidPolicy,
+};
 
 use rand::{Rng as _, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -282,8 +285,13 @@ pub fn tools_present(target: Target, what: &str) -> bool {
 }
 
 /// The interpreter's line for one row in `precision` (`action,score_hex,...`); in binary32
-/// the observation is first rounded to `f32`.
+/// the observation is first rounded to `f32`. For a continuous policy the line is
+/// `c,score_hex,...,command_hex,...`: the scores with every NaN canonical, then the commands'
+/// raw bits ([`ValidPolicy::commands`] / [`ValidPolicy::commands_f32`]).
 pub fn exact_line(policy: &ValidPolicy, obs: &[f64], precision: Precision) -> String {
+    if policy.is_continuous() {
+        return continuous_line(policy, obs, precision);
+    }
     match precision {
         Precision::F64 => crate::toolchain::exact_line(policy, obs),
         Precision::F32 => {
@@ -299,6 +307,122 @@ pub fn exact_line(policy: &ValidPolicy, obs: &[f64], precision: Precision) -> St
     }
 }
 
+/// [`exact_line`] of a continuous policy.
+fn continuous_line(policy: &ValidPolicy, obs: &[f64], precision: Precision) -> String {
+    let mut line = String::from("c");
+    match precision {
+        Precision::F64 => {
+            for s in policy.scores(obs) {
+                let _ = write!(line, ",{}", efs_core::infix::hex_bits(s));
+            }
+            for c in policy.commands(obs) {
+                let _ = write!(line, ",0x{:016x}", c.to_bits());
+            }
+        }
+        Precision::F32 => {
+            let o: Vec<f32> = obs.iter().map(|&x| x as f32).collect();
+            for s in policy.scores_f32(&o) {
+                let _ = write!(line, ",{}", hex_bits_f32(s));
+            }
+            for c in policy.commands_f32(obs) {
+                let _ = write!(line, ",0x{:08x}", c.to_bits());
+            }
+        }
+    }
+    line
+}
+
+/// The commands of a continuous controller's output line (the last `n` cells, see
+/// [`exact_line`]) as the values an environment is stepped with (binary32 widened exactly).
+///
+/// # Panics
+/// If the line has fewer than `n` cells or a cell is not a hexadecimal bit pattern.
+pub fn line_commands(line: &str, n: usize, precision: Precision) -> Vec<f64> {
+    let cells: Vec<&str> = line.split(',').collect();
+    assert!(cells.len() >= n, "a line with {n} commands: {line}");
+    cells[cells.len() - n..]
+        .iter()
+        .map(|c| {
+            let bits = u64::from_str_radix(c.trim_start_matches("0x"), 16)
+                .unwrap_or_else(|e| panic!("{c} in {line}: {e}"));
+            match precision {
+                Precision::F64 => f64::from_bits(bits),
+                Precision::F32 => f64::from(f32::from_bits(
+                    u32::try_from(bits).expect("a binary32 bit pattern"),
+                )),
+            }
+        })
+        .collect()
+}
+
+/// The interpreter's commands in `precision` (binary32 widened exactly to `f64`).
+pub fn interpreter_commands(policy: &ValidPolicy, obs: &[f64], precision: Precision) -> Vec<f64> {
+    match precision {
+        Precision::F64 => policy.commands(obs),
+        Precision::F32 => policy
+            .commands_f32(obs)
+            .into_iter()
+            .map(f64::from)
+            .collect(),
+    }
+}
+
+/// Runs the continuous `act` (observation to command) closed-loop on `env` for `episodes`
+/// episodes, episode `i` reset with `seed + i`: each episode's return and length.
+pub fn run_commands(
+    env: &mut dyn Env,
+    act: &mut dyn FnMut(&[f64]) -> Vec<f64>,
+    episodes: usize,
+    seed: u64,
+) -> (Vec<f64>, Vec<usize>) {
+    let mut obs = vec![0.0; env.obs_dim()];
+    let (mut returns, mut lengths) = (Vec::new(), Vec::new());
+    for e in 0..episodes {
+        env.reset(Some(seed.wrapping_add(e as u64)), &mut obs);
+        let (mut ret, mut len) = (0.0, 0);
+        loop {
+            let command = act(&obs);
+            let r = env
+                .step_command(&command, &mut obs)
+                .expect("a valid command");
+            ret += r.reward;
+            len += 1;
+            if r.terminated || r.truncated {
+                break;
+            }
+        }
+        returns.push(ret);
+        lengths.push(len);
+    }
+    (returns, lengths)
+}
+
+/// The interpreter's episodes of a continuous policy in `precision` ([`record`] for
+/// commands): the observations a controller of that precision sees closed-loop.
+pub fn record_commands(
+    env: &mut dyn Env,
+    policy: &ValidPolicy,
+    precision: Precision,
+    episodes: usize,
+    seed: u64,
+) -> crate::episodes::Trajectories {
+    let mut rows = Vec::new();
+    let (returns, lengths) = run_commands(
+        env,
+        &mut |obs| {
+            rows.push(obs.to_vec());
+            interpreter_commands(policy, obs, precision)
+        },
+        episodes,
+        seed,
+    );
+    crate::episodes::Trajectories {
+        rows,
+        returns,
+        lengths,
+    }
+}
+
 /// The interpreter's action in `precision`.
 pub fn interpreter_act(policy: &ValidPolicy, obs: &[f64], precision: Precision) -> usize {
     match precision {
@@ -309,7 +433,7 @@ pub fn interpreter_act(policy: &ValidPolicy, obs: &[f64], precision: Precision) 
 
 /// The interpreter's episodes in `precision` (see [`crate::episodes`]): in binary32 the
 /// actions are the binary32 interpreter's, so the recorded observations are exactly what a
-/// binary32 controller sees closed-loop.
+/// binary32 controller sees closed-loop. A continuous policy is [`record_commands`].
 pub fn record(
     env: &mut dyn Env,
     policy: &ValidPolicy,
@@ -317,6 +441,9 @@ pub fn record(
     episodes: usize,
     seed: u64,
 ) -> crate::episodes::Trajectories {
+    if policy.is_continuous() {
+        return record_commands(env, policy, precision, episodes, seed);
+    }
     let mut rows = Vec::new();
     let (returns, lengths) = crate::episodes::run(
         env,
@@ -357,7 +484,8 @@ pub struct Firmware<'a> {
 }
 
 impl Firmware<'_> {
-    /// The interpreter's expected output, `policy_index,action,score_hex,...` per row.
+    /// The interpreter's expected output, `policy_index,action,score_hex,...` per row
+    /// (`policy_index,c,score_hex,...,command_hex,...` for a continuous controller).
     pub fn expected(&self) -> String {
         let mut out = String::new();
         for (i, obs) in self.rows {
@@ -510,14 +638,17 @@ impl Firmware<'_> {
              typedef {bits} bits;\n\
              typedef void (*scores_fn)(const real *, real *);\n\
              typedef int (*act_fn)(const real *);\n\
-             struct controller {{ scores_fn scores; act_fn act; unsigned n_obs; unsigned n_actions; unsigned long index; }};\n\
+             struct controller {{ scores_fn scores; act_fn act; scores_fn commands; unsigned n_obs; unsigned n_actions; unsigned long index; }};\n\
              static const struct controller controllers[] = {{\n"
         );
+        // A continuous controller's `act` writes its commands (`act` is NULL in the table).
         for i in range.clone() {
-            let _ = writeln!(
-                d,
-                "    {{p{i}_scores, p{i}_act, P{i}_N_OBS, P{i}_N_ACTIONS, {i}ul}},"
-            );
+            let row = if self.policies[i].is_continuous() {
+                format!("p{i}_scores, NULL, p{i}_act, P{i}_N_OBS, P{i}_N_ACT")
+            } else {
+                format!("p{i}_scores, p{i}_act, NULL, P{i}_N_OBS, P{i}_N_ACTIONS")
+            };
+            let _ = writeln!(d, "    {{{row}, {i}ul}},");
         }
         d.push_str("};\n");
         let _ = writeln!(d, "#define N_ROWS {}ul", rows.len());
@@ -561,7 +692,7 @@ impl Firmware<'_> {
              \x20   for (k = {digits} - 1; k >= 0; k--) {{ put(\"0123456789abcdef\"[(b >> (4 * k)) & 0xfu]); }}\n\
              }}\n\
              int main(void) {{\n\
-             \x20   real obs[{max_obs}], s[{max_act}];\n\
+             \x20   real obs[{max_obs}], s[{max_act}], u[{max_act}];\n\
              \x20   size_t off = 0;\n\
              \x20   unsigned long r;\n\
              \x20   for (r = 0; r < N_ROWS; r++) {{\n\
@@ -571,13 +702,24 @@ impl Firmware<'_> {
              \x20       memcpy(obs, &row_bits[off], c->n_obs * sizeof obs[0]);\n\
              \x20       off += c->n_obs;\n\
              \x20       c->scores(obs, s);\n\
-             \x20       a = c->act(obs);\n\
              \x20       put_dec(c->index);\n\
              \x20       put(',');\n\
-             \x20       put_dec((unsigned long)a);\n\
+             \x20       if (c->act != NULL) {{\n\
+             \x20           a = c->act(obs);\n\
+             \x20           put_dec((unsigned long)a);\n\
+             \x20       }} else {{\n\
+             \x20           c->commands(obs, u);\n\
+             \x20           put('c');\n\
+             \x20       }}\n\
              \x20       for (k = 0; k < c->n_actions; k++) {{\n\
              \x20           bits b = {nan};\n\
              \x20           if (s[k] == s[k]) {{ memcpy(&b, &s[k], sizeof b); }}\n\
+             \x20           put(',');\n\
+             \x20           put_hex(b);\n\
+             \x20       }}\n\
+             \x20       for (k = 0; c->act == NULL && k < c->n_actions; k++) {{\n\
+             \x20           bits b;\n\
+             \x20           memcpy(&b, &u[k], sizeof b);\n\
              \x20           put(',');\n\
              \x20           put_hex(b);\n\
              \x20       }}\n\
@@ -954,6 +1096,110 @@ pub fn random_corpus(seed: u64, n: usize) -> Vec<(ValidPolicy, Vec<Vec<f64>>)> {
     out
 }
 
+/// The bounds of [`continuous_corpus`]: tight, wide, degenerate (`low == high`), signed zero,
+/// and bounds that binary32 rounds: to infinity (`±1e300`, `±f64::MAX`, midpoint 0), to zero
+/// (`1e-300`), to subnormals (`±1e-40`), or to other values with a midpoint that rounds again
+/// (`0.1..0.3`, `16777217..16777219`, neither end exact in `f32`).
+pub const CONTINUOUS_BOUNDS: [[f64; 2]; 12] = [
+    [-1.0, 1.0],
+    [-2.0, 2.0],
+    [0.0, 0.0],
+    [3.0, 3.0],
+    [-0.1, 0.7],
+    [-1e300, 1e300],
+    [-0.0, 1e-7],
+    [-f64::MAX, f64::MAX],
+    [1e-300, 1e-299],
+    [-1e-40, 1e-40],
+    [0.1, 0.3],
+    [16_777_217.0, 16_777_219.0],
+];
+
+/// [`random_corpus`] made continuous (format version 2): each action's bounds drawn from
+/// [`CONTINUOUS_BOUNDS`], and each policy's rows extended by the broadcast NaN, `+inf` and
+/// `-inf` observations, which give NaN and infinite scores.
+pub fn continuous_corpus(seed: u64, n: usize) -> Vec<(ValidPolicy, Vec<Vec<f64>>)> {
+    let mut rng = Rng::new(seed ^ 0x26);
+    random_corpus(seed, n)
+        .into_iter()
+        .map(|(p, mut rows)| {
+            for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                rows.push(vec![x; p.n_obs()]);
+            }
+            let mut p = p.into_policy();
+            let bounds = (0..p.actions.len())
+                .map(|_| Bound::from(rng.pick(&CONTINUOUS_BOUNDS)))
+                .collect();
+            p.format_version = CONTINUOUS_FORMAT_VERSION;
+            p.form = Form::Continuous { bounds };
+            (p.validate().expect("valid bounds"), rows)
+        })
+        .collect()
+}
+
+/// How the scores of continuous controllers met their bounds, counted over rows in one
+/// precision (binary32: the binary32 scores against the bounds rounded to `f32`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ClipBranches {
+    /// Below `low` (the clip returns `low`).
+    pub below: usize,
+    /// Above `high`.
+    pub above: usize,
+    /// Within the bounds (the score itself).
+    pub inside: usize,
+    /// NaN (the midpoint).
+    pub nan: usize,
+    /// `+inf` scores.
+    pub pos_inf: usize,
+    /// `-inf` scores.
+    pub neg_inf: usize,
+}
+
+/// [`ClipBranches`] of the continuous policies among `rows` (`(policy index, observation)`).
+pub fn clip_branches(
+    policies: &[ValidPolicy],
+    rows: &[(usize, Vec<f64>)],
+    precision: Precision,
+) -> ClipBranches {
+    let mut n = ClipBranches::default();
+    for (i, obs) in rows {
+        let p = &policies[*i];
+        let Some(bounds) = p.form().bounds() else {
+            continue;
+        };
+        let scores: Vec<(f64, f64, f64)> = match precision {
+            Precision::F64 => p
+                .scores(obs)
+                .into_iter()
+                .zip(bounds)
+                .map(|(s, b)| (s, b.low, b.high))
+                .collect(),
+            Precision::F32 => {
+                let o: Vec<f32> = obs.iter().map(|&x| x as f32).collect();
+                p.scores_f32(&o)
+                    .into_iter()
+                    .zip(bounds)
+                    .map(|(s, b)| {
+                        let (lo, hi) = (b.low as f32, b.high as f32);
+                        (f64::from(s), f64::from(lo), f64::from(hi))
+                    })
+                    .collect()
+            }
+        };
+        for (s, low, high) in scores {
+            match s {
+                s if s.is_nan() => n.nan += 1,
+                s if s < low => n.below += 1,
+                s if s > high => n.above += 1,
+                _ => n.inside += 1,
+            }
+            n.pos_inf += usize::from(s == f64::INFINITY);
+            n.neg_inf += usize::from(s == f64::NEG_INFINITY);
+        }
+    }
+    n
+}
+
 /// The operators used by the live nodes of `policies`, as flags indexed by [`Op::index`].
 pub fn operators_used(policies: &[ValidPolicy]) -> [bool; Op::ALL.len()] {
     let mut seen = [false; Op::ALL.len()];
@@ -1092,18 +1338,28 @@ fn worst_stack(su: &str, ci: &str, root: &str) -> (u64, bool, Vec<String>) {
 /// per executed instruction. Two programs identical but for one `volatile` count run `act`
 /// once and twice on each row; the difference over the rows is the mean cost of one call,
 /// including the call itself and one loop iteration (about 6 instructions). The controller is
-/// compiled as in [`m4_object`] (`-Os`); `dir` must hold `name.c`/`name.h`.
+/// compiled as in [`m4_object`] (`-Os`); `dir` must hold `name.c`/`name.h`. A `continuous`
+/// controller's `void NAME_act(obs, act)` writes its commands into a static array.
 pub fn m4_instructions_per_act(
     dir: &Path,
     name: &str,
     precision: Precision,
     rows: &[Vec<f64>],
+    continuous: bool,
 ) -> f64 {
     let (real, bits) = match precision {
         Precision::F64 => ("double", "uint64_t"),
         Precision::F32 => ("float", "uint32_t"),
     };
     let upper = name.to_uppercase();
+    let (commands, call) = if continuous {
+        (
+            format!("static {real} act[{upper}_N_ACT];\n"),
+            format!("{name}_act(obs[r], act); sink += 1;"),
+        )
+    } else {
+        (String::new(), format!("sink += {name}_act(obs[r]);"))
+    };
     let mut counts = Vec::new();
     for reps in [1, 2] {
         let mut d = format!(
@@ -1125,6 +1381,7 @@ pub fn m4_instructions_per_act(
             d,
             "}};\n\
              static {real} obs[{n}][{upper}_N_OBS];\n\
+             {commands}\
              static volatile int reps = {reps};\n\
              volatile int sink;\n\
              int main(void) {{\n\
@@ -1132,7 +1389,7 @@ pub fn m4_instructions_per_act(
              \x20   memcpy(obs, rows, sizeof obs);\n\
              \x20   for (r = 0; r < {n}; r++) {{\n\
              \x20       n = reps;\n\
-             \x20       for (k = 0; k < n; k++) {{ sink += {name}_act(obs[r]); }}\n\
+             \x20       for (k = 0; k < n; k++) {{ {call} }}\n\
              \x20   }}\n\
              \x20   exit(0);\n\
              }}\n",

@@ -4,30 +4,49 @@
 //! Re-bless with
 //! `EFS_BLESS=1 cargo test -p efs-tests --test codegen_snapshots`.
 //! `codegen_compiled.rs` compiles these outputs with the real toolchains.
+//! The continuous controllers of `tests/in/continuous/` (format version 2) are snapshot in
+//! `tests/out/codegen/continuous/<lang>/` and `tests/out/codegen/continuous/f32/<lang>/`
+//! (`codegen_continuous.rs` and `firmware.rs` run continuous controllers against the
+//! interpreter).
 
 use efs_codegen::{Lang, generate_with, generate_with_stem};
 use efs_core::ops::Precision;
-use efs_tests::{check_snapshot, codegen_inputs, controller_name};
+use efs_core::policy::ValidPolicy;
+use efs_tests::{check_snapshot, codegen_inputs, controller_name, root};
 
-#[test]
-fn outputs_match_the_checked_in_snapshots() {
-    let inputs = codegen_inputs();
-    assert!(inputs.len() >= 9, "inputs went missing: {}", inputs.len());
-    for (stem, policy) in &inputs {
+/// `tests/in/continuous/*.json` as `(file stem, policy)`, sorted by stem.
+fn continuous_inputs() -> Vec<(String, ValidPolicy)> {
+    let dir = root().join("tests/in/continuous");
+    let mut out: Vec<(String, ValidPolicy)> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.expect("directory entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .map(|path| {
+            let stem = path.file_stem().unwrap().to_string_lossy().into_owned();
+            let p = efs_core::policy::load_policy(&path)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            (stem, p)
+        })
+        .collect();
+    out.sort_by(|a, b| a.0.cmp(&b.0));
+    out
+}
+
+/// Every language of `inputs` in both precisions against the snapshots under `out`
+/// (`out/<lang>/`, binary32 `out/f32/<lang>/`).
+fn check_snapshots(inputs: &[(String, ValidPolicy)], out: &str) {
+    for (stem, policy) in inputs {
         for lang in Lang::ALL {
             let files = generate_with_stem(policy, lang, &controller_name(stem), stem)
                 .unwrap_or_else(|e| panic!("{stem} ({lang}): {e}"));
             for f in files {
-                check_snapshot(
-                    &format!("tests/out/codegen/{lang}/{}", f.file_name(stem)),
-                    &f.contents,
-                );
+                check_snapshot(&format!("{out}/{lang}/{}", f.file_name(stem)), &f.contents);
             }
             let files = generate_with(policy, lang, &controller_name(stem), stem, Precision::F32)
                 .unwrap_or_else(|e| panic!("{stem} ({lang}, f32): {e}"));
             for f in files {
                 check_snapshot(
-                    &format!("tests/out/codegen/f32/{lang}/{}", f.file_name(stem)),
+                    &format!("{out}/f32/{lang}/{}", f.file_name(stem)),
                     &f.contents,
                 );
             }
@@ -36,8 +55,28 @@ fn outputs_match_the_checked_in_snapshots() {
 }
 
 #[test]
+fn continuous_outputs_match_the_checked_in_snapshots() {
+    let inputs = continuous_inputs();
+    assert!(
+        inputs.iter().any(|(s, _)| s == "pendulum"),
+        "tests/in/continuous/pendulum.json went missing"
+    );
+    for (stem, p) in &inputs {
+        assert!(p.is_continuous(), "{stem}: not a continuous policy");
+    }
+    check_snapshots(&inputs, "tests/out/codegen/continuous");
+}
+
+#[test]
+fn outputs_match_the_checked_in_snapshots() {
+    let inputs = codegen_inputs();
+    assert!(inputs.len() >= 9, "inputs went missing: {}", inputs.len());
+    check_snapshots(&inputs, "tests/out/codegen");
+}
+
+#[test]
 fn output_is_deterministic_printable_ascii() {
-    for (stem, policy) in codegen_inputs() {
+    for (stem, policy) in codegen_inputs().into_iter().chain(continuous_inputs()) {
         for lang in Lang::ALL {
             let a = generate_with_stem(&policy, lang, "ctl", "ctl").unwrap();
             let b = generate_with_stem(&policy.clone(), lang, "ctl", "ctl").unwrap();

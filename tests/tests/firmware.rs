@@ -8,13 +8,21 @@
 //!   interpreter episodes (recorded in the controller's precision), boundary rows and Gaussian
 //!   rows beyond the visited region;
 //! - a seeded corpus of random DAGs over all 19 operators with boundary constants
-//!   (`EFS_FIRMWARE_POLICIES`, default 300), each on boundary and random rows.
+//!   (`EFS_FIRMWARE_POLICIES`, default 300), each on boundary and random rows;
+//! - continuous controllers (format version 2, `void NAME_act(obs, act)`): the fixtures of
+//!   `tests/in/continuous/` on interpreter episodes, Gaussian and boundary rows, and a
+//!   seeded corpus of random continuous policies (a sixth as many as the argmax corpus,
+//!   all 19 operators again) whose bounds the scores cross below, above and inside, with
+//!   NaN and ±inf scores; their lines carry the scores and the commands' bits, which must be
+//!   [`ValidPolicy::commands`] / [`ValidPolicy::commands_f32`].
 //!
 //! Every controller object may call only `sqrt`, `fabs`, `fmod`, `memcpy` (and their `f`
 //! variants; on the M4 also the EABI helpers), never a transcendental libm routine; binary32
 //! objects for the M4 reference no double-precision helper (`__aeabi_d*`, `__aeabi_f2d`) and
 //! compile with `-Wdouble-promotion -Werror`. The closed-loop proof replays the Cortex-M4's
-//! actions through the environments and demands the interpreter's observations and returns.
+//! actions (and the continuous fixtures' commands, through `pendulum` and
+//! `mountaincar-continuous`) through the environments and demands the interpreter's
+//! observations and returns.
 
 use std::path::{Path, PathBuf};
 
@@ -23,8 +31,9 @@ use efs_core::env::make;
 use efs_core::ops::Op;
 use efs_core::policy::{ValidPolicy, load_policy};
 use efs_tests::firmware::{
-    Firmware, Precision, Rng, Target, assert_lines, available_precisions, boundary_rows,
-    forbidden_symbols, gaussian_rows, operators_used, random_corpus, record, tools_present,
+    ClipBranches, Firmware, Precision, Rng, Target, assert_lines, available_precisions,
+    boundary_rows, clip_branches, continuous_corpus, forbidden_symbols, gaussian_rows,
+    line_commands, operators_used, random_corpus, record, run_commands, tools_present,
 };
 use efs_tests::root;
 use efs_tests::toolchain::fresh_dir;
@@ -45,27 +54,130 @@ fn shipped() -> Vec<(&'static str, ValidPolicy)> {
         .collect()
 }
 
-/// The shipped controllers and the random corpus in one batch: `(policies, rows)`, rows
-/// sorted by policy.
+/// The continuous fixtures, `tests/in/continuous/*.json`, as `(environment, policy)`, sorted.
+fn continuous_fixtures() -> Vec<(String, ValidPolicy)> {
+    let dir = root().join("tests/in/continuous");
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.expect("directory entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    paths.sort();
+    let out: Vec<(String, ValidPolicy)> = paths
+        .iter()
+        .map(|path| {
+            let p = load_policy(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert!(p.is_continuous(), "{}: not continuous", path.display());
+            (p.policy().env.clone(), p)
+        })
+        .collect();
+    assert!(
+        out.iter().any(|(env, _)| env == "pendulum"),
+        "tests/in/continuous has no pendulum controller"
+    );
+    out
+}
+
+/// The shipped controllers and the continuous fixtures, as `(environment, policy)`.
+fn closed_loop_cases() -> Vec<(String, ValidPolicy)> {
+    shipped()
+        .into_iter()
+        .map(|(env, p)| (env.to_owned(), p))
+        .chain(continuous_fixtures())
+        .collect()
+}
+
+/// Clip branches every continuous batch must reach, in each precision.
+const MIN_BRANCHES: ClipBranches = ClipBranches {
+    below: 100,
+    above: 100,
+    inside: 100,
+    nan: 100,
+    pos_inf: 20,
+    neg_inf: 20,
+};
+
+/// The continuous part of the corpus: every operator, and every branch of the clip (below,
+/// above, inside, NaN) and ±inf scores, in `precision`.
+fn check_continuous_coverage(
+    policies: &[ValidPolicy],
+    rows: &[(usize, Vec<f64>)],
+    precision: Precision,
+) {
+    let continuous: Vec<ValidPolicy> = policies
+        .iter()
+        .filter(|p| p.is_continuous())
+        .cloned()
+        .collect();
+    let seen = operators_used(&continuous);
+    let missing: Vec<&str> = Op::ALL
+        .into_iter()
+        .filter(|op| !seen[op.index()])
+        .map(Op::name)
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "operators never exercised by a continuous controller: {missing:?}"
+    );
+    let n = clip_branches(policies, rows, precision);
+    eprintln!("{precision}: continuous scores against their bounds: {n:?}");
+    let m = MIN_BRANCHES;
+    assert!(
+        n.below >= m.below
+            && n.above >= m.above
+            && n.inside >= m.inside
+            && n.nan >= m.nan
+            && n.pos_inf >= m.pos_inf
+            && n.neg_inf >= m.neg_inf,
+        "{precision}: clip branches {n:?}, want at least {m:?}"
+    );
+}
+
+/// Interpreter episodes, Gaussian and boundary rows of `p` on `env_id`, as rows of policy
+/// `i`.
+fn episode_rows(
+    env_id: &str,
+    p: &ValidPolicy,
+    i: usize,
+    precision: Precision,
+    rng: &mut Rng,
+) -> Vec<(usize, Vec<f64>)> {
+    let mut env = make(env_id, &protocol_env_options(env_id)).expect("environment");
+    let mut traj = record(env.as_mut(), p, precision, 3, 1_000).rows;
+    traj.truncate(1_500);
+    let gauss = gaussian_rows(&traj, 200, rng);
+    let bounds = boundary_rows(p.n_obs(), 200, rng);
+    traj.into_iter()
+        .chain(gauss)
+        .chain(bounds)
+        .map(|r| (i, r))
+        .collect()
+}
+
+/// The shipped controllers, the continuous fixtures, the random corpus and the random
+/// continuous corpus in one batch: `(policies, rows)`, rows sorted by policy.
 fn corpus(precision: Precision) -> (Vec<ValidPolicy>, Vec<(usize, Vec<f64>)>) {
     let mut rng = Rng::new(7);
     let mut policies = Vec::new();
     let mut rows = Vec::new();
-    for (env_id, p) in shipped() {
-        let i = policies.len();
-        let mut env = make(env_id, &protocol_env_options(env_id)).expect("environment");
-        let mut traj = record(env.as_mut(), &p, precision, 3, 1_000).rows;
-        traj.truncate(1_500);
-        let gauss = gaussian_rows(&traj, 200, &mut rng);
-        let bounds = boundary_rows(p.n_obs(), 200, &mut rng);
-        rows.extend(traj.into_iter().chain(gauss).chain(bounds).map(|r| (i, r)));
+    for (env_id, p) in closed_loop_cases() {
+        rows.extend(episode_rows(
+            &env_id,
+            &p,
+            policies.len(),
+            precision,
+            &mut rng,
+        ));
         policies.push(p);
     }
     let n: usize = std::env::var("EFS_FIRMWARE_POLICIES")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(300);
-    for (p, own) in random_corpus(0x5eed, n) {
+    let random = random_corpus(0x5eed, n)
+        .into_iter()
+        .chain(continuous_corpus(0xc0_26, n.div_ceil(6)));
+    for (p, own) in random {
         let i = policies.len();
         rows.extend(own.into_iter().map(|r| (i, r)));
         rows.extend(
@@ -82,6 +194,7 @@ fn corpus(precision: Precision) -> (Vec<ValidPolicy>, Vec<(usize, Vec<f64>)>) {
         .map(Op::name)
         .collect();
     assert!(missing.is_empty(), "operators never exercised: {missing:?}");
+    check_continuous_coverage(&policies, &rows, precision);
     (policies, rows)
 }
 
@@ -145,16 +258,78 @@ fn cortex_m4_matches_the_interpreter() {
 /// Episodes per environment in the closed-loop proof.
 const EPISODES: usize = 4;
 
-/// The M4 controllers on every step of [`EPISODES`] interpreter episodes of each environment;
-/// then the environment is driven by the M4's printed actions alone and must pass through
-/// exactly the recorded observations and earn exactly the recorded returns.
+/// Drives `env_id` with the controller's printed lines (`lines`, one per step) alone: every
+/// observation must be the recorded one, and the episodes' lengths and returns the
+/// recorded ones. A continuous controller's line gives the command, an argmax one's the
+/// action. Returns the steps taken.
+fn drive<'a>(
+    what: &str,
+    env_id: &str,
+    policy: &ValidPolicy,
+    precision: Precision,
+    traj: &efs_tests::episodes::Trajectories,
+    lines: &mut impl Iterator<Item = &'a str>,
+) -> usize {
+    let mut env = make(env_id, &protocol_env_options(env_id)).expect("environment");
+    let mut step = 0usize;
+    let mut on_track = |obs: &[f64], step: &mut usize| {
+        assert!(
+            traj.rows[*step]
+                .iter()
+                .zip(obs)
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            "{what}: {env_id} step {step} left the interpreter's trajectory"
+        );
+        *step += 1;
+        lines.next().expect("an M4 line per step")
+    };
+    let (returns, lengths) = if policy.is_continuous() {
+        let n = policy.n_actions();
+        run_commands(
+            env.as_mut(),
+            &mut |obs| line_commands(on_track(obs, &mut step), n, precision),
+            EPISODES,
+            0,
+        )
+    } else {
+        efs_tests::episodes::run(
+            env.as_mut(),
+            &mut |obs| {
+                on_track(obs, &mut step)
+                    .split(',')
+                    .nth(1)
+                    .and_then(|a| a.parse().ok())
+                    .expect("action")
+            },
+            EPISODES,
+            0,
+        )
+    };
+    assert_eq!(lengths, traj.lengths, "{what}: {env_id} episode lengths");
+    assert!(
+        returns
+            .iter()
+            .zip(&traj.returns)
+            .all(|(a, b)| a.to_bits() == b.to_bits()),
+        "{what}: {env_id} returns {returns:?} != {:?}",
+        traj.returns
+    );
+    eprintln!("{what}: {env_id}: {step} steps of {EPISODES} episodes, returns {returns:?}");
+    step
+}
+
+/// The M4 controllers (the shipped ones and the continuous fixtures of
+/// `tests/in/continuous/`) on every step of [`EPISODES`] interpreter episodes of each
+/// environment; then the environment is driven by the M4's printed actions or commands alone
+/// and must pass through exactly the recorded observations and earn exactly the recorded
+/// returns.
 #[test]
 fn cortex_m4_closed_loop_episodes() {
     if !tools_present(Target::CortexM4, "the closed-loop proof") {
         return;
     }
     for precision in available_precisions() {
-        let cases = shipped();
+        let cases = closed_loop_cases();
         let mut policies = Vec::new();
         let mut rows = Vec::new();
         let mut trajectories = Vec::new();
@@ -176,44 +351,10 @@ fn cortex_m4_closed_loop_episodes() {
         );
         let what = format!("Cortex-M4 {precision} closed loop");
         assert_lines(&what, &out.lines, &batch.expected(), &batch);
-        // Drive each environment with the M4's actions.
         let mut lines = out.lines.lines();
-        for ((env_id, _), traj) in cases.iter().zip(&trajectories) {
-            let mut env = make(env_id, &protocol_env_options(env_id)).expect("environment");
-            let mut step = 0usize;
-            let (returns, lengths) = efs_tests::episodes::run(
-                env.as_mut(),
-                &mut |obs| {
-                    assert!(
-                        traj.rows[step]
-                            .iter()
-                            .zip(obs)
-                            .all(|(a, b)| a.to_bits() == b.to_bits()),
-                        "{what}: {env_id} step {step} left the interpreter's trajectory"
-                    );
-                    step += 1;
-                    let line = lines.next().expect("an M4 line per step");
-                    line.split(',')
-                        .nth(1)
-                        .and_then(|a| a.parse().ok())
-                        .expect("action")
-                },
-                EPISODES,
-                0,
-            );
-            assert_eq!(lengths, traj.lengths, "{what}: {env_id} episode lengths");
-            assert!(
-                returns
-                    .iter()
-                    .zip(&traj.returns)
-                    .all(|(a, b)| a.to_bits() == b.to_bits()),
-                "{what}: {env_id} returns {returns:?} != {:?}",
-                traj.returns
-            );
-            eprintln!(
-                "{what}: {env_id}: {} steps of {EPISODES} episodes, returns {returns:?}",
-                step
-            );
+        for ((env_id, p), traj) in cases.iter().zip(&trajectories) {
+            let steps = drive(&what, env_id, p, precision, traj, &mut lines);
+            assert_eq!(steps, traj.rows.len(), "{what}: {env_id} steps");
         }
     }
 }

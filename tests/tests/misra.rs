@@ -1,7 +1,9 @@
 //! The generated C controllers against MISRA C:2012 (cppcheck's addon) and a strict warning
 //! set (gcc, clang, and arm-none-eabi-gcc at `-Os` for the Cortex-M4F), in binary64 and
-//! binary32: the four shipped controllers and a seeded corpus of random policies over all
-//! 19 operators, each beside a caller translation unit that uses its whole API.
+//! binary32: the four shipped controllers, the continuous fixtures of `tests/in/continuous/`
+//! and seeded corpora of random policies over all 19 operators (argmax and continuous, the
+//! latter with `efs_clip` and `void NAME_act(obs, act)`), each beside a caller translation
+//! unit that uses its whole API.
 //!
 //! Every MISRA finding must be covered by a deviation of `docs/MISRA.md` (rule and
 //! function), and every deviation there must still be needed. Both gates are shown to fail
@@ -14,7 +16,7 @@ use std::process::Command;
 
 use efs_core::policy::{ValidPolicy, load_policy};
 use efs_tests::firmware::{
-    M4_CPU, PRECISIONS, Precision, c_files, on_path, random_corpus, required,
+    M4_CPU, PRECISIONS, Precision, c_files, continuous_corpus, on_path, random_corpus, required,
 };
 use efs_tests::root;
 use efs_tests::toolchain::fresh_dir;
@@ -62,17 +64,31 @@ fn tools(names: &[&str], what: &str) -> bool {
 /// A controller written to disk: its name and the paths of its source and caller.
 struct Written {
     name: String,
+    continuous: bool,
     source: PathBuf,
     caller: PathBuf,
 }
 
-/// A caller that uses the controller's whole API, as the firmware linking it does.
-fn caller(name: &str, precision: Precision) -> String {
+/// A caller that uses the controller's whole API, as the firmware linking it does: for a
+/// continuous controller `NAME_scores`, `void NAME_act(obs, act)` and `NAME_N_ACT`.
+fn caller(name: &str, precision: Precision, continuous: bool) -> String {
     let upper = name.to_ascii_uppercase();
     let real = match precision {
         Precision::F64 => "double",
         Precision::F32 => "float",
     };
+    if continuous {
+        return format!(
+            "#include \"{name}.h\"\n\n\
+             void {name}_caller(const {real} obs[{upper}_N_OBS], {real} scores[{upper}_N_ACT], \
+             {real} act[{upper}_N_ACT]);\n\
+             const char *{name}_precision(void);\n\n\
+             void {name}_caller(const {real} obs[{upper}_N_OBS], {real} scores[{upper}_N_ACT], \
+             {real} act[{upper}_N_ACT])\n\
+             {{\n    {name}_scores(obs, scores);\n    {name}_act(obs, act);\n}}\n\n\
+             const char *{name}_precision(void)\n{{\n    return {upper}_PRECISION;\n}}\n"
+        );
+    }
     format!(
         "#include \"{name}.h\"\n\n\
          int {name}_caller(const {real} obs[{upper}_N_OBS], {real} scores[{upper}_N_ACTIONS]);\n\
@@ -83,20 +99,47 @@ fn caller(name: &str, precision: Precision) -> String {
     )
 }
 
+/// `tests/in/continuous/*.json` as `(file stem, policy)`, sorted.
+fn continuous_fixtures() -> Vec<(String, ValidPolicy)> {
+    let dir = root().join("tests/in/continuous");
+    let mut out: Vec<(String, ValidPolicy)> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.expect("directory entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .map(|path| {
+            let stem = path.file_stem().unwrap().to_string_lossy().into_owned();
+            let p = load_policy(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            (stem, p)
+        })
+        .collect();
+    out.sort_by(|a, b| a.0.cmp(&b.0));
+    assert!(
+        out.iter().all(|(_, p)| p.is_continuous()) && !out.is_empty(),
+        "tests/in/continuous/ holds continuous controllers"
+    );
+    out
+}
+
 fn write(dir: &Path, policy: &ValidPolicy, name: &str, precision: Precision) -> Written {
     for f in c_files(policy, name, precision) {
         std::fs::write(dir.join(format!("{name}.{}", f.extension)), f.contents).unwrap();
     }
     let caller_path = dir.join(format!("{name}_caller.c"));
-    std::fs::write(&caller_path, caller(name, precision)).unwrap();
+    std::fs::write(
+        &caller_path,
+        caller(name, precision, policy.is_continuous()),
+    )
+    .unwrap();
     Written {
         name: name.to_owned(),
+        continuous: policy.is_continuous(),
         source: dir.join(format!("{name}.c")),
         caller: caller_path,
     }
 }
 
-/// The shipped controllers and the random corpus, in both precisions.
+/// The shipped controllers, the continuous fixtures (`tests/in/continuous/`), the random
+/// corpus and a random continuous corpus, in both precisions.
 fn controllers(dir: &Path) -> Vec<Written> {
     let mut out = Vec::new();
     for precision in PRECISIONS {
@@ -109,6 +152,32 @@ fn controllers(dir: &Path) -> Vec<Written> {
         }
         for (i, (policy, _)) in random_corpus(0x004d_155a, 12).into_iter().enumerate() {
             out.push(write(dir, &policy, &format!("random{i}_{p}"), precision));
+        }
+        for (stem, policy) in continuous_fixtures() {
+            let name = format!("{}_{p}", stem.replace('-', "_"));
+            out.push(write(dir, &policy, &name, precision));
+        }
+        // Two random continuous controllers, and the first whose binary32 bounds round to
+        // infinity (the clip's `-INFINITY`/`INFINITY` arguments).
+        let corpus = continuous_corpus(0x004d_1526, 12);
+        let infinite = corpus
+            .iter()
+            .position(|(p, _)| {
+                p.form().bounds().is_some_and(|b| {
+                    b.iter()
+                        .any(|b| (b.low as f32).is_infinite() || (b.high as f32).is_infinite())
+                })
+            })
+            .expect("a continuous controller with bounds beyond binary32");
+        for (i, (policy, _)) in corpus.into_iter().enumerate() {
+            if i < 2 || i == infinite {
+                out.push(write(
+                    dir,
+                    &policy,
+                    &format!("continuous{i}_{p}"),
+                    precision,
+                ));
+            }
         }
     }
     out
@@ -265,7 +334,8 @@ fn every_misra_finding_is_a_recorded_deviation_and_every_deviation_is_needed() {
     }
     // With the caller, the API macro is used: D2 is not needed there.
     assert!(!found.iter().any(|f| f.rule == "2.5"), "{found:#?}");
-    // The gate fails on an injected finding: a second exit point (rule 15.5).
+    // The gate fails on an injected finding: a second exit point (rule 15.5), in a new
+    // function of an argmax controller and in the `efs_clip` of a continuous one.
     let victim = &written[0];
     let mut text = std::fs::read_to_string(&victim.source).unwrap();
     text.push_str(&format!(
@@ -273,14 +343,49 @@ fn every_misra_finding_is_a_recorded_deviation_and_every_deviation_is_needed() {
          return 1;\n    }}\n    return 0;\n}}\n",
         victim.name
     ));
+    let function = format!("{}_injected", victim.name);
+    assert_injected_found(&dir, victim, &text, &function, &devs);
+    let victim = continuous_victim(&written);
+    let text = std::fs::read_to_string(&victim.source).unwrap().replacen(
+        "        c = low;\n",
+        "        return low;\n",
+        1,
+    );
+    assert_injected_found(&dir, victim, &text, "efs_clip", &devs);
+}
+
+/// The first continuous controller, whose source has the clip.
+fn continuous_victim(written: &[Written]) -> &Written {
+    let victim = written
+        .iter()
+        .find(|w| w.continuous)
+        .expect("a continuous controller is checked");
+    let text = std::fs::read_to_string(&victim.source).unwrap();
+    assert!(
+        text.contains("        c = low;\n"),
+        "efs_clip changed shape"
+    );
+    victim
+}
+
+/// Checks `text` (the victim's source with an injected second return in `function`) with
+/// the victim's caller: rule 15.5 must be reported there, uncovered.
+#[track_caller]
+fn assert_injected_found(
+    dir: &Path,
+    victim: &Written,
+    text: &str,
+    function: &str,
+    devs: &[Deviation],
+) {
     let injected = dir.join(format!("{}_injected.c", victim.name));
     std::fs::write(&injected, text).unwrap();
     let found = misra(&[injected.as_path(), victim.caller.as_path()]);
-    let bad = uncovered(&found, &devs);
+    let bad = uncovered(&found, devs);
     assert!(
         bad.iter()
-            .any(|f| f.rule == "15.5" && f.function == format!("{}_injected", victim.name)),
-        "the injected second return was not reported: {found:#?}"
+            .any(|f| f.rule == "15.5" && f.function == function),
+        "the injected second return in {function} was not reported: {found:#?}"
     );
 }
 
@@ -337,7 +442,25 @@ fn every_controller_compiles_without_a_warning_under_the_strict_set() {
         failures.into_iter().collect::<Vec<_>>().join("\n")
     );
     // The gate fails on an injected warning: two floats compared for equality (clang lets
-    // a comparison with an exactly representable literal pass).
+    // a comparison with an exactly representable literal pass), in a new function and in
+    // the clip of a continuous controller (its `x >= low` made `x == low`; clang does not warn
+    // on `x == x`, the NaN idiom).
+    let victim = continuous_victim(&written);
+    let text = std::fs::read_to_string(&victim.source).unwrap();
+    assert!(
+        text.contains("} else if (x >= low) {"),
+        "efs_clip changed shape"
+    );
+    let injected = dir.join(format!("{}_injected.c", victim.name));
+    std::fs::write(
+        &injected,
+        text.replacen("} else if (x >= low) {", "} else if (x == low) {", 1),
+    )
+    .unwrap();
+    for (cc, flags) in compilers {
+        let e = compile(cc, flags, &injected).expect_err("the injected comparison compiles clean");
+        assert!(e.contains("float-equal"), "{cc}: {e}");
+    }
     let victim = &written[0];
     let mut text = std::fs::read_to_string(&victim.source).unwrap();
     text.push_str(&format!(

@@ -9,15 +9,18 @@
 //! of `act` (call graph and frames from `-fcallgraph-info=su`), and the executed instructions
 //! per `act` call under QEMU (deterministic: one instruction per translation block, every
 //! executed block logged), beside the teacher's weight bytes (4 per f32 parameter) and a dense
-//! forward pass's multiply-adds. The file is written atomically and has no timestamps.
+//! forward pass's multiply-adds. The continuous controllers (format version 2,
+//! `void NAME_act(obs, act)`) are measured the same way: the deterministic fixtures of
+//! `tests/in/continuous/` until a continuous controller is shipped under `generated/`. The
+//! file is written atomically and has no timestamps.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
 use efs_core::efs::derive::protocol_env_options;
 use efs_core::env::make;
-use efs_core::policy::load_policy;
+use efs_core::policy::{ValidPolicy, load_policy};
 use efs_teacher::Teacher;
 use efs_teacher::teacher::Backend;
 use efs_tests::firmware::{
@@ -63,17 +66,106 @@ fn picolibc_version() -> String {
         .to_owned()
 }
 
+/// A shipped controller's teacher, for comparison.
+#[derive(Clone)]
+struct TeacherSize {
+    bytes: usize,
+    macs: usize,
+    shape: String,
+}
+
 struct Row {
-    env: &'static str,
+    env: String,
     precision: Precision,
     nodes: usize,
     text: u64,
     data_bss: u64,
     stack: String,
     insns: f64,
-    teacher_bytes: usize,
-    macs: usize,
-    teacher_shape: String,
+    teacher: Option<TeacherSize>,
+}
+
+/// The continuous fixtures, `tests/in/continuous/*.json`: `(file stem, policy)`, sorted.
+fn continuous_fixtures(root: &Path) -> Vec<(String, ValidPolicy)> {
+    let dir = root.join("tests/in/continuous");
+    let mut out: Vec<(String, ValidPolicy)> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.expect("directory entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .map(|path| {
+            let stem = path.file_stem().unwrap().to_string_lossy().into_owned();
+            let p = load_policy(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            (stem, p)
+        })
+        .collect();
+    out.sort_by(|a, b| a.0.cmp(&b.0));
+    out
+}
+
+/// The teacher of a shipped controller.
+fn teacher_size(root: &Path, env_id: &str) -> TeacherSize {
+    let teacher = Teacher::load(&root.join("generated/teachers").join(env_id))
+        .unwrap_or_else(|e| panic!("generated/teachers/{env_id}: {e}"));
+    let Backend::Candle(mlp) = teacher.backend() else {
+        panic!("the shipped teachers are candle networks");
+    };
+    let dims = mlp.spec().layer_dims();
+    let mut widths = vec![mlp.spec().input];
+    widths.extend(&mlp.spec().hidden);
+    widths.push(mlp.spec().output);
+    TeacherSize {
+        bytes: 4 * mlp.spec().n_params(),
+        macs: dims.iter().map(|(i, o)| i * o).sum(),
+        shape: widths
+            .iter()
+            .map(ToString::to_string)
+            .collect::<Vec<_>>()
+            .join("-"),
+    }
+}
+
+/// Measures `policy` (for environment `env_id`) in both precisions on the M4.
+fn measure(
+    base: &Path,
+    label: &str,
+    env_id: &str,
+    policy: &ValidPolicy,
+    teacher: Option<&TeacherSize>,
+) -> Vec<Row> {
+    let mut rows = Vec::new();
+    for precision in PRECISIONS {
+        let dir = fresh_dir(
+            base,
+            &format!("footprint-{}-{precision}", label.replace('-', "_")),
+        );
+        let name = "ctl";
+        for f in c_files(policy, name, precision) {
+            std::fs::write(dir.join(f.file_name(name)), f.contents).expect("write");
+        }
+        let obj = m4_object(&dir, name, precision);
+        let mut env = make(env_id, &protocol_env_options(env_id)).expect("environment");
+        let mut obs = record(env.as_mut(), policy, precision, 2, 0).rows;
+        obs.truncate(ROWS);
+        let insns = m4_instructions_per_act(&dir, name, precision, &obs, policy.is_continuous());
+        let stack = format!(
+            "{}{} ({})",
+            obj.stack,
+            if obj.stack_bounded { "" } else { "+" },
+            obj.stack_path.join(" → ")
+        );
+        rows.push(Row {
+            env: label.to_owned(),
+            precision,
+            nodes: policy.live_nodes().len(),
+            text: obj.text,
+            data_bss: obj.data + obj.bss,
+            stack,
+            insns,
+            teacher: teacher.cloned(),
+        });
+        eprintln!("{label} {precision}: done");
+    }
+    rows
 }
 
 fn main() -> ExitCode {
@@ -110,56 +202,12 @@ fn main() -> ExitCode {
     for env_id in ENVS {
         let policy = load_policy(&root.join(format!("generated/{env_id}/policy.json")))
             .unwrap_or_else(|e| panic!("generated/{env_id}/policy.json: {e}"));
-        let teacher = Teacher::load(&root.join("generated/teachers").join(env_id))
-            .unwrap_or_else(|e| panic!("generated/teachers/{env_id}: {e}"));
-        let Backend::Candle(mlp) = teacher.backend() else {
-            panic!("the shipped teachers are candle networks");
-        };
-        let dims = mlp.spec().layer_dims();
-        let macs: usize = dims.iter().map(|(i, o)| i * o).sum();
-        let teacher_bytes = 4 * mlp.spec().n_params();
-        let mut widths = vec![mlp.spec().input];
-        widths.extend(&mlp.spec().hidden);
-        widths.push(mlp.spec().output);
-        let teacher_shape = widths
-            .iter()
-            .map(ToString::to_string)
-            .collect::<Vec<_>>()
-            .join("-");
-        for precision in PRECISIONS {
-            let dir = fresh_dir(
-                &base,
-                &format!("footprint-{}-{precision}", env_id.replace('-', "_")),
-            );
-            let name = "ctl";
-            for f in c_files(&policy, name, precision) {
-                std::fs::write(dir.join(f.file_name(name)), f.contents).expect("write");
-            }
-            let obj = m4_object(&dir, name, precision);
-            let mut env = make(env_id, &protocol_env_options(env_id)).expect("environment");
-            let mut obs = record(env.as_mut(), &policy, precision, 2, 0).rows;
-            obs.truncate(ROWS);
-            let insns = m4_instructions_per_act(&dir, name, precision, &obs);
-            let stack = format!(
-                "{}{} ({})",
-                obj.stack,
-                if obj.stack_bounded { "" } else { "+" },
-                obj.stack_path.join(" → ")
-            );
-            rows.push(Row {
-                env: env_id,
-                precision,
-                nodes: policy.live_nodes().len(),
-                text: obj.text,
-                data_bss: obj.data + obj.bss,
-                stack,
-                insns,
-                teacher_bytes,
-                macs,
-                teacher_shape: teacher_shape.clone(),
-            });
-            eprintln!("{env_id} {precision}: done");
-        }
+        let teacher = teacher_size(&root, env_id);
+        rows.extend(measure(&base, env_id, env_id, &policy, Some(&teacher)));
+    }
+    let fixtures = continuous_fixtures(&root);
+    for (stem, policy) in &fixtures {
+        rows.extend(measure(&base, stem, &policy.policy().env, policy, None));
     }
     let text = render(&rows);
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -193,6 +241,10 @@ fn render(rows: &[Row]) -> String {
              |---|---:|---:|---:|---|---:|---|---:|---:|---:|\n",
         );
         for r in rows.iter().filter(|r| r.env == env) {
+            let t = r
+                .teacher
+                .as_ref()
+                .expect("a shipped controller has a teacher");
             let _ = writeln!(
                 s,
                 "| {} | {} | {} | {} | {} | {:.1} | MLP {} | {} | {} | {:.0}× |",
@@ -202,14 +254,15 @@ fn render(rows: &[Row]) -> String {
                 r.data_bss,
                 r.stack,
                 r.insns,
-                r.teacher_shape,
-                r.teacher_bytes,
-                r.macs,
-                r.teacher_bytes as f64 / r.text.max(1) as f64
+                t.shape,
+                t.bytes,
+                t.macs,
+                t.bytes as f64 / r.text.max(1) as f64
             );
         }
         s.push('\n');
     }
+    render_continuous(&mut s, rows);
     let gcc = first_line(Command::new("arm-none-eabi-gcc").arg("--version"));
     let qemu = first_line(Command::new("qemu-system-arm").arg("--version"));
     let _ = write!(
@@ -239,4 +292,58 @@ fn render(rows: &[Row]) -> String {
         picolibc_version()
     );
     s
+}
+
+/// The continuous controllers' section: the API, the clip, and the fixtures' rows.
+fn render_continuous(s: &mut String, rows: &[Row]) {
+    s.push_str(
+        "## Continuous controllers\n\n\
+         A continuous policy (format version 2, `\"form\": {\"kind\": \"continuous\", \"bounds\": \
+         [[low, high], ...]}`) compiles to\n\n\
+         ```c\n\
+         void NAME_scores(const double obs[NAME_N_OBS], double scores[NAME_N_ACT]);\n\
+         void NAME_act(const double obs[NAME_N_OBS], double act[NAME_N_ACT]);\n\
+         ```\n\n\
+         where `NAME_N_ACT`, the number of commands (one per head), replaces `NAME_N_ACTIONS` \
+         (`float` throughout in binary32; Rust `act(&obs) -> [T; N_ACT]`, Python `act(obs) -> list`). \
+         Command `j` is score `j` clipped to its bounds, and a NaN score gives the midpoint \
+         `0.5 * low_j + 0.5 * high_j` (which cannot overflow). The clip is a `static` helper, \
+         `efs_clip(x, low, high, mid)`, written with ordered comparisons only: `x < low` gives \
+         `low`, else `x > high` gives `high`, else `x >= low` gives `x`, and a NaN, false in all \
+         three, keeps `mid`; so a `-0.0` score inside the bounds stays `-0.0`, an infinite score \
+         gives the bound it passes, and no float is compared for equality. In binary32 the \
+         bounds and the midpoint (computed in binary64) are each rounded to `float` once, at \
+         generation; the commands are `ValidPolicy::commands` / `commands_f32` bit for bit. \
+         `tests/tests/firmware.rs` proves it on x86-64 musl, aarch64 and this Cortex-M4F in both \
+         precisions (fixtures, a random continuous corpus over all 19 operators whose scores \
+         fall below, above, inside the bounds and are NaN and ±inf, and closed-loop episodes of \
+         `pendulum` and `mountaincar-continuous` driven by the M4's commands), with the same \
+         symbol rules (only `sqrt`, `fabs`, `fmod`, `memcpy` and their `f` forms; no double \
+         helper in binary32); `tests/tests/misra.rs` checks them under MISRA C:2012 and the \
+         strict warning set with no new deviation.\n\n\
+         No continuous controller is shipped yet: the rows below are the hand-written fixtures \
+         of `tests/in/continuous/` (no teacher to compare with), measured as the shipped \
+         controllers are, on their own interpreter episodes in their environments.\n\n",
+    );
+    let mut labels: Vec<&str> = Vec::new();
+    for r in rows.iter().filter(|r| r.teacher.is_none()) {
+        if !labels.contains(&r.env.as_str()) {
+            labels.push(&r.env);
+        }
+    }
+    for label in labels {
+        let _ = writeln!(s, "### `tests/in/continuous/{label}.json`\n");
+        s.push_str(
+            "| precision | live nodes | text (B) | data+bss (B) | worst stack of act (B, path) | instructions / act |\n\
+             |---|---:|---:|---:|---|---:|\n",
+        );
+        for r in rows.iter().filter(|r| r.env == label) {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {:.1} |",
+                r.precision, r.nodes, r.text, r.data_bss, r.stack, r.insns
+            );
+        }
+        s.push('\n');
+    }
 }
