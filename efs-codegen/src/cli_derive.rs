@@ -27,9 +27,10 @@ use crate::cli_env::{Policy as PolicyFn, builtin};
 /// Options of `derive`.
 #[derive(Debug, Clone, Args)]
 pub struct DeriveArgs {
-    /// The environment (`cartpole`, `acrobot`, `mountaincar`, `industrial-benchmark`), a
-    /// Gymnasium environment `gym:ID` (run through the bridge), or `none` with `--data` for
-    /// imitation only.
+    /// The environment (`cartpole`, `acrobot`, `mountaincar`, `industrial-benchmark`; with
+    /// continuous actions `pendulum`, `mountaincar-continuous`), a Gymnasium environment
+    /// `gym:ID` (run through the bridge; a 1-D `Box` of actions derives a continuous policy),
+    /// or `none` with `--data` for imitation only.
     #[arg(long)]
     pub env: String,
     /// The teacher to imitate: a teacher directory, card, safetensors or ONNX file,
@@ -44,9 +45,12 @@ pub struct DeriveArgs {
     /// (default: the only float output; a ZipMap output is read through its float input).
     #[arg(long, value_name = "NAME", conflicts_with = "data")]
     pub onnx_output: Option<String>,
+    /// How a card-less teacher's outputs become commands, for continuous actions.
+    #[command(flatten)]
+    pub teacher_output: crate::cli_teach::TeacherOutputArgs,
     /// Behaviour data to learn from instead of running a teacher (CSV as written by
     /// `collect`: observation columns named as the environment names them, and an
-    /// `action` column).
+    /// `action` column; for continuous actions, one command column per action name).
     #[arg(long)]
     pub data: Option<PathBuf>,
     /// With `--data`: translate the data's action labels: `2,0,1` (label i → action `map[i]`)
@@ -246,6 +250,9 @@ struct Behaviour {
     teacher: Option<PolicyFn>,
     /// The teacher on a batch of rows (a network's batched forward pass), when it has one.
     teacher_rows: Option<RowsFn>,
+    /// A continuous teacher's commands on a batch of rows (then `teacher` and
+    /// `teacher_rows` are `None`).
+    teacher_commands: Option<CommandsFn>,
     /// The first error of the teacher while the pipeline ran it (`teacher` answers 0 then,
     /// and the pipeline stops after that stage).
     teacher_failure: TeacherFailure,
@@ -253,6 +260,10 @@ struct Behaviour {
 
 /// A teacher acting on observations stored row after row ([`derive::Labeller::rows`]).
 type RowsFn = Box<dyn Fn(&[f64], &mut [usize]) + Sync>;
+
+/// A continuous teacher's commands for observations stored row after row
+/// ([`derive::Labeller::commands`]).
+type CommandsFn = Box<dyn Fn(&[f64], &mut [f64]) + Sync>;
 
 /// Where [`Behaviour::teacher`] keeps its first error.
 type TeacherFailure = std::sync::Arc<std::sync::OnceLock<String>>;
@@ -282,15 +293,29 @@ fn digest_recording(rec: &Recording) -> String {
         h.update(a.to_le_bytes());
         h.update(e.to_le_bytes());
     }
+    if let Some(c) = &rec.commands {
+        for (i, e) in rec.episodes.iter().enumerate() {
+            for col in &c.columns {
+                h.update(col[i].to_le_bytes());
+            }
+            h.update(e.to_le_bytes());
+        }
+    }
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
-fn from_dataset(ds: &efs_core::dataset::Dataset) -> Recording {
+/// The dataset as EFS input; a continuous one's commands with `spec`'s bounds.
+fn from_dataset(ds: &efs_core::dataset::Dataset, spec: &EnvSpec) -> Recording {
+    let commands = ds
+        .command_columns()
+        .zip(efs_core::dataset::env_bounds(spec))
+        .map(|(columns, bounds)| efs_core::efs::RecordedCommands { columns, bounds });
     Recording {
         columns: ds.columns(),
         actions: ds.actions.clone(),
         episodes: ds.episodes.clone(),
         n_actions: ds.n_actions(),
+        commands,
     }
 }
 
@@ -299,12 +324,7 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
     let data = ev.seeds().data;
     if let Some(path) = &a.data {
         let map = crate::cli_teach::parse_action_map(a.action_map.as_deref(), probe.n_actions())?;
-        let ds = efs_core::dataset::read_dataset(
-            path,
-            &probe.obs_refs(),
-            &probe.action_refs(),
-            map.as_ref(),
-        )?;
+        let ds = efs_core::dataset::read_env_dataset(path, probe, map.as_ref())?;
         let action_map = map.map(|m| m.to_spec());
         let source = match &action_map {
             Some(m) => format!(
@@ -319,9 +339,10 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
             dataset_digest: ds.digest(),
             action_map,
             data_file_episodes: Some(ds.n_episodes()),
-            rec: from_dataset(&ds),
+            rec: from_dataset(&ds, probe),
             teacher: None,
             teacher_rows: None,
+            teacher_commands: None,
             teacher_failure: TeacherFailure::default(),
         });
     }
@@ -345,13 +366,18 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
             rec,
             teacher: Some(teacher),
             teacher_rows: None,
+            teacher_commands: None,
             teacher_failure: TeacherFailure::default(),
         });
     }
     let teacher = std::sync::Arc::new(match &a.teacher {
-        Some(spec) => {
-            crate::cli_teach::load_any_teacher(spec, probe, &a.gym, a.onnx_output.as_deref())?
-        }
+        Some(spec) => crate::cli_teach::load_any_teacher_with(
+            spec,
+            probe,
+            &a.gym,
+            a.onnx_output.as_deref(),
+            a.teacher_output.teacher_output,
+        )?,
         None => crate::cli_teach::default_teacher(probe, a.onnx_output.as_deref())?,
     });
     let pb = crate::cli_teach::bar(data.count as u64, "episodes of behaviour");
@@ -359,6 +385,9 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
     pb.finish_and_clear();
     let b_failure = TeacherFailure::default();
     let ds = ds?;
+    if teacher.is_continuous() {
+        return Ok(continuous_behaviour(teacher, &ds, probe));
+    }
     let label = teacher.label().to_owned();
     let t = std::sync::Arc::clone(&teacher);
     let failure = std::sync::Arc::clone(&b_failure);
@@ -383,7 +412,8 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
         dataset_digest: ds.digest(),
         action_map: None,
         data_file_episodes: None,
-        rec: from_dataset(&ds),
+        rec: from_dataset(&ds, probe),
+        teacher_commands: None,
         // The pipeline asks for actions only: the first error is kept, the pipeline stops
         // after the stage that met it (`derive::Labeller::failure`) and it is reported before
         // anything is written; once there is one the teacher is no longer asked.
@@ -401,6 +431,54 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
 }
 
 /// Parses `--operators`: comma-separated operator names, each known and listed once.
+/// The behaviour of a continuous teacher, `ds` its recorded commands: the pipeline asks it
+/// for commands on rows (one batched forward pass per step). Its first error is kept, and
+/// then it is no longer asked (see [`Behaviour::teacher_failure`]).
+fn continuous_behaviour(
+    teacher: std::sync::Arc<efs_teacher::Teacher>,
+    ds: &efs_core::dataset::Dataset,
+    probe: &EnvSpec,
+) -> Behaviour {
+    let label = teacher.label().to_owned();
+    let failure = TeacherFailure::default();
+    let seen = std::sync::Arc::clone(&failure);
+    let commands: CommandsFn = Box::new(move |obs: &[f64], out: &mut [f64]| {
+        if seen.get().is_some() {
+            out.fill(0.0);
+            return;
+        }
+        let n = obs.len() / teacher.input().max(1);
+        match teacher.commands_rows(obs, n) {
+            Ok(c) if c.len() == out.len() => out.copy_from_slice(&c),
+            Ok(c) => {
+                let _ = seen.set(format!(
+                    "{}: {} commands for {n} rows, expected {}",
+                    teacher.label(),
+                    c.len(),
+                    out.len()
+                ));
+                out.fill(0.0);
+            }
+            Err(e) => {
+                let _ = seen.set(e.to_string());
+                out.fill(0.0);
+            }
+        }
+    });
+    Behaviour {
+        source: format!("teacher {label}"),
+        teacher_label: Some(label),
+        dataset_digest: ds.digest(),
+        action_map: None,
+        data_file_episodes: None,
+        rec: from_dataset(ds, probe),
+        teacher: None,
+        teacher_rows: None,
+        teacher_commands: Some(commands),
+        teacher_failure: failure,
+    }
+}
+
 pub fn parse_operators(list: &str) -> Result<Vec<Op>> {
     if list.trim().is_empty() {
         bail!(
@@ -465,8 +543,11 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
         a
     };
     let env_id = (a.env != "none").then(|| a.env.clone());
-    if let Some(id) = env_id.as_ref().filter(|_| !gym) {
-        crate::cli_teach::check_env_id(id, "derive")?;
+    // Every native environment derives, discrete or continuous.
+    if let Some(id) = env_id.as_ref().filter(|_| !gym)
+        && !efs_core::env::ENV_IDS.contains(&id.as_str())
+    {
+        return Err(efs_core::env::EnvError::UnknownEnv(id.clone()).into());
     }
     let mut cfg = config(a, env_id.as_deref())?;
     check_args(a, env_id.is_some())?;
@@ -501,14 +582,30 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     meta.provenance.gym = made;
     let bars = Bars::new();
     let failure = || b.teacher_failure.get().cloned();
-    let labeller = b.teacher.as_deref().map(|act| derive::Labeller {
-        act,
-        rows: b
-            .teacher_rows
-            .as_deref()
-            .map(|r| r as efs_core::env::rollout::RowsAct<'_>),
-        failure: &failure,
-    });
+    let commands = b
+        .teacher_commands
+        .as_deref()
+        .map(|c| c as efs_core::env::rollout::CommandsAct<'_>);
+    let no_action = |_: &[f64]| 0;
+    let labeller = match (b.teacher.as_deref(), commands) {
+        (Some(act), _) => Some(derive::Labeller {
+            act,
+            rows: b
+                .teacher_rows
+                .as_deref()
+                .map(|r| r as efs_core::env::rollout::RowsAct<'_>),
+            commands: None,
+            failure: &failure,
+        }),
+        // A continuous teacher is asked for commands only.
+        (None, Some(c)) => Some(derive::Labeller {
+            act: &no_action,
+            rows: None,
+            commands: Some(c),
+            failure: &failure,
+        }),
+        (None, None) => None,
+    };
     let derived = derive::derive_with_teacher(&cfg, &samples, labeller, &meta, &|e| bars.event(e));
     bars.finish();
     // A teacher error explains whatever else went wrong.
@@ -516,6 +613,12 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let mut derived = derived?;
     let policy = shipped_policy(a, &derived, env_id.is_some())?;
     let teacher_reward = match (&b.teacher_rows, &b.teacher) {
+        _ if b.teacher_commands.is_some() => b
+            .teacher_commands
+            .as_deref()
+            .map(|c| ev.rollout_commands(c, ev.seeds().evaluation))
+            .transpose()?
+            .map(|r| r.mean_return()),
         (Some(rows), _) => Some(
             ev.rollout_rows(&**rows, ev.seeds().evaluation)?
                 .mean_return(),
@@ -563,6 +666,26 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
 /// on the held-out episodes: what the report compares the policy with on small data.
 fn tree_held_out(ev: &Evaluator, data: &Samples<'_>, meta: &PolicyMeta) -> Result<f64> {
     let tree = efs_core::baselines::fit(efs_core::baselines::Method::Tree, data, meta)?;
+    if let Some(c) = &data.commands {
+        // The tree regresses each command; its estimate is clipped as a policy's score is.
+        let bounds = c.bounds;
+        let width = bounds.len().max(1);
+        let commands = |obs: &[f64], out: &mut [f64]| {
+            for (o, row) in obs
+                .chunks_exact(tree.n_obs().max(1))
+                .zip(out.chunks_exact_mut(width))
+            {
+                tree.scores_into(o, row);
+                for (x, b) in row.iter_mut().zip(bounds) {
+                    *x = b.command(*x);
+                }
+            }
+        };
+        return Ok(ev
+            .rollout_commands(&commands, ev.seeds().held_out)
+            .context("the decision tree on the held-out episodes")?
+            .mean_return());
+    }
     Ok(ev
         .rollout(&|o: &[f64]| tree.act(o), ev.seeds().held_out)
         .context("the decision tree on the held-out episodes")?
@@ -820,6 +943,7 @@ fn summary_json(
             "differing_steps": b.differing,
             "disagreement": b.disagreement(),
             "min_margin": b.min_margin,
+            "max_deviation": b.max_deviation,
         })
     });
     // Along the shipped policy's own trajectories on the held-out episodes: the steps
@@ -833,6 +957,7 @@ fn summary_json(
             "differing_steps": a.differing,
             "agreement": a.rate(),
             "min_margin": a.min_margin,
+            "max_deviation": a.max_deviation,
             "target": target,
             "met": a.meets(target),
         })
@@ -1003,9 +1128,15 @@ fn print_summary(
             h.policy, h.episodes.count, h.episodes
         );
     }
+    // For continuous actions a step differs when a command leaves the tolerance.
+    let other = if derived.policy().is_continuous() {
+        "a command beyond the tolerance"
+    } else {
+        "another action"
+    };
     if let Some(b) = &derived.binary32 {
         println!(
-            "  binary32    return {:.3}; another action at {} of {} steps ({:.4} %)",
+            "  binary32    return {:.3}; {other} at {} of {} steps ({:.4} %)",
             b.mean_return,
             b.differing,
             b.steps,
@@ -1016,7 +1147,7 @@ fn print_summary(
     if let Some(p) = &derived.printed {
         let a = &p.agreement;
         println!(
-            "  printed     {} digits: another action at {} of {} held-out steps ({:.4} %); \
+            "  printed     {} digits: {other} at {} of {} held-out steps ({:.4} %); \
              target {:.1} % {}",
             p.digits,
             a.differing,
@@ -1028,7 +1159,7 @@ fn print_summary(
     }
     if let Some(a) = &derived.binary32_held_out {
         println!(
-            "  binary32    another action at {} of {} held-out steps; target every step {}",
+            "  binary32    {other} at {} of {} held-out steps; target every step {}",
             a.differing,
             a.steps,
             verdict(a, BINARY32_TARGET)

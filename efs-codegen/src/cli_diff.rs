@@ -25,8 +25,17 @@
 //! in OLD's), so each list compares margins of one policy: two policies' scores need not
 //! share a scale. Equal margins are listed by episode, then step.
 //!
+//! **Continuous policies** (both [`Form::Continuous`](efs_core::policy::Form) with the same
+//! bounds, in an environment with continuous actions) are compared by their commands
+//! instead: along each policy's own trajectories, Δ = OLD's command − NEW's command in the
+//! state visited, its mean and largest |Δ| per command component, the share of the steps
+//! whose |Δ| is within `--tolerance` in every component, the paired returns as above, and
+//! the steps with the largest |Δ| ([`continuous`]).
+//!
 //! Episodes run in parallel and are collected in order, so the report does not depend on
 //! the number of threads.
+
+mod continuous;
 
 use std::collections::{BTreeMap, VecDeque};
 use std::fmt::Write as _;
@@ -41,7 +50,7 @@ use efs_core::stats::{ALPHA, SignedRank, signed_rank};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::cli_teach::{bar, check_env_id, protocol_options};
+use crate::cli_teach::{bar, protocol_options};
 use crate::round4;
 
 /// Arguments of `diff`.
@@ -66,10 +75,17 @@ pub struct DiffArgs {
     #[arg(long, default_value_t = 5)]
     pub top: usize,
     /// Exit with status 1, after printing the report, when the policies disagree on more
-    /// than this fraction of the steps (1 − the pooled agreement); a fraction in [0, 1],
-    /// e.g. 0.05. Needs an environment.
+    /// than this fraction of the steps (1 − the pooled agreement; for continuous policies,
+    /// the steps outside --tolerance); a fraction in [0, 1], e.g. 0.05. Needs an
+    /// environment.
     #[arg(long, value_name = "X", value_parser = parse_fraction)]
     pub max_disagreement: Option<f64>,
+    /// Continuous policies only: a step's commands agree when |OLD's − NEW's| is at most T
+    /// in every component (an absolute amount, in the command's units). Default: 1e-3 of
+    /// each component's bound width, high − low (0.004 on pendulum, 0.002 on
+    /// mountaincar-continuous).
+    #[arg(long, value_name = "T", value_parser = parse_tolerance)]
+    pub tolerance: Option<f64>,
     /// Print one JSON object instead of Markdown (the fields are documented in
     /// `efs-codegen/src/cli_diff.rs`).
     #[arg(long)]
@@ -90,6 +106,16 @@ fn parse_fraction(text: &str) -> Result<f64, String> {
     }
 }
 
+/// `--tolerance`: a finite amount, at least 0.
+fn parse_tolerance(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
+        _ => Err(format!(
+            "expected a finite command difference of at least 0 (e.g. 0.01), got `{text}`"
+        )),
+    }
+}
+
 /// The whole report: what `--json` prints (field names are stable).
 #[derive(Debug, Clone, Serialize)]
 pub struct Diff {
@@ -103,8 +129,10 @@ pub struct Diff {
     pub new: Side,
     /// The structural diff.
     pub structure: Structure,
-    /// The behavioural diff; `null` when no environment is known.
-    pub behaviour: Option<Behaviour>,
+    /// The behavioural diff ([`Behaviour`], or for continuous policies
+    /// [`continuous::Behaviour`], whose `actions` is `continuous`); `null` when no
+    /// environment is known.
+    pub behaviour: Option<Behaviours>,
     /// Why there is no behavioural diff (`null` when there is one).
     pub structural_only: Option<String>,
     /// `--max-disagreement`, or `null`.
@@ -211,7 +239,35 @@ pub struct Feature {
     pub coefficient: f64,
 }
 
-/// The behavioural diff.
+/// The behavioural diff of discrete or of continuous policies (serialised as the one it is).
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum Behaviours {
+    /// Discrete policies: agreement of the actions.
+    Discrete(Box<Behaviour>),
+    /// Continuous policies: differences of the commands.
+    Continuous(Box<continuous::Behaviour>),
+}
+
+impl Behaviours {
+    /// The share of the steps the gate counts as disagreeing.
+    fn disagreement(&self) -> f64 {
+        match self {
+            Behaviours::Discrete(b) => b.disagreement,
+            Behaviours::Continuous(b) => b.disagreement,
+        }
+    }
+
+    /// The disagreeing steps and all steps, pooled.
+    fn disagreeing(&self) -> (usize, usize) {
+        match self {
+            Behaviours::Discrete(b) => (b.pooled.steps - b.pooled.agreeing, b.pooled.steps),
+            Behaviours::Continuous(b) => (b.pooled.steps - b.pooled.within, b.pooled.steps),
+        }
+    }
+}
+
+/// The behavioural diff of discrete policies.
 #[derive(Debug, Clone, Serialize)]
 pub struct Behaviour {
     /// The environment.
@@ -338,6 +394,7 @@ pub fn run(a: &DiffArgs) -> Result<()> {
     let new = efs_core::dataset::load_policy(&a.new)?;
     let (po, pn) = (old.policy(), new.policy());
     let (old_name, new_name) = (a.old.display().to_string(), a.new.display().to_string());
+    continuous::check_forms(a, &old, &new)?;
     if po.observations != pn.observations {
         bail!(
             "{new_name}: it observes ({}), {old_name} observes ({}) (diff compares two policies \
@@ -359,8 +416,8 @@ pub fn run(a: &DiffArgs) -> Result<()> {
     }
     let env = match &a.env {
         Some(e) => {
-            if !crate::cli_gym::is_gym(e) {
-                check_env_id(e, "diff")?;
+            if !crate::cli_gym::is_gym(e) && !efs_core::env::ENV_IDS.contains(&e.as_str()) {
+                return Err(efs_core::env::EnvError::UnknownEnv(e.clone()).into());
             }
             Ok((e.clone(), "--env"))
         }
@@ -393,7 +450,7 @@ pub fn run(a: &DiffArgs) -> Result<()> {
         Err(_) => None,
     };
     let passed = match (&behaviour, a.max_disagreement) {
-        (Some(b), Some(x)) => Some(b.disagreement <= x),
+        (Some(b), Some(x)) => Some(b.disagreement() <= x),
         _ => None,
     };
     let diff = Diff {
@@ -417,7 +474,10 @@ pub fn run(a: &DiffArgs) -> Result<()> {
         bail!(
             "{new_name}: disagrees with {old_name} on {} of the steps, more than \
              --max-disagreement {x} allows (see the report above)",
-            percent(b.pooled.steps - b.pooled.agreeing, b.pooled.steps),
+            {
+                let (k, n) = b.disagreeing();
+                percent(k, n)
+            },
         );
     }
     Ok(())
@@ -707,24 +767,43 @@ fn episode(
     })
 }
 
-/// The behavioural diff in environment `id`.
-fn behaviour(
+/// The environment `id` of the behavioural diff, checked against the policies: the same
+/// kind of actions, observations and action names.
+fn open_env(
     a: &DiffArgs,
     old: &ValidPolicy,
     new: &ValidPolicy,
     id: &str,
-    env_from: &'static str,
-) -> Result<Behaviour> {
-    let episodes = Episodes::new(a.seed, a.episodes);
+    episodes: Episodes,
+) -> Result<Evaluator> {
     let seeds = SeedPlan::protocol(0).evaluated_on(episodes);
     let ev = if crate::cli_gym::is_gym(id) {
         bridged(a, old, new, id, seeds)?
+    } else if efs_core::env::CONTINUOUS_ENV_IDS.contains(&id) {
+        // The continuous environments' protocol is their defaults (as `env rollout`'s).
+        Evaluator::new(id, &efs_core::env::EnvOptions::default(), seeds)
+            .map_err(|e| anyhow!("{e}"))?
     } else {
         Evaluator::new(id, &protocol_options(id, None, "diff")?, seeds)
             .map_err(|e| anyhow!("{e}"))?
     };
     let probe = ev.spec().clone();
     let p = old.policy();
+    match (old.is_continuous(), probe.is_continuous()) {
+        (true, false) => bail!(
+            "{}: the policies are continuous (commands within bounds), `{id}` has discrete \
+             actions ({}) (choose the policies' environment with --env)",
+            a.old.display(),
+            probe.action_names.join(", ")
+        ),
+        (false, true) => bail!(
+            "{}: the policies are discrete (the argmax of their scores), `{id}` has continuous \
+             actions ({}) (choose the policies' environment with --env)",
+            a.old.display(),
+            probe.action_names.join(", ")
+        ),
+        _ => {}
+    }
     if p.observations != probe.obs_names {
         bail!(
             "{}: the policies observe ({}), {id} observes ({}) (choose the policies' environment \
@@ -743,6 +822,24 @@ fn behaviour(
             probe.action_names.join(", ")
         );
     }
+    Ok(ev)
+}
+
+/// The behavioural diff in environment `id`.
+fn behaviour(
+    a: &DiffArgs,
+    old: &ValidPolicy,
+    new: &ValidPolicy,
+    id: &str,
+    env_from: &'static str,
+) -> Result<Behaviours> {
+    let episodes = Episodes::new(a.seed, a.episodes);
+    let ev = open_env(a, old, new, id, episodes)?;
+    if old.is_continuous() {
+        return continuous::behaviour(a, (old, new), &ev, episodes, env_from)
+            .map(|b| Behaviours::Continuous(Box::new(b)));
+    }
+    let p = old.policy();
     let n = episodes.count;
     let pb = bar(2 * n as u64, "episodes");
     if a.json {
@@ -817,7 +914,7 @@ fn behaviour(
         list.truncate(a.top);
         list
     };
-    Ok(Behaviour {
+    Ok(Behaviours::Discrete(Box::new(Behaviour {
         env: id.to_owned(),
         env_from,
         episodes: n,
@@ -832,12 +929,18 @@ fn behaviour(
         signed_rank: signed_rank_json(&test),
         largest_on_old: largest(on_old, true),
         largest_on_new: largest(on_new, false),
-    })
+    })))
 }
 
 fn returns(on_old: &[EpisodeRun], on_new: &[EpisodeRun]) -> Returns {
-    let old: Vec<f64> = on_old.iter().map(|r| r.ret).collect();
-    let new: Vec<f64> = on_new.iter().map(|r| r.ret).collect();
+    paired_returns(
+        on_old.iter().map(|r| r.ret).collect(),
+        on_new.iter().map(|r| r.ret).collect(),
+    )
+}
+
+/// OLD's and NEW's returns of the same episodes, paired.
+fn paired_returns(old: Vec<f64>, new: Vec<f64>) -> Returns {
     let delta: Vec<f64> = new.iter().zip(&old).map(|(n, o)| n - o).collect();
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     Returns {
@@ -948,7 +1051,8 @@ pub fn markdown(d: &Diff) -> String {
         d.new.total.size
     );
     match (&d.behaviour, &d.structural_only) {
-        (Some(b), _) => {
+        (Some(Behaviours::Continuous(b)), _) => continuous::headline(&mut s, b),
+        (Some(Behaviours::Discrete(b)), _) => {
             let _ = writeln!(
                 s,
                 "\n**Behaviour** on {}, {} episodes ({}): the policies agree on **{}** of the \
@@ -980,8 +1084,10 @@ pub fn markdown(d: &Diff) -> String {
             if passed { "passed" } else { "**failed**" }
         );
     }
-    if let Some(b) = &d.behaviour {
-        behaviour_markdown(&mut s, b);
+    match &d.behaviour {
+        Some(Behaviours::Discrete(b)) => behaviour_markdown(&mut s, b),
+        Some(Behaviours::Continuous(b)) => continuous::markdown(&mut s, b),
+        None => {}
     }
     structure_markdown(&mut s, d);
     s
@@ -1028,7 +1134,23 @@ fn behaviour_markdown(s: &mut String, b: &Behaviour) {
             percent(ag.agreeing, ag.steps)
         );
     }
-    let r = &b.returns;
+    returns_markdown(s, &b.returns, &b.signed_rank, b.episodes, b.seed);
+    let _ = writeln!(
+        s,
+        "\n#### Largest disagreements\n\nRanked by the margin of the disagreeing policy: how \
+         much more it scores its own choice than the action taken there (own margin: the \
+         trajectory's policy's score difference the other way)."
+    );
+    for (title, list, other) in [
+        ("On OLD's trajectories", &b.largest_on_old, "NEW"),
+        ("On NEW's trajectories", &b.largest_on_new, "OLD"),
+    ] {
+        disagreements_markdown(s, b, title, list, other);
+    }
+}
+
+/// The returns table, the signed-rank test's sentence and the returns per episode.
+fn returns_markdown(s: &mut String, r: &Returns, t: &SignedRankJson, episodes: usize, seed: u64) {
     let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
     let max = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let _ = writeln!(
@@ -1045,7 +1167,6 @@ fn behaviour_markdown(s: &mut String, b: &Behaviour) {
         fixed(max(&r.new), 2),
         signed(max(&r.delta), 2),
     );
-    let t = &b.signed_rank;
     let verdict = if t.n == 0 {
         "every episode has the same return".to_owned()
     } else if t.p_value < ALPHA {
@@ -1084,29 +1205,17 @@ fn behaviour_markdown(s: &mut String, b: &Behaviour) {
         "\n<details><summary>Returns per episode</summary>\n\n| episode | seed | OLD | NEW | NEW \
          − OLD |\n|---:|---:|---:|---:|---:|"
     );
-    for i in 0..b.episodes {
+    for i in 0..episodes {
         let _ = writeln!(
             s,
             "| {i} | {} | {} | {} | {} |",
-            b.seed.wrapping_add(i as u64),
+            seed.wrapping_add(i as u64),
             fixed(r.old[i], 3),
             fixed(r.new[i], 3),
             signed(r.delta[i], 3)
         );
     }
     let _ = writeln!(s, "\n</details>");
-    let _ = writeln!(
-        s,
-        "\n#### Largest disagreements\n\nRanked by the margin of the disagreeing policy: how \
-         much more it scores its own choice than the action taken there (own margin: the \
-         trajectory's policy's score difference the other way)."
-    );
-    for (title, list, other) in [
-        ("On OLD's trajectories", &b.largest_on_old, "NEW"),
-        ("On NEW's trajectories", &b.largest_on_new, "OLD"),
-    ] {
-        disagreements_markdown(s, b, title, list, other);
-    }
 }
 
 /// One direction's largest disagreements as a table.

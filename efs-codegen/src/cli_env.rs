@@ -20,8 +20,9 @@ pub enum EnvCommand {
     /// CartPole runs to 1001 steps and the Industrial Benchmark (p = 50) returns
     /// Σ −cost/100; a teacher's card decides for the teacher; --max-steps overrides.
     /// `--env gym:ID` runs a Gymnasium environment through the bridge. The continuous-action
-    /// environments (`pendulum`, `mountaincar-continuous`) run the built-in `zero` and
-    /// `random` policies only, for now.
+    /// environments (`pendulum`, `mountaincar-continuous`, a `gym:ID` with a 1-D Box of
+    /// actions) run a continuous policy file or the built-in `zero` and `random` commands
+    /// (teachers for continuous actions are not supported yet).
     Rollout(Box<RolloutArgs>),
     /// Replay a reference trajectory file and report, per column, the largest deviation.
     ///
@@ -50,7 +51,8 @@ pub struct RolloutArgs {
     /// A policy file, or a built-in policy: `random` (a uniform action drawn from a hash of
     /// the seed and the observation; for continuous actions, a command uniform within the
     /// bounds), `zero` (the do-nothing action; the zero command), `heuristic` (a one-line
-    /// hand-written controller) or `const:K` (always action K).
+    /// hand-written controller) or `const:K` (always action K). A continuous policy file
+    /// runs in an environment with continuous actions, a discrete one in the others.
     #[arg(long, conflicts_with = "teacher", required_unless_present = "teacher")]
     pub policy: Option<String>,
     /// A teacher: a directory with teacher.json (or only model.onnx), a card, a .safetensors
@@ -61,6 +63,9 @@ pub struct RolloutArgs {
     /// (default: the only float output; a ZipMap output is read through its float input).
     #[arg(long, value_name = "NAME", requires = "teacher")]
     pub onnx_output: Option<String>,
+    /// How a card-less teacher's outputs become commands, for continuous actions.
+    #[command(flatten)]
+    pub teacher_output: crate::cli_teach::TeacherOutputArgs,
     /// Episodes.
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
@@ -216,46 +221,108 @@ pub fn builtin_command(
     Ok(Some(p))
 }
 
-/// `env rollout` in a native environment with continuous actions: the built-in `zero` and
-/// `random` commands (policy files and teachers for continuous actions are not supported
-/// yet). The label, the rollout and the step limit.
+/// `env rollout` in an environment with continuous actions (native, or `gym:ID` through
+/// the bridge: `source`): a continuous policy file or the built-in `zero` and `random`
+/// commands (teachers for continuous actions are not supported yet). The label, the
+/// rollout and the step limit.
 fn continuous_rollout(
     a: &RolloutArgs,
-    env_id: &str,
+    source: &dyn env::source::EnvSource,
+    (teacher, file): (
+        Option<&efs_teacher::Teacher>,
+        Option<&efs_core::policy::ValidPolicy>,
+    ),
     precision: Precision,
-    has_policy: bool,
 ) -> Result<(String, Rollout, usize)> {
-    if a.teacher.is_some() || has_policy {
-        bail!(
-            "continuous policies: not yet supported by env rollout (`{env_id}` has continuous \
-             actions; the built-in policies zero and random run it)"
-        );
+    let spec = source.spec().clone();
+    let env_id = spec.id.as_str();
+    if let Some(t) = teacher {
+        if precision != Precision::F64 {
+            bail!("--precision {precision} is for policy files (their binary32 controller)");
+        }
+        t.check_spec(&spec)?;
+        // Its greedy commands, one batched forward pass per step, stopped at the first
+        // non-finite output.
+        let r = teacher_rollout(t, source, a)?;
+        return Ok((t.label().to_string(), r, spec.max_steps));
     }
-    let opts = env::EnvOptions {
-        max_steps: a.max_steps,
-        ..env::EnvOptions::default()
-    };
-    let source = env::source::native(env_id, &opts)?;
-    let spec = env::source::EnvSource::spec(&source).clone();
-    let bounds = spec.action_bounds.clone().unwrap_or_default();
     let name = a.policy.as_deref().unwrap_or_default();
-    let Some(p) = builtin_command(name, env_id, &bounds, a.seed)? else {
-        bail!(
-            "{name}: no such policy file, nor a built-in policy for continuous actions (zero, \
-             random)"
-        );
+    let p: CommandPolicy = match file {
+        Some(p) => {
+            check_policy(name, p, &spec)?;
+            let p = p.clone();
+            match precision {
+                Precision::F64 => Box::new(move |o: &[f64], c: &mut [f64]| p.command_rows(o, c)),
+                // The binary32 controller: the observation rounded to f32, its commands
+                // widened exactly.
+                Precision::F32 => Box::new(move |o: &[f64], c: &mut [f64]| {
+                    let (d, k) = (p.n_obs().max(1), p.n_actions().max(1));
+                    for (row, out) in o.chunks_exact(d).zip(c.chunks_exact_mut(k)) {
+                        for (v, w) in out.iter_mut().zip(p.commands_f32(row)) {
+                            *v = f64::from(w);
+                        }
+                    }
+                }),
+            }
+        }
+        None => {
+            let bounds = spec.action_bounds.clone().unwrap_or_default();
+            let Some(p) = builtin_command(name, env_id, &bounds, a.seed)? else {
+                bail!(
+                    "{name}: no such policy file, nor a built-in policy for continuous actions \
+                     (zero, random)"
+                );
+            };
+            if precision != Precision::F64 {
+                bail!(
+                    "--precision {precision} is for policy files (their binary32 controller); \
+                     the built-in policy `{name}` runs in f64 only"
+                );
+            }
+            p
+        }
     };
-    if precision != Precision::F64 {
-        bail!(
-            "--precision {precision} is for policy files (their binary32 controller); the \
-             built-in policy `{name}` runs in f64 only"
-        );
-    }
     let r = in_chunks(a.episodes, a.seed, a.json, &|n, s| {
-        let batch = env::rollout::batch_size(n);
-        env::rollout::rollout_commands(&source, &*p, n, s, batch)
+        env::rollout::rollout_commands(source, &*p, n, s, source.batch_size(n))
     })?;
     Ok((name.to_string(), r, spec.max_steps))
+}
+
+/// Refuses the policy file `name` (loaded as `p`) for the environment `spec`: a discrete
+/// policy for continuous actions or the other way round, another environment's policy, or
+/// other observation or action names.
+fn check_policy(
+    name: &str,
+    p: &efs_core::policy::ValidPolicy,
+    spec: &env::source::EnvSpec,
+) -> Result<()> {
+    let env_id = &spec.id;
+    match (p.is_continuous(), spec.is_continuous()) {
+        (false, true) => bail!(
+            "{name}: a discrete policy (the argmax of its scores), `{env_id}` has continuous \
+             actions ({}): it needs a continuous policy (commands within bounds)",
+            spec.action_names.join(", ")
+        ),
+        (true, false) => bail!(
+            "{name}: a continuous policy (commands within bounds), `{env_id}` has discrete \
+             actions ({}): it needs a discrete policy",
+            spec.action_names.join(", ")
+        ),
+        _ => {}
+    }
+    if &p.policy().env != env_id {
+        bail!("{name}: a policy for `{}`, not `{env_id}`", p.policy().env);
+    }
+    if p.policy().observations != spec.obs_names || p.policy().actions != spec.action_names {
+        bail!(
+            "{name}: the policy observes ({}) and acts ({}), {env_id} observes ({}) and acts ({})",
+            p.policy().observations.join(", "),
+            p.policy().actions.join(", "),
+            spec.obs_names.join(", "),
+            spec.action_names.join(", ")
+        );
+    }
+    Ok(())
 }
 
 fn run_rollout(a: RolloutArgs) -> Result<()> {
@@ -309,7 +376,22 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
         return Ok(());
     }
     if env::CONTINUOUS_ENV_IDS.contains(&env_id.as_str()) {
-        let (label, r, max_steps) = continuous_rollout(&a, &env_id, precision, file.is_some())?;
+        let opts = env::EnvOptions {
+            max_steps: a.max_steps,
+            ..env::EnvOptions::default()
+        };
+        let source = env::source::native(&env_id, &opts)?;
+        let teacher = teacher
+            .map(|t| {
+                crate::cli_teach::fit_commands(
+                    t,
+                    env::source::EnvSource::spec(&source),
+                    a.teacher_output.teacher_output,
+                )
+            })
+            .transpose()?;
+        let (label, r, max_steps) =
+            continuous_rollout(&a, &source, (teacher.as_ref(), file.as_ref()), precision)?;
         print_rollout(&a, &env_id, &label, &r, max_steps, precision);
         return Ok(());
     }
@@ -352,6 +434,9 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
                          heuristic, const:K)"
                     );
                 };
+                if p.is_continuous() {
+                    check_policy(name, p, &env::source::EnvSpec::of(probe.as_ref()))?;
+                }
                 if p.policy().env != env_id {
                     bail!("{name}: a policy for `{}`, not `{env_id}`", p.policy().env);
                 }
@@ -397,6 +482,9 @@ fn gym_rollout(
     }
     let ev = gym.evaluator(env_id, &env::EnvOptions::default(), seeds)?;
     let spec = ev.spec().clone();
+    if spec.is_continuous() {
+        return continuous_rollout(a, ev.source(), (teacher, file), precision);
+    }
     let episodes = efs_core::efs::evaluator::Episodes::new(a.seed, a.episodes);
     let result = if let Some(t) = teacher {
         t.check_spec(&spec)?;
@@ -404,6 +492,9 @@ fn gym_rollout(
         (t.label().to_string(), teacher_rollout(t, ev.source(), a)?)
     } else {
         if let Some(p) = file {
+            if p.is_continuous() {
+                check_policy(name, p, &spec)?;
+            }
             if p.policy().env != env_id {
                 bail!("{name}: a policy for `{}`, not `{env_id}`", p.policy().env);
             }

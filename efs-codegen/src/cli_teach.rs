@@ -17,9 +17,10 @@ use std::sync::Mutex;
 /// Arguments of `teach`.
 #[derive(Debug, Args)]
 pub struct TeachArgs {
-    /// The environment: cartpole, acrobot, mountaincar, industrial-benchmark, or `gym:ID`
-    /// (trained through the bridge: a native port's twin with the port's settings, any other
-    /// with generic double-DQN settings, see the card).
+    /// The environment: cartpole, acrobot, mountaincar, industrial-benchmark, pendulum or
+    /// mountaincar-continuous (TD3), or `gym:ID` (trained through the bridge: a native port's
+    /// twin with the port's settings, any other with generic double-DQN settings, see the
+    /// card).
     #[arg(long)]
     pub env: String,
     /// The seed every random choice flows from.
@@ -28,7 +29,8 @@ pub struct TeachArgs {
     /// Environment steps to train for (default: the environment's setting, see the card).
     #[arg(long)]
     pub steps: Option<u64>,
-    /// The algorithm: `dqn` or `reinforce` (default: the environment's; Acrobot has both).
+    /// The algorithm: `dqn`, `reinforce` or `td3` (default: the environment's; Acrobot has
+    /// both of the first two, the continuous-action environments train with `td3`).
     #[arg(long)]
     pub algorithm: Option<String>,
     /// Hidden layer widths, e.g. `64,64` (default: the environment's setting).
@@ -55,7 +57,10 @@ fn teach_setup(
     String,
 )> {
     if !crate::cli_gym::is_gym(&a.env) {
-        check_env_id(&a.env, "teach")?;
+        // Continuous actions train with TD3: only an unknown id is refused here.
+        if !efs_core::env::ENV_IDS.contains(&a.env.as_str()) {
+            return Err(efs_core::env::EnvError::UnknownEnv(a.env.clone()).into());
+        }
         return Ok((
             defaults_for(&a.env, a.algorithm.as_deref())?,
             None,
@@ -115,10 +120,7 @@ pub fn run_teach(a: TeachArgs) -> Result<()> {
         command.push_str(&format!(" --steps {steps}"));
     }
     if let Some(h) = &a.hidden {
-        match &mut spec.algorithm {
-            Algorithm::DoubleDqn(c) => c.hidden = h.clone(),
-            Algorithm::Reinforce(c) => c.hidden = h.clone(),
-        }
+        spec.algorithm.set_hidden(h.clone());
         let h: Vec<String> = h.iter().map(|x| x.to_string()).collect();
         command.push_str(&format!(" --hidden {}", h.join(",")));
     }
@@ -141,10 +143,14 @@ pub fn run_teach(a: TeachArgs) -> Result<()> {
     let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
     let mut logged = 0;
     let mut report = |p: &Progress| {
-        let msg = format!(
-            "episodes {}  recent return {:.1}  best validation {:.1}",
-            p.episodes, p.recent_mean, p.best_validation
+        let mut msg = format!(
+            "episodes {}  recent return {:.1}",
+            p.episodes, p.recent_mean
         );
+        // TD3 keeps its last actor: it has no validation to report.
+        if !matches!(spec.algorithm, Algorithm::Td3(_)) {
+            msg.push_str(&format!("  best validation {:.1}", p.best_validation));
+        }
         if !tty && (p.step * 20 / p.total.max(1) > logged || p.step == p.total) {
             logged = p.step * 20 / p.total.max(1);
             eprintln!("step {}/{}  {msg}", p.step, p.total);
@@ -224,33 +230,105 @@ pub fn parse_action_map(text: Option<&str>, n_actions: usize) -> Result<Option<A
         .context("--action-map")
 }
 
+/// `--teacher-output`: how a teacher without a card (a bare ONNX model) turns its outputs
+/// into commands on a continuous-action environment. Commands flatten it beside
+/// `--teacher` and pass it to [`load_teacher_with`] or [`load_any_teacher_with`].
+#[derive(Debug, Clone, Default, Args)]
+pub struct TeacherOutputArgs {
+    /// How a teacher without a card (a bare .onnx model) makes commands on a
+    /// continuous-action environment: `unit-scaled` (its output is in [-1, 1], mapped onto
+    /// the bounds as Stable-Baselines3 exports a TD3/SAC actor; the default), `tanh-scaled`
+    /// (tanh of the output, mapped onto the bounds) or `clipped` (the output is the
+    /// command). Every command is clipped to the bounds. A card says it in `commands`.
+    #[arg(long, value_name = "MAP")]
+    pub teacher_output: Option<efs_teacher::card::CommandOutput>,
+}
+
 /// Loads a teacher and checks it against the environment (the errors name the file);
-/// `onnx_output` is `--onnx-output`, the ONNX output holding the scores.
+/// `onnx_output` is `--onnx-output`, the ONNX output holding the scores. On a
+/// continuous-action environment a teacher without a card makes commands as Stable-Baselines3
+/// exports them (`unit_scaled`; see [`load_teacher_with`]).
 pub fn load_teacher(
     path: &std::path::Path,
     env: &EnvSpec,
     onnx_output: Option<&str>,
 ) -> Result<Teacher> {
+    load_teacher_with(path, env, onnx_output, None)
+}
+
+/// [`load_teacher`] with `--teacher-output` (`teacher_output`): how a teacher without a
+/// card makes commands on a continuous-action environment (default `unit_scaled`). A card's
+/// `commands` decide for a teacher with one, and a different `teacher_output` is an error;
+/// so is `teacher_output` on a discrete environment.
+pub fn load_teacher_with(
+    path: &std::path::Path,
+    env: &EnvSpec,
+    onnx_output: Option<&str>,
+    teacher_output: Option<efs_teacher::card::CommandOutput>,
+) -> Result<Teacher> {
     let options = efs_teacher::teacher::LoadOptions {
         onnx_output: onnx_output.map(str::to_owned),
     };
-    let t = Teacher::load_with(path, &options)?;
+    let t = fit_commands(Teacher::load_with(path, &options)?, env, teacher_output)?;
     t.check_spec(env)?;
     Ok(t)
 }
 
+/// A teacher without a card made continuous for the continuous environment `env`: its
+/// outputs become commands as `teacher_output` says (default `unit_scaled`), with `env`'s
+/// bounds. Other teachers are returned as they are, after checking that `teacher_output`
+/// (if given) agrees with them.
+pub fn fit_commands(
+    t: Teacher,
+    env: &EnvSpec,
+    teacher_output: Option<efs_teacher::card::CommandOutput>,
+) -> Result<Teacher> {
+    let Some(bounds) = &env.action_bounds else {
+        if let Some(o) = teacher_output {
+            bail!(
+                "--teacher-output {o}: `{}` has discrete actions; the option is for \
+                 continuous ones",
+                env.id
+            );
+        }
+        return Ok(t);
+    };
+    if t.card().is_some() || t.is_continuous() {
+        if let Some(o) = teacher_output
+            && t.command_output() != Some(o)
+        {
+            bail!(
+                "--teacher-output {o}: {} has a card, whose `commands` say how its outputs \
+                 become commands ({})",
+                t.label(),
+                t.command_output()
+                    .map_or("none: it gives scores".to_owned(), |c| c.to_string())
+            );
+        }
+        return Ok(t);
+    }
+    let commands = efs_teacher::card::CardCommands {
+        output: teacher_output.unwrap_or(efs_teacher::card::CommandOutput::UnitScaled),
+        bounds: bounds.iter().map(|&b| b.into()).collect(),
+    };
+    Ok(t.with_commands(commands)?)
+}
+
 /// The teacher `--teacher` names for `env`: `python:MODULE:CALLABLE` (run by bridge workers
-/// that import what `gym` imports), else a file or directory as [`load_teacher`] reads it.
-pub fn load_any_teacher(
+/// that import what `gym` imports), else a file or directory as [`load_teacher`] reads it;
+/// `teacher_output` is `--teacher-output` (see [`load_teacher_with`]).
+pub fn load_any_teacher_with(
     teacher: &str,
     env: &EnvSpec,
     gym: &crate::cli_gym::GymArgs,
     onnx_output: Option<&str>,
+    teacher_output: Option<efs_teacher::card::CommandOutput>,
 ) -> Result<Teacher> {
     if !teacher.starts_with(crate::cli_gym::PYTHON_TEACHER) {
-        return load_teacher(Path::new(teacher), env, onnx_output);
+        return load_teacher_with(Path::new(teacher), env, onnx_output, teacher_output);
     }
     let t = crate::cli_gym::python_teacher(teacher, &env.id, gym)?;
+    let t = fit_commands(t, env, teacher_output)?;
     t.check_spec(env)?;
     Ok(t)
 }
@@ -314,6 +392,54 @@ pub fn teacher_in(dir: &std::path::Path, env: &EnvSpec) -> Result<Teacher> {
     load_teacher(&dir, env, None)
 }
 
+#[cfg(test)]
+mod teacher_loading_tests {
+    use super::*;
+    use efs_teacher::card::CommandOutput;
+
+    fn spec(id: &str) -> EnvSpec {
+        EnvSpec::of(make(id, &EnvOptions::default()).unwrap().as_ref())
+    }
+
+    /// The onnx fixture of a Stable-Baselines3 actor (tests/in/onnx/sb3).
+    fn sb3_onnx() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/in/onnx/sb3/td3_pendulum.onnx")
+    }
+
+    #[test]
+    fn the_continuous_teachers_are_found_and_loaded() {
+        for id in ["pendulum", "mountaincar-continuous"] {
+            let t = default_teacher(&spec(id), None).unwrap();
+            assert!(t.is_continuous(), "{id}");
+            assert_eq!(t.command_output(), Some(CommandOutput::TanhScaled));
+            let t = teacher_in(Path::new(efs_teacher::shipped::DIR), &spec(id)).unwrap();
+            assert!(t.is_continuous(), "{id}");
+        }
+        // A bare ONNX model on a continuous environment: unit_scaled unless told otherwise.
+        let env = spec("pendulum");
+        let t = load_teacher(&sb3_onnx(), &env, None).unwrap();
+        assert_eq!(t.command_output(), Some(CommandOutput::UnitScaled));
+        let clipped = Some(CommandOutput::Clipped);
+        let t = load_teacher_with(&sb3_onnx(), &env, None, clipped).unwrap();
+        assert_eq!(t.command_output(), clipped);
+        // A card decides; the option on a discrete environment is refused.
+        let e = load_any_teacher_with(
+            "../generated/teachers/pendulum",
+            &env,
+            &crate::cli_gym::GymArgs::default(),
+            None,
+            clipped,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("has a card, whose `commands`"), "{e}");
+        let e = load_teacher_with(&sb3_onnx(), &spec("cartpole"), None, clipped)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`cartpole` has discrete actions"), "{e}");
+    }
+}
+
 /// Arguments of `collect`.
 #[derive(Debug, Args)]
 pub struct CollectArgs {
@@ -329,6 +455,9 @@ pub struct CollectArgs {
     /// the only float output; a ZipMap output is read through its float input).
     #[arg(long, value_name = "NAME")]
     pub onnx_output: Option<String>,
+    /// How a card-less teacher's outputs become commands, for continuous actions.
+    #[command(flatten)]
+    pub teacher_output: TeacherOutputArgs,
     /// Episodes to record.
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
@@ -365,6 +494,9 @@ pub struct TeacherEpisode {
 /// A NaN or infinite score stops its episode at once; the error is that of the first
 /// failing episode in episode order (so it does not depend on the thread count) and names
 /// the teacher, the episode, its seed, the step, the observation and the scores.
+///
+/// An environment with continuous actions takes the commands of a continuous teacher
+/// instead ([`command_episodes`]).
 pub fn teacher_episodes(
     teacher: &Teacher,
     source: &dyn EnvSource,
@@ -373,12 +505,11 @@ pub fn teacher_episodes(
     pb: &ProgressBar,
 ) -> Result<Vec<TeacherEpisode>> {
     let spec = source.spec();
-    let dim = spec.obs_dim();
-    struct Run {
-        steps: Option<Dataset>,
-        len: usize,
-        failure: Option<anyhow::Error>,
+    check_teacher_kind(teacher, spec)?;
+    if spec.is_continuous() {
+        return command_episodes(teacher, source, (episodes, seed), record, pb);
     }
+    let dim = spec.obs_dim();
     let runs: Vec<Mutex<Run>> = (0..episodes)
         .map(|_| {
             Mutex::new(Run {
@@ -460,6 +591,160 @@ pub fn teacher_episodes(
     Ok(out)
 }
 
+/// Refuses a discrete teacher for an environment with continuous actions and the converse.
+fn check_teacher_kind(teacher: &Teacher, spec: &EnvSpec) -> Result<()> {
+    match (spec.is_continuous(), teacher.is_continuous()) {
+        (true, false) => bail!(
+            "{}: gives one score per action (discrete actions), but `{}` has continuous \
+             actions ({}): it needs a teacher that gives commands",
+            teacher.label(),
+            spec.id,
+            spec.action_names.join(", ")
+        ),
+        (false, true) => bail!(
+            "{}: gives commands (continuous actions), but `{}` has discrete actions ({})",
+            teacher.label(),
+            spec.id,
+            spec.action_names.join(", ")
+        ),
+        _ => Ok(()),
+    }
+}
+
+/// [`teacher_episodes`] for continuous actions: the teacher's commands, one
+/// [`Teacher::commands_rows`] call per step for the episodes still running, in lockstep
+/// ([`efs_core::env::rollout::rollout_commands_indexed`]); each episode is what it is run
+/// alone, and a recorded step holds the command as the teacher gives it.
+///
+/// A teacher's failure (a NaN or infinite output, ...) ends its episode's recording and
+/// gives it the bounds' midpoint from then on (a rollout of commands cannot stop an
+/// episode early); the error is that of the first failing episode in episode order, with
+/// its seed and step.
+pub fn command_episodes(
+    teacher: &Teacher,
+    source: &dyn EnvSource,
+    (episodes, seed): (usize, u64),
+    record: bool,
+    pb: &ProgressBar,
+) -> Result<Vec<TeacherEpisode>> {
+    let spec = source.spec();
+    let (dim, width) = (spec.obs_dim(), spec.action_dim());
+    let idle: Vec<f64> = efs_core::dataset::env_bounds(spec)
+        .unwrap_or_default()
+        .iter()
+        .map(|b| b.midpoint())
+        .collect();
+    let runs: Vec<Mutex<Run>> = (0..episodes)
+        .map(|_| {
+            Mutex::new(Run {
+                steps: record
+                    .then(|| Dataset::new_continuous(&spec.obs_refs(), &spec.action_refs())),
+                len: 0,
+                failure: None,
+            })
+        })
+        .collect();
+    let lock = |e: usize| runs[e].lock().unwrap_or_else(|p| p.into_inner());
+    let chunk = (rayon::current_num_threads() * efs_core::env::rollout::MAX_BATCH).max(1);
+    let mut out = Vec::with_capacity(episodes);
+    let mut first = 0;
+    while first < episodes {
+        let n = chunk.min(episodes - first);
+        let act = |index: &[usize], obs: &[f64], commands: &mut [f64]| {
+            let rows = row_commands(teacher, obs, index.len(), width);
+            for (r, ((&i, o), got)) in index
+                .iter()
+                .zip(obs.chunks_exact(dim.max(1)))
+                .zip(rows)
+                .enumerate()
+            {
+                let e = first + i;
+                let slot = &mut commands[r * width..(r + 1) * width];
+                let mut run = lock(e);
+                match got {
+                    Ok(c) if run.failure.is_none() => {
+                        slot.copy_from_slice(&c);
+                        let len = run.len as u32;
+                        if let Some(ds) = &mut run.steps {
+                            ds.push_command(e as u32, len, o, &c);
+                        }
+                        run.len += 1;
+                    }
+                    Ok(_) => slot.copy_from_slice(&idle),
+                    Err(err) => {
+                        if run.failure.is_none() {
+                            let len = run.len;
+                            let failure = command_at_step(err, e, seed.wrapping_add(e as u64), len);
+                            run.failure = Some(failure);
+                        }
+                        slot.copy_from_slice(&idle);
+                    }
+                }
+            }
+        };
+        let rolled = efs_core::env::rollout::rollout_commands_indexed(
+            source,
+            &act,
+            n,
+            seed.wrapping_add(first as u64),
+            source.batch_size(n),
+        );
+        // The first failing episode in order: a teacher's failure, else the environment's
+        // error.
+        for i in first..first + n {
+            if let Some(f) = lock(i).failure.take() {
+                return Err(f);
+            }
+        }
+        let r = rolled?;
+        for (i, (ret, len)) in r.returns.into_iter().zip(r.lengths).enumerate() {
+            let steps = lock(first + i).steps.take();
+            out.push(TeacherEpisode { ret, len, steps });
+        }
+        first += n;
+        pb.set_position(first as u64);
+    }
+    Ok(out)
+}
+
+/// The state of one episode of [`command_episodes`].
+struct Run {
+    steps: Option<Dataset>,
+    len: usize,
+    failure: Option<anyhow::Error>,
+}
+
+/// The teacher's command for each of the `m` rows of `obs`, `width` values each: one
+/// batched [`Teacher::commands_rows`] call, and only when it fails, one call per row to
+/// tell the rows that fail from the others (a row's command is the same either way).
+fn row_commands(
+    teacher: &Teacher,
+    obs: &[f64],
+    m: usize,
+    width: usize,
+) -> Vec<Result<Vec<f64>, efs_teacher::TeacherError>> {
+    match teacher.commands_rows(obs, m) {
+        Ok(all) if all.len() == m * width => all
+            .chunks_exact(width.max(1))
+            .map(|c| Ok(c.to_vec()))
+            .collect(),
+        Ok(all) => {
+            let message = format!(
+                "{}: gave {} command values for {m} observations of a {width}-value command",
+                teacher.label(),
+                all.len()
+            );
+            (0..m)
+                .map(|_| Err(efs_teacher::TeacherError::Shape(message.clone())))
+                .collect()
+        }
+        Err(_) => obs
+            .chunks_exact((obs.len() / m.max(1)).max(1))
+            .map(|o| teacher.commands(o))
+            .collect(),
+    }
+}
+
 /// A teacher's error at a step, with the episode and step in the message (a non-finite
 /// score reads `TEACHER: episode E (seed S), step K: the scores ... for the observation ...`).
 fn at_step(e: efs_teacher::TeacherError, episode: usize, seed: u64, step: usize) -> anyhow::Error {
@@ -477,8 +762,31 @@ fn at_step(e: efs_teacher::TeacherError, episode: usize, seed: u64, step: usize)
     }
 }
 
+/// [`at_step`] for a continuous teacher: a non-finite output reads `TEACHER: episode E (seed
+/// S), step K: the outputs ... for the observation ... are not all finite`.
+fn command_at_step(
+    e: efs_teacher::TeacherError,
+    episode: usize,
+    seed: u64,
+    step: usize,
+) -> anyhow::Error {
+    match e {
+        efs_teacher::TeacherError::NonFinite {
+            teacher,
+            obs,
+            scores,
+        } => anyhow::anyhow!(
+            "{teacher}: episode {episode} (seed {seed}), step {step}: the outputs {scores:?} \
+             for the observation {obs:?} are not all finite (a teacher must give a finite \
+             command)"
+        ),
+        e => at_step(e, episode, seed, step),
+    }
+}
+
 /// Runs the teacher greedily for `episodes` episodes and records every step (see
-/// [`teacher_episodes`]).
+/// [`teacher_episodes`]): for discrete actions, the actions and the teacher's scores; for
+/// continuous actions (a continuous teacher), the commands ([`Dataset::new_continuous`]).
 pub fn collect(
     teacher: &Teacher,
     source: &dyn EnvSource,
@@ -488,13 +796,20 @@ pub fn collect(
 ) -> Result<Dataset> {
     let parts = teacher_episodes(teacher, source, (episodes, seed), true, pb)?;
     let spec = source.spec();
-    let mut all = Dataset::new(&spec.obs_refs(), &spec.action_refs(), true);
+    let mut all = if spec.is_continuous() {
+        Dataset::new_continuous(&spec.obs_refs(), &spec.action_refs())
+    } else {
+        Dataset::new(&spec.obs_refs(), &spec.action_refs(), true)
+    };
     for part in parts.into_iter().filter_map(|e| e.steps) {
         all.episodes.extend(part.episodes);
         all.steps.extend(part.steps);
         all.obs.extend(part.obs);
         all.actions.extend(part.actions);
         if let (Some(a), Some(p)) = (&mut all.scores, part.scores) {
+            a.extend(p);
+        }
+        if let (Some(a), Some(p)) = (&mut all.commands, part.commands) {
             a.extend(p);
         }
     }
@@ -511,16 +826,24 @@ pub fn run_collect(a: CollectArgs) -> Result<()> {
     let source: Box<dyn EnvSource> = if crate::cli_gym::is_gym(&a.env) {
         crate::cli_gym::refuse_max_steps(a.max_steps)?;
         Box::new(a.gym.start(&a.env)?)
+    } else if make(&a.env, &EnvOptions::default()).is_ok_and(|e| e.is_continuous()) {
+        // No evaluation protocol for continuous actions yet: the environment's own limit.
+        let opts = EnvOptions {
+            max_steps: a.max_steps,
+            ..EnvOptions::default()
+        };
+        Box::new(efs_core::env::source::native(&a.env, &opts)?)
     } else {
         let opts = protocol_options(&a.env, a.max_steps, "collect")?;
         Box::new(efs_core::env::source::native(&a.env, &opts)?)
     };
     let spec = source.spec().clone();
-    let teacher = load_any_teacher(
+    let teacher = load_any_teacher_with(
         &a.teacher.to_string_lossy(),
         &spec,
         &a.gym,
         a.onnx_output.as_deref(),
+        a.teacher_output.teacher_output,
     )?;
     let pb = bar(a.episodes as u64, "episodes");
     let ds = collect(&teacher, source.as_ref(), a.episodes, a.seed, &pb);
@@ -529,13 +852,14 @@ pub fn run_collect(a: CollectArgs) -> Result<()> {
     // What `dataset check` reads must be what is written: the file's text is read back as
     // `dataset check` reads it before it is written.
     let csv = ds.to_csv();
-    efs_core::dataset::parse_dataset(
-        csv.as_bytes(),
-        &a.output.display().to_string(),
-        &spec.obs_refs(),
-        &spec.action_refs(),
-        None,
-    )
+    let origin = a.output.display().to_string();
+    let (obs, actions) = (spec.obs_refs(), spec.action_refs());
+    match efs_core::dataset::env_bounds(&spec) {
+        Some(b) => {
+            efs_core::dataset::parse_continuous_dataset(csv.as_bytes(), &origin, &obs, &actions, &b)
+        }
+        None => efs_core::dataset::parse_dataset(csv.as_bytes(), &origin, &obs, &actions, None),
+    }
     .map_err(|e| {
         anyhow::anyhow!(
             "{e} (the recorded data would not pass `dataset check`; nothing was written)"
@@ -562,8 +886,10 @@ pub enum DatasetCommand {
     /// Read and check a behaviour dataset or a log of your own, and summarise it.
     ///
     /// The observation columns (named as the environment names them) and an `action` column
-    /// are required; `episode`, `step` and `score_<action>` columns are optional. Problems
-    /// are reported with the file line and column.
+    /// are required; `episode`, `step` and `score_<action>` columns are optional. For
+    /// continuous actions, a command column per action name (each value within the
+    /// environment's or policy's bounds) replaces `action` and the scores. Problems are
+    /// reported with the file line and column.
     Check {
         /// The environment the data is from (`gym:ID` starts its workers once to learn its
         /// names). Default: the environment of `--policy`.
@@ -577,7 +903,7 @@ pub enum DatasetCommand {
         #[arg(long)]
         data: PathBuf,
         /// Translate the log's action labels: `2,0,1` (label i → action `map[i]`) or
-        /// `-1:0,0:1,1:2` (label:action pairs).
+        /// `-1:0,0:1,1:2` (label:action pairs). Discrete actions only.
         #[arg(long, allow_hyphen_values = true)]
         action_map: Option<String>,
         /// The options of a `gym:ID` environment.
@@ -586,13 +912,23 @@ pub enum DatasetCommand {
     },
 }
 
-/// The observation and action names `dataset check` checks against: a policy's, else the
+/// What `dataset check` checks against: observation names, action names and, for
+/// continuous actions, the command bounds.
+struct CheckNames {
+    /// The environment (the policy's, when checking against a policy).
+    env: String,
+    obs: Vec<String>,
+    actions: Vec<String>,
+    bounds: Option<Vec<efs_core::policy::Bound>>,
+}
+
+/// The names (and bounds) `dataset check` checks against: a policy's, else the
 /// environment's (a `gym:ID` one from its workers' handshake).
 fn check_names(
     env: Option<&str>,
     policy: Option<&Path>,
     gym: &crate::cli_gym::GymArgs,
-) -> Result<(Vec<String>, Vec<String>)> {
+) -> Result<CheckNames> {
     if let Some(path) = policy {
         let p = efs_core::dataset::load_policy(path)?;
         let p = p.policy();
@@ -603,16 +939,25 @@ fn check_names(
                 p.env
             );
         }
-        return Ok((p.observations.clone(), p.actions.clone()));
+        return Ok(CheckNames {
+            env: p.env.clone(),
+            obs: p.observations.clone(),
+            actions: p.actions.clone(),
+            bounds: p.form.bounds().map(<[_]>::to_vec),
+        });
     }
     let env = env.unwrap_or_default();
     let spec = if crate::cli_gym::is_gym(env) {
         gym.start(env)?.spec().clone()
     } else {
-        refuse_continuous(env, "dataset check")?;
         EnvSpec::of(make(env, &EnvOptions::default())?.as_ref())
     };
-    Ok((spec.obs_names, spec.action_names))
+    Ok(CheckNames {
+        bounds: efs_core::dataset::env_bounds(&spec),
+        env: spec.id,
+        obs: spec.obs_names,
+        actions: spec.action_names,
+    })
 }
 
 /// Runs a `dataset` subcommand.
@@ -625,12 +970,27 @@ pub fn run_dataset(c: DatasetCommand) -> Result<()> {
             policy,
             gym,
         } => {
-            let (obs, actions) = check_names(env.as_deref(), policy.as_deref(), &gym)?;
+            let names = check_names(env.as_deref(), policy.as_deref(), &gym)?;
             fn refs(v: &[String]) -> Vec<&str> {
                 v.iter().map(String::as_str).collect()
             }
+            let (obs, actions) = (refs(&names.obs), refs(&names.actions));
+            if let Some(bounds) = &names.bounds {
+                if let Some(m) = &action_map {
+                    bail!(
+                        "--action-map {m}: `{}` has continuous actions ({}), so its data has a \
+                         command column per action and no action labels to translate (leave \
+                         --action-map out)",
+                        names.env,
+                        actions.join(", ")
+                    );
+                }
+                let ds = efs_core::dataset::read_continuous_dataset(&data, &obs, &actions, bounds)?;
+                print_command_summary(&data, &ds, bounds);
+                return Ok(());
+            }
             let map = parse_action_map(action_map.as_deref(), actions.len())?;
-            let ds = read_dataset(&data, &refs(&obs), &refs(&actions), map.as_ref())?;
+            let ds = read_dataset(&data, &obs, &actions, map.as_ref())?;
             let mut counts = vec![0usize; ds.n_actions()];
             for &a in &ds.actions {
                 counts[a as usize] += 1;
@@ -652,4 +1012,26 @@ pub fn run_dataset(c: DatasetCommand) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// `dataset check`'s summary of a continuous dataset: rows and episodes, each command
+/// column's bounds, range and mean, and the digest.
+fn print_command_summary(data: &Path, ds: &Dataset, bounds: &[efs_core::policy::Bound]) {
+    println!(
+        "{}: {} rows, {} episodes",
+        data.display(),
+        ds.len(),
+        ds.n_episodes()
+    );
+    let columns = ds.command_columns().unwrap_or_default();
+    for ((name, col), b) in ds.action_names.iter().zip(&columns).zip(bounds) {
+        let min = col.iter().copied().fold(f64::INFINITY, f64::min);
+        let max = col.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mean = col.iter().sum::<f64>() / col.len().max(1) as f64;
+        println!(
+            "  command {name} in [{}, {}]: min {min}, max {max}, mean {mean:.6}",
+            b.low, b.high
+        );
+    }
+    println!("sha256: {}", ds.digest());
 }

@@ -485,16 +485,6 @@ fn show_rows(p: &ValidPolicy, data: Option<&Path>, digits: Digits) -> Result<Sho
             agreement: None,
         });
     }
-    if efs_core::env::CONTINUOUS_ENV_IDS.contains(&env) {
-        return Ok(ShowRows {
-            columns: None,
-            what: format!(
-                "no rows: `{env}` has continuous actions, which `show` does not run yet (give \
-                 --data CSV)"
-            ),
-            agreement: None,
-        });
-    }
     let episodes = Episodes::new(EVALUATION_SEED, 100);
     let options = efs_core::efs::derive::protocol_env_options(env);
     let ev = Evaluator::new(env, &options, SeedPlan::protocol(episodes.count))
@@ -509,24 +499,54 @@ fn show_rows(p: &ValidPolicy, data: Option<&Path>, digits: Digits) -> Result<Sho
             agreement: None,
         });
     }
-    let visited = efs_core::efs::Recording::record_source(
-        ev.source(),
-        &|o: &[f64], a: &mut [usize]| p.act_rows(o, a),
-        None,
-        episodes.count,
-        episodes.first,
-    )
-    .with_context(|| format!("running the policy in {env}"))?;
+    if p.is_continuous() != probe.is_continuous() {
+        return Ok(ShowRows {
+            columns: None,
+            what: format!(
+                "no rows: the policy's actions are {}, `{env}`'s are not (give --data CSV)",
+                if p.is_continuous() {
+                    "continuous"
+                } else {
+                    "discrete"
+                }
+            ),
+            agreement: None,
+        });
+    }
     let rounded = printed::print(p, digits);
-    let act = |o: &[f64]| rounded.policy.act(o);
-    let agreement = efs_core::efs::derive::agreements(&ev, p, &[&act], episodes)
+    let (visited, agreement) = if p.is_continuous() {
+        let visited = efs_core::efs::Recording::record_commands(
+            ev.source(),
+            &|o: &[f64], c: &mut [f64]| p.command_rows(o, c),
+            None,
+            episodes.count,
+            episodes.first,
+        );
+        let commands =
+            |o: &[f64], c: &mut [f64]| rounded.policy.commands_into(o, &mut Vec::new(), c);
+        let found = efs_core::efs::agree::command_agreements(&ev, p, &[&commands], episodes);
+        (visited, found)
+    } else {
+        let visited = efs_core::efs::Recording::record_source(
+            ev.source(),
+            &|o: &[f64], a: &mut [usize]| p.act_rows(o, a),
+            None,
+            episodes.count,
+            episodes.first,
+        );
+        let act = |o: &[f64]| rounded.policy.act(o);
+        let found = efs_core::efs::derive::agreements(&ev, p, &[&act], episodes);
+        (visited, found)
+    };
+    let visited = visited.with_context(|| format!("running the policy in {env}"))?;
+    let agreement = agreement
         .with_context(|| format!("running the policy in {env}"))?
         .into_iter()
         .next();
     Ok(ShowRows {
         what: format!(
             "the {} states the policy visits in {env} on the evaluation episodes ({episodes})",
-            visited.actions.len()
+            visited.n_rows()
         ),
         columns: Some(visited.columns),
         agreement,
@@ -616,6 +636,20 @@ fn show(p: &ValidPolicy, precision: Precision, digits: Digits, rows: &ShowRows) 
         .filter(|_| precision == Precision::F64)
     {
         let pct = 100.0 * a.rate();
+        if let Some(dev) = a.max_deviation {
+            let _ = writeln!(
+                s,
+                "printed:      the formula above gives commands within {} of the bounds' width \
+                 of the policy's at {} of {} steps of its evaluation episodes ({pct:.4} %; \
+                 largest |Δa| {})",
+                efs_core::efs::agree::COMMAND_TOLERANCE,
+                a.steps - a.differing,
+                a.steps,
+                printed::decimal(dev, Digits::DEFAULT)
+            );
+            show_cancellation(&mut s, p, rows);
+            return s;
+        }
         let margin = a
             .min_margin
             .map_or("–".to_owned(), |m| printed::decimal(m, Digits::DEFAULT));

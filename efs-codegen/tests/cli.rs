@@ -249,7 +249,10 @@ fn env_rollout_policy_files() {
     ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
-        stderr(&o).contains("continuous policies: not yet supported by env rollout"),
+        stderr(&o).contains(
+            "cartpole_linear.json: a discrete policy (the argmax of its scores), `pendulum` has \
+             continuous actions (torque)"
+        ),
         "{}",
         stderr(&o)
     );

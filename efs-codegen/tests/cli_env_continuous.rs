@@ -1,6 +1,8 @@
 //! The continuous-action environments on the command line: `env rollout` with the built-in
-//! `zero` and `random` commands, `env check` on their goldens, and the commands that do not
-//! run them yet refusing them by name.
+//! `zero` and `random` commands and `env check` on their goldens (`diff` runs them:
+//! `tests/diff_continuous.rs`; policy files in `env rollout`:
+//! `tests/env_rollout_continuous.rs`; `collect` and `dataset check`:
+//! `tests/collect_continuous.rs`).
 
 mod common;
 
@@ -181,10 +183,7 @@ fn rollout_refuses_what_continuous_actions_cannot_run_yet() {
         "--teacher",
         "generated/teachers/cartpole",
     ]));
-    assert!(
-        e.contains("continuous policies: not yet supported by env rollout"),
-        "{e}"
-    );
+    assert!(e.contains("trained on `cartpole`, not `pendulum`"), "{e}");
     let e = fails(&run(&[
         "env",
         "rollout",
@@ -196,53 +195,6 @@ fn rollout_refuses_what_continuous_actions_cannot_run_yet() {
         "0",
     ]));
     assert!(e.contains("max_steps must be at least 1"), "{e}");
-}
-
-#[test]
-fn other_commands_refuse_continuous_environments_by_name() {
-    let cases: &[(&str, &[&str])] = &[
-        ("derive", &["derive", "--env", "pendulum"]),
-        ("teach", &["teach", "--env", "mountaincar-continuous"]),
-        (
-            "collect",
-            &[
-                "collect",
-                "--env",
-                "pendulum",
-                "--teacher",
-                "x",
-                "-o",
-                "x.csv",
-            ],
-        ),
-        (
-            "dataset check",
-            &["dataset", "check", "--env", "pendulum", "--data", "x.csv"],
-        ),
-        (
-            "diff",
-            &[
-                "diff",
-                "examples/policies/cartpole_linear.json",
-                "examples/policies/cartpole_linear.json",
-                "--env",
-                "pendulum",
-            ],
-        ),
-    ];
-    for (command, args) in cases {
-        let e = fails(&run(args));
-        let id = args[args.iter().position(|a| *a == "--env").unwrap() + 1];
-        let names = if id == "pendulum" { "torque" } else { "force" };
-        assert_eq!(
-            e.trim_end(),
-            format!(
-                "error: `{id}` has continuous actions ({names}): continuous actions are not \
-                 supported by `{command}` yet (`env rollout` and `env check` run it)"
-            ),
-            "{command}"
-        );
-    }
 }
 
 #[test]
@@ -276,4 +228,36 @@ fn env_check_replays_the_continuous_goldens() {
         e.contains("this is a mountaincar-continuous trajectory, not pendulum"),
         "{e}"
     );
+}
+
+#[test]
+fn env_rollout_replays_the_shipped_pendulum_teachers_card() {
+    let card: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(common::root().join("generated/teachers/pendulum/teacher.json"))
+            .expect("the shipped pendulum card"),
+    )
+    .expect("JSON");
+    let eval = &card["evaluation"];
+    let (episodes, seed) = (
+        eval["episodes"].as_u64().unwrap(),
+        eval["seed"].as_u64().unwrap(),
+    );
+    let out = ok(&run(&[
+        "env",
+        "rollout",
+        "--env",
+        "pendulum",
+        "--teacher",
+        "generated/teachers/pendulum",
+        "--episodes",
+        &episodes.to_string(),
+        "--seed",
+        &seed.to_string(),
+        "--json",
+    ]));
+    let v: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+    // The card's evaluation is the greedy actor on seeds 0..99: the CLI's lockstep rollout
+    // of the same commands gives the same mean, bit for bit.
+    assert_eq!(v["mean"].as_f64(), eval["mean"].as_f64(), "{out}");
+    assert_eq!(v["min"].as_f64(), eval["min"].as_f64(), "{out}");
 }

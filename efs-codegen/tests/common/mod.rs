@@ -104,6 +104,7 @@ pub fn nan_teacher(dir: &Path) {
         actions: ["push_left", "push_right"].map(String::from).to_vec(),
         architecture: Some(spec),
         scores: ScoreKind::QValues,
+        commands: None,
         weights: String::new(),
         weights_sha256: String::new(),
         onnx_output: None,
