@@ -36,6 +36,17 @@ pub struct Agreement {
 }
 
 impl Agreement {
+    /// No step compared yet, on `episodes`.
+    fn none(episodes: Episodes) -> Agreement {
+        Agreement {
+            episodes,
+            steps: 0,
+            differing: 0,
+            min_margin: None,
+            max_deviation: None,
+        }
+    }
+
     /// The fraction of the compared steps at which the actions agree (1 without steps).
     pub fn rate(&self) -> f64 {
         if self.steps == 0 {
@@ -115,16 +126,7 @@ pub fn agreements(
         let (differing, m) = c.into_inner().unwrap_or_else(|p| p.into_inner());
         (len, differing, m)
     });
-    let mut out: Vec<Agreement> = others
-        .iter()
-        .map(|_| Agreement {
-            episodes,
-            steps: 0,
-            differing: 0,
-            min_margin: None,
-            max_deviation: None,
-        })
-        .collect();
+    let mut out = vec![Agreement::none(episodes); others.len()];
     for (len, differing, m) in per_episode {
         for (a, d) in out.iter_mut().zip(differing) {
             a.steps += len;
@@ -199,16 +201,7 @@ pub fn command_agreements(
     let rollout = ev
         .rollout_commands_indexed(&act, episodes)
         .map_err(|e| EfsError::Data(format!("comparing controllers failed: {e}")))?;
-    let mut out: Vec<Agreement> = others
-        .iter()
-        .map(|_| Agreement {
-            episodes,
-            steps: 0,
-            differing: 0,
-            min_margin: None,
-            max_deviation: None,
-        })
-        .collect();
+    let mut out = vec![Agreement::none(episodes); others.len()];
     for (&len, c) in rollout.lengths.iter().zip(counts) {
         let (differing, deviation) = c.into_inner().unwrap_or_else(|p| p.into_inner());
         for ((a, d), dev) in out.iter_mut().zip(differing).zip(deviation) {

@@ -974,36 +974,31 @@ fn dagger_rollout(
 ) -> Result<Recording, EfsError> {
     let episodes = dagger.ev.seeds().dagger.block(round);
     progress(Event::Start("dagger rollout", 1));
-    if dagger.ev.spec().is_continuous() {
+    let visited = if dagger.ev.spec().is_continuous() {
         let Some(teacher) = dagger.teacher.commands else {
             return Err(EfsError::Param(
                 "DAgger in a continuous environment needs the teacher's commands".into(),
             ));
         };
-        let visited = Recording::record_commands(
+        Recording::record_commands(
             dagger.ev.source(),
             &|obs: &[f64], c: &mut [f64]| learner.command_rows(obs, c),
             Some(teacher),
             episodes.count,
             episodes.first,
         )
-        .map_err(|e| EfsError::Data(format!("DAgger rollout failed: {e}")))?;
-        dagger
-            .teacher
-            .check(&format!("the teacher labelling DAgger round {}", round + 1))?;
-        progress(Event::Finish);
-        return Ok(visited);
+    } else {
+        let one_by_one = |obs: &[f64], out: &mut [usize]| {
+            crate::env::rollout::row_by_row(dagger.teacher.act, obs, out)
+        };
+        Recording::record_source(
+            dagger.ev.source(),
+            &|obs: &[f64], a: &mut [usize]| learner.act_rows(obs, a),
+            Some(dagger.teacher.rows.unwrap_or(&one_by_one)),
+            episodes.count,
+            episodes.first,
+        )
     }
-    let one_by_one = |obs: &[f64], out: &mut [usize]| {
-        crate::env::rollout::row_by_row(dagger.teacher.act, obs, out)
-    };
-    let visited = Recording::record_source(
-        dagger.ev.source(),
-        &|obs: &[f64], a: &mut [usize]| learner.act_rows(obs, a),
-        Some(dagger.teacher.rows.unwrap_or(&one_by_one)),
-        episodes.count,
-        episodes.first,
-    )
     .map_err(|e| EfsError::Data(format!("DAgger rollout failed: {e}")))?;
     dagger
         .teacher
