@@ -610,3 +610,106 @@ pub mod episodes {
         }
     }
 }
+
+/// A continuous controller the proofs run on: a fixture of `tests/in/continuous/` or a
+/// shipped `generated/<env>/policy.json` whose policy is continuous.
+#[derive(Debug, Clone)]
+pub struct ContinuousController {
+    /// `tests/in/continuous/<stem>` or `generated/<env>`.
+    pub label: String,
+    /// The environment id (`policy.env`).
+    pub env: String,
+    /// The policy.
+    pub policy: ValidPolicy,
+    /// For a shipped controller, its directory (`generated/<env>/`, holding the emitted
+    /// `policy.{c,h,rs,py}` and `policy_f32.{c,h,rs,py}`); `None` for a fixture.
+    pub shipped: Option<PathBuf>,
+}
+
+impl ContinuousController {
+    /// A C identifier for the label, unique among [`continuous_controllers`]
+    /// (`generated/mountaincar-continuous` becomes `generated_mountaincar_continuous`).
+    pub fn ident(&self) -> String {
+        self.label
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+            .collect()
+    }
+}
+
+/// The continuous fixtures `tests/in/continuous/*.json`, sorted by file name.
+///
+/// # Panics
+/// If the directory cannot be read, a file does not load, is not continuous, or there is
+/// no pendulum fixture.
+pub fn continuous_fixtures() -> Vec<ContinuousController> {
+    let dir = root().join("tests/in/continuous");
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.expect("directory entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    paths.sort();
+    let out: Vec<ContinuousController> = paths
+        .iter()
+        .map(|path| {
+            let policy = efs_core::policy::load_policy(path)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert!(policy.is_continuous(), "{}: not continuous", path.display());
+            let stem = path.file_stem().expect("a file name").to_string_lossy();
+            ContinuousController {
+                label: format!("tests/in/continuous/{stem}"),
+                env: policy.policy().env.clone(),
+                policy,
+                shipped: None,
+            }
+        })
+        .collect();
+    assert!(
+        out.iter().any(|c| c.env == "pendulum"),
+        "tests/in/continuous has no pendulum controller"
+    );
+    out
+}
+
+/// Every shipped continuous controller: each `generated/<env>/policy.json` whose policy is
+/// continuous, sorted by environment (none before they are checked in).
+///
+/// # Panics
+/// If a `generated/<env>/policy.json` does not load or names another environment.
+pub fn shipped_continuous() -> Vec<ContinuousController> {
+    let dir = root().join("generated");
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.expect("directory entry").path())
+        .filter(|d| d.join("policy.json").is_file())
+        .collect();
+    dirs.sort();
+    let mut out = Vec::new();
+    for d in dirs {
+        let path = d.join("policy.json");
+        let policy = efs_core::policy::load_policy(&path)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        if !policy.is_continuous() {
+            continue;
+        }
+        let env = policy.policy().env.clone();
+        let name = d.file_name().expect("a directory name").to_string_lossy();
+        assert_eq!(env, name, "{}: the policy's environment", path.display());
+        out.push(ContinuousController {
+            label: format!("generated/{env}"),
+            env,
+            policy,
+            shipped: Some(d),
+        });
+    }
+    out
+}
+
+/// The shipped continuous controllers, then the fixtures ([`shipped_continuous`],
+/// [`continuous_fixtures`]).
+pub fn continuous_controllers() -> Vec<ContinuousController> {
+    let mut out = shipped_continuous();
+    out.extend(continuous_fixtures());
+    out
+}

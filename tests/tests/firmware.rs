@@ -9,9 +9,10 @@
 //!   rows beyond the visited region;
 //! - a seeded corpus of random DAGs over all 19 operators with boundary constants
 //!   (`EFS_FIRMWARE_POLICIES`, default 300), each on boundary and random rows;
-//! - continuous controllers (format version 2, `void NAME_act(obs, act)`): the fixtures of
-//!   `tests/in/continuous/` on interpreter episodes, Gaussian and boundary rows, and a
-//!   seeded corpus of random continuous policies (a sixth as many as the argmax corpus,
+//! - continuous controllers (format version 2, `void NAME_act(obs, act)`): the shipped ones
+//!   (each `generated/<env>/policy.json` whose policy is continuous, once checked in) and
+//!   the fixtures of `tests/in/continuous/` on interpreter episodes, Gaussian and boundary
+//!   rows, and a seeded corpus of random continuous policies (a sixth as many as the argmax corpus,
 //!   all 19 operators again) whose bounds the scores cross below, above and inside, with
 //!   NaN and ±inf scores; their lines carry the scores and the commands' bits, which must be
 //!   [`ValidPolicy::commands`] / [`ValidPolicy::commands_f32`].
@@ -20,7 +21,7 @@
 //! variants; on the M4 also the EABI helpers), never a transcendental libm routine; binary32
 //! objects for the M4 reference no double-precision helper (`__aeabi_d*`, `__aeabi_f2d`) and
 //! compile with `-Wdouble-promotion -Werror`. The closed-loop proof replays the Cortex-M4's
-//! actions (and the continuous fixtures' commands, through `pendulum` and
+//! actions (and the continuous controllers' commands, through `pendulum` and
 //! `mountaincar-continuous`) through the environments and demands the interpreter's
 //! observations and returns.
 
@@ -54,36 +55,24 @@ fn shipped() -> Vec<(&'static str, ValidPolicy)> {
         .collect()
 }
 
-/// The continuous fixtures, `tests/in/continuous/*.json`, as `(environment, policy)`, sorted.
-fn continuous_fixtures() -> Vec<(String, ValidPolicy)> {
-    let dir = root().join("tests/in/continuous");
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-        .map(|e| e.expect("directory entry").path())
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .collect();
-    paths.sort();
-    let out: Vec<(String, ValidPolicy)> = paths
-        .iter()
-        .map(|path| {
-            let p = load_policy(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            assert!(p.is_continuous(), "{}: not continuous", path.display());
-            (p.policy().env.clone(), p)
-        })
-        .collect();
-    assert!(
-        out.iter().any(|(env, _)| env == "pendulum"),
-        "tests/in/continuous has no pendulum controller"
-    );
-    out
+/// The continuous controllers as `(environment, policy)`: every shipped continuous
+/// `generated/<env>/policy.json` (none before they are checked in), then the fixtures of
+/// `tests/in/continuous/` (always: they are small and deterministic), see
+/// [`efs_tests::continuous_controllers`].
+fn continuous_cases() -> Vec<(String, ValidPolicy)> {
+    efs_tests::continuous_controllers()
+        .into_iter()
+        .map(|c| (c.env, c.policy))
+        .collect()
 }
 
-/// The shipped controllers and the continuous fixtures, as `(environment, policy)`.
+/// The shipped argmax controllers and the continuous ones ([`continuous_cases`]), as
+/// `(environment, policy)`.
 fn closed_loop_cases() -> Vec<(String, ValidPolicy)> {
     shipped()
         .into_iter()
         .map(|(env, p)| (env.to_owned(), p))
-        .chain(continuous_fixtures())
+        .chain(continuous_cases())
         .collect()
 }
 
@@ -154,8 +143,8 @@ fn episode_rows(
         .collect()
 }
 
-/// The shipped controllers, the continuous fixtures, the random corpus and the random
-/// continuous corpus in one batch: `(policies, rows)`, rows sorted by policy.
+/// The shipped controllers, the continuous ones ([`continuous_cases`]), the random corpus
+/// and the random continuous corpus in one batch: `(policies, rows)`, rows sorted by policy.
 fn corpus(precision: Precision) -> (Vec<ValidPolicy>, Vec<(usize, Vec<f64>)>) {
     let mut rng = Rng::new(7);
     let mut policies = Vec::new();
@@ -318,8 +307,8 @@ fn drive<'a>(
     step
 }
 
-/// The M4 controllers (the shipped ones and the continuous fixtures of
-/// `tests/in/continuous/`) on every step of [`EPISODES`] interpreter episodes of each
+/// The M4 controllers (the shipped ones, argmax and continuous, and the continuous
+/// fixtures of `tests/in/continuous/`) on every step of [`EPISODES`] interpreter episodes of each
 /// environment; then the environment is driven by the M4's printed actions or commands alone
 /// and must pass through exactly the recorded observations and earn exactly the recorded
 /// returns.

@@ -1,7 +1,8 @@
 //! The generated C controllers against MISRA C:2012 (cppcheck's addon) and a strict warning
 //! set (gcc, clang, and arm-none-eabi-gcc at `-Os` for the Cortex-M4F), in binary64 and
-//! binary32: the four shipped controllers, the continuous fixtures of `tests/in/continuous/`
-//! and seeded corpora of random policies over all 19 operators (argmax and continuous, the
+//! binary32: the shipped controllers (the four argmax ones and each continuous
+//! `generated/<env>/policy.json` once checked in), the continuous fixtures of
+//! `tests/in/continuous/` and seeded corpora of random policies over all 19 operators (argmax and continuous, the
 //! latter with `efs_clip` and `void NAME_act(obs, act)`), each beside a caller translation
 //! unit that uses its whole API.
 //!
@@ -99,23 +100,20 @@ fn caller(name: &str, precision: Precision, continuous: bool) -> String {
     )
 }
 
-/// `tests/in/continuous/*.json` as `(file stem, policy)`, sorted.
-fn continuous_fixtures() -> Vec<(String, ValidPolicy)> {
-    let dir = root().join("tests/in/continuous");
-    let mut out: Vec<(String, ValidPolicy)> = std::fs::read_dir(&dir)
-        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-        .map(|e| e.expect("directory entry").path())
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .map(|path| {
-            let stem = path.file_stem().unwrap().to_string_lossy().into_owned();
-            let p = load_policy(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            (stem, p)
-        })
+/// The continuous controllers as `(controller name stem, policy)`: every shipped
+/// continuous `generated/<env>/policy.json` as `<env>` (like the argmax ones), and the
+/// fixtures of `tests/in/continuous/` as `fixture<k>` (so the two never share a name, and
+/// every macro stays distinct in its first 31 characters, MISRA rule 5.4).
+fn continuous_controllers() -> Vec<(String, ValidPolicy)> {
+    let mut out: Vec<(String, ValidPolicy)> = efs_tests::shipped_continuous()
+        .into_iter()
+        .map(|c| (c.env.replace('-', "_"), c.policy))
         .collect();
-    out.sort_by(|a, b| a.0.cmp(&b.0));
-    assert!(
-        out.iter().all(|(_, p)| p.is_continuous()) && !out.is_empty(),
-        "tests/in/continuous/ holds continuous controllers"
+    out.extend(
+        efs_tests::continuous_fixtures()
+            .into_iter()
+            .enumerate()
+            .map(|(k, c)| (format!("fixture{k}"), c.policy)),
     );
     out
 }
@@ -138,7 +136,8 @@ fn write(dir: &Path, policy: &ValidPolicy, name: &str, precision: Precision) -> 
     }
 }
 
-/// The shipped controllers, the continuous fixtures (`tests/in/continuous/`), the random
+/// The shipped controllers (argmax and continuous), the continuous fixtures
+/// (`tests/in/continuous/`), the random
 /// corpus and a random continuous corpus, in both precisions.
 fn controllers(dir: &Path) -> Vec<Written> {
     let mut out = Vec::new();
@@ -153,8 +152,8 @@ fn controllers(dir: &Path) -> Vec<Written> {
         for (i, (policy, _)) in random_corpus(0x004d_155a, 12).into_iter().enumerate() {
             out.push(write(dir, &policy, &format!("random{i}_{p}"), precision));
         }
-        for (stem, policy) in continuous_fixtures() {
-            let name = format!("{}_{p}", stem.replace('-', "_"));
+        for (stem, policy) in continuous_controllers() {
+            let name = format!("{stem}_{p}");
             out.push(write(dir, &policy, &name, precision));
         }
         // Two random continuous controllers, and the first whose binary32 bounds round to

@@ -10,9 +10,12 @@
 //! per `act` call under QEMU (deterministic: one instruction per translation block, every
 //! executed block logged), beside the teacher's weight bytes (4 per f32 parameter) and a dense
 //! forward pass's multiply-adds. The continuous controllers (format version 2,
-//! `void NAME_act(obs, act)`) are measured the same way: the deterministic fixtures of
-//! `tests/in/continuous/` until a continuous controller is shipped under `generated/`. The
-//! file is written atomically and has no timestamps.
+//! `void NAME_act(obs, act)`) are measured the same way: each shipped one (every
+//! `generated/<env>/policy.json` whose policy is continuous) beside its teacher, a TD3 actor
+//! (an MLP whose outputs are `tanh`-scaled to the bounds: weight bytes and multiply-adds
+//! counted as for the other MLPs), and the deterministic fixture of `tests/in/continuous/`
+//! in its place for an environment with no shipped continuous controller. The file is
+//! written atomically and has no timestamps.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -69,6 +72,8 @@ fn picolibc_version() -> String {
 /// A shipped controller's teacher, for comparison.
 #[derive(Clone)]
 struct TeacherSize {
+    /// `MLP` or, for a continuous teacher, `TD3 actor MLP`.
+    kind: &'static str,
     bytes: usize,
     macs: usize,
     shape: String,
@@ -83,23 +88,8 @@ struct Row {
     stack: String,
     insns: f64,
     teacher: Option<TeacherSize>,
-}
-
-/// The continuous fixtures, `tests/in/continuous/*.json`: `(file stem, policy)`, sorted.
-fn continuous_fixtures(root: &Path) -> Vec<(String, ValidPolicy)> {
-    let dir = root.join("tests/in/continuous");
-    let mut out: Vec<(String, ValidPolicy)> = std::fs::read_dir(&dir)
-        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-        .map(|e| e.expect("directory entry").path())
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .map(|path| {
-            let stem = path.file_stem().unwrap().to_string_lossy().into_owned();
-            let p = load_policy(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            (stem, p)
-        })
-        .collect();
-    out.sort_by(|a, b| a.0.cmp(&b.0));
-    out
+    /// A fixture of `tests/in/continuous/` (`env` is its file stem).
+    fixture: bool,
 }
 
 /// The teacher of a shipped controller.
@@ -114,6 +104,11 @@ fn teacher_size(root: &Path, env_id: &str) -> TeacherSize {
     widths.extend(&mlp.spec().hidden);
     widths.push(mlp.spec().output);
     TeacherSize {
+        kind: if teacher.is_continuous() {
+            "TD3 actor MLP"
+        } else {
+            "MLP"
+        },
         bytes: 4 * mlp.spec().n_params(),
         macs: dims.iter().map(|(i, o)| i * o).sum(),
         shape: widths
@@ -131,6 +126,7 @@ fn measure(
     env_id: &str,
     policy: &ValidPolicy,
     teacher: Option<&TeacherSize>,
+    fixture: bool,
 ) -> Vec<Row> {
     let mut rows = Vec::new();
     for precision in PRECISIONS {
@@ -162,6 +158,7 @@ fn measure(
             stack,
             insns,
             teacher: teacher.cloned(),
+            fixture,
         });
         eprintln!("{label} {precision}: done");
     }
@@ -203,11 +200,33 @@ fn main() -> ExitCode {
         let policy = load_policy(&root.join(format!("generated/{env_id}/policy.json")))
             .unwrap_or_else(|e| panic!("generated/{env_id}/policy.json: {e}"));
         let teacher = teacher_size(&root, env_id);
-        rows.extend(measure(&base, env_id, env_id, &policy, Some(&teacher)));
+        rows.extend(measure(
+            &base,
+            env_id,
+            env_id,
+            &policy,
+            Some(&teacher),
+            false,
+        ));
     }
-    let fixtures = continuous_fixtures(&root);
-    for (stem, policy) in &fixtures {
-        rows.extend(measure(&base, stem, &policy.policy().env, policy, None));
+    let shipped = efs_tests::shipped_continuous();
+    for c in &shipped {
+        let teacher = teacher_size(&root, &c.env);
+        rows.extend(measure(
+            &base,
+            &c.env,
+            &c.env,
+            &c.policy,
+            Some(&teacher),
+            false,
+        ));
+    }
+    // A fixture stands in for an environment with no shipped continuous controller.
+    for c in efs_tests::continuous_fixtures() {
+        if shipped.iter().all(|s| s.env != c.env) {
+            let stem = c.label.trim_start_matches("tests/in/continuous/");
+            rows.extend(measure(&base, stem, &c.env, &c.policy, None, true));
+        }
     }
     let text = render(&rows);
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -236,31 +255,7 @@ fn render(rows: &[Row]) -> String {
     );
     for env in ENVS {
         let _ = writeln!(s, "## {env}\n");
-        s.push_str(
-            "| precision | live nodes | text (B) | data+bss (B) | worst stack of act (B, path) | instructions / act | teacher | teacher weights (B) | dense multiply-adds / forward | weights / text |\n\
-             |---|---:|---:|---:|---|---:|---|---:|---:|---:|\n",
-        );
-        for r in rows.iter().filter(|r| r.env == env) {
-            let t = r
-                .teacher
-                .as_ref()
-                .expect("a shipped controller has a teacher");
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {:.1} | MLP {} | {} | {} | {:.0}× |",
-                r.precision,
-                r.nodes,
-                r.text,
-                r.data_bss,
-                r.stack,
-                r.insns,
-                t.shape,
-                t.bytes,
-                t.macs,
-                t.bytes as f64 / r.text.max(1) as f64
-            );
-        }
-        s.push('\n');
+        render_with_teacher(&mut s, rows, env);
     }
     render_continuous(&mut s, rows);
     let gcc = first_line(Command::new("arm-none-eabi-gcc").arg("--version"));
@@ -294,7 +289,40 @@ fn render(rows: &[Row]) -> String {
     s
 }
 
-/// The continuous controllers' section: the API, the clip, and the fixtures' rows.
+/// The table of a shipped controller's rows (`env`), beside its teacher.
+fn render_with_teacher(s: &mut String, rows: &[Row], env: &str) {
+    let rows = rows.iter().filter(|r| !r.fixture && r.env == env);
+    s.push_str(
+        "| precision | live nodes | text (B) | data+bss (B) | worst stack of act (B, path) | instructions / act | teacher | teacher weights (B) | dense multiply-adds / forward | weights / text |\n\
+         |---|---:|---:|---:|---|---:|---|---:|---:|---:|\n",
+    );
+    for r in rows {
+        let t = r
+            .teacher
+            .as_ref()
+            .expect("a shipped controller has a teacher");
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {:.1} | {} {} | {} | {} | {:.0}× |",
+            r.precision,
+            r.nodes,
+            r.text,
+            r.data_bss,
+            r.stack,
+            r.insns,
+            t.kind,
+            t.shape,
+            t.bytes,
+            t.macs,
+            t.bytes as f64 / r.text.max(1) as f64
+        );
+    }
+    s.push('\n');
+}
+
+/// The continuous controllers' section: the API, the clip, the shipped continuous
+/// controllers' rows beside their teachers, and the rows of the fixtures standing in for
+/// environments with none shipped.
 fn render_continuous(s: &mut String, rows: &[Row]) {
     s.push_str(
         "## Continuous controllers\n\n\
@@ -320,24 +348,46 @@ fn render_continuous(s: &mut String, rows: &[Row]) {
          `pendulum` and `mountaincar-continuous` driven by the M4's commands), with the same \
          symbol rules (only `sqrt`, `fabs`, `fmod`, `memcpy` and their `f` forms; no double \
          helper in binary32); `tests/tests/misra.rs` checks them under MISRA C:2012 and the \
-         strict warning set with no new deviation.\n\n\
-         No continuous controller is shipped yet: the rows below are the hand-written fixtures \
-         of `tests/in/continuous/` (no teacher to compare with), measured as the shipped \
-         controllers are, on their own interpreter episodes in their environments.\n\n",
+         strict warning set with no new deviation.\n\n",
     );
-    let mut labels: Vec<&str> = Vec::new();
-    for r in rows.iter().filter(|r| r.teacher.is_none()) {
-        if !labels.contains(&r.env.as_str()) {
-            labels.push(&r.env);
+    let mut shipped: Vec<&str> = Vec::new();
+    let mut fixtures: Vec<&str> = Vec::new();
+    for r in rows {
+        let list = if r.fixture {
+            &mut fixtures
+        } else if ENVS.contains(&r.env.as_str()) {
+            continue;
+        } else {
+            &mut shipped
+        };
+        if !list.contains(&r.env.as_str()) {
+            list.push(&r.env);
         }
     }
-    for label in labels {
+    if shipped.is_empty() {
+        s.push_str(
+            "No continuous controller is shipped yet: the rows below are the hand-written fixtures \
+             of `tests/in/continuous/` (no teacher to compare with), measured as the shipped \
+             controllers are, on their own interpreter episodes in their environments.\n\n",
+        );
+    } else {
+        s.push_str(
+            "The shipped continuous controllers (`generated/<env>/policy.json`), measured as the \
+             argmax ones, beside their teachers: TD3 actors, MLPs whose outputs are `tanh`-scaled \
+             to the bounds (weights and multiply-adds counted as for the other MLPs).\n\n",
+        );
+    }
+    for env in shipped {
+        let _ = writeln!(s, "### {env}\n");
+        render_with_teacher(s, rows, env);
+    }
+    for label in fixtures {
         let _ = writeln!(s, "### `tests/in/continuous/{label}.json`\n");
         s.push_str(
             "| precision | live nodes | text (B) | data+bss (B) | worst stack of act (B, path) | instructions / act |\n\
              |---|---:|---:|---:|---|---:|\n",
         );
-        for r in rows.iter().filter(|r| r.env == label) {
+        for r in rows.iter().filter(|r| r.fixture && r.env == label) {
             let _ = writeln!(
                 s,
                 "| {} | {} | {} | {} | {} | {:.1} |",
