@@ -612,19 +612,12 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     b.check_teacher()?;
     let mut derived = derived?;
     let policy = shipped_policy(a, &derived, env_id.is_some())?;
-    let teacher_reward = match (&b.teacher_rows, &b.teacher) {
-        _ if b.teacher_commands.is_some() => b
-            .teacher_commands
-            .as_deref()
-            .map(|c| ev.rollout_commands(c, ev.seeds().evaluation))
-            .transpose()?
-            .map(|r| r.mean_return()),
-        (Some(rows), _) => Some(
-            ev.rollout_rows(&**rows, ev.seeds().evaluation)?
-                .mean_return(),
-        ),
-        (None, Some(t)) => Some(ev.rollout(&**t, ev.seeds().evaluation)?.mean_return()),
-        (None, None) => None,
+    let evaluation = ev.seeds().evaluation;
+    let teacher_reward = match (&b.teacher_commands, &b.teacher_rows, &b.teacher) {
+        (Some(c), _, _) => Some(ev.rollout_commands(&**c, evaluation)?.mean_return()),
+        (None, Some(rows), _) => Some(ev.rollout_rows(&**rows, evaluation)?.mean_return()),
+        (None, None, Some(t)) => Some(ev.rollout(&**t, evaluation)?.mean_return()),
+        (None, None, None) => None,
     };
     b.check_teacher()?;
     if let Some(h) = &mut derived.held_out {

@@ -255,14 +255,9 @@ fn continuous_rollout(
                 Precision::F64 => Box::new(move |o: &[f64], c: &mut [f64]| p.command_rows(o, c)),
                 // The binary32 controller: the observation rounded to f32, its commands
                 // widened exactly.
-                Precision::F32 => Box::new(move |o: &[f64], c: &mut [f64]| {
-                    let (d, k) = (p.n_obs().max(1), p.n_actions().max(1));
-                    for (row, out) in o.chunks_exact(d).zip(c.chunks_exact_mut(k)) {
-                        for (v, w) in out.iter_mut().zip(p.commands_f32(row)) {
-                            *v = f64::from(w);
-                        }
-                    }
-                }),
+                Precision::F32 => {
+                    Box::new(move |o: &[f64], c: &mut [f64]| p.command_rows_f32(o, c))
+                }
             }
         }
         None => {

@@ -864,6 +864,23 @@ impl ValidPolicy {
         }
     }
 
+    /// The binary32 controller's commands ([`ValidPolicy::commands_f32`], widened exactly to
+    /// f64) for observations stored row after row in `obs`: what an `f32` controller drives
+    /// a lockstep rollout with.
+    ///
+    /// # Panics
+    /// If the policy is not continuous, or the rows do not match.
+    #[track_caller]
+    pub fn command_rows_f32(&self, obs: &[f64], commands: &mut [f64]) {
+        let (d, k) = (self.n_obs().max(1), self.n_actions().max(1));
+        assert_eq!(obs.len() / d, commands.len() / k, "observation rows");
+        for (o, c) in obs.chunks_exact(d).zip(commands.chunks_exact_mut(k)) {
+            for (c, x) in c.iter_mut().zip(self.commands_f32(o)) {
+                *c = f64::from(x);
+            }
+        }
+    }
+
     /// Every action's score for one observation.
     pub fn scores(&self, obs: &[f64]) -> Vec<f64> {
         let mut scores = vec![0.0; self.n_actions()];

@@ -378,13 +378,10 @@ pub fn binary32_check(
     episodes: Episodes,
 ) -> Result<Binary32, EfsError> {
     let (r, found) = if policy.is_continuous() {
-        let rows = |obs: &[f64], c: &mut [f64]| f32_command_rows(policy, obs, c);
-        let r = ev.rollout_commands(&rows, episodes);
-        let one = |o: &[f64], c: &mut [f64]| f32_command_rows(policy, o, c);
-        (
-            r,
-            super::agree::command_agreements(ev, policy, &[&one], episodes)?,
-        )
+        let f32_commands = |obs: &[f64], c: &mut [f64]| policy.command_rows_f32(obs, c);
+        let r = ev.rollout_commands(&f32_commands, episodes);
+        let found = super::agree::command_agreements(ev, policy, &[&f32_commands], episodes)?;
+        (r, found)
     } else {
         let r = ev.rollout(&|o: &[f64]| policy.act_f32(o), episodes);
         let f32_act = |o: &[f64]| policy.act_f32(o);
@@ -402,17 +399,6 @@ pub fn binary32_check(
         min_margin: a.min_margin,
         max_deviation: a.max_deviation,
     })
-}
-
-/// The binary32 controller's commands ([`ValidPolicy::commands_f32`], widened) for the
-/// observations stored row after row in `obs`.
-fn f32_command_rows(policy: &ValidPolicy, obs: &[f64], commands: &mut [f64]) {
-    let (d, k) = (policy.n_obs().max(1), policy.n_actions().max(1));
-    for (o, c) in obs.chunks_exact(d).zip(commands.chunks_exact_mut(k)) {
-        for (c, x) in c.iter_mut().zip(policy.commands_f32(o)) {
-            *c = f64::from(x);
-        }
-    }
 }
 
 pub use super::agree::{Actor, Agreement, BINARY32_TARGET, PRINTED_TARGET, agreements};
@@ -1137,7 +1123,7 @@ fn level_agreement(
     if policy.is_continuous() {
         let printed_commands =
             |o: &[f64], c: &mut [f64]| rounded.policy.commands_into(o, &mut Vec::new(), c);
-        let f32_commands = |o: &[f64], c: &mut [f64]| f32_command_rows(policy, o, c);
+        let f32_commands = |o: &[f64], c: &mut [f64]| policy.command_rows_f32(o, c);
         let mut others: Vec<super::agree::CommandActor<'_>> = vec![&printed_commands];
         if cfg.binary32 {
             others.push(&f32_commands);
