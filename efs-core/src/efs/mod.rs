@@ -34,6 +34,7 @@ pub mod simplify;
 pub mod stats;
 pub mod stepwise;
 pub mod structure;
+pub mod updating;
 
 use std::collections::HashMap;
 
@@ -399,6 +400,26 @@ pub struct Regressor {
     pub train_mse: Vec<f64>,
 }
 
+/// How an evolution fits its generations' models (the fits that choose the generation).
+///
+/// [`evolve`] refits exactly: on the shipped teachers' data the updates choose the same
+/// generations and features (`efs-codegen/tests/updating_fits.rs`) but take longer. About
+/// three members change per refitted generation, so the updates do about a third of a fresh
+/// QR's arithmetic in memory-bound passes while faer's blocked QR runs at matrix-product
+/// speed, and nearly collinear designs (most of MountainCar's) fall back to the exact fit
+/// after the update was paid for. Evolving every head on the 100 behaviour episodes, one
+/// thread: CartPole 1.70 s exact against 2.47 s updated, Acrobot 0.21 against 0.24 s,
+/// MountainCar 0.16 against 0.33 s, the Industrial Benchmark 8.9–11.3 against 10.7 s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Refits {
+    /// One QR factorisation updated as members join and leave ([`updating::UpdatingFit`]),
+    /// the exact [`lstsq`] where the design is nearly dependent.
+    Updated,
+    /// A fresh [`lstsq`] every generation.
+    #[default]
+    Exact,
+}
+
 /// Evolves the regressor of action `action`.
 pub fn evolve(
     split: &Split,
@@ -406,6 +427,18 @@ pub fn evolve(
     params: &ValidEfsParams,
     rng: &mut ChaCha8Rng,
 ) -> Regressor {
+    evolve_with(split, action, params, rng, Refits::Exact).0
+}
+
+/// [`evolve`] with the generations' fits done as `refits` says; also returns how the fits
+/// were answered.
+pub fn evolve_with(
+    split: &Split,
+    action: usize,
+    params: &ValidEfsParams,
+    rng: &mut ChaCha8Rng,
+    refits: Refits,
+) -> (Regressor, updating::FitCounts) {
     let n_obs = split.train.len();
     let y = split.train_targets[action].clone();
     let y_hold = split.hold_targets[action].clone();
@@ -425,17 +458,27 @@ pub fn evolve(
 
     // (node, F) of the evolved members, most important first.
     let mut population: Vec<(NodeId, f64)> = Vec::new();
-    let fit_of = |pop: &[(NodeId, f64)], train: &Batch, hold: &Batch| {
+    let mut updating = updating::UpdatingFit::<NodeId>::new(&y);
+    let mut fit_of = |pop: &[(NodeId, f64)], train: &Batch, hold: &Batch| {
         let ids: Vec<NodeId> = originals
             .iter()
             .copied()
             .chain(pop.iter().map(|p| p.0))
             .collect();
-        let cols: Vec<&[f64]> = ids
+        let keyed: Vec<(NodeId, &[f64])> = ids
             .iter()
-            .map(|&id| train.column(id).expect("member column"))
+            .map(|&id| (id, train.column(id).expect("member column")))
             .collect();
-        let fit = lstsq(&cols, &y);
+        let fit = match refits {
+            Refits::Updated => {
+                updating.set_columns(&keyed);
+                updating.fit(&keyed)
+            }
+            Refits::Exact => {
+                let cols: Vec<&[f64]> = keyed.iter().map(|c| c.1).collect();
+                lstsq(&cols, &y)
+            }
+        };
         let train_err = fit.rss / y.len() as f64;
         let hold_err = if has_hold {
             let hcols: Vec<&[f64]> = ids
@@ -538,15 +581,17 @@ pub fn evolve(
             best = (h, generation, population.clone());
         }
     }
+    let counts = updating.counts;
     let (_, best_generation, members) = best;
-    Regressor {
+    let regressor = Regressor {
         features: members.iter().map(|m| m.0).collect(),
         importance: members.iter().map(|m| m.1).collect(),
         dag,
         best_generation,
         holdout_mse,
         train_mse,
-    }
+    };
+    (regressor, counts)
 }
 
 /// Copies the expression of `id` from `src` into `dst` (sharing equal subexpressions),

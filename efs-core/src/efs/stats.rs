@@ -47,7 +47,7 @@ pub struct Moments {
 /// that the loop is not bound by the latency of one floating-point addition chain. The
 /// grouping is fixed, so the result is deterministic.
 #[inline]
-fn sum4(n: usize, f: impl Fn(usize) -> f64) -> f64 {
+pub(crate) fn sum4(n: usize, f: impl Fn(usize) -> f64) -> f64 {
     let mut acc = [0.0f64; 4];
     let chunks = n / 4;
     for c in 0..chunks {
@@ -232,7 +232,7 @@ pub fn lstsq(columns: &[&[f64]], y: &[f64]) -> Fit {
         let r = Mat::<f64>::from_fn(n, p, |i, j| a[(i, j)]);
         (r, c, 0.0)
     };
-    let (z, perm, rank, tail) = pivoted_solve(r, &c);
+    let (z, perm, rank, tail, _) = pivoted_solve(r, &c);
     // Undo the pivoting and the scaling.
     let mut beta = vec![0.0; p];
     for (i, &zi) in z.iter().enumerate().take(rank) {
@@ -247,9 +247,9 @@ pub fn lstsq(columns: &[&[f64]], y: &[f64]) -> Fit {
 }
 
 /// Solves `min ‖a z − b‖` by Householder QR with column pivoting, dropping the columns past
-/// the numerical rank. Returns the solution in pivoted order, the pivot permutation, the rank
-/// and the residual sum of squares.
-fn pivoted_solve(mut a: Mat<f64>, b: &[f64]) -> (Vec<f64>, Vec<usize>, usize, f64) {
+/// the numerical rank. Returns the solution in pivoted order, the pivot permutation, the rank,
+/// the residual sum of squares and the smallest kept diagonal of R in magnitude (0 at rank 0).
+pub(crate) fn pivoted_solve(mut a: Mat<f64>, b: &[f64]) -> (Vec<f64>, Vec<usize>, usize, f64, f64) {
     let (n, p) = (a.nrows(), a.ncols());
     let size = n.min(p);
     let block = recommended_block_size::<f64>(n, p);
@@ -298,7 +298,12 @@ fn pivoted_solve(mut a: Mat<f64>, b: &[f64]) -> (Vec<f64>, Vec<usize>, usize, f6
         z[i] = s / a[(i, i)];
     }
     let tail = (rank..n).map(|i| rhs[(i, 0)] * rhs[(i, 0)]).sum();
-    (z, perm, rank, tail)
+    let r_min = if rank > 0 {
+        a[(rank - 1, rank - 1)].abs()
+    } else {
+        0.0
+    };
+    (z, perm, rank, tail, r_min)
 }
 
 #[cfg(test)]
