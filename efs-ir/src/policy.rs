@@ -23,6 +23,14 @@ use crate::infix::{self, VarNames};
 use crate::json;
 use crate::ops::{Op, argmax, argmax_f32};
 
+thread_local! {
+    /// [`ValidPolicy::scores_rows`]' node values, kept per thread: a lockstep rollout asks
+    /// once per step, and allocating there showed in its profile.
+    static ROW_VALUES: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+    /// [`ValidPolicy::act_rows`]' scores, kept per thread likewise.
+    static ROW_SCORES: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
 /// The format version of a discrete-action ([`Form::Argmax`]) policy: such policies are
 /// written as version 1, which every reader of version 1 reads as before.
 pub const FORMAT_VERSION: u32 = 1;
@@ -858,9 +866,12 @@ impl ValidPolicy {
     pub fn command_rows(&self, obs: &[f64], commands: &mut [f64]) {
         let (d, k) = (self.n_obs().max(1), self.n_actions().max(1));
         assert_eq!(obs.len() / d, commands.len() / k, "observation rows");
-        let mut values = Vec::new();
-        for (o, c) in obs.chunks_exact(d).zip(commands.chunks_exact_mut(k)) {
-            self.commands_into(o, &mut values, c);
+        let bounds = self.policy.form.bounds().expect("a continuous policy");
+        self.scores_rows(obs, commands);
+        for row in commands.chunks_exact_mut(k) {
+            for (c, b) in row.iter_mut().zip(bounds) {
+                *c = b.command(*c);
+            }
         }
     }
 
@@ -901,15 +912,66 @@ impl ValidPolicy {
     #[track_caller]
     pub fn act_rows(&self, obs: &[f64], actions: &mut [usize]) {
         assert_eq!(obs.len(), actions.len() * self.n_obs(), "observation rows");
-        let mut values = Vec::new();
-        let mut scores = vec![0.0; self.n_actions()];
-        for (o, a) in obs
-            .chunks_exact(self.n_obs().max(1))
-            .zip(actions.iter_mut())
-        {
-            self.scores_into(o, &mut values, &mut scores);
-            *a = argmax(&scores);
-        }
+        let k = self.n_actions();
+        ROW_SCORES.with(|cell| {
+            let mut scores = cell.borrow_mut();
+            scores.resize(actions.len() * k, 0.0);
+            self.scores_rows(obs, &mut scores);
+            for (a, s) in actions.iter_mut().zip(scores.chunks_exact(k.max(1))) {
+                *a = argmax(s);
+            }
+        });
+    }
+
+    /// Every action's score for observations stored row after row in `obs`, into `scores`
+    /// (row after row, one score per action): node by node over the rows, so an operator is
+    /// dispatched once per node instead of once per node and row. Every row gets the bits
+    /// [`ValidPolicy::scores_into`] gives it (the same operations in the same order), but for
+    /// a NaN's sign and payload, which Rust leaves unspecified and which neither
+    /// [`argmax`] nor [`Bound::command`] reads.
+    ///
+    /// # Panics
+    /// If `scores` does not hold one score per action for each row of `obs`.
+    #[track_caller]
+    pub fn scores_rows(&self, obs: &[f64], scores: &mut [f64]) {
+        let (d, k) = (self.n_obs(), self.n_actions().max(1));
+        let m = scores.len() / k;
+        assert!(
+            scores.len() == m * k && obs.len() == m * d,
+            "observation rows and scores differ"
+        );
+        ROW_VALUES.with(|cell| {
+            let mut values = cell.borrow_mut();
+            // Node-major: node i's values over the rows are values[i*m..(i+1)*m].
+            if values.len() < self.dag.len() * m {
+                values.resize(self.dag.len() * m, 0.0);
+            }
+            for &id in &self.program {
+                // Children come before their parents in the arena.
+                let (done, rest) = values.split_at_mut(id.index() * m);
+                let out = &mut rest[..m];
+                let col = |c: NodeId| &done[c.index() * m..][..m];
+                match *self.dag.node(id) {
+                    Node::Input(j) => {
+                        for (r, o) in out.iter_mut().enumerate() {
+                            *o = obs[r * d + j as usize];
+                        }
+                    }
+                    Node::Const(c) => out.fill(c),
+                    Node::Unary(op, a) => op.apply1_slice(col(a), out),
+                    Node::Binary(op, a, b) => op.apply2_slice(col(a), col(b), out),
+                }
+            }
+            for (r, row) in scores.chunks_exact_mut(k).enumerate() {
+                for ((s, head), h) in row.iter_mut().zip(&self.heads).zip(&self.policy.heads) {
+                    let mut acc = h.intercept;
+                    for &(id, coef) in head {
+                        acc += coef * values[id.index() * m + r];
+                    }
+                    *s = acc;
+                }
+            }
+        });
     }
 
     /// Scores over a dataset given column-wise (`inputs[k]` = observation `k` of every row):

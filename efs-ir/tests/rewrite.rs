@@ -788,3 +788,42 @@ fn random_dags_reach_every_rule() {
         assert!(seen.contains(rule), "{rule} never applied; seen: {seen:?}");
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1500, .. ProptestConfig::default() })]
+
+    /// The lockstep evaluation (`scores_rows`, node by node over a batch of rows) gives every
+    /// row the bits of the one-row interpreter, whatever the batch, infinities included and
+    /// NaN as NaN; `act_rows` picks `act`'s action.
+    #[test]
+    fn batched_rows_get_the_bits_of_one_row(
+        specs in prop::collection::vec(any::<NodeSpec>(), 1..40),
+        heads in prop::collection::vec(prop::collection::vec(any::<u16>(), 0..8), 1..4),
+        rows in prop::collection::vec(prop::collection::vec(value64(), 3), 1..13),
+        split in 0usize..13,
+    ) {
+        let Some(p) = random_policy(&specs, &heads, &[false; 4]) else {
+            return Err(TestCaseError::reject("too large"));
+        };
+        let k = p.n_actions();
+        // Two batches of different sizes, so the per-thread scratch is reused and resized.
+        let cut = split.min(rows.len());
+        for batch in [&rows[..cut], &rows[cut..], &rows[..]] {
+            let flat: Vec<f64> = batch.iter().flatten().copied().collect();
+            let mut scores = vec![0.0; batch.len() * k];
+            p.scores_rows(&flat, &mut scores);
+            let mut actions = vec![usize::MAX; batch.len()];
+            p.act_rows(&flat, &mut actions);
+            for (r, row) in batch.iter().enumerate() {
+                // A NaN's sign and payload are not specified by Rust (a vectorised product
+                // may take either operand's): any NaN is the same score to argmax and to
+                // a command's clip.
+                let bits = |x: &f64| if x.is_nan() { f64::NAN.to_bits() } else { x.to_bits() };
+                let want: Vec<u64> = p.scores(row).iter().map(bits).collect();
+                let got: Vec<u64> = scores[r * k..][..k].iter().map(bits).collect();
+                prop_assert_eq!(got, want, "row {:?}", row);
+                prop_assert_eq!(actions[r], p.act(row));
+            }
+        }
+    }
+}
