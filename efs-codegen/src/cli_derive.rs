@@ -648,9 +648,9 @@ pub fn run(a: &DeriveArgs, command_line: &str) -> Result<()> {
     let elapsed = started.elapsed().as_secs_f64();
     if a.json {
         let v = summary_json(a, &derived, &out, teacher_reward, elapsed);
-        print!("{}", efs_core::json::to_pretty_string(&v));
+        out!("{}", efs_core::json::to_pretty_string(&v));
     } else {
-        print_summary(a, &cfg, &derived, &out, teacher_reward, elapsed);
+        print_summary(a, &cfg, &derived, &out, teacher_reward, elapsed)?;
     }
     Ok(())
 }
@@ -1040,10 +1040,10 @@ fn print_summary(
     out: &Path,
     teacher_reward: Option<f64>,
     elapsed: f64,
-) {
+) -> anyhow::Result<()> {
     let chosen = &derived.levels[derived.chosen];
-    println!("derived a policy for {} in {elapsed:.1} s", a.env);
-    println!(
+    outln!("derived a policy for {} in {elapsed:.1} s", a.env);
+    outln!(
         "  operators   {}",
         derived
             .operators
@@ -1053,25 +1053,27 @@ fn print_summary(
             .join(", ")
     );
     let (terms, nodes) = efs_core::efs::front::terms_and_nodes(derived.policy());
-    println!(
+    outln!(
         "  features    k = {} per action: {terms} terms, {nodes} DAG nodes, total feature \
          size {}",
-        chosen.k, chosen.fitted.total_size
+        chosen.k,
+        chosen.fitted.total_size
     );
-    println!("  imitation   MSE {:.6}", chosen.fitted.mse);
+    outln!("  imitation   MSE {:.6}", chosen.fitted.mse);
     if let Some(t) = derived.teacher_validation {
         let ran = derived.rounds.len().saturating_sub(1);
-        println!(
+        outln!(
             "  dagger      {ran} of {} rounds ran, round {} shipped (teacher {t:.3} on \
              the validation episodes)",
-            cfg.dagger_rounds, derived.chosen_round
+            cfg.dagger_rounds,
+            derived.chosen_round
         );
     }
     if let Some(r) = derived.reward() {
         let t = teacher_reward
             .map(|t| format!(" (teacher {t:.3})"))
             .unwrap_or_default();
-        println!("  return      {r:.3} over {} episodes{t}", a.eval_episodes);
+        outln!("  return      {r:.3} over {} episodes{t}", a.eval_episodes);
     }
     if let (Some(f), Some(t)) = (derived.front.get(derived.chosen), derived.refinement_time) {
         let refined = derived
@@ -1091,7 +1093,7 @@ fn print_summary(
             ),
             None => "the shipped level was not refined".to_owned(),
         };
-        println!(
+        outln!(
             "  refinement  {verdict}; {kept} of {refined} levels refined kept their heads \
              ({:.1} s)",
             t.as_secs_f64()
@@ -1101,10 +1103,12 @@ fn print_summary(
         let runner = p
             .runner_up
             .map_or("none".to_owned(), |r| format!("level {r}"));
-        println!(
+        outln!(
             "  pick        level {} (the smallest within {} of the best, level {}, and not \
              significantly worse); runner-up {runner}",
-            p.picked, p.rule.tolerance, p.best
+            p.picked,
+            p.rule.tolerance,
+            p.best
         );
     }
     if let Some(h) = &derived.held_out {
@@ -1116,9 +1120,11 @@ fn print_summary(
             .tree
             .map(|t| format!(", decision tree {t:.3}"))
             .unwrap_or_default();
-        println!(
+        outln!(
             "  held-out    {:.3}{t}{tree} over {} fresh episodes ({})",
-            h.policy, h.episodes.count, h.episodes
+            h.policy,
+            h.episodes.count,
+            h.episodes
         );
     }
     // For continuous actions a step differs when a command leaves the tolerance.
@@ -1128,7 +1134,7 @@ fn print_summary(
         "another action"
     };
     if let Some(b) = &derived.binary32 {
-        println!(
+        outln!(
             "  binary32    return {:.3}; {other} at {} of {} steps ({:.4} %)",
             b.mean_return,
             b.differing,
@@ -1139,7 +1145,7 @@ fn print_summary(
     let verdict = |a: &Agreement, target: f64| if a.meets(target) { "met" } else { "MISSED" };
     if let Some(p) = &derived.printed {
         let a = &p.agreement;
-        println!(
+        outln!(
             "  printed     {} digits: {other} at {} of {} held-out steps ({:.4} %); \
              target {:.1} % {}",
             p.digits,
@@ -1151,18 +1157,19 @@ fn print_summary(
         );
     }
     if let Some(a) = &derived.binary32_held_out {
-        println!(
+        outln!(
             "  binary32    {other} at {} of {} held-out steps; target every step {}",
             a.differing,
             a.steps,
             verdict(a, BINARY32_TARGET)
         );
     }
-    println!(
+    outln!(
         "  wrote       {} and {}",
         out.join("policy.json").display(),
         out.join("REPORT.md").display()
     );
+    Ok(())
 }
 
 /// Progress bars for the pipeline's stages.

@@ -466,9 +466,9 @@ pub fn run(a: &DiffArgs) -> Result<()> {
     };
     if a.json {
         let v = serde_json::to_value(&diff).context("serialising the report")?;
-        print!("{}", efs_core::json::to_pretty_string(&v));
+        out!("{}", efs_core::json::to_pretty_string(&v));
     } else {
-        print!("{}", markdown(&diff));
+        out!("{}", markdown(&diff));
     }
     if let (Some(false), Some(b), Some(x)) = (diff.passed, &diff.behaviour, a.max_disagreement) {
         bail!(

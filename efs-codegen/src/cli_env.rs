@@ -367,7 +367,7 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
     if crate::cli_gym::is_gym(&env_id) {
         let (label, r, max_steps) =
             gym_rollout(&a, &env_id, (teacher.as_ref(), file.as_ref()), precision)?;
-        print_rollout(&a, &env_id, &label, &r, max_steps, precision);
+        print_rollout(&a, &env_id, &label, &r, max_steps, precision)?;
         return Ok(());
     }
     if env::CONTINUOUS_ENV_IDS.contains(&env_id.as_str()) {
@@ -387,7 +387,7 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
             .transpose()?;
         let (label, r, max_steps) =
             continuous_rollout(&a, &source, (teacher.as_ref(), file.as_ref()), precision)?;
-        print_rollout(&a, &env_id, &label, &r, max_steps, precision);
+        print_rollout(&a, &env_id, &label, &r, max_steps, precision)?;
         return Ok(());
     }
     let mut opts = protocol_options(&env_id, a.max_steps, "env rollout")?;
@@ -446,7 +446,7 @@ fn run_rollout(a: RolloutArgs) -> Result<()> {
             }
         }
     };
-    print_rollout(&a, &env_id, &label, &result, probe.max_steps(), precision);
+    print_rollout(&a, &env_id, &label, &result, probe.max_steps(), precision)?;
     Ok(())
 }
 
@@ -530,7 +530,7 @@ fn print_rollout(
     r: &Rollout,
     max_steps: usize,
     precision: Precision,
-) {
+) -> anyhow::Result<()> {
     if a.json {
         let v = serde_json::json!({
             "env": env_id,
@@ -545,20 +545,20 @@ fn print_rollout(
             "max": r.max_return(),
             "mean_length": r.mean_length(),
         });
-        println!("{v}");
+        outln!("{v}");
     } else {
         // The default precision leaves the line as it always was.
         let label = match precision {
             Precision::F64 => label.to_string(),
             p => format!("{label} in {p}"),
         };
-        println!(
+        outln!(
             "{env_id} ({} steps max), {label}, {} episodes from seed {}:",
             max_steps,
             r.episodes(),
             a.seed
         );
-        println!(
+        outln!(
             "  return mean {:.3}  std {:.3}  min {}  max {}  (mean length {:.1})",
             r.mean_return(),
             r.std_return(),
@@ -567,6 +567,7 @@ fn print_rollout(
             r.mean_length()
         );
     }
+    Ok(())
 }
 
 /// The teacher's episodes of `env rollout`, stopped at the first non-finite score (see
@@ -599,14 +600,18 @@ fn check(id: &str, path: &Path) -> Result<()> {
     }
     let exact = if id == env::ib::ID {
         let report = env::ib::reference::replay(path)?;
-        print_header();
+        print_header()?;
         for c in &report.columns {
-            println!(
+            outln!(
                 "{:<30} {:>9} {:>9} {:>12.3e} {:>12.3e}  exact",
-                c.column, report.rows_compared, c.differing, c.max_abs, c.max_rel
+                c.column,
+                report.rows_compared,
+                c.differing,
+                c.max_abs,
+                c.max_rel
             );
         }
-        println!("\n{report}");
+        outln!("\n{report}");
         report.is_exact()
     } else {
         let report = if env::CONTINUOUS_ENV_IDS.contains(&id) {
@@ -621,17 +626,21 @@ fn check(id: &str, path: &Path) -> Result<()> {
                 report.env_id
             );
         }
-        print_header();
+        print_header()?;
         for pass in &report.passes {
             for c in &pass.columns {
                 let name = format!("{}:{}", pass.pass, c.column);
-                println!(
+                outln!(
                     "{:<30} {:>9} {:>9} {:>12.3e} {:>12.3e}  exact",
-                    name, c.compared, c.mismatches, c.max_abs_dev, c.max_rel_dev
+                    name,
+                    c.compared,
+                    c.mismatches,
+                    c.max_abs_dev,
+                    c.max_rel_dev
                 );
             }
         }
-        println!("\n{report}");
+        outln!("\n{report}");
         report.is_exact()
     };
     if !exact {
@@ -640,13 +649,18 @@ fn check(id: &str, path: &Path) -> Result<()> {
             path.display()
         );
     }
-    println!("OK: every value matches bit for bit");
+    outln!("OK: every value matches bit for bit");
     Ok(())
 }
 
-fn print_header() {
-    println!(
+fn print_header() -> anyhow::Result<()> {
+    outln!(
         "{:<30} {:>9} {:>9} {:>12} {:>12}  tolerance",
-        "column", "values", "differing", "max abs", "max rel"
+        "column",
+        "values",
+        "differing",
+        "max abs",
+        "max rel"
     );
+    Ok(())
 }

@@ -343,7 +343,7 @@ pub fn run_pick(a: &PickArgs) -> Result<()> {
         .with_context(|| format!("level {}'s policy", entry.k))?;
     policy.save(&a.output)?;
     let (terms, nodes) = front::terms_and_nodes(&policy);
-    println!(
+    outln!(
         "wrote {}: level {} ({terms} terms, {nodes} DAG nodes, total feature size {})",
         a.output.display(),
         entry.k,

@@ -167,7 +167,7 @@ pub fn run_teach(a: TeachArgs) -> Result<()> {
     efs_teacher::teacher::save_teacher(&out, &mlp, &mut card)
         .with_context(|| format!("saving the teacher into {}", out.display()))?;
     if let (Some(e), Some(t)) = (&card.evaluation, &card.training) {
-        println!(
+        outln!(
             "{}: {} over {} steps in {:.1} s; greedy return over {} episodes: mean {:.3}, std {:.3}, min {}, max {}",
             card.env.id,
             t.algorithm,
@@ -180,7 +180,7 @@ pub fn run_teach(a: TeachArgs) -> Result<()> {
             e.max
         );
     }
-    println!("wrote {}", out.display());
+    outln!("wrote {}", out.display());
     Ok(())
 }
 
@@ -867,7 +867,7 @@ pub fn run_collect(a: CollectArgs) -> Result<()> {
     })?;
     efs_core::dataset::write_atomic(&a.output, csv.as_bytes())
         .with_context(|| format!("{}: cannot write", a.output.display()))?;
-    println!(
+    outln!(
         "wrote {}: {} rows from {} episodes of {} (seeds {}..{}), sha256 {}",
         a.output.display(),
         ds.len(),
@@ -986,7 +986,7 @@ pub fn run_dataset(c: DatasetCommand) -> Result<()> {
                     );
                 }
                 let ds = efs_core::dataset::read_continuous_dataset(&data, &obs, &actions, bounds)?;
-                print_command_summary(&data, &ds, bounds);
+                print_command_summary(&data, &ds, bounds)?;
                 return Ok(());
             }
             let map = parse_action_map(action_map.as_deref(), actions.len())?;
@@ -995,20 +995,20 @@ pub fn run_dataset(c: DatasetCommand) -> Result<()> {
             for &a in &ds.actions {
                 counts[a as usize] += 1;
             }
-            println!(
+            outln!(
                 "{}: {} rows, {} episodes",
                 data.display(),
                 ds.len(),
                 ds.n_episodes()
             );
             for (name, n) in ds.action_names.iter().zip(&counts) {
-                println!("  action {name}: {n}");
+                outln!("  action {name}: {n}");
             }
-            println!("scores: {}", if ds.scores.is_some() { "yes" } else { "no" });
+            outln!("scores: {}", if ds.scores.is_some() { "yes" } else { "no" });
             if let Some(m) = &map {
-                println!("action map: {}", m.to_spec());
+                outln!("action map: {}", m.to_spec());
             }
-            println!("sha256: {}", ds.digest());
+            outln!("sha256: {}", ds.digest());
             Ok(())
         }
     }
@@ -1016,8 +1016,12 @@ pub fn run_dataset(c: DatasetCommand) -> Result<()> {
 
 /// `dataset check`'s summary of a continuous dataset: rows and episodes, each command
 /// column's bounds, range and mean, and the digest.
-fn print_command_summary(data: &Path, ds: &Dataset, bounds: &[efs_core::policy::Bound]) {
-    println!(
+fn print_command_summary(
+    data: &Path,
+    ds: &Dataset,
+    bounds: &[efs_core::policy::Bound],
+) -> anyhow::Result<()> {
+    outln!(
         "{}: {} rows, {} episodes",
         data.display(),
         ds.len(),
@@ -1028,10 +1032,12 @@ fn print_command_summary(data: &Path, ds: &Dataset, bounds: &[efs_core::policy::
         let min = col.iter().copied().fold(f64::INFINITY, f64::min);
         let max = col.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let mean = col.iter().sum::<f64>() / col.len().max(1) as f64;
-        println!(
+        outln!(
             "  command {name} in [{}, {}]: min {min}, max {max}, mean {mean:.6}",
-            b.low, b.high
+            b.low,
+            b.high
         );
     }
-    println!("sha256: {}", ds.digest());
+    outln!("sha256: {}", ds.digest());
+    Ok(())
 }

@@ -12,6 +12,24 @@ use efs_core::ops::Precision;
 use efs_core::policy::ValidPolicy;
 use efs_core::printed::{self, Digits};
 
+/// `println!` for the command's output: a closed standard output (`efs-codegen … | head`)
+/// is the error "writing the output: Broken pipe" instead of a panic. The enclosing function
+/// returns `anyhow::Result`.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        anyhow::Context::context(writeln!(std::io::stdout(), $($t)*), "writing the output")?
+    }};
+}
+
+/// `print!` likewise ([`outln!`]).
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        anyhow::Context::context(write!(std::io::stdout(), $($t)*), "writing the output")?
+    }};
+}
+
 mod cli_derive;
 mod cli_diff;
 mod cli_env;
@@ -253,7 +271,7 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let policy = load_policy(&policy)?;
             let rows = show_rows(&policy, data.as_deref(), digits)?;
-            print!("{}", show(&policy, precision.precision(), digits, &rows));
+            out!("{}", show(&policy, precision.precision(), digits, &rows));
             Ok(())
         }
         Command::Eval {

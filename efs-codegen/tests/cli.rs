@@ -868,3 +868,43 @@ fn show_names_the_rows_of_the_cancellation_ratio() {
         "{s}"
     );
 }
+
+/// Output into a closed pipe (`efs-codegen … | head` once `head` has its lines) is an error
+/// naming the output, exit status 1, never a panic: `show`, `env rollout` and `eval`.
+#[test]
+fn a_closed_standard_output_is_an_error_not_a_panic() {
+    let cases: [&[&str]; 3] = [
+        &["show", "--policy", "generated/cartpole/policy.json"],
+        &[
+            "env",
+            "rollout",
+            "--env",
+            "cartpole",
+            "--policy",
+            "generated/cartpole/policy.json",
+            "--episodes",
+            "2",
+        ],
+        &[
+            "eval",
+            "--policy",
+            "generated/cartpole/policy.json",
+            "--obs",
+            "tests/in/cartpole_obs.csv",
+        ],
+    ];
+    for args in cases {
+        // The read end is closed before the command starts, so its first write fails.
+        let (reader, writer) = std::io::pipe().expect("a pipe");
+        drop(reader);
+        let out = common::command(args)
+            .stdout(writer)
+            .stderr(std::process::Stdio::piped())
+            .output()
+            .expect("the command runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains("writing the output"), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}

@@ -211,7 +211,7 @@ pub fn run(a: &ReproduceArgs, command_line: &str) -> Result<()> {
     let done = compute(&a.out, &jobs, runs.range(), &settings)?;
     let n = match runs {
         Runs::Shard(..) => {
-            print_shard(a, runs, &jobs, &done, started.elapsed().as_secs_f64());
+            print_shard(a, runs, &jobs, &done, started.elapsed().as_secs_f64())?;
             return Ok(());
         }
         Runs::Count(n) => n,
@@ -227,12 +227,12 @@ pub fn run(a: &ReproduceArgs, command_line: &str) -> Result<()> {
         seconds: started.elapsed().as_secs_f64(),
     };
     write_outputs(&a.out, &ctx, &by_env)?;
-    println!(
+    outln!(
         "reproduced {} environment(s) × {n} runs in {:.1} s",
         by_env.len(),
         ctx.seconds
     );
-    print_means(&a.out, &by_env);
+    print_means(&a.out, &by_env)?;
     Ok(())
 }
 
@@ -315,13 +315,13 @@ fn render(
         seconds: started.elapsed().as_secs_f64(),
     };
     write_outputs(&a.out, &ctx, &by_env)?;
-    println!(
+    outln!(
         "rendered {} environment(s) × {n} saved runs from {} in {:.1} s",
         by_env.len(),
         a.out.join("runs").display(),
         ctx.seconds
     );
-    print_means(&a.out, &by_env);
+    print_means(&a.out, &by_env)?;
     Ok(())
 }
 
@@ -421,10 +421,10 @@ fn print_shard(
     jobs: &[EnvJob],
     done: &[(RunResult, Outcome)],
     seconds: f64,
-) {
+) -> anyhow::Result<()> {
     let count = |o: Outcome| done.iter().filter(|(_, x)| *x == o).count();
     let envs: Vec<&str> = jobs.iter().map(|j| j.id.as_str()).collect();
-    println!(
+    outln!(
         "saved runs {runs} of {} in {seconds:.1} s ({} computed, {} completed, {} already \
          saved):",
         envs.join(", "),
@@ -436,16 +436,17 @@ fn print_shard(
     for env in &envs {
         let first = run_path(&a.out, env, range.start);
         if range.len() == 1 {
-            println!("  {}", first.display());
+            outln!("  {}", first.display());
         } else {
-            println!("  {} .. run-{}.json", first.display(), range.end - 1);
+            outln!("  {} .. run-{}.json", first.display(), range.end - 1);
         }
     }
-    println!(
+    outln!(
         "a shard writes no report; once every shard is done, render it with N the total \
          number of runs:\n  {}",
         render_command(a)
     );
+    Ok(())
 }
 
 /// The `--render` command for `a`'s settings, environments and directories, `--runs N`.
@@ -495,7 +496,7 @@ fn shell_word(s: &str) -> String {
 }
 
 /// The mean return of the headline methods per environment, and where the report is.
-fn print_means(out: &Path, by_env: &ByEnv) {
+fn print_means(out: &Path, by_env: &ByEnv) -> anyhow::Result<()> {
     for (env, runs) in by_env {
         let mean = |m: Method| {
             runs.iter()
@@ -503,7 +504,7 @@ fn print_means(out: &Path, by_env: &ByEnv) {
                 .sum::<f64>()
                 / runs.len() as f64
         };
-        println!(
+        outln!(
             "  {env:<21} EFS {:>10.3}  EFS as shipped {:>10.3}  GP {:>10.3}  network {:>10.3}",
             mean(Method::Efs),
             mean(Method::EfsRefined),
@@ -511,7 +512,8 @@ fn print_means(out: &Path, by_env: &ByEnv) {
             mean(Method::Network)
         );
     }
-    println!("  wrote {}", out.join("REPORT.md").display());
+    outln!("  wrote {}", out.join("REPORT.md").display());
+    Ok(())
 }
 
 /// The environments `--envs` asks for, each with its teacher and its policies' metadata.
