@@ -506,38 +506,14 @@ pub fn evolve_with(
             .copied()
             .chain(population.iter().map(|p| p.0))
             .collect();
-        let mut cands: Vec<(Node, Vec<f64>, f64)> = Vec::new();
-        for _ in 0..params.candidates {
-            let op = params.operators[rng.random_range(0..params.operators.len())];
-            let a = parents[rng.random_range(0..parents.len())];
-            let node = if op.arity() == 1 {
-                Node::Unary(op, a)
-            } else {
-                Node::Binary(op, a, parents[rng.random_range(0..parents.len())])
-            };
-            let size = 1 + node.children().map(|c| dag.size(c)).sum::<u64>();
-            if size > params.feature_size {
-                continue;
-            }
-            if let Some(id) = dag.find(&node)
-                && parents.contains(&id)
-            {
-                continue;
-            }
-            if cands.iter().any(|c| c.0 == node) {
-                continue;
-            }
-            let Ok(col) = train.eval_detached(&node, &train_in) else {
-                continue;
-            };
-            let Some(m) = moments(&col, &y, y_mean) else {
-                continue;
-            };
-            let Some(f) = f_statistic(&m, syy, n) else {
-                continue;
-            };
-            cands.push((node, col, f));
-        }
+        let mut cands = candidates(
+            &dag,
+            &parents,
+            (&train, &train_in),
+            (&y, y_mean, syy),
+            params,
+            rng,
+        );
         // Members first, so that on equal importance an incumbent is kept (stable sort).
         let mut pool: Vec<(Result<NodeId, usize>, f64)> =
             population.iter().map(|&(id, f)| (Ok(id), f)).collect();
@@ -592,6 +568,54 @@ pub fn evolve_with(
         train_mse,
     };
     (regressor, counts)
+}
+
+/// One generation's candidates: `params.candidates` draws of a random operator over
+/// `parents`, each with its column on the training rows and its F statistic against `y`
+/// (mean `y_mean`, centred sum of squares `syy`). Draws over the size limit, already in the
+/// population, drawn twice, non-finite somewhere or without variance are dropped.
+fn candidates(
+    dag: &Dag,
+    parents: &[NodeId],
+    (train, train_in): (&Batch, &[&[f64]]),
+    (y, y_mean, syy): (&[f64], f64, f64),
+    params: &ValidEfsParams,
+    rng: &mut ChaCha8Rng,
+) -> Vec<(Node, Vec<f64>, f64)> {
+    let mut cands: Vec<(Node, Vec<f64>, f64)> = Vec::new();
+    let n = y.len();
+    for _ in 0..params.candidates {
+        let op = params.operators[rng.random_range(0..params.operators.len())];
+        let a = parents[rng.random_range(0..parents.len())];
+        let node = if op.arity() == 1 {
+            Node::Unary(op, a)
+        } else {
+            Node::Binary(op, a, parents[rng.random_range(0..parents.len())])
+        };
+        let size = 1 + node.children().map(|c| dag.size(c)).sum::<u64>();
+        if size > params.feature_size {
+            continue;
+        }
+        if let Some(id) = dag.find(&node)
+            && parents.contains(&id)
+        {
+            continue;
+        }
+        if cands.iter().any(|c| c.0 == node) {
+            continue;
+        }
+        let Ok(col) = train.eval_detached(&node, train_in) else {
+            continue;
+        };
+        let Some(m) = moments(&col, y, y_mean) else {
+            continue;
+        };
+        let Some(f) = f_statistic(&m, syy, n) else {
+            continue;
+        };
+        cands.push((node, col, f));
+    }
+    cands
 }
 
 /// Copies the expression of `id` from `src` into `dst` (sharing equal subexpressions),
