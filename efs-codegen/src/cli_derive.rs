@@ -304,21 +304,6 @@ fn digest_recording(rec: &Recording) -> String {
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// The dataset as EFS input; a continuous one's commands with `spec`'s bounds.
-fn from_dataset(ds: &efs_core::dataset::Dataset, spec: &EnvSpec) -> Recording {
-    let commands = ds
-        .command_columns()
-        .zip(efs_core::dataset::env_bounds(spec))
-        .map(|(columns, bounds)| efs_core::efs::RecordedCommands { columns, bounds });
-    Recording {
-        columns: ds.columns(),
-        actions: ds.actions.clone(),
-        episodes: ds.episodes.clone(),
-        n_actions: ds.n_actions(),
-        commands,
-    }
-}
-
 fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
     let probe = ev.spec();
     let data = ev.seeds().data;
@@ -339,7 +324,7 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
             dataset_digest: ds.digest(),
             action_map,
             data_file_episodes: Some(ds.n_episodes()),
-            rec: from_dataset(&ds, probe),
+            rec: ds.recording(probe),
             teacher: None,
             teacher_rows: None,
             teacher_commands: None,
@@ -412,7 +397,7 @@ fn behaviour(a: &DeriveArgs, ev: &Evaluator) -> Result<Behaviour> {
         dataset_digest: ds.digest(),
         action_map: None,
         data_file_episodes: None,
-        rec: from_dataset(&ds, probe),
+        rec: ds.recording(probe),
         teacher_commands: None,
         // The pipeline asks for actions only: the first error is kept, the pipeline stops
         // after the stage that met it (`derive::Labeller::failure`) and it is reported before
@@ -471,7 +456,7 @@ fn continuous_behaviour(
         dataset_digest: ds.digest(),
         action_map: None,
         data_file_episodes: None,
-        rec: from_dataset(ds, probe),
+        rec: ds.recording(probe),
         teacher: None,
         teacher_rows: None,
         teacher_commands: Some(commands),

@@ -15,6 +15,7 @@ use efs_core::efs::stats::lstsq;
 use efs_core::efs::updating::UpdatingFit;
 use efs_core::efs::{EfsParams, Recording, Refits, Split, evolve_with, job_rng};
 use efs_core::env::EnvOptions;
+use efs_core::env::source::EnvSource as _;
 
 const ENVS: [&str; 4] = ["cartpole", "acrobot", "mountaincar", "industrial-benchmark"];
 
@@ -32,17 +33,12 @@ fn behaviour(env: &str, tag: &str) -> Recording {
         "-o",
         path.to_str().expect("utf-8 path"),
     ]));
-    let probe = efs_core::env::make(env, &EnvOptions::default()).expect("a native environment");
-    let ds = efs_core::dataset::read_dataset(&path, probe.obs_names(), probe.action_names(), None)
+    let source =
+        efs_core::env::source::native(env, &EnvOptions::default()).expect("a native environment");
+    let ds = efs_core::dataset::read_env_dataset(&path, source.spec(), None)
         .expect("collect's dataset reads back");
     std::fs::remove_dir_all(&dir).ok();
-    Recording {
-        columns: ds.columns(),
-        actions: ds.actions.clone(),
-        episodes: ds.episodes.clone(),
-        n_actions: probe.n_actions(),
-        commands: None,
-    }
+    ds.recording(source.spec())
 }
 
 /// How far apart an updated and an exact fit's coefficients may be, relative. Both are

@@ -22,9 +22,10 @@
 use std::path::Path;
 
 use criterion::{Criterion, SamplingMode, criterion_group, criterion_main};
-use efs_core::dataset::read_dataset;
-use efs_core::efs::{EfsParams, Samples, Split, ValidEfsParams, evolve, evolve_all, job_rng};
-use efs_core::env::{self, EnvOptions};
+use efs_core::dataset::read_env_dataset;
+use efs_core::efs::{EfsParams, Recording, Split, ValidEfsParams, evolve, evolve_all, job_rng};
+use efs_core::env::EnvOptions;
+use efs_core::env::source::{EnvSource as _, native};
 use efs_core::ops::Op;
 
 /// The environment variable naming the behaviour CSV.
@@ -34,35 +35,16 @@ const ENV_ID: &str = "cartpole";
 /// The run seed (ours; theirs is drawn from `np.random.seed(0)` as in their script).
 const SEED: u64 = 1;
 
-/// The behaviour read from the CSV, as [`Samples`] borrows it.
+/// The behaviour read from the CSV, and CartPole's action names (which name the heads).
 struct Data {
-    /// One column per observation.
-    columns: Vec<Vec<f64>>,
-    /// The teacher's action per row.
-    actions: Vec<u32>,
-    /// The episode of every row.
-    episodes: Vec<u32>,
-    /// CartPole's action names, which name the heads.
+    rec: Recording,
     action_names: Vec<String>,
-}
-
-impl Data {
-    /// The rows as EFS reads them.
-    fn samples(&self) -> Samples<'_> {
-        Samples {
-            columns: &self.columns,
-            actions: &self.actions,
-            episodes: &self.episodes,
-            n_actions: self.action_names.len(),
-            commands: None,
-        }
-    }
 }
 
 /// Reads the CSV as CartPole behaviour; every error names the file.
 fn load(path: &Path) -> Result<Data, String> {
-    let e = env::make(ENV_ID, &EnvOptions::default()).map_err(|e| e.to_string())?;
-    let d = read_dataset(path, e.obs_names(), e.action_names(), None).map_err(|e| e.to_string())?;
+    let source = native(ENV_ID, &EnvOptions::default()).map_err(|e| e.to_string())?;
+    let d = read_env_dataset(path, source.spec(), None).map_err(|e| e.to_string())?;
     if d.is_continuous() {
         return Err(format!("{}: not discrete-action data", path.display()));
     }
@@ -74,9 +56,7 @@ fn load(path: &Path) -> Result<Data, String> {
         ));
     }
     Ok(Data {
-        columns: d.columns(),
-        actions: d.actions,
-        episodes: d.episodes,
+        rec: d.recording(source.spec()),
         action_names: d.action_names,
     })
 }
@@ -106,7 +86,7 @@ fn bench_heads(c: &mut Criterion, path: &Path, data: &Data) {
         .num_threads(1)
         .build()
         .expect("a one-thread pool");
-    let samples = data.samples();
+    let samples = data.rec.samples();
     let split = Split::new(&samples, 0.0, SEED);
     let mut group = c.benchmark_group("efs_authors_cartpole");
     group.sample_size(10);
@@ -159,8 +139,8 @@ fn bench(c: &mut Criterion) {
             eprintln!(
                 "efs_authors: {}: {} rows, {} episodes",
                 path.display(),
-                data.actions.len(),
-                data.samples().episode_ids().len()
+                data.rec.actions.len(),
+                data.rec.samples().episode_ids().len()
             );
             bench_heads(c, path, &data);
         }

@@ -326,6 +326,22 @@ impl Dataset {
         cols
     }
 
+    /// The dataset as EFS reads it: its observation columns, actions and episodes, and for
+    /// continuous data its commands with `spec`'s bounds.
+    pub fn recording(&self, spec: &EnvSpec) -> crate::efs::Recording {
+        let commands = self
+            .command_columns()
+            .zip(env_bounds(spec))
+            .map(|(columns, bounds)| crate::efs::RecordedCommands { columns, bounds });
+        crate::efs::Recording {
+            columns: self.columns(),
+            actions: self.actions.clone(),
+            episodes: self.episodes.clone(),
+            n_actions: self.n_actions(),
+            commands,
+        }
+    }
+
     /// The header line's column names.
     pub fn header(&self) -> Vec<String> {
         let mut h = vec!["episode".to_string(), "step".to_string()];

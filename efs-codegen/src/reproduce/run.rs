@@ -731,13 +731,7 @@ fn run_data(job: &EnvJob, r: usize, s: &Settings) -> Result<(Recording, PolicyMe
     let hidden = indicatif::ProgressBar::hidden();
     let source = env::source::native(&job.id, &job.opts)?;
     let ds = crate::cli_teach::collect(&job.teacher, &source, data.count, data.first, &hidden)?;
-    let rec = Recording {
-        columns: ds.columns(),
-        actions: ds.actions.clone(),
-        episodes: ds.episodes.clone(),
-        n_actions: ds.n_actions(),
-        commands: None,
-    };
+    let rec = ds.recording(efs_core::env::source::EnvSource::spec(&source));
     let mut meta = job.meta.clone();
     meta.provenance.seed = Some(s.run_seed(r));
     meta.provenance.dataset_digest = Some(ds.digest());

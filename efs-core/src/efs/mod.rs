@@ -458,7 +458,9 @@ pub fn evolve_with(
 
     // (node, F) of the evolved members, most important first.
     let mut population: Vec<(NodeId, f64)> = Vec::new();
-    let mut updating = updating::UpdatingFit::<NodeId>::new(&y);
+    // Only the updated refits keep a factorisation (a copy of y and its residual).
+    let mut updating =
+        (refits == Refits::Updated).then(|| updating::UpdatingFit::<NodeId>::new(&y));
     let mut fit_of = |pop: &[(NodeId, f64)], train: &Batch, hold: &Batch| {
         let ids: Vec<NodeId> = originals
             .iter()
@@ -469,12 +471,12 @@ pub fn evolve_with(
             .iter()
             .map(|&id| (id, train.column(id).expect("member column")))
             .collect();
-        let fit = match refits {
-            Refits::Updated => {
-                updating.set_columns(&keyed);
-                updating.fit(&keyed)
+        let fit = match updating.as_mut() {
+            Some(u) => {
+                u.set_columns(&keyed);
+                u.fit(&keyed)
             }
-            Refits::Exact => {
+            None => {
                 let cols: Vec<&[f64]> = keyed.iter().map(|c| c.1).collect();
                 lstsq(&cols, &y)
             }
@@ -557,7 +559,7 @@ pub fn evolve_with(
             best = (h, generation, population.clone());
         }
     }
-    let counts = updating.counts;
+    let counts = updating.map(|u| u.counts).unwrap_or_default();
     let (_, best_generation, members) = best;
     let regressor = Regressor {
         features: members.iter().map(|m| m.0).collect(),
