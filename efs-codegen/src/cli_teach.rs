@@ -133,7 +133,7 @@ pub fn run_teach(a: TeachArgs) -> Result<()> {
     command.push_str(&format!(" -o {}", out.display()));
     let threads = efs_teacher::train::thread_count();
     if threads != 1 {
-        eprintln!(
+        errln!(
             "note: training with {threads} threads; the shipped teachers were trained with RAYON_NUM_THREADS=1"
         );
     }
@@ -153,7 +153,7 @@ pub fn run_teach(a: TeachArgs) -> Result<()> {
         }
         if !tty && (p.step * 20 / p.total.max(1) > logged || p.step == p.total) {
             logged = p.step * 20 / p.total.max(1);
-            eprintln!("step {}/{}  {msg}", p.step, p.total);
+            errln!("step {}/{}  {msg}", p.step, p.total);
         }
         pb.set_length(p.total);
         pb.set_position(p.step);

@@ -30,6 +30,15 @@ macro_rules! out {
     }};
 }
 
+/// `eprintln!` that does not panic when standard error is closed (`… 2>&1 | head`):
+/// diagnostics with nowhere to go are dropped, and the work and its exit status stand.
+macro_rules! errln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
+
 mod cli_derive;
 mod cli_diff;
 mod cli_env;
@@ -237,7 +246,7 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {}", error_text(&e));
+            errln!("error: {}", error_text(&e));
             ExitCode::FAILURE
         }
     }
@@ -366,7 +375,7 @@ fn emit(
     for (target, contents) in planned {
         efs_core::json::write_atomic(&target, contents.as_bytes())
             .with_context(|| format!("{}: cannot write", target.display()))?;
-        eprintln!("wrote {}", target.display());
+        errln!("wrote {}", target.display());
     }
     Ok(())
 }
@@ -424,7 +433,7 @@ fn check_emitted(planned: &[(PathBuf, String)]) -> Result<()> {
     match stale.as_slice() {
         [] => {
             let n = planned.len();
-            eprintln!("up to date: {n} file{}", if n == 1 { "" } else { "s" });
+            errln!("up to date: {n} file{}", if n == 1 { "" } else { "s" });
             Ok(())
         }
         [(file, true)] => bail!(

@@ -908,3 +908,45 @@ fn a_closed_standard_output_is_an_error_not_a_panic() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+/// A closed standard error (`efs-codegen … 2>&1 | head` once `head` is done) loses the
+/// diagnostics, never the work: `emit` still writes its files and exits 0, and a failing
+/// command still exits 1, neither with a panic (exit 101).
+#[test]
+fn a_closed_standard_error_loses_only_the_diagnostics() {
+    let closed = || {
+        let (reader, writer) = std::io::pipe().expect("a pipe");
+        drop(reader);
+        writer
+    };
+    let dir = scratch("closed-stderr");
+    let stem = dir.join("policy");
+    let out = common::command(&[
+        "emit",
+        "--lang",
+        "c",
+        "--policy",
+        "examples/policies/cartpole_linear.json",
+        "-o",
+        stem.to_str().unwrap(),
+    ])
+    .stderr(closed())
+    .output()
+    .expect("the command runs");
+    assert_eq!(out.status.code(), Some(0));
+    let policy =
+        efs_core::policy::load_policy(&root().join("examples/policies/cartpole_linear.json"))
+            .unwrap();
+    let files =
+        efs_codegen::generate_with_stem(&policy, efs_codegen::Lang::C, "cartpole", "policy")
+            .unwrap();
+    for f in files {
+        assert_eq!(read(&dir.join(f.file_name("policy"))), f.contents);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+    let out = common::command(&["show", "--policy", "no/such/policy.json"])
+        .stderr(closed())
+        .output()
+        .expect("the command runs");
+    assert_eq!(out.status.code(), Some(1));
+}

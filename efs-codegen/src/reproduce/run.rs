@@ -690,9 +690,10 @@ fn teacher_held_out(job: &EnvJob, s: &Settings, r: usize) -> Result<f64> {
             return Ok(*v);
         }
     }
-    eprintln!(
+    errln!(
         "{}: the teacher on {} held-out episodes ({episodes})",
-        job.id, episodes.count
+        job.id,
+        episodes.count
     );
     let ev = Evaluator::new(&job.id, &job.opts, s.seeds(r))?;
     let teacher = Arc::clone(&job.teacher);
