@@ -173,7 +173,8 @@ pub struct DeriveArgs {
     /// Structure search on return after the refinement: per level of at most
     /// `--structure-max-terms` terms, this many mutated structures (one feature replaced by
     /// a new one from the EFS generator, coefficients refitted to the current scores, then a
-    /// short CMA-ES run), each kept if it beats the current one on the first
+    /// short CMA-ES run, which ends at a generation whose candidates all score the same),
+    /// each kept if it beats the current one on the first
     /// `--structure-episodes` refinement episodes; the result ships only if it beats the
     /// level on the refinement check episodes. 0: off (the refinement alone). Only levels
     /// smaller than the one the pick would ship without it are searched.
@@ -702,6 +703,7 @@ fn config(a: &DeriveArgs, env_id: Option<&str>) -> Result<DeriveConfig> {
         evaluations: a.structure_evaluations,
         digits: Some(a.digits),
         race: !a.no_race,
+        ..StructureParams::default()
     };
     cfg.simplification = if a.simplification == "pvalue" {
         Simplification::PValue

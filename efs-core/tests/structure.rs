@@ -40,7 +40,7 @@ fn config() -> DeriveConfig {
         episodes: 10,
         evaluations: 16,
         digits: Some(Digits::DEFAULT),
-        race: true,
+        ..StructureParams::default()
     };
     cfg
 }
@@ -218,4 +218,73 @@ fn a_policy_at_the_best_possible_return_tries_no_structure() {
     assert_eq!(s.train.0, 1001.0);
     assert_eq!((s.tried, s.accepted, s.kept), (0, 0, false));
     assert_eq!(s.policy.digest(), policy.digest());
+}
+
+#[test]
+fn a_flat_generation_ends_a_mutation_without_changing_what_is_accepted() {
+    // MountainCar from its shipped policy: many mutations leave the car in the valley on
+    // every episode, every candidate scores −200, and the flat stop ends those after one
+    // generation. On these seeds no such mutation would have climbed off the plateau, so the
+    // search accepts the same mutations and ends at the same policy, for fewer evaluations.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../generated/mountaincar/policy.json");
+    let policy = load_policy(&path).expect("the shipped policy");
+    let opts = efs_core::efs::derive::protocol_env_options("mountaincar");
+    let make = || efs_core::env::make("mountaincar", &opts).expect("registered");
+    let rec = efs_core::efs::Recording::record(&make, &|o: &[f64]| policy.act(o), 3, 10_000)
+        .expect("recording");
+    let seeds = SeedPlan {
+        refine: Episodes::new(4_000_000, 10),
+        refine_check: Episodes::new(5_000_000, 10),
+        ..SeedPlan::protocol(10)
+    };
+    let ev = efs_core::efs::evaluator::Evaluator::new("mountaincar", &opts, seeds).unwrap();
+    let mut dag = efs_core::dag::Dag::new();
+    for k in 0..2 {
+        dag.input(k);
+    }
+    let sets = efs_core::efs::FeatureSets {
+        dag,
+        features: vec![Vec::new(); 3],
+        importance: vec![Vec::new(); 3],
+    };
+    let ops = policy.policy().operators.clone();
+    let search = |stop_flat: bool| {
+        let params = StructureParams {
+            structures: 40,
+            episodes: 10,
+            evaluations: 30,
+            stop_flat,
+            ..StructureParams::default()
+        };
+        efs_core::efs::structure::search(
+            &ev,
+            &policy,
+            (&rec.samples(), &sets),
+            (&ops, 8),
+            &params,
+            7,
+            &|| {},
+        )
+        .unwrap()
+    };
+    let (flat, full) = (search(true), search(false));
+    assert!(full.accepted > 0, "the search accepts something: {full:?}");
+    assert_eq!(
+        (flat.tried, flat.accepted, flat.train, flat.check, flat.kept),
+        (full.tried, full.accepted, full.train, full.check, full.kept)
+    );
+    assert_eq!(flat.policy.digest(), full.policy.digest());
+    assert!(
+        flat.flat > 0 && full.flat == 0,
+        "{} {}",
+        flat.flat,
+        full.flat
+    );
+    assert!(
+        flat.evaluations < full.evaluations,
+        "{} against {}",
+        flat.evaluations,
+        full.evaluations
+    );
 }

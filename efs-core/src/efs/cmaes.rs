@@ -30,6 +30,8 @@ pub struct CmaesParams {
     pub tol_x: f64,
     /// The seed of the sampling stream.
     pub seed: u64,
+    /// Stop after a generation whose candidates all have the same value ([`Stop::Flat`]).
+    pub stop_flat: bool,
 }
 
 impl Default for CmaesParams {
@@ -41,6 +43,7 @@ impl Default for CmaesParams {
             target: f64::NEG_INFINITY,
             tol_x: 1e-12,
             seed: 0,
+            stop_flat: false,
         }
     }
 }
@@ -56,6 +59,10 @@ pub enum Stop {
     TolX,
     /// The caller's `go_on` callback said stop.
     Caller,
+    /// A generation's candidates all had the same value ([`CmaesParams::stop_flat`]): the
+    /// objective is flat where the search stands, so the ranking that drives CMA-ES carries
+    /// no information. pycma's `tolflatfitness` stops on flat generations in the same way.
+    Flat,
 }
 
 /// The outcome of [`minimize`].
@@ -443,6 +450,8 @@ fn run(
         let mut order: Vec<usize> = (0..st.lambda).collect();
         order.sort_by(|&i, &j| values[i].total_cmp(&values[j]).then(i.cmp(&j)));
         let gen_best = values[order[0]];
+        // Bit equality: raced-out candidates are +∞, so a flat generation ran every case.
+        let flat = values.iter().all(|v| v.to_bits() == gen_best.to_bits());
         history.push(gen_best);
         if gen_best < best_value {
             best_value = gen_best;
@@ -507,6 +516,9 @@ fn run(
         }
         if best_value <= params.target {
             break Stop::Target;
+        }
+        if params.stop_flat && flat {
+            break Stop::Flat;
         }
         if evaluations + st.lambda > params.max_evaluations.max(st.lambda) {
             break Stop::Evaluations;
@@ -793,6 +805,26 @@ mod tests {
             &mut |g, _| g < 3,
         );
         assert_eq!((r.stop, r.generations), (Stop::Caller, 3));
+        // A plateau: every candidate of the first generation has the same value.
+        let plateau = |x: &[f64]| if sphere(x) > 1.0 { 7.0 } else { sphere(x) };
+        let flat = CmaesParams {
+            sigma0: 0.1,
+            stop_flat: true,
+            ..CmaesParams::default()
+        };
+        let r = minimize(&plateau, &[3.0; 4], &[1.0; 4], &flat, &mut |_, _| true);
+        assert_eq!((r.stop, r.generations, r.best_value), (Stop::Flat, 1, 7.0));
+        // Off, the same run goes on to its budget.
+        let on = CmaesParams {
+            stop_flat: false,
+            max_evaluations: 50,
+            ..flat
+        };
+        let r = minimize(&plateau, &[3.0; 4], &[1.0; 4], &on, &mut |_, _| true);
+        assert_eq!(r.stop, Stop::Evaluations);
+        // Off the plateau, values differ and the run does not stop on flatness.
+        let r = minimize(&sphere, &[3.0; 4], &[1.0; 4], &flat, &mut |_, _| true);
+        assert_ne!(r.stop, Stop::Flat);
         // NaN is never chosen: the best stays finite.
         let nan_left = |x: &[f64]| if x[0] < 0.0 { f64::NAN } else { sphere(x) };
         let r = minimize(&nan_left, &[1.0; 3], &[1.0; 3], &params, &mut |_, _| true);

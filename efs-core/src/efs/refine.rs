@@ -351,7 +351,7 @@ pub(crate) fn search_heads(
     ev: &Evaluator,
     (base, basis): (&Policy, &Whitening),
     episodes: Episodes,
-    (sigma0, evaluations, seed, race): (f64, usize, u64, bool),
+    (sigma0, evaluations, seed, race, stop_flat): (f64, usize, u64, bool, bool),
     go_on: &mut dyn FnMut() -> bool,
 ) -> CmaesResult {
     let z0 = basis.coordinates(base);
@@ -372,6 +372,7 @@ pub(crate) fn search_heads(
         // A candidate at the best possible return ends the search.
         target: ev.max_return().map_or(f64::NEG_INFINITY, |m| -m),
         seed,
+        stop_flat,
         ..CmaesParams::default()
     };
     let scales = vec![1.0; z0.len()];
@@ -452,7 +453,7 @@ pub fn refine(
         ev,
         (&base, basis),
         train,
-        (params.sigma0, evaluations, seed, params.race),
+        (params.sigma0, evaluations, seed, params.race, false),
         &mut || {
             tick();
             deadline.is_none_or(|d| Instant::now() < d)

@@ -166,22 +166,25 @@ fn render_structure(s: &mut String, d: &Derived, f: &FrontLevel) {
          the EFS generator (or an observation), refits that head to the current scores and \
          runs a short CMA-ES on the first refinement episodes; it replaces the current \
          policy if it scores higher there, and the result ships only if it beats the level's \
-         policy on the refinement check episodes. {kept} of them ship their searched \
+         policy on the refinement check episodes. A CMA-ES run ends at its first flat \
+         generation, one whose candidates all score the same (\"flat\": in MountainCar and \
+         Acrobot, none reaching the goal on any episode). {kept} of them ship their searched \
          structure.\n",
         searched.len()
     );
     let _ = writeln!(
         s,
-        "| k | tried | accepted | scoring episodes | check episodes | |\n|---|---|---|---|---|---|"
+        "| k | tried | accepted | flat | scoring episodes | check episodes | |\n|---|---|---|---|---|---|---|"
     );
     for l in &searched {
         let Some(st) = &l.structure else { continue };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:.3} → {:.3} | {:.3} → {:.3} | {}{} |",
+            "| {} | {} | {} | {} | {:.3} → {:.3} | {:.3} → {:.3} | {}{} |",
             l.k,
             st.tried,
             st.accepted,
+            st.flat,
             st.train.0,
             st.train.1,
             st.check.0,

@@ -19,7 +19,9 @@
 //!   by least squares to the current head's scores over the data, so the candidate starts
 //!   as close to the current behaviour as its features allow. A short CMA-ES run
 //!   ([`super::refine::Whitening`]'s coordinates) then searches its heads on the first
-//!   [`StructureParams::episodes`] refinement episodes.
+//!   [`StructureParams::episodes`] refinement episodes. The run ends at its first flat
+//!   generation ([`StructureParams::stop_flat`]): a mutation whose every candidate fails
+//!   the same way on every episode costs one generation instead of the whole budget.
 //! - **(1+1) selection:** the candidate replaces the current policy when its best return on
 //!   those episodes is higher. The search ends after [`StructureParams::structures`]
 //!   mutations, and its result ships only if it beats the level's starting policy on the
@@ -31,6 +33,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::cmaes::Stop;
 use super::evaluator::{Episodes, Evaluator};
 use super::refine::{Whitening, parameters, sample_rows, search_heads, with_parameters};
 use super::stats::lstsq;
@@ -60,6 +63,13 @@ pub struct StructureParams {
     /// Race the CMA-ES generations on a growing prefix of the episodes
     /// ([`super::refine::RefineParams::race`]).
     pub race: bool,
+    /// End a mutation's CMA-ES run at its first flat generation, one whose candidates all
+    /// score the same mean return ([`super::cmaes::Stop::Flat`]). In MountainCar and
+    /// Acrobot such a generation is at the floor: no candidate ever reaches the goal, every
+    /// episode runs to the time limit (the dearest candidates there are), and the ranking
+    /// CMA-ES follows is all ties. Such a mutation cannot beat the current policy unless a
+    /// later generation leaves the plateau.
+    pub stop_flat: bool,
 }
 
 /// `derive`'s number of mutated structures per level (`--structure-search`).
@@ -86,6 +96,7 @@ impl Default for StructureParams {
             evaluations: 60,
             digits: None,
             race: true,
+            stop_flat: true,
         }
     }
 }
@@ -100,6 +111,8 @@ pub struct StructureSearch {
     pub tried: usize,
     /// Mutations accepted (each beat the policy before it on the scoring episodes).
     pub accepted: usize,
+    /// Mutations whose CMA-ES run ended at a flat generation ([`StructureParams::stop_flat`]).
+    pub flat: usize,
     /// Policies run on the scoring episodes in all.
     pub evaluations: usize,
     /// Mean return on the scoring episodes, before and after.
@@ -300,27 +313,27 @@ fn collinear(cols: &[&[f64]], j: usize) -> bool {
 }
 
 /// A short CMA-ES run of `policy`'s heads on `episodes`: the best policy seen, its mean
-/// return there, and the candidates run.
+/// return there, the candidates run and whether the run ended at a flat generation.
 fn short_refine(
     ev: &Evaluator,
     policy: &ValidPolicy,
     data: &Samples<'_>,
-    (episodes, evaluations, race): (Episodes, usize, bool),
+    (episodes, evaluations, race, stop_flat): (Episodes, usize, bool, bool),
     seed: u64,
-) -> Result<(ValidPolicy, f64, usize), EfsError> {
+) -> Result<(ValidPolicy, f64, usize, bool), EfsError> {
     let basis = Whitening::new(policy, data);
     let base = policy.policy();
     let r = search_heads(
         ev,
         (base, &basis),
         episodes,
-        (0.1, evaluations, seed, race),
+        (0.1, evaluations, seed, race, stop_flat),
         &mut || true,
     );
     let best = basis
         .parameters(&r.best)
         .and_then(|t| with_parameters(base, &t))?;
-    Ok((best, -r.best_value, r.evaluations))
+    Ok((best, -r.best_value, r.evaluations, r.stop == Stop::Flat))
 }
 
 /// Searches the structure of `start` (see the module's documentation) with the operators
@@ -348,7 +361,7 @@ pub fn search(
     let before = ev.mean_return(start, episodes)?;
     let (mut current, mut score) = (start.clone(), before);
     let (mut accepted, mut evaluations) = (0, 1);
-    let mut tried = 0;
+    let (mut tried, mut flat) = (0, 0);
     for i in 0..params.structures {
         tick();
         if ev.max_return().is_some_and(|m| score >= m) {
@@ -362,14 +375,15 @@ pub fn search(
             continue;
         }
         let cma_seed = crate::seeds::splitmix(seed ^ (i as u64 + 1));
-        let (refined, s, n) = short_refine(
+        let (refined, s, n, ended_flat) = short_refine(
             ev,
             &candidate,
             data,
-            (episodes, params.evaluations, params.race),
+            (episodes, params.evaluations, params.race, params.stop_flat),
             cma_seed,
         )?;
         evaluations += n;
+        flat += usize::from(ended_flat);
         if s > score {
             current = refined;
             score = s;
@@ -391,6 +405,7 @@ pub fn search(
         policy: current,
         tried,
         accepted,
+        flat,
         evaluations,
         train: (before, score),
         check: (check_before, check_after),
