@@ -17,6 +17,7 @@
 use std::fmt;
 use std::str::FromStr;
 
+mod lanes;
 pub mod portable32;
 pub mod portable64;
 
@@ -349,9 +350,9 @@ impl Op {
         match self {
             Op::Neg => map!(|x: f64| -x),
             Op::Logistic => map!(logistic),
-            Op::Log2 => map!(protected_log2),
-            Op::Ln => map!(protected_ln),
-            Op::Log10 => map!(protected_log10),
+            Op::Log2 => lanes::protected_log_slice(lanes::Log::Log2, a, out),
+            Op::Ln => lanes::protected_log_slice(lanes::Log::Ln, a, out),
+            Op::Log10 => lanes::protected_log_slice(lanes::Log::Log10, a, out),
             Op::SqrtAbs => map!(|x: f64| x.abs().sqrt()),
             Op::Cube => map!(|x: f64| x * x * x),
             Op::Square => map!(|x: f64| x * x),
@@ -372,12 +373,17 @@ impl Op {
                 out.extend(a.iter().map(|&x| $f(x)))
             };
         }
+        let log = |log: lanes::Log| {
+            let mut out = vec![0.0; a.len()];
+            lanes::protected_log_slice(log, a, &mut out);
+            out
+        };
         match self {
             Op::Neg => map!(|x: f64| -x),
             Op::Logistic => map!(logistic),
-            Op::Log2 => map!(protected_log2),
-            Op::Ln => map!(protected_ln),
-            Op::Log10 => map!(protected_log10),
+            Op::Log2 => return log(lanes::Log::Log2),
+            Op::Ln => return log(lanes::Log::Ln),
+            Op::Log10 => return log(lanes::Log::Log10),
             Op::SqrtAbs => map!(|x: f64| x.abs().sqrt()),
             Op::Cube => map!(|x: f64| x * x * x),
             Op::Square => map!(|x: f64| x * x),
