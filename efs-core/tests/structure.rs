@@ -165,6 +165,20 @@ fn the_structure_search_is_the_same_for_one_and_two_threads() {
     assert_eq!(one.pick, two.pick);
 }
 
+/// The feature sets of an evolution that made no feature: mutations draw new nodes and
+/// observations only.
+fn no_evolved_features(observations: usize, actions: usize) -> efs_core::efs::FeatureSets {
+    let mut dag = efs_core::dag::Dag::new();
+    for k in 0..observations {
+        dag.input(k);
+    }
+    efs_core::efs::FeatureSets {
+        dag,
+        features: vec![Vec::new(); actions],
+        importance: vec![Vec::new(); actions],
+    }
+}
+
 #[test]
 fn a_policy_at_the_best_possible_return_tries_no_structure() {
     // The shipped CartPole policy balances every refinement episode (1001 steps): there is
@@ -190,15 +204,7 @@ fn a_policy_at_the_best_possible_return_tries_no_structure() {
         n_actions: 2,
         commands: None,
     };
-    let mut dag = efs_core::dag::Dag::new();
-    for k in 0..4 {
-        dag.input(k);
-    }
-    let sets = efs_core::efs::FeatureSets {
-        dag,
-        features: vec![Vec::new(); 2],
-        importance: vec![Vec::new(); 2],
-    };
+    let sets = no_evolved_features(4, 2);
     let params = StructureParams {
         structures: 20,
         episodes: 5,
@@ -239,15 +245,7 @@ fn a_flat_generation_ends_a_mutation_without_changing_what_is_accepted() {
         ..SeedPlan::protocol(10)
     };
     let ev = efs_core::efs::evaluator::Evaluator::new("mountaincar", &opts, seeds).unwrap();
-    let mut dag = efs_core::dag::Dag::new();
-    for k in 0..2 {
-        dag.input(k);
-    }
-    let sets = efs_core::efs::FeatureSets {
-        dag,
-        features: vec![Vec::new(); 3],
-        importance: vec![Vec::new(); 3],
-    };
+    let sets = no_evolved_features(2, 3);
     let ops = policy.policy().operators.clone();
     let search = |stop_flat: bool| {
         let params = StructureParams {
